@@ -1,0 +1,43 @@
+//! The run's files, written atomically: each goes to a temporary file in the same directory and
+//! is renamed into place, so a reader never sees half a file and a failed run leaves the
+//! previous files whole.
+
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use echelon::Run;
+use echelon::output::{write_events, write_metrics, write_trajectory};
+
+pub fn write_run(run: &Run, dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    atomic(dir, "trajectory.csv", |w| write_trajectory(run, w))?;
+    atomic(dir, "events.csv", |w| write_events(run, w))?;
+    atomic(dir, "metrics.json", |w| write_metrics(run, w))?;
+    Ok(())
+}
+
+fn atomic(
+    dir: &Path,
+    name: &str,
+    write: impl FnOnce(&mut BufWriter<&mut std::fs::File>) -> std::io::Result<()>,
+) -> Result<()> {
+    let target = dir.join(name);
+    let mut tmp = tempfile::Builder::new()
+        .prefix(&format!(".{name}."))
+        .suffix(".tmp")
+        .tempfile_in(dir)
+        .with_context(|| format!("creating a temporary file in {}", dir.display()))?;
+    {
+        let mut w = BufWriter::new(tmp.as_file_mut());
+        write(&mut w)
+            .and_then(|_| w.flush())
+            .with_context(|| format!("writing {}", target.display()))?;
+    }
+    tmp.as_file()
+        .sync_all()
+        .with_context(|| format!("syncing {}", target.display()))?;
+    tmp.persist(&target)
+        .with_context(|| format!("renaming into {}", target.display()))?;
+    Ok(())
+}

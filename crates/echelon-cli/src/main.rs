@@ -1,0 +1,182 @@
+//! `echelon`: run, compare and validate UAV swarm formation missions.
+//!
+//! The binary is thin: parsing, files and printing. The algorithm is the `echelon` crate.
+
+mod files;
+mod report;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use echelon::builtin::{BUILTINS, builtin};
+use echelon::{Algorithm, Mission, Run, Scenario};
+
+#[derive(Parser)]
+#[command(
+    name = "echelon",
+    version,
+    about = "UAV swarm formation control: consensus-based virtual leader tracking (CBVLT)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run one mission, print a Table-2-style summary and write trajectory.csv, events.csv and
+    /// metrics.json.
+    Run {
+        /// A scenario file, or the name of a built-in (see `echelon scenarios`).
+        scenario: String,
+        /// Override the scenario's algorithm.
+        #[arg(long)]
+        algorithm: Option<Algorithm>,
+        /// Override the scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output directory [default: runs/<scenario>-<algorithm>-seed<seed>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Fly LT and VLT on the same seed and print them side by side (with the paper's Table 2
+    /// beside the paper scenarios).
+    Compare {
+        scenario: String,
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Also write both runs' files into DIR/lt and DIR/vlt.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Run a scenario over consecutive seeds and print medians and extremes (iterations, ratio
+    /// to the lower bound, formation error, recovery, collisions).
+    Seeds {
+        scenario: String,
+        #[arg(long)]
+        algorithm: Option<Algorithm>,
+        /// How many seeds, starting at --first.
+        #[arg(long, default_value_t = 50)]
+        count: u64,
+        #[arg(long, default_value_t = 0)]
+        first: u64,
+    },
+    /// List the built-in scenarios.
+    Scenarios,
+    /// Check a scenario file without running it.
+    Validate { file: PathBuf },
+}
+
+fn main() -> ExitCode {
+    match run_cli(Cli::parse()) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run_cli(cli: Cli) -> Result<ExitCode> {
+    match cli.command {
+        Command::Run {
+            scenario,
+            algorithm,
+            seed,
+            out,
+        } => {
+            let scenario = configure(load(&scenario)?, algorithm, seed)?;
+            let out = out.unwrap_or_else(|| default_out(&scenario));
+            let run = Mission::new(scenario)?.run();
+            files::write_run(&run, &out)?;
+            print!("{}", report::summary(&run));
+            println!("files: {}", out.display());
+            Ok(exit_code(&run))
+        }
+        Command::Compare {
+            scenario,
+            seed,
+            out,
+        } => {
+            let base = load(&scenario)?;
+            let lt = Mission::new(configure(base.clone(), Some(Algorithm::Lt), seed)?)?.run();
+            let vlt = Mission::new(configure(base, Some(Algorithm::Vlt), seed)?)?.run();
+            if let Some(out) = out {
+                files::write_run(&lt, &out.join("lt"))?;
+                files::write_run(&vlt, &out.join("vlt"))?;
+            }
+            print!("{}", report::compare(&lt, &vlt));
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Seeds {
+            scenario,
+            algorithm,
+            count,
+            first,
+        } => {
+            let base = load(&scenario)?;
+            let mut runs = Vec::with_capacity(count as usize);
+            for seed in first..first + count {
+                runs.push(Mission::new(configure(base.clone(), algorithm, Some(seed))?)?.run());
+            }
+            print!("{}", report::seeds(&runs));
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Scenarios => {
+            for (name, about, _) in BUILTINS {
+                println!("{name:<18} {about}");
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Validate { file } => {
+            let s = Scenario::load(&file)?;
+            println!(
+                "{}: ok ({}, {} UAVs, {} obstacles, {} fault entries)",
+                file.display(),
+                s.algorithm,
+                s.count,
+                s.obstacles.len(),
+                s.faults.len()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+/// A file path, or else a built-in's name.
+fn load(name: &str) -> Result<Scenario> {
+    let path = Path::new(name);
+    if path.exists() {
+        return Ok(Scenario::load(path)?);
+    }
+    match builtin(name) {
+        Some(s) => Ok(s?),
+        None => bail!("{name}: no such file or built-in scenario (see `echelon scenarios`)"),
+    }
+}
+
+fn configure(mut s: Scenario, algorithm: Option<Algorithm>, seed: Option<u64>) -> Result<Scenario> {
+    if let Some(a) = algorithm {
+        s.algorithm = a;
+    }
+    if let Some(seed) = seed {
+        s = s.with_seed(seed).context("with the seed given")?;
+    }
+    Ok(s)
+}
+
+fn default_out(s: &Scenario) -> PathBuf {
+    PathBuf::from("runs").join(format!("{}-{}-seed{}", s.name, s.algorithm, s.seed))
+}
+
+/// A failed mission is a result, not an error of the tool: exit 0 for success, 2 for a
+/// mission that failed (so that scripts can tell them apart from bad input, exit 1).
+fn exit_code(run: &Run) -> ExitCode {
+    if run.outcome.success {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(2)
+    }
+}

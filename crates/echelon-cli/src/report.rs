@@ -1,0 +1,322 @@
+//! The printed summaries: Table-2-style for one run, side by side for `compare`.
+
+use std::fmt::Write;
+
+use echelon::Run;
+
+/// The paper's Table 2, as printed (`data/paper_table2.csv`).
+const PAPER_TABLE_2: &str = include_str!("../data/paper_table2.csv");
+
+/// The Table 2 column that a built-in paper scenario reproduces.
+fn paper_column(scenario: &str) -> Option<&'static str> {
+    match scenario {
+        "paper-3uav-lt" => Some("3uav_lt"),
+        "paper-6uav-3down" => Some("6uav_3down_vlt"),
+        "paper-6uav-2down" => Some("6uav_2down_vlt"),
+        _ => None,
+    }
+}
+
+/// (phase, metric) → value of one Table 2 column.
+fn paper_values(column: &str) -> Vec<(String, String, Option<f64>)> {
+    let mut lines = PAPER_TABLE_2.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let Some(k) = header.iter().position(|h| *h == column) else {
+        return vec![];
+    };
+    lines
+        .map(|l| {
+            let cells: Vec<&str> = l.split(',').collect();
+            let value = cells.get(k).and_then(|v| v.trim().parse().ok());
+            (cells[0].to_string(), cells[1].to_string(), value)
+        })
+        .collect()
+}
+
+fn fmt_opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "-".into(), |v| format!("{v:.digits$}"))
+}
+
+fn fmt_iter(v: Option<u64>) -> String {
+    v.map_or_else(|| "-".into(), |v| v.to_string())
+}
+
+pub fn summary(run: &Run) -> String {
+    let m = &run.metrics;
+    let mut s = String::new();
+    let verdict = if m.success {
+        "SUCCESS".to_string()
+    } else {
+        format!("FAILED: {}", run.outcome.reason)
+    };
+    let _ = writeln!(
+        s,
+        "{}  algorithm {}  seed {}  {}",
+        m.scenario, m.algorithm, m.seed, verdict
+    );
+    let _ = writeln!(
+        s,
+        "{:<10} {:>10} {:>10}  path length per UAV",
+        "phase", "iterations", "sim time"
+    );
+    let paths = |p: &[f64]| {
+        p.iter()
+            .map(|v| format!("{v:.2}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let g = &m.phases.gathering;
+    let _ = writeln!(
+        s,
+        "{:<10} {:>10} {:>9.1}s  {}",
+        "gathering",
+        g.iterations,
+        g.sim_time_s,
+        paths(&g.path_length)
+    );
+    let f = &m.phases.flight;
+    let _ = writeln!(
+        s,
+        "{:<10} {:>10} {:>9.1}s  {}",
+        "flight",
+        f.iterations,
+        f.sim_time_s,
+        paths(&f.path_length)
+    );
+    let bound = run.leader_flight_path() / run.scenario.params.lambda;
+    let ratio = run.flight_ratio();
+    let _ = writeln!(
+        s,
+        "flight: {} iterations holding (2 % rule); lower bound {:.0} iterations (leader path / λ), ratio {:.3}",
+        f.hold_iterations, bound, ratio
+    );
+    let e = &m.formation_error;
+    let _ = writeln!(
+        s,
+        "formation error: max {:.3} % (flight, outside recovery)  mean {:.3} %  final {:.3} %",
+        e.max_flight_pct, e.mean_flight_pct, e.final_pct
+    );
+    let _ = writeln!(
+        s,
+        "min separation {}  min obstacle clearance {}  collisions {}",
+        fmt_opt(m.min_separation, 3),
+        fmt_opt(m.min_obstacle_clearance, 3),
+        m.collisions
+    );
+    if run.singular > 0 {
+        let _ = writeln!(
+            s,
+            "paper potential: {} terms hit the singularity x2 = T2 - 1 (guarded)",
+            run.singular
+        );
+    }
+    if !m.faults.is_empty() {
+        let _ = writeln!(
+            s,
+            "{:>4} {:<10} {:>6} {:>9} {:>9} {:>10} {:>9}",
+            "uav", "fault", "at", "detected", "reformed", "recovered", "recovery"
+        );
+        for r in &m.faults {
+            let recovery = r.recovered.zip(r.reformed).map(|(a, b)| a - b);
+            let _ = writeln!(
+                s,
+                "{:>4} {:<10} {:>6} {:>9} {:>9} {:>10} {:>9}",
+                r.uav,
+                r.kind.as_str(),
+                r.iteration,
+                fmt_iter(r.detected),
+                fmt_iter(r.reformed),
+                fmt_iter(r.recovered),
+                fmt_iter(recovery)
+            );
+        }
+    }
+    s
+}
+
+pub fn compare(lt: &Run, vlt: &Run) -> String {
+    let mut s = String::new();
+    let name = &lt.metrics.scenario;
+    let paper = paper_column(name).map(paper_values).unwrap_or_default();
+    let _ = writeln!(
+        s,
+        "{name}, seed {}: leader tracking vs consensus-based virtual leader tracking",
+        lt.metrics.seed
+    );
+    let head = if paper.is_empty() {
+        String::new()
+    } else {
+        format!(" {:>12}", "paper")
+    };
+    let _ = writeln!(s, "{:<28} {:>12} {:>12}{head}", "", "LT", "VLT");
+    let paper_get = |phase: &str, metric: &str| {
+        paper
+            .iter()
+            .find(|(p, m, _)| p == phase && m == metric)
+            .and_then(|r| r.2)
+    };
+    let mut row = |label: &str, a: String, b: String, p: Option<f64>| {
+        let p = if paper.is_empty() {
+            String::new()
+        } else {
+            format!(" {:>12}", fmt_opt(p, 1))
+        };
+        let _ = writeln!(s, "{label:<28} {a:>12} {b:>12}{p}");
+    };
+    let verdict = |r: &Run| {
+        if r.metrics.success {
+            "arrived".to_string()
+        } else {
+            "FAILED".to_string()
+        }
+    };
+    row("outcome", verdict(lt), verdict(vlt), None);
+    let (gl, gv) = (&lt.metrics.phases.gathering, &vlt.metrics.phases.gathering);
+    row(
+        "gathering iterations",
+        gl.iterations.to_string(),
+        gv.iterations.to_string(),
+        paper_get("gathering", "iterations"),
+    );
+    let (fl, fv) = (&lt.metrics.phases.flight, &vlt.metrics.phases.flight);
+    row(
+        "flight iterations",
+        fl.iterations.to_string(),
+        fv.iterations.to_string(),
+        paper_get("flight", "iterations"),
+    );
+    row(
+        "flight holding",
+        fl.hold_iterations.to_string(),
+        fv.hold_iterations.to_string(),
+        None,
+    );
+    let n = gl.path_length.len();
+    for i in 0..n {
+        let key = format!("path_{}", i + 1);
+        row(
+            &format!("gathering path UAV {i}"),
+            format!("{:.2}", gl.path_length[i]),
+            format!("{:.2}", gv.path_length[i]),
+            paper_get("gathering", &key),
+        );
+    }
+    for i in 0..n {
+        let key = format!("path_{}", i + 1);
+        row(
+            &format!("flight path UAV {i}"),
+            format!("{:.2}", fl.path_length[i]),
+            format!("{:.2}", fv.path_length[i]),
+            paper_get("flight", &key),
+        );
+    }
+    let pct = |r: &Run| format!("{:.3} %", r.metrics.formation_error.max_flight_pct);
+    row("max flight formation error", pct(lt), pct(vlt), None);
+    row(
+        "min separation",
+        fmt_opt(lt.metrics.min_separation, 3),
+        fmt_opt(vlt.metrics.min_separation, 3),
+        None,
+    );
+    row(
+        "collisions",
+        lt.metrics.collisions.to_string(),
+        vlt.metrics.collisions.to_string(),
+        None,
+    );
+    for (label, r) in [("LT", lt), ("VLT", vlt)] {
+        if !r.metrics.success {
+            let _ = writeln!(s, "{label} failed: {}", r.outcome.reason);
+        }
+    }
+    if !paper.is_empty() {
+        let _ = writeln!(
+            s,
+            "paper: one MATLAB run per column, no seeds or obstacle coordinates published: compare orders of magnitude and trends, not digits"
+        );
+    }
+    s
+}
+
+/// Statistics over seeds: what `echelon seeds` prints.
+pub fn seeds(runs: &[Run]) -> String {
+    let mut s = String::new();
+    let Some(first) = runs.first() else { return s };
+    let n = runs.len();
+    let median = |mut v: Vec<f64>| -> f64 {
+        v.retain(|x| x.is_finite());
+        if v.is_empty() {
+            return f64::NAN;
+        }
+        v.sort_by(f64::total_cmp);
+        let k = v.len();
+        if k % 2 == 1 {
+            v[k / 2]
+        } else {
+            0.5 * (v[k / 2 - 1] + v[k / 2])
+        }
+    };
+    let max = |v: Vec<f64>| v.into_iter().fold(f64::NAN, f64::max);
+    let col = |f: &dyn Fn(&Run) -> f64| runs.iter().map(f).collect::<Vec<f64>>();
+    let ok = runs.iter().filter(|r| r.metrics.success).count();
+    let collisions: u64 = runs.iter().map(|r| r.metrics.collisions).sum();
+    let _ = writeln!(
+        s,
+        "{} ({}), {n} seeds from {}",
+        first.metrics.scenario, first.metrics.algorithm, first.metrics.seed
+    );
+    let _ = writeln!(s, "success {ok}/{n}   collisions {collisions}");
+    let _ = writeln!(
+        s,
+        "gathering iterations: median {:.1}  max {:.0}",
+        median(col(&|r| r.metrics.phases.gathering.iterations as f64)),
+        max(col(&|r| r.metrics.phases.gathering.iterations as f64))
+    );
+    let _ = writeln!(
+        s,
+        "flight iterations:    median {:.1}  max {:.0}",
+        median(col(&|r| r.metrics.phases.flight.iterations as f64)),
+        max(col(&|r| r.metrics.phases.flight.iterations as f64))
+    );
+    let _ = writeln!(
+        s,
+        "flight / lower bound: median {:.3}  max {:.3}",
+        median(col(&|r| r.flight_ratio())),
+        max(col(&|r| r.flight_ratio()))
+    );
+    let _ = writeln!(
+        s,
+        "max flight formation error (outside recovery): median {:.3} %  max {:.3} %",
+        median(col(&|r| r.metrics.formation_error.max_flight_pct)),
+        max(col(&|r| r.metrics.formation_error.max_flight_pct))
+    );
+    let recovery: Vec<f64> = runs
+        .iter()
+        .flat_map(|r| {
+            r.metrics
+                .faults
+                .iter()
+                .filter_map(|f| Some((f.recovered? - f.reformed?) as f64))
+        })
+        .collect();
+    if !recovery.is_empty() {
+        let _ = writeln!(
+            s,
+            "recovery after re-formation: median {:.1}  max {:.0} iterations ({} faults)",
+            median(recovery.clone()),
+            max(recovery.clone()),
+            recovery.len()
+        );
+    }
+    let _ = writeln!(
+        s,
+        "min separation: min {:.3}",
+        col(&|r| r.metrics.min_separation.unwrap_or(f64::INFINITY))
+            .into_iter()
+            .fold(f64::INFINITY, f64::min)
+    );
+    for r in runs.iter().filter(|r| !r.metrics.success) {
+        let _ = writeln!(s, "  seed {} failed: {}", r.metrics.seed, r.outcome.reason);
+    }
+    s
+}

@@ -1,0 +1,54 @@
+//! The built-in scenarios (`scenarios/*.toml`), runnable by name.
+
+use crate::scenario::{Scenario, ScenarioError};
+
+/// (name, one-line description, TOML text).
+pub const BUILTINS: &[(&str, &str, &str)] = &[
+    (
+        "paper-3uav-lt",
+        "3 UAVs, leader tracking, through obstacles (the paper's Fig. 4)",
+        include_str!("../../../scenarios/paper-3uav-lt.toml"),
+    ),
+    (
+        "paper-6uav-3down",
+        "6 UAVs, VLT, 3 crash in flight; the survivors re-form a triangle (Fig. 5a)",
+        include_str!("../../../scenarios/paper-6uav-3down.toml"),
+    ),
+    (
+        "paper-6uav-2down",
+        "6 UAVs, VLT, 2 crash in flight (Fig. 5b)",
+        include_str!("../../../scenarios/paper-6uav-2down.toml"),
+    ),
+    (
+        "paper-5uav",
+        "5 UAVs, VLT, the abstract's swarm",
+        include_str!("../../../scenarios/paper-5uav.toml"),
+    ),
+    (
+        "leader-loss",
+        "6 UAVs; the LT leader crashes in flight: LT fails, VLT re-forms and arrives",
+        include_str!("../../../scenarios/leader-loss.toml"),
+    ),
+];
+
+/// A built-in by name, validated.
+pub fn builtin(name: &str) -> Option<Result<Scenario, ScenarioError>> {
+    BUILTINS
+        .iter()
+        .find(|(n, _, _)| *n == name)
+        .map(|(n, _, text)| Scenario::from_toml_str(text, &format!("scenarios/{n}.toml")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_validates_and_is_named_after_its_file() {
+        for (name, _, _) in BUILTINS {
+            let s = builtin(name).unwrap().unwrap();
+            assert_eq!(s.name, *name);
+        }
+        assert!(builtin("nope").is_none());
+    }
+}

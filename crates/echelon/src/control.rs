@@ -1,0 +1,274 @@
+//! One member's controller: its local view in, its step out (SPEC 4.1, 4.3, 4.4).
+//!
+//! Everything a member uses is in its [`LocalView`]: its own state, the states it received from
+//! its formation neighbours, the anchor (virtual leader or leader) and its step this iteration,
+//! and what its sensors see within ε_r. Nothing global: the same function can run on a UAV.
+
+use glam::{DVec2, DVec3};
+
+use crate::gathering::follower_altitude_step;
+use crate::params::Params;
+use crate::potential::{NewtonPotential, Potential, PushProfile, Singular};
+use crate::world::Obstacle;
+
+/// A formation neighbour's state as received.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Neighbour {
+    pub position: DVec3,
+    /// Its slot offset from the anchor (shared formation state).
+    pub offset: DVec2,
+}
+
+/// A body the member's sensors see within ε_r.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sensed {
+    pub position: DVec3,
+    /// `Some(d_ij)` for a formation member (it moves with the anchor; pushed only when closer
+    /// than d_ij), `None` for any other body (a comm-lost UAV).
+    pub desired: Option<f64>,
+}
+
+/// What member i knows at iteration t.
+#[derive(Clone, Copy, Debug)]
+pub struct LocalView<'a> {
+    pub position: DVec3,
+    /// Its own slot offset from the anchor.
+    pub offset: DVec2,
+    /// The anchor's position at t (virtual leader, or the leader UAV as received).
+    pub anchor: DVec3,
+    /// The anchor's step this iteration, `Δ_VL(t)` (zero while it holds).
+    pub anchor_step: DVec3,
+    pub neighbours: &'a [Neighbour],
+    pub sensed: &'a [Sensed],
+    /// The obstacle map (known in advance, SPEC 4 assumptions); only those within ε_r push.
+    pub obstacles: &'a [Obstacle],
+}
+
+/// A member's control for one iteration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Control {
+    /// The full displacement: fed-forward anchor step, clamped push–pull, clamped altitude step.
+    pub step: DVec3,
+    /// How many pull/push terms hit the paper potential's singularity (and fell back).
+    pub singular: u32,
+}
+
+/// Eq. 22, scalar reading: `φ_i = (1/|N_i|) Σ_j |d_ij − ‖x_i − x_j‖|` over the neighbours and
+/// the anchor, in map units. Divide by ε_r for the error rate `e_i`.
+pub fn formation_error(view: &LocalView) -> f64 {
+    let anchor_term = (view.offset.length() - (view.position - view.anchor).length()).abs();
+    let sum: f64 = view
+        .neighbours
+        .iter()
+        .map(|n| ((view.offset - n.offset).length() - (view.position - n.position).length()).abs())
+        .sum();
+    (sum + anchor_term) / (view.neighbours.len() + 1) as f64
+}
+
+/// Eq. 24: `λ_i = ρ · exp(S_i)` with `S_i = φ_i(t) − φ_i(t−1)` (Eq. 23), clamped to [ρ/2, 2ρ];
+/// the fixed λ when the adaptive step is off.
+pub fn adaptive_step(phi: f64, phi_previous: f64, params: &Params) -> f64 {
+    if params.adaptive_step {
+        (params.rho * (phi - phi_previous).exp()).clamp(0.5 * params.rho, 2.0 * params.rho)
+    } else {
+        params.lambda
+    }
+}
+
+/// Member i's step (Eq. 16 with the anchor's step fed forward, SPEC 4.3):
+/// `x_i(t+1) = x_i(t) + Δ_VL + clamp(λ_i (pull_i + push_i)) + clamp(altitude step)`.
+///
+/// The pull targets and the altitude consensus are taken against the anchor's new position and
+/// the neighbours' positions after their own feed-forward; pull acts in x–y (the altitude comes
+/// from the consensus of Eqs. 5–6), push in 3-D.
+pub fn member_control(
+    view: &LocalView,
+    lambda_i: f64,
+    params: &Params,
+    potential: &dyn Potential,
+) -> Control {
+    let shift = if params.feedforward {
+        view.anchor_step
+    } else {
+        DVec3::ZERO
+    };
+    let me = view.position + shift;
+    let anchor = view.anchor + view.anchor_step;
+    let me_xy = me.truncate();
+    let mut singular = 0;
+    let mut newton = |target: DVec2| match potential.pull_step(me_xy, target) {
+        Ok(a) => a,
+        Err(Singular) => {
+            singular += 1;
+            NewtonPotential
+                .pull_step(me_xy, target)
+                .unwrap_or(DVec2::ZERO)
+        }
+    };
+
+    // Pull (Eqs. 8, 17–18, 27), each Newton step saturated at λ_i (SPEC 4.3).
+    let saturate = |a: DVec2| a / a.length().max(lambda_i);
+    let mut pull = saturate(newton(anchor.truncate() + view.offset));
+    for n in view.neighbours {
+        let other = (n.position + shift).truncate();
+        let d_ij = (view.offset - n.offset).length();
+        // Eq. 8: the point at d_ij from j along the current line; the slot line if coincident.
+        let along = (me_xy - other)
+            .try_normalize()
+            .or_else(|| (view.offset - n.offset).try_normalize())
+            .unwrap_or(DVec2::X);
+        pull += saturate(newton(other + along * d_ij));
+    }
+    pull /= (view.neighbours.len() + 1) as f64;
+
+    // Push (Eqs. 19–21) from every sensed body and obstacle surface within ε_r.
+    let profile = PushProfile {
+        c_r: params.c_r,
+        mu: params.mu,
+        epsilon_r: params.epsilon_r,
+    };
+    let mut push = DVec3::ZERO;
+    let mut add_push = |o: DVec3, away: DVec3, r: f64| {
+        let (p, s) = profile.push(potential, me, o, away, r);
+        push += p;
+        singular += u32::from(s);
+    };
+    for s in view.sensed {
+        let other = s.position
+            + if s.desired.is_some() {
+                shift
+            } else {
+                DVec3::ZERO
+            };
+        let r = (me - other).length();
+        if r > params.epsilon_r || s.desired.is_some_and(|d| r >= d) {
+            continue;
+        }
+        let away = (me - other).try_normalize().unwrap_or(DVec3::X);
+        add_push(other, away, r);
+    }
+    for o in view.obstacles {
+        let sd = o.signed_distance(me);
+        if sd > params.epsilon_r {
+            continue;
+        }
+        let surface = o.nearest_surface_point(me);
+        let outward = (me - surface).try_normalize().unwrap_or(DVec3::Z);
+        // Inside (a collision already): push out along the surface normal, at full strength.
+        let (away, r) = if sd < 0.0 {
+            (-outward, 0.0)
+        } else {
+            (outward, sd)
+        };
+        add_push(surface, away, r);
+    }
+
+    // Where the pull drives a member straight into what pushes it (a body between it and its
+    // slot), turn the opposed part of the pull sideways, +90° from the push: otherwise pull and
+    // push meet in a symmetric equilibrium. Every member turns the same way, so two members
+    // meeting head-on pass each other on the same side. Zero in a formed shape (no push).
+    let push_xy = push.truncate();
+    if let Some(away) = push_xy.try_normalize() {
+        let opposed = pull.dot(away);
+        if opposed < 0.0 {
+            pull += -opposed * away.perp();
+        }
+    }
+    let formation_step = (lambda_i * (pull.extend(0.0) + push)).clamp_length_max(params.max_step);
+    let altitude = follower_altitude_step(
+        me.z,
+        view.neighbours
+            .iter()
+            .map(|n| n.position.z + shift.z)
+            .chain([anchor.z]),
+        params.max_step,
+    );
+    Control {
+        step: shift + formation_step + DVec3::Z * altitude,
+        singular,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn view<'a>(position: DVec3, offset: DVec2, neighbours: &'a [Neighbour]) -> LocalView<'a> {
+        LocalView {
+            position,
+            offset,
+            anchor: DVec3::new(0.0, 0.0, 5.0),
+            anchor_step: DVec3::ZERO,
+            neighbours,
+            sensed: &[],
+            obstacles: &[],
+        }
+    }
+
+    #[test]
+    fn a_member_in_its_slot_does_not_move_and_has_zero_error() {
+        let offsets = [
+            DVec2::new(1.0, 0.0),
+            DVec2::new(-0.5, 0.8),
+            DVec2::new(-0.5, -0.8),
+        ];
+        let neighbours: Vec<Neighbour> = offsets[1..]
+            .iter()
+            .map(|o| Neighbour {
+                position: o.extend(5.0),
+                offset: *o,
+            })
+            .collect();
+        let v = view(offsets[0].extend(5.0), offsets[0], &neighbours);
+        assert!(formation_error(&v) < 1e-15);
+        let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
+        assert!(c.step.length() < 1e-12, "{}", c.step);
+    }
+
+    #[test]
+    fn feedforward_carries_a_formed_member_with_the_anchor() {
+        let mut v = view(DVec3::new(1.0, 0.0, 5.0), DVec2::new(1.0, 0.0), &[]);
+        v.anchor_step = DVec3::new(0.1, 0.0, 0.0);
+        let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
+        assert!((c.step - v.anchor_step).length() < 1e-12);
+        let off = Params {
+            feedforward: false,
+            ..Params::default()
+        };
+        let c = member_control(&v, 0.1, &off, &NewtonPotential);
+        // Without feed-forward the member chases: a Newton step of exactly the lag (0.1 ≤ λ).
+        assert!((c.step - v.anchor_step).length() < 1e-12);
+    }
+
+    #[test]
+    fn a_far_member_moves_at_most_lambda_toward_its_slot_and_climbs_to_the_anchor() {
+        let v = view(DVec3::new(10.0, 0.0, 2.0), DVec2::new(1.0, 0.0), &[]);
+        let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
+        assert!((c.step.truncate() - DVec2::new(-0.1, 0.0)).length() < 1e-12);
+        assert!(
+            (c.step.z - 0.3).abs() < 1e-12,
+            "altitude step clamped to max_step"
+        );
+    }
+
+    #[test]
+    fn close_bodies_and_obstacles_push() {
+        let sensed = [Sensed {
+            position: DVec3::new(0.7, 0.0, 5.0),
+            desired: None,
+        }];
+        let obstacles = [Obstacle::Sphere {
+            center: DVec3::new(1.0, 2.0, 5.0),
+            radius: 1.0,
+        }];
+        let mut v = view(DVec3::new(1.0, 0.0, 5.0), DVec2::new(1.0, 0.0), &[]);
+        v.sensed = &sensed;
+        let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
+        assert!(c.step.x > 0.0, "pushed away from the UAV at -x");
+        v.sensed = &[];
+        v.obstacles = &obstacles;
+        let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
+        assert!(c.step.y < 0.0, "pushed away from the sphere at +y");
+        assert!(c.step.length() <= Params::default().max_step + 1e-12);
+    }
+}

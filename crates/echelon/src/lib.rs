@@ -1,0 +1,53 @@
+//! # echelon
+//!
+//! UAV swarm formation control: the consensus-based virtual leader tracking algorithm (CBVLT) of
+//! "Consensus-based virtual leader tracking algorithm for flight formation control of swarm UAVs",
+//! end to end. Scattered UAVs gather at one altitude by consensus, take a formation shape with
+//! push-and-pull potential functions and Newton steps, and fly it to a target through 3-D
+//! obstacles, following a virtual leader; when UAVs crash or lose their link, the survivors
+//! re-form and finish. Classic leader tracking (LT) is the baseline. `SPEC.md` is the contract;
+//! doc comments cite the paper's equation numbers.
+//!
+//! ## Layout
+//! - [`world`]: member status, obstacles (signed distance, nearest surface point).
+//! - [`dynamics`]: Eq. 1, behind the [`dynamics::Dynamics`] trait.
+//! - [`topology`]: consensus (Eqs. 2–3), links.
+//! - [`gathering`]: altitude consensus (Eqs. 5–7).
+//! - [`formation`]: shapes, Kuhn–Munkres slot assignment, desired distances (Eq. 4).
+//! - [`potential`]: pull and push functions and their Newton steps (Eqs. 8–21), two readings.
+//! - [`control`]: one member's control from its local view (Eqs. 16, 22–24).
+//! - [`tracking`]: the leader's / virtual leader's step (Eqs. 25–27).
+//! - [`faults`]: crash, comm loss, the failsafe, fault reports.
+//! - [`metrics`]: formation error (Eq. 22) and `metrics.json`.
+//! - [`scenario`]: the TOML file, raw then validated; [`builtin`]: the built-in scenarios.
+//! - [`mission`]: the phases and the one [`mission::Mission::step`]; [`output`]: the data files.
+//!
+//! ## Example
+//! ```
+//! use echelon::{builtin::builtin, mission::Mission};
+//!
+//! let scenario = builtin("paper-5uav").unwrap().unwrap();
+//! let run = Mission::new(scenario).unwrap().run();
+//! assert!(run.metrics.success);
+//! assert_eq!(run.metrics.collisions, 0);
+//! ```
+
+pub mod builtin;
+pub mod control;
+pub mod dynamics;
+pub mod faults;
+pub mod formation;
+pub mod gathering;
+pub mod metrics;
+pub mod mission;
+pub mod output;
+pub mod params;
+pub mod potential;
+pub mod scenario;
+pub mod topology;
+pub mod tracking;
+pub mod world;
+
+pub use mission::{Mission, Run};
+pub use params::Params;
+pub use scenario::{Algorithm, Scenario, ScenarioError};

@@ -1,0 +1,327 @@
+//! Formation error (SPEC 4.4, Eq. 22) and the run metrics of `metrics.json` (SPEC 6).
+//!
+//! Metrics are accumulated online, one recorded frame at a time, with exactly the definitions of
+//! SPEC 6, so that they equal what anyone recomputes from `trajectory.csv`.
+
+use glam::{DVec2, DVec3};
+use serde::Serialize;
+
+use crate::faults::FaultReport;
+use crate::formation::Formation;
+use crate::mission::Phase;
+use crate::world::{Obstacle, Status};
+
+/// Eq. 22, scalar reading, for one member: the mean of `|d_ij − ‖x_i − x_j‖|` over its
+/// neighbours `(position, offset)` and, when there is one, the anchor at offset zero.
+pub fn phi(
+    position: DVec3,
+    offset: DVec2,
+    anchor: Option<DVec3>,
+    neighbours: impl IntoIterator<Item = (DVec3, DVec2)>,
+) -> f64 {
+    let mut sum = anchor.map_or(0.0, |a| (offset.length() - (position - a).length()).abs());
+    let mut n = usize::from(anchor.is_some());
+    for (p, o) in neighbours {
+        sum += ((offset - o).length() - (position - p).length()).abs();
+        n += 1;
+    }
+    if n == 0 { 0.0 } else { sum / n as f64 }
+}
+
+/// The swarm's formation error rate `E = max_i φ_i / ε_r` (SPEC 4.4) from true positions, over
+/// the active members of the formation and the virtual leader (when there is one).
+pub fn swarm_formation_error(
+    formation: &Formation,
+    positions: &[DVec3],
+    status: &[Status],
+    virtual_leader: Option<DVec3>,
+    epsilon_r: f64,
+) -> f64 {
+    let active: Vec<(usize, DVec2)> = formation
+        .members()
+        .iter()
+        .filter(|&&m| status[m] == Status::Active)
+        .filter_map(|&m| Some((m, formation.offset(m)?)))
+        .collect();
+    active
+        .iter()
+        .map(|&(i, oi)| {
+            let others = active
+                .iter()
+                .filter(|(j, _)| *j != i)
+                .map(|&(j, oj)| (positions[j], oj));
+            phi(positions[i], oi, virtual_leader, others)
+        })
+        .fold(0.0, f64::max)
+        / epsilon_r
+}
+
+/// One phase's figures.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PhaseMetrics {
+    pub iterations: u64,
+    pub sim_time_s: f64,
+    /// Per member of the scenario, map units.
+    pub path_length: Vec<f64>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FlightMetrics {
+    pub iterations: u64,
+    pub sim_time_s: f64,
+    pub path_length: Vec<f64>,
+    /// Flight iterations in which the leader held because E ≥ threshold.
+    pub hold_iterations: u64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Phases {
+    pub gathering: PhaseMetrics,
+    pub flight: FlightMetrics,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FormationErrorMetrics {
+    /// Over flight rows outside the recovery windows, percent.
+    pub max_flight_pct: f64,
+    /// Over all flight rows, percent.
+    pub mean_flight_pct: f64,
+    /// At the last row, percent.
+    pub final_pct: f64,
+}
+
+/// `metrics.json`, key for key as in SPEC 6.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Metrics {
+    pub scenario: String,
+    pub algorithm: String,
+    pub seed: u64,
+    pub success: bool,
+    pub phases: Phases,
+    pub formation_error: FormationErrorMetrics,
+    /// `null` with fewer than two members.
+    pub min_separation: Option<f64>,
+    /// `null` without obstacles.
+    pub min_obstacle_clearance: Option<f64>,
+    pub collisions: u64,
+    pub faults: Vec<FaultReport>,
+    pub planner: String,
+    pub wall_time_s: f64,
+}
+
+/// One recorded row set: the state after `iteration` steps.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    pub iteration: u64,
+    /// The phase step `iteration` ran in (gathering for row 0).
+    pub phase: Phase,
+    pub positions: Vec<DVec3>,
+    pub status: Vec<Status>,
+    pub virtual_leader: Option<DVec3>,
+    /// E as a fraction, from true positions.
+    pub formation_error: f64,
+    /// Inside a recovery window (from a fault to its recovery).
+    pub in_recovery: bool,
+}
+
+/// Running totals over frames (SPEC 6 definitions).
+#[derive(Clone, Debug)]
+pub struct MetricsAccumulator {
+    uav_radius: f64,
+    previous: Option<(Vec<DVec3>, Vec<Status>)>,
+    iterations: [u64; 2],
+    path: [Vec<f64>; 2],
+    min_separation: f64,
+    min_clearance: f64,
+    collisions: u64,
+    error_max: f64,
+    error_sum: f64,
+    error_rows: u64,
+    error_final: f64,
+}
+
+fn phase_index(p: Phase) -> usize {
+    match p {
+        Phase::Gathering => 0,
+        Phase::Flight => 1,
+    }
+}
+
+impl MetricsAccumulator {
+    pub fn new(count: usize, uav_radius: f64) -> Self {
+        MetricsAccumulator {
+            uav_radius,
+            previous: None,
+            iterations: [0; 2],
+            path: [vec![0.0; count], vec![0.0; count]],
+            min_separation: f64::INFINITY,
+            min_clearance: f64::INFINITY,
+            collisions: 0,
+            error_max: 0.0,
+            error_sum: 0.0,
+            error_rows: 0,
+            error_final: 0.0,
+        }
+    }
+
+    pub fn observe(&mut self, frame: &Frame, obstacles: &[Obstacle]) {
+        let k = phase_index(frame.phase);
+        if let Some((prev, prev_status)) = &self.previous {
+            self.iterations[k] += 1;
+            for i in 0..prev.len() {
+                if prev_status[i] != Status::Crashed {
+                    self.path[k][i] += (frame.positions[i] - prev[i]).length();
+                }
+            }
+        }
+        let bodies: Vec<DVec3> = frame
+            .positions
+            .iter()
+            .zip(&frame.status)
+            .filter(|(_, s)| s.is_physical())
+            .map(|(p, _)| *p)
+            .collect();
+        for (a, p) in bodies.iter().enumerate() {
+            for q in &bodies[a + 1..] {
+                let d = (*p - *q).length();
+                self.min_separation = self.min_separation.min(d);
+                self.collisions += u64::from(d < 2.0 * self.uav_radius);
+            }
+            for o in obstacles {
+                let c = o.signed_distance(*p);
+                self.min_clearance = self.min_clearance.min(c);
+                self.collisions += u64::from(c < self.uav_radius);
+            }
+        }
+        if frame.phase == Phase::Flight && frame.iteration > 0 {
+            let pct = 100.0 * frame.formation_error;
+            self.error_sum += pct;
+            self.error_rows += 1;
+            if !frame.in_recovery {
+                self.error_max = self.error_max.max(pct);
+            }
+        }
+        self.error_final = 100.0 * frame.formation_error;
+        self.previous = Some((frame.positions.clone(), frame.status.clone()));
+    }
+
+    pub fn collisions(&self) -> u64 {
+        self.collisions
+    }
+
+    /// The metrics so far; the identity fields and the fault reports come from the mission.
+    pub fn phases(&self, dt: f64, hold_iterations: u64) -> Phases {
+        Phases {
+            gathering: PhaseMetrics {
+                iterations: self.iterations[0],
+                sim_time_s: self.iterations[0] as f64 * dt,
+                path_length: self.path[0].clone(),
+            },
+            flight: FlightMetrics {
+                iterations: self.iterations[1],
+                sim_time_s: self.iterations[1] as f64 * dt,
+                path_length: self.path[1].clone(),
+                hold_iterations,
+            },
+        }
+    }
+
+    pub fn formation_error(&self) -> FormationErrorMetrics {
+        FormationErrorMetrics {
+            max_flight_pct: self.error_max,
+            mean_flight_pct: if self.error_rows == 0 {
+                0.0
+            } else {
+                self.error_sum / self.error_rows as f64
+            },
+            final_pct: self.error_final,
+        }
+    }
+
+    pub fn min_separation(&self) -> Option<f64> {
+        self.min_separation
+            .is_finite()
+            .then_some(self.min_separation)
+    }
+
+    pub fn min_obstacle_clearance(&self) -> Option<f64> {
+        self.min_clearance.is_finite().then_some(self.min_clearance)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn phi_is_zero_in_shape_and_measures_distance_errors() {
+        let a = DVec2::new(1.0, 0.0);
+        let b = DVec2::new(-1.0, 0.0);
+        let exact = phi(a.extend(0.0), a, Some(DVec3::ZERO), [(b.extend(0.0), b)]);
+        assert_eq!(exact, 0.0);
+        // Member at 1.3 from the anchor and 2.3 from b: errors 0.3 and 0.3.
+        let off = phi(
+            DVec3::new(1.3, 0.0, 0.0),
+            a,
+            Some(DVec3::ZERO),
+            [(b.extend(0.0), b)],
+        );
+        assert!((off - 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn accumulator_follows_the_spec_definitions() {
+        let frame = |iteration, phase, xs: [f64; 2], status: [Status; 2]| Frame {
+            iteration,
+            phase,
+            positions: xs.iter().map(|x| DVec3::new(*x, 0.0, 5.0)).collect(),
+            status: status.to_vec(),
+            virtual_leader: None,
+            formation_error: 0.01 * iteration as f64,
+            in_recovery: iteration == 3,
+        };
+        use Status::*;
+        let wall = [Obstacle::Box {
+            min: DVec3::new(2.0, -1.0, 0.0),
+            max: DVec3::new(3.0, 1.0, 9.0),
+        }];
+        let mut acc = MetricsAccumulator::new(2, 0.1);
+        acc.observe(
+            &frame(0, Phase::Gathering, [0.0, 1.0], [Active, Active]),
+            &wall,
+        );
+        acc.observe(
+            &frame(1, Phase::Gathering, [0.5, 1.0], [Active, Active]),
+            &wall,
+        );
+        acc.observe(
+            &frame(2, Phase::Flight, [0.6, 1.95], [Active, Active]),
+            &wall,
+        );
+        acc.observe(
+            &frame(3, Phase::Flight, [0.6, 1.95], [Crashed, Active]),
+            &wall,
+        );
+        acc.observe(
+            &frame(4, Phase::Flight, [0.6, 1.95], [Crashed, Active]),
+            &wall,
+        );
+        let p = acc.phases(0.1, 0);
+        assert_eq!(p.gathering.iterations, 1);
+        assert_eq!(p.flight.iterations, 3);
+        assert!((p.gathering.path_length[0] - 0.5).abs() < 1e-12);
+        assert!((p.flight.path_length[1] - 0.95).abs() < 1e-12);
+        // Member 1 is 0.05 from the wall in rows 2, 3 and 4: three collisions.
+        assert_eq!(acc.collisions(), 3);
+        assert!((acc.min_obstacle_clearance().unwrap() - 0.05).abs() < 1e-12);
+        // The closest pair is row 1's 0.5; rows with a crashed member have no pair at all.
+        assert!((acc.min_separation().unwrap() - 0.5).abs() < 1e-12);
+        let e = acc.formation_error();
+        assert!(
+            (e.max_flight_pct - 4.0).abs() < 1e-12,
+            "row 3 is in a recovery window"
+        );
+        assert!((e.mean_flight_pct - 3.0).abs() < 1e-12);
+        assert!((e.final_pct - 4.0).abs() < 1e-12);
+    }
+}

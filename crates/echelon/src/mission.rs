@@ -1,0 +1,764 @@
+//! A mission: the phases (SPEC 4) and the one [`Mission::step`].
+//!
+//! The step reads as the paper's flowchart (its Fig. 3): apply the faults due now, broadcast,
+//! detect lost neighbours and re-form, measure the formation error from the members' local views,
+//! move the leader (or hold, by the 2 % rule), compute and apply each member's control from its
+//! local view, check finiteness, record.
+
+use std::time::Instant;
+
+use glam::{DVec2, DVec3};
+
+use crate::control::{
+    LocalView, Neighbour, Sensed, adaptive_step, formation_error, member_control,
+};
+use crate::dynamics::{Dynamics, SingleIntegrator};
+use crate::faults::{Fault, FaultKind, FaultReport, failsafe_step, schedule};
+use crate::formation::Formation;
+use crate::gathering::{ALTITUDE_TOLERANCE, leader_altitude_step};
+use crate::metrics::{Frame, Metrics, MetricsAccumulator, phi, swarm_formation_error};
+use crate::params::{Params, PotentialKind};
+use crate::potential::{NewtonPotential, PaperPotential, Potential};
+use crate::scenario::{Algorithm, Scenario, ScenarioError};
+use crate::topology::linked;
+use crate::tracking::{Leader, Steering, place_clear};
+use crate::world::Status;
+
+/// The phase a step runs in (SPEC 4). Arrival ends the mission; it has no steps of its own.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    Gathering,
+    Flight,
+}
+
+impl Phase {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Phase::Gathering => "gathering",
+            Phase::Flight => "flight",
+        }
+    }
+}
+
+/// A line of `events.csv`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Event {
+    pub iteration: u64,
+    /// phase, fault, detected, reformation, recovered, arrived, stall, mission_failed,
+    /// quarantine, singularity.
+    pub kind: &'static str,
+    pub uav: Option<usize>,
+    pub detail: String,
+}
+
+/// How a mission ended.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outcome {
+    pub success: bool,
+    /// "arrived", or why it failed.
+    pub reason: String,
+    /// The last recorded iteration.
+    pub iteration: u64,
+}
+
+/// Everything a finished mission produced.
+#[derive(Clone, Debug)]
+pub struct Run {
+    pub scenario: Scenario,
+    pub metrics: Metrics,
+    /// Row 0 is the start; row t the state after t steps.
+    pub frames: Vec<Frame>,
+    pub events: Vec<Event>,
+    pub outcome: Outcome,
+    /// Pull/push terms that hit the paper potential's singularity.
+    pub singular: u64,
+    /// LT: the leader UAV.
+    pub lt_leader: Option<usize>,
+}
+
+impl Run {
+    /// Distance the leader (virtual or LT) travelled in flight: flight iterations can be no
+    /// fewer than this over λ (SPEC 7).
+    pub fn leader_flight_path(&self) -> f64 {
+        let anchor = |f: &Frame| {
+            f.virtual_leader
+                .or_else(|| self.lt_leader.map(|l| f.positions[l]))
+        };
+        self.frames
+            .windows(2)
+            .filter(|w| w[1].phase == Phase::Flight)
+            .filter_map(|w| Some((anchor(&w[1])? - anchor(&w[0])?).length()))
+            .sum()
+    }
+
+    /// Flight iterations over the lower bound (leader flight path / λ); NaN without flight.
+    pub fn flight_ratio(&self) -> f64 {
+        let bound = self.leader_flight_path() / self.scenario.params.lambda;
+        if bound > 0.0 {
+            self.metrics.phases.flight.iterations as f64 / bound
+        } else {
+            f64::NAN
+        }
+    }
+}
+
+/// A mission in progress. Owns the state a step works on.
+pub struct Mission {
+    scenario: Scenario,
+    potential: Box<dyn Potential>,
+    dynamics: Box<dyn Dynamics>,
+    iteration: u64,
+    phase: Phase,
+    position: Vec<DVec3>,
+    status: Vec<Status>,
+    /// Iteration a member's link was lost (failsafe clock).
+    lost_since: Vec<u64>,
+    /// φ_i of the previous iteration, for the adaptive step (Eq. 23).
+    phi_previous: Vec<f64>,
+    /// The last broadcast of each member: (iteration, position). What everyone received.
+    heard: Vec<Option<(u64, DVec3)>>,
+    formation: Formation,
+    leader: Leader,
+    steering: Steering,
+    faults: Vec<Fault>,
+    next_fault: usize,
+    reports: Vec<FaultReport>,
+    events: Vec<Event>,
+    frames: Vec<Frame>,
+    metrics: MetricsAccumulator,
+    best_distance: f64,
+    last_progress: u64,
+    hold_iterations: u64,
+    singular: u64,
+    outcome: Option<Outcome>,
+    started: Instant,
+}
+
+impl Mission {
+    /// Sets up a mission: spawn, leader, first formation and slot assignment, fault schedule.
+    pub fn new(scenario: Scenario) -> Result<Mission, ScenarioError> {
+        let position = scenario.spawn_positions()?;
+        let params = scenario.params.clone();
+        let n = scenario.count;
+        let potential: Box<dyn Potential> = match params.potential {
+            PotentialKind::Newton => Box::new(NewtonPotential),
+            PotentialKind::Paper => Box::new(PaperPotential),
+        };
+        let centroid = position.iter().sum::<DVec3>() / n as f64;
+        let all: Vec<usize> = (0..n).collect();
+        let (leader, formation) = match scenario.algorithm {
+            Algorithm::Vlt => {
+                let start = centroid.truncate().extend(params.altitude);
+                let toward = heading(start, scenario.target);
+                let provisional = Formation::assign(
+                    &scenario.shape,
+                    scenario.spacing,
+                    &all,
+                    &position,
+                    start,
+                    toward,
+                    None,
+                );
+                let vl = place_clear(
+                    start,
+                    &scenario.obstacles,
+                    provisional.radius,
+                    &params,
+                    100_000,
+                );
+                let toward = heading(vl, scenario.target);
+                let formation = Formation::assign(
+                    &scenario.shape,
+                    scenario.spacing,
+                    &all,
+                    &position,
+                    vl,
+                    toward,
+                    None,
+                );
+                (Leader::Virtual(vl), formation)
+            }
+            Algorithm::Lt => {
+                let l = scenario.leader.unwrap_or_else(|| {
+                    (0..n)
+                        .min_by(|&a, &b| {
+                            (position[a] - centroid)
+                                .length()
+                                .total_cmp(&(position[b] - centroid).length())
+                        })
+                        .expect("count ≥ 1")
+                });
+                let toward = heading(position[l], scenario.target);
+                let formation = Formation::assign(
+                    &scenario.shape,
+                    scenario.spacing,
+                    &all,
+                    &position,
+                    position[l],
+                    toward,
+                    Some(l),
+                );
+                (Leader::Member(l), formation)
+            }
+        };
+        let faults = schedule(&scenario.faults, n, scenario.seed);
+        let metrics = MetricsAccumulator::new(n, params.uav_radius);
+        let mut mission = Mission {
+            potential,
+            dynamics: Box::new(SingleIntegrator),
+            iteration: 0,
+            phase: Phase::Gathering,
+            status: vec![Status::Active; n],
+            lost_since: vec![0; n],
+            phi_previous: vec![0.0; n],
+            heard: position.iter().map(|p| Some((0, *p))).collect(),
+            position,
+            formation,
+            leader,
+            steering: Steering::default(),
+            faults,
+            next_fault: 0,
+            reports: Vec::new(),
+            events: Vec::new(),
+            frames: Vec::new(),
+            metrics,
+            best_distance: f64::INFINITY,
+            last_progress: 0,
+            hold_iterations: 0,
+            singular: 0,
+            outcome: None,
+            started: Instant::now(),
+            scenario,
+        };
+        mission.event(0, "phase", None, "gathering".into());
+        mission.event_reformation(0);
+        mission.phi_previous = mission.local_errors();
+        mission.record(0);
+        Ok(mission)
+    }
+
+    pub fn params(&self) -> &Params {
+        &self.scenario.params
+    }
+
+    pub fn iteration(&self) -> u64 {
+        self.iteration
+    }
+
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    pub fn outcome(&self) -> Option<&Outcome> {
+        self.outcome.as_ref()
+    }
+
+    /// One iteration. Returns false once the mission has ended (and does nothing then).
+    pub fn step(&mut self) -> bool {
+        if self.outcome.is_some() {
+            return false;
+        }
+        let t = self.iteration + 1;
+        self.apply_faults(t);
+        self.broadcast(t);
+        self.detect_lost(t);
+        if self.outcome.is_some() {
+            return false;
+        }
+        let phis = self.local_errors();
+        let error = phis.iter().copied().fold(0.0, f64::max) / self.params().epsilon_r;
+        if !self.advance_phase(t, error) {
+            return false;
+        }
+        let Some(leader_step) = self.leader_step(t, error) else {
+            return false;
+        };
+        self.move_members(t, leader_step, &phis);
+        self.phi_previous = phis;
+        self.iteration = t;
+        self.record(t);
+        if self.outcome.is_none() && t >= self.params().max_iterations {
+            self.fail(t, format!("max_iterations ({t}) reached before arrival"));
+        }
+        self.outcome.is_none()
+    }
+
+    /// Runs to the end and returns what the mission produced.
+    pub fn run(mut self) -> Run {
+        while self.step() {}
+        self.finish()
+    }
+
+    fn finish(self) -> Run {
+        let outcome = self.outcome.clone().unwrap_or(Outcome {
+            success: false,
+            reason: "not finished".into(),
+            iteration: self.iteration,
+        });
+        let p = &self.scenario.params;
+        let metrics = Metrics {
+            scenario: self.scenario.name.clone(),
+            algorithm: self.scenario.algorithm.as_str().into(),
+            seed: self.scenario.seed,
+            success: outcome.success,
+            phases: self.metrics.phases(p.dt, self.hold_iterations),
+            formation_error: self.metrics.formation_error(),
+            min_separation: self.metrics.min_separation(),
+            min_obstacle_clearance: self.metrics.min_obstacle_clearance(),
+            collisions: self.metrics.collisions(),
+            faults: self.reports.clone(),
+            planner: "straight".into(),
+            wall_time_s: self.started.elapsed().as_secs_f64(),
+        };
+        Run {
+            scenario: self.scenario,
+            metrics,
+            frames: self.frames,
+            events: self.events,
+            outcome,
+            singular: self.singular,
+            lt_leader: match self.leader {
+                Leader::Member(l) => Some(l),
+                Leader::Virtual(_) => None,
+            },
+        }
+    }
+
+    // ---- the stages of a step ------------------------------------------------------------
+
+    /// Faults due at step t (SPEC 4.6): the UAV is down from this step on.
+    fn apply_faults(&mut self, t: u64) {
+        while let Some(f) = self
+            .faults
+            .get(self.next_fault)
+            .copied()
+            .filter(|f| f.at <= t)
+        {
+            self.next_fault += 1;
+            if self.status[f.uav] != Status::Active {
+                continue;
+            }
+            self.status[f.uav] = match f.kind {
+                FaultKind::Crash => Status::Crashed,
+                FaultKind::CommLoss => Status::CommLost,
+            };
+            self.lost_since[f.uav] = t;
+            self.event(t, "fault", Some(f.uav), f.kind.as_str().into());
+            self.reports.push(FaultReport {
+                iteration: t,
+                uav: f.uav,
+                kind: f.kind,
+                detected: None,
+                reformed: None,
+                recovered: None,
+            });
+        }
+    }
+
+    /// Every communicating member broadcasts its state.
+    fn broadcast(&mut self, t: u64) {
+        for (i, heard) in self.heard.iter_mut().enumerate() {
+            if self.status[i] == Status::Active {
+                *heard = Some((t, self.position[i]));
+            }
+        }
+    }
+
+    /// A formation member silent for more than `heartbeat_timeout` iterations is lost; the
+    /// survivors re-form (SPEC 4.6). LT without its leader has no one to follow: it fails.
+    fn detect_lost(&mut self, t: u64) {
+        let timeout = self.params().heartbeat_timeout;
+        let lost: Vec<usize> = self
+            .formation
+            .members()
+            .iter()
+            .copied()
+            .filter(|&j| self.heard[j].is_none_or(|(at, _)| t - at > timeout))
+            .collect();
+        if lost.is_empty() {
+            return;
+        }
+        for &j in &lost {
+            self.formation.remove(j);
+            self.event(
+                t,
+                "detected",
+                Some(j),
+                format!("silent for more than {timeout} iterations"),
+            );
+            if let Some(r) = self
+                .reports
+                .iter_mut()
+                .find(|r| r.uav == j && r.detected.is_none())
+            {
+                r.detected = Some(t);
+            }
+        }
+        if let Leader::Member(l) = self.leader
+            && lost.contains(&l)
+        {
+            self.fail(
+                t - 1,
+                format!("leader {l} lost: the followers have no one to follow"),
+            );
+            return;
+        }
+        self.reform(t);
+    }
+
+    /// New shape for the new count, new slots, new desired distances (SPEC 4.2, 4.6).
+    fn reform(&mut self, t: u64) {
+        let members: Vec<usize> = self
+            .formation
+            .members()
+            .iter()
+            .copied()
+            .filter(|&m| self.status[m] == Status::Active)
+            .collect();
+        if members.is_empty() {
+            self.fail(t - 1, "no members left".into());
+            return;
+        }
+        let anchor = self.anchor_position();
+        let lt_leader = match self.leader {
+            Leader::Member(l) => Some(l),
+            Leader::Virtual(_) => None,
+        };
+        self.formation = Formation::assign(
+            &self.scenario.shape,
+            self.scenario.spacing,
+            &members,
+            &self.position,
+            anchor,
+            heading(anchor, self.scenario.target),
+            lt_leader,
+        );
+        self.event_reformation(t);
+        for r in self
+            .reports
+            .iter_mut()
+            .filter(|r| r.detected.is_some() && r.reformed.is_none())
+        {
+            r.reformed = Some(t);
+        }
+        self.last_progress = t;
+    }
+
+    /// φ_i (Eq. 22) of every active formation member from its local view; 0 for the others.
+    fn local_errors(&self) -> Vec<f64> {
+        let mut neighbours = Vec::new();
+        let mut sensed = Vec::new();
+        (0..self.position.len())
+            .map(|i| {
+                if self.status[i] != Status::Active || !self.formation.contains(i) {
+                    return 0.0;
+                }
+                if self.leader == Leader::Member(i) {
+                    self.collect_view(i, &mut neighbours, &mut sensed);
+                    let list = neighbours.iter().map(|n| (n.position, n.offset));
+                    return phi(self.position[i], DVec2::ZERO, None, list);
+                }
+                match self.view(i, DVec3::ZERO, &mut neighbours, &mut sensed) {
+                    Some(view) => formation_error(&view),
+                    None => 0.0,
+                }
+            })
+            .collect()
+    }
+
+    /// Phase changes checked on the state before step t (SPEC 4). Returns false at arrival.
+    fn advance_phase(&mut self, t: u64, error: f64) -> bool {
+        let threshold = self.params().error_threshold;
+        match self.phase {
+            Phase::Gathering => {
+                let z = self.params().altitude;
+                let level = self
+                    .formation
+                    .members()
+                    .iter()
+                    .all(|&m| (self.position[m].z - z).abs() < ALTITUDE_TOLERANCE);
+                if level && error < threshold {
+                    self.phase = Phase::Flight;
+                    self.event(t, "phase", None, "flight".into());
+                    self.best_distance = (self.scenario.target - self.anchor_position()).length();
+                    self.last_progress = t;
+                }
+                true
+            }
+            Phase::Flight => {
+                let distance = (self.scenario.target - self.anchor_position()).length();
+                if distance <= self.scenario.tolerance && error < threshold {
+                    self.event(t - 1, "phase", None, "arrived".into());
+                    self.outcome = Some(Outcome {
+                        success: true,
+                        reason: "arrived".into(),
+                        iteration: t - 1,
+                    });
+                    return false;
+                }
+                true
+            }
+        }
+    }
+
+    /// The leader's step this iteration (SPEC 4.4–4.5): in flight one step toward the target
+    /// while E is under the threshold, else hold; in gathering the LT leader climbs to z*.
+    /// `None` when the mission ended (stall, non-finite step).
+    fn leader_step(&mut self, t: u64, error: f64) -> Option<DVec3> {
+        let params = self.scenario.params.clone();
+        let anchor = self.anchor_position();
+        let step = match self.phase {
+            Phase::Gathering => match self.leader {
+                Leader::Virtual(_) => DVec3::ZERO,
+                Leader::Member(_) => {
+                    DVec3::Z * leader_altitude_step(anchor.z, params.altitude, params.max_step)
+                }
+            },
+            Phase::Flight if error < params.error_threshold => {
+                let radius = self.formation.radius;
+                self.steering.step(
+                    anchor,
+                    self.scenario.target,
+                    &self.scenario.obstacles,
+                    radius,
+                    &params,
+                )
+            }
+            Phase::Flight => {
+                self.hold_iterations += 1;
+                DVec3::ZERO
+            }
+        };
+        if !step.is_finite() {
+            self.fail(t - 1, "non-finite leader step".into());
+            return None;
+        }
+        if self.phase == Phase::Flight {
+            let distance = (self.scenario.target - (anchor + step)).length();
+            if distance < self.best_distance - 1e-9 {
+                self.best_distance = distance;
+                self.last_progress = t;
+            } else if t - self.last_progress >= params.stall_iterations {
+                self.event(
+                    t - 1,
+                    "stall",
+                    None,
+                    format!(
+                        "no progress toward the target for {} iterations",
+                        params.stall_iterations
+                    ),
+                );
+                self.fail(t - 1, format!("stalled {distance:.3} from the target"));
+                return None;
+            }
+        }
+        Some(step)
+    }
+
+    /// Every member moves: its control from its local view (Eq. 16), the LT leader by the
+    /// leader step, comm-lost members by the failsafe. Non-finite results are quarantined.
+    fn move_members(&mut self, t: u64, leader_step: DVec3, phis: &[f64]) {
+        let params = self.scenario.params.clone();
+        let mut next = self.position.clone();
+        let mut neighbours = Vec::new();
+        let mut sensed = Vec::new();
+        let mut singular = 0u32;
+        for i in 0..next.len() {
+            match self.status[i] {
+                Status::Crashed => {}
+                Status::CommLost => {
+                    next[i] += failsafe_step(
+                        self.position[i],
+                        t - self.lost_since[i],
+                        &params,
+                        &self.scenario.obstacles,
+                    );
+                }
+                Status::Active if self.leader == Leader::Member(i) => next[i] += leader_step,
+                Status::Active => {
+                    let lambda_i = adaptive_step(phis[i], self.phi_previous[i], &params);
+                    if let Some(view) = self.view(i, leader_step, &mut neighbours, &mut sensed) {
+                        let control =
+                            member_control(&view, lambda_i, &params, self.potential.as_ref());
+                        next[i] = self.dynamics.integrate(self.position[i], control.step);
+                        singular += control.singular;
+                    }
+                }
+            }
+        }
+        if let Leader::Virtual(vl) = &mut self.leader {
+            *vl += leader_step;
+        }
+        for (i, p) in next.iter().enumerate() {
+            if !p.is_finite() {
+                self.status[i] = Status::Crashed;
+                self.event(
+                    t,
+                    "quarantine",
+                    Some(i),
+                    "non-finite state: member taken out of the swarm".into(),
+                );
+            } else {
+                self.position[i] = *p;
+            }
+        }
+        if singular > 0 {
+            self.singular += u64::from(singular);
+            self.event(
+                t,
+                "singularity",
+                None,
+                format!(
+                    "{singular} pull/push terms at x2 = T2 - 1 fell back to the Newton reading"
+                ),
+            );
+        }
+    }
+
+    /// Records row t: positions, statuses, E from true positions; closes recovery windows.
+    fn record(&mut self, t: u64) {
+        let vl = match self.leader {
+            Leader::Virtual(p) => Some(p),
+            Leader::Member(_) => None,
+        };
+        let p = &self.scenario.params;
+        let error = swarm_formation_error(
+            &self.formation,
+            &self.position,
+            &self.status,
+            vl,
+            p.epsilon_r,
+        );
+        let mut recovered = Vec::new();
+        for r in self.reports.iter_mut() {
+            if r.recovered.is_none()
+                && r.reformed.is_some_and(|at| t >= at)
+                && error < p.error_threshold
+            {
+                r.recovered = Some(t);
+                recovered.push(r.uav);
+            }
+        }
+        for uav in recovered {
+            self.event(
+                t,
+                "recovered",
+                Some(uav),
+                format!("formation error {:.3} % after the loss", 100.0 * error),
+            );
+        }
+        let frame = Frame {
+            iteration: t,
+            phase: self.phase,
+            positions: self.position.clone(),
+            status: self.status.clone(),
+            virtual_leader: vl,
+            formation_error: error,
+            in_recovery: self.reports.iter().any(|r| r.recovered.is_none()),
+        };
+        self.metrics.observe(&frame, &self.scenario.obstacles);
+        self.frames.push(frame);
+    }
+
+    // ---- local views -------------------------------------------------------------------
+
+    /// Where the formation's anchor is: the virtual leader, or the LT leader UAV.
+    fn anchor_position(&self) -> DVec3 {
+        match self.leader {
+            Leader::Virtual(p) => p,
+            Leader::Member(l) => self.position[l],
+        }
+    }
+
+    /// Fills member i's received neighbour states and sensed bodies.
+    fn collect_view(&self, i: usize, neighbours: &mut Vec<Neighbour>, sensed: &mut Vec<Sensed>) {
+        let p = &self.scenario.params;
+        let x = self.position[i];
+        neighbours.clear();
+        sensed.clear();
+        for &j in self.formation.members() {
+            if j == i || self.leader == Leader::Member(j) {
+                continue;
+            }
+            if let (Some((_, position)), Some(offset)) = (self.heard[j], self.formation.offset(j))
+                && linked((x - position).length(), p.comm_range)
+            {
+                neighbours.push(Neighbour { position, offset });
+            }
+        }
+        for (j, &y) in self.position.iter().enumerate() {
+            if j != i && self.status[j].is_physical() && (x - y).length() <= p.epsilon_r {
+                sensed.push(Sensed {
+                    position: y,
+                    desired: self.formation.desired_distance(i, j),
+                });
+            }
+        }
+    }
+
+    /// Member i's local view with the leader's step of this iteration; `None` if it does not
+    /// know where the anchor is (an LT follower that never heard its leader).
+    fn view<'a>(
+        &'a self,
+        i: usize,
+        anchor_step: DVec3,
+        neighbours: &'a mut Vec<Neighbour>,
+        sensed: &'a mut Vec<Sensed>,
+    ) -> Option<LocalView<'a>> {
+        self.collect_view(i, neighbours, sensed);
+        let anchor = match self.leader {
+            Leader::Virtual(p) => p,
+            Leader::Member(l) => self.heard[l]?.1,
+        };
+        Some(LocalView {
+            position: self.position[i],
+            offset: self.formation.offset(i)?,
+            anchor,
+            anchor_step,
+            neighbours,
+            sensed,
+            obstacles: &self.scenario.obstacles,
+        })
+    }
+
+    // ---- events ------------------------------------------------------------------------
+
+    fn event(&mut self, iteration: u64, kind: &'static str, uav: Option<usize>, detail: String) {
+        self.events.push(Event {
+            iteration,
+            kind,
+            uav,
+            detail,
+        });
+    }
+
+    /// The formation now in force, with every slot, so that E can be recomputed from the files.
+    fn event_reformation(&mut self, t: u64) {
+        let slots: Vec<String> = self
+            .formation
+            .members()
+            .iter()
+            .filter_map(|&m| {
+                self.formation
+                    .offset(m)
+                    .map(|o| format!("{m}:{}:{}", o.x, o.y))
+            })
+            .collect();
+        let detail = format!("shape={}; slots={}", self.formation.shape, slots.join(" "));
+        self.event(t, "reformation", None, detail);
+    }
+
+    fn fail(&mut self, iteration: u64, reason: String) {
+        self.event(iteration, "mission_failed", None, reason.clone());
+        self.outcome = Some(Outcome {
+            success: false,
+            reason,
+            iteration,
+        });
+    }
+}
+
+/// Unit x–y direction from `from` toward `to` (+x when they coincide).
+fn heading(from: DVec3, to: DVec3) -> DVec2 {
+    (to - from).truncate().try_normalize().unwrap_or(DVec2::X)
+}

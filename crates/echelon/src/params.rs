@@ -1,0 +1,80 @@
+//! Algorithm parameters (SPEC 2; Table 1 of the paper and the rest).
+
+/// Which reading of the pull and push functions to use (SPEC 4.3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PotentialKind {
+    /// The well-posed default: `F(x) = x − T`, whose Newton step is `T − x`.
+    Newton,
+    /// The paper's literal Eqs. 13 and 15, singular at `x₂ = T₂ − 1`.
+    Paper,
+}
+
+/// Every tunable of a mission. Plain data with public fields; `Default` gives SPEC 2's table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Params {
+    /// λ, step coefficient and the largest step of a leader per iteration (Eq. 16). Default 0.1.
+    pub lambda: f64,
+    /// ρ, base of the adaptive step (Eq. 24). Default 0.1.
+    pub rho: f64,
+    /// C_r, push coefficient (Eq. 20). Default 0.1.
+    pub c_r: f64,
+    /// μ, push exponent (Eq. 20). Default 1.
+    pub mu: f64,
+    /// ε_r, formation distance and sensor radius, map units. Default 1.5.
+    pub epsilon_r: f64,
+    /// The formation-error rule's threshold as a fraction (Eqs. 22–24). Default 0.02.
+    pub error_threshold: f64,
+    /// Use the adaptive step of Eq. 24 instead of the fixed λ. Default true.
+    pub adaptive_step: bool,
+    /// Pull/push reading. Default [`PotentialKind::Newton`].
+    pub potential: PotentialKind,
+    /// z*, the common flight altitude (Eq. 7), map units. Default 5.
+    pub altitude: f64,
+    /// Body radius for collision accounting, map units. Default 0.1.
+    pub uav_radius: f64,
+    /// Links exist between communicating members within this range. Default infinite.
+    pub comm_range: f64,
+    /// Silent iterations before a neighbour is declared lost. Default 3.
+    pub heartbeat_timeout: u64,
+    /// Hard stop; reaching it is a failed mission. Default 20000.
+    pub max_iterations: u64,
+    /// Largest push–pull and altitude-consensus step of a member per iteration. Default 3λ.
+    pub max_step: f64,
+    /// Members add the leader's step to their own (SPEC 4.3). Default true.
+    pub feedforward: bool,
+    /// No progress of the leader for this many flight iterations fails the mission. Default 500.
+    pub stall_iterations: u64,
+    /// Seconds per iteration, for reporting only. Default 0.1.
+    pub dt: f64,
+    /// Iterations a comm-lost member hovers before it starts to descend (failsafe). Default 20.
+    pub failsafe_hold: u64,
+    /// Failsafe descent per iteration, map units. Default 0.05.
+    pub failsafe_descent: f64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        let lambda = 0.1;
+        Params {
+            lambda,
+            rho: 0.1,
+            c_r: 0.1,
+            mu: 1.0,
+            epsilon_r: 1.5,
+            error_threshold: 0.02,
+            adaptive_step: true,
+            potential: PotentialKind::Newton,
+            altitude: 5.0,
+            uav_radius: 0.1,
+            comm_range: f64::INFINITY,
+            heartbeat_timeout: 3,
+            max_iterations: 20_000,
+            max_step: 3.0 * lambda,
+            feedforward: true,
+            stall_iterations: 500,
+            dt: 0.1,
+            failsafe_hold: 20,
+            failsafe_descent: 0.05,
+        }
+    }
+}

@@ -1,0 +1,368 @@
+//! The world a mission flies in (SPEC 1): member status and the 3-D obstacles.
+//!
+//! Every obstacle answers two questions exactly: its signed distance (negative inside) and its
+//! nearest surface point. The virtual leader also asks for the signed distance to the obstacle
+//! grown by a horizontal disk (the formation's radius), because the formation is flat: a member
+//! can be `r_f` away from the leader sideways but never above or below it (SPEC 4.5).
+
+use glam::{DVec2, DVec3};
+
+/// What a member is doing, as written in the `status` column of `trajectory.csv`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// Flying, sending and receiving.
+    Active,
+    /// Neither sends nor receives (SPEC 4.6); flies the failsafe and is still a physical body.
+    CommLost,
+    /// Gone: removed from sensing and communication. Keeps its last position in the record.
+    Crashed,
+}
+
+impl Status {
+    /// The word used in the output files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Status::Active => "active",
+            Status::CommLost => "comm_lost",
+            Status::Crashed => "crashed",
+        }
+    }
+
+    /// A body that others can sense and collide with.
+    pub fn is_physical(self) -> bool {
+        self != Status::Crashed
+    }
+}
+
+/// A no-fly volume (SPEC 1). Plain data: the geometry is in the methods.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Obstacle {
+    Sphere {
+        center: DVec3,
+        radius: f64,
+    },
+    /// Vertical cylinder standing on z = 0.
+    Cylinder {
+        base: DVec2,
+        radius: f64,
+        height: f64,
+    },
+    /// Axis-aligned box.
+    Box {
+        min: DVec3,
+        max: DVec3,
+    },
+}
+
+impl Obstacle {
+    /// Signed distance from `p` to the surface: positive outside, negative inside.
+    pub fn signed_distance(&self, p: DVec3) -> f64 {
+        self.inflated_distance(p, 0.0)
+    }
+
+    /// Signed distance from `p` to this obstacle grown by a horizontal disk of radius `h`
+    /// (the Minkowski sum). Exact outside the grown body, a close bound inside it.
+    pub fn inflated_distance(&self, p: DVec3, h: f64) -> f64 {
+        match *self {
+            Obstacle::Sphere { center, radius } => {
+                let d = p - center;
+                let rho = d.truncate().length();
+                DVec2::new((rho - h).max(0.0), d.z).length() - radius
+            }
+            Obstacle::Cylinder {
+                base,
+                radius,
+                height,
+            } => {
+                let across = (p.truncate() - base).length() - (radius + h);
+                extrude(across, (p.z - 0.5 * height).abs() - 0.5 * height)
+            }
+            Obstacle::Box { min, max } => {
+                let center = 0.5 * (min + max);
+                let half = 0.5 * (max - min);
+                let e = (p - center).abs() - half;
+                let rect = DVec2::new(e.x, e.y);
+                let across = rect.max(DVec2::ZERO).length() + rect.max_element().min(0.0) - h;
+                extrude(across, e.z)
+            }
+        }
+    }
+
+    /// Outward unit normal of the grown body at `p`, by central differences of
+    /// [`Self::inflated_distance`]; the distance is exact and smooth outside, which is where the
+    /// virtual leader asks. Falls back to straight up where the gradient vanishes.
+    pub fn inflated_normal(&self, p: DVec3, h: f64) -> DVec3 {
+        const STEP: f64 = 1e-5;
+        let f = |q: DVec3| self.inflated_distance(q, h);
+        let g = DVec3::new(
+            f(p + DVec3::X * STEP) - f(p - DVec3::X * STEP),
+            f(p + DVec3::Y * STEP) - f(p - DVec3::Y * STEP),
+            f(p + DVec3::Z * STEP) - f(p - DVec3::Z * STEP),
+        );
+        g.try_normalize().unwrap_or(DVec3::Z)
+    }
+
+    /// The point of the surface nearest to `p` (inside or outside).
+    pub fn nearest_surface_point(&self, p: DVec3) -> DVec3 {
+        match *self {
+            Obstacle::Sphere { center, radius } => {
+                let dir = (p - center).try_normalize().unwrap_or(DVec3::Z);
+                center + dir * radius
+            }
+            Obstacle::Cylinder {
+                base,
+                radius,
+                height,
+            } => {
+                let radial = p.truncate() - base;
+                let rho = radial.length();
+                let dir = radial.try_normalize().unwrap_or(DVec2::X);
+                let on_side = (base + dir * radius).extend(p.z.clamp(0.0, height));
+                let on_cap = |z: f64| {
+                    let xy = if rho <= radius {
+                        p.truncate()
+                    } else {
+                        base + dir * radius
+                    };
+                    xy.extend(z)
+                };
+                let inside = rho <= radius && (0.0..=height).contains(&p.z);
+                if inside {
+                    // Leave through whichever face is closest.
+                    let (side, top, bottom) = (radius - rho, height - p.z, p.z);
+                    if side <= top && side <= bottom {
+                        on_side
+                    } else if top <= bottom {
+                        on_cap(height)
+                    } else {
+                        on_cap(0.0)
+                    }
+                } else if rho <= radius {
+                    on_cap(p.z.clamp(0.0, height))
+                } else {
+                    on_side
+                }
+            }
+            Obstacle::Box { min, max } => {
+                let clamped = p.clamp(min, max);
+                if clamped != p {
+                    return clamped;
+                }
+                // Inside: move to the nearest face.
+                let to_min = p - min;
+                let to_max = max - p;
+                let mut best = (f64::INFINITY, p);
+                for axis in 0..3 {
+                    for (gap, value) in [(to_min[axis], min[axis]), (to_max[axis], max[axis])] {
+                        if gap < best.0 {
+                            let mut q = p;
+                            q[axis] = value;
+                            best = (gap, q);
+                        }
+                    }
+                }
+                best.1
+            }
+        }
+    }
+}
+
+/// Signed distance of a 2-D cross-section extruded vertically, given the cross-section's signed
+/// distance and the vertical excess `ez` (standard extrusion formula, exact outside).
+fn extrude(across: f64, ez: f64) -> f64 {
+    let w = DVec2::new(across, ez);
+    w.max_element().min(0.0) + w.max(DVec2::ZERO).length()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn obstacles() -> Vec<Obstacle> {
+        vec![
+            Obstacle::Sphere {
+                center: DVec3::new(1.0, -2.0, 4.0),
+                radius: 1.5,
+            },
+            Obstacle::Cylinder {
+                base: DVec2::new(-1.0, 0.5),
+                radius: 1.2,
+                height: 6.0,
+            },
+            Obstacle::Box {
+                min: DVec3::new(0.0, 1.0, 2.0),
+                max: DVec3::new(3.0, 2.5, 7.0),
+            },
+        ]
+    }
+
+    /// Deterministic pseudo-random points in a cube around the obstacles.
+    fn probe_points() -> Vec<DVec3> {
+        let mut s: u64 = 12345;
+        let mut next = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        (0..400)
+            .map(|_| {
+                DVec3::new(
+                    next() * 10.0 - 5.0,
+                    next() * 10.0 - 5.0,
+                    next() * 10.0 - 1.0,
+                )
+            })
+            .collect()
+    }
+
+    /// Dense sample of each obstacle's surface, the brute-force reference.
+    fn surface_samples(o: &Obstacle) -> Vec<DVec3> {
+        let n = 120;
+        let mut pts = Vec::new();
+        match *o {
+            Obstacle::Sphere { center, radius } => {
+                for i in 0..n {
+                    for j in 0..n {
+                        let th = std::f64::consts::PI * (i as f64 + 0.5) / n as f64;
+                        let ph = std::f64::consts::TAU * j as f64 / n as f64;
+                        pts.push(
+                            center
+                                + radius
+                                    * DVec3::new(
+                                        th.sin() * ph.cos(),
+                                        th.sin() * ph.sin(),
+                                        th.cos(),
+                                    ),
+                        );
+                    }
+                }
+            }
+            Obstacle::Cylinder {
+                base,
+                radius,
+                height,
+            } => {
+                for i in 0..n {
+                    let ph = std::f64::consts::TAU * i as f64 / n as f64;
+                    let rim = DVec2::new(ph.cos(), ph.sin());
+                    for j in 0..=n {
+                        let t = j as f64 / n as f64;
+                        pts.push((base + rim * radius).extend(t * height));
+                        pts.push((base + rim * radius * t).extend(0.0));
+                        pts.push((base + rim * radius * t).extend(height));
+                    }
+                }
+            }
+            Obstacle::Box { min, max } => {
+                for i in 0..=n {
+                    for j in 0..=n {
+                        let (a, b) = (i as f64 / n as f64, j as f64 / n as f64);
+                        let lerp = |k: usize, t: f64| min[k] + t * (max[k] - min[k]);
+                        for (fixed, u, v) in [(0, 1, 2), (1, 0, 2), (2, 0, 1)] {
+                            for side in [min[fixed], max[fixed]] {
+                                let mut q = DVec3::ZERO;
+                                q[fixed] = side;
+                                q[u] = lerp(u, a);
+                                q[v] = lerp(v, b);
+                                pts.push(q);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        pts
+    }
+
+    fn is_inside(o: &Obstacle, p: DVec3) -> bool {
+        match *o {
+            Obstacle::Sphere { center, radius } => (p - center).length() < radius,
+            Obstacle::Cylinder {
+                base,
+                radius,
+                height,
+            } => (p.truncate() - base).length() < radius && p.z > 0.0 && p.z < height,
+            Obstacle::Box { min, max } => p.cmpgt(min).all() && p.cmplt(max).all(),
+        }
+    }
+
+    #[test]
+    fn signed_distance_matches_brute_force_surface_sampling() {
+        for o in obstacles() {
+            let samples = surface_samples(&o);
+            for p in probe_points() {
+                let brute = samples
+                    .iter()
+                    .map(|q| (*q - p).length())
+                    .fold(f64::INFINITY, f64::min);
+                let sign = if is_inside(&o, p) { -1.0 } else { 1.0 };
+                let sd = o.signed_distance(p);
+                assert!(
+                    (sd - sign * brute).abs() < 0.08,
+                    "{o:?} at {p}: sdf {sd}, brute {}",
+                    sign * brute
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn nearest_point_is_on_surface_at_the_signed_distance() {
+        for o in obstacles() {
+            for p in probe_points() {
+                let q = o.nearest_surface_point(p);
+                assert!(
+                    o.signed_distance(q).abs() < 1e-9,
+                    "{o:?}: {q} not on surface"
+                );
+                let sd = o.signed_distance(p);
+                assert!(
+                    ((q - p).length() - sd.abs()).abs() < 1e-9,
+                    "{o:?} at {p}: |q-p| = {}, sdf = {sd}",
+                    (q - p).length()
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn inflated_distance_is_distance_to_the_grown_body() {
+        // Outside the grown body, its distance is the plain distance minus h along the horizontal.
+        let h = 0.7;
+        for o in obstacles() {
+            let samples = surface_samples(&o);
+            for p in probe_points() {
+                let grown = o.inflated_distance(p, h);
+                if grown <= 0.05 {
+                    continue;
+                }
+                // Brute force: distance from p to the set {q + disk(h)} over surface samples q.
+                let brute = samples
+                    .iter()
+                    .map(|q| {
+                        let d = p - *q;
+                        DVec2::new((d.truncate().length() - h).max(0.0), d.z).length()
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                assert!(
+                    (grown - brute).abs() < 0.08,
+                    "{o:?} at {p}: grown {grown}, brute {brute}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn inflated_normal_points_outward() {
+        for o in obstacles() {
+            for p in probe_points() {
+                let d = o.inflated_distance(p, 1.0);
+                if d > 0.01 {
+                    let n = o.inflated_normal(p, 1.0);
+                    assert!(o.inflated_distance(p + n * 1e-3, 1.0) > d);
+                }
+            }
+        }
+    }
+}
