@@ -107,8 +107,7 @@ pub fn member_control(
     };
 
     // Pull (Eqs. 8, 17–18, 27), each Newton step saturated at λ_i (SPEC 4.3).
-    let saturate = |a: DVec2| a / a.length().max(lambda_i);
-    let mut pull = saturate(newton(anchor.truncate() + view.offset));
+    let mut pull = newton(anchor.truncate() + view.offset);
     for n in view.neighbours {
         let other = (n.position + shift).truncate();
         let d_ij = (view.offset - n.offset).length();
@@ -117,9 +116,10 @@ pub fn member_control(
             .try_normalize()
             .or_else(|| (view.offset - n.offset).try_normalize())
             .unwrap_or(DVec2::X);
-        pull += saturate(newton(other + along * d_ij));
+        pull += newton(other + along * d_ij);
     }
     pull /= (view.neighbours.len() + 1) as f64;
+    pull /= pull.length().max(lambda_i);
 
     // Push (Eqs. 19–21) from every sensed body and obstacle surface within ε_r.
     let profile = PushProfile {
@@ -163,15 +163,15 @@ pub fn member_control(
         add_push(surface, away, r);
     }
 
-    // Where the pull drives a member straight into what pushes it (a body between it and its
-    // slot), turn the opposed part of the pull sideways, +90° from the push: otherwise pull and
-    // push meet in a symmetric equilibrium. Every member turns the same way, so two members
-    // meeting head-on pass each other on the same side. Zero in a formed shape (no push).
+    // Where the pull drives a member into what pushes it (a body between it and its slot),
+    // the part of the pull that the push cancels is turned sideways, +90° from the push:
+    // otherwise pull and push meet in a symmetric equilibrium. Every member turns the same way,
+    // so two members meeting head-on pass each other on the same side. Zero without push.
     let push_xy = push.truncate();
     if let Some(away) = push_xy.try_normalize() {
-        let opposed = pull.dot(away);
-        if opposed < 0.0 {
-            pull += -opposed * away.perp();
+        let cancelled = (-pull.dot(away)).min(push_xy.length());
+        if cancelled > 0.0 {
+            pull += cancelled * away.perp();
         }
     }
     let formation_step = (lambda_i * (pull.extend(0.0) + push)).clamp_length_max(params.max_step);

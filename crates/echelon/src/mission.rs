@@ -502,7 +502,8 @@ impl Mission {
     }
 
     /// The leader's step this iteration (SPEC 4.4–4.5): in flight one step toward the target
-    /// while E is under the threshold, else hold; in gathering the LT leader climbs to z*.
+    /// while E is under the threshold, else hold (but step out of any grown obstacle it finds
+    /// itself in after a re-formation); in gathering the LT leader climbs to z*.
     /// `None` when the mission ended (stall, non-finite step).
     fn leader_step(&mut self, t: u64, error: f64) -> Option<DVec3> {
         let params = self.scenario.params.clone();
@@ -516,17 +517,22 @@ impl Mission {
             },
             Phase::Flight if error < params.error_threshold => {
                 let radius = self.formation.radius;
-                self.steering.step(
-                    anchor,
-                    self.scenario.target,
-                    &self.scenario.obstacles,
-                    radius,
-                    &params,
-                )
+                let obstacles = &self.scenario.obstacles;
+                let step =
+                    self.steering
+                        .step(anchor, self.scenario.target, obstacles, radius, &params);
+                // Full speed below half the threshold, slowing to zero at it: a full step taken
+                // at E just under the threshold (a formation still settling) carries E over it.
+                step * (2.0 * (1.0 - error / params.error_threshold)).min(1.0)
             }
             Phase::Flight => {
                 self.hold_iterations += 1;
-                DVec3::ZERO
+                self.steering.escape(
+                    anchor,
+                    &self.scenario.obstacles,
+                    self.formation.radius,
+                    &params,
+                )
             }
         };
         if !step.is_finite() {

@@ -110,6 +110,36 @@ impl Steering {
     }
 }
 
+impl Steering {
+    /// The step out of the grown obstacles the leader is inside (zero when it is inside none):
+    /// taken even while the 2 % rule holds the leader, because a formation that has grown around
+    /// a leader near an obstacle (after a re-formation) is pushed out of shape by the obstacle
+    /// until the leader moves away, so holding would hold forever.
+    pub fn escape(
+        &self,
+        position: DVec3,
+        obstacles: &[Obstacle],
+        radius: f64,
+        params: &Params,
+    ) -> DVec3 {
+        let mut v = DVec3::ZERO;
+        for o in obstacles {
+            let c = clearance(o, position, radius, params.epsilon_r);
+            if c < 0.0 {
+                v += o.inflated_normal(position, radius)
+                    * params.lambda
+                    * (-c / params.epsilon_r).min(1.0);
+            }
+        }
+        let v = v.clamp_length_max(params.lambda);
+        if is_allowed(position, v, obstacles, radius, params.epsilon_r) {
+            v
+        } else {
+            DVec3::ZERO
+        }
+    }
+}
+
 /// A step is allowed if it enters no obstacle and goes no deeper into any grown obstacle.
 fn is_allowed(
     position: DVec3,
