@@ -126,6 +126,8 @@ pub struct Mission {
     events: Vec<Event>,
     frames: Vec<Frame>,
     metrics: MetricsAccumulator,
+    /// Best progress measure of the phase: distance to the target in flight, remaining error
+    /// in gathering; with `last_progress`, the stall clock (SPEC 4.4).
     best_distance: f64,
     last_progress: u64,
     hold_iterations: u64,
@@ -472,16 +474,41 @@ impl Mission {
         match self.phase {
             Phase::Gathering => {
                 let z = self.params().altitude;
-                let level = self
+                let altitude_error = self
                     .formation
                     .members()
                     .iter()
-                    .all(|&m| (self.position[m].z - z).abs() < ALTITUDE_TOLERANCE);
-                if level && error < threshold {
+                    .map(|&m| (self.position[m].z - z).abs())
+                    .fold(0.0, f64::max);
+                if altitude_error < ALTITUDE_TOLERANCE && error < threshold {
                     self.phase = Phase::Flight;
                     self.event(t, "phase", None, "flight".into());
                     self.best_distance = (self.scenario.target - self.anchor_position()).length();
                     self.last_progress = t;
+                    return true;
+                }
+                // Gathering stalls too (a member trapped behind an obstacle, say): no new best
+                // of the remaining error for `stall_iterations` ends it with the reason.
+                let residual = error + altitude_error / self.params().epsilon_r;
+                if residual < self.best_distance - 1e-9 {
+                    self.best_distance = residual;
+                    self.last_progress = t;
+                } else if t - self.last_progress >= self.params().stall_iterations {
+                    let stall = self.params().stall_iterations;
+                    self.event(
+                        t - 1,
+                        "stall",
+                        None,
+                        format!("gathering made no progress for {stall} iterations"),
+                    );
+                    self.fail(
+                        t - 1,
+                        format!(
+                            "gathering stalled at formation error {:.2} %",
+                            100.0 * error
+                        ),
+                    );
+                    return false;
                 }
                 true
             }

@@ -402,12 +402,20 @@ fn key_at(text: &str, span: Option<std::ops::Range<usize>>) -> String {
         .find('\n')
         .map_or(text.len(), |i| line_start + i);
     let line = &text[line_start..line_end];
-    let table = before[..line_start]
+    let headers: Vec<&str> = before[..line_start]
         .lines()
-        .rev()
         .map(str::trim)
-        .find(|l| l.starts_with('['))
-        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+        .filter(|l| l.starts_with('['))
+        .collect();
+    // `[[faults]]` is an array of tables: name the entry, `faults[k]`.
+    let table = headers.last().map(|h| {
+        let name = h.trim_matches(|c| c == '[' || c == ']').trim();
+        if h.starts_with("[[") {
+            format!("{name}[{}]", headers.iter().filter(|g| *g == h).count() - 1)
+        } else {
+            name.to_string()
+        }
+    });
     let key = line.split_once('=').map(|(k, _)| k.trim().to_string());
     match (table, key) {
         (Some(t), Some(k)) => format!("{t}.{k}"),

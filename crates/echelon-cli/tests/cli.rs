@@ -1,0 +1,483 @@
+//! The command line end to end: the metrics of every built-in, recomputed without echelon's
+//! code from `trajectory.csv` (obstacles from the scenario's TOML, slots from the reformation
+//! events in `events.csv`); byte-equal
+//! reruns; bad input exits non-zero and writes nothing.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const BUILTINS: [&str; 5] = [
+    "paper-3uav-lt",
+    "paper-6uav-3down",
+    "paper-6uav-2down",
+    "paper-5uav",
+    "leader-loss",
+];
+
+fn echelon(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_echelon"))
+        .args(args)
+        .output()
+        .expect("runs")
+}
+
+fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn run_into(name: &str, extra: &[&str]) -> (tempfile::TempDir, std::process::Output) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap().to_string();
+    let mut args = vec!["run", name, "--out", &out];
+    args.extend_from_slice(extra);
+    let output = echelon(&args);
+    (dir, output)
+}
+
+struct Row {
+    iteration: u64,
+    phase: String,
+    x: [f64; 3],
+    status: String,
+}
+
+/// trajectory.csv → member rows by (iteration, uav), the number of members, and the virtual
+/// leader's position by iteration (VLT).
+type Rows = BTreeMap<(u64, usize), Row>;
+
+fn read_trajectory(dir: &Path) -> (Rows, usize, BTreeMap<u64, [f64; 3]>) {
+    let text = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("iteration,phase,uav,x,y,z,status"));
+    let mut rows = BTreeMap::new();
+    let mut leader = BTreeMap::new();
+    let mut count = 0;
+    for line in lines {
+        let c: Vec<&str> = line.split(',').collect();
+        assert_eq!(c.len(), 7, "{line}");
+        let x = [
+            c[3].parse().unwrap(),
+            c[4].parse().unwrap(),
+            c[5].parse().unwrap(),
+        ];
+        assert!(x.iter().all(|v: &f64| v.is_finite()), "{line}");
+        assert!(["active", "comm_lost", "crashed"].contains(&c[6]), "{line}");
+        assert!(["gathering", "flight"].contains(&c[1]), "{line}");
+        if c[2] == "vl" {
+            leader.insert(c[0].parse().unwrap(), x);
+            continue;
+        }
+        let uav: usize = c[2].parse().unwrap();
+        count = count.max(uav + 1);
+        let iteration = c[0].parse().unwrap();
+        rows.insert(
+            (iteration, uav),
+            Row {
+                iteration,
+                phase: c[1].into(),
+                x,
+                status: c[6].into(),
+            },
+        );
+    }
+    (rows, count, leader)
+}
+
+/// The formations in force, from the `reformation` events: (from iteration, member → slot).
+fn read_formations(dir: &Path) -> Vec<(u64, BTreeMap<usize, [f64; 2]>)> {
+    let text = std::fs::read_to_string(dir.join("events.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(1) == Some("reformation"))
+        .map(|l| {
+            let iteration = l.split(',').next().unwrap().parse().unwrap();
+            let slots = l.split("slots=").nth(1).unwrap().trim_end_matches('"');
+            let map = slots
+                .split(' ')
+                .map(|s| {
+                    let p: Vec<&str> = s.split(':').collect();
+                    (
+                        p[0].parse().unwrap(),
+                        [p[1].parse().unwrap(), p[2].parse().unwrap()],
+                    )
+                })
+                .collect();
+            (iteration, map)
+        })
+        .collect()
+}
+
+/// E at one row (SPEC 4.4): max over active formation members of the mean |d_ij − ‖x_i − x_j‖|
+/// over the other active members and the virtual leader, over ε_r = 1.5.
+fn formation_error(
+    rows: &BTreeMap<(u64, usize), Row>,
+    t: u64,
+    slots: &BTreeMap<usize, [f64; 2]>,
+    vl: Option<[f64; 3]>,
+) -> f64 {
+    let active: Vec<usize> = slots
+        .keys()
+        .copied()
+        .filter(|&m| rows[&(t, m)].status == "active")
+        .collect();
+    let d2 = |a: [f64; 2], b: [f64; 2]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+    let mut worst = 0.0f64;
+    for &i in &active {
+        let mut terms = Vec::new();
+        if let Some(v) = vl {
+            terms.push((d2(slots[&i], [0.0, 0.0]) - dist(rows[&(t, i)].x, v)).abs());
+        }
+        for &j in active.iter().filter(|&&j| j != i) {
+            terms.push((d2(slots[&i], slots[&j]) - dist(rows[&(t, i)].x, rows[&(t, j)].x)).abs());
+        }
+        if !terms.is_empty() {
+            worst = worst.max(terms.iter().sum::<f64>() / terms.len() as f64);
+        }
+    }
+    worst / 1.5
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// Signed distance to an obstacle of the scenario file, written here independently.
+fn surface_distance(o: &toml::Value, p: [f64; 3]) -> f64 {
+    let f = |k: &str, i: usize| o[k][i].as_float().unwrap();
+    match o["kind"].as_str().unwrap() {
+        "sphere" => {
+            dist(p, [f("center", 0), f("center", 1), f("center", 2)])
+                - o["radius"].as_float().unwrap()
+        }
+        "cylinder" => {
+            let (r, h) = (
+                o["radius"].as_float().unwrap(),
+                o["height"].as_float().unwrap(),
+            );
+            let radial = ((p[0] - f("base", 0)).powi(2) + (p[1] - f("base", 1)).powi(2)).sqrt() - r;
+            let vertical = (p[2] - h / 2.0).abs() - h / 2.0;
+            if radial <= 0.0 && vertical <= 0.0 {
+                radial.max(vertical)
+            } else {
+                (radial.max(0.0).powi(2) + vertical.max(0.0).powi(2)).sqrt()
+            }
+        }
+        "box" => {
+            let e: Vec<f64> = (0..3)
+                .map(|i| (f("min", i) - p[i]).max(p[i] - f("max", i)))
+                .collect();
+            let outside = e.iter().map(|v| v.max(0.0).powi(2)).sum::<f64>().sqrt();
+            if outside > 0.0 {
+                outside
+            } else {
+                e.iter().cloned().fold(f64::MIN, f64::max)
+            }
+        }
+        other => panic!("unknown obstacle {other}"),
+    }
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-6 * a.abs().max(b.abs()).max(1.0)
+}
+
+#[test]
+fn metrics_equal_what_the_trajectory_says_for_every_builtin() {
+    for name in BUILTINS {
+        for algorithm in ["vlt", "lt"] {
+            let (dir, output) = run_into(name, &["--algorithm", algorithm]);
+            assert!(
+                output.status.code().is_some_and(|c| c == 0 || c == 2),
+                "{name}: {output:?}"
+            );
+            let metrics: serde_json::Value = serde_json::from_str(
+                &std::fs::read_to_string(dir.path().join("metrics.json")).unwrap(),
+            )
+            .unwrap();
+            let scenario: toml::Value = toml::from_str(
+                &std::fs::read_to_string(workspace().join(format!("scenarios/{name}.toml")))
+                    .unwrap(),
+            )
+            .unwrap();
+            let obstacles = scenario
+                .get("obstacles")
+                .and_then(|o| o.as_array())
+                .cloned()
+                .unwrap_or_default();
+            let radius = 0.1;
+            let (rows, n, leader) = read_trajectory(dir.path());
+            let formations = read_formations(dir.path());
+            let windows: Vec<(u64, u64)> = metrics["faults"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|f| {
+                    (
+                        f["iteration"].as_u64().unwrap(),
+                        f["recovered"].as_u64().unwrap_or(u64::MAX),
+                    )
+                })
+                .collect();
+            let (mut e_max, mut e_sum, mut e_rows, mut e_final) = (0.0f64, 0.0, 0u64, 0.0);
+            let last = rows.keys().map(|k| k.0).max().unwrap();
+
+            let mut paths = BTreeMap::<String, Vec<f64>>::new();
+            let mut iterations = BTreeMap::<String, u64>::new();
+            let (mut min_sep, mut min_clear, mut collisions) = (f64::INFINITY, f64::INFINITY, 0u64);
+            for t in 0..=last {
+                let row = |i: usize| &rows[&(t, i)];
+                if t > 0 {
+                    let phase = row(0).phase.clone();
+                    *iterations.entry(phase.clone()).or_default() += 1;
+                    let path = paths.entry(phase).or_insert_with(|| vec![0.0; n]);
+                    for (i, p) in path.iter_mut().enumerate() {
+                        let prev = &rows[&(t - 1, i)];
+                        if prev.status != "crashed" {
+                            *p += dist(row(i).x, prev.x);
+                        }
+                    }
+                }
+                let bodies: Vec<usize> = (0..n).filter(|&i| row(i).status != "crashed").collect();
+                for (k, &i) in bodies.iter().enumerate() {
+                    for &j in &bodies[k + 1..] {
+                        let d = dist(row(i).x, row(j).x);
+                        min_sep = min_sep.min(d);
+                        collisions += u64::from(d < 2.0 * radius);
+                    }
+                    for o in &obstacles {
+                        let c = surface_distance(o, row(i).x);
+                        min_clear = min_clear.min(c);
+                        collisions += u64::from(c < radius);
+                    }
+                }
+                assert_eq!(row(0).iteration, t);
+                let slots = &formations.iter().rev().find(|f| f.0 <= t).unwrap().1;
+                let e = 100.0 * formation_error(&rows, t, slots, leader.get(&t).copied());
+                if t > 0 && row(0).phase == "flight" {
+                    e_sum += e;
+                    e_rows += 1;
+                    if !windows.iter().any(|&(from, to)| t >= from && t < to) {
+                        e_max = e_max.max(e);
+                    }
+                }
+                e_final = e;
+            }
+            let fe = &metrics["formation_error"];
+            assert!(
+                close(fe["max_flight_pct"].as_f64().unwrap(), e_max),
+                "{name} {algorithm}: max E {} vs {e_max}",
+                fe["max_flight_pct"]
+            );
+            let mean = if e_rows == 0 {
+                0.0
+            } else {
+                e_sum / e_rows as f64
+            };
+            assert!(
+                close(fe["mean_flight_pct"].as_f64().unwrap(), mean),
+                "{name} {algorithm}: mean E"
+            );
+            assert!(
+                close(fe["final_pct"].as_f64().unwrap(), e_final),
+                "{name} {algorithm}: final E"
+            );
+            for phase in ["gathering", "flight"] {
+                let m = &metrics["phases"][phase];
+                assert_eq!(
+                    m["iterations"].as_u64().unwrap(),
+                    iterations.get(phase).copied().unwrap_or(0),
+                    "{name} {phase}"
+                );
+                let expected = paths.get(phase).cloned().unwrap_or_else(|| vec![0.0; n]);
+                let got: Vec<f64> = m["path_length"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap())
+                    .collect();
+                assert_eq!(got.len(), n);
+                for (a, b) in got.iter().zip(&expected) {
+                    assert!(
+                        close(*a, *b),
+                        "{name} {algorithm} {phase}: path {a} vs recomputed {b}"
+                    );
+                }
+                assert!(close(
+                    m["sim_time_s"].as_f64().unwrap(),
+                    0.1 * m["iterations"].as_u64().unwrap() as f64
+                ));
+            }
+            assert!(
+                close(metrics["min_separation"].as_f64().unwrap(), min_sep),
+                "{name} {algorithm}: separation"
+            );
+            assert!(
+                close(
+                    metrics["min_obstacle_clearance"].as_f64().unwrap(),
+                    min_clear
+                ),
+                "{name} {algorithm}: clearance"
+            );
+            assert_eq!(
+                metrics["collisions"].as_u64().unwrap(),
+                collisions,
+                "{name} {algorithm}"
+            );
+        }
+    }
+}
+
+#[test]
+fn metrics_json_has_exactly_the_documented_keys() {
+    let (dir, _) = run_into("paper-6uav-3down", &[]);
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("metrics.json")).unwrap())
+            .unwrap();
+    let keys = |v: &serde_json::Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
+    let mut top = keys(&m);
+    top.sort();
+    assert_eq!(
+        top,
+        [
+            "algorithm",
+            "collisions",
+            "faults",
+            "formation_error",
+            "min_obstacle_clearance",
+            "min_separation",
+            "phases",
+            "planner",
+            "scenario",
+            "seed",
+            "success",
+            "wall_time_s"
+        ]
+    );
+    let mut gathering = keys(&m["phases"]["gathering"]);
+    gathering.sort();
+    assert_eq!(gathering, ["iterations", "path_length", "sim_time_s"]);
+    let mut flight = keys(&m["phases"]["flight"]);
+    flight.sort();
+    assert_eq!(
+        flight,
+        ["hold_iterations", "iterations", "path_length", "sim_time_s"]
+    );
+    let mut fe = keys(&m["formation_error"]);
+    fe.sort();
+    assert_eq!(fe, ["final_pct", "max_flight_pct", "mean_flight_pct"]);
+    let mut fault = keys(&m["faults"][0]);
+    fault.sort();
+    assert_eq!(
+        fault,
+        [
+            "detected",
+            "iteration",
+            "kind",
+            "recovered",
+            "reformed",
+            "uav"
+        ]
+    );
+    assert_eq!(m["faults"].as_array().unwrap().len(), 3);
+    let events = std::fs::read_to_string(dir.path().join("events.csv")).unwrap();
+    assert!(events.starts_with("iteration,kind,uav,detail\n"));
+    assert_eq!(events.lines().filter(|l| l.contains(",fault,")).count(), 3);
+}
+
+#[test]
+fn the_same_seed_gives_byte_identical_files_from_the_binary() {
+    let (a, _) = run_into("paper-6uav-2down", &["--seed", "12"]);
+    let (b, _) = run_into("paper-6uav-2down", &["--seed", "12"]);
+    for f in ["trajectory.csv", "events.csv"] {
+        assert!(
+            std::fs::read(a.path().join(f)).unwrap() == std::fs::read(b.path().join(f)).unwrap(),
+            "{f} differs"
+        );
+    }
+    let strip = |d: &Path| {
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("metrics.json")).unwrap())
+                .unwrap();
+        v.as_object_mut().unwrap().remove("wall_time_s");
+        v
+    };
+    assert_eq!(strip(a.path()), strip(b.path()));
+}
+
+#[test]
+fn bad_input_exits_non_zero_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(
+        &bad,
+        "name = \"x\"\n[swarm]\ncount = 0\npositions = []\n[target]\nposition = [1.0, 1.0, 5.0]\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let o = echelon(&["run", bad.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("bad.toml")
+            && stderr.contains("swarm.count")
+            && stderr.contains("at least 1"),
+        "{stderr}"
+    );
+    assert!(!out.exists(), "nothing is written for a bad file");
+    let v = echelon(&["validate", bad.to_str().unwrap()]);
+    assert_eq!(v.status.code(), Some(1));
+    let good = echelon(&[
+        "validate",
+        workspace()
+            .join("scenarios/paper-5uav.toml")
+            .to_str()
+            .unwrap(),
+    ]);
+    assert!(good.status.success(), "{good:?}");
+    let missing = echelon(&["run", "no-such-scenario"]);
+    assert_eq!(missing.status.code(), Some(1));
+}
+
+#[test]
+fn run_prints_a_table_2_summary_and_compare_shows_both_and_the_paper() {
+    let (_, o) = run_into("paper-6uav-3down", &[]);
+    assert!(o.status.success());
+    let s = String::from_utf8_lossy(&o.stdout);
+    for needle in [
+        "SUCCESS",
+        "gathering",
+        "flight",
+        "formation error",
+        "min separation",
+        "collisions 0",
+        "recovered",
+    ] {
+        assert!(s.contains(needle), "summary lacks {needle}:\n{s}");
+    }
+    let c = echelon(&["compare", "leader-loss"]);
+    assert!(c.status.success());
+    let s = String::from_utf8_lossy(&c.stdout);
+    assert!(
+        s.contains("LT") && s.contains("VLT") && s.contains("FAILED") && s.contains("arrived"),
+        "{s}"
+    );
+    let p = echelon(&["compare", "paper-6uav-3down"]);
+    let s = String::from_utf8_lossy(&p.stdout);
+    assert!(s.contains("paper") && s.contains("1866"), "{s}");
+    let l = echelon(&["scenarios"]);
+    let s = String::from_utf8_lossy(&l.stdout);
+    assert!(BUILTINS.iter().all(|b| s.contains(b)));
+}
+
+#[test]
+fn a_failed_mission_is_exit_code_2_with_its_files() {
+    let (dir, o) = run_into("leader-loss", &["--algorithm", "lt"]);
+    assert_eq!(o.status.code(), Some(2));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("metrics.json")).unwrap())
+            .unwrap();
+    assert_eq!(m["success"], false);
+    let events = std::fs::read_to_string(dir.path().join("events.csv")).unwrap();
+    assert!(events.contains("mission_failed,,leader 0 lost"), "{events}");
+}

@@ -1,0 +1,237 @@
+//! One test per rejection of SPEC 5: each names the file, the key and the reason, and nothing
+//! is built from the file.
+
+use echelon::{Scenario, ScenarioError};
+
+const GOOD: &str = r#"
+name = "good"
+seed = 1
+algorithm = "vlt"
+
+[params]
+lambda = 0.1
+
+[swarm]
+count = 3
+spawn = { kind = "random_box", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }
+
+[formation]
+shape = "auto"
+spacing = 1.5
+
+[target]
+position = [24.0, 20.0, 5.0]
+tolerance = 0.1
+
+[[obstacles]]
+kind = "cylinder"
+base = [10.0, 9.0]
+radius = 2.0
+height = 12.0
+
+[[obstacles]]
+kind = "sphere"
+center = [18.0, 14.0, 5.0]
+radius = 1.0
+
+[[faults]]
+at = 600
+uav = 2
+kind = "crash"
+"#;
+
+fn reject(text: &str) -> ScenarioError {
+    match Scenario::from_toml_str(text, "bad.toml") {
+        Ok(_) => panic!("accepted:\n{text}"),
+        Err(e) => e,
+    }
+}
+
+/// The error names the file, the key, and a reason containing `why`.
+fn assert_rejects(text: &str, key: &str, why: &str) {
+    let e = reject(text);
+    assert_eq!(e.file, "bad.toml");
+    assert_eq!(e.key, key, "{e}");
+    assert!(
+        e.reason.contains(why),
+        "reason {:?} lacks {why:?}",
+        e.reason
+    );
+    let shown = e.to_string();
+    assert!(
+        shown.starts_with("bad.toml: ") && shown.contains(key),
+        "{shown}"
+    );
+}
+
+#[test]
+fn the_reference_file_is_accepted() {
+    let s = Scenario::from_toml_str(GOOD, "good.toml").unwrap();
+    assert_eq!(s.count, 3);
+    assert_eq!(s.obstacles.len(), 2);
+}
+
+#[test]
+fn unknown_key() {
+    assert_rejects(
+        &GOOD.replace("lambda = 0.1", "lamda = 0.1"),
+        "params.lamda",
+        "unknown field `lamda`",
+    );
+    assert_rejects(
+        &GOOD.replace("tolerance = 0.1", "tolerance = 0.1\ncolour = 3"),
+        "target.colour",
+        "unknown field",
+    );
+}
+
+#[test]
+fn wrong_type() {
+    assert_rejects(
+        &GOOD.replace("lambda = 0.1", "lambda = \"fast\""),
+        "params.lambda",
+        "invalid type",
+    );
+    assert_rejects(
+        &GOOD.replace("count = 3", "count = 3.5"),
+        "swarm.count",
+        "invalid type",
+    );
+}
+
+#[test]
+fn nan_number() {
+    assert_rejects(
+        &GOOD.replace("lambda = 0.1", "lambda = nan"),
+        "params.lambda",
+        "finite",
+    );
+    assert_rejects(
+        &GOOD.replace("radius = 1.0", "radius = nan"),
+        "obstacles[1].radius",
+        "finite",
+    );
+}
+
+#[test]
+fn infinite_number() {
+    assert_rejects(
+        &GOOD.replace(
+            "position = [24.0, 20.0, 5.0]",
+            "position = [inf, 20.0, 5.0]",
+        ),
+        "target.position[0]",
+        "finite",
+    );
+    assert_rejects(
+        &GOOD.replace("lambda = 0.1", "lambda = -inf"),
+        "params.lambda",
+        "finite",
+    );
+}
+
+#[test]
+fn non_positive_radius() {
+    assert_rejects(
+        &GOOD.replace("radius = 2.0", "radius = 0.0"),
+        "obstacles[0].radius",
+        "positive",
+    );
+    assert_rejects(
+        &GOOD.replace("radius = 1.0", "radius = -1.0"),
+        "obstacles[1].radius",
+        "positive",
+    );
+}
+
+#[test]
+fn non_positive_spacing() {
+    assert_rejects(
+        &GOOD.replace("spacing = 1.5", "spacing = 0.0"),
+        "formation.spacing",
+        "positive",
+    );
+    assert_rejects(
+        &GOOD.replace("spacing = 1.5", "spacing = -2.0"),
+        "formation.spacing",
+        "positive",
+    );
+}
+
+#[test]
+fn zero_count() {
+    assert_rejects(
+        &GOOD
+            .replace("count = 3", "count = 0")
+            .replace("uav = 2", "uav = 0"),
+        "swarm.count",
+        "at least 1",
+    );
+}
+
+#[test]
+fn spawn_inside_an_obstacle() {
+    let explicit = GOOD.replace(
+        "spawn = { kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }",
+        "positions = [[0.0, 0.0, 1.0], [10.5, 9.0, 4.0], [3.0, 3.0, 1.0]]",
+    );
+    assert_rejects(&explicit, "swarm.positions[1]", "inside obstacles[0]");
+    // A spawn box entirely inside an obstacle cannot hold any member.
+    let boxed = GOOD.replace(
+        "min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0]",
+        "min = [9.5, 8.5, 1.0], max = [10.5, 9.5, 3.0]",
+    );
+    assert_rejects(&boxed, "swarm.spawn", "cannot place member 0");
+}
+
+#[test]
+fn target_inside_an_obstacle() {
+    assert_rejects(
+        &GOOD.replace(
+            "position = [24.0, 20.0, 5.0]",
+            "position = [18.0, 14.0, 5.5]",
+        ),
+        "target.position",
+        "inside obstacles[1]",
+    );
+}
+
+#[test]
+fn fault_naming_a_missing_uav() {
+    assert_rejects(
+        &GOOD.replace("uav = 2", "uav = 3"),
+        "faults[0].uav",
+        "there are 3",
+    );
+}
+
+#[test]
+fn other_rejections_name_their_key() {
+    let cases = [
+        (GOOD.replace("algorithm = \"vlt\"", "algorithm = \"boids\""), "algorithm", "unknown variant"),
+        (GOOD.replace("shape = \"auto\"", "shape = \"star\""), "formation.shape", "unknown variant"),
+        (GOOD.replace("shape = \"auto\"", "shape = \"custom\""), "formation.offsets", "required"),
+        (GOOD.replace("kind = \"crash\"", "kind = \"explode\""), "faults[0].kind", "unknown variant"),
+        (GOOD.replace("kind = \"sphere\"", "kind = \"torus\""), "obstacles[1].kind", "unknown variant"),
+        (GOOD.replace("height = 12.0", "height = 12.0\ncenter = [1.0, 1.0, 1.0]"), "obstacles[0].center", "not a key of a cylinder"),
+        (GOOD.replace("at = 600", "at = 0"), "faults[0].at", "at least 1"),
+        (GOOD.replace("at = 600\nuav = 2\nkind = \"crash\"", "random = { count = 4, kind = \"crash\", window = [10, 20] }"), "faults", "each UAV fails at most once"),
+        (GOOD.replace("at = 600\nuav = 2\nkind = \"crash\"", "random = { count = 1, kind = \"crash\", window = [30, 20] }"), "faults[0].random.window", "from ≤ to"),
+        (GOOD.replace("lambda = 0.1", "error_threshold = 2.0"), "params.error_threshold", "fraction"),
+        (GOOD.replace("lambda = 0.1", "heartbeat_timeout = 0"), "params.heartbeat_timeout", "at least 1"),
+        (GOOD.replace("min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0]", "min = [7.0, 0.0, 0.0], max = [6.0, 6.0, 3.0]"), "swarm.spawn", "must not exceed"),
+        (GOOD.replace("[[obstacles]]\nkind = \"sphere\"", "[[obstacles]]\nkind = \"box\"\nmin = [1.0, 1.0, 1.0]\nmax = [1.0, 2.0, 2.0]\n[[obstacles]]\nkind = \"sphere\""), "obstacles[1].max", "positive size"),
+        (GOOD.replace("count = 3", "count = 3\nleader = 5"), "swarm.leader", "there are 3"),
+        (GOOD.replace("name = \"good\"", "name = \"good\"\nname = \"twice\""), "name", "duplicate key"),
+    ];
+    for (text, key, why) in cases {
+        assert_rejects(&text, key, why);
+    }
+}
+
+#[test]
+fn a_missing_file_names_the_file() {
+    let e = Scenario::load(std::path::Path::new("/nonexistent/scenario.toml")).unwrap_err();
+    assert_eq!(e.file, "/nonexistent/scenario.toml");
+    assert!(e.reason.contains("cannot read"));
+}

@@ -1,0 +1,266 @@
+//! End-to-end missions: every built-in over seeds 0..49, the leader-loss contrast, comm loss,
+//! random faults and the paper's literal potential.
+
+use echelon::builtin::{BUILTINS, builtin};
+use echelon::mission::Phase;
+use echelon::world::Status;
+use echelon::{Algorithm, Mission, Run, Scenario};
+
+const SEEDS: std::ops::Range<u64> = 0..50;
+
+fn run(name: &str, algorithm: Algorithm, seed: u64) -> Run {
+    let mut s = builtin(name).expect("built-in").expect("valid");
+    s.algorithm = algorithm;
+    Mission::new(s.with_seed(seed).unwrap()).unwrap().run()
+}
+
+fn scenario(text: &str) -> Scenario {
+    Scenario::from_toml_str(text, "inline.toml").unwrap()
+}
+
+#[test]
+fn every_vlt_builtin_succeeds_over_50_seeds_without_collision_inside_the_2_percent_band() {
+    for (name, _, _) in BUILTINS {
+        for seed in SEEDS {
+            let r = run(name, Algorithm::Vlt, seed);
+            let m = &r.metrics;
+            assert!(m.success, "{name} seed {seed}: {}", r.outcome.reason);
+            assert_eq!(m.collisions, 0, "{name} seed {seed}");
+            assert!(
+                m.formation_error.max_flight_pct < 2.0,
+                "{name} seed {seed}: max flight formation error {} %",
+                m.formation_error.max_flight_pct
+            );
+            for f in &m.faults {
+                assert!(
+                    f.recovered.is_some(),
+                    "{name} seed {seed}: fault {f:?} never recovered"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn lt_fails_on_leader_loss_and_vlt_does_not() {
+    for seed in SEEDS {
+        let lt = run("leader-loss", Algorithm::Lt, seed);
+        assert!(!lt.metrics.success, "seed {seed}: LT survived its leader");
+        assert!(
+            lt.outcome.reason.contains("leader 0 lost"),
+            "seed {seed}: {}",
+            lt.outcome.reason
+        );
+        // It fails when the loss is detected, heartbeat_timeout after the crash, not later.
+        let crash = &lt.metrics.faults[0];
+        assert_eq!(
+            crash.detected,
+            Some(crash.iteration + lt.scenario.params.heartbeat_timeout)
+        );
+        assert!(run("leader-loss", Algorithm::Vlt, seed).metrics.success);
+    }
+}
+
+#[test]
+fn the_lt_baseline_flies_the_paper_3_uav_run() {
+    for seed in SEEDS {
+        let r = run("paper-3uav-lt", Algorithm::Lt, seed);
+        assert!(r.metrics.success, "seed {seed}: {}", r.outcome.reason);
+        assert_eq!(r.metrics.collisions, 0);
+    }
+}
+
+#[test]
+fn three_of_six_down_re_form_a_triangle() {
+    let r = run("paper-6uav-3down", Algorithm::Vlt, 7);
+    let shapes: Vec<&str> = r
+        .events
+        .iter()
+        .filter(|e| e.kind == "reformation")
+        .map(|e| e.detail.as_str())
+        .collect();
+    assert!(shapes[0].starts_with("shape=6-gon;"), "{shapes:?}");
+    assert!(
+        shapes.last().unwrap().starts_with("shape=triangle;"),
+        "{shapes:?}"
+    );
+    for f in &r.metrics.faults {
+        let detected = f.detected.unwrap();
+        assert_eq!(detected, f.iteration + r.scenario.params.heartbeat_timeout);
+        assert_eq!(f.reformed, Some(detected));
+        assert!(f.recovered.unwrap() >= detected);
+    }
+    let last = r.frames.last().unwrap();
+    let crashed = last
+        .status
+        .iter()
+        .filter(|s| **s == Status::Crashed)
+        .count();
+    assert_eq!(crashed, 3);
+}
+
+#[test]
+fn comm_lost_members_fly_the_failsafe_and_are_avoided() {
+    let s = scenario(
+        r#"
+name = "comm-loss"
+seed = 4
+[swarm]
+count = 6
+spawn = { kind = "random_box", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }
+[target]
+position = [24.0, 20.0, 5.0]
+[[obstacles]]
+kind = "cylinder"
+base = [12.0, 10.0]
+radius = 1.5
+height = 12.0
+[[faults]]
+at = 150
+uav = 2
+kind = "comm_loss"
+[[faults]]
+at = 200
+uav = 5
+kind = "comm_loss"
+"#,
+    );
+    let hold = s.params.failsafe_hold;
+    let r = Mission::new(s).unwrap().run();
+    assert!(r.metrics.success, "{}", r.outcome.reason);
+    assert_eq!(r.metrics.collisions, 0);
+    let at = |t: u64| &r.frames[t as usize];
+    assert_eq!(at(149).status[2], Status::Active);
+    assert_eq!(at(150).status[2], Status::CommLost);
+    // Hover, then descend; the others keep flying.
+    assert_eq!(at(150 + hold - 1).positions[2], at(149).positions[2]);
+    assert!(at(150 + hold + 10).positions[2].z < at(149).positions[2].z - 0.4);
+    assert_eq!(r.frames.last().unwrap().status[2], Status::CommLost);
+    let shapes: Vec<&str> = r
+        .events
+        .iter()
+        .filter(|e| e.kind == "reformation")
+        .map(|e| e.detail.as_str())
+        .collect();
+    assert!(
+        shapes.last().unwrap().starts_with("shape=square;"),
+        "{shapes:?}"
+    );
+}
+
+#[test]
+fn random_faults_are_drawn_from_the_seed_and_survived() {
+    let text = r#"
+name = "random-faults"
+seed = 1
+[swarm]
+count = 8
+spawn = { kind = "random_box", min = [0.0, 0.0, 0.0], max = [7.0, 7.0, 3.0] }
+[target]
+position = [28.0, 4.0, 5.0]
+[[obstacles]]
+kind = "sphere"
+center = [15.0, 4.0, 5.0]
+radius = 1.5
+[[faults]]
+random = { count = 3, kind = "crash", window = [120, 260] }
+"#;
+    let mut windows = Vec::new();
+    for seed in 0..10 {
+        let r = Mission::new(scenario(text).with_seed(seed).unwrap())
+            .unwrap()
+            .run();
+        assert!(r.metrics.success, "seed {seed}: {}", r.outcome.reason);
+        assert_eq!(r.metrics.collisions, 0, "seed {seed}");
+        assert_eq!(r.metrics.faults.len(), 3);
+        assert!(
+            r.metrics
+                .faults
+                .iter()
+                .all(|f| (120..=260).contains(&f.iteration))
+        );
+        windows.push(
+            r.metrics
+                .faults
+                .iter()
+                .map(|f| (f.iteration, f.uav))
+                .collect::<Vec<_>>(),
+        );
+    }
+    windows.dedup();
+    assert!(windows.len() > 1, "the schedule depends on the seed");
+}
+
+#[test]
+fn the_paper_potential_runs_to_a_reported_result_with_finite_state() {
+    let mut s = builtin("paper-6uav-3down").unwrap().unwrap();
+    s.params.potential = echelon::params::PotentialKind::Paper;
+    for seed in 0..5 {
+        let r = Mission::new(s.clone().with_seed(seed).unwrap())
+            .unwrap()
+            .run();
+        assert!(
+            r.frames
+                .iter()
+                .all(|f| f.positions.iter().all(|p| p.is_finite()))
+        );
+        assert!(r.outcome.success || !r.outcome.reason.is_empty());
+        assert!(
+            r.metrics.phases.gathering.iterations + r.metrics.phases.flight.iterations
+                <= s.params.max_iterations
+        );
+    }
+}
+
+#[test]
+fn gathering_reaches_the_altitude_before_flight_starts() {
+    let r = run("paper-5uav", Algorithm::Vlt, 3);
+    let first_flight = r
+        .frames
+        .iter()
+        .position(|f| f.phase == Phase::Flight)
+        .unwrap();
+    let before = &r.frames[first_flight - 1];
+    for p in &before.positions {
+        assert!((p.z - r.scenario.params.altitude).abs() < 1e-3);
+    }
+    assert!(before.formation_error < r.scenario.params.error_threshold);
+    // Flight within 1.5x its lower bound (SPEC 7).
+    assert!(r.flight_ratio() < 1.5, "{}", r.flight_ratio());
+}
+
+#[test]
+fn a_target_behind_a_closed_pocket_stalls_with_a_reason() {
+    // The target sits in a dead-end between three boxes: the straight-line leader cannot get in
+    // (the formation is too wide) and the mission must end as a stall, not at max_iterations.
+    let s = scenario(
+        r#"
+name = "pocket"
+[swarm]
+count = 6
+spawn = { kind = "random_box", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }
+[target]
+position = [20.0, 3.0, 5.0]
+[[obstacles]]
+kind = "box"
+min = [18.0, 5.0, 0.0]
+max = [23.0, 6.0, 10.0]
+[[obstacles]]
+kind = "box"
+min = [18.0, 0.0, 0.0]
+max = [23.0, 1.0, 10.0]
+[[obstacles]]
+kind = "box"
+min = [22.0, 0.0, 0.0]
+max = [23.0, 6.0, 10.0]
+"#,
+    );
+    let r = Mission::new(s).unwrap().run();
+    assert!(!r.metrics.success);
+    assert!(
+        r.events.iter().any(|e| e.kind == "stall"),
+        "{}",
+        r.outcome.reason
+    );
+    assert!(r.outcome.iteration < 5000);
+}
