@@ -109,12 +109,13 @@ fn read_formations(dir: &Path) -> Vec<(u64, BTreeMap<usize, [f64; 2]>)> {
 }
 
 /// E at one row (SPEC 4.4): max over active formation members of the mean |d_ij − ‖x_i − x_j‖|
-/// over the other active members and the virtual leader, over ε_r = 1.5.
+/// over the other active members within `comm_range` and the virtual leader, over ε_r = 1.5.
 fn formation_error(
-    rows: &BTreeMap<(u64, usize), Row>,
+    rows: &Rows,
     t: u64,
     slots: &BTreeMap<usize, [f64; 2]>,
     vl: Option<[f64; 3]>,
+    comm_range: f64,
 ) -> f64 {
     let active: Vec<usize> = slots
         .keys()
@@ -128,7 +129,10 @@ fn formation_error(
         if let Some(v) = vl {
             terms.push((d2(slots[&i], [0.0, 0.0]) - dist(rows[&(t, i)].x, v)).abs());
         }
-        for &j in active.iter().filter(|&&j| j != i) {
+        for &j in active
+            .iter()
+            .filter(|&&j| j != i && dist(rows[&(t, i)].x, rows[&(t, j)].x) <= comm_range)
+        {
             terms.push((d2(slots[&i], slots[&j]) - dist(rows[&(t, i)].x, rows[&(t, j)].x)).abs());
         }
         if !terms.is_empty() {
@@ -206,6 +210,11 @@ fn metrics_equal_what_the_trajectory_says_for_every_builtin() {
                 .cloned()
                 .unwrap_or_default();
             let radius = 0.1;
+            let comm_range = scenario
+                .get("params")
+                .and_then(|p| p.get("comm_range"))
+                .and_then(|v| v.as_float())
+                .unwrap_or(f64::INFINITY);
             let (rows, n, leader) = read_trajectory(dir.path());
             let formations = read_formations(dir.path());
             let windows: Vec<(u64, u64)> = metrics["faults"]
@@ -253,7 +262,8 @@ fn metrics_equal_what_the_trajectory_says_for_every_builtin() {
                 }
                 assert_eq!(row(0).iteration, t);
                 let slots = &formations.iter().rev().find(|f| f.0 <= t).unwrap().1;
-                let e = 100.0 * formation_error(&rows, t, slots, leader.get(&t).copied());
+                let e =
+                    100.0 * formation_error(&rows, t, slots, leader.get(&t).copied(), comm_range);
                 if t > 0 && row(0).phase == "flight" {
                     e_sum += e;
                     e_rows += 1;

@@ -9,6 +9,7 @@ use serde::Serialize;
 use crate::faults::FaultReport;
 use crate::formation::Formation;
 use crate::mission::Phase;
+use crate::topology::linked;
 use crate::world::{Obstacle, Status};
 
 /// Eq. 22, scalar reading, for one member: the mean of `|d_ij − ‖x_i − x_j‖|` over its
@@ -29,13 +30,16 @@ pub fn phi(
 }
 
 /// The swarm's formation error rate `E = max_i φ_i / ε_r` (SPEC 4.4) from true positions, over
-/// the active members of the formation and the virtual leader (when there is one).
+/// the active members of the formation and the virtual leader (when there is one). A member's
+/// neighbours N_i are the other active formation members within `comm_range` (all of them with
+/// the default infinite range), as in its own view.
 pub fn swarm_formation_error(
     formation: &Formation,
     positions: &[DVec3],
     status: &[Status],
     virtual_leader: Option<DVec3>,
     epsilon_r: f64,
+    comm_range: f64,
 ) -> f64 {
     let active: Vec<(usize, DVec2)> = formation
         .members()
@@ -48,7 +52,9 @@ pub fn swarm_formation_error(
         .map(|&(i, oi)| {
             let others = active
                 .iter()
-                .filter(|(j, _)| *j != i)
+                .filter(|(j, _)| {
+                    *j != i && linked((positions[i] - positions[*j]).length(), comm_range)
+                })
                 .map(|&(j, oj)| (positions[j], oj));
             phi(positions[i], oi, virtual_leader, others)
         })

@@ -661,6 +661,7 @@ impl Mission {
             &self.status,
             vl,
             p.epsilon_r,
+            p.comm_range,
         );
         let mut recovered = Vec::new();
         for r in self.reports.iter_mut() {
