@@ -1,4 +1,5 @@
-//! The run's files, written atomically: each goes to a temporary file in the same directory and
+//! The run's files (SPEC 6, plus `scenario.toml`, the scenario's text, for the figures),
+//! written atomically: each goes to a temporary file in the same directory and
 //! is renamed into place, so a reader never sees half a file and a failed run leaves the
 //! previous files whole.
 
@@ -14,6 +15,7 @@ pub fn write_run(run: &Run, dir: &Path) -> Result<()> {
     atomic(dir, "trajectory.csv", |w| write_trajectory(run, w))?;
     atomic(dir, "events.csv", |w| write_events(run, w))?;
     atomic(dir, "metrics.json", |w| write_metrics(run, w))?;
+    atomic(dir, "scenario.toml", |w| w.write_all(run.scenario.source.as_bytes()))?;
     Ok(())
 }
 
@@ -23,9 +25,13 @@ fn atomic(
     write: impl FnOnce(&mut BufWriter<&mut std::fs::File>) -> std::io::Result<()>,
 ) -> Result<()> {
     let target = dir.join(name);
-    let mut tmp = tempfile::Builder::new()
-        .prefix(&format!(".{name}."))
-        .suffix(".tmp")
+    let prefix = format!(".{name}.");
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(&prefix).suffix(".tmp");
+    // A temporary file is private (0600); the data files are for everyone to read.
+    #[cfg(unix)]
+    builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o644));
+    let mut tmp = builder
         .tempfile_in(dir)
         .with_context(|| format!("creating a temporary file in {}", dir.display()))?;
     {

@@ -3,6 +3,7 @@
 //! The binary is thin: parsing, files and printing. The algorithm is the `echelon` crate.
 
 mod files;
+mod progress;
 mod report;
 
 use std::path::{Path, PathBuf};
@@ -12,6 +13,8 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use echelon::builtin::{BUILTINS, builtin};
 use echelon::{Algorithm, Mission, Run, Scenario};
+use echelon_viz::{RunData, figures, replay};
+use progress::Progress;
 
 #[derive(Parser)]
 #[command(
@@ -22,6 +25,9 @@ use echelon::{Algorithm, Mission, Run, Scenario};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// No progress bar on stderr.
+    #[arg(long, short, global = true)]
+    quiet: bool,
 }
 
 #[derive(Subcommand)]
@@ -40,6 +46,9 @@ enum Command {
         /// Output directory [default: runs/<scenario>-<algorithm>-seed<seed>].
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also draw the run's figures (PNG and SVG) into the output directory.
+        #[arg(long)]
+        plot: bool,
     },
     /// Fly LT and VLT on the same seed and print them side by side (with the paper's Table 2
     /// beside the paper scenarios).
@@ -50,6 +59,22 @@ enum Command {
         /// Also write both runs' files into DIR/lt and DIR/vlt.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Draw both runs' figures and the side-by-side sheet DIR/compare.png (needs --out,
+        /// default runs/<scenario>-compare-seed<seed>).
+        #[arg(long)]
+        plot: bool,
+    },
+    /// Draw a finished run's figures (PNG and SVG) into its directory.
+    Plot {
+        /// A directory written by `echelon run`.
+        run_dir: PathBuf,
+    },
+    /// Write a self-contained 3-D replay page of a finished run.
+    Replay {
+        run_dir: PathBuf,
+        /// The page to write [default: RUN_DIR/replay.html].
+        #[arg(short, long)]
+        output: Option<PathBuf>,
     },
     /// Run a scenario over consecutive seeds and print medians and extremes (iterations, ratio
     /// to the lower bound, formation error, recovery, collisions).
@@ -80,34 +105,66 @@ fn main() -> ExitCode {
 }
 
 fn run_cli(cli: Cli) -> Result<ExitCode> {
+    let quiet = cli.quiet;
     match cli.command {
         Command::Run {
             scenario,
             algorithm,
             seed,
             out,
+            plot,
         } => {
             let scenario = configure(load(&scenario)?, algorithm, seed)?;
             let out = out.unwrap_or_else(|| default_out(&scenario));
-            let run = Mission::new(scenario)?.run();
+            let run = fly(scenario, quiet)?;
             files::write_run(&run, &out)?;
             print!("{}", report::summary(&run));
             println!("files: {}", out.display());
+            if plot {
+                for f in plot_dir(&out)? {
+                    println!("figure: {}", f.display());
+                }
+            }
             Ok(exit_code(&run))
         }
         Command::Compare {
             scenario,
             seed,
             out,
+            plot,
         } => {
             let base = load(&scenario)?;
-            let lt = Mission::new(configure(base.clone(), Some(Algorithm::Lt), seed)?)?.run();
-            let vlt = Mission::new(configure(base, Some(Algorithm::Vlt), seed)?)?.run();
-            if let Some(out) = out {
+            let lt = fly(configure(base.clone(), Some(Algorithm::Lt), seed)?, quiet)?;
+            let vlt = fly(configure(base, Some(Algorithm::Vlt), seed)?, quiet)?;
+            let out = out.or_else(|| {
+                plot.then(|| PathBuf::from("runs").join(format!("{}-compare-seed{}", lt.metrics.scenario, lt.metrics.seed)))
+            });
+            if let Some(out) = &out {
                 files::write_run(&lt, &out.join("lt"))?;
                 files::write_run(&vlt, &out.join("vlt"))?;
             }
             print!("{}", report::compare(&lt, &vlt));
+            if let (true, Some(out)) = (plot, &out) {
+                plot_dir(&out.join("lt"))?;
+                plot_dir(&out.join("vlt"))?;
+                let (a, b) = (RunData::load(&out.join("lt"))?, RunData::load(&out.join("vlt"))?);
+                for f in figures::plot_compare(&a, &b, out).map_err(|e| anyhow::anyhow!("{e}"))? {
+                    println!("figure: {}", f.display());
+                }
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Plot { run_dir } => {
+            for f in plot_dir(&run_dir)? {
+                println!("{}", f.display());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Replay { run_dir, output } => {
+            let data = RunData::load(&run_dir)?;
+            let output = output.unwrap_or_else(|| run_dir.join("replay.html"));
+            replay::write_replay(&data, &output).with_context(|| format!("writing {}", output.display()))?;
+            println!("{}", output.display());
             Ok(ExitCode::SUCCESS)
         }
         Command::Seeds {
@@ -118,9 +175,12 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
         } => {
             let base = load(&scenario)?;
             let mut runs = Vec::with_capacity(count as usize);
+            let mut progress = Progress::new(count, "seeds", quiet);
             for seed in first..first + count {
                 runs.push(Mission::new(configure(base.clone(), algorithm, Some(seed))?)?.run());
+                progress.set(seed - first + 1, &format!("seed {seed}"));
             }
+            progress.finish();
             print!("{}", report::seeds(&runs));
             Ok(ExitCode::SUCCESS)
         }
@@ -143,6 +203,27 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// Flies a mission, with a progress bar on a terminal for long runs.
+fn fly(scenario: Scenario, quiet: bool) -> Result<Run> {
+    let limit = scenario.params.max_iterations;
+    let label = format!("{} {}", scenario.name, scenario.algorithm);
+    let mut mission = Mission::new(scenario)?;
+    let mut progress = Progress::new(limit, "iterations", quiet);
+    while mission.step() {
+        if mission.iteration() % 64 == 0 {
+            progress.set(mission.iteration(), &format!("{label} {}", mission.phase().as_str()));
+        }
+    }
+    progress.finish();
+    Ok(mission.finish())
+}
+
+/// Draws the figures of a run directory.
+fn plot_dir(dir: &Path) -> Result<Vec<PathBuf>> {
+    let data = RunData::load(dir)?;
+    figures::plot_run(&data).map_err(|e| anyhow::anyhow!("drawing the figures of {}: {e}", dir.display()))
 }
 
 /// A file path, or else a built-in's name.

@@ -291,7 +291,9 @@ impl Mission {
         self.finish()
     }
 
-    fn finish(self) -> Run {
+    /// What the mission produced (call once it has ended; a mission still running reports
+    /// "not finished").
+    pub fn finish(self) -> Run {
         let outcome = self.outcome.clone().unwrap_or(Outcome {
             success: false,
             reason: "not finished".into(),

@@ -97,6 +97,9 @@ pub struct Scenario {
     pub faults: Vec<FaultSpec>,
     /// Where it came from, for error messages.
     pub origin: String,
+    /// The file's text, copied into a run's directory as `scenario.toml` (with the run's seed
+    /// and algorithm in `metrics.json`) so that figures can draw its obstacles.
+    pub source: String,
 }
 
 // ---- raw layer: the file as written -------------------------------------------------------
@@ -331,7 +334,8 @@ impl Scenario {
             key: key_at(text, e.span()),
             reason: e.message().trim().to_string(),
         })?;
-        let scenario = validate(raw, &Check { file })?;
+        let mut scenario = validate(raw, &Check { file })?;
+        scenario.source = text.to_string();
         // Drawing the spawn is part of validation: a box that cannot hold the swarm is an error.
         scenario.spawn_positions()?;
         Ok(scenario)
@@ -628,6 +632,7 @@ fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, ScenarioError> {
         obstacles,
         faults,
         origin: c.file.to_string(),
+        source: String::new(),
     })
 }
 

@@ -1,0 +1,101 @@
+//! The replay page: one self-contained HTML file (data embedded, no network), a 3-D view on a
+//! 2-D canvas written for this page. See `replay.html` for the page itself.
+
+use std::path::Path;
+
+use echelon::world::Obstacle;
+use serde_json::{Value, json};
+
+use crate::figures::PALETTE;
+use crate::rundata::{RunData, Status};
+
+const TEMPLATE: &str = include_str!("replay.html");
+
+/// Above this many position rows (members × iterations) the page keeps every k-th iteration,
+/// so that it stays smooth and small; the page says so.
+pub const MAX_POSITION_ROWS: usize = 300_000;
+
+/// The page for a run, as text.
+pub fn replay_html(data: &RunData) -> String {
+    let rows = data.rows();
+    let decimation = (rows * data.count).div_ceil(MAX_POSITION_ROWS).max(1);
+    let mut frames: Vec<usize> = (0..rows).step_by(decimation).collect();
+    if frames.last() != Some(&(rows - 1)) {
+        frames.push(rows - 1);
+    }
+    // Three decimals of a map unit is far below a pixel; it keeps the page small.
+    let round = |v: f64| (v * 1000.0).round() / 1000.0;
+    let mut pos = Vec::with_capacity(frames.len() * data.count * 3);
+    for &t in &frames {
+        for p in &data.positions[t] {
+            pos.extend([round(p.x), round(p.y), round(p.z)]);
+        }
+    }
+    let status: Vec<String> = frames
+        .iter()
+        .map(|&t| {
+            data.status[t]
+                .iter()
+                .map(|s| match s {
+                    Status::Active => 'a',
+                    Status::CommLost => 'l',
+                    Status::Crashed => 'c',
+                })
+                .collect()
+        })
+        .collect();
+    let vl: Vec<Value> = frames
+        .iter()
+        .map(|&t| data.virtual_leader[t].map_or(Value::Null, |p| json!([round(p.x), round(p.y), round(p.z)])))
+        .collect();
+    let obstacles: Vec<Value> = data
+        .scenario
+        .obstacles
+        .iter()
+        .map(|o| match *o {
+            Obstacle::Sphere { center, radius } => json!({"kind": "sphere", "center": center.to_array(), "radius": radius}),
+            Obstacle::Cylinder { base, radius, height } => {
+                json!({"kind": "cylinder", "base": base.to_array(), "radius": radius, "height": height})
+            }
+            Obstacle::Box { min, max } => json!({"kind": "box", "min": min.to_array(), "max": max.to_array()}),
+        })
+        .collect();
+    let events: Vec<Value> = data
+        .events
+        .iter()
+        .map(|e| json!({"iteration": e.iteration, "kind": e.kind, "uav": e.uav, "detail": e.detail}))
+        .collect();
+    let p = &data.scenario.params;
+    let payload = json!({
+        "name": data.scenario.name,
+        "algorithm": data.algorithm(),
+        "seed": data.metrics["seed"],
+        "success": data.success(),
+        "count": data.count,
+        "dt": p.dt,
+        "threshold": 100.0 * p.error_threshold,
+        "rows": rows,
+        "decimation": decimation,
+        "frames": frames,
+        "pos": pos,
+        "status": status,
+        "vl": vl,
+        "phase": frames.iter().map(|&t| if data.flight[t] { "f" } else { "g" }).collect::<Vec<_>>(),
+        "error": frames.iter().map(|&t| round(data.formation_error_pct(t))).collect::<Vec<_>>(),
+        "obstacles": obstacles,
+        "target": data.scenario.target.to_array(),
+        "events": events,
+        "palette": PALETTE.iter().map(|(r, g, b)| [*r, *g, *b]).collect::<Vec<_>>(),
+    });
+    // Inside <script>, "</" would end the element: JSON allows "<\/".
+    let text = payload.to_string().replace("</", "<\\/");
+    TEMPLATE.replacen("/*DATA*/", &text, 1)
+}
+
+/// Writes the page to `out` through a temporary file renamed into place.
+pub fn write_replay(data: &RunData, out: &Path) -> std::io::Result<()> {
+    let dir = out.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let tmp = dir.join(format!(".{}.tmp", out.file_name().and_then(|n| n.to_str()).unwrap_or("replay.html")));
+    std::fs::write(&tmp, replay_html(data))?;
+    std::fs::rename(&tmp, out)
+}

@@ -1,0 +1,244 @@
+//! A finished run, read back from its directory (SPEC 6 files plus `scenario.toml`): nothing is
+//! simulated again.
+
+use std::path::{Path, PathBuf};
+
+use echelon::Scenario;
+use echelon::metrics::phi;
+use echelon::topology::linked;
+use glam::{DVec2, DVec3};
+
+/// Why a run directory could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {reason}")]
+    Format { path: PathBuf, reason: String },
+    #[error(transparent)]
+    Scenario(#[from] echelon::ScenarioError),
+}
+
+/// A member's status as written in `trajectory.csv`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    Active,
+    CommLost,
+    Crashed,
+}
+
+/// One line of `events.csv`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Event {
+    pub iteration: u64,
+    pub kind: String,
+    pub uav: Option<usize>,
+    pub detail: String,
+}
+
+/// A formation in force from `from` on: member → slot offset from the anchor.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Slots {
+    pub from: u64,
+    pub shape: String,
+    pub slots: Vec<(usize, DVec2)>,
+}
+
+/// Everything the figures and the replay need.
+#[derive(Clone, Debug)]
+pub struct RunData {
+    pub dir: PathBuf,
+    pub scenario: Scenario,
+    pub metrics: serde_json::Value,
+    pub count: usize,
+    /// Per row (iteration 0, 1, …): phase is flight?
+    pub flight: Vec<bool>,
+    /// `positions[t][i]`.
+    pub positions: Vec<Vec<DVec3>>,
+    pub status: Vec<Vec<Status>>,
+    pub virtual_leader: Vec<Option<DVec3>>,
+    pub events: Vec<Event>,
+    pub formations: Vec<Slots>,
+}
+
+fn format_error(path: &Path, reason: impl Into<String>) -> ReadError {
+    ReadError::Format {
+        path: path.to_path_buf(),
+        reason: reason.into(),
+    }
+}
+
+fn read(path: &Path) -> Result<String, ReadError> {
+    std::fs::read_to_string(path).map_err(|source| ReadError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+impl RunData {
+    pub fn load(dir: &Path) -> Result<RunData, ReadError> {
+        let scenario_path = dir.join("scenario.toml");
+        let mut scenario = Scenario::from_toml_str(&read(&scenario_path)?, &scenario_path.display().to_string())?;
+        let metrics_path = dir.join("metrics.json");
+        let metrics: serde_json::Value =
+            serde_json::from_str(&read(&metrics_path)?).map_err(|e| format_error(&metrics_path, e.to_string()))?;
+        // The run may have overridden the file's algorithm; the figures follow the run.
+        if let Some(a) = metrics["algorithm"].as_str().and_then(|a| a.parse().ok()) {
+            scenario.algorithm = a;
+        }
+
+        let trajectory_path = dir.join("trajectory.csv");
+        let mut reader = csv::Reader::from_path(&trajectory_path).map_err(|e| format_error(&trajectory_path, e.to_string()))?;
+        let header: Vec<String> = reader
+            .headers()
+            .map_err(|e| format_error(&trajectory_path, e.to_string()))?
+            .iter()
+            .map(str::to_string)
+            .collect();
+        if header != ["iteration", "phase", "uav", "x", "y", "z", "status"] {
+            return Err(format_error(&trajectory_path, format!("unexpected columns {header:?}")));
+        }
+        let mut data = RunData {
+            dir: dir.to_path_buf(),
+            count: 0,
+            flight: Vec::new(),
+            positions: Vec::new(),
+            status: Vec::new(),
+            virtual_leader: Vec::new(),
+            events: Vec::new(),
+            formations: Vec::new(),
+            scenario,
+            metrics,
+        };
+        for (line, record) in reader.records().enumerate() {
+            let record = record.map_err(|e| format_error(&trajectory_path, e.to_string()))?;
+            let bad = |what: &str| format_error(&trajectory_path, format!("row {}: bad {what}", line + 2));
+            let t: usize = record[0].parse().map_err(|_| bad("iteration"))?;
+            let xyz = (1..4)
+                .map(|k| record[2 + k].parse::<f64>().map_err(|_| bad("coordinate")))
+                .collect::<Result<Vec<_>, _>>()?;
+            let p = DVec3::new(xyz[0], xyz[1], xyz[2]);
+            if t == data.positions.len() {
+                data.positions.push(Vec::new());
+                data.status.push(Vec::new());
+                data.virtual_leader.push(None);
+                data.flight.push(&record[1] == "flight");
+            } else if t + 1 != data.positions.len() {
+                return Err(bad("iteration order"));
+            }
+            if &record[2] == "vl" {
+                data.virtual_leader[t] = Some(p);
+                continue;
+            }
+            let status = match &record[6] {
+                "active" => Status::Active,
+                "comm_lost" => Status::CommLost,
+                "crashed" => Status::Crashed,
+                _ => return Err(bad("status")),
+            };
+            data.positions[t].push(p);
+            data.status[t].push(status);
+        }
+        data.count = data.positions.first().map_or(0, Vec::len);
+        if data.count == 0 || data.positions.iter().any(|row| row.len() != data.count) {
+            return Err(format_error(&trajectory_path, "every iteration needs a row for every member"));
+        }
+
+        let events_path = dir.join("events.csv");
+        let mut reader = csv::Reader::from_path(&events_path).map_err(|e| format_error(&events_path, e.to_string()))?;
+        for record in reader.records() {
+            let record = record.map_err(|e| format_error(&events_path, e.to_string()))?;
+            let event = Event {
+                iteration: record[0].parse().map_err(|_| format_error(&events_path, "bad iteration"))?,
+                kind: record[1].to_string(),
+                uav: record[2].parse().ok(),
+                detail: record[3].to_string(),
+            };
+            if event.kind == "reformation" {
+                data.formations.push(parse_slots(event.iteration, &event.detail).ok_or_else(|| format_error(&events_path, "bad reformation detail"))?);
+            }
+            data.events.push(event);
+        }
+        if data.formations.is_empty() {
+            return Err(format_error(&events_path, "no reformation event: the slots are unknown"));
+        }
+        Ok(data)
+    }
+
+    pub fn rows(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// The formation in force at row t.
+    pub fn formation_at(&self, t: usize) -> &Slots {
+        self.formations.iter().rev().find(|f| f.from as usize <= t).unwrap_or(&self.formations[0])
+    }
+
+    /// Anchor position at row t: the virtual leader, or the LT leader (the slot at offset 0).
+    pub fn anchor_at(&self, t: usize) -> Option<DVec3> {
+        self.virtual_leader[t].or_else(|| {
+            let f = self.formation_at(t);
+            f.slots.iter().find(|(_, o)| *o == DVec2::ZERO).map(|(m, _)| self.positions[t][*m])
+        })
+    }
+
+    /// Swarm formation error E at row t, percent (SPEC 4.4), from the rows and the slots.
+    pub fn formation_error_pct(&self, t: usize) -> f64 {
+        let f = self.formation_at(t);
+        let vl = self.virtual_leader[t];
+        let range = self.scenario.params.comm_range;
+        let active: Vec<(usize, DVec2)> = f.slots.iter().copied().filter(|(m, _)| self.status[t][*m] == Status::Active).collect();
+        let worst = active
+            .iter()
+            .map(|&(i, oi)| {
+                let x = self.positions[t][i];
+                let others = active
+                    .iter()
+                    .filter(|(j, _)| *j != i && linked((x - self.positions[t][*j]).length(), range))
+                    .map(|&(j, oj)| (self.positions[t][j], oj));
+                phi(x, oi, vl, others)
+            })
+            .fold(0.0, f64::max);
+        100.0 * worst / self.scenario.params.epsilon_r
+    }
+
+    /// The first flight row, if the mission got that far.
+    pub fn flight_start(&self) -> Option<usize> {
+        self.flight.iter().position(|f| *f)
+    }
+
+    pub fn algorithm(&self) -> &str {
+        self.metrics["algorithm"].as_str().unwrap_or("?")
+    }
+
+    pub fn success(&self) -> bool {
+        self.metrics["success"].as_bool().unwrap_or(false)
+    }
+}
+
+/// `shape=…; slots=m:dx:dy …` → slots.
+fn parse_slots(from: u64, detail: &str) -> Option<Slots> {
+    let (shape, slots) = detail.split_once("; slots=")?;
+    let shape = shape.strip_prefix("shape=")?.to_string();
+    let slots = slots
+        .split_whitespace()
+        .map(|s| {
+            let mut p = s.split(':');
+            Some((p.next()?.parse().ok()?, DVec2::new(p.next()?.parse().ok()?, p.next()?.parse().ok()?)))
+        })
+        .collect::<Option<Vec<_>>>()?;
+    Some(Slots { from, shape, slots })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slots_parse_from_the_reformation_detail() {
+        let s = parse_slots(7, "shape=6-gon, leader on a vertex; slots=0:1.5:0 3:-0.75:1.299").unwrap();
+        assert_eq!(s.shape, "6-gon, leader on a vertex");
+        assert_eq!(s.slots, vec![(0, DVec2::new(1.5, 0.0)), (3, DVec2::new(-0.75, 1.299))]);
+        assert!(parse_slots(0, "nonsense").is_none());
+    }
+}
