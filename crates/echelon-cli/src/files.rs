@@ -15,7 +15,9 @@ pub fn write_run(run: &Run, dir: &Path) -> Result<()> {
     atomic(dir, "trajectory.csv", |w| write_trajectory(run, w))?;
     atomic(dir, "events.csv", |w| write_events(run, w))?;
     atomic(dir, "metrics.json", |w| write_metrics(run, w))?;
-    atomic(dir, "scenario.toml", |w| w.write_all(run.scenario.source.as_bytes()))?;
+    atomic(dir, "scenario.toml", |w| {
+        w.write_all(run.scenario.source.as_bytes())
+    })?;
     Ok(())
 }
 

@@ -137,7 +137,12 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             let lt = fly(configure(base.clone(), Some(Algorithm::Lt), seed)?, quiet)?;
             let vlt = fly(configure(base, Some(Algorithm::Vlt), seed)?, quiet)?;
             let out = out.or_else(|| {
-                plot.then(|| PathBuf::from("runs").join(format!("{}-compare-seed{}", lt.metrics.scenario, lt.metrics.seed)))
+                plot.then(|| {
+                    PathBuf::from("runs").join(format!(
+                        "{}-compare-seed{}",
+                        lt.metrics.scenario, lt.metrics.seed
+                    ))
+                })
             });
             if let Some(out) = &out {
                 files::write_run(&lt, &out.join("lt"))?;
@@ -147,7 +152,10 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             if let (true, Some(out)) = (plot, &out) {
                 plot_dir(&out.join("lt"))?;
                 plot_dir(&out.join("vlt"))?;
-                let (a, b) = (RunData::load(&out.join("lt"))?, RunData::load(&out.join("vlt"))?);
+                let (a, b) = (
+                    RunData::load(&out.join("lt"))?,
+                    RunData::load(&out.join("vlt"))?,
+                );
                 for f in figures::plot_compare(&a, &b, out).map_err(|e| anyhow::anyhow!("{e}"))? {
                     println!("figure: {}", f.display());
                 }
@@ -163,7 +171,8 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
         Command::Replay { run_dir, output } => {
             let data = RunData::load(&run_dir)?;
             let output = output.unwrap_or_else(|| run_dir.join("replay.html"));
-            replay::write_replay(&data, &output).with_context(|| format!("writing {}", output.display()))?;
+            replay::write_replay(&data, &output)
+                .with_context(|| format!("writing {}", output.display()))?;
             println!("{}", output.display());
             Ok(ExitCode::SUCCESS)
         }
@@ -176,7 +185,13 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             let base = load(&scenario)?;
             let mut runs = Vec::with_capacity(count as usize);
             let mut progress = Progress::new(count, "seeds", quiet);
-            for seed in first..first + count {
+            let Some(end) = first.checked_add(count) else {
+                bail!(
+                    "--first {first} --count {count}: the seeds run past {}",
+                    u64::MAX
+                );
+            };
+            for seed in first..end {
                 runs.push(Mission::new(configure(base.clone(), algorithm, Some(seed))?)?.run());
                 progress.set(seed - first + 1, &format!("seed {seed}"));
             }
@@ -213,7 +228,10 @@ fn fly(scenario: Scenario, quiet: bool) -> Result<Run> {
     let mut progress = Progress::new(limit, "iterations", quiet);
     while mission.step() {
         if mission.iteration() % 64 == 0 {
-            progress.set(mission.iteration(), &format!("{label} {}", mission.phase().as_str()));
+            progress.set(
+                mission.iteration(),
+                &format!("{label} {}", mission.phase().as_str()),
+            );
         }
     }
     progress.finish();
@@ -223,7 +241,8 @@ fn fly(scenario: Scenario, quiet: bool) -> Result<Run> {
 /// Draws the figures of a run directory.
 fn plot_dir(dir: &Path) -> Result<Vec<PathBuf>> {
     let data = RunData::load(dir)?;
-    figures::plot_run(&data).map_err(|e| anyhow::anyhow!("drawing the figures of {}: {e}", dir.display()))
+    figures::plot_run(&data)
+        .map_err(|e| anyhow::anyhow!("drawing the figures of {}: {e}", dir.display()))
 }
 
 /// A file path, or else a built-in's name.

@@ -31,9 +31,17 @@ impl Progress {
             return;
         }
         if self.bar.is_none() && self.started.elapsed() >= Duration::from_secs(1) {
-            let bar = ProgressBar::with_draw_target(Some(self.length), ProgressDrawTarget::stderr());
-            let template = format!("{{spinner}} {{msg}} [{{bar:40}}] {{pos}}/{{len}} {} ({{elapsed}})", self.unit);
-            bar.set_style(ProgressStyle::with_template(&template).unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "));
+            let bar =
+                ProgressBar::with_draw_target(Some(self.length), ProgressDrawTarget::stderr());
+            let template = format!(
+                "{{spinner}} {{msg}} [{{bar:40}}] {{pos}}/{{len}} {} ({{elapsed}})",
+                self.unit
+            );
+            bar.set_style(
+                ProgressStyle::with_template(&template)
+                    .unwrap_or_else(|_| ProgressStyle::default_bar())
+                    .progress_chars("=> "),
+            );
             self.bar = Some(bar);
         }
         if let Some(bar) = &self.bar {

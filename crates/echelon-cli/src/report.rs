@@ -85,11 +85,13 @@ pub fn summary(run: &Run) -> String {
     );
     let bound = run.leader_flight_path() / run.scenario.params.lambda;
     let ratio = run.flight_ratio();
-    let _ = writeln!(
-        s,
-        "flight: {} iterations holding (2 % rule); lower bound {:.0} iterations (leader path / λ), ratio {:.3}",
-        f.hold_iterations, bound, ratio
-    );
+    if ratio.is_finite() {
+        let _ = writeln!(
+            s,
+            "flight: {} iterations holding (2 % rule); lower bound {bound:.0} iterations (leader path / λ), ratio {ratio:.3}",
+            f.hold_iterations
+        );
+    }
     let e = &m.formation_error;
     let _ = writeln!(
         s,

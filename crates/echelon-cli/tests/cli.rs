@@ -217,18 +217,8 @@ fn metrics_equal_what_the_trajectory_says_for_every_builtin() {
                 .unwrap_or(f64::INFINITY);
             let (rows, n, leader) = read_trajectory(dir.path());
             let formations = read_formations(dir.path());
-            let windows: Vec<(u64, u64)> = metrics["faults"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|f| {
-                    (
-                        f["iteration"].as_u64().unwrap(),
-                        f["recovered"].as_u64().unwrap_or(u64::MAX),
-                    )
-                })
-                .collect();
-            let (mut e_max, mut e_sum, mut e_rows, mut e_final) = (0.0f64, 0.0, 0u64, 0.0);
+            let (mut e_max, mut e_sum, mut e_rows) = (0.0f64, 0.0, 0u64);
+            let mut errors = Vec::new();
             let last = rows.keys().map(|k| k.0).max().unwrap();
 
             let mut paths = BTreeMap::<String, Vec<f64>>::new();
@@ -262,17 +252,61 @@ fn metrics_equal_what_the_trajectory_says_for_every_builtin() {
                 }
                 assert_eq!(row(0).iteration, t);
                 let slots = &formations.iter().rev().find(|f| f.0 <= t).unwrap().1;
-                let e =
-                    100.0 * formation_error(&rows, t, slots, leader.get(&t).copied(), comm_range);
-                if t > 0 && row(0).phase == "flight" {
+                errors.push(
+                    100.0 * formation_error(&rows, t, slots, leader.get(&t).copied(), comm_range),
+                );
+            }
+            // Recovery, recomputed: from each fault to the first row, from the re-formation that
+            // follows its `detected` event on, with E under 2 %.
+            let events = std::fs::read_to_string(dir.path().join("events.csv")).unwrap();
+            let event_rows: Vec<Vec<&str>> = events
+                .lines()
+                .skip(1)
+                .map(|l| l.splitn(4, ',').collect())
+                .collect();
+            let mut windows = Vec::new();
+            for fault in event_rows.iter().filter(|e| e[1] == "fault") {
+                let at: u64 = fault[0].parse().unwrap();
+                let detected = event_rows
+                    .iter()
+                    .find(|e| {
+                        e[1] == "detected" && e[2] == fault[2] && e[0].parse::<u64>().unwrap() >= at
+                    })
+                    .map(|e| e[0].parse::<u64>().unwrap());
+                // The re-formation that follows the detection; none (LT without its leader), no
+                // recovery.
+                let reformed = detected.and_then(|d| {
+                    event_rows
+                        .iter()
+                        .map(|e| (e[1], e[0].parse::<u64>().unwrap()))
+                        .find(|&(kind, t)| kind == "reformation" && t >= d)
+                        .map(|(_, t)| t)
+                });
+                let recovered =
+                    reformed.and_then(|r| (r..=last).find(|&t| errors[t as usize] < 2.0));
+                let reported = metrics["faults"].as_array().unwrap().iter().find(|f| {
+                    f["iteration"].as_u64() == Some(at)
+                        && f["uav"].as_u64() == fault[2].parse().ok()
+                });
+                assert_eq!(
+                    reported.and_then(|f| f["recovered"].as_u64()),
+                    recovered,
+                    "{name} {algorithm}: recovery of UAV {}",
+                    fault[2]
+                );
+                windows.push((at, recovered.unwrap_or(u64::MAX)));
+            }
+            for t in 1..=last {
+                if rows[&(t, 0)].phase == "flight" {
+                    let e = errors[t as usize];
                     e_sum += e;
                     e_rows += 1;
                     if !windows.iter().any(|&(from, to)| t >= from && t < to) {
                         e_max = e_max.max(e);
                     }
                 }
-                e_final = e;
             }
+            let e_final = errors[last as usize];
             let fe = &metrics["formation_error"];
             assert!(
                 close(fe["max_flight_pct"].as_f64().unwrap(), e_max),

@@ -6,7 +6,10 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn echelon(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_echelon")).args(args).output().expect("runs")
+    Command::new(env!("CARGO_BIN_EXE_echelon"))
+        .args(args)
+        .output()
+        .expect("runs")
 }
 
 /// The member palette of the figures and the page (echelon_viz::figures::PALETTE).
@@ -34,10 +37,13 @@ fn run_with_plots(name: &str) -> tempfile::TempDir {
 fn decode_png(path: &Path) -> (u32, u32, Vec<(u8, u8, u8)>) {
     let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
     let mut reader = decoder.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let mut buf = vec![0; reader.output_buffer_size()];
     let info = reader.next_frame(&mut buf).unwrap();
     let channels = info.color_type.samples();
-    let pixels = buf[..info.buffer_size()].chunks(channels).map(|c| (c[0], c[1], c[2])).collect();
+    let pixels = buf[..info.buffer_size()]
+        .chunks(channels)
+        .map(|c| (c[0], c[1], c[2]))
+        .collect();
     (info.width, info.height, pixels)
 }
 
@@ -48,7 +54,9 @@ fn palette_counts(pixels: &[(u8, u8, u8)]) -> Vec<usize> {
         .map(|&(r, g, b)| {
             pixels
                 .iter()
-                .filter(|&&(pr, pg, pb)| pr.abs_diff(r) <= 6 && pg.abs_diff(g) <= 6 && pb.abs_diff(b) <= 6)
+                .filter(|&&(pr, pg, pb)| {
+                    pr.abs_diff(r) <= 6 && pg.abs_diff(g) <= 6 && pb.abs_diff(b) <= 6
+                })
                 .count()
         })
         .collect()
@@ -57,7 +65,11 @@ fn palette_counts(pixels: &[(u8, u8, u8)]) -> Vec<usize> {
 fn assert_not_blank(pixels: &[(u8, u8, u8)], what: &str) {
     let background = pixels[0];
     let ink = pixels.iter().filter(|p| **p != background).count();
-    assert!(ink * 100 > pixels.len(), "{what}: only {ink} of {} pixels drawn", pixels.len());
+    assert!(
+        ink * 100 > pixels.len(),
+        "{what}: only {ink} of {} pixels drawn",
+        pixels.len()
+    );
 }
 
 #[test]
@@ -75,13 +87,23 @@ fn every_figure_is_a_valid_non_blank_png_and_svg_of_the_expected_size() {
         assert_not_blank(&pixels, name);
         if name.starts_with("trajectories") || name == "altitude" {
             let counts = palette_counts(&pixels);
-            assert!(counts[..6].iter().all(|&n| n > 50), "{name}: each of the 6 members drawn in its colour: {counts:?}");
+            assert!(
+                counts[..6].iter().all(|&n| n > 50),
+                "{name}: each of the 6 members drawn in its colour: {counts:?}"
+            );
         }
         let svg = std::fs::read_to_string(dir.path().join(format!("{name}.svg"))).unwrap();
         assert!(svg.starts_with("<svg"), "{name}.svg");
-        assert!(svg.contains(&format!("width=\"{}\"", size.0)) && svg.contains(&format!("height=\"{}\"", size.1)), "{name}.svg size");
+        assert!(
+            svg.contains(&format!("width=\"{}\"", size.0))
+                && svg.contains(&format!("height=\"{}\"", size.1)),
+            "{name}.svg size"
+        );
         assert!(svg.trim_end().ends_with("</svg>"), "{name}.svg is complete");
-        assert!(svg.matches("<polyline").count() + svg.matches("<path").count() > 10, "{name}.svg has drawing");
+        assert!(
+            svg.matches("<polyline").count() + svg.matches("<path").count() > 10,
+            "{name}.svg has drawing"
+        );
         assert!(svg.contains("paper-6uav-3down"), "{name}.svg has its title");
     }
 }
@@ -89,12 +111,21 @@ fn every_figure_is_a_valid_non_blank_png_and_svg_of_the_expected_size() {
 #[test]
 fn compare_draws_both_runs_on_one_sheet() {
     let dir = tempfile::tempdir().unwrap();
-    let o = echelon(&["compare", "leader-loss", "--out", dir.path().to_str().unwrap(), "--plot"]);
+    let o = echelon(&[
+        "compare",
+        "leader-loss",
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--plot",
+    ]);
     assert!(o.status.success(), "{o:?}");
     let (w, h, pixels) = decode_png(&dir.path().join("compare.png"));
     assert_eq!((w, h), (2000, 1500));
     assert_not_blank(&pixels, "compare");
-    assert!(dir.path().join("lt/trajectories-top.png").exists() && dir.path().join("vlt/altitude.svg").exists());
+    assert!(
+        dir.path().join("lt/trajectories-top.png").exists()
+            && dir.path().join("vlt/altitude.svg").exists()
+    );
 }
 
 #[test]
@@ -102,27 +133,51 @@ fn plot_reads_the_run_directory_and_rejects_a_bad_one() {
     let dir = tempfile::tempdir().unwrap();
     let o = echelon(&["run", "paper-5uav", "--out", dir.path().to_str().unwrap()]);
     assert!(o.status.success());
-    assert!(echelon(&["plot", dir.path().to_str().unwrap()]).status.success());
+    assert!(
+        echelon(&["plot", dir.path().to_str().unwrap()])
+            .status
+            .success()
+    );
     assert!(dir.path().join("trajectories-3d.svg").exists());
-    std::fs::write(dir.path().join("trajectory.csv"), "iteration,phase\n1,flight\n").unwrap();
+    std::fs::write(
+        dir.path().join("trajectory.csv"),
+        "iteration,phase\n1,flight\n",
+    )
+    .unwrap();
     let bad = echelon(&["plot", dir.path().to_str().unwrap()]);
     assert_eq!(bad.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("trajectory.csv"), "{bad:?}");
+    assert!(
+        String::from_utf8_lossy(&bad.stderr).contains("trajectory.csv"),
+        "{bad:?}"
+    );
 }
 
 #[test]
 fn no_progress_bar_when_stderr_is_not_a_terminal() {
     let dir = tempfile::tempdir().unwrap();
-    let o = echelon(&["run", "paper-6uav-2down", "--out", dir.path().to_str().unwrap()]);
+    let o = echelon(&[
+        "run",
+        "paper-6uav-2down",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
     assert!(o.status.success());
-    assert!(o.stderr.is_empty(), "stderr: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.stderr.is_empty(),
+        "stderr: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 fn chromium() -> Option<PathBuf> {
-    ["/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome"]
-        .iter()
-        .map(PathBuf::from)
-        .find(|p| p.exists())
+    [
+        "/usr/bin/chromium",
+        "/usr/bin/chromium-browser",
+        "/usr/bin/google-chrome",
+    ]
+    .iter()
+    .map(PathBuf::from)
+    .find(|p| p.exists())
 }
 
 fn headless(browser: &Path, profile: &Path, extra: &[&str], url: &str) -> std::process::Output {
@@ -149,28 +204,64 @@ fn headless(browser: &Path, profile: &Path, extra: &[&str], url: &str) -> std::p
 fn the_replay_page_renders_the_members_in_a_real_browser_without_errors() {
     let Some(browser) = chromium() else {
         // .ci/run installs Debian's chromium, so CI always runs this test.
-        assert!(std::env::var_os("CI").is_none(), "chromium is missing on CI");
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "chromium is missing on CI"
+        );
         eprintln!("skipped: no chromium on this machine (apt-get install chromium)");
         return;
     };
     let dir = run_with_plots("paper-6uav-3down");
     let page = dir.path().join("page.html");
-    let o = echelon(&["replay", dir.path().to_str().unwrap(), "-o", page.to_str().unwrap()]);
+    let o = echelon(&[
+        "replay",
+        dir.path().to_str().unwrap(),
+        "-o",
+        page.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{o:?}");
     let html = std::fs::read_to_string(&page).unwrap();
-    assert!(!html.contains("http://") && !html.contains("https://"), "self-contained: no network");
+    assert!(
+        !html.contains("http://") && !html.contains("https://"),
+        "self-contained: no network"
+    );
     let url = format!("file://{}#t=150", page.display());
 
-    let dom = headless(&browser, &dir.path().join("profile-a"), &["--dump-dom"], &url);
+    let dom = headless(
+        &browser,
+        &dir.path().join("profile-a"),
+        &["--dump-dom"],
+        &url,
+    );
     let dom = String::from_utf8_lossy(&dom.stdout);
-    assert!(dom.contains("data-rendered=\"1\""), "the page did not finish rendering:\n{}", &dom[..dom.len().min(2000)]);
-    assert!(!dom.contains("data-errors="), "JavaScript errors: {}", dom.split("<pre id=\"errors\"").nth(1).unwrap_or(""));
-    assert!(dom.contains("data-iteration=\"150\""), "opened at the chosen iteration");
+    assert!(
+        dom.contains("data-rendered=\"1\""),
+        "the page did not finish rendering:\n{}",
+        &dom[..dom.len().min(2000)]
+    );
+    assert!(
+        !dom.contains("data-errors="),
+        "JavaScript errors: {}",
+        dom.split("<pre id=\"errors\"").nth(1).unwrap_or("")
+    );
+    assert!(
+        dom.contains("data-iteration=\"150\""),
+        "opened at the chosen iteration"
+    );
     assert!(dom.contains("iteration <b>150</b>"), "the readout shows it");
 
     let shot = dir.path().join("shot.png");
-    let o = headless(&browser, &dir.path().join("profile-b"), &[&format!("--screenshot={}", shot.display())], &url);
-    assert!(shot.exists(), "no screenshot: {}", String::from_utf8_lossy(&o.stderr));
+    let o = headless(
+        &browser,
+        &dir.path().join("profile-b"),
+        &[&format!("--screenshot={}", shot.display())],
+        &url,
+    );
+    assert!(
+        shot.exists(),
+        "no screenshot: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let (w, h, pixels) = decode_png(&shot);
     assert_eq!((w, h), (1200, 800));
     assert_not_blank(&pixels, "replay screenshot");

@@ -57,7 +57,11 @@ pub const SIZE: (u32, u32) = (1200, 900);
 fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
     });
 }
 
@@ -95,19 +99,57 @@ pub fn render(
 pub fn plot_run(data: &RunData) -> Result<Vec<PathBuf>, Box<dyn Error>> {
     let dir = &data.dir;
     let mut out = Vec::new();
-    out.extend(render(dir, "trajectories-3d", SIZE, |r| trajectories_3d(r, data), |r| trajectories_3d(r, data))?);
-    out.extend(render(dir, "trajectories-top", SIZE, |r| trajectories_top(r, data), |r| trajectories_top(r, data))?);
-    out.extend(render(dir, "formation-error", (1200, 600), |r| formation_error(r, data), |r| formation_error(r, data))?);
-    out.extend(render(dir, "altitude", (1200, 600), |r| altitude(r, data), |r| altitude(r, data))?);
+    out.extend(render(
+        dir,
+        "trajectories-3d",
+        SIZE,
+        |r| trajectories_3d(r, data),
+        |r| trajectories_3d(r, data),
+    )?);
+    out.extend(render(
+        dir,
+        "trajectories-top",
+        SIZE,
+        |r| trajectories_top(r, data),
+        |r| trajectories_top(r, data),
+    )?);
+    out.extend(render(
+        dir,
+        "formation-error",
+        (1200, 600),
+        |r| formation_error(r, data),
+        |r| formation_error(r, data),
+    )?);
+    out.extend(render(
+        dir,
+        "altitude",
+        (1200, 600),
+        |r| altitude(r, data),
+        |r| altitude(r, data),
+    )?);
     Ok(out)
 }
 
 /// The LT / VLT sheet for `echelon compare`, written into `dir` as `compare.png` / `.svg`.
-pub fn plot_compare(lt: &RunData, vlt: &RunData, dir: &Path) -> Result<Vec<PathBuf>, Box<dyn Error>> {
-    render(dir, "compare", (2000, 1500), |r| compare_sheet(r, lt, vlt), |r| compare_sheet(r, lt, vlt))
+pub fn plot_compare(
+    lt: &RunData,
+    vlt: &RunData,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, Box<dyn Error>> {
+    render(
+        dir,
+        "compare",
+        (2000, 1500),
+        |r| compare_sheet(r, lt, vlt),
+        |r| compare_sheet(r, lt, vlt),
+    )
 }
 
-fn compare_sheet<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, lt: &RunData, vlt: &RunData) -> DrawResult
+fn compare_sheet<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    lt: &RunData,
+    vlt: &RunData,
+) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
@@ -144,7 +186,11 @@ fn wireframe(o: &Obstacle) -> Vec<Vec<DVec3>> {
             let mut lines = Vec::new();
             for k in 1..6 {
                 let phi = std::f64::consts::PI * k as f64 / 6.0;
-                lines.push(ring(center.truncate(), radius * phi.sin(), center.z + radius * phi.cos()));
+                lines.push(ring(
+                    center.truncate(),
+                    radius * phi.sin(),
+                    center.z + radius * phi.cos(),
+                ));
             }
             for k in 0..6 {
                 let a = std::f64::consts::PI * k as f64 / 6.0;
@@ -160,7 +206,11 @@ fn wireframe(o: &Obstacle) -> Vec<Vec<DVec3>> {
             }
             lines
         }
-        Obstacle::Cylinder { base, radius, height } => {
+        Obstacle::Cylinder {
+            base,
+            radius,
+            height,
+        } => {
             let mut lines = vec![ring(base, radius, 0.0), ring(base, radius, height)];
             for k in 0..8 {
                 let a = std::f64::consts::TAU * k as f64 / 8.0;
@@ -171,11 +221,21 @@ fn wireframe(o: &Obstacle) -> Vec<Vec<DVec3>> {
         }
         Obstacle::Box { min, max } => {
             let c = |x: bool, y: bool, z: bool| {
-                DVec3::new(if x { max.x } else { min.x }, if y { max.y } else { min.y }, if z { max.z } else { min.z })
+                DVec3::new(
+                    if x { max.x } else { min.x },
+                    if y { max.y } else { min.y },
+                    if z { max.z } else { min.z },
+                )
             };
             let mut lines = Vec::new();
             for z in [false, true] {
-                lines.push(vec![c(false, false, z), c(true, false, z), c(true, true, z), c(false, true, z), c(false, false, z)]);
+                lines.push(vec![
+                    c(false, false, z),
+                    c(true, false, z),
+                    c(true, true, z),
+                    c(false, true, z),
+                    c(false, false, z),
+                ]);
             }
             for (x, y) in [(false, false), (true, false), (true, true), (false, true)] {
                 lines.push(vec![c(x, y, false), c(x, y, true)]);
@@ -198,7 +258,12 @@ fn footprint(o: &Obstacle) -> Vec<(f64, f64)> {
     match *o {
         Obstacle::Sphere { center, radius } => circle(center.truncate(), radius),
         Obstacle::Cylinder { base, radius, .. } => circle(base, radius),
-        Obstacle::Box { min, max } => vec![(min.x, min.y), (max.x, min.y), (max.x, max.y), (min.x, max.y)],
+        Obstacle::Box { min, max } => vec![
+            (min.x, min.y),
+            (max.x, min.y),
+            (max.x, max.y),
+            (min.x, max.y),
+        ],
     }
 }
 
@@ -218,7 +283,9 @@ fn fault_points(data: &RunData) -> Vec<(usize, usize, Status)> {
 
 /// Rows of a member's path: up to and including the row where it crashed.
 fn member_path(data: &RunData, i: usize) -> Vec<DVec3> {
-    let end = (0..data.rows()).find(|&t| data.status[t][i] == Status::Crashed).unwrap_or(data.rows() - 1);
+    let end = (0..data.rows())
+        .find(|&t| data.status[t][i] == Status::Crashed)
+        .unwrap_or(data.rows() - 1);
     (0..=end).map(|t| data.positions[t][i]).collect()
 }
 
@@ -242,9 +309,18 @@ fn snapshot_rows(data: &RunData) -> Vec<usize> {
 /// Active formation members at row t in the order of their slots around the anchor.
 fn ring_order(data: &RunData, t: usize) -> Vec<DVec3> {
     let f = data.formation_at(t);
-    let mut slots: Vec<(usize, DVec2)> = f.slots.iter().copied().filter(|(m, _)| data.status[t][*m] == Status::Active).collect();
+    let mut slots: Vec<(usize, DVec2)> = f
+        .slots
+        .iter()
+        .copied()
+        .filter(|(m, _)| data.status[t][*m] == Status::Active)
+        .collect();
     let centre = slots.iter().map(|(_, o)| *o).sum::<DVec2>() / slots.len().max(1) as f64;
-    slots.sort_by(|a, b| (a.1 - centre).to_angle().total_cmp(&(b.1 - centre).to_angle()));
+    slots.sort_by(|a, b| {
+        (a.1 - centre)
+            .to_angle()
+            .total_cmp(&(b.1 - centre).to_angle())
+    });
     slots.iter().map(|(m, _)| data.positions[t][*m]).collect()
 }
 
@@ -272,12 +348,20 @@ fn extent(data: &RunData) -> (DVec3, DVec3) {
 
 fn title(data: &RunData, what: &str) -> String {
     let verdict = if data.success() { "arrived" } else { "failed" };
-    format!("{} ({}, seed {}): {what}, {verdict}", data.scenario.name, data.algorithm().to_uppercase(), data.metrics["seed"])
+    format!(
+        "{} ({}, seed {}): {what}, {verdict}",
+        data.scenario.name,
+        data.algorithm().to_uppercase(),
+        data.metrics["seed"]
+    )
 }
 
 // ---- the figures ------------------------------------------------------------------------
 
-pub fn trajectories_3d<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &RunData) -> DrawResult
+pub fn trajectories_3d<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    data: &RunData,
+) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
@@ -290,7 +374,10 @@ where
     let y = (c.y - span / 2.0)..(c.y + span / 2.0);
     let z = 0.0..span.max(hi.z * 1.1);
     let mut chart = ChartBuilder::on(root)
-        .caption(title(data, "trajectories (map units, equal scales)"), ("sans-serif", 24))
+        .caption(
+            title(data, "trajectories (map units, equal scales)"),
+            ("sans-serif", 24),
+        )
         .margin(20)
         .build_cartesian_3d(x, z, y)?;
     chart.with_projection(|mut p| {
@@ -300,29 +387,52 @@ where
         p.scale = 0.95;
         p.into_matrix()
     });
-    chart.configure_axes().light_grid_style(BLACK.mix(0.08)).max_light_lines(4).label_style(("sans-serif", 15)).draw()?;
+    chart
+        .configure_axes()
+        .light_grid_style(BLACK.mix(0.08))
+        .max_light_lines(4)
+        .label_style(("sans-serif", 15))
+        .draw()?;
     // plotters' 3-D axes are (x, y, z) with y up: map the world's (x, y, z) to (x, z, y).
     let p3 = |p: DVec3| (p.x, p.z, p.y);
     for (k, o) in data.scenario.obstacles.iter().enumerate() {
         for (n, line) in wireframe(o).into_iter().enumerate() {
-            let s = chart.draw_series(LineSeries::new(line.into_iter().map(p3), OBSTACLE.stroke_width(1)))?;
+            let s = chart.draw_series(LineSeries::new(
+                line.into_iter().map(p3),
+                OBSTACLE.stroke_width(1),
+            ))?;
             if k == 0 && n == 0 {
-                s.label("obstacles").legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], OBSTACLE));
+                s.label("obstacles")
+                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], OBSTACLE));
             }
         }
     }
     for i in 0..data.count {
         let colour = member_colour(i);
         chart
-            .draw_series(LineSeries::new(member_path(data, i).into_iter().map(p3), colour.stroke_width(2)))?
+            .draw_series(LineSeries::new(
+                member_path(data, i).into_iter().map(p3),
+                colour.stroke_width(2),
+            ))?
             .label(format!("UAV {i}"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+            });
     }
     chart
-        .draw_series(data.positions[0].iter().map(|p| Circle::new(p3(*p), 4, BLACK.filled())))?
+        .draw_series(
+            data.positions[0]
+                .iter()
+                .map(|p| Circle::new(p3(*p), 4, BLACK.filled())),
+        )?
         .label("start")
         .legend(|(x, y)| Circle::new((x + 10, y), 4, BLACK.filled()));
-    let vl: Vec<(f64, f64, f64)> = data.virtual_leader.iter().flatten().map(|p| p3(*p)).collect();
+    let vl: Vec<(f64, f64, f64)> = data
+        .virtual_leader
+        .iter()
+        .flatten()
+        .map(|p| p3(*p))
+        .collect();
     if !vl.is_empty() {
         chart
             .draw_series(DashedLineSeries::new(vl, 8, 6, LEADER.stroke_width(2)))?
@@ -331,7 +441,11 @@ where
     }
     draw_fault_markers_3d(&mut chart, data, p3)?;
     chart
-        .draw_series(std::iter::once(Circle::new(p3(data.scenario.target), 9, TARGET.stroke_width(3))))?
+        .draw_series(std::iter::once(Circle::new(
+            p3(data.scenario.target),
+            9,
+            TARGET.stroke_width(3),
+        )))?
         .label("target")
         .legend(|(x, y)| Circle::new((x + 10, y), 6, TARGET.stroke_width(3)));
     chart
@@ -344,7 +458,10 @@ where
     Ok(())
 }
 
-fn draw_fault_markers_3d<DB: DrawingBackend, C: plotters::coord::CoordTranslate<From = (f64, f64, f64)>>(
+fn draw_fault_markers_3d<
+    DB: DrawingBackend,
+    C: plotters::coord::CoordTranslate<From = (f64, f64, f64)>,
+>(
     chart: &mut ChartContext<'_, DB, C>,
     data: &RunData,
     p3: impl Fn(DVec3) -> (f64, f64, f64),
@@ -353,24 +470,42 @@ where
     DB::ErrorType: 'static,
 {
     let faults = fault_points(data);
-    let crashes: Vec<_> = faults.iter().filter(|f| f.2 == Status::Crashed).map(|f| p3(data.positions[f.0][f.1])).collect();
-    let lost: Vec<_> = faults.iter().filter(|f| f.2 == Status::CommLost).map(|f| p3(data.positions[f.0][f.1])).collect();
+    let crashes: Vec<_> = faults
+        .iter()
+        .filter(|f| f.2 == Status::Crashed)
+        .map(|f| p3(data.positions[f.0][f.1]))
+        .collect();
+    let lost: Vec<_> = faults
+        .iter()
+        .filter(|f| f.2 == Status::CommLost)
+        .map(|f| p3(data.positions[f.0][f.1]))
+        .collect();
     if !crashes.is_empty() {
         chart
-            .draw_series(crashes.into_iter().map(|p| Cross::new(p, 8, FAULT.stroke_width(3))))?
+            .draw_series(
+                crashes
+                    .into_iter()
+                    .map(|p| Cross::new(p, 8, FAULT.stroke_width(3))),
+            )?
             .label("crash")
             .legend(|(x, y)| Cross::new((x + 10, y), 6, FAULT.stroke_width(3)));
     }
     if !lost.is_empty() {
         chart
-            .draw_series(lost.into_iter().map(|p| TriangleMarker::new(p, 8, FAULT.filled())))?
+            .draw_series(
+                lost.into_iter()
+                    .map(|p| TriangleMarker::new(p, 8, FAULT.filled())),
+            )?
             .label("comm loss")
             .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, FAULT.filled()));
     }
     Ok(())
 }
 
-pub fn trajectories_top<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &RunData) -> DrawResult
+pub fn trajectories_top<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    data: &RunData,
+) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
@@ -391,7 +526,10 @@ where
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(60)
-        .build_cartesian_2d((c.x - dx / 2.0)..(c.x + dx / 2.0), (c.y - dy / 2.0)..(c.y + dy / 2.0))?;
+        .build_cartesian_2d(
+            (c.x - dx / 2.0)..(c.x + dx / 2.0),
+            (c.y - dy / 2.0)..(c.y + dy / 2.0),
+        )?;
     chart
         .configure_mesh()
         .light_line_style(BLACK.mix(0.05))
@@ -401,9 +539,14 @@ where
         .axis_desc_style(("sans-serif", 17))
         .draw()?;
     for (k, o) in data.scenario.obstacles.iter().enumerate() {
-        let s = chart.draw_series(std::iter::once(Polygon::new(footprint(o), OBSTACLE_FILL.filled())))?;
+        let s = chart.draw_series(std::iter::once(Polygon::new(
+            footprint(o),
+            OBSTACLE_FILL.filled(),
+        )))?;
         if k == 0 {
-            s.label("obstacle footprint").legend(|(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], OBSTACLE_FILL.filled()));
+            s.label("obstacle footprint").legend(|(x, y)| {
+                Rectangle::new([(x, y - 6), (x + 20, y + 6)], OBSTACLE_FILL.filled())
+            });
         }
         let mut outline = footprint(o);
         outline.push(outline[0]);
@@ -415,24 +558,48 @@ where
         if ring.len() > 2 {
             ring.push(ring[0]);
         }
-        chart.draw_series(LineSeries::new(ring.clone(), BLACK.mix(0.7).stroke_width(2)))?;
-        chart.draw_series(ring.iter().map(|p| Circle::new(*p, 3, BLACK.mix(0.7).filled())))?;
+        chart.draw_series(LineSeries::new(
+            ring.clone(),
+            BLACK.mix(0.7).stroke_width(2),
+        ))?;
+        chart.draw_series(
+            ring.iter()
+                .map(|p| Circle::new(*p, 3, BLACK.mix(0.7).filled())),
+        )?;
         if let Some(&(x, y)) = ring.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
-            chart.draw_series(std::iter::once(Text::new(format!("t={t}"), (x, y + 0.4), ("sans-serif", 14))))?;
+            chart.draw_series(std::iter::once(Text::new(
+                format!("t={t}"),
+                (x, y + 0.4),
+                ("sans-serif", 14),
+            )))?;
         }
     }
     for i in 0..data.count {
         let colour = member_colour(i);
         chart
-            .draw_series(LineSeries::new(member_path(data, i).into_iter().map(xy), colour.stroke_width(2)))?
+            .draw_series(LineSeries::new(
+                member_path(data, i).into_iter().map(xy),
+                colour.stroke_width(2),
+            ))?
             .label(format!("UAV {i}"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+            });
     }
     chart
-        .draw_series(data.positions[0].iter().map(|p| Circle::new(xy(*p), 4, BLACK.filled())))?
+        .draw_series(
+            data.positions[0]
+                .iter()
+                .map(|p| Circle::new(xy(*p), 4, BLACK.filled())),
+        )?
         .label("start")
         .legend(|(x, y)| Circle::new((x + 10, y), 4, BLACK.filled()));
-    let vl: Vec<(f64, f64)> = data.virtual_leader.iter().flatten().map(|p| xy(*p)).collect();
+    let vl: Vec<(f64, f64)> = data
+        .virtual_leader
+        .iter()
+        .flatten()
+        .map(|p| xy(*p))
+        .collect();
     if !vl.is_empty() {
         chart
             .draw_series(DashedLineSeries::new(vl, 8, 6, LEADER.stroke_width(2)))?
@@ -440,22 +607,41 @@ where
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], LEADER.stroke_width(2)));
     }
     let faults = fault_points(data);
-    let crashes: Vec<_> = faults.iter().filter(|f| f.2 == Status::Crashed).map(|f| xy(data.positions[f.0][f.1])).collect();
-    let lost: Vec<_> = faults.iter().filter(|f| f.2 == Status::CommLost).map(|f| xy(data.positions[f.0][f.1])).collect();
+    let crashes: Vec<_> = faults
+        .iter()
+        .filter(|f| f.2 == Status::Crashed)
+        .map(|f| xy(data.positions[f.0][f.1]))
+        .collect();
+    let lost: Vec<_> = faults
+        .iter()
+        .filter(|f| f.2 == Status::CommLost)
+        .map(|f| xy(data.positions[f.0][f.1]))
+        .collect();
     if !crashes.is_empty() {
         chart
-            .draw_series(crashes.into_iter().map(|p| Cross::new(p, 8, FAULT.stroke_width(3))))?
+            .draw_series(
+                crashes
+                    .into_iter()
+                    .map(|p| Cross::new(p, 8, FAULT.stroke_width(3))),
+            )?
             .label("crash")
             .legend(|(x, y)| Cross::new((x + 10, y), 6, FAULT.stroke_width(3)));
     }
     if !lost.is_empty() {
         chart
-            .draw_series(lost.into_iter().map(|p| TriangleMarker::new(p, 8, FAULT.filled())))?
+            .draw_series(
+                lost.into_iter()
+                    .map(|p| TriangleMarker::new(p, 8, FAULT.filled())),
+            )?
             .label("comm loss")
             .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, FAULT.filled()));
     }
     chart
-        .draw_series(std::iter::once(Circle::new(xy(data.scenario.target), 9, TARGET.stroke_width(3))))?
+        .draw_series(std::iter::once(Circle::new(
+            xy(data.scenario.target),
+            9,
+            TARGET.stroke_width(3),
+        )))?
         .label("target")
         .legend(|(x, y)| Circle::new((x + 10, y), 6, TARGET.stroke_width(3)));
     chart
@@ -468,13 +654,18 @@ where
     Ok(())
 }
 
-pub fn formation_error<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &RunData) -> DrawResult
+pub fn formation_error<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    data: &RunData,
+) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
     const FLOOR: f64 = 1e-3;
-    let series: Vec<(f64, f64)> = (0..data.rows()).map(|t| (t as f64, data.formation_error_pct(t).max(FLOOR))).collect();
+    let series: Vec<(f64, f64)> = (0..data.rows())
+        .map(|t| (t as f64, data.formation_error_pct(t).max(FLOOR)))
+        .collect();
     let top = series.iter().map(|p| p.1).fold(10.0, f64::max) * 2.0;
     let last = data.rows().saturating_sub(1).max(1) as f64;
     let mut chart = ChartBuilder::on(root)
@@ -489,7 +680,13 @@ where
         .x_desc("iteration")
         .x_label_formatter(&|v| format!("{v:.0}"))
         .y_desc("E (%), log scale")
-        .y_label_formatter(&|v| if *v >= 1.0 { format!("{v:.0}") } else { format!("{v}") })
+        .y_label_formatter(&|v| {
+            if *v >= 1.0 {
+                format!("{v:.0}")
+            } else {
+                format!("{v}")
+            }
+        })
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
         .draw()?;
@@ -497,38 +694,77 @@ where
     if let Some(start) = data.flight_start() {
         let x = start as f64;
         chart
-            .draw_series(DashedLineSeries::new(vec![(x, FLOOR), (x, top)], 6, 4, BLACK.mix(0.6).stroke_width(2)))?
+            .draw_series(DashedLineSeries::new(
+                vec![(x, FLOOR), (x, top)],
+                6,
+                4,
+                BLACK.mix(0.6).stroke_width(2),
+            ))?
             .label("gathering | flight")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.6).stroke_width(2)));
+            .legend(|(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.6).stroke_width(2))
+            });
     }
     let mut first_fault = true;
     for e in data.events.iter().filter(|e| e.kind == "fault") {
         let x = e.iteration as f64;
-        let s = chart.draw_series(LineSeries::new(vec![(x, FLOOR), (x, top)], FAULT.mix(0.7).stroke_width(2)))?;
+        let s = chart.draw_series(LineSeries::new(
+            vec![(x, FLOOR), (x, top)],
+            FAULT.mix(0.7).stroke_width(2),
+        ))?;
         if first_fault {
-            s.label("fault").legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], FAULT.stroke_width(2)));
+            s.label("fault").legend(|(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], FAULT.stroke_width(2))
+            });
             first_fault = false;
         }
-        let who = e.uav.map(|u| format!("UAV {u} {}", e.detail)).unwrap_or_default();
-        chart.draw_series(std::iter::once(Text::new(who, (x + 3.0, top / 3.0), ("sans-serif", 13).into_font().color(&FAULT))))?;
+        let who = e
+            .uav
+            .map(|u| format!("UAV {u} {}", e.detail))
+            .unwrap_or_default();
+        chart.draw_series(std::iter::once(Text::new(
+            who,
+            (x + 3.0, top / 3.0),
+            ("sans-serif", 13).into_font().color(&FAULT),
+        )))?;
     }
     let mut first_reform = true;
     for f in data.formations.iter().skip(1) {
         let x = f.from as f64;
-        let s = chart.draw_series(DashedLineSeries::new(vec![(x, FLOOR), (x, top)], 3, 3, REFORM.stroke_width(2)))?;
+        let s = chart.draw_series(DashedLineSeries::new(
+            vec![(x, FLOOR), (x, top)],
+            3,
+            3,
+            REFORM.stroke_width(2),
+        ))?;
         if first_reform {
-            s.label("re-formation").legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], REFORM.stroke_width(2)));
+            s.label("re-formation").legend(|(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], REFORM.stroke_width(2))
+            });
             first_reform = false;
         }
     }
     chart
-        .draw_series(DashedLineSeries::new(vec![(0.0, threshold), (last, threshold)], 10, 5, THRESHOLD.stroke_width(2)))?
+        .draw_series(DashedLineSeries::new(
+            vec![(0.0, threshold), (last, threshold)],
+            10,
+            5,
+            THRESHOLD.stroke_width(2),
+        ))?
         .label(format!("{threshold} % threshold"))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], THRESHOLD.stroke_width(2)));
     chart
-        .draw_series(LineSeries::new(series, RGBColor(31, 119, 180).stroke_width(2)))?
+        .draw_series(LineSeries::new(
+            series,
+            RGBColor(31, 119, 180).stroke_width(2),
+        ))?
         .label("E")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RGBColor(31, 119, 180).stroke_width(3)));
+        .legend(|(x, y)| {
+            PathElement::new(
+                vec![(x, y), (x + 20, y)],
+                RGBColor(31, 119, 180).stroke_width(3),
+            )
+        });
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
@@ -546,7 +782,9 @@ where
     root.fill(&WHITE)?;
     let z_star = data.scenario.params.altitude;
     // Gathering and a little of the flight after it.
-    let end = data.flight_start().map_or(data.rows(), |s| (s + s / 3 + 10).min(data.rows()));
+    let end = data
+        .flight_start()
+        .map_or(data.rows(), |s| (s + s / 3 + 10).min(data.rows()));
     let (mut lo, mut hi) = (z_star, z_star);
     for row in &data.positions[..end] {
         for p in row {
@@ -556,7 +794,10 @@ where
     }
     let pad = 0.08 * (hi - lo).max(1.0);
     let mut chart = ChartBuilder::on(root)
-        .caption(title(data, "altitude consensus (Eqs. 5-7)"), ("sans-serif", 22))
+        .caption(
+            title(data, "altitude consensus (Eqs. 5-7)"),
+            ("sans-serif", 22),
+        )
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(60)
@@ -571,20 +812,37 @@ where
         .axis_desc_style(("sans-serif", 17))
         .draw()?;
     chart
-        .draw_series(DashedLineSeries::new(vec![(0.0, z_star), ((end.max(2) - 1) as f64, z_star)], 8, 6, BLACK.stroke_width(2)))?
+        .draw_series(DashedLineSeries::new(
+            vec![(0.0, z_star), ((end.max(2) - 1) as f64, z_star)],
+            8,
+            6,
+            BLACK.stroke_width(2),
+        ))?
         .label(format!("z* = {z_star}"))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
     if let Some(start) = data.flight_start() {
         let x = start as f64;
-        chart.draw_series(LineSeries::new(vec![(x, lo - pad), (x, hi + pad)], BLACK.mix(0.4)))?;
-        chart.draw_series(std::iter::once(Text::new("flight starts", (x + 1.0, lo), ("sans-serif", 14))))?;
+        chart.draw_series(LineSeries::new(
+            vec![(x, lo - pad), (x, hi + pad)],
+            BLACK.mix(0.4),
+        ))?;
+        chart.draw_series(std::iter::once(Text::new(
+            "flight starts",
+            (x + 1.0, lo),
+            ("sans-serif", 14),
+        )))?;
     }
     for i in 0..data.count {
         let colour = member_colour(i);
         chart
-            .draw_series(LineSeries::new((0..end).map(|t| (t as f64, data.positions[t][i].z)), colour.stroke_width(2)))?
+            .draw_series(LineSeries::new(
+                (0..end).map(|t| (t as f64, data.positions[t][i].z)),
+                colour.stroke_width(2),
+            ))?
             .label(format!("UAV {i}"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+            });
     }
     chart
         .configure_series_labels()

@@ -46,7 +46,10 @@ pub fn replay_html(data: &RunData) -> String {
         .collect();
     let vl: Vec<Value> = frames
         .iter()
-        .map(|&t| data.virtual_leader[t].map_or(Value::Null, |p| json!([round(p.x), round(p.y), round(p.z)])))
+        .map(|&t| {
+            data.virtual_leader[t]
+                .map_or(Value::Null, |p| json!([round(p.x), round(p.y), round(p.z)]))
+        })
         .collect();
     let obstacles: Vec<Value> = data
         .scenario
@@ -63,7 +66,9 @@ pub fn replay_html(data: &RunData) -> String {
     let events: Vec<Value> = data
         .events
         .iter()
-        .map(|e| json!({"iteration": e.iteration, "kind": e.kind, "uav": e.uav, "detail": e.detail}))
+        .map(
+            |e| json!({"iteration": e.iteration, "kind": e.kind, "uav": e.uav, "detail": e.detail}),
+        )
         .collect();
     let p = &data.scenario.params;
     let payload = json!({
@@ -94,8 +99,16 @@ pub fn replay_html(data: &RunData) -> String {
 
 /// Writes the page to `out` through a temporary file renamed into place.
 pub fn write_replay(data: &RunData, out: &Path) -> std::io::Result<()> {
-    let dir = out.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let tmp = dir.join(format!(".{}.tmp", out.file_name().and_then(|n| n.to_str()).unwrap_or("replay.html")));
+    let dir = out
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let tmp = dir.join(format!(
+        ".{}.tmp",
+        out.file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("replay.html")
+    ));
     std::fs::write(&tmp, replay_html(data))?;
     std::fs::rename(&tmp, out)
 }

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use echelon::Scenario;
-use echelon::metrics::phi;
+use echelon::metrics::{isolated_phi, phi};
 use echelon::topology::linked;
 use glam::{DVec2, DVec3};
 
@@ -12,7 +12,10 @@ use glam::{DVec2, DVec3};
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path}: {reason}")]
     Format { path: PathBuf, reason: String },
     #[error(transparent)]
@@ -78,17 +81,19 @@ fn read(path: &Path) -> Result<String, ReadError> {
 impl RunData {
     pub fn load(dir: &Path) -> Result<RunData, ReadError> {
         let scenario_path = dir.join("scenario.toml");
-        let mut scenario = Scenario::from_toml_str(&read(&scenario_path)?, &scenario_path.display().to_string())?;
+        let mut scenario =
+            Scenario::from_toml_str(&read(&scenario_path)?, &scenario_path.display().to_string())?;
         let metrics_path = dir.join("metrics.json");
-        let metrics: serde_json::Value =
-            serde_json::from_str(&read(&metrics_path)?).map_err(|e| format_error(&metrics_path, e.to_string()))?;
+        let metrics: serde_json::Value = serde_json::from_str(&read(&metrics_path)?)
+            .map_err(|e| format_error(&metrics_path, e.to_string()))?;
         // The run may have overridden the file's algorithm; the figures follow the run.
         if let Some(a) = metrics["algorithm"].as_str().and_then(|a| a.parse().ok()) {
             scenario.algorithm = a;
         }
 
         let trajectory_path = dir.join("trajectory.csv");
-        let mut reader = csv::Reader::from_path(&trajectory_path).map_err(|e| format_error(&trajectory_path, e.to_string()))?;
+        let mut reader = csv::Reader::from_path(&trajectory_path)
+            .map_err(|e| format_error(&trajectory_path, e.to_string()))?;
         let header: Vec<String> = reader
             .headers()
             .map_err(|e| format_error(&trajectory_path, e.to_string()))?
@@ -96,7 +101,10 @@ impl RunData {
             .map(str::to_string)
             .collect();
         if header != ["iteration", "phase", "uav", "x", "y", "z", "status"] {
-            return Err(format_error(&trajectory_path, format!("unexpected columns {header:?}")));
+            return Err(format_error(
+                &trajectory_path,
+                format!("unexpected columns {header:?}"),
+            ));
         }
         let mut data = RunData {
             dir: dir.to_path_buf(),
@@ -112,7 +120,9 @@ impl RunData {
         };
         for (line, record) in reader.records().enumerate() {
             let record = record.map_err(|e| format_error(&trajectory_path, e.to_string()))?;
-            let bad = |what: &str| format_error(&trajectory_path, format!("row {}: bad {what}", line + 2));
+            let bad = |what: &str| {
+                format_error(&trajectory_path, format!("row {}: bad {what}", line + 2))
+            };
             let t: usize = record[0].parse().map_err(|_| bad("iteration"))?;
             let xyz = (1..4)
                 .map(|k| record[2 + k].parse::<f64>().map_err(|_| bad("coordinate")))
@@ -141,26 +151,38 @@ impl RunData {
         }
         data.count = data.positions.first().map_or(0, Vec::len);
         if data.count == 0 || data.positions.iter().any(|row| row.len() != data.count) {
-            return Err(format_error(&trajectory_path, "every iteration needs a row for every member"));
+            return Err(format_error(
+                &trajectory_path,
+                "every iteration needs a row for every member",
+            ));
         }
 
         let events_path = dir.join("events.csv");
-        let mut reader = csv::Reader::from_path(&events_path).map_err(|e| format_error(&events_path, e.to_string()))?;
+        let mut reader = csv::Reader::from_path(&events_path)
+            .map_err(|e| format_error(&events_path, e.to_string()))?;
         for record in reader.records() {
             let record = record.map_err(|e| format_error(&events_path, e.to_string()))?;
             let event = Event {
-                iteration: record[0].parse().map_err(|_| format_error(&events_path, "bad iteration"))?,
+                iteration: record[0]
+                    .parse()
+                    .map_err(|_| format_error(&events_path, "bad iteration"))?,
                 kind: record[1].to_string(),
                 uav: record[2].parse().ok(),
                 detail: record[3].to_string(),
             };
             if event.kind == "reformation" {
-                data.formations.push(parse_slots(event.iteration, &event.detail).ok_or_else(|| format_error(&events_path, "bad reformation detail"))?);
+                data.formations.push(
+                    parse_slots(event.iteration, &event.detail)
+                        .ok_or_else(|| format_error(&events_path, "bad reformation detail"))?,
+                );
             }
             data.events.push(event);
         }
         if data.formations.is_empty() {
-            return Err(format_error(&events_path, "no reformation event: the slots are unknown"));
+            return Err(format_error(
+                &events_path,
+                "no reformation event: the slots are unknown",
+            ));
         }
         Ok(data)
     }
@@ -171,14 +193,21 @@ impl RunData {
 
     /// The formation in force at row t.
     pub fn formation_at(&self, t: usize) -> &Slots {
-        self.formations.iter().rev().find(|f| f.from as usize <= t).unwrap_or(&self.formations[0])
+        self.formations
+            .iter()
+            .rev()
+            .find(|f| f.from as usize <= t)
+            .unwrap_or(&self.formations[0])
     }
 
     /// Anchor position at row t: the virtual leader, or the LT leader (the slot at offset 0).
     pub fn anchor_at(&self, t: usize) -> Option<DVec3> {
         self.virtual_leader[t].or_else(|| {
             let f = self.formation_at(t);
-            f.slots.iter().find(|(_, o)| *o == DVec2::ZERO).map(|(m, _)| self.positions[t][*m])
+            f.slots
+                .iter()
+                .find(|(_, o)| *o == DVec2::ZERO)
+                .map(|(m, _)| self.positions[t][*m])
         })
     }
 
@@ -187,7 +216,12 @@ impl RunData {
         let f = self.formation_at(t);
         let vl = self.virtual_leader[t];
         let range = self.scenario.params.comm_range;
-        let active: Vec<(usize, DVec2)> = f.slots.iter().copied().filter(|(m, _)| self.status[t][*m] == Status::Active).collect();
+        let active: Vec<(usize, DVec2)> = f
+            .slots
+            .iter()
+            .copied()
+            .filter(|(m, _)| self.status[t][*m] == Status::Active)
+            .collect();
         let worst = active
             .iter()
             .map(|&(i, oi)| {
@@ -197,6 +231,7 @@ impl RunData {
                     .filter(|(j, _)| *j != i && linked((x - self.positions[t][*j]).length(), range))
                     .map(|&(j, oj)| (self.positions[t][j], oj));
                 phi(x, oi, vl, others)
+                    .unwrap_or(isolated_phi(active.len(), self.scenario.params.epsilon_r))
             })
             .fold(0.0, f64::max);
         100.0 * worst / self.scenario.params.epsilon_r
@@ -224,7 +259,10 @@ fn parse_slots(from: u64, detail: &str) -> Option<Slots> {
         .split_whitespace()
         .map(|s| {
             let mut p = s.split(':');
-            Some((p.next()?.parse().ok()?, DVec2::new(p.next()?.parse().ok()?, p.next()?.parse().ok()?)))
+            Some((
+                p.next()?.parse().ok()?,
+                DVec2::new(p.next()?.parse().ok()?, p.next()?.parse().ok()?),
+            ))
         })
         .collect::<Option<Vec<_>>>()?;
     Some(Slots { from, shape, slots })
@@ -236,9 +274,16 @@ mod tests {
 
     #[test]
     fn slots_parse_from_the_reformation_detail() {
-        let s = parse_slots(7, "shape=6-gon, leader on a vertex; slots=0:1.5:0 3:-0.75:1.299").unwrap();
+        let s = parse_slots(
+            7,
+            "shape=6-gon, leader on a vertex; slots=0:1.5:0 3:-0.75:1.299",
+        )
+        .unwrap();
         assert_eq!(s.shape, "6-gon, leader on a vertex");
-        assert_eq!(s.slots, vec![(0, DVec2::new(1.5, 0.0)), (3, DVec2::new(-0.75, 1.299))]);
+        assert_eq!(
+            s.slots,
+            vec![(0, DVec2::new(1.5, 0.0)), (3, DVec2::new(-0.75, 1.299))]
+        );
         assert!(parse_slots(0, "nonsense").is_none());
     }
 }

@@ -7,6 +7,7 @@
 use glam::{DVec2, DVec3};
 
 use crate::gathering::follower_altitude_step;
+use crate::metrics::phi;
 use crate::params::Params;
 use crate::potential::{NewtonPotential, Potential, PushProfile, Singular};
 use crate::world::Obstacle;
@@ -56,13 +57,8 @@ pub struct Control {
 /// Eq. 22, scalar reading: `φ_i = (1/|N_i|) Σ_j |d_ij − ‖x_i − x_j‖|` over the neighbours and
 /// the anchor, in map units. Divide by ε_r for the error rate `e_i`.
 pub fn formation_error(view: &LocalView) -> f64 {
-    let anchor_term = (view.offset.length() - (view.position - view.anchor).length()).abs();
-    let sum: f64 = view
-        .neighbours
-        .iter()
-        .map(|n| ((view.offset - n.offset).length() - (view.position - n.position).length()).abs())
-        .sum();
-    (sum + anchor_term) / (view.neighbours.len() + 1) as f64
+    let neighbours = view.neighbours.iter().map(|n| (n.position, n.offset));
+    phi(view.position, view.offset, Some(view.anchor), neighbours).unwrap_or(0.0)
 }
 
 /// Eq. 24: `λ_i = ρ · exp(S_i)` with `S_i = φ_i(t) − φ_i(t−1)` (Eq. 23), clamped to [ρ/2, 2ρ];
@@ -183,10 +179,12 @@ pub fn member_control(
             .chain([anchor.z]),
         params.max_step,
     );
-    Control {
-        step: shift + formation_step + DVec3::Z * altitude,
-        singular,
-    }
+    // The vertical total is limited too: a climbing LT leader's fed-forward step plus a full
+    // consensus step would otherwise lift a follower by twice max_step (SPEC 4.1).
+    let mut step = shift + formation_step;
+    let limit = params.max_step.max(shift.z.abs());
+    step.z = (step.z + altitude).clamp(-limit, limit);
+    Control { step, singular }
 }
 
 #[cfg(test)]
@@ -228,16 +226,24 @@ mod tests {
     #[test]
     fn feedforward_carries_a_formed_member_with_the_anchor() {
         let mut v = view(DVec3::new(1.0, 0.0, 5.0), DVec2::new(1.0, 0.0), &[]);
-        v.anchor_step = DVec3::new(0.1, 0.0, 0.0);
+        v.anchor_step = DVec3::new(0.25, 0.0, 0.0);
         let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
-        assert!((c.step - v.anchor_step).length() < 1e-12);
+        assert!(
+            (c.step - v.anchor_step).length() < 1e-12,
+            "carried rigidly: {}",
+            c.step
+        );
         let off = Params {
             feedforward: false,
             ..Params::default()
         };
         let c = member_control(&v, 0.1, &off, &NewtonPotential);
-        // Without feed-forward the member chases: a Newton step of exactly the lag (0.1 ≤ λ).
-        assert!((c.step - v.anchor_step).length() < 1e-12);
+        // Without feed-forward the member chases its slot 0.25 ahead at the pull's λ_i.
+        assert!(
+            (c.step - DVec3::new(0.1, 0.0, 0.0)).length() < 1e-12,
+            "chases: {}",
+            c.step
+        );
     }
 
     #[test]

@@ -13,26 +13,33 @@ use crate::topology::linked;
 use crate::world::{Obstacle, Status};
 
 /// Eq. 22, scalar reading, for one member: the mean of `|d_ij − ‖x_i − x_j‖|` over its
-/// neighbours `(position, offset)` and, when there is one, the anchor at offset zero.
+/// neighbours `(position, offset)` and, when there is one, the anchor at offset zero. `None`
+/// when there is nothing to measure against (a member that hears no one).
 pub fn phi(
     position: DVec3,
     offset: DVec2,
     anchor: Option<DVec3>,
     neighbours: impl IntoIterator<Item = (DVec3, DVec2)>,
-) -> f64 {
+) -> Option<f64> {
     let mut sum = anchor.map_or(0.0, |a| (offset.length() - (position - a).length()).abs());
     let mut n = usize::from(anchor.is_some());
     for (p, o) in neighbours {
         sum += ((offset - o).length() - (position - p).length()).abs();
         n += 1;
     }
-    if n == 0 { 0.0 } else { sum / n as f64 }
+    (n > 0).then(|| sum / n as f64)
+}
+
+/// φ of a member that cannot measure its place in a formation of `members` (it hears no one):
+/// a full ε_r, as far from its shape as a member can be said to be; nothing for a lone member.
+pub fn isolated_phi(members: usize, epsilon_r: f64) -> f64 {
+    if members > 1 { epsilon_r } else { 0.0 }
 }
 
 /// The swarm's formation error rate `E = max_i φ_i / ε_r` (SPEC 4.4) from true positions, over
 /// the active members of the formation and the virtual leader (when there is one). A member's
 /// neighbours N_i are the other active formation members within `comm_range` (all of them with
-/// the default infinite range), as in its own view.
+/// the default infinite range), as in its own view; one with none counts [`isolated_phi`].
 pub fn swarm_formation_error(
     formation: &Formation,
     positions: &[DVec3],
@@ -57,6 +64,7 @@ pub fn swarm_formation_error(
                 })
                 .map(|&(j, oj)| (positions[j], oj));
             phi(positions[i], oi, virtual_leader, others)
+                .unwrap_or(isolated_phi(active.len(), epsilon_r))
         })
         .fold(0.0, f64::max)
         / epsilon_r
@@ -264,14 +272,20 @@ mod tests {
         let a = DVec2::new(1.0, 0.0);
         let b = DVec2::new(-1.0, 0.0);
         let exact = phi(a.extend(0.0), a, Some(DVec3::ZERO), [(b.extend(0.0), b)]);
-        assert_eq!(exact, 0.0);
+        assert_eq!(exact, Some(0.0));
+        assert_eq!(
+            phi(a.extend(0.0), a, None, []),
+            None,
+            "nothing to measure against"
+        );
         // Member at 1.3 from the anchor and 2.3 from b: errors 0.3 and 0.3.
         let off = phi(
             DVec3::new(1.3, 0.0, 0.0),
             a,
             Some(DVec3::ZERO),
             [(b.extend(0.0), b)],
-        );
+        )
+        .unwrap();
         assert!((off - 0.3).abs() < 1e-12);
     }
 

@@ -16,7 +16,9 @@ use crate::dynamics::{Dynamics, SingleIntegrator};
 use crate::faults::{Fault, FaultKind, FaultReport, failsafe_step, schedule};
 use crate::formation::Formation;
 use crate::gathering::{ALTITUDE_TOLERANCE, leader_altitude_step};
-use crate::metrics::{Frame, Metrics, MetricsAccumulator, phi, swarm_formation_error};
+use crate::metrics::{
+    Frame, Metrics, MetricsAccumulator, isolated_phi, phi, swarm_formation_error,
+};
 use crate::params::{Params, PotentialKind};
 use crate::potential::{NewtonPotential, PaperPotential, Potential};
 use crate::scenario::{Algorithm, Scenario, ScenarioError};
@@ -265,6 +267,11 @@ impl Mission {
         self.broadcast(t);
         self.detect_lost(t);
         if self.outcome.is_some() {
+            // Lost the LT leader, or everyone: this step's row shows the swarm holding (comm-lost
+            // members still fly their failsafe), so that the detection is inside the record.
+            self.move_members(t, DVec3::ZERO, &vec![0.0; self.position.len()], false);
+            self.iteration = t;
+            self.record(t);
             return false;
         }
         let phis = self.local_errors();
@@ -275,7 +282,7 @@ impl Mission {
         let Some(leader_step) = self.leader_step(t, error) else {
             return false;
         };
-        self.move_members(t, leader_step, &phis);
+        self.move_members(t, leader_step, &phis, true);
         self.phi_previous = phis;
         self.iteration = t;
         self.record(t);
@@ -402,7 +409,7 @@ impl Mission {
             && lost.contains(&l)
         {
             self.fail(
-                t - 1,
+                t,
                 format!("leader {l} lost: the followers have no one to follow"),
             );
             return;
@@ -412,15 +419,11 @@ impl Mission {
 
     /// New shape for the new count, new slots, new desired distances (SPEC 4.2, 4.6).
     fn reform(&mut self, t: u64) {
-        let members: Vec<usize> = self
-            .formation
-            .members()
-            .iter()
-            .copied()
-            .filter(|&m| self.status[m] == Status::Active)
-            .collect();
+        // Everyone the survivors still count as a member: one that failed but is not yet
+        // detected keeps a slot until its own heartbeat runs out (then another re-formation).
+        let members: Vec<usize> = self.formation.members().to_vec();
         if members.is_empty() {
-            self.fail(t - 1, "no members left".into());
+            self.fail(t, "no members left".into());
             return;
         }
         let anchor = self.anchor_position();
@@ -457,14 +460,17 @@ impl Mission {
                 if self.status[i] != Status::Active || !self.formation.contains(i) {
                     return 0.0;
                 }
+                let isolated =
+                    isolated_phi(self.formation.members().len(), self.params().epsilon_r);
                 if self.leader == Leader::Member(i) {
                     self.collect_view(i, &mut neighbours, &mut sensed);
                     let list = neighbours.iter().map(|n| (n.position, n.offset));
-                    return phi(self.position[i], DVec2::ZERO, None, list);
+                    return phi(self.position[i], DVec2::ZERO, None, list).unwrap_or(isolated);
                 }
                 match self.view(i, DVec3::ZERO, &mut neighbours, &mut sensed) {
                     Some(view) => formation_error(&view),
-                    None => 0.0,
+                    // An LT follower that cannot hear its leader cannot place itself.
+                    None => isolated,
                 }
             })
             .collect()
@@ -591,8 +597,9 @@ impl Mission {
     }
 
     /// Every member moves: its control from its local view (Eq. 16), the LT leader by the
-    /// leader step, comm-lost members by the failsafe. Non-finite results are quarantined.
-    fn move_members(&mut self, t: u64, leader_step: DVec3, phis: &[f64]) {
+    /// leader step, comm-lost members by the failsafe; with `control` false the active members
+    /// hold. Non-finite results are quarantined.
+    fn move_members(&mut self, t: u64, leader_step: DVec3, phis: &[f64], control: bool) {
         let params = self.scenario.params.clone();
         let mut next = self.position.clone();
         let mut neighbours = Vec::new();
@@ -609,6 +616,7 @@ impl Mission {
                         &self.scenario.obstacles,
                     );
                 }
+                Status::Active if !control => {}
                 Status::Active if self.leader == Leader::Member(i) => next[i] += leader_step,
                 Status::Active => {
                     let lambda_i = adaptive_step(phis[i], self.phi_previous[i], &params);
@@ -744,7 +752,13 @@ impl Mission {
         self.collect_view(i, neighbours, sensed);
         let anchor = match self.leader {
             Leader::Virtual(p) => p,
-            Leader::Member(l) => self.heard[l]?.1,
+            // An LT follower needs a link to its leader: out of range it has no one to follow.
+            Leader::Member(l) => Some(self.heard[l]?.1).filter(|p| {
+                linked(
+                    (self.position[i] - *p).length(),
+                    self.scenario.params.comm_range,
+                )
+            })?,
         };
         Some(LocalView {
             position: self.position[i],

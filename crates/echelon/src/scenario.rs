@@ -74,6 +74,10 @@ pub enum Spawn {
     },
 }
 
+/// The largest swarm a scenario may ask for: the complete-graph step and the random spawn are
+/// quadratic in the count, so beyond this a run would not finish in reasonable time.
+pub const MAX_COUNT: usize = 2_000;
+
 /// Smallest distance between two randomly spawned members, in body radii.
 pub const SPAWN_SEPARATION: f64 = 5.0;
 
@@ -441,6 +445,12 @@ fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, ScenarioError> {
     }
 
     let count = c.at_least_one("swarm.count", raw.swarm.count)? as usize;
+    if count > MAX_COUNT {
+        return c.fail(
+            "swarm.count",
+            format!("{count} members: at most {MAX_COUNT} are supported"),
+        );
+    }
     let spawn = match (&raw.swarm.spawn, &raw.swarm.positions) {
         (Some(_), Some(_)) => return c.fail("swarm", "give either spawn or positions, not both"),
         (None, None) => return c.fail("swarm", "needs spawn or positions"),
@@ -499,7 +509,16 @@ fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, ScenarioError> {
     };
 
     let spacing = match raw.formation.spacing {
-        Some(s) => c.positive("formation.spacing", s)?,
+        Some(s) if c.positive("formation.spacing", s)? <= 2.0 * params.uav_radius => {
+            return c.fail(
+                "formation.spacing",
+                format!(
+                    "{s} would put neighbours inside each other (two body radii are {})",
+                    2.0 * params.uav_radius
+                ),
+            );
+        }
+        Some(s) => s,
         None => params.epsilon_r,
     };
     let shape = match (

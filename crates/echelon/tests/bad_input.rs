@@ -223,6 +223,8 @@ fn other_rejections_name_their_key() {
         (GOOD.replace("[[obstacles]]\nkind = \"sphere\"", "[[obstacles]]\nkind = \"box\"\nmin = [1.0, 1.0, 1.0]\nmax = [1.0, 2.0, 2.0]\n[[obstacles]]\nkind = \"sphere\""), "obstacles[1].max", "positive size"),
         (GOOD.replace("count = 3", "count = 3\nleader = 5"), "swarm.leader", "there are 3"),
         (GOOD.replace("name = \"good\"", "name = \"good\"\nname = \"twice\""), "name", "duplicate key"),
+        (GOOD.replace("count = 3", "count = 18446744073709551615"), "swarm.count", "at most"),
+        (GOOD.replace("spacing = 1.5", "spacing = 0.15"), "formation.spacing", "inside each other"),
     ];
     for (text, key, why) in cases {
         assert_rejects(&text, key, why);

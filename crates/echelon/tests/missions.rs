@@ -165,21 +165,27 @@ radius = 1.5
 [[faults]]
 random = { count = 3, kind = "crash", window = [120, 260] }
 "#;
-    let mut windows = Vec::new();
-    for seed in 0..10 {
+    let mut schedules = Vec::new();
+    for seed in 0..20 {
         let r = Mission::new(scenario(text).with_seed(seed).unwrap())
             .unwrap()
             .run();
         assert!(r.metrics.success, "seed {seed}: {}", r.outcome.reason);
         assert_eq!(r.metrics.collisions, 0, "seed {seed}");
         assert_eq!(r.metrics.faults.len(), 3);
-        assert!(
-            r.metrics
-                .faults
-                .iter()
-                .all(|f| (120..=260).contains(&f.iteration))
-        );
-        windows.push(
+        for f in &r.metrics.faults {
+            assert!((120..=260).contains(&f.iteration));
+            // Each loss is detected by its own heartbeat, even when two come close together.
+            let timeout = r.scenario.params.heartbeat_timeout;
+            assert_eq!(
+                f.detected,
+                Some(f.iteration + timeout),
+                "seed {seed}: {f:?}"
+            );
+            assert_eq!(f.reformed, f.detected, "seed {seed}: {f:?}");
+            assert!(f.recovered.is_some(), "seed {seed}: {f:?}");
+        }
+        schedules.push(
             r.metrics
                 .faults
                 .iter()
@@ -187,28 +193,127 @@ random = { count = 3, kind = "crash", window = [120, 260] }
                 .collect::<Vec<_>>(),
         );
     }
-    windows.dedup();
-    assert!(windows.len() > 1, "the schedule depends on the seed");
+    schedules.dedup();
+    assert!(schedules.len() > 1, "the schedule depends on the seed");
 }
 
 #[test]
-fn the_paper_potential_runs_to_a_reported_result_with_finite_state() {
+fn two_losses_inside_one_heartbeat_are_each_detected_and_re_formed() {
+    // Regression: the first detection used to drop the second, undetected, loss silently.
+    let text = |algorithm: &str| {
+        format!(
+            r#"
+name = "close"
+seed = 2
+algorithm = "{algorithm}"
+[swarm]
+count = 6
+leader = 2
+spawn = {{ kind = "random_box", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }}
+[target]
+position = [26.0, 18.0, 5.0]
+[[faults]]
+at = 100
+uav = 1
+kind = "crash"
+[[faults]]
+at = 101
+uav = 2
+kind = "crash"
+"#
+        )
+    };
+    let vlt = Mission::new(scenario(&text("vlt"))).unwrap().run();
+    assert!(vlt.metrics.success, "{}", vlt.outcome.reason);
+    let detected: Vec<Option<u64>> = vlt.metrics.faults.iter().map(|f| f.detected).collect();
+    assert_eq!(detected, vec![Some(103), Some(104)]);
+    assert!(vlt.metrics.faults.iter().all(|f| f.recovered.is_some()));
+    let reformations = vlt
+        .events
+        .iter()
+        .filter(|e| e.kind == "reformation")
+        .count();
+    assert_eq!(reformations, 3, "the start, and one per detection");
+    // LT: the leader (UAV 2) is the second loss; the mission fails for that reason when its own
+    // heartbeat runs out, and that step is the last row.
+    let lt = Mission::new(scenario(&text("lt"))).unwrap().run();
+    assert!(!lt.metrics.success);
+    assert!(
+        lt.outcome.reason.contains("leader 2 lost"),
+        "{}",
+        lt.outcome.reason
+    );
+    assert_eq!(lt.outcome.iteration, 104);
+    assert_eq!(lt.frames.last().unwrap().iteration, 104);
+}
+
+#[test]
+fn lt_followers_out_of_range_of_their_leader_do_not_count_as_formed() {
+    let s = scenario(
+        r#"
+name = "deaf"
+algorithm = "lt"
+[params]
+comm_range = 0.5
+stall_iterations = 200
+[swarm]
+count = 4
+spawn = { kind = "random_box", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }
+[target]
+position = [26.0, 18.0, 5.0]
+"#,
+    );
+    let r = Mission::new(s).unwrap().run();
+    assert!(
+        !r.metrics.success,
+        "a formation nobody can hear cannot form"
+    );
+    assert!(
+        r.events.iter().any(|e| e.kind == "stall"),
+        "{}",
+        r.outcome.reason
+    );
+}
+
+#[test]
+fn the_paper_potential_is_guarded_clamped_and_counted() {
     let mut s = builtin("paper-6uav-3down").unwrap().unwrap();
     s.params.potential = echelon::params::PotentialKind::Paper;
+    let p = s.params.clone();
     for seed in 0..5 {
         let r = Mission::new(s.clone().with_seed(seed).unwrap())
             .unwrap()
             .run();
         assert!(
-            r.frames
-                .iter()
-                .all(|f| f.positions.iter().all(|p| p.is_finite()))
+            !r.events.iter().any(|e| e.kind == "quarantine"),
+            "seed {seed}: a non-finite state"
         );
-        assert!(r.outcome.success || !r.outcome.reason.is_empty());
-        assert!(
-            r.metrics.phases.gathering.iterations + r.metrics.phases.flight.iterations
-                <= s.params.max_iterations
-        );
+        // Every step stays within the clamps however wild the literal Newton steps get: the
+        // fed-forward leader step, the push-pull step and the altitude step.
+        for w in r.frames.windows(2) {
+            for (a, b) in w[0].positions.iter().zip(&w[1].positions) {
+                assert!(
+                    (*b - *a).length() <= p.lambda + 2.0 * p.max_step + 1e-9,
+                    "seed {seed}"
+                );
+            }
+        }
+        // The run's singularity count is the sum over its events.
+        let counted: u64 = r
+            .events
+            .iter()
+            .filter(|e| e.kind == "singularity")
+            .map(|e| {
+                e.detail
+                    .split_whitespace()
+                    .next()
+                    .unwrap()
+                    .parse::<u64>()
+                    .unwrap()
+            })
+            .sum();
+        assert_eq!(counted, r.singular);
+        assert!(!r.outcome.reason.is_empty());
     }
 }
 
