@@ -159,13 +159,14 @@ where
         lt.scenario.name, lt.metrics["seed"]
     );
     let root = root.titled(&title, ("sans-serif", 26))?;
-    let (top, bottom) = root.split_vertically((62).percent());
-    let (a, b) = top.split_horizontally((50).percent());
-    trajectories_top(&a, lt)?;
-    trajectories_top(&b, vlt)?;
-    let (c, d) = bottom.split_horizontally((50).percent());
-    formation_error(&c, lt)?;
-    formation_error(&d, vlt)?;
+    let (_, height) = root.dim_in_pixel();
+    let (top, bottom) = root.split_vertically(height * 62 / 100);
+    let halves = top.split_evenly((1, 2));
+    trajectories_top(&halves[0], lt)?;
+    trajectories_top(&halves[1], vlt)?;
+    let halves = bottom.split_evenly((1, 2));
+    formation_error(&halves[0], lt)?;
+    formation_error(&halves[1], vlt)?;
     Ok(())
 }
 
@@ -290,14 +291,15 @@ fn member_path(data: &RunData, i: usize) -> Vec<DVec3> {
 }
 
 /// Rows at which to draw the formation in the top view: start of flight, each re-formation in
-/// flight, the last row.
+/// flight once it has recovered, the last row.
 fn snapshot_rows(data: &RunData) -> Vec<usize> {
     let mut rows: Vec<usize> = data.flight_start().into_iter().collect();
     for f in &data.formations {
         let t = f.from as usize;
         if data.flight.get(t).copied().unwrap_or(false) {
-            // A few rows on, when the new shape has had time to show.
-            rows.push((t + 30).min(data.rows() - 1));
+            // When the new shape stands: its recovery (or a few rows on without one).
+            let recovered = data.events.iter().find(|e| e.kind == "recovered" && e.iteration >= f.from);
+            rows.push(recovered.map_or(t + 30, |e| e.iteration as usize).min(data.rows() - 1));
         }
     }
     rows.push(data.rows() - 1);
@@ -344,6 +346,14 @@ fn extent(data: &RunData) -> (DVec3, DVec3) {
     }
     lo.z = lo.z.min(0.0);
     (lo, hi)
+}
+
+fn member_label(data: &RunData, i: usize) -> String {
+    if data.lt_leader() == Some(i) {
+        format!("UAV {i} (leader)")
+    } else {
+        format!("UAV {i}")
+    }
 }
 
 fn title(data: &RunData, what: &str) -> String {
@@ -414,7 +424,7 @@ where
                 member_path(data, i).into_iter().map(p3),
                 colour.stroke_width(2),
             ))?
-            .label(format!("UAV {i}"))
+            .label(member_label(data, i))
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
             });
@@ -581,7 +591,7 @@ where
                 member_path(data, i).into_iter().map(xy),
                 colour.stroke_width(2),
             ))?
-            .label(format!("UAV {i}"))
+            .label(member_label(data, i))
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
             });
@@ -839,7 +849,7 @@ where
                 (0..end).map(|t| (t as f64, data.positions[t][i].z)),
                 colour.stroke_width(2),
             ))?
-            .label(format!("UAV {i}"))
+            .label(member_label(data, i))
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
             });

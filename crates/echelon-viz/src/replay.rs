@@ -17,8 +17,15 @@ pub const MAX_POSITION_ROWS: usize = 300_000;
 
 /// The page for a run, as text.
 pub fn replay_html(data: &RunData) -> String {
+    replay_html_with_limit(data, MAX_POSITION_ROWS)
+}
+
+/// The page, keeping at most about `max_position_rows` member positions.
+pub fn replay_html_with_limit(data: &RunData, max_position_rows: usize) -> String {
     let rows = data.rows();
-    let decimation = (rows * data.count).div_ceil(MAX_POSITION_ROWS).max(1);
+    let decimation = (rows * data.count)
+        .div_ceil(max_position_rows.max(1))
+        .max(1);
     let mut frames: Vec<usize> = (0..rows).step_by(decimation).collect();
     if frames.last() != Some(&(rows - 1)) {
         frames.push(rows - 1);

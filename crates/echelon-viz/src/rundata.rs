@@ -237,6 +237,18 @@ impl RunData {
         100.0 * worst / self.scenario.params.epsilon_r
     }
 
+    /// LT: the leader UAV (the member at slot offset zero); `None` in VLT.
+    pub fn lt_leader(&self) -> Option<usize> {
+        if self.virtual_leader.first().copied().flatten().is_some() {
+            return None;
+        }
+        self.formations[0]
+            .slots
+            .iter()
+            .find(|(_, o)| *o == DVec2::ZERO)
+            .map(|(m, _)| *m)
+    }
+
     /// The first flight row, if the mission got that far.
     pub fn flight_start(&self) -> Option<usize> {
         self.flight.iter().position(|f| *f)
