@@ -298,8 +298,15 @@ fn snapshot_rows(data: &RunData) -> Vec<usize> {
         let t = f.from as usize;
         if data.flight.get(t).copied().unwrap_or(false) {
             // When the new shape stands: its recovery (or a few rows on without one).
-            let recovered = data.events.iter().find(|e| e.kind == "recovered" && e.iteration >= f.from);
-            rows.push(recovered.map_or(t + 30, |e| e.iteration as usize).min(data.rows() - 1));
+            let recovered = data
+                .events
+                .iter()
+                .find(|e| e.kind == "recovered" && e.iteration >= f.from);
+            rows.push(
+                recovered
+                    .map_or(t + 30, |e| e.iteration as usize)
+                    .min(data.rows() - 1),
+            );
         }
     }
     rows.push(data.rows() - 1);
