@@ -444,6 +444,7 @@ fn the_same_seed_gives_byte_identical_files_from_the_binary() {
             serde_json::from_str(&std::fs::read_to_string(d.join("metrics.json")).unwrap())
                 .unwrap();
         v.as_object_mut().unwrap().remove("wall_time_s");
+        v.as_object_mut().unwrap().remove("planning_time_s");
         v
     };
     assert_eq!(strip(a.path()), strip(b.path()));

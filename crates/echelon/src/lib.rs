@@ -17,6 +17,7 @@
 //! - [`potential`]: pull and push functions and their Newton steps (Eqs. 8–21), two readings.
 //! - [`control`]: one member's control from its local view (Eqs. 16, 22–24).
 //! - [`tracking`]: the leader's / virtual leader's step (Eqs. 25–27).
+//! - [`planner`]: A* on an occupancy grid for the leader, line-of-sight pruned (SPEC 4.5).
 //! - [`faults`]: crash, comm loss, the failsafe, fault reports.
 //! - [`metrics`]: formation error (Eq. 22) and `metrics.json`.
 //! - [`scenario`]: the TOML file, raw then validated; [`builtin`]: the built-in scenarios.
@@ -42,6 +43,7 @@ pub mod metrics;
 pub mod mission;
 pub mod output;
 pub mod params;
+pub mod planner;
 pub mod potential;
 pub mod scenario;
 pub mod topology;

@@ -119,7 +119,14 @@ pub struct Metrics {
     pub min_obstacle_clearance: Option<f64>,
     pub collisions: u64,
     pub faults: Vec<FaultReport>,
+    /// "straight" or "astar": what the leader followed (the last plan's).
     pub planner: String,
+    /// Length of the first plan from the start of flight, map units; `null` without flight.
+    pub planned_path_length: Option<f64>,
+    /// Time spent planning, all plans together (not deterministic, like `wall_time_s`).
+    pub planning_time_s: f64,
+    /// Plans made after the first: after re-formations, when blocked, to squeeze or restore.
+    pub replans: u64,
     pub wall_time_s: f64,
 }
 

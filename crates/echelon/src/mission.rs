@@ -14,16 +14,17 @@ use crate::control::{
 };
 use crate::dynamics::{Dynamics, SingleIntegrator};
 use crate::faults::{Fault, FaultKind, FaultReport, failsafe_step, schedule};
-use crate::formation::Formation;
+use crate::formation::{Formation, ShapeKind};
 use crate::gathering::{ALTITUDE_TOLERANCE, leader_altitude_step};
 use crate::metrics::{
     Frame, Metrics, MetricsAccumulator, isolated_phi, phi, swarm_formation_error,
 };
 use crate::params::{Params, PotentialKind};
+use crate::planner::{Path, PlanError, path_length, plan};
 use crate::potential::{NewtonPotential, PaperPotential, Potential};
 use crate::scenario::{Algorithm, Scenario, ScenarioError};
 use crate::topology::linked;
-use crate::tracking::{Leader, Steering, place_clear};
+use crate::tracking::{Leader, Steering, clearance, place_clear};
 use crate::world::Status;
 
 /// The phase a step runs in (SPEC 4). Arrival ends the mission; it has no steps of its own.
@@ -122,6 +123,13 @@ pub struct Mission {
     formation: Formation,
     leader: Leader,
     steering: Steering,
+    /// The shape and spacing in force: the scenario's, or a squeezed one (a column, or closer
+    /// spacing) while the path needs it.
+    shape: ShapeKind,
+    spacing: f64,
+    /// The leader's remaining waypoints (the target last); empty before flight.
+    path: Vec<DVec3>,
+    plans: PlanLog,
     faults: Vec<Fault>,
     next_fault: usize,
     reports: Vec<FaultReport>,
@@ -220,6 +228,13 @@ impl Mission {
             formation,
             leader,
             steering: Steering::default(),
+            shape: scenario.shape.clone(),
+            spacing: scenario.spacing,
+            path: Vec::new(),
+            plans: PlanLog {
+                planner: "straight",
+                ..PlanLog::default()
+            },
             faults,
             next_fault: 0,
             reports: Vec::new(),
@@ -318,7 +333,10 @@ impl Mission {
             min_obstacle_clearance: self.metrics.min_obstacle_clearance(),
             collisions: self.metrics.collisions(),
             faults: self.reports.clone(),
-            planner: "straight".into(),
+            planner: self.plans.planner.into(),
+            planned_path_length: self.plans.first_length,
+            planning_time_s: self.plans.time_s,
+            replans: self.plans.count.saturating_sub(1),
             wall_time_s: self.started.elapsed().as_secs_f64(),
         };
         Run {
@@ -432,8 +450,8 @@ impl Mission {
             Leader::Virtual(_) => None,
         };
         self.formation = Formation::assign(
-            &self.scenario.shape,
-            self.scenario.spacing,
+            &self.shape,
+            self.spacing,
             &members,
             &self.position,
             anchor,
@@ -441,6 +459,12 @@ impl Mission {
             lt_leader,
         );
         self.event_reformation(t);
+        if self.phase == Phase::Flight
+            && let Err(reason) = self.replan(t, true)
+        {
+            // A new size needs a new path (SPEC 4.5); none fits even squeezed.
+            self.fail(t, reason);
+        }
         for r in self
             .reports
             .iter_mut()
@@ -491,7 +515,12 @@ impl Mission {
                 if altitude_error < ALTITUDE_TOLERANCE && error < threshold {
                     self.phase = Phase::Flight;
                     self.event(t, "phase", None, "flight".into());
-                    self.best_distance = (self.scenario.target - self.anchor_position()).length();
+                    if let Err(reason) = self.replan(t, true) {
+                        // No way to the target at all: fail now, not at max_iterations.
+                        self.fail(t - 1, reason);
+                        return false;
+                    }
+                    self.best_distance = self.remaining(self.anchor_position());
                     self.last_progress = t;
                     return true;
                 }
@@ -542,6 +571,9 @@ impl Mission {
     /// `None` when the mission ended (stall, non-finite step).
     fn leader_step(&mut self, t: u64, error: f64) -> Option<DVec3> {
         let params = self.scenario.params.clone();
+        if self.phase == Phase::Flight && self.is_squeezed() && t.is_multiple_of(25) {
+            self.try_restore(t);
+        }
         let anchor = self.anchor_position();
         let step = match self.phase {
             Phase::Gathering => match self.leader {
@@ -552,10 +584,17 @@ impl Mission {
             },
             Phase::Flight if error < params.error_threshold => {
                 let radius = self.formation.radius;
+                let goal = self.next_waypoint(anchor, params.lambda);
                 let obstacles = &self.scenario.obstacles;
-                let step =
-                    self.steering
-                        .step(anchor, self.scenario.target, obstacles, radius, &params);
+                // A planned path keeps the clearance already: no slide band along it.
+                let band = if self.plans.planner == "astar" {
+                    0.0
+                } else {
+                    params.epsilon_r
+                };
+                let step = self
+                    .steering
+                    .step(anchor, goal, obstacles, radius, &params, band);
                 // Full speed below half the threshold, slowing to zero at it: a full step taken
                 // at E just under the threshold (a formation still settling) carries E over it.
                 step * (2.0 * (1.0 - error / params.error_threshold)).min(1.0)
@@ -575,10 +614,17 @@ impl Mission {
             return None;
         }
         if self.phase == Phase::Flight {
-            let distance = (self.scenario.target - (anchor + step)).length();
+            let distance = self.remaining(anchor + step);
             if distance < self.best_distance - 1e-9 {
                 self.best_distance = distance;
                 self.last_progress = t;
+            } else if t - self.last_progress == params.stall_iterations / 2 {
+                // Blocked half the stall time: the path may be wrong (SPEC 4.5, replan when
+                // the path is found blocked).
+                if let Err(reason) = self.replan(t, false) {
+                    self.fail(t - 1, reason);
+                    return None;
+                }
             } else if t - self.last_progress >= params.stall_iterations {
                 self.event(
                     t - 1,
@@ -704,6 +750,163 @@ impl Mission {
         self.frames.push(frame);
     }
 
+    // ---- the leader's path (SPEC 4.5) ----------------------------------------------------
+
+    /// The waypoint to steer for: the first one not yet reached (within λ), the target last.
+    fn next_waypoint(&mut self, anchor: DVec3, lambda: f64) -> DVec3 {
+        while self.path.len() > 1 && (self.path[0] - anchor).length() <= lambda {
+            self.path.remove(0);
+        }
+        self.path.first().copied().unwrap_or(self.scenario.target)
+    }
+
+    /// Distance left along the path from `from`: the progress measure of the stall rule.
+    fn remaining(&self, from: DVec3) -> f64 {
+        match self.path.first() {
+            Some(_) => path_length(from, &self.path),
+            None => (self.scenario.target - from).length(),
+        }
+    }
+
+    fn is_squeezed(&self) -> bool {
+        self.spacing != self.scenario.spacing
+    }
+
+    /// Plans the leader's path for the formation in force; where none fits it, squeezes the
+    /// formation (closer spacing) until one does. `Err` with the reason when nothing fits.
+    fn replan(&mut self, t: u64, fresh: bool) -> Result<(), String> {
+        let anchor = self.anchor_position();
+        let radius = self.formation.radius;
+        match self.plan_for(anchor, radius) {
+            Ok(path) => {
+                self.take_path(t, path, fresh);
+                Ok(())
+            }
+            Err(why) => self.squeeze(t, why),
+        }
+    }
+
+    fn plan_for(&mut self, from: DVec3, radius: f64) -> Result<Path, PlanError> {
+        let p = &self.scenario.params;
+        let (result, seconds) = plan(
+            self.scenario.planner,
+            from,
+            self.scenario.target,
+            &self.scenario.obstacles,
+            radius,
+            p.epsilon_r,
+            PLAN_CELL,
+        );
+        self.plans.time_s += seconds;
+        self.plans.count += 1;
+        result
+    }
+
+    fn take_path(&mut self, t: u64, path: Path, fresh: bool) {
+        if self.plans.first_length.is_none() {
+            self.plans.first_length = Some(path.length);
+        }
+        self.plans.planner = path.planner;
+        let detail = format!(
+            "{} path of {:.2} units, {} waypoints, formation radius {:.2}",
+            path.planner,
+            path.length,
+            path.waypoints.len(),
+            self.formation.radius
+        );
+        self.event(t, "plan", None, detail);
+        self.path = path.waypoints;
+        if fresh {
+            // A new formation or a first path: a new progress measure and a new stall clock.
+            self.best_distance = self.remaining(self.anchor_position());
+            self.last_progress = t;
+        }
+        // A replan because the leader is blocked keeps both: it must beat the best distance
+        // left so far, or the stall rule ends the mission (a way round that is no way).
+    }
+
+    /// The formation with `shape` at `spacing` for the current members, around the anchor.
+    fn formation_with(&self, shape: &ShapeKind, spacing: f64) -> Formation {
+        let anchor = self.anchor_position();
+        let lt_leader = match self.leader {
+            Leader::Member(l) => Some(l),
+            Leader::Virtual(_) => None,
+        };
+        Formation::assign(
+            shape,
+            spacing,
+            self.formation.members(),
+            &self.position,
+            anchor,
+            heading(anchor, self.scenario.target),
+            lt_leader,
+        )
+    }
+
+    /// The paper's "flexibility": where no path fits the formation, fly it with closer spacing
+    /// (down to a safe minimum) and restore the shape once past (see [`Self::try_restore`]).
+    fn squeeze(&mut self, t: u64, why: PlanError) -> Result<(), String> {
+        let floor = SQUEEZE_FLOOR * self.scenario.params.uav_radius;
+        let shape = self.shape.clone();
+        for scale in SQUEEZE_SCALES {
+            let spacing = self.scenario.spacing * scale;
+            if spacing < floor || spacing >= self.spacing {
+                continue;
+            }
+            let f = self.formation_with(&shape, spacing);
+            let anchor = self.anchor_position();
+            if let Ok(path) = self.plan_for(anchor, f.radius) {
+                self.spacing = spacing;
+                self.formation = f;
+                self.event(
+                    t,
+                    "squeeze",
+                    None,
+                    format!(
+                        "{why}: spacing {spacing:.2} (radius {:.2})",
+                        self.formation.radius
+                    ),
+                );
+                self.event_reformation(t);
+                self.take_path(t, path, true);
+                return Ok(());
+            }
+        }
+        Err(format!(
+            "no path to the target: {why}, nor with the spacing down to {floor:.2}"
+        ))
+    }
+
+    /// Back to the scenario's spacing once the full-size formation fits here and has a path.
+    fn try_restore(&mut self, t: u64) {
+        let f = self.formation_with(&self.shape.clone(), self.scenario.spacing);
+        let anchor = self.anchor_position();
+        let eps = self.scenario.params.epsilon_r;
+        if self
+            .scenario
+            .obstacles
+            .iter()
+            .any(|o| clearance(o, anchor, f.radius, eps) < 0.0)
+        {
+            return;
+        }
+        if let Ok(path) = self.plan_for(anchor, f.radius) {
+            self.spacing = self.scenario.spacing;
+            self.formation = f;
+            self.event(
+                t,
+                "restore",
+                None,
+                format!(
+                    "spacing {:.2} again (radius {:.2})",
+                    self.spacing, self.formation.radius
+                ),
+            );
+            self.event_reformation(t);
+            self.take_path(t, path, true);
+        }
+    }
+
     // ---- local views -------------------------------------------------------------------
 
     /// Where the formation's anchor is: the virtual leader, or the LT leader UAV.
@@ -806,6 +1009,22 @@ impl Mission {
             iteration,
         });
     }
+}
+
+/// Finest planning grid cell, map units.
+const PLAN_CELL: f64 = 0.25;
+/// Spacing factors tried, in order, when no path fits the formation.
+const SQUEEZE_SCALES: [f64; 4] = [0.75, 0.5, 0.35, 0.25];
+/// Smallest squeezed spacing, in body radii.
+const SQUEEZE_FLOOR: f64 = 4.0;
+
+/// What planning did over the mission, for the metrics.
+#[derive(Clone, Debug, Default)]
+struct PlanLog {
+    planner: &'static str,
+    first_length: Option<f64>,
+    time_s: f64,
+    count: u64,
 }
 
 /// Unit x–y direction from `from` toward `to` (+x when they coincide).

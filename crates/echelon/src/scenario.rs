@@ -14,6 +14,7 @@ use serde::Deserialize;
 use crate::faults::{Fault, FaultKind, FaultSpec};
 use crate::formation::ShapeKind;
 use crate::params::{Params, PotentialKind};
+use crate::planner::PlannerKind;
 use crate::world::Obstacle;
 
 /// A rejected scenario: which file, which key, why.
@@ -99,6 +100,8 @@ pub struct Scenario {
     pub tolerance: f64,
     pub obstacles: Vec<Obstacle>,
     pub faults: Vec<FaultSpec>,
+    /// How the leader finds its way (`[tracking] planner`); default [`PlannerKind::Auto`].
+    pub planner: PlannerKind,
     /// Where it came from, for error messages.
     pub origin: String,
     /// The file's text, copied into a run's directory as `scenario.toml` (with the run's seed
@@ -121,9 +124,25 @@ struct RawScenario {
     formation: RawFormation,
     target: RawTarget,
     #[serde(default)]
+    tracking: RawTracking,
+    #[serde(default)]
     obstacles: Vec<RawObstacle>,
     #[serde(default)]
     faults: Vec<RawFault>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawTracking {
+    planner: Option<RawPlanner>,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "lowercase")]
+enum RawPlanner {
+    Straight,
+    Astar,
+    Auto,
 }
 
 #[derive(Deserialize, Default)]
@@ -650,6 +669,11 @@ fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, ScenarioError> {
         tolerance,
         obstacles,
         faults,
+        planner: match raw.tracking.planner {
+            Some(RawPlanner::Straight) => PlannerKind::Straight,
+            Some(RawPlanner::Astar) => PlannerKind::Astar,
+            None | Some(RawPlanner::Auto) => PlannerKind::Auto,
+        },
         origin: c.file.to_string(),
         source: String::new(),
     })

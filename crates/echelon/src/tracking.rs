@@ -36,7 +36,8 @@ pub struct Steering {
 
 impl Steering {
     /// The leader's step toward `goal`, at most λ long (SPEC 4.5): the goal direction
-    /// `λ (x* − x)/max(‖x* − x‖, λ)`; within a band of ε_r outside each grown obstacle, a step
+    /// `λ (x* − x)/max(‖x* − x‖, λ)`; within `band` (ε_r for the straight planner; 0 on a
+    /// planned path, which already keeps the clearance) outside each grown obstacle, a step
     /// that points into it is blended (weight rising from 0 at the band's edge to 1 on the grown
     /// surface) into a slide along the surface at the same speed; inside a grown obstacle it is
     /// pushed out. Clamped to λ; a step that would go deeper into a grown obstacle, or into an
@@ -48,9 +49,9 @@ impl Steering {
         obstacles: &[Obstacle],
         radius: f64,
         params: &Params,
+        band: f64,
     ) -> DVec3 {
         let lambda = params.lambda;
-        let band = params.epsilon_r;
         self.senses.resize(obstacles.len(), 0.0);
         let to_goal = goal - position;
         let mut v = to_goal / to_goal.length().max(lambda) * lambda;
@@ -61,7 +62,11 @@ impl Steering {
                 continue;
             }
             let n = o.inflated_normal(position, radius);
-            let w = (1.0 - c / band).clamp(0.0, 1.0);
+            let w = if band > 0.0 {
+                (1.0 - c / band).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
             let inward = v.dot(n);
             if inward < 0.0 {
                 match DVec3::new(-n.y, n.x, 0.0).try_normalize() {
@@ -82,7 +87,7 @@ impl Steering {
                 }
             }
             if c < 0.0 {
-                v += n * lambda * (-c / band).min(1.0);
+                v += n * lambda * (-c / params.epsilon_r).min(1.0);
             }
         }
         let v = v.clamp_length_max(lambda);
@@ -197,7 +202,7 @@ mod tests {
             if (goal - p).length() < 1e-9 {
                 return (path, true);
             }
-            let v = steering.step(p, goal, obstacles, radius, &params);
+            let v = steering.step(p, goal, obstacles, radius, &params, params.epsilon_r);
             assert!(v.length() <= params.lambda + 1e-12);
             p += v;
             path.push(p);

@@ -1,5 +1,5 @@
-//! Same scenario, same seed: the same bits in every output file (the wall-clock time in
-//! metrics.json aside); another seed: another run.
+//! Same scenario, same seed: the same bits in every output file (the wall-clock and planning
+//! times in metrics.json aside); another seed: another run.
 
 use echelon::builtin::{BUILTINS, builtin};
 use echelon::output::{write_events, write_metrics, write_trajectory};
@@ -7,6 +7,7 @@ use echelon::{Mission, Run};
 
 fn files(mut run: Run) -> [Vec<u8>; 3] {
     run.metrics.wall_time_s = 0.0;
+    run.metrics.planning_time_s = 0.0;
     let mut out = [Vec::new(), Vec::new(), Vec::new()];
     write_trajectory(&run, &mut out[0]).unwrap();
     write_events(&run, &mut out[1]).unwrap();

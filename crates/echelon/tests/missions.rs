@@ -335,9 +335,9 @@ fn gathering_reaches_the_altitude_before_flight_starts() {
 }
 
 #[test]
-fn a_target_behind_a_closed_pocket_stalls_with_a_reason() {
-    // The target sits in a dead-end between three boxes: the straight-line leader cannot get in
-    // (the formation is too wide) and the mission must end as a stall, not at max_iterations.
+fn a_target_in_a_pocket_too_narrow_fails_fast_with_its_reason() {
+    // The target sits in a dead-end between three boxes, too narrow even for the squeezed
+    // formation: the planner says so when flight starts; the straight-line leader stalls.
     let s = scenario(
         r#"
 name = "pocket"
@@ -360,7 +360,25 @@ min = [22.0, 0.0, 0.0]
 max = [23.0, 6.0, 10.0]
 "#,
     );
-    let r = Mission::new(s).unwrap().run();
+    let r = Mission::new(s.clone()).unwrap().run();
+    assert!(!r.metrics.success);
+    assert!(
+        r.outcome.reason.starts_with("no path to the target"),
+        "{}",
+        r.outcome.reason
+    );
+    let flight = r
+        .events
+        .iter()
+        .find(|e| e.kind == "phase" && e.detail == "flight")
+        .unwrap();
+    assert!(
+        r.outcome.iteration <= flight.iteration,
+        "failed when flight began"
+    );
+    let mut straight = s;
+    straight.planner = echelon::planner::PlannerKind::Straight;
+    let r = Mission::new(straight).unwrap().run();
     assert!(!r.metrics.success);
     assert!(
         r.events.iter().any(|e| e.kind == "stall"),
