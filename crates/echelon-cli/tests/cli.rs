@@ -7,12 +7,15 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const BUILTINS: [&str; 5] = [
+const BUILTINS: [&str; 8] = [
     "paper-3uav-lt",
     "paper-6uav-3down",
     "paper-6uav-2down",
     "paper-5uav",
     "leader-loss",
+    "enormous-wall",
+    "urban-canyon",
+    "narrow-gap",
 ];
 
 fn echelon(args: &[&str]) -> std::process::Output {
@@ -295,6 +298,17 @@ fn metrics_equal_what_the_trajectory_says_for_every_builtin() {
                     fault[2]
                 );
                 windows.push((at, recovered.unwrap_or(u64::MAX)));
+            }
+            // A squeeze or restore of the formation opens a window too, until E is back under.
+            for e in event_rows
+                .iter()
+                .filter(|e| e[1] == "squeeze" || e[1] == "restore")
+            {
+                let from: u64 = e[0].parse().unwrap();
+                let to = (from + 1..=last)
+                    .find(|&t| errors[t as usize] < 2.0)
+                    .unwrap_or(u64::MAX);
+                windows.push((from, to));
             }
             for t in 1..=last {
                 if rows[&(t, 0)].phase == "flight" {

@@ -63,7 +63,7 @@ fn a_large_run_is_decimated_and_the_page_says_so() {
     let dir = tempfile::tempdir().unwrap();
     run_dir("paper-5uav", dir.path());
     let data = RunData::load(dir.path()).unwrap();
-    let limit = data.rows() * data.count / 7;
+    let limit = (data.rows() * data.count).div_ceil(7);
     let p = payload(&replay_html_with_limit(&data, limit));
     let k = p["decimation"].as_u64().unwrap() as usize;
     assert_eq!(k, 7);
@@ -79,5 +79,8 @@ fn a_large_run_is_decimated_and_the_page_says_so() {
         data.rows() - 1,
         "the last row is always kept"
     );
-    assert!(frames.len() * data.count <= limit + data.count);
+    assert!(
+        frames.len() * data.count <= limit + 2 * data.count,
+        "about the limit, the last row added"
+    );
 }

@@ -25,6 +25,21 @@ pub const BUILTINS: &[(&str, &str, &str)] = &[
         include_str!("../../../scenarios/paper-5uav.toml"),
     ),
     (
+        "enormous-wall",
+        "a wall 160 units long with one gap: the straight-line leader stalls, A* finds the gap",
+        include_str!("../../../scenarios/enormous-wall.toml"),
+    ),
+    (
+        "urban-canyon",
+        "a grid of city blocks with built-over streets; the target across the city",
+        include_str!("../../../scenarios/urban-canyon.toml"),
+    ),
+    (
+        "narrow-gap",
+        "a yard whose door is narrower than the formation: squeeze the spacing, restore inside",
+        include_str!("../../../scenarios/narrow-gap.toml"),
+    ),
+    (
         "leader-loss",
         "6 UAVs; the LT leader crashes in flight: LT fails, VLT re-forms and arrives",
         include_str!("../../../scenarios/leader-loss.toml"),

@@ -124,7 +124,7 @@ pub fn member_control(
         epsilon_r: params.epsilon_r,
     };
     let mut push = DVec3::ZERO;
-    let mut add_push = |o: DVec3, away: DVec3, r: f64| {
+    let mut add_push = |profile: PushProfile, o: DVec3, away: DVec3, r: f64| {
         let (p, s) = profile.push(potential, me, o, away, r);
         push += p;
         singular += u32::from(s);
@@ -141,7 +141,12 @@ pub fn member_control(
             continue;
         }
         let away = (me - other).try_normalize().unwrap_or(DVec3::X);
-        add_push(other, away, r);
+        add_push(
+            s.desired.map_or(profile, |d| profile.within(d)),
+            other,
+            away,
+            r,
+        );
     }
     for o in view.obstacles {
         let sd = o.signed_distance(me);
@@ -156,7 +161,7 @@ pub fn member_control(
         } else {
             (outward, sd)
         };
-        add_push(surface, away, r);
+        add_push(profile, surface, away, r);
     }
 
     // Where the pull drives a member into what pushes it (a body between it and its slot),

@@ -130,6 +130,9 @@ pub struct Mission {
     /// The leader's remaining waypoints (the target last); empty before flight.
     path: Vec<DVec3>,
     plans: PlanLog,
+    /// A squeeze or restore re-shaped the formation at this iteration and E has not yet come
+    /// back under the threshold: like a fault's recovery window, left out of the flight maximum.
+    reshaping: Option<u64>,
     faults: Vec<Fault>,
     next_fault: usize,
     reports: Vec<FaultReport>,
@@ -231,6 +234,7 @@ impl Mission {
             shape: scenario.shape.clone(),
             spacing: scenario.spacing,
             path: Vec::new(),
+            reshaping: None,
             plans: PlanLog {
                 planner: "straight",
                 ..PlanLog::default()
@@ -719,12 +723,10 @@ impl Mission {
             p.epsilon_r,
             p.comm_range,
         );
+        let threshold = p.error_threshold;
         let mut recovered = Vec::new();
         for r in self.reports.iter_mut() {
-            if r.recovered.is_none()
-                && r.reformed.is_some_and(|at| t >= at)
-                && error < p.error_threshold
-            {
+            if r.recovered.is_none() && r.reformed.is_some_and(|at| t >= at) && error < threshold {
                 r.recovered = Some(t);
                 recovered.push(r.uav);
             }
@@ -737,6 +739,11 @@ impl Mission {
                 format!("formation error {:.3} % after the loss", 100.0 * error),
             );
         }
+        if self.reshaping.is_some_and(|from| t > from)
+            && error < self.scenario.params.error_threshold
+        {
+            self.reshaping = None;
+        }
         let frame = Frame {
             iteration: t,
             phase: self.phase,
@@ -744,7 +751,8 @@ impl Mission {
             status: self.status.clone(),
             virtual_leader: vl,
             formation_error: error,
-            in_recovery: self.reports.iter().any(|r| r.recovered.is_none()),
+            in_recovery: self.reports.iter().any(|r| r.recovered.is_none())
+                || self.reshaping.is_some(),
         };
         self.metrics.observe(&frame, &self.scenario.obstacles);
         self.frames.push(frame);
@@ -788,12 +796,14 @@ impl Mission {
 
     fn plan_for(&mut self, from: DVec3, radius: f64) -> Result<Path, PlanError> {
         let p = &self.scenario.params;
+        // A margin over the steering's clearance: a path that only grazes the grown obstacles
+        // would have the leader refuse its own steps at the corners.
         let (result, seconds) = plan(
             self.scenario.planner,
             from,
             self.scenario.target,
             &self.scenario.obstacles,
-            radius,
+            radius + PLAN_MARGIN,
             p.epsilon_r,
             PLAN_CELL,
         );
@@ -858,6 +868,7 @@ impl Mission {
             if let Ok(path) = self.plan_for(anchor, f.radius) {
                 self.spacing = spacing;
                 self.formation = f;
+                self.reshaping = Some(t);
                 self.event(
                     t,
                     "squeeze",
@@ -893,6 +904,7 @@ impl Mission {
         if let Ok(path) = self.plan_for(anchor, f.radius) {
             self.spacing = self.scenario.spacing;
             self.formation = f;
+            self.reshaping = Some(t);
             self.event(
                 t,
                 "restore",
@@ -1013,6 +1025,8 @@ impl Mission {
 
 /// Finest planning grid cell, map units.
 const PLAN_CELL: f64 = 0.25;
+/// Extra clearance of planned paths over the steering's, map units.
+const PLAN_MARGIN: f64 = 0.25;
 /// Spacing factors tried, in order, when no path fits the formation.
 const SQUEEZE_SCALES: [f64; 4] = [0.75, 0.5, 0.35, 0.25];
 /// Smallest squeezed spacing, in body radii.

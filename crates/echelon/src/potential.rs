@@ -93,6 +93,16 @@ impl PushProfile {
         (self.g(r.max(1e-6)) - self.g(self.epsilon_r)).max(0.0)
     }
 
+    /// The same profile vanishing at `cutoff` instead (when closer than ε_r): a formation
+    /// neighbour is pushed only inside its desired distance d_ij, and for a push that does not
+    /// jump there, from zero at d_ij (the same as SPEC 4.3 whenever d_ij ≥ ε_r).
+    pub fn within(&self, cutoff: f64) -> PushProfile {
+        PushProfile {
+            epsilon_r: self.epsilon_r.min(cutoff),
+            ..*self
+        }
+    }
+
     /// The 3-D push (Eqs. 19–21) on a member at `x` from a sensed point `o` (a UAV, or an
     /// obstacle's nearest surface point) at distance `r`, with geometric outward unit direction
     /// `away`. The x–y direction is the potential's push vector (the paper's reading bends it);
@@ -189,6 +199,11 @@ mod tests {
         }
         assert_eq!(profile.magnitude(1.5), 0.0);
         assert_eq!(profile.magnitude(2.0), 0.0);
+        // Cut off at a desired distance under ε_r, it still starts from zero there.
+        let close = profile.within(0.5);
+        assert_eq!(close.magnitude(0.5), 0.0);
+        assert!(close.magnitude(0.49) < 0.05 && close.magnitude(0.2) > 5.0);
+        assert_eq!(profile.within(3.0), profile);
     }
 
     #[test]
