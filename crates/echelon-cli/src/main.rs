@@ -12,6 +12,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use echelon::builtin::{BUILTINS, builtin};
+use echelon::planner::PlannerKind;
 use echelon::{Algorithm, Mission, Run, Scenario};
 use echelon_viz::{RunData, figures, replay};
 use progress::Progress;
@@ -63,6 +64,25 @@ enum Command {
         /// default runs/<scenario>-compare-seed<seed>).
         #[arg(long)]
         plot: bool,
+        /// Compare two planners instead (the scenario's algorithm), e.g. `straight,astar`.
+        #[arg(long, value_delimiter = ',')]
+        planner: Vec<PlannerKind>,
+    },
+    /// Fly N generated random city layouts (seeded; box count, sizes and gaps varied) and print
+    /// the statistics, as `seeds` does.
+    Cities {
+        #[arg(long, default_value_t = 100)]
+        count: u64,
+        #[arg(long, default_value_t = 0)]
+        first: u64,
+        #[arg(long)]
+        planner: Option<PlannerKind>,
+    },
+    /// Benchmark the planner: A* with line-of-sight pruning on a 200 x 200-cell city map.
+    BenchPlanner {
+        /// Plans to time.
+        #[arg(long, default_value_t = 30)]
+        runs: u32,
     },
     /// Draw a finished run's figures (PNG and SVG) into its directory.
     Plot {
@@ -132,6 +152,34 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             seed,
             out,
             plot,
+            planner,
+        } if planner.len() == 2 => {
+            let base = configure(load(&scenario)?, None, seed)?;
+            let (mut a, mut b) = (base.clone(), base);
+            a.planner = planner[0];
+            b.planner = planner[1];
+            let (ra, rb) = (fly(a, quiet)?, fly(b, quiet)?);
+            if let Some(out) = &out {
+                files::write_run(&ra, &out.join(planner[0].as_str()))?;
+                files::write_run(&rb, &out.join(planner[1].as_str()))?;
+            }
+            let _ = plot;
+            let labels = (planner[0].as_str(), planner[1].as_str());
+            print!(
+                "{}",
+                report::compare_labelled(&ra, &rb, labels, "planners side by side", false)
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Compare { planner, .. } if !planner.is_empty() => {
+            bail!("--planner takes two planners to compare, e.g. straight,astar")
+        }
+        Command::Compare {
+            scenario,
+            seed,
+            out,
+            plot,
+            ..
         } => {
             let base = load(&scenario)?;
             let lt = fly(configure(base.clone(), Some(Algorithm::Lt), seed)?, quiet)?;
@@ -197,6 +245,35 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             }
             progress.finish();
             print!("{}", report::seeds(&runs));
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Cities {
+            count,
+            first,
+            planner,
+        } => {
+            let Some(end) = first.checked_add(count) else {
+                bail!(
+                    "--first {first} --count {count}: the seeds run past {}",
+                    u64::MAX
+                );
+            };
+            let mut runs = Vec::with_capacity(count as usize);
+            let mut progress = Progress::new(count, "cities", quiet);
+            for seed in first..end {
+                let mut s = echelon::generate::city(seed)?;
+                if let Some(p) = planner {
+                    s.planner = p;
+                }
+                runs.push(Mission::new(s)?.run());
+                progress.set(seed - first + 1, &format!("city {seed}"));
+            }
+            progress.finish();
+            print!("{}", report::seeds(&runs));
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::BenchPlanner { runs } => {
+            print!("{}", report::bench_planner(runs));
             Ok(ExitCode::SUCCESS)
         }
         Command::Scenarios => {

@@ -137,20 +137,32 @@ pub fn summary(run: &Run) -> String {
 }
 
 pub fn compare(lt: &Run, vlt: &Run) -> String {
+    let title = "leader tracking vs consensus-based virtual leader tracking";
+    compare_labelled(lt, vlt, ("LT", "VLT"), title, true)
+}
+
+/// Two runs of one scenario side by side; `paper` adds the Table 2 column where there is one.
+pub fn compare_labelled(
+    lt: &Run,
+    vlt: &Run,
+    labels: (&str, &str),
+    title: &str,
+    paper: bool,
+) -> String {
     let mut s = String::new();
     let name = &lt.metrics.scenario;
-    let paper = paper_column(name).map(paper_values).unwrap_or_default();
-    let _ = writeln!(
-        s,
-        "{name}, seed {}: leader tracking vs consensus-based virtual leader tracking",
-        lt.metrics.seed
-    );
+    let paper = if paper {
+        paper_column(name).map(paper_values).unwrap_or_default()
+    } else {
+        Vec::new()
+    };
+    let _ = writeln!(s, "{name}, seed {}: {title}", lt.metrics.seed);
     let head = if paper.is_empty() {
         String::new()
     } else {
         format!(" {:>12}", "paper")
     };
-    let _ = writeln!(s, "{:<28} {:>12} {:>12}{head}", "", "LT", "VLT");
+    let _ = writeln!(s, "{:<28} {:>12} {:>12}{head}", "", labels.0, labels.1);
     let paper_get = |phase: &str, metric: &str| {
         paper
             .iter()
@@ -226,7 +238,19 @@ pub fn compare(lt: &Run, vlt: &Run) -> String {
         vlt.metrics.collisions.to_string(),
         None,
     );
-    for (label, r) in [("LT", lt), ("VLT", vlt)] {
+    row(
+        "planner",
+        lt.metrics.planner.clone(),
+        vlt.metrics.planner.clone(),
+        None,
+    );
+    row(
+        "planned path length",
+        fmt_opt(lt.metrics.planned_path_length, 2),
+        fmt_opt(vlt.metrics.planned_path_length, 2),
+        None,
+    );
+    for (label, r) in [(labels.0, lt), (labels.1, vlt)] {
         if !r.metrics.success {
             let _ = writeln!(s, "{label} failed: {}", r.outcome.reason);
         }
@@ -320,5 +344,65 @@ pub fn seeds(runs: &[Run]) -> String {
     for r in runs.iter().filter(|r| !r.metrics.success) {
         let _ = writeln!(s, "  seed {} failed: {}", r.metrics.seed, r.outcome.reason);
     }
+    s
+}
+
+/// Planning times on a 200 x 200-cell map: a city of 4 x 4 blocks at the 0.25 cell, with a
+/// hexagon's clearance, corner to corner; every run shifts the blocks so that each plan differs.
+pub fn bench_planner(runs: u32) -> String {
+    use echelon::planner::{Grid, PlannerKind, plan};
+    use glam::DVec3;
+    let mut s = String::new();
+    let mut times = Vec::new();
+    let (radius, eps, cell) = (1.75, 1.5, 0.25);
+    for k in 0..runs.max(1) {
+        let shift = f64::from(k % 5) * 0.3;
+        let mut obstacles = Vec::new();
+        for i in 0..4 {
+            for j in 0..4 {
+                let (x, y) = (2.0 + 8.0 * f64::from(i) + shift, 2.0 + 8.0 * f64::from(j));
+                let size = 1.0 + f64::from((i * 7 + j * 3) % 2);
+                obstacles.push(echelon::world::Obstacle::Box {
+                    min: DVec3::new(x, y, 0.0),
+                    max: DVec3::new(x + size, y + size, 12.0),
+                });
+            }
+        }
+        let (start, goal) = (DVec3::new(0.0, 0.0, 5.0), DVec3::new(33.0, 33.0, 5.0));
+        let (path, seconds) = plan(
+            PlannerKind::Astar,
+            start,
+            goal,
+            &obstacles,
+            radius,
+            eps,
+            cell,
+        );
+        times.push(seconds * 1000.0);
+        if k == 0 {
+            let (w, h) = Grid::for_query(start, goal, &obstacles, radius, eps, cell).dims();
+            match path {
+                Ok(p) => {
+                    let _ = writeln!(
+                        s,
+                        "grid {w} x {h} cells; path {:.2} units, {} waypoints",
+                        p.length,
+                        p.waypoints.len()
+                    );
+                }
+                Err(e) => {
+                    let _ = writeln!(s, "grid {w} x {h} cells; no path: {e}");
+                }
+            }
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    let _ = writeln!(
+        s,
+        "A* + line of sight, {} plans (grid built each time): median {:.2} ms, max {:.2} ms",
+        times.len(),
+        times[times.len() / 2],
+        times[times.len() - 1]
+    );
     s
 }

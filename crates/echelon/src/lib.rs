@@ -20,7 +20,8 @@
 //! - [`planner`]: A* on an occupancy grid for the leader, line-of-sight pruned (SPEC 4.5).
 //! - [`faults`]: crash, comm loss, the failsafe, fault reports.
 //! - [`metrics`]: formation error (Eq. 22) and `metrics.json`.
-//! - [`scenario`]: the TOML file, raw then validated; [`builtin`]: the built-in scenarios.
+//! - [`scenario`]: the TOML file, raw then validated; [`builtin`]: the built-in scenarios;
+//!   [`generate`]: generated ones (random cities).
 //! - [`mission`]: the phases and the one [`mission::Mission::step`]; [`output`]: the data files.
 //!
 //! ## Example
@@ -39,6 +40,7 @@ pub mod dynamics;
 pub mod faults;
 pub mod formation;
 pub mod gathering;
+pub mod generate;
 pub mod metrics;
 pub mod mission;
 pub mod output;

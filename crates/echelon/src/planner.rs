@@ -35,6 +35,20 @@ impl PlannerKind {
     }
 }
 
+impl std::str::FromStr for PlannerKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "straight" => Ok(PlannerKind::Straight),
+            "astar" => Ok(PlannerKind::Astar),
+            "auto" => Ok(PlannerKind::Auto),
+            other => Err(format!(
+                "unknown planner {other:?}, expected straight, astar or auto"
+            )),
+        }
+    }
+}
+
 /// A planned path: waypoints from the start (excluded) to the goal (last).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Path {
@@ -131,6 +145,28 @@ impl Grid {
         self.blocked.len()
     }
 
+    /// Cells across (x) and along (y).
+    pub fn dims(&self) -> (usize, usize) {
+        (self.width as usize, self.height as usize)
+    }
+
+    /// The grid `plan_astar` builds for this query (for benchmarks and figures).
+    pub fn for_query(
+        start: DVec3,
+        goal: DVec3,
+        obstacles: &[Obstacle],
+        radius: f64,
+        epsilon_r: f64,
+        finest: f64,
+    ) -> Grid {
+        let mut corners = vec![start.truncate(), goal.truncate()];
+        for o in obstacles {
+            let (lo, hi) = footprint(o);
+            corners.extend([lo, hi]);
+        }
+        Grid::new(obstacles, radius, epsilon_r, start.z, &corners, finest)
+    }
+
     fn centre(&self, (x, y): (i32, i32)) -> DVec3 {
         (self.origin + DVec2::new(x as f64, y as f64) * self.cell).extend(self.z)
     }
@@ -207,12 +243,7 @@ pub fn plan_astar(
     {
         return Err(PlanError::GoalBlocked(radius + epsilon_r));
     }
-    let mut corners = vec![start.truncate(), goal.truncate()];
-    for o in obstacles {
-        let (lo, hi) = footprint(o);
-        corners.extend([lo, hi]);
-    }
-    let grid = Grid::new(obstacles, radius, epsilon_r, z, &corners, finest);
+    let grid = Grid::for_query(start, goal, obstacles, radius, epsilon_r, finest);
     let from = grid
         .nearest_free(grid.cell_of(start))
         .ok_or(PlanError::NoPath(radius + epsilon_r))?;
