@@ -21,7 +21,7 @@ pub fn write_run(run: &Run, dir: &Path) -> Result<()> {
     Ok(())
 }
 
-fn atomic(
+pub fn atomic(
     dir: &Path,
     name: &str,
     write: impl FnOnce(&mut BufWriter<&mut std::fs::File>) -> std::io::Result<()>,

@@ -5,6 +5,7 @@
 mod files;
 mod progress;
 mod report;
+mod sweep;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -67,6 +68,25 @@ enum Command {
         /// Compare two planners instead (the scenario's algorithm), e.g. `straight,astar`.
         #[arg(long, value_delimiter = ',')]
         planner: Vec<PlannerKind>,
+    },
+    /// Fly N variants of a scenario in parallel (each determined by the scenario and its run
+    /// index): runs.csv and summary.json in DIR, a summary table on stdout.
+    Sweep {
+        scenario: String,
+        #[arg(long, default_value_t = 100)]
+        runs: u64,
+        /// vlt, lt or both.
+        #[arg(long, default_value = "vlt")]
+        algorithm: String,
+        /// What varies besides the spawn: faults, obstacles (comma-separated).
+        #[arg(long, value_delimiter = ',')]
+        vary: Vec<String>,
+        /// Output directory [default: runs/<scenario>-sweep].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads [default: all cores].
+        #[arg(long)]
+        threads: Option<usize>,
     },
     /// Fly N generated random city layouts (seeded; box count, sizes and gaps varied) and print
     /// the statistics, as `seeds` does.
@@ -270,6 +290,45 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             }
             progress.finish();
             print!("{}", report::seeds(&runs));
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Sweep {
+            scenario,
+            runs,
+            algorithm,
+            vary,
+            out,
+            threads,
+        } => {
+            let base = load(&scenario)?;
+            let algorithms = match algorithm.as_str() {
+                "both" => vec![Algorithm::Lt, Algorithm::Vlt],
+                other => vec![
+                    other
+                        .parse()
+                        .map_err(|e: String| anyhow::anyhow!("--algorithm: {e}"))?,
+                ],
+            };
+            let mut v = echelon::sweep::Vary::default();
+            for what in &vary {
+                match what.as_str() {
+                    "faults" => v.faults = true,
+                    "obstacles" => v.obstacles = true,
+                    "spawn" => {}
+                    other => {
+                        bail!("--vary: unknown {other:?}, expected faults, obstacles or spawn")
+                    }
+                }
+            }
+            let out =
+                out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-sweep", base.name)));
+            let spec = sweep::Sweep {
+                runs,
+                algorithms,
+                vary: v,
+                threads,
+            };
+            print!("{}", sweep::sweep(&base, &spec, &out, quiet)?);
             Ok(ExitCode::SUCCESS)
         }
         Command::BenchPlanner { runs } => {

@@ -189,7 +189,38 @@ pub fn member_control(
     let mut step = shift + formation_step;
     let limit = params.max_step.max(shift.z.abs());
     step.z = (step.z + altitude).clamp(-limit, limit);
-    Control { step, singular }
+    Control {
+        step: keep_apart(view, step, shift, params),
+        singular,
+    }
+}
+
+/// The last guard against collisions: a member closes in on a sensed body by at most half the
+/// gap left above a safety distance (2.5 body radii) per iteration, and on a body that does not
+/// fly with the formation (no feed-forward, maybe no avoidance) by at most the whole gap. Two
+/// members doing the same can never meet, whatever push and pull say; it changes nothing
+/// unless a step would eat that gap (the first steps of gathering, from a close spawn).
+fn keep_apart(view: &LocalView, mut step: DVec3, shift: DVec3, params: &Params) -> DVec3 {
+    let safe = 2.5 * params.uav_radius;
+    for s in view.sensed {
+        let gap = view.position - s.position;
+        let r = gap.length();
+        let Some(away) = gap.try_normalize() else {
+            continue;
+        };
+        // A formation neighbour takes the same feed-forward step: only our own part closes in.
+        let (own, share) = if s.desired.is_some() {
+            (step - shift, 0.5)
+        } else {
+            (step, 1.0)
+        };
+        let allowed = ((r - safe) * share).max(0.0);
+        let closing = -own.dot(away);
+        if closing > allowed {
+            step += (closing - allowed) * away;
+        }
+    }
+    step
 }
 
 #[cfg(test)]
@@ -259,6 +290,30 @@ mod tests {
         assert!(
             (c.step.z - 0.3).abs() < 1e-12,
             "altitude step clamped to max_step"
+        );
+    }
+
+    #[test]
+    fn two_members_rushing_together_stop_short_of_each_other() {
+        // Offsets that want them swapped, 0.3 apart: without the guard both would step 0.3 at
+        // each other and pass through.
+        let me = DVec3::new(0.0, 0.0, 5.0);
+        let other = DVec3::new(0.3, 0.0, 5.0);
+        let sensed = [Sensed {
+            position: other,
+            desired: Some(1.5),
+        }];
+        let neighbours = [Neighbour {
+            position: other,
+            offset: DVec2::new(-0.75, 0.0),
+        }];
+        let mut v = view(me, DVec2::new(0.75, 0.0), &neighbours);
+        v.sensed = &sensed;
+        let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
+        assert!(
+            c.step.x <= (0.3 - 0.25) / 2.0 + 1e-12,
+            "closes by at most half the gap: {}",
+            c.step
         );
     }
 

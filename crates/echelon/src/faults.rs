@@ -98,14 +98,24 @@ pub struct FaultReport {
 
 /// The failsafe of a comm-lost member (SPEC 4.6): hover for `failsafe_hold` iterations, then
 /// descend by `failsafe_descent` per iteration, stopping two body radii above the ground or
-/// above whatever obstacle is below.
+/// above whatever obstacle is below. It still senses: while another UAV is right beneath it
+/// (within ε_r, less than 4 body radii aside) it hovers rather than descend onto it.
 pub fn failsafe_step(
     position: DVec3,
     lost_for: u64,
     params: &Params,
     obstacles: &[Obstacle],
+    others: impl IntoIterator<Item = DVec3>,
 ) -> DVec3 {
     if lost_for < params.failsafe_hold {
+        return DVec3::ZERO;
+    }
+    let beneath =
+        |q: DVec3| q.z < position.z && (q - position).truncate().length() < 4.0 * params.uav_radius;
+    if others
+        .into_iter()
+        .any(|q| (q - position).length() <= params.epsilon_r && beneath(q))
+    {
         return DVec3::ZERO;
     }
     let floor = 2.0 * params.uav_radius;
@@ -158,20 +168,27 @@ mod tests {
     fn failsafe_hovers_then_descends_and_lands_above_obstacles() {
         let params = Params::default();
         let p = DVec3::new(0.0, 0.0, 5.0);
-        assert_eq!(failsafe_step(p, 0, &params, &[]), DVec3::ZERO);
+        assert_eq!(failsafe_step(p, 0, &params, &[], []), DVec3::ZERO);
         assert_eq!(
-            failsafe_step(p, params.failsafe_hold, &params, &[]),
+            failsafe_step(p, params.failsafe_hold, &params, &[], []),
             DVec3::new(0.0, 0.0, -0.05)
         );
+        let below = p - DVec3::Z * 0.5;
+        let after_hold = failsafe_step(p, 100, &params, &[], [below]);
+        assert_eq!(
+            after_hold,
+            DVec3::ZERO,
+            "does not descend onto a UAV beneath"
+        );
         let low = DVec3::new(0.0, 0.0, 0.21);
-        assert!((low + failsafe_step(low, 100, &params, &[])).z >= 0.2 - 1e-12);
+        assert!((low + failsafe_step(low, 100, &params, &[], [])).z >= 0.2 - 1e-12);
         let roof = [Obstacle::Box {
             min: DVec3::new(-1.0, -1.0, 0.0),
             max: DVec3::new(1.0, 1.0, 4.8),
         }];
         let above = DVec3::new(0.0, 0.0, 5.0);
         assert_eq!(
-            failsafe_step(above, 100, &params, &roof),
+            failsafe_step(above, 100, &params, &roof, []),
             DVec3::ZERO,
             "stays above the roof"
         );

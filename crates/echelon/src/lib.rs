@@ -21,7 +21,7 @@
 //! - [`faults`]: crash, comm loss, the failsafe, fault reports.
 //! - [`metrics`]: formation error (Eq. 22) and `metrics.json`.
 //! - [`scenario`]: the TOML file, raw then validated; [`builtin`]: the built-in scenarios;
-//!   [`generate`]: generated ones (random cities).
+//!   [`generate`]: generated ones (random cities); [`sweep`]: Monte-Carlo variants of one.
 //! - [`mission`]: the phases and the one [`mission::Mission::step`]; [`output`]: the data files.
 //!
 //! ## Example
@@ -48,6 +48,7 @@ pub mod params;
 pub mod planner;
 pub mod potential;
 pub mod scenario;
+pub mod sweep;
 pub mod topology;
 pub mod tracking;
 pub mod world;

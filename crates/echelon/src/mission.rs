@@ -147,6 +147,8 @@ pub struct Mission {
     singular: u64,
     outcome: Option<Outcome>,
     started: Instant,
+    /// Keep every frame for the output files (off in sweeps: the metrics are online anyway).
+    keep_frames: bool,
 }
 
 impl Mission {
@@ -251,6 +253,7 @@ impl Mission {
             singular: 0,
             outcome: None,
             started: Instant::now(),
+            keep_frames: true,
             scenario,
         };
         mission.event(0, "phase", None, "gathering".into());
@@ -258,6 +261,13 @@ impl Mission {
         mission.phi_previous = mission.local_errors();
         mission.record(0);
         Ok(mission)
+    }
+
+    /// Keeps only the first frame from now on: for sweeps, where only the metrics are needed
+    /// (`Run::frames` then holds row 0 alone; the metrics are unaffected).
+    pub fn without_frames(mut self) -> Mission {
+        self.keep_frames = false;
+        self
     }
 
     pub fn params(&self) -> &Params {
@@ -659,11 +669,15 @@ impl Mission {
             match self.status[i] {
                 Status::Crashed => {}
                 Status::CommLost => {
+                    let others = (0..self.position.len())
+                        .filter(|&j| j != i && self.status[j].is_physical())
+                        .map(|j| self.position[j]);
                     next[i] += failsafe_step(
                         self.position[i],
                         t - self.lost_since[i],
                         &params,
                         &self.scenario.obstacles,
+                        others,
                     );
                 }
                 Status::Active if !control => {}
@@ -755,7 +769,9 @@ impl Mission {
                 || self.reshaping.is_some(),
         };
         self.metrics.observe(&frame, &self.scenario.obstacles);
-        self.frames.push(frame);
+        if self.keep_frames || self.frames.is_empty() {
+            self.frames.push(frame);
+        }
     }
 
     // ---- the leader's path (SPEC 4.5) ----------------------------------------------------
