@@ -1,0 +1,105 @@
+//! `echelon sweep`: the files do not depend on the number of threads; Ctrl-C keeps the rows
+//! already finished and says so.
+
+use std::process::{Command, Stdio};
+
+fn echelon() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_echelon"))
+}
+
+#[test]
+fn one_thread_or_two_give_the_same_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut outputs = Vec::new();
+    for threads in ["1", "2"] {
+        let out = dir.path().join(threads);
+        let o = echelon()
+            .args([
+                "sweep",
+                "paper-6uav-3down",
+                "--runs",
+                "24",
+                "--vary",
+                "faults,obstacles",
+                "--algorithm",
+                "both",
+            ])
+            .args(["--threads", threads, "--out", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{o:?}");
+        outputs.push((
+            std::fs::read(out.join("runs.csv")).unwrap(),
+            std::fs::read(out.join("summary.json")).unwrap(),
+        ));
+    }
+    assert!(outputs[0] == outputs[1], "thread count changed the files");
+    let csv = String::from_utf8(outputs[0].0.clone()).unwrap();
+    assert_eq!(
+        csv.lines().count(),
+        1 + 48,
+        "a header and a row per run and algorithm"
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&outputs[0].1).unwrap();
+    assert_eq!(summary["completed"], 48);
+    assert_eq!(summary["interrupted"], false);
+    let vlt = &summary["vlt"];
+    let (lo, hi) = (
+        vlt["wilson_95"][0].as_f64().unwrap(),
+        vlt["wilson_95"][1].as_f64().unwrap(),
+    );
+    let rate = vlt["success_rate"].as_f64().unwrap();
+    assert!(lo <= rate && rate <= hi, "{lo} {rate} {hi}");
+    // Faults vary with the run: some rows have none, some several.
+    let faults: Vec<usize> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(3).unwrap().split_whitespace().count())
+        .collect();
+    assert!(
+        faults.contains(&0) && faults.iter().any(|&n| n >= 2),
+        "{faults:?}"
+    );
+}
+
+#[test]
+fn ctrl_c_keeps_the_finished_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s");
+    let child = echelon()
+        .args([
+            "sweep",
+            "urban-canyon",
+            "--runs",
+            "100000",
+            "--vary",
+            "faults",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    // SIGINT, as Ctrl-C sends it.
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{o:?}");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("interrupted"), "{stdout}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["interrupted"], true);
+    let done = summary["completed"].as_u64().unwrap();
+    assert!(done > 0 && done < 100_000, "{done}");
+    let rows = std::fs::read_to_string(out.join("runs.csv"))
+        .unwrap()
+        .lines()
+        .count() as u64
+        - 1;
+    assert_eq!(rows, done);
+}
