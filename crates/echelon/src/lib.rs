@@ -11,7 +11,7 @@
 //! ## Layout
 //! - [`world`]: member status, obstacles (signed distance, nearest surface point).
 //! - [`dynamics`]: Eq. 1, behind the [`dynamics::Dynamics`] trait.
-//! - [`topology`]: consensus (Eqs. 2–3), links.
+//! - [`topology`]: consensus (Eqs. 2–3), links; [`radio`]: perfect or lossy, delayed, noisy links.
 //! - [`gathering`]: altitude consensus (Eqs. 5–7).
 //! - [`formation`]: shapes, Kuhn–Munkres slot assignment, desired distances (Eq. 4).
 //! - [`potential`]: pull and push functions and their Newton steps (Eqs. 8–21), two readings.
@@ -47,6 +47,7 @@ pub mod output;
 pub mod params;
 pub mod planner;
 pub mod potential;
+pub mod radio;
 pub mod scenario;
 pub mod sweep;
 pub mod topology;

@@ -22,6 +22,7 @@ use crate::metrics::{
 use crate::params::{Params, PotentialKind};
 use crate::planner::{Path, PlanError, path_length, plan};
 use crate::potential::{NewtonPotential, PaperPotential, Potential};
+use crate::radio::Radio;
 use crate::scenario::{Algorithm, Scenario, ScenarioError};
 use crate::topology::linked;
 use crate::tracking::{Leader, Steering, clearance, place_clear};
@@ -119,7 +120,12 @@ pub struct Mission {
     /// φ_i of the previous iteration, for the adaptive step (Eq. 23).
     phi_previous: Vec<f64>,
     /// The last broadcast of each member: (iteration, position). What everyone received.
-    heard: Vec<Option<(u64, DVec3)>>,
+    radio: Radio,
+    /// Declared lost by silence: may be heard again and rejoin (a fault's UAV never is).
+    dropped: Vec<bool>,
+    /// The virtual leader's position after each iteration (VLT): shared state, with which a
+    /// member carries a delayed neighbour state forward to now (both fly the leader's steps).
+    leader_trail: Vec<DVec3>,
     formation: Formation,
     leader: Leader,
     steering: Steering,
@@ -228,7 +234,9 @@ impl Mission {
             status: vec![Status::Active; n],
             lost_since: vec![0; n],
             phi_previous: vec![0.0; n],
-            heard: position.iter().map(|p| Some((0, *p))).collect(),
+            radio: Radio::new(scenario.comm, scenario.seed, &position),
+            dropped: vec![false; n],
+            leader_trail: Vec::new(),
             position,
             formation,
             leader,
@@ -398,13 +406,28 @@ impl Mission {
         }
     }
 
-    /// Every communicating member broadcasts its state.
+    /// Every communicating member broadcasts its state; what reaches whom is the radio's.
     fn broadcast(&mut self, t: u64) {
-        for (i, heard) in self.heard.iter_mut().enumerate() {
-            if self.status[i] == Status::Active {
-                *heard = Some((t, self.position[i]));
-            }
-        }
+        let status = &self.status;
+        let talking = |i: usize| status[i] == Status::Active;
+        self.radio.transmit(t, &self.position, talking, talking);
+    }
+
+    /// What member i knows of member j now: its last received state, carried forward by the
+    /// virtual leader's steps since (formation members feed them forward); `None` if never heard.
+    fn known_position(&self, i: usize, j: usize) -> Option<DVec3> {
+        let m = self.radio.heard(i, j)?;
+        let now = self.iteration as usize;
+        let then = (m.sent as usize).saturating_sub(1).min(now);
+        let carried = match (
+            self.leader,
+            self.leader_trail.get(now),
+            self.leader_trail.get(then),
+        ) {
+            (Leader::Virtual(_), Some(a), Some(b)) if self.scenario.params.feedforward => *a - *b,
+            _ => DVec3::ZERO,
+        };
+        Some(m.position + carried)
     }
 
     /// A formation member silent for more than `heartbeat_timeout` iterations is lost; the
@@ -416,12 +439,29 @@ impl Mission {
             .members()
             .iter()
             .copied()
-            .filter(|&j| self.heard[j].is_none_or(|(at, _)| t - at > timeout))
+            .filter(|&j| self.radio.last_arrival(j).is_none_or(|at| t - at > timeout))
             .collect();
-        if lost.is_empty() {
+        // Members declared lost that are heard again (a long burst of loss, not a fault).
+        let returning: Vec<usize> = (0..self.position.len())
+            .filter(|&j| {
+                self.status[j] == Status::Active && !self.formation.contains(j) && self.dropped[j]
+            })
+            .filter(|&j| {
+                self.radio
+                    .last_arrival(j)
+                    .is_some_and(|at| t - at <= timeout)
+            })
+            .collect();
+        if lost.is_empty() && returning.is_empty() {
             return;
         }
+        for &j in &returning {
+            self.dropped[j] = false;
+            self.formation.add(j);
+            self.event(t, "rejoined", Some(j), "heard again".into());
+        }
         for &j in &lost {
+            self.dropped[j] = true;
             self.formation.remove(j);
             self.event(
                 t,
@@ -728,6 +768,9 @@ impl Mission {
             Leader::Virtual(p) => Some(p),
             Leader::Member(_) => None,
         };
+        if let Some(v) = vl {
+            self.leader_trail.push(v);
+        }
         let p = &self.scenario.params;
         let error = swarm_formation_error(
             &self.formation,
@@ -955,7 +998,8 @@ impl Mission {
             if j == i || self.leader == Leader::Member(j) {
                 continue;
             }
-            if let (Some((_, position)), Some(offset)) = (self.heard[j], self.formation.offset(j))
+            if let (Some(position), Some(offset)) =
+                (self.known_position(i, j), self.formation.offset(j))
                 && linked((x - position).length(), p.comm_range)
             {
                 neighbours.push(Neighbour { position, offset });
@@ -984,7 +1028,7 @@ impl Mission {
         let anchor = match self.leader {
             Leader::Virtual(p) => p,
             // An LT follower needs a link to its leader: out of range it has no one to follow.
-            Leader::Member(l) => Some(self.heard[l]?.1).filter(|p| {
+            Leader::Member(l) => self.known_position(i, l).filter(|p| {
                 linked(
                     (self.position[i] - *p).length(),
                     self.scenario.params.comm_range,

@@ -15,6 +15,7 @@ use crate::faults::{Fault, FaultKind, FaultSpec};
 use crate::formation::ShapeKind;
 use crate::params::{Params, PotentialKind};
 use crate::planner::PlannerKind;
+use crate::radio::Comm;
 use crate::world::Obstacle;
 
 /// A rejected scenario: which file, which key, why.
@@ -102,6 +103,8 @@ pub struct Scenario {
     pub faults: Vec<FaultSpec>,
     /// How the leader finds its way (`[tracking] planner`); default [`PlannerKind::Auto`].
     pub planner: PlannerKind,
+    /// The radio (`[comm]`); default perfect links.
+    pub comm: Comm,
     /// Where it came from, for error messages.
     pub origin: String,
     /// The file's text, copied into a run's directory as `scenario.toml` (with the run's seed
@@ -126,9 +129,23 @@ struct RawScenario {
     #[serde(default)]
     tracking: RawTracking,
     #[serde(default)]
+    comm: RawComm,
+    #[serde(default)]
     obstacles: Vec<RawObstacle>,
     #[serde(default)]
     faults: Vec<RawFault>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawComm {
+    loss: Option<f64>,
+    burst_p: Option<f64>,
+    burst_r: Option<f64>,
+    burst_loss: Option<f64>,
+    delay: Option<u64>,
+    delay_jitter: Option<u64>,
+    noise: Option<f64>,
 }
 
 #[derive(Deserialize, Default)]
@@ -669,6 +686,7 @@ fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, ScenarioError> {
         tolerance,
         obstacles,
         faults,
+        comm: validate_comm(&raw.comm, c)?,
         planner: match raw.tracking.planner {
             Some(RawPlanner::Straight) => PlannerKind::Straight,
             Some(RawPlanner::Astar) => PlannerKind::Astar,
@@ -677,6 +695,45 @@ fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, ScenarioError> {
         origin: c.file.to_string(),
         source: String::new(),
     })
+}
+
+fn validate_comm(r: &RawComm, c: &Check) -> Result<Comm, ScenarioError> {
+    let probability = |key: &str, v: Option<f64>| match v {
+        Some(v) if !(0.0..=1.0).contains(&v) => c.fail(
+            format!("comm.{key}"),
+            format!("is a probability, from 0 to 1, got {v}"),
+        ),
+        Some(v) => Ok(v),
+        None => Ok(0.0),
+    };
+    let comm = Comm {
+        loss: probability("loss", r.loss)?,
+        burst_p: probability("burst_p", r.burst_p)?,
+        burst_r: probability("burst_r", r.burst_r)?,
+        burst_loss: probability("burst_loss", r.burst_loss)?,
+        delay: r.delay.unwrap_or(0),
+        delay_jitter: r.delay_jitter.unwrap_or(0),
+        noise: match r.noise {
+            Some(v) if !(v.is_finite() && v >= 0.0) => {
+                return c.fail(
+                    "comm.noise",
+                    format!("must be a finite standard deviation ≥ 0, got {v}"),
+                );
+            }
+            Some(v) => v,
+            None => 0.0,
+        },
+    };
+    if comm.burst_p > 0.0 && comm.burst_r == 0.0 {
+        return c.fail(
+            "comm.burst_r",
+            "must be positive with burst_p: a link that turns bad would stay bad for ever",
+        );
+    }
+    if comm.delay + comm.delay_jitter > 1000 {
+        return c.fail("comm.delay", "delay + delay_jitter above 1000 iterations");
+    }
+    Ok(comm)
 }
 
 fn validate_params(r: &RawParams, c: &Check) -> Result<Params, ScenarioError> {

@@ -106,6 +106,15 @@ impl Formation {
         Some((self.offset(i)? - self.offset(j)?).length())
     }
 
+    /// Counts a member in again (heard after it was declared lost); it gets a slot at the next
+    /// assignment, which the caller makes at once.
+    pub fn add(&mut self, i: usize) {
+        if !self.members.contains(&i) {
+            self.members.push(i);
+            self.members.sort_unstable();
+        }
+    }
+
     /// Drops a member (it was lost); the others keep their slots until the next assignment.
     pub fn remove(&mut self, i: usize) {
         if let Some(slot) = self.offsets.get_mut(i) {

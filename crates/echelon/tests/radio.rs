@@ -1,0 +1,92 @@
+//! Missions over an imperfect radio (`[comm]`): lossy and delayed links still fly the mission;
+//! a member silenced by a burst of loss is declared lost, then heard again and re-formed in.
+
+use echelon::builtin::builtin;
+use echelon::{Mission, Scenario};
+
+fn with_comm(name: &str, comm: &str) -> Scenario {
+    let text = builtin(name).unwrap().unwrap().source.replacen(
+        "[swarm]",
+        &format!("[comm]\n{comm}\n\n[swarm]"),
+        1,
+    );
+    Scenario::from_toml_str(&text, "comm.toml").unwrap()
+}
+
+#[test]
+fn thirty_percent_loss_and_three_iterations_of_delay_still_fly_the_mission() {
+    let s = with_comm("paper-6uav-3down", "loss = 0.3\ndelay = 3");
+    assert!(s.comm.loss == 0.3 && s.comm.delay == 3);
+    for seed in 0..20 {
+        let r = Mission::new(s.clone().with_seed(seed).unwrap())
+            .unwrap()
+            .run();
+        assert!(r.metrics.success, "seed {seed}: {}", r.outcome.reason);
+        assert_eq!(r.metrics.collisions, 0, "seed {seed}");
+        // The crashes are still detected from silence, heartbeat_timeout after the last arrival.
+        for f in &r.metrics.faults {
+            let detected = f.detected.unwrap();
+            assert!(
+                detected >= f.iteration + 3 && detected <= f.iteration + 3 + 3,
+                "seed {seed}: {f:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_member_lost_to_a_burst_rejoins_when_heard_again() {
+    let s = with_comm(
+        "paper-3uav-lt",
+        "burst_p = 0.05\nburst_r = 0.15\nburst_loss = 1.0",
+    );
+    let mut s = s;
+    s.algorithm = echelon::Algorithm::Vlt;
+    let mut rejoined = 0;
+    for seed in 0..10 {
+        let r = Mission::new(s.clone().with_seed(seed).unwrap())
+            .unwrap()
+            .run();
+        assert_eq!(r.metrics.collisions, 0, "seed {seed}");
+        for e in r.events.iter().filter(|e| e.kind == "rejoined") {
+            rejoined += 1;
+            // It was declared lost before, and a re-formation follows at once.
+            let uav = e.uav.unwrap();
+            assert!(
+                r.events.iter().any(|d| d.kind == "detected"
+                    && d.uav == Some(uav)
+                    && d.iteration < e.iteration)
+            );
+            assert!(
+                r.events
+                    .iter()
+                    .any(|f| f.kind == "reformation" && f.iteration == e.iteration)
+            );
+        }
+    }
+    assert!(
+        rejoined > 0,
+        "bursts this long silence a member now and then"
+    );
+}
+
+#[test]
+fn perfect_links_are_the_default_and_comm_values_are_checked() {
+    assert!(builtin("paper-5uav").unwrap().unwrap().comm.is_perfect());
+    let bad = builtin("paper-5uav").unwrap().unwrap().source.replacen(
+        "[swarm]",
+        "[comm]\nloss = 1.5\n\n[swarm]",
+        1,
+    );
+    let e = Scenario::from_toml_str(&bad, "bad.toml").unwrap_err();
+    assert_eq!(e.key, "comm.loss");
+    let bad = builtin("paper-5uav").unwrap().unwrap().source.replacen(
+        "[swarm]",
+        "[comm]\nburst_p = 0.1\n\n[swarm]",
+        1,
+    );
+    assert_eq!(
+        Scenario::from_toml_str(&bad, "bad.toml").unwrap_err().key,
+        "comm.burst_r"
+    );
+}
