@@ -179,16 +179,29 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             a.planner = planner[0];
             b.planner = planner[1];
             let (ra, rb) = (fly(a, quiet)?, fly(b, quiet)?);
+            let out = out.or_else(|| {
+                plot.then(|| {
+                    PathBuf::from("runs").join(format!(
+                        "{}-planners-seed{}",
+                        ra.metrics.scenario, ra.metrics.seed
+                    ))
+                })
+            });
+            let (da, db) = (planner[0].as_str(), planner[1].as_str());
             if let Some(out) = &out {
-                files::write_run(&ra, &out.join(planner[0].as_str()))?;
-                files::write_run(&rb, &out.join(planner[1].as_str()))?;
+                files::write_run(&ra, &out.join(da))?;
+                files::write_run(&rb, &out.join(db))?;
             }
-            let _ = plot;
-            let labels = (planner[0].as_str(), planner[1].as_str());
             print!(
                 "{}",
-                report::compare_labelled(&ra, &rb, labels, "planners side by side", false)
+                report::compare_labelled(&ra, &rb, (da, db), "planners side by side", false)
             );
+            if let (true, Some(out)) = (plot, &out) {
+                let (a, b) = (RunData::load(&out.join(da))?, RunData::load(&out.join(db))?);
+                for f in figures::plot_compare(&a, &b, out).map_err(|e| anyhow::anyhow!("{e}"))? {
+                    println!("figure: {}", f.display());
+                }
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Compare { planner, .. } if !planner.is_empty() => {

@@ -145,6 +145,19 @@ pub fn plot_compare(
     )
 }
 
+/// "leader tracking, astar planner" and the like, for the sheet's title.
+fn describe(run: &RunData) -> String {
+    let who = if run.algorithm() == "lt" {
+        "leader tracking"
+    } else {
+        "virtual leader tracking"
+    };
+    format!(
+        "{who}, {} planner",
+        run.metrics["planner"].as_str().unwrap_or("?")
+    )
+}
+
 fn compare_sheet<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     lt: &RunData,
@@ -155,8 +168,11 @@ where
 {
     root.fill(&WHITE)?;
     let title = format!(
-        "{}: leader tracking (left) vs virtual leader tracking (right), seed {}",
-        lt.scenario.name, lt.metrics["seed"]
+        "{}: {} (left) vs {} (right), seed {}",
+        lt.scenario.name,
+        describe(lt),
+        describe(vlt),
+        lt.metrics["seed"]
     );
     let root = root.titled(&title, ("sans-serif", 26))?;
     let (_, height) = root.dim_in_pixel();
