@@ -472,7 +472,7 @@ where
             .label("virtual leader")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], LEADER.stroke_width(2)));
     }
-    draw_fault_markers_3d(&mut chart, data, p3)?;
+    draw_fault_markers(&mut chart, data, p3)?;
     chart
         .draw_series(std::iter::once(Circle::new(
             p3(data.scenario.target),
@@ -491,13 +491,15 @@ where
     Ok(())
 }
 
-fn draw_fault_markers_3d<
+/// Crash ✕ and comm-loss ▲ where members went down, in any chart (2-D or 3-D).
+fn draw_fault_markers<
     DB: DrawingBackend,
-    C: plotters::coord::CoordTranslate<From = (f64, f64, f64)>,
+    P: Clone + 'static,
+    C: plotters::coord::CoordTranslate<From = P>,
 >(
     chart: &mut ChartContext<'_, DB, C>,
     data: &RunData,
-    p3: impl Fn(DVec3) -> (f64, f64, f64),
+    p3: impl Fn(DVec3) -> P,
 ) -> DrawResult
 where
     DB::ErrorType: 'static,
@@ -639,36 +641,7 @@ where
             .label("virtual leader")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], LEADER.stroke_width(2)));
     }
-    let faults = fault_points(data);
-    let crashes: Vec<_> = faults
-        .iter()
-        .filter(|f| f.2 == Status::Crashed)
-        .map(|f| xy(data.positions[f.0][f.1]))
-        .collect();
-    let lost: Vec<_> = faults
-        .iter()
-        .filter(|f| f.2 == Status::CommLost)
-        .map(|f| xy(data.positions[f.0][f.1]))
-        .collect();
-    if !crashes.is_empty() {
-        chart
-            .draw_series(
-                crashes
-                    .into_iter()
-                    .map(|p| Cross::new(p, 8, FAULT.stroke_width(3))),
-            )?
-            .label("crash")
-            .legend(|(x, y)| Cross::new((x + 10, y), 6, FAULT.stroke_width(3)));
-    }
-    if !lost.is_empty() {
-        chart
-            .draw_series(
-                lost.into_iter()
-                    .map(|p| TriangleMarker::new(p, 8, FAULT.filled())),
-            )?
-            .label("comm loss")
-            .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, FAULT.filled()));
-    }
+    draw_fault_markers(&mut chart, data, xy)?;
     chart
         .draw_series(std::iter::once(Circle::new(
             xy(data.scenario.target),
