@@ -71,6 +71,17 @@ pub fn adaptive_step(phi: f64, phi_previous: f64, params: &Params) -> f64 {
     }
 }
 
+/// W-MSR (weighted mean-subsequence-reduced) filtering of received values: of those above
+/// `own`, the `f` largest are dropped, and of those below it the `f` smallest. With at most f
+/// Byzantine neighbours, what is left lies within the range of honest values.
+pub fn w_msr(own: f64, mut values: Vec<f64>, f: usize) -> Vec<f64> {
+    values.sort_by(f64::total_cmp);
+    let above = values.iter().filter(|v| **v > own).count();
+    let below = values.iter().filter(|v| **v < own).count();
+    let (drop_low, drop_high) = (below.min(f), above.min(f));
+    values[drop_low..values.len() - drop_high].to_vec()
+}
+
 /// Member i's step (Eq. 16 with the anchor's step fed forward, SPEC 4.3):
 /// `x_i(t+1) = x_i(t) + Δ_VL + clamp(λ_i (pull_i + push_i)) + clamp(altitude step)`.
 ///
@@ -176,14 +187,17 @@ pub fn member_control(
         }
     }
     let formation_step = (lambda_i * (pull.extend(0.0) + push)).clamp_length_max(params.max_step);
-    let altitude = follower_altitude_step(
-        me.z,
-        view.neighbours
-            .iter()
-            .map(|n| n.position.z + shift.z)
-            .chain([anchor.z]),
-        params.max_step,
-    );
+    let mut heights: Vec<f64> = view
+        .neighbours
+        .iter()
+        .map(|n| n.position.z + shift.z)
+        .collect();
+    if params.resilient {
+        heights = w_msr(me.z, heights, params.resilient_f as usize);
+    }
+    // The leader's altitude is shared state (VLT) or the leader's own word (LT): always kept.
+    let altitude =
+        follower_altitude_step(me.z, heights.into_iter().chain([anchor.z]), params.max_step);
     // The vertical total is limited too: a climbing LT leader's fed-forward step plus a full
     // consensus step would otherwise lift a follower by twice max_step (SPEC 4.1).
     let mut step = shift + formation_step;
@@ -314,6 +328,22 @@ mod tests {
             c.step.x <= (0.3 - 0.25) / 2.0 + 1e-12,
             "closes by at most half the gap: {}",
             c.step
+        );
+    }
+
+    #[test]
+    fn w_msr_drops_the_extremes_beyond_the_own_value() {
+        // One liar far below: dropped; the honest spread survives.
+        assert_eq!(w_msr(5.0, vec![5.1, 4.9, 0.0, 5.05], 1), vec![4.9, 5.05]);
+        assert_eq!(
+            w_msr(5.0, vec![6.0, 7.0], 1),
+            vec![6.0],
+            "only values above: one dropped"
+        );
+        assert_eq!(
+            w_msr(5.0, vec![5.0, 5.0], 1),
+            vec![5.0, 5.0],
+            "equal values stay"
         );
     }
 

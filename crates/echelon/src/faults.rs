@@ -10,13 +10,26 @@ use serde::Serialize;
 use crate::params::Params;
 use crate::world::Obstacle;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FaultKind {
     /// The UAV is gone: removed from sensing and communication.
     Crash,
     /// The UAV neither sends nor receives; it flies the failsafe and is still a body.
     CommLoss,
+    /// The UAV flies normally but broadcasts false states (issue 5).
+    Byzantine(Lie),
+}
+
+/// How a Byzantine member lies about its state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Lie {
+    /// A constant offset: ε_r sideways and 2 units down.
+    Offset,
+    /// Uniform noise of ±ε_r on every axis, new every iteration.
+    Random,
+    /// Adversarial: its true x–y, but always at z = 0, pulling the altitude consensus down.
+    Pull,
 }
 
 impl FaultKind {
@@ -24,7 +37,16 @@ impl FaultKind {
         match self {
             FaultKind::Crash => "crash",
             FaultKind::CommLoss => "comm_loss",
+            FaultKind::Byzantine(Lie::Offset) => "byzantine_offset",
+            FaultKind::Byzantine(Lie::Random) => "byzantine_random",
+            FaultKind::Byzantine(Lie::Pull) => "byzantine_pull",
         }
+    }
+}
+
+impl Serialize for FaultKind {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
     }
 }
 

@@ -13,7 +13,7 @@ use crate::control::{
     LocalView, Neighbour, Sensed, adaptive_step, formation_error, member_control,
 };
 use crate::dynamics::{Dynamics, SingleIntegrator};
-use crate::faults::{Fault, FaultKind, FaultReport, failsafe_step, schedule};
+use crate::faults::{Fault, FaultKind, FaultReport, Lie, failsafe_step, schedule};
 use crate::formation::{Formation, ShapeKind};
 use crate::gathering::{ALTITUDE_TOLERANCE, leader_altitude_step};
 use crate::metrics::{
@@ -27,6 +27,8 @@ use crate::scenario::{Algorithm, Scenario, ScenarioError};
 use crate::topology::linked;
 use crate::tracking::{Leader, Steering, clearance, place_clear};
 use crate::world::Status;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 /// The phase a step runs in (SPEC 4). Arrival ends the mission; it has no steps of its own.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -123,6 +125,8 @@ pub struct Mission {
     radio: Radio,
     /// Declared lost by silence: may be heard again and rejoin (a fault's UAV never is).
     dropped: Vec<bool>,
+    /// Byzantine members and how they lie.
+    lies: Vec<Option<Lie>>,
     /// The virtual leader's position after each iteration (VLT): shared state, with which a
     /// member carries a delayed neighbour state forward to now (both fly the leader's steps).
     leader_trail: Vec<DVec3>,
@@ -236,6 +240,7 @@ impl Mission {
             phi_previous: vec![0.0; n],
             radio: Radio::new(scenario.comm, scenario.seed, &position),
             dropped: vec![false; n],
+            lies: vec![None; n],
             leader_trail: Vec::new(),
             position,
             formation,
@@ -392,6 +397,10 @@ impl Mission {
             self.status[f.uav] = match f.kind {
                 FaultKind::Crash => Status::Crashed,
                 FaultKind::CommLoss => Status::CommLost,
+                FaultKind::Byzantine(lie) => {
+                    self.lies[f.uav] = Some(lie);
+                    Status::Active
+                }
             };
             self.lost_since[f.uav] = t;
             self.event(t, "fault", Some(f.uav), f.kind.as_str().into());
@@ -410,7 +419,33 @@ impl Mission {
     fn broadcast(&mut self, t: u64) {
         let status = &self.status;
         let talking = |i: usize| status[i] == Status::Active;
-        self.radio.transmit(t, &self.position, talking, talking);
+        if self.lies.iter().all(Option::is_none) {
+            self.radio.transmit(t, &self.position, talking, talking);
+            return;
+        }
+        // Byzantine members say something else (issue 5); they fly honestly.
+        let eps = self.scenario.params.epsilon_r;
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(self.scenario.seed ^ t.wrapping_mul(0x2545_F491_4F6C_DD1D));
+        let said: Vec<DVec3> = self
+            .position
+            .iter()
+            .zip(&self.lies)
+            .map(|(p, lie)| {
+                let noise = DVec3::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                );
+                match lie {
+                    None => *p,
+                    Some(Lie::Offset) => *p + DVec3::new(eps, 0.0, -2.0),
+                    Some(Lie::Random) => *p + noise * eps,
+                    Some(Lie::Pull) => DVec3::new(p.x, p.y, 0.0),
+                }
+            })
+            .collect();
+        self.radio.transmit(t, &said, talking, talking);
     }
 
     /// What member i knows of member j now: its last received state, carried forward by the
@@ -808,7 +843,11 @@ impl Mission {
             status: self.status.clone(),
             virtual_leader: vl,
             formation_error: error,
-            in_recovery: self.reports.iter().any(|r| r.recovered.is_none())
+            // A Byzantine member is never detected nor re-formed around: no window of its own.
+            in_recovery: self
+                .reports
+                .iter()
+                .any(|r| r.recovered.is_none() && !matches!(r.kind, FaultKind::Byzantine(_)))
                 || self.reshaping.is_some(),
         };
         self.metrics.observe(&frame, &self.scenario.obstacles);
@@ -1012,6 +1051,56 @@ impl Mission {
                     desired: self.formation.desired_distance(i, j),
                 });
             }
+        }
+        if p.resilient {
+            self.distrust(i, neighbours);
+        }
+    }
+
+    /// Resilient mode (issue 5): a received position that disagrees with what the member's own
+    /// sensors see of that member (within ε_r) is replaced by the sensed one; a member claimed
+    /// to be within sensing range where nothing is sensed is dropped; then the `resilient_f`
+    /// neighbours least consistent with the formation (largest |d_ij − ‖x_i − x_j‖|) are left out.
+    fn distrust(&self, i: usize, neighbours: &mut Vec<Neighbour>) {
+        let p = &self.scenario.params;
+        let x = self.position[i];
+        let offset = self.formation.offset(i).unwrap_or_default();
+        let tolerance = 0.25 * p.epsilon_r;
+        neighbours.retain_mut(|n| {
+            let sensed = self
+                .formation
+                .members()
+                .iter()
+                .filter(|&&j| j != i && self.status[j].is_physical())
+                .map(|&j| self.position[j])
+                .filter(|y| (x - *y).length() <= p.epsilon_r)
+                .min_by(|a, b| {
+                    (*a - n.position)
+                        .length()
+                        .total_cmp(&(*b - n.position).length())
+                });
+            match sensed {
+                Some(y) if (y - n.position).length() <= tolerance => true,
+                Some(y)
+                    if (x - n.position).length() > p.epsilon_r
+                        && (x - y).length() > 0.8 * p.epsilon_r =>
+                {
+                    true
+                }
+                Some(y) => {
+                    n.position = y;
+                    true
+                }
+                // Claimed close, but nothing there.
+                None => (x - n.position).length() > 0.8 * p.epsilon_r,
+            }
+        });
+        let f = p.resilient_f as usize;
+        if neighbours.len() > f + 1 {
+            let misfit =
+                |n: &Neighbour| ((offset - n.offset).length() - (x - n.position).length()).abs();
+            neighbours.sort_by(|a, b| misfit(a).total_cmp(&misfit(b)));
+            neighbours.truncate(neighbours.len() - f);
         }
     }
 

@@ -50,6 +50,13 @@ pub struct Params {
     pub failsafe_hold: u64,
     /// Failsafe descent per iteration, map units. Default 0.05.
     pub failsafe_descent: f64,
+    /// Resilient mode against Byzantine members (issue 5): each member checks received
+    /// positions against what it senses within ε_r, leaves out the `resilient_f` neighbours
+    /// least consistent with the formation, and filters the altitude consensus (W-MSR).
+    /// Default false.
+    pub resilient: bool,
+    /// f, the number of Byzantine members the resilient mode tolerates. Default 1.
+    pub resilient_f: u64,
 }
 
 impl Default for Params {
@@ -75,6 +82,8 @@ impl Default for Params {
             dt: 0.1,
             failsafe_hold: 20,
             failsafe_descent: 0.05,
+            resilient: false,
+            resilient_f: 1,
         }
     }
 }

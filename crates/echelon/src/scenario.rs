@@ -11,7 +11,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 
-use crate::faults::{Fault, FaultKind, FaultSpec};
+use crate::faults::{Fault, FaultKind, FaultSpec, Lie};
 use crate::formation::ShapeKind;
 use crate::params::{Params, PotentialKind};
 use crate::planner::PlannerKind;
@@ -184,6 +184,8 @@ struct RawParams {
     dt: Option<f64>,
     failsafe_hold: Option<u64>,
     failsafe_descent: Option<f64>,
+    resilient: Option<bool>,
+    resilient_f: Option<u64>,
 }
 
 #[derive(Deserialize, Clone, Copy)]
@@ -268,6 +270,8 @@ struct RawFault {
     at: Option<u64>,
     uav: Option<u64>,
     kind: Option<FaultKindRaw>,
+    /// Byzantine only: how it lies (default "pull").
+    lie: Option<RawLie>,
     random: Option<RawRandomFault>,
 }
 
@@ -276,6 +280,7 @@ struct RawFault {
 struct RawRandomFault {
     count: u64,
     kind: FaultKindRaw,
+    lie: Option<RawLie>,
     window: [u64; 2],
 }
 
@@ -284,14 +289,32 @@ struct RawRandomFault {
 enum FaultKindRaw {
     Crash,
     CommLoss,
+    Byzantine,
 }
 
-impl From<FaultKindRaw> for FaultKind {
-    fn from(k: FaultKindRaw) -> Self {
-        match k {
-            FaultKindRaw::Crash => FaultKind::Crash,
-            FaultKindRaw::CommLoss => FaultKind::CommLoss,
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+enum RawLie {
+    Offset,
+    Random,
+    Pull,
+}
+
+impl From<RawLie> for Lie {
+    fn from(l: RawLie) -> Self {
+        match l {
+            RawLie::Offset => Lie::Offset,
+            RawLie::Random => Lie::Random,
+            RawLie::Pull => Lie::Pull,
         }
+    }
+}
+
+fn fault_kind(k: FaultKindRaw, lie: Option<RawLie>) -> FaultKind {
+    match k {
+        FaultKindRaw::Crash => FaultKind::Crash,
+        FaultKindRaw::CommLoss => FaultKind::CommLoss,
+        FaultKindRaw::Byzantine => FaultKind::Byzantine(lie.map_or(Lie::Pull, Lie::from)),
     }
 }
 
@@ -613,6 +636,14 @@ fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, ScenarioError> {
     let mut drawn = 0usize;
     for (k, f) in raw.faults.iter().enumerate() {
         let key = format!("faults[{k}]");
+        let lie_without_byzantine = f.lie.is_some()
+            && !matches!(f.kind, Some(FaultKindRaw::Byzantine))
+            || f.random
+                .as_ref()
+                .is_some_and(|r| r.lie.is_some() && !matches!(r.kind, FaultKindRaw::Byzantine));
+        if lie_without_byzantine {
+            return c.fail(format!("{key}.lie"), "only for kind = \"byzantine\"");
+        }
         let spec = match (f.at, f.uav, f.kind, &f.random) {
             (None, None, None, Some(r)) => {
                 let n = c.at_least_one(&format!("{key}.random.count"), r.count)? as usize;
@@ -625,7 +656,7 @@ fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, ScenarioError> {
                 drawn += n;
                 FaultSpec::Random {
                     count: n,
-                    kind: r.kind.into(),
+                    kind: fault_kind(r.kind, r.lie),
                     window: (r.window[0], r.window[1]),
                 }
             }
@@ -647,7 +678,7 @@ fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, ScenarioError> {
                 FaultSpec::At(Fault {
                     at: c.at_least_one(&format!("{key}.at"), at)?,
                     uav,
-                    kind: kind.into(),
+                    kind: fault_kind(kind, f.lie),
                 })
             }
             (_, _, _, Some(_)) => {
@@ -802,6 +833,8 @@ fn validate_params(r: &RawParams, c: &Check) -> Result<Params, ScenarioError> {
         dt: pos("dt", r.dt, d.dt)?,
         failsafe_hold: r.failsafe_hold.unwrap_or(d.failsafe_hold),
         failsafe_descent: pos("failsafe_descent", r.failsafe_descent, d.failsafe_descent)?,
+        resilient: r.resilient.unwrap_or(d.resilient),
+        resilient_f: r.resilient_f.unwrap_or(d.resilient_f),
     })
 }
 

@@ -225,6 +225,8 @@ fn other_rejections_name_their_key() {
         (GOOD.replace("name = \"good\"", "name = \"good\"\nname = \"twice\""), "name", "duplicate key"),
         (GOOD.replace("count = 3", "count = 18446744073709551615"), "swarm.count", "at most"),
         (GOOD.replace("spacing = 1.5", "spacing = 0.15"), "formation.spacing", "inside each other"),
+        (GOOD.replace("kind = \"crash\"", "kind = \"crash\"\nlie = \"pull\""), "faults[0].lie", "only for kind"),
+        (GOOD.replace("lambda = 0.1", "lambda = 0.1\n[comm]\nnoise = -1.0"), "comm.noise", "standard deviation"),
     ];
     for (text, key, why) in cases {
         assert_rejects(&text, key, why);

@@ -90,3 +90,39 @@ fn perfect_links_are_the_default_and_comm_values_are_checked() {
         "comm.burst_r"
     );
 }
+
+#[test]
+fn a_byzantine_member_corrupts_the_default_mode_and_not_the_resilient_one() {
+    let text = builtin("paper-6uav-3down").unwrap().unwrap().source;
+    let i = text.find("[[faults]]").unwrap();
+    let base = format!(
+        "{}[[faults]]\nat = 60\nuav = 2\nkind = \"byzantine\"\nlie = \"pull\"\n",
+        &text[..i]
+    );
+    let default = Scenario::from_toml_str(&base, "byzantine.toml").unwrap();
+    let resilient = Scenario::from_toml_str(
+        &base.replacen("[swarm]", "[params]\nresilient = true\n\n[swarm]", 1),
+        "resilient.toml",
+    )
+    .unwrap();
+    assert!(resilient.params.resilient);
+    for seed in 0..5 {
+        let d = Mission::new(default.clone().with_seed(seed).unwrap())
+            .unwrap()
+            .run();
+        assert!(
+            !d.metrics.success,
+            "seed {seed}: one liar pulling the altitude down should stop the default mode"
+        );
+        let r = Mission::new(resilient.clone().with_seed(seed).unwrap())
+            .unwrap()
+            .run();
+        assert!(r.metrics.success, "seed {seed}: {}", r.outcome.reason);
+        assert_eq!(r.metrics.collisions, 0);
+        assert!(
+            r.metrics.formation_error.max_flight_pct < 2.0,
+            "seed {seed}: honest members in the 2 % band"
+        );
+        assert_eq!(r.metrics.faults[0].kind.as_str(), "byzantine_pull");
+    }
+}
