@@ -440,11 +440,31 @@ where
             }
         }
     }
+    draw_paths_and_marks(&mut chart, data, p3, 16)?;
+    Ok(())
+}
+
+/// Each member's path in its colour, start dots, the virtual leader dashed, crash and
+/// comm-loss markers, the target, and the legend: in any chart, 2-D or 3-D.
+fn draw_paths_and_marks<
+    'a,
+    DB: DrawingBackend + 'a,
+    P: Clone + 'static,
+    C: plotters::coord::CoordTranslate<From = P>,
+>(
+    chart: &mut ChartContext<'a, DB, C>,
+    data: &RunData,
+    project: impl Fn(DVec3) -> P + Copy,
+    legend_size: u32,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
     for i in 0..data.count {
         let colour = member_colour(i);
         chart
             .draw_series(LineSeries::new(
-                member_path(data, i).into_iter().map(p3),
+                member_path(data, i).into_iter().map(project),
                 colour.stroke_width(2),
             ))?
             .label(member_label(data, i))
@@ -456,15 +476,15 @@ where
         .draw_series(
             data.positions[0]
                 .iter()
-                .map(|p| Circle::new(p3(*p), 4, BLACK.filled())),
+                .map(|p| Circle::new(project(*p), 4, BLACK.filled())),
         )?
         .label("start")
         .legend(|(x, y)| Circle::new((x + 10, y), 4, BLACK.filled()));
-    let vl: Vec<(f64, f64, f64)> = data
+    let vl: Vec<P> = data
         .virtual_leader
         .iter()
         .flatten()
-        .map(|p| p3(*p))
+        .map(|p| project(*p))
         .collect();
     if !vl.is_empty() {
         chart
@@ -472,10 +492,10 @@ where
             .label("virtual leader")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], LEADER.stroke_width(2)));
     }
-    draw_fault_markers(&mut chart, data, p3)?;
+    draw_fault_markers(chart, data, project)?;
     chart
         .draw_series(std::iter::once(Circle::new(
-            p3(data.scenario.target),
+            project(data.scenario.target),
             9,
             TARGET.stroke_width(3),
         )))?
@@ -486,7 +506,7 @@ where
         .position(SeriesLabelPosition::UpperLeft)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK.mix(0.3))
-        .label_font(("sans-serif", 16))
+        .label_font(("sans-serif", legend_size))
         .draw()?;
     Ok(())
 }
@@ -609,54 +629,7 @@ where
             )))?;
         }
     }
-    for i in 0..data.count {
-        let colour = member_colour(i);
-        chart
-            .draw_series(LineSeries::new(
-                member_path(data, i).into_iter().map(xy),
-                colour.stroke_width(2),
-            ))?
-            .label(member_label(data, i))
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
-            });
-    }
-    chart
-        .draw_series(
-            data.positions[0]
-                .iter()
-                .map(|p| Circle::new(xy(*p), 4, BLACK.filled())),
-        )?
-        .label("start")
-        .legend(|(x, y)| Circle::new((x + 10, y), 4, BLACK.filled()));
-    let vl: Vec<(f64, f64)> = data
-        .virtual_leader
-        .iter()
-        .flatten()
-        .map(|p| xy(*p))
-        .collect();
-    if !vl.is_empty() {
-        chart
-            .draw_series(DashedLineSeries::new(vl, 8, 6, LEADER.stroke_width(2)))?
-            .label("virtual leader")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], LEADER.stroke_width(2)));
-    }
-    draw_fault_markers(&mut chart, data, xy)?;
-    chart
-        .draw_series(std::iter::once(Circle::new(
-            xy(data.scenario.target),
-            9,
-            TARGET.stroke_width(3),
-        )))?
-        .label("target")
-        .legend(|(x, y)| Circle::new((x + 10, y), 6, TARGET.stroke_width(3)));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .label_font(("sans-serif", 15))
-        .draw()?;
+    draw_paths_and_marks(&mut chart, data, xy, 15)?;
     Ok(())
 }
 
