@@ -12,19 +12,7 @@ fn echelon(args: &[&str]) -> std::process::Output {
         .expect("runs")
 }
 
-/// The member palette of the figures and the page (echelon_viz::figures::PALETTE).
-const PALETTE: [(u8, u8, u8); 10] = [
-    (31, 119, 180),
-    (255, 127, 14),
-    (44, 160, 44),
-    (214, 39, 40),
-    (148, 103, 189),
-    (140, 86, 75),
-    (227, 119, 194),
-    (127, 127, 127),
-    (188, 189, 34),
-    (23, 190, 207),
-];
+use echelon_viz::figures::PALETTE;
 
 fn run_with_plots(name: &str) -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();

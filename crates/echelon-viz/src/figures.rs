@@ -97,36 +97,23 @@ pub fn render(
 
 /// Writes every figure of one run into its directory.
 pub fn plot_run(data: &RunData) -> Result<Vec<PathBuf>, Box<dyn Error>> {
-    let dir = &data.dir;
+    // The same generic drawing function, once per backend (see `render`).
+    macro_rules! figure {
+        ($name:expr, $size:expr, $draw:ident) => {
+            render(
+                &data.dir,
+                $name,
+                $size,
+                |r| $draw(r, data),
+                |r| $draw(r, data),
+            )?
+        };
+    }
     let mut out = Vec::new();
-    out.extend(render(
-        dir,
-        "trajectories-3d",
-        SIZE,
-        |r| trajectories_3d(r, data),
-        |r| trajectories_3d(r, data),
-    )?);
-    out.extend(render(
-        dir,
-        "trajectories-top",
-        SIZE,
-        |r| trajectories_top(r, data),
-        |r| trajectories_top(r, data),
-    )?);
-    out.extend(render(
-        dir,
-        "formation-error",
-        (1200, 600),
-        |r| formation_error(r, data),
-        |r| formation_error(r, data),
-    )?);
-    out.extend(render(
-        dir,
-        "altitude",
-        (1200, 600),
-        |r| altitude(r, data),
-        |r| altitude(r, data),
-    )?);
+    out.extend(figure!("trajectories-3d", SIZE, trajectories_3d));
+    out.extend(figure!("trajectories-top", SIZE, trajectories_top));
+    out.extend(figure!("formation-error", (1200, 600), formation_error));
+    out.extend(figure!("altitude", (1200, 600), altitude));
     Ok(out)
 }
 
