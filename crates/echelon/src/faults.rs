@@ -18,6 +18,9 @@ pub enum FaultKind {
     CommLoss,
     /// The UAV flies normally but broadcasts false states (issue 5).
     Byzantine(Lie),
+    /// Not a scenario fault: the UAV's own state went non-finite or absurd (a step far beyond
+    /// what the controller can command), so the swarm takes it out as if it had crashed.
+    Quarantine,
 }
 
 /// How a Byzantine member lies about its state.
@@ -40,6 +43,7 @@ impl FaultKind {
             FaultKind::Byzantine(Lie::Offset) => "byzantine_offset",
             FaultKind::Byzantine(Lie::Random) => "byzantine_random",
             FaultKind::Byzantine(Lie::Pull) => "byzantine_pull",
+            FaultKind::Quarantine => "quarantine",
         }
     }
 }

@@ -276,6 +276,12 @@ impl Mission {
         Ok(mission)
     }
 
+    /// Flies the members with another motion model (the default is Eq. 1's single integrator).
+    pub fn with_dynamics(mut self, dynamics: Box<dyn Dynamics>) -> Mission {
+        self.dynamics = dynamics;
+        self
+    }
+
     /// Keeps only the first frame from now on: for sweeps, where only the metrics are needed
     /// (`Run::frames` then holds row 0 alone; the metrics are unaffected).
     pub fn without_frames(mut self) -> Mission {
@@ -395,7 +401,7 @@ impl Mission {
                 continue;
             }
             self.status[f.uav] = match f.kind {
-                FaultKind::Crash => Status::Crashed,
+                FaultKind::Crash | FaultKind::Quarantine => Status::Crashed,
                 FaultKind::CommLoss => Status::CommLost,
                 FaultKind::Byzantine(lie) => {
                     self.lies[f.uav] = Some(lie);
@@ -771,18 +777,42 @@ impl Mission {
         if let Leader::Virtual(vl) = &mut self.leader {
             *vl += leader_step;
         }
+        // The largest step the controller can command: the leader's step fed forward plus a
+        // clamped formation step, with the collision guard's correction on top. Anything far
+        // past it is a broken model or a broken sensor, not a manoeuvre.
+        let absurd = 2.0 * (params.max_step + params.lambda);
         for (i, p) in next.iter().enumerate() {
-            if !p.is_finite() {
-                self.status[i] = Status::Crashed;
-                self.event(
-                    t,
-                    "quarantine",
-                    Some(i),
-                    "non-finite state: member taken out of the swarm".into(),
-                );
-            } else {
+            let moved = (*p - self.position[i]).length();
+            if p.is_finite() && moved <= absurd {
                 self.position[i] = *p;
+                continue;
             }
+            if self.status[i] == Status::Crashed {
+                continue;
+            }
+            // Quarantine: the member keeps its last sound state, stops talking and is treated
+            // as crashed; the survivors detect the silence and re-form as after any crash.
+            let why = if p.is_finite() {
+                format!("step of {moved:.3} units, over the limit {absurd:.3}")
+            } else {
+                "non-finite state".to_string()
+            };
+            self.status[i] = Status::Crashed;
+            self.lost_since[i] = t;
+            self.event(
+                t,
+                "quarantine",
+                Some(i),
+                format!("{why}: member taken out of the swarm"),
+            );
+            self.reports.push(FaultReport {
+                iteration: t,
+                uav: i,
+                kind: FaultKind::Quarantine,
+                detected: None,
+                reformed: None,
+                recovered: None,
+            });
         }
         if singular > 0 {
             self.singular += u64::from(singular);
