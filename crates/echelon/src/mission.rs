@@ -238,7 +238,7 @@ impl Mission {
             status: vec![Status::Active; n],
             lost_since: vec![0; n],
             phi_previous: vec![0.0; n],
-            radio: Radio::new(scenario.comm, scenario.seed, &position),
+            radio: Radio::new(scenario.comm.clone(), scenario.seed, &position),
             dropped: vec![false; n],
             lies: vec![None; n],
             leader_trail: Vec::new(),
@@ -496,6 +496,9 @@ impl Mission {
         if lost.is_empty() && returning.is_empty() {
             return;
         }
+        // Losing a member to silence (no fault behind it) or taking one back is a
+        // re-formation like a fault's: its recovery window is left out of the flight maximum.
+        self.reshaping = Some(t);
         for &j in &returning {
             self.dropped[j] = false;
             self.formation.add(j);

@@ -8,6 +8,9 @@
 //! `burst_loss` in the bad state), a delay of `delay` iterations plus up to `delay_jitter` more,
 //! and Gaussian noise of standard deviation `noise` on each received coordinate. All draws come
 //! from the scenario seed and the iteration, in a fixed order: the same seed gives the same bits.
+//!
+//! A partition cuts every link between members of different groups for an interval of
+//! iterations: nothing crosses, whatever the other settings say.
 
 use std::collections::VecDeque;
 
@@ -16,7 +19,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// The `[comm]` table. `Default` is the paper's perfect links.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Comm {
     /// Independent loss probability per link and iteration.
     pub loss: f64,
@@ -32,6 +35,31 @@ pub struct Comm {
     pub delay_jitter: u64,
     /// Standard deviation of the noise on received positions, map units.
     pub noise: f64,
+    /// Intervals during which the swarm is cut into groups (`[[comm.partition]]`).
+    pub partitions: Vec<Partition>,
+}
+
+/// The swarm cut into groups for iterations `from..until`: a link between members of different
+/// groups carries nothing then. Members no group lists form one more group, the rest.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Partition {
+    pub from: u64,
+    pub until: u64,
+    pub groups: Vec<Vec<usize>>,
+}
+
+impl Partition {
+    fn group_of(&self, member: usize) -> usize {
+        self.groups
+            .iter()
+            .position(|g| g.contains(&member))
+            .unwrap_or(self.groups.len())
+    }
+
+    /// Whether the link between `a` and `b` is cut at iteration t.
+    pub fn cuts(&self, t: u64, a: usize, b: usize) -> bool {
+        (self.from..self.until).contains(&t) && self.group_of(a) != self.group_of(b)
+    }
 }
 
 impl Comm {
@@ -41,6 +69,11 @@ impl Comm {
             && self.delay == 0
             && self.delay_jitter == 0
             && self.noise == 0.0
+            && self.partitions.is_empty()
+    }
+
+    fn cut(&self, t: u64, a: usize, b: usize) -> bool {
+        self.partitions.iter().any(|p| p.cuts(t, a, b))
     }
 }
 
@@ -128,7 +161,7 @@ impl Radio {
                 bad,
                 history,
             } => {
-                let c = self.comm;
+                let c = &self.comm;
                 let keep = (c.delay + c.delay_jitter + 1) as usize;
                 for (j, h) in history.iter_mut().enumerate() {
                     h.push_front(sending(j).then_some(position[j]));
@@ -167,7 +200,7 @@ impl Radio {
                         let Some(Some(p)) = sent_by_j.get(age).copied() else {
                             continue;
                         };
-                        if !receiving(i) || u_loss < loss {
+                        if !receiving(i) || u_loss < loss || c.cut(t, i, j) {
                             continue;
                         }
                         let sent = t.saturating_sub(age as u64);
@@ -248,7 +281,7 @@ mod tests {
             ..Comm::default()
         };
         let n = 4;
-        let mut r = Radio::new(comm, 7, &line(n));
+        let mut r = Radio::new(comm.clone(), 7, &line(n));
         let (mut delivered, mut offered) = (0, 0);
         for t in 1..=2000u64 {
             let p: Vec<DVec3> = line(n).iter().map(|q| *q + DVec3::X * t as f64).collect();
@@ -269,7 +302,7 @@ mod tests {
         let rate = delivered as f64 / offered as f64;
         assert!((rate - 0.7).abs() < 0.02, "delivery rate {rate}");
         let again = {
-            let mut r2 = Radio::new(comm, 7, &line(n));
+            let mut r2 = Radio::new(comm.clone(), 7, &line(n));
             r2.transmit(1, &line(n), |_| true, |_| true);
             r2.heard(2, 1)
         };
@@ -320,5 +353,34 @@ mod tests {
         }
         let sd = (sq / k as f64).sqrt();
         assert!((sd - 0.1).abs() < 0.01, "{sd}");
+    }
+
+    #[test]
+    fn a_partition_cuts_only_links_across_groups_and_only_for_its_interval() {
+        let comm = Comm {
+            partitions: vec![Partition {
+                from: 5,
+                until: 10,
+                groups: vec![vec![0, 1]],
+            }],
+            ..Comm::default()
+        };
+        assert!(!comm.is_perfect());
+        let n = 4;
+        let mut r = Radio::new(comm, 2, &line(n));
+        for t in 1..=15u64 {
+            r.transmit(t, &line(n), |_| true, |_| true);
+            for i in 0..n {
+                for j in (0..n).filter(|&j| j != i) {
+                    let across = (i < 2) != (j < 2);
+                    let fresh = r.heard(i, j).unwrap().arrived == t;
+                    assert_eq!(
+                        fresh,
+                        !(across && (5..10).contains(&t)),
+                        "t {t}: {i} from {j}"
+                    );
+                }
+            }
+        }
     }
 }

@@ -15,7 +15,7 @@ use crate::faults::{Fault, FaultKind, FaultSpec, Lie};
 use crate::formation::ShapeKind;
 use crate::params::{Params, PotentialKind};
 use crate::planner::PlannerKind;
-use crate::radio::Comm;
+use crate::radio::{Comm, Partition};
 use crate::world::Obstacle;
 
 /// A rejected scenario: which file, which key, why.
@@ -146,6 +146,16 @@ struct RawComm {
     delay: Option<u64>,
     delay_jitter: Option<u64>,
     noise: Option<f64>,
+    #[serde(default)]
+    partition: Vec<RawPartition>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPartition {
+    from: u64,
+    until: u64,
+    groups: Vec<Vec<usize>>,
 }
 
 #[derive(Deserialize, Default)]
@@ -717,7 +727,7 @@ fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, ScenarioError> {
         tolerance,
         obstacles,
         faults,
-        comm: validate_comm(&raw.comm, c)?,
+        comm: validate_comm(&raw.comm, count, c)?,
         planner: match raw.tracking.planner {
             Some(RawPlanner::Straight) => PlannerKind::Straight,
             Some(RawPlanner::Astar) => PlannerKind::Astar,
@@ -728,7 +738,7 @@ fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, ScenarioError> {
     })
 }
 
-fn validate_comm(r: &RawComm, c: &Check) -> Result<Comm, ScenarioError> {
+fn validate_comm(r: &RawComm, count: usize, c: &Check) -> Result<Comm, ScenarioError> {
     let probability = |key: &str, v: Option<f64>| match v {
         Some(v) if !(0.0..=1.0).contains(&v) => c.fail(
             format!("comm.{key}"),
@@ -754,6 +764,12 @@ fn validate_comm(r: &RawComm, c: &Check) -> Result<Comm, ScenarioError> {
             Some(v) => v,
             None => 0.0,
         },
+        partitions: r
+            .partition
+            .iter()
+            .enumerate()
+            .map(|(k, p)| validate_partition(p, k, count, c))
+            .collect::<Result<_, _>>()?,
     };
     if comm.burst_p > 0.0 && comm.burst_r == 0.0 {
         return c.fail(
@@ -765,6 +781,44 @@ fn validate_comm(r: &RawComm, c: &Check) -> Result<Comm, ScenarioError> {
         return c.fail("comm.delay", "delay + delay_jitter above 1000 iterations");
     }
     Ok(comm)
+}
+
+fn validate_partition(
+    p: &RawPartition,
+    k: usize,
+    count: usize,
+    c: &Check,
+) -> Result<Partition, ScenarioError> {
+    let key = |name: &str| format!("comm.partition[{k}].{name}");
+    if p.until <= p.from {
+        return c.fail(
+            key("until"),
+            format!("must be after from ({}), got {}", p.from, p.until),
+        );
+    }
+    if p.groups.is_empty() || p.groups.iter().any(Vec::is_empty) {
+        return c.fail(
+            key("groups"),
+            "needs at least one group, none of them empty",
+        );
+    }
+    let mut seen = vec![false; count];
+    for &m in p.groups.iter().flatten() {
+        if m >= count {
+            return c.fail(
+                key("groups"),
+                format!("member {m} does not exist (swarm.count = {count})"),
+            );
+        }
+        if std::mem::replace(&mut seen[m], true) {
+            return c.fail(key("groups"), format!("member {m} is in two groups"));
+        }
+    }
+    Ok(Partition {
+        from: p.from,
+        until: p.until,
+        groups: p.groups.clone(),
+    })
 }
 
 fn validate_params(r: &RawParams, c: &Check) -> Result<Params, ScenarioError> {

@@ -126,3 +126,113 @@ fn a_byzantine_member_corrupts_the_default_mode_and_not_the_resilient_one() {
         assert_eq!(r.metrics.faults[0].kind.as_str(), "byzantine_pull");
     }
 }
+
+/// paper-6uav-3down without its crashes, cut into `groups` for iterations `from..until`.
+fn partitioned(from: u64, until: u64, groups: &str) -> Scenario {
+    let text = builtin("paper-6uav-3down").unwrap().unwrap().source;
+    let text = text[..text.find("[[faults]]").unwrap()].replacen(
+        "[swarm]",
+        &format!(
+            "[[comm.partition]]\nfrom = {from}\nuntil = {until}\ngroups = {groups}\n\n[swarm]"
+        ),
+        1,
+    );
+    Scenario::from_toml_str(&text, "partition.toml").unwrap()
+}
+
+#[test]
+fn two_groups_cut_apart_in_flight_keep_the_formation_by_dead_reckoning() {
+    let s = partitioned(80, 200, "[[0, 1, 2]]");
+    assert_eq!(s.comm.partitions[0].groups, vec![vec![0, 1, 2]]);
+    for seed in 0..20 {
+        let r = Mission::new(s.clone().with_seed(seed).unwrap())
+            .unwrap()
+            .run();
+        assert!(r.metrics.success, "seed {seed}: {}", r.outcome.reason);
+        assert_eq!(r.metrics.collisions, 0, "seed {seed}");
+        // Each group still hears its own members: no one is declared lost, and each member
+        // carries the other group forward along the virtual leader's steps, which they all fly.
+        assert!(
+            r.events.iter().all(|e| e.kind != "detected"),
+            "seed {seed}: {:?}",
+            r.events
+        );
+        let partition = r.frames.iter().filter(|f| (80..200).contains(&f.iteration));
+        let worst = partition.map(|f| f.formation_error).fold(0.0, f64::max);
+        assert!(worst < 0.02, "seed {seed}: E {worst} during the partition");
+    }
+}
+
+#[test]
+fn a_member_cut_off_alone_is_dropped_hovers_and_rejoins_when_the_partition_heals() {
+    let s = partitioned(80, 200, "[[5]]");
+    let timeout = s.params.heartbeat_timeout;
+    for seed in 0..20 {
+        let r = Mission::new(s.clone().with_seed(seed).unwrap())
+            .unwrap()
+            .run();
+        assert!(r.metrics.success, "seed {seed}: {}", r.outcome.reason);
+        assert_eq!(r.metrics.collisions, 0, "seed {seed}");
+        let at = |kind: &str| {
+            r.events
+                .iter()
+                .find(|e| e.kind == kind && e.uav == Some(5))
+                .map(|e| e.iteration)
+        };
+        // Last heard at 79: lost once silent for more than the heartbeat timeout.
+        assert_eq!(at("detected"), Some(79 + timeout + 1), "seed {seed}");
+        assert_eq!(at("rejoined"), Some(200), "seed {seed}");
+        // Dropped, it holds where it was: it does not chase a formation it cannot hear.
+        let held: Vec<_> = r
+            .frames
+            .iter()
+            .filter(|f| (84..200).contains(&f.iteration))
+            .map(|f| f.positions[5])
+            .collect();
+        assert!(held.windows(2).all(|w| w[0] == w[1]), "seed {seed}");
+        let last = r.frames.last().unwrap();
+        assert!(last.formation_error < 0.02, "arrives with all six in shape");
+    }
+}
+
+#[test]
+fn partitions_are_checked() {
+    let base = builtin("paper-5uav").unwrap().unwrap().source;
+    for (table, key, why) in [
+        (
+            "from = 50\nuntil = 50\ngroups = [[0]]",
+            "comm.partition[0].until",
+            "after from",
+        ),
+        (
+            "from = 5\nuntil = 50\ngroups = [[0, 9]]",
+            "comm.partition[0].groups",
+            "does not exist",
+        ),
+        (
+            "from = 5\nuntil = 50\ngroups = [[0], [1, 0]]",
+            "comm.partition[0].groups",
+            "two groups",
+        ),
+        (
+            "from = 5\nuntil = 50\ngroups = []",
+            "comm.partition[0].groups",
+            "at least one",
+        ),
+        (
+            "from = 5\nuntil = 50\ngroup = [[0]]",
+            "comm.partition[0]",
+            "unknown field",
+        ),
+    ] {
+        let text = base.replacen(
+            "[swarm]",
+            &format!("[[comm.partition]]\n{table}\n\n[swarm]"),
+            1,
+        );
+        let e = Scenario::from_toml_str(&text, "bad.toml").unwrap_err();
+        assert!(e.key.starts_with(key), "{table}: {e}");
+        assert!(e.reason.contains(why), "{table}: {e}");
+        assert_eq!(e.file, "bad.toml");
+    }
+}
