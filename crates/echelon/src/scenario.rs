@@ -493,12 +493,17 @@ fn key_at(text: &str, span: Option<std::ops::Range<usize>>) -> String {
             name.to_string()
         }
     });
-    let key = line.split_once('=').map(|(k, _)| k.trim().to_string());
+    let key = line
+        .split_once('=')
+        .map(|(k, _)| k.trim().to_string())
+        .filter(|k| !k.is_empty());
+    // A line with no key to name (a syntax error, say) is named by its number.
+    let number = before.matches('\n').count() + 1;
     match (table, key) {
         (Some(t), Some(k)) => format!("{t}.{k}"),
         (None, Some(k)) => k,
-        (Some(t), None) => t,
-        (None, None) => "(document)".into(),
+        (Some(t), None) => format!("{t} (line {number})"),
+        (None, None) => format!("line {number}"),
     }
 }
 

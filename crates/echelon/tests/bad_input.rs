@@ -234,6 +234,22 @@ fn other_rejections_name_their_key() {
 }
 
 #[test]
+fn a_syntax_error_with_no_key_names_its_line() {
+    // Found by the fuzzer (fuzz/fuzz_targets/scenario.rs): a line that starts with `=` gave an
+    // empty key.
+    let line = GOOD
+        .lines()
+        .position(|l| l.starts_with("algorithm"))
+        .unwrap()
+        + 1;
+    let text = GOOD.replace("algorithm = \"vlt\"", "= ed = 11");
+    assert_rejects(&text, &format!("line {line}"), "expected");
+    let in_table = GOOD.replace("count = 3", "= 3");
+    let e = reject(&in_table);
+    assert!(e.key.starts_with("swarm (line "), "{e}");
+}
+
+#[test]
 fn a_missing_file_names_the_file() {
     let e = Scenario::load(std::path::Path::new("/nonexistent/scenario.toml")).unwrap_err();
     assert_eq!(e.file, "/nonexistent/scenario.toml");
