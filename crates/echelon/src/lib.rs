@@ -49,6 +49,7 @@ pub mod planner;
 pub mod potential;
 pub mod radio;
 pub mod scenario;
+pub mod spatial;
 pub mod sweep;
 pub mod topology;
 pub mod tracking;

@@ -57,12 +57,13 @@ pub fn swarm_formation_error(
     active
         .iter()
         .map(|&(i, oi)| {
-            let others = active
-                .iter()
-                .filter(|(j, _)| {
-                    *j != i && linked((positions[i] - positions[*j]).length(), comm_range)
+            let others = formation
+                .neighbours(i)
+                .filter(|&j| {
+                    status[j] == Status::Active
+                        && linked((positions[i] - positions[j]).length(), comm_range)
                 })
-                .map(|&(j, oj)| (positions[j], oj));
+                .filter_map(|j| Some((positions[j], formation.offset(j)?)));
             phi(positions[i], oi, virtual_leader, others)
                 .unwrap_or(isolated_phi(active.len(), epsilon_r))
         })
@@ -161,6 +162,27 @@ pub struct MetricsAccumulator {
     error_final: f64,
 }
 
+/// The smallest distance between two of `points` and the number of pairs closer than `contact`,
+/// exactly, by a sweep along x (sorted; each point is compared only with those less than the
+/// current bound further along): O(n log n) for a spread swarm instead of all n²/2 pairs.
+pub fn close_pairs(points: &[DVec3], contact: f64) -> (f64, u64) {
+    let mut order: Vec<usize> = (0..points.len()).collect();
+    order.sort_by(|&a, &b| points[a].x.total_cmp(&points[b].x).then(a.cmp(&b)));
+    let (mut closest, mut touching) = (f64::INFINITY, 0u64);
+    for (k, &a) in order.iter().enumerate() {
+        for &b in &order[k + 1..] {
+            let dx = points[b].x - points[a].x;
+            if dx > closest.max(contact) {
+                break;
+            }
+            let d = (points[a] - points[b]).length();
+            closest = closest.min(d);
+            touching += u64::from(d < contact);
+        }
+    }
+    (closest, touching)
+}
+
 fn phase_index(p: Phase) -> usize {
     match p {
         Phase::Gathering => 0,
@@ -202,12 +224,10 @@ impl MetricsAccumulator {
             .filter(|(_, s)| s.is_physical())
             .map(|(p, _)| *p)
             .collect();
-        for (a, p) in bodies.iter().enumerate() {
-            for q in &bodies[a + 1..] {
-                let d = (*p - *q).length();
-                self.min_separation = self.min_separation.min(d);
-                self.collisions += u64::from(d < 2.0 * self.uav_radius);
-            }
+        let (closest, touching) = close_pairs(&bodies, 2.0 * self.uav_radius);
+        self.min_separation = self.min_separation.min(closest);
+        self.collisions += touching;
+        for p in &bodies {
             for o in obstacles {
                 let c = o.signed_distance(*p);
                 self.min_clearance = self.min_clearance.min(c);
@@ -294,6 +314,31 @@ mod tests {
         )
         .unwrap();
         assert!((off - 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn close_pairs_match_brute_force() {
+        let mut s: u64 = 11;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for n in [0, 1, 2, 10, 300] {
+            let points: Vec<DVec3> = (0..n)
+                .map(|_| DVec3::new(rnd() * 30.0, rnd() * 30.0, rnd() * 2.0))
+                .collect();
+            let (mut closest, mut touching) = (f64::INFINITY, 0);
+            for a in 0..n {
+                for b in a + 1..n {
+                    let d = (points[a] - points[b]).length();
+                    closest = closest.min(d);
+                    touching += u64::from(d < 1.2);
+                }
+            }
+            assert_eq!(close_pairs(&points, 1.2), (closest, touching), "n {n}");
+        }
     }
 
     #[test]

@@ -24,6 +24,7 @@ use crate::planner::{Path, PlanError, path_length, plan};
 use crate::potential::{NewtonPotential, PaperPotential, Potential};
 use crate::radio::Radio;
 use crate::scenario::{Algorithm, Scenario, ScenarioError};
+use crate::spatial::CellGrid;
 use crate::topology::linked;
 use crate::tracking::{Leader, Steering, clearance, place_clear};
 use crate::world::Status;
@@ -131,6 +132,9 @@ pub struct Mission {
     /// member carries a delayed neighbour state forward to now (both fly the leader's steps).
     leader_trail: Vec<DVec3>,
     formation: Formation,
+    /// Every physical body by x–y cell (side ε_r), for sensing: rebuilt each step once the
+    /// faults are applied, before any view is built (positions change only at the step's end).
+    bodies: CellGrid,
     leader: Leader,
     steering: Steering,
     /// The shape and spacing in force: the scenario's, or a squeezed one (a column, or closer
@@ -242,6 +246,7 @@ impl Mission {
             dropped: vec![false; n],
             lies: vec![None; n],
             leader_trail: Vec::new(),
+            bodies: CellGrid::build([], 1.0),
             position,
             formation,
             leader,
@@ -271,6 +276,7 @@ impl Mission {
         };
         mission.event(0, "phase", None, "gathering".into());
         mission.event_reformation(0);
+        mission.index_bodies();
         mission.phi_previous = mission.local_errors();
         mission.record(0);
         Ok(mission)
@@ -314,6 +320,7 @@ impl Mission {
         self.apply_faults(t);
         self.broadcast(t);
         self.detect_lost(t);
+        self.index_bodies();
         if self.outcome.is_some() {
             // Lost the LT leader, or everyone: this step's row shows the swarm holding (comm-lost
             // members still fly their failsafe), so that the detection is inside the record.
@@ -753,9 +760,7 @@ impl Mission {
             match self.status[i] {
                 Status::Crashed => {}
                 Status::CommLost => {
-                    let others = (0..self.position.len())
-                        .filter(|&j| j != i && self.status[j].is_physical())
-                        .map(|j| self.position[j]);
+                    let others = self.sensed_bodies(i).into_iter().map(|j| self.position[j]);
                     next[i] += failsafe_step(
                         self.position[i],
                         t - self.lost_since[i],
@@ -1060,14 +1065,37 @@ impl Mission {
         }
     }
 
+    fn index_bodies(&mut self) {
+        let status = &self.status;
+        self.bodies = CellGrid::build(
+            self.position
+                .iter()
+                .copied()
+                .enumerate()
+                .filter(|(j, _)| status[*j].is_physical()),
+            self.scenario.params.epsilon_r,
+        );
+    }
+
+    /// The physical bodies member i senses (within ε_r), ascending.
+    fn sensed_bodies(&self, i: usize) -> Vec<usize> {
+        let mut near = self.bodies.within(
+            &self.position,
+            self.position[i],
+            self.scenario.params.epsilon_r,
+        );
+        near.retain(|&j| j != i && self.status[j].is_physical());
+        near
+    }
+
     /// Fills member i's received neighbour states and sensed bodies.
     fn collect_view(&self, i: usize, neighbours: &mut Vec<Neighbour>, sensed: &mut Vec<Sensed>) {
         let p = &self.scenario.params;
         let x = self.position[i];
         neighbours.clear();
         sensed.clear();
-        for &j in self.formation.members() {
-            if j == i || self.leader == Leader::Member(j) {
+        for j in self.formation.neighbours(i) {
+            if self.leader == Leader::Member(j) {
                 continue;
             }
             if let (Some(position), Some(offset)) =
@@ -1077,13 +1105,11 @@ impl Mission {
                 neighbours.push(Neighbour { position, offset });
             }
         }
-        for (j, &y) in self.position.iter().enumerate() {
-            if j != i && self.status[j].is_physical() && (x - y).length() <= p.epsilon_r {
-                sensed.push(Sensed {
-                    position: y,
-                    desired: self.formation.desired_distance(i, j),
-                });
-            }
+        for j in self.sensed_bodies(i) {
+            sensed.push(Sensed {
+                position: self.position[j],
+                desired: self.formation.desired_distance(i, j),
+            });
         }
         if p.resilient {
             self.distrust(i, neighbours);
@@ -1101,12 +1127,10 @@ impl Mission {
         let tolerance = 0.25 * p.epsilon_r;
         neighbours.retain_mut(|n| {
             let sensed = self
-                .formation
-                .members()
-                .iter()
-                .filter(|&&j| j != i && self.status[j].is_physical())
-                .map(|&j| self.position[j])
-                .filter(|y| (x - *y).length() <= p.epsilon_r)
+                .sensed_bodies(i)
+                .into_iter()
+                .filter(|&j| self.formation.contains(j))
+                .map(|j| self.position[j])
                 .min_by(|a, b| {
                     (*a - n.position)
                         .length()

@@ -3,6 +3,7 @@
 //! Every rejection names the file, the key and the reason. Nothing is simulated from a
 //! half-valid file: [`Scenario::from_toml_str`] either returns a scenario that runs or an error.
 
+use std::collections::HashMap;
 use std::fmt;
 use std::path::Path;
 
@@ -76,9 +77,9 @@ pub enum Spawn {
     },
 }
 
-/// The largest swarm a scenario may ask for: the complete-graph step and the random spawn are
-/// quadratic in the count, so beyond this a run would not finish in reasonable time.
-pub const MAX_COUNT: usize = 2_000;
+/// The largest swarm a scenario may ask for (issue 6: beyond 64 members the formation graph is
+/// sparse and every part of a step is linear in the count).
+pub const MAX_COUNT: usize = 1_000_000;
 
 /// Smallest distance between two randomly spawned members, in body radii.
 pub const SPAWN_SEPARATION: f64 = 5.0;
@@ -438,19 +439,39 @@ impl Scenario {
                         lo
                     }
                 };
+                // Members placed so far by cell of side `separation`: a clash can only be
+                // with one in the 27 cells around (linear in the count, not quadratic).
+                let mut placed: HashMap<(i64, i64, i64), Vec<DVec3>> = HashMap::new();
+                let cell = |p: DVec3| {
+                    let q = (p / separation).floor();
+                    (q.x as i64, q.y as i64, q.z as i64)
+                };
                 for k in 0..self.count {
                     let found = (0..10_000).find_map(|_| {
                         let p =
                             DVec3::new(draw(min.x, max.x), draw(min.y, max.y), draw(min.z, max.z));
-                        let clear = self
-                            .obstacles
-                            .iter()
-                            .all(|o| o.signed_distance(p) >= clearance)
-                            && out.iter().all(|q| (p - *q).length() >= separation);
+                        let (cx, cy, cz) = cell(p);
+                        let apart = (-1..=1).all(|dx| {
+                            (-1..=1).all(|dy| {
+                                (-1..=1).all(|dz| {
+                                    placed.get(&(cx + dx, cy + dy, cz + dz)).is_none_or(|v| {
+                                        v.iter().all(|q| (p - *q).length() >= separation)
+                                    })
+                                })
+                            })
+                        });
+                        let clear = apart
+                            && self
+                                .obstacles
+                                .iter()
+                                .all(|o| o.signed_distance(p) >= clearance);
                         clear.then_some(p)
                     });
                     match found {
-                        Some(p) => out.push(p),
+                        Some(p) => {
+                            placed.entry(cell(p)).or_default().push(p);
+                            out.push(p);
+                        }
                         None => {
                             return Check { file: &self.origin }.fail(
                                 "swarm.spawn",

@@ -3,10 +3,17 @@
 mod assignment;
 mod shape;
 
-pub use assignment::assign;
+pub use assignment::{EXACT_MAX, assign};
 pub use shape::{Shape, ShapeKind};
 
 use glam::{DVec2, DVec3};
+
+use crate::spatial::CellGrid;
+
+/// Formation neighbours of a member in a large swarm (more than [`EXACT_MAX`] members): the
+/// members of its `SPARSE_NEIGHBOURS` nearest slots. Smaller swarms keep the paper's complete
+/// graph.
+pub const SPARSE_NEIGHBOURS: usize = 8;
 
 /// The formation in force: which members hold which slot, as world-frame offsets from the
 /// anchor (the virtual leader in VLT, the leader UAV in LT).
@@ -20,6 +27,9 @@ pub struct Formation {
     members: Vec<usize>,
     /// Largest slot distance from the anchor, r_f.
     pub radius: f64,
+    /// Large swarms: `graph[i]`, the members of the slots nearest member i's (issue 6's sparse
+    /// formation graph). `None`: the complete graph.
+    graph: Option<Vec<Vec<usize>>>,
 }
 
 impl Formation {
@@ -79,12 +89,26 @@ impl Formation {
             .flatten()
             .map(|p| p.length())
             .fold(0.0, f64::max);
+        let graph = (members.len() > EXACT_MAX).then(|| sparse_graph(&offsets, &members));
         Formation {
             shape: shape.name,
             offsets,
             members,
             radius,
+            graph,
         }
+    }
+
+    /// Member i's formation neighbours still in the formation: every other member (the paper's
+    /// complete graph), or in a large swarm those of the nearest slots.
+    pub fn neighbours(&self, i: usize) -> impl Iterator<Item = usize> + '_ {
+        let list: &[usize] = match &self.graph {
+            Some(g) => g.get(i).map_or(&[], Vec::as_slice),
+            None => &self.members,
+        };
+        list.iter()
+            .copied()
+            .filter(move |&j| j != i && self.contains(j))
     }
 
     /// Member i's slot offset from the anchor, world frame.
@@ -115,13 +139,29 @@ impl Formation {
         }
     }
 
-    /// Drops a member (it was lost); the others keep their slots until the next assignment.
+    /// Drops a member (it was lost); the others keep their slots until the next assignment
+    /// (and, in a large swarm, their neighbour lists, less this member).
     pub fn remove(&mut self, i: usize) {
         if let Some(slot) = self.offsets.get_mut(i) {
             *slot = None;
         }
         self.members.retain(|&m| m != i);
     }
+}
+
+/// For each member, the members of the `SPARSE_NEIGHBOURS` slots nearest its own.
+fn sparse_graph(offsets: &[Option<DVec2>], members: &[usize]) -> Vec<Vec<usize>> {
+    let slots: Vec<DVec3> = offsets
+        .iter()
+        .map(|o| o.unwrap_or(DVec2::NAN).extend(0.0))
+        .collect();
+    let grid = CellGrid::build(members.iter().map(|&m| (m, slots[m])), 1.0);
+    let mut graph = vec![Vec::new(); offsets.len()];
+    for &m in members {
+        graph[m] = grid.nearest(&slots, slots[m], SPARSE_NEIGHBOURS, m);
+        graph[m].sort_unstable();
+    }
+    graph
 }
 
 #[cfg(test)]
@@ -176,6 +216,51 @@ mod tests {
             (f.desired_distance(0, 1).unwrap() - 1.5).abs() < 1e-9
                 || (f.desired_distance(0, 3).unwrap() - 1.5).abs() < 1e-9
         );
+    }
+
+    #[test]
+    fn large_swarms_get_a_sparse_graph_of_the_nearest_slots() {
+        let n = 400;
+        let positions: Vec<DVec3> = (0..n)
+            .map(|k| DVec3::new((k % 20) as f64 * 2.0, (k / 20) as f64 * 2.0, 5.0))
+            .collect();
+        let members: Vec<usize> = (0..n).collect();
+        let f = Formation::assign(
+            &ShapeKind::Grid,
+            1.5,
+            &members,
+            &positions,
+            DVec3::new(19.0, 19.0, 5.0),
+            DVec2::X,
+            None,
+        );
+        for i in 0..n {
+            let near: Vec<usize> = f.neighbours(i).collect();
+            assert_eq!(near.len(), SPARSE_NEIGHBOURS, "member {i}");
+            // Brute force: the chosen slots are as near as the 8 nearest can be (ties aside).
+            let oi = f.offset(i).unwrap();
+            let mut all: Vec<f64> = (0..n)
+                .filter(|&j| j != i)
+                .map(|j| (f.offset(j).unwrap() - oi).length())
+                .collect();
+            all.sort_by(f64::total_cmp);
+            let mut chosen: Vec<f64> = near
+                .iter()
+                .map(|&j| (f.offset(j).unwrap() - oi).length())
+                .collect();
+            chosen.sort_by(f64::total_cmp);
+            assert_eq!(chosen, all[..SPARSE_NEIGHBOURS], "member {i}");
+        }
+        let small = Formation::assign(
+            &ShapeKind::Grid,
+            1.5,
+            &members[..EXACT_MAX],
+            &positions,
+            DVec3::ZERO,
+            DVec2::X,
+            None,
+        );
+        assert_eq!(small.neighbours(0).count(), EXACT_MAX - 1, "complete graph");
     }
 
     #[test]

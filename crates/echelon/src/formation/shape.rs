@@ -9,6 +9,7 @@ use std::f64::consts::{FRAC_1_SQRT_2, TAU};
 pub enum ShapeKind {
     /// The paper's rule: 3 → triangle, 4 → square, even ≥ 6 → N-gon around the virtual leader,
     /// odd ≥ 5 → (N+1)-gon with the virtual leader on its top vertex; 2 → pair, 1 → point.
+    /// Beyond 64 members (issue 6), the grid.
     Auto,
     /// Regular N-gon centred on the virtual leader (pair and point below 3).
     Polygon,
@@ -34,7 +35,9 @@ impl ShapeKind {
     /// after a loss the swarm re-forms with the auto rule (SPEC 4.6).
     pub fn for_count(&self, n: usize) -> ShapeKind {
         match self {
-            ShapeKind::Custom(offsets) if offsets.len() != n => ShapeKind::Auto,
+            ShapeKind::Custom(offsets) if offsets.len() != n => ShapeKind::Auto.for_count(n),
+            // A ring of thousands is no formation: a large swarm's auto shape is the grid.
+            ShapeKind::Auto if n > super::EXACT_MAX => ShapeKind::Grid,
             other => other.clone(),
         }
     }

@@ -1,0 +1,211 @@
+//! A uniform grid over the x–y plane (issue 6): points binned into square cells, so that what
+//! lies within a distance r of a point is found in the block of cells around it instead of by a
+//! scan of every point. This is what keeps a step linear in the swarm size.
+//!
+//! Built by a counting sort, so within a cell points keep ascending index order; queries hand
+//! out candidates (the caller tests the exact distance). Deterministic: no hashing.
+
+use glam::{DVec2, DVec3};
+
+#[derive(Clone, Debug)]
+pub struct CellGrid {
+    cell: f64,
+    origin: DVec2,
+    cols: usize,
+    rows: usize,
+    /// `start[c]..start[c + 1]` indexes `items` for cell c (row-major).
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl CellGrid {
+    /// Bins `points` (index, position) into cells of side `cell` (at least; a very spread set
+    /// gets larger cells so that the grid never has more than ~4 cells per point).
+    pub fn build(points: impl IntoIterator<Item = (usize, DVec3)>, cell: f64) -> CellGrid {
+        let points: Vec<(usize, DVec2)> = points
+            .into_iter()
+            .map(|(i, p)| (i, p.truncate()))
+            .filter(|(_, p)| p.is_finite())
+            .collect();
+        let (lo, hi) = points.iter().fold(
+            (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
+            |(lo, hi), (_, p)| (lo.min(*p), hi.max(*p)),
+        );
+        let (lo, hi) = if points.is_empty() {
+            (DVec2::ZERO, DVec2::ZERO)
+        } else {
+            (lo, hi)
+        };
+        let extent = hi - lo;
+        let most = 4 * points.len() + 64;
+        let mut cell = cell.max(f64::MIN_POSITIVE);
+        let dims = |cell: f64| {
+            (
+                (extent.x / cell).floor() as usize + 1,
+                (extent.y / cell).floor() as usize + 1,
+            )
+        };
+        while {
+            let (c, r) = dims(cell);
+            c.saturating_mul(r) > most
+        } {
+            cell *= 2.0;
+        }
+        let (cols, rows) = dims(cell);
+        let mut grid = CellGrid {
+            cell,
+            origin: lo,
+            cols,
+            rows,
+            start: vec![0; cols * rows + 1],
+            items: vec![0; points.len()],
+        };
+        let cells: Vec<usize> = points.iter().map(|(_, p)| grid.cell_of(*p)).collect();
+        for &c in &cells {
+            grid.start[c + 1] += 1;
+        }
+        for c in 0..cols * rows {
+            grid.start[c + 1] += grid.start[c];
+        }
+        let mut fill = grid.start.clone();
+        for ((i, _), &c) in points.iter().zip(&cells) {
+            grid.items[fill[c] as usize] = *i as u32;
+            fill[c] += 1;
+        }
+        grid
+    }
+
+    fn coords(&self, p: DVec2) -> (i64, i64) {
+        let q = (p - self.origin) / self.cell;
+        (q.x.floor() as i64, q.y.floor() as i64)
+    }
+
+    fn cell_of(&self, p: DVec2) -> usize {
+        let (x, y) = self.coords(p);
+        let x = x.clamp(0, self.cols as i64 - 1) as usize;
+        let y = y.clamp(0, self.rows as i64 - 1) as usize;
+        y * self.cols + x
+    }
+
+    /// Calls `f` with every point whose cell lies within `r` of `p` in x–y: a superset of the
+    /// points within distance r, in cell order.
+    pub fn near(&self, p: DVec3, r: f64, mut f: impl FnMut(usize)) {
+        let p = p.truncate();
+        if !p.is_finite() || !r.is_finite() {
+            return;
+        }
+        let (lo_x, lo_y) = self.coords(p - DVec2::splat(r));
+        let (hi_x, hi_y) = self.coords(p + DVec2::splat(r));
+        let clamp_x = |v: i64| v.clamp(0, self.cols as i64 - 1) as usize;
+        let clamp_y = |v: i64| v.clamp(0, self.rows as i64 - 1) as usize;
+        if hi_x < 0 || hi_y < 0 || lo_x >= self.cols as i64 || lo_y >= self.rows as i64 {
+            return;
+        }
+        for y in clamp_y(lo_y)..=clamp_y(hi_y) {
+            let row = y * self.cols;
+            let (a, b) = (
+                self.start[row + clamp_x(lo_x)],
+                self.start[row + clamp_x(hi_x) + 1],
+            );
+            for &i in &self.items[a as usize..b as usize] {
+                f(i as usize);
+            }
+        }
+    }
+
+    /// Indices of the points within distance `r` of `p` (3-D distance, `positions` gives each
+    /// index's position), ascending.
+    pub fn within(&self, positions: &[DVec3], p: DVec3, r: f64) -> Vec<usize> {
+        let mut out = Vec::new();
+        self.near(p, r, |i| {
+            if (positions[i] - p).length() <= r {
+                out.push(i);
+            }
+        });
+        out.sort_unstable();
+        out
+    }
+
+    /// The `k` points nearest `p` other than `skip` (ties by index), nearest first; `skip` is
+    /// expected to be in the grid (the query is about one of its own points).
+    pub fn nearest(&self, positions: &[DVec3], p: DVec3, k: usize, skip: usize) -> Vec<usize> {
+        let k = k.min(self.items.len().saturating_sub(1));
+        let mut r = self.cell;
+        loop {
+            let mut found: Vec<(f64, usize)> = Vec::new();
+            self.near(p, r, |i| {
+                let d = (positions[i] - p).length();
+                if i != skip && d <= r {
+                    found.push((d, i));
+                }
+            });
+            // Everything within r is in the block: with k of them, they are the k nearest.
+            if found.len() >= k {
+                found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                return found.into_iter().take(k).map(|(_, i)| i).collect();
+            }
+            r *= 2.0;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn cloud(n: usize, seed: u64) -> Vec<DVec3> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..n)
+            .map(|_| {
+                DVec3::new(
+                    rng.random_range(-20.0..20.0),
+                    rng.random_range(-5.0..30.0),
+                    rng.random_range(0.0..3.0),
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn within_matches_brute_force() {
+        let points = cloud(500, 1);
+        let grid = CellGrid::build(points.iter().copied().enumerate(), 1.5);
+        for (q, r) in [(0, 1.5), (17, 0.7), (250, 4.0), (499, 20.0)] {
+            let p = points[q];
+            let brute: Vec<usize> = (0..points.len())
+                .filter(|&i| (points[i] - p).length() <= r)
+                .collect();
+            assert_eq!(grid.within(&points, p, r), brute, "query {q} r {r}");
+        }
+        // A query point outside the cloud.
+        let far = DVec3::new(100.0, 100.0, 0.0);
+        assert!(grid.within(&points, far, 5.0).is_empty());
+    }
+
+    #[test]
+    fn nearest_matches_brute_force() {
+        let points = cloud(300, 2);
+        let grid = CellGrid::build(points.iter().copied().enumerate(), 0.5);
+        for q in [0, 99, 299] {
+            let p = points[q];
+            let mut brute: Vec<(f64, usize)> = (0..points.len())
+                .filter(|&i| i != q)
+                .map(|i| ((points[i] - p).length(), i))
+                .collect();
+            brute.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            let want: Vec<usize> = brute.iter().take(8).map(|x| x.1).collect();
+            assert_eq!(grid.nearest(&points, p, 8, q), want);
+        }
+        assert_eq!(grid.nearest(&points, points[0], 1000, 0).len(), 299);
+    }
+
+    #[test]
+    fn a_spread_set_gets_bounded_cells() {
+        let points = vec![DVec3::ZERO, DVec3::new(1e9, 1e9, 0.0)];
+        let grid = CellGrid::build(points.iter().copied().enumerate(), 1.0);
+        assert!(grid.cols * grid.rows <= 4 * 2 + 64);
+        assert_eq!(grid.within(&points, DVec3::ZERO, 1.0), vec![0]);
+    }
+}
