@@ -13,6 +13,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use echelon::builtin::{BUILTINS, builtin};
+use echelon::output::{write_frame, write_trajectory_header};
 use echelon::planner::PlannerKind;
 use echelon::{Algorithm, Mission, Run, Scenario};
 use echelon_viz::{RunData, figures, replay};
@@ -51,6 +52,10 @@ enum Command {
         /// Also draw the run's figures (PNG and SVG) into the output directory.
         #[arg(long)]
         plot: bool,
+        /// Write every K-th row of trajectory.csv (and the last); the metrics still see every
+        /// row. Rows stream to disk as they are made, whatever K.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+        record_every: u64,
     },
     /// Fly LT and VLT on the same seed and print them side by side (with the paper's Table 2
     /// beside the paper scenarios).
@@ -153,11 +158,11 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             seed,
             out,
             plot,
+            record_every,
         } => {
             let scenario = configure(load(&scenario)?, algorithm, seed)?;
             let out = out.unwrap_or_else(|| default_out(&scenario));
-            let run = fly(scenario, quiet)?;
-            files::write_run(&run, &out)?;
+            let run = fly_streaming(scenario, quiet, &out, record_every)?;
             print!("{}", report::summary(&run));
             println!("files: {}", out.display());
             if plot {
@@ -385,6 +390,38 @@ fn fly(scenario: Scenario, quiet: bool) -> Result<Run> {
     }
     progress.finish();
     Ok(mission.finish())
+}
+
+/// Flies a mission writing `trajectory.csv` row by row as it goes (every `every`-th row and the
+/// last), then the other files: nothing but the latest row is held in memory.
+fn fly_streaming(scenario: Scenario, quiet: bool, out: &Path, every: u64) -> Result<Run> {
+    let limit = scenario.params.max_iterations;
+    let label = format!("{} {}", scenario.name, scenario.algorithm);
+    let mut mission = Mission::new(scenario)?.without_frames();
+    let mut progress = Progress::new(limit, "iterations", quiet);
+    let mut trajectory = files::Streamed::create(out, "trajectory.csv")?;
+    let w = trajectory.writer();
+    write_trajectory_header(w)?;
+    write_frame(mission.latest(), w)?;
+    let mut written = 0;
+    while mission.step() {
+        let t = mission.iteration();
+        if t % every == 0 {
+            write_frame(mission.latest(), trajectory.writer())?;
+            written = t;
+        }
+        if t % 64 == 0 {
+            progress.set(t, &format!("{label} {}", mission.phase().as_str()));
+        }
+    }
+    progress.finish();
+    if mission.iteration() != written {
+        write_frame(mission.latest(), trajectory.writer())?;
+    }
+    let run = mission.finish();
+    trajectory.persist()?;
+    files::write_run_except_trajectory(&run, out)?;
+    Ok(run)
 }
 
 /// Draws the figures of a run directory.

@@ -59,11 +59,24 @@ pub fn summary(run: &Run) -> String {
         "{:<10} {:>10} {:>10}  path length per UAV",
         "phase", "iterations", "sim time"
     );
+    // Every member's path for a small swarm; for a large one, the spread.
     let paths = |p: &[f64]| {
-        p.iter()
-            .map(|v| format!("{v:.2}"))
-            .collect::<Vec<_>>()
-            .join(" ")
+        if p.len() <= 12 {
+            return p
+                .iter()
+                .map(|v| format!("{v:.2}"))
+                .collect::<Vec<_>>()
+                .join(" ");
+        }
+        let mut sorted = p.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        format!(
+            "min {:.2}  median {:.2}  max {:.2}  ({} UAVs)",
+            sorted[0],
+            sorted[sorted.len() / 2],
+            sorted[sorted.len() - 1],
+            sorted.len()
+        )
     };
     let g = &m.phases.gathering;
     let _ = writeln!(

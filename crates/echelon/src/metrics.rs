@@ -9,8 +9,10 @@ use serde::Serialize;
 use crate::faults::FaultReport;
 use crate::formation::Formation;
 use crate::mission::Phase;
+use crate::spatial::CellGrid;
 use crate::topology::linked;
 use crate::world::{Obstacle, Status};
+use rayon::prelude::*;
 
 /// Eq. 22, scalar reading, for one member: the mean of `|d_ij − ‖x_i − x_j‖|` over its
 /// neighbours `(position, offset)` and, when there is one, the anchor at offset zero. `None`
@@ -54,21 +56,24 @@ pub fn swarm_formation_error(
         .filter(|&&m| status[m] == Status::Active)
         .filter_map(|&m| Some((m, formation.offset(m)?)))
         .collect();
-    active
-        .iter()
-        .map(|&(i, oi)| {
-            let others = formation
-                .neighbours(i)
-                .filter(|&j| {
-                    status[j] == Status::Active
-                        && linked((positions[i] - positions[j]).length(), comm_range)
-                })
-                .filter_map(|j| Some((positions[j], formation.offset(j)?)));
-            phi(positions[i], oi, virtual_leader, others)
-                .unwrap_or(isolated_phi(active.len(), epsilon_r))
-        })
-        .fold(0.0, f64::max)
-        / epsilon_r
+    let phi_of = |&(i, oi): &(usize, DVec2)| {
+        let others = formation
+            .neighbours(i)
+            .filter(|&j| {
+                status[j] == Status::Active
+                    && linked((positions[i] - positions[j]).length(), comm_range)
+            })
+            .filter_map(|j| Some((positions[j], formation.offset(j)?)));
+        phi(positions[i], oi, virtual_leader, others)
+            .unwrap_or(isolated_phi(active.len(), epsilon_r))
+    };
+    // The maximum is exact in any order: in parallel for a large swarm, the same bits.
+    let worst = if active.len() >= 256 {
+        active.par_iter().map(phi_of).reduce(|| 0.0, f64::max)
+    } else {
+        active.iter().map(phi_of).fold(0.0, f64::max)
+    };
+    worst / epsilon_r
 }
 
 /// One phase's figures.
@@ -154,6 +159,8 @@ pub struct MetricsAccumulator {
     iterations: [u64; 2],
     path: [Vec<f64>; 2],
     min_separation: f64,
+    /// 1.5 × the last row's smallest separation: the search radius of the next.
+    last_closest: f64,
     min_clearance: f64,
     collisions: u64,
     error_max: f64,
@@ -163,9 +170,28 @@ pub struct MetricsAccumulator {
 }
 
 /// The smallest distance between two of `points` and the number of pairs closer than `contact`,
-/// exactly, by a sweep along x (sorted; each point is compared only with those less than the
-/// current bound further along): O(n log n) for a spread swarm instead of all n²/2 pairs.
-pub fn close_pairs(points: &[DVec3], contact: f64) -> (f64, u64) {
+/// exactly. `hint` is a guess at the smallest distance (the last iteration's): every pair within
+/// max(hint, contact) is found through a cell grid of that size in linear time, and if one is,
+/// the minimum is among them; if none is, a sweep along x (sorted, each point compared only with
+/// those less than the current bound further along) finds it.
+pub fn close_pairs(points: &[DVec3], contact: f64, hint: f64) -> (f64, u64) {
+    let reach = hint.max(contact);
+    if reach.is_finite() && points.len() > 64 {
+        let grid = CellGrid::build(points.iter().copied().enumerate(), reach);
+        let (mut closest, mut touching) = (f64::INFINITY, 0u64);
+        for (a, p) in points.iter().enumerate() {
+            grid.near(*p, reach, |b| {
+                if b > a {
+                    let d = (*p - points[b]).length();
+                    closest = closest.min(d);
+                    touching += u64::from(d < contact);
+                }
+            });
+        }
+        if closest <= reach {
+            return (closest, touching);
+        }
+    }
     let mut order: Vec<usize> = (0..points.len()).collect();
     order.sort_by(|&a, &b| points[a].x.total_cmp(&points[b].x).then(a.cmp(&b)));
     let (mut closest, mut touching) = (f64::INFINITY, 0u64);
@@ -198,6 +224,7 @@ impl MetricsAccumulator {
             iterations: [0; 2],
             path: [vec![0.0; count], vec![0.0; count]],
             min_separation: f64::INFINITY,
+            last_closest: f64::INFINITY,
             min_clearance: f64::INFINITY,
             collisions: 0,
             error_max: 0.0,
@@ -224,7 +251,8 @@ impl MetricsAccumulator {
             .filter(|(_, s)| s.is_physical())
             .map(|(p, _)| *p)
             .collect();
-        let (closest, touching) = close_pairs(&bodies, 2.0 * self.uav_radius);
+        let (closest, touching) = close_pairs(&bodies, 2.0 * self.uav_radius, self.last_closest);
+        self.last_closest = 1.5 * closest;
         self.min_separation = self.min_separation.min(closest);
         self.collisions += touching;
         for p in &bodies {
@@ -325,7 +353,7 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
-        for n in [0, 1, 2, 10, 300] {
+        for n in [0, 1, 2, 10, 300, 2000] {
             let points: Vec<DVec3> = (0..n)
                 .map(|_| DVec3::new(rnd() * 30.0, rnd() * 30.0, rnd() * 2.0))
                 .collect();
@@ -337,7 +365,10 @@ mod tests {
                     touching += u64::from(d < 1.2);
                 }
             }
-            assert_eq!(close_pairs(&points, 1.2), (closest, touching), "n {n}");
+            for hint in [f64::INFINITY, 0.01, 0.5, 3.0] {
+                let got = close_pairs(&points, 1.2, hint);
+                assert_eq!(got, (closest, touching), "n {n} hint {hint}");
+            }
         }
     }
 

@@ -30,6 +30,7 @@ use crate::tracking::{Leader, Steering, clearance, place_clear};
 use crate::world::Status;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 /// The phase a step runs in (SPEC 4). Arrival ends the mission; it has no steps of its own.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -81,21 +82,15 @@ pub struct Run {
     pub singular: u64,
     /// LT: the leader UAV.
     pub lt_leader: Option<usize>,
+    /// See [`Run::leader_flight_path`].
+    pub leader_flight: f64,
 }
 
 impl Run {
     /// Distance the leader (virtual or LT) travelled in flight: flight iterations can be no
-    /// fewer than this over λ (SPEC 7).
+    /// fewer than this over λ (SPEC 7). Summed online, row by row, so it needs no frames.
     pub fn leader_flight_path(&self) -> f64 {
-        let anchor = |f: &Frame| {
-            f.virtual_leader
-                .or_else(|| self.lt_leader.map(|l| f.positions[l]))
-        };
-        self.frames
-            .windows(2)
-            .filter(|w| w[1].phase == Phase::Flight)
-            .filter_map(|w| Some((anchor(&w[1])? - anchor(&w[0])?).length()))
-            .sum()
+        self.leader_flight
     }
 
     /// Flight iterations over the lower bound (leader flight path / λ); NaN without flight.
@@ -161,8 +156,14 @@ pub struct Mission {
     singular: u64,
     outcome: Option<Outcome>,
     started: Instant,
-    /// Keep every frame for the output files (off in sweeps: the metrics are online anyway).
+    /// Keep every frame for the output files (off in sweeps and streamed runs: the metrics
+    /// are online anyway).
     keep_frames: bool,
+    /// The last row recorded, for a caller that streams rows out (see [`Mission::latest`]).
+    latest: Option<Frame>,
+    /// The anchor at the last row, and the anchor's flight path so far.
+    last_anchor: Option<DVec3>,
+    leader_flight: f64,
 }
 
 impl Mission {
@@ -272,6 +273,9 @@ impl Mission {
             outcome: None,
             started: Instant::now(),
             keep_frames: true,
+            latest: None,
+            last_anchor: None,
+            leader_flight: 0.0,
             scenario,
         };
         mission.event(0, "phase", None, "gathering".into());
@@ -293,6 +297,14 @@ impl Mission {
     pub fn without_frames(mut self) -> Mission {
         self.keep_frames = false;
         self
+    }
+
+    /// The last row recorded (row 0 before the first step): what a streaming writer takes
+    /// after each step, whether or not frames are kept.
+    pub fn latest(&self) -> &Frame {
+        self.latest
+            .as_ref()
+            .expect("row 0 is recorded at construction")
     }
 
     pub fn params(&self) -> &Params {
@@ -386,6 +398,7 @@ impl Mission {
             events: self.events,
             outcome,
             singular: self.singular,
+            leader_flight: self.leader_flight,
             lt_leader: match self.leader {
                 Leader::Member(l) => Some(l),
                 Leader::Virtual(_) => None,
@@ -582,27 +595,22 @@ impl Mission {
 
     /// φ_i (Eq. 22) of every active formation member from its local view; 0 for the others.
     fn local_errors(&self) -> Vec<f64> {
-        let mut neighbours = Vec::new();
-        let mut sensed = Vec::new();
-        (0..self.position.len())
-            .map(|i| {
-                if self.status[i] != Status::Active || !self.formation.contains(i) {
-                    return 0.0;
-                }
-                let isolated =
-                    isolated_phi(self.formation.members().len(), self.params().epsilon_r);
-                if self.leader == Leader::Member(i) {
-                    self.collect_view(i, &mut neighbours, &mut sensed);
-                    let list = neighbours.iter().map(|n| (n.position, n.offset));
-                    return phi(self.position[i], DVec2::ZERO, None, list).unwrap_or(isolated);
-                }
-                match self.view(i, DVec3::ZERO, &mut neighbours, &mut sensed) {
-                    Some(view) => formation_error(&view),
-                    // An LT follower that cannot hear its leader cannot place itself.
-                    None => isolated,
-                }
-            })
-            .collect()
+        let isolated = isolated_phi(self.formation.members().len(), self.params().epsilon_r);
+        per_member(self.position.len(), |i, (neighbours, sensed)| {
+            if self.status[i] != Status::Active || !self.formation.contains(i) {
+                return 0.0;
+            }
+            if self.leader == Leader::Member(i) {
+                self.collect_view(i, neighbours, sensed);
+                let list = neighbours.iter().map(|n| (n.position, n.offset));
+                return phi(self.position[i], DVec2::ZERO, None, list).unwrap_or(isolated);
+            }
+            match self.view(i, DVec3::ZERO, neighbours, sensed) {
+                Some(view) => formation_error(&view),
+                // An LT follower that cannot hear its leader cannot place itself.
+                None => isolated,
+            }
+        })
     }
 
     /// Phase changes checked on the state before step t (SPEC 4). Returns false at arrival.
@@ -751,37 +759,47 @@ impl Mission {
     /// leader step, comm-lost members by the failsafe; with `control` false the active members
     /// hold. Non-finite results are quarantined.
     fn move_members(&mut self, t: u64, leader_step: DVec3, phis: &[f64], control: bool) {
-        let params = self.scenario.params.clone();
-        let mut next = self.position.clone();
-        let mut neighbours = Vec::new();
-        let mut sensed = Vec::new();
-        let mut singular = 0u32;
-        for i in 0..next.len() {
-            match self.status[i] {
-                Status::Crashed => {}
-                Status::CommLost => {
-                    let others = self.sensed_bodies(i).into_iter().map(|j| self.position[j]);
-                    next[i] += failsafe_step(
-                        self.position[i],
-                        t - self.lost_since[i],
-                        &params,
-                        &self.scenario.obstacles,
-                        others,
-                    );
-                }
-                Status::Active if !control => {}
-                Status::Active if self.leader == Leader::Member(i) => next[i] += leader_step,
-                Status::Active => {
-                    let lambda_i = adaptive_step(phis[i], self.phi_previous[i], &params);
-                    if let Some(view) = self.view(i, leader_step, &mut neighbours, &mut sensed) {
-                        let control =
-                            member_control(&view, lambda_i, &params, self.potential.as_ref());
-                        next[i] = self.dynamics.integrate(self.position[i], control.step);
-                        singular += control.singular;
+        let params = &self.scenario.params;
+        // Each member's next position depends only on the state before the step: computed in
+        // parallel, each writing its own entry, so the result is the same on any thread count.
+        let moves: Vec<(DVec3, u32)> =
+            per_member(self.position.len(), |i, (neighbours, sensed)| {
+                let here = self.position[i];
+                match self.status[i] {
+                    Status::Crashed => (here, 0),
+                    Status::CommLost => {
+                        let others = self.sensed_bodies(i).into_iter().map(|j| self.position[j]);
+                        let step = failsafe_step(
+                            here,
+                            t - self.lost_since[i],
+                            params,
+                            &self.scenario.obstacles,
+                            others,
+                        );
+                        (here + step, 0)
+                    }
+                    Status::Active if !control => (here, 0),
+                    Status::Active if self.leader == Leader::Member(i) => (here + leader_step, 0),
+                    Status::Active => {
+                        let lambda_i = adaptive_step(phis[i], self.phi_previous[i], params);
+                        match self.view(i, leader_step, neighbours, sensed) {
+                            Some(view) => {
+                                let c = member_control(
+                                    &view,
+                                    lambda_i,
+                                    params,
+                                    self.potential.as_ref(),
+                                );
+                                (self.dynamics.integrate(here, c.step), c.singular)
+                            }
+                            None => (here, 0),
+                        }
                     }
                 }
-            }
-        }
+            });
+        let singular: u32 = moves.iter().map(|m| m.1).sum();
+        let next: Vec<DVec3> = moves.into_iter().map(|m| m.0).collect();
+        let params = self.scenario.params.clone();
         if let Leader::Virtual(vl) = &mut self.leader {
             *vl += leader_step;
         }
@@ -889,9 +907,15 @@ impl Mission {
                 || self.reshaping.is_some(),
         };
         self.metrics.observe(&frame, &self.scenario.obstacles);
-        if self.keep_frames || self.frames.is_empty() {
-            self.frames.push(frame);
+        let anchor = self.anchor_position();
+        if let (Phase::Flight, Some(last)) = (self.phase, self.last_anchor) {
+            self.leader_flight += (anchor - last).length();
         }
+        self.last_anchor = Some(anchor);
+        if self.keep_frames || self.frames.is_empty() {
+            self.frames.push(frame.clone());
+        }
+        self.latest = Some(frame);
     }
 
     // ---- the leader's path (SPEC 4.5) ----------------------------------------------------
@@ -1245,6 +1269,25 @@ struct PlanLog {
     first_length: Option<f64>,
     time_s: f64,
     count: u64,
+}
+
+/// Below this many members a step runs on one thread: the work is too small to share.
+const PARALLEL_FROM: usize = 256;
+
+/// `f(i, scratch)` for every member i, in parallel for a large swarm; results in member order
+/// (the same on any number of threads). `scratch` is a per-thread pair of view buffers.
+fn per_member<T: Send>(
+    n: usize,
+    f: impl Fn(usize, (&mut Vec<Neighbour>, &mut Vec<Sensed>)) -> T + Sync + Send,
+) -> Vec<T> {
+    if n < PARALLEL_FROM {
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        return (0..n).map(|i| f(i, (&mut a, &mut b))).collect();
+    }
+    (0..n)
+        .into_par_iter()
+        .map_init(|| (Vec::new(), Vec::new()), |(a, b), i| f(i, (a, b)))
+        .collect()
 }
 
 /// Unit x–y direction from `from` toward `to` (+x when they coincide).

@@ -4,31 +4,43 @@
 
 use std::io::{self, Write};
 
+use crate::metrics::Frame;
 use crate::mission::Run;
 
 /// `iteration,phase,uav,x,y,z,status`: every member every row, then the virtual leader (`vl`).
 pub fn write_trajectory(run: &Run, w: &mut impl Write) -> io::Result<()> {
-    writeln!(w, "iteration,phase,uav,x,y,z,status")?;
+    write_trajectory_header(w)?;
     for f in &run.frames {
-        let phase = f.phase.as_str();
-        for (i, (p, s)) in f.positions.iter().zip(&f.status).enumerate() {
-            writeln!(
-                w,
-                "{},{phase},{i},{},{},{},{}",
-                f.iteration,
-                p.x,
-                p.y,
-                p.z,
-                s.as_str()
-            )?;
-        }
-        if let Some(p) = f.virtual_leader {
-            writeln!(
-                w,
-                "{},{phase},vl,{},{},{},active",
-                f.iteration, p.x, p.y, p.z
-            )?;
-        }
+        write_frame(f, w)?;
+    }
+    Ok(())
+}
+
+pub fn write_trajectory_header(w: &mut impl Write) -> io::Result<()> {
+    writeln!(w, "iteration,phase,uav,x,y,z,status")
+}
+
+/// One row of `trajectory.csv`: a line per member, then the virtual leader's. A streaming
+/// writer calls this after each step (issue 6), so a run never holds its whole trajectory.
+pub fn write_frame(f: &Frame, w: &mut impl Write) -> io::Result<()> {
+    let phase = f.phase.as_str();
+    for (i, (p, s)) in f.positions.iter().zip(&f.status).enumerate() {
+        writeln!(
+            w,
+            "{},{phase},{i},{},{},{},{}",
+            f.iteration,
+            p.x,
+            p.y,
+            p.z,
+            s.as_str()
+        )?;
+    }
+    if let Some(p) = f.virtual_leader {
+        writeln!(
+            w,
+            "{},{phase},vl,{},{},{},active",
+            f.iteration, p.x, p.y, p.z
+        )?;
     }
     Ok(())
 }
