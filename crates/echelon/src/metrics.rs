@@ -9,7 +9,7 @@ use serde::Serialize;
 use crate::faults::FaultReport;
 use crate::formation::Formation;
 use crate::mission::Phase;
-use crate::spatial::CellGrid;
+use crate::spatial::{CellGrid, ObstacleIndex};
 use crate::topology::linked;
 use crate::world::{Obstacle, Status};
 use rayon::prelude::*;
@@ -161,6 +161,9 @@ pub struct MetricsAccumulator {
     min_separation: f64,
     /// 1.5 × the last row's smallest separation: the search radius of the next.
     last_closest: f64,
+    /// The last row's smallest obstacle clearance, and the obstacle index sized for it.
+    last_clearance: f64,
+    obstacle_index: Option<ObstacleIndex>,
     min_clearance: f64,
     collisions: u64,
     error_max: f64,
@@ -225,6 +228,8 @@ impl MetricsAccumulator {
             path: [vec![0.0; count], vec![0.0; count]],
             min_separation: f64::INFINITY,
             last_closest: f64::INFINITY,
+            last_clearance: f64::INFINITY,
+            obstacle_index: None,
             min_clearance: f64::INFINITY,
             collisions: 0,
             error_max: 0.0,
@@ -255,13 +260,9 @@ impl MetricsAccumulator {
         self.last_closest = 1.5 * closest;
         self.min_separation = self.min_separation.min(closest);
         self.collisions += touching;
-        for p in &bodies {
-            for o in obstacles {
-                let c = o.signed_distance(*p);
-                self.min_clearance = self.min_clearance.min(c);
-                self.collisions += u64::from(c < self.uav_radius);
-            }
-        }
+        let (clearance, hits) = self.clearances(&bodies, obstacles);
+        self.min_clearance = self.min_clearance.min(clearance);
+        self.collisions += hits;
         if frame.phase == Phase::Flight && frame.iteration > 0 {
             let pct = 100.0 * frame.formation_error;
             self.error_sum += pct;
@@ -272,6 +273,50 @@ impl MetricsAccumulator {
         }
         self.error_final = 100.0 * frame.formation_error;
         self.previous = Some((frame.positions.clone(), frame.status.clone()));
+    }
+
+    /// The smallest body–obstacle clearance of a row and the body–obstacle contacts, exactly.
+    /// Bodies test only the obstacles an index lists near them, out to a reach of about twice
+    /// the last row's clearance; when nothing is found within the reach (the swarm moved away
+    /// faster than that), every pair is tested.
+    fn clearances(&mut self, bodies: &[DVec3], obstacles: &[Obstacle]) -> (f64, u64) {
+        if obstacles.is_empty() {
+            return (f64::INFINITY, 0);
+        }
+        let want = (1.5 * self.last_clearance).max(self.uav_radius);
+        if want.is_finite()
+            && self
+                .obstacle_index
+                .as_ref()
+                .is_none_or(|x| x.reach() < want || x.reach() > 4.0 * want)
+        {
+            self.obstacle_index = Some(ObstacleIndex::build(obstacles, 2.0 * want));
+        }
+        let contact = self.uav_radius;
+        if let Some(index) = self.obstacle_index.as_ref().filter(|_| want.is_finite()) {
+            let (mut least, mut hits) = (f64::INFINITY, 0);
+            for p in bodies {
+                for &k in index.near(*p) {
+                    let c = obstacles[k as usize].signed_distance(*p);
+                    least = least.min(c);
+                    hits += u64::from(c < contact);
+                }
+            }
+            if least <= index.reach() {
+                self.last_clearance = least.max(0.0);
+                return (least, hits);
+            }
+        }
+        let (mut least, mut hits) = (f64::INFINITY, 0);
+        for p in bodies {
+            for o in obstacles {
+                let c = o.signed_distance(*p);
+                least = least.min(c);
+                hits += u64::from(c < contact);
+            }
+        }
+        self.last_clearance = least.max(0.0);
+        (least, hits)
     }
 
     pub fn collisions(&self) -> u64 {

@@ -24,10 +24,10 @@ use crate::planner::{Path, PlanError, path_length, plan};
 use crate::potential::{NewtonPotential, PaperPotential, Potential};
 use crate::radio::Radio;
 use crate::scenario::{Algorithm, Scenario, ScenarioError};
-use crate::spatial::CellGrid;
+use crate::spatial::{CellGrid, ObstacleIndex};
 use crate::topology::linked;
 use crate::tracking::{Leader, Steering, clearance, place_clear};
-use crate::world::Status;
+use crate::world::{Obstacle, Status};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -130,6 +130,8 @@ pub struct Mission {
     /// Every physical body by x–y cell (side ε_r), for sensing: rebuilt each step once the
     /// faults are applied, before any view is built (positions change only at the step's end).
     bodies: CellGrid,
+    /// The obstacles by cell, out to ε_r: what a member's push can feel.
+    obstacle_index: ObstacleIndex,
     leader: Leader,
     steering: Steering,
     /// The shape and spacing in force: the scenario's, or a squeezed one (a column, or closer
@@ -248,6 +250,7 @@ impl Mission {
             lies: vec![None; n],
             leader_trail: Vec::new(),
             bodies: CellGrid::build([], 1.0),
+            obstacle_index: ObstacleIndex::build(&scenario.obstacles, params.epsilon_r),
             position,
             formation,
             leader,
@@ -596,16 +599,16 @@ impl Mission {
     /// φ_i (Eq. 22) of every active formation member from its local view; 0 for the others.
     fn local_errors(&self) -> Vec<f64> {
         let isolated = isolated_phi(self.formation.members().len(), self.params().epsilon_r);
-        per_member(self.position.len(), |i, (neighbours, sensed)| {
+        per_member(self.position.len(), |i, scratch| {
             if self.status[i] != Status::Active || !self.formation.contains(i) {
                 return 0.0;
             }
             if self.leader == Leader::Member(i) {
-                self.collect_view(i, neighbours, sensed);
-                let list = neighbours.iter().map(|n| (n.position, n.offset));
+                self.collect_view(i, scratch);
+                let list = scratch.neighbours.iter().map(|n| (n.position, n.offset));
                 return phi(self.position[i], DVec2::ZERO, None, list).unwrap_or(isolated);
             }
-            match self.view(i, DVec3::ZERO, neighbours, sensed) {
+            match self.view(i, DVec3::ZERO, scratch) {
                 Some(view) => formation_error(&view),
                 // An LT follower that cannot hear its leader cannot place itself.
                 None => isolated,
@@ -762,41 +765,36 @@ impl Mission {
         let params = &self.scenario.params;
         // Each member's next position depends only on the state before the step: computed in
         // parallel, each writing its own entry, so the result is the same on any thread count.
-        let moves: Vec<(DVec3, u32)> =
-            per_member(self.position.len(), |i, (neighbours, sensed)| {
-                let here = self.position[i];
-                match self.status[i] {
-                    Status::Crashed => (here, 0),
-                    Status::CommLost => {
-                        let others = self.sensed_bodies(i).into_iter().map(|j| self.position[j]);
-                        let step = failsafe_step(
-                            here,
-                            t - self.lost_since[i],
-                            params,
-                            &self.scenario.obstacles,
-                            others,
-                        );
-                        (here + step, 0)
-                    }
-                    Status::Active if !control => (here, 0),
-                    Status::Active if self.leader == Leader::Member(i) => (here + leader_step, 0),
-                    Status::Active => {
-                        let lambda_i = adaptive_step(phis[i], self.phi_previous[i], params);
-                        match self.view(i, leader_step, neighbours, sensed) {
-                            Some(view) => {
-                                let c = member_control(
-                                    &view,
-                                    lambda_i,
-                                    params,
-                                    self.potential.as_ref(),
-                                );
-                                (self.dynamics.integrate(here, c.step), c.singular)
-                            }
-                            None => (here, 0),
+        let moves: Vec<(DVec3, u32)> = per_member(self.position.len(), |i, scratch| {
+            let here = self.position[i];
+            match self.status[i] {
+                Status::Crashed => (here, 0),
+                Status::CommLost => {
+                    let others = self.sensed_bodies(i).into_iter().map(|j| self.position[j]);
+                    let step = failsafe_step(
+                        here,
+                        t - self.lost_since[i],
+                        params,
+                        &self.scenario.obstacles,
+                        others,
+                    );
+                    (here + step, 0)
+                }
+                Status::Active if !control => (here, 0),
+                Status::Active if self.leader == Leader::Member(i) => (here + leader_step, 0),
+                Status::Active => {
+                    let lambda_i = adaptive_step(phis[i], self.phi_previous[i], params);
+                    match self.view(i, leader_step, scratch) {
+                        Some(view) => {
+                            let c =
+                                member_control(&view, lambda_i, params, self.potential.as_ref());
+                            (self.dynamics.integrate(here, c.step), c.singular)
                         }
+                        None => (here, 0),
                     }
                 }
-            });
+            }
+        });
         let singular: u32 = moves.iter().map(|m| m.1).sum();
         let next: Vec<DVec3> = moves.into_iter().map(|m| m.0).collect();
         let params = self.scenario.params.clone();
@@ -1113,7 +1111,19 @@ impl Mission {
     }
 
     /// Fills member i's received neighbour states and sensed bodies.
-    fn collect_view(&self, i: usize, neighbours: &mut Vec<Neighbour>, sensed: &mut Vec<Sensed>) {
+    fn collect_view(&self, i: usize, scratch: &mut Scratch) {
+        let Scratch {
+            neighbours,
+            sensed,
+            obstacles,
+        } = scratch;
+        obstacles.clear();
+        obstacles.extend(
+            self.obstacle_index
+                .near(self.position[i])
+                .iter()
+                .map(|&k| self.scenario.obstacles[k as usize]),
+        );
         let p = &self.scenario.params;
         let x = self.position[i];
         neighbours.clear();
@@ -1191,10 +1201,9 @@ impl Mission {
         &'a self,
         i: usize,
         anchor_step: DVec3,
-        neighbours: &'a mut Vec<Neighbour>,
-        sensed: &'a mut Vec<Sensed>,
+        scratch: &'a mut Scratch,
     ) -> Option<LocalView<'a>> {
-        self.collect_view(i, neighbours, sensed);
+        self.collect_view(i, scratch);
         let anchor = match self.leader {
             Leader::Virtual(p) => p,
             // An LT follower needs a link to its leader: out of range it has no one to follow.
@@ -1210,9 +1219,9 @@ impl Mission {
             offset: self.formation.offset(i)?,
             anchor,
             anchor_step,
-            neighbours,
-            sensed,
-            obstacles: &self.scenario.obstacles,
+            neighbours: &scratch.neighbours,
+            sensed: &scratch.sensed,
+            obstacles: &scratch.obstacles,
         })
     }
 
@@ -1275,19 +1284,25 @@ struct PlanLog {
 const PARALLEL_FROM: usize = 256;
 
 /// `f(i, scratch)` for every member i, in parallel for a large swarm; results in member order
-/// (the same on any number of threads). `scratch` is a per-thread pair of view buffers.
-fn per_member<T: Send>(
-    n: usize,
-    f: impl Fn(usize, (&mut Vec<Neighbour>, &mut Vec<Sensed>)) -> T + Sync + Send,
-) -> Vec<T> {
+/// (the same on any number of threads). `scratch` is per thread.
+fn per_member<T: Send>(n: usize, f: impl Fn(usize, &mut Scratch) -> T + Sync + Send) -> Vec<T> {
     if n < PARALLEL_FROM {
-        let (mut a, mut b) = (Vec::new(), Vec::new());
-        return (0..n).map(|i| f(i, (&mut a, &mut b))).collect();
+        let mut scratch = Scratch::default();
+        return (0..n).map(|i| f(i, &mut scratch)).collect();
     }
     (0..n)
         .into_par_iter()
-        .map_init(|| (Vec::new(), Vec::new()), |(a, b), i| f(i, (a, b)))
+        .map_init(Scratch::default, |scratch, i| f(i, scratch))
         .collect()
+}
+
+/// The buffers a member's local view is built in, reused from member to member.
+#[derive(Default)]
+struct Scratch {
+    neighbours: Vec<Neighbour>,
+    sensed: Vec<Sensed>,
+    /// The obstacles near the member (the index's candidates), in scenario order.
+    obstacles: Vec<Obstacle>,
 }
 
 /// Unit x–y direction from `from` toward `to` (+x when they coincide).

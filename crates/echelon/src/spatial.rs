@@ -7,6 +7,8 @@
 
 use glam::{DVec2, DVec3};
 
+use crate::world::Obstacle;
+
 #[derive(Clone, Debug)]
 pub struct CellGrid {
     cell: f64,
@@ -149,6 +151,119 @@ impl CellGrid {
     }
 }
 
+/// Obstacles by x–y cell (issue 6): each is listed in every cell its footprint grown by `reach`
+/// overlaps, so the obstacles within `reach` of a point are among those of its cell. A member
+/// tests the few near it instead of every obstacle of the world.
+#[derive(Clone, Debug)]
+pub struct ObstacleIndex {
+    reach: f64,
+    cell: f64,
+    origin: DVec2,
+    cols: usize,
+    rows: usize,
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl ObstacleIndex {
+    pub fn build(obstacles: &[Obstacle], reach: f64) -> ObstacleIndex {
+        let boxes: Vec<(DVec2, DVec2)> = obstacles
+            .iter()
+            .map(|o| {
+                let (lo, hi) = o.bounds_xy();
+                (lo - DVec2::splat(reach), hi + DVec2::splat(reach))
+            })
+            .collect();
+        let (lo, hi) = boxes.iter().fold(
+            (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
+            |(a, b), (l, h)| (a.min(*l), b.max(*h)),
+        );
+        let (lo, hi) = if boxes.is_empty() {
+            (DVec2::ZERO, DVec2::ZERO)
+        } else {
+            (lo, hi)
+        };
+        // Cells about the size of a typical obstacle's grown footprint, at most ~64 per obstacle.
+        let typical = boxes
+            .iter()
+            .map(|(l, h)| (*h - *l).max_element())
+            .fold(0.0, f64::max)
+            .max(reach)
+            .max(1e-9);
+        let mut cell = typical / 2.0;
+        let dims = |cell: f64| {
+            (
+                ((hi.x - lo.x) / cell).floor() as usize + 1,
+                ((hi.y - lo.y) / cell).floor() as usize + 1,
+            )
+        };
+        while {
+            let (c, r) = dims(cell);
+            c.saturating_mul(r) > 64 * boxes.len() + 64
+        } {
+            cell *= 2.0;
+        }
+        let (cols, rows) = dims(cell);
+        let span = |l: DVec2, h: DVec2| {
+            let a = ((l - lo) / cell).floor();
+            let b = ((h - lo) / cell).floor();
+            (
+                (a.x.max(0.0) as usize)..=((b.x as usize).min(cols - 1)),
+                (a.y.max(0.0) as usize)..=((b.y as usize).min(rows - 1)),
+            )
+        };
+        let mut count = vec![0u32; cols * rows + 1];
+        for (l, h) in &boxes {
+            let (xs, ys) = span(*l, *h);
+            for y in ys {
+                for x in xs.clone() {
+                    count[y * cols + x + 1] += 1;
+                }
+            }
+        }
+        for c in 0..cols * rows {
+            count[c + 1] += count[c];
+        }
+        let mut items = vec![0u32; count[cols * rows] as usize];
+        let mut fill = count.clone();
+        for (k, (l, h)) in boxes.iter().enumerate() {
+            let (xs, ys) = span(*l, *h);
+            for y in ys {
+                for x in xs.clone() {
+                    let c = y * cols + x;
+                    items[fill[c] as usize] = k as u32;
+                    fill[c] += 1;
+                }
+            }
+        }
+        ObstacleIndex {
+            reach,
+            cell,
+            origin: lo,
+            cols,
+            rows,
+            start: count,
+            items,
+        }
+    }
+
+    /// The distance this index answers for.
+    pub fn reach(&self) -> f64 {
+        self.reach
+    }
+
+    /// Indices (ascending) of the obstacles that may lie within `reach` of `p`: every one that
+    /// does is among them.
+    pub fn near(&self, p: DVec3) -> &[u32] {
+        let q = ((p.truncate() - self.origin) / self.cell).floor();
+        if !(q.x >= 0.0 && q.y >= 0.0 && q.x < self.cols as f64 && q.y < self.rows as f64) {
+            return &[];
+        }
+        let c = q.y as usize * self.cols + q.x as usize;
+        &self.items[self.start[c] as usize..self.start[c + 1] as usize]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -199,6 +314,48 @@ mod tests {
             assert_eq!(grid.nearest(&points, p, 8, q), want);
         }
         assert_eq!(grid.nearest(&points, points[0], 1000, 0).len(), 299);
+    }
+
+    #[test]
+    fn the_obstacle_index_finds_every_obstacle_within_reach() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let obstacles: Vec<Obstacle> = (0..60)
+            .map(|k| {
+                let c = DVec2::new(rng.random_range(-50.0..50.0), rng.random_range(-50.0..50.0));
+                let r = rng.random_range(0.2..6.0);
+                match k % 3 {
+                    0 => Obstacle::Sphere {
+                        center: c.extend(rng.random_range(0.0..8.0)),
+                        radius: r,
+                    },
+                    1 => Obstacle::Cylinder {
+                        base: c,
+                        radius: r,
+                        height: 10.0,
+                    },
+                    _ => Obstacle::Box {
+                        min: (c - DVec2::splat(r)).extend(0.0),
+                        max: (c + DVec2::new(r, 2.0 * r)).extend(7.0),
+                    },
+                }
+            })
+            .collect();
+        let index = ObstacleIndex::build(&obstacles, 1.5);
+        for _ in 0..20_000 {
+            let p = DVec3::new(
+                rng.random_range(-60.0..60.0),
+                rng.random_range(-60.0..60.0),
+                rng.random_range(0.0..9.0),
+            );
+            let near = index.near(p);
+            assert!(near.windows(2).all(|w| w[0] < w[1]), "ascending");
+            for (k, o) in obstacles.iter().enumerate() {
+                if o.signed_distance(p) <= 1.5 {
+                    assert!(near.contains(&(k as u32)), "obstacle {k} at {p}");
+                }
+            }
+        }
+        assert!(ObstacleIndex::build(&[], 1.5).near(DVec3::ZERO).is_empty());
     }
 
     #[test]

@@ -55,6 +55,20 @@ pub enum Obstacle {
 }
 
 impl Obstacle {
+    /// The x–y bounding box, (min, max).
+    pub fn bounds_xy(&self) -> (DVec2, DVec2) {
+        match *self {
+            Obstacle::Sphere { center, radius } => (
+                center.truncate() - DVec2::splat(radius),
+                center.truncate() + DVec2::splat(radius),
+            ),
+            Obstacle::Cylinder { base, radius, .. } => {
+                (base - DVec2::splat(radius), base + DVec2::splat(radius))
+            }
+            Obstacle::Box { min, max } => (min.truncate(), max.truncate()),
+        }
+    }
+
     /// Signed distance from `p` to the surface: positive outside, negative inside.
     pub fn signed_distance(&self, p: DVec3) -> f64 {
         self.inflated_distance(p, 0.0)
