@@ -2,6 +2,7 @@
 //!
 //! The binary is thin: parsing, files and printing. The algorithm is the `echelon` crate.
 
+mod bench;
 mod files;
 mod progress;
 mod report;
@@ -12,7 +13,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
-use echelon::builtin::{BUILTINS, builtin};
+use echelon::builtin::{BUILTINS, LARGE_BUILTINS, builtin};
 use echelon::output::{write_frame, write_trajectory_header};
 use echelon::planner::PlannerKind;
 use echelon::{Algorithm, Mission, Run, Scenario};
@@ -108,6 +109,31 @@ enum Command {
         /// Plans to time.
         #[arg(long, default_value_t = 30)]
         runs: u32,
+    },
+    /// Benchmark the step (issue 6): for each swarm size, flight iterations per second and
+    /// agent-steps per second through an obstacle lattice, peak memory per UAV, and the cost per
+    /// agent-step relative to N = 1,000. Each size runs in a fresh process.
+    Bench {
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "10,100,1000,10000,100000"
+        )]
+        agents: Vec<usize>,
+        /// Worker threads [default: all cores].
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Agent-steps to time per size (the iterations are this over N, 3 at least).
+        #[arg(long, default_value_t = 20_000_000)]
+        work: u64,
+    },
+    /// One size of `bench`, in its own process (prints one JSON line).
+    #[command(hide = true)]
+    BenchOne {
+        #[arg(long)]
+        agents: usize,
+        #[arg(long)]
+        iterations: u64,
     },
     /// Draw a finished run's figures (PNG and SVG) into its directory.
     Plot {
@@ -349,12 +375,24 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             print!("{}", sweep::sweep(&base, &spec, &out, quiet)?);
             Ok(ExitCode::SUCCESS)
         }
+        Command::Bench {
+            agents,
+            threads,
+            work,
+        } => {
+            print!("{}", bench::run(&agents, threads, work)?);
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::BenchOne { agents, iterations } => {
+            println!("{}", bench::one(agents, iterations)?);
+            Ok(ExitCode::SUCCESS)
+        }
         Command::BenchPlanner { runs } => {
             print!("{}", report::bench_planner(runs));
             Ok(ExitCode::SUCCESS)
         }
         Command::Scenarios => {
-            for (name, about, _) in BUILTINS {
+            for (name, about, _) in BUILTINS.iter().chain(LARGE_BUILTINS) {
                 println!("{name:<18} {about}");
             }
             Ok(ExitCode::SUCCESS)

@@ -125,7 +125,30 @@ pub fn summary(run: &Run) -> String {
             run.singular
         );
     }
-    if !m.faults.is_empty() {
+    if m.faults.len() > 12 {
+        // A large swarm's hundreds of losses: the spread, not a line each.
+        let mut recovery: Vec<u64> = m
+            .faults
+            .iter()
+            .filter_map(|r| r.recovered.zip(r.reformed).map(|(a, b)| a - b))
+            .collect();
+        recovery.sort_unstable();
+        let detected = m.faults.iter().filter(|r| r.detected.is_some()).count();
+        let _ = write!(
+            s,
+            "{} faults: {detected} detected, {} recovered",
+            m.faults.len(),
+            recovery.len()
+        );
+        if let (Some(first), Some(last)) = (recovery.first(), recovery.last()) {
+            let _ = write!(
+                s,
+                "; recovery after re-formation min {first}  median {}  max {last} iterations",
+                recovery[recovery.len() / 2]
+            );
+        }
+        let _ = writeln!(s);
+    } else if !m.faults.is_empty() {
         let _ = writeln!(
             s,
             "{:>4} {:<10} {:>6} {:>9} {:>9} {:>10} {:>9}",

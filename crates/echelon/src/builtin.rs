@@ -46,10 +46,18 @@ pub const BUILTINS: &[(&str, &str, &str)] = &[
     ),
 ];
 
+/// Built-ins too large to fly fifty times in a test suite (issue 6): each has its own test.
+pub const LARGE_BUILTINS: &[(&str, &str, &str)] = &[(
+    "swarm-10k",
+    "10,000 UAVs gather, take a 20-row front, fly 100 units through 150 columns, lose 500",
+    include_str!("../../../scenarios/swarm-10k.toml"),
+)];
+
 /// A built-in by name, validated.
 pub fn builtin(name: &str) -> Option<Result<Scenario, ScenarioError>> {
     BUILTINS
         .iter()
+        .chain(LARGE_BUILTINS)
         .find(|(n, _, _)| *n == name)
         .map(|(n, _, text)| Scenario::from_toml_str(text, &format!("scenarios/{n}.toml")))
 }
@@ -60,7 +68,7 @@ mod tests {
 
     #[test]
     fn every_builtin_validates_and_is_named_after_its_file() {
-        for (name, _, _) in BUILTINS {
+        for (name, _, _) in BUILTINS.iter().chain(LARGE_BUILTINS) {
             let s = builtin(name).unwrap().unwrap();
             assert_eq!(s.name, *name);
         }

@@ -44,6 +44,52 @@ pub fn city(seed: u64) -> Result<Scenario, ScenarioError> {
     Scenario::from_toml_str(&text, &format!("city-{seed}"))
 }
 
+/// The benchmark swarm of issue 6: `n` UAVs already in a square grid at z* (spacing ε_r), the
+/// virtual leader at its centre, the target 10,000 units ahead, and a lattice of thin cylinders
+/// (radius 0.4, every 15 units, each midway between four slots) over the whole area the swarm covers and flies over, so that the
+/// first step is flight and every member keeps meeting obstacles. Straight-line steering: the
+/// step is what is measured, not the planner.
+pub fn bench_swarm(n: usize) -> Result<Scenario, ScenarioError> {
+    let text = format!(
+        "name = \"bench-{n}\"\nseed = 1\n[swarm]\ncount = {n}\n\
+         spawn = {{ kind = \"random_box\", min = [0.0, 0.0, 5.0], max = [1.0, 1.0, 5.0] }}\n\
+         [formation]\nshape = \"grid\"\n[tracking]\nplanner = \"straight\"\n\
+         [target]\nposition = [10000.0, 0.0, 5.0]\n"
+    );
+    // Only the small parts go through the parser; the spawn is set below.
+    let mut s =
+        Scenario::from_toml_str(&text.replace(&format!("count = {n}"), "count = 1"), "bench")?;
+    s.count = n;
+    let spacing = s.spacing;
+    let cols = (n as f64).sqrt().ceil() as usize;
+    let half = (cols as f64 - 1.0) / 2.0 * spacing;
+    s.spawn = crate::scenario::Spawn::Positions(
+        (0..n)
+            .map(|k| {
+                let (r, c) = ((k / cols) as f64, (k % cols) as f64);
+                glam::DVec3::new(r * spacing - half, c * spacing - half, s.params.altitude)
+            })
+            .collect(),
+    );
+    let pitch = 15.0;
+    let reach = half + 2.0 * spacing;
+    let steps = (reach * 2.0 / pitch).ceil() as i64 + 1;
+    for i in 0..steps + 4 {
+        for j in 0..steps {
+            s.obstacles.push(crate::world::Obstacle::Cylinder {
+                base: glam::DVec2::new(
+                    -reach + pitch * (i as f64 + 0.55),
+                    -reach + pitch * (j as f64 + 0.35),
+                ),
+                radius: 0.4,
+                height: 12.0,
+            });
+        }
+    }
+    s.source = text;
+    Ok(s)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -14,7 +14,7 @@ use crate::control::{
 };
 use crate::dynamics::{Dynamics, SingleIntegrator};
 use crate::faults::{Fault, FaultKind, FaultReport, Lie, failsafe_step, schedule};
-use crate::formation::{Formation, ShapeKind};
+use crate::formation::{EXACT_MAX, Formation, ShapeKind};
 use crate::gathering::{ALTITUDE_TOLERANCE, leader_altitude_step};
 use crate::metrics::{
     Frame, Metrics, MetricsAccumulator, isolated_phi, phi, swarm_formation_error,
@@ -196,7 +196,7 @@ impl Mission {
                 let vl = place_clear(
                     start,
                     &scenario.obstacles,
-                    provisional.radius,
+                    provisional.clearance_radius(),
                     &params,
                     100_000,
                 );
@@ -345,7 +345,7 @@ impl Mission {
             return false;
         }
         let phis = self.local_errors();
-        let error = phis.iter().copied().fold(0.0, f64::max) / self.params().epsilon_r;
+        let error = self.hold_error(&phis);
         if !self.advance_phase(t, error) {
             return false;
         }
@@ -553,16 +553,39 @@ impl Mission {
             );
             return;
         }
-        self.reform(t);
+        self.reform(t, &lost);
     }
 
     /// New shape for the new count, new slots, new desired distances (SPEC 4.2, 4.6).
-    fn reform(&mut self, t: u64) {
+    fn reform(&mut self, t: u64, lost: &[usize]) {
         // Everyone the survivors still count as a member: one that failed but is not yet
         // detected keeps a slot until its own heartbeat runs out (then another re-formation).
         let members: Vec<usize> = self.formation.members().to_vec();
         if members.is_empty() {
             self.fail(t, "no members left".into());
+            return;
+        }
+        if self.formation.is_sparse()
+            && members.len() > EXACT_MAX
+            && members.iter().all(|&m| self.formation.contains(m))
+        {
+            // A large swarm repairs a loss where it happened (issue 6): everyone keeps its
+            // slot, the lost member's neighbours drop it, and its slot stays empty. Re-shaping
+            // ten thousand members for each of hundreds of losses would shake the whole swarm.
+            let gone: Vec<String> = lost.iter().map(usize::to_string).collect();
+            let detail = format!(
+                "shape={}; kept slots, without {}",
+                self.formation.shape,
+                gone.join(" ")
+            );
+            self.event(t, "reformation", None, detail);
+            for r in self
+                .reports
+                .iter_mut()
+                .filter(|r| r.detected.is_some() && r.reformed.is_none())
+            {
+                r.reformed = Some(t);
+            }
             return;
         }
         let anchor = self.anchor_position();
@@ -609,11 +632,57 @@ impl Mission {
                 return phi(self.position[i], DVec2::ZERO, None, list).unwrap_or(isolated);
             }
             match self.view(i, DVec3::ZERO, scratch) {
+                // A large swarm flows round obstacles (see `Formation::clearance_radius`): a
+                // member an obstacle is pushing does not hold the whole swarm back.
+                Some(view)
+                    if self.formation.is_sparse()
+                        && view.obstacles.iter().any(|o| {
+                            o.signed_distance(view.position) <= self.params().epsilon_r
+                        }) =>
+                {
+                    0.0
+                }
                 Some(view) => formation_error(&view),
                 // An LT follower that cannot hear its leader cannot place itself.
                 None => isolated,
             }
         })
+    }
+
+    /// E as the 2 % rule reads it (SPEC 4.4): the largest φ_i over ε_r. A large swarm (sparse
+    /// formation) reads its 95th percentile instead: among thousands, a few members are always
+    /// settling somewhere (round an obstacle, into a hole), and the maximum would hold the whole
+    /// swarm for each of them.
+    fn hold_error(&self, phis: &[f64]) -> f64 {
+        let eps = self.params().epsilon_r;
+        if !self.formation.is_sparse() {
+            return phis.iter().copied().fold(0.0, f64::max) / eps;
+        }
+        let mut member: Vec<f64> = self.formation.members().iter().map(|&m| phis[m]).collect();
+        let k = ((member.len() as f64 * LARGE_SWARM_QUANTILE).ceil() as usize)
+            .clamp(1, member.len())
+            - 1;
+        let (_, kth, _) = member.select_nth_unstable_by(k, f64::total_cmp);
+        *kth / eps
+    }
+
+    /// The fraction of λ the leader flies at formation error E (SPEC 4.4), 0 to hold: full speed
+    /// below half the threshold, slowing to zero at it (a full step taken at E just under the
+    /// threshold, a formation still settling, carries E over it). A large swarm never slows
+    /// below a quarter for local disturbances (members flowing round an obstacle, whose slots
+    /// must move on past it for them to get round); it holds only when E is over
+    /// [`LARGE_SWARM_HOLD`] thresholds, a formation broken at large.
+    fn speed(&self, error: f64) -> f64 {
+        let threshold = self.params().error_threshold;
+        let ramp = 2.0 * (1.0 - error / threshold);
+        if !self.formation.is_sparse() {
+            return ramp.clamp(0.0, 1.0);
+        }
+        if error < LARGE_SWARM_HOLD * threshold {
+            ramp.clamp(0.25, 1.0)
+        } else {
+            0.0
+        }
     }
 
     /// Phase changes checked on the state before step t (SPEC 4). Returns false at arrival.
@@ -698,8 +767,9 @@ impl Mission {
                     DVec3::Z * leader_altitude_step(anchor.z, params.altitude, params.max_step)
                 }
             },
-            Phase::Flight if error < params.error_threshold => {
-                let radius = self.formation.radius;
+            Phase::Flight if self.speed(error) > 0.0 => {
+                let speed = self.speed(error);
+                let radius = self.formation.clearance_radius();
                 let goal = self.next_waypoint(anchor, params.lambda);
                 let obstacles = &self.scenario.obstacles;
                 // A planned path keeps the clearance already: no slide band along it.
@@ -711,16 +781,14 @@ impl Mission {
                 let step = self
                     .steering
                     .step(anchor, goal, obstacles, radius, &params, band);
-                // Full speed below half the threshold, slowing to zero at it: a full step taken
-                // at E just under the threshold (a formation still settling) carries E over it.
-                step * (2.0 * (1.0 - error / params.error_threshold)).min(1.0)
+                step * speed
             }
             Phase::Flight => {
                 self.hold_iterations += 1;
                 self.steering.escape(
                     anchor,
                     &self.scenario.obstacles,
-                    self.formation.radius,
+                    self.formation.clearance_radius(),
                     &params,
                 )
             }
@@ -942,7 +1010,7 @@ impl Mission {
     /// formation (closer spacing) until one does. `Err` with the reason when nothing fits.
     fn replan(&mut self, t: u64, fresh: bool) -> Result<(), String> {
         let anchor = self.anchor_position();
-        let radius = self.formation.radius;
+        let radius = self.formation.clearance_radius();
         match self.plan_for(anchor, radius) {
             Ok(path) => {
                 self.take_path(t, path, fresh);
@@ -1023,7 +1091,7 @@ impl Mission {
             }
             let f = self.formation_with(&shape, spacing);
             let anchor = self.anchor_position();
-            if let Ok(path) = self.plan_for(anchor, f.radius) {
+            if let Ok(path) = self.plan_for(anchor, f.clearance_radius()) {
                 self.spacing = spacing;
                 self.formation = f;
                 self.reshaping = Some(t);
@@ -1055,11 +1123,11 @@ impl Mission {
             .scenario
             .obstacles
             .iter()
-            .any(|o| clearance(o, anchor, f.radius, eps) < 0.0)
+            .any(|o| clearance(o, anchor, f.clearance_radius(), eps) < 0.0)
         {
             return;
         }
-        if let Ok(path) = self.plan_for(anchor, f.radius) {
+        if let Ok(path) = self.plan_for(anchor, f.clearance_radius()) {
             self.spacing = self.scenario.spacing;
             self.formation = f;
             self.reshaping = Some(t);
@@ -1279,6 +1347,13 @@ struct PlanLog {
     time_s: f64,
     count: u64,
 }
+
+/// The quantile of φ_i a large swarm's 2 % rule reads (see [`Mission::hold_error`]).
+const LARGE_SWARM_QUANTILE: f64 = 0.95;
+
+/// A large swarm holds when its E (as read by [`Mission::hold_error`]) is over this many
+/// thresholds.
+const LARGE_SWARM_HOLD: f64 = 5.0;
 
 /// Below this many members a step runs on one thread: the work is too small to share.
 const PARALLEL_FROM: usize = 256;

@@ -17,6 +17,7 @@ use crate::formation::ShapeKind;
 use crate::params::{Params, PotentialKind};
 use crate::planner::PlannerKind;
 use crate::radio::{Comm, Partition};
+use crate::spatial::ObstacleIndex;
 use crate::world::Obstacle;
 
 /// A rejected scenario: which file, which key, why.
@@ -235,6 +236,7 @@ struct RawFormation {
     shape: Option<RawShape>,
     spacing: Option<f64>,
     offsets: Option<Vec<[f64; 2]>>,
+    rows: Option<u64>,
 }
 
 #[derive(Deserialize, Clone, Copy, PartialEq)]
@@ -245,6 +247,7 @@ enum RawShape {
     Line,
     Wedge,
     Grid,
+    Rows,
     Custom,
 }
 
@@ -446,27 +449,38 @@ impl Scenario {
                     let q = (p / separation).floor();
                     (q.x as i64, q.y as i64, q.z as i64)
                 };
+                let near = ObstacleIndex::build(&self.obstacles, clearance);
+                // At most 10,000 draws per member, and 100 per member over all: a box that is
+                // nearly full is reported, not searched for hours.
+                let mut budget = 100 * self.count + 100_000;
                 for k in 0..self.count {
-                    let found = (0..10_000).find_map(|_| {
-                        let p =
-                            DVec3::new(draw(min.x, max.x), draw(min.y, max.y), draw(min.z, max.z));
-                        let (cx, cy, cz) = cell(p);
-                        let apart = (-1..=1).all(|dx| {
-                            (-1..=1).all(|dy| {
-                                (-1..=1).all(|dz| {
-                                    placed.get(&(cx + dx, cy + dy, cz + dz)).is_none_or(|v| {
-                                        v.iter().all(|q| (p - *q).length() >= separation)
+                    let found = (0..10_000)
+                        .take_while(|_| {
+                            budget = budget.saturating_sub(1);
+                            budget > 0
+                        })
+                        .find_map(|_| {
+                            let p = DVec3::new(
+                                draw(min.x, max.x),
+                                draw(min.y, max.y),
+                                draw(min.z, max.z),
+                            );
+                            let (cx, cy, cz) = cell(p);
+                            let apart = (-1..=1).all(|dx| {
+                                (-1..=1).all(|dy| {
+                                    (-1..=1).all(|dz| {
+                                        placed.get(&(cx + dx, cy + dy, cz + dz)).is_none_or(|v| {
+                                            v.iter().all(|q| (p - *q).length() >= separation)
+                                        })
                                     })
                                 })
-                            })
+                            });
+                            let clear = apart
+                                && near.near(p).iter().all(|&i| {
+                                    self.obstacles[i as usize].signed_distance(p) >= clearance
+                                });
+                            clear.then_some(p)
                         });
-                        let clear = apart
-                            && self
-                                .obstacles
-                                .iter()
-                                .all(|o| o.signed_distance(p) >= clearance);
-                        clear.then_some(p)
-                    });
                     match found {
                         Some(p) => {
                             placed.entry(cell(p)).or_default().push(p);
@@ -476,8 +490,13 @@ impl Scenario {
                             return Check { file: &self.origin }.fail(
                                 "swarm.spawn",
                                 format!(
-                                    "cannot place member {k} of {} at least {separation} apart and clear of obstacles in this box",
-                                    self.count
+                                    "cannot place member {k} of {} at least {separation} apart and clear of obstacles in this box{}",
+                                    self.count,
+                                    if budget == 0 {
+                                        " (gave up after 100 draws per member)"
+                                    } else {
+                                        ""
+                                    }
                                 ),
                             );
                         }
@@ -630,30 +649,49 @@ fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, ScenarioError> {
                     format!("has {} offsets for count = {count}", list.len()),
                 );
             }
-            let mut offsets = Vec::with_capacity(list.len());
+            let mut offsets: Vec<DVec2> = Vec::with_capacity(list.len());
+            // Offsets so far by cell of side 2 body radii: a clash is with one of the 9 around.
+            let side = 2.0 * params.uav_radius;
+            let cell = |o: DVec2| ((o.x / side).floor() as i64, (o.y / side).floor() as i64);
+            let mut seen: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
             for (k, o) in list.iter().enumerate() {
                 let key = format!("formation.offsets[{k}]");
                 let o = c.vec2(&key, *o)?;
-                if let Some(j) = offsets
-                    .iter()
-                    .position(|q: &DVec2| (o - *q).length() < 2.0 * params.uav_radius)
-                {
+                let (cx, cy) = cell(o);
+                let clash = (-1..=1)
+                    .flat_map(|dx| (-1..=1).map(move |dy| (cx + dx, cy + dy)))
+                    .filter_map(|at| seen.get(&at))
+                    .flatten()
+                    .copied()
+                    .filter(|&j| (o - offsets[j]).length() < side)
+                    .min();
+                if let Some(j) = clash {
                     return c.fail(
                         key,
                         format!("puts two members in one place with formation.offsets[{j}]"),
                     );
                 }
+                seen.entry(cell(o)).or_default().push(k);
                 offsets.push(o);
             }
             ShapeKind::Custom(offsets)
         }
         (_, Some(_)) => return c.fail("formation.offsets", "only for shape = \"custom\""),
+        (RawShape::Rows, None) => match raw.formation.rows {
+            Some(r) if r >= 1 => ShapeKind::Rows(r as usize),
+            Some(_) => return c.fail("formation.rows", "must be at least 1"),
+            None => return c.fail("formation.rows", "required for shape = \"rows\""),
+        },
         (RawShape::Auto, None) => ShapeKind::Auto,
         (RawShape::Polygon, None) => ShapeKind::Polygon,
         (RawShape::Line, None) => ShapeKind::Line,
         (RawShape::Wedge, None) => ShapeKind::Wedge,
         (RawShape::Grid, None) => ShapeKind::Grid,
     };
+
+    if raw.formation.rows.is_some() && !matches!(shape, ShapeKind::Rows(_)) {
+        return c.fail("formation.rows", "only for shape = \"rows\"");
+    }
 
     let target = c.vec3("target.position", raw.target.position)?;
     if let Some(i) = obstacles

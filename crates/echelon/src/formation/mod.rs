@@ -99,6 +99,20 @@ impl Formation {
         }
     }
 
+    /// Whether this is a large swarm's formation (more than [`EXACT_MAX`] members, sparse graph).
+    pub fn is_sparse(&self) -> bool {
+        self.graph.is_some()
+    }
+
+    /// The clearance the leader keeps from obstacles, planning and steering: the formation's
+    /// radius, so that a small swarm goes round obstacles whole (SPEC 4.5). A large swarm, a
+    /// hundred units across, would find no way through any obstacle field like that: it flows
+    /// round obstacles instead, each member pushed by what it senses (Eq. 15's obstacle term),
+    /// and its leader keeps clear only itself.
+    pub fn clearance_radius(&self) -> f64 {
+        if self.is_sparse() { 0.0 } else { self.radius }
+    }
+
     /// Member i's formation neighbours still in the formation: every other member (the paper's
     /// complete graph), or in a large swarm those of the nearest slots.
     pub fn neighbours(&self, i: usize) -> impl Iterator<Item = usize> + '_ {

@@ -19,6 +19,9 @@ pub enum ShapeKind {
     Wedge,
     /// Rows and columns of `spacing`, centred on the virtual leader.
     Grid,
+    /// A front: this many rows across the direction of travel, as many columns as it takes
+    /// (a large swarm that must stay shallow along its path).
+    Rows(usize),
     /// Offsets given by the scenario, in the formation frame.
     Custom(Vec<DVec2>),
 }
@@ -75,11 +78,24 @@ impl ShapeKind {
                     })
                     .collect(),
             },
-            ShapeKind::Grid => {
-                let cols = (n as f64).sqrt().ceil().max(1.0) as usize;
-                let rows = n.div_ceil(cols.max(1));
+            ShapeKind::Grid | ShapeKind::Rows(_) => {
+                let (rows, cols) = match self {
+                    ShapeKind::Rows(r) => {
+                        let r = (*r).clamp(1, n.max(1));
+                        (r, n.div_ceil(r))
+                    }
+                    _ => {
+                        let cols = (n as f64).sqrt().ceil().max(1.0) as usize;
+                        (n.div_ceil(cols.max(1)), cols)
+                    }
+                };
+                let kind = if matches!(self, ShapeKind::Rows(_)) {
+                    "rows"
+                } else {
+                    "grid"
+                };
                 Shape {
-                    name: format!("grid {rows}x{cols}"),
+                    name: format!("{kind} {rows}x{cols}"),
                     offsets: (0..n)
                         .map(|k| {
                             let (r, c) = ((k / cols) as f64, (k % cols) as f64);
