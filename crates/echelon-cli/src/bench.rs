@@ -21,6 +21,8 @@ pub struct Measure {
     iterations: u64,
     seconds: f64,
     setup_seconds: f64,
+    /// Iterations before flight (the swarm starts in shape: 1 unless obstacles disturb it).
+    gathering: u64,
     bytes_per_uav: f64,
     /// Mean distance the virtual leader moved per timed iteration (it does fly).
     leader_step: f64,
@@ -42,6 +44,7 @@ pub fn one(agents: usize, iterations: u64) -> Result<String> {
         }
     }
     let setup_seconds = setup.elapsed().as_secs_f64();
+    let gathering = mission.iteration();
     let leader = |m: &Mission| m.latest().virtual_leader.unwrap_or_default();
     let from = leader(&mission);
     let start = Instant::now();
@@ -63,6 +66,7 @@ pub fn one(agents: usize, iterations: u64) -> Result<String> {
         iterations: done,
         seconds,
         setup_seconds,
+        gathering,
         bytes_per_uav: (peak.saturating_sub(base) * 1024) as f64 / agents as f64,
         leader_step: (leader(&mission) - from).length() / done as f64,
     };

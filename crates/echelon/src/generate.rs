@@ -46,7 +46,7 @@ pub fn city(seed: u64) -> Result<Scenario, ScenarioError> {
 
 /// The benchmark swarm of issue 6: `n` UAVs already in a square grid at z* (spacing ε_r), the
 /// virtual leader at its centre, the target 10,000 units ahead, and a lattice of thin cylinders
-/// (radius 0.4, every 15 units, each midway between four slots) over the whole area the swarm covers and flies over, so that the
+/// (radius 0.4, every 10 spacings, each midway between four slots) over the whole area the swarm covers and flies over, so that the
 /// first step is flight and every member keeps meeting obstacles. Straight-line steering: the
 /// step is what is measured, not the planner.
 pub fn bench_swarm(n: usize) -> Result<Scenario, ScenarioError> {
@@ -61,26 +61,36 @@ pub fn bench_swarm(n: usize) -> Result<Scenario, ScenarioError> {
         Scenario::from_toml_str(&text.replace(&format!("count = {n}"), "count = 1"), "bench")?;
     s.count = n;
     let spacing = s.spacing;
-    let cols = (n as f64).sqrt().ceil() as usize;
-    let half = (cols as f64 - 1.0) / 2.0 * spacing;
+    // On the grid shape's own slots (heading +x), around the origin.
+    let slots = crate::formation::ShapeKind::Grid.slots(n, spacing).offsets;
     s.spawn = crate::scenario::Spawn::Positions(
-        (0..n)
-            .map(|k| {
-                let (r, c) = ((k / cols) as f64, (k % cols) as f64);
-                glam::DVec3::new(r * spacing - half, c * spacing - half, s.params.altitude)
-            })
-            .collect(),
+        slots.iter().map(|o| o.extend(s.params.altitude)).collect(),
     );
-    let pitch = 15.0;
-    let reach = half + 2.0 * spacing;
-    let steps = (reach * 2.0 / pitch).ceil() as i64 + 1;
-    for i in 0..steps + 4 {
-        for j in 0..steps {
+    // Columns on the slot lattice shifted by 5.5 spacings both ways (each midway between
+    // four slots, 1.06 spacings from them), every 10 spacings, over the swarm and 210 units
+    // ahead of it (the longest benchmark flies 200).
+    let (lo, hi) = slots.iter().fold(
+        (
+            glam::DVec2::splat(f64::INFINITY),
+            glam::DVec2::splat(f64::NEG_INFINITY),
+        ),
+        |(lo, hi), o| (lo.min(*o), hi.max(*o)),
+    );
+    let first = slots[0];
+    let pitch = 10.0 * spacing;
+    let at = |from: f64, to: f64, origin: f64| {
+        let k0 = ((from - origin) / pitch).floor() as i64;
+        let k1 = ((to - origin) / pitch).ceil() as i64;
+        (k0..=k1).map(move |k| origin + (k as f64 + 0.55) * pitch)
+    };
+    for x in at(lo.x - pitch, hi.x + 210.0, first.x) {
+        for y in at(lo.y - pitch, hi.y + pitch, first.y) {
+            // None on the virtual leader's start (the centroid, at the origin).
+            if glam::DVec2::new(x, y).length() < 4.0 {
+                continue;
+            }
             s.obstacles.push(crate::world::Obstacle::Cylinder {
-                base: glam::DVec2::new(
-                    -reach + pitch * (i as f64 + 0.55),
-                    -reach + pitch * (j as f64 + 0.35),
-                ),
+                base: glam::DVec2::new(x, y),
                 radius: 0.4,
                 height: 12.0,
             });

@@ -94,17 +94,24 @@ impl ShapeKind {
                 } else {
                     "grid"
                 };
+                // Shifted so that the slots average to the leader (a short last row leaves the
+                // rectangle's centre off their mean): a swarm spawned on its slots is in shape.
+                let mut offsets: Vec<DVec2> = (0..n)
+                    .map(|k| {
+                        let (r, c) = ((k / cols) as f64, (k % cols) as f64);
+                        DVec2::new(
+                            ((rows as f64 - 1.0) / 2.0 - r) * s,
+                            ((cols as f64 - 1.0) / 2.0 - c) * s,
+                        )
+                    })
+                    .collect();
+                let mean = offsets.iter().sum::<DVec2>() / n.max(1) as f64;
+                for o in &mut offsets {
+                    *o -= mean;
+                }
                 Shape {
                     name: format!("{kind} {rows}x{cols}"),
-                    offsets: (0..n)
-                        .map(|k| {
-                            let (r, c) = ((k / cols) as f64, (k % cols) as f64);
-                            DVec2::new(
-                                ((rows as f64 - 1.0) / 2.0 - r) * s,
-                                ((cols as f64 - 1.0) / 2.0 - c) * s,
-                            )
-                        })
-                        .collect(),
+                    offsets,
                 }
             }
             ShapeKind::Custom(offsets) => {
