@@ -21,7 +21,7 @@ fn step(c: &mut Criterion) {
     let mut group = c.benchmark_group("flight step");
     for n in [100, 10_000] {
         group.throughput(Throughput::Elements(n as u64));
-        // One mission stepped on and on: its target is 10,000 units away, far beyond what
+        // One mission stepped on and on: its target is a million units away, far beyond what
         // the samples fly.
         let mut mission = in_flight(n);
         group.bench_function(format!("{n} UAVs"), |b| {

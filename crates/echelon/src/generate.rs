@@ -45,7 +45,7 @@ pub fn city(seed: u64) -> Result<Scenario, ScenarioError> {
 }
 
 /// The benchmark swarm of issue 6: `n` UAVs already in a square grid at z* (spacing ε_r), the
-/// virtual leader at its centre, the target 10,000 units ahead, and a lattice of thin cylinders
+/// virtual leader at its centre, the target a million units ahead (and no iteration limit), and a lattice of thin cylinders
 /// (radius 0.4, every 10 spacings, each midway between four slots) over the whole area the swarm covers and flies over, so that the
 /// first step is flight and every member keeps meeting obstacles. Straight-line steering: the
 /// step is what is measured, not the planner.
@@ -54,12 +54,14 @@ pub fn bench_swarm(n: usize) -> Result<Scenario, ScenarioError> {
         "name = \"bench-{n}\"\nseed = 1\n[swarm]\ncount = {n}\n\
          spawn = {{ kind = \"random_box\", min = [0.0, 0.0, 5.0], max = [1.0, 1.0, 5.0] }}\n\
          [formation]\nshape = \"grid\"\n[tracking]\nplanner = \"straight\"\n\
-         [target]\nposition = [10000.0, 0.0, 5.0]\n"
+         [target]\nposition = [1000000.0, 0.0, 5.0]\n"
     );
     // Only the small parts go through the parser; the spawn is set below.
     let mut s =
         Scenario::from_toml_str(&text.replace(&format!("count = {n}"), "count = 1"), "bench")?;
     s.count = n;
+    // A benchmark steps as long as it is asked to.
+    s.params.max_iterations = u64::MAX / 2;
     let spacing = s.spacing;
     // On the grid shape's own slots (heading +x), around the origin.
     let slots = crate::formation::ShapeKind::Grid.slots(n, spacing).offsets;
