@@ -250,6 +250,19 @@ fn a_syntax_error_with_no_key_names_its_line() {
 }
 
 #[test]
+fn a_spawn_box_too_small_for_the_count_is_reported_not_searched_for_hours() {
+    // Found by the fuzzer: 2,000 members in a box that holds a few hundred took a quadratic
+    // check per draw and 10,000 draws per member. Now the draws are bounded and each is checked
+    // against its neighbours' cells only.
+    let text = GOOD
+        .replace("count = 3", "count = 20000")
+        .replace("max = [6.0, 6.0, 3.0]", "max = [10.0, 10.0, 1.0]");
+    let e = reject(&text);
+    assert_eq!(e.key, "swarm.spawn", "{e}");
+    assert!(e.reason.contains("cannot place member"), "{e}");
+}
+
+#[test]
 fn a_missing_file_names_the_file() {
     let e = Scenario::load(std::path::Path::new("/nonexistent/scenario.toml")).unwrap_err();
     assert_eq!(e.file, "/nonexistent/scenario.toml");
