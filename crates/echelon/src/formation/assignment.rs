@@ -50,19 +50,20 @@ fn bisect(
         |(lo, hi), &k| (lo.min(slots[k]), hi.max(slots[k])),
     );
     let extent = hi - lo;
-    // Along the longer axis, ties broken across it: members sitting on their slots sort
-    // exactly as the slots do.
+    // Along the longer axis, ties broken across it, on coordinates rounded to 10⁻⁹ of the
+    // extent: members sitting on their slots sort exactly as the slots do, even when rotating
+    // the shape to its heading left rounding differences in the last bits.
+    let unit = extent.max_element().max(f64::MIN_POSITIVE) * 1e-9;
     let key = |p: DVec2| {
-        if extent.x >= extent.y {
-            (p.x, p.y)
+        let q = ((p - lo) / unit).round();
+        let (a, b) = if extent.x >= extent.y {
+            (q.x, q.y)
         } else {
-            (p.y, p.x)
-        }
+            (q.y, q.x)
+        };
+        (a as i64, b as i64)
     };
-    let order = |a: DVec2, b: DVec2| {
-        let (ka, kb) = (key(a), key(b));
-        ka.0.total_cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
-    };
+    let order = |a: DVec2, b: DVec2| key(a).cmp(&key(b));
     places.sort_by(|&a, &b| order(slots[a], slots[b]).then(a.cmp(&b)));
     members.sort_by(|&a, &b| order(positions[a], positions[b]).then(a.cmp(&b)));
     let half = members.len() / 2;
@@ -184,6 +185,14 @@ mod tests {
         let shuffled: Vec<DVec2> = (0..n).map(|k| slots[(k * 7) % n]).collect();
         let back = assign(&shuffled, &slots);
         assert!((0..n).all(|k| back[k] == (k * 7) % n));
+        // So do members on slots that rounding moved in the last bits (a shape rotated to a
+        // heading a hair off an axis): the ties along the grid's rows must not split apart.
+        let rotated: Vec<DVec2> = slots
+            .iter()
+            .map(|s| DVec2::new(1.0, 3e-17).rotate(*s))
+            .collect();
+        let back = assign(&shuffled, &rotated);
+        assert!((0..n).all(|k| back[k] == (k * 7) % n), "rotated by 3e-17");
     }
 
     #[test]
