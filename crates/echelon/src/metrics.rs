@@ -56,16 +56,24 @@ pub fn swarm_formation_error(
         .filter(|&&m| status[m] == Status::Active)
         .filter_map(|&m| Some((m, formation.offset(m)?)))
         .collect();
+    let isolated = isolated_phi(active.len(), epsilon_r);
+    let linked_to = |i: usize, j: usize| linked((positions[i] - positions[j]).length(), comm_range);
     let phi_of = |&(i, oi): &(usize, DVec2)| {
-        let others = formation
-            .neighbours(i)
-            .filter(|&j| {
-                status[j] == Status::Active
-                    && linked((positions[i] - positions[j]).length(), comm_range)
-            })
-            .filter_map(|j| Some((positions[j], formation.offset(j)?)));
-        phi(positions[i], oi, virtual_leader, others)
-            .unwrap_or(isolated_phi(active.len(), epsilon_r))
+        let result = if formation.is_sparse() {
+            let others = formation
+                .neighbours(i)
+                .filter(|&j| status[j] == Status::Active && linked_to(i, j))
+                .filter_map(|j| Some((positions[j], formation.offset(j)?)));
+            phi(positions[i], oi, virtual_leader, others)
+        } else {
+            // The complete graph: every other active member, from the list at hand.
+            let others = active
+                .iter()
+                .filter(|(j, _)| *j != i && linked_to(i, *j))
+                .map(|&(j, oj)| (positions[j], oj));
+            phi(positions[i], oi, virtual_leader, others)
+        };
+        result.unwrap_or(isolated)
     };
     // The maximum is exact in any order: in parallel for a large swarm, the same bits.
     let worst = if active.len() >= 256 {

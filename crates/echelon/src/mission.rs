@@ -838,7 +838,8 @@ impl Mission {
             match self.status[i] {
                 Status::Crashed => (here, 0),
                 Status::CommLost => {
-                    let others = self.sensed_bodies(i).into_iter().map(|j| self.position[j]);
+                    let mut others = Vec::new();
+                    self.for_each_sensed(i, |j| others.push(self.position[j]));
                     let step = failsafe_step(
                         here,
                         t - self.lost_since[i],
@@ -1156,6 +1157,9 @@ impl Mission {
     }
 
     fn index_bodies(&mut self) {
+        if self.position.len() <= GRID_FROM {
+            return;
+        }
         let status = &self.status;
         self.bodies = CellGrid::build(
             self.position
@@ -1167,15 +1171,21 @@ impl Mission {
         );
     }
 
-    /// The physical bodies member i senses (within ε_r), ascending.
-    fn sensed_bodies(&self, i: usize) -> Vec<usize> {
-        let mut near = self.bodies.within(
-            &self.position,
-            self.position[i],
-            self.scenario.params.epsilon_r,
-        );
-        near.retain(|&j| j != i && self.status[j].is_physical());
-        near
+    /// Calls `f` with every physical body member i senses (within ε_r): by a scan in index
+    /// order for a small swarm, through the cell grid for a large one (in cell order).
+    fn for_each_sensed(&self, i: usize, mut f: impl FnMut(usize)) {
+        let x = self.position[i];
+        let r = self.scenario.params.epsilon_r;
+        let visit = |j: usize| {
+            if j != i && self.status[j].is_physical() && (x - self.position[j]).length() <= r {
+                f(j);
+            }
+        };
+        if self.position.len() <= GRID_FROM {
+            (0..self.position.len()).for_each(visit);
+        } else {
+            self.bodies.near(x, r, visit);
+        }
     }
 
     /// Fills member i's received neighbour states and sensed bodies.
@@ -1186,12 +1196,14 @@ impl Mission {
             obstacles,
         } = scratch;
         obstacles.clear();
-        obstacles.extend(
-            self.obstacle_index
-                .near(self.position[i])
-                .iter()
-                .map(|&k| self.scenario.obstacles[k as usize]),
-        );
+        if self.scenario.obstacles.len() > FEW_OBSTACLES {
+            obstacles.extend(
+                self.obstacle_index
+                    .near(self.position[i])
+                    .iter()
+                    .map(|&k| self.scenario.obstacles[k as usize]),
+            );
+        }
         let p = &self.scenario.params;
         let x = self.position[i];
         neighbours.clear();
@@ -1207,14 +1219,14 @@ impl Mission {
                 neighbours.push(Neighbour { position, offset });
             }
         }
-        for j in self.sensed_bodies(i) {
+        self.for_each_sensed(i, |j| {
             sensed.push(Sensed {
                 position: self.position[j],
                 desired: self.formation.desired_distance(i, j),
-            });
-        }
+            })
+        });
         if p.resilient {
-            self.distrust(i, neighbours);
+            self.distrust(i, neighbours, sensed);
         }
     }
 
@@ -1222,17 +1234,17 @@ impl Mission {
     /// sensors see of that member (within ε_r) is replaced by the sensed one; a member claimed
     /// to be within sensing range where nothing is sensed is dropped; then the `resilient_f`
     /// neighbours least consistent with the formation (largest |d_ij − ‖x_i − x_j‖|) are left out.
-    fn distrust(&self, i: usize, neighbours: &mut Vec<Neighbour>) {
+    fn distrust(&self, i: usize, neighbours: &mut Vec<Neighbour>, sensed: &[Sensed]) {
         let p = &self.scenario.params;
         let x = self.position[i];
         let offset = self.formation.offset(i).unwrap_or_default();
         let tolerance = 0.25 * p.epsilon_r;
         neighbours.retain_mut(|n| {
-            let sensed = self
-                .sensed_bodies(i)
-                .into_iter()
-                .filter(|&j| self.formation.contains(j))
-                .map(|j| self.position[j])
+            // Sensed formation members (those with a desired distance).
+            let sensed = sensed
+                .iter()
+                .filter(|s| s.desired.is_some())
+                .map(|s| s.position)
                 .min_by(|a, b| {
                     (*a - n.position)
                         .length()
@@ -1289,7 +1301,12 @@ impl Mission {
             anchor_step,
             neighbours: &scratch.neighbours,
             sensed: &scratch.sensed,
-            obstacles: &scratch.obstacles,
+            // A few obstacles are all tested; many, only those the index lists near.
+            obstacles: if self.scenario.obstacles.len() > FEW_OBSTACLES {
+                &scratch.obstacles
+            } else {
+                &self.scenario.obstacles
+            },
         })
     }
 
@@ -1354,6 +1371,13 @@ const LARGE_SWARM_QUANTILE: f64 = 0.95;
 /// A large swarm holds when its E (as read by [`Mission::hold_error`]) is over this many
 /// thresholds.
 const LARGE_SWARM_HOLD: f64 = 5.0;
+
+/// Up to this many members, sensing scans every body (in index order, as the paper's small
+/// swarms always did); beyond, it goes through the cell grid.
+const GRID_FROM: usize = 64;
+
+/// Up to this many obstacles, a view holds them all; beyond, those the index lists near.
+const FEW_OBSTACLES: usize = 16;
 
 /// Below this many members a step runs on one thread: the work is too small to share.
 const PARALLEL_FROM: usize = 256;
