@@ -285,23 +285,27 @@ impl MetricsAccumulator {
 
     /// The smallest body–obstacle clearance of a row and the body–obstacle contacts, exactly.
     /// Bodies test only the obstacles an index lists near them, out to a reach of about twice
-    /// the last row's clearance; when nothing is found within the reach (the swarm moved away
-    /// faster than that), every pair is tested.
+    /// the last row's clearance (16 body radii at first); when nothing is found within the
+    /// reach, it grows fourfold, and after eight tries every pair is tested.
     fn clearances(&mut self, bodies: &[DVec3], obstacles: &[Obstacle]) -> (f64, u64) {
         if obstacles.is_empty() {
             return (f64::INFINITY, 0);
         }
-        let want = (1.5 * self.last_clearance).max(self.uav_radius);
-        if want.is_finite()
-            && self
+        let contact = self.uav_radius;
+        let mut want = if self.last_clearance.is_finite() {
+            (1.5 * self.last_clearance).max(contact)
+        } else {
+            16.0 * contact
+        };
+        for _ in 0..8 {
+            if self
                 .obstacle_index
                 .as_ref()
                 .is_none_or(|x| x.reach() < want || x.reach() > 4.0 * want)
-        {
-            self.obstacle_index = Some(ObstacleIndex::build(obstacles, 2.0 * want));
-        }
-        let contact = self.uav_radius;
-        if let Some(index) = self.obstacle_index.as_ref().filter(|_| want.is_finite()) {
+            {
+                self.obstacle_index = Some(ObstacleIndex::build(obstacles, 2.0 * want));
+            }
+            let index = self.obstacle_index.as_ref().expect("built above");
             let (mut least, mut hits) = (f64::INFINITY, 0);
             for p in bodies {
                 for &k in index.near(*p) {
@@ -310,10 +314,12 @@ impl MetricsAccumulator {
                     hits += u64::from(c < contact);
                 }
             }
+            // Every pair within the reach was tested: the least of them is the least of all.
             if least <= index.reach() {
                 self.last_clearance = least.max(0.0);
                 return (least, hits);
             }
+            want = 4.0 * index.reach();
         }
         let (mut least, mut hits) = (f64::INFINITY, 0);
         for p in bodies {
@@ -422,6 +428,43 @@ mod tests {
                 let got = close_pairs(&points, 1.2, hint);
                 assert_eq!(got, (closest, touching), "n {n} hint {hint}");
             }
+        }
+    }
+
+    #[test]
+    fn clearance_and_contacts_match_brute_force_near_and_far() {
+        let mut s: u64 = 21;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let obstacles: Vec<Obstacle> = (0..40)
+            .map(|_| Obstacle::Cylinder {
+                base: DVec2::new(rnd() * 100.0, rnd() * 100.0),
+                radius: 0.2 + rnd(),
+                height: 10.0,
+            })
+            .collect();
+        let mut acc = MetricsAccumulator::new(200, 0.1);
+        // Rows drifting from inside the field to 5,000 units away, then jumping back in.
+        for (row, shift) in [0.0, 0.3, 40.0, 5000.0, 0.1].into_iter().enumerate() {
+            let bodies: Vec<DVec3> = (0..200)
+                .map(|_| DVec3::new(rnd() * 100.0 + shift, rnd() * 100.0, rnd() * 6.0))
+                .collect();
+            let (mut least, mut hits) = (f64::INFINITY, 0);
+            for p in &bodies {
+                for o in &obstacles {
+                    least = least.min(o.signed_distance(*p));
+                    hits += u64::from(o.signed_distance(*p) < 0.1);
+                }
+            }
+            assert_eq!(
+                acc.clearances(&bodies, &obstacles),
+                (least, hits),
+                "row {row}"
+            );
         }
     }
 
