@@ -627,11 +627,13 @@ impl Mission {
                 return 0.0;
             }
             if self.leader == Leader::Member(i) {
-                self.collect_view(i, scratch);
+                self.collect_view(i, scratch, false);
                 let list = scratch.neighbours.iter().map(|n| (n.position, n.offset));
                 return phi(self.position[i], DVec2::ZERO, None, list).unwrap_or(isolated);
             }
-            match self.view(i, DVec3::ZERO, scratch) {
+            // φ_i needs no sensing (Eq. 22: neighbours and anchor), unless the resilient
+            // cross-check corrects the neighbours by it.
+            match self.view(i, DVec3::ZERO, scratch, self.params().resilient) {
                 // A large swarm flows round obstacles (see `Formation::clearance_radius`): a
                 // member an obstacle is pushing does not hold the whole swarm back.
                 Some(view)
@@ -853,7 +855,7 @@ impl Mission {
                 Status::Active if self.leader == Leader::Member(i) => (here + leader_step, 0),
                 Status::Active => {
                     let lambda_i = adaptive_step(phis[i], self.phi_previous[i], params);
-                    match self.view(i, leader_step, scratch) {
+                    match self.view(i, leader_step, scratch, true) {
                         Some(view) => {
                             let c =
                                 member_control(&view, lambda_i, params, self.potential.as_ref());
@@ -1189,7 +1191,7 @@ impl Mission {
     }
 
     /// Fills member i's received neighbour states and sensed bodies.
-    fn collect_view(&self, i: usize, scratch: &mut Scratch) {
+    fn collect_view(&self, i: usize, scratch: &mut Scratch, sensing: bool) {
         let Scratch {
             neighbours,
             sensed,
@@ -1219,12 +1221,14 @@ impl Mission {
                 neighbours.push(Neighbour { position, offset });
             }
         }
-        self.for_each_sensed(i, |j| {
-            sensed.push(Sensed {
-                position: self.position[j],
-                desired: self.formation.desired_distance(i, j),
-            })
-        });
+        if sensing {
+            self.for_each_sensed(i, |j| {
+                sensed.push(Sensed {
+                    position: self.position[j],
+                    desired: self.formation.desired_distance(i, j),
+                })
+            });
+        }
         if p.resilient {
             self.distrust(i, neighbours, sensed);
         }
@@ -1276,14 +1280,16 @@ impl Mission {
     }
 
     /// Member i's local view with the leader's step of this iteration; `None` if it does not
-    /// know where the anchor is (an LT follower that never heard its leader).
+    /// know where the anchor is (an LT follower that never heard its leader). Without `sensing`
+    /// its sensed list is left empty (what only the local error needs).
     fn view<'a>(
         &'a self,
         i: usize,
         anchor_step: DVec3,
         scratch: &'a mut Scratch,
+        sensing: bool,
     ) -> Option<LocalView<'a>> {
-        self.collect_view(i, scratch);
+        self.collect_view(i, scratch, sensing);
         let anchor = match self.leader {
             Leader::Virtual(p) => p,
             // An LT follower needs a link to its leader: out of range it has no one to follow.
