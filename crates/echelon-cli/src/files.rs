@@ -78,20 +78,9 @@ fn temporary(dir: &Path, name: &str) -> Result<tempfile::NamedTempFile> {
 pub fn atomic(
     dir: &Path,
     name: &str,
-    write: impl FnOnce(&mut BufWriter<&mut std::fs::File>) -> std::io::Result<()>,
+    write: impl FnOnce(&mut BufWriter<tempfile::NamedTempFile>) -> std::io::Result<()>,
 ) -> Result<()> {
-    let target = dir.join(name);
-    let mut tmp = temporary(dir, name)?;
-    {
-        let mut w = BufWriter::new(tmp.as_file_mut());
-        write(&mut w)
-            .and_then(|_| w.flush())
-            .with_context(|| format!("writing {}", target.display()))?;
-    }
-    tmp.as_file()
-        .sync_all()
-        .with_context(|| format!("syncing {}", target.display()))?;
-    tmp.persist(&target)
-        .with_context(|| format!("renaming into {}", target.display()))?;
-    Ok(())
+    let mut file = Streamed::create(dir, name)?;
+    write(&mut file.writer).with_context(|| format!("writing {}", file.target.display()))?;
+    file.persist()
 }

@@ -161,7 +161,7 @@ impl Grid {
     ) -> Grid {
         let mut corners = vec![start.truncate(), goal.truncate()];
         for o in obstacles {
-            let (lo, hi) = footprint(o);
+            let (lo, hi) = o.bounds_xy();
             corners.extend([lo, hi]);
         }
         Grid::new(obstacles, radius, epsilon_r, start.z, &corners, finest)
@@ -314,19 +314,6 @@ pub fn plan_astar(
         length,
         planner: "astar",
     })
-}
-
-fn footprint(o: &Obstacle) -> (DVec2, DVec2) {
-    match *o {
-        Obstacle::Sphere { center, radius } => (
-            center.truncate() - DVec2::splat(radius),
-            center.truncate() + DVec2::splat(radius),
-        ),
-        Obstacle::Cylinder { base, radius, .. } => {
-            (base - DVec2::splat(radius), base + DVec2::splat(radius))
-        }
-        Obstacle::Box { min, max } => (min.truncate(), max.truncate()),
-    }
 }
 
 /// Length of the polyline start → waypoints.

@@ -29,31 +29,8 @@ impl CellGrid {
             .map(|(i, p)| (i, p.truncate()))
             .filter(|(_, p)| p.is_finite())
             .collect();
-        let (lo, hi) = points.iter().fold(
-            (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
-            |(lo, hi), (_, p)| (lo.min(*p), hi.max(*p)),
-        );
-        let (lo, hi) = if points.is_empty() {
-            (DVec2::ZERO, DVec2::ZERO)
-        } else {
-            (lo, hi)
-        };
-        let extent = hi - lo;
-        let most = 4 * points.len() + 64;
-        let mut cell = cell.max(f64::MIN_POSITIVE);
-        let dims = |cell: f64| {
-            (
-                (extent.x / cell).floor() as usize + 1,
-                (extent.y / cell).floor() as usize + 1,
-            )
-        };
-        while {
-            let (c, r) = dims(cell);
-            c.saturating_mul(r) > most
-        } {
-            cell *= 2.0;
-        }
-        let (cols, rows) = dims(cell);
+        let (lo, hi) = bounds(points.iter().map(|(_, p)| (*p, *p)));
+        let (cell, cols, rows) = layout(lo, hi, cell, 4 * points.len() + 64);
         let mut grid = CellGrid {
             cell,
             origin: lo,
@@ -174,15 +151,7 @@ impl ObstacleIndex {
                 (lo - DVec2::splat(reach), hi + DVec2::splat(reach))
             })
             .collect();
-        let (lo, hi) = boxes.iter().fold(
-            (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
-            |(a, b), (l, h)| (a.min(*l), b.max(*h)),
-        );
-        let (lo, hi) = if boxes.is_empty() {
-            (DVec2::ZERO, DVec2::ZERO)
-        } else {
-            (lo, hi)
-        };
+        let (lo, hi) = bounds(boxes.iter().copied());
         // Cells about the size of a typical obstacle's grown footprint, at most ~64 per obstacle.
         let typical = boxes
             .iter()
@@ -190,20 +159,7 @@ impl ObstacleIndex {
             .fold(0.0, f64::max)
             .max(reach)
             .max(1e-9);
-        let mut cell = typical / 2.0;
-        let dims = |cell: f64| {
-            (
-                ((hi.x - lo.x) / cell).floor() as usize + 1,
-                ((hi.y - lo.y) / cell).floor() as usize + 1,
-            )
-        };
-        while {
-            let (c, r) = dims(cell);
-            c.saturating_mul(r) > 64 * boxes.len() + 64
-        } {
-            cell *= 2.0;
-        }
-        let (cols, rows) = dims(cell);
+        let (cell, cols, rows) = layout(lo, hi, typical / 2.0, 64 * boxes.len() + 64);
         let span = |l: DVec2, h: DVec2| {
             let a = ((l - lo) / cell).floor();
             let b = ((h - lo) / cell).floor();
@@ -262,6 +218,31 @@ impl ObstacleIndex {
         let c = q.y as usize * self.cols + q.x as usize;
         &self.items[self.start[c] as usize..self.start[c + 1] as usize]
     }
+}
+
+/// The bounding box of boxes (min, max); the zero box when there are none.
+fn bounds(boxes: impl Iterator<Item = (DVec2, DVec2)>) -> (DVec2, DVec2) {
+    boxes
+        .reduce(|(a, b), (l, h)| (a.min(l), b.max(h)))
+        .unwrap_or((DVec2::ZERO, DVec2::ZERO))
+}
+
+/// Cells of side `cell` or larger (doubled until there are at most `most`) over the box:
+/// (side, columns, rows).
+fn layout(lo: DVec2, hi: DVec2, cell: f64, most: usize) -> (f64, usize, usize) {
+    let dims = |cell: f64| {
+        let n = ((hi - lo) / cell).floor();
+        (n.x as usize + 1, n.y as usize + 1)
+    };
+    let mut cell = cell.max(f64::MIN_POSITIVE);
+    while {
+        let (c, r) = dims(cell);
+        c.saturating_mul(r) > most
+    } {
+        cell *= 2.0;
+    }
+    let (cols, rows) = dims(cell);
+    (cell, cols, rows)
 }
 
 #[cfg(test)]
