@@ -9,6 +9,7 @@ use serde::Serialize;
 use crate::faults::FaultReport;
 use crate::formation::Formation;
 use crate::mission::Phase;
+use crate::mission::{GRID_FROM, PARALLEL_FROM};
 use crate::spatial::{CellGrid, ObstacleIndex};
 use crate::topology::linked;
 use crate::world::{Obstacle, Status};
@@ -76,7 +77,7 @@ pub fn swarm_formation_error(
         result.unwrap_or(isolated)
     };
     // The maximum is exact in any order: in parallel for a large swarm, the same bits.
-    let worst = if active.len() >= 256 {
+    let worst = if active.len() >= PARALLEL_FROM {
         active.par_iter().map(phi_of).reduce(|| 0.0, f64::max)
     } else {
         active.iter().map(phi_of).fold(0.0, f64::max)
@@ -187,7 +188,7 @@ pub struct MetricsAccumulator {
 /// those less than the current bound further along) finds it.
 pub fn close_pairs(points: &[DVec3], contact: f64, hint: f64) -> (f64, u64) {
     let reach = hint.max(contact);
-    if reach.is_finite() && points.len() > 64 {
+    if reach.is_finite() && points.len() > GRID_FROM {
         let grid = CellGrid::build(points.iter().copied().enumerate(), reach);
         let (mut closest, mut touching) = (f64::INFINITY, 0u64);
         for (a, p) in points.iter().enumerate() {

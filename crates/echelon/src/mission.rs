@@ -83,7 +83,7 @@ pub struct Run {
     /// LT: the leader UAV.
     pub lt_leader: Option<usize>,
     /// See [`Run::leader_flight_path`].
-    pub leader_flight: f64,
+    leader_flight: f64,
 }
 
 impl Run {
@@ -161,10 +161,9 @@ pub struct Mission {
     /// Keep every frame for the output files (off in sweeps and streamed runs: the metrics
     /// are online anyway).
     keep_frames: bool,
-    /// The last row recorded, for a caller that streams rows out (see [`Mission::latest`]).
+    /// The last row recorded when frames are not kept (see [`Mission::latest`]).
     latest: Option<Frame>,
-    /// The anchor at the last row, and the anchor's flight path so far.
-    last_anchor: Option<DVec3>,
+    /// The anchor's flight path so far.
     leader_flight: f64,
 }
 
@@ -277,7 +276,6 @@ impl Mission {
             started: Instant::now(),
             keep_frames: true,
             latest: None,
-            last_anchor: None,
             leader_flight: 0.0,
             scenario,
         };
@@ -307,7 +305,15 @@ impl Mission {
     pub fn latest(&self) -> &Frame {
         self.latest
             .as_ref()
+            .or(self.frames.last())
             .expect("row 0 is recorded at construction")
+    }
+
+    fn lt_leader(&self) -> Option<usize> {
+        match self.leader {
+            Leader::Member(l) => Some(l),
+            Leader::Virtual(_) => None,
+        }
     }
 
     pub fn params(&self) -> &Params {
@@ -371,6 +377,7 @@ impl Mission {
     /// What the mission produced (call once it has ended; a mission still running reports
     /// "not finished").
     pub fn finish(self) -> Run {
+        let lt_leader = self.lt_leader();
         let outcome = self.outcome.clone().unwrap_or(Outcome {
             success: false,
             reason: "not finished".into(),
@@ -402,10 +409,7 @@ impl Mission {
             outcome,
             singular: self.singular,
             leader_flight: self.leader_flight,
-            lt_leader: match self.leader {
-                Leader::Member(l) => Some(l),
-                Leader::Virtual(_) => None,
-            },
+            lt_leader,
         }
     }
 
@@ -579,20 +583,11 @@ impl Mission {
                 gone.join(" ")
             );
             self.event(t, "reformation", None, detail);
-            for r in self
-                .reports
-                .iter_mut()
-                .filter(|r| r.detected.is_some() && r.reformed.is_none())
-            {
-                r.reformed = Some(t);
-            }
+            self.mark_reformed(t);
             return;
         }
         let anchor = self.anchor_position();
-        let lt_leader = match self.leader {
-            Leader::Member(l) => Some(l),
-            Leader::Virtual(_) => None,
-        };
+        let lt_leader = self.lt_leader();
         self.formation = Formation::assign(
             &self.shape,
             self.spacing,
@@ -609,6 +604,12 @@ impl Mission {
             // A new size needs a new path (SPEC 4.5); none fits even squeezed.
             self.fail(t, reason);
         }
+        self.mark_reformed(t);
+        self.last_progress = t;
+    }
+
+    /// Every detected loss not yet re-formed around is, as of t.
+    fn mark_reformed(&mut self, t: u64) {
         for r in self
             .reports
             .iter_mut()
@@ -616,7 +617,6 @@ impl Mission {
         {
             r.reformed = Some(t);
         }
-        self.last_progress = t;
     }
 
     /// φ_i (Eq. 22) of every active formation member from its local view; 0 for the others.
@@ -976,15 +976,18 @@ impl Mission {
                 || self.reshaping.is_some(),
         };
         self.metrics.observe(&frame, &self.scenario.obstacles);
-        let anchor = self.anchor_position();
-        if let (Phase::Flight, Some(last)) = (self.phase, self.last_anchor) {
-            self.leader_flight += (anchor - last).length();
+        if self.phase == Phase::Flight {
+            let last = self.latest();
+            let last = last
+                .virtual_leader
+                .unwrap_or_else(|| last.positions[self.lt_leader().unwrap_or_default()]);
+            self.leader_flight += (self.anchor_position() - last).length();
         }
-        self.last_anchor = Some(anchor);
         if self.keep_frames || self.frames.is_empty() {
-            self.frames.push(frame.clone());
+            self.frames.push(frame);
+        } else {
+            self.latest = Some(frame);
         }
-        self.latest = Some(frame);
     }
 
     // ---- the leader's path (SPEC 4.5) ----------------------------------------------------
@@ -1067,10 +1070,7 @@ impl Mission {
     /// The formation with `shape` at `spacing` for the current members, around the anchor.
     fn formation_with(&self, shape: &ShapeKind, spacing: f64) -> Formation {
         let anchor = self.anchor_position();
-        let lt_leader = match self.leader {
-            Leader::Member(l) => Some(l),
-            Leader::Virtual(_) => None,
-        };
+        let lt_leader = self.lt_leader();
         Formation::assign(
             shape,
             spacing,
@@ -1193,19 +1193,8 @@ impl Mission {
     /// Fills member i's received neighbour states and sensed bodies.
     fn collect_view(&self, i: usize, scratch: &mut Scratch, sensing: bool) {
         let Scratch {
-            neighbours,
-            sensed,
-            obstacles,
+            neighbours, sensed, ..
         } = scratch;
-        obstacles.clear();
-        if self.scenario.obstacles.len() > FEW_OBSTACLES {
-            obstacles.extend(
-                self.obstacle_index
-                    .near(self.position[i])
-                    .iter()
-                    .map(|&k| self.scenario.obstacles[k as usize]),
-            );
-        }
         let p = &self.scenario.params;
         let x = self.position[i];
         neighbours.clear();
@@ -1300,6 +1289,19 @@ impl Mission {
                 )
             })?,
         };
+        // A few obstacles are all tested; many, only those the index lists near.
+        let obstacles: &[Obstacle] = if self.scenario.obstacles.len() > FEW_OBSTACLES {
+            scratch.obstacles.clear();
+            scratch.obstacles.extend(
+                self.obstacle_index
+                    .near(self.position[i])
+                    .iter()
+                    .map(|&k| self.scenario.obstacles[k as usize]),
+            );
+            &scratch.obstacles
+        } else {
+            &self.scenario.obstacles
+        };
         Some(LocalView {
             position: self.position[i],
             offset: self.formation.offset(i)?,
@@ -1307,12 +1309,7 @@ impl Mission {
             anchor_step,
             neighbours: &scratch.neighbours,
             sensed: &scratch.sensed,
-            // A few obstacles are all tested; many, only those the index lists near.
-            obstacles: if self.scenario.obstacles.len() > FEW_OBSTACLES {
-                &scratch.obstacles
-            } else {
-                &self.scenario.obstacles
-            },
+            obstacles,
         })
     }
 
@@ -1380,13 +1377,13 @@ const LARGE_SWARM_HOLD: f64 = 5.0;
 
 /// Up to this many members, sensing scans every body (in index order, as the paper's small
 /// swarms always did); beyond, it goes through the cell grid.
-const GRID_FROM: usize = 64;
+pub(crate) const GRID_FROM: usize = 64;
 
 /// Up to this many obstacles, a view holds them all; beyond, those the index lists near.
 const FEW_OBSTACLES: usize = 16;
 
 /// Below this many members a step runs on one thread: the work is too small to share.
-const PARALLEL_FROM: usize = 256;
+pub(crate) const PARALLEL_FROM: usize = 256;
 
 /// `f(i, scratch)` for every member i, in parallel for a large swarm; results in member order
 /// (the same on any number of threads). `scratch` is per thread.
