@@ -381,6 +381,8 @@ impl MetricsAccumulator {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     #[test]
     fn phi_is_zero_in_shape_and_measures_distance_errors() {
@@ -406,13 +408,8 @@ mod tests {
 
     #[test]
     fn close_pairs_match_brute_force() {
-        let mut s: u64 = 11;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut rnd = || rng.random_range(0.0..1.0);
         for n in [0, 1, 2, 10, 300, 2000] {
             let points: Vec<DVec3> = (0..n)
                 .map(|_| DVec3::new(rnd() * 30.0, rnd() * 30.0, rnd() * 2.0))
@@ -434,13 +431,8 @@ mod tests {
 
     #[test]
     fn clearance_and_contacts_match_brute_force_near_and_far() {
-        let mut s: u64 = 21;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let mut rnd = || rng.random_range(0.0..1.0);
         let obstacles: Vec<Obstacle> = (0..40)
             .map(|_| Obstacle::Cylinder {
                 base: DVec2::new(rnd() * 100.0, rnd() * 100.0),

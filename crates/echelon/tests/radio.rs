@@ -4,13 +4,27 @@
 use echelon::builtin::builtin;
 use echelon::{Mission, Scenario};
 
+/// A scenario's text with `tables` inserted before its `[swarm]` table.
+fn before_swarm(text: &str, tables: &str) -> String {
+    text.replacen("[swarm]", &format!("{tables}\n\n[swarm]"), 1)
+}
+
 fn with_comm(name: &str, comm: &str) -> Scenario {
-    let text = builtin(name).unwrap().unwrap().source.replacen(
-        "[swarm]",
-        &format!("[comm]\n{comm}\n\n[swarm]"),
-        1,
+    let text = before_swarm(
+        &builtin(name).unwrap().unwrap().source,
+        &format!("[comm]\n{comm}"),
     );
     Scenario::from_toml_str(&text, "comm.toml").unwrap()
+}
+
+/// Flies `s` at `seed`; it must arrive without a collision.
+fn fly_ok(s: &Scenario, seed: u64) -> echelon::Run {
+    let r = Mission::new(s.clone().with_seed(seed).unwrap())
+        .unwrap()
+        .run();
+    assert!(r.metrics.success, "seed {seed}: {}", r.outcome.reason);
+    assert_eq!(r.metrics.collisions, 0, "seed {seed}");
+    r
 }
 
 #[test]
@@ -18,11 +32,7 @@ fn thirty_percent_loss_and_three_iterations_of_delay_still_fly_the_mission() {
     let s = with_comm("paper-6uav-3down", "loss = 0.3\ndelay = 3");
     assert!(s.comm.loss == 0.3 && s.comm.delay == 3);
     for seed in 0..20 {
-        let r = Mission::new(s.clone().with_seed(seed).unwrap())
-            .unwrap()
-            .run();
-        assert!(r.metrics.success, "seed {seed}: {}", r.outcome.reason);
-        assert_eq!(r.metrics.collisions, 0, "seed {seed}");
+        let r = fly_ok(&s, seed);
         // The crashes are still detected from silence, heartbeat_timeout after the last arrival.
         for f in &r.metrics.faults {
             let detected = f.detected.unwrap();
@@ -130,12 +140,9 @@ fn a_byzantine_member_corrupts_the_default_mode_and_not_the_resilient_one() {
 /// paper-6uav-3down without its crashes, cut into `groups` for iterations `from..until`.
 fn partitioned(from: u64, until: u64, groups: &str) -> Scenario {
     let text = builtin("paper-6uav-3down").unwrap().unwrap().source;
-    let text = text[..text.find("[[faults]]").unwrap()].replacen(
-        "[swarm]",
-        &format!(
-            "[[comm.partition]]\nfrom = {from}\nuntil = {until}\ngroups = {groups}\n\n[swarm]"
-        ),
-        1,
+    let text = before_swarm(
+        &text[..text.find("[[faults]]").unwrap()],
+        &format!("[[comm.partition]]\nfrom = {from}\nuntil = {until}\ngroups = {groups}"),
     );
     Scenario::from_toml_str(&text, "partition.toml").unwrap()
 }
@@ -145,11 +152,7 @@ fn two_groups_cut_apart_in_flight_keep_the_formation_by_dead_reckoning() {
     let s = partitioned(80, 200, "[[0, 1, 2]]");
     assert_eq!(s.comm.partitions[0].groups, vec![vec![0, 1, 2]]);
     for seed in 0..20 {
-        let r = Mission::new(s.clone().with_seed(seed).unwrap())
-            .unwrap()
-            .run();
-        assert!(r.metrics.success, "seed {seed}: {}", r.outcome.reason);
-        assert_eq!(r.metrics.collisions, 0, "seed {seed}");
+        let r = fly_ok(&s, seed);
         // Each group still hears its own members: no one is declared lost, and each member
         // carries the other group forward along the virtual leader's steps, which they all fly.
         assert!(
@@ -168,11 +171,7 @@ fn a_member_cut_off_alone_is_dropped_hovers_and_rejoins_when_the_partition_heals
     let s = partitioned(80, 200, "[[5]]");
     let timeout = s.params.heartbeat_timeout;
     for seed in 0..20 {
-        let r = Mission::new(s.clone().with_seed(seed).unwrap())
-            .unwrap()
-            .run();
-        assert!(r.metrics.success, "seed {seed}: {}", r.outcome.reason);
-        assert_eq!(r.metrics.collisions, 0, "seed {seed}");
+        let r = fly_ok(&s, seed);
         let at = |kind: &str| {
             r.events
                 .iter()
@@ -225,11 +224,7 @@ fn partitions_are_checked() {
             "unknown field",
         ),
     ] {
-        let text = base.replacen(
-            "[swarm]",
-            &format!("[[comm.partition]]\n{table}\n\n[swarm]"),
-            1,
-        );
+        let text = before_swarm(&base, &format!("[[comm.partition]]\n{table}"));
         let e = Scenario::from_toml_str(&text, "bad.toml").unwrap_err();
         assert!(e.key.starts_with(key), "{table}: {e}");
         assert!(e.reason.contains(why), "{table}: {e}");

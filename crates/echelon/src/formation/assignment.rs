@@ -99,6 +99,8 @@ fn exact(positions: &[DVec2], slots: &[DVec2]) -> Vec<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     fn permutations(n: usize) -> Vec<Vec<usize>> {
         if n == 0 {
@@ -157,13 +159,8 @@ mod tests {
         let slots: Vec<DVec2> = (0..n)
             .map(|k| DVec2::new((k % 30) as f64, (k / 30) as f64) * 1.5)
             .collect();
-        let mut s: u64 = 5;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut rnd = || rng.random_range(0.0..1.0);
         let positions: Vec<DVec2> = (0..n)
             .map(|_| DVec2::new(rnd() * 60.0 - 8.0, rnd() * 60.0 - 8.0))
             .collect();
