@@ -412,47 +412,52 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
     }
 }
 
-/// Flies a mission, with a progress bar on a terminal for long runs.
-fn fly(scenario: Scenario, quiet: bool) -> Result<Run> {
-    let limit = scenario.params.max_iterations;
-    let label = format!("{} {}", scenario.name, scenario.algorithm);
-    let mut mission = Mission::new(scenario)?;
-    let mut progress = Progress::new(limit, "iterations", quiet);
+/// Flies a mission to its end, with a progress bar on a terminal for long runs; `after_step`
+/// sees the mission after every step.
+fn fly_with(
+    mut mission: Mission,
+    label: &str,
+    quiet: bool,
+    mut after_step: impl FnMut(&Mission) -> Result<()>,
+) -> Result<Mission> {
+    let mut progress = Progress::new(mission.params().max_iterations, "iterations", quiet);
     while mission.step() {
-        if mission.iteration() % 64 == 0 {
-            progress.set(
-                mission.iteration(),
-                &format!("{label} {}", mission.phase().as_str()),
-            );
+        after_step(&mission)?;
+        let t = mission.iteration();
+        if t.is_multiple_of(64) {
+            progress.set(t, &format!("{label} {}", mission.phase().as_str()));
         }
     }
     progress.finish();
-    Ok(mission.finish())
+    Ok(mission)
+}
+
+fn label(scenario: &Scenario) -> String {
+    format!("{} {}", scenario.name, scenario.algorithm)
+}
+
+/// Flies a mission keeping every frame.
+fn fly(scenario: Scenario, quiet: bool) -> Result<Run> {
+    let label = label(&scenario);
+    Ok(fly_with(Mission::new(scenario)?, &label, quiet, |_| Ok(()))?.finish())
 }
 
 /// Flies a mission writing `trajectory.csv` row by row as it goes (every `every`-th row and the
 /// last), then the other files: nothing but the latest row is held in memory.
 fn fly_streaming(scenario: Scenario, quiet: bool, out: &Path, every: u64) -> Result<Run> {
-    let limit = scenario.params.max_iterations;
-    let label = format!("{} {}", scenario.name, scenario.algorithm);
-    let mut mission = Mission::new(scenario)?.without_frames();
-    let mut progress = Progress::new(limit, "iterations", quiet);
+    let label = label(&scenario);
+    let mission = Mission::new(scenario)?.without_frames();
     let mut trajectory = files::Streamed::create(out, "trajectory.csv")?;
-    let w = trajectory.writer();
-    write_trajectory_header(w)?;
-    write_frame(mission.latest(), w)?;
+    write_trajectory_header(trajectory.writer())?;
+    write_frame(mission.latest(), trajectory.writer())?;
     let mut written = 0;
-    while mission.step() {
-        let t = mission.iteration();
-        if t % every == 0 {
-            write_frame(mission.latest(), trajectory.writer())?;
-            written = t;
+    let mission = fly_with(mission, &label, quiet, |m| {
+        if m.iteration().is_multiple_of(every) {
+            write_frame(m.latest(), trajectory.writer())?;
+            written = m.iteration();
         }
-        if t % 64 == 0 {
-            progress.set(t, &format!("{label} {}", mission.phase().as_str()));
-        }
-    }
-    progress.finish();
+        Ok(())
+    })?;
     if mission.iteration() != written {
         write_frame(mission.latest(), trajectory.writer())?;
     }
