@@ -29,10 +29,10 @@ pub struct Measure {
 }
 
 /// Times `iterations` flight steps of the benchmark swarm of `agents` UAVs.
-pub fn one(agents: usize, iterations: u64) -> Result<String> {
+pub fn one(agents: usize, iterations: u64, subswarm: usize) -> Result<String> {
     let base = rss_kib("VmRSS")?;
     let setup = Instant::now();
-    let scenario = bench_swarm(agents)?;
+    let scenario = bench_swarm(agents, subswarm)?;
     let mut mission = Mission::new(scenario)?.without_frames();
     // The swarm starts in shape at z*: the first step ends gathering.
     while mission.phase() == Phase::Gathering {
@@ -74,7 +74,7 @@ pub fn one(agents: usize, iterations: u64) -> Result<String> {
 }
 
 /// Runs every size in its own process and tabulates.
-pub fn run(agents: &[usize], threads: Option<usize>, work: u64) -> Result<String> {
+pub fn run(agents: &[usize], threads: Option<usize>, work: u64, subswarm: usize) -> Result<String> {
     let exe = std::env::current_exe().context("finding the echelon binary")?;
     let mut rows = Vec::new();
     for &n in agents {
@@ -84,7 +84,8 @@ pub fn run(agents: &[usize], threads: Option<usize>, work: u64) -> Result<String
         let iterations = (work / n as u64).clamp(3, 2000);
         let mut cmd = Command::new(&exe);
         cmd.args(["bench-one", "--agents", &n.to_string()])
-            .args(["--iterations", &iterations.to_string()]);
+            .args(["--iterations", &iterations.to_string()])
+            .args(["--subswarm", &subswarm.to_string()]);
         if let Some(t) = threads {
             cmd.env("RAYON_NUM_THREADS", t.to_string());
         }
@@ -131,10 +132,16 @@ pub fn run(agents: &[usize], threads: Option<usize>, work: u64) -> Result<String
             m.setup_seconds
         );
     }
+    let layout = if subswarm >= 2 {
+        format!("in subswarms of at most {subswarm} beyond 64 UAVs")
+    } else {
+        "flat beyond 64 UAVs".to_string()
+    };
     let _ = writeln!(
         s,
-        "flight steps of a grid swarm through a lattice of cylinders (echelon::generate::bench_swarm); \
-         B/UAV = (peak RSS - RSS before setup) / N, no trajectory recorded"
+        "flight steps of a grid swarm ({layout}) through a lattice of cylinders \
+         (echelon::generate::bench_swarm); B/UAV = (peak RSS - RSS before setup) / N, \
+         no trajectory recorded"
     );
     Ok(s)
 }

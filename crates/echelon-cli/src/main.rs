@@ -126,6 +126,9 @@ enum Command {
         /// Agent-steps to time per size (the iterations are this over N, 3 at least).
         #[arg(long, default_value_t = 20_000_000)]
         work: u64,
+        /// Largest subswarm beyond 64 UAVs (`formation.subswarm`); 0: one flat formation.
+        #[arg(long, default_value_t = echelon::scenario::DEFAULT_SUBSWARM)]
+        subswarm: usize,
     },
     /// One size of `bench`, in its own process (prints one JSON line).
     #[command(hide = true)]
@@ -134,6 +137,8 @@ enum Command {
         agents: usize,
         #[arg(long)]
         iterations: u64,
+        #[arg(long)]
+        subswarm: usize,
     },
     /// Draw a finished run's figures (PNG and SVG) into its directory.
     Plot {
@@ -379,12 +384,17 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             agents,
             threads,
             work,
+            subswarm,
         } => {
-            print!("{}", bench::run(&agents, threads, work)?);
+            print!("{}", bench::run(&agents, threads, work, subswarm)?);
             Ok(ExitCode::SUCCESS)
         }
-        Command::BenchOne { agents, iterations } => {
-            println!("{}", bench::one(agents, iterations)?);
+        Command::BenchOne {
+            agents,
+            iterations,
+            subswarm,
+        } => {
+            println!("{}", bench::one(agents, iterations, subswarm)?);
             Ok(ExitCode::SUCCESS)
         }
         Command::BenchPlanner { runs } => {

@@ -171,10 +171,9 @@ impl RunData {
                 detail: record[3].to_string(),
             };
             if event.kind == "reformation" {
-                data.formations.push(
-                    parse_slots(event.iteration, &event.detail)
-                        .ok_or_else(|| format_error(&events_path, "bad reformation detail"))?,
-                );
+                let slots = parse_slots(event.iteration, &event.detail, data.formations.last())
+                    .ok_or_else(|| format_error(&events_path, "bad reformation detail"))?;
+                data.formations.push(slots);
             }
             data.events.push(event);
         }
@@ -263,21 +262,51 @@ impl RunData {
     }
 }
 
-/// `shape=…; slots=m:dx:dy …` → slots.
-fn parse_slots(from: u64, detail: &str) -> Option<Slots> {
-    let (shape, slots) = detail.split_once("; slots=")?;
-    let shape = shape.strip_prefix("shape=")?.to_string();
-    let slots = slots
+/// `shape=…; slots=m:dx:dy …` → slots. A large swarm's repair lists only what changed
+/// (`shape=…; subswarm s…, without <ids>; slots=…` or `shape=…; kept slots, without <ids>`):
+/// the `previous` formation's slots, less the lost members, with the listed slots put in.
+fn parse_slots(from: u64, detail: &str, previous: Option<&Slots>) -> Option<Slots> {
+    let rest = detail.strip_prefix("shape=")?;
+    let (shape, rest) = rest.split_once("; ")?;
+    let listed = match rest.split_once("slots=") {
+        Some((_, list)) => list
+            .split_whitespace()
+            .map(|s| {
+                let mut p = s.split(':');
+                Some((
+                    p.next()?.parse().ok()?,
+                    DVec2::new(p.next()?.parse().ok()?, p.next()?.parse().ok()?),
+                ))
+            })
+            .collect::<Option<Vec<(usize, DVec2)>>>()?,
+        None => Vec::new(),
+    };
+    if rest.starts_with("slots=") {
+        return Some(Slots {
+            from,
+            shape: shape.to_string(),
+            slots: listed,
+        });
+    }
+    let (_, without) = rest.split_once("without ")?;
+    let without = without.split(';').next().unwrap_or_default();
+    let gone: Vec<usize> = without
         .split_whitespace()
-        .map(|s| {
-            let mut p = s.split(':');
-            Some((
-                p.next()?.parse().ok()?,
-                DVec2::new(p.next()?.parse().ok()?, p.next()?.parse().ok()?),
-            ))
-        })
-        .collect::<Option<Vec<_>>>()?;
-    Some(Slots { from, shape, slots })
+        .map(|id| id.parse().ok())
+        .collect::<Option<_>>()?;
+    let mut slots: Vec<(usize, DVec2)> = previous?
+        .slots
+        .iter()
+        .copied()
+        .filter(|(m, _)| !gone.contains(m) && !listed.iter().any(|(l, _)| l == m))
+        .collect();
+    slots.extend(listed);
+    slots.sort_by_key(|(m, _)| *m);
+    Some(Slots {
+        from,
+        shape: shape.to_string(),
+        slots,
+    })
 }
 
 #[cfg(test)]
@@ -289,6 +318,7 @@ mod tests {
         let s = parse_slots(
             7,
             "shape=6-gon, leader on a vertex; slots=0:1.5:0 3:-0.75:1.299",
+            None,
         )
         .unwrap();
         assert_eq!(s.shape, "6-gon, leader on a vertex");
@@ -296,6 +326,34 @@ mod tests {
             s.slots,
             vec![(0, DVec2::new(1.5, 0.0)), (3, DVec2::new(-0.75, 1.299))]
         );
-        assert!(parse_slots(0, "nonsense").is_none());
+        assert!(parse_slots(0, "nonsense", None).is_none());
+    }
+
+    #[test]
+    fn a_large_swarms_repairs_update_the_slots_they_list() {
+        let all = parse_slots(0, "shape=grid 2x2; slots=0:0:0 1:1:0 2:0:1 3:1:1", None).unwrap();
+        let kept = parse_slots(9, "shape=grid 2x2; kept slots, without 1 3", Some(&all)).unwrap();
+        assert_eq!(kept.from, 9);
+        assert_eq!(kept.shape, "grid 2x2");
+        assert_eq!(
+            kept.slots,
+            vec![(0, DVec2::ZERO), (2, DVec2::new(0.0, 1.0))]
+        );
+        let sub = parse_slots(
+            12,
+            "shape=grid 1x2 of 2 subswarms (2-gons); subswarm 1, subswarm 0 merged into it, \
+             without 0; slots=2:5:5 3:6:6",
+            Some(&all),
+        )
+        .unwrap();
+        assert_eq!(
+            sub.slots,
+            vec![
+                (1, DVec2::new(1.0, 0.0)),
+                (2, DVec2::new(5.0, 5.0)),
+                (3, DVec2::new(6.0, 6.0))
+            ]
+        );
+        assert!(parse_slots(3, "shape=x; kept slots, without 1", None).is_none());
     }
 }

@@ -6,9 +6,10 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use echelon::Mission;
 use echelon::generate::bench_swarm;
 use echelon::mission::Phase;
+use echelon::scenario::DEFAULT_SUBSWARM;
 
 fn in_flight(n: usize) -> Mission {
-    let mut m = Mission::new(bench_swarm(n).unwrap())
+    let mut m = Mission::new(bench_swarm(n, DEFAULT_SUBSWARM).unwrap())
         .unwrap()
         .without_frames();
     while m.phase() == Phase::Gathering {

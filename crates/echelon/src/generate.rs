@@ -49,7 +49,10 @@ pub fn city(seed: u64) -> Result<Scenario, ScenarioError> {
 /// (radius 0.4, every 10 spacings, each midway between four slots) over the whole area the swarm covers and flies over, so that the
 /// first step is flight and every member keeps meeting obstacles. Straight-line steering: the
 /// step is what is measured, not the planner.
-pub fn bench_swarm(n: usize) -> Result<Scenario, ScenarioError> {
+///
+/// Beyond 64 members the swarm flies in subswarms of at most `subswarm` (0: one flat
+/// formation), already on their slots.
+pub fn bench_swarm(n: usize, subswarm: usize) -> Result<Scenario, ScenarioError> {
     let text = format!(
         "name = \"bench-{n}\"\nseed = 1\n[swarm]\ncount = {n}\n\
          spawn = {{ kind = \"random_box\", min = [0.0, 0.0, 5.0], max = [1.0, 1.0, 5.0] }}\n\
@@ -60,11 +63,17 @@ pub fn bench_swarm(n: usize) -> Result<Scenario, ScenarioError> {
     let mut s =
         Scenario::from_toml_str(&text.replace(&format!("count = {n}"), "count = 1"), "bench")?;
     s.count = n;
+    s.subswarms = crate::formation::Split {
+        size: subswarm,
+        min: (subswarm / 4).max(1),
+    };
     // A benchmark steps as long as it is asked to.
     s.params.max_iterations = u64::MAX / 2;
     let spacing = s.spacing;
-    // On the grid shape's own slots (heading +x), around the origin.
-    let slots = crate::formation::ShapeKind::Grid.slots(n, spacing).offsets;
+    // On the grid shape's own slots (heading +x), around the origin: in subswarms beyond 64
+    // members, as the scenario's default splits it.
+    let slots =
+        crate::formation::slots_for(&crate::formation::ShapeKind::Grid, spacing, s.subswarms, n);
     s.spawn = crate::scenario::Spawn::Positions(
         slots.iter().map(|o| o.extend(s.params.altitude)).collect(),
     );

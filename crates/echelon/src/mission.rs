@@ -127,6 +127,12 @@ pub struct Mission {
     /// member carries a delayed neighbour state forward to now (both fly the leader's steps).
     leader_trail: Vec<DVec3>,
     formation: Formation,
+    /// Large swarms in subswarms (issue 6): each subswarm's virtual leader, its step this
+    /// iteration (zero outside [`Mission::lead_subswarms`]..[`Mission::move_members`]) and its
+    /// φ of the previous iteration (for its adaptive step, Eq. 24). Empty for a flat formation.
+    sub_leaders: Vec<DVec3>,
+    sub_steps: Vec<DVec3>,
+    sub_phi_previous: Vec<f64>,
     /// Every physical body by x–y cell (side ε_r), for sensing: rebuilt each step once the
     /// faults are applied, before any view is built (positions change only at the step's end).
     bodies: CellGrid,
@@ -182,14 +188,13 @@ impl Mission {
         let (leader, formation) = match scenario.algorithm {
             Algorithm::Vlt => {
                 let start = centroid.truncate().extend(params.altitude);
-                let toward = heading(start, scenario.target);
-                let provisional = Formation::assign(
+                let provisional = assign_for(
+                    &scenario,
                     &scenario.shape,
                     scenario.spacing,
                     &all,
                     &position,
                     start,
-                    toward,
                     None,
                 );
                 let vl = place_clear(
@@ -199,14 +204,13 @@ impl Mission {
                     &params,
                     100_000,
                 );
-                let toward = heading(vl, scenario.target);
-                let formation = Formation::assign(
+                let formation = assign_for(
+                    &scenario,
                     &scenario.shape,
                     scenario.spacing,
                     &all,
                     &position,
                     vl,
-                    toward,
                     None,
                 );
                 (Leader::Virtual(vl), formation)
@@ -221,14 +225,13 @@ impl Mission {
                         })
                         .expect("count ≥ 1")
                 });
-                let toward = heading(position[l], scenario.target);
-                let formation = Formation::assign(
+                let formation = assign_for(
+                    &scenario,
                     &scenario.shape,
                     scenario.spacing,
                     &all,
                     &position,
                     position[l],
-                    toward,
                     Some(l),
                 );
                 (Leader::Member(l), formation)
@@ -252,6 +255,9 @@ impl Mission {
             obstacle_index: ObstacleIndex::build(&scenario.obstacles, params.epsilon_r),
             position,
             formation,
+            sub_leaders: Vec::new(),
+            sub_steps: Vec::new(),
+            sub_phi_previous: Vec::new(),
             leader,
             steering: Steering::default(),
             shape: scenario.shape.clone(),
@@ -279,6 +285,7 @@ impl Mission {
             leader_flight: 0.0,
             scenario,
         };
+        mission.place_subswarm_leaders();
         mission.event(0, "phase", None, "gathering".into());
         mission.event_reformation(0);
         mission.index_bodies();
@@ -316,6 +323,11 @@ impl Mission {
         }
     }
 
+    /// The formation in force: slots, neighbours and, in a large swarm, its subswarms.
+    pub fn formation(&self) -> &Formation {
+        &self.formation
+    }
+
     pub fn params(&self) -> &Params {
         &self.scenario.params
     }
@@ -351,13 +363,15 @@ impl Mission {
             return false;
         }
         let phis = self.local_errors();
-        let error = self.hold_error(&phis);
+        let leader_phis = self.subswarm_leader_errors();
+        let error = self.hold_error(&phis, &leader_phis);
         if !self.advance_phase(t, error) {
             return false;
         }
         let Some(leader_step) = self.leader_step(t, error) else {
             return false;
         };
+        self.lead_subswarms(leader_step, &phis, leader_phis);
         self.move_members(t, leader_step, &phis, true);
         self.phi_previous = phis;
         self.iteration = t;
@@ -569,10 +583,39 @@ impl Mission {
             self.fail(t, "no members left".into());
             return;
         }
-        if self.formation.is_sparse()
-            && members.len() > EXACT_MAX
-            && members.iter().all(|&m| self.formation.contains(m))
-        {
+        let in_place =
+            members.len() > EXACT_MAX && members.iter().all(|&m| self.formation.contains(m));
+        if in_place && self.formation.subswarms().is_some() {
+            // A loss is repaired inside its subswarm (issue 6): its survivors take a new
+            // polygon round their leader (or merge into the nearest subswarm when too few are
+            // left); every other member keeps its slot.
+            let repairs = self
+                .formation
+                .repair_subswarms(&self.position, &self.sub_leaders);
+            let gone: Vec<String> = lost.iter().map(usize::to_string).collect();
+            for r in repairs {
+                let merged = r
+                    .merged
+                    .map(|g| format!(", subswarm {g} merged into it"))
+                    .unwrap_or_default();
+                let slots: Vec<String> = r
+                    .slots
+                    .iter()
+                    .map(|(m, o)| format!("{m}:{}:{}", o.x, o.y))
+                    .collect();
+                let detail = format!(
+                    "shape={}; subswarm {}{merged}, without {}; slots={}",
+                    self.formation.shape,
+                    r.subswarm,
+                    gone.join(" "),
+                    slots.join(" ")
+                );
+                self.event(t, "reformation", None, detail);
+            }
+            self.mark_reformed(t);
+            return;
+        }
+        if self.formation.is_sparse() && in_place {
             // A large swarm repairs a loss where it happened (issue 6): everyone keeps its
             // slot, the lost member's neighbours drop it, and its slot stays empty. Re-shaping
             // ten thousand members for each of hundreds of losses would shake the whole swarm.
@@ -586,17 +629,8 @@ impl Mission {
             self.mark_reformed(t);
             return;
         }
-        let anchor = self.anchor_position();
-        let lt_leader = self.lt_leader();
-        self.formation = Formation::assign(
-            &self.shape,
-            self.spacing,
-            &members,
-            &self.position,
-            anchor,
-            heading(anchor, self.scenario.target),
-            lt_leader,
-        );
+        self.formation = self.formation_with(&self.shape.clone(), self.spacing, &members);
+        self.place_subswarm_leaders();
         self.event_reformation(t);
         if self.phase == Phase::Flight
             && let Err(reason) = self.replan(t, true)
@@ -636,14 +670,7 @@ impl Mission {
             match self.view(i, DVec3::ZERO, scratch, self.params().resilient) {
                 // A large swarm flows round obstacles (see `Formation::clearance_radius`): a
                 // member an obstacle is pushing does not hold the whole swarm back.
-                Some(view)
-                    if self.formation.is_sparse()
-                        && view.obstacles.iter().any(|o| {
-                            o.signed_distance(view.position) <= self.params().epsilon_r
-                        }) =>
-                {
-                    0.0
-                }
+                Some(_) if self.formation.is_sparse() && self.near_obstacle(i) => 0.0,
                 Some(view) => formation_error(&view),
                 // An LT follower that cannot hear its leader cannot place itself.
                 None => isolated,
@@ -655,17 +682,106 @@ impl Mission {
     /// formation) reads its 95th percentile instead: among thousands, a few members are always
     /// settling somewhere (round an obstacle, into a hole), and the maximum would hold the whole
     /// swarm for each of them.
-    fn hold_error(&self, phis: &[f64]) -> f64 {
+    ///
+    /// In subswarms, the swarm's leader reads its own formation too, that of the subswarms'
+    /// leaders (`leader_phis`, by the same rule): E is the larger of the two.
+    fn hold_error(&self, phis: &[f64], leader_phis: &[f64]) -> f64 {
         let eps = self.params().epsilon_r;
         if !self.formation.is_sparse() {
             return phis.iter().copied().fold(0.0, f64::max) / eps;
         }
-        let mut member: Vec<f64> = self.formation.members().iter().map(|&m| phis[m]).collect();
-        let k = ((member.len() as f64 * LARGE_SWARM_QUANTILE).ceil() as usize)
-            .clamp(1, member.len())
-            - 1;
-        let (_, kth, _) = member.select_nth_unstable_by(k, f64::total_cmp);
-        *kth / eps
+        let members = self.formation.members().iter().map(|&m| phis[m]).collect();
+        // The leaders' formation by the large-swarm rule too, however few subswarms: one
+        // subswarm held up by an obstacle or a loss must not hold all the others.
+        let leaders = match self.formation.subswarms() {
+            Some(sub) => quantile(
+                sub.leaders
+                    .members()
+                    .iter()
+                    .map(|&s| leader_phis[s])
+                    .collect(),
+            ),
+            None => 0.0,
+        };
+        quantile(members).max(leaders) / eps
+    }
+
+    /// φ (Eq. 22) of each subswarm's virtual leader in the leaders' formation round the swarm's
+    /// (0 for a subswarm merged away); empty for a flat formation.
+    fn subswarm_leader_errors(&self) -> Vec<f64> {
+        let (Some(sub), Leader::Virtual(vl)) = (self.formation.subswarms(), self.leader) else {
+            return Vec::new();
+        };
+        let leaders = &sub.leaders;
+        per_member(sub.count(), |s, _| {
+            let Some(offset) = leaders.offset(s) else {
+                return 0.0;
+            };
+            let others = leaders
+                .neighbours(s)
+                .filter_map(|t| Some((self.sub_leaders[t], leaders.offset(t)?)));
+            phi(self.sub_leaders[s], offset, Some(vl), others).unwrap_or(0.0)
+        })
+    }
+
+    /// Every subswarm's leader on its slot of the leaders' formation (by the small-swarm rule,
+    /// the largest φ under the threshold): at the target the swarm waits for the last
+    /// subswarm, where in flight it leaves a few behind to catch up. True for a flat formation.
+    fn subswarms_in_place(&self) -> bool {
+        let worst = self
+            .subswarm_leader_errors()
+            .into_iter()
+            .fold(0.0, f64::max);
+        worst / self.params().epsilon_r < self.params().error_threshold
+    }
+
+    /// Each subswarm's virtual leader takes its step (issue 6): it is a member of the leaders'
+    /// formation round the swarm's virtual leader, and steps by the same controller as a member
+    /// (Eq. 16, the swarm leader's step fed forward); and it is the anchor of its own subswarm,
+    /// so it flies that step at the speed its subswarm's formation error allows (the 2 % rule of
+    /// SPEC 4.4 inside the subswarm). A subswarm settling after a loss holds while the others fly
+    /// on, then catches up.
+    fn lead_subswarms(&mut self, leader_step: DVec3, phis: &[f64], leader_phis: Vec<f64>) {
+        let (Some(sub), Leader::Virtual(vl)) = (self.formation.subswarms(), self.leader) else {
+            return;
+        };
+        let params = &self.scenario.params;
+        let leaders = &sub.leaders;
+        let steps = per_member(sub.count(), |s, scratch| {
+            let Some(offset) = leaders.offset(s) else {
+                return DVec3::ZERO;
+            };
+            let error =
+                sub.members(s).iter().map(|&m| phis[m]).fold(0.0, f64::max) / params.epsilon_r;
+            // The paper's rule inside the subswarm, but one flowing round an obstacle keeps a
+            // quarter of its speed: its slots must move on past the obstacle for the members
+            // pushed behind it to get round (see `Formation::clearance_radius`).
+            let passing = sub.members(s).iter().any(|&m| self.near_obstacle(m));
+            let floor = if passing { 1.0 } else { 0.0 };
+            let speed = (2.0 * (1.0 - error / params.error_threshold)).clamp(floor, 1.0);
+            scratch.neighbours.clear();
+            scratch
+                .neighbours
+                .extend(leaders.neighbours(s).filter_map(|t| {
+                    Some(Neighbour {
+                        position: self.sub_leaders[t],
+                        offset: leaders.offset(t)?,
+                    })
+                }));
+            let view = LocalView {
+                position: self.sub_leaders[s],
+                offset,
+                anchor: vl,
+                anchor_step: leader_step,
+                neighbours: &scratch.neighbours,
+                sensed: &[],
+                obstacles: &[],
+            };
+            let lambda = adaptive_step(leader_phis[s], self.sub_phi_previous[s], params);
+            member_control(&view, lambda, params, self.potential.as_ref()).step * speed
+        });
+        self.sub_steps = steps;
+        self.sub_phi_previous = leader_phis;
     }
 
     /// The fraction of λ the leader flies at formation error E (SPEC 4.4), 0 to hold: full speed
@@ -738,7 +854,10 @@ impl Mission {
             }
             Phase::Flight => {
                 let distance = (self.scenario.target - self.anchor_position()).length();
-                if distance <= self.scenario.tolerance && error < threshold {
+                if distance <= self.scenario.tolerance
+                    && error < threshold
+                    && self.subswarms_in_place()
+                {
                     self.event(t - 1, "phase", None, "arrived".into());
                     self.outcome = Some(Outcome {
                         success: true,
@@ -871,6 +990,12 @@ impl Mission {
         let params = self.scenario.params.clone();
         if let Leader::Virtual(vl) = &mut self.leader {
             *vl += leader_step;
+        }
+        for (l, s) in self.sub_leaders.iter_mut().zip(&mut self.sub_steps) {
+            if control {
+                *l += *s;
+            }
+            *s = DVec3::ZERO;
         }
         // The largest step the controller can command: the leader's step fed forward plus a
         // clamped formation step, with the collision guard's correction on top. Anything far
@@ -1067,19 +1192,34 @@ impl Mission {
         // left so far, or the stall rule ends the mission (a way round that is no way).
     }
 
-    /// The formation with `shape` at `spacing` for the current members, around the anchor.
-    fn formation_with(&self, shape: &ShapeKind, spacing: f64) -> Formation {
-        let anchor = self.anchor_position();
-        let lt_leader = self.lt_leader();
-        Formation::assign(
+    /// The formation with `shape` at `spacing` for `members`, around the anchor.
+    fn formation_with(&self, shape: &ShapeKind, spacing: f64, members: &[usize]) -> Formation {
+        assign_for(
+            &self.scenario,
             shape,
             spacing,
-            self.formation.members(),
+            members,
             &self.position,
-            anchor,
-            heading(anchor, self.scenario.target),
-            lt_leader,
+            self.anchor_position(),
+            self.lt_leader(),
         )
+    }
+
+    /// Every subswarm's virtual leader on its slot round the swarm's (after an assignment).
+    fn place_subswarm_leaders(&mut self) {
+        let anchor = self.anchor_position();
+        let (leaders, count) = match self.formation.subswarms() {
+            Some(sub) => (
+                (0..sub.count())
+                    .map(|s| anchor + sub.leaders.offset(s).unwrap_or_default().extend(0.0))
+                    .collect(),
+                sub.count(),
+            ),
+            None => (Vec::new(), 0),
+        };
+        self.sub_leaders = leaders;
+        self.sub_steps = vec![DVec3::ZERO; count];
+        self.sub_phi_previous = vec![0.0; count];
     }
 
     /// The paper's "flexibility": where no path fits the formation, fly it with closer spacing
@@ -1092,11 +1232,12 @@ impl Mission {
             if spacing < floor || spacing >= self.spacing {
                 continue;
             }
-            let f = self.formation_with(&shape, spacing);
+            let f = self.formation_with(&shape, spacing, self.formation.members());
             let anchor = self.anchor_position();
             if let Ok(path) = self.plan_for(anchor, f.clearance_radius()) {
                 self.spacing = spacing;
                 self.formation = f;
+                self.place_subswarm_leaders();
                 self.reshaping = Some(t);
                 self.event(
                     t,
@@ -1119,7 +1260,11 @@ impl Mission {
 
     /// Back to the scenario's spacing once the full-size formation fits here and has a path.
     fn try_restore(&mut self, t: u64) {
-        let f = self.formation_with(&self.shape.clone(), self.scenario.spacing);
+        let f = self.formation_with(
+            &self.shape.clone(),
+            self.scenario.spacing,
+            self.formation.members(),
+        );
         let anchor = self.anchor_position();
         let eps = self.scenario.params.epsilon_r;
         if self
@@ -1133,6 +1278,7 @@ impl Mission {
         if let Ok(path) = self.plan_for(anchor, f.clearance_radius()) {
             self.spacing = self.scenario.spacing;
             self.formation = f;
+            self.place_subswarm_leaders();
             self.reshaping = Some(t);
             self.event(
                 t,
@@ -1199,6 +1345,7 @@ impl Mission {
         let x = self.position[i];
         neighbours.clear();
         sensed.clear();
+        let (_, origin) = self.slot_frame(i);
         for j in self.formation.neighbours(i) {
             if self.leader == Leader::Member(j) {
                 continue;
@@ -1207,7 +1354,10 @@ impl Mission {
                 (self.known_position(i, j), self.formation.offset(j))
                 && linked((x - position).length(), p.comm_range)
             {
-                neighbours.push(Neighbour { position, offset });
+                neighbours.push(Neighbour {
+                    position,
+                    offset: offset - origin,
+                });
             }
         }
         if sensing {
@@ -1230,7 +1380,7 @@ impl Mission {
     fn distrust(&self, i: usize, neighbours: &mut Vec<Neighbour>, sensed: &[Sensed]) {
         let p = &self.scenario.params;
         let x = self.position[i];
-        let offset = self.formation.offset(i).unwrap_or_default();
+        let offset = self.formation.offset(i).unwrap_or_default() - self.slot_frame(i).1;
         let tolerance = 0.25 * p.epsilon_r;
         neighbours.retain_mut(|n| {
             // Sensed formation members (those with a desired distance).
@@ -1268,7 +1418,40 @@ impl Mission {
         }
     }
 
-    /// Member i's local view with the leader's step of this iteration; `None` if it does not
+    /// Whether an obstacle is pushing member i (its surface within ε_r).
+    fn near_obstacle(&self, i: usize) -> bool {
+        let x = self.position[i];
+        let eps = self.scenario.params.epsilon_r;
+        let near = |o: &Obstacle| o.signed_distance(x) <= eps;
+        if self.scenario.obstacles.len() > FEW_OBSTACLES {
+            self.obstacle_index
+                .near(x)
+                .iter()
+                .any(|&k| near(&self.scenario.obstacles[k as usize]))
+        } else {
+            self.scenario.obstacles.iter().any(near)
+        }
+    }
+
+    /// Where member i's slot is measured from: in a subswarm, its subswarm (number and virtual
+    /// leader's position) and that leader's slot, which its own offset and its neighbours' are
+    /// taken relative to; else nothing and zero (the swarm's anchor).
+    fn slot_frame(&self, i: usize) -> (Option<(usize, DVec3)>, DVec2) {
+        match self
+            .formation
+            .subswarms()
+            .and_then(|sub| Some((sub, sub.of(i)?)))
+        {
+            Some((sub, s)) => {
+                let origin = sub.leaders.offset(s).unwrap_or_default();
+                (Some((s, self.sub_leaders[s])), origin)
+            }
+            None => (None, DVec2::ZERO),
+        }
+    }
+
+    /// Member i's local view with the leader's step of this iteration (its subswarm leader's,
+    /// in a subswarm: zero outside the move); `None` if it does not
     /// know where the anchor is (an LT follower that never heard its leader). Without `sensing`
     /// its sensed list is left empty (what only the local error needs).
     fn view<'a>(
@@ -1279,15 +1462,21 @@ impl Mission {
         sensing: bool,
     ) -> Option<LocalView<'a>> {
         self.collect_view(i, scratch, sensing);
-        let anchor = match self.leader {
-            Leader::Virtual(p) => p,
+        let (sub_anchor, origin) = self.slot_frame(i);
+        let (anchor, anchor_step) = match (self.leader, sub_anchor) {
+            // A member of a subswarm follows the subswarm's leader, with its step.
+            (Leader::Virtual(_), Some((s, at))) => (at, self.sub_steps[s]),
+            (Leader::Virtual(p), None) => (p, anchor_step),
             // An LT follower needs a link to its leader: out of range it has no one to follow.
-            Leader::Member(l) => self.known_position(i, l).filter(|p| {
-                linked(
-                    (self.position[i] - *p).length(),
-                    self.scenario.params.comm_range,
-                )
-            })?,
+            (Leader::Member(l), _) => (
+                self.known_position(i, l).filter(|p| {
+                    linked(
+                        (self.position[i] - *p).length(),
+                        self.scenario.params.comm_range,
+                    )
+                })?,
+                anchor_step,
+            ),
         };
         // A few obstacles are all tested; many, only those the index lists near.
         let obstacles: &[Obstacle] = if self.scenario.obstacles.len() > FEW_OBSTACLES {
@@ -1304,7 +1493,7 @@ impl Mission {
         };
         Some(LocalView {
             position: self.position[i],
-            offset: self.formation.offset(i)?,
+            offset: self.formation.offset(i)? - origin,
             anchor,
             anchor_step,
             neighbours: &scratch.neighbours,
@@ -1405,6 +1594,42 @@ struct Scratch {
     sensed: Vec<Sensed>,
     /// The obstacles near the member (the index's candidates), in scenario order.
     obstacles: Vec<Obstacle>,
+}
+
+/// The formation for `members` with `shape` at `spacing` round `anchor`, facing the target: in
+/// subswarms for a large VLT swarm (the scenario's `formation.subswarm`), flat otherwise.
+fn assign_for(
+    scenario: &Scenario,
+    shape: &ShapeKind,
+    spacing: f64,
+    members: &[usize],
+    positions: &[DVec3],
+    anchor: DVec3,
+    lt_leader: Option<usize>,
+) -> Formation {
+    let toward = heading(anchor, scenario.target);
+    match lt_leader {
+        Some(l) => Formation::assign(shape, spacing, members, positions, anchor, toward, Some(l)),
+        None => Formation::assign_subswarms(
+            shape,
+            spacing,
+            scenario.subswarms,
+            members,
+            positions,
+            anchor,
+            toward,
+        ),
+    }
+}
+
+/// The [`LARGE_SWARM_QUANTILE`] of a large swarm's φ values (0 for none).
+fn quantile(mut values: Vec<f64>) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    let k =
+        ((values.len() as f64 * LARGE_SWARM_QUANTILE).ceil() as usize).clamp(1, values.len()) - 1;
+    *values.select_nth_unstable_by(k, f64::total_cmp).1
 }
 
 /// Unit x–y direction from `from` toward `to` (+x when they coincide).

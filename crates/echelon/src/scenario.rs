@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 
 use crate::faults::{Fault, FaultKind, FaultSpec, Lie};
-use crate::formation::ShapeKind;
+use crate::formation::{EXACT_MAX, ShapeKind, Split};
 use crate::params::{Params, PotentialKind};
 use crate::planner::PlannerKind;
 use crate::radio::{Comm, Partition};
@@ -82,6 +82,9 @@ pub enum Spawn {
 /// sparse and every part of a step is linear in the count).
 pub const MAX_COUNT: usize = 1_000_000;
 
+/// Largest subswarm of a large swarm by default (issue 6: "at most M, default 16").
+pub const DEFAULT_SUBSWARM: usize = 16;
+
 /// Smallest distance between two randomly spawned members, in body radii.
 pub const SPAWN_SEPARATION: f64 = 5.0;
 
@@ -99,6 +102,9 @@ pub struct Scenario {
     pub shape: ShapeKind,
     /// Side length, map units; default ε_r.
     pub spacing: f64,
+    /// How a large swarm (more than [`EXACT_MAX`] members) splits into subswarms
+    /// (`formation.subswarm`, `formation.subswarm_min`); size 0 is one flat formation.
+    pub subswarms: Split,
     pub target: DVec3,
     pub tolerance: f64,
     pub obstacles: Vec<Obstacle>,
@@ -237,6 +243,8 @@ struct RawFormation {
     spacing: Option<f64>,
     offsets: Option<Vec<[f64; 2]>>,
     rows: Option<u64>,
+    subswarm: Option<u64>,
+    subswarm_min: Option<u64>,
 }
 
 #[derive(Deserialize, Clone, Copy, PartialEq)]
@@ -692,6 +700,34 @@ fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, ScenarioError> {
     if raw.formation.rows.is_some() && !matches!(shape, ShapeKind::Rows(_)) {
         return c.fail("formation.rows", "only for shape = \"rows\"");
     }
+    let algorithm = raw.algorithm.unwrap_or(Algorithm::Vlt);
+    let subswarms = match (raw.formation.subswarm, algorithm) {
+        (Some(m), _) if m == 1 || m > EXACT_MAX as u64 => {
+            return c.fail(
+                "formation.subswarm",
+                format!("{m}: must be 0 (one flat formation) or 2 to {EXACT_MAX}"),
+            );
+        }
+        (Some(m), Algorithm::Lt) if m > 0 => {
+            return c.fail(
+                "formation.subswarm",
+                "only for algorithm = \"vlt\" (a subswarm follows a virtual leader)",
+            );
+        }
+        (Some(m), _) => m as usize,
+        (None, Algorithm::Lt) => 0,
+        (None, Algorithm::Vlt) => DEFAULT_SUBSWARM,
+    };
+    let subswarm_min = match raw.formation.subswarm_min {
+        Some(k) if k == 0 || k as usize > subswarms.max(1) => {
+            return c.fail(
+                "formation.subswarm_min",
+                format!("{k}: must be 1 to formation.subswarm ({subswarms})"),
+            );
+        }
+        Some(k) => k as usize,
+        None => (subswarms / 4).max(1),
+    };
 
     let target = c.vec3("target.position", raw.target.position)?;
     if let Some(i) = obstacles
@@ -780,13 +816,17 @@ fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, ScenarioError> {
     Ok(Scenario {
         name: raw.name,
         seed: raw.seed.unwrap_or(0),
-        algorithm: raw.algorithm.unwrap_or(Algorithm::Vlt),
+        algorithm,
         params,
         count,
         spawn,
         leader,
         shape,
         spacing,
+        subswarms: Split {
+            size: subswarms,
+            min: subswarm_min,
+        },
         target,
         tolerance,
         obstacles,

@@ -268,3 +268,38 @@ fn a_missing_file_names_the_file() {
     assert_eq!(e.file, "/nonexistent/scenario.toml");
     assert!(e.reason.contains("cannot read"));
 }
+
+#[test]
+fn a_subswarm_size_out_of_range() {
+    for m in [1, 65] {
+        let text = GOOD.replace("spacing = 1.5", &format!("spacing = 1.5\nsubswarm = {m}"));
+        assert_rejects(
+            &text,
+            "formation.subswarm",
+            "must be 0 (one flat formation) or 2 to 64",
+        );
+    }
+    let lt = GOOD
+        .replace("algorithm = \"vlt\"", "algorithm = \"lt\"")
+        .replace("spacing = 1.5", "spacing = 1.5\nsubswarm = 16");
+    assert_rejects(&lt, "formation.subswarm", "only for algorithm = \"vlt\"");
+    for k in [0, 17] {
+        let text = GOOD.replace(
+            "spacing = 1.5",
+            &format!("spacing = 1.5\nsubswarm = 16\nsubswarm_min = {k}"),
+        );
+        assert_rejects(
+            &text,
+            "formation.subswarm_min",
+            "must be 1 to formation.subswarm",
+        );
+    }
+    let flat = GOOD.replace("spacing = 1.5", "spacing = 1.5\nsubswarm = 0");
+    assert_eq!(
+        Scenario::from_toml_str(&flat, "ok.toml")
+            .unwrap()
+            .subswarms
+            .size,
+        0
+    );
+}

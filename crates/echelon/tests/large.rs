@@ -26,10 +26,17 @@ fn swarm_10k_gathers_flies_through_the_field_loses_500_and_arrives_in_formation(
         "final E {} %",
         m.formation_error.final_pct
     );
-    // 100 units at λ = 0.1: no fewer than 1,000 flight iterations; the passage through the
+    // 150 units at λ = 0.1: no fewer than 1,500 flight iterations; the passage through the
     // field slows the leader, but not to a crawl.
     let flight = m.phases.flight.iterations;
-    assert!((1000..3000).contains(&flight), "{flight} flight iterations");
+    assert!((1500..4500).contains(&flight), "{flight} flight iterations");
+    // In subswarms: every loss repaired inside one (or by a merge), never by re-shaping all.
+    let repairs = r
+        .events
+        .iter()
+        .filter(|e| e.kind == "reformation" && e.iteration > 0);
+    assert!(repairs.clone().count() > 0);
+    assert!(repairs.clone().all(|e| e.detail.contains("; subswarm ")));
     let lost = r.frames[0].status.len() - 500;
     assert_eq!(lost, 9_500);
 }
@@ -51,23 +58,142 @@ fn strip(n: usize) -> Scenario {
 
 #[test]
 fn a_large_swarm_steps_to_the_same_bits_on_one_thread_and_on_two() {
-    let fly = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
-            let mut m = Mission::new(strip(800)).unwrap();
-            for _ in 0..250 {
-                if !m.step() {
-                    break;
+    // In subswarms (the default) and as one flat formation.
+    for subswarm in [16, 0] {
+        let fly = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut s = strip(800);
+                s.subswarms.size = subswarm;
+                let mut m = Mission::new(s).unwrap();
+                assert_eq!(m.formation().subswarms().is_some(), subswarm > 0);
+                for _ in 0..250 {
+                    if !m.step() {
+                        break;
+                    }
                 }
-            }
-            m.finish()
-        })
-    };
-    let (one, two) = (fly(1), fly(2));
-    assert!(one.frames.len() > 200);
-    assert_eq!(one.frames, two.frames);
-    assert_eq!(one.events, two.events);
+                m.finish()
+            })
+        };
+        let (one, two) = (fly(1), fly(2));
+        assert!(one.frames.len() > 200);
+        assert_eq!(one.frames, two.frames, "subswarm = {subswarm}");
+        assert_eq!(one.events, two.events, "subswarm = {subswarm}");
+    }
+}
+
+/// 320 UAVs (20 subswarms of 16) gather and fly 30 units east through a few columns.
+fn subswarm_scenario(faults: &str) -> Scenario {
+    let text = format!(
+        r#"
+name = "subswarms"
+seed = 3
+[swarm]
+count = 320
+spawn = {{ kind = "random_box", min = [0.0, 0.0, 0.0], max = [40.0, 40.0, 3.0] }}
+[formation]
+shape = "grid"
+[tracking]
+planner = "straight"
+[target]
+position = [75.0, 20.0, 5.0]
+tolerance = 0.5
+[[obstacles]]
+kind = "cylinder"
+base = [52.0, 14.0]
+radius = 0.5
+height = 12.0
+[[obstacles]]
+kind = "cylinder"
+base = [55.0, 27.0]
+radius = 0.5
+height = 12.0
+{faults}
+"#
+    );
+    Scenario::from_toml_str(&text, "subswarms.toml").unwrap()
+}
+
+#[test]
+fn a_loss_is_repaired_inside_its_subswarm_and_a_depleted_subswarm_merges() {
+    // A clean run first: the subswarms (the same with or without faults, which do not touch the
+    // spawn) and when flight begins.
+    let clean = Mission::new(subswarm_scenario("")).unwrap();
+    let start = clean.formation().clone();
+    let sub = start.subswarms().expect("320 UAVs fly in subswarms");
+    assert_eq!(sub.count(), 20);
+    let clean = clean.without_frames().run();
+    assert!(clean.metrics.success, "{}", clean.outcome.reason);
+    let flight = clean
+        .events
+        .iter()
+        .find(|e| e.kind == "phase" && e.detail == "flight")
+        .unwrap()
+        .iteration;
+    // One crash in subswarm 5; thirteen in subswarm 7, which leaves it three (below 4).
+    let (five, seven) = (sub.members(5).to_vec(), sub.members(7).to_vec());
+    let mut faults = format!(
+        "[[faults]]\nat = {}\nuav = {}\nkind = \"crash\"\n",
+        flight + 20,
+        five[0]
+    );
+    for &m in &seven[..13] {
+        faults += &format!(
+            "[[faults]]\nat = {}\nuav = {m}\nkind = \"crash\"\n",
+            flight + 80
+        );
+    }
+    let mut mission = Mission::new(subswarm_scenario(&faults)).unwrap();
+    assert_eq!(mission.formation(), &start);
+    while mission.step() {}
+    let end = mission.formation().clone();
+    let r = mission.finish();
+    let m = &r.metrics;
+    assert!(m.success, "{}", r.outcome.reason);
+    assert_eq!(m.collisions, 0);
+    assert!(
+        m.faults.iter().all(|f| f.recovered.is_some()),
+        "{:?}",
+        m.faults
+    );
+    assert!(
+        m.formation_error.final_pct < 2.0,
+        "{}",
+        m.formation_error.final_pct
+    );
+    let repairs: Vec<_> = r
+        .events
+        .iter()
+        .filter(|e| e.kind == "reformation" && e.iteration > 0)
+        .collect();
+    assert_eq!(repairs.len(), 2, "{repairs:?}");
+    assert!(
+        repairs[0].detail.contains("subswarm 5, without"),
+        "{}",
+        repairs[0].detail
+    );
+    // The slots listed are subswarm 5's fifteen survivors, in a 15-gon.
+    let listed = repairs[0].detail.split("slots=").nth(1).unwrap();
+    assert_eq!(listed.split_whitespace().count(), 15);
+    assert!(
+        repairs[1].detail.contains("subswarm 7 merged into it"),
+        "{}",
+        repairs[1].detail
+    );
+    let after = end.subswarms().unwrap();
+    assert!(!after.leaders.contains(7) && after.members(7).is_empty());
+    let into = after.of(seven[13]).unwrap();
+    assert!(seven[13..].iter().all(|&j| after.of(j) == Some(into)));
+    let survivors = sub.members(into).iter().filter(|&&j| j != five[0]).count();
+    assert_eq!(after.members(into).len(), survivors + 3);
+    // Everyone else kept the slot it started with.
+    for i in 0..320 {
+        let s = sub.of(i).unwrap();
+        if s != 5 && s != 7 && s != into {
+            assert_eq!(end.offset(i), start.offset(i), "member {i}");
+        }
+    }
 }

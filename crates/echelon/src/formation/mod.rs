@@ -2,9 +2,11 @@
 
 mod assignment;
 mod shape;
+mod subswarms;
 
 pub use assignment::{EXACT_MAX, assign};
 pub use shape::{Shape, ShapeKind};
+pub use subswarms::{Repair, Split, Subswarms, slots_for};
 
 use glam::{DVec2, DVec3};
 
@@ -30,6 +32,8 @@ pub struct Formation {
     /// Large swarms: `graph[i]`, the members of the slots nearest member i's (issue 6's sparse
     /// formation graph). `None`: the complete graph.
     graph: Option<Vec<Vec<usize>>>,
+    /// Large swarms in subswarms: the hierarchy (see [`Formation::assign_subswarms`]).
+    subswarms: Option<Box<Subswarms>>,
 }
 
 impl Formation {
@@ -96,6 +100,28 @@ impl Formation {
             members,
             radius,
             graph,
+            subswarms: None,
+        }
+    }
+
+    /// A formation of every index with an offset, already placed (the subswarm leaders').
+    fn from_offsets(shape: String, offsets: Vec<Option<DVec2>>) -> Formation {
+        let members: Vec<usize> = (0..offsets.len())
+            .filter(|&i| offsets[i].is_some())
+            .collect();
+        let radius = offsets
+            .iter()
+            .flatten()
+            .map(|p| p.length())
+            .fold(0.0, f64::max);
+        let graph = (members.len() > EXACT_MAX).then(|| sparse_graph(&offsets, &members));
+        Formation {
+            shape,
+            offsets,
+            members,
+            radius,
+            graph,
+            subswarms: None,
         }
     }
 
@@ -156,6 +182,7 @@ impl Formation {
     /// Drops a member (it was lost); the others keep their slots until the next assignment
     /// (and, in a large swarm, their neighbour lists, less this member).
     pub fn remove(&mut self, i: usize) {
+        self.forget_in_subswarm(i);
         if let Some(slot) = self.offsets.get_mut(i) {
             *slot = None;
         }
