@@ -364,11 +364,18 @@ impl Mission {
         }
         let phis = self.local_errors();
         let leader_phis = self.subswarm_leader_errors();
-        let error = self.hold_error(&phis, &leader_phis);
-        if !self.advance_phase(t, error) {
+        let (members, leaders) = self.hold_error(&phis, &leader_phis);
+        if !self.advance_phase(t, members.max(leaders)) {
             return false;
         }
-        let Some(leader_step) = self.leader_step(t, error) else {
+        // In subswarms the swarm's leader paces itself by its own formation, the subswarms'
+        // leaders; each of those paces itself by its members (see `lead_subswarms`).
+        let pace = if self.formation.subswarms().is_some() {
+            leaders
+        } else {
+            members
+        };
+        let Some(leader_step) = self.leader_step(t, pace) else {
             return false;
         };
         self.lead_subswarms(leader_step, &phis, leader_phis);
@@ -683,12 +690,12 @@ impl Mission {
     /// settling somewhere (round an obstacle, into a hole), and the maximum would hold the whole
     /// swarm for each of them.
     ///
-    /// In subswarms, the swarm's leader reads its own formation too, that of the subswarms'
-    /// leaders (`leader_phis`, by the same rule): E is the larger of the two.
-    fn hold_error(&self, phis: &[f64], leader_phis: &[f64]) -> f64 {
+    /// Returned with the same rule over the subswarms' leaders (`leader_phis`; 0 for a flat
+    /// formation): phase changes need both under the threshold.
+    fn hold_error(&self, phis: &[f64], leader_phis: &[f64]) -> (f64, f64) {
         let eps = self.params().epsilon_r;
         if !self.formation.is_sparse() {
-            return phis.iter().copied().fold(0.0, f64::max) / eps;
+            return (phis.iter().copied().fold(0.0, f64::max) / eps, 0.0);
         }
         let members = self.formation.members().iter().map(|&m| phis[m]).collect();
         // The leaders' formation by the large-swarm rule too, however few subswarms: one
@@ -703,7 +710,7 @@ impl Mission {
             ),
             None => 0.0,
         };
-        quantile(members).max(leaders) / eps
+        (quantile(members) / eps, leaders / eps)
     }
 
     /// φ (Eq. 22) of each subswarm's virtual leader in the leaders' formation round the swarm's
@@ -738,9 +745,9 @@ impl Mission {
     /// Each subswarm's virtual leader takes its step (issue 6): it is a member of the leaders'
     /// formation round the swarm's virtual leader, and steps by the same controller as a member
     /// (Eq. 16, the swarm leader's step fed forward); and it is the anchor of its own subswarm,
-    /// so it flies that step at the speed its subswarm's formation error allows (the 2 % rule of
-    /// SPEC 4.4 inside the subswarm). A subswarm settling after a loss holds while the others fly
-    /// on, then catches up.
+    /// so it flies that step at the speed its subswarm's formation error allows (the ramp of
+    /// SPEC 4.4 inside the subswarm, floored at a quarter). A subswarm settling after a loss
+    /// slows while the others fly on, then catches up.
     fn lead_subswarms(&mut self, leader_step: DVec3, phis: &[f64], leader_phis: Vec<f64>) {
         let (Some(sub), Leader::Virtual(vl)) = (self.formation.subswarms(), self.leader) else {
             return;
@@ -753,11 +760,13 @@ impl Mission {
             };
             let error =
                 sub.members(s).iter().map(|&m| phis[m]).fold(0.0, f64::max) / params.epsilon_r;
-            // The paper's rule inside the subswarm, but one flowing round an obstacle keeps a
-            // quarter of its speed: its slots must move on past the obstacle for the members
-            // pushed behind it to get round (see `Formation::clearance_radius`).
+            // The large-swarm rule inside the subswarm: it slows while its members settle, but
+            // never below a quarter: a subswarm that fell behind and now crowds the one behind
+            // it must still be able to move up to its slot, or both would hold each other for
+            // ever. One flowing round an obstacle keeps full speed: its slots must move on past
+            // the obstacle for the members pushed behind it to get round.
             let passing = sub.members(s).iter().any(|&m| self.near_obstacle(m));
-            let floor = if passing { 1.0 } else { 0.0 };
+            let floor = if passing { 1.0 } else { 0.25 };
             let speed = (2.0 * (1.0 - error / params.error_threshold)).clamp(floor, 1.0);
             scratch.neighbours.clear();
             scratch

@@ -256,6 +256,8 @@ enum RawShape {
     Wedge,
     Grid,
     Rows,
+    Rings,
+    Filled,
     Custom,
 }
 
@@ -695,6 +697,8 @@ fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, ScenarioError> {
         (RawShape::Line, None) => ShapeKind::Line,
         (RawShape::Wedge, None) => ShapeKind::Wedge,
         (RawShape::Grid, None) => ShapeKind::Grid,
+        (RawShape::Rings, None) => ShapeKind::Rings,
+        (RawShape::Filled, None) => ShapeKind::Filled,
     };
 
     if raw.formation.rows.is_some() && !matches!(shape, ShapeKind::Rows(_)) {

@@ -22,6 +22,12 @@ pub enum ShapeKind {
     /// A front: this many rows across the direction of travel, as many columns as it takes
     /// (a large swarm that must stay shallow along its path).
     Rows(usize),
+    /// Concentric rings `spacing` apart round the virtual leader (a member on it), each as full
+    /// as `spacing` along it allows, the outermost spread evenly round.
+    Rings,
+    /// A filled hexagon: the points of a triangular lattice of side `spacing` nearest the
+    /// virtual leader (the densest packing at that spacing).
+    Filled,
     /// Offsets given by the scenario, in the formation frame.
     Custom(Vec<DVec2>),
 }
@@ -114,6 +120,8 @@ impl ShapeKind {
                     offsets,
                 }
             }
+            ShapeKind::Rings => rings(n, s),
+            ShapeKind::Filled => filled(n, s),
             ShapeKind::Custom(offsets) => {
                 debug_assert_eq!(offsets.len(), n, "custom shape used for another count");
                 Shape {
@@ -123,6 +131,62 @@ impl ShapeKind {
             }
         }
     }
+}
+
+/// `n` slots on rings of radius k·s (k = 0, 1, …), ring k holding ⌊2πk⌋ (one at the centre).
+fn rings(n: usize, s: f64) -> Shape {
+    let mut offsets = Vec::with_capacity(n);
+    let mut k = 0usize;
+    while offsets.len() < n {
+        let capacity = if k == 0 {
+            1
+        } else {
+            (TAU * k as f64).floor() as usize
+        };
+        let take = capacity.min(n - offsets.len());
+        offsets.extend((0..take).map(|j| {
+            let a = TAU * j as f64 / take as f64;
+            DVec2::new(a.cos(), a.sin()) * (k as f64 * s)
+        }));
+        k += 1;
+    }
+    Shape {
+        name: format!("{} rings", k.saturating_sub(1)),
+        offsets: mean_centred(offsets),
+    }
+}
+
+/// The `n` points of the triangular lattice of side `s` nearest the origin (ties by angle, so
+/// the patch is the same whatever the order the lattice is scanned in).
+fn filled(n: usize, s: f64) -> Shape {
+    // Enough lattice rows to hold n: a hexagon of radius R holds about 3.6 (R/s)² points.
+    let reach = ((n as f64 / 3.0).sqrt().ceil() as i64) + 2;
+    let (ex, ey) = (
+        DVec2::new(s, 0.0),
+        DVec2::new(s / 2.0, s * 3f64.sqrt() / 2.0),
+    );
+    let mut points: Vec<DVec2> = (-reach..=reach)
+        .flat_map(|a| (-reach..=reach).map(move |b| ex * a as f64 + ey * b as f64))
+        .collect();
+    let key = |p: &DVec2| (p.length(), p.y.atan2(p.x));
+    points.sort_by(|a, b| {
+        let (ka, kb) = (key(a), key(b));
+        ka.0.total_cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
+    });
+    points.truncate(n);
+    Shape {
+        name: "filled hexagon".into(),
+        offsets: mean_centred(points),
+    }
+}
+
+/// Shifted so that the slots average to the leader: a swarm spawned on its slots is in shape.
+fn mean_centred(mut offsets: Vec<DVec2>) -> Vec<DVec2> {
+    let mean = offsets.iter().sum::<DVec2>() / offsets.len().max(1) as f64;
+    for o in &mut offsets {
+        *o -= mean;
+    }
+    offsets
 }
 
 /// Regular n-gon of side `s` centred on the origin, vertex 0 on +x; pair and point below 3.
@@ -253,6 +317,38 @@ mod tests {
                     .map(|(_, q)| (*p - *q).length())
                     .fold(f64::INFINITY, f64::min);
                 assert!(n == 1 || close(nearest, S), "grid {n}");
+            }
+        }
+    }
+
+    #[test]
+    fn rings_and_filled_hexagons_keep_spacing_and_centre_on_the_leader() {
+        for n in [1, 2, 7, 19, 50, 500, 3000] {
+            for kind in [ShapeKind::Rings, ShapeKind::Filled] {
+                let p = kind.slots(n, S).offsets;
+                assert_eq!(p.len(), n, "{kind:?} {n}");
+                let mean = p.iter().sum::<DVec2>() / n as f64;
+                assert!(mean.length() < 1e-9, "{kind:?} {n}: mean {mean}");
+                // Brute force: no two slots closer than the spacing allows (a ring's chord is
+                // at least 2k·s·sin(1/(2k)) ≥ 0.958 s).
+                let mut nearest = f64::INFINITY;
+                for a in 0..n {
+                    for b in a + 1..n {
+                        nearest = nearest.min((p[a] - p[b]).length());
+                    }
+                }
+                let floor = if kind == ShapeKind::Rings {
+                    0.95
+                } else {
+                    1.0 - 1e-9
+                };
+                assert!(n == 1 || nearest >= floor * S, "{kind:?} {n}: {nearest}");
+                // Compact: within the radius of a disc of n cells of the lattice, and a bit.
+                let radius = p.iter().map(|q| q.length()).fold(0.0, f64::max);
+                assert!(
+                    radius <= S * ((n as f64 / 2.7).sqrt() + 1.5),
+                    "{kind:?} {n}: {radius}"
+                );
             }
         }
     }

@@ -114,7 +114,7 @@ impl Layout {
             }
             other => other,
         };
-        let leaders = leader_kind.slots(k, pitch);
+        let mut leaders = leader_kind.slots(k, pitch);
         let mut slots = Vec::with_capacity(n);
         let mut group = Vec::with_capacity(n);
         for (s, o) in leaders.offsets.iter().enumerate() {
@@ -123,6 +123,12 @@ impl Layout {
                 slots.push(*o + *p);
                 group.push(s as u32);
             }
+        }
+        // Subswarms of two sizes leave the slots' mean off the leader's: shift everything so
+        // that it is on it (a swarm spawned on its slots is in shape round their centroid).
+        let mean = slots.iter().sum::<DVec2>() / n as f64;
+        for p in slots.iter_mut().chain(leaders.offsets.iter_mut()) {
+            *p -= mean;
         }
         Layout {
             slots,
