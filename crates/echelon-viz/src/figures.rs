@@ -358,6 +358,9 @@ fn extent(data: &RunData) -> (DVec3, DVec3) {
     (lo, hi)
 }
 
+/// UAVs listed one by one in a trajectory legend; the rest get one entry.
+const LEGEND_MEMBERS: usize = 16;
+
 fn member_label(data: &RunData, i: usize) -> String {
     if data.lt_leader() == Some(i) {
         format!("UAV {i} (leader)")
@@ -449,15 +452,20 @@ where
 {
     for i in 0..data.count {
         let colour = member_colour(i);
-        chart
-            .draw_series(LineSeries::new(
-                member_path(data, i).into_iter().map(project),
-                colour.stroke_width(2),
-            ))?
-            .label(member_label(data, i))
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
-            });
+        let series = chart.draw_series(LineSeries::new(
+            member_path(data, i).into_iter().map(project),
+            colour.stroke_width(2),
+        ))?;
+        // A legend entry per UAV only for a swarm that fits in it: hundreds would run off
+        // the picture.
+        let label = match i.cmp(&LEGEND_MEMBERS) {
+            std::cmp::Ordering::Less => member_label(data, i),
+            std::cmp::Ordering::Equal => format!("UAVs {i}-{} (not listed)", data.count - 1),
+            std::cmp::Ordering::Greater => continue,
+        };
+        series.label(label).legend(move |(x, y)| {
+            PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+        });
     }
     chart
         .draw_series(
