@@ -81,7 +81,14 @@ pub struct PushProfile {
 impl PushProfile {
     /// `g(r) = 1 / ((1 + (r/C_r)^μ) · r²)`.
     pub fn g(&self, r: f64) -> f64 {
-        1.0 / ((1.0 + (r / self.c_r).powf(self.mu)) * r * r)
+        // x^1 is x exactly: the default μ skips `powf`, a few per cent of a large swarm's step.
+        let scaled = r / self.c_r;
+        let power = if self.mu == 1.0 {
+            scaled
+        } else {
+            scaled.powf(self.mu)
+        };
+        1.0 / ((1.0 + power) * r * r)
     }
 
     /// Eq. 20, SPEC reading: the push magnitude `g(r) − g(ε_r)`, zero at and beyond the sensor
