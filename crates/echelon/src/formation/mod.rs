@@ -31,7 +31,7 @@ pub struct Formation {
     pub radius: f64,
     /// Large swarms: `graph[i]`, the members of the slots nearest member i's (issue 6's sparse
     /// formation graph). `None`: the complete graph.
-    graph: Option<Vec<Vec<usize>>>,
+    graph: Option<Vec<Row>>,
     /// Large swarms in subswarms: the hierarchy (see [`Formation::assign_subswarms`]).
     subswarms: Option<Box<Subswarms>>,
 }
@@ -142,12 +142,22 @@ impl Formation {
     /// Member i's formation neighbours still in the formation: every other member (the paper's
     /// complete graph), or in a large swarm those of the nearest slots.
     pub fn neighbours(&self, i: usize) -> impl Iterator<Item = usize> + '_ {
-        let list: &[usize] = match &self.graph {
-            Some(g) => g.get(i).map_or(&[], Vec::as_slice),
-            None => &self.members,
-        };
-        list.iter()
+        let sparse = self
+            .graph
+            .as_ref()
+            .and_then(|g| g.get(i))
+            .into_iter()
+            .flatten()
             .copied()
+            .take_while(|&j| j != NO_NEIGHBOUR)
+            .map(|j| j as usize);
+        let complete: &[usize] = if self.graph.is_some() {
+            &[]
+        } else {
+            &self.members
+        };
+        sparse
+            .chain(complete.iter().copied())
             .filter(move |&j| j != i && self.contains(j))
     }
 
@@ -190,17 +200,35 @@ impl Formation {
     }
 }
 
+/// A member's row of the sparse graph: its neighbours ascending, then [`NO_NEIGHBOUR`] (32 bytes
+/// a member, where a `Vec<usize>` of 8 took 88 and an allocation).
+pub(crate) type Row = [u32; SPARSE_NEIGHBOURS];
+
+/// Fills the rest of a [`Row`].
+pub(crate) const NO_NEIGHBOUR: u32 = u32::MAX;
+
+/// A row from a list of at most [`SPARSE_NEIGHBOURS`] members (member numbers are below
+/// `scenario::MAX_COUNT`, far under `u32::MAX`).
+pub(crate) fn row(list: &[usize]) -> Row {
+    let mut row = [NO_NEIGHBOUR; SPARSE_NEIGHBOURS];
+    for (slot, &j) in row.iter_mut().zip(list) {
+        *slot = j as u32;
+    }
+    row
+}
+
 /// For each member, the members of the `SPARSE_NEIGHBOURS` slots nearest its own.
-fn sparse_graph(offsets: &[Option<DVec2>], members: &[usize]) -> Vec<Vec<usize>> {
+fn sparse_graph(offsets: &[Option<DVec2>], members: &[usize]) -> Vec<Row> {
     let slots: Vec<DVec3> = offsets
         .iter()
         .map(|o| o.unwrap_or(DVec2::NAN).extend(0.0))
         .collect();
     let grid = CellGrid::build(members.iter().map(|&m| (m, slots[m])), 1.0);
-    let mut graph = vec![Vec::new(); offsets.len()];
+    let mut graph = vec![[NO_NEIGHBOUR; SPARSE_NEIGHBOURS]; offsets.len()];
     for &m in members {
-        graph[m] = grid.nearest(&slots, slots[m], SPARSE_NEIGHBOURS, m);
-        graph[m].sort_unstable();
+        let mut near = grid.nearest(&slots, slots[m], SPARSE_NEIGHBOURS, m);
+        near.sort_unstable();
+        graph[m] = row(&near);
     }
     graph
 }

@@ -13,7 +13,7 @@
 
 use glam::{DVec2, DVec3};
 
-use super::{Formation, SPARSE_NEIGHBOURS, ShapeKind, assign};
+use super::{Formation, NO_NEIGHBOUR, Row, SPARSE_NEIGHBOURS, ShapeKind, assign, row};
 
 /// A member of no subswarm.
 const NONE: u32 = u32::MAX;
@@ -200,7 +200,7 @@ impl Formation {
             // Members come in ascending order: each group stays sorted.
             groups[slot_group[slot] as usize].push(m);
         }
-        let mut graph = vec![Vec::new(); positions.len()];
+        let mut graph = vec![[NO_NEIGHBOUR; SPARSE_NEIGHBOURS]; positions.len()];
         for group in &groups {
             group_graph(&offsets, group, &mut graph);
         }
@@ -349,7 +349,7 @@ impl Formation {
 
 /// Each member of `group` gets as neighbours the members of the [`SPARSE_NEIGHBOURS`] slots of
 /// its group nearest its own (all of them in a small group).
-fn group_graph(offsets: &[Option<DVec2>], group: &[usize], graph: &mut [Vec<usize>]) {
+fn group_graph(offsets: &[Option<DVec2>], group: &[usize], graph: &mut [Row]) {
     for &m in group {
         let Some(here) = offsets[m] else { continue };
         let distance = |j: usize| (offsets[j].unwrap_or(DVec2::NAN) - here).length();
@@ -357,7 +357,7 @@ fn group_graph(offsets: &[Option<DVec2>], group: &[usize], graph: &mut [Vec<usiz
         near.sort_by(|&a, &b| distance(a).total_cmp(&distance(b)).then(a.cmp(&b)));
         near.truncate(SPARSE_NEIGHBOURS);
         near.sort_unstable();
-        graph[m] = near;
+        graph[m] = row(&near);
     }
 }
 
