@@ -608,7 +608,7 @@ impl Mission {
                 let slots: Vec<String> = r
                     .slots
                     .iter()
-                    .map(|(m, o)| format!("{m}:{}:{}", o.x, o.y))
+                    .map(|(m, o)| format!("{m}:{}:{}:{}", o.x, o.y, r.subswarm))
                     .collect();
                 let detail = format!(
                     "shape={}; subswarm {}{merged}, without {}; slots={}",
@@ -1523,15 +1523,20 @@ impl Mission {
     }
 
     /// The formation now in force, with every slot, so that E can be recomputed from the files.
+    /// In subswarms each slot also names its member's subswarm (`m:dx:dy:s`), which with the
+    /// slots gives every member's formation neighbours (the 8 nearest slots of its subswarm).
     fn event_reformation(&mut self, t: u64) {
+        let sub = self.formation.subswarms();
         let slots: Vec<String> = self
             .formation
             .members()
             .iter()
             .filter_map(|&m| {
-                self.formation
-                    .offset(m)
-                    .map(|o| format!("{m}:{}:{}", o.x, o.y))
+                let o = self.formation.offset(m)?;
+                Some(match sub.and_then(|sub| sub.of(m)) {
+                    Some(s) => format!("{m}:{}:{}:{s}", o.x, o.y),
+                    None => format!("{m}:{}:{}", o.x, o.y),
+                })
             })
             .collect();
         let detail = format!("shape={}; slots={}", self.formation.shape, slots.join(" "));

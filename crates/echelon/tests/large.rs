@@ -178,6 +178,11 @@ fn a_loss_is_repaired_inside_its_subswarm_and_a_depleted_subswarm_merges() {
     // The slots listed are subswarm 5's fifteen survivors, in a 15-gon.
     let listed = repairs[0].detail.split("slots=").nth(1).unwrap();
     assert_eq!(listed.split_whitespace().count(), 15);
+    // Each names its subswarm (m:dx:dy:s), so the neighbours can be rebuilt from the files.
+    assert!(
+        listed.split_whitespace().all(|t| t.ends_with(":5")),
+        "{listed}"
+    );
     assert!(
         repairs[1].detail.contains("subswarm 7 merged into it"),
         "{}",
