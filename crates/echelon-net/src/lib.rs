@@ -1,0 +1,13 @@
+//! echelon over a real network (issue 7), the part that does not need the network itself:
+//!
+//! - [`wire`]: one UAV's state as it travels, a fixed little-endian layout with a version, a
+//!   per-sender sequence number and an ed25519 signature (decodable from Python with `struct`);
+//! - [`roster`]: the swarm's public keys (written by `echelon swarm` into the run directory),
+//!   each agent's signing key, and the [`roster::Guard`] every receiver passes messages through:
+//!   it drops unsigned, malformed, unknown-key, badly signed and replayed messages and counts
+//!   each kind.
+//!
+//! The transport (zenoh in peer mode), the agent process and the launcher build on these.
+
+pub mod roster;
+pub mod wire;

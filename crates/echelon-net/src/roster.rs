@@ -1,0 +1,359 @@
+//! The swarm's keys (issue 7): every agent signs each message it sends; every receiver checks it
+//! against the roster of public keys that `echelon swarm` writes into the run directory.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use ed25519_dalek::{Signature, Signer, SigningKey, VerifyingKey};
+use serde::{Deserialize, Serialize};
+
+use crate::wire::{BODY, LENGTH, State};
+
+#[derive(Debug, thiserror::Error)]
+pub enum RosterError {
+    #[error("{path}: {reason}")]
+    File { path: PathBuf, reason: String },
+    #[error("no randomness for keys: {0}")]
+    Random(String),
+}
+
+fn file_error(path: &Path, reason: impl ToString) -> RosterError {
+    RosterError::File {
+        path: path.to_path_buf(),
+        reason: reason.to_string(),
+    }
+}
+
+/// `roster.json`: the run's name and each UAV's public key (hex), by UAV number.
+#[derive(Serialize, Deserialize)]
+struct RosterFile {
+    version: u32,
+    run: String,
+    keys: Vec<String>,
+}
+
+/// The swarm's public keys, by UAV number.
+#[derive(Clone, Debug)]
+pub struct Roster {
+    pub run: String,
+    keys: Vec<VerifyingKey>,
+}
+
+impl Roster {
+    /// Makes a key pair per UAV from the system's randomness; writes `roster.json` (public
+    /// keys) and `keys/<uav>.secret` (each agent's signing key, hex, owner-only) into `dir`.
+    pub fn create(dir: &Path, run: &str, count: usize) -> Result<Roster, RosterError> {
+        let secrets = dir.join("keys");
+        fs::create_dir_all(&secrets).map_err(|e| file_error(&secrets, e))?;
+        let mut keys = Vec::with_capacity(count);
+        for uav in 0..count {
+            let mut secret = [0u8; 32];
+            getrandom::fill(&mut secret).map_err(|e| RosterError::Random(e.to_string()))?;
+            let key = SigningKey::from_bytes(&secret);
+            write_private(&secret_path(dir, uav), &hex(&secret))?;
+            keys.push(key.verifying_key());
+        }
+        let roster = Roster {
+            run: run.to_string(),
+            keys,
+        };
+        let file = RosterFile {
+            version: 1,
+            run: run.to_string(),
+            keys: roster.keys.iter().map(|k| hex(k.as_bytes())).collect(),
+        };
+        let path = dir.join("roster.json");
+        let text = serde_json::to_string_pretty(&file).map_err(|e| file_error(&path, e))?;
+        atomic_write(&path, &text)?;
+        Ok(roster)
+    }
+
+    /// Reads `roster.json` from a run directory.
+    pub fn load(dir: &Path) -> Result<Roster, RosterError> {
+        let path = dir.join("roster.json");
+        let text = fs::read_to_string(&path).map_err(|e| file_error(&path, e))?;
+        let file: RosterFile = serde_json::from_str(&text).map_err(|e| file_error(&path, e))?;
+        if file.version != 1 {
+            return Err(file_error(
+                &path,
+                format!("version {} (this build reads 1)", file.version),
+            ));
+        }
+        let keys = file
+            .keys
+            .iter()
+            .enumerate()
+            .map(|(uav, h)| {
+                let bytes = unhex::<32>(h)
+                    .ok_or_else(|| file_error(&path, format!("keys[{uav}]: not 32 hex bytes")))?;
+                VerifyingKey::from_bytes(&bytes)
+                    .map_err(|e| file_error(&path, format!("keys[{uav}]: {e}")))
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Roster {
+            run: file.run,
+            keys,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.keys.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.keys.is_empty()
+    }
+
+    pub fn key(&self, uav: u32) -> Option<&VerifyingKey> {
+        self.keys.get(uav as usize)
+    }
+}
+
+fn secret_path(dir: &Path, uav: usize) -> PathBuf {
+    dir.join("keys").join(format!("{uav}.secret"))
+}
+
+/// One agent's sending side: its key and its sequence numbers.
+pub struct Sender {
+    uav: u32,
+    key: SigningKey,
+    seq: u64,
+}
+
+impl Sender {
+    /// UAV `uav`'s signing key from the run directory.
+    pub fn load(dir: &Path, uav: u32) -> Result<Sender, RosterError> {
+        let path = secret_path(dir, uav as usize);
+        let text = fs::read_to_string(&path).map_err(|e| file_error(&path, e))?;
+        let secret =
+            unhex::<32>(text.trim()).ok_or_else(|| file_error(&path, "not 32 hex bytes"))?;
+        Ok(Sender::new(uav, SigningKey::from_bytes(&secret)))
+    }
+
+    pub fn new(uav: u32, key: SigningKey) -> Sender {
+        Sender { uav, key, seq: 0 }
+    }
+
+    /// The signed message for `state`, stamped with this sender's number and its next
+    /// sequence number.
+    pub fn seal(&mut self, state: State) -> [u8; LENGTH] {
+        self.seq += 1;
+        let state = State {
+            uav: self.uav,
+            seq: self.seq,
+            ..state
+        };
+        let body = state.body();
+        let mut out = [0u8; LENGTH];
+        out[..BODY].copy_from_slice(&body);
+        out[BODY..].copy_from_slice(&self.key.sign(&body).to_bytes());
+        out
+    }
+}
+
+/// Why a message was dropped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rejected {
+    /// Not a version-1 state of the right length.
+    Malformed,
+    /// A body with no signature.
+    Unsigned,
+    /// From a UAV the roster does not list.
+    UnknownKey,
+    /// The signature does not verify against the sender's key (a forgery, or corrupted).
+    BadSignature,
+    /// A sequence number not above the last accepted from that sender (a replay).
+    Replayed,
+}
+
+/// How many messages of each kind a receiver saw.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Counts {
+    pub accepted: u64,
+    pub malformed: u64,
+    pub unsigned: u64,
+    pub unknown_key: u64,
+    pub bad_signature: u64,
+    pub replayed: u64,
+}
+
+/// A receiver's check of everything it hears, against the roster.
+pub struct Guard {
+    roster: Roster,
+    last: Vec<Option<u64>>,
+    pub counts: Counts,
+}
+
+impl Guard {
+    pub fn new(roster: Roster) -> Guard {
+        let last = vec![None; roster.len()];
+        Guard {
+            roster,
+            last,
+            counts: Counts::default(),
+        }
+    }
+
+    /// The state in `payload` if it is well formed, signed by its sender's key and newer than
+    /// anything accepted from that sender; else why not (and it is counted).
+    pub fn accept(&mut self, payload: &[u8]) -> Result<State, Rejected> {
+        let result = self.check(payload);
+        let c = &mut self.counts;
+        match result {
+            Ok(_) => c.accepted += 1,
+            Err(Rejected::Malformed) => c.malformed += 1,
+            Err(Rejected::Unsigned) => c.unsigned += 1,
+            Err(Rejected::UnknownKey) => c.unknown_key += 1,
+            Err(Rejected::BadSignature) => c.bad_signature += 1,
+            Err(Rejected::Replayed) => c.replayed += 1,
+        }
+        result
+    }
+
+    fn check(&mut self, payload: &[u8]) -> Result<State, Rejected> {
+        let state = State::parse(&payload[..payload.len().min(BODY)]).ok_or(Rejected::Malformed)?;
+        match payload.len() {
+            BODY => return Err(Rejected::Unsigned),
+            LENGTH => {}
+            _ => return Err(Rejected::Malformed),
+        }
+        let key = self.roster.key(state.uav).ok_or(Rejected::UnknownKey)?;
+        let signature = Signature::from_bytes(payload[BODY..].try_into().expect("64 bytes"));
+        key.verify_strict(&payload[..BODY], &signature)
+            .map_err(|_| Rejected::BadSignature)?;
+        let last = &mut self.last[state.uav as usize];
+        if last.is_some_and(|l| state.seq <= l) {
+            return Err(Rejected::Replayed);
+        }
+        *last = Some(state.seq);
+        Ok(state)
+    }
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn unhex<const N: usize>(text: &str) -> Option<[u8; N]> {
+    if text.len() != 2 * N || !text.is_ascii() {
+        return None;
+    }
+    let mut out = [0u8; N];
+    for (k, byte) in out.iter_mut().enumerate() {
+        *byte = u8::from_str_radix(&text[2 * k..2 * k + 2], 16).ok()?;
+    }
+    Some(out)
+}
+
+/// Temporary file in the same directory, then rename: a reader never sees half a roster.
+fn atomic_write(path: &Path, text: &str) -> Result<(), RosterError> {
+    let tmp = path.with_extension("tmp");
+    fs::write(&tmp, text).map_err(|e| file_error(&tmp, e))?;
+    fs::rename(&tmp, path).map_err(|e| file_error(path, e))
+}
+
+/// A secret, readable by its owner only.
+fn write_private(path: &Path, text: &str) -> Result<(), RosterError> {
+    use std::io::Write;
+    use std::os::unix::fs::OpenOptionsExt;
+    let tmp = path.with_extension("tmp");
+    let mut f = fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .mode(0o600)
+        .open(&tmp)
+        .map_err(|e| file_error(&tmp, e))?;
+    f.write_all(text.as_bytes())
+        .map_err(|e| file_error(&tmp, e))?;
+    fs::rename(&tmp, path).map_err(|e| file_error(path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state(tick: u64) -> State {
+        State {
+            uav: 0,
+            seq: 0,
+            tick,
+            position: [tick as f64, 2.0, 5.0],
+            virtual_leader: [0.0, 0.0, 5.0],
+            phi: 0.0,
+            status: 0,
+            phase: 0,
+        }
+    }
+
+    #[test]
+    fn a_roster_on_disk_signs_and_verifies_and_counts_every_kind_of_bad_message() {
+        let dir = tempfile::tempdir().unwrap();
+        let roster = Roster::create(dir.path(), "run-1", 3).unwrap();
+        let loaded = Roster::load(dir.path()).unwrap();
+        assert_eq!(loaded.run, "run-1");
+        assert_eq!(loaded.len(), 3);
+        assert_eq!(loaded.key(2), roster.key(2));
+        let mut one = Sender::load(dir.path(), 1).unwrap();
+        let mut guard = Guard::new(loaded);
+
+        let first = one.seal(state(1));
+        let got = guard.accept(&first).unwrap();
+        assert_eq!((got.uav, got.seq, got.tick), (1, 1, 1));
+        // The same message again, and an older one after a newer: replays.
+        let second = one.seal(state(2));
+        assert!(guard.accept(&second).is_ok());
+        assert_eq!(guard.accept(&first), Err(Rejected::Replayed));
+        assert_eq!(guard.accept(&second), Err(Rejected::Replayed));
+        // A rogue with its own key claiming to be UAV 1: a forgery.
+        let mut rogue = Sender::new(1, SigningKey::from_bytes(&[7u8; 32]));
+        let mut forged = rogue.seal(state(3));
+        assert_eq!(guard.accept(&forged), Err(Rejected::BadSignature));
+        // A genuine message with one bit changed after signing.
+        let mut tampered = one.seal(state(4));
+        tampered[30] ^= 1;
+        assert_eq!(guard.accept(&tampered), Err(Rejected::BadSignature));
+        // No signature; a sender the roster does not list; not a message at all.
+        assert_eq!(guard.accept(&first[..BODY]), Err(Rejected::Unsigned));
+        forged[8..12].copy_from_slice(&9u32.to_le_bytes());
+        assert_eq!(guard.accept(&forged), Err(Rejected::UnknownKey));
+        assert_eq!(guard.accept(b"hello"), Err(Rejected::Malformed));
+        assert_eq!(
+            guard.accept(&[first.as_slice(), &[0]].concat()),
+            Err(Rejected::Malformed)
+        );
+        assert_eq!(
+            guard.counts,
+            Counts {
+                accepted: 2,
+                malformed: 2,
+                unsigned: 1,
+                unknown_key: 1,
+                bad_signature: 2,
+                replayed: 2,
+            }
+        );
+        // The secret files are the owner's alone.
+        use std::os::unix::fs::PermissionsExt;
+        let mode = fs::metadata(dir.path().join("keys/0.secret"))
+            .unwrap()
+            .permissions()
+            .mode();
+        assert_eq!(mode & 0o077, 0);
+    }
+
+    #[test]
+    fn a_damaged_roster_is_rejected_with_the_file_and_the_key() {
+        let dir = tempfile::tempdir().unwrap();
+        Roster::create(dir.path(), "r", 2).unwrap();
+        let path = dir.path().join("roster.json");
+        let text = fs::read_to_string(&path).unwrap().replacen(
+            "\"keys\": [\n    \"",
+            "\"keys\": [\n    \"zz",
+            1,
+        );
+        fs::write(&path, text).unwrap();
+        let e = Roster::load(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("roster.json") && e.contains("keys[0]"), "{e}");
+    }
+}
