@@ -7,7 +7,12 @@
 //!   it drops unsigned, malformed, unknown-key, badly signed and replayed messages and counts
 //!   each kind.
 //!
-//! The transport (zenoh in peer mode), the agent process and the launcher build on these.
+//! - [`transport`] (feature `zenoh`): zenoh sessions in peer mode with no router, the swarm's key
+//!   expressions, and liveliness tokens for detecting a dead process.
+//!
+//! The agent process and the launcher build on these.
 
 pub mod roster;
+#[cfg(feature = "zenoh")]
+pub mod transport;
 pub mod wire;

@@ -1,0 +1,126 @@
+//! The swarm's network (issue 7): zenoh in peer mode, no router, TCP on the endpoints given
+//! (multicast scouting off: it is not available everywhere, loopback in a sandbox included).
+//!
+//! Key expressions, under the run's name:
+//! - `echelon/<run>/state/<uav>`: each agent's signed [`crate::wire`] messages;
+//! - `echelon/<run>/alive/<uav>`: each agent's liveliness token, gone when its process dies
+//!   (after the transport lease) or is stopped.
+
+use std::time::Duration;
+
+use zenoh::Wait;
+use zenoh::bytes::ZBytes;
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::sample::SampleKind;
+
+pub use zenoh::Error;
+
+/// A peer's configuration: listen on `listen`, connect to `connect`, no multicast scouting,
+/// and a transport lease of `lease` (how soon a dead peer's liveliness tokens go).
+pub fn peer_config(
+    listen: &[String],
+    connect: &[String],
+    lease: Duration,
+) -> Result<zenoh::Config, Error> {
+    let list = |v: &[String]| {
+        let quoted: Vec<String> = v.iter().map(|e| format!("\"{e}\"")).collect();
+        format!("[{}]", quoted.join(","))
+    };
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", "\"peer\"")?;
+    c.insert_json5("listen/endpoints", &list(listen))?;
+    c.insert_json5("connect/endpoints", &list(connect))?;
+    c.insert_json5("scouting/multicast/enabled", "false")?;
+    c.insert_json5("transport/link/tx/lease", &lease.as_millis().to_string())?;
+    Ok(c)
+}
+
+/// One process's place in the swarm's network.
+pub struct Link {
+    session: zenoh::Session,
+    run: String,
+}
+
+/// Whether a UAV's liveliness token appeared or went.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Liveliness {
+    Alive(u32),
+    Gone(u32),
+}
+
+impl Link {
+    pub fn open(run: &str, config: zenoh::Config) -> Result<Link, Error> {
+        Ok(Link {
+            session: zenoh::open(config).wait()?,
+            run: run.to_string(),
+        })
+    }
+
+    fn key(&self, what: &str, uav: u32) -> String {
+        format!("echelon/{}/{what}/{uav}", self.run)
+    }
+
+    /// Where UAV `uav` sends its states.
+    pub fn state_publisher(&self, uav: u32) -> Result<Publisher<'static>, Error> {
+        self.session
+            .declare_publisher(self.key("state", uav))
+            .wait()
+    }
+
+    /// Sends one message on a publisher.
+    pub fn send(publisher: &Publisher<'_>, message: &[u8]) -> Result<(), Error> {
+        publisher.put(ZBytes::from(message.to_vec())).wait()
+    }
+
+    /// Calls `f` with the payload of every state message of the run, from any sender (the
+    /// receiver's [`crate::roster::Guard`] decides what to believe).
+    pub fn on_states(
+        &self,
+        f: impl Fn(Vec<u8>) + Send + Sync + 'static,
+    ) -> Result<Subscriber<()>, Error> {
+        self.session
+            .declare_subscriber(format!("echelon/{}/state/*", self.run))
+            .callback(move |sample| f(sample.payload().to_bytes().into_owned()))
+            .wait()
+    }
+
+    /// Announces UAV `uav` alive for as long as the token (and the process) lives.
+    pub fn alive(&self, uav: u32) -> Result<LivelinessToken, Error> {
+        self.session
+            .liveliness()
+            .declare_token(self.key("alive", uav))
+            .wait()
+    }
+
+    /// Calls `f` when a UAV's token appears (including those alive already) or goes.
+    pub fn on_liveliness(
+        &self,
+        f: impl Fn(Liveliness) + Send + Sync + 'static,
+    ) -> Result<Subscriber<()>, Error> {
+        let prefix = format!("echelon/{}/alive/", self.run);
+        self.session
+            .liveliness()
+            .declare_subscriber(format!("{prefix}*"))
+            .history(true)
+            .callback(move |sample| {
+                let Some(uav) = sample
+                    .key_expr()
+                    .as_str()
+                    .strip_prefix(&prefix)
+                    .and_then(|u| u.parse().ok())
+                else {
+                    return;
+                };
+                f(match sample.kind() {
+                    SampleKind::Put => Liveliness::Alive(uav),
+                    SampleKind::Delete => Liveliness::Gone(uav),
+                })
+            })
+            .wait()
+    }
+
+    pub fn close(self) -> Result<(), Error> {
+        self.session.close().wait()
+    }
+}
