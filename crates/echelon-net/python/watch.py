@@ -1,0 +1,37 @@
+"""Print a live echelon swarm: every state message of a run, decoded (wire format version 1).
+
+    python3 watch.py tcp/127.0.0.1:7447 <run> [seconds]
+
+Needs `pip install eclipse-zenoh==1.10.2`. The signature (bytes 88..152) is not checked here;
+an agent checks it against the run's roster.json (see echelon_net::roster).
+"""
+import struct
+import sys
+import time
+
+import zenoh
+
+endpoint, run = sys.argv[1], sys.argv[2]
+seconds = float(sys.argv[3]) if len(sys.argv) > 3 else 10.0
+PHASES = ("gathering", "flight", "arrived")
+
+
+def show(sample):
+    data = sample.payload.to_bytes()
+    if len(data) != 152 or data[:4] != b"ECHL" or data[4] != 1:
+        return
+    _, _, _, _, uav, seq, tick, x, y, z, vx, vy, vz, phi, status, phase, _ = struct.unpack(
+        "<4sBBHIQQ3d3ddBBH", data[:88]
+    )
+    print(f"tick {tick} uav {uav} seq {seq} at {x} {y} {z} phi {phi} "
+          f"{PHASES[phase] if phase < 3 else phase}", flush=True)
+
+
+config = zenoh.Config()
+config.insert_json5("mode", '"peer"')
+config.insert_json5("connect/endpoints", f'["{endpoint}"]')
+config.insert_json5("scouting/multicast/enabled", "false")
+with zenoh.open(config) as session:
+    subscriber = session.declare_subscriber(f"echelon/{run}/state/*", show)
+    print("listening", flush=True)
+    time.sleep(seconds)
