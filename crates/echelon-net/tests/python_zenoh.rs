@@ -22,9 +22,11 @@ fn python() -> Option<String> {
 #[test]
 fn the_python_subscriber_prints_what_the_agents_send() {
     let Some(python) = python() else {
-        // .ci/run installs eclipse-zenoh, so CI always runs this test.
+        // .ci/run installs eclipse-zenoh, so CI runs this test unless it could not reach PyPI
+        // (then it says so: ECHELON_PYTHON_MISSING).
         assert!(
-            std::env::var_os("CI").is_none(),
+            std::env::var_os("CI").is_none()
+                || std::env::var_os("ECHELON_PYTHON_MISSING").is_some(),
             "eclipse-zenoh is missing on CI"
         );
         eprintln!("skipped: no eclipse-zenoh (pip install eclipse-zenoh==1.10.2)");
