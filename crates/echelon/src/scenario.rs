@@ -82,6 +82,10 @@ pub enum Spawn {
 /// sparse and every part of a step is linear in the count).
 pub const MAX_COUNT: usize = 1_000_000;
 
+/// Most members an imperfect radio (`[comm]` with loss, delay, noise or partitions) is modelled
+/// for: it keeps a mailbox per pair.
+pub const LOSSY_MAX: usize = 2_000;
+
 /// Largest subswarm of a large swarm by default (issue 6: "at most M, default 16").
 pub const DEFAULT_SUBSWARM: usize = 16;
 
@@ -887,6 +891,17 @@ fn validate_comm(r: &RawComm, count: usize, c: &Check) -> Result<Comm, ScenarioE
     }
     if comm.delay + comm.delay_jitter > 1000 {
         return c.fail("comm.delay", "delay + delay_jitter above 1000 iterations");
+    }
+    if !comm.is_perfect() && count > LOSSY_MAX {
+        // Each receiver keeps a mailbox per sender and each link draws its loss every
+        // iteration: n² of each. Ten thousand members would need 10⁸ mailboxes.
+        return c.fail(
+            "comm",
+            format!(
+                "an imperfect radio models every pair of members: at most {LOSSY_MAX} members \
+                 with loss, delay, noise or partitions, not {count}"
+            ),
+        );
     }
     Ok(comm)
 }

@@ -303,3 +303,18 @@ fn a_subswarm_size_out_of_range() {
         0
     );
 }
+
+#[test]
+fn an_imperfect_radio_for_more_members_than_it_can_model() {
+    let lossy = |count: usize| {
+        GOOD.replace("count = 3", &format!("count = {count}"))
+            .replace("max = [6.0, 6.0, 3.0]", "max = [400.0, 400.0, 3.0]")
+            .replace("[target]", "[comm]\nloss = 0.1\n\n[target]")
+            .replace(
+                "[target]\nposition = [24.0, 20.0, 5.0]",
+                "[target]\nposition = [424.0, 420.0, 5.0]",
+            )
+    };
+    assert_rejects(&lossy(2001), "comm", "at most 2000 members");
+    assert!(Scenario::from_toml_str(&lossy(2000), "ok.toml").is_ok());
+}
