@@ -88,32 +88,16 @@ impl Formation {
         for (k, slot) in assign(&relative, &slots).into_iter().enumerate() {
             offsets[followers[k]] = Some(slots[slot]);
         }
-        let radius = offsets
-            .iter()
-            .flatten()
-            .map(|p| p.length())
-            .fold(0.0, f64::max);
-        let graph = (members.len() > EXACT_MAX).then(|| sparse_graph(&offsets, &members));
-        Formation {
-            shape: shape.name,
-            offsets,
-            members,
-            radius,
-            graph,
-            subswarms: None,
-        }
+        // Every member has a slot now: the members are those with an offset.
+        Formation::from_offsets(shape.name, offsets)
     }
 
-    /// A formation of every index with an offset, already placed (the subswarm leaders').
+    /// A formation of every index with an offset, already placed (also the subswarm leaders').
     fn from_offsets(shape: String, offsets: Vec<Option<DVec2>>) -> Formation {
         let members: Vec<usize> = (0..offsets.len())
             .filter(|&i| offsets[i].is_some())
             .collect();
-        let radius = offsets
-            .iter()
-            .flatten()
-            .map(|p| p.length())
-            .fold(0.0, f64::max);
+        let radius = largest_offset(&offsets);
         let graph = (members.len() > EXACT_MAX).then(|| sparse_graph(&offsets, &members));
         Formation {
             shape,
@@ -198,6 +182,15 @@ impl Formation {
         }
         self.members.retain(|&m| m != i);
     }
+}
+
+/// r_f: the largest slot distance from the anchor.
+fn largest_offset(offsets: &[Option<DVec2>]) -> f64 {
+    offsets
+        .iter()
+        .flatten()
+        .map(|p| p.length())
+        .fold(0.0, f64::max)
 }
 
 /// A member's row of the sparse graph: its neighbours ascending, then [`NO_NEIGHBOUR`] (32 bytes

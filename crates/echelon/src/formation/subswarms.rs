@@ -13,7 +13,9 @@
 
 use glam::{DVec2, DVec3};
 
-use super::{Formation, NO_NEIGHBOUR, Row, SPARSE_NEIGHBOURS, ShapeKind, assign, row};
+use super::{
+    Formation, NO_NEIGHBOUR, Row, SPARSE_NEIGHBOURS, ShapeKind, assign, largest_offset, row,
+};
 
 /// A member of no subswarm.
 const NONE: u32 = u32::MAX;
@@ -210,11 +212,7 @@ impl Formation {
             .map(|o| Some(heading.rotate(*o)))
             .collect();
         let leaders = Formation::from_offsets(leader_shape.name.clone(), leader_offsets);
-        let radius = offsets
-            .iter()
-            .flatten()
-            .map(|p| p.length())
-            .fold(0.0, f64::max);
+        let radius = largest_offset(&offsets);
         Formation {
             shape: format!(
                 "{} of {k} subswarms ({}-gons)",
@@ -323,12 +321,7 @@ impl Formation {
                 slots,
             });
         }
-        self.radius = self
-            .offsets
-            .iter()
-            .flatten()
-            .map(|p| p.length())
-            .fold(0.0, f64::max);
+        self.radius = largest_offset(&self.offsets);
         repairs
     }
 
