@@ -275,14 +275,9 @@ mod tests {
 
     fn state(tick: u64) -> State {
         State {
-            uav: 0,
-            seq: 0,
             tick,
             position: [tick as f64, 2.0, 5.0],
-            virtual_leader: [0.0, 0.0, 5.0],
-            phi: 0.0,
-            status: 0,
-            phase: 0,
+            ..State::default()
         }
     }
 

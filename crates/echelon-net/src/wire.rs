@@ -30,8 +30,8 @@ pub const LENGTH: usize = BODY + 64;
 
 const KIND_STATE: u8 = 1;
 
-/// One UAV's state at a tick, as it broadcasts it.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// One UAV's state at a tick, as it broadcasts it (the default: all zero).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct State {
     pub uav: u32,
     pub seq: u64,

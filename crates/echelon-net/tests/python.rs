@@ -8,16 +8,7 @@ use std::process::Command;
 #[test]
 fn python_decodes_a_signed_state_with_struct() {
     let mut sender = Sender::new(4, ed25519_dalek::SigningKey::from_bytes(&[3u8; 32]));
-    sender.seal(State {
-        uav: 0,
-        seq: 0,
-        tick: 0,
-        position: [0.0; 3],
-        virtual_leader: [0.0; 3],
-        phi: 0.0,
-        status: 0,
-        phase: 0,
-    });
+    sender.seal(State::default());
     let message = sender.seal(State {
         uav: 0,
         seq: 0,

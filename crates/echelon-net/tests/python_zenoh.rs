@@ -62,14 +62,11 @@ fn the_python_subscriber_prints_what_the_agents_send() {
         tick += 1;
         for (u, (p, s)) in publishers.iter().zip(&mut senders).enumerate() {
             let state = State {
-                uav: 0,
-                seq: 0,
                 tick,
                 position: [tick as f64, u as f64 * 1.5, 5.0],
-                virtual_leader: [0.0, 0.0, 5.0],
                 phi: 0.25,
-                status: 0,
                 phase: 1,
+                ..State::default()
             };
             Link::send(p, &s.seal(state)).unwrap();
         }

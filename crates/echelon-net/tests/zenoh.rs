@@ -30,14 +30,10 @@ fn wait_for(what: &str, mut done: impl FnMut() -> bool) {
 
 fn state(tick: u64) -> State {
     State {
-        uav: 0,
-        seq: 0,
         tick,
         position: [tick as f64, 0.0, 5.0],
-        virtual_leader: [0.0, 0.0, 5.0],
-        phi: 0.0,
-        status: 0,
         phase: 1,
+        ..State::default()
     }
 }
 
