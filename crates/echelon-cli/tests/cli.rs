@@ -606,31 +606,10 @@ fn a_large_swarms_formation_error_is_recomputed_from_its_files() {
     // 320 UAVs in 20 subswarms; 16 crashes at random in flight, each repaired in its subswarm.
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("subswarms.toml");
-    std::fs::write(
-        &file,
-        r#"
-name = "subswarms"
-seed = 3
-[swarm]
-count = 320
-spawn = { kind = "random_box", min = [0.0, 0.0, 0.0], max = [40.0, 40.0, 3.0] }
-[formation]
-shape = "grid"
-[tracking]
-planner = "straight"
-[target]
-position = [75.0, 20.0, 5.0]
-tolerance = 0.5
-[[obstacles]]
-kind = "cylinder"
-base = [52.0, 14.0]
-radius = 0.5
-height = 12.0
-[[faults]]
-random = { count = 16, kind = "crash", window = [300, 500] }
-"#,
-    )
-    .unwrap();
+    let base = workspace().join("crates/echelon/tests/data/subswarms-320.toml");
+    let text = std::fs::read_to_string(base).unwrap()
+        + "\n[[faults]]\nrandom = { count = 16, kind = \"crash\", window = [300, 500] }\n";
+    std::fs::write(&file, text).unwrap();
     let out = dir.path().join("run");
     let output = echelon(&[
         "run",

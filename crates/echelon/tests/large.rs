@@ -85,35 +85,9 @@ fn a_large_swarm_steps_to_the_same_bits_on_one_thread_and_on_two() {
     }
 }
 
-/// 320 UAVs (20 subswarms of 16) gather and fly 30 units east through a few columns.
+/// 320 UAVs (20 subswarms of 16) gather and fly 30 units east past two columns, with `faults`.
 fn subswarm_scenario(faults: &str) -> Scenario {
-    let text = format!(
-        r#"
-name = "subswarms"
-seed = 3
-[swarm]
-count = 320
-spawn = {{ kind = "random_box", min = [0.0, 0.0, 0.0], max = [40.0, 40.0, 3.0] }}
-[formation]
-shape = "grid"
-[tracking]
-planner = "straight"
-[target]
-position = [75.0, 20.0, 5.0]
-tolerance = 0.5
-[[obstacles]]
-kind = "cylinder"
-base = [52.0, 14.0]
-radius = 0.5
-height = 12.0
-[[obstacles]]
-kind = "cylinder"
-base = [55.0, 27.0]
-radius = 0.5
-height = 12.0
-{faults}
-"#
-    );
+    let text = format!("{}\n{faults}", include_str!("data/subswarms-320.toml"));
     Scenario::from_toml_str(&text, "subswarms.toml").unwrap()
 }
 
