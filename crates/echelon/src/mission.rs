@@ -289,7 +289,7 @@ impl Mission {
         mission.event(0, "phase", None, "gathering".into());
         mission.event_reformation(0);
         mission.index_bodies();
-        mission.phi_previous = mission.local_errors();
+        mission.phi_previous = mission.local_errors().0;
         mission.record(0);
         Ok(mission)
     }
@@ -362,10 +362,11 @@ impl Mission {
             self.record(t);
             return false;
         }
-        let phis = self.local_errors();
+        let (phis, pushed) = self.local_errors();
         let leader_phis = self.subswarm_leader_errors();
         let (members, leaders) = self.hold_error(&phis, &leader_phis);
-        if !self.advance_phase(t, members.max(leaders)) {
+        let settled = self.subswarms_in_place(&leader_phis);
+        if !self.advance_phase(t, members.max(leaders), settled) {
             return false;
         }
         // In subswarms the swarm's leader paces itself by its own formation, the subswarms'
@@ -378,7 +379,7 @@ impl Mission {
         let Some(leader_step) = self.leader_step(t, pace) else {
             return false;
         };
-        self.lead_subswarms(leader_step, &phis, leader_phis);
+        self.lead_subswarms(leader_step, &phis, &pushed, leader_phis);
         self.move_members(t, leader_step, &phis, true);
         self.phi_previous = phis;
         self.iteration = t;
@@ -661,28 +662,38 @@ impl Mission {
     }
 
     /// φ_i (Eq. 22) of every active formation member from its local view; 0 for the others.
-    fn local_errors(&self) -> Vec<f64> {
+    /// With it, for a large swarm, whether an obstacle is pushing each formation member (what
+    /// the 2 % rule leaves out, and what tells a subswarm it is passing an obstacle).
+    fn local_errors(&self) -> (Vec<f64>, Vec<bool>) {
         let isolated = isolated_phi(self.formation.members().len(), self.params().epsilon_r);
-        per_member(self.position.len(), |i, scratch| {
-            if self.status[i] != Status::Active || !self.formation.contains(i) {
-                return 0.0;
-            }
-            if self.leader == Leader::Member(i) {
-                self.collect_view(i, scratch, false);
-                let list = scratch.neighbours.iter().map(|n| (n.position, n.offset));
-                return phi(self.position[i], DVec2::ZERO, None, list).unwrap_or(isolated);
-            }
-            // φ_i needs no sensing (Eq. 22: neighbours and anchor), unless the resilient
-            // cross-check corrects the neighbours by it.
-            match self.view(i, DVec3::ZERO, scratch, self.params().resilient) {
-                // A large swarm flows round obstacles (see `Formation::clearance_radius`): a
-                // member an obstacle is pushing does not hold the whole swarm back.
-                Some(_) if self.formation.is_sparse() && self.near_obstacle(i) => 0.0,
-                Some(view) => formation_error(&view),
-                // An LT follower that cannot hear its leader cannot place itself.
-                None => isolated,
-            }
-        })
+        let sparse = self.formation.is_sparse();
+        let both = per_member(self.position.len(), |i, scratch| {
+            let pushed = sparse && self.formation.contains(i) && self.near_obstacle(i);
+            (self.local_error(i, isolated, pushed, scratch), pushed)
+        });
+        both.into_iter().unzip()
+    }
+
+    /// Member i's φ_i for [`Self::local_errors`].
+    fn local_error(&self, i: usize, isolated: f64, pushed: bool, scratch: &mut Scratch) -> f64 {
+        if self.status[i] != Status::Active || !self.formation.contains(i) {
+            return 0.0;
+        }
+        if self.leader == Leader::Member(i) {
+            self.collect_view(i, scratch, false);
+            let list = scratch.neighbours.iter().map(|n| (n.position, n.offset));
+            return phi(self.position[i], DVec2::ZERO, None, list).unwrap_or(isolated);
+        }
+        // φ_i needs no sensing (Eq. 22: neighbours and anchor), unless the resilient
+        // cross-check corrects the neighbours by it.
+        match self.view(i, DVec3::ZERO, scratch, self.params().resilient) {
+            // A large swarm flows round obstacles (see `Formation::clearance_radius`): a
+            // member an obstacle is pushing does not hold the whole swarm back.
+            Some(_) if pushed => 0.0,
+            Some(view) => formation_error(&view),
+            // An LT follower that cannot hear its leader cannot place itself.
+            None => isolated,
+        }
     }
 
     /// E as the 2 % rule reads it (SPEC 4.4): the largest φ_i over ε_r. A large swarm (sparse
@@ -734,11 +745,8 @@ impl Mission {
     /// Every subswarm's leader on its slot of the leaders' formation (by the small-swarm rule,
     /// the largest φ under the threshold): at the target the swarm waits for the last
     /// subswarm, where in flight it leaves a few behind to catch up. True for a flat formation.
-    fn subswarms_in_place(&self) -> bool {
-        let worst = self
-            .subswarm_leader_errors()
-            .into_iter()
-            .fold(0.0, f64::max);
+    fn subswarms_in_place(&self, leader_phis: &[f64]) -> bool {
+        let worst = leader_phis.iter().copied().fold(0.0, f64::max);
         worst / self.params().epsilon_r < self.params().error_threshold
     }
 
@@ -748,7 +756,13 @@ impl Mission {
     /// so it flies that step at the speed its subswarm's formation error allows (the ramp of
     /// SPEC 4.4 inside the subswarm, floored at a quarter). A subswarm settling after a loss
     /// slows while the others fly on, then catches up.
-    fn lead_subswarms(&mut self, leader_step: DVec3, phis: &[f64], leader_phis: Vec<f64>) {
+    fn lead_subswarms(
+        &mut self,
+        leader_step: DVec3,
+        phis: &[f64],
+        pushed: &[bool],
+        leader_phis: Vec<f64>,
+    ) {
         let (Some(sub), Leader::Virtual(vl)) = (self.formation.subswarms(), self.leader) else {
             return;
         };
@@ -765,7 +779,7 @@ impl Mission {
             // it must still be able to move up to its slot, or both would hold each other for
             // ever. One flowing round an obstacle keeps full speed: its slots must move on past
             // the obstacle for the members pushed behind it to get round.
-            let passing = sub.members(s).iter().any(|&m| self.near_obstacle(m));
+            let passing = sub.members(s).iter().any(|&m| pushed[m]);
             let floor = if passing { 1.0 } else { 0.25 };
             let speed = (2.0 * (1.0 - error / params.error_threshold)).clamp(floor, 1.0);
             scratch.neighbours.clear();
@@ -813,7 +827,7 @@ impl Mission {
     }
 
     /// Phase changes checked on the state before step t (SPEC 4). Returns false at arrival.
-    fn advance_phase(&mut self, t: u64, error: f64) -> bool {
+    fn advance_phase(&mut self, t: u64, error: f64, subswarms_in_place: bool) -> bool {
         let threshold = self.params().error_threshold;
         match self.phase {
             Phase::Gathering => {
@@ -863,10 +877,7 @@ impl Mission {
             }
             Phase::Flight => {
                 let distance = (self.scenario.target - self.anchor_position()).length();
-                if distance <= self.scenario.tolerance
-                    && error < threshold
-                    && self.subswarms_in_place()
-                {
+                if distance <= self.scenario.tolerance && error < threshold && subswarms_in_place {
                     self.event(t - 1, "phase", None, "arrived".into());
                     self.outcome = Some(Outcome {
                         success: true,
