@@ -55,6 +55,6 @@ pub mod topology;
 pub mod tracking;
 pub mod world;
 
-pub use mission::{Mission, Run};
+pub use mission::{Heard, Mission, Role, Run};
 pub use params::Params;
 pub use scenario::{Algorithm, Scenario, ScenarioError};

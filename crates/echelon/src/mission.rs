@@ -171,6 +171,41 @@ pub struct Mission {
     latest: Option<Frame>,
     /// The anchor's flight path so far.
     leader_flight: f64,
+    /// Set when this mission is one process's replica in a networked swarm (issue 7).
+    replica: Option<Replica>,
+}
+
+/// Whose replica of the mission a process runs (issue 7).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// The process of one member: it flies that member. Everyone else's state comes from the
+    /// network; it knows nothing of the fault schedule (its faults happen to it for real).
+    Member(usize),
+    /// The observer, which flies no one: every member's state comes from the network, and the
+    /// fault schedule gives the true statuses for the record.
+    Observer,
+}
+
+/// A state received from the network (issue 7): a member's position after `iteration`, and
+/// its estimate of the virtual leader then (VLT).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Heard {
+    pub iteration: u64,
+    pub position: DVec3,
+    pub leader: Option<DVec3>,
+}
+
+/// A mission run as a replica (see [`Mission::replica`]).
+#[derive(Clone, Debug)]
+struct Replica {
+    role: Role,
+    /// A member unheard for more steps than this is silent (not talking, not sensed, out of
+    /// E) until heard again: 0 in lock-step, where every live member is heard every step.
+    grace: u64,
+    /// The newest state heard from each member since the last step.
+    pending: Vec<Option<Heard>>,
+    /// Observer: who reported the state the last step ended in (they broadcast it now).
+    reported: Vec<bool>,
 }
 
 impl Mission {
@@ -283,6 +318,7 @@ impl Mission {
             keep_frames: true,
             latest: None,
             leader_flight: 0.0,
+            replica: None,
             scenario,
         };
         mission.place_subswarm_leaders();
@@ -292,6 +328,100 @@ impl Mission {
         mission.phi_previous = mission.local_errors().0;
         mission.record(0);
         Ok(mission)
+    }
+
+    /// One process's replica of the mission in a networked swarm (issue 7): the same mission
+    /// and the same [`Mission::step`], but what the others did comes from the network (see
+    /// [`Mission::hear`]) instead of being computed. Every replica fed the same states takes the
+    /// same decisions (phases, detection, re-formation, slots) as the simulator would.
+    ///
+    /// The network is the radio, so the scenario's links must be perfect; and only faults a
+    /// process can suffer for real (crash, comm loss) can be in its schedule.
+    pub fn replica(scenario: Scenario, role: Role, grace: u64) -> Result<Mission, ScenarioError> {
+        let origin = scenario.origin.clone();
+        let refuse = |key: &str, reason: String| {
+            Err(ScenarioError {
+                file: origin.clone(),
+                key: key.into(),
+                reason,
+            })
+        };
+        if !scenario.comm.is_perfect() {
+            return refuse(
+                "comm",
+                "a networked swarm's radio is the real network: the [comm] model must be perfect"
+                    .into(),
+            );
+        }
+        if let Role::Member(own) = role
+            && own >= scenario.count
+        {
+            return refuse(
+                "count",
+                format!("member {own} is not in a swarm of {}", scenario.count),
+            );
+        }
+        let n = scenario.count;
+        let mut mission = Mission::new(scenario)?.without_frames();
+        if let Some(f) = mission
+            .faults
+            .iter()
+            .find(|f| !matches!(f.kind, FaultKind::Crash | FaultKind::CommLoss))
+        {
+            return refuse(
+                "faults",
+                format!(
+                    "a {} fault cannot be made real over the network (only crash and comm_loss)",
+                    f.kind.as_str()
+                ),
+            );
+        }
+        if let Role::Member(_) = role {
+            mission.faults.clear();
+        } else {
+            mission.keep_frames = true;
+        }
+        mission.replica = Some(Replica {
+            role,
+            grace,
+            pending: vec![None; n],
+            reported: vec![true; n],
+        });
+        Ok(mission)
+    }
+
+    /// A state received for the coming step (a replica's input; the newest per member counts).
+    /// A member's process hears the others' states of the last iteration; the observer hears
+    /// the states the coming step ends in.
+    pub fn hear(&mut self, uav: usize, heard: Heard) {
+        if let Some(r) = &mut self.replica
+            && let Some(slot) = r.pending.get_mut(uav)
+            && slot.is_none_or(|h| h.iteration <= heard.iteration)
+        {
+            *slot = Some(heard);
+        }
+    }
+
+    /// Where member i is (in a member's replica: where it last heard it was).
+    pub fn position(&self, i: usize) -> DVec3 {
+        self.position[i]
+    }
+
+    pub fn status(&self, i: usize) -> Status {
+        self.status[i]
+    }
+
+    /// The virtual leader (in a replica: this process's estimate); `None` for LT.
+    pub fn virtual_leader(&self) -> Option<DVec3> {
+        match self.leader {
+            Leader::Virtual(p) => Some(p),
+            Leader::Member(_) => None,
+        }
+    }
+
+    /// φ_i (Eq. 22) member i measured in the last step.
+    pub fn local_phi(&self, i: usize) -> f64 {
+        self.phi_previous[i]
     }
 
     /// Flies the members with another motion model (the default is Eq. 1's single integrator).
@@ -472,6 +602,10 @@ impl Mission {
 
     /// Every communicating member broadcasts its state; what reaches whom is the radio's.
     fn broadcast(&mut self, t: u64) {
+        if self.replica.is_some() {
+            self.receive(t);
+            return;
+        }
         let status = &self.status;
         let talking = |i: usize| status[i] == Status::Active;
         if self.lies.iter().all(Option::is_none) {
@@ -501,6 +635,102 @@ impl Mission {
             })
             .collect();
         self.radio.transmit(t, &said, talking, talking);
+    }
+
+    /// A replica's broadcast (issue 7): what the network brought is what was received.
+    ///
+    /// A member's process takes in the states heard since the last step: each sets that
+    /// member's position and arrives now; a member unheard for more than the grace is silent
+    /// (like a crashed one to the simulator: not talking, not sensed, out of E). Its own
+    /// estimate of the virtual leader moves to the mean of its own and those heard, the
+    /// consensus of Eqs. 2–3 with the members it heard as neighbours (then the step moves it).
+    ///
+    /// The observer's members broadcast the states they reported at the end of the last step
+    /// (their true statuses come from the fault schedule).
+    fn receive(&mut self, t: u64) {
+        let Some(r) = &mut self.replica else {
+            return;
+        };
+        let own = match r.role {
+            Role::Member(own) => own,
+            Role::Observer => {
+                for j in 0..self.position.len() {
+                    if r.reported[j] && self.status[j] == Status::Active {
+                        let position = self.position[j];
+                        let m = crate::radio::Received {
+                            sent: t,
+                            arrived: t,
+                            position,
+                        };
+                        self.radio.deliver(j, m);
+                    }
+                }
+                return;
+            }
+        };
+        let pending = std::mem::replace(&mut r.pending, vec![None; self.position.len()]);
+        let grace = r.grace;
+        if let Leader::Virtual(vl) = &mut self.leader {
+            let estimates: Vec<DVec3> = pending.iter().flatten().filter_map(|h| h.leader).collect();
+            if !estimates.is_empty() {
+                // Summed as differences, so that agreeing estimates leave it bit for bit.
+                let k = estimates.len() as f64 + 1.0;
+                *vl += estimates.iter().map(|e| *e - *vl).sum::<DVec3>() / k;
+                if let Some(last) = self.leader_trail.last_mut() {
+                    *last = *vl;
+                }
+            }
+        }
+        for (j, heard) in pending.into_iter().enumerate() {
+            if j == own {
+                if self.status[own] == Status::Active {
+                    let m = crate::radio::Received {
+                        sent: t,
+                        arrived: t,
+                        position: self.position[own],
+                    };
+                    self.radio.deliver(own, m);
+                }
+                continue;
+            }
+            match heard {
+                Some(h) => {
+                    self.position[j] = h.position;
+                    self.status[j] = Status::Active;
+                    let m = crate::radio::Received {
+                        sent: h.iteration + 1,
+                        arrived: t,
+                        position: h.position,
+                    };
+                    self.radio.deliver(j, m);
+                }
+                None if self.radio.last_arrival(j).is_none_or(|at| t - at > grace) => {
+                    self.status[j] = Status::Crashed;
+                }
+                None => {}
+            }
+        }
+    }
+
+    /// The observer's step ends where the members reported they are (issue 7); a member that
+    /// reported nothing stays where it was. Its virtual leader is the members' mean estimate.
+    fn observed(&mut self, next: &mut [DVec3]) {
+        let Some(r) = &mut self.replica else {
+            return;
+        };
+        if r.role != Role::Observer {
+            return;
+        }
+        let pending = std::mem::replace(&mut r.pending, vec![None; next.len()]);
+        for (j, heard) in pending.iter().enumerate() {
+            r.reported[j] = heard.is_some();
+            next[j] = heard.map_or(self.position[j], |h| h.position);
+        }
+        let estimates: Vec<DVec3> = pending.iter().flatten().filter_map(|h| h.leader).collect();
+        if let (Leader::Virtual(vl), Some(first)) = (&mut self.leader, estimates.first()) {
+            let k = estimates.len() as f64;
+            *vl = *first + estimates.iter().map(|e| *e - *first).sum::<DVec3>() / k;
+        }
     }
 
     /// What member i knows of member j now: its last received state, carried forward by the
@@ -1006,11 +1236,12 @@ impl Mission {
             }
         });
         let singular: u32 = moves.iter().map(|m| m.1).sum();
-        let next: Vec<DVec3> = moves.into_iter().map(|m| m.0).collect();
+        let mut next: Vec<DVec3> = moves.into_iter().map(|m| m.0).collect();
         let params = self.scenario.params.clone();
         if let Leader::Virtual(vl) = &mut self.leader {
             *vl += leader_step;
         }
+        self.observed(&mut next);
         for (l, s) in self.sub_leaders.iter_mut().zip(&mut self.sub_steps) {
             if control {
                 *l += *s;

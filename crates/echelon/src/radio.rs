@@ -224,6 +224,19 @@ impl Radio {
         }
     }
 
+    /// A state of `sender` received from outside, by everyone (issue 7: a process of a networked
+    /// swarm feeds its replica what the real network brought).
+    pub fn deliver(&mut self, sender: usize, received: Received) {
+        match &mut self.links {
+            Links::Perfect(last) => last[sender] = Some(received),
+            Links::Lossy { mailbox, .. } => {
+                for i in (0..self.n).filter(|&i| i != sender) {
+                    mailbox[i * self.n + sender] = Some(received);
+                }
+            }
+        }
+    }
+
     /// What `receiver` last received from `sender`.
     pub fn heard(&self, receiver: usize, sender: usize) -> Option<Received> {
         match &self.links {

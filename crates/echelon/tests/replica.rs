@@ -1,0 +1,159 @@
+//! Replicas (issue 7): a swarm of per-member replicas and an observer, exchanging states in
+//! lock-step the way the networked processes do, take the simulator's every decision. The
+//! network only carries these same states, so this pins the networked swarm's behaviour
+//! without a network.
+
+use echelon::builtin::builtin;
+use echelon::faults::{FaultKind, schedule};
+use echelon::mission::{Heard, Role};
+use echelon::world::Status;
+use echelon::{Algorithm, Mission, Run, Scenario};
+
+/// Flies `scenario` as one replica per member plus an observer, in lock-step: before step t
+/// every member whose fault is due at t is gone (killed just after it reported iteration
+/// t − 1, as `echelon swarm` does), and the live members hear each other's states of t − 1.
+fn lock_step(scenario: &Scenario) -> Run {
+    let n = scenario.count;
+    let faults = schedule(&scenario.faults, n, scenario.seed);
+    let mut members: Vec<Option<Mission>> = (0..n)
+        .map(|i| Some(Mission::replica(scenario.clone(), Role::Member(i), 0).unwrap()))
+        .collect();
+    let mut observer = Mission::replica(scenario.clone(), Role::Observer, 0).unwrap();
+    let state = |m: &Mission, i: usize| Heard {
+        iteration: m.iteration(),
+        position: m.position(i),
+        leader: m.virtual_leader(),
+    };
+    let mut states: Vec<Option<Heard>> = members
+        .iter()
+        .enumerate()
+        .map(|(i, m)| m.as_ref().map(|m| state(m, i)))
+        .collect();
+    for t in 1.. {
+        for f in faults.iter().filter(|f| f.at == t) {
+            members[f.uav] = None;
+            states[f.uav] = None;
+        }
+        for (i, m) in members.iter_mut().enumerate() {
+            let Some(m) = m else { continue };
+            for (j, s) in states.iter().enumerate() {
+                if let (true, Some(s)) = (j != i, s) {
+                    m.hear(j, *s);
+                }
+            }
+        }
+        for (i, slot) in members.iter_mut().enumerate() {
+            states[i] = slot.as_mut().map(|m| {
+                m.step();
+                state(m, i)
+            });
+        }
+        for (j, s) in states.iter().enumerate() {
+            if let Some(s) = s {
+                observer.hear(j, *s);
+            }
+        }
+        if !observer.step() {
+            break;
+        }
+    }
+    observer.finish()
+}
+
+fn same_as_simulator(scenario: Scenario) {
+    let expected = Mission::new(scenario.clone()).unwrap().run();
+    let got = lock_step(&scenario);
+    let name = &scenario.name;
+    assert_eq!(got.outcome, expected.outcome, "{name}");
+    assert_eq!(got.events, expected.events, "{name}");
+    assert_eq!(got.frames.len(), expected.frames.len(), "{name}");
+    for (g, e) in got.frames.iter().zip(&expected.frames) {
+        assert_eq!(g.positions, e.positions, "{name} row {}", e.iteration);
+        assert_eq!(g.status, e.status, "{name} row {}", e.iteration);
+        assert_eq!(
+            g.virtual_leader, e.virtual_leader,
+            "{name} row {}",
+            e.iteration
+        );
+        assert_eq!(
+            g.formation_error.to_bits(),
+            e.formation_error.to_bits(),
+            "{name} row {}",
+            e.iteration
+        );
+    }
+    let (mut g, mut e) = (got.metrics, expected.metrics);
+    g.wall_time_s = 0.0;
+    e.wall_time_s = 0.0;
+    g.planning_time_s = 0.0;
+    e.planning_time_s = 0.0;
+    assert_eq!(g, e, "{name}");
+}
+
+#[test]
+fn lock_step_replicas_with_real_crashes_fly_the_simulators_mission_bit_for_bit() {
+    let s = builtin("paper-6uav-3down").unwrap().unwrap();
+    assert_eq!(schedule(&s.faults, s.count, s.seed).len(), 3);
+    same_as_simulator(s.clone());
+    same_as_simulator(s.with_seed(11).unwrap());
+}
+
+#[test]
+fn lock_step_replicas_match_the_simulator_for_lt_and_for_comm_loss() {
+    let mut lt = builtin("paper-3uav-lt").unwrap().unwrap();
+    lt.algorithm = Algorithm::Lt;
+    same_as_simulator(lt);
+    // A comm-lost member stops (its process is stopped): the observer records it frozen with
+    // its true status, where the simulator flies its failsafe, so only the survivors' decisions
+    // are compared here.
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/paper-6uav-3down.toml"
+    ))
+    .unwrap();
+    let text = text.replacen(
+        "uav = 3\nkind = \"crash\"",
+        "uav = 3\nkind = \"comm_loss\"",
+        1,
+    );
+    let s = Scenario::from_toml_str(&text, "comm-loss.toml").unwrap();
+    assert!(
+        schedule(&s.faults, s.count, s.seed)
+            .iter()
+            .any(|f| f.kind == FaultKind::CommLoss)
+    );
+    let run = lock_step(&s);
+    assert!(run.metrics.success, "{}", run.outcome.reason);
+    assert_eq!(run.metrics.collisions, 0);
+    assert!(run.metrics.faults.iter().all(|f| f.recovered.is_some()));
+    let last = run.frames.last().unwrap();
+    for f in schedule(&s.faults, s.count, s.seed) {
+        let expected = match f.kind {
+            FaultKind::CommLoss => Status::CommLost,
+            _ => Status::Crashed,
+        };
+        assert_eq!(last.status[f.uav], expected);
+    }
+}
+
+#[test]
+fn replicas_refuse_what_the_network_cannot_make_real() {
+    let text = |extra: &str| {
+        format!(
+            "name = \"x\"\n[swarm]\ncount = 4\nspawn = {{ kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [4.0, 4.0, 2.0] }}\n[target]\nposition = [10.0, 0.0, 5.0]\n{extra}"
+        )
+    };
+    let lossy = Scenario::from_toml_str(&text("[comm]\nloss = 0.1\n"), "lossy.toml").unwrap();
+    let e = Mission::replica(lossy, Role::Observer, 0).err().unwrap();
+    assert_eq!((e.file.as_str(), e.key.as_str()), ("lossy.toml", "comm"));
+    let liar = Scenario::from_toml_str(
+        &text("[[faults]]\nat = 5\nuav = 1\nkind = \"byzantine\"\n"),
+        "liar.toml",
+    )
+    .unwrap();
+    let e = Mission::replica(liar, Role::Member(0), 0).err().unwrap();
+    assert_eq!(e.key, "faults");
+    let ok = Scenario::from_toml_str(&text(""), "ok.toml").unwrap();
+    let e = Mission::replica(ok, Role::Member(4), 0).err().unwrap();
+    assert_eq!(e.key, "count");
+}
