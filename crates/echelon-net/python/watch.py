@@ -1,8 +1,8 @@
-"""Print a live echelon swarm: every state message of a run, decoded (wire format version 1).
+"""Print a live echelon swarm: every state message of a run, decoded (wire format version 2).
 
     python3 watch.py tcp/127.0.0.1:7447 <run> [seconds]
 
-Needs `pip install eclipse-zenoh==1.10.2`. The signature (bytes 88..152) is not checked here;
+Needs `pip install eclipse-zenoh==1.10.2`. The signature (the last 64 bytes) is not checked here;
 an agent checks it against the run's roster.json (see echelon_net::roster).
 """
 import struct
@@ -18,10 +18,10 @@ PHASES = ("gathering", "flight", "arrived")
 
 def show(sample):
     data = sample.payload.to_bytes()
-    if len(data) != 152 or data[:4] != b"ECHL" or data[4] != 1:
+    if len(data) != 160 or data[:4] != b"ECHL" or data[4] != 2 or data[5] != 1:
         return
-    _, _, _, _, uav, seq, tick, x, y, z, vx, vy, vz, phi, status, phase, _ = struct.unpack(
-        "<4sBBHIQQ3d3ddBBH", data[:88]
+    _, _, _, _, uav, seq, tick, _, x, y, z, vx, vy, vz, phi, status, phase, _ = struct.unpack(
+        "<4sBBHIQQQ3d3ddBBH", data[:96]
     )
     print(f"tick {tick} uav {uav} seq {seq} at {x} {y} {z} phi {phi} "
           f"{PHASES[phase] if phase < 3 else phase}", flush=True)

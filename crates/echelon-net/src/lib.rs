@@ -1,4 +1,4 @@
-//! echelon over a real network (issue 7), the part that does not need the network itself:
+//! echelon over a real network (issue 7):
 //!
 //! - [`wire`]: one UAV's state as it travels, a fixed little-endian layout with a version, a
 //!   per-sender sequence number and an ed25519 signature (decodable from Python with `struct`);
@@ -10,9 +10,18 @@
 //! - [`transport`] (feature `zenoh`): zenoh sessions in peer mode with no router, the swarm's key
 //!   expressions, and liveliness tokens for detecting a dead process.
 //!
-//! The agent process and the launcher build on these.
+//! - [`agent`] (feature `zenoh`): the `echelon-agent` processes, one per member and the
+//!   observer, each running its replica of the simulator's mission;
+//! - [`launch`] (feature `zenoh`): `echelon swarm`, which starts them, keeps the swarm's time
+//!   and makes the faults real;
+//! - [`rundir`]: what these processes share through the run directory.
 
+#[cfg(feature = "zenoh")]
+pub mod agent;
+#[cfg(feature = "zenoh")]
+pub mod launch;
 pub mod roster;
+pub mod rundir;
 #[cfg(feature = "zenoh")]
 pub mod transport;
 pub mod wire;

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use ed25519_dalek::{Signature, Signer, SigningKey, VerifyingKey};
 use serde::{Deserialize, Serialize};
 
-use crate::wire::{BODY, LENGTH, State};
+use crate::wire::{CLOCK, Message, SIGNATURE, State, Tick};
 
 #[derive(Debug, thiserror::Error)]
 pub enum RosterError {
@@ -24,43 +24,49 @@ fn file_error(path: &Path, reason: impl ToString) -> RosterError {
     }
 }
 
-/// `roster.json`: the run's name and each UAV's public key (hex), by UAV number.
+/// `roster.json`: the run's name, each UAV's public key (hex) by UAV number, and the clock's.
 #[derive(Serialize, Deserialize)]
 struct RosterFile {
     version: u32,
     run: String,
     keys: Vec<String>,
+    clock: String,
 }
 
-/// The swarm's public keys, by UAV number.
+/// The swarm's public keys, by UAV number, and the key of its clock (the launcher's).
 #[derive(Clone, Debug)]
 pub struct Roster {
     pub run: String,
     keys: Vec<VerifyingKey>,
+    clock: VerifyingKey,
 }
 
 impl Roster {
-    /// Makes a key pair per UAV from the system's randomness; writes `roster.json` (public
-    /// keys) and `keys/<uav>.secret` (each agent's signing key, hex, owner-only) into `dir`.
+    /// Makes a key pair per UAV and one for the clock from the system's randomness; writes
+    /// `roster.json` (public keys) and `keys/<uav>.secret`, `keys/clock.secret` (the signing
+    /// keys, hex, owner-only) into `dir`.
     pub fn create(dir: &Path, run: &str, count: usize) -> Result<Roster, RosterError> {
         let secrets = dir.join("keys");
         fs::create_dir_all(&secrets).map_err(|e| file_error(&secrets, e))?;
-        let mut keys = Vec::with_capacity(count);
-        for uav in 0..count {
+        let new_key = |path: &Path| -> Result<VerifyingKey, RosterError> {
             let mut secret = [0u8; 32];
             getrandom::fill(&mut secret).map_err(|e| RosterError::Random(e.to_string()))?;
-            let key = SigningKey::from_bytes(&secret);
-            write_private(&secret_path(dir, uav), &hex(&secret))?;
-            keys.push(key.verifying_key());
-        }
+            write_private(path, &hex(&secret))?;
+            Ok(SigningKey::from_bytes(&secret).verifying_key())
+        };
+        let keys = (0..count as u32)
+            .map(|uav| new_key(&secret_path(dir, uav)))
+            .collect::<Result<Vec<_>, _>>()?;
         let roster = Roster {
             run: run.to_string(),
             keys,
+            clock: new_key(&secret_path(dir, CLOCK))?,
         };
         let file = RosterFile {
-            version: 1,
+            version: 2,
             run: run.to_string(),
             keys: roster.keys.iter().map(|k| hex(k.as_bytes())).collect(),
+            clock: hex(roster.clock.as_bytes()),
         };
         let path = dir.join("roster.json");
         let text = serde_json::to_string_pretty(&file).map_err(|e| file_error(&path, e))?;
@@ -73,24 +79,25 @@ impl Roster {
         let path = dir.join("roster.json");
         let text = fs::read_to_string(&path).map_err(|e| file_error(&path, e))?;
         let file: RosterFile = serde_json::from_str(&text).map_err(|e| file_error(&path, e))?;
-        if file.version != 1 {
+        if file.version != 2 {
             return Err(file_error(
                 &path,
-                format!("version {} (this build reads 1)", file.version),
+                format!("version {} (this build reads 2)", file.version),
             ));
         }
+        let key = |name: String, h: &str| {
+            let bytes = unhex::<32>(h)
+                .ok_or_else(|| file_error(&path, format!("{name}: not 32 hex bytes")))?;
+            VerifyingKey::from_bytes(&bytes).map_err(|e| file_error(&path, format!("{name}: {e}")))
+        };
         let keys = file
             .keys
             .iter()
             .enumerate()
-            .map(|(uav, h)| {
-                let bytes = unhex::<32>(h)
-                    .ok_or_else(|| file_error(&path, format!("keys[{uav}]: not 32 hex bytes")))?;
-                VerifyingKey::from_bytes(&bytes)
-                    .map_err(|e| file_error(&path, format!("keys[{uav}]: {e}")))
-            })
+            .map(|(uav, h)| key(format!("keys[{uav}]"), h))
             .collect::<Result<_, _>>()?;
         Ok(Roster {
+            clock: key("clock".into(), &file.clock)?,
             run: file.run,
             keys,
         })
@@ -104,16 +111,24 @@ impl Roster {
         self.keys.is_empty()
     }
 
-    pub fn key(&self, uav: u32) -> Option<&VerifyingKey> {
-        self.keys.get(uav as usize)
+    /// The key of a sender: a UAV, or [`CLOCK`].
+    pub fn key(&self, sender: u32) -> Option<&VerifyingKey> {
+        match sender {
+            CLOCK => Some(&self.clock),
+            uav => self.keys.get(uav as usize),
+        }
     }
 }
 
-fn secret_path(dir: &Path, uav: usize) -> PathBuf {
-    dir.join("keys").join(format!("{uav}.secret"))
+fn secret_path(dir: &Path, sender: u32) -> PathBuf {
+    let name = match sender {
+        CLOCK => "clock".to_string(),
+        uav => uav.to_string(),
+    };
+    dir.join("keys").join(format!("{name}.secret"))
 }
 
-/// One agent's sending side: its key and its sequence numbers.
+/// One sender's side (an agent's, or the clock's): its key and its sequence numbers.
 pub struct Sender {
     uav: u32,
     key: SigningKey,
@@ -121,9 +136,9 @@ pub struct Sender {
 }
 
 impl Sender {
-    /// UAV `uav`'s signing key from the run directory.
+    /// The signing key of UAV `uav` (or of the [`CLOCK`]) from the run directory.
     pub fn load(dir: &Path, uav: u32) -> Result<Sender, RosterError> {
-        let path = secret_path(dir, uav as usize);
+        let path = secret_path(dir, uav);
         let text = fs::read_to_string(&path).map_err(|e| file_error(&path, e))?;
         let secret =
             unhex::<32>(text.trim()).ok_or_else(|| file_error(&path, "not 32 hex bytes"))?;
@@ -136,17 +151,27 @@ impl Sender {
 
     /// The signed message for `state`, stamped with this sender's number and its next
     /// sequence number.
-    pub fn seal(&mut self, state: State) -> [u8; LENGTH] {
+    pub fn seal(&mut self, state: State) -> Vec<u8> {
         self.seq += 1;
         let state = State {
             uav: self.uav,
             seq: self.seq,
             ..state
         };
-        let body = state.body();
-        let mut out = [0u8; LENGTH];
-        out[..BODY].copy_from_slice(&body);
-        out[BODY..].copy_from_slice(&self.key.sign(&body).to_bytes());
+        self.sign(Message::State(state))
+    }
+
+    /// The signed tick (the clock's), stamped with the next sequence number.
+    pub fn seal_tick(&mut self, tick: Tick) -> Vec<u8> {
+        self.seq += 1;
+        let seq = self.seq;
+        self.sign(Message::Tick(Tick { seq, ..tick }))
+    }
+
+    fn sign(&self, message: Message) -> Vec<u8> {
+        let mut out = message.body();
+        let signature = self.key.sign(&out).to_bytes();
+        out.extend_from_slice(&signature);
         out
     }
 }
@@ -154,7 +179,7 @@ impl Sender {
 /// Why a message was dropped.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Rejected {
-    /// Not a version-1 state of the right length.
+    /// Not a version-2 message of the right length.
     Malformed,
     /// A body with no signature.
     Unsigned,
@@ -180,13 +205,14 @@ pub struct Counts {
 /// A receiver's check of everything it hears, against the roster.
 pub struct Guard {
     roster: Roster,
+    /// The last sequence number accepted from each UAV, then from the clock.
     last: Vec<Option<u64>>,
     pub counts: Counts,
 }
 
 impl Guard {
     pub fn new(roster: Roster) -> Guard {
-        let last = vec![None; roster.len()];
+        let last = vec![None; roster.len() + 1];
         Guard {
             roster,
             last,
@@ -194,9 +220,9 @@ impl Guard {
         }
     }
 
-    /// The state in `payload` if it is well formed, signed by its sender's key and newer than
-    /// anything accepted from that sender; else why not (and it is counted).
-    pub fn accept(&mut self, payload: &[u8]) -> Result<State, Rejected> {
+    /// The message in `payload` if it is well formed, signed by its sender's key and newer
+    /// than anything accepted from that sender; else why not (and it is counted).
+    pub fn accept(&mut self, payload: &[u8]) -> Result<Message, Rejected> {
         let result = self.check(payload);
         let c = &mut self.counts;
         match result {
@@ -210,23 +236,45 @@ impl Guard {
         result
     }
 
-    fn check(&mut self, payload: &[u8]) -> Result<State, Rejected> {
-        let state = State::parse(&payload[..payload.len().min(BODY)]).ok_or(Rejected::Malformed)?;
-        match payload.len() {
-            BODY => return Err(Rejected::Unsigned),
-            LENGTH => {}
-            _ => return Err(Rejected::Malformed),
+    /// A state the guard accepts, or `None` (counted like any other message).
+    pub fn accept_state(&mut self, payload: &[u8]) -> Option<State> {
+        match self.accept(payload) {
+            Ok(Message::State(s)) => Some(s),
+            _ => None,
         }
-        let key = self.roster.key(state.uav).ok_or(Rejected::UnknownKey)?;
-        let signature = Signature::from_bytes(payload[BODY..].try_into().expect("64 bytes"));
-        key.verify_strict(&payload[..BODY], &signature)
+    }
+
+    fn check(&mut self, payload: &[u8]) -> Result<Message, Rejected> {
+        if Message::parse(payload).is_some() {
+            return Err(Rejected::Unsigned);
+        }
+        let split = payload
+            .len()
+            .checked_sub(SIGNATURE)
+            .ok_or(Rejected::Malformed)?;
+        let (body, signature) = payload.split_at(split);
+        let message = Message::parse(body).ok_or(Rejected::Malformed)?;
+        if let Message::State(s) = &message
+            && !s.is_sound()
+        {
+            return Err(Rejected::Malformed);
+        }
+        let sender = message.sender();
+        let key = self.roster.key(sender).ok_or(Rejected::UnknownKey)?;
+        let signature = Signature::from_bytes(signature.try_into().expect("64 bytes"));
+        key.verify_strict(body, &signature)
             .map_err(|_| Rejected::BadSignature)?;
-        let last = &mut self.last[state.uav as usize];
-        if last.is_some_and(|l| state.seq <= l) {
+        let slot = if sender == CLOCK {
+            self.roster.len()
+        } else {
+            sender as usize
+        };
+        let last = &mut self.last[slot];
+        if last.is_some_and(|l| message.seq() <= l) {
             return Err(Rejected::Replayed);
         }
-        *last = Some(state.seq);
-        Ok(state)
+        *last = Some(message.seq());
+        Ok(message)
     }
 }
 
@@ -273,6 +321,8 @@ fn write_private(path: &Path, text: &str) -> Result<(), RosterError> {
 mod tests {
     use super::*;
 
+    use crate::wire::BODY;
+
     fn state(tick: u64) -> State {
         State {
             tick,
@@ -293,7 +343,7 @@ mod tests {
         let mut guard = Guard::new(loaded);
 
         let first = one.seal(state(1));
-        let got = guard.accept(&first).unwrap();
+        let got = guard.accept_state(&first).unwrap();
         assert_eq!((got.uav, got.seq, got.tick), (1, 1, 1));
         // The same message again, and an older one after a newer: replays.
         let second = one.seal(state(2));
@@ -310,6 +360,27 @@ mod tests {
         assert_eq!(guard.accept(&tampered), Err(Rejected::BadSignature));
         // No signature; a sender the roster does not list; not a message at all.
         assert_eq!(guard.accept(&first[..BODY]), Err(Rejected::Unsigned));
+        // The clock's ticks are checked against its own key: a UAV's key cannot sign one.
+        let mut clock = Sender::load(dir.path(), CLOCK).unwrap();
+        let tick = Tick {
+            tick: 4,
+            heard: vec![0, 1],
+            ..Tick::default()
+        };
+        let sealed = clock.seal_tick(tick.clone());
+        assert_eq!(
+            guard.accept(&sealed),
+            Ok(Message::Tick(Tick {
+                seq: 1,
+                ..tick.clone()
+            }))
+        );
+        let mut fake_clock = Sender::new(CLOCK, SigningKey::from_bytes(&[1u8; 32]));
+        assert_eq!(
+            guard.accept(&fake_clock.seal_tick(tick.clone())),
+            Err(Rejected::BadSignature)
+        );
+        assert_eq!(guard.accept(&sealed), Err(Rejected::Replayed));
         forged[8..12].copy_from_slice(&9u32.to_le_bytes());
         assert_eq!(guard.accept(&forged), Err(Rejected::UnknownKey));
         assert_eq!(guard.accept(b"hello"), Err(Rejected::Malformed));
@@ -320,12 +391,12 @@ mod tests {
         assert_eq!(
             guard.counts,
             Counts {
-                accepted: 2,
+                accepted: 3,
                 malformed: 2,
                 unsigned: 1,
                 unknown_key: 1,
-                bad_signature: 2,
-                replayed: 2,
+                bad_signature: 3,
+                replayed: 3,
             }
         );
         // The secret files are the owner's alone.

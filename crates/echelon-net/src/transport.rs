@@ -4,7 +4,8 @@
 //! Key expressions, under the run's name:
 //! - `echelon/<run>/state/<uav>`: each agent's signed [`crate::wire`] messages;
 //! - `echelon/<run>/alive/<uav>`: each agent's liveliness token, gone when its process dies
-//!   (after the transport lease) or is stopped.
+//!   (after the transport lease) or is stopped;
+//! - `echelon/<run>/tick`: the clock's signed ticks.
 
 use std::time::Duration;
 
@@ -12,9 +13,19 @@ use zenoh::Wait;
 use zenoh::bytes::ZBytes;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
 
-pub use zenoh::Error;
+/// A zenoh failure, with zenoh's message.
+#[derive(Debug, thiserror::Error)]
+#[error("zenoh: {0}")]
+pub struct Error(String);
+
+impl From<zenoh::Error> for Error {
+    fn from(e: zenoh::Error) -> Error {
+        Error(e.to_string())
+    }
+}
 
 /// A peer's configuration: listen on `listen`, connect to `connect`, no multicast scouting,
 /// and a transport lease of `lease` (how soon a dead peer's liveliness tokens go).
@@ -52,7 +63,7 @@ pub enum Liveliness {
 impl Link {
     pub fn open(run: &str, config: zenoh::Config) -> Result<Link, Error> {
         Ok(Link {
-            session: zenoh::open(config).wait()?,
+            session: zenoh::open(config).wait().map_err(Error::from)?,
             run: run.to_string(),
         })
     }
@@ -61,16 +72,45 @@ impl Link {
         format!("echelon/{}/{what}/{uav}", self.run)
     }
 
+    /// Messages are sent at once (express, not batched: a tick's states are few and small)
+    /// and never dropped under congestion (the sender waits), so a lock-step swarm loses none.
+    fn publisher(&self, key: String) -> Result<Publisher<'static>, Error> {
+        self.session
+            .declare_publisher(key)
+            .congestion_control(CongestionControl::Block)
+            .express(true)
+            .wait()
+            .map_err(Error::from)
+    }
+
     /// Where UAV `uav` sends its states.
     pub fn state_publisher(&self, uav: u32) -> Result<Publisher<'static>, Error> {
+        self.publisher(self.key("state", uav))
+    }
+
+    /// Where the clock sends its ticks.
+    pub fn tick_publisher(&self) -> Result<Publisher<'static>, Error> {
+        self.publisher(format!("echelon/{}/tick", self.run))
+    }
+
+    /// Calls `f` with the payload of every message on the tick key, from anyone.
+    pub fn on_ticks(
+        &self,
+        f: impl Fn(Vec<u8>) + Send + Sync + 'static,
+    ) -> Result<Subscriber<()>, Error> {
         self.session
-            .declare_publisher(self.key("state", uav))
+            .declare_subscriber(format!("echelon/{}/tick", self.run))
+            .callback(move |sample| f(sample.payload().to_bytes().into_owned()))
             .wait()
+            .map_err(Error::from)
     }
 
     /// Sends one message on a publisher.
     pub fn send(publisher: &Publisher<'_>, message: &[u8]) -> Result<(), Error> {
-        publisher.put(ZBytes::from(message.to_vec())).wait()
+        publisher
+            .put(ZBytes::from(message.to_vec()))
+            .wait()
+            .map_err(Error::from)
     }
 
     /// Calls `f` with the payload of every state message of the run, from any sender (the
@@ -83,14 +123,12 @@ impl Link {
             .declare_subscriber(format!("echelon/{}/state/*", self.run))
             .callback(move |sample| f(sample.payload().to_bytes().into_owned()))
             .wait()
+            .map_err(Error::from)
     }
 
     /// Announces UAV `uav` alive for as long as the token (and the process) lives.
     pub fn alive(&self, uav: u32) -> Result<LivelinessToken, Error> {
-        self.session
-            .liveliness()
-            .declare_token(self.key("alive", uav))
-            .wait()
+        self.token("alive", uav)
     }
 
     /// Calls `f` when a UAV's token appears (including those alive already) or goes.
@@ -98,7 +136,27 @@ impl Link {
         &self,
         f: impl Fn(Liveliness) + Send + Sync + 'static,
     ) -> Result<Subscriber<()>, Error> {
-        let prefix = format!("echelon/{}/alive/", self.run);
+        self.on_tokens("alive", f)
+    }
+
+    /// A liveliness token `echelon/<run>/<what>/<uav>`, for as long as it lives (`ready`: the
+    /// process has heard everyone, so the mesh is complete).
+    pub fn token(&self, what: &str, uav: u32) -> Result<LivelinessToken, Error> {
+        self.session
+            .liveliness()
+            .declare_token(self.key(what, uav))
+            .wait()
+            .map_err(Error::from)
+    }
+
+    /// Calls `f` when a token `echelon/<run>/<what>/<uav>` appears (including those there
+    /// already) or goes.
+    pub fn on_tokens(
+        &self,
+        what: &str,
+        f: impl Fn(Liveliness) + Send + Sync + 'static,
+    ) -> Result<Subscriber<()>, Error> {
+        let prefix = format!("echelon/{}/{what}/", self.run);
         self.session
             .liveliness()
             .declare_subscriber(format!("{prefix}*"))
@@ -118,9 +176,10 @@ impl Link {
                 })
             })
             .wait()
+            .map_err(Error::from)
     }
 
     pub fn close(self) -> Result<(), Error> {
-        self.session.close().wait()
+        self.session.close().wait().map_err(Error::from)
     }
 }

@@ -13,6 +13,7 @@ fn python_decodes_a_signed_state_with_struct() {
         uav: 0,
         seq: 0,
         tick: 77,
+        time_us: 1_765_000_000_123_456,
         position: [1.25, -3.5, 5.0],
         virtual_leader: [0.5, 0.75, 5.0],
         phi: 0.03125,
@@ -26,10 +27,10 @@ fn python_decodes_a_signed_state_with_struct() {
     let script = r#"
 import struct, sys
 data = open(sys.argv[1], "rb").read()
-assert len(data) == 152, len(data)
-magic, version, kind, _, uav, seq, tick, x, y, z, vx, vy, vz, phi, status, phase, _ = \
-    struct.unpack("<4sBBHIQQ3d3ddBBH", data[:88])
-print(magic.decode(), version, kind, uav, seq, tick, x, y, z, vx, vy, vz, phi, status, phase)
+assert len(data) == 160, len(data)
+magic, version, kind, _, uav, seq, tick, us, x, y, z, vx, vy, vz, phi, status, phase, _ = \
+    struct.unpack("<4sBBHIQQQ3d3ddBBH", data[:96])
+print(magic.decode(), version, kind, uav, seq, tick, us, x, y, z, vx, vy, vz, phi, status, phase)
 "#;
     let out = Command::new("python3")
         .arg("-c")
@@ -44,6 +45,6 @@ print(magic.decode(), version, kind, uav, seq, tick, x, y, z, vx, vy, vz, phi, s
     );
     assert_eq!(
         String::from_utf8_lossy(&out.stdout).trim(),
-        "ECHL 1 1 4 2 77 1.25 -3.5 5.0 0.5 0.75 5.0 0.03125 1 1"
+        "ECHL 2 1 4 2 77 1765000000123456 1.25 -3.5 5.0 0.5 0.75 5.0 0.03125 1 1"
     );
 }

@@ -60,7 +60,7 @@ fn signed_states_cross_the_network_and_forgeries_and_replays_do_not() {
     let (g, a) = (guard.clone(), accepted.clone());
     let _states = receiver
         .on_states(move |payload| {
-            if let Ok(s) = g.lock().unwrap().accept(&payload) {
+            if let Some(s) = g.lock().unwrap().accept_state(&payload) {
                 a.lock().unwrap().push(s);
             }
         })
@@ -113,7 +113,11 @@ fn signed_states_cross_the_network_and_forgeries_and_replays_do_not() {
     let mut forger = Sender::new(1, ed25519_dalek::SigningKey::from_bytes(&[9u8; 32]));
     for k in 0..5 {
         Link::send(&fake, &forger.seal(state(1000 + k))).unwrap();
-        Link::send(&fake, &uav1.seal(state(2000 + k))[..88]).unwrap();
+        Link::send(
+            &fake,
+            &uav1.seal(state(2000 + k))[..echelon_net::wire::BODY],
+        )
+        .unwrap();
     }
     for m in &replays {
         Link::send(&fake, m).unwrap();

@@ -1,0 +1,411 @@
+//! The processes of a networked swarm (issue 7): one per member, and the observer.
+//!
+//! A member's process runs its replica of the mission ([`echelon::Mission::replica`]): on each
+//! of the clock's ticks it feeds the replica the states it heard, takes the one
+//! [`echelon::Mission::step`], and broadcasts its own member's new state. Nothing of the
+//! simulator is re-implemented here: the replica is the simulator's mission.
+//!
+//! The observer runs the observer's replica: every member's state comes from the network, the
+//! fault schedule gives the true statuses, and at the end it writes `trajectory.csv`,
+//! `events.csv` and `metrics.json` exactly as `echelon run` does, and `consensus.csv` (the
+//! spread of the members' virtual-leader estimates per iteration).
+//!
+//! In lock-step a tick lists the members whose states of the previous tick count as heard,
+//! and a process waits for exactly those; in real time it takes whatever came.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::io::Write;
+use std::path::Path;
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use echelon::mission::Phase;
+use echelon::world::Status;
+use echelon::{Heard, Mission, Role, Scenario};
+use glam::DVec3;
+
+use crate::roster::{Guard, Roster, Sender};
+use crate::rundir::{
+    MemberStats, ObserverStats, SwarmConfig, cpu_seconds, stats_path, write_atomic, write_json,
+};
+use crate::transport::{Link, peer_config};
+use crate::wire::{END, Message, State, Tick, now_us};
+
+/// How long a lock-step process waits for a listed state before it goes on without it.
+const LISTED_WAIT: Duration = Duration::from_secs(10);
+/// A process that hears nothing from the clock for this long takes the run as over.
+const CLOCK_SILENCE: Duration = Duration::from_secs(60);
+/// How often a process repeats its first state until the first tick (the mesh is forming).
+const HELLO_EVERY: Duration = Duration::from_millis(100);
+/// States kept per member: lock-step needs the previous tick's even when a fast member has
+/// already sent the next.
+const KEPT: usize = 8;
+
+enum Input {
+    State(Vec<u8>),
+    Tick(Vec<u8>),
+}
+
+/// One process's connection: its link, what it hears, its check of it.
+struct Node {
+    link: Link,
+    rx: Receiver<Input>,
+    guard: Guard,
+    config: SwarmConfig,
+    _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+}
+
+impl Node {
+    fn open(dir: &Path) -> anyhow::Result<(Node, Scenario)> {
+        let config = SwarmConfig::load(dir)?;
+        let path = dir.join("scenario.toml");
+        let text = std::fs::read_to_string(&path).with_context(|| path.display().to_string())?;
+        let scenario = Scenario::from_toml_str(&text, &path.display().to_string())?;
+        let roster = Roster::load(dir)?;
+        let lease = Duration::from_millis(config.lease_ms);
+        let listen = ["tcp/127.0.0.1:0".to_string()];
+        let link = Link::open(
+            &config.run,
+            peer_config(&listen, std::slice::from_ref(&config.hub), lease)?,
+        )?;
+        let (tx, rx) = mpsc::channel();
+        let (a, b) = (tx.clone(), tx);
+        let subscribers = vec![
+            link.on_states(move |p| drop(a.send(Input::State(p))))?,
+            link.on_ticks(move |p| drop(b.send(Input::Tick(p))))?,
+        ];
+        let node = Node {
+            link,
+            rx,
+            guard: Guard::new(roster),
+            config,
+            _subscribers: subscribers,
+        };
+        Ok((node, scenario))
+    }
+
+    /// The next input, checked: a state or a tick the guard accepts.
+    fn next(&mut self, timeout: Duration) -> Result<Option<Message>, RecvTimeoutError> {
+        let (Input::State(p) | Input::Tick(p)) = self.rx.recv_timeout(timeout)?;
+        Ok(self.guard.accept(&p).ok())
+    }
+}
+
+/// The states heard from each member, the newest last.
+struct Store(Vec<VecDeque<State>>);
+
+impl Store {
+    fn new(n: usize) -> Store {
+        Store(vec![VecDeque::new(); n])
+    }
+
+    fn put(&mut self, s: State) {
+        if let Some(q) = self.0.get_mut(s.uav as usize) {
+            if q.back().is_some_and(|b| b.tick > s.tick) {
+                return;
+            }
+            q.push_back(s);
+            if q.len() > KEPT {
+                q.pop_front();
+            }
+        }
+    }
+
+    fn at(&self, uav: u32, tick: u64) -> Option<&State> {
+        self.0
+            .get(uav as usize)?
+            .iter()
+            .rev()
+            .find(|s| s.tick == tick)
+    }
+
+    fn newest(&self, uav: usize) -> Option<&State> {
+        self.0[uav].back()
+    }
+}
+
+fn heard(s: &State) -> Heard {
+    let p = s.position;
+    let v = s.virtual_leader;
+    Heard {
+        iteration: s.tick,
+        position: DVec3::new(p[0], p[1], p[2]),
+        leader: v[0].is_finite().then(|| DVec3::new(v[0], v[1], v[2])),
+    }
+}
+
+/// The state member `uav` broadcasts after its replica's step (`tick`: the clock's).
+fn own_state(m: &Mission, uav: usize, tick: u64) -> State {
+    let p = m.position(uav);
+    let v = m.virtual_leader().unwrap_or(DVec3::NAN);
+    State {
+        tick,
+        time_us: now_us(),
+        position: p.to_array(),
+        virtual_leader: v.to_array(),
+        phi: m.local_phi(uav),
+        status: match m.status(uav) {
+            Status::Active => 0,
+            Status::CommLost => 1,
+            Status::Crashed => 2,
+        },
+        phase: match (m.outcome(), m.phase()) {
+            (Some(o), _) if o.success => 2,
+            (_, Phase::Gathering) => 0,
+            _ => 1,
+        },
+        ..State::default()
+    }
+}
+
+/// Runs member `uav`'s process until the clock ends the run; writes `stats/<uav>.json`.
+pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
+    let started = Instant::now();
+    let (mut node, scenario) = Node::open(dir)?;
+    let n = scenario.count;
+    let me = uav as usize;
+    if me >= n {
+        bail!("member {uav} is not in a swarm of {n}");
+    }
+    let mut mission = Mission::replica(scenario, Role::Member(me), node.config.grace)?;
+    let mut sender = Sender::load(dir, uav)?;
+    let publisher = node.link.state_publisher(uav)?;
+    let _alive = node.link.alive(uav)?;
+    let mut ready = None;
+    let mut store = Store::new(n);
+    let mut ticks: BTreeMap<u64, Tick> = BTreeMap::new();
+    let mut used: Vec<Option<u64>> = vec![None; n];
+    let mut stats = MemberStats {
+        uav,
+        ..MemberStats::default()
+    };
+    let mut last = own_state(&mission, me, 0);
+    let mut send = |state: State, stats: &mut MemberStats| -> anyhow::Result<()> {
+        Link::send(&publisher, &sender.seal(state))?;
+        stats.sent += 1;
+        Ok(())
+    };
+    send(last, &mut stats)?;
+    let mut hello = Instant::now();
+    let mut heard_clock = Instant::now();
+    let mut waiting: Option<Instant> = None;
+    'run: loop {
+        match node.next(Duration::from_millis(20)) {
+            Ok(Some(Message::State(s))) if s.uav != uav => store.put(s),
+            Ok(Some(Message::Tick(t))) if t.tick == END => break 'run,
+            Ok(Some(Message::Tick(t))) => {
+                heard_clock = Instant::now();
+                ticks.insert(t.tick, t);
+            }
+            Ok(_) => {}
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => break 'run,
+        }
+        if heard_clock.elapsed() > CLOCK_SILENCE {
+            break 'run;
+        }
+        if mission.iteration() == 0 && ticks.is_empty() {
+            // Everyone's first state heard: this process is part of the mesh.
+            if ready.is_none() && (0..n).all(|j| j == me || store.newest(j).is_some()) {
+                ready = Some(node.link.token("ready", uav)?);
+            }
+            if hello.elapsed() > HELLO_EVERY {
+                send(last, &mut stats)?;
+                hello = Instant::now();
+            }
+        }
+        while let Some((&t, tick)) = ticks.first_key_value() {
+            let step = mission.iteration() + 1;
+            if mission.outcome().is_some() {
+                // The mission is over for this replica: hold, and keep answering the clock.
+                last = State {
+                    tick: t,
+                    time_us: now_us(),
+                    ..last
+                };
+                send(last, &mut stats)?;
+                ticks.pop_first();
+                continue;
+            }
+            if t < step {
+                ticks.pop_first();
+                continue;
+            }
+            if node.config.lock_step {
+                let missing = tick
+                    .heard
+                    .iter()
+                    .filter(|&&j| j != uav && store.at(j, step - 1).is_none())
+                    .count();
+                if missing > 0 {
+                    let since = *waiting.get_or_insert_with(Instant::now);
+                    if since.elapsed() < LISTED_WAIT {
+                        break;
+                    }
+                    stats.missing += missing as u64;
+                }
+                waiting = None;
+                let now = now_us();
+                for &j in tick.heard.iter().filter(|&&j| j != uav) {
+                    if let Some(s) = store.at(j, step - 1) {
+                        stats.ages.add(now.saturating_sub(s.time_us));
+                        mission.hear(j as usize, heard(s));
+                    }
+                }
+            } else {
+                let now = now_us();
+                for (j, u) in used.iter_mut().enumerate() {
+                    match store.newest(j) {
+                        Some(s) if j != me && s.tick < step && u.is_none_or(|u| s.tick > u) => {
+                            *u = Some(s.tick);
+                            stats.ages.add(now.saturating_sub(s.time_us));
+                            mission.hear(j, heard(s));
+                        }
+                        _ => {}
+                    }
+                }
+            }
+            mission.step();
+            stats.steps += 1;
+            if mission.status(me) != Status::Active {
+                // Quarantined by its own replica (a non-finite or absurd state): it leaves.
+                eprintln!("member {uav}: taken out of the swarm at step {step}");
+                break 'run;
+            }
+            last = own_state(&mission, me, step);
+            send(last, &mut stats)?;
+            if t == step {
+                ticks.pop_first();
+            }
+        }
+    }
+    drop(ready);
+    stats.received = node.guard.counts;
+    stats.cpu_s = cpu_seconds();
+    stats.wall_s = started.elapsed().as_secs_f64();
+    write_json(&stats_path(dir, &uav.to_string()), &stats)?;
+    node.link.close()?;
+    Ok(())
+}
+
+/// Runs the observer until its replica's mission ends (or the clock ends the run); writes the
+/// run's files into `dir`.
+pub fn observer(dir: &Path) -> anyhow::Result<()> {
+    let started = Instant::now();
+    let (mut node, scenario) = Node::open(dir)?;
+    let n = scenario.count;
+    let mut mission = Mission::replica(scenario, Role::Observer, node.config.grace)?;
+    let _alive = node.link.alive(n as u32)?;
+    let mut ready = None;
+    let mut store = Store::new(n);
+    let mut ticks: BTreeMap<u64, Tick> = BTreeMap::new();
+    let mut stats = ObserverStats::default();
+    let mut spread: Vec<(u64, usize, f64)> = Vec::new();
+    let mut used: Vec<Option<u64>> = vec![None; n];
+    let mut waiting: Option<Instant> = None;
+    let mut heard_clock = Instant::now();
+    'run: loop {
+        match node.next(Duration::from_millis(20)) {
+            Ok(Some(Message::State(s))) => store.put(s),
+            Ok(Some(Message::Tick(t))) if t.tick == END => break 'run,
+            Ok(Some(Message::Tick(t))) => {
+                heard_clock = Instant::now();
+                ticks.insert(t.tick, t);
+            }
+            Ok(_) => {}
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => break 'run,
+        }
+        if heard_clock.elapsed() > CLOCK_SILENCE {
+            break 'run;
+        }
+        if ready.is_none() && (0..n).all(|j| store.newest(j).is_some()) {
+            ready = Some(node.link.token("ready", n as u32)?);
+        }
+        // Step t ends in the members' states of tick t: in lock-step, those of every member
+        // tick t listed (each of them took step t); in real time, whatever came by tick t + 1.
+        loop {
+            let t = mission.iteration() + 1;
+            let wanted: Vec<u32> = if node.config.lock_step {
+                let Some(tick) = ticks.get(&t) else { break };
+                tick.heard.clone()
+            } else {
+                if !ticks.keys().any(|&k| k > t) {
+                    break;
+                }
+                (0..n as u32).collect()
+            };
+            if node.config.lock_step {
+                let missing = wanted.iter().filter(|&&j| store.at(j, t).is_none()).count();
+                if missing > 0 {
+                    let since = *waiting.get_or_insert_with(Instant::now);
+                    if since.elapsed() < LISTED_WAIT {
+                        break;
+                    }
+                    stats.missing += missing as u64;
+                }
+                waiting = None;
+            }
+            let states: Vec<State> = wanted
+                .iter()
+                .filter_map(|&j| {
+                    if node.config.lock_step {
+                        return store.at(j, t).copied();
+                    }
+                    // Real time: each state once, the newest that came by now.
+                    let u = &mut used[j as usize];
+                    let s = store
+                        .newest(j as usize)
+                        .filter(|s| s.tick <= t && u.is_none_or(|u| s.tick > u))?;
+                    *u = Some(s.tick);
+                    Some(*s)
+                })
+                .collect();
+            let estimates: Vec<DVec3> = states.iter().filter_map(|s| heard(s).leader).collect();
+            if let Some(first) = estimates.first() {
+                // Summed as differences: estimates that agree have a spread of exactly 0.
+                let k = estimates.len() as f64;
+                let mean = *first + estimates.iter().map(|e| *e - *first).sum::<DVec3>() / k;
+                let s = estimates
+                    .iter()
+                    .map(|e| (*e - mean).length())
+                    .fold(0.0, f64::max);
+                stats.max_leader_spread = stats.max_leader_spread.max(s);
+                spread.push((t, estimates.len(), s));
+            }
+            for s in &states {
+                mission.hear(s.uav as usize, heard(s));
+            }
+            ticks.retain(|&k, _| k > t);
+            stats.steps += 1;
+            if !mission.step() {
+                break 'run;
+            }
+        }
+    }
+    drop(ready);
+    stats.received = node.guard.counts;
+    let run = mission.finish();
+    let mut trajectory = Vec::new();
+    echelon::output::write_trajectory(&run, &mut trajectory)?;
+    write_atomic(&dir.join("trajectory.csv"), &trajectory)?;
+    let mut events = Vec::new();
+    echelon::output::write_events(&run, &mut events)?;
+    write_atomic(&dir.join("events.csv"), &events)?;
+    let mut consensus = Vec::new();
+    writeln!(consensus, "iteration,estimates,spread")?;
+    for (t, k, s) in spread {
+        writeln!(consensus, "{t},{k},{s}")?;
+    }
+    write_atomic(&dir.join("consensus.csv"), &consensus)?;
+    stats.cpu_s = cpu_seconds();
+    stats.wall_s = started.elapsed().as_secs_f64();
+    write_json(&stats_path(dir, "observer"), &stats)?;
+    let mut metrics = Vec::new();
+    echelon::output::write_metrics(&run, &mut metrics)?;
+    // Last: the launcher takes metrics.json as the sign that the record is complete.
+    write_atomic(&dir.join("metrics.json"), &metrics)?;
+    node.link.close()?;
+    Ok(())
+}

@@ -1,0 +1,552 @@
+//! `echelon swarm`: launches one `echelon-agent` process per member and the observer, keeps
+//! the swarm's time, makes the scenario's faults real, and gathers what the processes measured.
+//!
+//! The launcher is the swarm's clock (GPS time, in a real swarm): it signs a tick per step.
+//! In lock-step a tick goes out once every live member's state of the previous tick has come,
+//! and lists those members; in real time one goes out every 1/rate s, waiting for no one.
+//!
+//! A fault due at step t is made real so that its member is last heard at step t − 1, as in
+//! the simulator: a `crash` kills the process (SIGKILL), a `comm_loss` stops it (SIGSTOP). Neither
+//! is announced: the survivors notice the silence as the simulator's members do, and the
+//! liveliness token goes when the transport lease runs out (the time is measured).
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{self, RecvTimeoutError};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use echelon::faults::{FaultKind, schedule};
+use echelon::{Mission, Role, Scenario};
+use serde::Serialize;
+
+use crate::roster::{Guard, Roster, Sender};
+use crate::rundir::{Ages, MemberStats, ObserverStats, SwarmConfig, stats_path, write_json};
+use crate::transport::{Link, Liveliness, peer_config};
+use crate::wire::{CLOCK, END, Message, Tick, now_us};
+
+/// How the swarm keeps time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Mode {
+    /// A tick waits for every live member: reproducible, and the same as the simulator.
+    LockStep,
+    /// A tick every 1/rate s.
+    RealTime { rate_hz: f64 },
+}
+
+pub struct Options {
+    pub scenario: Scenario,
+    pub out: PathBuf,
+    pub mode: Mode,
+    /// The `echelon-agent` executable.
+    pub agent: PathBuf,
+    /// The zenoh transport lease (how soon a dead process's token goes).
+    pub lease: Duration,
+}
+
+/// How long the processes may take to start and mesh.
+const START_TIMEOUT: Duration = Duration::from_secs(120);
+/// Lock-step: how long a tick waits for a live member's state before it counts it lost.
+const TICK_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// `network.json`: the run as the network saw it.
+#[derive(Debug, Serialize)]
+pub struct Summary {
+    pub run: String,
+    pub mode: &'static str,
+    pub rate_hz: Option<f64>,
+    pub members: usize,
+    pub ticks: u64,
+    pub wall_s: f64,
+    /// Tick rate achieved, per s of the ticking (after the start-up).
+    pub tick_rate_hz: f64,
+    /// State messages the members sent, per s, summed over the swarm.
+    pub sent_per_s: f64,
+    /// State messages the members accepted (all senders), per s, summed over the swarm.
+    pub received_per_s: f64,
+    /// CPU per member process, % of one core (mean and largest over those that reported).
+    pub cpu_pct_mean: Option<f64>,
+    pub cpu_pct_max: Option<f64>,
+    /// Age of the neighbour states used in the steps, pooled over the members, ms.
+    pub age_p50_ms: Option<f64>,
+    pub age_p99_ms: Option<f64>,
+    pub age_samples: u64,
+    /// Everything the members and the observer dropped, by kind.
+    pub rejected: RejectedTotals,
+    /// Largest spread of the members' virtual-leader estimates, map units (`consensus.csv`).
+    pub max_leader_spread: Option<f64>,
+    pub faults: Vec<FaultRecord>,
+    /// Listed states that never came within the wait (lock-step; 0 in a sound run).
+    pub missing: u64,
+    /// Lock-step: members that stopped answering without a fault (their process died).
+    pub lost_without_fault: Vec<u32>,
+    pub member_stats: usize,
+}
+
+#[derive(Debug, Default, Serialize)]
+pub struct RejectedTotals {
+    pub malformed: u64,
+    pub unsigned: u64,
+    pub unknown_key: u64,
+    pub bad_signature: u64,
+    pub replayed: u64,
+}
+
+#[derive(Debug, Serialize)]
+pub struct FaultRecord {
+    pub iteration: u64,
+    pub uav: u32,
+    pub kind: &'static str,
+    /// From the kill (or stop) to its liveliness token going, as the launcher saw it, ms.
+    pub token_gone_after_ms: Option<f64>,
+}
+
+enum Input {
+    State(Vec<u8>),
+    Token(&'static str, Liveliness),
+}
+
+/// Flies `options.scenario` as a networked swarm; the run's files go into `options.out`.
+pub fn swarm(options: Options) -> anyhow::Result<Summary> {
+    let Options {
+        scenario,
+        out,
+        mode,
+        agent,
+        lease,
+    } = options;
+    // The scenario must be one the replicas accept (perfect links, real faults only).
+    drop(Mission::replica(scenario.clone(), Role::Observer, 0)?);
+    let n = scenario.count;
+    std::fs::create_dir_all(out.join("logs")).with_context(|| out.display().to_string())?;
+    std::fs::write(out.join("scenario.toml"), &scenario.source)
+        .with_context(|| out.join("scenario.toml").display().to_string())?;
+    let run = format!("r{}x{}", std::process::id(), now_us() % 1_000_000_000_000);
+    let roster = Roster::create(&out, &run, n)?;
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port();
+    let hub = format!("tcp/127.0.0.1:{port}");
+    let (lock_step, rate_hz) = match mode {
+        Mode::LockStep => (true, 0.0),
+        Mode::RealTime { rate_hz } => (false, rate_hz),
+    };
+    let config = SwarmConfig {
+        run: run.clone(),
+        hub: hub.clone(),
+        lock_step,
+        rate_hz,
+        lease_ms: lease.as_millis() as u64,
+        // In real time a member may miss a tick or two and still be there.
+        grace: if lock_step { 0 } else { 2 },
+    };
+    write_json(&out.join("swarm.json"), &config)?;
+
+    let link = Link::open(&run, peer_config(std::slice::from_ref(&hub), &[], lease)?)?;
+    let (tx, rx) = mpsc::channel();
+    let (a, b, c) = (tx.clone(), tx.clone(), tx);
+    let _subscribers = [
+        link.on_states(move |p| drop(a.send(Input::State(p))))?,
+        link.on_liveliness(move |l| drop(b.send(Input::Token("alive", l))))?,
+        link.on_tokens("ready", move |l| drop(c.send(Input::Token("ready", l))))?,
+    ];
+    let ticks = link.tick_publisher()?;
+    let mut clock = Sender::load(&out, CLOCK)?;
+    let mut guard = Guard::new(roster);
+
+    let spawn = |args: &[String], log: &str| -> anyhow::Result<Child> {
+        let log = File::create(out.join("logs").join(log))?;
+        Command::new(&agent)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(log.try_clone()?)
+            .stderr(log)
+            .spawn()
+            .with_context(|| format!("starting {}", agent.display()))
+    };
+    let dir = out.display().to_string();
+    let mut processes = Processes {
+        observer: Some(spawn(&["observe".into(), dir.clone()], "observer.log")?),
+        members: Vec::with_capacity(n),
+        stopped: Vec::new(),
+        lost: Vec::new(),
+        records: Vec::new(),
+    };
+    for uav in 0..n {
+        let args = ["member".into(), dir.clone(), uav.to_string()];
+        processes
+            .members
+            .push(Some(spawn(&args, &format!("{uav}.log"))?));
+    }
+    let started = Instant::now();
+    // The members' states by tick (the newest few), tokens gone, ready processes.
+    let mut reported: Vec<BTreeMap<u64, ()>> = vec![BTreeMap::new(); n];
+    let mut gone_at: BTreeMap<u32, u64> = BTreeMap::new();
+    let mut ready = vec![false; n + 1];
+    let mut take = |rx: &mpsc::Receiver<Input>,
+                    timeout: Duration,
+                    reported: &mut Vec<BTreeMap<u64, ()>>,
+                    ready: &mut Vec<bool>,
+                    gone_at: &mut BTreeMap<u32, u64>|
+     -> bool {
+        match rx.recv_timeout(timeout) {
+            Ok(Input::State(p)) => {
+                if let Ok(Message::State(s)) = guard.accept(&p)
+                    && let Some(r) = reported.get_mut(s.uav as usize)
+                {
+                    r.insert(s.tick, ());
+                    while r.len() > 16 {
+                        r.pop_first();
+                    }
+                }
+                true
+            }
+            Ok(Input::Token(what, l)) => {
+                match (what, l) {
+                    ("ready", Liveliness::Alive(u)) if (u as usize) < ready.len() => {
+                        ready[u as usize] = true
+                    }
+                    ("alive", Liveliness::Gone(u)) => {
+                        gone_at.entry(u).or_insert_with(now_us);
+                    }
+                    _ => {}
+                }
+                true
+            }
+            Err(RecvTimeoutError::Timeout) => false,
+            Err(RecvTimeoutError::Disconnected) => false,
+        }
+    };
+    let result = (|| -> anyhow::Result<(u64, f64)> {
+        while !ready.iter().all(|r| *r) {
+            if started.elapsed() > START_TIMEOUT {
+                let waiting: Vec<usize> = (0..=n).filter(|&k| !ready[k]).collect();
+                bail!(
+                    "the swarm did not mesh in {START_TIMEOUT:?} (not ready: {waiting:?}; see {}/logs)",
+                    out.display()
+                );
+            }
+            processes.check_alive()?;
+            take(
+                &rx,
+                Duration::from_millis(50),
+                &mut reported,
+                &mut ready,
+                &mut gone_at,
+            );
+        }
+        let faults = schedule(&scenario.faults, n, scenario.seed);
+        let mut down = vec![false; n];
+        let mut killed_at: BTreeMap<u32, u64> = BTreeMap::new();
+        let ticking = Instant::now();
+        let mut t = 0u64;
+        let limit = scenario.params.max_iterations + 10;
+        while t < limit {
+            t += 1;
+            match mode {
+                Mode::LockStep => {
+                    let since = Instant::now();
+                    loop {
+                        // A process whose token went (it died on its own) is not waited for.
+                        for &u in gone_at.keys().filter(|&&u| (u as usize) < n) {
+                            if !std::mem::replace(&mut down[u as usize], true) {
+                                processes.lost.push(u);
+                            }
+                        }
+                        let waiting: Vec<usize> = (0..n)
+                            .filter(|&j| !down[j] && !reported[j].contains_key(&(t - 1)))
+                            .collect();
+                        if waiting.is_empty() || processes.observer_done() {
+                            break;
+                        }
+                        if since.elapsed() > TICK_TIMEOUT {
+                            for &j in &waiting {
+                                down[j] = true;
+                                processes.lost.push(j as u32);
+                            }
+                            break;
+                        }
+                        take(
+                            &rx,
+                            Duration::from_millis(20),
+                            &mut reported,
+                            &mut ready,
+                            &mut gone_at,
+                        );
+                    }
+                }
+                Mode::RealTime { rate_hz } => {
+                    let due = ticking + Duration::from_secs_f64(t as f64 / rate_hz);
+                    while let Some(left) = due.checked_duration_since(Instant::now()) {
+                        take(&rx, left, &mut reported, &mut ready, &mut gone_at);
+                    }
+                }
+            }
+            if processes.observer_done() {
+                break;
+            }
+            // In lock-step the member dies just after reporting t − 1, so that the record has
+            // its last move; in real time just after reporting t − 2, before the tick that
+            // would let anyone hear its t − 1 (in real time states are heard the tick after
+            // they are sent). Either way it is last heard at step t − 1, as in the simulator.
+            let due = if lock_step { t } else { t + 1 };
+            for f in faults.iter().filter(|f| f.at <= due) {
+                if std::mem::replace(&mut down[f.uav], true) {
+                    continue;
+                }
+                killed_at.insert(f.uav as u32, now_us());
+                processes.make_real(f.uav, f.kind)?;
+            }
+            let heard: Vec<u32> = (0..n)
+                .filter(|&j| !down[j] && (!lock_step || reported[j].contains_key(&(t - 1))))
+                .map(|j| j as u32)
+                .collect();
+            let tick = Tick {
+                tick: t,
+                time_us: now_us(),
+                heard,
+                ..Tick::default()
+            };
+            Link::send(&ticks, &clock.seal_tick(tick))?;
+        }
+        // Let the last tokens go (a stopped process's goes after the lease).
+        let settle = Instant::now() + lease * 3;
+        while Instant::now() < settle && !killed_at.keys().all(|u| gone_at.contains_key(u)) {
+            take(
+                &rx,
+                Duration::from_millis(20),
+                &mut reported,
+                &mut ready,
+                &mut gone_at,
+            );
+        }
+        let records = faults
+            .iter()
+            .filter(|f| killed_at.contains_key(&(f.uav as u32)))
+            .map(|f| FaultRecord {
+                iteration: f.at,
+                uav: f.uav as u32,
+                kind: f.kind.as_str(),
+                token_gone_after_ms: gone_at
+                    .get(&(f.uav as u32))
+                    .map(|g| g.saturating_sub(killed_at[&(f.uav as u32)]) as f64 / 1000.0),
+            })
+            .collect();
+        processes.records = records;
+        Ok((t, ticking.elapsed().as_secs_f64()))
+    })();
+    // Whatever happened: end the run, let the processes write their stats, then clear up.
+    for _ in 0..3 {
+        let end = Tick {
+            tick: END,
+            time_us: now_us(),
+            ..Tick::default()
+        };
+        drop(Link::send(&ticks, &clock.seal_tick(end)));
+        std::thread::sleep(Duration::from_millis(30));
+    }
+    let observer_ok = processes.finish();
+    drop(link.close());
+    let (ticks_done, ticking_s) = result?;
+    if !observer_ok {
+        bail!(
+            "the observer failed (see {}/logs/observer.log)",
+            out.display()
+        );
+    }
+    if !out.join("metrics.json").exists() {
+        bail!(
+            "the observer wrote no metrics.json (see {}/logs)",
+            out.display()
+        );
+    }
+    let summary = summarise(
+        &out,
+        &run,
+        mode,
+        n,
+        ticks_done,
+        started.elapsed().as_secs_f64(),
+        ticking_s,
+        guard_totals(&guard),
+        std::mem::take(&mut processes.records),
+        processes.lost.clone(),
+    )?;
+    write_json(&out.join("network.json"), &summary)?;
+    Ok(summary)
+}
+
+fn guard_totals(guard: &Guard) -> RejectedTotals {
+    let c = guard.counts;
+    RejectedTotals {
+        malformed: c.malformed,
+        unsigned: c.unsigned,
+        unknown_key: c.unknown_key,
+        bad_signature: c.bad_signature,
+        replayed: c.replayed,
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn summarise(
+    out: &Path,
+    run: &str,
+    mode: Mode,
+    n: usize,
+    ticks: u64,
+    wall_s: f64,
+    ticking_s: f64,
+    launcher: RejectedTotals,
+    faults: Vec<FaultRecord>,
+    lost: Vec<u32>,
+) -> anyhow::Result<Summary> {
+    let read = |who: &str| -> Option<String> { std::fs::read_to_string(stats_path(out, who)).ok() };
+    let members: Vec<MemberStats> = (0..n)
+        .filter_map(|u| serde_json::from_str(&read(&u.to_string())?).ok())
+        .collect();
+    let observer: ObserverStats = read("observer")
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default();
+    let mut ages = Ages::default();
+    let mut rejected = launcher;
+    for m in &members {
+        ages.merge(&m.ages);
+    }
+    for c in members
+        .iter()
+        .map(|m| m.received)
+        .chain([observer.received])
+    {
+        rejected.malformed += c.malformed;
+        rejected.unsigned += c.unsigned;
+        rejected.unknown_key += c.unknown_key;
+        rejected.bad_signature += c.bad_signature;
+        rejected.replayed += c.replayed;
+    }
+    let cpu: Vec<f64> = members
+        .iter()
+        .filter(|m| m.wall_s > 0.0)
+        .map(|m| 100.0 * m.cpu_s / m.wall_s)
+        .collect();
+    let per_s = |v: u64| v as f64 / ticking_s.max(1e-9);
+    Ok(Summary {
+        run: run.into(),
+        mode: match mode {
+            Mode::LockStep => "lock-step",
+            Mode::RealTime { .. } => "real-time",
+        },
+        rate_hz: match mode {
+            Mode::LockStep => None,
+            Mode::RealTime { rate_hz } => Some(rate_hz),
+        },
+        members: n,
+        ticks,
+        wall_s,
+        tick_rate_hz: per_s(ticks),
+        sent_per_s: per_s(members.iter().map(|m| m.sent).sum()),
+        received_per_s: per_s(members.iter().map(|m| m.received.accepted).sum()),
+        cpu_pct_mean: (!cpu.is_empty()).then(|| cpu.iter().sum::<f64>() / cpu.len() as f64),
+        cpu_pct_max: cpu.iter().copied().reduce(f64::max),
+        age_p50_ms: ages.quantile_ms(0.5),
+        age_p99_ms: ages.quantile_ms(0.99),
+        age_samples: ages.count(),
+        rejected,
+        max_leader_spread: (observer.steps > 0).then_some(observer.max_leader_spread),
+        faults,
+        missing: observer.missing + members.iter().map(|m| m.missing).sum::<u64>(),
+        lost_without_fault: lost,
+        member_stats: members.len(),
+    })
+}
+
+/// The processes of the run.
+struct Processes {
+    observer: Option<Child>,
+    members: Vec<Option<Child>>,
+    /// Stopped (comm_loss) members, to continue and kill at the end.
+    stopped: Vec<Child>,
+    lost: Vec<u32>,
+    records: Vec<FaultRecord>,
+}
+
+impl Processes {
+    /// An error if a process died before the run began.
+    fn check_alive(&mut self) -> anyhow::Result<()> {
+        for (who, c) in self
+            .members
+            .iter_mut()
+            .enumerate()
+            .filter_map(|(k, c)| Some((k.to_string(), c.as_mut()?)))
+            .chain(self.observer.as_mut().map(|c| ("observer".to_string(), c)))
+        {
+            if let Some(status) = c.try_wait()? {
+                bail!("process {who} exited at start-up ({status}; see its log)");
+            }
+        }
+        Ok(())
+    }
+
+    fn observer_done(&mut self) -> bool {
+        self.observer
+            .as_mut()
+            .is_none_or(|c| c.try_wait().ok().flatten().is_some())
+    }
+
+    fn make_real(&mut self, uav: usize, kind: FaultKind) -> anyhow::Result<()> {
+        let Some(mut child) = self.members[uav].take() else {
+            return Ok(());
+        };
+        match kind {
+            FaultKind::CommLoss => {
+                // SAFETY: signalling our own child by its pid.
+                if unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGSTOP) } != 0 {
+                    bail!("could not stop member {uav}");
+                }
+                self.stopped.push(child);
+            }
+            _ => {
+                child
+                    .kill()
+                    .with_context(|| format!("killing member {uav}"))?;
+                drop(child.wait());
+            }
+        }
+        Ok(())
+    }
+
+    /// Waits for every process to end (killing what has not within a few seconds); whether
+    /// the observer ended well.
+    fn finish(&mut self) -> bool {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        let mut observer_ok = false;
+        if let Some(mut c) = self.observer.take() {
+            observer_ok = wait_until(&mut c, deadline).is_some_and(|s| s.success());
+        }
+        for mut c in self.members.iter_mut().filter_map(Option::take) {
+            wait_until(&mut c, deadline);
+        }
+        for mut c in self.stopped.drain(..) {
+            // SAFETY: signalling our own child by its pid.
+            unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGCONT) };
+            drop(c.kill());
+            drop(c.wait());
+        }
+        observer_ok
+    }
+}
+
+fn wait_until(c: &mut Child, deadline: Instant) -> Option<std::process::ExitStatus> {
+    loop {
+        if let Ok(Some(s)) = c.try_wait() {
+            return Some(s);
+        }
+        if Instant::now() > deadline {
+            drop(c.kill());
+            drop(c.wait());
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

@@ -1,0 +1,165 @@
+//! What the processes of one networked run share through its directory (written by the
+//! launcher before any agent starts): `swarm.json`, the scenario, the roster; and what each
+//! process leaves there when it ends: `stats/<uav>.json`, `stats/observer.json`.
+
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+
+use crate::roster::Counts;
+
+/// `swarm.json`: how the processes of the run find each other and keep time.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SwarmConfig {
+    /// The run's name: the key expressions' prefix.
+    pub run: String,
+    /// The launcher's listening endpoint, which every process connects to (gossip then makes
+    /// the mesh).
+    pub hub: String,
+    /// Lock-step (a tick waits for every live member) or real time at `rate_hz`.
+    pub lock_step: bool,
+    pub rate_hz: f64,
+    /// The zenoh transport lease, ms: how soon a dead process's liveliness token goes.
+    pub lease_ms: u64,
+    /// Steps a member may go unheard before a replica counts it silent (0 in lock-step).
+    pub grace: u64,
+}
+
+impl SwarmConfig {
+    pub fn load(dir: &Path) -> anyhow::Result<SwarmConfig> {
+        let path = dir.join("swarm.json");
+        let text = fs::read_to_string(&path).with_context(|| path.display().to_string())?;
+        serde_json::from_str(&text).with_context(|| path.display().to_string())
+    }
+}
+
+/// Ages of the neighbour states a process used, in 0.1 ms buckets (bucket → count).
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Ages(pub BTreeMap<u64, u64>);
+
+impl Ages {
+    pub fn add(&mut self, age_us: u64) {
+        *self.0.entry(age_us / 100).or_default() += 1;
+    }
+
+    pub fn merge(&mut self, other: &Ages) {
+        for (b, c) in &other.0 {
+            *self.0.entry(*b).or_default() += c;
+        }
+    }
+
+    pub fn count(&self) -> u64 {
+        self.0.values().sum()
+    }
+
+    /// The q-quantile, ms (the upper edge of its bucket); `None` when empty.
+    pub fn quantile_ms(&self, q: f64) -> Option<f64> {
+        let n = self.count();
+        let rank = ((n as f64 * q).ceil() as u64).clamp(1, n.max(1));
+        let mut seen = 0;
+        for (b, c) in &self.0 {
+            seen += c;
+            if seen >= rank {
+                return Some((b + 1) as f64 / 10.0);
+            }
+        }
+        None
+    }
+}
+
+/// `stats/<uav>.json`: what one member's process did, written when the run ends (a killed
+/// process writes none).
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct MemberStats {
+    pub uav: u32,
+    pub steps: u64,
+    pub sent: u64,
+    pub received: Counts,
+    /// Listed states that had not come when the wait gave up (lock-step).
+    pub missing: u64,
+    pub ages: Ages,
+    pub cpu_s: f64,
+    pub wall_s: f64,
+}
+
+/// `stats/observer.json`.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct ObserverStats {
+    pub steps: u64,
+    pub received: Counts,
+    pub missing: u64,
+    /// The largest spread of the members' virtual-leader estimates over the run (the largest
+    /// distance of one from their mean), map units; the spread per iteration is in
+    /// `consensus.csv`.
+    pub max_leader_spread: f64,
+    pub cpu_s: f64,
+    pub wall_s: f64,
+}
+
+pub fn stats_path(dir: &Path, who: &str) -> PathBuf {
+    dir.join("stats").join(format!("{who}.json"))
+}
+
+/// Writes `text` to `path` through a temporary file in the same directory and a rename, so a
+/// reader never sees half a file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    if let Some(parent) = path.parent() {
+        fs::create_dir_all(parent).with_context(|| parent.display().to_string())?;
+    }
+    let tmp = path.with_extension("partial");
+    fs::write(&tmp, bytes).with_context(|| tmp.display().to_string())?;
+    fs::rename(&tmp, path).with_context(|| path.display().to_string())
+}
+
+pub fn write_json(path: &Path, value: &impl Serialize) -> anyhow::Result<()> {
+    let mut text = serde_json::to_vec_pretty(value)?;
+    text.push(b'\n');
+    write_atomic(path, &text)
+}
+
+/// CPU time this process has used, s (user + system).
+pub fn cpu_seconds() -> f64 {
+    // SAFETY: getrusage writes into the struct it is given and nothing else.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) } != 0 {
+        return f64::NAN;
+    }
+    let s = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    s(usage.ru_utime) + s(usage.ru_stime)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn age_quantiles_come_from_the_buckets() {
+        let mut a = Ages::default();
+        assert_eq!(a.quantile_ms(0.5), None);
+        for us in [50, 150, 250, 350, 10_050] {
+            a.add(us);
+        }
+        // Five samples: the median is the third (250 µs, bucket 2: up to 0.3 ms), p99 the last.
+        assert_eq!(a.quantile_ms(0.5), Some(0.3));
+        assert_eq!(a.quantile_ms(0.99), Some(10.1));
+        let mut b = Ages::default();
+        b.merge(&a);
+        b.merge(&a);
+        assert_eq!(b.count(), 10);
+        assert_eq!(b.quantile_ms(0.5), Some(0.3));
+    }
+
+    #[test]
+    fn cpu_time_is_measured() {
+        let before = cpu_seconds();
+        let mut x = 0u64;
+        for k in 0..20_000_000u64 {
+            x = x.wrapping_add(k * k);
+        }
+        std::hint::black_box(x);
+        assert!(cpu_seconds() > before);
+    }
+}
