@@ -175,7 +175,6 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
     let mut ready = None;
     let mut store = Store::new(n);
     let mut ticks: BTreeMap<u64, Tick> = BTreeMap::new();
-    let mut used: Vec<Option<u64>> = vec![None; n];
     let mut stats = MemberStats {
         uav,
         ..MemberStats::default()
@@ -232,38 +231,27 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
                 ticks.pop_first();
                 continue;
             }
-            if node.config.lock_step {
-                let missing = tick
-                    .heard
-                    .iter()
-                    .filter(|&&j| j != uav && store.at(j, step - 1).is_none())
-                    .count();
-                if missing > 0 {
-                    let since = *waiting.get_or_insert_with(Instant::now);
-                    if since.elapsed() < LISTED_WAIT {
-                        break;
-                    }
-                    stats.missing += missing as u64;
+            // Exactly the states the tick lists, in both modes: every replica then hears the
+            // same and takes the same decisions (in real time, a state that missed the tick's
+            // deadline is unheard by everyone alike).
+            let missing = tick
+                .heard
+                .iter()
+                .filter(|&&j| j != uav && store.at(j, step - 1).is_none())
+                .count();
+            if missing > 0 {
+                let since = *waiting.get_or_insert_with(Instant::now);
+                if since.elapsed() < LISTED_WAIT {
+                    break;
                 }
-                waiting = None;
-                let now = now_us();
-                for &j in tick.heard.iter().filter(|&&j| j != uav) {
-                    if let Some(s) = store.at(j, step - 1) {
-                        stats.ages.add(now.saturating_sub(s.time_us));
-                        mission.hear(j as usize, heard(s));
-                    }
-                }
-            } else {
-                let now = now_us();
-                for (j, u) in used.iter_mut().enumerate() {
-                    match store.newest(j) {
-                        Some(s) if j != me && s.tick < step && u.is_none_or(|u| s.tick > u) => {
-                            *u = Some(s.tick);
-                            stats.ages.add(now.saturating_sub(s.time_us));
-                            mission.hear(j, heard(s));
-                        }
-                        _ => {}
-                    }
+                stats.missing += missing as u64;
+            }
+            waiting = None;
+            let now = now_us();
+            for &j in tick.heard.iter().filter(|&&j| j != uav) {
+                if let Some(s) = store.at(j, step - 1) {
+                    stats.ages.add(now.saturating_sub(s.time_us));
+                    mission.hear(j as usize, heard(s));
                 }
             }
             mission.step();
@@ -295,6 +283,7 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
     let started = Instant::now();
     let (mut node, scenario) = Node::open(dir)?;
     let n = scenario.count;
+    let scenario_faults = (scenario.faults.clone(), scenario.seed);
     let mut mission = Mission::replica(scenario, Role::Observer, node.config.grace)?;
     let _alive = node.link.alive(n as u32)?;
     let mut ready = None;
@@ -302,7 +291,15 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
     let mut ticks: BTreeMap<u64, Tick> = BTreeMap::new();
     let mut stats = ObserverStats::default();
     let mut spread: Vec<(u64, usize, f64)> = Vec::new();
-    let mut used: Vec<Option<u64>> = vec![None; n];
+    // The launcher kills a crash due at t just before tick t, in lock-step after the member
+    // reported t − 1 (so the record has its last move): the observer waits for that state too.
+    let faults = echelon::faults::schedule(&scenario_faults.0, n, scenario_faults.1);
+    let killed_at = |t: u64| {
+        faults
+            .iter()
+            .filter(move |f| f.at == t)
+            .map(|f| f.uav as u32)
+    };
     let mut waiting: Option<Instant> = None;
     let mut heard_clock = Instant::now();
     'run: loop {
@@ -323,18 +320,21 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
         if ready.is_none() && (0..n).all(|j| store.newest(j).is_some()) {
             ready = Some(node.link.token("ready", n as u32)?);
         }
-        // Step t ends in the members' states of tick t: in lock-step, those of every member
-        // tick t listed (each of them took step t); in real time, whatever came by tick t + 1.
+        // Step t: the members heard what tick t listed, and ended in their states of tick t.
+        // In lock-step those come before tick t + 1 (whose list, with the members killed just
+        // before it, says whose to wait for); in real time the observer takes what came by
+        // tick t + 1, and a member late with its state stays where it was last seen.
         loop {
             let t = mission.iteration() + 1;
+            let (Some(now), Some(next)) = (ticks.get(&t), ticks.get(&(t + 1))) else {
+                break;
+            };
             let wanted: Vec<u32> = if node.config.lock_step {
-                let Some(tick) = ticks.get(&t) else { break };
-                tick.heard.clone()
+                let mut w = next.heard.clone();
+                w.extend(killed_at(t + 1).filter(|j| now.heard.contains(j)));
+                w
             } else {
-                if !ticks.keys().any(|&k| k > t) {
-                    break;
-                }
-                (0..n as u32).collect()
+                now.heard.clone()
             };
             if node.config.lock_step {
                 let missing = wanted.iter().filter(|&&j| store.at(j, t).is_none()).count();
@@ -347,20 +347,8 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
                 }
                 waiting = None;
             }
-            let states: Vec<State> = wanted
-                .iter()
-                .filter_map(|&j| {
-                    if node.config.lock_step {
-                        return store.at(j, t).copied();
-                    }
-                    // Real time: each state once, the newest that came by now.
-                    let u = &mut used[j as usize];
-                    let s = store
-                        .newest(j as usize)
-                        .filter(|s| s.tick <= t && u.is_none_or(|u| s.tick > u))?;
-                    *u = Some(s.tick);
-                    Some(*s)
-                })
+            let states: Vec<State> = (0..n as u32)
+                .filter_map(|j| store.at(j, t).copied())
                 .collect();
             let estimates: Vec<DVec3> = states.iter().filter_map(|s| heard(s).leader).collect();
             if let Some(first) = estimates.first() {
@@ -374,6 +362,8 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
                 stats.max_leader_spread = stats.max_leader_spread.max(s);
                 spread.push((t, estimates.len(), s));
             }
+            let talked: Vec<usize> = now.heard.iter().map(|&j| j as usize).collect();
+            mission.talked(&talked);
             for s in &states {
                 mission.hear(s.uav as usize, heard(s));
             }

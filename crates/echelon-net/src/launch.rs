@@ -1,9 +1,11 @@
 //! `echelon swarm`: launches one `echelon-agent` process per member and the observer, keeps
 //! the swarm's time, makes the scenario's faults real, and gathers what the processes measured.
 //!
-//! The launcher is the swarm's clock (GPS time, in a real swarm): it signs a tick per step.
-//! In lock-step a tick goes out once every live member's state of the previous tick has come,
-//! and lists those members; in real time one goes out every 1/rate s, waiting for no one.
+//! The launcher is the swarm's clock (GPS time, in a real swarm): it signs a tick per step,
+//! listing the members whose states of the previous tick everyone is to hear. In lock-step a
+//! tick goes out once every live member's state has come; in real time one goes out every
+//! 1/rate s, waiting for no one, and lists the states that came by then. Every replica hears
+//! exactly what the tick lists, so all take the same decisions in both modes.
 //!
 //! A fault due at step t is made real so that its member is last heard at step t − 1, as in
 //! the simulator: a `crash` kills the process (SIGKILL), a `comm_loss` stops it (SIGSTOP). Neither
@@ -287,20 +289,19 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
             if processes.observer_done() {
                 break;
             }
-            // In lock-step the member dies just after reporting t − 1, so that the record has
-            // its last move; in real time just after reporting t − 2, before the tick that
-            // would let anyone hear its t − 1 (in real time states are heard the tick after
-            // they are sent). Either way it is last heard at step t − 1, as in the simulator.
-            let due = if lock_step { t } else { t + 1 };
-            for f in faults.iter().filter(|f| f.at <= due) {
+            // The member dies just after reporting t − 1 (the record has its last move), and
+            // tick t does not list it: it is last heard at step t − 1, as in the simulator.
+            for f in faults.iter().filter(|f| f.at <= t) {
                 if std::mem::replace(&mut down[f.uav], true) {
                     continue;
                 }
                 killed_at.insert(f.uav as u32, now_us());
                 processes.make_real(f.uav, f.kind)?;
             }
+            // Whose states of t − 1 everyone is to hear: those that came (in real time, by the
+            // tick's deadline; a late one is unheard by every replica alike).
             let heard: Vec<u32> = (0..n)
-                .filter(|&j| !down[j] && (!lock_step || reported[j].contains_key(&(t - 1))))
+                .filter(|&j| !down[j] && reported[j].contains_key(&(t - 1)))
                 .map(|j| j as u32)
                 .collect();
             let tick = Tick {

@@ -204,8 +204,9 @@ struct Replica {
     grace: u64,
     /// The newest state heard from each member since the last step.
     pending: Vec<Option<Heard>>,
-    /// Observer: who reported the state the last step ended in (they broadcast it now).
-    reported: Vec<bool>,
+    /// Observer: whose broadcasts count as received in the coming step (the members' processes
+    /// heard exactly these: see [`Mission::talked`]).
+    talking: Vec<bool>,
 }
 
 impl Mission {
@@ -385,7 +386,7 @@ impl Mission {
             role,
             grace,
             pending: vec![None; n],
-            reported: vec![true; n],
+            talking: vec![true; n],
         });
         Ok(mission)
     }
@@ -399,6 +400,19 @@ impl Mission {
             && slot.is_none_or(|h| h.iteration <= heard.iteration)
         {
             *slot = Some(heard);
+        }
+    }
+
+    /// The observer's coming step: whose broadcasts the members' processes received (the
+    /// swarm's clock lists them with each tick; by default everyone's).
+    pub fn talked(&mut self, members: &[usize]) {
+        if let Some(r) = &mut self.replica {
+            r.talking.fill(false);
+            for &m in members {
+                if let Some(t) = r.talking.get_mut(m) {
+                    *t = true;
+                }
+            }
         }
     }
 
@@ -645,8 +659,9 @@ impl Mission {
     /// estimate of the virtual leader moves to the mean of its own and those heard, the
     /// consensus of Eqs. 2–3 with the members it heard as neighbours (then the step moves it).
     ///
-    /// The observer's members broadcast the states they reported at the end of the last step
-    /// (their true statuses come from the fault schedule).
+    /// The observer's members broadcast the states the last step ended in, those of them the
+    /// members' processes heard (see [`Mission::talked`]; their true statuses come from the
+    /// fault schedule).
     fn receive(&mut self, t: u64) {
         let Some(r) = &mut self.replica else {
             return;
@@ -655,7 +670,7 @@ impl Mission {
             Role::Member(own) => own,
             Role::Observer => {
                 for j in 0..self.position.len() {
-                    if r.reported[j] && self.status[j] == Status::Active {
+                    if r.talking[j] && self.status[j] == Status::Active {
                         let position = self.position[j];
                         let m = crate::radio::Received {
                             sent: t,
@@ -723,7 +738,6 @@ impl Mission {
         }
         let pending = std::mem::replace(&mut r.pending, vec![None; next.len()]);
         for (j, heard) in pending.iter().enumerate() {
-            r.reported[j] = heard.is_some();
             next[j] = heard.map_or(self.position[j], |h| h.position);
         }
         let estimates: Vec<DVec3> = pending.iter().flatten().filter_map(|h| h.leader).collect();

@@ -48,6 +48,9 @@ fn lock_step(scenario: &Scenario) -> Run {
                 state(m, i)
             });
         }
+        // What the members heard this step (everyone alive at t), then where they ended.
+        let heard: Vec<usize> = (0..n).filter(|&j| members[j].is_some()).collect();
+        observer.talked(&heard);
         for (j, s) in states.iter().enumerate() {
             if let Some(s) = s {
                 observer.hear(j, *s);
