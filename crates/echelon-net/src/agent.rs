@@ -52,6 +52,8 @@ struct Node {
     link: Link,
     rx: Receiver<Input>,
     guard: Guard,
+    /// States received and not yet checked.
+    unchecked: Vec<Vec<u8>>,
     config: SwarmConfig,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
 }
@@ -79,16 +81,44 @@ impl Node {
             link,
             rx,
             guard: Guard::new(roster),
+            unchecked: Vec::new(),
             config,
             _subscribers: subscribers,
         };
         Ok((node, scenario))
     }
 
-    /// The next input, checked: a state or a tick the guard accepts.
-    fn next(&mut self, timeout: Duration) -> Result<Option<Message>, RecvTimeoutError> {
-        let (Input::State(p) | Input::Tick(p)) = self.rx.recv_timeout(timeout)?;
-        Ok(self.guard.accept(&p).ok())
+    /// Everything that came within `timeout` of waiting, and all that is there already: the
+    /// ticks the guard accepts. States are put aside unchecked, for [`Node::states`] to check
+    /// as one batch.
+    fn next(&mut self, timeout: Duration) -> Result<Vec<Tick>, RecvTimeoutError> {
+        let mut ticks = Vec::new();
+        let mut input = Some(self.rx.recv_timeout(timeout)?);
+        while let Some(i) = input {
+            match i {
+                Input::Tick(p) => {
+                    if let Ok(Message::Tick(t)) = self.guard.accept(&p) {
+                        ticks.push(t);
+                    }
+                }
+                Input::State(p) => self.unchecked.push(p),
+            }
+            input = self.rx.try_recv().ok();
+        }
+        Ok(ticks)
+    }
+
+    /// The states put aside that the guard accepts, checked together.
+    fn states(&mut self) -> Vec<State> {
+        let payloads = std::mem::take(&mut self.unchecked);
+        self.guard
+            .accept_all(&payloads)
+            .into_iter()
+            .filter_map(|m| match m {
+                Ok(Message::State(s)) => Some(s),
+                _ => None,
+            })
+            .collect()
     }
 }
 
@@ -102,6 +132,10 @@ impl Store {
 
     fn put(&mut self, s: State) {
         if let Some(q) = self.0.get_mut(s.uav as usize) {
+            if q.back().is_some_and(|b| b.tick == s.tick) {
+                // A first state said again (before the first tick): the newest copy.
+                q.pop_back();
+            }
             if q.back().is_some_and(|b| b.tick > s.tick) {
                 return;
             }
@@ -191,15 +225,23 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
     let mut waiting: Option<Instant> = None;
     'run: loop {
         match node.next(Duration::from_millis(20)) {
-            Ok(Some(Message::State(s))) if s.uav != uav => store.put(s),
-            Ok(Some(Message::Tick(t))) if t.tick == END => break 'run,
-            Ok(Some(Message::Tick(t))) => {
-                heard_clock = Instant::now();
-                ticks.insert(t.tick, t);
+            Ok(new) => {
+                for t in new {
+                    if t.tick == END {
+                        break 'run;
+                    }
+                    heard_clock = Instant::now();
+                    ticks.insert(t.tick, t);
+                }
             }
-            Ok(_) => {}
             Err(RecvTimeoutError::Timeout) => {}
             Err(RecvTimeoutError::Disconnected) => break 'run,
+        }
+        // The states are checked when they are needed: for a step, or to know who is there.
+        if !ticks.is_empty() || mission.iteration() == 0 || node.unchecked.len() > 4 * n {
+            for s in node.states() {
+                store.put(s);
+            }
         }
         if heard_clock.elapsed() > CLOCK_SILENCE {
             break 'run;
@@ -304,15 +346,23 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
     let mut heard_clock = Instant::now();
     'run: loop {
         match node.next(Duration::from_millis(20)) {
-            Ok(Some(Message::State(s))) => store.put(s),
-            Ok(Some(Message::Tick(t))) if t.tick == END => break 'run,
-            Ok(Some(Message::Tick(t))) => {
-                heard_clock = Instant::now();
-                ticks.insert(t.tick, t);
+            Ok(new) => {
+                for t in new {
+                    if t.tick == END {
+                        break 'run;
+                    }
+                    heard_clock = Instant::now();
+                    ticks.insert(t.tick, t);
+                }
             }
-            Ok(_) => {}
             Err(RecvTimeoutError::Timeout) => {}
             Err(RecvTimeoutError::Disconnected) => break 'run,
+        }
+        // The states are checked when they are needed: for a step, or to know who is there.
+        if !ticks.is_empty() || mission.iteration() == 0 || node.unchecked.len() > 4 * n {
+            for s in node.states() {
+                store.put(s);
+            }
         }
         if heard_clock.elapsed() > CLOCK_SILENCE {
             break 'run;

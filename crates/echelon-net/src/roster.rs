@@ -224,6 +224,52 @@ impl Guard {
     /// than anything accepted from that sender; else why not (and it is counted).
     pub fn accept(&mut self, payload: &[u8]) -> Result<Message, Rejected> {
         let result = self.check(payload);
+        self.count(&result);
+        result
+    }
+
+    /// What [`Guard::accept`] says of each payload, in order, with the signatures verified as
+    /// one batch: about twice as fast per signature as one by one (a member's process checks
+    /// every other member's state every tick). A batch that fails verification is checked one
+    /// by one to find the forgeries.
+    pub fn accept_all(&mut self, payloads: &[Vec<u8>]) -> Vec<Result<Message, Rejected>> {
+        let parsed: Vec<Result<Message, Rejected>> =
+            payloads.iter().map(|p| self.parse_signed(p)).collect();
+        let signed: Vec<usize> = (0..payloads.len()).filter(|&k| parsed[k].is_ok()).collect();
+        let split = |k: usize| payloads[k].len() - SIGNATURE;
+        let bodies: Vec<&[u8]> = signed.iter().map(|&k| &payloads[k][..split(k)]).collect();
+        let signatures: Vec<Signature> = signed
+            .iter()
+            .map(|&k| Signature::from_bytes(payloads[k][split(k)..].try_into().expect("64 bytes")))
+            .collect();
+        let keys: Vec<VerifyingKey> = signed
+            .iter()
+            .map(|&k| {
+                let sender = parsed[k].as_ref().expect("signed").sender();
+                *self.roster.key(sender).expect("parse_signed checked")
+            })
+            .collect();
+        let all_good = ed25519_dalek::verify_batch(&bodies, &signatures, &keys).is_ok();
+        let mut good = vec![false; payloads.len()];
+        for (i, &k) in signed.iter().enumerate() {
+            good[k] = all_good || keys[i].verify_strict(bodies[i], &signatures[i]).is_ok();
+        }
+        parsed
+            .into_iter()
+            .zip(good)
+            .map(|(p, good)| {
+                let result = match p {
+                    Ok(m) if good => self.fresh(m),
+                    Ok(_) => Err(Rejected::BadSignature),
+                    Err(e) => Err(e),
+                };
+                self.count(&result);
+                result
+            })
+            .collect()
+    }
+
+    fn count(&mut self, result: &Result<Message, Rejected>) {
         let c = &mut self.counts;
         match result {
             Ok(_) => c.accepted += 1,
@@ -233,7 +279,6 @@ impl Guard {
             Err(Rejected::BadSignature) => c.bad_signature += 1,
             Err(Rejected::Replayed) => c.replayed += 1,
         }
-        result
     }
 
     /// A state the guard accepts, or `None` (counted like any other message).
@@ -245,6 +290,21 @@ impl Guard {
     }
 
     fn check(&mut self, payload: &[u8]) -> Result<Message, Rejected> {
+        let message = self.parse_signed(payload)?;
+        let (body, signature) = payload.split_at(payload.len() - SIGNATURE);
+        let key = self
+            .roster
+            .key(message.sender())
+            .expect("parse_signed checked");
+        let signature = Signature::from_bytes(signature.try_into().expect("64 bytes"));
+        key.verify_strict(body, &signature)
+            .map_err(|_| Rejected::BadSignature)?;
+        self.fresh(message)
+    }
+
+    /// A well-formed, signed message from a sender the roster lists (its signature not yet
+    /// checked).
+    fn parse_signed(&self, payload: &[u8]) -> Result<Message, Rejected> {
         if Message::parse(payload).is_some() {
             return Err(Rejected::Unsigned);
         }
@@ -252,18 +312,22 @@ impl Guard {
             .len()
             .checked_sub(SIGNATURE)
             .ok_or(Rejected::Malformed)?;
-        let (body, signature) = payload.split_at(split);
-        let message = Message::parse(body).ok_or(Rejected::Malformed)?;
+        let message = Message::parse(&payload[..split]).ok_or(Rejected::Malformed)?;
         if let Message::State(s) = &message
             && !s.is_sound()
         {
             return Err(Rejected::Malformed);
         }
+        self.roster
+            .key(message.sender())
+            .ok_or(Rejected::UnknownKey)?;
+        Ok(message)
+    }
+
+    /// A verified message, unless its sequence number is not above the last accepted from its
+    /// sender (a replay).
+    fn fresh(&mut self, message: Message) -> Result<Message, Rejected> {
         let sender = message.sender();
-        let key = self.roster.key(sender).ok_or(Rejected::UnknownKey)?;
-        let signature = Signature::from_bytes(signature.try_into().expect("64 bytes"));
-        key.verify_strict(body, &signature)
-            .map_err(|_| Rejected::BadSignature)?;
         let slot = if sender == CLOCK {
             self.roster.len()
         } else {
@@ -406,6 +470,46 @@ mod tests {
             .permissions()
             .mode();
         assert_eq!(mode & 0o077, 0);
+    }
+
+    #[test]
+    fn a_batch_is_judged_exactly_as_one_by_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let roster = Roster::create(dir.path(), "run-b", 3).unwrap();
+        let mut senders: Vec<Sender> = (0..3)
+            .map(|u| Sender::load(dir.path(), u).unwrap())
+            .collect();
+        let mut rogue = Sender::new(1, SigningKey::from_bytes(&[7u8; 32]));
+        let mut stranger = Sender::new(9, SigningKey::from_bytes(&[8u8; 32]));
+        let mut mixed = Vec::new();
+        for tick in 1..20 {
+            mixed.push(senders[(tick % 3) as usize].seal(state(tick)));
+        }
+        let genuine = mixed[4].clone();
+        let mut tampered = senders[2].seal(state(40));
+        tampered[40] ^= 4;
+        let sealed = senders[0].seal(state(41));
+        mixed.extend([
+            rogue.seal(state(30)),
+            genuine,
+            sealed[..BODY].to_vec(),
+            stranger.seal(state(31)),
+            tampered,
+            b"junk".to_vec(),
+            sealed,
+        ]);
+        for honest_only in [false, true] {
+            let batch: Vec<Vec<u8>> = if honest_only {
+                mixed[..19].to_vec()
+            } else {
+                mixed.clone()
+            };
+            let mut one = Guard::new(roster.clone());
+            let singly: Vec<_> = batch.iter().map(|m| one.accept(m)).collect();
+            let mut all = Guard::new(roster.clone());
+            assert_eq!(all.accept_all(&batch), singly);
+            assert_eq!(all.counts, one.counts);
+        }
     }
 
     #[test]
