@@ -34,9 +34,12 @@ use crate::wire::{END, Message, State, Tick, now_us};
 
 /// How long a lock-step process waits for a listed state before it goes on without it.
 const LISTED_WAIT: Duration = Duration::from_secs(10);
-/// A process that hears nothing from the clock for this long takes the run as over.
+/// A process that hears nothing from the clock for this long takes the run as over (before
+/// the first tick, for [`START_SILENCE`]: a large swarm takes a while to mesh).
 const CLOCK_SILENCE: Duration = Duration::from_secs(60);
-/// How often a process repeats its first state until the first tick (the mesh is forming).
+const START_SILENCE: Duration = Duration::from_secs(300);
+/// How often a process repeats its first state until the first tick (the mesh is forming):
+/// every process hears every other's, so this traffic grows as N² (and each copy is checked).
 const HELLO_EVERY: Duration = Duration::from_millis(100);
 /// States kept per member: lock-step needs the previous tick's even when a fast member has
 /// already sent the next.
@@ -108,9 +111,15 @@ impl Node {
         Ok(ticks)
     }
 
-    /// The states put aside that the guard accepts, checked together.
-    fn states(&mut self) -> Vec<State> {
-        let payloads = std::mem::take(&mut self.unchecked);
+    /// The states put aside that the guard accepts, checked together; `have` says whether a
+    /// sender's state of a tick is in hand already, and then a copy is not checked again (the
+    /// first state is repeated until the first tick).
+    fn states(&mut self, have: impl Fn(u32, u64) -> bool) -> Vec<State> {
+        let mut payloads = std::mem::take(&mut self.unchecked);
+        payloads.retain(|p| {
+            let header = p.get(..crate::wire::BODY).and_then(State::parse);
+            !header.is_some_and(|s| have(s.uav, s.tick))
+        });
         self.guard
             .accept_all(&payloads)
             .into_iter()
@@ -221,6 +230,7 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
     };
     send(last, &mut stats)?;
     let mut hello = Instant::now();
+    let mut clock_seen = false;
     let mut heard_clock = Instant::now();
     let mut waiting: Option<Instant> = None;
     'run: loop {
@@ -231,6 +241,7 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
                         break 'run;
                     }
                     heard_clock = Instant::now();
+                    clock_seen = true;
                     ticks.insert(t.tick, t);
                 }
             }
@@ -239,14 +250,21 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
         }
         // The states are checked when they are needed: for a step, or to know who is there.
         if !ticks.is_empty() || mission.iteration() == 0 || node.unchecked.len() > 4 * n {
-            for s in node.states() {
+            for s in node.states(|u, t| store.at(u, t).is_some()) {
                 store.put(s);
             }
         }
-        if heard_clock.elapsed() > CLOCK_SILENCE {
+        let silence = if clock_seen {
+            CLOCK_SILENCE
+        } else {
+            START_SILENCE
+        };
+        if heard_clock.elapsed() > silence {
             break 'run;
         }
-        if mission.iteration() == 0 && ticks.is_empty() {
+        // Until the clock speaks (its tick 0 says everyone is ready), say the first state
+        // again now and then: a peer that joined the mesh late missed it.
+        if !clock_seen {
             // Everyone's first state heard: this process is part of the mesh.
             if ready.is_none() && (0..n).all(|j| j == me || store.newest(j).is_some()) {
                 ready = Some(node.link.token("ready", uav)?);
@@ -360,11 +378,16 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
         }
         // The states are checked when they are needed: for a step, or to know who is there.
         if !ticks.is_empty() || mission.iteration() == 0 || node.unchecked.len() > 4 * n {
-            for s in node.states() {
+            for s in node.states(|u, t| store.at(u, t).is_some()) {
                 store.put(s);
             }
         }
-        if heard_clock.elapsed() > CLOCK_SILENCE {
+        let silence = if !ticks.is_empty() || mission.iteration() > 0 {
+            CLOCK_SILENCE
+        } else {
+            START_SILENCE
+        };
+        if heard_clock.elapsed() > silence {
             break 'run;
         }
         if ready.is_none() && (0..n).all(|j| store.newest(j).is_some()) {

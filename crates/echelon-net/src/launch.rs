@@ -49,7 +49,7 @@ pub struct Options {
 }
 
 /// How long the processes may take to start and mesh.
-const START_TIMEOUT: Duration = Duration::from_secs(120);
+const START_TIMEOUT: Duration = Duration::from_secs(300);
 /// Lock-step: how long a tick waits for a live member's state before it counts it lost.
 const TICK_TIMEOUT: Duration = Duration::from_secs(10);
 
@@ -62,6 +62,8 @@ pub struct Summary {
     pub members: usize,
     pub ticks: u64,
     pub wall_s: f64,
+    /// From the launch to every process ready (the mesh complete), s.
+    pub mesh_s: f64,
     /// Tick rate achieved, per s of the ticking (after the start-up).
     pub tick_rate_hz: f64,
     /// State messages the members sent, per s, summed over the swarm.
@@ -445,6 +447,7 @@ fn summarise(
         members: n,
         ticks,
         wall_s,
+        mesh_s: (wall_s - ticking_s).max(0.0),
         tick_rate_hz: per_s(ticks),
         sent_per_s: per_s(members.iter().map(|m| m.sent).sum()),
         received_per_s: per_s(members.iter().map(|m| m.received.accepted).sum()),
