@@ -21,6 +21,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use echelon::mission::Phase;
+use echelon::topology::agreeing_mean;
 use echelon::world::Status;
 use echelon::{Heard, Mission, Role, Scenario};
 use glam::DVec3;
@@ -168,6 +169,76 @@ impl Store {
     }
 }
 
+/// What a process has taken in: the members' states, the clock's ticks not yet acted on, and
+/// when the clock last spoke.
+struct Inbox {
+    store: Store,
+    ticks: BTreeMap<u64, Tick>,
+    clock_seen: bool,
+    heard_clock: Instant,
+    /// Lock-step: since when the coming step has waited for a listed state.
+    waiting: Option<Instant>,
+}
+
+impl Inbox {
+    fn new(n: usize) -> Inbox {
+        Inbox {
+            store: Store::new(n),
+            ticks: BTreeMap::new(),
+            clock_seen: false,
+            heard_clock: Instant::now(),
+            waiting: None,
+        }
+    }
+
+    /// Takes in what came within a short wait. The states are checked when they are needed:
+    /// for a step, or (`starting`) to know who is there. False once the run is over: the clock
+    /// ended it or fell silent, or the link is gone.
+    fn listen(&mut self, node: &mut Node, starting: bool) -> bool {
+        match node.next(Duration::from_millis(20)) {
+            Ok(new) => {
+                for t in new {
+                    if t.tick == END {
+                        return false;
+                    }
+                    self.heard_clock = Instant::now();
+                    self.clock_seen = true;
+                    self.ticks.insert(t.tick, t);
+                }
+            }
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => return false,
+        }
+        let n = self.store.0.len();
+        if !self.ticks.is_empty() || starting || node.unchecked.len() > 4 * n {
+            let fresh = node.states(|u, t| self.store.at(u, t).is_some());
+            for s in fresh {
+                self.store.put(s);
+            }
+        }
+        let silence = if self.clock_seen {
+            CLOCK_SILENCE
+        } else {
+            START_SILENCE
+        };
+        self.heard_clock.elapsed() <= silence
+    }
+}
+
+/// Lock-step: whether the coming step may go on with `missing` of its listed states not come:
+/// not for [`LISTED_WAIT`] from the first `waiting`, then without them (counted in `missed`).
+fn may_go_on(waiting: &mut Option<Instant>, missing: usize, missed: &mut u64) -> bool {
+    if missing > 0 {
+        let since = *waiting.get_or_insert_with(Instant::now);
+        if since.elapsed() < LISTED_WAIT {
+            return false;
+        }
+        *missed += missing as u64;
+    }
+    *waiting = None;
+    true
+}
+
 fn heard(s: &State) -> Heard {
     let p = s.position;
     let v = s.virtual_leader;
@@ -216,8 +287,7 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
     let publisher = node.link.state_publisher(uav)?;
     let _alive = node.link.alive(uav)?;
     let mut ready = None;
-    let mut store = Store::new(n);
-    let mut ticks: BTreeMap<u64, Tick> = BTreeMap::new();
+    let mut inbox = Inbox::new(n);
     let mut stats = MemberStats {
         uav,
         ..MemberStats::default()
@@ -230,43 +300,15 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
     };
     send(last, &mut stats)?;
     let mut hello = Instant::now();
-    let mut clock_seen = false;
-    let mut heard_clock = Instant::now();
-    let mut waiting: Option<Instant> = None;
     'run: loop {
-        match node.next(Duration::from_millis(20)) {
-            Ok(new) => {
-                for t in new {
-                    if t.tick == END {
-                        break 'run;
-                    }
-                    heard_clock = Instant::now();
-                    clock_seen = true;
-                    ticks.insert(t.tick, t);
-                }
-            }
-            Err(RecvTimeoutError::Timeout) => {}
-            Err(RecvTimeoutError::Disconnected) => break 'run,
-        }
-        // The states are checked when they are needed: for a step, or to know who is there.
-        if !ticks.is_empty() || mission.iteration() == 0 || node.unchecked.len() > 4 * n {
-            for s in node.states(|u, t| store.at(u, t).is_some()) {
-                store.put(s);
-            }
-        }
-        let silence = if clock_seen {
-            CLOCK_SILENCE
-        } else {
-            START_SILENCE
-        };
-        if heard_clock.elapsed() > silence {
+        if !inbox.listen(&mut node, mission.iteration() == 0) {
             break 'run;
         }
         // Until the clock speaks (its tick 0 says everyone is ready), say the first state
         // again now and then: a peer that joined the mesh late missed it.
-        if !clock_seen {
+        if !inbox.clock_seen {
             // Everyone's first state heard: this process is part of the mesh.
-            if ready.is_none() && (0..n).all(|j| j == me || store.newest(j).is_some()) {
+            if ready.is_none() && (0..n).all(|j| j == me || inbox.store.newest(j).is_some()) {
                 ready = Some(node.link.token("ready", uav)?);
             }
             if hello.elapsed() > HELLO_EVERY {
@@ -274,7 +316,7 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
                 hello = Instant::now();
             }
         }
-        while let Some((&t, tick)) = ticks.first_key_value() {
+        while let Some((&t, tick)) = inbox.ticks.first_key_value() {
             let step = mission.iteration() + 1;
             if mission.outcome().is_some() {
                 // The mission is over for this replica: hold, and keep answering the clock.
@@ -284,32 +326,28 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
                     ..last
                 };
                 send(last, &mut stats)?;
-                ticks.pop_first();
+                inbox.ticks.pop_first();
                 continue;
             }
             if t < step {
-                ticks.pop_first();
+                inbox.ticks.pop_first();
                 continue;
             }
             // Exactly the states the tick lists, in both modes: every replica then hears the
             // same and takes the same decisions (in real time, a state that missed the tick's
             // deadline is unheard by everyone alike).
+            let store = &inbox.store;
             let missing = tick
                 .heard
                 .iter()
                 .filter(|&&j| j != uav && store.at(j, step - 1).is_none())
                 .count();
-            if missing > 0 {
-                let since = *waiting.get_or_insert_with(Instant::now);
-                if since.elapsed() < LISTED_WAIT {
-                    break;
-                }
-                stats.missing += missing as u64;
+            if !may_go_on(&mut inbox.waiting, missing, &mut stats.missing) {
+                break;
             }
-            waiting = None;
             let now = now_us();
             for &j in tick.heard.iter().filter(|&&j| j != uav) {
-                if let Some(s) = store.at(j, step - 1) {
+                if let Some(s) = inbox.store.at(j, step - 1) {
                     stats.ages.add(now.saturating_sub(s.time_us));
                     mission.hear(j as usize, heard(s));
                 }
@@ -324,7 +362,7 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
             last = own_state(&mission, me, step);
             send(last, &mut stats)?;
             if t == step {
-                ticks.pop_first();
+                inbox.ticks.pop_first();
             }
         }
     }
@@ -347,8 +385,7 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
     let mut mission = Mission::replica(scenario, Role::Observer, node.config.grace)?;
     let _alive = node.link.alive(n as u32)?;
     let mut ready = None;
-    let mut store = Store::new(n);
-    let mut ticks: BTreeMap<u64, Tick> = BTreeMap::new();
+    let mut inbox = Inbox::new(n);
     let mut stats = ObserverStats::default();
     let mut spread: Vec<(u64, usize, f64)> = Vec::new();
     // The launcher kills a crash due at t just before tick t, in lock-step after the member
@@ -360,37 +397,11 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
             .filter(move |f| f.at == t)
             .map(|f| f.uav as u32)
     };
-    let mut waiting: Option<Instant> = None;
-    let mut heard_clock = Instant::now();
     'run: loop {
-        match node.next(Duration::from_millis(20)) {
-            Ok(new) => {
-                for t in new {
-                    if t.tick == END {
-                        break 'run;
-                    }
-                    heard_clock = Instant::now();
-                    ticks.insert(t.tick, t);
-                }
-            }
-            Err(RecvTimeoutError::Timeout) => {}
-            Err(RecvTimeoutError::Disconnected) => break 'run,
-        }
-        // The states are checked when they are needed: for a step, or to know who is there.
-        if !ticks.is_empty() || mission.iteration() == 0 || node.unchecked.len() > 4 * n {
-            for s in node.states(|u, t| store.at(u, t).is_some()) {
-                store.put(s);
-            }
-        }
-        let silence = if !ticks.is_empty() || mission.iteration() > 0 {
-            CLOCK_SILENCE
-        } else {
-            START_SILENCE
-        };
-        if heard_clock.elapsed() > silence {
+        if !inbox.listen(&mut node, mission.iteration() == 0) {
             break 'run;
         }
-        if ready.is_none() && (0..n).all(|j| store.newest(j).is_some()) {
+        if ready.is_none() && (0..n).all(|j| inbox.store.newest(j).is_some()) {
             ready = Some(node.link.token("ready", n as u32)?);
         }
         // Step t: the members heard what tick t listed, and ended in their states of tick t.
@@ -399,35 +410,29 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
         // tick t + 1, and a member late with its state stays where it was last seen.
         loop {
             let t = mission.iteration() + 1;
-            let (Some(now), Some(next)) = (ticks.get(&t), ticks.get(&(t + 1))) else {
+            let (Some(now), Some(next)) = (inbox.ticks.get(&t), inbox.ticks.get(&(t + 1))) else {
                 break;
             };
-            let wanted: Vec<u32> = if node.config.lock_step {
-                let mut w = next.heard.clone();
-                w.extend(killed_at(t + 1).filter(|j| now.heard.contains(j)));
-                w
-            } else {
-                now.heard.clone()
-            };
+            let talked: Vec<usize> = now.heard.iter().map(|&j| j as usize).collect();
             if node.config.lock_step {
-                let missing = wanted.iter().filter(|&&j| store.at(j, t).is_none()).count();
-                if missing > 0 {
-                    let since = *waiting.get_or_insert_with(Instant::now);
-                    if since.elapsed() < LISTED_WAIT {
-                        break;
-                    }
-                    stats.missing += missing as u64;
+                let store = &inbox.store;
+                let missing = next
+                    .heard
+                    .iter()
+                    .copied()
+                    .chain(killed_at(t + 1).filter(|j| now.heard.contains(j)))
+                    .filter(|&j| store.at(j, t).is_none())
+                    .count();
+                if !may_go_on(&mut inbox.waiting, missing, &mut stats.missing) {
+                    break;
                 }
-                waiting = None;
             }
             let states: Vec<State> = (0..n as u32)
-                .filter_map(|j| store.at(j, t).copied())
+                .filter_map(|j| inbox.store.at(j, t).copied())
                 .collect();
             let estimates: Vec<DVec3> = states.iter().filter_map(|s| heard(s).leader).collect();
-            if let Some(first) = estimates.first() {
-                // Summed as differences: estimates that agree have a spread of exactly 0.
-                let k = estimates.len() as f64;
-                let mean = *first + estimates.iter().map(|e| *e - *first).sum::<DVec3>() / k;
+            // The same mean as the members agree by: estimates that agree spread exactly 0.
+            if let Some(mean) = agreeing_mean(estimates.iter().copied()) {
                 let s = estimates
                     .iter()
                     .map(|e| (*e - mean).length())
@@ -435,12 +440,11 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
                 stats.max_leader_spread = stats.max_leader_spread.max(s);
                 spread.push((t, estimates.len(), s));
             }
-            let talked: Vec<usize> = now.heard.iter().map(|&j| j as usize).collect();
             mission.talked(&talked);
             for s in &states {
                 mission.hear(s.uav as usize, heard(s));
             }
-            ticks.retain(|&k, _| k > t);
+            inbox.ticks.retain(|&k, _| k > t);
             stats.steps += 1;
             if !mission.step() {
                 break 'run;

@@ -12,11 +12,11 @@
 //! is announced: the survivors notice the silence as the simulator's members do, and the
 //! liveliness token goes when the transport lease runs out (the time is measured).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::mpsc::{self, RecvTimeoutError};
+use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
@@ -112,6 +112,43 @@ enum Input {
     Token(&'static str, Liveliness),
 }
 
+/// What the launcher hears: which ticks each member reported (the newest few), which processes
+/// are ready, and when each liveliness token went.
+struct Watch {
+    rx: mpsc::Receiver<Input>,
+    guard: Guard,
+    reported: Vec<BTreeSet<u64>>,
+    ready: Vec<bool>,
+    gone_at: BTreeMap<u32, u64>,
+}
+
+impl Watch {
+    /// Takes in what comes within `timeout` (one message at most).
+    fn take(&mut self, timeout: Duration) {
+        match self.rx.recv_timeout(timeout) {
+            Ok(Input::State(p)) => {
+                if let Ok(Message::State(s)) = self.guard.accept(&p)
+                    && let Some(r) = self.reported.get_mut(s.uav as usize)
+                {
+                    r.insert(s.tick);
+                    while r.len() > 16 {
+                        r.pop_first();
+                    }
+                }
+            }
+            Ok(Input::Token("ready", Liveliness::Alive(u))) => {
+                if let Some(r) = self.ready.get_mut(u as usize) {
+                    *r = true;
+                }
+            }
+            Ok(Input::Token("alive", Liveliness::Gone(u))) => {
+                self.gone_at.entry(u).or_insert_with(now_us);
+            }
+            Ok(Input::Token(..)) | Err(_) => {}
+        }
+    }
+}
+
 /// Flies `options.scenario` as a networked swarm; the run's files go into `options.out`.
 pub fn swarm(options: Options) -> anyhow::Result<Summary> {
     let Options {
@@ -158,7 +195,6 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
     ];
     let ticks = link.tick_publisher()?;
     let mut clock = Sender::load(&out, CLOCK)?;
-    let mut guard = Guard::new(roster);
 
     let spawn = |args: &[String], log: &str| -> anyhow::Result<Child> {
         let log = File::create(out.join("logs").join(log))?;
@@ -176,7 +212,6 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
         members: Vec::with_capacity(n),
         stopped: Vec::new(),
         lost: Vec::new(),
-        records: Vec::new(),
     };
     for uav in 0..n {
         let args = ["member".into(), dir.clone(), uav.to_string()];
@@ -185,61 +220,24 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
             .push(Some(spawn(&args, &format!("{uav}.log"))?));
     }
     let started = Instant::now();
-    // The members' states by tick (the newest few), tokens gone, ready processes.
-    let mut reported: Vec<BTreeMap<u64, ()>> = vec![BTreeMap::new(); n];
-    let mut gone_at: BTreeMap<u32, u64> = BTreeMap::new();
-    let mut ready = vec![false; n + 1];
-    let mut take = |rx: &mpsc::Receiver<Input>,
-                    timeout: Duration,
-                    reported: &mut Vec<BTreeMap<u64, ()>>,
-                    ready: &mut Vec<bool>,
-                    gone_at: &mut BTreeMap<u32, u64>|
-     -> bool {
-        match rx.recv_timeout(timeout) {
-            Ok(Input::State(p)) => {
-                if let Ok(Message::State(s)) = guard.accept(&p)
-                    && let Some(r) = reported.get_mut(s.uav as usize)
-                {
-                    r.insert(s.tick, ());
-                    while r.len() > 16 {
-                        r.pop_first();
-                    }
-                }
-                true
-            }
-            Ok(Input::Token(what, l)) => {
-                match (what, l) {
-                    ("ready", Liveliness::Alive(u)) if (u as usize) < ready.len() => {
-                        ready[u as usize] = true
-                    }
-                    ("alive", Liveliness::Gone(u)) => {
-                        gone_at.entry(u).or_insert_with(now_us);
-                    }
-                    _ => {}
-                }
-                true
-            }
-            Err(RecvTimeoutError::Timeout) => false,
-            Err(RecvTimeoutError::Disconnected) => false,
-        }
+    let mut watch = Watch {
+        rx,
+        guard: Guard::new(roster),
+        reported: vec![BTreeSet::new(); n],
+        ready: vec![false; n + 1],
+        gone_at: BTreeMap::new(),
     };
-    let result = (|| -> anyhow::Result<(u64, f64)> {
-        while !ready.iter().all(|r| *r) {
+    let result = (|| -> anyhow::Result<(u64, f64, Vec<FaultRecord>)> {
+        while !watch.ready.iter().all(|r| *r) {
             if started.elapsed() > START_TIMEOUT {
-                let waiting: Vec<usize> = (0..=n).filter(|&k| !ready[k]).collect();
+                let waiting: Vec<usize> = (0..=n).filter(|&k| !watch.ready[k]).collect();
                 bail!(
                     "the swarm did not mesh in {START_TIMEOUT:?} (not ready: {waiting:?}; see {}/logs)",
                     out.display()
                 );
             }
             processes.check_alive()?;
-            take(
-                &rx,
-                Duration::from_millis(50),
-                &mut reported,
-                &mut ready,
-                &mut gone_at,
-            );
+            watch.take(Duration::from_millis(50));
         }
         let faults = schedule(&scenario.faults, n, scenario.seed);
         let mut down = vec![false; n];
@@ -254,13 +252,13 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
                     let since = Instant::now();
                     loop {
                         // A process whose token went (it died on its own) is not waited for.
-                        for &u in gone_at.keys().filter(|&&u| (u as usize) < n) {
+                        for &u in watch.gone_at.keys().filter(|&&u| (u as usize) < n) {
                             if !std::mem::replace(&mut down[u as usize], true) {
                                 processes.lost.push(u);
                             }
                         }
                         let waiting: Vec<usize> = (0..n)
-                            .filter(|&j| !down[j] && !reported[j].contains_key(&(t - 1)))
+                            .filter(|&j| !down[j] && !watch.reported[j].contains(&(t - 1)))
                             .collect();
                         if waiting.is_empty() || processes.observer_done() {
                             break;
@@ -272,19 +270,13 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
                             }
                             break;
                         }
-                        take(
-                            &rx,
-                            Duration::from_millis(20),
-                            &mut reported,
-                            &mut ready,
-                            &mut gone_at,
-                        );
+                        watch.take(Duration::from_millis(20));
                     }
                 }
                 Mode::RealTime { rate_hz } => {
                     let due = ticking + Duration::from_secs_f64(t as f64 / rate_hz);
                     while let Some(left) = due.checked_duration_since(Instant::now()) {
-                        take(&rx, left, &mut reported, &mut ready, &mut gone_at);
+                        watch.take(left);
                     }
                 }
             }
@@ -303,7 +295,7 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
             // Whose states of t − 1 everyone is to hear: those that came (in real time, by the
             // tick's deadline; a late one is unheard by every replica alike).
             let heard: Vec<u32> = (0..n)
-                .filter(|&j| !down[j] && reported[j].contains_key(&(t - 1)))
+                .filter(|&j| !down[j] && watch.reported[j].contains(&(t - 1)))
                 .map(|j| j as u32)
                 .collect();
             let tick = Tick {
@@ -316,14 +308,8 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
         }
         // Let the last tokens go (a stopped process's goes after the lease).
         let settle = Instant::now() + lease * 3;
-        while Instant::now() < settle && !killed_at.keys().all(|u| gone_at.contains_key(u)) {
-            take(
-                &rx,
-                Duration::from_millis(20),
-                &mut reported,
-                &mut ready,
-                &mut gone_at,
-            );
+        while Instant::now() < settle && !killed_at.keys().all(|u| watch.gone_at.contains_key(u)) {
+            watch.take(Duration::from_millis(20));
         }
         let records = faults
             .iter()
@@ -332,13 +318,13 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
                 iteration: f.at,
                 uav: f.uav as u32,
                 kind: f.kind.as_str(),
-                token_gone_after_ms: gone_at
+                token_gone_after_ms: watch
+                    .gone_at
                     .get(&(f.uav as u32))
                     .map(|g| g.saturating_sub(killed_at[&(f.uav as u32)]) as f64 / 1000.0),
             })
             .collect();
-        processes.records = records;
-        Ok((t, ticking.elapsed().as_secs_f64()))
+        Ok((t, ticking.elapsed().as_secs_f64(), records))
     })();
     // Whatever happened: end the run, let the processes write their stats, then clear up.
     for _ in 0..3 {
@@ -352,7 +338,7 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
     }
     let observer_ok = processes.finish();
     drop(link.close());
-    let (ticks_done, ticking_s) = result?;
+    let (ticks_done, ticking_s, records) = result?;
     if !observer_ok {
         bail!(
             "the observer failed (see {}/logs/observer.log)",
@@ -373,8 +359,8 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
         ticks_done,
         started.elapsed().as_secs_f64(),
         ticking_s,
-        guard_totals(&guard),
-        std::mem::take(&mut processes.records),
+        guard_totals(&watch.guard),
+        records,
         processes.lost.clone(),
     )?;
     write_json(&out.join("network.json"), &summary)?;
@@ -472,7 +458,6 @@ struct Processes {
     /// Stopped (comm_loss) members, to continue and kill at the end.
     stopped: Vec<Child>,
     lost: Vec<u32>,
-    records: Vec<FaultRecord>,
 }
 
 impl Processes {

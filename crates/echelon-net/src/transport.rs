@@ -98,8 +98,17 @@ impl Link {
         &self,
         f: impl Fn(Vec<u8>) + Send + Sync + 'static,
     ) -> Result<Subscriber<()>, Error> {
+        self.subscribe(format!("echelon/{}/tick", self.run), f)
+    }
+
+    /// Calls `f` with the payload of every message on `key`.
+    fn subscribe(
+        &self,
+        key: String,
+        f: impl Fn(Vec<u8>) + Send + Sync + 'static,
+    ) -> Result<Subscriber<()>, Error> {
         self.session
-            .declare_subscriber(format!("echelon/{}/tick", self.run))
+            .declare_subscriber(key)
             .callback(move |sample| f(sample.payload().to_bytes().into_owned()))
             .wait()
             .map_err(Error::from)
@@ -119,11 +128,7 @@ impl Link {
         &self,
         f: impl Fn(Vec<u8>) + Send + Sync + 'static,
     ) -> Result<Subscriber<()>, Error> {
-        self.session
-            .declare_subscriber(format!("echelon/{}/state/*", self.run))
-            .callback(move |sample| f(sample.payload().to_bytes().into_owned()))
-            .wait()
-            .map_err(Error::from)
+        self.subscribe(format!("echelon/{}/state/*", self.run), f)
     }
 
     /// Announces UAV `uav` alive for as long as the token (and the process) lives.

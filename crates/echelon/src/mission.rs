@@ -25,7 +25,7 @@ use crate::potential::{NewtonPotential, PaperPotential, Potential};
 use crate::radio::Radio;
 use crate::scenario::{Algorithm, Scenario, ScenarioError};
 use crate::spatial::{CellGrid, ObstacleIndex};
-use crate::topology::linked;
+use crate::topology::{agreeing_mean, linked};
 use crate::tracking::{Leader, Steering, clearance, place_clear};
 use crate::world::{Obstacle, Status};
 use rand::{RngExt, SeedableRng};
@@ -363,7 +363,7 @@ impl Mission {
             );
         }
         let n = scenario.count;
-        let mut mission = Mission::new(scenario)?.without_frames();
+        let mut mission = Mission::new(scenario)?;
         if let Some(f) = mission
             .faults
             .iter()
@@ -378,9 +378,9 @@ impl Mission {
             );
         }
         if let Role::Member(_) = role {
+            // A member's process records nothing (the observer does).
             mission.faults.clear();
-        } else {
-            mission.keep_frames = true;
+            mission = mission.without_frames();
         }
         mission.replica = Some(Replica {
             role,
@@ -671,13 +671,7 @@ impl Mission {
             Role::Observer => {
                 for j in 0..self.position.len() {
                     if r.talking[j] && self.status[j] == Status::Active {
-                        let position = self.position[j];
-                        let m = crate::radio::Received {
-                            sent: t,
-                            arrived: t,
-                            position,
-                        };
-                        self.radio.deliver(j, m);
+                        self.radio.deliver(j, t, t, self.position[j]);
                     }
                 }
                 return;
@@ -686,25 +680,18 @@ impl Mission {
         let pending = std::mem::replace(&mut r.pending, vec![None; self.position.len()]);
         let grace = r.grace;
         if let Leader::Virtual(vl) = &mut self.leader {
-            let estimates: Vec<DVec3> = pending.iter().flatten().filter_map(|h| h.leader).collect();
-            if !estimates.is_empty() {
-                // Summed as differences, so that agreeing estimates leave it bit for bit.
-                let k = estimates.len() as f64 + 1.0;
-                *vl += estimates.iter().map(|e| *e - *vl).sum::<DVec3>() / k;
+            let estimates = pending.iter().flatten().filter_map(|h| h.leader);
+            if let Some(mean) = agreeing_mean(std::iter::once(*vl).chain(estimates)) {
+                *vl = mean;
                 if let Some(last) = self.leader_trail.last_mut() {
-                    *last = *vl;
+                    *last = mean;
                 }
             }
         }
         for (j, heard) in pending.into_iter().enumerate() {
             if j == own {
                 if self.status[own] == Status::Active {
-                    let m = crate::radio::Received {
-                        sent: t,
-                        arrived: t,
-                        position: self.position[own],
-                    };
-                    self.radio.deliver(own, m);
+                    self.radio.deliver(own, t, t, self.position[own]);
                 }
                 continue;
             }
@@ -712,12 +699,8 @@ impl Mission {
                 Some(h) => {
                     self.position[j] = h.position;
                     self.status[j] = Status::Active;
-                    let m = crate::radio::Received {
-                        sent: h.iteration + 1,
-                        arrived: t,
-                        position: h.position,
-                    };
-                    self.radio.deliver(j, m);
+                    // Its state after iteration k was broadcast at k + 1.
+                    self.radio.deliver(j, h.iteration + 1, t, h.position);
                 }
                 None if self.radio.last_arrival(j).is_none_or(|at| t - at > grace) => {
                     self.status[j] = Status::Crashed;
@@ -740,10 +723,9 @@ impl Mission {
         for (j, heard) in pending.iter().enumerate() {
             next[j] = heard.map_or(self.position[j], |h| h.position);
         }
-        let estimates: Vec<DVec3> = pending.iter().flatten().filter_map(|h| h.leader).collect();
-        if let (Leader::Virtual(vl), Some(first)) = (&mut self.leader, estimates.first()) {
-            let k = estimates.len() as f64;
-            *vl = *first + estimates.iter().map(|e| *e - *first).sum::<DVec3>() / k;
+        let estimates = pending.iter().flatten().filter_map(|h| h.leader);
+        if let (Leader::Virtual(vl), Some(mean)) = (&mut self.leader, agreeing_mean(estimates)) {
+            *vl = mean;
         }
     }
 

@@ -224,9 +224,15 @@ impl Radio {
         }
     }
 
-    /// A state of `sender` received from outside, by everyone (issue 7: a process of a networked
-    /// swarm feeds its replica what the real network brought).
-    pub fn deliver(&mut self, sender: usize, received: Received) {
+    /// A state of `sender`, broadcast at iteration `sent`, received from outside by everyone at
+    /// `arrived` (issue 7: a process of a networked swarm feeds its replica what the real
+    /// network brought).
+    pub fn deliver(&mut self, sender: usize, sent: u64, arrived: u64, position: DVec3) {
+        let received = Received {
+            sent,
+            arrived,
+            position,
+        };
         match &mut self.links {
             Links::Perfect(last) => last[sender] = Some(received),
             Links::Lossy { mailbox, .. } => {

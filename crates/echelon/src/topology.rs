@@ -90,6 +90,19 @@ pub fn neighbour_mean(values: impl IntoIterator<Item = f64>) -> Option<f64> {
     (n > 0).then(|| sum / n as f64)
 }
 
+/// The mean of points, summed as differences from the first: points that agree give it back
+/// bit for bit, where a plain sum over the count rounds. The equal-weight local consensus row
+/// (Eq. 2) the networked swarm's virtual-leader estimates are agreed by (issue 7). `None` for
+/// no points.
+pub fn agreeing_mean(points: impl IntoIterator<Item = glam::DVec3>) -> Option<glam::DVec3> {
+    let mut points = points.into_iter();
+    let first = points.next()?;
+    let (sum, n) = points.fold((glam::DVec3::ZERO, 1usize), |(s, n), p| {
+        (s + (p - first), n + 1)
+    });
+    Some(first + sum / n as f64)
+}
+
 /// Whether two communicating members are linked (SPEC 3): within `comm_range`.
 pub fn linked(distance: f64, comm_range: f64) -> bool {
     distance <= comm_range
@@ -98,6 +111,21 @@ pub fn linked(distance: f64, comm_range: f64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_agreeing_mean_keeps_agreeing_points_bit_for_bit() {
+        use glam::DVec3;
+        let p = DVec3::new(0.1, 0.7, 5.3);
+        assert_eq!(agreeing_mean([p; 7]), Some(p));
+        assert_ne!(
+            [p; 7].iter().sum::<DVec3>() / 7.0,
+            p,
+            "a plain mean would round here"
+        );
+        let m = agreeing_mean([DVec3::ZERO, DVec3::new(2.0, 4.0, -6.0)]).unwrap();
+        assert_eq!(m, DVec3::new(1.0, 2.0, -3.0));
+        assert_eq!(agreeing_mean(std::iter::empty()), None);
+    }
 
     /// Left Perron eigenvector of D (μᵀD = μᵀ, Σμ = 1) by Gaussian elimination on
     /// (Dᵀ − I)μ = 0 with one equation replaced by Σμ = 1: independent of the iteration.
