@@ -304,7 +304,7 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
         if !inbox.listen(&mut node, mission.iteration() == 0) {
             break 'run;
         }
-        // Until the clock speaks (its tick 0 says everyone is ready), say the first state
+        // Until the clock speaks (its first tick says everyone is ready), say the first state
         // again now and then: a peer that joined the mesh late missed it.
         if !inbox.clock_seen {
             // Everyone's first state heard: this process is part of the mesh.
