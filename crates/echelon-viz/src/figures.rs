@@ -19,7 +19,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use crate::rundata::{RunData, Status};
+use crate::rundata::{EventKind, RunData, Status};
 
 pub type DrawResult = Result<(), Box<dyn Error>>;
 
@@ -304,7 +304,7 @@ fn snapshot_rows(data: &RunData) -> Vec<usize> {
             let recovered = data
                 .events
                 .iter()
-                .find(|e| e.kind == "recovered" && e.iteration >= f.from);
+                .find(|e| e.kind == EventKind::Recovered && e.iteration >= f.from);
             rows.push(
                 recovered
                     .map_or(t + 30, |e| e.iteration as usize)
@@ -680,7 +680,7 @@ where
             });
     }
     let mut first_fault = true;
-    for e in data.events.iter().filter(|e| e.kind == "fault") {
+    for e in data.events.iter().filter(|e| e.kind == EventKind::Fault) {
         let x = e.iteration as f64;
         let s = chart.draw_series(LineSeries::new(
             vec![(x, FLOOR), (x, top)],

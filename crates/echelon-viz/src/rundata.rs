@@ -5,7 +5,10 @@ use std::path::{Path, PathBuf};
 
 use echelon::Scenario;
 use echelon::metrics::{isolated_phi, phi};
+pub use echelon::record::{Event, EventKind};
+use echelon::record::{Reformation, Scope};
 use echelon::topology::linked;
+pub use echelon::world::Status;
 use glam::{DVec2, DVec3};
 
 /// Why a run directory could not be read.
@@ -20,23 +23,6 @@ pub enum ReadError {
     Format { path: PathBuf, reason: String },
     #[error(transparent)]
     Scenario(#[from] echelon::ScenarioError),
-}
-
-/// A member's status as written in `trajectory.csv`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Status {
-    Active,
-    CommLost,
-    Crashed,
-}
-
-/// One line of `events.csv`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Event {
-    pub iteration: u64,
-    pub kind: String,
-    pub uav: Option<usize>,
-    pub detail: String,
 }
 
 /// A formation in force from `from` on: member → slot offset from the anchor.
@@ -140,12 +126,7 @@ impl RunData {
                 data.virtual_leader[t] = Some(p);
                 continue;
             }
-            let status = match &record[6] {
-                "active" => Status::Active,
-                "comm_lost" => Status::CommLost,
-                "crashed" => Status::Crashed,
-                _ => return Err(bad("status")),
-            };
+            let status: Status = record[6].parse().map_err(|_| bad("status"))?;
             data.positions[t].push(p);
             data.status[t].push(status);
         }
@@ -166,13 +147,19 @@ impl RunData {
                 iteration: record[0]
                     .parse()
                     .map_err(|_| format_error(&events_path, "bad iteration"))?,
-                kind: record[1].to_string(),
+                kind: record[1]
+                    .parse()
+                    .map_err(|e: String| format_error(&events_path, e))?,
                 uav: record[2].parse().ok(),
                 detail: record[3].to_string(),
             };
-            if event.kind == "reformation" {
-                let slots = parse_slots(event.iteration, &event.detail, data.formations.last())
-                    .ok_or_else(|| format_error(&events_path, "bad reformation detail"))?;
+            if event.kind == EventKind::Reformation {
+                let reformation: Reformation = event
+                    .detail
+                    .parse()
+                    .map_err(|e: String| format_error(&events_path, e))?;
+                let slots = Slots::after(event.iteration, reformation, data.formations.last())
+                    .ok_or_else(|| format_error(&events_path, "a repair before any formation"))?;
                 data.formations.push(slots);
             }
             data.events.push(event);
@@ -228,8 +215,8 @@ impl RunData {
                 let others = active
                     .iter()
                     .filter(|(j, _)| *j != i && linked((x - self.positions[t][*j]).length(), range))
-                    .map(|&(j, oj)| (self.positions[t][j], oj));
-                phi(x, oi, vl, others)
+                    .map(|&(j, oj)| (self.positions[t][j], (oi - oj).length()));
+                phi(x, vl.map(|a| (a, oi.length())), others)
                     .unwrap_or(isolated_phi(active.len(), self.scenario.params.epsilon_r))
             })
             .fold(0.0, f64::max);
@@ -262,60 +249,49 @@ impl RunData {
     }
 }
 
-/// `shape=…; slots=m:dx:dy …` → slots. A large swarm's repair lists only what changed
-/// (`shape=…; subswarm s…, without <ids>; slots=…` or `shape=…; kept slots, without <ids>`):
-/// the `previous` formation's slots, less the lost members, with the listed slots put in.
-fn parse_slots(from: u64, detail: &str, previous: Option<&Slots>) -> Option<Slots> {
-    let rest = detail.strip_prefix("shape=")?;
-    let (shape, rest) = rest.split_once("; ")?;
-    let listed = match rest.split_once("slots=") {
-        Some((_, list)) => list
-            .split_whitespace()
-            .map(|s| {
-                let mut p = s.split(':');
-                Some((
-                    p.next()?.parse().ok()?,
-                    DVec2::new(p.next()?.parse().ok()?, p.next()?.parse().ok()?),
-                ))
-            })
-            .collect::<Option<Vec<(usize, DVec2)>>>()?,
-        None => Vec::new(),
-    };
-    if rest.starts_with("slots=") {
-        return Some(Slots {
+impl Slots {
+    /// The slots in force after a reformation event at `from`. A large swarm's repair lists
+    /// only what changed: the `previous` formation's slots, less the lost members, with the
+    /// listed slots put in. `None` for a repair with no formation before it.
+    fn after(from: u64, r: Reformation, previous: Option<&Slots>) -> Option<Slots> {
+        let listed = r.slots.iter().map(|s| (s.member, s.offset));
+        let gone = match &r.scope {
+            Scope::Whole => {
+                return Some(Slots {
+                    from,
+                    shape: r.shape,
+                    slots: listed.collect(),
+                });
+            }
+            Scope::Subswarm { without, .. } | Scope::Kept { without } => without,
+        };
+        let mut slots: Vec<(usize, DVec2)> = previous?
+            .slots
+            .iter()
+            .copied()
+            .filter(|(m, _)| !gone.contains(m) && !r.slots.iter().any(|l| l.member == *m))
+            .collect();
+        slots.extend(listed);
+        slots.sort_by_key(|(m, _)| *m);
+        Some(Slots {
             from,
-            shape: shape.to_string(),
-            slots: listed,
-        });
+            shape: r.shape,
+            slots,
+        })
     }
-    let (_, without) = rest.split_once("without ")?;
-    let without = without.split(';').next().unwrap_or_default();
-    let gone: Vec<usize> = without
-        .split_whitespace()
-        .map(|id| id.parse().ok())
-        .collect::<Option<_>>()?;
-    let mut slots: Vec<(usize, DVec2)> = previous?
-        .slots
-        .iter()
-        .copied()
-        .filter(|(m, _)| !gone.contains(m) && !listed.iter().any(|(l, _)| l == m))
-        .collect();
-    slots.extend(listed);
-    slots.sort_by_key(|(m, _)| *m);
-    Some(Slots {
-        from,
-        shape: shape.to_string(),
-        slots,
-    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    fn parse(from: u64, detail: &str, previous: Option<&Slots>) -> Option<Slots> {
+        Slots::after(from, detail.parse().ok()?, previous)
+    }
+
     #[test]
     fn slots_parse_from_the_reformation_detail() {
-        let s = parse_slots(
+        let s = parse(
             7,
             "shape=6-gon, leader on a vertex; slots=0:1.5:0 3:-0.75:1.299",
             None,
@@ -326,23 +302,23 @@ mod tests {
             s.slots,
             vec![(0, DVec2::new(1.5, 0.0)), (3, DVec2::new(-0.75, 1.299))]
         );
-        assert!(parse_slots(0, "nonsense", None).is_none());
+        assert!(parse(0, "nonsense", None).is_none());
     }
 
     #[test]
     fn a_large_swarms_repairs_update_the_slots_they_list() {
-        let all = parse_slots(0, "shape=grid 2x2; slots=0:0:0 1:1:0 2:0:1 3:1:1", None).unwrap();
-        let kept = parse_slots(9, "shape=grid 2x2; kept slots, without 1 3", Some(&all)).unwrap();
+        let all = parse(0, "shape=grid 2x2; slots=0:0:0 1:1:0 2:0:1 3:1:1", None).unwrap();
+        let kept = parse(9, "shape=grid 2x2; kept slots, without 1 3", Some(&all)).unwrap();
         assert_eq!(kept.from, 9);
         assert_eq!(kept.shape, "grid 2x2");
         assert_eq!(
             kept.slots,
             vec![(0, DVec2::ZERO), (2, DVec2::new(0.0, 1.0))]
         );
-        let sub = parse_slots(
+        let sub = parse(
             12,
             "shape=grid 1x2 of 2 subswarms (2-gons); subswarm 1, subswarm 0 merged into it, \
-             without 0; slots=2:5:5 3:6:6",
+             without 0; slots=2:5:5:1 3:6:6:1",
             Some(&all),
         )
         .unwrap();
@@ -354,6 +330,6 @@ mod tests {
                 (3, DVec2::new(6.0, 6.0))
             ]
         );
-        assert!(parse_slots(3, "shape=x; kept slots, without 1", None).is_none());
+        assert!(parse(3, "shape=x; kept slots, without 1", None).is_none());
     }
 }

@@ -8,21 +8,36 @@ use glam::{DVec2, DVec3};
 
 use crate::gathering::follower_altitude_step;
 use crate::metrics::phi;
-use crate::params::Params;
-use crate::potential::{NewtonPotential, Potential, PushProfile, Singular};
+use crate::params::{Params, PotentialKind};
+use crate::potential::{NewtonPotential, PaperPotential, Potential, PushProfile, Singular};
 use crate::world::Obstacle;
 
 /// A formation neighbour's state as received.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Neighbour {
+    /// Where it is, as received (carried forward by the anchor's steps since it was sent).
     pub position: DVec3,
     /// Its slot offset from the anchor (shared formation state).
     pub offset: DVec2,
+    /// d_ij (Eq. 4): the distance between its slot and the member's own, map units.
+    pub desired: f64,
+}
+
+impl Neighbour {
+    /// A neighbour at `position` in slot `offset`, seen by a member in slot `own`.
+    pub fn new(position: DVec3, offset: DVec2, own: DVec2) -> Neighbour {
+        Neighbour {
+            position,
+            offset,
+            desired: (own - offset).length(),
+        }
+    }
 }
 
 /// A body the member's sensors see within ε_r.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sensed {
+    /// Where it is (sensed, not received).
     pub position: DVec3,
     /// `Some(d_ij)` for a formation member (it moves with the anchor; pushed only when closer
     /// than d_ij), `None` for any other body (a comm-lost UAV).
@@ -32,6 +47,7 @@ pub struct Sensed {
 /// What member i knows at iteration t.
 #[derive(Clone, Copy, Debug)]
 pub struct LocalView<'a> {
+    /// Its own position.
     pub position: DVec3,
     /// Its own slot offset from the anchor.
     pub offset: DVec2,
@@ -39,7 +55,9 @@ pub struct LocalView<'a> {
     pub anchor: DVec3,
     /// The anchor's step this iteration, `Δ_VL(t)` (zero while it holds).
     pub anchor_step: DVec3,
+    /// Its formation neighbours' states as received.
     pub neighbours: &'a [Neighbour],
+    /// The bodies its sensors see within ε_r.
     pub sensed: &'a [Sensed],
     /// The obstacle map (known in advance, SPEC 4 assumptions); only those within ε_r push.
     pub obstacles: &'a [Obstacle],
@@ -57,8 +75,9 @@ pub struct Control {
 /// Eq. 22, scalar reading: `φ_i = (1/|N_i|) Σ_j |d_ij − ‖x_i − x_j‖|` over the neighbours and
 /// the anchor, in map units. Divide by ε_r for the error rate `e_i`.
 pub fn formation_error(view: &LocalView) -> f64 {
-    let neighbours = view.neighbours.iter().map(|n| (n.position, n.offset));
-    phi(view.position, view.offset, Some(view.anchor), neighbours).unwrap_or(0.0)
+    let neighbours = view.neighbours.iter().map(|n| (n.position, n.desired));
+    let anchor = (view.anchor, view.offset.length());
+    phi(view.position, Some(anchor), neighbours).unwrap_or(0.0)
 }
 
 /// Eq. 24: `λ_i = ρ · exp(S_i)` with `S_i = φ_i(t) − φ_i(t−1)` (Eq. 23), clamped to [ρ/2, 2ρ];
@@ -73,13 +92,15 @@ pub fn adaptive_step(phi: f64, phi_previous: f64, params: &Params) -> f64 {
 
 /// W-MSR (weighted mean-subsequence-reduced) filtering of received values: of those above
 /// `own`, the `f` largest are dropped, and of those below it the `f` smallest. With at most f
-/// Byzantine neighbours, what is left lies within the range of honest values.
-pub fn w_msr(own: f64, mut values: Vec<f64>, f: usize) -> Vec<f64> {
+/// Byzantine neighbours, what is left lies within the range of honest values. Sorts `values`
+/// in place and returns what is kept, ascending.
+pub fn w_msr(own: f64, values: &mut [f64], f: usize) -> &[f64] {
     values.sort_by(f64::total_cmp);
     let above = values.iter().filter(|v| **v > own).count();
     let below = values.iter().filter(|v| **v < own).count();
     let (drop_low, drop_high) = (below.min(f), above.min(f));
-    values[drop_low..values.len() - drop_high].to_vec()
+    let n = values.len();
+    &values[drop_low..n - drop_high]
 }
 
 /// Member i's step (Eq. 16 with the anchor's step fed forward, SPEC 4.3):
@@ -88,11 +109,11 @@ pub fn w_msr(own: f64, mut values: Vec<f64>, f: usize) -> Vec<f64> {
 /// The pull targets and the altitude consensus are taken against the anchor's new position and
 /// the neighbours' positions after their own feed-forward; pull acts in x–y (the altitude comes
 /// from the consensus of Eqs. 5–6), push in 3-D.
-pub fn member_control(
+pub fn member_control<P: Potential + ?Sized>(
     view: &LocalView,
     lambda_i: f64,
     params: &Params,
-    potential: &dyn Potential,
+    potential: &P,
 ) -> Control {
     let shift = if params.feedforward {
         view.anchor_step
@@ -117,7 +138,7 @@ pub fn member_control(
     let mut pull = newton(anchor.truncate() + view.offset);
     for n in view.neighbours {
         let other = (n.position + shift).truncate();
-        let d_ij = (view.offset - n.offset).length();
+        let d_ij = n.desired;
         // Eq. 8: the point at d_ij from j along the current line; the slot line if coincident.
         let along = (me_xy - other)
             .try_normalize()
@@ -187,17 +208,19 @@ pub fn member_control(
         }
     }
     let formation_step = (lambda_i * (pull.extend(0.0) + push)).clamp_length_max(params.max_step);
-    let mut heights: Vec<f64> = view
-        .neighbours
-        .iter()
-        .map(|n| n.position.z + shift.z)
-        .collect();
-    if params.resilient {
-        heights = w_msr(me.z, heights, params.resilient_f as usize);
-    }
+    let heights = view.neighbours.iter().map(|n| n.position.z + shift.z);
     // The leader's altitude is shared state (VLT) or the leader's own word (LT): always kept.
-    let altitude =
-        follower_altitude_step(me.z, heights.into_iter().chain([anchor.z]), params.max_step);
+    let altitude = if params.resilient {
+        let mut buffer = Heights::default();
+        let kept = buffer.filter(me.z, heights, params.resilient_f as usize);
+        follower_altitude_step(
+            me.z,
+            kept.iter().copied().chain([anchor.z]),
+            params.max_step,
+        )
+    } else {
+        follower_altitude_step(me.z, heights.chain([anchor.z]), params.max_step)
+    };
     // The vertical total is limited too: a climbing LT leader's fed-forward step plus a full
     // consensus step would otherwise lift a follower by twice max_step (SPEC 4.1).
     let mut step = shift + formation_step;
@@ -206,6 +229,57 @@ pub fn member_control(
     Control {
         step: keep_apart(view, step, shift, params),
         singular,
+    }
+}
+
+/// [`member_control`] with the reading of the pull and push functions `kind` names, each
+/// statically dispatched.
+pub fn control_for(
+    kind: PotentialKind,
+    view: &LocalView,
+    lambda_i: f64,
+    params: &Params,
+) -> Control {
+    match kind {
+        PotentialKind::Newton => member_control(view, lambda_i, params, &NewtonPotential),
+        PotentialKind::Paper => member_control(view, lambda_i, params, &PaperPotential),
+    }
+}
+
+/// The altitudes a resilient member filters (W-MSR): on the stack for a view of up to 64
+/// neighbours (the complete graph's largest), on the heap beyond.
+struct Heights {
+    stack: [f64; 64],
+    heap: Vec<f64>,
+}
+
+impl Default for Heights {
+    fn default() -> Self {
+        Heights {
+            stack: [0.0; 64],
+            heap: Vec::new(),
+        }
+    }
+}
+
+impl Heights {
+    fn filter(
+        &mut self,
+        own: f64,
+        heights: impl ExactSizeIterator<Item = f64>,
+        f: usize,
+    ) -> &[f64] {
+        let n = heights.len();
+        let values = if n <= self.stack.len() {
+            &mut self.stack[..n]
+        } else {
+            self.heap.resize(n, 0.0);
+            &mut self.heap[..]
+        };
+        for (v, h) in values.iter_mut().zip(heights) {
+            *v = h;
+        }
+        w_msr(own, values, f)
     }
 }
 
@@ -262,10 +336,7 @@ mod tests {
         ];
         let neighbours: Vec<Neighbour> = offsets[1..]
             .iter()
-            .map(|o| Neighbour {
-                position: o.extend(5.0),
-                offset: *o,
-            })
+            .map(|o| Neighbour::new(o.extend(5.0), *o, offsets[0]))
             .collect();
         let v = view(offsets[0].extend(5.0), offsets[0], &neighbours);
         assert!(formation_error(&v) < 1e-15);
@@ -317,10 +388,11 @@ mod tests {
             position: other,
             desired: Some(1.5),
         }];
-        let neighbours = [Neighbour {
-            position: other,
-            offset: DVec2::new(-0.75, 0.0),
-        }];
+        let neighbours = [Neighbour::new(
+            other,
+            DVec2::new(-0.75, 0.0),
+            DVec2::new(0.75, 0.0),
+        )];
         let mut v = view(me, DVec2::new(0.75, 0.0), &neighbours);
         v.sensed = &sensed;
         let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
@@ -334,15 +406,15 @@ mod tests {
     #[test]
     fn w_msr_drops_the_extremes_beyond_the_own_value() {
         // One liar far below: dropped; the honest spread survives.
-        assert_eq!(w_msr(5.0, vec![5.1, 4.9, 0.0, 5.05], 1), vec![4.9, 5.05]);
+        assert_eq!(w_msr(5.0, &mut [5.1, 4.9, 0.0, 5.05], 1), [4.9, 5.05]);
         assert_eq!(
-            w_msr(5.0, vec![6.0, 7.0], 1),
-            vec![6.0],
+            w_msr(5.0, &mut [6.0, 7.0], 1),
+            [6.0],
             "only values above: one dropped"
         );
         assert_eq!(
-            w_msr(5.0, vec![5.0, 5.0], 1),
-            vec![5.0, 5.0],
+            w_msr(5.0, &mut [5.0, 5.0], 1),
+            [5.0, 5.0],
             "equal values stay"
         );
     }

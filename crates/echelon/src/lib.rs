@@ -48,6 +48,7 @@ pub mod params;
 pub mod planner;
 pub mod potential;
 pub mod radio;
+pub mod record;
 pub mod scenario;
 pub mod spatial;
 pub mod sweep;

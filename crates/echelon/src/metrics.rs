@@ -1,33 +1,29 @@
 //! Formation error (SPEC 4.4, Eq. 22) and the run metrics of `metrics.json` (SPEC 6).
 //!
-//! Metrics are accumulated online, one recorded frame at a time, with exactly the definitions of
+//! Metrics are accumulated online, one recorded row at a time, with exactly the definitions of
 //! SPEC 6, so that they equal what anyone recomputes from `trajectory.csv`.
 
-use glam::{DVec2, DVec3};
+use glam::DVec3;
 use serde::Serialize;
 
 use crate::faults::FaultReport;
-use crate::formation::Formation;
-use crate::mission::Phase;
-use crate::mission::{GRID_FROM, PARALLEL_FROM};
-use crate::spatial::{CellGrid, ObstacleIndex};
-use crate::topology::linked;
+use crate::record::{Phase, Row};
+use crate::spatial::{CellGrid, GRID_FROM, ObstacleIndex};
 use crate::world::{Obstacle, Status};
-use rayon::prelude::*;
 
-/// Eq. 22, scalar reading, for one member: the mean of `|d_ij − ‖x_i − x_j‖|` over its
-/// neighbours `(position, offset)` and, when there is one, the anchor at offset zero. `None`
-/// when there is nothing to measure against (a member that hears no one).
+/// Eq. 22, scalar reading, for one member at `position`: the mean of `|d_ij − ‖x_i − x_j‖|` over
+/// its neighbours `(position, d_ij)` and, when there is one, the anchor `(position, d)` (d the
+/// length of the member's own slot offset). `None` when there is nothing to measure against
+/// (a member that hears no one).
 pub fn phi(
     position: DVec3,
-    offset: DVec2,
-    anchor: Option<DVec3>,
-    neighbours: impl IntoIterator<Item = (DVec3, DVec2)>,
+    anchor: Option<(DVec3, f64)>,
+    neighbours: impl IntoIterator<Item = (DVec3, f64)>,
 ) -> Option<f64> {
-    let mut sum = anchor.map_or(0.0, |a| (offset.length() - (position - a).length()).abs());
+    let mut sum = anchor.map_or(0.0, |(a, d)| (d - (position - a).length()).abs());
     let mut n = usize::from(anchor.is_some());
-    for (p, o) in neighbours {
-        sum += ((offset - o).length() - (position - p).length()).abs();
+    for (p, d) in neighbours {
+        sum += (d - (position - p).length()).abs();
         n += 1;
     }
     (n > 0).then(|| sum / n as f64)
@@ -39,76 +35,40 @@ pub fn isolated_phi(members: usize, epsilon_r: f64) -> f64 {
     if members > 1 { epsilon_r } else { 0.0 }
 }
 
-/// The swarm's formation error rate `E = max_i φ_i / ε_r` (SPEC 4.4) from true positions, over
-/// the active members of the formation and the virtual leader (when there is one). A member's
-/// neighbours N_i are the other active formation members within `comm_range` (all of them with
-/// the default infinite range), as in its own view; one with none counts [`isolated_phi`].
-pub fn swarm_formation_error(
-    formation: &Formation,
-    positions: &[DVec3],
-    status: &[Status],
-    virtual_leader: Option<DVec3>,
-    epsilon_r: f64,
-    comm_range: f64,
-) -> f64 {
-    let active: Vec<(usize, DVec2)> = formation
-        .members()
-        .iter()
-        .filter(|&&m| status[m] == Status::Active)
-        .filter_map(|&m| Some((m, formation.offset(m)?)))
-        .collect();
-    let isolated = isolated_phi(active.len(), epsilon_r);
-    let linked_to = |i: usize, j: usize| linked((positions[i] - positions[j]).length(), comm_range);
-    let phi_of = |&(i, oi): &(usize, DVec2)| {
-        let result = if formation.is_sparse() {
-            let others = formation
-                .neighbours(i)
-                .filter(|&j| status[j] == Status::Active && linked_to(i, j))
-                .filter_map(|j| Some((positions[j], formation.offset(j)?)));
-            phi(positions[i], oi, virtual_leader, others)
-        } else {
-            // The complete graph: every other active member, from the list at hand.
-            let others = active
-                .iter()
-                .filter(|(j, _)| *j != i && linked_to(i, *j))
-                .map(|&(j, oj)| (positions[j], oj));
-            phi(positions[i], oi, virtual_leader, others)
-        };
-        result.unwrap_or(isolated)
-    };
-    // The maximum is exact in any order: in parallel for a large swarm, the same bits.
-    let worst = if active.len() >= PARALLEL_FROM {
-        active.par_iter().map(phi_of).reduce(|| 0.0, f64::max)
-    } else {
-        active.iter().map(phi_of).fold(0.0, f64::max)
-    };
-    worst / epsilon_r
-}
-
 /// One phase's figures.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PhaseMetrics {
+    /// Steps run in the phase.
     pub iterations: u64,
+    /// `iterations · dt`, seconds.
     pub sim_time_s: f64,
     /// Per member of the scenario, map units.
     pub path_length: Vec<f64>,
 }
 
+/// The flight phase's figures.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FlightMetrics {
+    /// Steps run in flight.
     pub iterations: u64,
+    /// `iterations · dt`, seconds.
     pub sim_time_s: f64,
+    /// Per member of the scenario, map units.
     pub path_length: Vec<f64>,
     /// Flight iterations in which the leader held because E ≥ threshold.
     pub hold_iterations: u64,
 }
 
+/// Both phases' figures (the paper's Table 2 rows).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Phases {
+    /// Altitude consensus and shape.
     pub gathering: PhaseMetrics,
+    /// To the target.
     pub flight: FlightMetrics,
 }
 
+/// The formation error's statistics, percent of ε_r (SPEC 6).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FormationErrorMetrics {
     /// Over flight rows outside the recovery windows, percent.
@@ -122,17 +82,25 @@ pub struct FormationErrorMetrics {
 /// `metrics.json`, key for key as in SPEC 6.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Metrics {
+    /// The scenario's name.
     pub scenario: String,
+    /// "vlt" or "lt".
     pub algorithm: String,
+    /// The seed flown.
     pub seed: u64,
+    /// Arrived.
     pub success: bool,
+    /// Per phase.
     pub phases: Phases,
+    /// E's statistics.
     pub formation_error: FormationErrorMetrics,
     /// `null` with fewer than two members.
     pub min_separation: Option<f64>,
     /// `null` without obstacles.
     pub min_obstacle_clearance: Option<f64>,
+    /// (row, pair) closer than two body radii plus (row, member, obstacle) closer than one.
     pub collisions: u64,
+    /// What happened to each fault.
     pub faults: Vec<FaultReport>,
     /// "straight" or "astar": what the leader followed (the last plan's).
     pub planner: String,
@@ -142,59 +110,57 @@ pub struct Metrics {
     pub planning_time_s: f64,
     /// Plans made after the first: after re-formations, when blocked, to squeeze or restore.
     pub replans: u64,
+    /// Wall time of the run, seconds.
     pub wall_time_s: f64,
 }
 
-/// One recorded row set: the state after `iteration` steps.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Frame {
-    pub iteration: u64,
-    /// The phase step `iteration` ran in (gathering for row 0).
-    pub phase: Phase,
-    pub positions: Vec<DVec3>,
-    pub status: Vec<Status>,
-    pub virtual_leader: Option<DVec3>,
-    /// E as a fraction, from true positions.
-    pub formation_error: f64,
-    /// Inside a recovery window (from a fault to its recovery).
-    pub in_recovery: bool,
-}
-
-/// Running totals over frames (SPEC 6 definitions).
-#[derive(Clone, Debug)]
-pub struct MetricsAccumulator {
-    uav_radius: f64,
-    previous: Option<(Vec<DVec3>, Vec<Status>)>,
-    iterations: [u64; 2],
-    path: [Vec<f64>; 2],
-    min_separation: f64,
-    /// 1.5 × the last row's smallest separation: the search radius of the next.
-    last_closest: f64,
-    /// The last row's smallest obstacle clearance, and the obstacle index sized for it.
-    last_clearance: f64,
-    obstacle_index: Option<ObstacleIndex>,
-    min_clearance: f64,
-    collisions: u64,
-    error_max: f64,
-    error_sum: f64,
-    error_rows: u64,
-    error_final: f64,
+/// Buffers for [`close_pairs`], reused row to row.
+#[derive(Clone, Debug, Default)]
+pub struct PairScratch {
+    order: Vec<u32>,
 }
 
 /// The smallest distance between two of `points` and the number of pairs closer than `contact`,
 /// exactly. `hint` is a guess at the smallest distance (the last iteration's): every pair within
-/// max(hint, contact) is found through a cell grid of that size in linear time, and if one is,
-/// the minimum is among them; if none is, a sweep along x (sorted, each point compared only with
-/// those less than the current bound further along) finds it.
+/// max(hint, contact) is found through a cell grid in linear time, and if one is, the minimum is
+/// among them; if none is, a sweep along x (sorted, each point compared only with those less
+/// than the current bound further along) finds it.
 pub fn close_pairs(points: &[DVec3], contact: f64, hint: f64) -> (f64, u64) {
     let reach = hint.max(contact);
-    if reach.is_finite() && points.len() > GRID_FROM {
-        let grid = CellGrid::build(points.iter().copied().enumerate(), reach);
+    let grid = (reach.is_finite() && points.len() > GRID_FROM)
+        .then(|| CellGrid::build(points.iter().copied().enumerate(), reach));
+    let all: Vec<usize> = (0..points.len()).collect();
+    close_pairs_among(
+        points,
+        &all,
+        contact,
+        hint,
+        grid.as_ref(),
+        &mut PairScratch::default(),
+    )
+}
+
+/// [`close_pairs`] over `points[k]` for k in `bodies` (ascending), with a grid of them (any cell
+/// size: the answer does not depend on it) when there are more than [`GRID_FROM`].
+pub fn close_pairs_among(
+    points: &[DVec3],
+    bodies: &[usize],
+    contact: f64,
+    hint: f64,
+    grid: Option<&CellGrid>,
+    scratch: &mut PairScratch,
+) -> (f64, u64) {
+    let reach = hint.max(contact);
+    if reach.is_finite()
+        && bodies.len() > GRID_FROM
+        && let Some(grid) = grid
+    {
         let (mut closest, mut touching) = (f64::INFINITY, 0u64);
-        for (a, p) in points.iter().enumerate() {
-            grid.near(*p, reach, |b| {
+        for &a in bodies {
+            let p = points[a];
+            grid.near(p, reach, |b| {
                 if b > a {
-                    let d = (*p - points[b]).length();
+                    let d = (p - points[b]).length();
                     closest = closest.min(d);
                     touching += u64::from(d < contact);
                 }
@@ -204,16 +170,23 @@ pub fn close_pairs(points: &[DVec3], contact: f64, hint: f64) -> (f64, u64) {
             return (closest, touching);
         }
     }
-    let mut order: Vec<usize> = (0..points.len()).collect();
-    order.sort_by(|&a, &b| points[a].x.total_cmp(&points[b].x).then(a.cmp(&b)));
+    let order = &mut scratch.order;
+    order.clear();
+    order.extend(bodies.iter().map(|&b| b as u32));
+    order.sort_by(|&a, &b| {
+        let (a, b) = (a as usize, b as usize);
+        points[a].x.total_cmp(&points[b].x).then(a.cmp(&b))
+    });
     let (mut closest, mut touching) = (f64::INFINITY, 0u64);
     for (k, &a) in order.iter().enumerate() {
+        let a = points[a as usize];
         for &b in &order[k + 1..] {
-            let dx = points[b].x - points[a].x;
+            let b = points[b as usize];
+            let dx = b.x - a.x;
             if dx > closest.max(contact) {
                 break;
             }
-            let d = (points[a] - points[b]).length();
+            let d = (a - b).length();
             closest = closest.min(d);
             touching += u64::from(d < contact);
         }
@@ -228,11 +201,39 @@ fn phase_index(p: Phase) -> usize {
     }
 }
 
+/// Running totals over rows (SPEC 6 definitions).
+#[derive(Clone, Debug)]
+pub struct MetricsAccumulator {
+    uav_radius: f64,
+    /// The last row's positions and statuses (empty before the first row).
+    previous: (Vec<DVec3>, Vec<Status>),
+    iterations: [u64; 2],
+    path: [Vec<f64>; 2],
+    min_separation: f64,
+    /// 1.5 × the last row's smallest separation: the search radius of the next.
+    last_closest: f64,
+    /// The last row's smallest obstacle clearance, and the obstacle index sized for it.
+    last_clearance: f64,
+    obstacle_index: Option<ObstacleIndex>,
+    min_clearance: f64,
+    collisions: u64,
+    error_max: f64,
+    error_sum: f64,
+    error_rows: u64,
+    error_final: f64,
+    bodies: Vec<usize>,
+    pairs: PairScratch,
+}
+
+/// Up to this many obstacles a row's clearance tests every body against every obstacle.
+const FEW_OBSTACLES: usize = 16;
+
 impl MetricsAccumulator {
+    /// Totals for a swarm of `count`, contacts counted at `uav_radius`.
     pub fn new(count: usize, uav_radius: f64) -> Self {
         MetricsAccumulator {
             uav_radius,
-            previous: None,
+            previous: (Vec::with_capacity(count), Vec::with_capacity(count)),
             iterations: [0; 2],
             path: [vec![0.0; count], vec![0.0; count]],
             min_separation: f64::INFINITY,
@@ -245,72 +246,118 @@ impl MetricsAccumulator {
             error_sum: 0.0,
             error_rows: 0,
             error_final: 0.0,
+            bodies: Vec::with_capacity(count),
+            pairs: PairScratch::default(),
         }
     }
 
-    pub fn observe(&mut self, frame: &Frame, obstacles: &[Obstacle]) {
-        let k = phase_index(frame.phase);
-        if let Some((prev, prev_status)) = &self.previous {
+    /// Takes in the next row. `grid`, when given, holds exactly the row's physical bodies by
+    /// cell (any cell size): the closest pair is searched through it instead of a grid of its
+    /// own.
+    pub fn observe(&mut self, row: &Row, obstacles: &[Obstacle], grid: Option<&CellGrid>) {
+        let k = phase_index(row.phase);
+        let (prev, prev_status) = &mut self.previous;
+        if !prev.is_empty() {
             self.iterations[k] += 1;
             for i in 0..prev.len() {
                 if prev_status[i] != Status::Crashed {
-                    self.path[k][i] += (frame.positions[i] - prev[i]).length();
+                    self.path[k][i] += (row.positions[i] - prev[i]).length();
                 }
             }
         }
-        let bodies: Vec<DVec3> = frame
-            .positions
-            .iter()
-            .zip(&frame.status)
-            .filter(|(_, s)| s.is_physical())
-            .map(|(p, _)| *p)
-            .collect();
-        let (closest, touching) = close_pairs(&bodies, 2.0 * self.uav_radius, self.last_closest);
+        self.bodies.clear();
+        self.bodies
+            .extend((0..row.status.len()).filter(|&i| row.status[i].is_physical()));
+        let contact = 2.0 * self.uav_radius;
+        let reach = self.last_closest.max(contact);
+        let own;
+        let grid = match grid {
+            // A grid of far larger cells than the reach would make every query a crowd.
+            Some(g) if reach <= 2.0 * g.cell_size() => Some(g),
+            _ if reach.is_finite() && self.bodies.len() > GRID_FROM => {
+                let points = self.bodies.iter().map(|&b| (b, row.positions[b]));
+                own = CellGrid::build(points, reach);
+                Some(&own)
+            }
+            _ => None,
+        };
+        let (closest, touching) = close_pairs_among(
+            row.positions,
+            &self.bodies,
+            contact,
+            self.last_closest,
+            grid,
+            &mut self.pairs,
+        );
         self.last_closest = 1.5 * closest;
         self.min_separation = self.min_separation.min(closest);
         self.collisions += touching;
-        let (clearance, hits) = self.clearances(&bodies, obstacles);
+        let (clearance, hits) = self.clearances(row.positions, obstacles);
         self.min_clearance = self.min_clearance.min(clearance);
         self.collisions += hits;
-        if frame.phase == Phase::Flight && frame.iteration > 0 {
-            let pct = 100.0 * frame.formation_error;
+        if row.phase == Phase::Flight && row.iteration > 0 {
+            let pct = 100.0 * row.formation_error;
             self.error_sum += pct;
             self.error_rows += 1;
-            if !frame.in_recovery {
+            if !row.in_recovery {
                 self.error_max = self.error_max.max(pct);
             }
         }
-        self.error_final = 100.0 * frame.formation_error;
-        self.previous = Some((frame.positions.clone(), frame.status.clone()));
+        self.error_final = 100.0 * row.formation_error;
+        let (prev, prev_status) = &mut self.previous;
+        prev.clear();
+        prev.extend_from_slice(row.positions);
+        prev_status.clear();
+        prev_status.extend_from_slice(row.status);
+    }
+
+    /// The last row taken in: positions and statuses.
+    pub fn last_row(&self) -> (&[DVec3], &[Status]) {
+        (&self.previous.0, &self.previous.1)
     }
 
     /// The smallest body–obstacle clearance of a row and the body–obstacle contacts, exactly.
-    /// Bodies test only the obstacles an index lists near them, out to a reach of about twice
-    /// the last row's clearance (16 body radii at first); when nothing is found within the
-    /// reach, it grows fourfold, and after eight tries every pair is tested.
-    fn clearances(&mut self, bodies: &[DVec3], obstacles: &[Obstacle]) -> (f64, u64) {
+    /// Few obstacles are all tested. Among many, bodies test only the obstacles an index lists
+    /// near them, out to a reach of about twice the last row's clearance (16 body radii at
+    /// first); when nothing is found within the reach, it grows fourfold, and after eight tries
+    /// every pair is tested.
+    fn clearances(&mut self, positions: &[DVec3], obstacles: &[Obstacle]) -> (f64, u64) {
         if obstacles.is_empty() {
             return (f64::INFINITY, 0);
         }
         let contact = self.uav_radius;
+        let bodies = &self.bodies;
+        let every = |bodies: &[usize]| {
+            let (mut least, mut hits) = (f64::INFINITY, 0);
+            for &b in bodies {
+                for o in obstacles {
+                    let c = o.signed_distance(positions[b]);
+                    least = least.min(c);
+                    hits += u64::from(c < contact);
+                }
+            }
+            (least, hits)
+        };
+        if obstacles.len() <= FEW_OBSTACLES {
+            return every(bodies);
+        }
         let mut want = if self.last_clearance.is_finite() {
             (1.5 * self.last_clearance).max(contact)
         } else {
             16.0 * contact
         };
         for _ in 0..8 {
-            if self
-                .obstacle_index
-                .as_ref()
-                .is_none_or(|x| x.reach() < want || x.reach() > 4.0 * want)
-            {
-                self.obstacle_index = Some(ObstacleIndex::build(obstacles, 2.0 * want));
+            match &mut self.obstacle_index {
+                Some(x) if x.reach() >= want && x.reach() <= 4.0 * want => {}
+                Some(x) => x.rebuild(obstacles, 2.0 * want),
+                None => self.obstacle_index = Some(ObstacleIndex::build(obstacles, 2.0 * want)),
             }
             let index = self.obstacle_index.as_ref().expect("built above");
             let (mut least, mut hits) = (f64::INFINITY, 0);
-            for p in bodies {
-                for &k in index.near(*p) {
-                    let c = obstacles[k as usize].signed_distance(*p);
+            for &b in bodies {
+                let p = positions[b];
+                for &k in index.near(p) {
+                    let c = obstacles[k as usize].signed_distance(p);
                     least = least.min(c);
                     hits += u64::from(c < contact);
                 }
@@ -322,23 +369,17 @@ impl MetricsAccumulator {
             }
             want = 4.0 * index.reach();
         }
-        let (mut least, mut hits) = (f64::INFINITY, 0);
-        for p in bodies {
-            for o in obstacles {
-                let c = o.signed_distance(*p);
-                least = least.min(c);
-                hits += u64::from(c < contact);
-            }
-        }
+        let (least, hits) = every(bodies);
         self.last_clearance = least.max(0.0);
         (least, hits)
     }
 
+    /// Contacts so far.
     pub fn collisions(&self) -> u64 {
         self.collisions
     }
 
-    /// The metrics so far; the identity fields and the fault reports come from the mission.
+    /// The phases' figures so far.
     pub fn phases(&self, dt: f64, hold_iterations: u64) -> Phases {
         Phases {
             gathering: PhaseMetrics {
@@ -355,6 +396,7 @@ impl MetricsAccumulator {
         }
     }
 
+    /// E's statistics so far.
     pub fn formation_error(&self) -> FormationErrorMetrics {
         FormationErrorMetrics {
             max_flight_pct: self.error_max,
@@ -367,12 +409,14 @@ impl MetricsAccumulator {
         }
     }
 
+    /// The smallest separation so far (`None` with fewer than two bodies).
     pub fn min_separation(&self) -> Option<f64> {
         self.min_separation
             .is_finite()
             .then_some(self.min_separation)
     }
 
+    /// The smallest obstacle clearance so far (`None` without obstacles).
     pub fn min_obstacle_clearance(&self) -> Option<f64> {
         self.min_clearance.is_finite().then_some(self.min_clearance)
     }
@@ -381,6 +425,7 @@ impl MetricsAccumulator {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use glam::DVec2;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -388,21 +433,17 @@ mod tests {
     fn phi_is_zero_in_shape_and_measures_distance_errors() {
         let a = DVec2::new(1.0, 0.0);
         let b = DVec2::new(-1.0, 0.0);
-        let exact = phi(a.extend(0.0), a, Some(DVec3::ZERO), [(b.extend(0.0), b)]);
+        let d = (a - b).length();
+        let anchor = Some((DVec3::ZERO, a.length()));
+        let exact = phi(a.extend(0.0), anchor, [(b.extend(0.0), d)]);
         assert_eq!(exact, Some(0.0));
         assert_eq!(
-            phi(a.extend(0.0), a, None, []),
+            phi(a.extend(0.0), None, []),
             None,
             "nothing to measure against"
         );
         // Member at 1.3 from the anchor and 2.3 from b: errors 0.3 and 0.3.
-        let off = phi(
-            DVec3::new(1.3, 0.0, 0.0),
-            a,
-            Some(DVec3::ZERO),
-            [(b.extend(0.0), b)],
-        )
-        .unwrap();
+        let off = phi(DVec3::new(1.3, 0.0, 0.0), anchor, [(b.extend(0.0), d)]).unwrap();
         assert!((off - 0.3).abs() < 1e-12);
     }
 
@@ -453,6 +494,7 @@ mod tests {
                     hits += u64::from(o.signed_distance(*p) < 0.1);
                 }
             }
+            acc.bodies = (0..bodies.len()).collect();
             assert_eq!(
                 acc.clearances(&bodies, &obstacles),
                 (least, hits),
@@ -463,6 +505,7 @@ mod tests {
 
     #[test]
     fn accumulator_follows_the_spec_definitions() {
+        use crate::record::Frame;
         let frame = |iteration, phase, xs: [f64; 2], status: [Status; 2]| Frame {
             iteration,
             phase,
@@ -479,24 +522,29 @@ mod tests {
         }];
         let mut acc = MetricsAccumulator::new(2, 0.1);
         acc.observe(
-            &frame(0, Phase::Gathering, [0.0, 1.0], [Active, Active]),
+            &frame(0, Phase::Gathering, [0.0, 1.0], [Active, Active]).row(),
             &wall,
+            None,
         );
         acc.observe(
-            &frame(1, Phase::Gathering, [0.5, 1.0], [Active, Active]),
+            &frame(1, Phase::Gathering, [0.5, 1.0], [Active, Active]).row(),
             &wall,
+            None,
         );
         acc.observe(
-            &frame(2, Phase::Flight, [0.6, 1.95], [Active, Active]),
+            &frame(2, Phase::Flight, [0.6, 1.95], [Active, Active]).row(),
             &wall,
+            None,
         );
         acc.observe(
-            &frame(3, Phase::Flight, [0.6, 1.95], [Crashed, Active]),
+            &frame(3, Phase::Flight, [0.6, 1.95], [Crashed, Active]).row(),
             &wall,
+            None,
         );
         acc.observe(
-            &frame(4, Phase::Flight, [0.6, 1.95], [Crashed, Active]),
+            &frame(4, Phase::Flight, [0.6, 1.95], [Crashed, Active]).row(),
             &wall,
+            None,
         );
         let p = acc.phases(0.1, 0);
         assert_eq!(p.gathering.iterations, 1);

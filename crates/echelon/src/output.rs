@@ -4,27 +4,28 @@
 
 use std::io::{self, Write};
 
-use crate::metrics::Frame;
 use crate::mission::Run;
+use crate::record::Row;
 
 /// `iteration,phase,uav,x,y,z,status`: every member every row, then the virtual leader (`vl`).
 pub fn write_trajectory(run: &Run, w: &mut impl Write) -> io::Result<()> {
     write_trajectory_header(w)?;
     for f in &run.frames {
-        write_frame(f, w)?;
+        write_frame(&f.row(), w)?;
     }
     Ok(())
 }
 
+/// The header line of `trajectory.csv`.
 pub fn write_trajectory_header(w: &mut impl Write) -> io::Result<()> {
     writeln!(w, "iteration,phase,uav,x,y,z,status")
 }
 
 /// One row of `trajectory.csv`: a line per member, then the virtual leader's. A streaming
 /// writer calls this after each step (issue 6), so a run never holds its whole trajectory.
-pub fn write_frame(f: &Frame, w: &mut impl Write) -> io::Result<()> {
+pub fn write_frame(f: &Row, w: &mut impl Write) -> io::Result<()> {
     let phase = f.phase.as_str();
-    for (i, (p, s)) in f.positions.iter().zip(&f.status).enumerate() {
+    for (i, (p, s)) in f.positions.iter().zip(f.status).enumerate() {
         writeln!(
             w,
             "{},{phase},{i},{},{},{},{}",

@@ -114,9 +114,9 @@ impl PushProfile {
     /// obstacle's nearest surface point) at distance `r`, with geometric outward unit direction
     /// `away`. The x–y direction is the potential's push vector (the paper's reading bends it);
     /// the vertical share is geometric. Returns the push and whether the potential was singular.
-    pub fn push(
+    pub fn push<P: Potential + ?Sized>(
         &self,
-        potential: &dyn Potential,
+        potential: &P,
         x: DVec3,
         o: DVec3,
         away: DVec3,

@@ -1,4 +1,4 @@
-//! The radio between members (SPEC 3; issue 5's imperfect links): what each member has received
+//! The radio between members (SPEC 3, perfect or imperfect links): what each member has received
 //! of each other member's broadcasts.
 //!
 //! With the default perfect links every member hears every broadcast at once, and one mailbox
@@ -77,24 +77,32 @@ impl Comm {
     }
 }
 
-/// A received state: the sender's position at `sent`, received at `arrived`.
+/// A received state: the sender's position at `sent`, received at `arrived`, with the swarm's
+/// anchor (the virtual leader) as it stood when it was sent, so that a receiver can carry a late
+/// state forward by the anchor's steps since.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Received {
+    /// The iteration it was broadcast at.
     pub sent: u64,
+    /// The iteration it arrived at.
     pub arrived: u64,
+    /// The sender's position (as it said, noise included).
     pub position: DVec3,
+    /// The anchor when it was sent.
+    pub anchor: DVec3,
 }
 
 #[derive(Clone, Debug)]
 enum Links {
     /// Everyone hears every broadcast at once: one mailbox per sender.
-    Perfect(Vec<Option<Received>>),
+    Perfect(Vec<Received>),
     Lossy {
         /// `mailbox[receiver * n + sender]`.
         mailbox: Vec<Option<Received>>,
         bad: Vec<bool>,
-        /// Per sender, its broadcasts of the last iterations, newest first (`None`: silent).
-        history: Vec<VecDeque<Option<DVec3>>>,
+        /// Per sender, its broadcasts of the last iterations (position, anchor), newest first
+        /// (`None`: silent).
+        history: Vec<VecDeque<Option<(DVec3, DVec3)>>>,
     },
 }
 
@@ -107,23 +115,30 @@ pub struct Radio {
 }
 
 impl Radio {
-    /// Everyone has heard everyone's starting position at iteration 0.
-    pub fn new(comm: Comm, seed: u64, start: &[DVec3]) -> Radio {
+    /// Everyone has heard everyone's starting position at iteration 0, the anchor at `anchor`.
+    pub fn new(comm: Comm, seed: u64, start: &[DVec3], anchor: DVec3) -> Radio {
         let n = start.len();
-        let first = |p: DVec3| {
-            Some(Received {
-                sent: 0,
-                arrived: 0,
-                position: p,
-            })
+        let first = |p: DVec3| Received {
+            sent: 0,
+            arrived: 0,
+            position: p,
+            anchor,
         };
         let links = if comm.is_perfect() {
             Links::Perfect(start.iter().map(|p| first(*p)).collect())
         } else {
+            let keep = (comm.delay + comm.delay_jitter + 1) as usize;
             Links::Lossy {
-                mailbox: (0..n * n).map(|k| first(start[k % n])).collect(),
+                mailbox: (0..n * n).map(|k| Some(first(start[k % n]))).collect(),
                 bad: vec![false; n * n],
-                history: start.iter().map(|p| VecDeque::from([Some(*p)])).collect(),
+                history: start
+                    .iter()
+                    .map(|p| {
+                        let mut h = VecDeque::with_capacity(keep + 1);
+                        h.push_back(Some((*p, anchor)));
+                        h
+                    })
+                    .collect(),
             }
         };
         Radio {
@@ -134,12 +149,13 @@ impl Radio {
         }
     }
 
-    /// Iteration t: members for which `sending(j)` broadcast `position[j]`; members for which
-    /// `receiving(i)` take in what reaches them.
+    /// Iteration t: members for which `sending(j)` broadcast `position[j]`, with the anchor
+    /// at `anchor`; members for which `receiving(i)` take in what reaches them.
     pub fn transmit(
         &mut self,
         t: u64,
         position: &[DVec3],
+        anchor: DVec3,
         sending: impl Fn(usize) -> bool,
         receiving: impl Fn(usize) -> bool,
     ) {
@@ -148,11 +164,12 @@ impl Radio {
             Links::Perfect(last) => {
                 for (j, slot) in last.iter_mut().enumerate() {
                     if sending(j) {
-                        *slot = Some(Received {
+                        *slot = Received {
                             sent: t,
                             arrived: t,
                             position: position[j],
-                        });
+                            anchor,
+                        };
                     }
                 }
             }
@@ -164,8 +181,8 @@ impl Radio {
                 let c = &self.comm;
                 let keep = (c.delay + c.delay_jitter + 1) as usize;
                 for (j, h) in history.iter_mut().enumerate() {
-                    h.push_front(sending(j).then_some(position[j]));
-                    h.truncate(keep);
+                    h.truncate(keep - 1);
+                    h.push_front(sending(j).then_some((position[j], anchor)));
                 }
                 let mut rng = ChaCha8Rng::seed_from_u64(
                     self.seed ^ t.wrapping_mul(0xA24B_AED4_963E_E407) ^ 0x0AD1_0000_0000_0005,
@@ -197,7 +214,7 @@ impl Radio {
                         };
                         let loss = if bad[k] { c.burst_loss } else { c.loss };
                         let age = (c.delay + extra) as usize;
-                        let Some(Some(p)) = sent_by_j.get(age).copied() else {
+                        let Some(Some((p, stamp))) = sent_by_j.get(age).copied() else {
                             continue;
                         };
                         if !receiving(i) || u_loss < loss || c.cut(t, i, j) {
@@ -217,6 +234,7 @@ impl Radio {
                             sent,
                             arrived: t,
                             position: p + noise,
+                            anchor: stamp,
                         });
                     }
                 }
@@ -225,16 +243,24 @@ impl Radio {
     }
 
     /// A state of `sender`, broadcast at iteration `sent`, received from outside by everyone at
-    /// `arrived` (issue 7: a process of a networked swarm feeds its replica what the real
-    /// network brought).
-    pub fn deliver(&mut self, sender: usize, sent: u64, arrived: u64, position: DVec3) {
+    /// `arrived`, with the anchor as it stood when it was sent (a process of a networked swarm
+    /// feeds its replica what the real network brought).
+    pub fn deliver(
+        &mut self,
+        sender: usize,
+        sent: u64,
+        arrived: u64,
+        position: DVec3,
+        anchor: DVec3,
+    ) {
         let received = Received {
             sent,
             arrived,
             position,
+            anchor,
         };
         match &mut self.links {
-            Links::Perfect(last) => last[sender] = Some(received),
+            Links::Perfect(last) => last[sender] = received,
             Links::Lossy { mailbox, .. } => {
                 for i in (0..self.n).filter(|&i| i != sender) {
                     mailbox[i * self.n + sender] = Some(received);
@@ -246,7 +272,7 @@ impl Radio {
     /// What `receiver` last received from `sender`.
     pub fn heard(&self, receiver: usize, sender: usize) -> Option<Received> {
         match &self.links {
-            Links::Perfect(last) => last[sender],
+            Links::Perfect(last) => Some(last[sender]),
             Links::Lossy { mailbox, .. } => mailbox[receiver * self.n + sender],
         }
     }
@@ -254,7 +280,7 @@ impl Radio {
     /// The last iteration anyone received anything from `sender` (its heartbeat, SPEC 4.6).
     pub fn last_arrival(&self, sender: usize) -> Option<u64> {
         match &self.links {
-            Links::Perfect(last) => last[sender].map(|m| m.arrived),
+            Links::Perfect(last) => Some(last[sender].arrived),
             Links::Lossy { mailbox, .. } => (0..self.n)
                 .filter(|&i| i != sender)
                 .filter_map(|i| mailbox[i * self.n + sender].map(|m| m.arrived))
@@ -273,15 +299,16 @@ mod tests {
 
     #[test]
     fn perfect_links_deliver_everything_at_once() {
-        let mut r = Radio::new(Comm::default(), 1, &line(3));
+        let mut r = Radio::new(Comm::default(), 1, &line(3), DVec3::ZERO);
         let moved: Vec<DVec3> = line(3).iter().map(|p| *p + DVec3::X).collect();
-        r.transmit(1, &moved, |j| j != 2, |_| true);
+        r.transmit(1, &moved, DVec3::ZERO, |j| j != 2, |_| true);
         assert_eq!(
             r.heard(0, 1).unwrap(),
             Received {
                 sent: 1,
                 arrived: 1,
-                position: moved[1]
+                position: moved[1],
+                anchor: DVec3::ZERO,
             }
         );
         assert_eq!(
@@ -300,11 +327,11 @@ mod tests {
             ..Comm::default()
         };
         let n = 4;
-        let mut r = Radio::new(comm.clone(), 7, &line(n));
+        let mut r = Radio::new(comm.clone(), 7, &line(n), DVec3::ZERO);
         let (mut delivered, mut offered) = (0, 0);
         for t in 1..=2000u64 {
             let p: Vec<DVec3> = line(n).iter().map(|q| *q + DVec3::X * t as f64).collect();
-            r.transmit(t, &p, |_| true, |_| true);
+            r.transmit(t, &p, DVec3::ZERO, |_| true, |_| true);
             for i in 0..n {
                 for j in (0..n).filter(|&j| j != i) {
                     let m = r.heard(i, j).unwrap();
@@ -321,12 +348,12 @@ mod tests {
         let rate = delivered as f64 / offered as f64;
         assert!((rate - 0.7).abs() < 0.02, "delivery rate {rate}");
         let again = {
-            let mut r2 = Radio::new(comm.clone(), 7, &line(n));
-            r2.transmit(1, &line(n), |_| true, |_| true);
+            let mut r2 = Radio::new(comm.clone(), 7, &line(n), DVec3::ZERO);
+            r2.transmit(1, &line(n), DVec3::ZERO, |_| true, |_| true);
             r2.heard(2, 1)
         };
-        let mut r3 = Radio::new(comm, 7, &line(n));
-        r3.transmit(1, &line(n), |_| true, |_| true);
+        let mut r3 = Radio::new(comm, 7, &line(n), DVec3::ZERO);
+        r3.transmit(1, &line(n), DVec3::ZERO, |_| true, |_| true);
         assert_eq!(again, r3.heard(2, 1), "deterministic");
     }
 
@@ -338,11 +365,11 @@ mod tests {
             burst_loss: 1.0,
             ..Comm::default()
         };
-        let mut r = Radio::new(comm, 3, &line(2));
+        let mut r = Radio::new(comm, 3, &line(2), DVec3::ZERO);
         let mut gaps = Vec::new();
         let mut last = 0;
         for t in 1..=5000u64 {
-            r.transmit(t, &line(2), |_| true, |_| true);
+            r.transmit(t, &line(2), DVec3::ZERO, |_| true, |_| true);
             let m = r.heard(0, 1).unwrap();
             if m.arrived == t {
                 if t - last > 1 {
@@ -362,11 +389,11 @@ mod tests {
             noise: 0.1,
             ..Comm::default()
         };
-        let mut r = Radio::new(comm, 9, &line(2));
+        let mut r = Radio::new(comm, 9, &line(2), DVec3::ZERO);
         let mut sq = 0.0;
         let k = 4000;
         for t in 1..=k {
-            r.transmit(t, &line(2), |_| true, |_| true);
+            r.transmit(t, &line(2), DVec3::ZERO, |_| true, |_| true);
             let e = r.heard(0, 1).unwrap().position - line(2)[1];
             sq += e.x * e.x;
         }
@@ -386,9 +413,9 @@ mod tests {
         };
         assert!(!comm.is_perfect());
         let n = 4;
-        let mut r = Radio::new(comm, 2, &line(n));
+        let mut r = Radio::new(comm, 2, &line(n), DVec3::ZERO);
         for t in 1..=15u64 {
-            r.transmit(t, &line(n), |_| true, |_| true);
+            r.transmit(t, &line(n), DVec3::ZERO, |_| true, |_| true);
             for i in 0..n {
                 for j in (0..n).filter(|&j| j != i) {
                     let across = (i < 2) != (j < 2);

@@ -1,4 +1,4 @@
-//! A uniform grid over the x–y plane (issue 6): points binned into square cells, so that what
+//! A uniform grid over the x–y plane: points binned into square cells, so that what
 //! lies within a distance r of a point is found in the block of cells around it instead of by a
 //! scan of every point. This is what keeps a step linear in the swarm size.
 //!
@@ -9,7 +9,12 @@ use glam::{DVec2, DVec3};
 
 use crate::world::Obstacle;
 
-#[derive(Clone, Debug)]
+/// Up to this many members, sensing scans every body (in index order, as the paper's small
+/// swarms always did) and the closest pair is found by a sweep; beyond, through a [`CellGrid`].
+pub const GRID_FROM: usize = 64;
+
+/// Points binned by x–y cell (row-major cells, ascending point index within a cell).
+#[derive(Clone, Debug, Default)]
 pub struct CellGrid {
     cell: f64,
     origin: DVec2,
@@ -52,6 +57,55 @@ impl CellGrid {
             fill[c] += 1;
         }
         grid
+    }
+
+    /// Bins `positions[i]` for every `i` that `include` takes, in place: the same grid as
+    /// [`CellGrid::build`] of those points, reusing this one's memory.
+    pub fn rebuild(&mut self, positions: &[DVec3], include: impl Fn(usize) -> bool, cell: f64) {
+        let point = |i: usize| {
+            let p = positions[i].truncate();
+            (include(i) && p.is_finite()).then_some(p)
+        };
+        let mut count = 0;
+        let (lo, hi) = bounds((0..positions.len()).filter_map(point).map(|p| {
+            count += 1;
+            (p, p)
+        }));
+        let (cell, cols, rows) = layout(lo, hi, cell, 4 * count + 64);
+        self.cell = cell;
+        self.origin = lo;
+        self.cols = cols;
+        self.rows = rows;
+        self.start.clear();
+        self.start.resize(cols * rows + 1, 0);
+        self.items.clear();
+        self.items.resize(count, 0);
+        for i in 0..positions.len() {
+            if let Some(p) = point(i) {
+                let c = self.cell_of(p);
+                self.start[c + 1] += 1;
+            }
+        }
+        for c in 0..cols * rows {
+            self.start[c + 1] += self.start[c];
+        }
+        // Fill each cell from its start, then shift the starts back into place.
+        for i in 0..positions.len() {
+            if let Some(p) = point(i) {
+                let c = self.cell_of(p);
+                self.items[self.start[c] as usize] = i as u32;
+                self.start[c] += 1;
+            }
+        }
+        for c in (1..=cols * rows).rev() {
+            self.start[c] = self.start[c - 1];
+        }
+        self.start[0] = 0;
+    }
+
+    /// The side of a cell (at least the one asked for).
+    pub fn cell_size(&self) -> f64 {
+        self.cell
     }
 
     fn coords(&self, p: DVec2) -> (i64, i64) {
@@ -128,7 +182,7 @@ impl CellGrid {
     }
 }
 
-/// Obstacles by x–y cell (issue 6): each is listed in every cell its footprint grown by `reach`
+/// Obstacles by x–y cell: each is listed in every cell its footprint grown by `reach`
 /// overlaps, so the obstacles within `reach` of a point are among those of its cell. A member
 /// tests the few near it instead of every obstacle of the world.
 #[derive(Clone, Debug)]
@@ -143,23 +197,37 @@ pub struct ObstacleIndex {
 }
 
 impl ObstacleIndex {
+    /// The index of `obstacles` for queries out to `reach`.
     pub fn build(obstacles: &[Obstacle], reach: f64) -> ObstacleIndex {
-        let boxes: Vec<(DVec2, DVec2)> = obstacles
-            .iter()
-            .map(|o| {
-                let (lo, hi) = o.bounds_xy();
-                (lo - DVec2::splat(reach), hi + DVec2::splat(reach))
-            })
-            .collect();
-        let (lo, hi) = bounds(boxes.iter().copied());
+        let mut index = ObstacleIndex {
+            reach,
+            cell: 1.0,
+            origin: DVec2::ZERO,
+            cols: 1,
+            rows: 1,
+            // A grown footprint spans at most 3 × 3 cells of half the largest one's size.
+            start: Vec::with_capacity(64 * obstacles.len() + 65),
+            items: Vec::with_capacity(9 * obstacles.len() + 16),
+        };
+        index.rebuild(obstacles, reach);
+        index
+    }
+
+    /// Builds it again for another reach, in place.
+    pub fn rebuild(&mut self, obstacles: &[Obstacle], reach: f64) {
+        let grown = |o: &Obstacle| {
+            let (lo, hi) = o.bounds_xy();
+            (lo - DVec2::splat(reach), hi + DVec2::splat(reach))
+        };
+        let boxes = || obstacles.iter().map(grown);
+        let (lo, hi) = bounds(boxes());
         // Cells about the size of a typical obstacle's grown footprint, at most ~64 per obstacle.
-        let typical = boxes
-            .iter()
-            .map(|(l, h)| (*h - *l).max_element())
+        let typical = boxes()
+            .map(|(l, h)| (h - l).max_element())
             .fold(0.0, f64::max)
             .max(reach)
             .max(1e-9);
-        let (cell, cols, rows) = layout(lo, hi, typical / 2.0, 64 * boxes.len() + 64);
+        let (cell, cols, rows) = layout(lo, hi, typical / 2.0, 64 * obstacles.len() + 64);
         let span = |l: DVec2, h: DVec2| {
             let a = ((l - lo) / cell).floor();
             let b = ((h - lo) / cell).floor();
@@ -168,9 +236,11 @@ impl ObstacleIndex {
                 (a.y.max(0.0) as usize)..=((b.y as usize).min(rows - 1)),
             )
         };
-        let mut count = vec![0u32; cols * rows + 1];
-        for (l, h) in &boxes {
-            let (xs, ys) = span(*l, *h);
+        let count = &mut self.start;
+        count.clear();
+        count.resize(cols * rows + 1, 0);
+        for (l, h) in boxes() {
+            let (xs, ys) = span(l, h);
             for y in ys {
                 for x in xs.clone() {
                     count[y * cols + x + 1] += 1;
@@ -180,27 +250,28 @@ impl ObstacleIndex {
         for c in 0..cols * rows {
             count[c + 1] += count[c];
         }
-        let mut items = vec![0u32; count[cols * rows] as usize];
-        let mut fill = count.clone();
-        for (k, (l, h)) in boxes.iter().enumerate() {
-            let (xs, ys) = span(*l, *h);
+        self.items.clear();
+        self.items.resize(count[cols * rows] as usize, 0);
+        for (k, (l, h)) in boxes().enumerate() {
+            let (xs, ys) = span(l, h);
             for y in ys {
                 for x in xs.clone() {
                     let c = y * cols + x;
-                    items[fill[c] as usize] = k as u32;
-                    fill[c] += 1;
+                    self.items[count[c] as usize] = k as u32;
+                    count[c] += 1;
                 }
             }
         }
-        ObstacleIndex {
-            reach,
-            cell,
-            origin: lo,
-            cols,
-            rows,
-            start: count,
-            items,
+        // Each cell's start went to the next one's: shift them back.
+        for c in (1..=cols * rows).rev() {
+            count[c] = count[c - 1];
         }
+        count[0] = 0;
+        self.reach = reach;
+        self.cell = cell;
+        self.origin = lo;
+        self.cols = cols;
+        self.rows = rows;
     }
 
     /// The distance this index answers for.
@@ -337,6 +408,25 @@ mod tests {
             }
         }
         assert!(ObstacleIndex::build(&[], 1.5).near(DVec3::ZERO).is_empty());
+    }
+
+    #[test]
+    fn a_grid_rebuilt_in_place_is_the_grid_built_afresh() {
+        let points = cloud(700, 5);
+        let mut grid = CellGrid::default();
+        for (k, cell) in [(2, 1.5), (3, 0.4), (5, 7.0)] {
+            let keep = |i: usize| i % k != 0;
+            grid.rebuild(&points, keep, cell);
+            let fresh = CellGrid::build(
+                points.iter().copied().enumerate().filter(|(i, _)| keep(*i)),
+                cell,
+            );
+            assert_eq!(
+                (grid.cell, grid.origin, grid.cols, grid.rows),
+                (fresh.cell, fresh.origin, fresh.cols, fresh.rows)
+            );
+            assert_eq!((&grid.start, &grid.items), (&fresh.start, &fresh.items));
+        }
     }
 
     #[test]

@@ -34,6 +34,16 @@ impl Status {
     }
 }
 
+impl std::str::FromStr for Status {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        [Status::Active, Status::CommLost, Status::Crashed]
+            .into_iter()
+            .find(|k| k.as_str() == s)
+            .ok_or_else(|| format!("unknown status {s:?}"))
+    }
+}
+
 /// A no-fly volume (SPEC 1). Plain data: the geometry is in the methods.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Obstacle {

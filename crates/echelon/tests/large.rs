@@ -3,6 +3,7 @@
 
 use echelon::builtin::builtin;
 use echelon::faults::FaultKind;
+use echelon::record::EventKind;
 use echelon::{Mission, Scenario};
 
 #[test]
@@ -34,7 +35,7 @@ fn swarm_10k_gathers_flies_through_the_field_loses_500_and_arrives_in_formation(
     let repairs = r
         .events
         .iter()
-        .filter(|e| e.kind == "reformation" && e.iteration > 0);
+        .filter(|e| e.kind == EventKind::Reformation && e.iteration > 0);
     assert!(repairs.clone().count() > 0);
     assert!(repairs.clone().all(|e| e.detail.contains("; subswarm ")));
     let lost = r.frames[0].status.len() - 500;
@@ -104,7 +105,7 @@ fn a_loss_is_repaired_inside_its_subswarm_and_a_depleted_subswarm_merges() {
     let flight = clean
         .events
         .iter()
-        .find(|e| e.kind == "phase" && e.detail == "flight")
+        .find(|e| e.kind == EventKind::Phase && e.detail == "flight")
         .unwrap()
         .iteration;
     // One crash in subswarm 5; thirteen in subswarm 7, which leaves it three (below 4).
@@ -141,7 +142,7 @@ fn a_loss_is_repaired_inside_its_subswarm_and_a_depleted_subswarm_merges() {
     let repairs: Vec<_> = r
         .events
         .iter()
-        .filter(|e| e.kind == "reformation" && e.iteration > 0)
+        .filter(|e| e.kind == EventKind::Reformation && e.iteration > 0)
         .collect();
     assert_eq!(repairs.len(), 2, "{repairs:?}");
     assert!(

@@ -3,6 +3,7 @@
 
 use echelon::builtin::{BUILTINS, builtin};
 use echelon::mission::Phase;
+use echelon::record::EventKind;
 use echelon::world::Status;
 use echelon::{Algorithm, Mission, Run, Scenario};
 
@@ -76,7 +77,7 @@ fn three_of_six_down_re_form_a_triangle() {
     let shapes: Vec<&str> = r
         .events
         .iter()
-        .filter(|e| e.kind == "reformation")
+        .filter(|e| e.kind == EventKind::Reformation)
         .map(|e| e.detail.as_str())
         .collect();
     assert!(shapes[0].starts_with("shape=6-gon;"), "{shapes:?}");
@@ -139,7 +140,7 @@ kind = "comm_loss"
     let shapes: Vec<&str> = r
         .events
         .iter()
-        .filter(|e| e.kind == "reformation")
+        .filter(|e| e.kind == EventKind::Reformation)
         .map(|e| e.detail.as_str())
         .collect();
     assert!(
@@ -231,7 +232,7 @@ kind = "crash"
     let reformations = vlt
         .events
         .iter()
-        .filter(|e| e.kind == "reformation")
+        .filter(|e| e.kind == EventKind::Reformation)
         .count();
     assert_eq!(reformations, 3, "the start, and one per detection");
     // LT: the leader (UAV 2) is the second loss; the mission fails for that reason when its own
@@ -269,7 +270,7 @@ position = [26.0, 18.0, 5.0]
         "a formation nobody can hear cannot form"
     );
     assert!(
-        r.events.iter().any(|e| e.kind == "stall"),
+        r.events.iter().any(|e| e.kind == EventKind::Stall),
         "{}",
         r.outcome.reason
     );
@@ -285,7 +286,7 @@ fn the_paper_potential_is_guarded_clamped_and_counted() {
             .unwrap()
             .run();
         assert!(
-            !r.events.iter().any(|e| e.kind == "quarantine"),
+            !r.events.iter().any(|e| e.kind == EventKind::Quarantine),
             "seed {seed}: a non-finite state"
         );
         // Every step stays within the clamps however wild the literal Newton steps get: the
@@ -302,7 +303,7 @@ fn the_paper_potential_is_guarded_clamped_and_counted() {
         let counted: u64 = r
             .events
             .iter()
-            .filter(|e| e.kind == "singularity")
+            .filter(|e| e.kind == EventKind::Singularity)
             .map(|e| {
                 e.detail
                     .split_whitespace()
@@ -370,7 +371,7 @@ max = [23.0, 6.0, 10.0]
     let flight = r
         .events
         .iter()
-        .find(|e| e.kind == "phase" && e.detail == "flight")
+        .find(|e| e.kind == EventKind::Phase && e.detail == "flight")
         .unwrap();
     assert!(
         r.outcome.iteration <= flight.iteration,
@@ -381,7 +382,7 @@ max = [23.0, 6.0, 10.0]
     let r = Mission::new(straight).unwrap().run();
     assert!(!r.metrics.success);
     assert!(
-        r.events.iter().any(|e| e.kind == "stall"),
+        r.events.iter().any(|e| e.kind == EventKind::Stall),
         "{}",
         r.outcome.reason
     );

@@ -5,6 +5,7 @@
 use echelon::builtin::builtin;
 use echelon::generate::city;
 use echelon::planner::PlannerKind;
+use echelon::record::EventKind;
 use echelon::tracking::clearance;
 use echelon::{Mission, Run, Scenario};
 
@@ -24,7 +25,7 @@ fn straight_stalls_on_enormous_obstacles_and_astar_arrives() {
                 "{name} seed {seed}: the potential field alone got through"
             );
             assert!(
-                straight.events.iter().any(|e| e.kind == "stall"),
+                straight.events.iter().any(|e| e.kind == EventKind::Stall),
                 "{name}: {}",
                 straight.outcome.reason
             );
@@ -64,7 +65,7 @@ fn the_leader_keeps_the_formation_clearance_on_its_path() {
         let radius = r
             .events
             .iter()
-            .filter(|e| e.kind == "plan")
+            .filter(|e| e.kind == EventKind::Plan)
             .filter_map(|e| {
                 e.detail
                     .rsplit("formation radius ")
@@ -99,15 +100,23 @@ fn a_gap_narrower_than_the_formation_is_passed_squeezed_and_the_shape_restored()
         let r = fly(s.clone(), PlannerKind::Auto, seed);
         assert!(r.metrics.success, "seed {seed}: {}", r.outcome.reason);
         assert_eq!(r.metrics.collisions, 0);
-        let kinds: Vec<&str> = r
+        let kinds: Vec<EventKind> = r
             .events
             .iter()
             .map(|e| e.kind)
-            .filter(|k| *k == "squeeze" || *k == "restore")
+            .filter(|k| matches!(k, EventKind::Squeeze | EventKind::Restore))
             .collect();
-        assert_eq!(kinds, ["squeeze", "restore"], "seed {seed}");
+        assert_eq!(
+            kinds,
+            [EventKind::Squeeze, EventKind::Restore],
+            "seed {seed}"
+        );
         // Restored inside the yard, past the door at x = 20..21.
-        let restore = r.events.iter().find(|e| e.kind == "restore").unwrap();
+        let restore = r
+            .events
+            .iter()
+            .find(|e| e.kind == EventKind::Restore)
+            .unwrap();
         let vl = r.frames[restore.iteration as usize].virtual_leader.unwrap();
         assert!(vl.x > 21.0, "seed {seed}: restored at {vl}");
         assert!(

@@ -7,6 +7,7 @@ use echelon::builtin::builtin;
 use echelon::dynamics::{Dynamics, SingleIntegrator};
 use echelon::faults::FaultKind;
 use echelon::output::{write_events, write_metrics, write_trajectory};
+use echelon::record::EventKind;
 use echelon::world::Status;
 use echelon::{Mission, Run};
 use glam::DVec3;
@@ -47,7 +48,11 @@ fn run_broken(at: u64, broken: fn(DVec3) -> DVec3) -> Run {
 }
 
 fn check_quarantined(r: &Run, why: &str) {
-    let events: Vec<_> = r.events.iter().filter(|e| e.kind == "quarantine").collect();
+    let events: Vec<_> = r
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::Quarantine)
+        .collect();
     assert_eq!(events.len(), 1, "{:?}", r.events);
     let e = events[0];
     assert!(e.detail.contains(why), "{}", e.detail);

@@ -2,6 +2,7 @@
 //! a member silenced by a burst of loss is declared lost, then heard again and re-formed in.
 
 use echelon::builtin::builtin;
+use echelon::record::EventKind;
 use echelon::{Mission, Scenario};
 
 /// A scenario's text with `tables` inserted before its `[swarm]` table.
@@ -58,19 +59,17 @@ fn a_member_lost_to_a_burst_rejoins_when_heard_again() {
             .unwrap()
             .run();
         assert_eq!(r.metrics.collisions, 0, "seed {seed}");
-        for e in r.events.iter().filter(|e| e.kind == "rejoined") {
+        for e in r.events.iter().filter(|e| e.kind == EventKind::Rejoined) {
             rejoined += 1;
             // It was declared lost before, and a re-formation follows at once.
             let uav = e.uav.unwrap();
-            assert!(
-                r.events.iter().any(|d| d.kind == "detected"
-                    && d.uav == Some(uav)
-                    && d.iteration < e.iteration)
-            );
+            assert!(r.events.iter().any(|d| d.kind == EventKind::Detected
+                && d.uav == Some(uav)
+                && d.iteration < e.iteration));
             assert!(
                 r.events
                     .iter()
-                    .any(|f| f.kind == "reformation" && f.iteration == e.iteration)
+                    .any(|f| f.kind == EventKind::Reformation && f.iteration == e.iteration)
             );
         }
     }
@@ -156,7 +155,7 @@ fn two_groups_cut_apart_in_flight_keep_the_formation_by_dead_reckoning() {
         // Each group still hears its own members: no one is declared lost, and each member
         // carries the other group forward along the virtual leader's steps, which they all fly.
         assert!(
-            r.events.iter().all(|e| e.kind != "detected"),
+            r.events.iter().all(|e| e.kind != EventKind::Detected),
             "seed {seed}: {:?}",
             r.events
         );
@@ -172,15 +171,19 @@ fn a_member_cut_off_alone_is_dropped_hovers_and_rejoins_when_the_partition_heals
     let timeout = s.params.heartbeat_timeout;
     for seed in 0..20 {
         let r = fly_ok(&s, seed);
-        let at = |kind: &str| {
+        let at = |kind: EventKind| {
             r.events
                 .iter()
                 .find(|e| e.kind == kind && e.uav == Some(5))
                 .map(|e| e.iteration)
         };
         // Last heard at 79: lost once silent for more than the heartbeat timeout.
-        assert_eq!(at("detected"), Some(79 + timeout + 1), "seed {seed}");
-        assert_eq!(at("rejoined"), Some(200), "seed {seed}");
+        assert_eq!(
+            at(EventKind::Detected),
+            Some(79 + timeout + 1),
+            "seed {seed}"
+        );
+        assert_eq!(at(EventKind::Rejoined), Some(200), "seed {seed}");
         // Dropped, it holds where it was: it does not chase a formation it cannot hear.
         let held: Vec<_> = r
             .frames

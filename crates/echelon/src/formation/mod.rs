@@ -34,6 +34,31 @@ pub struct Formation {
     graph: Option<Vec<Row>>,
     /// Large swarms in subswarms: the hierarchy (see [`Formation::assign_subswarms`]).
     subswarms: Option<Box<Subswarms>>,
+    /// Eq. 4's desired distances between each member and its formation neighbours, built with
+    /// the formation and again whenever its members or slots change.
+    desired: Desired,
+}
+
+/// The desired distances d_ij (Eq. 4) of a formation, in each member's view frame (offsets
+/// from its own anchor: the swarm's, or in subswarms its subswarm leader's).
+#[derive(Clone, Debug, PartialEq)]
+enum Desired {
+    /// The complete graph: `table[rank(i) * m + rank(j)]` over the m members in order.
+    Complete { rank: Vec<u32>, table: Vec<f64> },
+    /// The sparse graph: `rows[i][k]` for the k-th entry of member i's graph row.
+    Rows(Vec<[f64; SPARSE_NEIGHBOURS]>),
+}
+
+/// A formation neighbour as a member's view lists it: which entry of its neighbour list it is
+/// (graph row entry, or rank in the complete graph), who, and the desired distance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Link {
+    /// The entry's number (below 64): a bit of the member's heard mask.
+    pub entry: u32,
+    /// The neighbour.
+    pub member: usize,
+    /// d_ij (Eq. 4), map units.
+    pub desired: f64,
 }
 
 impl Formation {
@@ -99,6 +124,10 @@ impl Formation {
             .collect();
         let radius = largest_offset(&offsets);
         let graph = (members.len() > EXACT_MAX).then(|| sparse_graph(&offsets, &members));
+        let desired = match &graph {
+            Some(g) => Desired::Rows(row_distances(&offsets, g, |_| DVec2::ZERO)),
+            None => complete_distances(&offsets, &members),
+        };
         Formation {
             shape,
             offsets,
@@ -106,7 +135,48 @@ impl Formation {
             radius,
             graph,
             subswarms: None,
+            desired,
         }
+    }
+
+    /// Member i's formation neighbours with their desired distances, in the order of its
+    /// neighbour list (see [`Formation::neighbours`]). The distances are taken between the
+    /// members' offsets from their own anchor, exactly as a member's view holds them.
+    pub fn links(&self, i: usize) -> impl Iterator<Item = Link> + '_ {
+        let (rows, complete) = match &self.desired {
+            Desired::Rows(rows) => (rows.get(i), None),
+            Desired::Complete { rank, table } => {
+                let m = self.members.len();
+                let own = rank.get(i).map(|&r| r as usize).filter(|&r| r < m);
+                (None, own.map(|r| &table[r * m..(r + 1) * m]))
+            }
+        };
+        let graph = self.graph.as_ref().and_then(|g| g.get(i));
+        let sparse = graph.into_iter().zip(rows).flat_map(|(row, d)| {
+            row.iter()
+                .zip(d)
+                .enumerate()
+                .take_while(|(_, (j, _))| **j != NO_NEIGHBOUR)
+                .map(|(k, (&j, &d))| Link {
+                    entry: k as u32,
+                    member: j as usize,
+                    desired: d,
+                })
+        });
+        let complete = complete.into_iter().flat_map(move |d| {
+            self.members
+                .iter()
+                .zip(d)
+                .enumerate()
+                .map(|(k, (&j, &d))| Link {
+                    entry: k as u32,
+                    member: j,
+                    desired: d,
+                })
+        });
+        sparse
+            .chain(complete)
+            .filter(move |l| l.member != i && self.contains(l.member))
     }
 
     /// Whether this is a large swarm's formation (more than [`EXACT_MAX`] members, sparse graph).
@@ -170,6 +240,7 @@ impl Formation {
         if !self.members.contains(&i) {
             self.members.push(i);
             self.members.sort_unstable();
+            self.renumber();
         }
     }
 
@@ -181,7 +252,65 @@ impl Formation {
             *slot = None;
         }
         self.members.retain(|&m| m != i);
+        self.renumber();
     }
+
+    /// The complete graph's table follows its members (their ranks change with the set).
+    fn renumber(&mut self) {
+        if let Desired::Complete { .. } = self.desired {
+            self.desired = complete_distances(&self.offsets, &self.members);
+        }
+    }
+}
+
+/// The complete graph's d_ij table by rank (members with no slot get none: their rows stay
+/// unused, as they have no offset to be a neighbour by).
+fn complete_distances(offsets: &[Option<DVec2>], members: &[usize]) -> Desired {
+    let m = members.len();
+    let mut rank = vec![u32::MAX; offsets.len()];
+    let mut table = vec![f64::NAN; m * m];
+    for (r, &i) in members.iter().enumerate() {
+        rank[i] = r as u32;
+        for (q, &j) in members.iter().enumerate() {
+            if let (Some(a), Some(b)) = (offsets[i], offsets[j]) {
+                table[r * m + q] = (a - b).length();
+            }
+        }
+    }
+    Desired::Complete { rank, table }
+}
+
+/// The sparse graph's d_ij per row entry, in each member's view frame (`origin(i)` is the
+/// offset of member i's anchor: zero, or its subswarm leader's slot).
+fn row_distances(
+    offsets: &[Option<DVec2>],
+    graph: &[Row],
+    origin: impl Fn(usize) -> DVec2,
+) -> Vec<[f64; SPARSE_NEIGHBOURS]> {
+    (0..graph.len())
+        .map(|i| row_distance(offsets, &graph[i], i, &origin))
+        .collect()
+}
+
+/// One member's row of [`row_distances`].
+fn row_distance(
+    offsets: &[Option<DVec2>],
+    row: &Row,
+    i: usize,
+    origin: &impl Fn(usize) -> DVec2,
+) -> [f64; SPARSE_NEIGHBOURS] {
+    let mut d = [f64::NAN; SPARSE_NEIGHBOURS];
+    let Some(own) = offsets.get(i).copied().flatten() else {
+        return d;
+    };
+    let c = origin(i);
+    for (slot, &j) in d.iter_mut().zip(row) {
+        if let Some(o) = offsets.get(j as usize).copied().flatten() {
+            // As the view holds them: each offset from the member's own anchor.
+            *slot = ((own - c) - (o - c)).length();
+        }
+    }
+    d
 }
 
 /// r_f: the largest slot distance from the anchor.

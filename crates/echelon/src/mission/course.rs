@@ -1,0 +1,240 @@
+//! The leader's course (SPEC 4.5): its planned path, the progress it makes along it (the stall
+//! rule, SPEC 4.4), and the paper's "flexibility": where no path fits the formation, fly it
+//! with closer spacing and restore the spacing once past.
+
+use glam::DVec3;
+
+use super::formed::{Formed, assign_for};
+use super::leader::Leader;
+use super::log::Log;
+use crate::formation::{Formation, ShapeKind};
+use crate::planner::{Path, PlanError, path_length, plan};
+use crate::record::EventKind;
+use crate::scenario::Scenario;
+use crate::tracking::{Steering, clearance};
+
+/// Finest planning grid cell, map units.
+const PLAN_CELL: f64 = 0.25;
+/// Extra clearance of planned paths over the steering's, map units.
+const PLAN_MARGIN: f64 = 0.25;
+/// Spacing factors tried, in order, when no path fits the formation.
+const SQUEEZE_SCALES: [f64; 4] = [0.75, 0.5, 0.35, 0.25];
+/// Smallest squeezed spacing, in body radii.
+const SQUEEZE_FLOOR: f64 = 4.0;
+
+/// What planning did over the mission, for the metrics.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct PlanLog {
+    pub planner: &'static str,
+    pub first_length: Option<f64>,
+    pub time_s: f64,
+    pub count: u64,
+}
+
+/// Where the leader is going and how it is getting on.
+#[derive(Clone, Debug)]
+pub(crate) struct Course {
+    /// The shape and spacing in force: the scenario's, or a squeezed one while the path needs it.
+    pub shape: ShapeKind,
+    pub spacing: f64,
+    /// The leader's remaining waypoints (the target last); empty before flight.
+    pub path: Vec<DVec3>,
+    pub plans: PlanLog,
+    pub steering: Steering,
+    /// Best progress measure of the phase: distance to the target in flight, remaining error
+    /// in gathering; with `last_progress`, the stall clock (SPEC 4.4).
+    pub best_distance: f64,
+    pub last_progress: u64,
+    /// Flight iterations the leader held by the 2 % rule.
+    pub hold_iterations: u64,
+}
+
+/// What a change of course may re-shape: the formation and the log, with what it is drawn from.
+pub(crate) struct Reshape<'a> {
+    pub scenario: &'a Scenario,
+    pub positions: &'a [DVec3],
+    pub status: &'a [crate::world::Status],
+    pub leader: &'a dyn Leader,
+    pub formed: &'a mut Formed,
+    pub log: &'a mut Log,
+}
+
+impl Reshape<'_> {
+    fn anchor(&self) -> DVec3 {
+        self.leader.anchor(self.positions)
+    }
+
+    /// The formation with `shape` at `spacing` for the formation's members, round the anchor.
+    fn formation_with(&self, shape: &ShapeKind, spacing: f64) -> Formation {
+        assign_for(
+            self.scenario,
+            shape,
+            spacing,
+            self.formed.formation.members(),
+            self.positions,
+            self.anchor(),
+            self.leader.uav(),
+        )
+    }
+
+    /// A new formation from t on, recorded.
+    fn take(&mut self, t: u64, formation: Formation) {
+        let anchor = self.anchor();
+        self.formed.replace(formation, anchor);
+        self.log.reshaping = Some(t);
+    }
+}
+
+impl Course {
+    /// A course with the scenario's shape and no path yet.
+    pub fn new(scenario: &Scenario) -> Course {
+        Course {
+            shape: scenario.shape.clone(),
+            spacing: scenario.spacing,
+            path: Vec::new(),
+            plans: PlanLog {
+                planner: "straight",
+                ..PlanLog::default()
+            },
+            steering: Steering::default(),
+            best_distance: f64::INFINITY,
+            last_progress: 0,
+            hold_iterations: 0,
+        }
+    }
+
+    /// The waypoint to steer for: the first one not yet reached (within λ), the target last.
+    pub fn next_waypoint(&mut self, anchor: DVec3, lambda: f64, target: DVec3) -> DVec3 {
+        while self.path.len() > 1 && (self.path[0] - anchor).length() <= lambda {
+            self.path.remove(0);
+        }
+        self.path.first().copied().unwrap_or(target)
+    }
+
+    /// Distance left along the path from `from`: the progress measure of the stall rule.
+    pub fn remaining(&self, from: DVec3, target: DVec3) -> f64 {
+        match self.path.first() {
+            Some(_) => path_length(from, &self.path),
+            None => (target - from).length(),
+        }
+    }
+
+    /// Whether the formation flies with a closer spacing than its own.
+    pub fn is_squeezed(&self, scenario: &Scenario) -> bool {
+        self.spacing != scenario.spacing
+    }
+
+    /// Plans the leader's path for the formation in force; where none fits it, squeezes the
+    /// formation (closer spacing) until one does. `Err` with the reason when nothing fits.
+    pub fn replan(&mut self, t: u64, fresh: bool, r: &mut Reshape) -> Result<(), String> {
+        let radius = r.formed.formation.clearance_radius();
+        match self.plan_for(r.anchor(), radius, r.scenario) {
+            Ok(path) => {
+                self.take_path(t, path, fresh, r);
+                Ok(())
+            }
+            Err(why) => self.squeeze(t, why, r),
+        }
+    }
+
+    fn plan_for(
+        &mut self,
+        from: DVec3,
+        radius: f64,
+        scenario: &Scenario,
+    ) -> Result<Path, PlanError> {
+        // A margin over the steering's clearance: a path that only grazes the grown obstacles
+        // would have the leader refuse its own steps at the corners.
+        let (result, seconds) = plan(
+            scenario.planner,
+            from,
+            scenario.target,
+            &scenario.obstacles,
+            radius + PLAN_MARGIN,
+            scenario.params.epsilon_r,
+            PLAN_CELL,
+        );
+        self.plans.time_s += seconds;
+        self.plans.count += 1;
+        result
+    }
+
+    fn take_path(&mut self, t: u64, path: Path, fresh: bool, r: &mut Reshape) {
+        if self.plans.first_length.is_none() {
+            self.plans.first_length = Some(path.length);
+        }
+        self.plans.planner = path.planner;
+        let detail = format!(
+            "{} path of {:.2} units, {} waypoints, formation radius {:.2}",
+            path.planner,
+            path.length,
+            path.waypoints.len(),
+            r.formed.formation.radius
+        );
+        r.log.event(t, EventKind::Plan, None, detail);
+        self.path = path.waypoints;
+        if fresh {
+            // A new formation or a first path: a new progress measure and a new stall clock.
+            self.best_distance = self.remaining(r.anchor(), r.scenario.target);
+            self.last_progress = t;
+        }
+        // A replan because the leader is blocked keeps both: it must beat the best distance
+        // left so far, or the stall rule ends the mission (a way round that is no way).
+    }
+
+    /// Where no path fits the formation, fly it with closer spacing (down to a safe minimum)
+    /// and restore the shape once past (see [`Course::try_restore`]).
+    fn squeeze(&mut self, t: u64, why: PlanError, r: &mut Reshape) -> Result<(), String> {
+        let floor = SQUEEZE_FLOOR * r.scenario.params.uav_radius;
+        let shape = self.shape.clone();
+        for scale in SQUEEZE_SCALES {
+            let spacing = r.scenario.spacing * scale;
+            if spacing < floor || spacing >= self.spacing {
+                continue;
+            }
+            let f = r.formation_with(&shape, spacing);
+            if let Ok(path) = self.plan_for(r.anchor(), f.clearance_radius(), r.scenario) {
+                self.spacing = spacing;
+                r.take(t, f);
+                let detail = format!(
+                    "{why}: spacing {spacing:.2} (radius {:.2})",
+                    r.formed.formation.radius
+                );
+                r.log.event(t, EventKind::Squeeze, None, detail);
+                let record = r.formed.record().to_string();
+                r.log.event(t, EventKind::Reformation, None, record);
+                self.take_path(t, path, true, r);
+                return Ok(());
+            }
+        }
+        Err(format!(
+            "no path to the target: {why}, nor with the spacing down to {floor:.2}"
+        ))
+    }
+
+    /// Back to the scenario's spacing once the full-size formation fits here and has a path.
+    pub fn try_restore(&mut self, t: u64, r: &mut Reshape) {
+        let f = r.formation_with(&self.shape.clone(), r.scenario.spacing);
+        let anchor = r.anchor();
+        let eps = r.scenario.params.epsilon_r;
+        if r.scenario
+            .obstacles
+            .iter()
+            .any(|o| clearance(o, anchor, f.clearance_radius(), eps) < 0.0)
+        {
+            return;
+        }
+        if let Ok(path) = self.plan_for(anchor, f.clearance_radius(), r.scenario) {
+            self.spacing = r.scenario.spacing;
+            r.take(t, f);
+            let detail = format!(
+                "spacing {:.2} again (radius {:.2})",
+                self.spacing, r.formed.formation.radius
+            );
+            r.log.event(t, EventKind::Restore, None, detail);
+            let record = r.formed.record().to_string();
+            r.log.event(t, EventKind::Reformation, None, record);
+            self.take_path(t, path, true, r);
+        }
+    }
+}

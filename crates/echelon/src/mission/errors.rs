@@ -1,0 +1,87 @@
+//! Stage 5, errors (SPEC 4.4, Eq. 22): each active formation member's φ_i from its own view,
+//! and E as the 2 % rule reads it.
+
+use glam::DVec3;
+
+use super::formed::Formed;
+use super::parallel::Chunks;
+use super::regime::Hold;
+use super::sense::{Seen, view};
+use crate::control::formation_error;
+use crate::metrics::{isolated_phi, phi};
+use crate::params::Params;
+use crate::world::Status;
+
+/// φ_i of every member this step (0 for those not in the formation), and a buffer.
+#[derive(Clone, Debug)]
+pub(crate) struct Errors {
+    pub phis: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+impl Errors {
+    /// For a swarm of `n`.
+    pub fn new(n: usize) -> Errors {
+        Errors {
+            phis: vec![0.0; n],
+            scratch: Vec::with_capacity(n),
+        }
+    }
+}
+
+/// Every member's φ_i from its local view (`heard`, `pushed` from the sense stage).
+pub(crate) fn measure(
+    errors: &mut Errors,
+    heard: &[u64],
+    pushed: &[bool],
+    chunks: &mut Chunks,
+    seen: &Seen,
+) {
+    let f = &seen.formed.formation;
+    let isolated = isolated_phi(f.members().len(), seen.params.epsilon_r);
+    chunks.run(&mut errors.phis, |chunk, members, out| {
+        for (k, i) in members.enumerate() {
+            out[k] = if seen.swarm.status[i] != Status::Active || !f.contains(i) {
+                0.0
+            } else if seen.leader.flies(i) {
+                // The leader UAV measures itself against its neighbours alone.
+                let list: &[_] = if seen.params.resilient {
+                    chunk.trusted_of(i)
+                } else {
+                    seen.neighbours(i, heard[i], seen.origin_of(i), &mut chunk.neighbours);
+                    &chunk.neighbours
+                };
+                let list = list.iter().map(|n| (n.position, n.desired));
+                phi(seen.swarm.position[i], None, list).unwrap_or(isolated)
+            } else {
+                // φ_i needs no sensing (Eq. 22: neighbours and anchor).
+                match view(seen, heard[i], i, DVec3::ZERO, chunk, false) {
+                    // A large swarm flows round obstacles: a member an obstacle is pushing does
+                    // not hold the whole swarm back.
+                    Some(_) if pushed[i] => 0.0,
+                    Some(view) => formation_error(&view),
+                    // An LT follower that cannot hear its leader cannot place itself.
+                    None => isolated,
+                }
+            };
+        }
+    });
+}
+
+/// E as the 2 % rule reads it this step (see [`super::regime::Regime::hold`]).
+pub(crate) fn hold(
+    errors: &mut Errors,
+    formed: &mut Formed,
+    virtual_leader: Option<DVec3>,
+    params: &Params,
+) -> Hold {
+    let Errors { phis, scratch } = errors;
+    formed.regime.hold(
+        &formed.formation,
+        phis,
+        virtual_leader,
+        params.epsilon_r,
+        params.error_threshold,
+        scratch,
+    )
+}

@@ -1,0 +1,98 @@
+//! The formation in force and its regime, and how a new one is assigned (SPEC 4.2).
+
+use glam::{DVec2, DVec3};
+
+use super::regime::{Regime, regime_for};
+use crate::formation::{Formation, ShapeKind};
+use crate::record::{Reformation, Scope, Slot};
+use crate::scenario::Scenario;
+
+/// The formation in force, the rules its size brings, and a count of the changes to it (a
+/// stage that built something from the formation knows whether it is still the same).
+#[derive(Debug)]
+pub(crate) struct Formed {
+    pub formation: Formation,
+    pub regime: Box<dyn Regime>,
+    pub epoch: u64,
+}
+
+impl Formed {
+    /// A formation in force from now on, its subswarm leaders (if any) on their slots round
+    /// `anchor`. The subswarm leaders' errors of this step carry over.
+    pub fn new(formation: Formation, anchor: DVec3, previous: Option<&dyn Regime>) -> Formed {
+        let regime = regime_for(&formation, anchor, previous);
+        Formed {
+            formation,
+            regime,
+            epoch: 0,
+        }
+    }
+
+    /// Replaces the formation (a re-formation, a squeeze, a restore).
+    pub fn replace(&mut self, formation: Formation, anchor: DVec3) {
+        self.regime = regime_for(&formation, anchor, Some(self.regime.as_ref()));
+        self.formation = formation;
+        self.epoch += 1;
+    }
+
+    /// The formation changed in place (a repair).
+    pub fn touched(&mut self) {
+        self.epoch += 1;
+    }
+
+    /// The formation now in force, with every slot, so that E can be recomputed from the
+    /// files. In subswarms each slot also names its member's subswarm (`m:dx:dy:s`), which
+    /// with the slots gives every member's formation neighbours (the 8 nearest slots of its
+    /// subswarm).
+    pub fn record(&self) -> Reformation {
+        let f = &self.formation;
+        let sub = f.subswarms();
+        Reformation {
+            shape: f.shape.clone(),
+            scope: Scope::Whole,
+            slots: f
+                .members()
+                .iter()
+                .filter_map(|&m| {
+                    Some(Slot {
+                        member: m,
+                        offset: f.offset(m)?,
+                        subswarm: sub.and_then(|sub| sub.of(m)),
+                    })
+                })
+                .collect(),
+        }
+    }
+}
+
+/// The formation for `members` with `shape` at `spacing` round `anchor`, facing the target: in
+/// subswarms for a large VLT swarm (the scenario's `formation.subswarm`), flat otherwise; with
+/// `lt_leader` (LT) that member on the top slot.
+pub(crate) fn assign_for(
+    scenario: &Scenario,
+    shape: &ShapeKind,
+    spacing: f64,
+    members: &[usize],
+    positions: &[DVec3],
+    anchor: DVec3,
+    lt_leader: Option<usize>,
+) -> Formation {
+    let toward = heading(anchor, scenario.target);
+    match lt_leader {
+        Some(l) => Formation::assign(shape, spacing, members, positions, anchor, toward, Some(l)),
+        None => Formation::assign_subswarms(
+            shape,
+            spacing,
+            scenario.subswarms,
+            members,
+            positions,
+            anchor,
+            toward,
+        ),
+    }
+}
+
+/// Unit x–y direction from `from` toward `to` (+x when they coincide).
+fn heading(from: DVec3, to: DVec3) -> DVec2 {
+    (to - from).truncate().try_normalize().unwrap_or(DVec2::X)
+}

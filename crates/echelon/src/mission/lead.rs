@@ -1,0 +1,86 @@
+//! Stage 7, lead (SPEC 4.4–4.5): the leader's step this iteration, taken by the 2 % rule, and
+//! in subswarms each subswarm leader's. In flight the leader steps toward the target while E is
+//! under the threshold, else holds (but steps out of any grown obstacle it finds itself in after
+//! a re-formation); in gathering the leader UAV climbs to z*. No progress for long enough ends
+//! the mission (the stall rule); half that long, the path may be wrong and is planned again.
+
+use glam::DVec3;
+
+use super::course::{Course, Reshape};
+use super::formed::Formed;
+use super::regime::LeadInputs;
+use crate::record::{EventKind, Phase};
+
+/// How often a squeezed formation tries its own spacing again, iterations.
+const RESTORE_EVERY: u64 = 25;
+
+/// The leader's step for step t, paced by E = `pace`; `None` when the mission ended (a stall,
+/// a non-finite step, no path).
+pub(crate) fn leader_step(
+    t: u64,
+    phase: Phase,
+    pace: f64,
+    course: &mut Course,
+    r: &mut Reshape,
+) -> Option<DVec3> {
+    let scenario = r.scenario;
+    let params = &scenario.params;
+    if phase == Phase::Flight && course.is_squeezed(scenario) && t.is_multiple_of(RESTORE_EVERY) {
+        course.try_restore(t, r);
+    }
+    let anchor = r.leader.anchor(r.positions);
+    let obstacles = &scenario.obstacles;
+    let radius = r.formed.formation.clearance_radius();
+    let speed = r.formed.regime.speed(pace, params.error_threshold);
+    let step = match phase {
+        Phase::Gathering => r.leader.gathering_step(anchor, params),
+        Phase::Flight if speed > 0.0 => {
+            let goal = course.next_waypoint(anchor, params.lambda, scenario.target);
+            // A planned path keeps the clearance already: no slide band along it.
+            let band = if course.plans.planner == "astar" {
+                0.0
+            } else {
+                params.epsilon_r
+            };
+            course
+                .steering
+                .step(anchor, goal, obstacles, radius, params, band)
+                * speed
+        }
+        Phase::Flight => {
+            course.hold_iterations += 1;
+            course.steering.escape(anchor, obstacles, radius, params)
+        }
+    };
+    if !step.is_finite() {
+        r.log.fail(t - 1, "non-finite leader step".into());
+        return None;
+    }
+    if phase == Phase::Flight {
+        let distance = course.remaining(anchor + step, scenario.target);
+        let stall = params.stall_iterations;
+        if distance < course.best_distance - 1e-9 {
+            course.best_distance = distance;
+            course.last_progress = t;
+        } else if t - course.last_progress == stall / 2 {
+            // Blocked half the stall time: the path may be wrong (SPEC 4.5, replan when the
+            // path is found blocked).
+            if let Err(reason) = course.replan(t, false, r) {
+                r.log.fail(t - 1, reason);
+                return None;
+            }
+        } else if t - course.last_progress >= stall {
+            let detail = format!("no progress toward the target for {stall} iterations");
+            r.log.event(t - 1, EventKind::Stall, None, detail);
+            r.log
+                .fail(t - 1, format!("stalled {distance:.3} from the target"));
+            return None;
+        }
+    }
+    Some(step)
+}
+
+/// The subswarm leaders' steps from the swarm leader's (nothing without subswarms).
+pub(crate) fn subswarm_steps(formed: &mut Formed, inputs: LeadInputs) {
+    formed.regime.lead(&formed.formation, inputs);
+}

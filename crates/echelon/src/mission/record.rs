@@ -1,0 +1,152 @@
+//! Stage 10, record (SPEC 6): row t. E from true positions over the active formation members
+//! and the virtual leader (SPEC 4.4), the recovery windows it closes, the metrics, and the row
+//! itself when frames are kept.
+
+use glam::DVec3;
+
+use super::formed::Formed;
+use super::log::Log;
+use super::parallel::Chunks;
+use super::sense::Views;
+use super::state::SwarmState;
+use crate::metrics::{MetricsAccumulator, isolated_phi, phi};
+use crate::params::Params;
+use crate::record::{Frame, Phase, Row};
+use crate::spatial::GRID_FROM;
+use crate::topology::linked;
+use crate::world::{Obstacle, Status};
+
+/// What the record stage keeps from row to row.
+#[derive(Clone, Debug)]
+pub(crate) struct Recorder {
+    /// Every row, when frames are kept (row 0 alone otherwise).
+    pub frames: Vec<Frame>,
+    pub keep_frames: bool,
+    pub metrics: MetricsAccumulator,
+    /// The anchor's flight path so far, and where it was at the last row.
+    pub leader_flight: f64,
+    last_anchor: DVec3,
+    /// The last row's own figures (its positions and statuses are the metrics').
+    last: (u64, Phase, Option<DVec3>, f64, bool),
+    /// Each member's φ from true positions, this row.
+    phis: Vec<f64>,
+}
+
+impl Recorder {
+    /// For a swarm of `n`.
+    pub fn new(n: usize, uav_radius: f64) -> Recorder {
+        Recorder {
+            frames: Vec::new(),
+            keep_frames: true,
+            metrics: MetricsAccumulator::new(n, uav_radius),
+            leader_flight: 0.0,
+            last_anchor: DVec3::ZERO,
+            last: (0, Phase::Gathering, None, 0.0, false),
+            phis: vec![0.0; n],
+        }
+    }
+
+    /// The last row recorded.
+    pub fn latest(&self) -> Row<'_> {
+        let (positions, status) = self.metrics.last_row();
+        let (iteration, phase, virtual_leader, formation_error, in_recovery) = self.last;
+        Row {
+            iteration,
+            phase,
+            positions,
+            status,
+            virtual_leader,
+            formation_error,
+            in_recovery,
+        }
+    }
+}
+
+/// Where the record's row comes from.
+pub(crate) struct Recording<'a> {
+    pub t: u64,
+    pub phase: Phase,
+    pub swarm: &'a SwarmState,
+    pub formed: &'a Formed,
+    pub virtual_leader: Option<DVec3>,
+    pub anchor: DVec3,
+    pub params: &'a Params,
+    pub obstacles: &'a [Obstacle],
+}
+
+/// Records row t.
+pub(crate) fn row(
+    rec: &mut Recorder,
+    log: &mut Log,
+    views: &mut Views,
+    chunks: &mut Chunks,
+    r: &Recording,
+) {
+    let p = r.params;
+    let error = formation_error(r, &mut rec.phis, chunks);
+    let in_recovery = log.recovery(r.t, error, p.error_threshold);
+    // The bodies indexed where they are now serve this row's closest pair and the next
+    // step's sensing.
+    views.index_bodies(r.swarm, p.epsilon_r);
+    let row = Row {
+        iteration: r.t,
+        phase: r.phase,
+        positions: &r.swarm.position,
+        status: &r.swarm.status,
+        virtual_leader: r.virtual_leader,
+        formation_error: error,
+        in_recovery,
+    };
+    let grid = (r.swarm.len() > GRID_FROM).then_some(&views.bodies);
+    rec.metrics.observe(&row, r.obstacles, grid);
+    if r.phase == Phase::Flight {
+        rec.leader_flight += (r.anchor - rec.last_anchor).length();
+    }
+    rec.last_anchor = r.anchor;
+    if rec.keep_frames || rec.frames.is_empty() {
+        rec.frames.push(row.to_frame());
+    }
+    rec.last = (r.t, r.phase, r.virtual_leader, error, in_recovery);
+}
+
+/// The swarm's formation error rate `E = max_i φ_i / ε_r` (SPEC 4.4) from true positions, over
+/// the active members of the formation and the virtual leader (when there is one). A member's
+/// neighbours N_i are the other active formation members within `comm_range` (all of them with
+/// the default infinite range), as in its own view; one with none counts [`isolated_phi`].
+fn formation_error(r: &Recording, phis: &mut [f64], chunks: &mut Chunks) -> f64 {
+    let f = &r.formed.formation;
+    let position = &r.swarm.position;
+    let status = &r.swarm.status;
+    let active = |i: usize| status[i] == Status::Active && f.contains(i);
+    let count = f.members().iter().filter(|&&m| active(m)).count();
+    let isolated = isolated_phi(count, r.params.epsilon_r);
+    let range = r.params.comm_range;
+    // In subswarms a member's links hold the distances from its subswarm leader's frame; E is
+    // measured against the whole shape, from the swarm's.
+    let flat = f.subswarms().is_none();
+    chunks.run(phis, |_, members, out| {
+        for (k, i) in members.enumerate() {
+            if !active(i) {
+                out[k] = 0.0;
+                continue;
+            }
+            let x = position[i];
+            let oi = f.offset(i).unwrap_or_default();
+            let others = f
+                .links(i)
+                .filter(|l| active(l.member) && linked((x - position[l.member]).length(), range))
+                .map(|l| {
+                    let d = if flat {
+                        l.desired
+                    } else {
+                        (oi - f.offset(l.member).unwrap_or_default()).length()
+                    };
+                    (position[l.member], d)
+                });
+            let anchor = r.virtual_leader.map(|a| (a, oi.length()));
+            out[k] = phi(x, anchor, others).unwrap_or(isolated);
+        }
+    });
+    // The maximum is exact in any order.
+    phis.iter().copied().fold(0.0, f64::max) / r.params.epsilon_r
+}

@@ -1,0 +1,162 @@
+//! The exchange of one process of a networked swarm: its replica of the mission is the
+//! simulator's own, but what the other members did comes from the network (see
+//! [`crate::Mission::replica`]).
+
+use glam::DVec3;
+
+use super::leader::Leader;
+use super::state::SwarmState;
+use crate::radio::Radio;
+use crate::topology::agreeing_mean;
+use crate::world::Status;
+
+/// Whose replica of the mission a process runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// The process of one member: it flies that member. Everyone else's state comes from the
+    /// network; it knows nothing of the fault schedule (its faults happen to it for real).
+    Member(usize),
+    /// The observer, which flies no one: every member's state comes from the network, and the
+    /// fault schedule gives the true statuses for the record.
+    Observer,
+}
+
+/// A state received from the network: a member's position after `iteration`, and its estimate
+/// of the virtual leader then (VLT).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Heard {
+    /// The iteration the state is of.
+    pub iteration: u64,
+    /// The member's position then.
+    pub position: DVec3,
+    /// Its estimate of the virtual leader then; `None` for LT.
+    pub leader: Option<DVec3>,
+}
+
+/// A replica's exchange.
+#[derive(Clone, Debug)]
+pub(crate) struct Replica {
+    pub role: Role,
+    /// A member unheard for more steps than this is silent (not talking, not sensed, out of
+    /// E) until heard again: 0 in lock-step, where every live member is heard every step.
+    grace: u64,
+    /// The newest state heard from each member since the last step.
+    pending: Vec<Option<Heard>>,
+    /// Observer: whose broadcasts count as received in the coming step (the members' processes
+    /// heard exactly these: see [`crate::Mission::talked`]).
+    talking: Vec<bool>,
+}
+
+impl Replica {
+    /// A replica in `role` for a swarm of `n`.
+    pub fn new(role: Role, grace: u64, n: usize) -> Replica {
+        Replica {
+            role,
+            grace,
+            pending: vec![None; n],
+            talking: vec![true; n],
+        }
+    }
+
+    /// A state for the coming step; the newest per member counts.
+    pub fn hear(&mut self, uav: usize, heard: Heard) {
+        if let Some(slot) = self.pending.get_mut(uav)
+            && slot.is_none_or(|h| h.iteration <= heard.iteration)
+        {
+            *slot = Some(heard);
+        }
+    }
+
+    /// Whose broadcasts the members' processes received in the coming step.
+    pub fn talked(&mut self, members: &[usize]) {
+        self.talking.fill(false);
+        for &m in members {
+            if let Some(t) = self.talking.get_mut(m) {
+                *t = true;
+            }
+        }
+    }
+
+    /// What the network brought is what was received.
+    ///
+    /// A member's process takes in the states heard since the last step: each sets that
+    /// member's position and arrives now; a member unheard for more than the grace is silent
+    /// (like a crashed one to the simulator: not talking, not sensed, out of E). Its own
+    /// estimate of the virtual leader moves to the mean of its own and those heard, the
+    /// consensus of Eqs. 2–3 with the members it heard as neighbours (then the step moves it).
+    ///
+    /// The observer's members broadcast the states the last step ended in, those of them the
+    /// members' processes heard (their true statuses come from the fault schedule).
+    pub fn receive(
+        &mut self,
+        t: u64,
+        radio: &mut Radio,
+        swarm: &mut SwarmState,
+        leader: &mut dyn Leader,
+    ) {
+        swarm.touched = true;
+        let own = match self.role {
+            Role::Member(own) => own,
+            Role::Observer => {
+                let anchor = leader.virtual_leader().unwrap_or_default();
+                for j in 0..swarm.len() {
+                    if self.talking[j] && swarm.status[j] == Status::Active {
+                        radio.deliver(j, t, t, swarm.position[j], anchor);
+                    }
+                }
+                return;
+            }
+        };
+        if let Some(vl) = leader.virtual_leader() {
+            let estimates = self.pending.iter().flatten().filter_map(|h| h.leader);
+            if let Some(mean) = agreeing_mean(std::iter::once(vl).chain(estimates)) {
+                leader.agree(mean);
+            }
+        }
+        let anchor = leader.virtual_leader().unwrap_or_default();
+        for (j, slot) in self.pending.iter_mut().enumerate() {
+            let heard = slot.take();
+            if j == own {
+                if swarm.status[own] == Status::Active {
+                    radio.deliver(own, t, t, swarm.position[own], anchor);
+                }
+                continue;
+            }
+            match heard {
+                Some(h) => {
+                    swarm.position[j] = h.position;
+                    swarm.status[j] = Status::Active;
+                    // Its state after iteration k was broadcast at k + 1, when the virtual
+                    // leader was where it said (this process's own estimate, for the state of
+                    // the last iteration: the one it agreed on just now).
+                    let then = if h.iteration + 1 >= t {
+                        anchor
+                    } else {
+                        h.leader.unwrap_or(anchor)
+                    };
+                    radio.deliver(j, h.iteration + 1, t, h.position, then);
+                }
+                None if radio.last_arrival(j).is_none_or(|at| t - at > self.grace) => {
+                    swarm.status[j] = Status::Crashed;
+                }
+                None => {}
+            }
+        }
+    }
+
+    /// The observer's step ends where the members reported they are; a member that reported
+    /// nothing stays where it was. Its virtual leader is the members' mean estimate.
+    pub fn settle(&mut self, next: &mut [DVec3], swarm: &SwarmState, leader: &mut dyn Leader) {
+        if self.role != Role::Observer {
+            return;
+        }
+        for (j, heard) in self.pending.iter().enumerate() {
+            next[j] = heard.map_or(swarm.position[j], |h| h.position);
+        }
+        let estimates = self.pending.iter().flatten().filter_map(|h| h.leader);
+        if let (Some(_), Some(mean)) = (leader.virtual_leader(), agreeing_mean(estimates)) {
+            leader.agree(mean);
+        }
+        self.pending.fill(None);
+    }
+}

@@ -1,0 +1,407 @@
+//! Stage 4, sense (SPEC 3): each member's view of the step, built once and used for its φ, its
+//! control and the record: which formation neighbours it hears (linked, SPEC 3), the bodies its
+//! sensors see within ε_r (members that lost their link included), and whether an obstacle is
+//! pushing it. A member's [`LocalView`] is then drawn from these and nothing global.
+
+use glam::{DVec2, DVec3};
+
+use super::formed::Formed;
+use super::leader::Leader;
+use super::parallel::{Chunk, Chunks};
+use super::state::SwarmState;
+use crate::control::{LocalView, Neighbour, Sensed};
+use crate::params::Params;
+use crate::radio::Radio;
+use crate::spatial::{CellGrid, GRID_FROM, ObstacleIndex};
+use crate::topology::linked;
+use crate::world::{Obstacle, Status};
+
+/// Up to this many obstacles, a view holds them all; beyond, those the index lists near.
+const FEW_OBSTACLES: usize = 16;
+
+/// The step's views, and the indexes they are built through.
+#[derive(Clone, Debug)]
+pub(crate) struct Views {
+    /// Bit k of `heard[i]`: member i hears its k-th formation link this step (see
+    /// [`crate::formation::Formation::links`]).
+    pub heard: Vec<u64>,
+    /// Member i is within ε_r of an obstacle (large swarms only: what their 2 % rule leaves
+    /// out, and what tells a subswarm it is passing an obstacle).
+    pub pushed: Vec<bool>,
+    /// Every physical body by x–y cell (side ε_r), beyond [`GRID_FROM`] members.
+    pub bodies: CellGrid,
+    /// The obstacles by cell, out to ε_r: what a member's push can feel.
+    pub near: ObstacleIndex,
+    /// The formation epoch the views were built for.
+    pub epoch: u64,
+}
+
+impl Views {
+    /// Views for a swarm of `n` among `obstacles`.
+    pub fn new(n: usize, obstacles: &[Obstacle], epsilon_r: f64) -> Views {
+        Views {
+            heard: vec![0; n],
+            pushed: vec![false; n],
+            bodies: CellGrid::default(),
+            near: ObstacleIndex::build(obstacles, epsilon_r),
+            epoch: u64::MAX,
+        }
+    }
+
+    /// Indexes the physical bodies where they are now (beyond [`GRID_FROM`] members).
+    pub fn index_bodies(&mut self, swarm: &SwarmState, epsilon_r: f64) {
+        if swarm.len() > GRID_FROM {
+            let status = &swarm.status;
+            self.bodies
+                .rebuild(&swarm.position, |j| status[j].is_physical(), epsilon_r);
+        }
+    }
+}
+
+/// What every member's view is drawn from this step.
+#[derive(Clone, Copy)]
+pub(crate) struct Seen<'a> {
+    pub swarm: &'a SwarmState,
+    pub formed: &'a Formed,
+    pub leader: &'a dyn Leader,
+    pub radio: &'a Radio,
+    pub params: &'a Params,
+    pub obstacles: &'a [Obstacle],
+    pub near: &'a ObstacleIndex,
+    pub bodies: &'a CellGrid,
+    /// The virtual leader, when received states are carried forward by its steps.
+    carried_by: Option<DVec3>,
+}
+
+impl<'a> Seen<'a> {
+    pub fn new(
+        swarm: &'a SwarmState,
+        formed: &'a Formed,
+        leader: &'a dyn Leader,
+        radio: &'a Radio,
+        params: &'a Params,
+        obstacles: &'a [Obstacle],
+        near: &'a ObstacleIndex,
+        bodies: &'a CellGrid,
+    ) -> Seen<'a> {
+        let carried_by = leader
+            .carries(params)
+            .then(|| leader.virtual_leader())
+            .flatten();
+        Seen {
+            swarm,
+            formed,
+            leader,
+            radio,
+            params,
+            obstacles,
+            near,
+            bodies,
+            carried_by,
+        }
+    }
+
+    /// What member i knows of member j now: its last received state, carried forward by the
+    /// virtual leader's steps since (formation members feed them forward); `None` if never
+    /// heard.
+    pub fn known(&self, i: usize, j: usize) -> Option<DVec3> {
+        let m = self.radio.heard(i, j)?;
+        let carried = match self.carried_by {
+            Some(vl) => vl - m.anchor,
+            None => DVec3::ZERO,
+        };
+        Some(m.position + carried)
+    }
+
+    /// Whether members at `a` and `b` are linked (SPEC 3).
+    fn linked(&self, a: DVec3, b: DVec3) -> bool {
+        // Positions are always finite (the guard sees to it): within an infinite range.
+        self.params.comm_range == f64::INFINITY || linked((a - b).length(), self.params.comm_range)
+    }
+
+    /// Which of member i's formation links it hears: received, linked, and not the leader UAV
+    /// (it is the anchor, not a neighbour).
+    pub fn heard(&self, i: usize) -> u64 {
+        let x = self.swarm.position[i];
+        let mut mask = 0;
+        for l in self.formed.formation.links(i) {
+            if self.leader.flies(l.member) {
+                continue;
+            }
+            if let Some(p) = self.known(i, l.member)
+                && self.linked(x, p)
+            {
+                // A complete graph has at most 64 links (one more only in the step a member
+                // rejoins a 64-member swarm, which re-forms it at once).
+                mask |= 1u64.checked_shl(l.entry).unwrap_or(0);
+            }
+        }
+        mask
+    }
+
+    /// Every physical body member i senses (within ε_r): by a scan in member order for a small
+    /// swarm, through the cell grid for a large one (in cell order).
+    pub fn sense(&self, i: usize, out: &mut Vec<u32>) {
+        let position = &self.swarm.position;
+        let status = &self.swarm.status;
+        let x = position[i];
+        let r = self.params.epsilon_r;
+        let visit = |j: usize| {
+            if j != i && status[j].is_physical() && (x - position[j]).length() <= r {
+                out.push(j as u32);
+            }
+        };
+        if position.len() <= GRID_FROM {
+            (0..position.len()).for_each(visit);
+        } else {
+            self.bodies.near(x, r, visit);
+        }
+    }
+
+    /// Whether an obstacle is pushing member i (its surface within ε_r).
+    pub fn near_obstacle(&self, i: usize) -> bool {
+        let x = self.swarm.position[i];
+        let eps = self.params.epsilon_r;
+        let near = |o: &Obstacle| o.signed_distance(x) <= eps;
+        if self.obstacles.len() > FEW_OBSTACLES {
+            self.near
+                .near(x)
+                .iter()
+                .any(|&k| near(&self.obstacles[k as usize]))
+        } else {
+            self.obstacles.iter().any(near)
+        }
+    }
+
+    /// Member i's anchor (position and step this iteration) and the offset its slot is
+    /// measured from; `None` if it does not know where the anchor is (an LT follower that never
+    /// heard its leader, or is out of its range).
+    pub fn anchor_of(&self, i: usize, leader_step: DVec3) -> Option<(DVec3, DVec3, DVec2)> {
+        let f = &self.formed.formation;
+        match self.formed.regime.anchor_of(f, i) {
+            // A member of a subswarm follows the subswarm's leader, with its step.
+            Some(sub) => Some((sub.position, sub.step, sub.origin)),
+            None => {
+                let x = self.swarm.position[i];
+                let a = self
+                    .leader
+                    .seen_by(i, x, self.radio, self.params.comm_range)?;
+                Some((a, leader_step, DVec2::ZERO))
+            }
+        }
+    }
+
+    /// Member i's heard neighbours (bits of `mask`) as its view holds them, into `out`.
+    pub fn neighbours(&self, i: usize, mask: u64, origin: DVec2, out: &mut Vec<Neighbour>) {
+        let f = &self.formed.formation;
+        out.clear();
+        for l in f.links(i) {
+            if mask & 1u64.checked_shl(l.entry).unwrap_or(0) == 0 {
+                continue;
+            }
+            let (Some(position), Some(offset)) = (self.known(i, l.member), f.offset(l.member))
+            else {
+                continue;
+            };
+            out.push(Neighbour {
+                position,
+                offset: offset - origin,
+                desired: l.desired,
+            });
+        }
+    }
+
+    /// The bodies `ids` as member i senses them, into `out`: a formation member with its
+    /// desired distance (it moves with the anchor; pushed only when closer than d_ij).
+    pub fn bodies_of(&self, i: usize, ids: &[u32], out: &mut Vec<Sensed>) {
+        let f = &self.formed.formation;
+        out.clear();
+        out.extend(ids.iter().map(|&j| Sensed {
+            position: self.swarm.position[j as usize],
+            desired: f.desired_distance(i, j as usize),
+        }));
+    }
+
+    /// The offset member i's slot is measured from: its subswarm leader's slot, or zero.
+    pub fn origin_of(&self, i: usize) -> DVec2 {
+        let f = &self.formed.formation;
+        self.formed
+            .regime
+            .anchor_of(f, i)
+            .map_or(DVec2::ZERO, |sub| sub.origin)
+    }
+
+    /// The obstacles a view at `x` holds: all of a few, or those the index lists near.
+    pub fn obstacles_near<'o>(&self, x: DVec3, out: &'o mut Vec<Obstacle>) -> &'o [Obstacle]
+    where
+        'a: 'o,
+    {
+        if self.obstacles.len() > FEW_OBSTACLES {
+            out.clear();
+            out.extend(
+                self.near
+                    .near(x)
+                    .iter()
+                    .map(|&k| self.obstacles[k as usize]),
+            );
+            out
+        } else {
+            self.obstacles
+        }
+    }
+
+    /// Resilient mode: a received position that disagrees with what the member's own sensors
+    /// see of that member (within ε_r) is replaced by the sensed one; a member claimed to be
+    /// within sensing range where nothing is sensed is dropped; then the `resilient_f`
+    /// neighbours least consistent with the formation (largest |d_ij − ‖x_i − x_j‖|) are left
+    /// out.
+    pub fn distrust(&self, i: usize, neighbours: &mut Vec<Neighbour>, sensed: &[Sensed]) {
+        let p = self.params;
+        let x = self.swarm.position[i];
+        let tolerance = 0.25 * p.epsilon_r;
+        neighbours.retain_mut(|n| {
+            // Sensed formation members (those with a desired distance).
+            let sensed = sensed
+                .iter()
+                .filter(|s| s.desired.is_some())
+                .map(|s| s.position)
+                .min_by(|a, b| {
+                    (*a - n.position)
+                        .length()
+                        .total_cmp(&(*b - n.position).length())
+                });
+            match sensed {
+                Some(y) if (y - n.position).length() <= tolerance => true,
+                Some(y)
+                    if (x - n.position).length() > p.epsilon_r
+                        && (x - y).length() > 0.8 * p.epsilon_r =>
+                {
+                    true
+                }
+                Some(y) => {
+                    n.position = y;
+                    true
+                }
+                // Claimed close, but nothing there.
+                None => (x - n.position).length() > 0.8 * p.epsilon_r,
+            }
+        });
+        let f = p.resilient_f as usize;
+        if neighbours.len() > f + 1 {
+            let misfit = |n: &Neighbour| (n.desired - (x - n.position).length()).abs();
+            neighbours.sort_by(|a, b| misfit(a).total_cmp(&misfit(b)));
+            neighbours.truncate(neighbours.len() - f);
+        }
+    }
+
+    /// Whether member i gets a control this step: an active formation member other than the
+    /// leader UAV (which flies the leader's step), or a comm-lost one (its failsafe senses).
+    fn senses(&self, i: usize) -> bool {
+        match self.swarm.status[i] {
+            Status::CommLost => true,
+            Status::Active => self.formed.formation.contains(i) && !self.leader.flies(i),
+            Status::Crashed => false,
+        }
+    }
+}
+
+/// Builds every member's view of the step into `heard`, `pushed` and the chunks' lists.
+pub(crate) fn build(heard: &mut [u64], pushed: &mut [bool], chunks: &mut Chunks, seen: &Seen) {
+    let flows = seen.formed.regime.flows();
+    let resilient = seen.params.resilient;
+    chunks.run2(heard, pushed, |chunk, members, heard, pushed| {
+        chunk.sensed_start.clear();
+        chunk.sensed.clear();
+        chunk.trusted_start.clear();
+        chunk.trusted.clear();
+        chunk.sensed_start.push(0);
+        chunk.trusted_start.push(0);
+        for (k, i) in members.enumerate() {
+            let member =
+                seen.swarm.status[i] == Status::Active && seen.formed.formation.contains(i);
+            heard[k] = if member { seen.heard(i) } else { 0 };
+            pushed[k] = flows && seen.formed.formation.contains(i) && seen.near_obstacle(i);
+            if seen.senses(i) {
+                seen.sense(i, &mut chunk.sensed);
+            }
+            chunk.sensed_start.push(chunk.sensed.len() as u32);
+            if resilient && member {
+                trust(seen, i, heard[k], chunk);
+            }
+            chunk.trusted_start.push(chunk.trusted.len() as u32);
+        }
+    });
+}
+
+/// Member i's neighbours as it trusts them (resilient mode), appended to the chunk's lists.
+/// The leader UAV checks its neighbours against no sensing: its view is never built with it.
+fn trust(seen: &Seen, i: usize, mask: u64, chunk: &mut Chunk) {
+    let origin = seen.origin_of(i);
+    let Chunk {
+        neighbours,
+        bodies,
+        sensed,
+        sensed_start,
+        trusted,
+        first,
+        ..
+    } = chunk;
+    seen.neighbours(i, mask, origin, neighbours);
+    bodies.clear();
+    if !seen.leader.flies(i) {
+        let k = i - *first;
+        let ids = &sensed[sensed_start[k] as usize..];
+        seen.bodies_of(i, ids, bodies);
+    }
+    seen.distrust(i, neighbours, bodies);
+    trusted.extend_from_slice(neighbours);
+}
+
+/// Member i's local view, drawn from the step's views into the chunk's buffers, with the
+/// leader's step of this iteration; without `sensing` its sensed bodies are left out (what the
+/// formation error alone needs). `None` if it cannot place itself (see [`Seen::anchor_of`]).
+pub(crate) fn view<'c>(
+    seen: &Seen<'c>,
+    heard: u64,
+    i: usize,
+    leader_step: DVec3,
+    chunk: &'c mut Chunk,
+    sensing: bool,
+) -> Option<LocalView<'c>> {
+    let (anchor, anchor_step, origin) = seen.anchor_of(i, leader_step)?;
+    let offset = seen.formed.formation.offset(i)? - origin;
+    let Chunk {
+        neighbours,
+        bodies,
+        obstacles,
+        sensed,
+        sensed_start,
+        trusted,
+        trusted_start,
+        first,
+        ..
+    } = chunk;
+    let k = i - *first;
+    if seen.params.resilient {
+        neighbours.clear();
+        neighbours
+            .extend_from_slice(&trusted[trusted_start[k] as usize..trusted_start[k + 1] as usize]);
+    } else {
+        seen.neighbours(i, heard, origin, neighbours);
+    }
+    bodies.clear();
+    if sensing {
+        let ids = &sensed[sensed_start[k] as usize..sensed_start[k + 1] as usize];
+        seen.bodies_of(i, ids, bodies);
+    }
+    let x = seen.swarm.position[i];
+    Some(LocalView {
+        position: x,
+        offset,
+        anchor,
+        anchor_step,
+        neighbours,
+        sensed: bodies,
+        obstacles: seen.obstacles_near(x, obstacles),
+    })
+}
