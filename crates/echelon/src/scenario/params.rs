@@ -1,0 +1,77 @@
+//! The `[params]` table: the algorithm's constants, each defaulting to [`Params::default`].
+
+use super::ScenarioError;
+use super::raw::{RawParams, RawPotential};
+use super::validate::Check;
+use crate::params::{Params, PotentialKind};
+
+pub(super) fn validate_params(r: &RawParams, c: &Check) -> Result<Params, ScenarioError> {
+    let d = Params::default();
+    let pos = |key: &str, v: Option<f64>, default: f64| match v {
+        Some(v) => c.positive(&format!("params.{key}"), v),
+        None => Ok(default),
+    };
+    let count = |key: &str, v: Option<u64>, default: u64| match v {
+        Some(v) => c.at_least_one(&format!("params.{key}"), v),
+        None => Ok(default),
+    };
+    let lambda = pos("lambda", r.lambda, d.lambda)?;
+    let error_threshold = pos("error_threshold", r.error_threshold, d.error_threshold)?;
+    if error_threshold >= 1.0 {
+        return c.fail(
+            "params.error_threshold",
+            "is a fraction and must be below 1 (0.02 is 2 %)",
+        );
+    }
+    let comm_range = match r.comm_range {
+        Some(v) if v.is_nan() || v <= 0.0 => {
+            return c.fail(
+                "params.comm_range",
+                format!("must be positive (inf for unlimited), got {v}"),
+            );
+        }
+        Some(v) => v,
+        None => d.comm_range,
+    };
+    let altitude = pos("altitude", r.altitude, d.altitude)?;
+    let uav_radius = pos("uav_radius", r.uav_radius, d.uav_radius)?;
+    if altitude <= 2.0 * uav_radius {
+        return c.fail(
+            "params.altitude",
+            format!(
+                "must be above two body radii ({}), got {altitude}",
+                2.0 * uav_radius
+            ),
+        );
+    }
+    Ok(Params {
+        lambda,
+        rho: pos("rho", r.rho, d.rho)?,
+        c_r: pos("c_r", r.c_r, d.c_r)?,
+        mu: pos("mu", r.mu, d.mu)?,
+        epsilon_r: pos("epsilon_r", r.epsilon_r, d.epsilon_r)?,
+        error_threshold,
+        adaptive_step: r.adaptive_step.unwrap_or(d.adaptive_step),
+        potential: match r.potential {
+            None | Some(RawPotential::Newton) => PotentialKind::Newton,
+            Some(RawPotential::Paper) => PotentialKind::Paper,
+        },
+        altitude,
+        uav_radius,
+        comm_range,
+        heartbeat_timeout: count(
+            "heartbeat_timeout",
+            r.heartbeat_timeout,
+            d.heartbeat_timeout,
+        )?,
+        max_iterations: count("max_iterations", r.max_iterations, d.max_iterations)?,
+        max_step: pos("max_step", r.max_step, 3.0 * lambda)?,
+        feedforward: r.feedforward.unwrap_or(d.feedforward),
+        stall_iterations: count("stall_iterations", r.stall_iterations, d.stall_iterations)?,
+        dt: pos("dt", r.dt, d.dt)?,
+        failsafe_hold: r.failsafe_hold.unwrap_or(d.failsafe_hold),
+        failsafe_descent: pos("failsafe_descent", r.failsafe_descent, d.failsafe_descent)?,
+        resilient: r.resilient.unwrap_or(d.resilient),
+        resilient_f: r.resilient_f.unwrap_or(d.resilient_f),
+    })
+}

@@ -1,0 +1,189 @@
+//! Validation: the raw file checked table by table into a [`Scenario`], or the first error.
+
+use glam::{DVec2, DVec3};
+
+use super::comm::validate_comm;
+use super::faults::validate_faults;
+use super::formation::validate_formation;
+use super::obstacles::validate_obstacle;
+use super::params::validate_params;
+use super::raw::{RawPlanner, RawScenario, RawSpawnKind};
+use super::{Algorithm, MAX_COUNT, Scenario, ScenarioError, Spawn};
+use crate::planner::PlannerKind;
+
+/// Collects the context for error messages while validating.
+pub(super) struct Check<'a> {
+    pub(super) file: &'a str,
+}
+
+impl Check<'_> {
+    pub(super) fn fail<T>(
+        &self,
+        key: impl Into<String>,
+        reason: impl Into<String>,
+    ) -> Result<T, ScenarioError> {
+        Err(ScenarioError {
+            file: self.file.to_string(),
+            key: key.into(),
+            reason: reason.into(),
+        })
+    }
+
+    pub(super) fn finite(&self, key: &str, v: f64) -> Result<f64, ScenarioError> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            self.fail(key, format!("must be a finite number, got {v}"))
+        }
+    }
+
+    pub(super) fn positive(&self, key: &str, v: f64) -> Result<f64, ScenarioError> {
+        let v = self.finite(key, v)?;
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            self.fail(key, format!("must be positive, got {v}"))
+        }
+    }
+
+    pub(super) fn vec3(&self, key: &str, v: [f64; 3]) -> Result<DVec3, ScenarioError> {
+        for (k, x) in v.iter().enumerate() {
+            self.finite(&format!("{key}[{k}]"), *x)?;
+        }
+        Ok(DVec3::from_array(v))
+    }
+
+    pub(super) fn vec2(&self, key: &str, v: [f64; 2]) -> Result<DVec2, ScenarioError> {
+        for (k, x) in v.iter().enumerate() {
+            self.finite(&format!("{key}[{k}]"), *x)?;
+        }
+        Ok(DVec2::from_array(v))
+    }
+
+    pub(super) fn at_least_one(&self, key: &str, v: u64) -> Result<u64, ScenarioError> {
+        if v >= 1 {
+            Ok(v)
+        } else {
+            self.fail(key, "must be at least 1")
+        }
+    }
+}
+
+pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, ScenarioError> {
+    if raw.name.trim().is_empty() {
+        return c.fail("name", "must not be empty");
+    }
+    let params = validate_params(&raw.params, c)?;
+
+    let mut obstacles = Vec::with_capacity(raw.obstacles.len());
+    for (k, o) in raw.obstacles.iter().enumerate() {
+        obstacles.push(validate_obstacle(o, &format!("obstacles[{k}]"), c)?);
+    }
+
+    let count = c.at_least_one("swarm.count", raw.swarm.count)? as usize;
+    if count > MAX_COUNT {
+        return c.fail(
+            "swarm.count",
+            format!("{count} members: at most {MAX_COUNT} are supported"),
+        );
+    }
+    let spawn = match (&raw.swarm.spawn, &raw.swarm.positions) {
+        (Some(_), Some(_)) => return c.fail("swarm", "give either spawn or positions, not both"),
+        (None, None) => return c.fail("swarm", "needs spawn or positions"),
+        (Some(s), None) => {
+            let min = c.vec3("swarm.spawn.min", s.min)?;
+            let max = c.vec3("swarm.spawn.max", s.max)?;
+            if !min.cmple(max).all() {
+                return c.fail("swarm.spawn", "min must not exceed max on any axis");
+            }
+            match s.kind {
+                RawSpawnKind::RandomBox => Spawn::RandomBox { min, max },
+            }
+        }
+        (None, Some(list)) => {
+            if list.len() != count {
+                return c.fail(
+                    "swarm.positions",
+                    format!("has {} positions for count = {count}", list.len()),
+                );
+            }
+            let mut pts = Vec::with_capacity(count);
+            for (k, p) in list.iter().enumerate() {
+                let key = format!("swarm.positions[{k}]");
+                let p = c.vec3(&key, *p)?;
+                if let Some(i) = obstacles
+                    .iter()
+                    .position(|o| o.signed_distance(p) < params.uav_radius)
+                {
+                    return c.fail(
+                        key,
+                        format!("is inside obstacles[{i}] (or within a body radius of it)"),
+                    );
+                }
+                if let Some(j) = pts
+                    .iter()
+                    .position(|q: &DVec3| (p - *q).length() < 2.0 * params.uav_radius)
+                {
+                    return c.fail(
+                        key,
+                        format!("collides with swarm.positions[{j}] at the start"),
+                    );
+                }
+                pts.push(p);
+            }
+            Spawn::Positions(pts)
+        }
+    };
+    let leader = match raw.swarm.leader {
+        Some(l) if l as usize >= count => {
+            return c.fail(
+                "swarm.leader",
+                format!("names UAV {l}, but there are {count} (0-based)"),
+            );
+        }
+        l => l.map(|l| l as usize),
+    };
+
+    let algorithm = raw.algorithm.unwrap_or(Algorithm::Vlt);
+    let (spacing, shape, subswarms) =
+        validate_formation(&raw.formation, algorithm, count, &params, c)?;
+
+    let target = c.vec3("target.position", raw.target.position)?;
+    if let Some(i) = obstacles
+        .iter()
+        .position(|o| o.signed_distance(target) <= params.uav_radius)
+    {
+        return c.fail(
+            "target.position",
+            format!("is inside obstacles[{i}] (or within a body radius of it)"),
+        );
+    }
+    let tolerance = c.positive("target.tolerance", raw.target.tolerance.unwrap_or(0.1))?;
+
+    let faults = validate_faults(&raw.faults, count, c)?;
+
+    Ok(Scenario {
+        name: raw.name,
+        seed: raw.seed.unwrap_or(0),
+        algorithm,
+        params,
+        count,
+        spawn,
+        leader,
+        shape,
+        spacing,
+        subswarms,
+        target,
+        tolerance,
+        obstacles,
+        faults,
+        comm: validate_comm(&raw.comm, count, c)?,
+        planner: match raw.tracking.planner {
+            Some(RawPlanner::Straight) => PlannerKind::Straight,
+            Some(RawPlanner::Astar) => PlannerKind::Astar,
+            None | Some(RawPlanner::Auto) => PlannerKind::Auto,
+        },
+        origin: c.file.to_string(),
+        source: String::new(),
+    })
+}
