@@ -2,6 +2,11 @@
 //!
 //! Every rejection names the file, the key and the reason. Nothing is simulated from a
 //! half-valid file: [`Scenario::from_toml_str`] either returns a scenario that runs or an error.
+//!
+//! The code follows that order: `raw` mirrors the file (serde, unknown keys refused);
+//! `validate` checks it into a [`Scenario`], `[swarm]` and `[target]` itself and each other
+//! table in a module of its own (`params`, `comm`, `obstacles`, `faults`, `formation`);
+//! `location` turns a parse error's span into the key path and line it names.
 
 mod comm;
 mod faults;
@@ -33,16 +38,21 @@ use location::key_at;
 use raw::RawScenario;
 use validate::{Check, validate};
 
-/// A rejected scenario: which file, which key, why.
+/// A rejected scenario: which file, which key, why (SPEC 5).
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[error("{file}: {key}: {reason}")]
 pub struct ScenarioError {
+    /// The file as the caller named it: a path, a built-in's name, or another label.
     pub file: String,
+    /// Where in the file: a dotted key path (`params.lambda`, `faults[2].at`,
+    /// `swarm.spawn.min`), a table header with its line (`vehicle (line 48)`), a bare
+    /// `line N` for a syntax error outside any key, or `(file)` when it cannot be read.
     pub key: String,
+    /// Why, in words: the parser's message or the rule the value breaks.
     pub reason: String,
 }
 
-/// The tracking method (SPEC 4.5).
+/// The tracking method, `algorithm` in the file (SPEC 4.5); default [`Algorithm::Vlt`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Algorithm {
@@ -53,6 +63,7 @@ pub enum Algorithm {
 }
 
 impl Algorithm {
+    /// The name in scenario files and on the command line: `"vlt"` or `"lt"`.
     pub fn as_str(self) -> &'static str {
         match self {
             Algorithm::Vlt => "vlt",
@@ -80,57 +91,79 @@ impl std::str::FromStr for Algorithm {
     }
 }
 
-/// Where the members start.
+/// Where the members start: `swarm.spawn` or `swarm.positions` (SPEC 5).
 #[derive(Clone, Debug, PartialEq)]
 pub enum Spawn {
+    /// One position per member, in member order, map units (`swarm.positions`).
     Positions(Vec<DVec3>),
     /// Uniform in the box, drawn from the seed, members at least [`SPAWN_SEPARATION`] apart.
     RandomBox {
+        /// The box's lowest corner, map units (`swarm.spawn.min`).
         min: DVec3,
+        /// The box's highest corner, map units (`swarm.spawn.max`); at least `min` on every axis.
         max: DVec3,
     },
 }
 
-/// The largest swarm a scenario may ask for (issue 6: beyond 64 members the formation graph is
-/// sparse and every part of a step is linear in the count).
+/// The largest `swarm.count` a scenario may ask for. Beyond 64 members the formation graph is
+/// sparse and every part of a step is linear in the count.
 pub const MAX_COUNT: usize = 1_000_000;
 
 /// Most members an imperfect radio (`[comm]` with loss, delay, noise or partitions) is modelled
 /// for: it keeps a mailbox per pair.
 pub const LOSSY_MAX: usize = 2_000;
 
-/// Largest subswarm of a large swarm by default (issue 6: "at most M, default 16").
+/// Default `formation.subswarm` under VLT: the largest subswarm, in members, that a swarm of
+/// more than [`EXACT_MAX`](crate::formation::EXACT_MAX) members splits into (LT flies one flat
+/// formation).
 pub const DEFAULT_SUBSWARM: usize = 16;
 
-/// Smallest distance between two randomly spawned members, in body radii.
+/// Smallest distance between two randomly spawned members, in body radii (`params.uav_radius`).
 pub const SPAWN_SEPARATION: f64 = 5.0;
 
-/// A validated scenario.
+/// A validated scenario (SPEC 5): every value checked, every default filled in.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scenario {
+    /// The scenario's name (`name`), never empty; it names the run in `metrics.json`.
     pub name: String,
+    /// Seed of every random draw of a run (`seed`): the spawn box, random faults, the radio,
+    /// what Byzantine members say; default 0.
     pub seed: u64,
+    /// The tracking method (`algorithm`, SPEC 4.5); default VLT.
     pub algorithm: Algorithm,
+    /// The algorithm's constants (`[params]`, SPEC 2); omitted keys take the defaults.
     pub params: Params,
+    /// Members of the swarm (`swarm.count`): 1 to [`MAX_COUNT`].
     pub count: usize,
+    /// Where the members start (`swarm.spawn` or `swarm.positions`).
     pub spawn: Spawn,
-    /// LT only: the leader; by default the member nearest the spawn centroid.
+    /// LT only: the leader, a 0-based member (`swarm.leader`); by default the member nearest
+    /// the spawn centroid (SPEC 4.1).
     pub leader: Option<usize>,
+    /// The formation's shape (`formation.shape`, SPEC 4.2); default auto, the paper's rule.
     pub shape: ShapeKind,
-    /// Side length, map units; default ε_r.
+    /// Side length, map units (`formation.spacing`, SPEC 4.2); default ε_r. Above two body radii.
     pub spacing: f64,
-    /// How a large swarm (more than [`EXACT_MAX`](crate::formation::EXACT_MAX) members) splits into subswarms
-    /// (`formation.subswarm`, `formation.subswarm_min`); size 0 is one flat formation.
+    /// How a large swarm (more than [`EXACT_MAX`](crate::formation::EXACT_MAX) members) splits
+    /// into subswarms (`formation.subswarm`, `formation.subswarm_min`); size 0 is one flat
+    /// formation. Default [`DEFAULT_SUBSWARM`] under VLT, 0 under LT.
     pub subswarms: Split,
+    /// Where the mission ends, map units (`target.position`); clear of every obstacle.
     pub target: DVec3,
+    /// How near the target the (virtual) leader must come to arrive, map units
+    /// (`target.tolerance`, SPEC 4); default 0.1.
     pub tolerance: f64,
+    /// The obstacles (`[[obstacles]]`, SPEC 1): spheres, vertical cylinders, boxes.
     pub obstacles: Vec<Obstacle>,
+    /// The faults to inject (`[[faults]]`, SPEC 4.6), named or drawn at random from the seed;
+    /// each UAV fails at most once. Default none.
     pub faults: Vec<FaultSpec>,
     /// How the leader finds its way (`[tracking] planner`); default [`PlannerKind::Auto`].
     pub planner: PlannerKind,
-    /// The radio (`[comm]`); default perfect links.
+    /// The radio (`[comm]`); default perfect links. An imperfect one is modelled for at most
+    /// [`LOSSY_MAX`] members.
     pub comm: Comm,
-    /// Where it came from, for error messages.
+    /// Where it came from (the `file` of [`Scenario::from_toml_str`]), for error messages.
     pub origin: String,
     /// The file's text, copied into a run's directory as `scenario.toml` (with the run's seed
     /// and algorithm in `metrics.json`) so that figures can draw its obstacles.
@@ -138,7 +171,7 @@ pub struct Scenario {
 }
 
 impl Scenario {
-    /// Reads and validates a scenario file.
+    /// Reads and validates a scenario file; the error's `file` is the path.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
@@ -149,7 +182,8 @@ impl Scenario {
         Scenario::from_toml_str(&text, &file)
     }
 
-    /// Parses and validates scenario text; `file` names it in errors.
+    /// Parses and validates scenario text (SPEC 5); `file` names it in errors. The spawn is
+    /// drawn once here, so a box too small for the swarm is rejected now, not at the start.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
         let raw: RawScenario = toml::from_str(text).map_err(|e| ScenarioError {
             file: file.to_string(),
