@@ -1,0 +1,288 @@
+//! Scenario files (SPEC 5): a raw layer that mirrors the TOML exactly, then a validated layer.
+//!
+//! Every rejection names the file, the key and the reason. Nothing is simulated from a
+//! half-valid file: [`Scenario::from_toml_str`] either returns a scenario that runs or an error.
+//!
+//! The code follows that order: `raw` mirrors the file (serde, unknown keys refused);
+//! `validate` checks it into a [`Scenario`], `[swarm]` and `[target]` itself and each other
+//! table in a module of its own (`params`, `comm`, `obstacles`, `faults`, `formation`);
+//! `location` turns a parse error's span into the key path and line it names.
+
+mod comm;
+mod faults;
+mod formation;
+mod location;
+mod obstacles;
+mod params;
+mod raw;
+mod validate;
+
+use std::collections::HashMap;
+use std::fmt;
+use std::path::Path;
+
+use glam::DVec3;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Deserialize;
+
+use crate::faults::FaultSpec;
+use crate::formation::{ShapeKind, Split};
+use crate::params::Params;
+use crate::planner::PlannerKind;
+use crate::radio::Comm;
+use crate::spatial::ObstacleIndex;
+use crate::world::Obstacle;
+
+use location::key_at;
+use raw::RawScenario;
+use validate::{Check, validate};
+
+/// A rejected scenario: which file, which key, why (SPEC 5).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{file}: {key}: {reason}")]
+pub struct ScenarioError {
+    /// The file as the caller named it: a path, a built-in's name, or another label.
+    pub file: String,
+    /// Where in the file: a dotted key path (`params.lambda`, `faults[2].at`,
+    /// `swarm.spawn.min`), a table header with its line (`vehicle (line 48)`), a bare
+    /// `line N` for a syntax error outside any key, or `(file)` when it cannot be read.
+    pub key: String,
+    /// Why, in words: the parser's message or the rule the value breaks.
+    pub reason: String,
+}
+
+/// The tracking method, `algorithm` in the file (SPEC 4.5); default [`Algorithm::Vlt`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Algorithm {
+    /// Consensus-based virtual leader tracking, the paper's algorithm.
+    Vlt,
+    /// Leader tracking, the baseline.
+    Lt,
+}
+
+impl Algorithm {
+    /// The name in scenario files and on the command line: `"vlt"` or `"lt"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Algorithm::Vlt => "vlt",
+            Algorithm::Lt => "lt",
+        }
+    }
+}
+
+impl fmt::Display for Algorithm {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for Algorithm {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "vlt" => Ok(Algorithm::Vlt),
+            "lt" => Ok(Algorithm::Lt),
+            other => Err(format!(
+                "unknown algorithm {other:?}, expected \"vlt\" or \"lt\""
+            )),
+        }
+    }
+}
+
+/// Where the members start: `swarm.spawn` or `swarm.positions` (SPEC 5).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Spawn {
+    /// One position per member, in member order, map units (`swarm.positions`).
+    Positions(Vec<DVec3>),
+    /// Uniform in the box, drawn from the seed, members at least [`SPAWN_SEPARATION`] apart.
+    RandomBox {
+        /// The box's lowest corner, map units (`swarm.spawn.min`).
+        min: DVec3,
+        /// The box's highest corner, map units (`swarm.spawn.max`); at least `min` on every axis.
+        max: DVec3,
+    },
+}
+
+/// The largest `swarm.count` a scenario may ask for. Beyond 64 members the formation graph is
+/// sparse and every part of a step is linear in the count.
+pub const MAX_COUNT: usize = 1_000_000;
+
+/// Most members an imperfect radio (`[comm]` with loss, delay, noise or partitions) is modelled
+/// for: it keeps a mailbox per pair.
+pub const LOSSY_MAX: usize = 2_000;
+
+/// Default `formation.subswarm` under VLT: the largest subswarm, in members, that a swarm of
+/// more than [`EXACT_MAX`](crate::formation::EXACT_MAX) members splits into (LT flies one flat
+/// formation).
+pub const DEFAULT_SUBSWARM: usize = 16;
+
+/// Smallest distance between two randomly spawned members, in body radii (`params.uav_radius`).
+pub const SPAWN_SEPARATION: f64 = 5.0;
+
+/// A validated scenario (SPEC 5): every value checked, every default filled in.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    /// The scenario's name (`name`), never empty; it names the run in `metrics.json`.
+    pub name: String,
+    /// Seed of every random draw of a run (`seed`): the spawn box, random faults, the radio,
+    /// what Byzantine members say; default 0.
+    pub seed: u64,
+    /// The tracking method (`algorithm`, SPEC 4.5); default VLT.
+    pub algorithm: Algorithm,
+    /// The algorithm's constants (`[params]`, SPEC 2); omitted keys take the defaults.
+    pub params: Params,
+    /// Members of the swarm (`swarm.count`): 1 to [`MAX_COUNT`].
+    pub count: usize,
+    /// Where the members start (`swarm.spawn` or `swarm.positions`).
+    pub spawn: Spawn,
+    /// LT only: the leader, a 0-based member (`swarm.leader`); by default the member nearest
+    /// the spawn centroid (SPEC 4.1).
+    pub leader: Option<usize>,
+    /// The formation's shape (`formation.shape`, SPEC 4.2); default auto, the paper's rule.
+    pub shape: ShapeKind,
+    /// Side length, map units (`formation.spacing`, SPEC 4.2); default ε_r. Above two body radii.
+    pub spacing: f64,
+    /// How a large swarm (more than [`EXACT_MAX`](crate::formation::EXACT_MAX) members) splits
+    /// into subswarms (`formation.subswarm`, `formation.subswarm_min`); size 0 is one flat
+    /// formation. Default [`DEFAULT_SUBSWARM`] under VLT, 0 under LT.
+    pub subswarms: Split,
+    /// Where the mission ends, map units (`target.position`); clear of every obstacle.
+    pub target: DVec3,
+    /// How near the target the (virtual) leader must come to arrive, map units
+    /// (`target.tolerance`, SPEC 4); default 0.1.
+    pub tolerance: f64,
+    /// The obstacles (`[[obstacles]]`, SPEC 1): spheres, vertical cylinders, boxes.
+    pub obstacles: Vec<Obstacle>,
+    /// The faults to inject (`[[faults]]`, SPEC 4.6), named or drawn at random from the seed;
+    /// each UAV fails at most once. Default none.
+    pub faults: Vec<FaultSpec>,
+    /// How the leader finds its way (`[tracking] planner`); default [`PlannerKind::Auto`].
+    pub planner: PlannerKind,
+    /// The radio (`[comm]`); default perfect links. An imperfect one is modelled for at most
+    /// [`LOSSY_MAX`] members.
+    pub comm: Comm,
+    /// Where it came from (the `file` of [`Scenario::from_toml_str`]), for error messages.
+    pub origin: String,
+    /// The file's text, copied into a run's directory as `scenario.toml` (with the run's seed
+    /// and algorithm in `metrics.json`) so that figures can draw its obstacles.
+    pub source: String,
+}
+
+impl Scenario {
+    /// Reads and validates a scenario file; the error's `file` is the path.
+    pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+            file: file.clone(),
+            key: "(file)".into(),
+            reason: format!("cannot read: {e}"),
+        })?;
+        Scenario::from_toml_str(&text, &file)
+    }
+
+    /// Parses and validates scenario text (SPEC 5); `file` names it in errors. The spawn is
+    /// drawn once here, so a box too small for the swarm is rejected now, not at the start.
+    pub fn from_toml_str(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
+        let raw: RawScenario = toml::from_str(text).map_err(|e| ScenarioError {
+            file: file.to_string(),
+            key: key_at(text, e.span()),
+            reason: e.message().trim().to_string(),
+        })?;
+        let mut scenario = validate(raw, &Check { file })?;
+        scenario.source = text.to_string();
+        // Drawing the spawn is part of validation: a box that cannot hold the swarm is an error.
+        scenario.spawn_positions()?;
+        Ok(scenario)
+    }
+
+    /// The same scenario with another seed (the spawn and random faults are redrawn).
+    pub fn with_seed(mut self, seed: u64) -> Result<Scenario, ScenarioError> {
+        self.seed = seed;
+        self.spawn_positions()?;
+        Ok(self)
+    }
+
+    /// The members' starting positions: as given, or drawn from the seed in the spawn box, at
+    /// least [`SPAWN_SEPARATION`] body radii apart and two body radii clear of every obstacle.
+    pub fn spawn_positions(&self) -> Result<Vec<DVec3>, ScenarioError> {
+        match &self.spawn {
+            Spawn::Positions(p) => Ok(p.clone()),
+            Spawn::RandomBox { min, max } => {
+                let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x5EED_5BA0_0000_0002);
+                let separation = SPAWN_SEPARATION * self.params.uav_radius;
+                let clearance = 2.0 * self.params.uav_radius;
+                let mut out: Vec<DVec3> = Vec::with_capacity(self.count);
+                let mut draw = |lo: f64, hi: f64| {
+                    if hi > lo {
+                        rng.random_range(lo..hi)
+                    } else {
+                        lo
+                    }
+                };
+                // Members placed so far by cell of side `separation`: a clash can only be
+                // with one in the 27 cells around (linear in the count, not quadratic).
+                let mut placed: HashMap<(i64, i64, i64), Vec<DVec3>> = HashMap::new();
+                let cell = |p: DVec3| {
+                    let q = (p / separation).floor();
+                    (q.x as i64, q.y as i64, q.z as i64)
+                };
+                let near = ObstacleIndex::build(&self.obstacles, clearance);
+                // At most 10,000 draws per member, and 100 per member over all: a box that is
+                // nearly full is reported, not searched for hours.
+                let mut budget = 100 * self.count + 100_000;
+                for k in 0..self.count {
+                    let found = (0..10_000)
+                        .take_while(|_| {
+                            budget = budget.saturating_sub(1);
+                            budget > 0
+                        })
+                        .find_map(|_| {
+                            let p = DVec3::new(
+                                draw(min.x, max.x),
+                                draw(min.y, max.y),
+                                draw(min.z, max.z),
+                            );
+                            let (cx, cy, cz) = cell(p);
+                            let apart = (-1..=1).all(|dx| {
+                                (-1..=1).all(|dy| {
+                                    (-1..=1).all(|dz| {
+                                        placed.get(&(cx + dx, cy + dy, cz + dz)).is_none_or(|v| {
+                                            v.iter().all(|q| (p - *q).length() >= separation)
+                                        })
+                                    })
+                                })
+                            });
+                            let clear = apart
+                                && near.near(p).iter().all(|&i| {
+                                    self.obstacles[i as usize].signed_distance(p) >= clearance
+                                });
+                            clear.then_some(p)
+                        });
+                    match found {
+                        Some(p) => {
+                            placed.entry(cell(p)).or_default().push(p);
+                            out.push(p);
+                        }
+                        None => {
+                            return Check { file: &self.origin }.fail(
+                                "swarm.spawn",
+                                format!(
+                                    "cannot place member {k} of {} at least {separation} apart and clear of obstacles in this box{}",
+                                    self.count,
+                                    if budget == 0 {
+                                        " (gave up after 100 draws per member)"
+                                    } else {
+                                        ""
+                                    }
+                                ),
+                            );
+                        }
+                    }
+                }
+                Ok(out)
+            }
+        }
+    }
+}
