@@ -269,6 +269,15 @@ impl Radio {
         }
     }
 
+    /// What everyone last received from each sender, with perfect links (one mailbox per
+    /// sender); `None` for imperfect ones.
+    pub fn perfect(&self) -> Option<&[Received]> {
+        match &self.links {
+            Links::Perfect(last) => Some(last),
+            Links::Lossy { .. } => None,
+        }
+    }
+
     /// What `receiver` last received from `sender`.
     pub fn heard(&self, receiver: usize, sender: usize) -> Option<Received> {
         match &self.links {

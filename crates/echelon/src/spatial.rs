@@ -110,7 +110,7 @@ impl CellGrid {
 
     fn coords(&self, p: DVec2) -> (i64, i64) {
         let q = (p - self.origin) / self.cell;
-        (q.x.floor() as i64, q.y.floor() as i64)
+        (floor(q.x), floor(q.y))
     }
 
     fn cell_of(&self, p: DVec2) -> usize {
@@ -282,12 +282,25 @@ impl ObstacleIndex {
     /// Indices (ascending) of the obstacles that may lie within `reach` of `p`: every one that
     /// does is among them.
     pub fn near(&self, p: DVec3) -> &[u32] {
-        let q = ((p.truncate() - self.origin) / self.cell).floor();
+        let q = (p.truncate() - self.origin) / self.cell;
         if !(q.x >= 0.0 && q.y >= 0.0 && q.x < self.cols as f64 && q.y < self.rows as f64) {
             return &[];
         }
+        // Non-negative: truncation is the floor.
         let c = q.y as usize * self.cols + q.x as usize;
         &self.items[self.start[c] as usize..self.start[c + 1] as usize]
+    }
+}
+
+/// `x.floor()` as an integer, without the library call `f64::floor` is on baseline x86-64
+/// (exact for |x| < 2⁶³; saturates beyond, as `as` does).
+#[inline]
+fn floor(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) > x {
+        t.saturating_sub(1)
+    } else {
+        t
     }
 }
 
@@ -427,6 +440,27 @@ mod tests {
             );
             assert_eq!((&grid.start, &grid.items), (&fresh.start, &fresh.items));
         }
+    }
+
+    #[test]
+    fn floor_is_the_floor() {
+        for x in [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            2.999,
+            -2.999,
+            1e15 + 0.5,
+            -1e15 - 0.5,
+            1e20,
+            -1e20,
+        ] {
+            assert_eq!(floor(x), x.floor() as i64, "{x}");
+        }
+        assert_eq!(floor(f64::NAN), 0);
     }
 
     #[test]

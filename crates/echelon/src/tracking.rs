@@ -10,16 +10,12 @@
 use glam::DVec3;
 
 use crate::params::Params;
+use crate::spatial::ObstacleIndex;
 use crate::world::Obstacle;
 
-/// Who leads the formation.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Leader {
-    /// VLT (Eq. 27): a point every member computes from shared state.
-    Virtual(DVec3),
-    /// LT (Eqs. 25–26): member `l` is the leader.
-    Member(usize),
-}
+/// Up to this many obstacles the leader tests every one each step; beyond, those an index lists
+/// near it.
+const FEW_OBSTACLES: usize = 16;
 
 /// Clearance of `p` beyond obstacle `o` grown by `radius` horizontally and ε_r all round.
 pub fn clearance(o: &Obstacle, p: DVec3, radius: f64, epsilon_r: f64) -> f64 {
@@ -29,9 +25,46 @@ pub fn clearance(o: &Obstacle, p: DVec3, radius: f64, epsilon_r: f64) -> f64 {
 /// The leader's obstacle-avoidance state: for each obstacle whose band it is in, the sense
 /// (±1) in which it slides along it. Chosen once on contact and kept until the leader leaves
 /// the band: a sense re-chosen every iteration from the goal direction dithers on a flat face.
-#[derive(Clone, Debug, Default, PartialEq)]
+///
+/// Among many obstacles only those that can matter are tested: those an index lists within
+/// reach of the leader (everything whose grown clearance could be under the band or under a
+/// step), and those it is sliding along.
+#[derive(Clone, Debug, Default)]
 pub struct Steering {
     senses: Vec<f64>,
+    /// The obstacles near, indexed for one formation radius.
+    index: Option<(ObstacleIndex, f64)>,
+    /// This step's obstacles to test, ascending.
+    candidates: Vec<u32>,
+    /// Those with a sense, ascending.
+    sliding: Vec<u32>,
+}
+
+impl Steering {
+    /// The obstacles to test at `position` for a formation of `radius`, into `candidates`.
+    fn gather(&mut self, position: DVec3, obstacles: &[Obstacle], radius: f64, params: &Params) {
+        self.candidates.clear();
+        if obstacles.len() <= FEW_OBSTACLES {
+            self.candidates.extend(0..obstacles.len() as u32);
+            return;
+        }
+        // Beyond this reach an obstacle's grown clearance exceeds the widest band (ε_r) by
+        // two steps: it neither slides the leader nor can be entered by its step.
+        let reach = radius + 2.0 * params.epsilon_r + 2.0 * params.lambda + 0.01;
+        match &mut self.index {
+            Some((index, r)) if *r != radius => {
+                index.rebuild(obstacles, reach);
+                *r = radius;
+            }
+            Some(_) => {}
+            None => self.index = Some((ObstacleIndex::build(obstacles, reach), radius)),
+        }
+        let near = self.index.as_ref().expect("built above").0.near(position);
+        self.candidates.extend_from_slice(near);
+        self.candidates.extend_from_slice(&self.sliding);
+        self.candidates.sort_unstable();
+        self.candidates.dedup();
+    }
 }
 
 impl Steering {
@@ -53,9 +86,11 @@ impl Steering {
     ) -> DVec3 {
         let lambda = params.lambda;
         self.senses.resize(obstacles.len(), 0.0);
+        self.gather(position, obstacles, radius, params);
         let to_goal = goal - position;
         let mut v = to_goal / to_goal.length().max(lambda) * lambda;
-        for (o, sense) in obstacles.iter().zip(self.senses.iter_mut()) {
+        for &k in &self.candidates {
+            let (o, sense) = (&obstacles[k as usize], &mut self.senses[k as usize]);
             let c = clearance(o, position, radius, params.epsilon_r);
             if c >= band {
                 *sense = 0.0;
@@ -91,16 +126,18 @@ impl Steering {
             }
         }
         let v = v.clamp_length_max(lambda);
-        let step = if is_allowed(position, v, obstacles, radius, params.epsilon_r) {
+        let near = &self.candidates;
+        let step = if is_allowed(position, v, obstacles, near, radius, params.epsilon_r) {
             v
         } else {
-            // Drop whatever points into the grown obstacles; hold if even that is not allowed.
+            // Drop whatever points into the grown obstacles (every one of them: a far one's
+            // normal can still point against the step); hold if even that is not allowed.
             let mut slide = v;
             for o in obstacles {
                 let n = o.inflated_normal(position, radius);
                 slide -= n * slide.dot(n).min(0.0);
             }
-            if is_allowed(position, slide, obstacles, radius, params.epsilon_r) {
+            if is_allowed(position, slide, obstacles, near, radius, params.epsilon_r) {
                 slide
             } else {
                 DVec3::ZERO
@@ -109,8 +146,15 @@ impl Steering {
         // Wedged between two grown obstacles (sliding along one runs into the other): go round
         // the other way next time. A pocket with no way out still ends as a stall.
         if step.length() < 0.25 * lambda && to_goal.length() > lambda {
-            self.senses.iter_mut().for_each(|s| *s = -*s);
+            for &k in near {
+                let s = &mut self.senses[k as usize];
+                *s = -*s;
+            }
         }
+        let senses = &self.senses;
+        self.sliding.clear();
+        self.sliding
+            .extend(near.iter().copied().filter(|&k| senses[k as usize] != 0.0));
         step
     }
 }
@@ -121,14 +165,16 @@ impl Steering {
     /// a leader near an obstacle (after a re-formation) is pushed out of shape by the obstacle
     /// until the leader moves away, so holding would hold forever.
     pub fn escape(
-        &self,
+        &mut self,
         position: DVec3,
         obstacles: &[Obstacle],
         radius: f64,
         params: &Params,
     ) -> DVec3 {
+        self.gather(position, obstacles, radius, params);
+        let near = &self.candidates;
         let mut v = DVec3::ZERO;
-        for o in obstacles {
+        for o in near.iter().map(|&k| &obstacles[k as usize]) {
             let c = clearance(o, position, radius, params.epsilon_r);
             if c < 0.0 {
                 v += o.inflated_normal(position, radius)
@@ -137,7 +183,7 @@ impl Steering {
             }
         }
         let v = v.clamp_length_max(params.lambda);
-        if is_allowed(position, v, obstacles, radius, params.epsilon_r) {
+        if is_allowed(position, v, obstacles, near, radius, params.epsilon_r) {
             v
         } else {
             DVec3::ZERO
@@ -145,16 +191,18 @@ impl Steering {
     }
 }
 
-/// A step is allowed if it enters no obstacle and goes no deeper into any grown obstacle.
+/// A step is allowed if it enters no obstacle and goes no deeper into any grown obstacle (of
+/// those listed in `near`: the others are too far for a step to matter).
 fn is_allowed(
     position: DVec3,
     v: DVec3,
     obstacles: &[Obstacle],
+    near: &[u32],
     radius: f64,
     epsilon_r: f64,
 ) -> bool {
     let next = position + v;
-    obstacles.iter().all(|o| {
+    near.iter().map(|&k| &obstacles[k as usize]).all(|o| {
         let after = clearance(o, next, radius, epsilon_r);
         o.signed_distance(next) > 0.0
             && (after >= 0.0 || after >= clearance(o, position, radius, epsilon_r))

@@ -49,6 +49,44 @@ enum Desired {
     Rows(Vec<[f64; SPARSE_NEIGHBOURS]>),
 }
 
+/// The iterator of [`Formation::links`]: the entries of a member's graph row, or of the
+/// complete graph's member list, that are other members still in the formation.
+#[derive(Clone, Debug)]
+pub struct Links<'a> {
+    own: usize,
+    /// The complete graph's members, or empty.
+    members: &'a [usize],
+    /// The sparse graph's row, or empty.
+    row: &'a [u32],
+    desired: &'a [f64],
+    offsets: &'a [Option<DVec2>],
+    k: usize,
+}
+
+impl Iterator for Links<'_> {
+    type Item = Link;
+
+    #[inline]
+    fn next(&mut self) -> Option<Link> {
+        while self.k < self.desired.len() {
+            let k = self.k;
+            self.k += 1;
+            let j = match self.row.get(k) {
+                Some(&j) => j as usize,
+                None => self.members[k],
+            };
+            if j != self.own && self.offsets[j].is_some() {
+                return Some(Link {
+                    entry: k as u32,
+                    member: j,
+                    desired: self.desired[k],
+                });
+            }
+        }
+        None
+    }
+}
+
 /// A formation neighbour as a member's view lists it: which entry of its neighbour list it is
 /// (graph row entry, or rank in the complete graph), who, and the desired distance.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -142,41 +180,42 @@ impl Formation {
     /// Member i's formation neighbours with their desired distances, in the order of its
     /// neighbour list (see [`Formation::neighbours`]). The distances are taken between the
     /// members' offsets from their own anchor, exactly as a member's view holds them.
-    pub fn links(&self, i: usize) -> impl Iterator<Item = Link> + '_ {
-        let (rows, complete) = match &self.desired {
-            Desired::Rows(rows) => (rows.get(i), None),
+    #[inline]
+    pub fn links(&self, i: usize) -> Links<'_> {
+        let none = Links {
+            own: i,
+            members: &[],
+            row: &[],
+            desired: &[],
+            offsets: &self.offsets,
+            k: 0,
+        };
+        match &self.desired {
+            Desired::Rows(rows) => {
+                match (self.graph.as_ref().and_then(|g| g.get(i)), rows.get(i)) {
+                    (Some(row), Some(d)) => {
+                        let len = row.iter().take_while(|&&j| j != NO_NEIGHBOUR).count();
+                        Links {
+                            row: &row[..len],
+                            desired: &d[..len],
+                            ..none
+                        }
+                    }
+                    _ => none,
+                }
+            }
             Desired::Complete { rank, table } => {
                 let m = self.members.len();
-                let own = rank.get(i).map(|&r| r as usize).filter(|&r| r < m);
-                (None, own.map(|r| &table[r * m..(r + 1) * m]))
+                match rank.get(i).map(|&r| r as usize).filter(|&r| r < m) {
+                    Some(r) => Links {
+                        members: &self.members,
+                        desired: &table[r * m..(r + 1) * m],
+                        ..none
+                    },
+                    None => none,
+                }
             }
-        };
-        let graph = self.graph.as_ref().and_then(|g| g.get(i));
-        let sparse = graph.into_iter().zip(rows).flat_map(|(row, d)| {
-            row.iter()
-                .zip(d)
-                .enumerate()
-                .take_while(|(_, (j, _))| **j != NO_NEIGHBOUR)
-                .map(|(k, (&j, &d))| Link {
-                    entry: k as u32,
-                    member: j as usize,
-                    desired: d,
-                })
-        });
-        let complete = complete.into_iter().flat_map(move |d| {
-            self.members
-                .iter()
-                .zip(d)
-                .enumerate()
-                .map(|(k, (&j, &d))| Link {
-                    entry: k as u32,
-                    member: j,
-                    desired: d,
-                })
-        });
-        sparse
-            .chain(complete)
-            .filter(move |l| l.member != i && self.contains(l.member))
+        }
     }
 
     /// Whether this is a large swarm's formation (more than [`EXACT_MAX`] members, sparse graph).

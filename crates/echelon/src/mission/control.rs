@@ -69,7 +69,7 @@ pub(crate) fn run(
                     here + failsafe_step(here, lost_for, p, seen.obstacles, others)
                 }
                 (Status::Active, Command::Hold) => here,
-                (Status::Active, Command::Fly(step)) if seen.leader.flies(i) => here + step,
+                (Status::Active, Command::Fly(step)) if seen.flies(i) => here + step,
                 (Status::Active, Command::Fly(step)) => {
                     let lambda = adaptive_step(phis[i], swarm.phi_previous[i], p);
                     match view(seen, heard[i], i, step, chunk, true) {

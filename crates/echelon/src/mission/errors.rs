@@ -43,7 +43,7 @@ pub(crate) fn measure(
         for (k, i) in members.enumerate() {
             out[k] = if seen.swarm.status[i] != Status::Active || !f.contains(i) {
                 0.0
-            } else if seen.leader.flies(i) {
+            } else if seen.flies(i) {
                 // The leader UAV measures itself against its neighbours alone.
                 let list: &[_] = if seen.params.resilient {
                     chunk.trusted_of(i)

@@ -124,6 +124,8 @@ fn formation_error(r: &Recording, phis: &mut [f64], chunks: &mut Chunks) -> f64 
     // In subswarms a member's links hold the distances from its subswarm leader's frame; E is
     // measured against the whole shape, from the swarm's.
     let flat = f.subswarms().is_none();
+    // Positions are always finite (the guard sees to it): within an infinite range.
+    let everyone = range == f64::INFINITY;
     chunks.run(phis, |_, members, out| {
         for (k, i) in members.enumerate() {
             if !active(i) {
@@ -134,7 +136,10 @@ fn formation_error(r: &Recording, phis: &mut [f64], chunks: &mut Chunks) -> f64 
             let oi = f.offset(i).unwrap_or_default();
             let others = f
                 .links(i)
-                .filter(|l| active(l.member) && linked((x - position[l.member]).length(), range))
+                .filter(|l| {
+                    status[l.member] == Status::Active
+                        && (everyone || linked((x - position[l.member]).length(), range))
+                })
                 .map(|l| {
                     let d = if flat {
                         l.desired

@@ -71,6 +71,10 @@ pub(crate) struct Seen<'a> {
     pub bodies: &'a CellGrid,
     /// The virtual leader, when received states are carried forward by its steps.
     carried_by: Option<DVec3>,
+    /// The leader UAV (LT).
+    uav: Option<usize>,
+    /// What everyone received, with perfect links.
+    perfect: Option<&'a [crate::radio::Received]>,
 }
 
 impl<'a> Seen<'a> {
@@ -98,19 +102,34 @@ impl<'a> Seen<'a> {
             near,
             bodies,
             carried_by,
+            uav: leader.uav(),
+            perfect: radio.perfect(),
         }
+    }
+
+    /// Whether member `i` is the leader UAV.
+    #[inline]
+    pub fn flies(&self, i: usize) -> bool {
+        self.uav == Some(i)
     }
 
     /// What member i knows of member j now: its last received state, carried forward by the
     /// virtual leader's steps since (formation members feed them forward); `None` if never
     /// heard.
+    #[inline]
     pub fn known(&self, i: usize, j: usize) -> Option<DVec3> {
-        let m = self.radio.heard(i, j)?;
+        let (position, anchor) = match self.perfect {
+            Some(last) => (last[j].position, last[j].anchor),
+            None => {
+                let m = self.radio.heard(i, j)?;
+                (m.position, m.anchor)
+            }
+        };
         let carried = match self.carried_by {
-            Some(vl) => vl - m.anchor,
+            Some(vl) => vl - anchor,
             None => DVec3::ZERO,
         };
-        Some(m.position + carried)
+        Some(position + carried)
     }
 
     /// Whether members at `a` and `b` are linked (SPEC 3).
@@ -125,7 +144,7 @@ impl<'a> Seen<'a> {
         let x = self.swarm.position[i];
         let mut mask = 0;
         for l in self.formed.formation.links(i) {
-            if self.leader.flies(l.member) {
+            if self.flies(l.member) {
                 continue;
             }
             if let Some(p) = self.known(i, l.member)
@@ -299,7 +318,7 @@ impl<'a> Seen<'a> {
     fn senses(&self, i: usize) -> bool {
         match self.swarm.status[i] {
             Status::CommLost => true,
-            Status::Active => self.formed.formation.contains(i) && !self.leader.flies(i),
+            Status::Active => self.formed.formation.contains(i) && !self.flies(i),
             Status::Crashed => false,
         }
     }
@@ -348,7 +367,7 @@ fn trust(seen: &Seen, i: usize, mask: u64, chunk: &mut Chunk) {
     } = chunk;
     seen.neighbours(i, mask, origin, neighbours);
     bodies.clear();
-    if !seen.leader.flies(i) {
+    if !seen.flies(i) {
         let k = i - *first;
         let ids = &sensed[sensed_start[k] as usize..];
         seen.bodies_of(i, ids, bodies);
