@@ -3,7 +3,7 @@
 //! Metrics are accumulated online, one recorded row at a time, with exactly the definitions of
 //! SPEC 6, so that they equal what anyone recomputes from `trajectory.csv`.
 
-use glam::DVec3;
+use glam::{DVec2, DVec3};
 use serde::Serialize;
 
 use crate::faults::FaultReport;
@@ -20,13 +20,44 @@ pub fn phi(
     anchor: Option<(DVec3, f64)>,
     neighbours: impl IntoIterator<Item = (DVec3, f64)>,
 ) -> Option<f64> {
-    let mut sum = anchor.map_or(0.0, |(a, d)| (d - (position - a).length()).abs());
-    let mut n = usize::from(anchor.is_some());
+    let mut phi = Phi::new(position, anchor);
     for (p, d) in neighbours {
-        sum += (d - (position - p).length()).abs();
-        n += 1;
+        phi.add(p, d);
     }
-    (n > 0).then(|| sum / n as f64)
+    phi.value()
+}
+
+/// [`phi`] summed term by term, in the order the terms come (the anchor's first).
+#[derive(Clone, Copy, Debug)]
+pub struct Phi {
+    position: DVec3,
+    sum: f64,
+    n: usize,
+}
+
+impl Phi {
+    /// The sum for a member at `position`, with the anchor's term if there is one.
+    #[inline]
+    pub fn new(position: DVec3, anchor: Option<(DVec3, f64)>) -> Phi {
+        Phi {
+            position,
+            sum: anchor.map_or(0.0, |(a, d)| (d - (position - a).length()).abs()),
+            n: usize::from(anchor.is_some()),
+        }
+    }
+
+    /// A neighbour at `p` with desired distance `d`.
+    #[inline]
+    pub fn add(&mut self, p: DVec3, d: f64) {
+        self.sum += (d - (self.position - p).length()).abs();
+        self.n += 1;
+    }
+
+    /// φ, or `None` with no term at all.
+    #[inline]
+    pub fn value(self) -> Option<f64> {
+        (self.n > 0).then(|| self.sum / self.n as f64)
+    }
 }
 
 /// φ of a member that cannot measure its place in a formation of `members` (it hears no one):
@@ -114,10 +145,13 @@ pub struct Metrics {
     pub wall_time_s: f64,
 }
 
-/// Buffers for [`close_pairs`], reused row to row.
+/// Buffers for [`close_pairs`], reused row to row: the bodies sorted along x at the last row,
+/// which the next row's sort starts from (bodies move little: it is nearly sorted already).
 #[derive(Clone, Debug, Default)]
 pub struct PairScratch {
     order: Vec<u32>,
+    /// The bodies `order` holds, ascending.
+    of: Vec<usize>,
 }
 
 /// The smallest distance between two of `points` and the number of pairs closer than `contact`,
@@ -171,8 +205,13 @@ pub fn close_pairs_among(
         }
     }
     let order = &mut scratch.order;
-    order.clear();
-    order.extend(bodies.iter().map(|&b| b as u32));
+    if scratch.of != bodies {
+        scratch.of.clear();
+        scratch.of.extend_from_slice(bodies);
+        order.clear();
+        order.extend(bodies.iter().map(|&b| b as u32));
+    }
+    // A total order (ties by member): the result does not depend on where the sort starts.
     order.sort_by(|&a, &b| {
         let (a, b) = (a as usize, b as usize);
         points[a].x.total_cmp(&points[b].x).then(a.cmp(&b))
@@ -222,11 +261,39 @@ pub struct MetricsAccumulator {
     error_rows: u64,
     error_final: f64,
     bodies: Vec<usize>,
+    /// The obstacles a row's few bodies test.
+    candidates: Vec<usize>,
+    /// The most a body moves from one row to the next, if known.
+    step_bound: Option<f64>,
     pairs: PairScratch,
 }
 
 /// Up to this many obstacles a row's clearance tests every body against every obstacle.
 const FEW_OBSTACLES: usize = 16;
+
+/// The least body–obstacle clearance and the contacts among the pairs tested.
+struct Tally {
+    contact: f64,
+    least: f64,
+    hits: u64,
+}
+
+impl Tally {
+    fn new(contact: f64) -> Tally {
+        Tally {
+            contact,
+            least: f64::INFINITY,
+            hits: 0,
+        }
+    }
+
+    #[inline]
+    fn add(&mut self, o: &Obstacle, p: DVec3) {
+        let c = o.signed_distance(p);
+        self.least = self.least.min(c);
+        self.hits += u64::from(c < self.contact);
+    }
+}
 
 impl MetricsAccumulator {
     /// Totals for a swarm of `count`, contacts counted at `uav_radius`.
@@ -247,8 +314,17 @@ impl MetricsAccumulator {
             error_rows: 0,
             error_final: 0.0,
             bodies: Vec::with_capacity(count),
+            candidates: Vec::new(),
+            step_bound: None,
             pairs: PairScratch::default(),
         }
+    }
+
+    /// Bodies move at most `d` from one row to the next (it only makes the search for the
+    /// closest obstacle cheaper; every figure stays exact).
+    pub fn moving_at_most(mut self, d: f64) -> Self {
+        self.step_bound = Some(d);
+        self
     }
 
     /// Takes in the next row. `grid`, when given, holds exactly the row's physical bodies by
@@ -317,61 +393,86 @@ impl MetricsAccumulator {
     }
 
     /// The smallest body–obstacle clearance of a row and the body–obstacle contacts, exactly.
-    /// Few obstacles are all tested. Among many, bodies test only the obstacles an index lists
-    /// near them, out to a reach of about twice the last row's clearance (16 body radii at
-    /// first); when nothing is found within the reach, it grows fourfold, and after eight tries
-    /// every pair is tested.
+    /// Few obstacles are all tested. Among many, bodies test only those near: out to a reach of
+    /// about twice the last row's clearance (16 body radii at first), those within reach of the
+    /// box round all the bodies when they are few, else those a cell index lists near each one;
+    /// when nothing is found within the reach, it grows fourfold, and after eight tries every
+    /// pair is tested.
     fn clearances(&mut self, positions: &[DVec3], obstacles: &[Obstacle]) -> (f64, u64) {
         if obstacles.is_empty() {
             return (f64::INFINITY, 0);
         }
         let contact = self.uav_radius;
-        let bodies = &self.bodies;
-        let every = |bodies: &[usize]| {
-            let (mut least, mut hits) = (f64::INFINITY, 0);
-            for &b in bodies {
-                for o in obstacles {
-                    let c = o.signed_distance(positions[b]);
-                    least = least.min(c);
-                    hits += u64::from(c < contact);
-                }
-            }
-            (least, hits)
-        };
+        let mut tally = Tally::new(contact);
         if obstacles.len() <= FEW_OBSTACLES {
-            return every(bodies);
-        }
-        let mut want = if self.last_clearance.is_finite() {
-            (1.5 * self.last_clearance).max(contact)
-        } else {
-            16.0 * contact
-        };
-        for _ in 0..8 {
-            match &mut self.obstacle_index {
-                Some(x) if x.reach() >= want && x.reach() <= 4.0 * want => {}
-                Some(x) => x.rebuild(obstacles, 2.0 * want),
-                None => self.obstacle_index = Some(ObstacleIndex::build(obstacles, 2.0 * want)),
-            }
-            let index = self.obstacle_index.as_ref().expect("built above");
-            let (mut least, mut hits) = (f64::INFINITY, 0);
-            for &b in bodies {
-                let p = positions[b];
-                for &k in index.near(p) {
-                    let c = obstacles[k as usize].signed_distance(p);
-                    least = least.min(c);
-                    hits += u64::from(c < contact);
+            for &b in &self.bodies {
+                for o in obstacles {
+                    tally.add(o, positions[b]);
                 }
             }
-            // Every pair within the reach was tested: the least of them is the least of all.
-            if least <= index.reach() {
-                self.last_clearance = least.max(0.0);
-                return (least, hits);
-            }
-            want = 4.0 * index.reach();
+            return (tally.least, tally.hits);
         }
-        let (least, hits) = every(bodies);
-        self.last_clearance = least.max(0.0);
-        (least, hits)
+        let mut want = match (self.last_clearance.is_finite(), self.step_bound) {
+            // No body moved further: the nearest pair is within the last clearance plus that.
+            (true, Some(d)) => (self.last_clearance + d).max(contact),
+            (true, None) => (1.5 * self.last_clearance).max(contact),
+            (false, _) => 16.0 * contact,
+        };
+        // A few bodies test the obstacles within reach of all of them (of their x–y box): an
+        // index fine enough to tell them apart would be rebuilt at every change of the reach.
+        let few = self.bodies.len() <= GRID_FROM;
+        let (mut lo, mut hi) = (DVec2::INFINITY, DVec2::NEG_INFINITY);
+        for &b in self.bodies.iter().filter(|_| few) {
+            lo = lo.min(positions[b].truncate());
+            hi = hi.max(positions[b].truncate());
+        }
+        for _ in 0..8 {
+            let mut tally = Tally::new(contact);
+            let reach = if few {
+                let reach = want;
+                let within = |o: &Obstacle| {
+                    let (a, b) = o.bounds_xy();
+                    (a - hi).max(lo - b).max(DVec2::ZERO).length() <= reach
+                };
+                self.candidates.clear();
+                self.candidates
+                    .extend((0..obstacles.len()).filter(|&k| within(&obstacles[k])));
+                for &b in &self.bodies {
+                    for &k in &self.candidates {
+                        tally.add(&obstacles[k], positions[b]);
+                    }
+                }
+                reach
+            } else {
+                match &mut self.obstacle_index {
+                    Some(x) if x.reach() >= want && x.reach() <= 4.0 * want => {}
+                    Some(x) => x.rebuild(obstacles, 2.0 * want),
+                    None => self.obstacle_index = Some(ObstacleIndex::build(obstacles, 2.0 * want)),
+                }
+                let index = self.obstacle_index.as_ref().expect("built above");
+                for &b in &self.bodies {
+                    let p = positions[b];
+                    for &k in index.near(p) {
+                        tally.add(&obstacles[k as usize], p);
+                    }
+                }
+                index.reach()
+            };
+            // Every pair within the reach was tested: the least of them is the least of all.
+            if tally.least <= reach {
+                self.last_clearance = tally.least.max(0.0);
+                return (tally.least, tally.hits);
+            }
+            want = 4.0 * reach;
+        }
+        let mut tally = Tally::new(contact);
+        for &b in &self.bodies {
+            for o in obstacles {
+                tally.add(o, positions[b]);
+            }
+        }
+        self.last_clearance = tally.least.max(0.0);
+        (tally.least, tally.hits)
     }
 
     /// Contacts so far.

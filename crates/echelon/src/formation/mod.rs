@@ -177,6 +177,51 @@ impl Formation {
         }
     }
 
+    /// Calls `f` with each of member i's [`Formation::links`], in order: the same links, in a
+    /// loop specialised for the graph at hand (the step's hot loops go through this).
+    #[inline]
+    pub fn each_link(&self, i: usize, mut f: impl FnMut(Link)) {
+        match &self.desired {
+            Desired::Rows(rows) => {
+                let (Some(row), Some(d)) =
+                    (self.graph.as_ref().and_then(|g| g.get(i)), rows.get(i))
+                else {
+                    return;
+                };
+                for (k, (&j, &desired)) in row.iter().zip(d).enumerate() {
+                    if j == NO_NEIGHBOUR {
+                        break;
+                    }
+                    let member = j as usize;
+                    if member != i && self.offsets[member].is_some() {
+                        f(Link {
+                            entry: k as u32,
+                            member,
+                            desired,
+                        });
+                    }
+                }
+            }
+            Desired::Complete { rank, table } => {
+                let m = self.members.len();
+                let Some(r) = rank.get(i).map(|&r| r as usize).filter(|&r| r < m) else {
+                    return;
+                };
+                let d = &table[r * m..(r + 1) * m];
+                for (k, (&member, &desired)) in self.members.iter().zip(d).enumerate() {
+                    // A member with no slot (counted in again, re-formed at once) has none.
+                    if k != r && !desired.is_nan() {
+                        f(Link {
+                            entry: k as u32,
+                            member,
+                            desired,
+                        });
+                    }
+                }
+            }
+        }
+    }
+
     /// Member i's formation neighbours with their desired distances, in the order of its
     /// neighbour list (see [`Formation::neighbours`]). The distances are taken between the
     /// members' offsets from their own anchor, exactly as a member's view holds them.

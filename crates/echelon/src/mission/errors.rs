@@ -8,7 +8,7 @@ use super::parallel::Chunks;
 use super::regime::Hold;
 use super::sense::{Seen, view};
 use crate::control::formation_error;
-use crate::metrics::{isolated_phi, phi};
+use crate::metrics::{Phi, isolated_phi, phi};
 use crate::params::Params;
 use crate::world::Status;
 
@@ -54,12 +54,23 @@ pub(crate) fn measure(
                 let list = list.iter().map(|n| (n.position, n.desired));
                 phi(seen.swarm.position[i], None, list).unwrap_or(isolated)
             } else {
-                // φ_i needs no sensing (Eq. 22: neighbours and anchor).
-                match view(seen, heard[i], i, DVec3::ZERO, chunk, false) {
+                // φ_i needs no sensing (Eq. 22: neighbours and anchor): summed straight from
+                // the view's lists, as `formation_error` sums a built view.
+                match seen.anchor_of(i, DVec3::ZERO) {
                     // A large swarm flows round obstacles: a member an obstacle is pushing does
                     // not hold the whole swarm back.
                     Some(_) if pushed[i] => 0.0,
-                    Some(view) => formation_error(&view),
+                    Some((anchor, _, origin)) if !seen.params.resilient => {
+                        let x = seen.swarm.position[i];
+                        let offset = f.offset(i).unwrap_or_default() - origin;
+                        let mut phi = Phi::new(x, Some((anchor, offset.length())));
+                        seen.each_heard(i, heard[i], |l, p| phi.add(p, l.desired));
+                        phi.value().unwrap_or(0.0)
+                    }
+                    Some(_) => match view(seen, heard[i], i, DVec3::ZERO, chunk, false) {
+                        Some(view) => formation_error(&view),
+                        None => isolated,
+                    },
                     // An LT follower that cannot hear its leader cannot place itself.
                     None => isolated,
                 }

@@ -24,7 +24,7 @@ pub(crate) fn guard(
 ) {
     // The largest step the controller can command: the leader's step fed forward plus a
     // clamped formation step, with the collision guard's correction on top. Anything far past
-    // it is a broken model or a broken sensor, not a manoeuvre.
+    // it is a broken model or a broken sensor, not a manoeuvre (the record relies on it too).
     let absurd = 2.0 * (params.max_step + params.lambda);
     for (i, p) in next.iter().enumerate() {
         let moved = (*p - swarm.position[i]).length();

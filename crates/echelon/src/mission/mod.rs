@@ -115,6 +115,7 @@ macro_rules! seen {
             &$m.scenario.obstacles,
             &$m.views.near,
             &$m.views.bodies,
+            &$m.views.known,
         )
     };
 }
@@ -171,7 +172,7 @@ impl Mission {
             next: vec![DVec3::ZERO; n],
             motion: Motion::SingleIntegrator,
             log: Log::default(),
-            recorder: Recorder::new(n, params.uav_radius),
+            recorder: Recorder::new(n, params),
             started: Instant::now(),
             swarm: SwarmState::new(position),
             scenario,
@@ -381,20 +382,24 @@ impl Mission {
         let Views {
             heard,
             pushed,
+            known,
             near,
             bodies,
             epoch,
         } = &mut self.views;
-        let (near, bodies) = (&*near, &*bodies);
+        let params = &self.scenario.params;
+        sense::know(known, &self.radio, self.leader.as_ref(), params);
+        let (near, bodies, known) = (&*near, &*bodies, &*known);
         let seen = Seen::new(
             &self.swarm,
             &self.formed,
             self.leader.as_ref(),
             &self.radio,
-            &self.scenario.params,
+            params,
             &self.scenario.obstacles,
             near,
             bodies,
+            known,
         );
         sense::build(heard, pushed, &mut self.chunks, &seen);
         *epoch = self.formed.epoch;

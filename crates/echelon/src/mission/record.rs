@@ -9,7 +9,7 @@ use super::log::Log;
 use super::parallel::Chunks;
 use super::sense::Views;
 use super::state::SwarmState;
-use crate::metrics::{MetricsAccumulator, isolated_phi, phi};
+use crate::metrics::{MetricsAccumulator, Phi, isolated_phi};
 use crate::params::Params;
 use crate::record::{Frame, Phase, Row};
 use crate::spatial::GRID_FROM;
@@ -34,11 +34,13 @@ pub(crate) struct Recorder {
 
 impl Recorder {
     /// For a swarm of `n`.
-    pub fn new(n: usize, uav_radius: f64) -> Recorder {
+    pub fn new(n: usize, params: &Params) -> Recorder {
+        // The guard lets no member move further in a step.
+        let most = 2.0 * (params.max_step + params.lambda);
         Recorder {
             frames: Vec::new(),
             keep_frames: true,
-            metrics: MetricsAccumulator::new(n, uav_radius),
+            metrics: MetricsAccumulator::new(n, params.uav_radius).moving_at_most(most),
             leader_flight: 0.0,
             last_anchor: DVec3::ZERO,
             last: (0, Phase::Gathering, None, 0.0, false),
@@ -134,22 +136,21 @@ fn formation_error(r: &Recording, phis: &mut [f64], chunks: &mut Chunks) -> f64 
             }
             let x = position[i];
             let oi = f.offset(i).unwrap_or_default();
-            let others = f
-                .links(i)
-                .filter(|l| {
-                    status[l.member] == Status::Active
-                        && (everyone || linked((x - position[l.member]).length(), range))
-                })
-                .map(|l| {
+            let mut phi = Phi::new(x, r.virtual_leader.map(|a| (a, oi.length())));
+            f.each_link(i, |l| {
+                let p = position[l.member];
+                if status[l.member] == Status::Active
+                    && (everyone || linked((x - p).length(), range))
+                {
                     let d = if flat {
                         l.desired
                     } else {
                         (oi - f.offset(l.member).unwrap_or_default()).length()
                     };
-                    (position[l.member], d)
-                });
-            let anchor = r.virtual_leader.map(|a| (a, oi.length()));
-            out[k] = phi(x, anchor, others).unwrap_or(isolated);
+                    phi.add(p, d);
+                }
+            });
+            out[k] = phi.value().unwrap_or(isolated);
         }
     });
     // The maximum is exact in any order.

@@ -10,8 +10,9 @@ use super::leader::Leader;
 use super::parallel::{Chunk, Chunks};
 use super::state::SwarmState;
 use crate::control::{LocalView, Neighbour, Sensed};
+use crate::formation::Link;
 use crate::params::Params;
-use crate::radio::Radio;
+use crate::radio::{Radio, Received};
 use crate::spatial::{CellGrid, GRID_FROM, ObstacleIndex};
 use crate::topology::linked;
 use crate::world::{Obstacle, Status};
@@ -28,6 +29,9 @@ pub(crate) struct Views {
     /// Member i is within ε_r of an obstacle (large swarms only: what their 2 % rule leaves
     /// out, and what tells a subswarm it is passing an obstacle).
     pub pushed: Vec<bool>,
+    /// With perfect links everyone knows the same of member j: its state as received, carried
+    /// forward (see [`Seen::known`]), once for all.
+    pub known: Vec<DVec3>,
     /// Every physical body by x–y cell (side ε_r), beyond [`GRID_FROM`] members.
     pub bodies: CellGrid,
     /// The obstacles by cell, out to ε_r: what a member's push can feel.
@@ -42,6 +46,7 @@ impl Views {
         Views {
             heard: vec![0; n],
             pushed: vec![false; n],
+            known: Vec::new(),
             bodies: CellGrid::default(),
             near: ObstacleIndex::build(obstacles, epsilon_r),
             epoch: u64::MAX,
@@ -73,8 +78,8 @@ pub(crate) struct Seen<'a> {
     carried_by: Option<DVec3>,
     /// The leader UAV (LT).
     uav: Option<usize>,
-    /// What everyone received, with perfect links.
-    perfect: Option<&'a [crate::radio::Received]>,
+    /// What everyone knows of each member, with perfect links.
+    known_all: Option<&'a [DVec3]>,
 }
 
 impl<'a> Seen<'a> {
@@ -87,11 +92,9 @@ impl<'a> Seen<'a> {
         obstacles: &'a [Obstacle],
         near: &'a ObstacleIndex,
         bodies: &'a CellGrid,
+        known: &'a [DVec3],
     ) -> Seen<'a> {
-        let carried_by = leader
-            .carries(params)
-            .then(|| leader.virtual_leader())
-            .flatten();
+        let carried_by = carried_by(leader, params);
         Seen {
             swarm,
             formed,
@@ -103,7 +106,7 @@ impl<'a> Seen<'a> {
             bodies,
             carried_by,
             uav: leader.uav(),
-            perfect: radio.perfect(),
+            known_all: radio.perfect().map(|_| known),
         }
     }
 
@@ -118,18 +121,10 @@ impl<'a> Seen<'a> {
     /// heard.
     #[inline]
     pub fn known(&self, i: usize, j: usize) -> Option<DVec3> {
-        let (position, anchor) = match self.perfect {
-            Some(last) => (last[j].position, last[j].anchor),
-            None => {
-                let m = self.radio.heard(i, j)?;
-                (m.position, m.anchor)
-            }
-        };
-        let carried = match self.carried_by {
-            Some(vl) => vl - anchor,
-            None => DVec3::ZERO,
-        };
-        Some(position + carried)
+        match self.known_all {
+            Some(known) => Some(known[j]),
+            None => self.radio.heard(i, j).map(|m| carried(m, self.carried_by)),
+        }
     }
 
     /// Whether members at `a` and `b` are linked (SPEC 3).
@@ -143,9 +138,9 @@ impl<'a> Seen<'a> {
     pub fn heard(&self, i: usize) -> u64 {
         let x = self.swarm.position[i];
         let mut mask = 0;
-        for l in self.formed.formation.links(i) {
+        self.formed.formation.each_link(i, |l| {
             if self.flies(l.member) {
-                continue;
+                return;
             }
             if let Some(p) = self.known(i, l.member)
                 && self.linked(x, p)
@@ -154,7 +149,7 @@ impl<'a> Seen<'a> {
                 // rejoins a 64-member swarm, which re-forms it at once).
                 mask |= 1u64.checked_shl(l.entry).unwrap_or(0);
             }
-        }
+        });
         mask
     }
 
@@ -214,20 +209,25 @@ impl<'a> Seen<'a> {
     pub fn neighbours(&self, i: usize, mask: u64, origin: DVec2, out: &mut Vec<Neighbour>) {
         let f = &self.formed.formation;
         out.clear();
-        for l in f.links(i) {
-            if mask & 1u64.checked_shl(l.entry).unwrap_or(0) == 0 {
-                continue;
-            }
-            let (Some(position), Some(offset)) = (self.known(i, l.member), f.offset(l.member))
-            else {
-                continue;
-            };
+        self.each_heard(i, mask, |l, position| {
             out.push(Neighbour {
                 position,
-                offset: offset - origin,
+                offset: f.offset(l.member).unwrap_or_default() - origin,
                 desired: l.desired,
             });
-        }
+        });
+    }
+
+    /// Calls `f` with each link of member i in `mask` and the neighbour's position as known.
+    #[inline]
+    pub fn each_heard(&self, i: usize, mask: u64, mut f: impl FnMut(Link, DVec3)) {
+        self.formed.formation.each_link(i, |l| {
+            if mask & 1u64.checked_shl(l.entry).unwrap_or(0) != 0
+                && let Some(p) = self.known(i, l.member)
+            {
+                f(l, p);
+            }
+        });
     }
 
     /// The bodies `ids` as member i senses them, into `out`: a formation member with its
@@ -321,6 +321,35 @@ impl<'a> Seen<'a> {
             Status::Active => self.formed.formation.contains(i) && !self.flies(i),
             Status::Crashed => false,
         }
+    }
+}
+
+/// The virtual leader, when received states are carried forward by its steps (VLT with
+/// feed-forward).
+fn carried_by(leader: &dyn Leader, params: &Params) -> Option<DVec3> {
+    leader
+        .carries(params)
+        .then(|| leader.virtual_leader())
+        .flatten()
+}
+
+/// What a receiver knows of a sender now from state `m`: carried forward by the virtual
+/// leader's steps since it was sent (`carried_by` the virtual leader now).
+#[inline]
+fn carried(m: Received, carried_by: Option<DVec3>) -> DVec3 {
+    let carried = match carried_by {
+        Some(vl) => vl - m.anchor,
+        None => DVec3::ZERO,
+    };
+    m.position + carried
+}
+
+/// With perfect links, what everyone knows of each member now, into `known`.
+pub(crate) fn know(known: &mut Vec<DVec3>, radio: &Radio, leader: &dyn Leader, params: &Params) {
+    known.clear();
+    if let Some(last) = radio.perfect() {
+        let by = carried_by(leader, params);
+        known.extend(last.iter().map(|m| carried(*m, by)));
     }
 }
 
