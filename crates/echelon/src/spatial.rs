@@ -23,6 +23,8 @@ pub struct CellGrid {
     /// `start[c]..start[c + 1]` indexes `items` for cell c (row-major).
     start: Vec<u32>,
     items: Vec<u32>,
+    /// While rebuilding: each point's cell, in point order.
+    keys: Vec<u32>,
 }
 
 impl CellGrid {
@@ -43,6 +45,7 @@ impl CellGrid {
             rows,
             start: vec![0; cols * rows + 1],
             items: vec![0; points.len()],
+            keys: Vec::new(),
         };
         let cells: Vec<usize> = points.iter().map(|(_, p)| grid.cell_of(*p)).collect();
         for &c in &cells {
@@ -80,19 +83,22 @@ impl CellGrid {
         self.start.resize(cols * rows + 1, 0);
         self.items.clear();
         self.items.resize(count, 0);
+        self.keys.clear();
         for i in 0..positions.len() {
             if let Some(p) = point(i) {
                 let c = self.cell_of(p);
                 self.start[c + 1] += 1;
+                self.keys.push(c as u32);
             }
         }
         for c in 0..cols * rows {
             self.start[c + 1] += self.start[c];
         }
         // Fill each cell from its start, then shift the starts back into place.
+        let mut keys = self.keys.iter();
         for i in 0..positions.len() {
-            if let Some(p) = point(i) {
-                let c = self.cell_of(p);
+            if point(i).is_some() {
+                let c = *keys.next().expect("one key a point") as usize;
                 self.items[self.start[c] as usize] = i as u32;
                 self.start[c] += 1;
             }
@@ -439,6 +445,7 @@ mod tests {
                 (fresh.cell, fresh.origin, fresh.cols, fresh.rows)
             );
             assert_eq!((&grid.start, &grid.items), (&fresh.start, &fresh.items));
+            assert!(grid.within(&points, points[1], 2.0).contains(&1));
         }
     }
 

@@ -378,6 +378,8 @@ impl Mission {
         if self.swarm.touched {
             self.views.index_bodies(&self.swarm, eps);
             self.swarm.touched = false;
+            // Someone's state changed since the record: its φ are not the views'.
+            self.recorder.phis_seen = None;
         }
         let Views {
             heard,
@@ -406,8 +408,24 @@ impl Mission {
     }
 
     fn measure_phis(&mut self) {
-        let seen = seen!(self);
         let v = &self.views;
+        let seen = seen!(self);
+        if self.recorder.phis_seen == Some(self.formed.epoch) {
+            // Every view holds the truth the record measured (see `Recording::views_are_true`).
+            let phis = self.errors.phis.iter_mut().zip(&self.recorder.phis);
+            for ((phi, &recorded), &pushed) in phis.zip(&v.pushed) {
+                *phi = if pushed { 0.0 } else { recorded };
+            }
+            // Tests run with debug assertions: each step holds it to the views' own φ.
+            #[cfg(debug_assertions)]
+            {
+                let taken = self.errors.phis.clone();
+                errors::measure(&mut self.errors, &v.heard, &v.pushed, &mut self.chunks, &seen);
+                let bits = |p: &[f64]| p.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&taken), bits(&self.errors.phis), "recorded φ are not the views'");
+            }
+            return;
+        }
         errors::measure(
             &mut self.errors,
             &v.heard,
@@ -512,6 +530,13 @@ impl Mission {
     }
 
     fn record(&mut self, t: u64) {
+        let p = &self.scenario.params;
+        let views_are_true = self.leader.virtual_leader().is_some()
+            && self.formed.formation.subswarms().is_none()
+            && self.radio.perfect().is_some()
+            && p.comm_range == f64::INFINITY
+            && !p.resilient
+            && self.swarm.lies.iter().all(Option::is_none);
         let r = Recording {
             t,
             phase: self.phase,
@@ -521,6 +546,7 @@ impl Mission {
             anchor: self.leader.anchor(&self.swarm.position),
             params: &self.scenario.params,
             obstacles: &self.scenario.obstacles,
+            views_are_true,
         };
         record::row(
             &mut self.recorder,

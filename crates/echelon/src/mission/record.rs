@@ -29,7 +29,10 @@ pub(crate) struct Recorder {
     /// The last row's own figures (its positions and statuses are the metrics').
     last: (u64, Phase, Option<DVec3>, f64, bool),
     /// Each member's φ from true positions, this row.
-    phis: Vec<f64>,
+    pub phis: Vec<f64>,
+    /// The formation epoch for which `phis` are also every member's φ as its own view sees it
+    /// at the next step, if they are (see [`Recording::views_are_true`]).
+    pub phis_seen: Option<u64>,
 }
 
 impl Recorder {
@@ -45,6 +48,7 @@ impl Recorder {
             last_anchor: DVec3::ZERO,
             last: (0, Phase::Gathering, None, 0.0, false),
             phis: vec![0.0; n],
+            phis_seen: None,
         }
     }
 
@@ -74,6 +78,11 @@ pub(crate) struct Recording<'a> {
     pub anchor: DVec3,
     pub params: &'a Params,
     pub obstacles: &'a [Obstacle],
+    /// Every member's view holds the truth: a flat formation round the virtual leader, perfect
+    /// links in an infinite range, no liar and no resilient filtering. Its members' φ at the
+    /// next step are then the record's (while nothing changes in between and all of them are
+    /// active): the same terms, summed in the same order.
+    pub views_are_true: bool,
 }
 
 /// Records row t.
@@ -85,7 +94,8 @@ pub(crate) fn row(
     r: &Recording,
 ) {
     let p = r.params;
-    let error = formation_error(r, &mut rec.phis, chunks);
+    let (error, all_active) = formation_error(r, &mut rec.phis, chunks);
+    rec.phis_seen = (r.views_are_true && all_active).then_some(r.formed.epoch);
     let in_recovery = log.recovery(r.t, error, p.error_threshold);
     // The bodies indexed where they are now serve this row's closest pair and the next
     // step's sensing.
@@ -115,7 +125,8 @@ pub(crate) fn row(
 /// the active members of the formation and the virtual leader (when there is one). A member's
 /// neighbours N_i are the other active formation members within `comm_range` (all of them with
 /// the default infinite range), as in its own view; one with none counts [`isolated_phi`].
-fn formation_error(r: &Recording, phis: &mut [f64], chunks: &mut Chunks) -> f64 {
+/// Also whether every member of the formation is active.
+fn formation_error(r: &Recording, phis: &mut [f64], chunks: &mut Chunks) -> (f64, bool) {
     let f = &r.formed.formation;
     let position = &r.swarm.position;
     let status = &r.swarm.status;
@@ -154,5 +165,6 @@ fn formation_error(r: &Recording, phis: &mut [f64], chunks: &mut Chunks) -> f64 
         }
     });
     // The maximum is exact in any order.
-    phis.iter().copied().fold(0.0, f64::max) / r.params.epsilon_r
+    let error = phis.iter().copied().fold(0.0, f64::max) / r.params.epsilon_r;
+    (error, count == f.members().len())
 }
