@@ -179,7 +179,7 @@ impl Formation {
 
     /// Calls `f` with each of member i's [`Formation::links`], in order: the same links, in a
     /// loop specialised for the graph at hand (the step's hot loops go through this).
-    #[inline]
+    #[inline(always)]
     pub fn each_link(&self, i: usize, mut f: impl FnMut(Link)) {
         match &self.desired {
             Desired::Rows(rows) => {

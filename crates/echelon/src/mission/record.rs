@@ -128,43 +128,56 @@ pub(crate) fn row(
 /// Also whether every member of the formation is active.
 fn formation_error(r: &Recording, phis: &mut [f64], chunks: &mut Chunks) -> (f64, bool) {
     let f = &r.formed.formation;
-    let position = &r.swarm.position;
     let status = &r.swarm.status;
     let active = |i: usize| status[i] == Status::Active && f.contains(i);
     let count = f.members().iter().filter(|&&m| active(m)).count();
     let isolated = isolated_phi(count, r.params.epsilon_r);
-    let range = r.params.comm_range;
     // In subswarms a member's links hold the distances from its subswarm leader's frame; E is
     // measured against the whole shape, from the swarm's.
     let flat = f.subswarms().is_none();
     // Positions are always finite (the guard sees to it): within an infinite range.
-    let everyone = range == f64::INFINITY;
+    let everyone = r.params.comm_range == f64::INFINITY;
     chunks.run(phis, |_, members, out| {
         for (k, i) in members.enumerate() {
-            if !active(i) {
-                out[k] = 0.0;
-                continue;
-            }
-            let x = position[i];
-            let oi = f.offset(i).unwrap_or_default();
-            let mut phi = Phi::new(x, r.virtual_leader.map(|a| (a, oi.length())));
-            f.each_link(i, |l| {
-                let p = position[l.member];
-                if status[l.member] == Status::Active
-                    && (everyone || linked((x - p).length(), range))
-                {
-                    let d = if flat {
-                        l.desired
-                    } else {
-                        (oi - f.offset(l.member).unwrap_or_default()).length()
-                    };
-                    phi.add(p, d);
-                }
-            });
-            out[k] = phi.value().unwrap_or(isolated);
+            out[k] = match (active(i), flat, everyone) {
+                (false, _, _) => 0.0,
+                (true, true, true) => member_phi::<true, true>(r, i, isolated),
+                (true, true, false) => member_phi::<true, false>(r, i, isolated),
+                (true, false, true) => member_phi::<false, true>(r, i, isolated),
+                (true, false, false) => member_phi::<false, false>(r, i, isolated),
+            };
         }
     });
     // The maximum is exact in any order.
     let error = phis.iter().copied().fold(0.0, f64::max) / r.params.epsilon_r;
     (error, count == f.members().len())
+}
+
+/// Active member i's φ from true positions: its neighbours are the active formation members it
+/// is linked with (all of them, `EVERYONE`, in an infinite range), measured from the swarm's
+/// anchor (`FLAT`: its links' distances are from there already).
+#[inline(always)]
+fn member_phi<const FLAT: bool, const EVERYONE: bool>(
+    r: &Recording,
+    i: usize,
+    isolated: f64,
+) -> f64 {
+    let f = &r.formed.formation;
+    let (position, status) = (&r.swarm.position, &r.swarm.status);
+    let range = r.params.comm_range;
+    let x = position[i];
+    let oi = f.offset(i).unwrap_or_default();
+    let mut phi = Phi::new(x, r.virtual_leader.map(|a| (a, oi.length())));
+    f.each_link(i, |l| {
+        let p = position[l.member];
+        if status[l.member] == Status::Active && (EVERYONE || linked((x - p).length(), range)) {
+            let d = if FLAT {
+                l.desired
+            } else {
+                (oi - f.offset(l.member).unwrap_or_default()).length()
+            };
+            phi.add(p, d);
+        }
+    });
+    phi.value().unwrap_or(isolated)
 }

@@ -136,6 +136,13 @@ impl<'a> Seen<'a> {
     /// Which of member i's formation links it hears: received, linked, and not the leader UAV
     /// (it is the anchor, not a neighbour).
     pub fn heard(&self, i: usize) -> u64 {
+        if self.known_all.is_some()
+            && self.uav.is_none()
+            && self.params.comm_range == f64::INFINITY
+        {
+            // Perfect links in an infinite range, no leader UAV among the links: all of them.
+            return u64::MAX;
+        }
         let x = self.swarm.position[i];
         let mut mask = 0;
         self.formed.formation.each_link(i, |l| {
@@ -219,15 +226,25 @@ impl<'a> Seen<'a> {
     }
 
     /// Calls `f` with each link of member i in `mask` and the neighbour's position as known.
-    #[inline]
+    #[inline(always)]
     pub fn each_heard(&self, i: usize, mask: u64, mut f: impl FnMut(Link, DVec3)) {
-        self.formed.formation.each_link(i, |l| {
-            if mask & 1u64.checked_shl(l.entry).unwrap_or(0) != 0
-                && let Some(p) = self.known(i, l.member)
-            {
-                f(l, p);
-            }
-        });
+        let bit = |l: &Link| mask & 1u64.checked_shl(l.entry).unwrap_or(0) != 0;
+        let f = &mut f;
+        // One loop for each kind of radio: the perfect one's is a load a link.
+        match self.known_all {
+            Some(known) => self.formed.formation.each_link(i, |l| {
+                if bit(&l) {
+                    f(l, known[l.member]);
+                }
+            }),
+            None => self.formed.formation.each_link(i, |l| {
+                if bit(&l)
+                    && let Some(m) = self.radio.heard(i, l.member)
+                {
+                    f(l, carried(m, self.carried_by));
+                }
+            }),
+        }
     }
 
     /// The bodies `ids` as member i senses them, into `out`: a formation member with its
