@@ -74,11 +74,20 @@ impl CellGrid {
             count += 1;
             (p, p)
         }));
-        let (cell, cols, rows) = layout(lo, hi, cell, 4 * count + 64);
+        let most = 4 * count + 64;
+        let (cell, cols, rows) = layout(lo, hi, cell, most);
         self.cell = cell;
         self.origin = lo;
         self.cols = cols;
         self.rows = rows;
+        // Room for the most cells the layout can take, and for every point: a grid rebuilt
+        // step after step never allocates again.
+        self.start
+            .reserve((most + 1).saturating_sub(self.start.len()));
+        self.items
+            .reserve(positions.len().saturating_sub(self.items.len()));
+        self.keys
+            .reserve(positions.len().saturating_sub(self.keys.len()));
         self.start.clear();
         self.start.resize(cols * rows + 1, 0);
         self.items.clear();

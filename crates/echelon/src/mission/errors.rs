@@ -17,6 +17,9 @@ use crate::world::Status;
 pub(crate) struct Errors {
     pub phis: Vec<f64>,
     scratch: Vec<f64>,
+    /// Debug builds: where the reused φ wait while the views' own are measured.
+    #[cfg(debug_assertions)]
+    pub spare: Vec<f64>,
 }
 
 impl Errors {
@@ -25,6 +28,8 @@ impl Errors {
         Errors {
             phis: vec![0.0; n],
             scratch: Vec::with_capacity(n),
+            #[cfg(debug_assertions)]
+            spare: Vec::new(),
         }
     }
 }
@@ -86,7 +91,7 @@ pub(crate) fn hold(
     virtual_leader: Option<DVec3>,
     params: &Params,
 ) -> Hold {
-    let Errors { phis, scratch } = errors;
+    let Errors { phis, scratch, .. } = errors;
     formed.regime.hold(
         &formed.formation,
         phis,

@@ -419,10 +419,22 @@ impl Mission {
             // Tests run with debug assertions: each step holds it to the views' own φ.
             #[cfg(debug_assertions)]
             {
-                let taken = self.errors.phis.clone();
-                errors::measure(&mut self.errors, &v.heard, &v.pushed, &mut self.chunks, &seen);
-                let bits = |p: &[f64]| p.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-                assert_eq!(bits(&taken), bits(&self.errors.phis), "recorded φ are not the views'");
+                let mut reused = std::mem::take(&mut self.errors.spare);
+                reused.clear();
+                reused.extend_from_slice(&self.errors.phis);
+                errors::measure(
+                    &mut self.errors,
+                    &v.heard,
+                    &v.pushed,
+                    &mut self.chunks,
+                    &seen,
+                );
+                let same = reused
+                    .iter()
+                    .zip(&self.errors.phis)
+                    .all(|(a, b)| a.to_bits() == b.to_bits());
+                assert!(same, "recorded φ are not the views'");
+                self.errors.spare = reused;
             }
             return;
         }
@@ -675,6 +687,11 @@ impl Mission {
     /// The phase the last step ran in.
     pub fn phase(&self) -> Phase {
         self.phase
+    }
+
+    /// How many events the mission has logged so far (see [`Run::events`]).
+    pub fn events_logged(&self) -> usize {
+        self.log.events.len()
     }
 
     /// How it ended, once it has.

@@ -136,9 +136,7 @@ impl<'a> Seen<'a> {
     /// Which of member i's formation links it hears: received, linked, and not the leader UAV
     /// (it is the anchor, not a neighbour).
     pub fn heard(&self, i: usize) -> u64 {
-        if self.known_all.is_some()
-            && self.uav.is_none()
-            && self.params.comm_range == f64::INFINITY
+        if self.known_all.is_some() && self.uav.is_none() && self.params.comm_range == f64::INFINITY
         {
             // Perfect links in an infinite range, no leader UAV among the links: all of them.
             return u64::MAX;
