@@ -1,0 +1,148 @@
+//! The occupancy grid the planner searches: the obstacle map cut at the flight altitude.
+
+use glam::{DVec2, DVec3};
+
+use crate::tracking::clearance;
+use crate::world::Obstacle;
+
+/// An occupancy grid at one altitude: a cell is blocked when its centre is inside an obstacle
+/// grown by `radius` horizontally and ε_r all round.
+#[derive(Clone, Debug)]
+pub struct Grid {
+    origin: DVec2,
+    cell: f64,
+    width: i32,
+    height: i32,
+    z: f64,
+    blocked: Vec<bool>,
+}
+
+/// Most cells a grid may have: the resolution is coarsened to stay under it.
+pub const MAX_CELLS: usize = 250_000;
+
+impl Grid {
+    /// A grid over the box spanned by `corners` (plus a margin of the clearance), at altitude z.
+    pub fn new(
+        obstacles: &[Obstacle],
+        radius: f64,
+        epsilon_r: f64,
+        z: f64,
+        corners: &[DVec2],
+        finest: f64,
+    ) -> Grid {
+        let margin = 2.0 * (radius + epsilon_r) + 2.0;
+        let mut lo = corners
+            .iter()
+            .copied()
+            .fold(DVec2::splat(f64::INFINITY), DVec2::min);
+        let mut hi = corners
+            .iter()
+            .copied()
+            .fold(DVec2::splat(f64::NEG_INFINITY), DVec2::max);
+        lo -= DVec2::splat(margin);
+        hi += DVec2::splat(margin);
+        let span = hi - lo;
+        let cell = finest.max((span.x * span.y / MAX_CELLS as f64).sqrt());
+        let (width, height) = (
+            (span.x / cell).ceil() as i32 + 1,
+            (span.y / cell).ceil() as i32 + 1,
+        );
+        let mut grid = Grid {
+            origin: lo,
+            cell,
+            width,
+            height,
+            z,
+            blocked: vec![false; (width * height) as usize],
+        };
+        // Only obstacles that reach the flight band at all can block a cell.
+        let near: Vec<&Obstacle> = obstacles
+            .iter()
+            .filter(|o| reaches_band(o, z, epsilon_r))
+            .collect();
+        for y in 0..height {
+            for x in 0..width {
+                let p = grid.centre((x, y));
+                if near
+                    .iter()
+                    .any(|o| clearance(o, p, radius, epsilon_r) < 0.0)
+                {
+                    grid.blocked[(y * width + x) as usize] = true;
+                }
+            }
+        }
+        grid
+    }
+
+    /// The side of a cell, map units.
+    pub fn cell_size(&self) -> f64 {
+        self.cell
+    }
+
+    /// How many cells the grid has.
+    pub fn cells(&self) -> usize {
+        self.blocked.len()
+    }
+
+    /// Cells across (x) and along (y).
+    pub fn dims(&self) -> (usize, usize) {
+        (self.width as usize, self.height as usize)
+    }
+
+    /// The grid `plan_astar` builds for this query (for benchmarks and figures).
+    pub fn for_query(
+        start: DVec3,
+        goal: DVec3,
+        obstacles: &[Obstacle],
+        radius: f64,
+        epsilon_r: f64,
+        finest: f64,
+    ) -> Grid {
+        let mut corners = vec![start.truncate(), goal.truncate()];
+        for o in obstacles {
+            let (lo, hi) = o.bounds_xy();
+            corners.extend([lo, hi]);
+        }
+        Grid::new(obstacles, radius, epsilon_r, start.z, &corners, finest)
+    }
+
+    pub(super) fn centre(&self, (x, y): (i32, i32)) -> DVec3 {
+        (self.origin + DVec2::new(x as f64, y as f64) * self.cell).extend(self.z)
+    }
+
+    pub(super) fn cell_of(&self, p: DVec3) -> (i32, i32) {
+        let c = ((p.truncate() - self.origin) / self.cell).round();
+        (c.x as i32, c.y as i32)
+    }
+
+    pub(super) fn free(&self, (x, y): (i32, i32)) -> bool {
+        x >= 0
+            && y >= 0
+            && x < self.width
+            && y < self.height
+            && !self.blocked[(y * self.width + x) as usize]
+    }
+
+    /// The free cell nearest to `c` (itself when free), searching rings outward.
+    pub(super) fn nearest_free(&self, c: (i32, i32)) -> Option<(i32, i32)> {
+        let reach = self.width.max(self.height);
+        (0..reach).find_map(|r| {
+            let ring = (-r..=r)
+                .flat_map(move |dx| (-r..=r).map(move |dy| (dx, dy)))
+                .filter(move |(dx, dy)| dx.abs() == r || dy.abs() == r);
+            ring.map(|(dx, dy)| (c.0 + dx, c.1 + dy))
+                .filter(|&q| self.free(q))
+                .min_by_key(|q| (q.0 - c.0).pow(2) + (q.1 - c.1).pow(2))
+        })
+    }
+}
+
+/// Whether an obstacle's body comes within ε_r of altitude z (else it cannot block the band).
+pub(super) fn reaches_band(o: &Obstacle, z: f64, epsilon_r: f64) -> bool {
+    let (bottom, top) = match *o {
+        Obstacle::Sphere { center, radius } => (center.z - radius, center.z + radius),
+        Obstacle::Cylinder { height, .. } => (0.0, height),
+        Obstacle::Box { min, max } => (min.z, max.z),
+    };
+    z > bottom - epsilon_r && z < top + epsilon_r
+}
