@@ -14,6 +14,7 @@ pub struct Grid {
     width: i32,
     height: i32,
     z: f64,
+    /// Row-major, with a ring of blocked cells round the grid (see `index`).
     blocked: Vec<bool>,
 }
 
@@ -53,8 +54,20 @@ impl Grid {
             width,
             height,
             z,
-            blocked: vec![false; (width * height) as usize],
+            blocked: Vec::new(),
         };
+        // The ring round the grid is blocked: the search then reads any neighbour unchecked.
+        // Laid row by row: short fills are cheaper than clearing the whole array at once.
+        let (stride, rows) = (grid.stride(), height.max(0) as usize + 2);
+        let mut blocked = Vec::with_capacity(stride * rows);
+        blocked.resize(stride, true);
+        for _ in 2..rows {
+            blocked.push(true);
+            blocked.resize(blocked.len() + stride - 2, false);
+            blocked.push(true);
+        }
+        blocked.resize(stride * rows, true);
+        grid.blocked = blocked;
         // Only obstacles that reach the flight band at all can block a cell.
         let near: Vec<&Obstacle> = obstacles
             .iter()
@@ -67,7 +80,8 @@ impl Grid {
                     .iter()
                     .any(|o| clearance(o, p, radius, epsilon_r) < 0.0)
                 {
-                    grid.blocked[(y * width + x) as usize] = true;
+                    let i = grid.index((x, y));
+                    grid.blocked[i] = true;
                 }
             }
         }
@@ -81,7 +95,7 @@ impl Grid {
 
     /// How many cells the grid has.
     pub fn cells(&self) -> usize {
-        self.blocked.len()
+        (self.width * self.height) as usize
     }
 
     /// Cells across (x) and along (y).
@@ -106,21 +120,30 @@ impl Grid {
         Grid::new(obstacles, radius, epsilon_r, start.z, &corners, finest)
     }
 
+    /// The centre of cell `(x, y)`, at the grid's altitude.
     pub(super) fn centre(&self, (x, y): (i32, i32)) -> DVec3 {
         (self.origin + DVec2::new(x as f64, y as f64) * self.cell).extend(self.z)
     }
 
+    /// The cell whose centre is nearest to `p` (maybe outside the grid).
     pub(super) fn cell_of(&self, p: DVec3) -> (i32, i32) {
         let c = ((p.truncate() - self.origin) / self.cell).round();
         (c.x as i32, c.y as i32)
     }
 
+    /// Whether `(x, y)` is a cell of the grid and not blocked.
     pub(super) fn free(&self, (x, y): (i32, i32)) -> bool {
-        x >= 0
-            && y >= 0
-            && x < self.width
-            && y < self.height
-            && !self.blocked[(y * self.width + x) as usize]
+        x >= 0 && y >= 0 && x < self.width && y < self.height && !self.blocked[self.index((x, y))]
+    }
+
+    /// Row length of `blocked`: the grid's width and the blocked ring on either side.
+    pub(super) fn stride(&self) -> usize {
+        self.width.max(0) as usize + 2
+    }
+
+    /// Where cell `c` of the grid (or of the ring round it) is in `blocked`.
+    pub(super) fn index(&self, (x, y): (i32, i32)) -> usize {
+        (y + 1) as usize * self.stride() + (x + 1) as usize
     }
 
     /// The free cell nearest to `c` (itself when free), searching rings outward.
@@ -138,11 +161,47 @@ impl Grid {
 }
 
 /// Whether an obstacle's body comes within ε_r of altitude z (else it cannot block the band).
-pub(super) fn reaches_band(o: &Obstacle, z: f64, epsilon_r: f64) -> bool {
+fn reaches_band(o: &Obstacle, z: f64, epsilon_r: f64) -> bool {
     let (bottom, top) = match *o {
         Obstacle::Sphere { center, radius } => (center.z - radius, center.z + radius),
         Obstacle::Cylinder { height, .. } => (0.0, height),
         Obstacle::Box { min, max } => (min.z, max.z),
     };
     z > bottom - epsilon_r && z < top + epsilon_r
+}
+
+#[cfg(test)]
+impl Grid {
+    /// A grid with the given layout and blocked cells (row-major, `width * height` of them).
+    pub(super) fn from_cells(
+        origin: DVec2,
+        cell: f64,
+        (width, height): (i32, i32),
+        z: f64,
+        cells: &[bool],
+    ) -> Grid {
+        let mut grid = Grid::new(&[], 0.0, 0.0, z, &[origin], cell);
+        (grid.origin, grid.cell, grid.width, grid.height) = (origin, cell, width, height);
+        grid.blocked = vec![true; grid.stride() * (height as usize + 2)];
+        for y in 0..height {
+            for x in 0..width {
+                let i = grid.index((x, y));
+                grid.blocked[i] = cells[(y * width + x) as usize];
+            }
+        }
+        grid
+    }
+
+    /// Origin, cell size, width, height and altitude, to compare layouts exactly.
+    pub(super) fn layout(&self) -> (DVec2, f64, i32, i32, f64) {
+        (self.origin, self.cell, self.width, self.height, self.z)
+    }
+
+    /// The blocked flags of the grid's cells, row-major, without the ring.
+    pub(super) fn blocked_cells(&self) -> Vec<bool> {
+        (0..self.height)
+            .flat_map(|y| (0..self.width).map(move |x| (x, y)))
+            .map(|c| self.blocked[self.index(c)])
+            .collect()
+    }
 }

@@ -9,12 +9,12 @@
 use std::time::Instant;
 
 use glam::DVec3;
-use pathfinding::prelude::astar;
 
 use crate::tracking::clearance;
 use crate::world::Obstacle;
 
 mod grid;
+mod search;
 
 pub use grid::{Grid, MAX_CELLS};
 
@@ -122,37 +122,8 @@ pub fn plan_astar(
         grid.nearest_free(to)
             .ok_or(PlanError::NoPath(radius + epsilon_r))?
     };
-    // Costs in thousandths of a cell: 1000 straight, 1414 diagonal; octile heuristic.
-    let successors = |&(x, y): &(i32, i32)| {
-        let mut out = Vec::with_capacity(8);
-        for (dx, dy) in [
-            (1, 0),
-            (-1, 0),
-            (0, 1),
-            (0, -1),
-            (1, 1),
-            (1, -1),
-            (-1, 1),
-            (-1, -1),
-        ] {
-            let q = (x + dx, y + dy);
-            // No corner cutting: a diagonal needs both sides free.
-            if grid.free(q)
-                && (dx == 0 || dy == 0 || (grid.free((x + dx, y)) && grid.free((x, y + dy))))
-            {
-                out.push((q, if dx == 0 || dy == 0 { 1000u64 } else { 1414 }));
-            }
-        }
-        out
-    };
-    let heuristic = |&(x, y): &(i32, i32)| {
-        let (dx, dy) = (
-            (x - to.0).unsigned_abs() as u64,
-            (y - to.1).unsigned_abs() as u64,
-        );
-        1000 * dx.max(dy) + 414 * dx.min(dy)
-    };
-    let (cells, _) = astar(&from, successors, heuristic, |c| *c == to)
+    let cells = grid
+        .search(from, to)
         .ok_or(PlanError::NoPath(radius + epsilon_r))?;
     // Line-of-sight pruning: from each kept point, jump to the furthest cell it can see.
     let points: Vec<DVec3> = cells.iter().map(|c| grid.centre(*c)).collect();
@@ -225,5 +196,9 @@ pub fn plan(
     (result, started.elapsed().as_secs_f64())
 }
 
+#[cfg(test)]
+mod identity;
+#[cfg(test)]
+mod reference;
 #[cfg(test)]
 mod tests;
