@@ -1,7 +1,10 @@
 //! The occupancy grid the planner searches: the obstacle map cut at the flight altitude.
 
+use std::ops::Range;
+
 use glam::{DVec2, DVec3};
 
+use super::reach::{Reach, modest};
 use crate::tracking::clearance;
 use crate::world::Obstacle;
 
@@ -68,24 +71,67 @@ impl Grid {
         }
         blocked.resize(stride * rows, true);
         grid.blocked = blocked;
-        // Only obstacles that reach the flight band at all can block a cell.
-        let near: Vec<&Obstacle> = obstacles
-            .iter()
-            .filter(|o| reaches_band(o, z, epsilon_r))
-            .collect();
-        for y in 0..height {
-            for x in 0..width {
-                let p = grid.centre((x, y));
-                if near
-                    .iter()
-                    .any(|o| clearance(o, p, radius, epsilon_r) < 0.0)
-                {
-                    let i = grid.index((x, y));
-                    grid.blocked[i] = true;
+        // Only obstacles that reach the flight band at all can block a cell, and only the cells
+        // in their reach. Each cell has the exact test's verdict: its own test's, or that of a
+        // cell on its row nearer to it than that cell's clearance (less the slack), which the
+        // clearance, 1-Lipschitz, cannot change sign within. A cell already blocked needs no
+        // other obstacle.
+        let (cell, origin, stride) = (grid.cell, grid.origin, grid.stride());
+        let grow = radius + epsilon_r;
+        // A sum, not a maximum: a NaN anywhere makes it NaN (and every cell tested).
+        let scale = origin.abs().element_sum() + f64::from(width.max(height)) * cell;
+        let step = cell * (1.0 + 1e-9);
+        for o in obstacles.iter().filter(|o| reaches_band(o, z, epsilon_r)) {
+            let bound = Reach::new(o, grow).filter(|_| modest(scale)).map(|r| {
+                let slack = r.rounding(scale);
+                (r.grown(slack), slack)
+            });
+            let rows = match bound {
+                Some((r, _)) => {
+                    let (lo, hi) = r.bounds();
+                    grid.span(lo.y - origin.y, hi.y - origin.y, height)
+                }
+                None => 0..height,
+            };
+            for y in rows {
+                let cols = match bound {
+                    Some((r, _)) => match r.half_width(origin.y + y as f64 * cell) {
+                        Some(w) => {
+                            grid.span(r.centre.x - w - origin.x, r.centre.x + w - origin.x, width)
+                        }
+                        None => 0..0,
+                    },
+                    None => 0..width,
+                };
+                let row = (y + 1) as usize * stride + 1;
+                let mut x = cols.start;
+                while x < cols.end {
+                    if grid.blocked[row + x as usize] {
+                        x += 1;
+                        continue;
+                    }
+                    let c = clearance(o, grid.centre((x, y)), radius, epsilon_r);
+                    let same = match bound {
+                        Some((_, slack)) => ((c.abs() - slack) / step).max(0.0) as i32,
+                        None => 0,
+                    };
+                    let last = x.saturating_add(same).min(cols.end - 1);
+                    if c < 0.0 {
+                        let cells = row + x as usize..=row + last as usize;
+                        grid.blocked[cells].fill(true);
+                    }
+                    x = last + 1;
                 }
             }
         }
         grid
+    }
+
+    /// The cells of `0..n` whose centres lie in `[a, b]` (offsets from the origin).
+    fn span(&self, a: f64, b: f64, n: i32) -> Range<i32> {
+        let a = (a / self.cell).ceil().max(0.0);
+        let b = (b / self.cell).floor().min(f64::from(n) - 1.0);
+        if a > b { 0..0 } else { a as i32..b as i32 + 1 }
     }
 
     /// The side of a cell, map units.

@@ -14,6 +14,7 @@ use crate::tracking::clearance;
 use crate::world::Obstacle;
 
 mod grid;
+mod reach;
 mod search;
 
 pub use grid::{Grid, MAX_CELLS};
