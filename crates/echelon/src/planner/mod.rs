@@ -10,6 +10,8 @@ use std::time::Instant;
 
 use glam::DVec3;
 
+use reach::{Reach, modest};
+
 use crate::tracking::clearance;
 use crate::world::Obstacle;
 
@@ -86,11 +88,35 @@ pub fn segment_clear(
     epsilon_r: f64,
 ) -> bool {
     let n = ((b - a).length() / 0.1).ceil().max(1.0) as usize;
-    (0..=n).all(|k| {
-        let p = a.lerp(b, k as f64 / n as f64);
-        obstacles
-            .iter()
-            .all(|o| clearance(o, p, radius, epsilon_r) >= 0.0)
+    let sample = |k: usize| a.lerp(b, k as f64 / n as f64);
+    let keeps = |o: &Obstacle, k: usize| clearance(o, sample(k), radius, epsilon_r) >= 0.0;
+    // A sum, not a maximum: a NaN anywhere makes it NaN (and every sample tested).
+    let scale = a.abs().element_sum() + b.abs().element_sum();
+    // No two successive samples are further apart (a hair over the spacing, for rounding).
+    let gap = (b - a).length() / n as f64 * (1.0 + 1e-9);
+    // Every (sample, obstacle) pair must keep the clearance: obstacle by obstacle will do.
+    obstacles.iter().all(|o| {
+        let Some(reach) = Reach::new(o, radius + epsilon_r).filter(|_| modest(scale)) else {
+            return (0..=n).all(|k| keeps(o, k));
+        };
+        let slack = reach.rounding(scale);
+        let reach = reach.grown(slack);
+        // From each sample measured, skip those nearer to it than it is to the obstacle's
+        // reach, or than its clearance less the slack: they keep the clearance too.
+        let mut k = 0;
+        while k <= n {
+            let p = sample(k);
+            let mut free = reach.distance(p.truncate());
+            if free <= 0.0 {
+                let c = clearance(o, p, radius, epsilon_r);
+                if c.is_nan() || c < 0.0 {
+                    return false;
+                }
+                free = c - slack;
+            }
+            k = k.saturating_add(((free / gap).max(0.0) + 1.0) as usize);
+        }
+        true
     })
 }
 

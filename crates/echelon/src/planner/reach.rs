@@ -8,8 +8,8 @@
 //! to the footprint (rectangle or disc) below `h + ε`: the point lies in the footprint grown by
 //! `h + ε`, a rectangle with rounded corners (a disc for a disc). That holds at any altitude.
 //!
-//! The clearance is also 1-Lipschitz (it composes distances): within its size of a point where
-//! it is measured, less a slack for rounding, it keeps its sign.
+//! Both the clearance and the distance to that region are 1-Lipschitz (each composes
+//! distances), which is what lets the segment test skip samples near one it has measured.
 
 use glam::DVec2;
 
@@ -101,5 +101,12 @@ impl Reach {
         } else {
             Some(self.half.x + (self.round * self.round - ey * ey).sqrt())
         }
+    }
+
+    /// The signed distance from `p` to the region: positive outside, and then every point
+    /// nearer to `p` than that is outside too.
+    pub fn distance(&self, p: DVec2) -> f64 {
+        let e = (p - self.centre).abs() - self.half;
+        e.max(DVec2::ZERO).length() + e.max_element().min(0.0) - self.round
     }
 }
