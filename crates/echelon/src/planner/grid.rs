@@ -192,6 +192,22 @@ impl Grid {
         (y + 1) as usize * self.stride() + (x + 1) as usize
     }
 
+    /// The cell at `blocked[i]`.
+    pub(super) fn coords(&self, i: usize) -> (i32, i32) {
+        let s = self.stride();
+        ((i % s) as i32 - 1, (i / s) as i32 - 1)
+    }
+
+    /// The length of `blocked`, ring included.
+    pub(super) fn blocked_len(&self) -> usize {
+        self.blocked.len()
+    }
+
+    /// `blocked[i - 1..=i + 1]` (`i` must not be at either end).
+    pub(super) fn blocked_around(&self, i: usize) -> &[bool] {
+        &self.blocked[i - 1..=i + 1]
+    }
+
     /// The free cell nearest to `c` (itself when free), searching rings outward.
     pub(super) fn nearest_free(&self, c: (i32, i32)) -> Option<(i32, i32)> {
         let reach = self.width.max(self.height);

@@ -458,6 +458,7 @@ fn the_search_finds_the_cell_path_the_pathfinding_crate_finds() {
             let what =
                 format!("case {case}: {width}x{height} density {density}, {from:?} → {to:?}");
             assert_eq!(path, reference::cell_path(&slow, from, to), "{what}");
+            assert_eq!(fast.search_wide(from, to), path, "{what}: wide entries");
             found += usize::from(path.is_some());
         }
     }
