@@ -1,4 +1,4 @@
-//! The processes of a networked swarm (issue 7): one per member, and the observer.
+//! The processes of a networked swarm: one per member, and the observer.
 //!
 //! A member's process runs its replica of the mission ([`echelon::Mission::replica`]): on each
 //! of the clock's ticks it feeds the replica the states it heard, takes the one

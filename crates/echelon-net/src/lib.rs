@@ -1,4 +1,4 @@
-//! echelon over a real network (issue 7):
+//! echelon over a real network:
 //!
 //! - [`wire`]: one UAV's state as it travels, a fixed little-endian layout with a version, a
 //!   per-sender sequence number and an ed25519 signature (decodable from Python with `struct`);

@@ -1,4 +1,4 @@
-//! The swarm's network (issue 7): zenoh in peer mode, no router, TCP on the endpoints given
+//! The swarm's network: zenoh in peer mode, no router, TCP on the endpoints given
 //! (multicast scouting off: it is not available everywhere, loopback in a sandbox included).
 //!
 //! Key expressions, under the run's name:

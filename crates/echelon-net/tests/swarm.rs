@@ -1,4 +1,4 @@
-//! The networked swarm end to end (issue 7): one `echelon-agent` process per UAV and an
+//! The networked swarm end to end: one `echelon-agent` process per UAV and an
 //! observer, over zenoh on loopback, inside a network namespace of their own (`unshare -rn`)
 //! where the machine allows it. Crashes are real kills, comm losses real stops.
 

@@ -1,4 +1,4 @@
-//! Criterion benchmarks of one flight step (issue 6): `cargo bench -p echelon`.
+//! Criterion benchmarks of one flight step: `cargo bench -p echelon`.
 //! The swarm is `generate::bench_swarm` (a grid in shape at z* in a lattice of columns), so the
 //! step measured is a flight step with obstacles; `echelon bench` covers more sizes.
 
@@ -20,7 +20,7 @@ fn in_flight(n: usize) -> Mission {
 
 fn step(c: &mut Criterion) {
     let mut group = c.benchmark_group("flight step");
-    for n in [100, 10_000] {
+    for n in [6, 100, 10_000] {
         group.throughput(Throughput::Elements(n as u64));
         // One mission stepped on and on: its target is a million units away, far beyond what
         // the samples fly.

@@ -46,7 +46,7 @@ pub const BUILTINS: &[(&str, &str, &str)] = &[
     ),
 ];
 
-/// Built-ins too large to fly fifty times in a test suite (issue 6): each has its own test.
+/// Built-ins too large to fly fifty times in a test suite: each has its own test.
 pub const LARGE_BUILTINS: &[(&str, &str, &str)] = &[(
     "swarm-10k",
     "10,000 UAVs in 625 subswarms gather, fly 150 units through 150 columns, lose 500",

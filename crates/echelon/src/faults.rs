@@ -10,13 +10,14 @@ use serde::Serialize;
 use crate::params::Params;
 use crate::world::Obstacle;
 
+/// What goes wrong with a UAV (SPEC 4.6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FaultKind {
     /// The UAV is gone: removed from sensing and communication.
     Crash,
     /// The UAV neither sends nor receives; it flies the failsafe and is still a body.
     CommLoss,
-    /// The UAV flies normally but broadcasts false states (issue 5).
+    /// The UAV flies normally but broadcasts false states.
     Byzantine(Lie),
     /// Not a scenario fault: the UAV's own state went non-finite or absurd (a step far beyond
     /// what the controller can command), so the swarm takes it out as if it had crashed.
@@ -36,6 +37,7 @@ pub enum Lie {
 }
 
 impl FaultKind {
+    /// The word in the files (`crash`, `comm_loss`, `byzantine_offset`, …).
     pub fn as_str(self) -> &'static str {
         match self {
             FaultKind::Crash => "crash",
@@ -57,17 +59,24 @@ impl Serialize for FaultKind {
 /// A fault at a fixed iteration (step `at` is the first one the UAV is down in).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Fault {
+    /// The first iteration the UAV is down in.
     pub at: u64,
+    /// The UAV, 0-based.
     pub uav: usize,
+    /// What goes wrong.
     pub kind: FaultKind,
 }
 
 /// A scenario's fault entry: fixed, or `count` faults drawn from the seed.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum FaultSpec {
+    /// A fault as written.
     At(Fault),
+    /// `count` faults of `kind` at members and iterations drawn from the seed.
     Random {
+        /// How many.
         count: usize,
+        /// Of what kind.
         kind: FaultKind,
         /// Inclusive range of iterations.
         window: (u64, u64),
@@ -111,8 +120,11 @@ pub fn schedule(specs: &[FaultSpec], members: usize, seed: u64) -> Vec<Fault> {
 /// What happened to one fault, as reported in `metrics.json` (iterations; `null` if never).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FaultReport {
+    /// When it struck.
     pub iteration: u64,
+    /// The UAV.
     pub uav: usize,
+    /// What it was.
     pub kind: FaultKind,
     /// When the survivors declared it lost (after `heartbeat_timeout` silent iterations).
     pub detected: Option<u64>,

@@ -1,4 +1,4 @@
-//! Generated scenarios for sweeps: random city layouts (issue 4's test of the planner).
+//! Generated scenarios for sweeps: random city layouts, the planner's test bed.
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -44,7 +44,7 @@ pub fn city(seed: u64) -> Result<Scenario, ScenarioError> {
     Scenario::from_toml_str(&text, &format!("city-{seed}"))
 }
 
-/// The benchmark swarm of issue 6: `n` UAVs already in a square grid at z* (spacing ε_r), the
+/// The benchmark swarm: `n` UAVs already in a square grid at z* (spacing ε_r), the
 /// virtual leader at its centre, the target a million units ahead (and no iteration limit), and a lattice of thin cylinders
 /// (radius 0.4, every 10 spacings, each midway between four slots) over the whole area the swarm covers and flies over, so that the
 /// first step is flight and every member keeps meeting obstacles. Straight-line steering: the

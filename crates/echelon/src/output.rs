@@ -22,7 +22,7 @@ pub fn write_trajectory_header(w: &mut impl Write) -> io::Result<()> {
 }
 
 /// One row of `trajectory.csv`: a line per member, then the virtual leader's. A streaming
-/// writer calls this after each step (issue 6), so a run never holds its whole trajectory.
+/// writer calls this after each step, so a run never holds its whole trajectory.
 pub fn write_frame(f: &Row, w: &mut impl Write) -> io::Result<()> {
     let phase = f.phase.as_str();
     for (i, (p, s)) in f.positions.iter().zip(f.status).enumerate() {

@@ -50,7 +50,7 @@ pub struct Params {
     pub failsafe_hold: u64,
     /// Failsafe descent per iteration, map units. Default 0.05.
     pub failsafe_descent: f64,
-    /// Resilient mode against Byzantine members (issue 5): each member checks received
+    /// Resilient mode against Byzantine members: each member checks received
     /// positions against what it senses within ε_r, leaves out the `resilient_f` neighbours
     /// least consistent with the formation, and filters the altitude consensus (W-MSR).
     /// Default false.

@@ -43,8 +43,11 @@ pub struct Comm {
 /// groups carries nothing then. Members no group lists form one more group, the rest.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Partition {
+    /// The first iteration of the cut.
     pub from: u64,
+    /// The first iteration after it.
     pub until: u64,
+    /// The groups, by member number.
     pub groups: Vec<Vec<usize>>,
 }
 
@@ -63,6 +66,7 @@ impl Partition {
 }
 
 impl Comm {
+    /// The paper's links: everything arrives at once, exactly.
     pub fn is_perfect(&self) -> bool {
         self.loss == 0.0
             && self.burst_p == 0.0
@@ -106,6 +110,7 @@ enum Links {
     },
 }
 
+/// What every member has received of every other's broadcasts.
 #[derive(Clone, Debug)]
 pub struct Radio {
     comm: Comm,

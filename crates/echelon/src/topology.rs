@@ -15,12 +15,30 @@ pub struct RowStochastic {
 /// Why a consensus matrix was refused.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ConsensusError {
+    /// A row's weights do not sum to one.
     #[error("row {row} sums to {sum}, not 1")]
-    NotStochastic { row: usize, sum: f64 },
+    NotStochastic {
+        /// The row.
+        row: usize,
+        /// Its sum.
+        sum: f64,
+    },
+    /// A weight is negative, NaN or infinite.
     #[error("row {row} has a negative or non-finite weight")]
-    BadWeight { row: usize },
+    BadWeight {
+        /// The row.
+        row: usize,
+    },
+    /// A row names a member that is not there.
     #[error("row {row} names column {column}, beyond the {n} members")]
-    OutOfRange { row: usize, column: usize, n: usize },
+    OutOfRange {
+        /// The row.
+        row: usize,
+        /// The column it names.
+        column: usize,
+        /// How many members there are.
+        n: usize,
+    },
 }
 
 impl RowStochastic {
@@ -63,10 +81,12 @@ impl RowStochastic {
         RowStochastic { rows }
     }
 
+    /// How many members (rows).
     pub fn len(&self) -> usize {
         self.rows.len()
     }
 
+    /// No members at all.
     pub fn is_empty(&self) -> bool {
         self.rows.is_empty()
     }
@@ -92,7 +112,7 @@ pub fn neighbour_mean(values: impl IntoIterator<Item = f64>) -> Option<f64> {
 
 /// The mean of points, summed as differences from the first: points that agree give it back
 /// bit for bit, where a plain sum over the count rounds. The equal-weight local consensus row
-/// (Eq. 2) the networked swarm's virtual-leader estimates are agreed by (issue 7). `None` for
+/// (Eq. 2) the networked swarm's virtual-leader estimates are agreed by. `None` for
 /// no points.
 pub fn agreeing_mean(points: impl IntoIterator<Item = glam::DVec3>) -> Option<glam::DVec3> {
     let mut points = points.into_iter();

@@ -47,19 +47,27 @@ impl std::str::FromStr for Status {
 /// A no-fly volume (SPEC 1). Plain data: the geometry is in the methods.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Obstacle {
+    /// A ball.
     Sphere {
+        /// Its centre, map units.
         center: DVec3,
+        /// Its radius, map units.
         radius: f64,
     },
     /// Vertical cylinder standing on z = 0.
     Cylinder {
+        /// Its axis's foot in x–y, map units.
         base: DVec2,
+        /// Its radius, map units.
         radius: f64,
+        /// Its height above the ground, map units.
         height: f64,
     },
     /// Axis-aligned box.
     Box {
+        /// Its lowest corner, map units.
         min: DVec3,
+        /// Its highest corner, map units.
         max: DVec3,
     },
 }

@@ -1,4 +1,4 @@
-//! Large swarms (issue 6): the swarm-10k built-in end to end, and the same bits on one thread
+//! Large swarms: the swarm-10k built-in end to end, and the same bits on one thread
 //! as on two.
 
 use echelon::builtin::builtin;

@@ -1,4 +1,4 @@
-//! The planner (issue 4): enormous obstacles stall the straight-line leader and not A*; a gap
+//! The planner: enormous obstacles stall the straight-line leader and not A*; a gap
 //! narrower than the formation is passed squeezed; a target with no way in fails fast; random
 //! city layouts are flown without collision; the leader keeps the planned clearance.
 

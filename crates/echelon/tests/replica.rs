@@ -1,4 +1,4 @@
-//! Replicas (issue 7): a swarm of per-member replicas and an observer, exchanging states in
+//! Replicas: a swarm of per-member replicas and an observer, exchanging states in
 //! lock-step the way the networked processes do, take the simulator's every decision. The
 //! network only carries these same states, so this pins the networked swarm's behaviour
 //! without a network.

@@ -1,7 +1,7 @@
 //! Slot assignment (SPEC 4.2): members to slots by minimum total squared distance, with the
 //! Hungarian (Kuhn–Munkres) method of the `pathfinding` crate.
 //!
-//! Kuhn–Munkres is O(n³): beyond [`EXACT_MAX`] members (issue 6) the swarm is split into
+//! Kuhn–Munkres is O(n³): beyond [`EXACT_MAX`] members the swarm is split into
 //! subswarms by recursive bisection, members and slots alike: both sorted along the slots'
 //! longer axis and cut at the same rank (the optimal matching in one dimension), until a part has
 //! at most [`SUBSWARM`] members, which Kuhn–Munkres then assigns exactly. O(n log² n), and each

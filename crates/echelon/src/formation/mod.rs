@@ -29,7 +29,7 @@ pub struct Formation {
     members: Vec<usize>,
     /// Largest slot distance from the anchor, r_f.
     pub radius: f64,
-    /// Large swarms: `graph[i]`, the members of the slots nearest member i's (issue 6's sparse
+    /// Large swarms: `graph[i]`, the members of the slots nearest member i's (the sparse
     /// formation graph). `None`: the complete graph.
     graph: Option<Vec<Row>>,
     /// Large swarms in subswarms: the hierarchy (see [`Formation::assign_subswarms`]).
@@ -304,6 +304,7 @@ impl Formation {
         self.offsets.get(i).copied().flatten()
     }
 
+    /// Whether member i holds a slot.
     pub fn contains(&self, i: usize) -> bool {
         self.offset(i).is_some()
     }

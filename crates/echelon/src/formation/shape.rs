@@ -9,7 +9,7 @@ use std::f64::consts::{FRAC_1_SQRT_2, TAU};
 pub enum ShapeKind {
     /// The paper's rule: 3 → triangle, 4 → square, even ≥ 6 → N-gon around the virtual leader,
     /// odd ≥ 5 → (N+1)-gon with the virtual leader on its top vertex; 2 → pair, 1 → point.
-    /// Beyond 64 members (issue 6), the grid.
+    /// Beyond 64 members, the grid.
     Auto,
     /// Regular N-gon centred on the virtual leader (pair and point below 3).
     Polygon,
@@ -35,7 +35,9 @@ pub enum ShapeKind {
 /// Slots for a number of members: a name for the events and the offsets, formation frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Shape {
+    /// The shape's name, for the events (`6-gon`, `grid 5x4`, …).
     pub name: String,
+    /// The slots, formation frame, map units.
     pub offsets: Vec<DVec2>,
 }
 

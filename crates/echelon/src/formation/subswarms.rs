@@ -1,4 +1,4 @@
-//! Hierarchical subswarms (issue 6): the remedy the paper proposes for swarms of hundreds.
+//! Hierarchical subswarms: the remedy the paper proposes for swarms of hundreds.
 //!
 //! The members are split into subswarms of at most M. Each subswarm has a virtual leader of its
 //! own and takes a regular polygon around it (the paper's shape for a small swarm); the
@@ -60,6 +60,7 @@ pub struct Subswarms {
 }
 
 impl Subswarms {
+    /// How the swarm was split.
     pub fn split(&self) -> Split {
         self.split
     }
@@ -246,7 +247,7 @@ impl Formation {
         self.subswarms.as_deref()
     }
 
-    /// Re-forms every subswarm that lost members since the last call (issue 6: a loss is
+    /// Re-forms every subswarm that lost members since the last call (a loss is
     /// repaired inside its subswarm): the survivors take a new polygon around their leader
     /// (`leader_positions[s]`), by Kuhn–Munkres. A subswarm left with fewer than
     /// `split.min` members first merges into the subswarm whose leader's slot is nearest

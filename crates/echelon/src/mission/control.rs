@@ -87,3 +87,26 @@ pub(crate) fn run(
     });
     chunks.take_count()
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::mission::fixture::square;
+    use crate::world::Status;
+
+    #[test]
+    fn members_in_shape_ride_the_leaders_step_and_a_comm_lost_one_hovers() {
+        let mut m = square("[[faults]]\nat = 2\nuav = 3\nkind = \"comm_loss\"\n");
+        m.step();
+        let before: Vec<_> = m.swarm.position.clone();
+        m.step();
+        assert_eq!(m.status(3), Status::CommLost);
+        for i in 0..3 {
+            let moved = m.swarm.position[i] - before[i];
+            assert!(
+                (moved.x - 0.1).abs() < 1e-9 && moved.y.abs() < 1e-9,
+                "member {i}: {moved}"
+            );
+        }
+        assert_eq!(m.swarm.position[3], before[3], "the failsafe hovers first");
+    }
+}

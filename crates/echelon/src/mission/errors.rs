@@ -101,3 +101,52 @@ pub(crate) fn hold(
         scratch,
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::control::{LocalView, Neighbour, formation_error};
+    use crate::mission::fixture::square;
+    use glam::DVec3;
+
+    #[test]
+    fn each_members_phi_is_eq_22_of_its_view() {
+        let mut m = square("");
+        // Member 1 off its slot by 0.3 in y, and everyone hears it: its φ and its
+        // neighbours' rise.
+        m.swarm.position[1].y += 0.3;
+        m.swarm.touched = true;
+        m.exchange(1);
+        m.sense();
+        m.recorder.phis_seen = None;
+        m.measure_phis();
+        let f = &m.formed.formation;
+        let vl = m.leader.virtual_leader().unwrap();
+        for i in 0..4 {
+            let neighbours: Vec<Neighbour> = (0..4)
+                .filter(|&j| j != i)
+                .map(|j| {
+                    Neighbour::new(
+                        m.swarm.position[j],
+                        f.offset(j).unwrap(),
+                        f.offset(i).unwrap(),
+                    )
+                })
+                .collect();
+            let view = LocalView {
+                position: m.swarm.position[i],
+                offset: f.offset(i).unwrap(),
+                anchor: vl,
+                anchor_step: DVec3::ZERO,
+                neighbours: &neighbours,
+                sensed: &[],
+                obstacles: &[],
+            };
+            assert_eq!(m.errors.phis[i], formation_error(&view), "member {i}");
+        }
+        assert!(m.errors.phis[1] > 0.05 && m.errors.phis.iter().all(|p| *p > 0.0));
+        // A crashed member measures nothing.
+        m.swarm.status[3] = crate::world::Status::Crashed;
+        m.measure_phis();
+        assert_eq!(m.errors.phis[3], 0.0);
+    }
+}

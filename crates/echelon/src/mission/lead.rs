@@ -84,3 +84,29 @@ pub(crate) fn leader_step(
 pub(crate) fn subswarm_steps(formed: &mut Formed, inputs: LeadInputs) {
     formed.regime.lead(&formed.formation, inputs);
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::mission::fixture::square;
+
+    #[test]
+    fn the_virtual_leader_steps_lambda_toward_the_target_and_holds_when_the_error_is_high() {
+        let mut m = square("");
+        m.step();
+        let before = m.virtual_leader().unwrap();
+        m.step();
+        let step = m.virtual_leader().unwrap() - before;
+        assert!(
+            (step.x - 0.1).abs() < 1e-12 && step.y.abs() < 1e-12,
+            "{step}"
+        );
+        // Knock a member far off its slot: E over the threshold, the leader holds.
+        m.swarm.position[2].x -= 1.0;
+        m.swarm.touched = true;
+        let held = m.course.hold_iterations;
+        let at = m.virtual_leader().unwrap();
+        m.step();
+        assert_eq!(m.virtual_leader().unwrap(), at, "held");
+        assert_eq!(m.course.hold_iterations, held + 1);
+    }
+}

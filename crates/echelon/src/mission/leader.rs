@@ -15,12 +15,8 @@ pub(crate) trait Leader: std::fmt::Debug + Send + Sync {
     fn anchor(&self, position: &[DVec3]) -> DVec3;
     /// The virtual leader's position (VLT); `None` for LT.
     fn virtual_leader(&self) -> Option<DVec3>;
-    /// The leader UAV (LT); `None` for VLT.
+    /// The leader UAV (LT), which flies the leader's step, not the formation's; `None` for VLT.
     fn uav(&self) -> Option<usize>;
-    /// Whether member `i` is the leader UAV: it flies the leader's step, not the formation's.
-    fn flies(&self, i: usize) -> bool {
-        self.uav() == Some(i)
-    }
     /// The leader's step while the swarm gathers (Eq. 7): the leader UAV climbs to z*; the
     /// virtual leader is at z* already.
     fn gathering_step(&self, anchor: DVec3, params: &Params) -> DVec3;
@@ -113,12 +109,12 @@ mod tests {
         vl.advance(DVec3::X * 0.1);
         assert_eq!(vl.anchor(&[]), DVec3::new(1.1, 2.0, 5.0));
         assert_eq!(vl.gathering_step(vl.position, &params), DVec3::ZERO);
-        assert!(!vl.flies(0) && vl.carries(&params));
+        assert!(vl.uav().is_none() && vl.carries(&params));
 
         let positions = [DVec3::new(0.0, 0.0, 1.0), DVec3::new(3.0, 0.0, 1.0)];
         let lt = LeaderUav { uav: 1 };
         assert_eq!(lt.anchor(&positions), positions[1]);
-        assert!(lt.flies(1) && !lt.flies(0) && !lt.carries(&params));
+        assert!(lt.uav() == Some(1) && !lt.carries(&params));
         // It climbs to z* at most max_step an iteration (Eq. 7).
         assert_eq!(
             lt.gathering_step(positions[1], &params),

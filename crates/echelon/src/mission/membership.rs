@@ -111,3 +111,65 @@ fn reform(t: u64, phase: Phase, lost: &[usize], course: &mut Course, r: &mut Res
     r.log.reformed(t);
     course.last_progress = t;
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::mission::fixture::square;
+    use crate::record::EventKind;
+    use crate::world::Status;
+
+    #[test]
+    fn a_member_silent_past_the_heartbeat_is_lost_and_the_others_re_form() {
+        let mut m = square("[[faults]]\nat = 5\nuav = 2\nkind = \"crash\"\n");
+        for _ in 0..4 {
+            m.step();
+        }
+        assert_eq!(m.formation().members(), &[0, 1, 2, 3], "not yet due");
+        // Last heard at step 4: lost once silent for more than 3 iterations, at step 8.
+        for t in 5..=8 {
+            m.step();
+            let lost = !m.formation().contains(2);
+            assert_eq!(lost, t == 8, "step {t}");
+        }
+        assert_eq!(m.status(2), Status::Crashed);
+        assert_eq!(m.formation().members(), &[0, 1, 3]);
+        assert_eq!(m.formation().shape, "triangle", "a new shape for three");
+        let at_8: Vec<EventKind> = m
+            .log
+            .events
+            .iter()
+            .filter(|e| e.iteration == 8)
+            .map(|e| e.kind)
+            .collect();
+        assert_eq!(
+            at_8,
+            [EventKind::Detected, EventKind::Reformation, EventKind::Plan]
+        );
+        let r = &m.log.reports[0];
+        assert_eq!((r.iteration, r.detected, r.reformed), (5, Some(8), Some(8)));
+    }
+
+    #[test]
+    fn leader_tracking_without_its_leader_fails_at_detection() {
+        let mut m = square("[[faults]]\nat = 3\nuav = 0\nkind = \"crash\"\n");
+        m = {
+            let mut s = m.scenario.clone();
+            s.algorithm = crate::scenario::Algorithm::Lt;
+            s.leader = Some(0);
+            crate::Mission::new(s).unwrap()
+        };
+        while m.step() {}
+        let o = m.outcome().unwrap();
+        assert!(!o.success);
+        assert!(o.reason.contains("leader 0 lost"), "{}", o.reason);
+        assert_eq!(
+            o.iteration, 6,
+            "last heard at 2, silent for more than 3 iterations at 6"
+        );
+        assert_eq!(
+            m.iteration(),
+            6,
+            "the step that detects it is recorded, holding"
+        );
+    }
+}

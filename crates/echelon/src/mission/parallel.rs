@@ -70,6 +70,12 @@ impl Chunks {
         Chunks { n, size, list }
     }
 
+    /// The chunks, for a look inside.
+    #[cfg(test)]
+    pub fn list(&self) -> &[Chunk] {
+        &self.list
+    }
+
     /// Every chunk's `count`, summed (and reset).
     pub fn take_count(&mut self) -> u32 {
         self.list

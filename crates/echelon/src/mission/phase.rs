@@ -70,3 +70,66 @@ pub(crate) fn advance(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::advance;
+    use crate::mission::fixture::square;
+    use crate::mission::regime::Hold;
+    use crate::record::{EventKind, Phase};
+
+    #[test]
+    fn a_swarm_in_shape_at_altitude_flies_at_once_and_arrives_at_the_target() {
+        let mut m = square("");
+        assert!(m.step());
+        // In shape at z*: the first step is already flight.
+        assert_eq!(m.phase(), Phase::Flight);
+        assert_eq!(m.log.events[2].kind, EventKind::Phase);
+        assert_eq!(m.log.events[2].detail, "flight");
+        while m.step() {}
+        let o = m.outcome().unwrap();
+        assert!(o.success, "{}", o.reason);
+        // 20 units at λ = 0.1: within the tolerance after 199 steps, at most a few to settle.
+        assert!(
+            (199..215).contains(&o.iteration),
+            "arrived at {}",
+            o.iteration
+        );
+        let last = m.log.events.last().unwrap();
+        assert_eq!(
+            (last.kind, last.detail.as_str()),
+            (EventKind::Phase, "arrived")
+        );
+    }
+
+    #[test]
+    fn gathering_that_makes_no_progress_stalls() {
+        let mut m = square("[params]\nstall_iterations = 5\n");
+        // The stage alone, fed an error that never falls.
+        let hold = Hold {
+            error: 0.5,
+            pace: 0.5,
+            settled: true,
+        };
+        let mut phase = Phase::Gathering;
+        let mut going = Vec::new();
+        for t in 1.. {
+            let (course, mut r) = m.reshape();
+            going.push(advance(t, &mut phase, &hold, course, &mut r));
+            if !going[going.len() - 1] {
+                break;
+            }
+        }
+        // A first best at 1, none after: the fifth step without one (6) ends it.
+        assert_eq!(going, [true, true, true, true, true, false]);
+        assert_eq!(phase, Phase::Gathering);
+        let o = m.outcome().unwrap();
+        assert!(
+            !o.success && o.reason.contains("gathering stalled"),
+            "{}",
+            o.reason
+        );
+        assert_eq!(o.iteration, 5, "the last row taken");
+        assert!(m.log.events.iter().any(|e| e.kind == EventKind::Stall));
+    }
+}

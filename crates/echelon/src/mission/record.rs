@@ -181,3 +181,32 @@ fn member_phi<const FLAT: bool, const EVERYONE: bool>(
     });
     phi.value().unwrap_or(isolated)
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::metrics::phi;
+    use crate::mission::fixture::square;
+
+    #[test]
+    fn the_recorded_error_is_the_worst_members_phi_from_true_positions() {
+        let mut m = square("");
+        m.step();
+        m.swarm.position[0].x += 0.2;
+        m.record(1);
+        let f = &m.formed.formation;
+        let vl = m.leader.virtual_leader().unwrap();
+        let x = &m.swarm.position;
+        let worst = (0..4)
+            .map(|i| {
+                let oi = f.offset(i).unwrap();
+                let others = (0..4)
+                    .filter(|&j| j != i)
+                    .map(|j| (x[j], (oi - f.offset(j).unwrap()).length()));
+                phi(x[i], Some((vl, oi.length())), others).unwrap()
+            })
+            .fold(0.0, f64::max);
+        assert_eq!(m.latest().formation_error, worst / 1.5);
+        assert!(worst > 0.0);
+        assert_eq!(m.latest().positions, &m.swarm.position[..]);
+    }
+}
