@@ -1,0 +1,89 @@
+//! `altitude`: every member's z through gathering, converging on z*.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::DrawResult;
+use super::style::{member_colour, member_label, title};
+use crate::rundata::RunData;
+
+/// `altitude`: each member's z against iteration through gathering and a little of the flight,
+/// with z* dashed.
+pub fn altitude<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &RunData) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let z_star = data.scenario.params.altitude;
+    // Gathering and a little of the flight after it.
+    let end = data
+        .flight_start()
+        .map_or(data.rows(), |s| (s + s / 3 + 10).min(data.rows()));
+    let (mut lo, mut hi) = (z_star, z_star);
+    for row in &data.positions[..end] {
+        for p in row {
+            lo = lo.min(p.z);
+            hi = hi.max(p.z);
+        }
+    }
+    let pad = 0.08 * (hi - lo).max(1.0);
+    let mut chart = ChartBuilder::on(root)
+        .caption(
+            title(data, "altitude consensus (Eqs. 5-7)"),
+            ("sans-serif", 22),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..(end.max(2) - 1) as f64, (lo - pad)..(hi + pad))?;
+    chart
+        .configure_mesh()
+        .light_line_style(BLACK.mix(0.05))
+        .x_desc("iteration")
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_desc("z (map units)")
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .draw()?;
+    chart
+        .draw_series(DashedLineSeries::new(
+            vec![(0.0, z_star), ((end.max(2) - 1) as f64, z_star)],
+            8,
+            6,
+            BLACK.stroke_width(2),
+        ))?
+        .label(format!("z* = {z_star}"))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+    if let Some(start) = data.flight_start() {
+        let x = start as f64;
+        chart.draw_series(LineSeries::new(
+            vec![(x, lo - pad), (x, hi + pad)],
+            BLACK.mix(0.4),
+        ))?;
+        chart.draw_series(std::iter::once(Text::new(
+            "flight starts",
+            (x + 1.0, lo),
+            ("sans-serif", 14),
+        )))?;
+    }
+    for i in 0..data.count {
+        let colour = member_colour(i);
+        chart
+            .draw_series(LineSeries::new(
+                (0..end).map(|t| (t as f64, data.positions[t][i].z)),
+                colour.stroke_width(2),
+            ))?
+            .label(member_label(data, i))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .label_font(("sans-serif", 15))
+        .draw()?;
+    Ok(())
+}

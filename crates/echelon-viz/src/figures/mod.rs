@@ -1,0 +1,95 @@
+//! Paper-style figures of a run (PNG and SVG), drawn with `plotters`.
+//!
+//! - `trajectories-3d`: the paper's view (its Figs. 4–5): obstacle wireframes, start positions,
+//!   each member's path, crash and comm-loss points, the virtual leader's path dashed, the
+//!   target; equal axis scales.
+//! - `trajectories-top`: the same from above, with the formation drawn at the start of flight,
+//!   at each re-formation and at the end.
+//! - `formation-error`: E (%) against iteration on a log axis, the threshold, phases, faults.
+//! - `altitude`: every member's z through gathering, converging on z*.
+//! - `compare`: LT and VLT side by side (top views and formation error).
+//!
+//! Each figure is a generic drawing function over any plotters backend, in a module of its own;
+//! [`render`] draws one into both files.
+
+mod altitude;
+mod compare;
+mod formation_error;
+mod geometry;
+mod marks;
+mod style;
+mod trajectories;
+
+use std::error::Error;
+use std::path::{Path, PathBuf};
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::rundata::RunData;
+
+pub use altitude::altitude;
+pub use compare::plot_compare;
+pub use formation_error::formation_error;
+pub use style::{PALETTE, member_colour};
+pub use trajectories::{trajectories_3d, trajectories_top};
+
+use style::register_font;
+
+/// What a drawing function returns: plotters' errors differ by backend, so they are boxed.
+pub type DrawResult = Result<(), Box<dyn Error>>;
+
+/// The figures' size in pixels (PNG) and user units (SVG).
+pub const SIZE: (u32, u32) = (1200, 900);
+
+/// Draws a figure into `dir/name.png` and `dir/name.svg`, each through a temporary file renamed
+/// into place. plotters' backends are distinct types, so the caller hands over the same generic
+/// drawing function twice (see [`plot_run`]). Returns both paths.
+pub fn render(
+    dir: &Path,
+    name: &str,
+    size: (u32, u32),
+    bitmap: impl Fn(&DrawingArea<BitMapBackend<'_>, Shift>) -> DrawResult,
+    svg: impl Fn(&DrawingArea<SVGBackend<'_>, Shift>) -> DrawResult,
+) -> Result<Vec<PathBuf>, Box<dyn Error>> {
+    register_font();
+    let png = dir.join(format!("{name}.png"));
+    let tmp = dir.join(format!(".{name}.tmp.png"));
+    {
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        bitmap(&root)?;
+        root.present()?;
+    }
+    std::fs::rename(&tmp, &png)?;
+    let svg_path = dir.join(format!("{name}.svg"));
+    let tmp = dir.join(format!(".{name}.tmp.svg"));
+    {
+        let root = SVGBackend::new(&tmp, size).into_drawing_area();
+        svg(&root)?;
+        root.present()?;
+    }
+    std::fs::rename(&tmp, &svg_path)?;
+    Ok(vec![png, svg_path])
+}
+
+/// Writes every figure of one run into its directory.
+pub fn plot_run(data: &RunData) -> Result<Vec<PathBuf>, Box<dyn Error>> {
+    // The same generic drawing function, once per backend (see `render`).
+    macro_rules! figure {
+        ($name:expr, $size:expr, $draw:ident) => {
+            render(
+                &data.dir,
+                $name,
+                $size,
+                |r| $draw(r, data),
+                |r| $draw(r, data),
+            )?
+        };
+    }
+    let mut out = Vec::new();
+    out.extend(figure!("trajectories-3d", SIZE, trajectories_3d));
+    out.extend(figure!("trajectories-top", SIZE, trajectories_top));
+    out.extend(figure!("formation-error", (1200, 600), formation_error));
+    out.extend(figure!("altitude", (1200, 600), altitude));
+    Ok(out)
+}

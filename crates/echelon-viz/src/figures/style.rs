@@ -1,0 +1,68 @@
+//! Colours, fonts, titles and legend labels shared by every figure.
+
+use std::sync::Once;
+
+use plotters::style::{FontStyle, RGBColor};
+
+use crate::rundata::RunData;
+
+/// The member palette (Tableau 10), shared with the replay page.
+pub const PALETTE: [(u8, u8, u8); 10] = [
+    (31, 119, 180),
+    (255, 127, 14),
+    (44, 160, 44),
+    (214, 39, 40),
+    (148, 103, 189),
+    (140, 86, 75),
+    (227, 119, 194),
+    (127, 127, 127),
+    (188, 189, 34),
+    (23, 190, 207),
+];
+
+/// The colour of member `i` in every figure (the palette, round again past its end).
+pub fn member_colour(i: usize) -> RGBColor {
+    let (r, g, b) = PALETTE[i % PALETTE.len()];
+    RGBColor(r, g, b)
+}
+
+pub(super) const OBSTACLE: RGBColor = RGBColor(150, 150, 150);
+pub(super) const OBSTACLE_FILL: RGBColor = RGBColor(215, 215, 215);
+pub(super) const LEADER: RGBColor = RGBColor(20, 20, 20);
+pub(super) const TARGET: RGBColor = RGBColor(0, 150, 60);
+pub(super) const FAULT: RGBColor = RGBColor(200, 0, 0);
+pub(super) const REFORM: RGBColor = RGBColor(40, 90, 200);
+pub(super) const THRESHOLD: RGBColor = RGBColor(230, 120, 0);
+
+/// The bundled DejaVu Sans, so that text renders the same on every machine (no fontconfig).
+pub(super) fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+    });
+}
+
+/// UAVs listed one by one in a trajectory legend; the rest get one entry.
+pub(super) const LEGEND_MEMBERS: usize = 16;
+
+pub(super) fn member_label(data: &RunData, i: usize) -> String {
+    if data.lt_leader() == Some(i) {
+        format!("UAV {i} (leader)")
+    } else {
+        format!("UAV {i}")
+    }
+}
+
+pub(super) fn title(data: &RunData, what: &str) -> String {
+    let verdict = if data.success() { "arrived" } else { "failed" };
+    format!(
+        "{} ({}, seed {}): {what}, {verdict}",
+        data.scenario.name,
+        data.algorithm().to_uppercase(),
+        data.metrics["seed"]
+    )
+}
