@@ -3,11 +3,12 @@
 //! new runs; the rows already finished are written and the summary says it was interrupted.
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use echelon::sweep::{Vary, variant, wilson_95};
 use echelon::{Algorithm, Mission, Scenario};
 use rayon::prelude::*;
@@ -15,6 +16,7 @@ use serde_json::json;
 
 use crate::files::atomic;
 use crate::progress::Progress;
+use crate::scenario::load;
 
 /// One run's parameters and metrics: a line of `runs.csv`.
 #[derive(Clone, Debug)]
@@ -92,6 +94,49 @@ fn fly(s: Scenario, run: u64) -> Result<Row> {
     })
 }
 
+/// `echelon sweep`: the command line's choices (`--algorithm vlt|lt|both`, `--vary`) read into a
+/// [`Sweep`], flown, and the summary table printed.
+pub fn command(
+    scenario: &str,
+    runs: u64,
+    algorithm: &str,
+    vary: &[String],
+    out: Option<PathBuf>,
+    threads: Option<usize>,
+    quiet: bool,
+) -> Result<ExitCode> {
+    let base = load(scenario)?;
+    let algorithms = match algorithm {
+        "both" => vec![Algorithm::Lt, Algorithm::Vlt],
+        other => vec![
+            other
+                .parse()
+                .map_err(|e: String| anyhow::anyhow!("--algorithm: {e}"))?,
+        ],
+    };
+    let mut v = Vary::default();
+    for what in vary {
+        match what.as_str() {
+            "faults" => v.faults = true,
+            "obstacles" => v.obstacles = true,
+            "spawn" => {}
+            other => {
+                bail!("--vary: unknown {other:?}, expected faults, obstacles or spawn")
+            }
+        }
+    }
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-sweep", base.name)));
+    let spec = Sweep {
+        runs,
+        algorithms,
+        vary: v,
+        threads,
+    };
+    print!("{}", sweep(&base, &spec, &out, quiet)?);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// What a sweep flies: how many runs of which algorithms, what varies, on how many threads.
 pub struct Sweep {
     pub runs: u64,
     pub algorithms: Vec<Algorithm>,

@@ -1,0 +1,240 @@
+//! The commands that fly missions in this process: `run`, `compare` (LT against VLT, or two
+//! planners), `seeds` and `cities`.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Result, bail};
+use echelon::output::{write_frame, write_trajectory_header};
+use echelon::planner::PlannerKind;
+use echelon::{Algorithm, Mission, Run, Scenario};
+use echelon_viz::{RunData, figures};
+
+use crate::plot::plot_dir;
+use crate::progress::Progress;
+use crate::scenario::{configure, load};
+use crate::{files, report};
+
+/// `echelon run`: one mission, its summary on stdout, its files (and figures) in `out`.
+pub fn run(
+    scenario: &str,
+    algorithm: Option<Algorithm>,
+    seed: Option<u64>,
+    out: Option<PathBuf>,
+    plot: bool,
+    record_every: u64,
+    quiet: bool,
+) -> Result<ExitCode> {
+    let scenario = configure(load(scenario)?, algorithm, seed)?;
+    let out = out.unwrap_or_else(|| default_out(&scenario));
+    let run = fly_streaming(scenario, quiet, &out, record_every)?;
+    print!("{}", report::summary(&run));
+    println!("files: {}", out.display());
+    if plot {
+        for f in plot_dir(&out)? {
+            println!("figure: {}", f.display());
+        }
+    }
+    Ok(exit_code(&run))
+}
+
+/// `echelon compare --planner A,B`: two planners on the same seed, the scenario's algorithm.
+pub fn compare_planners(
+    scenario: &str,
+    seed: Option<u64>,
+    out: Option<PathBuf>,
+    plot: bool,
+    planner: &[PlannerKind],
+    quiet: bool,
+) -> Result<ExitCode> {
+    let base = configure(load(scenario)?, None, seed)?;
+    let (mut a, mut b) = (base.clone(), base);
+    a.planner = planner[0];
+    b.planner = planner[1];
+    let (ra, rb) = (fly(a, quiet)?, fly(b, quiet)?);
+    let out = out.or_else(|| {
+        plot.then(|| {
+            PathBuf::from("runs").join(format!(
+                "{}-planners-seed{}",
+                ra.metrics.scenario, ra.metrics.seed
+            ))
+        })
+    });
+    let (da, db) = (planner[0].as_str(), planner[1].as_str());
+    if let Some(out) = &out {
+        files::write_run(&ra, &out.join(da))?;
+        files::write_run(&rb, &out.join(db))?;
+    }
+    print!(
+        "{}",
+        report::compare_labelled(&ra, &rb, (da, db), "planners side by side", false)
+    );
+    if let (true, Some(out)) = (plot, &out) {
+        let (a, b) = (RunData::load(&out.join(da))?, RunData::load(&out.join(db))?);
+        for f in figures::plot_compare(&a, &b, out).map_err(|e| anyhow::anyhow!("{e}"))? {
+            println!("figure: {}", f.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `echelon compare`: LT and VLT on the same seed, side by side.
+pub fn compare(
+    scenario: &str,
+    seed: Option<u64>,
+    out: Option<PathBuf>,
+    plot: bool,
+    quiet: bool,
+) -> Result<ExitCode> {
+    let base = load(scenario)?;
+    let lt = fly(configure(base.clone(), Some(Algorithm::Lt), seed)?, quiet)?;
+    let vlt = fly(configure(base, Some(Algorithm::Vlt), seed)?, quiet)?;
+    let out = out.or_else(|| {
+        plot.then(|| {
+            PathBuf::from("runs").join(format!(
+                "{}-compare-seed{}",
+                lt.metrics.scenario, lt.metrics.seed
+            ))
+        })
+    });
+    if let Some(out) = &out {
+        files::write_run(&lt, &out.join("lt"))?;
+        files::write_run(&vlt, &out.join("vlt"))?;
+    }
+    print!("{}", report::compare(&lt, &vlt));
+    if let (true, Some(out)) = (plot, &out) {
+        plot_dir(&out.join("lt"))?;
+        plot_dir(&out.join("vlt"))?;
+        let (a, b) = (
+            RunData::load(&out.join("lt"))?,
+            RunData::load(&out.join("vlt"))?,
+        );
+        for f in figures::plot_compare(&a, &b, out).map_err(|e| anyhow::anyhow!("{e}"))? {
+            println!("figure: {}", f.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `echelon seeds`: one scenario over consecutive seeds, its statistics on stdout.
+pub fn seeds(
+    scenario: &str,
+    algorithm: Option<Algorithm>,
+    count: u64,
+    first: u64,
+    quiet: bool,
+) -> Result<ExitCode> {
+    let base = load(scenario)?;
+    let mut runs = Vec::with_capacity(count as usize);
+    let mut progress = Progress::new(count, "seeds", quiet);
+    let Some(end) = first.checked_add(count) else {
+        bail!(
+            "--first {first} --count {count}: the seeds run past {}",
+            u64::MAX
+        );
+    };
+    for seed in first..end {
+        runs.push(Mission::new(configure(base.clone(), algorithm, Some(seed))?)?.run());
+        progress.set(seed - first + 1, &format!("seed {seed}"));
+    }
+    progress.finish();
+    print!("{}", report::seeds(&runs));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `echelon cities`: generated city layouts, one per seed, their statistics on stdout.
+pub fn cities(
+    count: u64,
+    first: u64,
+    planner: Option<PlannerKind>,
+    quiet: bool,
+) -> Result<ExitCode> {
+    let Some(end) = first.checked_add(count) else {
+        bail!(
+            "--first {first} --count {count}: the seeds run past {}",
+            u64::MAX
+        );
+    };
+    let mut runs = Vec::with_capacity(count as usize);
+    let mut progress = Progress::new(count, "cities", quiet);
+    for seed in first..end {
+        let mut s = echelon::generate::city(seed)?;
+        if let Some(p) = planner {
+            s.planner = p;
+        }
+        runs.push(Mission::new(s)?.run());
+        progress.set(seed - first + 1, &format!("city {seed}"));
+    }
+    progress.finish();
+    print!("{}", report::seeds(&runs));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Flies a mission to its end, with a progress bar on a terminal for long runs; `after_step`
+/// sees the mission after every step.
+fn fly_with(
+    mut mission: Mission,
+    label: &str,
+    quiet: bool,
+    mut after_step: impl FnMut(&Mission) -> Result<()>,
+) -> Result<Mission> {
+    let mut progress = Progress::new(mission.params().max_iterations, "iterations", quiet);
+    while mission.step() {
+        after_step(&mission)?;
+        let t = mission.iteration();
+        if t.is_multiple_of(64) {
+            progress.set(t, &format!("{label} {}", mission.phase().as_str()));
+        }
+    }
+    progress.finish();
+    Ok(mission)
+}
+
+fn label(scenario: &Scenario) -> String {
+    format!("{} {}", scenario.name, scenario.algorithm)
+}
+
+/// Flies a mission keeping every frame.
+fn fly(scenario: Scenario, quiet: bool) -> Result<Run> {
+    let label = label(&scenario);
+    Ok(fly_with(Mission::new(scenario)?, &label, quiet, |_| Ok(()))?.finish())
+}
+
+/// Flies a mission writing `trajectory.csv` row by row as it goes (every `every`-th row and the
+/// last), then the other files: nothing but the latest row is held in memory.
+fn fly_streaming(scenario: Scenario, quiet: bool, out: &Path, every: u64) -> Result<Run> {
+    let label = label(&scenario);
+    let mission = Mission::new(scenario)?.without_frames();
+    let mut trajectory = files::Streamed::create(out, "trajectory.csv")?;
+    write_trajectory_header(trajectory.writer())?;
+    write_frame(&mission.latest(), trajectory.writer())?;
+    let mut written = 0;
+    let mission = fly_with(mission, &label, quiet, |m| {
+        if m.iteration().is_multiple_of(every) {
+            write_frame(&m.latest(), trajectory.writer())?;
+            written = m.iteration();
+        }
+        Ok(())
+    })?;
+    if mission.iteration() != written {
+        write_frame(&mission.latest(), trajectory.writer())?;
+    }
+    let run = mission.finish();
+    trajectory.persist()?;
+    files::write_run_except_trajectory(&run, out)?;
+    Ok(run)
+}
+
+fn default_out(s: &Scenario) -> PathBuf {
+    PathBuf::from("runs").join(format!("{}-{}-seed{}", s.name, s.algorithm, s.seed))
+}
+
+/// A failed mission is a result, not an error of the tool: exit 0 for success, 2 for a
+/// mission that failed (so that scripts can tell them apart from bad input, exit 1).
+fn exit_code(run: &Run) -> ExitCode {
+    if run.outcome.success {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(2)
+    }
+}
