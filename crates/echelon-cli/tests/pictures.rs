@@ -2,16 +2,12 @@
 //! size and is not blank; the replay page renders in a real browser (headless Chromium) at a
 //! chosen iteration, shows the members in their palette colours, and raises no JavaScript error.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn echelon(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_echelon"))
-        .args(args)
-        .output()
-        .expect("runs")
-}
-
+use common::echelon;
 use echelon_viz::figures::PALETTE;
 
 fn run_with_plots(name: &str) -> tempfile::TempDir {

@@ -1,0 +1,52 @@
+//! Exit codes: bad input exits 1 and writes nothing; a mission that fails exits 2 with its
+//! files.
+
+mod common;
+
+use common::{echelon, run_into, workspace};
+
+#[test]
+fn bad_input_exits_non_zero_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(
+        &bad,
+        "name = \"x\"\n[swarm]\ncount = 0\npositions = []\n[target]\nposition = [1.0, 1.0, 5.0]\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let o = echelon(&["run", bad.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("bad.toml")
+            && stderr.contains("swarm.count")
+            && stderr.contains("at least 1"),
+        "{stderr}"
+    );
+    assert!(!out.exists(), "nothing is written for a bad file");
+    let v = echelon(&["validate", bad.to_str().unwrap()]);
+    assert_eq!(v.status.code(), Some(1));
+    let good = echelon(&[
+        "validate",
+        workspace()
+            .join("scenarios/paper-5uav.toml")
+            .to_str()
+            .unwrap(),
+    ]);
+    assert!(good.status.success(), "{good:?}");
+    let missing = echelon(&["run", "no-such-scenario"]);
+    assert_eq!(missing.status.code(), Some(1));
+}
+
+#[test]
+fn a_failed_mission_is_exit_code_2_with_its_files() {
+    let (dir, o) = run_into("leader-loss", &["--algorithm", "lt"]);
+    assert_eq!(o.status.code(), Some(2));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("metrics.json")).unwrap())
+            .unwrap();
+    assert_eq!(m["success"], false);
+    let events = std::fs::read_to_string(dir.path().join("events.csv")).unwrap();
+    assert!(events.contains("mission_failed,,leader 0 lost"), "{events}");
+}

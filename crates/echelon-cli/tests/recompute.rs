@@ -1,0 +1,335 @@
+//! The metrics of every built-in, recomputed without echelon's code from `trajectory.csv`
+//! (obstacles from the scenario's TOML, slots from the reformation events in `events.csv`),
+//! and the same checks on a networked swarm's files.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use common::{BUILTINS, Rows, close, dist, read_trajectory, run_into};
+
+/// The formations in force, from the `reformation` events: (from iteration, member → slot).
+fn read_formations(dir: &Path) -> Vec<(u64, BTreeMap<usize, [f64; 2]>)> {
+    let text = std::fs::read_to_string(dir.join("events.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(1) == Some("reformation"))
+        .map(|l| {
+            let iteration = l.split(',').next().unwrap().parse().unwrap();
+            let slots = l.split("slots=").nth(1).unwrap().trim_end_matches('"');
+            let map = slots
+                .split(' ')
+                .map(|s| {
+                    let p: Vec<&str> = s.split(':').collect();
+                    (
+                        p[0].parse().unwrap(),
+                        [p[1].parse().unwrap(), p[2].parse().unwrap()],
+                    )
+                })
+                .collect();
+            (iteration, map)
+        })
+        .collect()
+}
+
+/// E at one row (SPEC 4.4): max over active formation members of the mean |d_ij − ‖x_i − x_j‖|
+/// over the other active members within `comm_range` and the virtual leader, over ε_r = 1.5.
+fn formation_error(
+    rows: &Rows,
+    t: u64,
+    slots: &BTreeMap<usize, [f64; 2]>,
+    vl: Option<[f64; 3]>,
+    comm_range: f64,
+) -> f64 {
+    let active: Vec<usize> = slots
+        .keys()
+        .copied()
+        .filter(|&m| rows[&(t, m)].status == "active")
+        .collect();
+    let d2 = |a: [f64; 2], b: [f64; 2]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+    let mut worst = 0.0f64;
+    for &i in &active {
+        let mut terms = Vec::new();
+        if let Some(v) = vl {
+            terms.push((d2(slots[&i], [0.0, 0.0]) - dist(rows[&(t, i)].x, v)).abs());
+        }
+        for &j in active
+            .iter()
+            .filter(|&&j| j != i && dist(rows[&(t, i)].x, rows[&(t, j)].x) <= comm_range)
+        {
+            terms.push((d2(slots[&i], slots[&j]) - dist(rows[&(t, i)].x, rows[&(t, j)].x)).abs());
+        }
+        if !terms.is_empty() {
+            worst = worst.max(terms.iter().sum::<f64>() / terms.len() as f64);
+        }
+    }
+    worst / 1.5
+}
+
+/// Signed distance to an obstacle of the scenario file, written here independently.
+fn surface_distance(o: &toml::Value, p: [f64; 3]) -> f64 {
+    let f = |k: &str, i: usize| o[k][i].as_float().unwrap();
+    match o["kind"].as_str().unwrap() {
+        "sphere" => {
+            dist(p, [f("center", 0), f("center", 1), f("center", 2)])
+                - o["radius"].as_float().unwrap()
+        }
+        "cylinder" => {
+            let (r, h) = (
+                o["radius"].as_float().unwrap(),
+                o["height"].as_float().unwrap(),
+            );
+            let radial = ((p[0] - f("base", 0)).powi(2) + (p[1] - f("base", 1)).powi(2)).sqrt() - r;
+            let vertical = (p[2] - h / 2.0).abs() - h / 2.0;
+            if radial <= 0.0 && vertical <= 0.0 {
+                radial.max(vertical)
+            } else {
+                (radial.max(0.0).powi(2) + vertical.max(0.0).powi(2)).sqrt()
+            }
+        }
+        "box" => {
+            let e: Vec<f64> = (0..3)
+                .map(|i| (f("min", i) - p[i]).max(p[i] - f("max", i)))
+                .collect();
+            let outside = e.iter().map(|v| v.max(0.0).powi(2)).sum::<f64>().sqrt();
+            if outside > 0.0 {
+                outside
+            } else {
+                e.iter().cloned().fold(f64::MIN, f64::max)
+            }
+        }
+        other => panic!("unknown obstacle {other}"),
+    }
+}
+
+/// Every metric of a run directory recomputed from its files, without echelon's code: E per
+/// row (slots from the `reformation` events), its flight maximum outside the recovery windows,
+/// mean and final; recovery per fault; iterations and path lengths per phase; separation,
+/// clearance and collisions (obstacles from the directory's `scenario.toml`).
+fn check_metrics_against_files(dir: &Path, label: &str) {
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap();
+    let scenario: toml::Value =
+        toml::from_str(&std::fs::read_to_string(dir.join("scenario.toml")).unwrap()).unwrap();
+    let obstacles = scenario
+        .get("obstacles")
+        .and_then(|o| o.as_array())
+        .cloned()
+        .unwrap_or_default();
+    let radius = 0.1;
+    let comm_range = scenario
+        .get("params")
+        .and_then(|p| p.get("comm_range"))
+        .and_then(|v| v.as_float())
+        .unwrap_or(f64::INFINITY);
+    let (rows, n, leader) = read_trajectory(dir);
+    let formations = read_formations(dir);
+    let (mut e_max, mut e_sum, mut e_rows) = (0.0f64, 0.0, 0u64);
+    let mut errors = Vec::new();
+    let last = rows.keys().map(|k| k.0).max().unwrap();
+
+    let mut paths = BTreeMap::<String, Vec<f64>>::new();
+    let mut iterations = BTreeMap::<String, u64>::new();
+    let (mut min_sep, mut min_clear, mut collisions) = (f64::INFINITY, f64::INFINITY, 0u64);
+    for t in 0..=last {
+        let row = |i: usize| &rows[&(t, i)];
+        if t > 0 {
+            let phase = row(0).phase.clone();
+            *iterations.entry(phase.clone()).or_default() += 1;
+            let path = paths.entry(phase).or_insert_with(|| vec![0.0; n]);
+            for (i, p) in path.iter_mut().enumerate() {
+                let prev = &rows[&(t - 1, i)];
+                if prev.status != "crashed" {
+                    *p += dist(row(i).x, prev.x);
+                }
+            }
+        }
+        let bodies: Vec<usize> = (0..n).filter(|&i| row(i).status != "crashed").collect();
+        for (k, &i) in bodies.iter().enumerate() {
+            for &j in &bodies[k + 1..] {
+                let d = dist(row(i).x, row(j).x);
+                min_sep = min_sep.min(d);
+                collisions += u64::from(d < 2.0 * radius);
+            }
+            for o in &obstacles {
+                let c = surface_distance(o, row(i).x);
+                min_clear = min_clear.min(c);
+                collisions += u64::from(c < radius);
+            }
+        }
+        assert_eq!(row(0).iteration, t);
+        let slots = &formations.iter().rev().find(|f| f.0 <= t).unwrap().1;
+        errors.push(100.0 * formation_error(&rows, t, slots, leader.get(&t).copied(), comm_range));
+    }
+    // Recovery, recomputed: from each fault to the first row, from the re-formation that
+    // follows its `detected` event on, with E under 2 %.
+    let events = std::fs::read_to_string(dir.join("events.csv")).unwrap();
+    let event_rows: Vec<Vec<&str>> = events
+        .lines()
+        .skip(1)
+        .map(|l| l.splitn(4, ',').collect())
+        .collect();
+    let mut windows = Vec::new();
+    for fault in event_rows.iter().filter(|e| e[1] == "fault") {
+        let at: u64 = fault[0].parse().unwrap();
+        let detected = event_rows
+            .iter()
+            .find(|e| e[1] == "detected" && e[2] == fault[2] && e[0].parse::<u64>().unwrap() >= at)
+            .map(|e| e[0].parse::<u64>().unwrap());
+        // The re-formation that follows the detection; none (LT without its leader), no
+        // recovery.
+        let reformed = detected.and_then(|d| {
+            event_rows
+                .iter()
+                .map(|e| (e[1], e[0].parse::<u64>().unwrap()))
+                .find(|&(kind, t)| kind == "reformation" && t >= d)
+                .map(|(_, t)| t)
+        });
+        let recovered = reformed.and_then(|r| (r..=last).find(|&t| errors[t as usize] < 2.0));
+        let reported = metrics["faults"].as_array().unwrap().iter().find(|f| {
+            f["iteration"].as_u64() == Some(at) && f["uav"].as_u64() == fault[2].parse().ok()
+        });
+        assert_eq!(
+            reported.and_then(|f| f["recovered"].as_u64()),
+            recovered,
+            "{label}: recovery of UAV {}",
+            fault[2]
+        );
+        windows.push((at, recovered.unwrap_or(u64::MAX)));
+    }
+    // A squeeze or restore of the formation opens a window too, until E is back under.
+    for e in event_rows
+        .iter()
+        .filter(|e| e[1] == "squeeze" || e[1] == "restore")
+    {
+        let from: u64 = e[0].parse().unwrap();
+        let to = (from + 1..=last)
+            .find(|&t| errors[t as usize] < 2.0)
+            .unwrap_or(u64::MAX);
+        windows.push((from, to));
+    }
+    for t in 1..=last {
+        if rows[&(t, 0)].phase == "flight" {
+            let e = errors[t as usize];
+            e_sum += e;
+            e_rows += 1;
+            if !windows.iter().any(|&(from, to)| t >= from && t < to) {
+                e_max = e_max.max(e);
+            }
+        }
+    }
+    let e_final = errors[last as usize];
+    let fe = &metrics["formation_error"];
+    assert!(
+        close(fe["max_flight_pct"].as_f64().unwrap(), e_max),
+        "{label}: max E {} vs {e_max}",
+        fe["max_flight_pct"]
+    );
+    let mean = if e_rows == 0 {
+        0.0
+    } else {
+        e_sum / e_rows as f64
+    };
+    assert!(
+        close(fe["mean_flight_pct"].as_f64().unwrap(), mean),
+        "{label}: mean E"
+    );
+    assert!(
+        close(fe["final_pct"].as_f64().unwrap(), e_final),
+        "{label}: final E"
+    );
+    for phase in ["gathering", "flight"] {
+        let m = &metrics["phases"][phase];
+        assert_eq!(
+            m["iterations"].as_u64().unwrap(),
+            iterations.get(phase).copied().unwrap_or(0),
+            "{label} {phase}"
+        );
+        let expected = paths.get(phase).cloned().unwrap_or_else(|| vec![0.0; n]);
+        let got: Vec<f64> = m["path_length"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert_eq!(got.len(), n);
+        for (a, b) in got.iter().zip(&expected) {
+            assert!(close(*a, *b), "{label} {phase}: path {a} vs recomputed {b}");
+        }
+        assert!(close(
+            m["sim_time_s"].as_f64().unwrap(),
+            0.1 * m["iterations"].as_u64().unwrap() as f64
+        ));
+    }
+    assert!(
+        close(metrics["min_separation"].as_f64().unwrap(), min_sep),
+        "{label}: separation"
+    );
+    assert!(
+        close(
+            metrics["min_obstacle_clearance"].as_f64().unwrap(),
+            min_clear
+        ),
+        "{label}: clearance"
+    );
+    assert_eq!(
+        metrics["collisions"].as_u64().unwrap(),
+        collisions,
+        "{label}"
+    );
+}
+
+#[test]
+fn metrics_equal_what_the_trajectory_says_for_every_builtin() {
+    for name in BUILTINS {
+        for algorithm in ["vlt", "lt"] {
+            let (dir, output) = run_into(name, &["--algorithm", algorithm]);
+            assert!(
+                output.status.code().is_some_and(|c| c == 0 || c == 2),
+                "{name}: {output:?}"
+            );
+            check_metrics_against_files(dir.path(), &format!("{name} {algorithm}"));
+        }
+    }
+}
+
+/// The files of a networked swarm (one process per UAV, real kills) pass the same
+/// checks as the simulator's, in lock-step and in real time.
+#[cfg(feature = "net")]
+#[test]
+fn a_networked_swarms_files_pass_the_same_checks_in_lock_step_and_in_real_time() {
+    let agent = Path::new(env!("CARGO_BIN_EXE_echelon")).with_file_name("echelon-agent");
+    assert!(
+        agent.exists(),
+        "{} missing: test the workspace with --all-features",
+        agent.display()
+    );
+    for mode in [&["--lock-step"][..], &["--rate", "20"]] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().to_str().unwrap();
+        let mut args = vec!["swarm", "paper-6uav-3down", "--out", out];
+        args.extend_from_slice(mode);
+        let output = echelon(&args);
+        // Lock-step must arrive. Real time shares two cores with the other tests here: states
+        // that miss their deadlines can make it fail (exit 2), but its record must still be
+        // complete and consistent.
+        let arrived = output.status.success();
+        assert!(
+            arrived || (mode.len() == 2 && output.status.code() == Some(2)),
+            "{mode:?}: {output:?}"
+        );
+        check_metrics_against_files(dir.path(), &format!("swarm {mode:?}"));
+        let network: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join("network.json")).unwrap(),
+        )
+        .unwrap();
+        let faults = network["faults"].as_array().unwrap();
+        assert_eq!(faults.len(), 3, "{mode:?}");
+        assert!(faults.iter().all(|f| f["token_gone_after_ms"].is_number()));
+        // The three killed processes wrote nothing at the end; the survivors did.
+        if arrived {
+            assert_eq!(network["member_stats"], 3, "{mode:?}");
+        }
+    }
+}

@@ -1,0 +1,89 @@
+//! The files `echelon run` writes: `metrics.json`'s documented keys, `events.csv`'s header,
+//! and byte-equal reruns of the same seed.
+
+mod common;
+
+use std::path::Path;
+
+use common::run_into;
+
+#[test]
+fn metrics_json_has_exactly_the_documented_keys() {
+    let (dir, _) = run_into("paper-6uav-3down", &[]);
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("metrics.json")).unwrap())
+            .unwrap();
+    let keys = |v: &serde_json::Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
+    let mut top = keys(&m);
+    top.sort();
+    assert_eq!(
+        top,
+        [
+            "algorithm",
+            "collisions",
+            "faults",
+            "formation_error",
+            "min_obstacle_clearance",
+            "min_separation",
+            "phases",
+            "planned_path_length",
+            "planner",
+            "planning_time_s",
+            "replans",
+            "scenario",
+            "seed",
+            "success",
+            "wall_time_s"
+        ]
+    );
+    let mut gathering = keys(&m["phases"]["gathering"]);
+    gathering.sort();
+    assert_eq!(gathering, ["iterations", "path_length", "sim_time_s"]);
+    let mut flight = keys(&m["phases"]["flight"]);
+    flight.sort();
+    assert_eq!(
+        flight,
+        ["hold_iterations", "iterations", "path_length", "sim_time_s"]
+    );
+    let mut fe = keys(&m["formation_error"]);
+    fe.sort();
+    assert_eq!(fe, ["final_pct", "max_flight_pct", "mean_flight_pct"]);
+    let mut fault = keys(&m["faults"][0]);
+    fault.sort();
+    assert_eq!(
+        fault,
+        [
+            "detected",
+            "iteration",
+            "kind",
+            "recovered",
+            "reformed",
+            "uav"
+        ]
+    );
+    assert_eq!(m["faults"].as_array().unwrap().len(), 3);
+    let events = std::fs::read_to_string(dir.path().join("events.csv")).unwrap();
+    assert!(events.starts_with("iteration,kind,uav,detail\n"));
+    assert_eq!(events.lines().filter(|l| l.contains(",fault,")).count(), 3);
+}
+
+#[test]
+fn the_same_seed_gives_byte_identical_files_from_the_binary() {
+    let (a, _) = run_into("paper-6uav-2down", &["--seed", "12"]);
+    let (b, _) = run_into("paper-6uav-2down", &["--seed", "12"]);
+    for f in ["trajectory.csv", "events.csv"] {
+        assert!(
+            std::fs::read(a.path().join(f)).unwrap() == std::fs::read(b.path().join(f)).unwrap(),
+            "{f} differs"
+        );
+    }
+    let strip = |d: &Path| {
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("metrics.json")).unwrap())
+                .unwrap();
+        v.as_object_mut().unwrap().remove("wall_time_s");
+        v.as_object_mut().unwrap().remove("planning_time_s");
+        v
+    };
+    assert_eq!(strip(a.path()), strip(b.path()));
+}
