@@ -205,19 +205,19 @@ fn fly(scenario: Scenario, quiet: bool) -> Result<Run> {
 fn fly_streaming(scenario: Scenario, quiet: bool, out: &Path, every: u64) -> Result<Run> {
     let label = label(&scenario);
     let mission = Mission::new(scenario)?.without_frames();
-    let mut trajectory = files::Streamed::create(out, "trajectory.csv")?;
-    write_trajectory_header(trajectory.writer())?;
-    write_frame(&mission.latest(), trajectory.writer())?;
+    let mut trajectory = files::streamed(out, "trajectory.csv")?;
+    write_trajectory_header(&mut trajectory)?;
+    write_frame(&mission.latest(), &mut trajectory)?;
     let mut written = 0;
     let mission = fly_with(mission, &label, quiet, |m| {
         if m.iteration().is_multiple_of(every) {
-            write_frame(&m.latest(), trajectory.writer())?;
+            write_frame(&m.latest(), &mut trajectory)?;
             written = m.iteration();
         }
         Ok(())
     })?;
     if mission.iteration() != written {
-        write_frame(&mission.latest(), trajectory.writer())?;
+        write_frame(&mission.latest(), &mut trajectory)?;
     }
     let run = mission.finish();
     trajectory.persist()?;
