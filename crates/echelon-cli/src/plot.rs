@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use echelon_viz::{RunData, figures, replay};
 
 /// `echelon plot`: the run's figures, drawn into its directory; their paths on stdout.
@@ -18,8 +18,8 @@ pub fn plot(run_dir: &Path) -> Result<ExitCode> {
 pub fn replay(run_dir: &Path, output: Option<PathBuf>) -> Result<ExitCode> {
     let data = RunData::load(run_dir)?;
     let output = output.unwrap_or_else(|| run_dir.join("replay.html"));
-    replay::write_replay(&data, &output)
-        .with_context(|| format!("writing {}", output.display()))?;
+    // The error names the page already.
+    replay::write_replay(&data, &output)?;
     println!("{}", output.display());
     Ok(ExitCode::SUCCESS)
 }

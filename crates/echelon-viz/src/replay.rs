@@ -1,8 +1,10 @@
 //! The replay page: one self-contained HTML file (data embedded, no network), a 3-D view on a
 //! 2-D canvas written for this page. See `replay.html` for the page itself.
 
+use std::io::Write;
 use std::path::Path;
 
+use echelon::output::write_atomic;
 use echelon::world::Obstacle;
 use serde_json::{Value, json};
 
@@ -104,18 +106,8 @@ pub fn replay_html_with_limit(data: &RunData, max_position_rows: usize) -> Strin
     TEMPLATE.replacen("/*DATA*/", &text, 1)
 }
 
-/// Writes the page to `out` through a temporary file renamed into place.
+/// Writes the page to `out`, whole or not at all (see [`write_atomic`]).
 pub fn write_replay(data: &RunData, out: &Path) -> std::io::Result<()> {
-    let dir = out
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let tmp = dir.join(format!(
-        ".{}.tmp",
-        out.file_name()
-            .and_then(|n| n.to_str())
-            .unwrap_or("replay.html")
-    ));
-    std::fs::write(&tmp, replay_html(data))?;
-    std::fs::rename(&tmp, out)
+    let page = replay_html(data);
+    write_atomic(out, |w| w.write_all(page.as_bytes()))
 }

@@ -21,8 +21,12 @@ mod style;
 mod trajectories;
 
 use std::error::Error;
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
+use echelon::output::write_atomic;
+use image::codecs::png::PngEncoder;
+use image::{ColorType, ImageEncoder, ImageError};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -42,9 +46,10 @@ pub type DrawResult = Result<(), Box<dyn Error>>;
 /// The figures' size in pixels (PNG) and user units (SVG).
 pub const SIZE: (u32, u32) = (1200, 900);
 
-/// Draws a figure into `dir/name.png` and `dir/name.svg`, each through a temporary file renamed
-/// into place. plotters' backends are distinct types, so the caller hands over the same generic
-/// drawing function twice (see [`plot_run`]). Returns both paths.
+/// Draws a figure into `dir/name.png` and `dir/name.svg`: each is drawn in memory, then written
+/// whole through [`write_atomic`], so a failed drawing leaves the previous files as they were.
+/// plotters' backends are distinct types, so the caller hands over the same generic drawing
+/// function twice (see [`plot_run`]). Returns both paths.
 pub fn render(
     dir: &Path,
     name: &str,
@@ -54,21 +59,30 @@ pub fn render(
 ) -> Result<Vec<PathBuf>, Box<dyn Error>> {
     register_font();
     let png = dir.join(format!("{name}.png"));
-    let tmp = dir.join(format!(".{name}.tmp.png"));
+    // RGB, zeroed, as plotters' own file backend starts it.
+    let mut pixels = vec![0; 3 * size.0 as usize * size.1 as usize];
     {
-        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        let root = BitMapBackend::with_buffer(&mut pixels, size).into_drawing_area();
         bitmap(&root)?;
         root.present()?;
     }
-    std::fs::rename(&tmp, &png)?;
+    // The encoder and settings plotters' file backend uses, so the bytes are the same.
+    write_atomic(&png, |w| {
+        PngEncoder::new(w)
+            .write_image(&pixels, size.0, size.1, ColorType::Rgb8)
+            .map_err(|e| match e {
+                ImageError::IoError(e) => e,
+                e => io::Error::other(e),
+            })
+    })?;
     let svg_path = dir.join(format!("{name}.svg"));
-    let tmp = dir.join(format!(".{name}.tmp.svg"));
+    let mut text = String::new();
     {
-        let root = SVGBackend::new(&tmp, size).into_drawing_area();
+        let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
         svg(&root)?;
         root.present()?;
     }
-    std::fs::rename(&tmp, &svg_path)?;
+    write_atomic(&svg_path, |w| w.write_all(text.as_bytes()))?;
     Ok(vec![png, svg_path])
 }
 
