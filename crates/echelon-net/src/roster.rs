@@ -2,8 +2,10 @@
 //! against the roster of public keys that `echelon swarm` writes into the run directory.
 
 use std::fs;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use echelon::output::{AtomicFile, write_atomic};
 use ed25519_dalek::{Signature, Signer, SigningKey, VerifyingKey};
 use serde::{Deserialize, Serialize};
 
@@ -13,6 +15,9 @@ use crate::wire::{CLOCK, Message, SIGNATURE, State, Tick};
 pub enum RosterError {
     #[error("{path}: {reason}")]
     File { path: PathBuf, reason: String },
+    /// Writing one of the roster's files failed; the error names the file.
+    #[error("{0}")]
+    Write(std::io::Error),
     #[error("no randomness for keys: {0}")]
     Random(String),
 }
@@ -70,7 +75,8 @@ impl Roster {
         };
         let path = dir.join("roster.json");
         let text = serde_json::to_string_pretty(&file).map_err(|e| file_error(&path, e))?;
-        atomic_write(&path, &text)?;
+        // A reader never sees half a roster.
+        write_atomic(&path, |w| w.write_all(text.as_bytes())).map_err(RosterError::Write)?;
         Ok(roster)
     }
 
@@ -357,28 +363,12 @@ fn unhex<const N: usize>(text: &str) -> Option<[u8; N]> {
     Some(out)
 }
 
-/// Temporary file in the same directory, then rename: a reader never sees half a roster.
-fn atomic_write(path: &Path, text: &str) -> Result<(), RosterError> {
-    let tmp = path.with_extension("tmp");
-    fs::write(&tmp, text).map_err(|e| file_error(&tmp, e))?;
-    fs::rename(&tmp, path).map_err(|e| file_error(path, e))
-}
-
-/// A secret, readable by its owner only.
+/// A secret, readable by its owner only, written whole or not at all.
 fn write_private(path: &Path, text: &str) -> Result<(), RosterError> {
-    use std::io::Write;
-    use std::os::unix::fs::OpenOptionsExt;
-    let tmp = path.with_extension("tmp");
-    let mut f = fs::OpenOptions::new()
-        .write(true)
-        .create(true)
-        .truncate(true)
-        .mode(0o600)
-        .open(&tmp)
-        .map_err(|e| file_error(&tmp, e))?;
-    f.write_all(text.as_bytes())
-        .map_err(|e| file_error(&tmp, e))?;
-    fs::rename(&tmp, path).map_err(|e| file_error(path, e))
+    let mut file = AtomicFile::create_private(path).map_err(RosterError::Write)?;
+    file.write_all(text.as_bytes())
+        .map_err(RosterError::Write)?;
+    file.persist().map_err(RosterError::Write)
 }
 
 #[cfg(test)]

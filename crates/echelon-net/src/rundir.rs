@@ -4,6 +4,7 @@
 
 use std::collections::BTreeMap;
 use std::fs;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
@@ -103,15 +104,15 @@ pub fn stats_path(dir: &Path, who: &str) -> PathBuf {
     dir.join("stats").join(format!("{who}.json"))
 }
 
-/// Writes `text` to `path` through a temporary file in the same directory and a rename, so a
-/// reader never sees half a file.
+/// Writes `bytes` to `path`, creating its directory, whole or not at all (through
+/// [`echelon::output::write_atomic`]), so a reader never sees half a file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     if let Some(parent) = path.parent() {
         fs::create_dir_all(parent).with_context(|| parent.display().to_string())?;
     }
-    let tmp = path.with_extension("partial");
-    fs::write(&tmp, bytes).with_context(|| tmp.display().to_string())?;
-    fs::rename(&tmp, path).with_context(|| path.display().to_string())
+    // Its errors name the file already.
+    echelon::output::write_atomic(path, |w| w.write_all(bytes))?;
+    Ok(())
 }
 
 pub fn write_json(path: &Path, value: &impl Serialize) -> anyhow::Result<()> {
