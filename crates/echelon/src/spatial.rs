@@ -434,7 +434,7 @@ mod tests {
         let points = cloud(700, 5);
         let mut grid = CellGrid::default();
         for (k, cell) in [(2, 1.5), (3, 0.4), (5, 7.0)] {
-            let keep = |i: usize| i % k != 0;
+            let keep = |i: usize| !i.is_multiple_of(k);
             grid.rebuild(&points, keep, cell);
             let fresh = CellGrid::build(
                 points.iter().copied().enumerate().filter(|(i, _)| keep(*i)),
