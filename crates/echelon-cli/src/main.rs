@@ -280,7 +280,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             lock_step,
             out,
             lease_ms,
-        } => swarm::swarm(&scenario, rate, lock_step, out, lease_ms),
+        } => swarm::command(&scenario, rate, lock_step, out, lease_ms),
         Command::Scenarios => scenario::list(),
         Command::Validate { file } => scenario::validate(&file),
     }

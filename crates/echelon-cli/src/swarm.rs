@@ -11,7 +11,7 @@ use crate::scenario::load;
 
 /// `echelon swarm`: the scenario by name or file, its files in `out` or else
 /// `runs/<scenario>-swarm`.
-pub fn swarm(
+pub fn command(
     scenario: &str,
     rate: f64,
     lock_step: bool,

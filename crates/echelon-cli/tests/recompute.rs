@@ -7,6 +7,8 @@ mod common;
 use std::collections::BTreeMap;
 use std::path::Path;
 
+#[cfg(feature = "net")]
+use common::echelon;
 use common::{BUILTINS, Rows, close, dist, read_trajectory, run_into};
 
 /// The formations in force, from the `reformation` events: (from iteration, member → slot).
