@@ -13,16 +13,20 @@
 //! - [`dynamics`]: Eq. 1, behind the [`dynamics::Dynamics`] trait.
 //! - [`topology`]: consensus (Eqs. 2–3), links; [`radio`]: perfect or lossy, delayed, noisy links.
 //! - [`gathering`]: altitude consensus (Eqs. 5–7).
-//! - [`formation`]: shapes, Kuhn–Munkres slot assignment, desired distances (Eq. 4).
+//! - [`formation`]: shapes, Kuhn–Munkres slot assignment, desired distances (Eq. 4), subswarms.
 //! - [`potential`]: pull and push functions and their Newton steps (Eqs. 8–21), two readings.
-//! - [`control`]: one member's control from its local view (Eqs. 16, 22–24).
+//! - [`control`]: one member's control from its local view (Eqs. 16, 22–24): the function a
+//!   networked member runs too.
 //! - [`tracking`]: the leader's / virtual leader's step (Eqs. 25–27).
 //! - [`planner`]: A* on an occupancy grid for the leader, line-of-sight pruned (SPEC 4.5).
 //! - [`faults`]: crash, comm loss, the failsafe, fault reports.
-//! - [`metrics`]: formation error (Eq. 22) and `metrics.json`.
+//! - [`spatial`]: cell grids that keep a step linear in the swarm's size.
+//! - [`metrics`]: formation error (Eq. 22) and `metrics.json`; [`record`]: phases, rows, events.
 //! - [`scenario`]: the TOML file, raw then validated; [`builtin`]: the built-in scenarios;
-//!   [`generate`]: generated ones (random cities); [`sweep`]: Monte-Carlo variants of one.
-//! - [`mission`]: the phases and the one [`mission::Mission::step`]; [`output`]: the data files.
+//!   [`generate`]: generated ones (random cities, the benchmark swarm); [`sweep`]: Monte-Carlo
+//!   variants of one.
+//! - [`mission`]: the phases and the one [`mission::Mission::step`], a module per stage;
+//!   [`output`]: the data files, written atomically.
 //!
 //! ## Example
 //! ```
@@ -33,6 +37,8 @@
 //! assert!(run.metrics.success);
 //! assert_eq!(run.metrics.collisions, 0);
 //! ```
+
+#![warn(missing_docs)]
 
 pub mod builtin;
 pub mod control;

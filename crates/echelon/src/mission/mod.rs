@@ -1,21 +1,41 @@
 //! A mission: the phases (SPEC 4) and the one [`Mission::step`].
 //!
 //! The step reads as the paper's flowchart (its Fig. 3), one module per stage, in order:
-//! [`faults`] strike → [`exchange`] of states (radio, or network) → [`membership`]: detect the
-//! lost, re-form → [`sense`]: each member's view → [`errors`]: φ_i and E → [`phase`] changes →
-//! [`lead`]: the leader's step by the 2 % rule → [`control`]: each member's step from its view →
-//! [`integrate`] and guard → [`record`] the row. A stage takes the parts of the state it needs
-//! and nothing else; the per-member state is kept in columns ([`state::SwarmState`]), and every
+//! `faults` strike → `exchange` of states (radio, or network) → `membership`: detect the
+//! lost, re-form → `sense`: each member's view → `errors`: φ_i and E → `phase` changes →
+//! `lead`: the leader's step by the 2 % rule → `control`: each member's step from its view →
+//! `integrate` and guard → `record` the row. A stage takes the parts of the state it needs
+//! and nothing else; the per-member state is kept in columns (`state::SwarmState`), and every
 //! buffer a step needs lives from step to step, so a steady step allocates nothing.
 //!
-//! Who leads ([`leader`]: the virtual leader or a leader UAV) and the size regime ([`regime`]:
+//! Who leads (`leader`: the virtual leader or a leader UAV) and the size regime (`regime`:
 //! complete graph, sparse graph, subswarms) are chosen once, with the formation.
+
+/// What every member's view is drawn from, borrowed field by field (so that a stage can write
+/// its own buffers meanwhile).
+macro_rules! seen {
+    ($m:ident) => {
+        Seen::new(
+            &$m.swarm,
+            &$m.formed,
+            $m.leader.as_ref(),
+            &$m.radio,
+            &$m.scenario.params,
+            &$m.scenario.obstacles,
+            &$m.views.near,
+            &$m.views.bodies,
+            &$m.views.known,
+        )
+    };
+}
 
 mod control;
 mod course;
 mod errors;
 mod exchange;
 mod faults;
+#[cfg(test)]
+pub(crate) mod fixture;
 mod formed;
 mod integrate;
 mod lead;
@@ -29,6 +49,7 @@ mod regime;
 mod replica;
 mod sense;
 mod state;
+mod wiring;
 
 use std::time::Instant;
 
@@ -39,7 +60,7 @@ pub use self::replica::{Heard, Role};
 pub use crate::record::{Event, Frame, Phase, Row};
 
 use self::control::{Command, Motion};
-use self::course::{Course, Reshape};
+use self::course::Course;
 use self::errors::Errors;
 use self::exchange::{Broadcast, Exchange};
 use self::faults::Schedule;
@@ -47,13 +68,11 @@ use self::formed::{Formed, assign_for};
 use self::leader::{Leader, LeaderUav, VirtualLeader};
 use self::log::Log;
 use self::parallel::Chunks;
-use self::record::{Recorder, Recording};
-use self::regime::LeadInputs;
-use self::replica::Replica;
-use self::sense::{Seen, Views};
+use self::record::Recorder;
+use self::sense::Views;
 use self::state::SwarmState;
 use crate::dynamics::Dynamics;
-use crate::faults::{FaultKind, schedule};
+use crate::faults::schedule;
 use crate::formation::Formation;
 use crate::metrics::Metrics;
 use crate::params::Params;
@@ -100,24 +119,6 @@ impl Run {
             f64::NAN
         }
     }
-}
-
-/// What every member's view is drawn from, borrowed field by field (so that a stage can write
-/// its own buffers meanwhile).
-macro_rules! seen {
-    ($m:ident) => {
-        Seen::new(
-            &$m.swarm,
-            &$m.formed,
-            $m.leader.as_ref(),
-            &$m.radio,
-            &$m.scenario.params,
-            &$m.scenario.obstacles,
-            &$m.views.near,
-            &$m.views.bodies,
-            &$m.views.known,
-        )
-    };
 }
 
 /// A mission in progress. Owns the state a step works on.
@@ -192,62 +193,6 @@ impl Mission {
             .phi_previous
             .copy_from_slice(&mission.errors.phis);
         mission.record(0);
-        Ok(mission)
-    }
-
-    /// One process's replica of the mission in a networked swarm: the same mission and the
-    /// same [`Mission::step`], but what the others did comes from the network (see
-    /// [`Mission::hear`]) instead of being computed. Every replica fed the same states takes the
-    /// same decisions (phases, detection, re-formation, slots) as the simulator would.
-    ///
-    /// The network is the radio, so the scenario's links must be perfect; and only faults a
-    /// process can suffer for real (crash, comm loss) can be in its schedule.
-    pub fn replica(scenario: Scenario, role: Role, grace: u64) -> Result<Mission, ScenarioError> {
-        let origin = scenario.origin.clone();
-        let refuse = |key: &str, reason: String| {
-            Err(ScenarioError {
-                file: origin.clone(),
-                key: key.into(),
-                reason,
-            })
-        };
-        if !scenario.comm.is_perfect() {
-            return refuse(
-                "comm",
-                "a networked swarm's radio is the real network: the [comm] model must be perfect"
-                    .into(),
-            );
-        }
-        if let Role::Member(own) = role
-            && own >= scenario.count
-        {
-            return refuse(
-                "count",
-                format!("member {own} is not in a swarm of {}", scenario.count),
-            );
-        }
-        let n = scenario.count;
-        let mut mission = Mission::new(scenario)?;
-        if let Some(f) = mission
-            .schedule
-            .faults
-            .iter()
-            .find(|f| !matches!(f.kind, FaultKind::Crash | FaultKind::CommLoss))
-        {
-            return refuse(
-                "faults",
-                format!(
-                    "a {} fault cannot be made real over the network (only crash and comm_loss)",
-                    f.kind.as_str()
-                ),
-            );
-        }
-        if let Role::Member(_) = role {
-            // A member's process records nothing (the observer does).
-            mission.schedule.faults.clear();
-            mission = mission.without_frames();
-        }
-        mission.exchange = Exchange::Replica(Replica::new(role, grace, n));
         Ok(mission)
     }
 
@@ -332,243 +277,6 @@ impl Mission {
             lt_leader,
         }
     }
-
-    // ---- the stages, wired to the parts of the state each takes ---------------------------
-
-    fn exchange(&mut self, t: u64) {
-        let (seed, eps) = (self.scenario.seed, self.scenario.params.epsilon_r);
-        let leader = self.leader.as_mut();
-        self.exchange
-            .run(t, &mut self.radio, &mut self.swarm, leader, seed, eps);
-    }
-
-    fn membership(&mut self, t: u64) {
-        let Mission {
-            scenario,
-            swarm,
-            formed,
-            leader,
-            radio,
-            course,
-            log,
-            phase,
-            ..
-        } = self;
-        let SwarmState {
-            position,
-            status,
-            dropped,
-            ..
-        } = swarm;
-        let mut r = Reshape {
-            scenario,
-            positions: position,
-            status,
-            leader: leader.as_ref(),
-            formed,
-            log,
-        };
-        membership::update(t, *phase, radio, dropped, course, &mut r);
-    }
-
-    /// Each member's view of this step (and the bodies indexed again if anything moved since
-    /// the last record).
-    fn sense(&mut self) {
-        let eps = self.scenario.params.epsilon_r;
-        if self.swarm.touched {
-            self.views.index_bodies(&self.swarm, eps);
-            self.swarm.touched = false;
-            // Someone's state changed since the record: its φ are not the views'.
-            self.recorder.phis_seen = None;
-        }
-        let Views {
-            heard,
-            pushed,
-            known,
-            near,
-            bodies,
-            epoch,
-        } = &mut self.views;
-        let params = &self.scenario.params;
-        sense::know(known, &self.radio, self.leader.as_ref(), params);
-        let (near, bodies, known) = (&*near, &*bodies, &*known);
-        let seen = Seen::new(
-            &self.swarm,
-            &self.formed,
-            self.leader.as_ref(),
-            &self.radio,
-            params,
-            &self.scenario.obstacles,
-            near,
-            bodies,
-            known,
-        );
-        sense::build(heard, pushed, &mut self.chunks, &seen);
-        *epoch = self.formed.epoch;
-    }
-
-    fn measure_phis(&mut self) {
-        let v = &self.views;
-        let seen = seen!(self);
-        if self.recorder.phis_seen == Some(self.formed.epoch) {
-            // Every view holds the truth the record measured (see `Recording::views_are_true`).
-            let phis = self.errors.phis.iter_mut().zip(&self.recorder.phis);
-            for ((phi, &recorded), &pushed) in phis.zip(&v.pushed) {
-                *phi = if pushed { 0.0 } else { recorded };
-            }
-            // Tests run with debug assertions: each step holds it to the views' own φ.
-            #[cfg(debug_assertions)]
-            {
-                let mut reused = std::mem::take(&mut self.errors.spare);
-                reused.clear();
-                reused.extend_from_slice(&self.errors.phis);
-                errors::measure(
-                    &mut self.errors,
-                    &v.heard,
-                    &v.pushed,
-                    &mut self.chunks,
-                    &seen,
-                );
-                let same = reused
-                    .iter()
-                    .zip(&self.errors.phis)
-                    .all(|(a, b)| a.to_bits() == b.to_bits());
-                assert!(same, "recorded φ are not the views'");
-                self.errors.spare = reused;
-            }
-            return;
-        }
-        errors::measure(
-            &mut self.errors,
-            &v.heard,
-            &v.pushed,
-            &mut self.chunks,
-            &seen,
-        );
-    }
-
-    fn hold(&mut self) -> regime::Hold {
-        let vl = self.leader.virtual_leader();
-        errors::hold(
-            &mut self.errors,
-            &mut self.formed,
-            vl,
-            &self.scenario.params,
-        )
-    }
-
-    fn reshape(&mut self) -> (&mut Course, Reshape<'_>) {
-        let Mission {
-            scenario,
-            swarm,
-            formed,
-            leader,
-            course,
-            log,
-            ..
-        } = self;
-        let r = Reshape {
-            scenario,
-            positions: &swarm.position,
-            status: &swarm.status,
-            leader: &**leader,
-            formed,
-            log,
-        };
-        (course, r)
-    }
-
-    fn advance_phase(&mut self, t: u64, hold: &regime::Hold) -> bool {
-        let mut phase = self.phase;
-        let (course, mut r) = self.reshape();
-        let going = phase::advance(t, &mut phase, hold, course, &mut r);
-        self.phase = phase;
-        going
-    }
-
-    fn lead(&mut self, t: u64, pace: f64) -> Option<DVec3> {
-        let phase = self.phase;
-        let vl = self.leader.virtual_leader();
-        let (course, mut r) = self.reshape();
-        let step = lead::leader_step(t, phase, pace, course, &mut r)?;
-        if let Some(vl) = vl {
-            let inputs = LeadInputs {
-                step,
-                phis: &self.errors.phis,
-                pushed: &self.views.pushed,
-                virtual_leader: vl,
-                params: &self.scenario.params,
-            };
-            lead::subswarm_steps(&mut self.formed, inputs);
-        }
-        Some(step)
-    }
-
-    /// Returns how many pull/push terms hit the paper potential's singularity.
-    fn control(&mut self, t: u64, command: Command) -> u32 {
-        // A squeeze or a restore in the lead stage re-shaped the formation: new views.
-        if self.views.epoch != self.formed.epoch {
-            self.sense();
-        }
-        let seen = seen!(self);
-        control::run(
-            t,
-            command,
-            &mut self.next,
-            &self.errors.phis,
-            &self.views.heard,
-            &mut self.chunks,
-            &seen,
-            &self.motion,
-        )
-    }
-
-    fn integrate(&mut self, t: u64, command: Command, singular: u32) {
-        let step = match command {
-            Command::Fly(step) => step,
-            Command::Hold => DVec3::ZERO,
-        };
-        self.leader.advance(step);
-        self.exchange
-            .settle(&mut self.next, &self.swarm, self.leader.as_mut());
-        self.formed
-            .regime
-            .advance(matches!(command, Command::Fly(_)));
-        let p = &self.scenario.params;
-        integrate::guard(t, &self.next, singular, &mut self.swarm, p, &mut self.log);
-        if let Command::Fly(_) = command {
-            self.swarm.phi_previous.copy_from_slice(&self.errors.phis);
-        }
-    }
-
-    fn record(&mut self, t: u64) {
-        let p = &self.scenario.params;
-        let views_are_true = self.leader.virtual_leader().is_some()
-            && self.formed.formation.subswarms().is_none()
-            && self.radio.perfect().is_some()
-            && p.comm_range == f64::INFINITY
-            && !p.resilient
-            && self.swarm.lies.iter().all(Option::is_none);
-        let r = Recording {
-            t,
-            phase: self.phase,
-            swarm: &self.swarm,
-            formed: &self.formed,
-            virtual_leader: self.leader.virtual_leader(),
-            anchor: self.leader.anchor(&self.swarm.position),
-            params: &self.scenario.params,
-            obstacles: &self.scenario.obstacles,
-            views_are_true,
-        };
-        record::row(
-            &mut self.recorder,
-            &mut self.log,
-            &mut self.views,
-            &mut self.chunks,
-            &r,
-        );
-        self.swarm.touched = false;
-    }
 }
 
 /// The first leader and formation (SPEC 4.2): VLT puts the virtual leader over the spawn's
@@ -613,23 +321,6 @@ fn first_formation(scenario: &Scenario, position: &[DVec3]) -> (Box<dyn Leader>,
 }
 
 impl Mission {
-    /// A state received for the coming step (a replica's input; the newest per member counts).
-    /// A member's process hears the others' states of the last iteration; the observer hears
-    /// the states the coming step ends in.
-    pub fn hear(&mut self, uav: usize, heard: Heard) {
-        if let Exchange::Replica(r) = &mut self.exchange {
-            r.hear(uav, heard);
-        }
-    }
-
-    /// The observer's coming step: whose broadcasts the members' processes received (the
-    /// swarm's clock lists them with each tick; by default everyone's).
-    pub fn talked(&mut self, members: &[usize]) {
-        if let Exchange::Replica(r) = &mut self.exchange {
-            r.talked(members);
-        }
-    }
-
     /// Where member i is (in a member's replica: where it last heard it was).
     pub fn position(&self, i: usize) -> DVec3 {
         self.swarm.position[i]
@@ -697,29 +388,5 @@ impl Mission {
     /// How it ended, once it has.
     pub fn outcome(&self) -> Option<&Outcome> {
         self.log.outcome.as_ref()
-    }
-}
-
-/// Missions small enough to check a stage by hand.
-#[cfg(test)]
-pub(crate) mod fixture {
-    use super::Mission;
-    use crate::scenario::Scenario;
-
-    /// Four UAVs on their square's slots round the virtual leader at (10, 10, 5) (side 1.5, a
-    /// vertex toward the target 20 units east), no obstacles; `extra` is appended to the file.
-    pub fn square(extra: &str) -> Mission {
-        let slots = crate::formation::ShapeKind::Auto.slots(4, 1.5).offsets;
-        let at: Vec<String> = slots
-            .iter()
-            .map(|o| format!("[{}, {}, 5.0]", 10.0 + o.x, 10.0 + o.y))
-            .collect();
-        let text = format!(
-            "name = \"square\"\nseed = 1\n[swarm]\ncount = 4\npositions = [{}]\n\
-             [formation]\nshape = \"auto\"\n[target]\nposition = [30.0, 10.0, 5.0]\n\
-             tolerance = 0.1\n{extra}",
-            at.join(", ")
-        );
-        Mission::new(Scenario::from_toml_str(&text, "square.toml").unwrap()).unwrap()
     }
 }

@@ -4,9 +4,13 @@
 
 use glam::DVec3;
 
+use super::Mission;
+use super::exchange::Exchange;
 use super::leader::Leader;
 use super::state::SwarmState;
+use crate::faults::FaultKind;
 use crate::radio::Radio;
+use crate::scenario::{Scenario, ScenarioError};
 use crate::topology::agreeing_mean;
 use crate::world::Status;
 
@@ -158,5 +162,80 @@ impl Replica {
             leader.agree(mean);
         }
         self.pending.fill(None);
+    }
+}
+
+impl Mission {
+    /// One process's replica of the mission in a networked swarm: the same mission and the
+    /// same [`Mission::step`], but what the others did comes from the network (see
+    /// [`Mission::hear`]) instead of being computed. Every replica fed the same states takes the
+    /// same decisions (phases, detection, re-formation, slots) as the simulator would.
+    ///
+    /// The network is the radio, so the scenario's links must be perfect; and only faults a
+    /// process can suffer for real (crash, comm loss) can be in its schedule.
+    pub fn replica(scenario: Scenario, role: Role, grace: u64) -> Result<Mission, ScenarioError> {
+        let origin = scenario.origin.clone();
+        let refuse = |key: &str, reason: String| {
+            Err(ScenarioError {
+                file: origin.clone(),
+                key: key.into(),
+                reason,
+            })
+        };
+        if !scenario.comm.is_perfect() {
+            return refuse(
+                "comm",
+                "a networked swarm's radio is the real network: the [comm] model must be perfect"
+                    .into(),
+            );
+        }
+        if let Role::Member(own) = role
+            && own >= scenario.count
+        {
+            return refuse(
+                "count",
+                format!("member {own} is not in a swarm of {}", scenario.count),
+            );
+        }
+        let n = scenario.count;
+        let mut mission = Mission::new(scenario)?;
+        if let Some(f) = mission
+            .schedule
+            .faults
+            .iter()
+            .find(|f| !matches!(f.kind, FaultKind::Crash | FaultKind::CommLoss))
+        {
+            return refuse(
+                "faults",
+                format!(
+                    "a {} fault cannot be made real over the network (only crash and comm_loss)",
+                    f.kind.as_str()
+                ),
+            );
+        }
+        if let Role::Member(_) = role {
+            // A member's process records nothing (the observer does).
+            mission.schedule.faults.clear();
+            mission = mission.without_frames();
+        }
+        mission.exchange = Exchange::Replica(Replica::new(role, grace, n));
+        Ok(mission)
+    }
+
+    /// A state received for the coming step (a replica's input; the newest per member counts).
+    /// A member's process hears the others' states of the last iteration; the observer hears
+    /// the states the coming step ends in.
+    pub fn hear(&mut self, uav: usize, heard: Heard) {
+        if let Exchange::Replica(r) = &mut self.exchange {
+            r.hear(uav, heard);
+        }
+    }
+
+    /// The observer's coming step: whose broadcasts the members' processes received (the
+    /// swarm's clock lists them with each tick; by default everyone's).
+    pub fn talked(&mut self, members: &[usize]) {
+        if let Exchange::Replica(r) = &mut self.exchange {
+            r.talked(members);
+        }
     }
 }

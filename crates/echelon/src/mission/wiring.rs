@@ -1,0 +1,249 @@
+//! The stages wired to [`Mission`]'s state: each method hands one stage the parts of the state
+//! it takes, borrowed field by field, and nothing else.
+
+use glam::DVec3;
+
+use super::control::{self, Command};
+use super::course::{Course, Reshape};
+use super::record::{self, Recording};
+use super::regime::{self, LeadInputs};
+use super::sense::{self, Seen, Views};
+use super::state::SwarmState;
+use super::{Mission, errors, integrate, lead, membership, phase};
+
+impl Mission {
+    pub(super) fn exchange(&mut self, t: u64) {
+        let (seed, eps) = (self.scenario.seed, self.scenario.params.epsilon_r);
+        let leader = self.leader.as_mut();
+        self.exchange
+            .run(t, &mut self.radio, &mut self.swarm, leader, seed, eps);
+    }
+
+    pub(super) fn membership(&mut self, t: u64) {
+        let Mission {
+            scenario,
+            swarm,
+            formed,
+            leader,
+            radio,
+            course,
+            log,
+            phase,
+            ..
+        } = self;
+        let SwarmState {
+            position,
+            status,
+            dropped,
+            ..
+        } = swarm;
+        let mut r = Reshape {
+            scenario,
+            positions: position,
+            status,
+            leader: leader.as_ref(),
+            formed,
+            log,
+        };
+        membership::update(t, *phase, radio, dropped, course, &mut r);
+    }
+
+    /// Each member's view of this step (and the bodies indexed again if anything moved since
+    /// the last record).
+    pub(super) fn sense(&mut self) {
+        let eps = self.scenario.params.epsilon_r;
+        if self.swarm.touched {
+            self.views.index_bodies(&self.swarm, eps);
+            self.swarm.touched = false;
+            // Someone's state changed since the record: its φ are not the views'.
+            self.recorder.phis_seen = None;
+        }
+        let Views {
+            heard,
+            pushed,
+            known,
+            near,
+            bodies,
+            epoch,
+        } = &mut self.views;
+        let params = &self.scenario.params;
+        sense::know(known, &self.radio, self.leader.as_ref(), params);
+        let (near, bodies, known) = (&*near, &*bodies, &*known);
+        let seen = Seen::new(
+            &self.swarm,
+            &self.formed,
+            self.leader.as_ref(),
+            &self.radio,
+            params,
+            &self.scenario.obstacles,
+            near,
+            bodies,
+            known,
+        );
+        sense::build(heard, pushed, &mut self.chunks, &seen);
+        *epoch = self.formed.epoch;
+    }
+
+    pub(super) fn measure_phis(&mut self) {
+        let v = &self.views;
+        let seen = seen!(self);
+        if self.recorder.phis_seen == Some(self.formed.epoch) {
+            // Every view holds the truth the record measured (see `Recording::views_are_true`).
+            let phis = self.errors.phis.iter_mut().zip(&self.recorder.phis);
+            for ((phi, &recorded), &pushed) in phis.zip(&v.pushed) {
+                *phi = if pushed { 0.0 } else { recorded };
+            }
+            // Tests run with debug assertions: each step holds it to the views' own φ.
+            #[cfg(debug_assertions)]
+            {
+                let mut reused = std::mem::take(&mut self.errors.spare);
+                reused.clear();
+                reused.extend_from_slice(&self.errors.phis);
+                errors::measure(
+                    &mut self.errors,
+                    &v.heard,
+                    &v.pushed,
+                    &mut self.chunks,
+                    &seen,
+                );
+                let same = reused
+                    .iter()
+                    .zip(&self.errors.phis)
+                    .all(|(a, b)| a.to_bits() == b.to_bits());
+                assert!(same, "recorded φ are not the views'");
+                self.errors.spare = reused;
+            }
+            return;
+        }
+        errors::measure(
+            &mut self.errors,
+            &v.heard,
+            &v.pushed,
+            &mut self.chunks,
+            &seen,
+        );
+    }
+
+    pub(super) fn hold(&mut self) -> regime::Hold {
+        let vl = self.leader.virtual_leader();
+        errors::hold(
+            &mut self.errors,
+            &mut self.formed,
+            vl,
+            &self.scenario.params,
+        )
+    }
+
+    pub(super) fn reshape(&mut self) -> (&mut Course, Reshape<'_>) {
+        let Mission {
+            scenario,
+            swarm,
+            formed,
+            leader,
+            course,
+            log,
+            ..
+        } = self;
+        let r = Reshape {
+            scenario,
+            positions: &swarm.position,
+            status: &swarm.status,
+            leader: &**leader,
+            formed,
+            log,
+        };
+        (course, r)
+    }
+
+    pub(super) fn advance_phase(&mut self, t: u64, hold: &regime::Hold) -> bool {
+        let mut phase = self.phase;
+        let (course, mut r) = self.reshape();
+        let going = phase::advance(t, &mut phase, hold, course, &mut r);
+        self.phase = phase;
+        going
+    }
+
+    pub(super) fn lead(&mut self, t: u64, pace: f64) -> Option<DVec3> {
+        let phase = self.phase;
+        let vl = self.leader.virtual_leader();
+        let (course, mut r) = self.reshape();
+        let step = lead::leader_step(t, phase, pace, course, &mut r)?;
+        if let Some(vl) = vl {
+            let inputs = LeadInputs {
+                step,
+                phis: &self.errors.phis,
+                pushed: &self.views.pushed,
+                virtual_leader: vl,
+                params: &self.scenario.params,
+            };
+            lead::subswarm_steps(&mut self.formed, inputs);
+        }
+        Some(step)
+    }
+
+    /// Returns how many pull/push terms hit the paper potential's singularity.
+    pub(super) fn control(&mut self, t: u64, command: Command) -> u32 {
+        // A squeeze or a restore in the lead stage re-shaped the formation: new views.
+        if self.views.epoch != self.formed.epoch {
+            self.sense();
+        }
+        let seen = seen!(self);
+        control::run(
+            t,
+            command,
+            &mut self.next,
+            &self.errors.phis,
+            &self.views.heard,
+            &mut self.chunks,
+            &seen,
+            &self.motion,
+        )
+    }
+
+    pub(super) fn integrate(&mut self, t: u64, command: Command, singular: u32) {
+        let step = match command {
+            Command::Fly(step) => step,
+            Command::Hold => DVec3::ZERO,
+        };
+        self.leader.advance(step);
+        self.exchange
+            .settle(&mut self.next, &self.swarm, self.leader.as_mut());
+        self.formed
+            .regime
+            .advance(matches!(command, Command::Fly(_)));
+        let p = &self.scenario.params;
+        integrate::guard(t, &self.next, singular, &mut self.swarm, p, &mut self.log);
+        if let Command::Fly(_) = command {
+            self.swarm.phi_previous.copy_from_slice(&self.errors.phis);
+        }
+    }
+
+    pub(super) fn record(&mut self, t: u64) {
+        let p = &self.scenario.params;
+        let views_are_true = self.leader.virtual_leader().is_some()
+            && self.formed.formation.subswarms().is_none()
+            && self.radio.perfect().is_some()
+            && p.comm_range == f64::INFINITY
+            && !p.resilient
+            && self.swarm.lies.iter().all(Option::is_none);
+        let r = Recording {
+            t,
+            phase: self.phase,
+            swarm: &self.swarm,
+            formed: &self.formed,
+            virtual_leader: self.leader.virtual_leader(),
+            anchor: self.leader.anchor(&self.swarm.position),
+            params: &self.scenario.params,
+            obstacles: &self.scenario.obstacles,
+            views_are_true,
+        };
+        record::row(
+            &mut self.recorder,
+            &mut self.log,
+            &mut self.views,
+            &mut self.chunks,
+            &r,
+        );
+        self.swarm.touched = false;
+    }
+}
