@@ -42,9 +42,10 @@ const START_SILENCE: Duration = Duration::from_secs(300);
 /// How often a process repeats its first state until the first tick (the mesh is forming):
 /// every process hears every other's, so this traffic grows as N² (and each copy is checked).
 const HELLO_EVERY: Duration = Duration::from_millis(100);
-/// States kept per member: lock-step needs the previous tick's even when a fast member has
-/// already sent the next.
-const KEPT: usize = 8;
+/// States kept per member at most. A process keeps every state it has yet to step with: in
+/// lock-step the clock waits for the members, not for the observer, which may fall a few
+/// hundred steps behind them (its step records too) and must still find their states.
+const KEPT: usize = 4096;
 
 enum Input {
     State(Vec<u8>),
@@ -140,8 +141,13 @@ impl Store {
         Store(vec![VecDeque::new(); n])
     }
 
-    fn put(&mut self, s: State) {
+    /// Takes in `s`, dropping the states of ticks before `floor` (those the process has
+    /// stepped past).
+    fn put(&mut self, s: State, floor: u64) {
         if let Some(q) = self.0.get_mut(s.uav as usize) {
+            while q.front().is_some_and(|f| f.tick < floor) {
+                q.pop_front();
+            }
             if q.back().is_some_and(|b| b.tick == s.tick) {
                 // A first state said again (before the first tick): the newest copy.
                 q.pop_back();
@@ -194,7 +200,8 @@ impl Inbox {
     /// Takes in what came within a short wait. The states are checked when they are needed:
     /// for a step, or (`starting`) to know who is there. False once the run is over: the clock
     /// ended it or fell silent, or the link is gone.
-    fn listen(&mut self, node: &mut Node, starting: bool) -> bool {
+    fn listen(&mut self, node: &mut Node, iteration: u64) -> bool {
+        let starting = iteration == 0;
         match node.next(Duration::from_millis(20)) {
             Ok(new) => {
                 for t in new {
@@ -213,7 +220,8 @@ impl Inbox {
         if !self.ticks.is_empty() || starting || node.unchecked.len() > 4 * n {
             let fresh = node.states(|u, t| self.store.at(u, t).is_some());
             for s in fresh {
-                self.store.put(s);
+                // The next step needs the states of this iteration, nothing older.
+                self.store.put(s, iteration);
             }
         }
         let silence = if self.clock_seen {
@@ -301,7 +309,7 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
     send(last, &mut stats)?;
     let mut hello = Instant::now();
     'run: loop {
-        if !inbox.listen(&mut node, mission.iteration() == 0) {
+        if !inbox.listen(&mut node, mission.iteration()) {
             break 'run;
         }
         // Until the clock speaks (its first tick says everyone is ready), say the first state
@@ -398,7 +406,7 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
             .map(|f| f.uav as u32)
     };
     'run: loop {
-        if !inbox.listen(&mut node, mission.iteration() == 0) {
+        if !inbox.listen(&mut node, mission.iteration()) {
             break 'run;
         }
         if ready.is_none() && (0..n).all(|j| inbox.store.newest(j).is_some()) {

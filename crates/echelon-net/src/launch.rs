@@ -52,6 +52,11 @@ pub struct Options {
 const START_TIMEOUT: Duration = Duration::from_secs(300);
 /// Lock-step: how long a tick waits for a live member's state before it counts it lost.
 const TICK_TIMEOUT: Duration = Duration::from_secs(10);
+/// Lock-step: how long a member whose fault is due lives on after the clock heard its last
+/// state. Its process sends that state to each peer on a link of its own, so the clock having
+/// it does not mean the others do; a kill at once can take the other copies with it (the
+/// observer then waits for it in vain, and the record misses that member's last move).
+const KILL_SETTLE: Duration = Duration::from_millis(100);
 
 /// `network.json`: the run as the network saw it.
 #[derive(Debug, Serialize)]
@@ -285,6 +290,9 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
             }
             // The member dies just after reporting t − 1 (the record has its last move), and
             // tick t does not list it: it is last heard at step t − 1, as in the simulator.
+            if matches!(mode, Mode::LockStep) && faults.iter().any(|f| f.at <= t && !down[f.uav]) {
+                watch.take(KILL_SETTLE);
+            }
             for f in faults.iter().filter(|f| f.at <= t) {
                 if std::mem::replace(&mut down[f.uav], true) {
                     continue;
