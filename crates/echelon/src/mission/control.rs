@@ -100,8 +100,8 @@ mod tests {
         let before: Vec<_> = m.swarm.position.clone();
         m.step();
         assert_eq!(m.status(3), Status::CommLost);
-        for i in 0..3 {
-            let moved = m.swarm.position[i] - before[i];
+        for (i, (now, then)) in m.swarm.position.iter().zip(&before).take(3).enumerate() {
+            let moved = *now - *then;
             assert!(
                 (moved.x - 0.1).abs() < 1e-9 && moved.y.abs() < 1e-9,
                 "member {i}: {moved}"

@@ -20,11 +20,8 @@ macro_rules! seen {
             &$m.formed,
             $m.leader.as_ref(),
             &$m.radio,
-            &$m.scenario.params,
-            &$m.scenario.obstacles,
-            &$m.views.near,
-            &$m.views.bodies,
-            &$m.views.known,
+            &$m.scenario,
+            &$m.views.index,
         )
     };
 }

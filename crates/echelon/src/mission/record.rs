@@ -109,7 +109,7 @@ pub(crate) fn row(
         formation_error: error,
         in_recovery,
     };
-    let grid = (r.swarm.len() > GRID_FROM).then_some(&views.bodies);
+    let grid = (r.swarm.len() > GRID_FROM).then_some(&views.index.bodies);
     rec.metrics.observe(&row, r.obstacles, grid);
     if r.phase == Phase::Flight {
         rec.leader_flight += (r.anchor - rec.last_anchor).length();

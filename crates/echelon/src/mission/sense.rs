@@ -13,6 +13,7 @@ use crate::control::{LocalView, Neighbour, Sensed};
 use crate::formation::Link;
 use crate::params::Params;
 use crate::radio::{Radio, Received};
+use crate::scenario::Scenario;
 use crate::spatial::{CellGrid, GRID_FROM, ObstacleIndex};
 use crate::topology::linked;
 use crate::world::{Obstacle, Status};
@@ -29,6 +30,15 @@ pub(crate) struct Views {
     /// Member i is within ε_r of an obstacle (large swarms only: what their 2 % rule leaves
     /// out, and what tells a subswarm it is passing an obstacle).
     pub pushed: Vec<bool>,
+    /// The formation epoch the views were built for.
+    pub epoch: u64,
+    /// What the views are built through.
+    pub index: Index,
+}
+
+/// What the step's views are built through.
+#[derive(Clone, Debug)]
+pub(crate) struct Index {
     /// With perfect links everyone knows the same of member j: its state as received, carried
     /// forward (see [`Seen::known`]), once for all.
     pub known: Vec<DVec3>,
@@ -36,8 +46,6 @@ pub(crate) struct Views {
     pub bodies: CellGrid,
     /// The obstacles by cell, out to ε_r: what a member's push can feel.
     pub near: ObstacleIndex,
-    /// The formation epoch the views were built for.
-    pub epoch: u64,
 }
 
 impl Views {
@@ -46,10 +54,12 @@ impl Views {
         Views {
             heard: vec![0; n],
             pushed: vec![false; n],
-            known: Vec::new(),
-            bodies: CellGrid::default(),
-            near: ObstacleIndex::build(obstacles, epsilon_r),
             epoch: u64::MAX,
+            index: Index {
+                known: Vec::new(),
+                bodies: CellGrid::default(),
+                near: ObstacleIndex::build(obstacles, epsilon_r),
+            },
         }
     }
 
@@ -57,7 +67,8 @@ impl Views {
     pub fn index_bodies(&mut self, swarm: &SwarmState, epsilon_r: f64) {
         if swarm.len() > GRID_FROM {
             let status = &swarm.status;
-            self.bodies
+            self.index
+                .bodies
                 .rebuild(&swarm.position, |j| status[j].is_physical(), epsilon_r);
         }
     }
@@ -83,30 +94,29 @@ pub(crate) struct Seen<'a> {
 }
 
 impl<'a> Seen<'a> {
+    /// The views of `swarm` in `formed` led by `leader`, received over `radio`, in `scenario`'s
+    /// world, through `index`.
     pub fn new(
         swarm: &'a SwarmState,
         formed: &'a Formed,
         leader: &'a dyn Leader,
         radio: &'a Radio,
-        params: &'a Params,
-        obstacles: &'a [Obstacle],
-        near: &'a ObstacleIndex,
-        bodies: &'a CellGrid,
-        known: &'a [DVec3],
+        scenario: &'a Scenario,
+        index: &'a Index,
     ) -> Seen<'a> {
-        let carried_by = carried_by(leader, params);
+        let params = &scenario.params;
         Seen {
             swarm,
             formed,
             leader,
             radio,
             params,
-            obstacles,
-            near,
-            bodies,
-            carried_by,
+            obstacles: &scenario.obstacles,
+            near: &index.near,
+            bodies: &index.bodies,
+            carried_by: carried_by(leader, params),
             uav: leader.uav(),
-            known_all: radio.perfect().map(|_| known),
+            known_all: radio.perfect().map(|_| &index.known[..]),
         }
     }
 

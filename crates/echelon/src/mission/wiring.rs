@@ -61,24 +61,18 @@ impl Mission {
         let Views {
             heard,
             pushed,
-            known,
-            near,
-            bodies,
             epoch,
+            index,
         } = &mut self.views;
         let params = &self.scenario.params;
-        sense::know(known, &self.radio, self.leader.as_ref(), params);
-        let (near, bodies, known) = (&*near, &*bodies, &*known);
+        sense::know(&mut index.known, &self.radio, self.leader.as_ref(), params);
         let seen = Seen::new(
             &self.swarm,
             &self.formed,
             self.leader.as_ref(),
             &self.radio,
-            params,
-            &self.scenario.obstacles,
-            near,
-            bodies,
-            known,
+            &self.scenario,
+            index,
         );
         sense::build(heard, pushed, &mut self.chunks, &seen);
         *epoch = self.formed.epoch;
