@@ -1,4 +1,4 @@
-//! `echelon bench` (issue 6): the cost of a flight step as the swarm grows.
+//! `echelon bench`: the cost of a flight step as the swarm grows.
 //!
 //! Each size runs in a child process (`echelon bench-one`), so that its peak resident memory is
 //! its own: memory per UAV is (peak RSS − RSS before the scenario is built) / N, which counts

@@ -111,7 +111,7 @@ enum Command {
         #[arg(long, default_value_t = 30)]
         runs: u32,
     },
-    /// Benchmark the step (issue 6): for each swarm size, flight iterations per second and
+    /// Benchmark the step: for each swarm size, flight iterations per second and
     /// agent-steps per second through an obstacle lattice, peak memory per UAV, and the cost per
     /// agent-step relative to N = 1,000. Each size runs in a fresh process.
     Bench {

@@ -1,4 +1,4 @@
-//! The swarm's keys (issue 7): every agent signs each message it sends; every receiver checks it
+//! The swarm's keys: every agent signs each message it sends; every receiver checks it
 //! against the roster of public keys that `echelon swarm` writes into the run directory.
 
 use std::fs;

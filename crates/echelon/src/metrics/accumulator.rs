@@ -197,9 +197,12 @@ impl MetricsAccumulator {
         // index fine enough to tell them apart would be rebuilt at every change of the reach.
         let few = self.bodies.len() <= GRID_FROM;
         let (mut lo, mut hi) = (DVec2::INFINITY, DVec2::NEG_INFINITY);
-        for &b in self.bodies.iter().filter(|_| few) {
+        for &b in &self.bodies {
             lo = lo.min(positions[b].truncate());
             hi = hi.max(positions[b].truncate());
+        }
+        if !few && let Some(found) = self.clear_of_the_field(positions, obstacles, (lo, hi)) {
+            return found;
         }
         for _ in 0..8 {
             let mut tally = Tally::new(contact);
@@ -248,6 +251,50 @@ impl MetricsAccumulator {
         }
         self.last_clearance = tally.least.max(0.0);
         (tally.least, tally.hits)
+    }
+
+    /// A swarm clear of an obstacle field (flown past it, or not there yet): the reach that
+    /// finds its nearest obstacle spans most of the field, and the index would list nearly
+    /// every obstacle for every body. Each obstacle's x–y box is at least as far from every body
+    /// as from the bodies' box; the obstacle with the least such bound gives an upper bound of
+    /// the clearance, and only the obstacles bounded within it (or within contact) can hold the
+    /// least clearance or a contact. `None` when they are too many: the swarm is in the field.
+    fn clear_of_the_field(
+        &mut self,
+        positions: &[DVec3],
+        obstacles: &[Obstacle],
+        (lo, hi): (DVec2, DVec2),
+    ) -> Option<(f64, u64)> {
+        let bound = |o: &Obstacle| {
+            let (a, b) = o.bounds_xy();
+            (a - hi).max(lo - b).max(DVec2::ZERO).length()
+        };
+        let (nearest, _) = obstacles
+            .iter()
+            .enumerate()
+            .map(|(k, o)| (k, bound(o)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))?;
+        let upper = (self.bodies.iter())
+            .map(|&b| obstacles[nearest].signed_distance(positions[b]))
+            .fold(f64::INFINITY, f64::min)
+            .max(self.uav_radius);
+        self.candidates.clear();
+        for (k, o) in obstacles.iter().enumerate() {
+            if bound(o) <= upper {
+                if self.candidates.len() == FEW_OBSTACLES {
+                    return None;
+                }
+                self.candidates.push(k);
+            }
+        }
+        let mut tally = Tally::new(self.uav_radius);
+        for &b in &self.bodies {
+            for &k in &self.candidates {
+                tally.add(&obstacles[k], positions[b]);
+            }
+        }
+        self.last_clearance = tally.least.max(0.0);
+        Some((tally.least, tally.hits))
     }
 
     /// Contacts so far.
@@ -316,8 +363,10 @@ mod tests {
             })
             .collect();
         let mut acc = MetricsAccumulator::new(200, 0.1);
-        // Rows drifting from inside the field to 5,000 units away, then jumping back in.
-        for (row, shift) in [0.0, 0.3, 40.0, 5000.0, 0.1].into_iter().enumerate() {
+        // Rows drifting from inside the field to 5,000 units away, jumping back in, then just
+        // past the field (the bodies' box clear of it) and far past it.
+        let shifts = [0.0, 0.3, 40.0, 5000.0, 0.1, 101.0, 130.0, 400.0];
+        for (row, shift) in shifts.into_iter().enumerate() {
             let bodies: Vec<DVec3> = (0..200)
                 .map(|_| DVec3::new(rnd() * 100.0 + shift, rnd() * 100.0, rnd() * 6.0))
                 .collect();
