@@ -258,7 +258,8 @@ impl MetricsAccumulator {
     /// every obstacle for every body. Each obstacle's x–y box is at least as far from every body
     /// as from the bodies' box; the obstacle with the least such bound gives an upper bound of
     /// the clearance, and only the obstacles bounded within it (or within contact) can hold the
-    /// least clearance or a contact. `None` when they are too many: the swarm is in the field.
+    /// least clearance or a contact. `None` when the swarm is in the field: an obstacle's box
+    /// meets the bodies' box, or more than a few obstacles are bounded within reach.
     fn clear_of_the_field(
         &mut self,
         positions: &[DVec3],
@@ -269,11 +270,15 @@ impl MetricsAccumulator {
             let (a, b) = o.bounds_xy();
             (a - hi).max(lo - b).max(DVec2::ZERO).length()
         };
-        let (nearest, _) = obstacles
+        let (nearest, least) = obstacles
             .iter()
             .enumerate()
             .map(|(k, o)| (k, bound(o)))
             .min_by(|a, b| a.1.total_cmp(&b.1))?;
+        // An obstacle's box meets the bodies' box: the swarm is in the field.
+        if least <= 0.0 {
+            return None;
+        }
         let upper = (self.bodies.iter())
             .map(|&b| obstacles[nearest].signed_distance(positions[b]))
             .fold(f64::INFINITY, f64::min)
