@@ -55,13 +55,26 @@ fn fly(
     } else {
         Mode::RealTime { rate_hz: rate }
     };
+    // Ctrl-C, SIGTERM or SIGHUP end the run: every process goes, the files say so.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flag = stop.clone();
+    let _ = ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::SeqCst));
     let summary = swarm(Options {
         scenario,
         out: out.to_path_buf(),
         mode,
         agent,
         lease: std::time::Duration::from_millis(lease_ms),
+        stop,
     })?;
+    if summary.interrupted {
+        eprintln!(
+            "interrupted at tick {}: every process ended; files (network.json says interrupted) in {}",
+            summary.ticks,
+            out.display()
+        );
+        return Ok(ExitCode::from(130));
+    }
     let metrics: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json"))?)?;
     let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));

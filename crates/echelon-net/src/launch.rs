@@ -16,6 +16,8 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -46,6 +48,9 @@ pub struct Options {
     pub agent: PathBuf,
     /// The zenoh transport lease (how soon a dead process's token goes).
     pub lease: Duration,
+    /// Set (by a signal handler) to end the run early: the launcher stops ticking, ends every
+    /// process within [`INTERRUPT_GRACE`] and writes `network.json` with `interrupted`.
+    pub stop: Arc<AtomicBool>,
 }
 
 /// How long the processes may take to start and mesh.
@@ -57,12 +62,18 @@ const TICK_TIMEOUT: Duration = Duration::from_secs(10);
 /// it does not mean the others do; a kill at once can take the other copies with it (the
 /// observer then waits for it in vain, and the record misses that member's last move).
 const KILL_SETTLE: Duration = Duration::from_millis(100);
+/// Interrupted: how long the processes have to write their files before they are killed.
+pub const INTERRUPT_GRACE: Duration = Duration::from_millis(500);
+/// How often a wait looks at the stop flag.
+const POLL: Duration = Duration::from_millis(50);
 
 /// `network.json`: the run as the network saw it.
 #[derive(Debug, Serialize)]
 pub struct Summary {
     pub run: String,
     pub mode: &'static str,
+    /// Ended early by a signal (SIGINT, SIGTERM): the record stops where the swarm was.
+    pub interrupted: bool,
     pub rate_hz: Option<f64>,
     pub members: usize,
     pub ticks: u64,
@@ -162,7 +173,9 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
         mode,
         agent,
         lease,
+        stop,
     } = options;
+    let interrupted = || stop.load(Ordering::SeqCst);
     // The scenario must be one the replicas accept (perfect links, real faults only).
     drop(Mission::replica(scenario.clone(), Role::Observer, 0)?);
     let n = scenario.count;
@@ -203,7 +216,9 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
 
     let spawn = |args: &[String], log: &str| -> anyhow::Result<Child> {
         let log = File::create(out.join("logs").join(log))?;
-        Command::new(&agent)
+        let mut command = Command::new(&agent);
+        die_with_parent(&mut command);
+        command
             .args(args)
             .stdin(Stdio::null())
             .stdout(log.try_clone()?)
@@ -234,6 +249,9 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
     };
     let result = (|| -> anyhow::Result<(u64, f64, Vec<FaultRecord>)> {
         while !watch.ready.iter().all(|r| *r) {
+            if interrupted() {
+                return Ok((0, 0.0, Vec::new()));
+            }
             if started.elapsed() > START_TIMEOUT {
                 let waiting: Vec<usize> = (0..=n).filter(|&k| !watch.ready[k]).collect();
                 bail!(
@@ -250,7 +268,7 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
         let ticking = Instant::now();
         let mut t = 0u64;
         let limit = scenario.params.max_iterations + 10;
-        while t < limit {
+        while t < limit && !interrupted() {
             t += 1;
             match mode {
                 Mode::LockStep => {
@@ -265,7 +283,7 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
                         let waiting: Vec<usize> = (0..n)
                             .filter(|&j| !down[j] && !watch.reported[j].contains(&(t - 1)))
                             .collect();
-                        if waiting.is_empty() || processes.observer_done() {
+                        if waiting.is_empty() || processes.observer_done() || interrupted() {
                             break;
                         }
                         if since.elapsed() > TICK_TIMEOUT {
@@ -280,12 +298,14 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
                 }
                 Mode::RealTime { rate_hz } => {
                     let due = ticking + Duration::from_secs_f64(t as f64 / rate_hz);
-                    while let Some(left) = due.checked_duration_since(Instant::now()) {
-                        watch.take(left);
+                    while let Some(left) = due.checked_duration_since(Instant::now())
+                        && !interrupted()
+                    {
+                        watch.take(left.min(POLL));
                     }
                 }
             }
-            if processes.observer_done() {
+            if processes.observer_done() || interrupted() {
                 break;
             }
             // The member dies just after reporting t − 1 (the record has its last move), and
@@ -316,7 +336,10 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
         }
         // Let the last tokens go (a stopped process's goes after the lease).
         let settle = Instant::now() + lease * 3;
-        while Instant::now() < settle && !killed_at.keys().all(|u| watch.gone_at.contains_key(u)) {
+        while Instant::now() < settle
+            && !interrupted()
+            && !killed_at.keys().all(|u| watch.gone_at.contains_key(u))
+        {
             watch.take(Duration::from_millis(20));
         }
         let records = faults
@@ -344,22 +367,28 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
         drop(Link::send(&ticks, &clock.seal_tick(end)));
         std::thread::sleep(Duration::from_millis(30));
     }
-    let observer_ok = processes.finish();
+    let stopped = interrupted();
+    let observer_ok = processes.finish(if stopped {
+        INTERRUPT_GRACE
+    } else {
+        Duration::from_secs(10)
+    });
     drop(link.close());
     let (ticks_done, ticking_s, records) = result?;
-    if !observer_ok {
+    // Interrupted, the observer may not have written its files in the grace it had.
+    if !stopped && !observer_ok {
         bail!(
             "the observer failed (see {}/logs/observer.log)",
             out.display()
         );
     }
-    if !out.join("metrics.json").exists() {
+    if !stopped && !out.join("metrics.json").exists() {
         bail!(
             "the observer wrote no metrics.json (see {}/logs)",
             out.display()
         );
     }
-    let summary = summarise(
+    let mut summary = summarise(
         &out,
         &run,
         mode,
@@ -371,6 +400,7 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
         records,
         processes.lost.clone(),
     )?;
+    summary.interrupted = stopped;
     write_json(&out.join("network.json"), &summary)?;
     Ok(summary)
 }
@@ -434,6 +464,7 @@ fn summarise(
             Mode::LockStep => "lock-step",
             Mode::RealTime { .. } => "real-time",
         },
+        interrupted: false,
         rate_hz: match mode {
             Mode::LockStep => None,
             Mode::RealTime { rate_hz } => Some(rate_hz),
@@ -513,10 +544,10 @@ impl Processes {
         Ok(())
     }
 
-    /// Waits for every process to end (killing what has not within a few seconds); whether
-    /// the observer ended well.
-    fn finish(&mut self) -> bool {
-        let deadline = Instant::now() + Duration::from_secs(10);
+    /// Waits for every process to end (killing what has not within `grace`); whether the
+    /// observer ended well.
+    fn finish(&mut self, grace: Duration) -> bool {
+        let deadline = Instant::now() + grace;
         let mut observer_ok = false;
         if let Some(mut c) = self.observer.take() {
             observer_ok = wait_until(&mut c, deadline).is_some_and(|s| s.success());
@@ -532,6 +563,26 @@ impl Processes {
         }
         observer_ok
     }
+}
+
+/// A child the kernel kills when the launcher dies, however it dies (Linux): a launcher
+/// killed by SIGKILL leaves no agent behind.
+fn die_with_parent(command: &mut Command) {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::unix::process::CommandExt;
+        // SAFETY: prctl is async-signal-safe, and the closure touches nothing else.
+        unsafe {
+            command.pre_exec(|| {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = command;
 }
 
 fn wait_until(c: &mut Child, deadline: Instant) -> Option<std::process::ExitStatus> {

@@ -79,6 +79,7 @@ fn fly(scenario: Scenario, out: &Path) -> Summary {
         mode: Mode::LockStep,
         agent: env!("CARGO_BIN_EXE_echelon-agent").into(),
         lease: LEASE,
+        stop: Arc::new(AtomicBool::new(false)),
     })
     .unwrap()
 }
