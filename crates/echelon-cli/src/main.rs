@@ -185,6 +185,10 @@ enum Command {
         /// The zenoh transport lease, ms: how soon a dead process's liveliness token goes.
         #[arg(long, default_value_t = 500)]
         lease_ms: u64,
+        /// How the processes connect: `router` (the launcher routes, every agent its client)
+        /// or `mesh` (peers, a link between every pair).
+        #[arg(long, value_enum, default_value_t = swarm::Topology::Router)]
+        topology: swarm::Topology,
     },
     /// List the built-in scenarios.
     Scenarios,
@@ -280,7 +284,8 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             lock_step,
             out,
             lease_ms,
-        } => swarm::command(&scenario, rate, lock_step, out, lease_ms),
+            topology,
+        } => swarm::command(&scenario, rate, lock_step, out, lease_ms, topology),
         Command::Scenarios => scenario::list(),
         Command::Validate { file } => scenario::validate(&file),
     }

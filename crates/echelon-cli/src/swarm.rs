@@ -9,6 +9,13 @@ use echelon::Scenario;
 
 use crate::scenario::load;
 
+/// How the swarm's processes connect.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum Topology {
+    Router,
+    Mesh,
+}
+
 /// `echelon swarm`: the scenario by name or file, its files in `out` or else
 /// `runs/<scenario>-swarm`.
 pub fn command(
@@ -17,15 +24,16 @@ pub fn command(
     lock_step: bool,
     out: Option<PathBuf>,
     lease_ms: u64,
+    topology: Topology,
 ) -> Result<ExitCode> {
     let scenario = load(scenario)?;
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-swarm", scenario.name)));
-    fly(scenario, &out, rate, lock_step, lease_ms)
+    fly(scenario, &out, rate, lock_step, lease_ms, topology)
 }
 
 /// Without the network built in, `echelon swarm` can only say how to get it.
 #[cfg(not(feature = "net"))]
-fn fly(_: Scenario, _: &Path, _: f64, _: bool, _: u64) -> Result<ExitCode> {
+fn fly(_: Scenario, _: &Path, _: f64, _: bool, _: u64, _: Topology) -> Result<ExitCode> {
     anyhow::bail!("this echelon was built without the network: build it with `--features net`")
 }
 
@@ -37,8 +45,10 @@ fn fly(
     rate: f64,
     lock_step: bool,
     lease_ms: u64,
+    topology: Topology,
 ) -> Result<ExitCode> {
     use echelon_net::launch::{Mode, Options, swarm};
+    use echelon_net::rundir::Topology as Links;
     let positive = rate.is_finite() && rate > 0.0;
     if !lock_step && !positive {
         anyhow::bail!("--rate: {rate} is not a positive number of ticks per second");
@@ -65,6 +75,10 @@ fn fly(
         mode,
         agent,
         lease: std::time::Duration::from_millis(lease_ms),
+        topology: match topology {
+            Topology::Router => Links::Router,
+            Topology::Mesh => Links::Mesh,
+        },
         stop,
     })?;
     if summary.interrupted {
@@ -79,8 +93,13 @@ fn fly(
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json"))?)?;
     let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
     println!(
-        "{} members, {} ticks in {:.1} s ({:.1} Hz, {})",
-        summary.members, summary.ticks, summary.wall_s, summary.tick_rate_hz, summary.mode
+        "{} members ({topology:?}), ready in {:.1} s, {} ticks in {:.1} s ({:.1} Hz, {})",
+        summary.members,
+        summary.mesh_s,
+        summary.ticks,
+        summary.wall_s,
+        summary.tick_rate_hz,
+        summary.mode
     );
     println!(
         "messages: {:.0} sent/s, {:.0} received/s; CPU per member {} % (max {} %)",

@@ -28,9 +28,10 @@ use glam::DVec3;
 
 use crate::roster::{Guard, Roster, Sender};
 use crate::rundir::{
-    MemberStats, ObserverStats, SwarmConfig, cpu_seconds, stats_path, write_atomic, write_json,
+    MemberStats, ObserverStats, SwarmConfig, Topology, cpu_seconds, stats_path, write_atomic,
+    write_json,
 };
-use crate::transport::{Link, peer_config};
+use crate::transport::{Link, client_config, peer_config};
 use crate::wire::{END, Message, State, Tick, now_us};
 
 /// How long a lock-step process waits for a listed state before it goes on without it.
@@ -71,10 +72,13 @@ impl Node {
         let scenario = Scenario::from_toml_str(&text, &path.display().to_string())?;
         let roster = Roster::load(dir)?;
         let lease = Duration::from_millis(config.lease_ms);
-        let listen = ["tcp/127.0.0.1:0".to_string()];
+        let hub = std::slice::from_ref(&config.hub);
         let link = Link::open(
             &config.run,
-            peer_config(&listen, std::slice::from_ref(&config.hub), lease)?,
+            match config.topology {
+                Topology::Router => client_config(hub, lease)?,
+                Topology::Mesh => peer_config(&["tcp/127.0.0.1:0".to_string()], hub, lease)?,
+            },
         )?;
         let (tx, rx) = mpsc::channel();
         let (a, b) = (tx.clone(), tx);

@@ -7,13 +7,14 @@
 //!   it drops unsigned, malformed, unknown-key, badly signed and replayed messages and counts
 //!   each kind.
 //!
-//! - [`transport`] (feature `zenoh`): zenoh sessions in peer mode with no router, the swarm's key
-//!   expressions, and liveliness tokens for detecting a dead process.
+//! - [`transport`] (feature `zenoh`): zenoh sessions (the launcher a router and the agents its
+//!   clients, or a full mesh of peers), the swarm's key expressions, and liveliness tokens for
+//!   detecting a dead process.
 //!
 //! - [`agent`] (feature `zenoh`): the `echelon-agent` processes, one per member and the
 //!   observer, each running its replica of the simulator's mission;
 //! - [`launch`] (feature `zenoh`): `echelon swarm`, which starts them, keeps the swarm's time
-//!   and makes the faults real;
+//!   and makes the faults real; [`summary`] (feature `zenoh`): its `network.json`;
 //! - [`rundir`]: what these processes share through the run directory.
 
 #[cfg(feature = "zenoh")]
@@ -22,6 +23,8 @@ pub mod agent;
 pub mod launch;
 pub mod roster;
 pub mod rundir;
+#[cfg(feature = "zenoh")]
+pub mod summary;
 #[cfg(feature = "zenoh")]
 pub mod transport;
 pub mod wire;

@@ -12,19 +12,34 @@ use serde::{Deserialize, Serialize};
 
 use crate::roster::Counts;
 
+/// How the processes of a run connect.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Topology {
+    /// The launcher is a zenoh router; every agent is its client, with one TCP link.
+    #[default]
+    Router,
+    /// Every process is a peer; they connect to the launcher and gossip makes a full mesh
+    /// (n(n − 1)/2 links).
+    Mesh,
+}
+
 /// `swarm.json`: how the processes of the run find each other and keep time.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct SwarmConfig {
     /// The run's name: the key expressions' prefix.
     pub run: String,
-    /// The launcher's listening endpoint, which every process connects to (gossip then makes
-    /// the mesh).
+    /// The launcher's listening endpoint, which every process connects to (in a mesh, gossip
+    /// then links every pair).
     pub hub: String,
     /// Lock-step (a tick waits for every live member) or real time at `rate_hz`.
     pub lock_step: bool,
     pub rate_hz: f64,
     /// The zenoh transport lease, ms: how soon a dead process's liveliness token goes.
     pub lease_ms: u64,
+    /// How the processes connect: through the launcher as a router, or a full mesh of peers.
+    #[serde(default)]
+    pub topology: Topology,
     /// Steps a member may go unheard before a replica counts it silent (0 in lock-step).
     pub grace: u64,
 }

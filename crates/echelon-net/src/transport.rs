@@ -1,5 +1,7 @@
-//! The swarm's network: zenoh in peer mode, no router, TCP on the endpoints given
-//! (multicast scouting off: it is not available everywhere, loopback in a sandbox included).
+//! The swarm's network: zenoh over TCP on the endpoints given (multicast scouting off: it is not
+//! available everywhere, loopback in a sandbox included). Either the launcher is a router and
+//! every agent its client ([`Topology::Router`]), or everyone is a peer and gossip makes a full
+//! mesh ([`Topology::Mesh`]).
 //!
 //! Key expressions, under the run's name:
 //! - `echelon/<run>/state/<uav>`: each agent's signed [`crate::wire`] messages;
@@ -34,12 +36,31 @@ pub fn peer_config(
     connect: &[String],
     lease: Duration,
 ) -> Result<zenoh::Config, Error> {
+    config("peer", listen, connect, lease)
+}
+
+/// A router's configuration: listen on `listen` and route between the sessions that connect.
+pub fn router_config(listen: &[String], lease: Duration) -> Result<zenoh::Config, Error> {
+    config("router", listen, &[], lease)
+}
+
+/// A client's configuration: one session, to the router at `connect`; nothing listens.
+pub fn client_config(connect: &[String], lease: Duration) -> Result<zenoh::Config, Error> {
+    config("client", &[], connect, lease)
+}
+
+fn config(
+    mode: &str,
+    listen: &[String],
+    connect: &[String],
+    lease: Duration,
+) -> Result<zenoh::Config, Error> {
     let list = |v: &[String]| {
         let quoted: Vec<String> = v.iter().map(|e| format!("\"{e}\"")).collect();
         format!("[{}]", quoted.join(","))
     };
     let mut c = zenoh::Config::default();
-    c.insert_json5("mode", "\"peer\"")?;
+    c.insert_json5("mode", &format!("\"{mode}\""))?;
     c.insert_json5("listen/endpoints", &list(listen))?;
     c.insert_json5("connect/endpoints", &list(connect))?;
     c.insert_json5("scouting/multicast/enabled", "false")?;

@@ -12,7 +12,7 @@ use echelon::builtin::builtin;
 use echelon::{Mission, Scenario};
 use echelon_net::launch::{Mode, Options, Summary, swarm};
 use echelon_net::roster::Sender;
-use echelon_net::rundir::SwarmConfig;
+use echelon_net::rundir::{SwarmConfig, Topology};
 use echelon_net::transport::{Link, peer_config};
 use echelon_net::wire::{BODY, CLOCK, State, Tick};
 
@@ -79,6 +79,7 @@ fn fly(scenario: Scenario, out: &Path) -> Summary {
         mode: Mode::LockStep,
         agent: env!("CARGO_BIN_EXE_echelon-agent").into(),
         lease: LEASE,
+        topology: Topology::default(),
         stop: Arc::new(AtomicBool::new(false)),
     })
     .unwrap()
