@@ -41,18 +41,33 @@ fn wait_for(deadline: Duration, mut done: impl FnMut() -> bool) -> Option<Durati
 
 #[test]
 fn sigint_and_sigterm_end_every_process_and_the_files_say_interrupted() {
-    // SIGKILL cannot be handled: the kernel kills the children with the launcher.
-    for signal in ["-INT", "-TERM", "-KILL"] {
+    // SIGKILL cannot be handled: the kernel kills the children with the launcher. The last
+    // goes to the launcher's whole process group, as `timeout` or a terminal's Ctrl-C sends
+    // it: the agents die of it at once, and the launcher must still end as interrupted.
+    for (signal, group) in [
+        ("-INT", false),
+        ("-TERM", false),
+        ("-KILL", false),
+        ("-TERM", true),
+    ] {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("run");
-        let mut launcher = Command::new(env!("CARGO_BIN_EXE_echelon"))
+        let mut launcher = Command::new(env!("CARGO_BIN_EXE_echelon"));
+        launcher
             .args(["swarm", "paper-6uav-3down", "--rate", "20", "--out"])
             .arg(&out)
             .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
+            .stderr(Stdio::piped());
+        if group {
+            std::os::unix::process::CommandExt::process_group(&mut launcher, 0);
+        }
+        let mut launcher = launcher.spawn().unwrap();
         let pid = launcher.id();
+        let target = if group {
+            format!("-{pid}")
+        } else {
+            pid.to_string()
+        };
         // Six members and the observer up, then a few seconds of flight.
         let up = wait_for(Duration::from_secs(60), || children(pid, &out).len() == 7);
         assert!(
@@ -61,7 +76,7 @@ fn sigint_and_sigterm_end_every_process_and_the_files_say_interrupted() {
         );
         std::thread::sleep(Duration::from_secs(3));
         let status = Command::new("kill")
-            .args([signal, &pid.to_string()])
+            .args([signal, "--", &target])
             .status()
             .unwrap();
         assert!(status.success());

@@ -203,10 +203,13 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
         ready: vec![false; n + 1],
         gone_at: BTreeMap::new(),
     };
-    let result = (|| -> anyhow::Result<(u64, f64, Vec<FaultRecord>)> {
+    // The last tick sent, kept if the run ends in an error (an interrupted one's, often: a
+    // signal to the whole process group takes the agents too, and the launcher sees them die).
+    let mut t = 0u64;
+    let result = (|| -> anyhow::Result<(f64, Vec<FaultRecord>)> {
         while !watch.ready.iter().all(|r| *r) {
             if interrupted() {
-                return Ok((0, 0.0, Vec::new()));
+                return Ok((0.0, Vec::new()));
             }
             if started.elapsed() > START_TIMEOUT {
                 let waiting: Vec<usize> = (0..=n).filter(|&k| !watch.ready[k]).collect();
@@ -222,7 +225,6 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
         let mut down = vec![false; n];
         let mut killed_at: BTreeMap<u32, u64> = BTreeMap::new();
         let ticking = Instant::now();
-        let mut t = 0u64;
         let limit = scenario.params.max_iterations + 10;
         while t < limit && !interrupted() {
             t += 1;
@@ -311,7 +313,7 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
                     .map(|g| g.saturating_sub(killed_at[&(f.uav as u32)]) as f64 / 1000.0),
             })
             .collect();
-        Ok((t, ticking.elapsed().as_secs_f64(), records))
+        Ok((ticking.elapsed().as_secs_f64(), records))
     })();
     // Whatever happened: end the run, let the processes write their stats, then clear up.
     for _ in 0..3 {
@@ -330,7 +332,10 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
         Duration::from_secs(10)
     });
     drop(link.close());
-    let (ticks_done, ticking_s, records) = result?;
+    let (ticking_s, records) = match result {
+        Err(_) if stopped => (started.elapsed().as_secs_f64(), Vec::new()),
+        r => r?,
+    };
     // Interrupted, the observer may not have written its files in the grace it had.
     if !stopped && !observer_ok {
         bail!(
@@ -349,7 +354,7 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
         &run,
         mode,
         n,
-        ticks_done,
+        t,
         started.elapsed().as_secs_f64(),
         ticking_s,
         guard_totals(&watch.guard),
