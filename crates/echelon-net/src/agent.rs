@@ -40,8 +40,11 @@ const LISTED_WAIT: Duration = Duration::from_secs(10);
 /// the first tick, for [`START_SILENCE`]: a large swarm takes a while to mesh).
 const CLOCK_SILENCE: Duration = Duration::from_secs(60);
 const START_SILENCE: Duration = Duration::from_secs(300);
-/// How often a process repeats its first state until the first tick (the mesh is forming):
-/// every process hears every other's, so this traffic grows as N² (and each copy is checked).
+/// How often a process repeats its first state until the first tick (the mesh is forming), in
+/// a swarm of up to 5: every process hears every other's, so the traffic would grow as N² (and
+/// each copy is checked); a swarm of N repeats every N/5 times this, so the whole swarm says
+/// about 50 hellos a second. 50 processes through a router were ready 19 s after the launch
+/// with every process repeating at 10 Hz, 1.2 s with this.
 const HELLO_EVERY: Duration = Duration::from_millis(100);
 /// States kept per member at most. A process keeps every state it has yet to step with: in
 /// lock-step the clock waits for the members, not for the observer, which may fall a few
@@ -323,7 +326,7 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
             if ready.is_none() && (0..n).all(|j| j == me || inbox.store.newest(j).is_some()) {
                 ready = Some(node.link.token("ready", uav)?);
             }
-            if hello.elapsed() > HELLO_EVERY {
+            if hello.elapsed() > HELLO_EVERY * (n as u32 / 5).max(1) {
                 send(last, &mut stats)?;
                 hello = Instant::now();
             }
