@@ -81,41 +81,41 @@ impl Mission {
     pub(super) fn measure_phis(&mut self) {
         let v = &self.views;
         let seen = seen!(self);
-        if self.recorder.phis_seen == Some(self.formed.epoch) {
-            // Every view holds the truth the record measured (see `Recording::views_are_true`).
-            let phis = self.errors.phis.iter_mut().zip(&self.recorder.phis);
-            for ((phi, &recorded), &pushed) in phis.zip(&v.pushed) {
-                *phi = if pushed { 0.0 } else { recorded };
-            }
-            // Tests run with debug assertions: each step holds it to the views' own φ.
-            #[cfg(debug_assertions)]
-            {
-                let mut reused = std::mem::take(&mut self.errors.spare);
-                reused.clear();
-                reused.extend_from_slice(&self.errors.phis);
-                errors::measure(
-                    &mut self.errors,
-                    &v.heard,
-                    &v.pushed,
-                    &mut self.chunks,
-                    &seen,
-                );
-                let same = reused
-                    .iter()
-                    .zip(&self.errors.phis)
-                    .all(|(a, b)| a.to_bits() == b.to_bits());
-                assert!(same, "recorded φ are not the views'");
-                self.errors.spare = reused;
-            }
+        if self.recorder.phis_seen != Some(self.formed.epoch) {
+            errors::measure(
+                &mut self.errors,
+                &v.heard,
+                &v.pushed,
+                &mut self.chunks,
+                &seen,
+            );
             return;
         }
-        errors::measure(
-            &mut self.errors,
-            &v.heard,
-            &v.pushed,
-            &mut self.chunks,
-            &seen,
-        );
+        // Every view holds the truth the record measured (see `Recording::views_are_true`).
+        let phis = self.errors.phis.iter_mut().zip(&self.recorder.phis);
+        for ((phi, &recorded), &pushed) in phis.zip(&v.pushed) {
+            *phi = if pushed { 0.0 } else { recorded };
+        }
+        // Tests run with debug assertions: each step holds it to the views' own φ.
+        #[cfg(debug_assertions)]
+        {
+            // The spare buffer, not a clone: the allocation test runs with debug assertions.
+            let mut reused = std::mem::take(&mut self.errors.spare);
+            reused.clone_from(&self.errors.phis);
+            errors::measure(
+                &mut self.errors,
+                &v.heard,
+                &v.pushed,
+                &mut self.chunks,
+                &seen,
+            );
+            let same = reused
+                .iter()
+                .zip(&self.errors.phis)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "recorded φ are not the views'");
+            self.errors.spare = reused;
+        }
     }
 
     pub(super) fn hold(&mut self) -> regime::Hold {
