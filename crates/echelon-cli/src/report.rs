@@ -370,6 +370,24 @@ pub fn seeds(runs: &[Run]) -> String {
             recovery.len()
         );
     }
+    let agreements: Vec<_> = runs.iter().filter_map(|r| r.metrics.agreement).collect();
+    if !agreements.is_empty() {
+        let top = |f: &dyn Fn(&echelon::metrics::Agreement) -> f64| {
+            let v: Vec<f64> = agreements.iter().map(f).collect();
+            (median(v.clone()), max(v))
+        };
+        let vl = top(&|a| a.virtual_leader_disagree_iterations_max as f64);
+        let e = top(&|a| a.error_disagree_iterations_max as f64);
+        let notice = top(&|a| a.loss_notice_iterations_max as f64);
+        let late: u64 = agreements.iter().map(|a| a.late_members).sum();
+        let _ = writeln!(
+            s,
+            "distributed estimates apart (longest stretch, iterations): virtual leader median \
+             {:.1} max {:.0}; E median {:.1} max {:.0}; a loss's notice reaches everyone in \
+             median {:.1} max {:.0}; late members {late}",
+            vl.0, vl.1, e.0, e.1, notice.0, notice.1
+        );
+    }
     let _ = writeln!(
         s,
         "min separation: min {:.3}",

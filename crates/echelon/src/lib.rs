@@ -63,5 +63,5 @@ pub mod tracking;
 pub mod world;
 
 pub use mission::{Heard, Mission, Role, Run};
-pub use params::Params;
+pub use params::{Coordination, Params};
 pub use scenario::{Algorithm, Scenario, ScenarioError};

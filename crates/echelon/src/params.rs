@@ -9,6 +9,17 @@ pub enum PotentialKind {
     Paper,
 }
 
+/// Who decides the swarm-wide quantities: the virtual leader, the formation error E and the
+/// losses (see the README's "Distributed coordination").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Coordination {
+    /// The paper's reading (SPEC 4.5): one virtual leader, one E(t) = max φ_i and one detection
+    /// of losses, computed identically from shared state.
+    Centralised,
+    /// Every member keeps its own estimate of each, from what its neighbours tell it.
+    Distributed,
+}
+
 /// Every tunable of a mission. Plain data with public fields; `Default` gives SPEC 2's table.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Params {
@@ -57,6 +68,16 @@ pub struct Params {
     pub resilient: bool,
     /// f, the number of Byzantine members the resilient mode tolerates. Default 1.
     pub resilient_f: u64,
+    /// Who decides the virtual leader, E and the losses. Default [`Coordination::Centralised`].
+    pub coordination: Coordination,
+    /// Distributed mode: how many iterations a member's estimate of E keeps a value it heard,
+    /// beyond the link's delay (the max-consensus freshness horizon: at least the
+    /// communication graph's diameter). Default 3.
+    pub error_horizon: u64,
+    /// Distributed mode: iterations from the first notice of a loss to the re-formation every
+    /// member takes at once, beyond the link's delay (at least the time the notice takes to
+    /// cross the swarm). Default 5.
+    pub agreement_window: u64,
 }
 
 impl Default for Params {
@@ -84,6 +105,9 @@ impl Default for Params {
             failsafe_descent: 0.05,
             resilient: false,
             resilient_f: 1,
+            coordination: Coordination::Centralised,
+            error_horizon: 3,
+            agreement_window: 5,
         }
     }
 }

@@ -113,6 +113,26 @@ pub struct FormationErrorMetrics {
     pub final_pct: f64,
 }
 
+/// Distributed coordination: how well the members' own estimates agreed over the mission.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Agreement {
+    /// The largest distance of a member's virtual-leader estimate from the members' mean, over
+    /// every row (0 for LT, which has none).
+    pub virtual_leader_spread_max: f64,
+    /// The largest difference between two members' estimates of E, over every row.
+    pub error_spread_max: f64,
+    /// The longest stretch of rows in which the estimates of the virtual leader were more than
+    /// 1 % of ε_r apart (from their mean): how long they take to agree again.
+    pub virtual_leader_disagree_iterations_max: u64,
+    /// The longest stretch of rows in which two members' estimates of E differed by more than
+    /// the 2 % rule's threshold.
+    pub error_disagree_iterations_max: u64,
+    /// The longest a loss's first notice took to reach every member, iterations.
+    pub loss_notice_iterations_max: u64,
+    /// Re-formations some member had not heard of by the deadline (it would re-form late).
+    pub late_members: u64,
+}
+
 /// `metrics.json`, key for key as in SPEC 6.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Metrics {
@@ -146,6 +166,9 @@ pub struct Metrics {
     pub replans: u64,
     /// Wall time of the run, seconds.
     pub wall_time_s: f64,
+    /// Distributed coordination only (absent in the paper's centralised reading).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub agreement: Option<Agreement>,
 }
 
 #[cfg(test)]

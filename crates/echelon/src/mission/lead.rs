@@ -6,10 +6,13 @@
 
 use glam::DVec3;
 
+use super::consensus::{self, Consensus};
 use super::course::{Course, Reshape};
 use super::formed::Formed;
 use super::regime::LeadInputs;
 use crate::record::{EventKind, Phase};
+use crate::scenario::Scenario;
+use crate::world::Status;
 
 /// How often a squeezed formation tries its own spacing again, iterations.
 const RESTORE_EVERY: u64 = 25;
@@ -78,6 +81,41 @@ pub(crate) fn leader_step(
         }
     }
     Some(step)
+}
+
+/// What the members' own steps are taken in.
+pub(crate) struct Own<'a> {
+    pub status: &'a [Status],
+    pub formed: &'a Formed,
+    pub course: &'a Course,
+    pub scenario: &'a Scenario,
+}
+
+/// Distributed coordination: each member's own leader step, from its own estimates, along the
+/// planned path (every member plans the same from the same agreed start); their mean, or
+/// `None` if one is non-finite. In gathering the virtual leader stays where it is.
+pub(crate) fn own_steps(phase: Phase, consensus: &mut Consensus, own: &Own) -> Option<DVec3> {
+    let scenario = own.scenario;
+    let params = &scenario.params;
+    let f = &own.formed.formation;
+    let course = own.course;
+    let band = if course.plans.planner == "astar" {
+        0.0
+    } else {
+        params.epsilon_r
+    };
+    let view = consensus::Course {
+        path: &course.path,
+        plans: course.plans.count,
+        target: scenario.target,
+        obstacles: &scenario.obstacles,
+        radius: f.clearance_radius(),
+        band,
+        flying: phase == Phase::Flight,
+    };
+    let regime = &own.formed.regime;
+    let speed = |error| regime.speed(error, params.error_threshold);
+    consensus.lead(own.status, f, &view, speed, params)
 }
 
 /// The subswarm leaders' steps from the swarm leader's (nothing without subswarms).

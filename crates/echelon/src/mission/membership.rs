@@ -3,6 +3,8 @@
 //! a new shape for the new count, new slots, new desired distances. LT without its leader has
 //! no one to follow: it fails.
 
+use glam::DVec3;
+
 use super::course::{Course, Reshape};
 use super::formed::assign_for;
 use crate::formation::EXACT_MAX;
@@ -36,20 +38,56 @@ pub(crate) fn update(
     if lost.is_empty() && returning.is_empty() {
         return;
     }
+    let detail = format!("silent for more than {timeout} iterations");
+    let change = Change {
+        lost: &lost,
+        returning: &returning,
+        detail: &detail,
+        from_slots: false,
+    };
+    apply(t, phase, change, dropped, course, r);
+}
+
+/// A change of membership, and how the survivors take it.
+pub(crate) struct Change<'a> {
+    pub lost: &'a [usize],
+    pub returning: &'a [usize],
+    /// Why each of the lost is (the Detected event's detail).
+    pub detail: &'a str,
+    /// Assign the new slots from the old ones (what every member knows alike, in distributed
+    /// coordination), not from where the members are.
+    pub from_slots: bool,
+}
+
+/// Step t's membership change applied: the events, the formation, the re-formation.
+pub(crate) fn apply(
+    t: u64,
+    phase: Phase,
+    change: Change,
+    dropped: &mut [bool],
+    course: &mut Course,
+    r: &mut Reshape,
+) {
+    let Change {
+        lost, returning, ..
+    } = change;
+    if lost.is_empty() && returning.is_empty() {
+        return;
+    }
     // Losing a member to silence (no fault behind it) or taking one back is a re-formation
     // like a fault's: its recovery window is left out of the flight maximum.
     r.log.reshaping = Some(t);
-    for &j in &returning {
+    for &j in returning {
         dropped[j] = false;
         r.formed.formation.add(j);
         r.log
             .event(t, EventKind::Rejoined, Some(j), "heard again".into());
     }
-    for &j in &lost {
+    for &j in lost {
         dropped[j] = true;
         r.formed.formation.remove(j);
-        let detail = format!("silent for more than {timeout} iterations");
-        r.log.event(t, EventKind::Detected, Some(j), detail);
+        r.log
+            .event(t, EventKind::Detected, Some(j), change.detail.to_string());
         r.log.detected(t, j);
     }
     r.formed.touched();
@@ -60,12 +98,19 @@ pub(crate) fn update(
         r.log.fail(t, reason);
         return;
     }
-    reform(t, phase, &lost, course, r);
+    reform(t, phase, lost, change.from_slots, course, r);
 }
 
 /// New shape for the new count, new slots, new desired distances (SPEC 4.2, 4.6); a large
 /// swarm repairs a loss where it happened.
-fn reform(t: u64, phase: Phase, lost: &[usize], course: &mut Course, r: &mut Reshape) {
+fn reform(
+    t: u64,
+    phase: Phase,
+    lost: &[usize],
+    from_slots: bool,
+    course: &mut Course,
+    r: &mut Reshape,
+) {
     // Everyone the survivors still count as a member: one that failed but is not yet
     // detected keeps a slot until its own heartbeat runs out (then another re-formation).
     let members = r.formed.formation.members().to_vec();
@@ -90,12 +135,25 @@ fn reform(t: u64, phase: Phase, lost: &[usize], course: &mut Course, r: &mut Res
         }
     }
     let anchor = r.leader.anchor(r.positions);
+    let slots: Vec<DVec3>;
+    let positions = if from_slots {
+        let f = &r.formed.formation;
+        slots = (0..r.positions.len())
+            .map(|m| match f.offset(m) {
+                Some(o) => anchor + o.extend(0.0),
+                None => r.positions[m],
+            })
+            .collect();
+        &slots[..]
+    } else {
+        r.positions
+    };
     let formation = assign_for(
         r.scenario,
         &course.shape,
         course.spacing,
         &members,
-        r.positions,
+        positions,
         anchor,
         r.leader.uav(),
     );

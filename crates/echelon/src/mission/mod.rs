@@ -22,10 +22,12 @@ macro_rules! seen {
             &$m.radio,
             &$m.scenario,
             &$m.views.index,
+            $m.consensus.as_ref(),
         )
     };
 }
 
+mod consensus;
 mod control;
 mod course;
 mod errors;
@@ -56,6 +58,7 @@ pub use self::log::Outcome;
 pub use self::replica::{Heard, Role};
 pub use crate::record::{Event, Frame, Phase, Row};
 
+use self::consensus::Consensus;
 use self::control::{Command, Motion};
 use self::course::Course;
 use self::errors::Errors;
@@ -72,7 +75,7 @@ use crate::dynamics::Dynamics;
 use crate::faults::schedule;
 use crate::formation::Formation;
 use crate::metrics::Metrics;
-use crate::params::Params;
+use crate::params::{Coordination, Params};
 use crate::radio::Radio;
 use crate::record::EventKind;
 use crate::scenario::{Algorithm, Scenario, ScenarioError};
@@ -128,6 +131,8 @@ pub struct Mission {
     leader: Box<dyn Leader>,
     radio: Radio,
     exchange: Exchange,
+    /// Distributed coordination: every member's own estimates (`None`: the paper's reading).
+    consensus: Option<Consensus>,
     schedule: Schedule,
     course: Course,
     views: Views,
@@ -145,6 +150,21 @@ impl Mission {
     /// Sets up a mission: spawn, leader, first formation and slot assignment, fault schedule.
     pub fn new(scenario: Scenario) -> Result<Mission, ScenarioError> {
         let position = scenario.spawn_positions()?;
+        if scenario.params.coordination == Coordination::Distributed
+            && scenario.count > crate::formation::EXACT_MAX
+        {
+            // Checked at load; a scenario built in code is checked here (each member keeps a
+            // row of every other's heartbeats: n² of them).
+            return Err(ScenarioError {
+                file: scenario.origin.clone(),
+                key: "params.coordination".into(),
+                reason: format!(
+                    "\"distributed\" is built for swarms of up to {}, got {}",
+                    crate::formation::EXACT_MAX,
+                    scenario.count
+                ),
+            });
+        }
         let n = scenario.count;
         let (leader, formation) = first_formation(&scenario, &position);
         let anchor = leader.anchor(&position);
@@ -155,7 +175,12 @@ impl Mission {
             &position,
             leader.virtual_leader().unwrap_or_default(),
         );
+        let consensus = (params.coordination == Coordination::Distributed).then(|| {
+            let keep = scenario.comm.delay + scenario.comm.delay_jitter;
+            Consensus::new(n, leader.virtual_leader(), params, keep)
+        });
         let mut mission = Mission {
+            consensus,
             iteration: 0,
             phase: Phase::Gathering,
             formed: Formed::new(formation, anchor, None),
@@ -185,6 +210,7 @@ impl Mission {
         // The start's φ_i, for the first adaptive step (Eq. 23).
         mission.sense();
         mission.measure_phis();
+        mission.own_errors();
         mission
             .swarm
             .phi_previous
@@ -262,6 +288,7 @@ impl Mission {
             planning_time_s: plans.time_s,
             replans: plans.count.saturating_sub(1),
             wall_time_s: self.started.elapsed().as_secs_f64(),
+            agreement: self.consensus.as_ref().map(|c| c.agreement),
         };
         Run {
             scenario: self.scenario,

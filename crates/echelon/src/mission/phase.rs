@@ -22,13 +22,14 @@ pub(crate) fn advance(
     match *phase {
         Phase::Gathering => {
             let z = p.altitude;
-            let altitude_error = r
-                .formed
-                .formation
-                .members()
-                .iter()
-                .map(|&m| (r.positions[m].z - z).abs())
-                .fold(0.0, f64::max);
+            let altitude_error = hold.altitude.unwrap_or_else(|| {
+                r.formed
+                    .formation
+                    .members()
+                    .iter()
+                    .map(|&m| (r.positions[m].z - z).abs())
+                    .fold(0.0, f64::max)
+            });
             if altitude_error < ALTITUDE_TOLERANCE && error < threshold {
                 *phase = Phase::Flight;
                 r.log.event(t, EventKind::Phase, None, "flight".into());
@@ -110,6 +111,7 @@ mod tests {
             error: 0.5,
             pace: 0.5,
             settled: true,
+            altitude: None,
         };
         let mut phase = Phase::Gathering;
         let mut going = Vec::new();

@@ -25,6 +25,9 @@ pub(crate) struct Hold {
     pub pace: f64,
     /// Every subswarm leader in place (true without subswarms): arrival waits for it.
     pub settled: bool,
+    /// The altitude error the gathering waits on, as the members estimate it (distributed
+    /// coordination); `None`: the worst member's, measured.
+    pub altitude: Option<f64>,
 }
 
 /// The anchor a member of a subswarm measures its slot from.
@@ -145,6 +148,7 @@ impl Regime for Complete {
             error,
             pace: error,
             settled: true,
+            altitude: None,
         }
     }
 }
@@ -192,6 +196,7 @@ impl Regime for Sparse {
             error,
             pace: error,
             settled: true,
+            altitude: None,
         }
     }
     fn speed(&self, error: f64, threshold: f64) -> f64 {
@@ -267,6 +272,7 @@ impl Regime for Subswarms {
                 error: members,
                 pace: members,
                 settled: true,
+                altitude: None,
             };
         };
         let leaders = &sub.leaders;
@@ -292,6 +298,7 @@ impl Regime for Subswarms {
             error: members.max(pace),
             pace,
             settled: worst / epsilon_r < threshold,
+            altitude: None,
         }
     }
 

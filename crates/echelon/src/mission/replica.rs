@@ -189,6 +189,14 @@ impl Mission {
                     .into(),
             );
         }
+        if scenario.params.coordination != crate::params::Coordination::Centralised {
+            return refuse(
+                "params.coordination",
+                "a networked swarm's processes are replicas of the centralised mission: \
+                 distributed coordination runs in the simulator only"
+                    .into(),
+            );
+        }
         if let Role::Member(own) = role
             && own >= scenario.count
         {

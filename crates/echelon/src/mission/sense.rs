@@ -5,6 +5,7 @@
 
 use glam::{DVec2, DVec3};
 
+use super::consensus::Consensus;
 use super::formed::Formed;
 use super::leader::Leader;
 use super::parallel::{Chunk, Chunks};
@@ -91,11 +92,14 @@ pub(crate) struct Seen<'a> {
     uav: Option<usize>,
     /// What everyone knows of each member, with perfect links.
     known_all: Option<&'a [DVec3]>,
+    /// Distributed VLT: each member's own estimate of the virtual leader, and its own steps.
+    own: Option<&'a Consensus>,
 }
 
 impl<'a> Seen<'a> {
     /// The views of `swarm` in `formed` led by `leader`, received over `radio`, in `scenario`'s
-    /// world, through `index`.
+    /// world, through `index`; in distributed coordination, each from its member's own
+    /// estimates (`consensus`).
     pub fn new(
         swarm: &'a SwarmState,
         formed: &'a Formed,
@@ -103,8 +107,10 @@ impl<'a> Seen<'a> {
         radio: &'a Radio,
         scenario: &'a Scenario,
         index: &'a Index,
+        consensus: Option<&'a Consensus>,
     ) -> Seen<'a> {
         let params = &scenario.params;
+        let own = consensus.filter(|c| c.vlt);
         Seen {
             swarm,
             formed,
@@ -116,7 +122,12 @@ impl<'a> Seen<'a> {
             bodies: &index.bodies,
             carried_by: carried_by(leader, params),
             uav: leader.uav(),
-            known_all: radio.perfect().map(|_| &index.known[..]),
+            // Each member carries what it received by its own steps: no one knowledge for all.
+            known_all: radio
+                .perfect()
+                .filter(|_| own.is_none())
+                .map(|_| &index.known[..]),
+            own,
         }
     }
 
@@ -133,7 +144,16 @@ impl<'a> Seen<'a> {
     pub fn known(&self, i: usize, j: usize) -> Option<DVec3> {
         match self.known_all {
             Some(known) => Some(known[j]),
-            None => self.radio.heard(i, j).map(|m| carried(m, self.carried_by)),
+            None => self.radio.heard(i, j).map(|m| self.carry(i, m)),
+        }
+    }
+
+    /// What member i knows of a sender now from state `m` it received.
+    #[inline]
+    fn carry(&self, i: usize, m: Received) -> DVec3 {
+        match self.own {
+            None => carried(m, self.carried_by),
+            Some(own) => own.carried(i, m, self.params.feedforward),
         }
     }
 
@@ -210,6 +230,10 @@ impl<'a> Seen<'a> {
         match self.formed.regime.anchor_of(f, i) {
             // A member of a subswarm follows the subswarm's leader, with its step.
             Some(sub) => Some((sub.position, sub.step, sub.origin)),
+            None if self.own.is_some() => {
+                let own = self.own.expect("checked");
+                Some((own.estimate[i], own.step[i], DVec2::ZERO))
+            }
             None => {
                 let x = self.swarm.position[i];
                 let a = self
@@ -249,7 +273,7 @@ impl<'a> Seen<'a> {
                 if bit(&l)
                     && let Some(m) = self.radio.heard(i, l.member)
                 {
-                    f(l, carried(m, self.carried_by));
+                    f(l, self.carry(i, m));
                 }
             }),
         }

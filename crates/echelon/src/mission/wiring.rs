@@ -17,6 +17,18 @@ impl Mission {
         let leader = self.leader.as_mut();
         self.exchange
             .run(t, &mut self.radio, &mut self.swarm, leader, seed, eps);
+        if let Some(c) = &mut self.consensus {
+            let s = &self.swarm;
+            let f = &self.formed.formation;
+            c.receive(
+                t,
+                &self.radio,
+                &s.status,
+                &s.position,
+                f,
+                &self.scenario.params,
+            );
+        }
     }
 
     pub(super) fn membership(&mut self, t: u64) {
@@ -29,6 +41,7 @@ impl Mission {
             course,
             log,
             phase,
+            consensus,
             ..
         } = self;
         let SwarmState {
@@ -37,6 +50,34 @@ impl Mission {
             dropped,
             ..
         } = swarm;
+        let Some(consensus) = consensus else {
+            let mut r = Reshape {
+                scenario,
+                positions: position,
+                status,
+                leader: leader.as_ref(),
+                formed,
+                log,
+            };
+            membership::update(t, *phase, radio, dropped, course, &mut r);
+            return;
+        };
+        let p = &scenario.params;
+        let (lost, returning) = consensus.membership(t, status, &formed.formation, dropped);
+        if lost.is_empty() && returning.is_empty() {
+            return;
+        }
+        let (timeout, window) = (p.heartbeat_timeout, p.agreement_window);
+        let detail = format!(
+            "silent for more than {timeout} iterations: the survivors re-form together, \
+             {window} iterations after the first notice"
+        );
+        let change = membership::Change {
+            lost: &lost,
+            returning: &returning,
+            detail: &detail,
+            from_slots: true,
+        };
         let mut r = Reshape {
             scenario,
             positions: position,
@@ -45,7 +86,7 @@ impl Mission {
             formed,
             log,
         };
-        membership::update(t, *phase, radio, dropped, course, &mut r);
+        membership::apply(t, *phase, change, dropped, course, &mut r);
     }
 
     /// Each member's view of this step (and the bodies indexed again if anything moved since
@@ -73,6 +114,7 @@ impl Mission {
             &self.radio,
             &self.scenario,
             index,
+            self.consensus.as_ref(),
         );
         sense::build(heard, pushed, &mut self.chunks, &seen);
         *epoch = self.formed.epoch;
@@ -118,14 +160,43 @@ impl Mission {
         }
     }
 
+    /// Distributed coordination: each member's own E and altitude error from its φ_i.
+    pub(super) fn own_errors(&mut self) {
+        if let Some(c) = &mut self.consensus {
+            let s = &self.swarm;
+            let f = &self.formed.formation;
+            c.measure(
+                &self.errors.phis,
+                &s.status,
+                &s.position,
+                f,
+                &self.scenario.params,
+            );
+        }
+    }
+
     pub(super) fn hold(&mut self) -> regime::Hold {
+        self.own_errors();
         let vl = self.leader.virtual_leader();
-        errors::hold(
+        let mut hold = errors::hold(
             &mut self.errors,
             &mut self.formed,
             vl,
             &self.scenario.params,
-        )
+        );
+        if let Some(c) = &self.consensus {
+            // The phase changes when the last member's own estimates say so; the leader UAV
+            // paces itself by its own.
+            let f = &self.formed.formation;
+            let (error, altitude) = c.readiness(&self.swarm.status, f);
+            hold.error = error;
+            hold.altitude = Some(altitude);
+            hold.pace = match self.leader.uav() {
+                Some(l) => c.acts_on[l].0,
+                None => error,
+            };
+        }
+        hold
     }
 
     pub(super) fn reshape(&mut self) -> (&mut Course, Reshape<'_>) {
@@ -162,6 +233,19 @@ impl Mission {
         let vl = self.leader.virtual_leader();
         let (course, mut r) = self.reshape();
         let step = lead::leader_step(t, phase, pace, course, &mut r)?;
+        if let Some(c) = self.consensus.as_mut().filter(|c| c.vlt) {
+            let own = lead::Own {
+                status: &self.swarm.status,
+                formed: &self.formed,
+                course: &self.course,
+                scenario: &self.scenario,
+            };
+            let step = lead::own_steps(phase, c, &own);
+            if step.is_none() {
+                self.log.fail(t - 1, "non-finite leader step".into());
+            }
+            return step;
+        }
         if let Some(vl) = vl {
             let inputs = LeadInputs {
                 step,
@@ -200,6 +284,13 @@ impl Mission {
             Command::Hold => DVec3::ZERO,
         };
         self.leader.advance(step);
+        if let Some(c) = &mut self.consensus {
+            let f = &self.formed.formation;
+            c.advance(&self.swarm.status, f, &self.scenario.params);
+            if let Some(mean) = c.vlt.then(|| c.mean(&self.swarm.status, f)).flatten() {
+                self.leader.agree(mean);
+            }
+        }
         self.exchange
             .settle(&mut self.next, &self.swarm, self.leader.as_mut());
         self.formed
@@ -219,6 +310,7 @@ impl Mission {
             && self.radio.perfect().is_some()
             && p.comm_range == f64::INFINITY
             && !p.resilient
+            && self.consensus.is_none()
             && self.swarm.lies.iter().all(Option::is_none);
         let r = Recording {
             t,

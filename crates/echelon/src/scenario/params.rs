@@ -1,9 +1,9 @@
 //! The `[params]` table: the algorithm's constants, each defaulting to [`Params::default`].
 
 use super::ScenarioError;
-use super::raw::{RawParams, RawPotential};
+use super::raw::{RawCoordination, RawParams, RawPotential};
 use super::validate::Check;
-use crate::params::{Params, PotentialKind};
+use crate::params::{Coordination, Params, PotentialKind};
 
 pub(super) fn validate_params(r: &RawParams, c: &Check) -> Result<Params, ScenarioError> {
     let d = Params::default();
@@ -73,5 +73,11 @@ pub(super) fn validate_params(r: &RawParams, c: &Check) -> Result<Params, Scenar
         failsafe_descent: pos("failsafe_descent", r.failsafe_descent, d.failsafe_descent)?,
         resilient: r.resilient.unwrap_or(d.resilient),
         resilient_f: r.resilient_f.unwrap_or(d.resilient_f),
+        coordination: match r.coordination {
+            None | Some(RawCoordination::Centralised) => Coordination::Centralised,
+            Some(RawCoordination::Distributed) => Coordination::Distributed,
+        },
+        error_horizon: count("error_horizon", r.error_horizon, d.error_horizon)?,
+        agreement_window: count("agreement_window", r.agreement_window, d.agreement_window)?,
     })
 }

@@ -87,6 +87,16 @@ pub(super) struct RawParams {
     pub(super) failsafe_descent: Option<f64>,
     pub(super) resilient: Option<bool>,
     pub(super) resilient_f: Option<u64>,
+    pub(super) coordination: Option<RawCoordination>,
+    pub(super) error_horizon: Option<u64>,
+    pub(super) agreement_window: Option<u64>,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "lowercase")]
+pub(super) enum RawCoordination {
+    Centralised,
+    Distributed,
 }
 
 #[derive(Deserialize, Clone, Copy)]

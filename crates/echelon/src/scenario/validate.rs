@@ -9,6 +9,8 @@ use super::obstacles::validate_obstacle;
 use super::params::validate_params;
 use super::raw::{RawPlanner, RawScenario, RawSpawnKind};
 use super::{Algorithm, MAX_COUNT, Scenario, ScenarioError, Spawn};
+use crate::formation::EXACT_MAX;
+use crate::params::Coordination;
 use crate::planner::PlannerKind;
 
 /// Collects the context for error messages while validating.
@@ -143,6 +145,16 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
         }
         l => l.map(|l| l as usize),
     };
+
+    if params.coordination == Coordination::Distributed && count > EXACT_MAX {
+        return c.fail(
+            "params.coordination",
+            format!(
+                "\"distributed\" is built for swarms of up to {EXACT_MAX} (one formation, a \
+                 complete graph of slots), got {count}"
+            ),
+        );
+    }
 
     let algorithm = raw.algorithm.unwrap_or(Algorithm::Vlt);
     let (spacing, shape, subswarms) =
