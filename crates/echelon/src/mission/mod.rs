@@ -48,6 +48,7 @@ mod regime;
 mod replica;
 mod sense;
 mod state;
+mod takeover;
 mod wiring;
 
 use std::time::Instant;
@@ -56,6 +57,7 @@ use glam::DVec3;
 
 pub use self::log::Outcome;
 pub use self::replica::{Heard, Role};
+pub use self::takeover::View;
 pub use crate::record::{Event, Frame, Phase, Row};
 
 use self::consensus::Consensus;
@@ -140,6 +142,8 @@ pub struct Mission {
     errors: Errors,
     /// Every member's next position, computed by the control stage.
     next: Vec<DVec3>,
+    /// Members taken over this step, with their steps (see [`Mission::step_with`]).
+    commands: Vec<(usize, DVec3)>,
     motion: Motion,
     log: Log,
     recorder: Recorder,
@@ -193,6 +197,7 @@ impl Mission {
             chunks: Chunks::new(n),
             errors: Errors::new(n),
             next: vec![DVec3::ZERO; n],
+            commands: Vec::new(),
             motion: Motion::SingleIntegrator,
             log: Log::default(),
             recorder: Recorder::new(n, params),
@@ -407,6 +412,11 @@ impl Mission {
     /// How many events the mission has logged so far (see [`Run::events`]).
     pub fn events_logged(&self) -> usize {
         self.log.events.len()
+    }
+
+    /// The events logged so far (see [`Run::events`]).
+    pub fn events(&self) -> &[Event] {
+        &self.log.events
     }
 
     /// How it ended, once it has.

@@ -131,6 +131,15 @@ impl<'a> Seen<'a> {
         }
     }
 
+    /// The same views, with what everyone knows (perfect links) taken from `known` instead
+    /// (a view between steps: carried by the anchor's steps since the last sense stage).
+    pub fn knowing(mut self, known: &'a [DVec3]) -> Seen<'a> {
+        if self.known_all.is_some() {
+            self.known_all = Some(known);
+        }
+        self
+    }
+
     /// Whether member `i` is the leader UAV.
     #[inline]
     pub fn flies(&self, i: usize) -> bool {
@@ -432,7 +441,7 @@ pub(crate) fn build(heard: &mut [u64], pushed: &mut [bool], chunks: &mut Chunks,
 
 /// Member i's neighbours as it trusts them (resilient mode), appended to the chunk's lists.
 /// The leader UAV checks its neighbours against no sensing: its view is never built with it.
-fn trust(seen: &Seen, i: usize, mask: u64, chunk: &mut Chunk) {
+pub(crate) fn trust(seen: &Seen, i: usize, mask: u64, chunk: &mut Chunk) {
     let origin = seen.origin_of(i);
     let Chunk {
         neighbours,

@@ -266,7 +266,7 @@ impl Mission {
             self.sense();
         }
         let seen = seen!(self);
-        control::run(
+        let singular = control::run(
             t,
             command,
             &mut self.next,
@@ -275,7 +275,11 @@ impl Mission {
             &mut self.chunks,
             &seen,
             &self.motion,
-        )
+        );
+        if !self.commands.is_empty() {
+            self.take_over();
+        }
+        singular
     }
 
     pub(super) fn integrate(&mut self, t: u64, command: Command, singular: u32) {
