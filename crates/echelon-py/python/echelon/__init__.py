@@ -1,0 +1,205 @@
+"""echelon: UAV swarm formation control by consensus-based virtual leader tracking (CBVLT).
+
+The Rust core flies the missions; this package gives it to Python: scenarios from files,
+built-ins, TOML or dicts; missions stepped one iteration at a time with numpy state; members
+taken over by your own controller; and finished runs as pandas DataFrames, or saved as the same
+files `echelon run` writes.
+
+    >>> import echelon
+    >>> run = echelon.Mission(echelon.Scenario.load("paper-6uav-3down")).run()
+    >>> run.metrics["success"]
+    True
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple
+
+import pandas as pd
+
+from . import _echelon
+
+__all__ = ["ScenarioError", "Scenario", "Mission", "Run", "builtins"]
+
+
+class ScenarioError(ValueError):
+    """A scenario was refused: the file, the key in it and the reason, as the CLI says them."""
+
+    def __init__(self, file: str, key: str, reason: str) -> None:
+        super().__init__(f"{file}: {key}: {reason}")
+        self.file = file
+        self.key = key
+        self.reason = reason
+
+    def __reduce__(self):  # picklable, for executors that ship errors back
+        return (ScenarioError, (self.file, self.key, self.reason))
+
+
+def builtins() -> List[str]:
+    """The names of the built-in scenarios (`Scenario.load(name)` loads one)."""
+    return list(_echelon.builtins())
+
+
+class Scenario:
+    """A validated scenario (SPEC 5). Build one with `load`, `from_toml` or `from_dict`."""
+
+    __slots__ = ("_inner",)
+
+    def __init__(self, inner: "_echelon.Scenario") -> None:
+        self._inner = inner
+
+    @staticmethod
+    def load(path_or_name: "str | os.PathLike[str]") -> "Scenario":
+        """A scenario file, or else the name of a built-in (see `echelon.builtins()`)."""
+        return Scenario(_echelon.Scenario.load(os.fspath(path_or_name)))
+
+    @staticmethod
+    def from_toml(text: str, name: str = "<string>") -> "Scenario":
+        """A scenario from TOML text; errors name `name` as the file."""
+        return Scenario(_echelon.Scenario.from_toml(text, name))
+
+    @staticmethod
+    def from_dict(d: Mapping[str, Any], name: str = "<dict>") -> "Scenario":
+        """A scenario from a dict of the same tables and keys as a scenario file."""
+        try:
+            text = json.dumps(d, allow_nan=False)
+        except (TypeError, ValueError) as e:
+            raise ScenarioError(name, "(file)", f"not a table of scenario keys: {e}") from None
+        return Scenario(_echelon.Scenario.from_json(text, name))
+
+    def to_toml(self) -> str:
+        """The scenario as TOML: `Scenario.from_toml(s.to_toml()) == s`."""
+        return self._inner.to_toml()
+
+    def with_seed(self, seed: int) -> "Scenario":
+        """The same scenario with another seed."""
+        return Scenario(self._inner.with_seed(seed))
+
+    name = property(lambda self: self._inner.name, doc="The scenario's name.")
+    seed = property(lambda self: self._inner.seed, doc="The seed it flies with.")
+    count = property(lambda self: self._inner.count, doc="How many UAVs.")
+    algorithm = property(lambda self: self._inner.algorithm, doc='"vlt" or "lt".')
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Scenario) and self._inner == other._inner
+
+    def __repr__(self) -> str:
+        return repr(self._inner)
+
+
+Command = Tuple[float, float, float]
+
+
+class Mission:
+    """A mission in progress (SPEC 4).
+
+    `step()` runs one iteration and returns whether the mission goes on; `run()` flies it to
+    the end and returns a `Run`. `step(commands={uav: (dx, dy, dz)})` takes members over for
+    that step (your controller); the others fly CBVLT. `view(uav)` is a member's local view as
+    arrays, what a controller decides from. The GIL is released while Rust computes.
+    """
+
+    def __init__(
+        self,
+        scenario: "Scenario | str",
+        seed: Optional[int] = None,
+        algorithm: Optional[str] = None,
+    ) -> None:
+        if isinstance(scenario, str):
+            scenario = Scenario.load(scenario)
+        self._inner = _echelon.Mission(scenario._inner, seed, algorithm)
+
+    def step(self, commands: Optional[Mapping[int, Iterable[float]]] = None) -> bool:
+        """One iteration; False once the mission has ended. `commands` maps members taken
+        over to their own steps (dx, dy, dz), clamped to max_step + λ."""
+        if commands:
+            commands = {int(k): tuple(float(x) for x in v) for k, v in commands.items()}
+            return self._inner.step(commands)
+        return self._inner.step()
+
+    def run(self) -> "Run":
+        """Flies to the end; the mission is finished after it."""
+        return Run(self._inner.run())
+
+    def finish(self) -> "Run":
+        """Ends the mission where it is and returns what it produced so far."""
+        return Run(self._inner.finish())
+
+    def view(self, uav: int) -> Optional[Dict[str, Any]]:
+        """Member `uav`'s local view: position, offset, anchor, neighbours (relative) with their
+        desired distances, sensed bodies (relative) and obstacles within ε_r."""
+        return self._inner.view(uav)
+
+    positions = property(
+        lambda self: self._inner.positions, doc="(N, 3) float64 positions."
+    )
+    status = property(
+        lambda self: list(self._inner.status), doc='Per member: "active", "comm_lost", "crashed".'
+    )
+    phase = property(lambda self: self._inner.phase, doc='"gathering" or "flight".')
+    iteration = property(lambda self: self._inner.iteration, doc="The last iteration run.")
+    formation_error = property(
+        lambda self: self._inner.formation_error, doc="E of the last row, a fraction of ε_r."
+    )
+    virtual_leader = property(
+        lambda self: self._inner.virtual_leader, doc="(x, y, z), or None for LT."
+    )
+    running = property(lambda self: self._inner.running, doc="Whether the mission goes on.")
+    scenario = property(lambda self: Scenario(self._inner.scenario), doc="The scenario flown.")
+
+    @property
+    def events(self) -> pd.DataFrame:
+        """The events so far, with events.csv's columns."""
+        rows = self._inner.events
+        return pd.DataFrame(rows, columns=["iteration", "kind", "uav", "detail"]).astype(
+            {"uav": "Int64"}
+        )
+
+
+class Run:
+    """What a finished mission produced: `metrics` (metrics.json as a dict), `trajectory` and
+    `events` (DataFrames with the CSV files' columns), and `save(dir)`."""
+
+    def __init__(self, data: "_echelon.RunData") -> None:
+        self._data = data
+        self._metrics: Optional[Dict[str, Any]] = None
+        self._trajectory: Optional[pd.DataFrame] = None
+
+    @property
+    def metrics(self) -> Dict[str, Any]:
+        """metrics.json, as a dict."""
+        if self._metrics is None:
+            self._metrics = json.loads(self._data.metrics_json())
+        return self._metrics
+
+    @property
+    def trajectory(self) -> pd.DataFrame:
+        """trajectory.csv (SPEC 6): one row per member and iteration."""
+        if self._trajectory is None:
+            self._trajectory = pd.read_csv(io.StringIO(self._data.trajectory_csv()))
+        return self._trajectory
+
+    @property
+    def events(self) -> pd.DataFrame:
+        """events.csv."""
+        frame = pd.read_csv(io.StringIO(self._data.events_csv()), keep_default_na=False)
+        frame["uav"] = pd.to_numeric(frame["uav"]).astype("Int64")
+        return frame
+
+    @property
+    def success(self) -> bool:
+        """Whether it arrived."""
+        return self._data.success
+
+    @property
+    def reason(self) -> str:
+        """Why it ended."""
+        return self._data.reason
+
+    def save(self, directory: "str | os.PathLike[str]") -> None:
+        """Writes trajectory.csv, events.csv, metrics.json and scenario.toml into `directory`,
+        as `echelon run` does (each file atomically)."""
+        self._data.save(os.fspath(directory))

@@ -1,0 +1,153 @@
+//! Scenarios from files, built-ins, TOML text and dicts, with the CLI's validation errors raised
+//! as `echelon.ScenarioError` (file, key, reason).
+
+use std::path::Path;
+
+use echelon::builtin::{BUILTINS, LARGE_BUILTINS, builtin};
+use pyo3::prelude::*;
+
+/// `echelon.ScenarioError(file, key, reason)`, defined in the Python part.
+pub fn scenario_error(py: Python<'_>, e: echelon::ScenarioError) -> PyErr {
+    match py
+        .import("echelon")
+        .and_then(|m| m.getattr("ScenarioError"))
+        .and_then(|class| class.call1((e.file.clone(), e.key.clone(), e.reason.clone())))
+    {
+        Ok(err) => PyErr::from_value(err),
+        Err(import) => import,
+    }
+}
+
+/// A validated scenario (SPEC 5).
+#[pyclass(module = "echelon._echelon", frozen)]
+#[derive(Clone)]
+pub struct Scenario {
+    pub inner: echelon::Scenario,
+}
+
+#[pymethods]
+impl Scenario {
+    /// A scenario file, or else the name of a built-in (see `echelon.builtins()`).
+    #[staticmethod]
+    fn load(py: Python<'_>, path_or_name: &str) -> PyResult<Scenario> {
+        let path = Path::new(path_or_name);
+        let loaded = if path.exists() {
+            echelon::Scenario::load(path)
+        } else {
+            match builtin(path_or_name) {
+                Some(s) => s,
+                None => Err(echelon::ScenarioError {
+                    file: path_or_name.into(),
+                    key: "(file)".into(),
+                    reason: "no such file or built-in scenario (see echelon.builtins())".into(),
+                }),
+            }
+        };
+        loaded
+            .map(|inner| Scenario { inner })
+            .map_err(|e| scenario_error(py, e))
+    }
+
+    /// A scenario from TOML text; `name` is the file its errors name.
+    #[staticmethod]
+    #[pyo3(signature = (text, name = "<string>"))]
+    fn from_toml(py: Python<'_>, text: &str, name: &str) -> PyResult<Scenario> {
+        echelon::Scenario::from_toml_str(text, name)
+            .map(|inner| Scenario { inner })
+            .map_err(|e| scenario_error(py, e))
+    }
+
+    /// A scenario from JSON text of the same tables as a scenario file (the Python part's
+    /// `Scenario.from_dict` passes `json.dumps(d)`); `name` is the file its errors name.
+    #[staticmethod]
+    #[pyo3(signature = (json, name = "<dict>"))]
+    fn from_json(py: Python<'_>, json: &str, name: &str) -> PyResult<Scenario> {
+        let refuse = |reason: String| {
+            scenario_error(
+                py,
+                echelon::ScenarioError {
+                    file: name.into(),
+                    key: "(file)".into(),
+                    reason,
+                },
+            )
+        };
+        let value: toml::Value = serde_json::from_str(json)
+            .map_err(|e| refuse(format!("not a table of scenario keys: {e}")))?;
+        let text = toml::to_string(&value)
+            .map_err(|e| refuse(format!("not expressible as a scenario file: {e}")))?;
+        Self::from_toml(py, &text, name)
+    }
+
+    /// The scenario as TOML text: `Scenario.from_toml(s.to_toml())` is the same scenario.
+    fn to_toml(&self) -> String {
+        self.inner.source.clone()
+    }
+
+    /// The same scenario with another seed (spawn, random faults and links are drawn from it).
+    fn with_seed(&self, py: Python<'_>, seed: u64) -> PyResult<Scenario> {
+        self.inner
+            .clone()
+            .with_seed(seed)
+            .map(|inner| Scenario { inner })
+            .map_err(|e| scenario_error(py, e))
+    }
+
+    /// The scenario's name.
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.name.clone()
+    }
+
+    /// The seed it flies with.
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.inner.seed
+    }
+
+    /// How many UAVs.
+    #[getter]
+    fn count(&self) -> usize {
+        self.inner.count
+    }
+
+    /// `"vlt"` or `"lt"`.
+    #[getter]
+    fn algorithm(&self) -> &'static str {
+        self.inner.algorithm.as_str()
+    }
+
+    /// The file it was read from (or the label it was given).
+    #[getter]
+    fn origin(&self) -> String {
+        self.inner.origin.clone()
+    }
+
+    /// The same scenario, whatever file it was read from.
+    fn __eq__(&self, other: &Scenario) -> bool {
+        let mut theirs = other.inner.clone();
+        theirs.origin.clone_from(&self.inner.origin);
+        self.inner == theirs
+    }
+
+    fn __repr__(&self) -> String {
+        let s = &self.inner;
+        format!(
+            "Scenario(name={:?}, count={}, algorithm={:?}, seed={})",
+            s.name,
+            s.count,
+            s.algorithm.as_str(),
+            s.seed
+        )
+    }
+}
+
+/// The names of the built-in scenarios.
+#[pyfunction]
+pub fn builtins() -> Vec<&'static str> {
+    BUILTINS
+        .iter()
+        .chain(LARGE_BUILTINS)
+        .map(|(name, _, _)| *name)
+        .collect()
+}

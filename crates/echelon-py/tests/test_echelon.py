@@ -1,0 +1,185 @@
+"""The echelon package end to end: scenarios and their errors, a mission stepped from Python,
+members taken over by a controller of our own, and a run equal to the CLI's files."""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import shutil
+import subprocess
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import echelon
+
+REPO = pathlib.Path(__file__).resolve().parents[3]
+THREE_DOWN = REPO / "scenarios" / "paper-6uav-3down.toml"
+
+
+def test_builtins_are_listed_and_load_by_name():
+    names = echelon.builtins()
+    assert "paper-6uav-3down" in names and "swarm-10k" in names
+    s = echelon.Scenario.load("paper-6uav-3down")
+    assert (s.name, s.count, s.algorithm, s.seed) == ("paper-6uav-3down", 6, "vlt", 7)
+    assert echelon.Scenario.load(THREE_DOWN) == s
+
+
+def test_a_scenario_round_trips_through_toml_and_a_dict():
+    s = echelon.Scenario.load(THREE_DOWN)
+    assert echelon.Scenario.from_toml(s.to_toml()) == s
+    d = {
+        "name": "square",
+        "seed": 3,
+        "swarm": {"count": 4, "spawn": {"kind": "random_box", "min": [0, 0, 0], "max": [4, 4, 2]}},
+        "target": {"position": [20.0, 0.0, 5.0]},
+        "params": {"lambda": 0.2},
+    }
+    t = echelon.Scenario.from_dict(d)
+    assert (t.name, t.count, t.seed) == ("square", 4, 3)
+    assert echelon.Scenario.from_toml(t.to_toml()) == t
+    assert echelon.Mission(t).run().success
+
+
+@pytest.mark.parametrize(
+    "change, key, words",
+    [
+        (lambda d: d["params"].update(lambda_=1), "params", "lambda_"),
+        (lambda d: d["params"].update({"lambda": -0.1}), "params.lambda", "positive"),
+        (lambda d: d["swarm"].update(count=0), "swarm.count", "at least 1"),
+        (lambda d: d["target"].update(position=[1.0, 1.0]), "target.position", ""),
+    ],
+)
+def test_bad_input_names_the_file_the_key_and_the_reason(change, key, words):
+    d = {
+        "name": "bad",
+        "swarm": {"count": 3, "spawn": {"kind": "random_box", "min": [0, 0, 0], "max": [4, 4, 2]}},
+        "target": {"position": [20.0, 0.0, 5.0]},
+        "params": {},
+    }
+    change(d)
+    with pytest.raises(echelon.ScenarioError) as caught:
+        echelon.Scenario.from_dict(d, name="bad.json")
+    e = caught.value
+    assert isinstance(e, ValueError)
+    assert e.file == "bad.json"
+    assert e.key.startswith(key), (e.key, e.reason)
+    assert words in e.reason or words in e.key
+    assert str(e) == f"{e.file}: {e.key}: {e.reason}"
+
+
+def test_a_missing_file_and_a_broken_one_are_refused_with_their_names(tmp_path):
+    with pytest.raises(echelon.ScenarioError) as caught:
+        echelon.Scenario.load("no-such-scenario")
+    assert caught.value.file == "no-such-scenario"
+    broken = tmp_path / "broken.toml"
+    broken.write_text(THREE_DOWN.read_text().replace("count = 6", "count = -6"))
+    with pytest.raises(echelon.ScenarioError) as caught:
+        echelon.Scenario.load(broken)
+    assert caught.value.file == str(broken) and caught.value.key == "swarm.count"
+
+
+def test_a_mission_steps_with_numpy_state():
+    m = echelon.Mission("paper-6uav-3down", seed=3)
+    x = m.positions
+    assert isinstance(x, np.ndarray) and x.dtype == np.float64 and x.shape == (6, 3)
+    assert m.iteration == 0 and m.phase == "gathering" and m.running
+    assert m.step() is True
+    assert m.iteration == 1
+    assert m.status == ["active"] * 6
+    assert len(m.virtual_leader) == 3
+    assert 0.0 <= m.formation_error
+    assert list(m.events.columns) == ["iteration", "kind", "uav", "detail"]
+    while m.step():
+        pass
+    assert not m.running and m.phase == "flight"
+    run = m.finish()
+    assert run.success and run.metrics["success"]
+    with pytest.raises(RuntimeError):
+        m.step()
+
+
+def test_lt_and_another_seed_are_taken():
+    m = echelon.Mission("paper-6uav-3down", seed=11, algorithm="lt")
+    assert m.virtual_leader is None and m.scenario.seed == 11 and m.scenario.algorithm == "lt"
+    with pytest.raises(ValueError):
+        echelon.Mission("paper-6uav-3down", algorithm="abc")
+
+
+def test_a_member_taken_over_flies_our_command_and_the_others_fly_cbvlt():
+    a = echelon.Mission("paper-6uav-3down")
+    b = echelon.Mission("paper-6uav-3down")
+    before = a.positions.copy()
+    a.step(commands={2: (0.0, 0.05, 0.0)})
+    b.step()
+    np.testing.assert_array_equal(a.positions[2], before[2] + [0.0, 0.05, 0.0])
+    others = [0, 1, 3, 4, 5]
+    np.testing.assert_array_equal(a.positions[others], b.positions[others])
+    with pytest.raises(IndexError):
+        a.step(commands={6: (0, 0, 0)})
+
+
+def test_a_view_is_what_the_controller_decides_from():
+    m = echelon.Mission("paper-6uav-3down")
+    for _ in range(80):
+        m.step()
+    v = m.view(0)
+    assert v["position"].shape == (3,) and v["anchor"].shape == (3,)
+    k = len(v["desired"])
+    assert k == 5 and v["neighbours"].shape == (k, 3)
+    # In shape, each neighbour is near its desired distance.
+    np.testing.assert_allclose(np.linalg.norm(v["neighbours"], axis=1), v["desired"], atol=0.1)
+    np.testing.assert_allclose(v["position"], m.positions[0])
+    assert all(o["kind"] in ("sphere", "cylinder", "box") for o in v["obstacles"])
+    assert m.view(17) is None
+
+
+def test_a_scripted_controller_that_holds_two_members_is_compared_on_the_same_seed():
+    # Members 0 and 1 hover where they are for 30 steps: the swarm's E rises over CBVLT's.
+    held = echelon.Mission("paper-6uav-3down")
+    free = echelon.Mission("paper-6uav-3down")
+    for _ in range(60):
+        held.step()
+        free.step()
+    at = held.positions[:2].copy()
+    for _ in range(30):
+        held.step(commands={0: (0, 0, 0), 1: (0, 0, 0)})
+        free.step()
+    np.testing.assert_array_equal(held.positions[:2], at)
+    assert held.formation_error > free.formation_error + 0.01
+
+
+def cli():
+    for candidate in (
+        os.environ.get("ECHELON_BIN"),
+        REPO / "target" / "release" / "echelon",
+        REPO / "target" / "debug" / "echelon",
+    ):
+        if candidate and pathlib.Path(candidate).exists():
+            return str(candidate)
+    if os.environ.get("CI"):
+        pytest.fail("no echelon binary: build it (cargo build -p echelon-cli) or set ECHELON_BIN")
+    pytest.skip("no echelon binary built")
+
+
+def test_a_run_saves_the_files_the_cli_writes_for_the_same_seed(tmp_path):
+    run = echelon.Mission("paper-6uav-3down", seed=4).run()
+    run.save(tmp_path / "py")
+    subprocess.run(
+        [cli(), "-q", "run", "paper-6uav-3down", "--seed", "4", "--out", str(tmp_path / "cli")],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
+    for name in ("trajectory.csv", "events.csv", "scenario.toml"):
+        assert (tmp_path / "py" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
+    py, ours = (json.loads((tmp_path / d / "metrics.json").read_text()) for d in ("py", "cli"))
+    for timing in ("wall_time_s", "planning_time_s"):
+        py.pop(timing), ours.pop(timing)
+    assert py == ours
+    # And in memory: the DataFrames are the files.
+    t = pd.read_csv(tmp_path / "cli" / "trajectory.csv")
+    pd.testing.assert_frame_equal(run.trajectory, t)
+    assert list(run.events.columns) == ["iteration", "kind", "uav", "detail"]
+    assert run.metrics["seed"] == 4
