@@ -250,7 +250,23 @@ impl Mission {
             .map(|o| obstacle(py, o))
             .collect::<PyResult<Vec<_>>>()?;
         d.set_item("obstacles", obstacles)?;
+        // From the member to each obstacle's nearest surface point.
+        let nearest: Vec<DVec3> = v
+            .obstacles
+            .iter()
+            .map(|o| -o.inflated_normal(x, 0.0) * o.signed_distance(x))
+            .collect();
+        d.set_item("obstacle_vectors", positions(py, &nearest)?)?;
         Ok(Some(d))
+    }
+
+    /// φ_i (Eq. 22) member `uav` measured in the last step, map units.
+    fn phi(&self, uav: usize) -> PyResult<f64> {
+        let m = self.get()?;
+        if uav >= self.scenario.count {
+            return Err(PyIndexError::new_err(format!("no UAV {uav}")));
+        }
+        Ok(m.local_phi(uav))
     }
 
     /// The scenario flown (with the seed and algorithm given).

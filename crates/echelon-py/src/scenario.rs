@@ -117,6 +117,35 @@ impl Scenario {
         self.inner.algorithm.as_str()
     }
 
+    /// The formation's spacing, map units.
+    #[getter]
+    fn spacing(&self) -> f64 {
+        self.inner.spacing
+    }
+
+    /// The target `(x, y, z)`.
+    #[getter]
+    fn target(&self) -> (f64, f64, f64) {
+        let t = self.inner.target;
+        (t.x, t.y, t.z)
+    }
+
+    /// A parameter of `[params]` by name (as in the scenario file), as a number or a bool.
+    fn param<'py>(&self, py: Python<'py>, key: &str) -> PyResult<Bound<'py, PyAny>> {
+        let p = &self.inner.params;
+        let number = |v: f64| Ok(v.into_pyobject(py)?.into_any());
+        match key {
+            "lambda" => number(p.lambda),
+            "epsilon_r" => number(p.epsilon_r),
+            "max_step" => number(p.max_step),
+            "uav_radius" => number(p.uav_radius),
+            "altitude" => number(p.altitude),
+            "error_threshold" => number(p.error_threshold),
+            "max_iterations" => Ok(p.max_iterations.into_pyobject(py)?.into_any()),
+            other => Err(pyo3::exceptions::PyKeyError::new_err(other.to_string())),
+        }
+    }
+
     /// The file it was read from (or the label it was given).
     #[getter]
     fn origin(&self) -> String {

@@ -1,0 +1,233 @@
+"""Learning environments over echelon missions: a PettingZoo `ParallelEnv` with one agent per
+UAV, and a Gymnasium `Env` with one learner among CBVLT-flown members.
+
+Action: a member's step `(dx, dy, dz)` this iteration, a `Box` bounded by the largest step
+CBVLT can command (max_step + λ). Members not acting (in the Gymnasium env: all but the learner)
+fly CBVLT.
+
+Observation: a fixed-size float32 vector of the member's local view (see `Mission.view`), each
+part padded with zeros and masked:
+    position - anchor (3), slot offset (2),
+    `max_neighbours` x (relative position (3), desired distance (1), mask (1)),
+    `max_sensed` x (relative position (3), mask (1)),
+    `max_obstacles` x (vector to the nearest surface point (3), mask (1)).
+Nearest first; a member with no view (dropped from the formation) sees zeros.
+
+Reward, per member and step (documented weights, all adjustable):
+    - formation error: -phi_i / epsilon_r (Eq. 22, the member's own);
+    + progress: the virtual leader's (LT: the swarm centroid's) approach to the target this
+      step, over lambda (1 for a full step toward it);
+    - collision: `collision_penalty` (10) if a body or an obstacle surface is within two body
+      radii;
+    - separation: `separation_penalty` (1) if the nearest body is closer than half the
+      formation spacing.
+An agent whose UAV crashes or loses its link is terminated; all are terminated when the mission
+ends (arrival or failure), and truncated instead when it ran out of `max_iterations`.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any, Dict, Optional, Tuple
+
+import numpy as np
+
+from . import Mission, Scenario
+
+try:
+    import gymnasium
+    from gymnasium import spaces
+except ImportError as e:  # pragma: no cover - the environments need gymnasium
+    raise ImportError("echelon.env needs gymnasium (pip install gymnasium pettingzoo)") from e
+
+
+class _Views:
+    """The observation layout and the reward of one scenario."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        max_neighbours: int,
+        max_sensed: int,
+        max_obstacles: int,
+        collision_penalty: float,
+        separation_penalty: float,
+    ) -> None:
+        self.scenario = scenario
+        self.k, self.s, self.o = max_neighbours, max_sensed, max_obstacles
+        self.size = 5 + 5 * self.k + 4 * self.s + 4 * self.o
+        self.eps = float(scenario._inner.param("epsilon_r"))
+        self.lam = float(scenario._inner.param("lambda"))
+        self.body = float(scenario._inner.param("uav_radius"))
+        self.limit = float(scenario._inner.param("max_step")) + self.lam
+        self.spacing = float(scenario._inner.spacing)
+        self.target = np.array(scenario._inner.target)
+        self.collision_penalty = collision_penalty
+        self.separation_penalty = separation_penalty
+        self.action_space = spaces.Box(-self.limit, self.limit, shape=(3,), dtype=np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(self.size,), dtype=np.float32)
+
+    def observe(self, mission: Mission, uav: int) -> np.ndarray:
+        out = np.zeros(self.size, dtype=np.float32)
+        v = mission.view(uav)
+        if v is None:
+            return out
+        out[0:3] = v["position"] - v["anchor"]
+        out[3:5] = v["offset"]
+        at = 5
+
+        def block(rows: np.ndarray, extra: Optional[np.ndarray], count: int, width: int) -> None:
+            nonlocal at
+            order = np.argsort(np.linalg.norm(rows, axis=1), kind="stable")[:count]
+            for r, k in enumerate(order):
+                base = at + r * width
+                out[base : base + 3] = rows[k]
+                if extra is not None:
+                    out[base + 3] = extra[k]
+                out[base + width - 1] = 1.0
+            at += count * width
+
+        block(v["neighbours"], v["desired"], self.k, 5)
+        block(v["sensed"], None, self.s, 4)
+        block(v["obstacle_vectors"], None, self.o, 4)
+        return out
+
+    def anchor(self, mission: Mission) -> np.ndarray:
+        vl = mission.virtual_leader
+        if vl is not None:
+            return np.array(vl)
+        alive = [i for i, s in enumerate(mission.status) if s == "active"]
+        return mission.positions[alive].mean(axis=0) if alive else np.zeros(3)
+
+    def reward(self, mission: Mission, uav: int, progress: float) -> float:
+        r = -mission._inner.phi(uav) / self.eps + progress
+        v = mission.view(uav)
+        if v is not None:
+            near = [np.linalg.norm(v["sensed"], axis=1), np.linalg.norm(v["obstacle_vectors"], axis=1)]
+            near = np.concatenate(near)
+            if near.size and near.min() < 2 * self.body:
+                r -= self.collision_penalty
+            bodies = np.linalg.norm(v["sensed"], axis=1)
+            if bodies.size and bodies.min() < 0.5 * self.spacing:
+                r -= self.separation_penalty
+        return float(r)
+
+
+def _ends(mission: Mission) -> Tuple[bool, bool]:
+    """(terminated, truncated) of the whole mission after a step."""
+    if mission.running:
+        return False, False
+    run_out = any(
+        kind == "mission_failed" and "max_iterations" in detail
+        for _, kind, _, detail in mission._inner.events
+    )
+    return (not run_out), run_out
+
+
+try:
+    from pettingzoo import ParallelEnv
+except ImportError:  # pragma: no cover - only the Gymnasium env without pettingzoo
+    ParallelEnv = object  # type: ignore[assignment,misc]
+
+
+class FormationParallelEnv(ParallelEnv):
+    """One agent per UAV of `scenario` (a `Scenario` or a name); see the module's docstring
+    for the action, the observation and the reward."""
+
+    metadata = {"name": "echelon_formation_v0", "render_modes": []}
+
+    def __init__(
+        self,
+        scenario: "Scenario | str",
+        max_neighbours: int = 8,
+        max_sensed: int = 8,
+        max_obstacles: int = 4,
+        collision_penalty: float = 10.0,
+        separation_penalty: float = 1.0,
+        render_mode: Optional[str] = None,
+    ) -> None:
+        if isinstance(scenario, str):
+            scenario = Scenario.load(scenario)
+        self.scenario = scenario
+        self._views = _Views(
+            scenario, max_neighbours, max_sensed, max_obstacles, collision_penalty, separation_penalty
+        )
+        self.possible_agents = [f"uav_{i}" for i in range(scenario.count)]
+        self.agents: list = []
+        self.render_mode = render_mode
+        self.mission: Optional[Mission] = None
+
+    @functools.lru_cache(maxsize=None)
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self._views.observation_space
+
+    @functools.lru_cache(maxsize=None)
+    def action_space(self, agent: str) -> spaces.Box:
+        return self._views.action_space
+
+    def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
+        self.mission = Mission(self.scenario, seed=seed)
+        self.agents = list(self.possible_agents)
+        self._last = self._views.anchor(self.mission)
+        obs = {a: self._views.observe(self.mission, int(a[4:])) for a in self.agents}
+        return obs, {a: {} for a in self.agents}
+
+    def step(self, actions: Dict[str, Any]):
+        m = self.mission
+        commands = {int(a[4:]): np.asarray(u, dtype=np.float64) for a, u in actions.items()}
+        m.step(commands={k: tuple(v) for k, v in commands.items() if k < self.scenario.count})
+        anchor = self._views.anchor(m)
+        progress = (
+            np.linalg.norm(self.target_of() - self._last) - np.linalg.norm(self.target_of() - anchor)
+        ) / self._views.lam
+        self._last = anchor
+        ended, run_out = _ends(m)
+        status = m.status
+        obs, rewards, terms, truncs, infos = {}, {}, {}, {}, {}
+        for a in self.agents:
+            i = int(a[4:])
+            obs[a] = self._views.observe(m, i)
+            rewards[a] = self._views.reward(m, i, float(progress))
+            terms[a] = ended or status[i] != "active"
+            truncs[a] = run_out
+            infos[a] = {"status": status[i]}
+        self.agents = [a for a in self.agents if not (terms[a] or truncs[a])]
+        return obs, rewards, terms, truncs, infos
+
+    def target_of(self) -> np.ndarray:
+        return self._views.target
+
+    def render(self) -> None:
+        return None
+
+    def close(self) -> None:
+        self.mission = None
+
+
+class FormationEnv(gymnasium.Env):
+    """One learner, UAV `agent` of `scenario`, among CBVLT-flown members; the same action,
+    observation and reward as `FormationParallelEnv`'s agents."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, scenario: "Scenario | str", agent: int = 0, **kwargs: Any) -> None:
+        self._env = FormationParallelEnv(scenario, **kwargs)
+        self.agent = f"uav_{agent}"
+        if self.agent not in self._env.possible_agents:
+            raise ValueError(f"no UAV {agent} in a swarm of {self._env.scenario.count}")
+        self.observation_space = self._env.observation_space(self.agent)
+        self.action_space = self._env.action_space(self.agent)
+
+    @property
+    def mission(self) -> Optional[Mission]:
+        return self._env.mission
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        obs, infos = self._env.reset(seed=seed, options=options)
+        return obs[self.agent], infos[self.agent]
+
+    def step(self, action):
+        obs, rewards, terms, truncs, infos = self._env.step({self.agent: action})
+        a = self.agent
+        return obs[a], rewards[a], terms[a], truncs[a], infos[a]

@@ -1,0 +1,104 @@
+"""The learning environments pass their own projects' test suites: PettingZoo's parallel API
+and seed tests, Gymnasium's environment checker; and an episode behaves as documented."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import importlib.util
+import pathlib
+
+from gymnasium.utils.env_checker import check_env
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+
+from echelon.env import FormationEnv, FormationParallelEnv
+
+EXAMPLES = pathlib.Path(__file__).resolve().parents[1] / "examples"
+
+
+def test_pettingzoo_parallel_api():
+    parallel_api_test(FormationParallelEnv("paper-6uav-3down"), num_cycles=300)
+
+
+def test_pettingzoo_seed_test():
+    parallel_seed_test(lambda: FormationParallelEnv("paper-5uav"))
+
+
+def test_gymnasium_env_checker():
+    check_env(FormationEnv("paper-6uav-3down", agent=2), skip_render_check=True)
+
+
+def test_an_episode_terminates_crashed_agents_and_ends_with_the_mission():
+    env = FormationParallelEnv("paper-6uav-3down")
+    obs, _ = env.reset(seed=7)
+    assert set(obs) == {f"uav_{i}" for i in range(6)}
+    assert all(o.shape == env.observation_space("uav_0").shape for o in obs.values())
+    gone = {}
+    steps = 0
+    while env.agents:
+        # Everyone holds still but for CBVLT's members: an empty action dict flies CBVLT.
+        obs, rewards, terms, truncs, infos = env.step({})
+        steps += 1
+        for a, t in terms.items():
+            if t and a not in gone:
+                gone[a] = (steps, infos[a]["status"])
+    # The scenario crashes UAVs 1, 3, 5 at 180, 220, 260: each is terminated as it falls...
+    for uav, at in ((1, 180), (3, 220), (5, 260)):
+        assert gone[f"uav_{uav}"] == (at, "crashed")
+    # ...and the others when the mission arrives.
+    assert env.mission.running is False and env.mission.finish().success
+    assert {gone[f"uav_{i}"][1] for i in (0, 2, 4)} == {"active"}
+
+
+def test_the_observation_is_the_local_view_padded_and_masked():
+    env = FormationParallelEnv("paper-6uav-3down", max_neighbours=3)
+    obs, _ = env.reset()
+    for _ in range(60):
+        obs, *_ = env.step({})
+    o = obs["uav_0"]
+    v = env.mission.view(0)
+    np.testing.assert_allclose(o[0:3], v["position"] - v["anchor"], rtol=1e-6, atol=1e-6)
+    # Three of five neighbours fit, nearest first, each with its desired distance and mask 1.
+    block = o[5 : 5 + 15].reshape(3, 5)
+    assert (block[:, 4] == 1.0).all()
+    norms = np.linalg.norm(block[:, :3], axis=1)
+    assert (np.diff(norms) >= -1e-6).all()
+    for d in block[:, 3]:
+        assert np.isclose(v["desired"], d, atol=1e-5).any(), d
+
+
+def test_a_learner_that_hovers_is_penalised_against_one_that_flies_cbvlt():
+    def episode_return(act):
+        env = FormationEnv("paper-6uav-3down", agent=0)
+        env.reset(seed=1)
+        total = 0.0
+        for _ in range(150):
+            _, r, term, trunc, _ = env.step(act(env))
+            total += r
+            if term or trunc:
+                break
+        return total
+
+    hover = episode_return(lambda env: np.zeros(3, dtype=np.float32))
+    # A go-to-slot policy: the member's own slot from its view, at most the action bound.
+    def to_slot(env):
+        v = env.mission.view(0)
+        goal = v["anchor"] + np.append(v["offset"], 0.0) - v["position"]
+        goal[2] = 5.0 - v["position"][2]
+        return np.clip(goal, env.action_space.low, env.action_space.high).astype(np.float32)
+
+    assert episode_return(to_slot) > hover
+
+
+@pytest.mark.parametrize("scenario", ["paper-6uav-3down", "paper-6uav-2down", "paper-5uav"])
+def test_the_example_go_to_slot_policy_flies_every_uav_to_the_target(scenario):
+    spec = importlib.util.spec_from_file_location("slots", EXAMPLES / "slots.py")
+    slots = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(slots)
+    run, errors = slots.fly(scenario)
+    assert run.success, run.reason
+    assert run.metrics["collisions"] == 0
+    assert len(errors) == run.metrics["phases"]["gathering"]["iterations"] + run.metrics[
+        "phases"
+    ]["flight"]["iterations"]
