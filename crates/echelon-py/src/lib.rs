@@ -4,6 +4,7 @@
 
 mod mission;
 mod scenario;
+mod sweep;
 
 use pyo3::prelude::*;
 
@@ -14,5 +15,8 @@ fn _echelon(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<mission::Mission>()?;
     m.add_class::<mission::RunData>()?;
     m.add_function(wrap_pyfunction!(scenario::builtins, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_rows, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::summary_json, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::runs_header, m)?)?;
     Ok(())
 }

@@ -22,7 +22,7 @@ import pandas as pd
 
 from . import _echelon
 
-__all__ = ["ScenarioError", "Scenario", "Mission", "Run", "builtins"]
+__all__ = ["ScenarioError", "Scenario", "Mission", "Run", "builtins", "sweep", "summarize"]
 
 
 class ScenarioError(ValueError):
@@ -86,8 +86,16 @@ class Scenario:
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Scenario) and self._inner == other._inner
 
+    def __reduce__(self):
+        # Picklable (for executors): its text, the file its errors name, its seed.
+        return (_rebuild, (self.to_toml(), self._inner.origin, self.seed))
+
     def __repr__(self) -> str:
         return repr(self._inner)
+
+
+def _rebuild(text: str, origin: str, seed: int) -> Scenario:
+    return Scenario.from_toml(text, origin).with_seed(seed)
 
 
 Command = Tuple[float, float, float]
@@ -203,3 +211,6 @@ class Run:
         """Writes trajectory.csv, events.csv, metrics.json and scenario.toml into `directory`,
         as `echelon run` does (each file atomically)."""
         self._data.save(os.fspath(directory))
+
+
+from ._sweep import summarize, sweep  # noqa: E402  (needs Scenario above)

@@ -1,6 +1,12 @@
 //! Monte-Carlo variants of a scenario: each fully determined by (scenario, run index), so that
 //! a sweep's results do not depend on how many threads run it.
 
+mod row;
+mod summary;
+
+pub use self::row::{HEADER, RunRow};
+pub use self::summary::{Plan, quantile, summary};
+
 use glam::DVec3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
