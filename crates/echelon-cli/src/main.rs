@@ -5,6 +5,7 @@
 
 mod bench;
 mod files;
+mod merge;
 mod plot;
 mod progress;
 mod report;
@@ -94,6 +95,20 @@ enum Command {
         /// Worker threads [default: all cores].
         #[arg(long)]
         threads: Option<usize>,
+        /// Fly only shard I of N (0-based: the run indices ≡ I mod N), for a batch
+        /// scheduler's array job; `echelon sweep-merge` joins the shards.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<String>,
+    },
+    /// Merge the directories of a sharded sweep (`sweep --shard I/N`) into the runs.csv and
+    /// summary.json of the whole sweep, byte for byte those of the unsharded one.
+    SweepMerge {
+        /// The shards' directories, every shard once.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output directory [default: runs/<scenario>-sweep].
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Fly N generated random city layouts (seeded; box count, sizes and gaps varied) and print
     /// the statistics, as `seeds` does.
@@ -256,7 +271,16 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             vary,
             out,
             threads,
-        } => sweep::command(&scenario, runs, &algorithm, &vary, out, threads, quiet),
+            shard,
+        } => {
+            let placement = sweep::Placement {
+                out,
+                threads,
+                shard: shard.as_deref(),
+            };
+            sweep::command(&scenario, runs, &algorithm, &vary, placement, quiet)
+        }
+        Command::SweepMerge { dirs, out } => merge::command(&dirs, out),
         Command::Bench {
             agents,
             threads,

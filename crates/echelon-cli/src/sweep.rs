@@ -17,6 +17,13 @@ use crate::files::atomic;
 use crate::progress::Progress;
 use crate::scenario::load;
 
+/// Where a sweep flies and writes: `--out`, `--threads`, `--shard`.
+pub struct Placement<'a> {
+    pub out: Option<PathBuf>,
+    pub threads: Option<usize>,
+    pub shard: Option<&'a str>,
+}
+
 /// `echelon sweep`: the command line's choices (`--algorithm vlt|lt|both`, `--vary`) read into a
 /// [`Sweep`], flown, and the summary table printed.
 pub fn command(
@@ -24,11 +31,16 @@ pub fn command(
     runs: u64,
     algorithm: &str,
     vary: &[String],
-    out: Option<PathBuf>,
-    threads: Option<usize>,
+    placement: Placement,
     quiet: bool,
 ) -> Result<ExitCode> {
+    let Placement {
+        out,
+        threads,
+        shard,
+    } = placement;
     let base = load(scenario)?;
+    let shard = shard.map(parse_shard).transpose()?;
     let algorithms = match algorithm {
         "both" => vec![Algorithm::Lt, Algorithm::Vlt],
         other => vec![
@@ -48,23 +60,40 @@ pub fn command(
             }
         }
     }
-    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-sweep", base.name)));
+    let out = out.unwrap_or_else(|| match shard {
+        Some((i, n)) => PathBuf::from("runs").join(format!("{}-sweep-{i}-of-{n}", base.name)),
+        None => PathBuf::from("runs").join(format!("{}-sweep", base.name)),
+    });
     let spec = Sweep {
         runs,
         algorithms,
         vary: v,
         threads,
+        shard,
     };
     print!("{}", sweep(&base, &spec, &out, quiet)?);
     Ok(ExitCode::SUCCESS)
 }
 
-/// What a sweep flies: how many runs of which algorithms, what varies, on how many threads.
+/// `I/N` of `--shard`: shard I (0-based) of N.
+fn parse_shard(text: &str) -> Result<(u64, u64)> {
+    let parsed = text
+        .split_once('/')
+        .and_then(|(i, n)| Some((i.trim().parse().ok()?, n.trim().parse().ok()?)));
+    match parsed {
+        Some((i, n)) if n > 0 && i < n => Ok((i, n)),
+        _ => bail!("--shard: expected I/N with 0 <= I < N (shard I of N, 0-based), got {text:?}"),
+    }
+}
+
+/// What a sweep flies: how many runs of which algorithms, what varies, on how many threads,
+/// and which share of the run indices (shard I of N flies the indices ≡ I mod N).
 pub struct Sweep {
     pub runs: u64,
     pub algorithms: Vec<Algorithm>,
     pub vary: Vary,
     pub threads: Option<usize>,
+    pub shard: Option<(u64, u64)>,
 }
 
 /// Runs the sweep, writes `runs.csv` and `summary.json` into `out`, returns the printed table.
@@ -75,7 +104,9 @@ pub fn sweep(base: &Scenario, spec: &Sweep, out: &Path, quiet: bool) -> Result<S
         // Only one handler per process; a second sweep in the same process keeps the first.
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
     }
+    let mine = |i: &u64| spec.shard.is_none_or(|(k, n)| i % n == k);
     let jobs: Vec<(u64, Algorithm)> = (0..spec.runs)
+        .filter(mine)
         .flat_map(|i| spec.algorithms.iter().map(move |a| (i, *a)))
         .collect();
     let done = AtomicU64::new(0);
@@ -123,10 +154,15 @@ pub fn sweep(base: &Scenario, spec: &Sweep, out: &Path, quiet: bool) -> Result<S
         vary: spec.vary,
     };
     let (summary, mut table) = summary(&plan, &rows);
-    atomic(out, "summary.json", |w| {
-        serde_json::to_writer_pretty(&mut *w, &summary)?;
-        std::io::Write::write_all(w, b"\n")
-    })?;
+    match spec.shard {
+        // A shard's rows with what its summary needs beside them; `sweep-merge` writes the
+        // summary of them all.
+        Some(shard) => crate::merge::write_shard(out, &plan, shard, &rows, interrupted)?,
+        None => atomic(out, "summary.json", |w| {
+            serde_json::to_writer_pretty(&mut *w, &summary)?;
+            std::io::Write::write_all(w, b"\n")
+        })?,
+    }
     let threads = spec.threads.unwrap_or_else(rayon::current_num_threads);
     let _ = writeln!(
         table,
@@ -134,6 +170,12 @@ pub fn sweep(base: &Scenario, spec: &Sweep, out: &Path, quiet: bool) -> Result<S
         rows.len(),
         out.display()
     );
+    if let Some((i, n)) = spec.shard {
+        let _ = writeln!(
+            table,
+            "shard {i}/{n}: merge the shards' directories with `echelon sweep-merge`"
+        );
+    }
     if interrupted {
         let _ = writeln!(
             table,

@@ -103,3 +103,49 @@ fn ctrl_c_keeps_the_finished_rows() {
         - 1;
     assert_eq!(rows, done);
 }
+
+#[test]
+fn shards_merged_are_the_unsharded_sweep_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let at = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let sweep = |extra: &[&str], out: &str| {
+        let o = echelon()
+            .args(["-q", "sweep", "paper-6uav-3down", "--runs", "40"])
+            .args(["--vary", "faults", "--algorithm", "both", "--out", out])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{o:?}");
+    };
+    sweep(&[], &at("whole"));
+    for i in 0..3 {
+        sweep(&["--shard", &format!("{i}/3")], &at(&format!("s{i}")));
+    }
+    // Given in any order.
+    let merge = |dirs: &[&str]| {
+        echelon()
+            .arg("sweep-merge")
+            .args(dirs.iter().map(|d| at(d)))
+            .args(["--out", &at("merged")])
+            .output()
+            .unwrap()
+    };
+    let o = merge(&["s2", "s0", "s1"]);
+    assert!(o.status.success(), "{o:?}");
+    for file in ["runs.csv", "summary.json"] {
+        let whole = std::fs::read(dir.path().join("whole").join(file)).unwrap();
+        let merged = std::fs::read(dir.path().join("merged").join(file)).unwrap();
+        assert!(whole == merged, "{file} differs");
+    }
+    // A missing shard, or one given twice, is refused with its number.
+    let o = merge(&["s0", "s1"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("shard 2/3 is missing"));
+    let o = merge(&["s0", "s1", "s1"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("given twice"));
+    let o = echelon()
+        .args(["sweep", "paper-5uav", "--shard", "3/3"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--shard"));
+}

@@ -1,0 +1,223 @@
+//! Sharded sweeps, for batch schedulers (Slurm job arrays, Kubernetes Jobs): `echelon sweep
+//! --shard I/N` flies the run indices ≡ I mod N and writes their `runs.csv` lines with
+//! `shard.json` (the plan, and each run's recoveries, which the summary needs);
+//! `echelon sweep-merge` checks that the shards are one sweep's, complete, and writes its
+//! `runs.csv` and `summary.json`, byte for byte those of the unsharded sweep.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use echelon::Algorithm;
+use echelon::sweep::{HEADER, Plan, RunRow, Vary, summary};
+use serde_json::{Value, json};
+
+use crate::files::atomic;
+
+/// Writes shard `shard` = (I, N) of the sweep `plan`: its rows as `runs.csv`, and
+/// `shard.json`.
+pub fn write_shard(
+    out: &Path,
+    plan: &Plan,
+    shard: (u64, u64),
+    rows: &[RunRow],
+    interrupted: bool,
+) -> Result<()> {
+    let recovery: Vec<Value> = rows
+        .iter()
+        .map(|r| json!([r.run, r.algorithm.as_str(), r.recovery]))
+        .collect();
+    let about = json!({
+        "scenario": plan.scenario,
+        "runs": plan.runs,
+        "algorithms": plan.algorithms.iter().map(|a| a.as_str()).collect::<Vec<_>>(),
+        "vary": {"faults": plan.vary.faults, "obstacles": plan.vary.obstacles},
+        "shard": {"index": shard.0, "of": shard.1},
+        "interrupted": interrupted,
+        "recovery": recovery,
+    });
+    atomic(out, "shard.json", |w| {
+        serde_json::to_writer_pretty(&mut *w, &about)?;
+        std::io::Write::write_all(w, b"\n")
+    })
+}
+
+/// One shard as read back: its plan, its shard numbers, and its rows (line and row).
+struct Shard {
+    plan: Plan,
+    index: u64,
+    of: u64,
+    interrupted: bool,
+    rows: Vec<(String, RunRow)>,
+}
+
+fn read_shard(dir: &Path) -> Result<Shard> {
+    let name = |f: &str| dir.join(f);
+    let text = std::fs::read_to_string(name("shard.json"))
+        .with_context(|| format!("{}: not a shard's directory", name("shard.json").display()))?;
+    let about: Value = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not JSON", name("shard.json").display()))?;
+    let bad = |key: &str| {
+        anyhow::anyhow!(
+            "{}: {key}: missing or malformed",
+            name("shard.json").display()
+        )
+    };
+    let algorithms = about["algorithms"]
+        .as_array()
+        .ok_or_else(|| bad("algorithms"))?
+        .iter()
+        .map(|a| {
+            a.as_str()
+                .and_then(|a| a.parse::<Algorithm>().ok())
+                .ok_or_else(|| bad("algorithms"))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let plan = Plan {
+        scenario: about["scenario"]
+            .as_str()
+            .ok_or_else(|| bad("scenario"))?
+            .to_string(),
+        runs: about["runs"].as_u64().ok_or_else(|| bad("runs"))?,
+        algorithms,
+        vary: Vary {
+            faults: about["vary"]["faults"]
+                .as_bool()
+                .ok_or_else(|| bad("vary.faults"))?,
+            obstacles: about["vary"]["obstacles"]
+                .as_bool()
+                .ok_or_else(|| bad("vary.obstacles"))?,
+        },
+    };
+    let mut recovery = std::collections::HashMap::new();
+    for entry in about["recovery"]
+        .as_array()
+        .ok_or_else(|| bad("recovery"))?
+    {
+        let run = entry[0].as_u64().ok_or_else(|| bad("recovery"))?;
+        let a = entry[1]
+            .as_str()
+            .ok_or_else(|| bad("recovery"))?
+            .to_string();
+        let values = entry[2]
+            .as_array()
+            .ok_or_else(|| bad("recovery"))?
+            .iter()
+            .map(|v| v.as_u64().ok_or_else(|| bad("recovery")))
+            .collect::<Result<Vec<u64>>>()?;
+        recovery.insert((run, a), values);
+    }
+    let csv = std::fs::read_to_string(name("runs.csv"))
+        .with_context(|| format!("reading {}", name("runs.csv").display()))?;
+    let mut lines = csv.lines();
+    if lines.next() != Some(HEADER) {
+        bail!(
+            "{}: line 1: not runs.csv's header",
+            name("runs.csv").display()
+        );
+    }
+    let mut rows = Vec::new();
+    for (k, line) in lines.enumerate() {
+        let at = || format!("{}: line {}", name("runs.csv").display(), k + 2);
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != 12 {
+            bail!("{}: {} fields, expected 12", at(), f.len());
+        }
+        let num = |i: usize| f[i].parse::<u64>().with_context(at);
+        let run = num(0)?;
+        let algorithm: Algorithm = f[1]
+            .parse()
+            .map_err(|e: String| anyhow::anyhow!("{}: {e}", at()))?;
+        let row = RunRow {
+            run,
+            algorithm,
+            seed: num(2)?,
+            faults: f[3].to_string(),
+            success: f[4].parse().with_context(at)?,
+            reason: f[5].to_string(),
+            gathering: num(6)?,
+            flight: num(7)?,
+            collisions: num(8)?,
+            min_separation: None,
+            max_error_pct: f[10].parse().with_context(at)?,
+            recovery: recovery.remove(&(run, f[1].to_string())).ok_or_else(|| {
+                anyhow::anyhow!(
+                    "{}: run {run} {} has no recoveries in shard.json",
+                    at(),
+                    f[1]
+                )
+            })?,
+        };
+        rows.push((line.to_string(), row));
+    }
+    Ok(Shard {
+        plan,
+        index: about["shard"]["index"]
+            .as_u64()
+            .ok_or_else(|| bad("shard.index"))?,
+        of: about["shard"]["of"]
+            .as_u64()
+            .ok_or_else(|| bad("shard.of"))?,
+        interrupted: about["interrupted"].as_bool().unwrap_or(false),
+        rows,
+    })
+}
+
+/// `echelon sweep-merge DIR... --out OUT`.
+pub fn command(dirs: &[PathBuf], out: Option<PathBuf>) -> Result<ExitCode> {
+    let shards = dirs
+        .iter()
+        .map(|d| read_shard(d))
+        .collect::<Result<Vec<_>>>()?;
+    let Some(first) = shards.first() else {
+        bail!("sweep-merge: no shard directories given");
+    };
+    let n = first.of;
+    let mut seen = vec![false; n as usize];
+    for (s, dir) in shards.iter().zip(dirs) {
+        if s.plan != first.plan || s.of != n {
+            bail!(
+                "{}: not a shard of the same sweep as {}",
+                dir.display(),
+                dirs[0].display()
+            );
+        }
+        if s.index >= n || std::mem::replace(&mut seen[s.index as usize], true) {
+            bail!(
+                "{}: shard {}/{n} given twice or out of range",
+                dir.display(),
+                s.index
+            );
+        }
+    }
+    if let Some(missing) = seen.iter().position(|s| !s) {
+        bail!("sweep-merge: shard {missing}/{n} is missing");
+    }
+    let plan = first.plan.clone();
+    let order = |a: Algorithm| plan.algorithms.iter().position(|&b| b == a).unwrap_or(0);
+    let interrupted = shards.iter().any(|s| s.interrupted);
+    let mut rows: Vec<(String, RunRow)> = shards.into_iter().flat_map(|s| s.rows).collect();
+    rows.sort_by_key(|(_, r)| (r.run, order(r.algorithm)));
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-sweep", plan.scenario)));
+    atomic(&out, "runs.csv", |w| {
+        use std::io::Write;
+        writeln!(w, "{HEADER}")?;
+        rows.iter().try_for_each(|(line, _)| writeln!(w, "{line}"))
+    })?;
+    let rows: Vec<RunRow> = rows.into_iter().map(|(_, r)| r).collect();
+    let (mut summary, table) = summary(&plan, &rows);
+    if interrupted {
+        summary["interrupted"] = json!(true);
+    }
+    atomic(&out, "summary.json", |w| {
+        serde_json::to_writer_pretty(&mut *w, &summary)?;
+        std::io::Write::write_all(w, b"\n")
+    })?;
+    print!("{table}");
+    println!(
+        "{} runs from {n} shards; files in {}",
+        rows.len(),
+        out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
