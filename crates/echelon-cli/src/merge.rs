@@ -4,15 +4,42 @@
 //! `echelon sweep-merge` checks that the shards are one sweep's, complete, and writes its
 //! `runs.csv` and `summary.json`, byte for byte those of the unsharded sweep.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use echelon::Algorithm;
 use echelon::sweep::{HEADER, Plan, RunRow, Vary, summary};
-use serde_json::{Value, json};
+use serde::{Deserialize, Serialize};
+use serde_json::json;
 
 use crate::files::atomic;
+
+/// `shard.json`, key for key.
+#[derive(Serialize, Deserialize)]
+struct ShardFile {
+    scenario: String,
+    runs: u64,
+    algorithms: Vec<String>,
+    vary: VaryFile,
+    shard: ShardNumber,
+    interrupted: bool,
+    /// Each row's recoveries: (run, algorithm, iterations).
+    recovery: Vec<(u64, String, Vec<u64>)>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct VaryFile {
+    faults: bool,
+    obstacles: bool,
+}
+
+#[derive(Serialize, Deserialize)]
+struct ShardNumber {
+    index: u64,
+    of: u64,
+}
 
 /// Writes shard `shard` = (I, N) of the sweep `plan`: its rows as `runs.csv`, and
 /// `shard.json`.
@@ -23,21 +50,26 @@ pub fn write_shard(
     rows: &[RunRow],
     interrupted: bool,
 ) -> Result<()> {
-    let recovery: Vec<Value> = rows
-        .iter()
-        .map(|r| json!([r.run, r.algorithm.as_str(), r.recovery]))
-        .collect();
-    let about = json!({
-        "scenario": plan.scenario,
-        "runs": plan.runs,
-        "algorithms": plan.algorithms.iter().map(|a| a.as_str()).collect::<Vec<_>>(),
-        "vary": {"faults": plan.vary.faults, "obstacles": plan.vary.obstacles},
-        "shard": {"index": shard.0, "of": shard.1},
-        "interrupted": interrupted,
-        "recovery": recovery,
-    });
+    let file = ShardFile {
+        scenario: plan.scenario.clone(),
+        runs: plan.runs,
+        algorithms: plan.algorithms.iter().map(|a| a.to_string()).collect(),
+        vary: VaryFile {
+            faults: plan.vary.faults,
+            obstacles: plan.vary.obstacles,
+        },
+        shard: ShardNumber {
+            index: shard.0,
+            of: shard.1,
+        },
+        interrupted,
+        recovery: rows
+            .iter()
+            .map(|r| (r.run, r.algorithm.to_string(), r.recovery.clone()))
+            .collect(),
+    };
     atomic(out, "shard.json", |w| {
-        serde_json::to_writer_pretty(&mut *w, &about)?;
+        serde_json::to_writer_pretty(&mut *w, &file)?;
         std::io::Write::write_all(w, b"\n")
     })
 }
@@ -55,58 +87,24 @@ fn read_shard(dir: &Path) -> Result<Shard> {
     let name = |f: &str| dir.join(f);
     let text = std::fs::read_to_string(name("shard.json"))
         .with_context(|| format!("{}: not a shard's directory", name("shard.json").display()))?;
-    let about: Value = serde_json::from_str(&text)
-        .with_context(|| format!("{}: not JSON", name("shard.json").display()))?;
-    let bad = |key: &str| {
-        anyhow::anyhow!(
-            "{}: {key}: missing or malformed",
-            name("shard.json").display()
-        )
-    };
-    let algorithms = about["algorithms"]
-        .as_array()
-        .ok_or_else(|| bad("algorithms"))?
-        .iter()
-        .map(|a| {
-            a.as_str()
-                .and_then(|a| a.parse::<Algorithm>().ok())
-                .ok_or_else(|| bad("algorithms"))
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let file: ShardFile = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a shard.json", name("shard.json").display()))?;
+    let algorithms = (file.algorithms.iter())
+        .map(|a| a.parse::<Algorithm>())
+        .collect::<Result<Vec<_>, String>>()
+        .map_err(|e| anyhow::anyhow!("{}: algorithms: {e}", name("shard.json").display()))?;
     let plan = Plan {
-        scenario: about["scenario"]
-            .as_str()
-            .ok_or_else(|| bad("scenario"))?
-            .to_string(),
-        runs: about["runs"].as_u64().ok_or_else(|| bad("runs"))?,
+        scenario: file.scenario,
+        runs: file.runs,
         algorithms,
         vary: Vary {
-            faults: about["vary"]["faults"]
-                .as_bool()
-                .ok_or_else(|| bad("vary.faults"))?,
-            obstacles: about["vary"]["obstacles"]
-                .as_bool()
-                .ok_or_else(|| bad("vary.obstacles"))?,
+            faults: file.vary.faults,
+            obstacles: file.vary.obstacles,
         },
     };
-    let mut recovery = std::collections::HashMap::new();
-    for entry in about["recovery"]
-        .as_array()
-        .ok_or_else(|| bad("recovery"))?
-    {
-        let run = entry[0].as_u64().ok_or_else(|| bad("recovery"))?;
-        let a = entry[1]
-            .as_str()
-            .ok_or_else(|| bad("recovery"))?
-            .to_string();
-        let values = entry[2]
-            .as_array()
-            .ok_or_else(|| bad("recovery"))?
-            .iter()
-            .map(|v| v.as_u64().ok_or_else(|| bad("recovery")))
-            .collect::<Result<Vec<u64>>>()?;
-        recovery.insert((run, a), values);
-    }
+    let mut recovery: HashMap<(u64, String), Vec<u64>> = (file.recovery.into_iter())
+        .map(|(run, a, values)| ((run, a), values))
+        .collect();
     let csv = std::fs::read_to_string(name("runs.csv"))
         .with_context(|| format!("reading {}", name("runs.csv").display()))?;
     let mut lines = csv.lines();
@@ -152,13 +150,9 @@ fn read_shard(dir: &Path) -> Result<Shard> {
     }
     Ok(Shard {
         plan,
-        index: about["shard"]["index"]
-            .as_u64()
-            .ok_or_else(|| bad("shard.index"))?,
-        of: about["shard"]["of"]
-            .as_u64()
-            .ok_or_else(|| bad("shard.of"))?,
-        interrupted: about["interrupted"].as_bool().unwrap_or(false),
+        index: file.shard.index,
+        of: file.shard.of,
+        interrupted: file.interrupted,
         rows,
     })
 }

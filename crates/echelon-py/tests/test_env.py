@@ -37,7 +37,7 @@ def test_an_episode_terminates_crashed_agents_and_ends_with_the_mission():
     gone = {}
     steps = 0
     while env.agents:
-        # Everyone holds still but for CBVLT's members: an empty action dict flies CBVLT.
+        # No actions: every member flies CBVLT.
         obs, rewards, terms, truncs, infos = env.step({})
         steps += 1
         for a, t in terms.items():

@@ -111,6 +111,16 @@ impl Course {
         self.path.first().copied().unwrap_or(target)
     }
 
+    /// The steering's slide band along obstacles: ε_r for the straight planner, none on a
+    /// planned path, which keeps the clearance already.
+    pub fn band(&self, params: &crate::params::Params) -> f64 {
+        if self.plans.planner == "astar" {
+            0.0
+        } else {
+            params.epsilon_r
+        }
+    }
+
     /// Distance left along the path from `from`: the progress measure of the stall rule.
     pub fn remaining(&self, from: DVec3, target: DVec3) -> f64 {
         match self.path.first() {

@@ -39,12 +39,7 @@ pub(crate) fn leader_step(
         Phase::Gathering => r.leader.gathering_step(anchor, params),
         Phase::Flight if speed > 0.0 => {
             let goal = course.next_waypoint(anchor, params.lambda, scenario.target);
-            // A planned path keeps the clearance already: no slide band along it.
-            let band = if course.plans.planner == "astar" {
-                0.0
-            } else {
-                params.epsilon_r
-            };
+            let band = course.band(params);
             course
                 .steering
                 .step(anchor, goal, obstacles, radius, params, band)
@@ -99,18 +94,13 @@ pub(crate) fn own_steps(phase: Phase, consensus: &mut Consensus, own: &Own) -> O
     let params = &scenario.params;
     let f = &own.formed.formation;
     let course = own.course;
-    let band = if course.plans.planner == "astar" {
-        0.0
-    } else {
-        params.epsilon_r
-    };
-    let view = consensus::Course {
+    let view = consensus::Route {
         path: &course.path,
         plans: course.plans.count,
         target: scenario.target,
         obstacles: &scenario.obstacles,
         radius: f.clearance_radius(),
-        band,
+        band: course.band(params),
         flying: phase == Phase::Flight,
     };
     let regime = &own.formed.regime;

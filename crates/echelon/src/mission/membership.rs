@@ -5,89 +5,75 @@
 
 use glam::DVec3;
 
+use super::consensus::Consensus;
 use super::course::{Course, Reshape};
 use super::formed::assign_for;
 use crate::formation::EXACT_MAX;
+use crate::params::Coordination;
 use crate::radio::Radio;
 use crate::record::{EventKind, Phase};
 use crate::world::Status;
 
-/// Step t's membership changes, and the re-formation they call for.
+/// Step t's membership changes, and the re-formation they call for: by the centralised rule
+/// (anyone's last receipt), or as the members decide them in distributed coordination
+/// (`consensus`), who then assign the new slots from the old ones, what every member knows alike.
 pub(crate) fn update(
     t: u64,
     phase: Phase,
     radio: &Radio,
+    consensus: Option<&mut Consensus>,
     dropped: &mut [bool],
     course: &mut Course,
     r: &mut Reshape,
 ) {
-    let timeout = r.scenario.params.heartbeat_timeout;
-    let silent = |j: usize| radio.last_arrival(j).is_none_or(|at| t - at > timeout);
+    let p = &r.scenario.params;
+    let timeout = p.heartbeat_timeout;
     let formation = &r.formed.formation;
-    let lost: Vec<usize> = formation
-        .members()
-        .iter()
-        .copied()
-        .filter(|&j| silent(j))
-        .collect();
-    // Members declared lost that are heard again (a long burst of loss, not a fault).
-    let returning: Vec<usize> = (0..dropped.len())
-        .filter(|&j| r.status[j] == Status::Active && !formation.contains(j) && dropped[j])
-        .filter(|&j| !silent(j))
-        .collect();
-    if lost.is_empty() && returning.is_empty() {
-        return;
-    }
-    let detail = format!("silent for more than {timeout} iterations");
-    let change = Change {
-        lost: &lost,
-        returning: &returning,
-        detail: &detail,
-        from_slots: false,
+    let (lost, returning) = match consensus {
+        Some(c) => c.membership(t, r.status, formation, dropped),
+        None => {
+            let silent = |j: usize| radio.last_arrival(j).is_none_or(|at| t - at > timeout);
+            let lost = formation
+                .members()
+                .iter()
+                .copied()
+                .filter(|&j| silent(j))
+                .collect();
+            // Members declared lost that are heard again (a long burst of loss, not a fault).
+            let returning = (0..dropped.len())
+                .filter(|&j| r.status[j] == Status::Active && !formation.contains(j) && dropped[j])
+                .filter(|&j| !silent(j))
+                .collect();
+            (lost, returning)
+        }
     };
-    apply(t, phase, change, dropped, course, r);
-}
-
-/// A change of membership, and how the survivors take it.
-pub(crate) struct Change<'a> {
-    pub lost: &'a [usize],
-    pub returning: &'a [usize],
-    /// Why each of the lost is (the Detected event's detail).
-    pub detail: &'a str,
-    /// Assign the new slots from the old ones (what every member knows alike, in distributed
-    /// coordination), not from where the members are.
-    pub from_slots: bool,
-}
-
-/// Step t's membership change applied: the events, the formation, the re-formation.
-pub(crate) fn apply(
-    t: u64,
-    phase: Phase,
-    change: Change,
-    dropped: &mut [bool],
-    course: &mut Course,
-    r: &mut Reshape,
-) {
-    let Change {
-        lost, returning, ..
-    } = change;
     if lost.is_empty() && returning.is_empty() {
         return;
     }
+    let from_slots = p.coordination == Coordination::Distributed;
+    let detail = if from_slots {
+        let window = p.agreement_window;
+        format!(
+            "silent for more than {timeout} iterations: the survivors re-form together, \
+             {window} iterations after the first notice"
+        )
+    } else {
+        format!("silent for more than {timeout} iterations")
+    };
     // Losing a member to silence (no fault behind it) or taking one back is a re-formation
     // like a fault's: its recovery window is left out of the flight maximum.
     r.log.reshaping = Some(t);
-    for &j in returning {
+    for &j in &returning {
         dropped[j] = false;
         r.formed.formation.add(j);
         r.log
             .event(t, EventKind::Rejoined, Some(j), "heard again".into());
     }
-    for &j in lost {
+    for &j in &lost {
         dropped[j] = true;
         r.formed.formation.remove(j);
         r.log
-            .event(t, EventKind::Detected, Some(j), change.detail.to_string());
+            .event(t, EventKind::Detected, Some(j), detail.to_string());
         r.log.detected(t, j);
     }
     r.formed.touched();
@@ -98,7 +84,7 @@ pub(crate) fn apply(
         r.log.fail(t, reason);
         return;
     }
-    reform(t, phase, lost, change.from_slots, course, r);
+    reform(t, phase, &lost, from_slots, course, r);
 }
 
 /// New shape for the new count, new slots, new desired distances (SPEC 4.2, 4.6); a large

@@ -239,10 +239,8 @@ impl<'a> Seen<'a> {
         match self.formed.regime.anchor_of(f, i) {
             // A member of a subswarm follows the subswarm's leader, with its step.
             Some(sub) => Some((sub.position, sub.step, sub.origin)),
-            None if self.own.is_some() => {
-                let own = self.own.expect("checked");
-                Some((own.estimate[i], own.step[i], DVec2::ZERO))
-            }
+            // Distributed: its own estimate of the virtual leader, and its own step.
+            None if let Some(own) = self.own => Some((own.estimate[i], own.step[i], DVec2::ZERO)),
             None => {
                 let x = self.swarm.position[i];
                 let a = self

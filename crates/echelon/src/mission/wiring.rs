@@ -50,34 +50,6 @@ impl Mission {
             dropped,
             ..
         } = swarm;
-        let Some(consensus) = consensus else {
-            let mut r = Reshape {
-                scenario,
-                positions: position,
-                status,
-                leader: leader.as_ref(),
-                formed,
-                log,
-            };
-            membership::update(t, *phase, radio, dropped, course, &mut r);
-            return;
-        };
-        let p = &scenario.params;
-        let (lost, returning) = consensus.membership(t, status, &formed.formation, dropped);
-        if lost.is_empty() && returning.is_empty() {
-            return;
-        }
-        let (timeout, window) = (p.heartbeat_timeout, p.agreement_window);
-        let detail = format!(
-            "silent for more than {timeout} iterations: the survivors re-form together, \
-             {window} iterations after the first notice"
-        );
-        let change = membership::Change {
-            lost: &lost,
-            returning: &returning,
-            detail: &detail,
-            from_slots: true,
-        };
         let mut r = Reshape {
             scenario,
             positions: position,
@@ -86,7 +58,8 @@ impl Mission {
             formed,
             log,
         };
-        membership::apply(t, *phase, change, dropped, course, &mut r);
+        let consensus = consensus.as_mut();
+        membership::update(t, *phase, radio, consensus, dropped, course, &mut r);
     }
 
     /// Each member's view of this step (and the bodies indexed again if anything moved since

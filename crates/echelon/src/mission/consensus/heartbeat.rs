@@ -5,6 +5,7 @@
 //! agreement window plus the time a notice takes to cross the swarm as that member sees it.
 //! Every member that still holds the notice at the deadline drops the member, all at once.
 
+use super::active;
 use crate::formation::Formation;
 use crate::metrics::Agreement;
 use crate::world::Status;
@@ -162,12 +163,7 @@ impl Heartbeats {
         spreading: &mut Vec<Spreading>,
     ) -> Vec<usize> {
         let n = self.n;
-        let knowing: Vec<usize> = formation
-            .members()
-            .iter()
-            .copied()
-            .filter(|&i| status[i] == Status::Active)
-            .collect();
+        let knowing: Vec<usize> = active(formation, status).collect();
         for &i in &knowing {
             // A crossing takes at most about twice the eccentricity in links.
             let diameter = 2 * self.eccentricity(i, t, timing) - 1;
@@ -251,18 +247,12 @@ impl Heartbeats {
         timing: &Timing,
     ) -> Vec<usize> {
         let n = self.n;
-        let knowing = || {
-            formation
-                .members()
-                .iter()
-                .copied()
-                .filter(|&i| status[i] == Status::Active)
-        };
-        let count = knowing().count();
+        let knowing = active(formation, status);
+        let count = knowing.clone().count();
         (0..n)
             .filter(|&j| dropped[j] && status[j] == Status::Active && !formation.contains(j))
             .filter(|&j| {
-                let fresh = knowing()
+                let fresh = (knowing.clone())
                     .filter(|&i| t - self.alive[i * n + j] <= self.allowed(i * n + j, timing))
                     .count();
                 2 * fresh > count

@@ -247,10 +247,7 @@ impl Consensus {
         formation: &Formation,
         params: &Params,
     ) {
-        for &i in formation.members() {
-            if status[i] != Status::Active {
-                continue;
-            }
+        for i in active(formation, status) {
             self.error.measure(i, phis[i] / params.epsilon_r);
             let dz = (position[i].z - params.altitude).abs();
             self.altitude.measure(i, dz);
@@ -260,11 +257,7 @@ impl Consensus {
     /// The members E and the altitude error as the phase rule reads them: the last member to
     /// see the formation ready decides (the largest estimates).
     pub fn readiness(&self, status: &[Status], formation: &Formation) -> (f64, f64) {
-        let active = formation
-            .members()
-            .iter()
-            .filter(|&&i| status[i] == Status::Active);
-        active.fold((0.0, 0.0), |(e, a), &i| {
+        active(formation, status).fold((0.0, 0.0), |(e, a), i| {
             let (error, altitude) = self.acts_on[i];
             (f64::max(e, error), f64::max(a, altitude))
         })
@@ -275,18 +268,25 @@ impl Consensus {
     pub fn mean(&self, status: &[Status], formation: &Formation) -> Option<DVec3> {
         let mut sum = DVec3::ZERO;
         let mut count = 0.0;
-        for &i in formation.members() {
-            if status[i] == Status::Active {
-                sum += self.estimate[i];
-                count += 1.0;
-            }
+        for i in active(formation, status) {
+            sum += self.estimate[i];
+            count += 1.0;
         }
         (count > 0.0).then(|| sum / count)
     }
 }
 
+/// The formation's active members, ascending: those whose estimates count.
+fn active<'a>(
+    formation: &'a Formation,
+    status: &'a [Status],
+) -> impl Iterator<Item = usize> + Clone + 'a {
+    let members = formation.members().iter().copied();
+    members.filter(move |&i| status[i] == Status::Active)
+}
+
 /// What a member's own course needs this step.
-pub(crate) struct Course<'a> {
+pub(crate) struct Route<'a> {
     pub path: &'a [DVec3],
     pub plans: u64,
     pub target: DVec3,
@@ -304,7 +304,7 @@ impl Consensus {
         &mut self,
         status: &[Status],
         formation: &Formation,
-        course: &Course,
+        course: &Route,
         speed: impl Fn(f64) -> f64,
         params: &Params,
     ) -> Option<DVec3> {
@@ -315,10 +315,7 @@ impl Consensus {
         }
         let mut sum = DVec3::ZERO;
         let mut count = 0.0;
-        for &i in formation.members() {
-            if status[i] != Status::Active {
-                continue;
-            }
+        for i in active(formation, status) {
             let x = self.estimate[i];
             let pace = speed(self.acts_on[i].0);
             let steering = &mut self.steering[i];
@@ -357,18 +354,12 @@ impl Consensus {
             *travelled += *s;
             *s = DVec3::ZERO;
         }
-        let active: Vec<usize> = formation
-            .members()
-            .iter()
-            .copied()
-            .filter(|&i| status[i] == Status::Active)
-            .collect();
+        let active = active(formation, status);
         if self.vlt
             && let Some(mean) = self.mean(status, formation)
         {
-            let spread = active
-                .iter()
-                .map(|&i| (self.estimate[i] - mean).length())
+            let spread = (active.clone())
+                .map(|i| (self.estimate[i] - mean).length())
                 .fold(0.0, f64::max);
             let a = &mut self.agreement;
             a.virtual_leader_spread_max = a.virtual_leader_spread_max.max(spread);
@@ -377,7 +368,7 @@ impl Consensus {
             a.virtual_leader_disagree_iterations_max =
                 a.virtual_leader_disagree_iterations_max.max(self.apart.0);
         }
-        let (lo, hi) = active.iter().fold((f64::INFINITY, 0.0), |(lo, hi), &i| {
+        let (lo, hi) = active.fold((f64::INFINITY, 0.0), |(lo, hi), i| {
             let e = self.acts_on[i].0;
             (f64::min(lo, e), f64::max(hi, e))
         });
