@@ -32,7 +32,7 @@ pub struct Measure {
 pub fn one(agents: usize, iterations: u64, subswarm: usize) -> Result<String> {
     let base = rss_kib("VmRSS")?;
     let setup = Instant::now();
-    let scenario = bench_swarm(agents, subswarm)?;
+    let scenario = crate::scenario::with_vehicle(bench_swarm(agents, subswarm)?)?;
     let mut mission = Mission::new(scenario)?.without_frames();
     // The swarm starts in shape at z*: the first step ends gathering.
     while mission.phase() == Phase::Gathering {
@@ -88,6 +88,9 @@ pub fn run(agents: &[usize], threads: Option<usize>, work: u64, subswarm: usize)
             .args(["--subswarm", &subswarm.to_string()]);
         if let Some(t) = threads {
             cmd.env("RAYON_NUM_THREADS", t.to_string());
+        }
+        if let Some(Some(v)) = crate::scenario::VEHICLE.get() {
+            cmd.args(["--vehicle", v]);
         }
         let out = cmd.output().context("running bench-one")?;
         if !out.status.success() {

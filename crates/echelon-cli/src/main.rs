@@ -34,6 +34,10 @@ struct Cli {
     /// No progress bar on stderr.
     #[arg(long, short, global = true)]
     quiet: bool,
+    /// Fly every scenario with this vehicle: point, double_integrator, quadrotor, or
+    /// quadrotor:AIRFRAME (crazyflie, x500); as if the file ended with that [vehicle] table.
+    #[arg(long, global = true, value_name = "MODEL[:AIRFRAME]")]
+    vehicle: Option<String>,
 }
 
 #[derive(Subcommand)]
@@ -223,6 +227,8 @@ fn main() -> ExitCode {
 
 fn run_cli(cli: Cli) -> Result<ExitCode> {
     let quiet = cli.quiet;
+    // Set once per process (a second call would keep the first).
+    let _ = scenario::VEHICLE.set(cli.vehicle.clone());
     match cli.command {
         Command::Run {
             scenario,

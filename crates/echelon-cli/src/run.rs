@@ -5,7 +5,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Result, bail};
-use echelon::output::{write_frame, write_trajectory_header};
+use echelon::output::{
+    write_frame, write_trajectory_header, write_vehicle_header, write_vehicle_row,
+};
 use echelon::planner::PlannerKind;
 use echelon::{Algorithm, Mission, Run, Scenario};
 use echelon_viz::{RunData, figures};
@@ -207,20 +209,39 @@ fn fly_streaming(scenario: Scenario, quiet: bool, out: &Path, every: u64) -> Res
     let mission = Mission::new(scenario)?.without_frames();
     let mut trajectory = files::streamed(out, "trajectory.csv")?;
     write_trajectory_header(&mut trajectory)?;
-    write_frame(&mission.latest(), &mut trajectory)?;
+    // vehicle.csv only under a vehicle model or with navigation error, at the same rows.
+    let mut vehicle = match mission.vehicle(0) {
+        Some(_) => {
+            let mut v = files::streamed(out, "vehicle.csv")?;
+            write_vehicle_header(&mut v)?;
+            Some(v)
+        }
+        None => None,
+    };
+    let mut write = |m: &Mission| -> Result<()> {
+        write_frame(&m.latest(), &mut trajectory)?;
+        if let Some(v) = &mut vehicle {
+            write_vehicle_row(m, v)?;
+        }
+        Ok(())
+    };
+    write(&mission)?;
     let mut written = 0;
     let mission = fly_with(mission, &label, quiet, |m| {
         if m.iteration().is_multiple_of(every) {
-            write_frame(&m.latest(), &mut trajectory)?;
+            write(m)?;
             written = m.iteration();
         }
         Ok(())
     })?;
     if mission.iteration() != written {
-        write_frame(&mission.latest(), &mut trajectory)?;
+        write(&mission)?;
     }
     let run = mission.finish();
     trajectory.persist()?;
+    if let Some(v) = vehicle {
+        v.persist()?;
+    }
     files::write_run_except_trajectory(&run, out)?;
     Ok(run)
 }

@@ -3,21 +3,53 @@
 
 use std::path::Path;
 use std::process::ExitCode;
+use std::sync::OnceLock;
 
 use anyhow::{Context, Result, bail};
 use echelon::builtin::{BUILTINS, LARGE_BUILTINS, builtin};
 use echelon::{Algorithm, Scenario};
 
-/// A file path, or else a built-in's name.
+/// The command line's `--vehicle`, for every scenario the command flies.
+pub static VEHICLE: OnceLock<Option<String>> = OnceLock::new();
+
+/// A file path, or else a built-in's name (with `--vehicle` applied).
 pub fn load(name: &str) -> Result<Scenario> {
     let path = Path::new(name);
-    if path.exists() {
-        return Ok(Scenario::load(path)?);
+    let s = if path.exists() {
+        Scenario::load(path)?
+    } else {
+        match builtin(name) {
+            Some(s) => s?,
+            None => bail!("{name}: no such file or built-in scenario (see `echelon scenarios`)"),
+        }
+    };
+    with_vehicle(s)
+}
+
+/// `--vehicle MODEL[:AIRFRAME]`: the scenario as if its file ended with that `[vehicle]` table,
+/// validated whole (so `[environment]` and the faults are checked against the model), and
+/// written so into the run's `scenario.toml`.
+pub fn with_vehicle(s: Scenario) -> Result<Scenario> {
+    let Some(Some(spec)) = VEHICLE.get() else {
+        return Ok(s);
+    };
+    if s.source
+        .lines()
+        .any(|l| l.trim_start().starts_with("[vehicle]"))
+    {
+        bail!(
+            "{}: --vehicle: the scenario has a [vehicle] table of its own; edit it instead",
+            s.origin
+        );
     }
-    match builtin(name) {
-        Some(s) => Ok(s?),
-        None => bail!("{name}: no such file or built-in scenario (see `echelon scenarios`)"),
-    }
+    let (model, airframe) = match spec.split_once(':') {
+        Some((m, a)) => (m, format!("airframe = {a:?}\n")),
+        None => (spec.as_str(), String::new()),
+    };
+    let text = format!("{}\n[vehicle]\nmodel = {model:?}\n{airframe}", s.source);
+    let mut v = Scenario::from_toml_str(&text, &format!("{} with --vehicle {spec}", s.origin))?;
+    v.origin = s.origin;
+    Ok(v)
 }
 
 /// The command line's `--algorithm` and `--seed` over the scenario's own.

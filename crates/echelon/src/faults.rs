@@ -1,4 +1,4 @@
-//! Faults and the failsafe (SPEC 4.6): crash and comm loss, at given iterations or drawn from
+//! Faults and the failsafe (SPEC 4.6): crash, comm loss, Byzantine lies and motor loss, at given iterations or drawn from
 //! the scenario seed; what a comm-lost member does; the per-fault report.
 
 use glam::DVec3;
@@ -19,6 +19,9 @@ pub enum FaultKind {
     CommLoss,
     /// The UAV flies normally but broadcasts false states.
     Byzantine(Lie),
+    /// A quadrotor's rotor 0 stops: the vehicle flies on (and says so) until its physics take
+    /// it out of its envelope, which is then a crash.
+    MotorLoss,
     /// Not a scenario fault: the UAV's own state went non-finite or absurd (a step far beyond
     /// what the controller can command), so the swarm takes it out as if it had crashed.
     Quarantine,
@@ -45,6 +48,7 @@ impl FaultKind {
             FaultKind::Byzantine(Lie::Offset) => "byzantine_offset",
             FaultKind::Byzantine(Lie::Random) => "byzantine_random",
             FaultKind::Byzantine(Lie::Pull) => "byzantine_pull",
+            FaultKind::MotorLoss => "motor_loss",
             FaultKind::Quarantine => "quarantine",
         }
     }

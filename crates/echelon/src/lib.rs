@@ -10,7 +10,8 @@
 //!
 //! ## Layout
 //! - [`world`]: member status, obstacles (signed distance, nearest surface point).
-//! - [`dynamics`]: Eq. 1, behind the [`dynamics::Dynamics`] trait.
+//! - [`dynamics`]: Eq. 1, behind the [`dynamics::Dynamics`] trait; [`vehicle`]: the double
+//!   integrator and the quadrotor (RK4, a PX4-style cascade), wind and navigation error.
 //! - [`topology`]: consensus (Eqs. 2–3), links; [`radio`]: perfect or lossy, delayed, noisy links.
 //! - [`gathering`]: altitude consensus (Eqs. 5–7).
 //! - [`formation`]: shapes, Kuhn–Munkres slot assignment, desired distances (Eq. 4), subswarms.
@@ -60,6 +61,7 @@ pub mod spatial;
 pub mod sweep;
 pub mod topology;
 pub mod tracking;
+pub mod vehicle;
 pub mod world;
 
 pub use mission::{Heard, Mission, Role, Run};

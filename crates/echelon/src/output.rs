@@ -52,6 +52,41 @@ pub fn write_frame(f: &Row, w: &mut impl Write) -> io::Result<()> {
     Ok(())
 }
 
+/// The header line of `vehicle.csv`, written beside `trajectory.csv` under a vehicle model or
+/// with navigation error: velocity (m/s), attitude (roll, pitch, yaw, rad), rotor speeds
+/// (rad/s; empty but for a quadrotor), the navigation error (believed − true position, m) and
+/// the reference the vehicle tracks (m).
+pub fn write_vehicle_header(w: &mut impl Write) -> io::Result<()> {
+    writeln!(
+        w,
+        "iteration,uav,vx,vy,vz,roll,pitch,yaw,rotor0,rotor1,rotor2,rotor3,\
+         nav_x,nav_y,nav_z,ref_x,ref_y,ref_z"
+    )
+}
+
+/// One row of `vehicle.csv` (see [`write_vehicle_header`]): a line per member, after the
+/// mission's last step. Writes nothing under the point model with perfect navigation.
+pub fn write_vehicle_row(m: &crate::mission::Mission, w: &mut impl Write) -> io::Result<()> {
+    let t = m.iteration();
+    for i in 0..m.latest().positions.len() {
+        let Some(v) = m.vehicle(i) else {
+            return Ok(());
+        };
+        let (a, e, r) = (v.attitude, v.nav_error, v.reference);
+        write!(
+            w,
+            "{t},{i},{},{},{},{},{},{},",
+            v.velocity.x, v.velocity.y, v.velocity.z, a.x, a.y, a.z
+        )?;
+        match v.rotors {
+            Some([r0, r1, r2, r3]) => write!(w, "{r0},{r1},{r2},{r3},")?,
+            None => write!(w, ",,,,")?,
+        }
+        writeln!(w, "{},{},{},{},{},{}", e.x, e.y, e.z, r.x, r.y, r.z)?;
+    }
+    Ok(())
+}
+
 /// `iteration,kind,uav,detail`; the detail is quoted when it needs to be (RFC 4180).
 pub fn write_events(run: &Run, w: &mut impl Write) -> io::Result<()> {
     writeln!(w, "iteration,kind,uav,detail")?;

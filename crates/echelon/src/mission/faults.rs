@@ -36,6 +36,10 @@ pub(crate) fn apply(t: u64, schedule: &mut Schedule, swarm: &mut SwarmState, log
         swarm.status[f.uav] = match f.kind {
             FaultKind::Crash | FaultKind::Quarantine => Status::Crashed,
             FaultKind::CommLoss => Status::CommLost,
+            FaultKind::MotorLoss => {
+                swarm.motor_lost[f.uav] = true;
+                Status::Active
+            }
             FaultKind::Byzantine(lie) => {
                 swarm.lies[f.uav] = Some(lie);
                 Status::Active

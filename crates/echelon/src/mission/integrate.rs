@@ -10,41 +10,56 @@ use super::state::SwarmState;
 use crate::faults::FaultKind;
 use crate::params::Params;
 use crate::record::EventKind;
+use crate::vehicle::fleet::Broken;
 use crate::world::Status;
 
-/// Moves the members to `next`, each unless the guard stops it. `singular` terms of the paper
-/// potential fell back to the Newton reading this step.
-pub(crate) fn guard(
-    t: u64,
-    next: &[DVec3],
-    singular: u32,
-    swarm: &mut SwarmState,
-    params: &Params,
-    log: &mut Log,
-) {
+/// What the control and the vehicles did this step.
+pub(crate) struct Moved<'a> {
+    /// Every member's next position.
+    pub next: &'a [DVec3],
+    /// Terms of the paper potential that fell back to the Newton reading.
+    pub singular: u32,
+    /// Members whose vehicle left its envelope, and how.
+    pub broken: &'a [(usize, Broken)],
+}
+
+/// Moves the members to `next`, each unless the guard stops it.
+pub(crate) fn guard(t: u64, moved: Moved, swarm: &mut SwarmState, params: &Params, log: &mut Log) {
+    let Moved {
+        next,
+        singular,
+        broken,
+    } = moved;
     // The largest step the controller can command: the leader's step fed forward plus a
     // clamped formation step, with the collision guard's correction on top. Anything far past
     // it is a broken model or a broken sensor, not a manoeuvre (the record relies on it too).
     let absurd = 2.0 * (params.max_step + params.lambda);
+    let mut broken = broken.iter().peekable();
     for (i, p) in next.iter().enumerate() {
         let moved = (*p - swarm.position[i]).length();
-        if p.is_finite() && moved <= absurd {
+        let vehicle = broken.next_if(|(k, _)| *k == i).map(|(_, b)| *b);
+        if p.is_finite() && moved <= absurd && vehicle.is_none() {
             swarm.position[i] = *p;
             continue;
         }
         if swarm.status[i] == Status::Crashed {
             continue;
         }
-        let why = if p.is_finite() {
-            format!("step of {moved:.3} units, over the limit {absurd:.3}")
-        } else {
-            "non-finite state".to_string()
+        let why = match vehicle {
+            Some(b) => b.to_string(),
+            None if p.is_finite() => {
+                format!("step of {moved:.3} units, over the limit {absurd:.3}")
+            }
+            None => "non-finite state".to_string(),
         };
         swarm.status[i] = Status::Crashed;
         swarm.lost_since[i] = t;
         let detail = format!("{why}: member taken out of the swarm");
         log.event(t, EventKind::Quarantine, Some(i), detail);
-        log.report(t, i, FaultKind::Quarantine);
+        // A motor loss's report stays the one open for this member: physics decided its crash.
+        if !swarm.motor_lost[i] {
+            log.report(t, i, FaultKind::Quarantine);
+        }
     }
     if singular > 0 {
         log.singular += u64::from(singular);
@@ -67,7 +82,12 @@ mod tests {
             DVec3::X * 10.0,
             DVec3::new(f64::NAN, 0.0, 0.0),
         ];
-        guard(4, &next, 0, &mut swarm, &Params::default(), &mut log);
+        let moved = |singular| Moved {
+            next: &next,
+            singular,
+            broken: &[],
+        };
+        guard(4, moved(0), &mut swarm, &Params::default(), &mut log);
         assert_eq!(swarm.position[0], DVec3::X * 0.1, "a sound step is taken");
         assert_eq!(
             swarm.position[1..],
@@ -80,7 +100,7 @@ mod tests {
         );
         assert_eq!(log.reports.len(), 2);
         assert!(log.events.iter().all(|e| e.kind == EventKind::Quarantine));
-        guard(5, &next, 2, &mut swarm, &Params::default(), &mut log);
+        guard(5, moved(2), &mut swarm, &Params::default(), &mut log);
         assert_eq!(
             log.reports.len(),
             2,

@@ -82,6 +82,8 @@ use crate::radio::Radio;
 use crate::record::EventKind;
 use crate::scenario::{Algorithm, Scenario, ScenarioError};
 use crate::tracking::place_clear;
+use crate::vehicle::VehicleState;
+use crate::vehicle::fleet::Fleet;
 use crate::world::Status;
 
 /// Everything a finished mission produced.
@@ -145,6 +147,8 @@ pub struct Mission {
     /// Members taken over this step, with their steps (see [`Mission::step_with`]).
     commands: Vec<(usize, DVec3)>,
     motion: Motion,
+    /// Vehicles with inertia, wind and navigation error (`None`: Eq. 1 with perfect navigation).
+    fleet: Option<Fleet>,
     log: Log,
     recorder: Recorder,
     started: Instant,
@@ -199,6 +203,14 @@ impl Mission {
             next: vec![DVec3::ZERO; n],
             commands: Vec::new(),
             motion: Motion::SingleIntegrator,
+            fleet: Fleet::new(
+                &scenario.vehicle,
+                &scenario.environment,
+                params.altitude,
+                params.dt,
+                scenario.seed,
+                &position,
+            ),
             log: Log::default(),
             recorder: Recorder::new(n, params),
             started: Instant::now(),
@@ -230,6 +242,7 @@ impl Mission {
         if self.log.running() {
             let t = self.iteration + 1;
             faults::apply(t, &mut self.schedule, &mut self.swarm, &mut self.log);
+            self.navigate();
             self.exchange(t);
             self.membership(t);
             self.sense();
@@ -417,6 +430,12 @@ impl Mission {
     /// The events logged so far (see [`Run::events`]).
     pub fn events(&self) -> &[Event] {
         &self.log.events
+    }
+
+    /// Member i's vehicle beyond its position (velocity, attitude, rotors, navigation error);
+    /// `None` under the point model with perfect navigation.
+    pub fn vehicle(&self, i: usize) -> Option<VehicleState> {
+        self.fleet.as_ref().map(|f| f.state(i))
     }
 
     /// How it ended, once it has.

@@ -197,6 +197,14 @@ impl Mission {
                     .into(),
             );
         }
+        if scenario.vehicle.model != crate::vehicle::Model::Point || scenario.environment.noisy() {
+            return refuse(
+                "vehicle.model",
+                "a networked swarm's processes fly the point model with perfect navigation: \
+                 vehicle models and navigation noise run in the simulator only"
+                    .into(),
+            );
+        }
         if let Role::Member(own) = role
             && own >= scenario.count
         {

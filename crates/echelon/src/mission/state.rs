@@ -21,6 +21,8 @@ pub(crate) struct SwarmState {
     pub dropped: Vec<bool>,
     /// Byzantine members and how they lie.
     pub lies: Vec<Option<Lie>>,
+    /// Quadrotors whose rotor 0 has stopped.
+    pub motor_lost: Vec<bool>,
     /// Set when a status or a position changed outside the integration (faults, the network):
     /// what was indexed for sensing at the last record is stale.
     pub touched: bool,
@@ -37,6 +39,7 @@ impl SwarmState {
             phi_previous: vec![0.0; n],
             dropped: vec![false; n],
             lies: vec![None; n],
+            motor_lost: vec![false; n],
             touched: true,
         }
     }

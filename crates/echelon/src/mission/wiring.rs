@@ -273,10 +273,33 @@ impl Mission {
         self.formed
             .regime
             .advance(matches!(command, Command::Fly(_)));
+        let broken = match &mut self.fleet {
+            Some(f) => f.fly(
+                &mut self.next,
+                &mut self.swarm.position,
+                &self.swarm.status,
+                &self.swarm.motor_lost,
+            ),
+            None => Vec::new(),
+        };
         let p = &self.scenario.params;
-        integrate::guard(t, &self.next, singular, &mut self.swarm, p, &mut self.log);
+        let moved = integrate::Moved {
+            next: &self.next,
+            singular,
+            broken: &broken,
+        };
+        integrate::guard(t, moved, &mut self.swarm, p, &mut self.log);
         if let Command::Fly(_) = command {
             self.swarm.phi_previous.copy_from_slice(&self.errors.phis);
+        }
+    }
+
+    /// The start of a step: under a vehicle model or with navigation error, each member's
+    /// position becomes its reference (the integration puts the truth back).
+    pub(super) fn navigate(&mut self) {
+        if let Some(f) = &mut self.fleet {
+            f.observe(&mut self.swarm.position, &self.swarm.status);
+            self.swarm.touched |= f.hides_truth();
         }
     }
 
@@ -288,6 +311,7 @@ impl Mission {
             && p.comm_range == f64::INFINITY
             && !p.resilient
             && self.consensus.is_none()
+            && self.fleet.as_ref().is_none_or(|f| !f.hides_truth())
             && self.swarm.lies.iter().all(Option::is_none);
         let r = Recording {
             t,

@@ -16,6 +16,7 @@ mod obstacles;
 mod params;
 mod raw;
 mod validate;
+mod vehicle;
 
 use std::collections::HashMap;
 use std::fmt;
@@ -32,6 +33,7 @@ use crate::params::Params;
 use crate::planner::PlannerKind;
 use crate::radio::Comm;
 use crate::spatial::ObstacleIndex;
+use crate::vehicle::{Environment, Vehicle};
 use crate::world::Obstacle;
 
 use location::key_at;
@@ -158,6 +160,10 @@ pub struct Scenario {
     /// The faults to inject (`[[faults]]`, SPEC 4.6), named or drawn at random from the seed;
     /// each UAV fails at most once. Default none.
     pub faults: Vec<FaultSpec>,
+    /// How members move (`[vehicle]`); default Eq. 1's point.
+    pub vehicle: Vehicle,
+    /// Wind, turbulence and navigation error (`[environment]`); default none.
+    pub environment: Environment,
     /// How the leader finds its way (`[tracking] planner`); default [`PlannerKind::Auto`].
     pub planner: PlannerKind,
     /// The radio (`[comm]`); default perfect links. An imperfect one is modelled for at most

@@ -25,6 +25,47 @@ pub(super) struct RawScenario {
     pub(super) obstacles: Vec<RawObstacle>,
     #[serde(default)]
     pub(super) faults: Vec<RawFault>,
+    #[serde(default)]
+    pub(super) vehicle: RawVehicle,
+    #[serde(default)]
+    pub(super) environment: RawEnvironment,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawVehicle {
+    pub(super) model: Option<RawModel>,
+    pub(super) airframe: Option<String>,
+    pub(super) inner_rate: Option<f64>,
+    pub(super) max_speed: Option<f64>,
+    pub(super) max_accel: Option<f64>,
+    pub(super) leash: Option<f64>,
+}
+
+#[derive(Deserialize, Clone, Copy, PartialEq)]
+#[serde(rename_all = "snake_case")]
+pub(super) enum RawModel {
+    Point,
+    DoubleIntegrator,
+    Quadrotor,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawEnvironment {
+    pub(super) wind: Option<[f64; 3]>,
+    pub(super) turbulence: Option<RawTurbulence>,
+    pub(super) turbulence_altitude: Option<f64>,
+    pub(super) gps_sigma: Option<f64>,
+    pub(super) gps_walk: Option<f64>,
+}
+
+/// A named intensity or W₂₀ in m/s.
+#[derive(Deserialize)]
+#[serde(untagged)]
+pub(super) enum RawTurbulence {
+    Named(String),
+    Speed(f64),
 }
 
 #[derive(Deserialize, Default)]
@@ -207,6 +248,7 @@ pub(super) enum FaultKindRaw {
     Crash,
     CommLoss,
     Byzantine,
+    MotorLoss,
 }
 
 #[derive(Deserialize, Clone, Copy)]
@@ -232,5 +274,6 @@ pub(super) fn fault_kind(k: FaultKindRaw, lie: Option<RawLie>) -> FaultKind {
         FaultKindRaw::Crash => FaultKind::Crash,
         FaultKindRaw::CommLoss => FaultKind::CommLoss,
         FaultKindRaw::Byzantine => FaultKind::Byzantine(lie.map_or(Lie::Pull, Lie::from)),
+        FaultKindRaw::MotorLoss => FaultKind::MotorLoss,
     }
 }

@@ -8,6 +8,7 @@ use super::formation::validate_formation;
 use super::obstacles::validate_obstacle;
 use super::params::validate_params;
 use super::raw::{RawPlanner, RawScenario, RawSpawnKind};
+use super::vehicle::{validate_environment, validate_vehicle};
 use super::{Algorithm, MAX_COUNT, Scenario, ScenarioError, Spawn};
 use crate::formation::EXACT_MAX;
 use crate::params::Coordination;
@@ -173,6 +174,8 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
     let tolerance = c.positive("target.tolerance", raw.target.tolerance.unwrap_or(0.1))?;
 
     let faults = validate_faults(&raw.faults, count, c)?;
+    let vehicle = validate_vehicle(&raw.vehicle, params.dt, c)?;
+    let environment = validate_environment(&raw.environment, &vehicle, &faults, c)?;
 
     Ok(Scenario {
         name: raw.name,
@@ -189,6 +192,8 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
         tolerance,
         obstacles,
         faults,
+        vehicle,
+        environment,
         comm: validate_comm(&raw.comm, count, c)?,
         planner: match raw.tracking.planner {
             Some(RawPlanner::Straight) => PlannerKind::Straight,

@@ -1,0 +1,150 @@
+//! Vehicles with inertia, end to end: the double integrator and both quadrotor airframes fly
+//! the paper's mission; wind, turbulence and navigation error keep the bits deterministic; a
+//! lost motor is a crash that physics decides; bad `[vehicle]` and `[environment]` tables are
+//! refused by name.
+
+use echelon::builtin::builtin;
+use echelon::faults::FaultKind;
+use echelon::record::EventKind;
+use echelon::{Mission, Run, Scenario};
+
+/// The 3-down mission with `tables` appended.
+fn with(tables: &str) -> Scenario {
+    let base = builtin("paper-6uav-3down").unwrap().unwrap();
+    Scenario::from_toml_str(&format!("{}\n{tables}", base.source), "vehicles.toml").unwrap()
+}
+
+fn fly(s: Scenario) -> Run {
+    Mission::new(s).unwrap().run()
+}
+
+#[test]
+fn every_model_flies_the_three_down_mission_to_the_target() {
+    for tables in [
+        "[vehicle]\nmodel = \"double_integrator\"\n",
+        "[vehicle]\nmodel = \"quadrotor\"\n",
+        "[vehicle]\nmodel = \"quadrotor\"\nairframe = \"x500\"\n",
+    ] {
+        let run = fly(with(tables));
+        assert!(run.metrics.success, "{tables}: {}", run.outcome.reason);
+        assert_eq!(run.metrics.collisions, 0, "{tables}");
+        let reports = &run.metrics.faults;
+        assert_eq!(reports.len(), 3);
+        assert!(reports.iter().all(|r| r.recovered.is_some()), "{tables}");
+    }
+}
+
+#[test]
+fn wind_turbulence_and_navigation_error_are_the_same_bits_at_any_thread_count() {
+    let windy = || {
+        with(
+            "[vehicle]\nmodel = \"quadrotor\"\n\n[environment]\nwind = [1.0, 0.5, 0.0]\n\
+             turbulence = \"light\"\ngps_sigma = 0.01\ngps_walk = 0.002\n",
+        )
+    };
+    let fly_on = |threads: usize, s: Scenario| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| fly(s))
+    };
+    let (one, two) = (fly_on(1, windy()), fly_on(2, windy()));
+    assert!(one.metrics.success, "{}", one.outcome.reason);
+    assert_eq!(one.frames, two.frames);
+    assert_eq!(one.events, two.events);
+    let calm = fly(with("[vehicle]\nmodel = \"quadrotor\"\n"));
+    assert_ne!(one.frames, calm.frames, "the air changed nothing");
+    let other = fly(windy().with_seed(8).unwrap());
+    assert_ne!(
+        one.frames[1..],
+        other.frames[1..],
+        "the seed changed nothing"
+    );
+}
+
+#[test]
+fn a_lost_motor_flips_the_quadrotor_and_the_swarm_re_forms_around_it() {
+    let base = builtin("paper-6uav-3down").unwrap().unwrap();
+    let text = base
+        .source
+        .replace("kind = \"crash\"", "kind = \"motor_loss\"");
+    let s = Scenario::from_toml_str(&format!("{text}\n[vehicle]\nmodel = \"quadrotor\"\n"), "m")
+        .unwrap();
+    let run = fly(s);
+    assert!(run.metrics.success, "{}", run.outcome.reason);
+    for uav in [1, 3, 5] {
+        let q = run
+            .events
+            .iter()
+            .find(|e| e.kind == EventKind::Quarantine && e.uav == Some(uav))
+            .unwrap_or_else(|| panic!("member {uav} never left its envelope"));
+        assert!(
+            q.detail.contains("past 90°") || q.detail.contains("ground"),
+            "{}",
+            q.detail
+        );
+        let reports: Vec<_> = run.metrics.faults.iter().filter(|r| r.uav == uav).collect();
+        assert_eq!(reports.len(), 1, "one report, the motor loss's");
+        assert_eq!(reports[0].kind, FaultKind::MotorLoss);
+        assert!(q.iteration > reports[0].iteration, "physics took some time");
+        assert!(reports[0].detected.is_some_and(|d| d > q.iteration));
+    }
+}
+
+/// The point model's members act on what they believe: the noise reaches the formation (the
+/// gathering's 1 mm altitude tolerance caps it well below GPS-like figures, see the README).
+#[test]
+fn navigation_error_under_the_point_model_reaches_the_formation() {
+    let run = fly(with(
+        "[environment]\ngps_sigma = 0.0002\ngps_walk = 0.00002\n",
+    ));
+    assert!(run.metrics.success, "{}", run.outcome.reason);
+    let clean = fly(with(""));
+    assert_ne!(run.frames, clean.frames, "the noise changed nothing");
+}
+
+#[test]
+fn bad_vehicle_and_environment_tables_are_refused_by_key() {
+    let base = builtin("paper-6uav-3down").unwrap().unwrap();
+    let cases = [
+        ("[vehicle]\nmodel = \"jet\"\n", "vehicle.model"),
+        (
+            "[vehicle]\nmodel = \"quadrotor\"\nairframe = \"x4\"\n",
+            "vehicle.airframe",
+        ),
+        (
+            "[vehicle]\nmodel = \"double_integrator\"\nairframe = \"x500\"\n",
+            "vehicle.airframe",
+        ),
+        (
+            "[vehicle]\nmodel = \"quadrotor\"\ninner_rate = 100\n",
+            "vehicle.inner_rate",
+        ),
+        (
+            "[vehicle]\nmodel = \"quadrotor\"\nleash = -1.0\n",
+            "vehicle.leash",
+        ),
+        ("[vehicle]\nleash = 0.1\n", "vehicle.leash"),
+        (
+            "[environment]\nwind = [1.0, 0.0, 0.0]\n",
+            "environment.wind",
+        ),
+        (
+            "[vehicle]\nmodel = \"quadrotor\"\n[environment]\nturbulence = \"gale\"\n",
+            "environment.turbulence",
+        ),
+        ("[environment]\ngps_sigma = -0.1\n", "environment.gps_sigma"),
+    ];
+    for (tables, key) in cases {
+        let e = Scenario::from_toml_str(&format!("{}\n{tables}", base.source), "bad.toml")
+            .expect_err(tables);
+        assert_eq!(e.file, "bad.toml");
+        assert!(e.key.starts_with(key), "{tables}: {e}");
+    }
+    let motor = base
+        .source
+        .replacen("kind = \"crash\"", "kind = \"motor_loss\"", 1);
+    let e = Scenario::from_toml_str(&motor, "bad.toml").unwrap_err();
+    assert_eq!(e.key, "faults[0].kind", "{e}");
+}
