@@ -11,6 +11,7 @@ mod progress;
 mod report;
 mod run;
 mod scenario;
+mod stability;
 mod swarm;
 mod sweep;
 
@@ -172,6 +173,21 @@ enum Command {
         #[arg(short, long)]
         output: Option<PathBuf>,
     },
+    /// Where CBVLT keeps the formation: the scenario over a grid of λ (ρ and max_step scaled
+    /// with it) and controller rate (dt = 1/rate), a few seeds a cell; stability.csv and the
+    /// stability figure (PNG, SVG) in DIR [default: runs/<scenario>-stability].
+    Stability {
+        scenario: String,
+        #[arg(long, value_delimiter = ',', default_value = "0.05,0.1,0.2,0.3")]
+        lambda: Vec<f64>,
+        /// Controller rates, Hz.
+        #[arg(long, value_delimiter = ',', default_value = "5,10,20,50")]
+        rate: Vec<f64>,
+        #[arg(long, default_value_t = 5)]
+        seeds: u64,
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Run a scenario over consecutive seeds and print medians and extremes (iterations, ratio
     /// to the lower bound, formation error, recovery, collisions).
     Seeds {
@@ -265,6 +281,13 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             count,
             first,
         } => run::seeds(&scenario, algorithm, count, first, quiet),
+        Command::Stability {
+            scenario,
+            lambda,
+            rate,
+            seeds,
+            out,
+        } => stability::command(&scenario, &lambda, &rate, seeds, out),
         Command::Cities {
             count,
             first,

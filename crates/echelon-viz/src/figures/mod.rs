@@ -8,6 +8,8 @@
 //! - `formation-error`: E (%) against iteration on a log axis, the threshold, phases, faults.
 //! - `altitude`: every member's z through gathering, converging on z*.
 //! - `compare`: LT and VLT side by side (top views and formation error).
+//! - `stability`: a heat map of the formation error over λ and the controller's rate
+//!   (`echelon stability`).
 //!
 //! Each figure is a generic drawing function over any plotters backend, in a module of its own;
 //! [`render`] draws one into both files.
@@ -17,6 +19,7 @@ mod compare;
 mod formation_error;
 mod geometry;
 mod marks;
+mod stability;
 mod style;
 mod trajectories;
 
@@ -35,6 +38,7 @@ use crate::rundata::RunData;
 pub use altitude::altitude;
 pub use compare::plot_compare;
 pub use formation_error::formation_error;
+pub use stability::{Cell, stability};
 pub use style::{PALETTE, member_colour};
 pub use trajectories::{trajectories_3d, trajectories_top};
 

@@ -36,7 +36,25 @@ pub struct Airframe {
     pub drag_body: f64,
     /// The largest tilt the position controller commands, rad.
     pub tilt_max: f64,
+    /// Its tangent (a constant here, so that the inner loop takes no `tan`).
+    pub tilt_max_tan: f64,
+    /// Rotor 0..3's position in the body frame (see [`Airframe::rotor`]).
+    pub rotors: [DVec3; 4],
 }
+
+/// The X configuration's rotor positions at `arm` from the centre.
+const fn x_rotors(arm: f64) -> [DVec3; 4] {
+    let s = arm * std::f64::consts::FRAC_1_SQRT_2;
+    [
+        DVec3::new(s, s, 0.0),
+        DVec3::new(-s, s, 0.0),
+        DVec3::new(-s, -s, 0.0),
+        DVec3::new(s, -s, 0.0),
+    ]
+}
+
+/// tan 0.6.
+const TAN_0_6: f64 = 0.684_136_808_341_692_3;
 
 /// rpm to rad/s.
 const RPM: f64 = std::f64::consts::TAU / 60.0;
@@ -67,6 +85,8 @@ impl Airframe {
             drag_z: 10.311e-7,
             drag_body: 0.5 * 1.225 * 0.0032,
             tilt_max: 0.6,
+            tilt_max_tan: TAN_0_6,
+            rotors: x_rotors(0.0397),
         }
     };
 
@@ -81,11 +101,12 @@ impl Airframe {
     /// it: a body drag of ½·1.225·1.0·0.06 m².
     pub const X500: Airframe = {
         let kf = 8.54858e-6;
+        let arm = 0.246_073_159_852_918_53;
         Airframe {
             name: "x500",
             mass: 2.0,
             inertia: DVec3::new(0.021_666_666_666_666_67, 0.021_666_666_666_666_67, 0.04),
-            arm: 0.246_073_159_852_918_53,
+            arm,
             kf,
             km: 0.016 * kf,
             rotor_max: 1000.0,
@@ -95,6 +116,8 @@ impl Airframe {
             drag_z: 0.0,
             drag_body: 0.5 * 1.225 * 0.06,
             tilt_max: 0.6,
+            tilt_max_tan: TAN_0_6,
+            rotors: x_rotors(arm),
         }
     };
 
@@ -108,13 +131,7 @@ impl Airframe {
 
     /// Rotor 0..3's position in the body frame.
     pub fn rotor(&self, k: usize) -> DVec3 {
-        let s = self.arm * std::f64::consts::FRAC_1_SQRT_2;
-        [
-            DVec3::new(s, s, 0.0),
-            DVec3::new(-s, s, 0.0),
-            DVec3::new(-s, -s, 0.0),
-            DVec3::new(s, -s, 0.0),
-        ][k]
+        self.rotors[k]
     }
 
     /// +1 for a counter-clockwise rotor (seen from above), −1 for a clockwise one.
@@ -151,6 +168,9 @@ mod tests {
             "{}",
             cf.hover_speed() / RPM
         );
+        for a in Airframe::ALL {
+            assert!((a.tilt_max.tan() - a.tilt_max_tan).abs() < 1e-15);
+        }
         let x = Airframe::X500;
         assert!((x.thrust_to_weight() - 1.743).abs() < 1e-2);
         assert!((x.rotor(0).truncate().length() - x.arm).abs() < 1e-12);

@@ -116,7 +116,7 @@ impl Cascade {
         let mut force = (a_sp + DVec3::Z * G) * m;
         force.z = force.z.min(full).max(0.1 * m * G);
         let room = (full * full - force.z * force.z).max(0.0).sqrt();
-        let force = limit_xy(force, (force.z * frame.tilt_max.tan()).min(room));
+        let force = limit_xy(force, (force.z * frame.tilt_max_tan).min(room));
         // The attitude whose z axis is the thrust's, heading +x.
         let b3 = force.normalize();
         let b2 = b3.cross(DVec3::X).normalize();

@@ -328,7 +328,8 @@ impl Member {
                     let fastest = body.rotors.iter().copied().fold(0.0, f64::max);
                     self.broken = if !body.is_finite() {
                         Some(Broken::NonFinite)
-                    } else if body.tilt() > std::f64::consts::FRAC_PI_2 {
+                    } else if (body.attitude * DVec3::Z).z < 0.0 {
+                        // Tilted past 90°: the body's z axis points below the horizon.
                         Some(Broken::Tilted(body.tilt()))
                     } else if fastest > frame.rotor_max * (1.0 + 1e-9) {
                         Some(Broken::Rotor(fastest))

@@ -42,6 +42,8 @@ pub use self::point_mass::Limits;
 pub const G: f64 = 9.81;
 
 /// How members move (`vehicle.model`).
+// One per scenario and per fleet, never in a per-member collection: the airframe inline.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq)]
 pub enum Model {
     /// Eq. 1's kinematic point, the default: every result without a `[vehicle]` table stands.

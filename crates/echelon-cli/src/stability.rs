@@ -1,0 +1,129 @@
+//! `echelon stability`: where CBVLT keeps the formation, over a grid of the step coefficient λ
+//! and the controller's rate (1/dt). Each cell flies the scenario on `seeds` seeds with λ set,
+//! ρ and `max_step` scaled with it (the scenario's ratios kept) and dt = 1/rate, and without its
+//! faults: the map is of the controller, and a fault's recovery window, which can last the
+//! whole flight at a high rate, would hide the very rows it is about. It reports the missions
+//! that arrived and the median and largest of each flight's max formation error.
+//! Writes `stability.csv` and the `stability` figure (PNG and SVG) into the output directory.
+
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Result, bail};
+use echelon::{Mission, Scenario};
+use echelon_viz::figures::{self, Cell};
+use rayon::prelude::*;
+
+use crate::files;
+use crate::scenario::load;
+
+/// The scenario with λ, ρ and `max_step` scaled to `lambda` and dt = 1/`rate`.
+fn at(base: &Scenario, lambda: f64, rate: f64, seed: u64) -> Result<Scenario> {
+    let mut s = base.clone();
+    s.faults.clear();
+    let p = &mut s.params;
+    let (rho, step) = (p.rho / p.lambda, p.max_step / p.lambda);
+    p.lambda = lambda;
+    p.rho = rho * lambda;
+    p.max_step = step * lambda;
+    p.dt = 1.0 / rate;
+    Ok(s.with_seed(seed)?)
+}
+
+/// The grid's table, the CSV and the figure.
+pub fn command(
+    scenario: &str,
+    lambdas: &[f64],
+    rates: &[f64],
+    seeds: u64,
+    out: Option<PathBuf>,
+) -> Result<ExitCode> {
+    if let Some(v) = lambdas
+        .iter()
+        .chain(rates)
+        .find(|v| !(v.is_finite() && **v > 0.0))
+    {
+        bail!("--lambda and --rate take positive numbers, got {v}");
+    }
+    if seeds == 0 {
+        bail!("--seeds: at least one");
+    }
+    let base = load(scenario)?;
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-stability", base.name)));
+    let jobs: Vec<(f64, f64, u64)> = lambdas
+        .iter()
+        .flat_map(|&l| {
+            rates
+                .iter()
+                .flat_map(move |&r| (0..seeds).map(move |s| (l, r, s)))
+        })
+        .collect();
+    let runs: Vec<(bool, Option<f64>)> = jobs
+        .par_iter()
+        .map(|&(l, r, seed)| {
+            let run = Mission::new(at(&base, l, r, seed)?)?.without_frames().run();
+            let m = &run.metrics;
+            let flew = m.phases.flight.iterations > 0;
+            Ok((m.success, flew.then_some(m.formation_error.max_flight_pct)))
+        })
+        .collect::<Result<_>>()?;
+    let mut cells = Vec::new();
+    let mut csv =
+        String::from("lambda,rate_hz,leader_speed,seeds,arrived,median_error_pct,max_error_pct\n");
+    let mut table = format!(
+        "{:>8} {:>8} {:>8} {:>9} {:>10} {:>10}\n",
+        "lambda", "rate Hz", "speed", "arrived", "median E", "max E"
+    );
+    for (chunk, (l, r)) in runs
+        .chunks(seeds as usize)
+        .zip(jobs.iter().step_by(seeds as usize).map(|j| (j.0, j.1)))
+    {
+        let arrived = chunk.iter().filter(|(ok, _)| *ok).count();
+        let mut e: Vec<f64> = chunk.iter().filter_map(|(_, e)| *e).collect();
+        e.sort_by(f64::total_cmp);
+        // The lower median of an even count: a value some seed did reach.
+        let median = e
+            .get(e.len().saturating_sub(1) / 2)
+            .copied()
+            .unwrap_or(f64::NAN);
+        let max = e.last().copied().unwrap_or(f64::NAN);
+        let speed = l * r;
+        let _ = writeln!(csv, "{l},{r},{speed},{seeds},{arrived},{median},{max}");
+        let _ = writeln!(
+            table,
+            "{l:>8} {r:>8} {speed:>8.2} {:>9} {median:>9.2}% {max:>9.2}%",
+            format!("{arrived}/{seeds}")
+        );
+        cells.push(Cell {
+            lambda: l,
+            rate: r,
+            error_pct: median,
+            arrived,
+            runs: seeds as usize,
+        });
+    }
+    files::atomic(&out, "stability.csv", |w| w.write_all(csv.as_bytes()))?;
+    let threshold = 100.0 * base.params.error_threshold;
+    let title = format!(
+        "{} ({}, {}, no faults): median of the flights' max E",
+        base.name,
+        base.algorithm,
+        base.vehicle.model.as_str()
+    );
+    let drawn = figures::render(
+        &out,
+        "stability",
+        (1200, 900),
+        |r| figures::stability(r, &cells, &title, threshold),
+        |r| figures::stability(r, &cells, &title, threshold),
+    )
+    .map_err(|e| anyhow::anyhow!("drawing the stability figure: {e}"))?;
+    print!("{table}");
+    println!("files: {}", out.join("stability.csv").display());
+    for f in drawn {
+        println!("figure: {}", f.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# scripts/vehicles.sh [BIN]: the vehicle models measured.
+# 1. The paper built-ins and leader-loss, 50 seeds each, VLT and LT, under every model.
+# 2. VLT and LT under a 2 m/s wind and each turbulence intensity (Crazyflie), a 1,000-run
+#    --vary faults sweep each.
+# BIN defaults to target/release/echelon.
+set -euo pipefail
+BIN=${1:-target/release/echelon}
+for s in paper-3uav-lt paper-6uav-3down paper-6uav-2down paper-5uav leader-loss; do
+  for m in point double_integrator quadrotor quadrotor:x500; do
+    for a in vlt lt; do
+      echo "== $s $a --vehicle $m"
+      "$BIN" -q --vehicle "$m" seeds "$s" --algorithm "$a" --count 50
+    done
+  done
+done
+dir=$(mktemp -d)
+trap 'rm -rf "$dir"' EXIT
+for t in light moderate severe; do
+  f="$dir/wind-$t.toml"
+  sed "s/^name = .*/name = \"paper-6uav-3down-wind-$t\"/" scenarios/paper-6uav-3down.toml > "$f"
+  printf '\n[vehicle]\nmodel = "quadrotor"\n\n[environment]\nwind = [2.0, 0.0, 0.0]\nturbulence = "%s"\n' "$t" >> "$f"
+  echo "== wind 2 m/s, turbulence $t: sweep of 1,000 runs --vary faults"
+  "$BIN" -q sweep "$f" --runs 1000 --vary faults --algorithm both --out "$dir/sweep-$t"
+done
