@@ -37,7 +37,8 @@ fn a_quadrotor_run_writes_vehicle_csv_beside_the_trajectory_and_says_so_in_scena
             "{v:?}"
         );
         // No member of this mission leaves its envelope (tilt under 90°).
-        assert!(v[5].abs() < 1.5708 && v[6].abs() < 1.5708, "{v:?}");
+        let right = std::f64::consts::FRAC_PI_2;
+        assert!(v[5].abs() < right && v[6].abs() < right, "{v:?}");
     }
 }
 
