@@ -3,6 +3,7 @@
 //! The binary is thin: parsing, files and printing. The algorithm is the `echelon` crate. This
 //! file is the command line and its dispatch; each command is in the module named after it.
 
+mod ablate;
 mod bench;
 mod files;
 mod merge;
@@ -173,6 +174,29 @@ enum Command {
         #[arg(short, long)]
         output: Option<PathBuf>,
     },
+    /// Named variants of a scenario on the same seeds, one table: echelon's readings of the
+    /// paper each undone, the paper as printed, and your own (`--variant "NAME: key = value;
+    /// …"`); ablate.csv and runs.csv in DIR [default: runs/<scenario>-ablate].
+    Ablate {
+        scenario: String,
+        #[arg(long)]
+        algorithm: Option<Algorithm>,
+        #[arg(long, default_value_t = 50)]
+        seeds: u64,
+        /// Built-in variants: default, paper-potential, no-feedforward, fixed-step, straight,
+        /// printed.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "default,paper-potential,no-feedforward,fixed-step,straight,printed"
+        )]
+        variants: Vec<String>,
+        /// A variant of your own, "NAME: key = value; key = value" (repeatable).
+        #[arg(long)]
+        variant: Vec<String>,
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Where CBVLT keeps the formation: the scenario over a grid of λ (ρ and max_step scaled
     /// with it) and controller rate (dt = 1/rate), a few seeds a cell; stability.csv and the
     /// stability figure (PNG, SVG) in DIR [default: runs/<scenario>-stability].
@@ -281,6 +305,17 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             count,
             first,
         } => run::seeds(&scenario, algorithm, count, first, quiet),
+        Command::Ablate {
+            scenario,
+            algorithm,
+            seeds,
+            variants,
+            variant,
+            out,
+        } => {
+            let variants = ablate::variants(&variants, &variant)?;
+            ablate::command(&scenario, algorithm, seeds, &variants, out)
+        }
         Command::Stability {
             scenario,
             lambda,
