@@ -112,3 +112,39 @@ fn stability_writes_one_row_per_cell_and_its_figure() {
     assert!(dir.path().join("stability.png").exists());
     assert!(dir.path().join("stability.svg").exists());
 }
+
+#[test]
+fn the_replay_page_carries_the_quadrotors_thrust_axes_and_a_point_run_none() {
+    let (dir, out) = run_into("paper-6uav-3down", &["--vehicle", "quadrotor", "-q"]);
+    assert!(out.status.success());
+    let page = dir.path().join("replay.html");
+    let o = echelon(&[
+        "replay",
+        dir.path().to_str().unwrap(),
+        "-o",
+        page.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let html = std::fs::read_to_string(&page).unwrap();
+    let at = html.find("\"thrust\":[").expect("thrust axes in the page");
+    // Every member starts level: its thrust axis is +z.
+    let first: Vec<f64> = html[at + 10..]
+        .split(',')
+        .take(3)
+        .map(|v| v.trim_end_matches(']').parse().unwrap())
+        .collect();
+    assert_eq!(first, [0.0, 0.0, 1.0]);
+    let (dir, _) = run_into("paper-5uav", &["-q"]);
+    let page = dir.path().join("replay.html");
+    echelon(&[
+        "replay",
+        dir.path().to_str().unwrap(),
+        "-o",
+        page.to_str().unwrap(),
+    ]);
+    assert!(
+        std::fs::read_to_string(&page)
+            .unwrap()
+            .contains("\"thrust\":null")
+    );
+}

@@ -60,6 +60,18 @@ pub fn replay_html_with_limit(data: &RunData, max_position_rows: usize) -> Strin
                 .map_or(Value::Null, |p| json!([round(p.x), round(p.y), round(p.z)]))
         })
         .collect();
+    // Quadrotors: each member's thrust axis (the body's z in world axes), from roll, pitch, yaw.
+    let thrust: Value = data.attitude.as_ref().map_or(Value::Null, |att| {
+        let mut axes = Vec::with_capacity(frames.len() * data.count * 3);
+        for &t in &frames {
+            for a in &att[t] {
+                let (r, p, y) = (a.x, a.y, a.z);
+                let z = glam::DQuat::from_euler(glam::EulerRot::ZYX, y, p, r) * glam::DVec3::Z;
+                axes.extend([round(z.x), round(z.y), round(z.z)]);
+            }
+        }
+        json!(axes)
+    });
     let obstacles: Vec<Value> = data
         .scenario
         .obstacles
@@ -94,6 +106,7 @@ pub fn replay_html_with_limit(data: &RunData, max_position_rows: usize) -> Strin
         "pos": pos,
         "status": status,
         "vl": vl,
+        "thrust": thrust,
         "phase": frames.iter().map(|&t| if data.flight[t] { "f" } else { "g" }).collect::<Vec<_>>(),
         "error": frames.iter().map(|&t| round(data.formation_error_pct(t))).collect::<Vec<_>>(),
         "obstacles": obstacles,

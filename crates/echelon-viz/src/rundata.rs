@@ -48,6 +48,9 @@ pub struct RunData {
     pub virtual_leader: Vec<Option<DVec3>>,
     pub events: Vec<Event>,
     pub formations: Vec<Slots>,
+    /// `attitude[t][i]`: roll, pitch, yaw (rad), from `vehicle.csv` when the run flew
+    /// quadrotors.
+    pub attitude: Option<Vec<Vec<DVec3>>>,
 }
 
 fn format_error(path: &Path, reason: impl Into<String>) -> ReadError {
@@ -62,6 +65,44 @@ fn read(path: &Path) -> Result<String, ReadError> {
         path: path.to_path_buf(),
         source,
     })
+}
+
+/// `vehicle.csv`'s roll, pitch and yaw by row and member, if the file is there and has rotor
+/// speeds (a quadrotor's); the rows must be those of `trajectory.csv`.
+fn read_attitude(
+    path: &Path,
+    rows: usize,
+    count: usize,
+) -> Result<Option<Vec<Vec<DVec3>>>, ReadError> {
+    if !path.exists() {
+        return Ok(None);
+    }
+    let mut reader = csv::Reader::from_path(path).map_err(|e| format_error(path, e.to_string()))?;
+    let mut attitude = vec![vec![DVec3::ZERO; count]; rows];
+    let mut seen = 0;
+    for (line, record) in reader.records().enumerate() {
+        let record = record.map_err(|e| format_error(path, e.to_string()))?;
+        let bad = |what: &str| format_error(path, format!("row {}: bad {what}", line + 2));
+        if record.len() < 9 || record[8].is_empty() {
+            return Ok(None);
+        }
+        let t: usize = record[0].parse().map_err(|_| bad("iteration"))?;
+        let i: usize = record[1].parse().map_err(|_| bad("uav"))?;
+        let angle = |k: usize| record[k].parse::<f64>().map_err(|_| bad("attitude"));
+        let slot = attitude
+            .get_mut(t)
+            .and_then(|row| row.get_mut(i))
+            .ok_or_else(|| bad("row: not one of trajectory.csv's"))?;
+        *slot = DVec3::new(angle(5)?, angle(6)?, angle(7)?);
+        seen += 1;
+    }
+    if seen != rows * count {
+        return Err(format_error(
+            path,
+            "needs a row for every member and iteration",
+        ));
+    }
+    Ok(Some(attitude))
 }
 
 impl RunData {
@@ -101,6 +142,7 @@ impl RunData {
             virtual_leader: Vec::new(),
             events: Vec::new(),
             formations: Vec::new(),
+            attitude: None,
             scenario,
             metrics,
         };
@@ -170,6 +212,7 @@ impl RunData {
                 "no reformation event: the slots are unknown",
             ));
         }
+        data.attitude = read_attitude(&dir.join("vehicle.csv"), data.rows(), data.count)?;
         Ok(data)
     }
 
