@@ -49,16 +49,41 @@ pub const VARIANTS: &[Builtin] = &[
         &[("params.adaptive_step", "false")],
     ),
     (
+        "per-term",
+        "each pull term saturated at λ_i, then the mean (SPEC 4.3's first reading)",
+        &[("params.pull", "\"per_term\"")],
+    ),
+    (
+        "unit-sum",
+        "Eq. 17 as printed: the sum of unit pull steps",
+        &[("params.pull", "\"unit_sum\"")],
+    ),
+    (
+        "switch",
+        "the paper's either-pull-or-push switch at ε_r",
+        &[("params.pull_push", "\"switch\"")],
+    ),
+    (
+        "push-xy",
+        "the push in x-y only (Eq. 14)",
+        &[("params.push_3d", "false")],
+    ),
+    (
         "straight",
         "no planner: the leader steers the straight line",
         &[("tracking.planner", "\"straight\"")],
     ),
     (
         "printed",
-        "the paper as printed, as far as it is well-posed: literal potential, no feed-forward, no planner",
+        "the paper as printed, as far as it is well-posed: the literal potential, no \
+         feed-forward, Eq. 17's sum of unit steps, the pull-or-push switch, the push in x-y, \
+         no planner",
         &[
             ("params.potential", "\"paper\""),
             ("params.feedforward", "false"),
+            ("params.pull", "\"unit_sum\""),
+            ("params.pull_push", "\"switch\""),
+            ("params.push_3d", "false"),
             ("tracking.planner", "\"straight\""),
         ],
     ),

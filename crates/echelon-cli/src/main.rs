@@ -183,12 +183,12 @@ enum Command {
         algorithm: Option<Algorithm>,
         #[arg(long, default_value_t = 50)]
         seeds: u64,
-        /// Built-in variants: default, paper-potential, no-feedforward, fixed-step, straight,
-        /// printed.
+        /// Built-in variants: default, paper-potential, no-feedforward, fixed-step, per-term,
+        /// unit-sum, switch, push-xy, straight, printed.
         #[arg(
             long,
             value_delimiter = ',',
-            default_value = "default,paper-potential,no-feedforward,fixed-step,straight,printed"
+            default_value = "default,paper-potential,no-feedforward,fixed-step,per-term,unit-sum,switch,push-xy,straight,printed"
         )]
         variants: Vec<String>,
         /// A variant of your own, "NAME: key = value; key = value" (repeatable).

@@ -8,7 +8,7 @@ use glam::{DVec2, DVec3};
 
 use crate::gathering::follower_altitude_step;
 use crate::metrics::phi;
-use crate::params::{Params, PotentialKind};
+use crate::params::{Params, PotentialKind, PullReading};
 use crate::potential::{NewtonPotential, PaperPotential, Potential, PushProfile, Singular};
 use crate::world::Obstacle;
 
@@ -134,9 +134,20 @@ pub fn member_control<P: Potential + ?Sized>(
         }
     };
 
-    // Pull (Eqs. 8, 17–18, 27), each Newton step saturated at λ_i (SPEC 4.3).
-    let mut pull = newton(anchor.truncate() + view.offset);
+    // Pull (Eqs. 8, 17–18, 27): the mean of the Newton steps saturated once at λ_i (SPEC 4.3
+    // and the README), or as `params.pull` reads Eq. 17 otherwise.
+    let reading = params.pull;
+    let term = |a: DVec2| match reading {
+        PullReading::Saturated => a,
+        PullReading::PerTerm => a / a.length().max(lambda_i),
+        PullReading::UnitSum => a.try_normalize().unwrap_or(DVec2::ZERO),
+    };
+    let mut pull = term(newton(anchor.truncate() + view.offset));
     for n in view.neighbours {
+        // The paper's switch: a neighbour nearer than ε_r is only pushed, never pulled.
+        if params.pull_push_switch && (me - (n.position + shift)).length() < params.epsilon_r {
+            continue;
+        }
         let other = (n.position + shift).truncate();
         let d_ij = n.desired;
         // Eq. 8: the point at d_ij from j along the current line; the slot line if coincident.
@@ -144,10 +155,18 @@ pub fn member_control<P: Potential + ?Sized>(
             .try_normalize()
             .or_else(|| (view.offset - n.offset).try_normalize())
             .unwrap_or(DVec2::X);
-        pull += newton(other + along * d_ij);
+        pull += term(newton(other + along * d_ij));
     }
-    pull /= (view.neighbours.len() + 1) as f64;
-    pull /= pull.length().max(lambda_i);
+    match reading {
+        PullReading::Saturated => {
+            pull /= (view.neighbours.len() + 1) as f64;
+            pull /= pull.length().max(lambda_i);
+        }
+        // Each term is a fraction of λ_i already: the mean.
+        PullReading::PerTerm => pull /= (view.neighbours.len() + 1) as f64,
+        // Eq. 16 multiplies the plain sum by λ_i.
+        PullReading::UnitSum => {}
+    }
 
     // Push (Eqs. 19–21) from every sensed body and obstacle surface within ε_r.
     let profile = PushProfile {
@@ -169,12 +188,22 @@ pub fn member_control<P: Potential + ?Sized>(
                 DVec3::ZERO
             };
         let r = (me - other).length();
-        if r > params.epsilon_r || s.desired.is_some_and(|d| r >= d) {
+        // A formation member pushes within min(d_ij, ε_r); under the paper's switch, within ε_r.
+        let reach = |d: f64| {
+            if params.pull_push_switch {
+                params.epsilon_r
+            } else {
+                d
+            }
+        };
+        if r > params.epsilon_r || s.desired.is_some_and(|d| r >= reach(d)) {
             continue;
         }
         let away = (me - other).try_normalize().unwrap_or(DVec3::X);
         add_push(
-            s.desired.map_or(profile, |d| profile.within(d)),
+            s.desired
+                .filter(|_| !params.pull_push_switch)
+                .map_or(profile, |d| profile.within(d)),
             other,
             away,
             r,
@@ -194,6 +223,10 @@ pub fn member_control<P: Potential + ?Sized>(
             (outward, sd)
         };
         add_push(profile, surface, away, r);
+    }
+
+    if !params.push_3d {
+        push.z = 0.0;
     }
 
     // Where the pull drives a member into what pushes it (a body between it and its slot),
@@ -438,5 +471,91 @@ mod tests {
         let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
         assert!(c.step.y < 0.0, "pushed away from the sphere at +y");
         assert!(c.step.length() <= Params::default().max_step + 1e-12);
+    }
+
+    /// A member 10 units west of its slot beside one neighbour: the three readings of Eq. 17.
+    #[test]
+    fn the_pull_readings_combine_the_newton_steps_as_documented() {
+        let me = DVec3::new(-10.0, 0.0, 5.0);
+        let own = DVec2::new(1.0, 0.0);
+        // The neighbour sits in its own slot, 1.5 north of the member's slot.
+        let n = [Neighbour::new(
+            DVec3::new(1.0, 1.5, 5.0),
+            DVec2::new(1.0, 1.5),
+            own,
+        )];
+        let v = view(me, own, &n);
+        let with = |pull| Params {
+            pull,
+            max_step: 10.0,
+            ..Params::default()
+        };
+        let lambda = 0.1;
+        let step = |pull| {
+            member_control(&v, lambda, &with(pull), &NewtonPotential)
+                .step
+                .truncate()
+        };
+        let a_anchor = DVec2::new(1.0, 0.0) - me.truncate();
+        let other = DVec2::new(1.0, 1.5);
+        let a_n = other + (me.truncate() - other).normalize() * 1.5 - me.truncate();
+        // Saturated once: λ along the mean.
+        let once = ((a_anchor + a_n) / 2.0).normalize() * lambda;
+        assert!((step(PullReading::Saturated) - once).length() < 1e-12);
+        // Per term: the mean of the two unit steps, times λ.
+        let per_term = (a_anchor.normalize() + a_n.normalize()) / 2.0 * lambda;
+        assert!((step(PullReading::PerTerm) - per_term).length() < 1e-12);
+        // Eq. 17 as printed: the plain sum of unit vectors, times λ (nearly 2λ here).
+        let sum = (a_anchor.normalize() + a_n.normalize()) * lambda;
+        assert!((step(PullReading::UnitSum) - sum).length() < 1e-12);
+        assert!(sum.length() > 1.9 * lambda);
+    }
+
+    #[test]
+    fn under_the_switch_a_near_neighbour_only_pushes_and_the_push_can_stay_in_x_y() {
+        let me = DVec3::new(1.0, 0.0, 5.0);
+        let own = DVec2::new(1.0, 0.0);
+        // A neighbour 0.6 away and 0.3 below, slot 1.5 away: it pulls and pushes by default.
+        let there = DVec3::new(1.0, 0.52, 4.7);
+        let n = [Neighbour::new(there, DVec2::new(1.0, 1.5), own)];
+        let sensed = [Sensed {
+            position: there,
+            desired: Some(1.5),
+        }];
+        let v = LocalView {
+            sensed: &sensed,
+            ..view(me, own, &n)
+        };
+        let switch = Params {
+            pull_push_switch: true,
+            ..Params::default()
+        };
+        // Under the switch the only pull is the anchor's, and the member is in its slot: what
+        // moves it is the push, straight away from the neighbour.
+        let c = member_control(&v, 0.1, &switch, &NewtonPotential).step;
+        // Away from the neighbour (which is north): south, and nothing east or west.
+        assert!(
+            c.y < 0.0 && c.x.abs() < 1e-12,
+            "pushed away, not pulled: {c}"
+        );
+        let default = member_control(&v, 0.1, &Params::default(), &NewtonPotential).step;
+        assert!(
+            default.y < c.y - 0.05,
+            "by default the pull toward d_ij adds to the push: {default} vs {c}"
+        );
+        // The push in x–y only: the same member, but the push's z part dropped (the altitude
+        // consensus still moves it toward the neighbour's and the anchor's heights).
+        let flat = Params {
+            push_3d: false,
+            ..switch
+        };
+        let f = member_control(&v, 0.1, &flat, &NewtonPotential).step;
+        assert!((f.truncate() - c.truncate()).length() < 1e-12);
+        let consensus = ((there.z + 5.0) / 2.0 - me.z).clamp(-0.3, 0.3);
+        assert!((f.z - consensus).abs() < 1e-12, "{f} vs {consensus}");
+        assert!(
+            (c.z - f.z) > 0.0,
+            "3-D push lifts it away from the lower neighbour"
+        );
     }
 }

@@ -9,6 +9,19 @@ pub enum PotentialKind {
     Paper,
 }
 
+/// How the pull's Newton steps A_ij (Eq. 18) make the pull step (Eq. 17; see the README's
+/// departures from SPEC 4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PullReading {
+    /// echelon's default: the mean of the A_ij, saturated once at λ_i (a trust region on the
+    /// Newton step of the summed pull).
+    Saturated,
+    /// SPEC 4.3's first reading: the mean of the A_ij each saturated at λ_i.
+    PerTerm,
+    /// Eq. 17 as printed: the sum of the unit vectors A_ij / ‖A_ij‖.
+    UnitSum,
+}
+
 /// Who decides the swarm-wide quantities: the virtual leader, the formation error E and the
 /// losses (see the README's "Distributed coordination").
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -39,6 +52,14 @@ pub struct Params {
     pub adaptive_step: bool,
     /// Pull/push reading. Default [`PotentialKind::Newton`].
     pub potential: PotentialKind,
+    /// How the pull's terms combine (Eq. 17). Default [`PullReading::Saturated`].
+    pub pull: PullReading,
+    /// The paper's switch (its Section 3.2.2): a neighbour nearer than ε_r is in the obstacle
+    /// set only (pushed, not pulled), one at ε_r or more in the target set only. Default false:
+    /// every neighbour pulls, and a member nearer than min(d_ij, ε_r) also pushes.
+    pub pull_push_switch: bool,
+    /// The push acts in 3-D (true, the default) or in x–y only, as the paper's Eq. 14 writes it.
+    pub push_3d: bool,
     /// z*, the common flight altitude (Eq. 7), map units. Default 5.
     pub altitude: f64,
     /// Body radius for collision accounting, map units. Default 0.1.
@@ -92,6 +113,9 @@ impl Default for Params {
             error_threshold: 0.02,
             adaptive_step: true,
             potential: PotentialKind::Newton,
+            pull: PullReading::Saturated,
+            pull_push_switch: false,
+            push_3d: true,
             altitude: 5.0,
             uav_radius: 0.1,
             comm_range: f64::INFINITY,

@@ -1,9 +1,9 @@
 //! The `[params]` table: the algorithm's constants, each defaulting to [`Params::default`].
 
 use super::ScenarioError;
-use super::raw::{RawCoordination, RawParams, RawPotential};
+use super::raw::{RawCoordination, RawParams, RawPotential, RawPull, RawPullPush};
 use super::validate::Check;
-use crate::params::{Coordination, Params, PotentialKind};
+use crate::params::{Coordination, Params, PotentialKind, PullReading};
 
 pub(super) fn validate_params(r: &RawParams, c: &Check) -> Result<Params, ScenarioError> {
     let d = Params::default();
@@ -56,6 +56,13 @@ pub(super) fn validate_params(r: &RawParams, c: &Check) -> Result<Params, Scenar
             None | Some(RawPotential::Newton) => PotentialKind::Newton,
             Some(RawPotential::Paper) => PotentialKind::Paper,
         },
+        pull: match r.pull {
+            None | Some(RawPull::Saturated) => PullReading::Saturated,
+            Some(RawPull::PerTerm) => PullReading::PerTerm,
+            Some(RawPull::UnitSum) => PullReading::UnitSum,
+        },
+        pull_push_switch: matches!(r.pull_push, Some(RawPullPush::Switch)),
+        push_3d: r.push_3d.unwrap_or(d.push_3d),
         altitude,
         uav_radius,
         comm_range,

@@ -115,6 +115,9 @@ pub(super) struct RawParams {
     pub(super) error_threshold: Option<f64>,
     pub(super) adaptive_step: Option<bool>,
     pub(super) potential: Option<RawPotential>,
+    pub(super) pull: Option<RawPull>,
+    pub(super) pull_push: Option<RawPullPush>,
+    pub(super) push_3d: Option<bool>,
     pub(super) altitude: Option<f64>,
     pub(super) uav_radius: Option<f64>,
     pub(super) comm_range: Option<f64>,
@@ -138,6 +141,21 @@ pub(super) struct RawParams {
 pub(super) enum RawCoordination {
     Centralised,
     Distributed,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+pub(super) enum RawPull {
+    Saturated,
+    PerTerm,
+    UnitSum,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+pub(super) enum RawPullPush {
+    Both,
+    Switch,
 }
 
 #[derive(Deserialize, Clone, Copy)]
