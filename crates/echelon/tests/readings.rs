@@ -50,6 +50,41 @@ fn the_switch_and_the_flat_push_fly_the_three_down_mission() {
 }
 
 #[test]
+fn four_survivors_take_the_paper_s_centred_triangle_when_asked() {
+    let base = builtin("paper-6uav-2down").unwrap().unwrap();
+    let text = base.source.replace(
+        "shape = \"auto\"",
+        "shape = \"auto\"\nfour = \"centred-triangle\"",
+    );
+    let s = Scenario::from_toml_str(&text, "four.toml").unwrap();
+    let run = Mission::new(s).unwrap().run();
+    assert!(run.metrics.success, "{}", run.outcome.reason);
+    let last = run
+        .events
+        .iter()
+        .rev()
+        .find(|e| e.kind == echelon::record::EventKind::Reformation)
+        .unwrap();
+    assert!(
+        last.detail.starts_with("shape=centred triangle"),
+        "{}",
+        last.detail
+    );
+    let square = Mission::new(base).unwrap().run();
+    let last = square
+        .events
+        .iter()
+        .rev()
+        .find(|e| e.kind == echelon::record::EventKind::Reformation)
+        .unwrap();
+    assert!(
+        last.detail.starts_with("shape=square"),
+        "the default: {}",
+        last.detail
+    );
+}
+
+#[test]
 fn bad_readings_are_refused_by_key() {
     for (params, key) in [
         ("pull = \"sum\"", "params.pull"),

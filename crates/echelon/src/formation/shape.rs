@@ -11,6 +11,10 @@ pub enum ShapeKind {
     /// odd ≥ 5 → (N+1)-gon with the virtual leader on its top vertex; 2 → pair, 1 → point.
     /// Beyond 64 members, the grid.
     Auto,
+    /// The paper's rule, but four members take its Fig. 5b's "virtual leader-centred
+    /// triangle": three on a triangle round the virtual leader, one on it, every outer member
+    /// `spacing` from the centre one (`formation.four = "centred-triangle"`).
+    AutoCentred,
     /// Regular N-gon centred on the virtual leader (pair and point below 3).
     Polygon,
     /// A column along the direction of travel, the virtual leader at its middle.
@@ -48,7 +52,7 @@ impl ShapeKind {
         match self {
             ShapeKind::Custom(offsets) if offsets.len() != n => ShapeKind::Auto.for_count(n),
             // A ring of thousands is no formation: a large swarm's auto shape is the grid.
-            ShapeKind::Auto if n > super::EXACT_MAX => ShapeKind::Grid,
+            ShapeKind::Auto | ShapeKind::AutoCentred if n > super::EXACT_MAX => ShapeKind::Grid,
             other => other.clone(),
         }
     }
@@ -69,6 +73,15 @@ impl ShapeKind {
                 }
             }
             ShapeKind::Auto => polygon(n, s),
+            ShapeKind::AutoCentred if n == 4 => {
+                // The triangle whose circumradius is the spacing, and its centre.
+                let ring = polygon(3, s * 3f64.sqrt()).offsets;
+                Shape {
+                    name: "centred triangle".into(),
+                    offsets: [DVec2::ZERO].into_iter().chain(ring).collect(),
+                }
+            }
+            ShapeKind::AutoCentred => ShapeKind::Auto.slots(n, s),
             ShapeKind::Polygon => polygon(n, s),
             ShapeKind::Line => Shape {
                 name: "line".into(),
@@ -266,6 +279,23 @@ mod tests {
         }
         assert_eq!(ShapeKind::Auto.slots(3, S).name, "triangle");
         assert_eq!(ShapeKind::Auto.slots(4, S).name, "square");
+        let centred = ShapeKind::AutoCentred.slots(4, S);
+        assert_eq!(centred.name, "centred triangle");
+        assert_eq!(centred.offsets[0], DVec2::ZERO);
+        for (k, o) in centred.offsets[1..].iter().enumerate() {
+            assert!(
+                (o.length() - S).abs() < 1e-12,
+                "outer member {k} at the spacing"
+            );
+            let next = centred.offsets[1 + (k + 1) % 3];
+            assert!(((*o - next).length() - S * 3f64.sqrt()).abs() < 1e-12);
+        }
+        for n in [3, 5, 6, 7] {
+            assert_eq!(
+                ShapeKind::AutoCentred.slots(n, S),
+                ShapeKind::Auto.slots(n, S)
+            );
+        }
     }
 
     #[test]

@@ -108,7 +108,7 @@ impl Layout {
         let sub_radius = large.iter().map(|p| p.length()).fold(0.0, f64::max);
         let pitch = 2.0 * sub_radius + spacing;
         let leader_kind = match kind.for_count(k) {
-            ShapeKind::Auto => ShapeKind::Grid,
+            ShapeKind::Auto | ShapeKind::AutoCentred => ShapeKind::Grid,
             // A front of R rows keeps its width: as many columns of leaders at `pitch` as fit
             // across the flat front's n / R columns at `spacing`, and the rows that takes.
             ShapeKind::Rows(rows) => {

@@ -4,7 +4,7 @@ use std::collections::HashMap;
 
 use glam::DVec2;
 
-use super::raw::{RawFormation, RawShape};
+use super::raw::{RawFormation, RawFour, RawShape};
 use super::validate::Check;
 use super::{Algorithm, DEFAULT_SUBSWARM, ScenarioError};
 use crate::formation::{EXACT_MAX, ShapeKind, Split};
@@ -76,7 +76,10 @@ pub(super) fn validate_formation(
             Some(_) => return c.fail("formation.rows", "must be at least 1"),
             None => return c.fail("formation.rows", "required for shape = \"rows\""),
         },
-        (RawShape::Auto, None) => ShapeKind::Auto,
+        (RawShape::Auto, None) => match raw.four {
+            Some(RawFour::CentredTriangle) => ShapeKind::AutoCentred,
+            None | Some(RawFour::Square) => ShapeKind::Auto,
+        },
         (RawShape::Polygon, None) => ShapeKind::Polygon,
         (RawShape::Line, None) => ShapeKind::Line,
         (RawShape::Wedge, None) => ShapeKind::Wedge,
@@ -85,6 +88,9 @@ pub(super) fn validate_formation(
         (RawShape::Filled, None) => ShapeKind::Filled,
     };
 
+    if raw.four.is_some() && !matches!(shape, ShapeKind::Auto | ShapeKind::AutoCentred) {
+        return c.fail("formation.four", "only for shape = \"auto\"");
+    }
     if raw.rows.is_some() && !matches!(shape, ShapeKind::Rows(_)) {
         return c.fail("formation.rows", "only for shape = \"rows\"");
     }

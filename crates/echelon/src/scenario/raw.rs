@@ -197,6 +197,15 @@ pub(super) struct RawFormation {
     pub(super) rows: Option<u64>,
     pub(super) subswarm: Option<u64>,
     pub(super) subswarm_min: Option<u64>,
+    pub(super) four: Option<RawFour>,
+}
+
+#[derive(Deserialize, Clone, Copy, PartialEq)]
+pub(super) enum RawFour {
+    #[serde(rename = "square")]
+    Square,
+    #[serde(rename = "centred-triangle")]
+    CentredTriangle,
 }
 
 #[derive(Deserialize, Clone, Copy, PartialEq)]
