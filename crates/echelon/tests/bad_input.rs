@@ -366,7 +366,7 @@ fn an_unknown_table_after_the_arrays_of_every_scenario_file_is_named_where_it_is
     // An unknown table below `[[faults]]` was reported against the last fault: the header's
     // own line was not read as the header it is.
     let unknown = [
-        ("vehicle", "[vehicle]\nmodel = \"point\"\n"),
+        ("autopilot", "[autopilot]\nmode = \"loiter\"\n"),
         ("waypoints", "[[waypoints]]\nposition = [1.0, 2.0, 3.0]\n"),
     ];
     let (mut with_faults, mut without) = (0, 0);
@@ -404,12 +404,12 @@ fn an_unknown_table_after_the_arrays_of_every_scenario_file_is_named_where_it_is
 fn an_error_at_a_table_header_names_that_table_and_its_line() {
     // A header with a comment, an unknown table of an obstacle, a table below the arrays that
     // lacks a key: each is named by the header it is at, not by the table above.
-    let commented = format!("{GOOD}[vehicle] # a point mass\nmodel = \"point\"\n");
-    let line = line_of(&commented, "[vehicle]");
+    let commented = format!("{GOOD}[autopilot] # a flight stack\nmode = \"loiter\"\n");
+    let line = line_of(&commented, "[autopilot]");
     assert_rejects(
         &commented,
-        &format!("vehicle (line {line})"),
-        "unknown field `vehicle`",
+        &format!("autopilot (line {line})"),
+        "unknown field `autopilot`",
     );
 
     let paint = GOOD.replace(
@@ -490,12 +490,12 @@ fn an_error_in_a_comm_partition_names_its_entry() {
         "comm.partition[1].groups[0][1]",
         "invalid type",
     );
-    let text = with("groups = [[0]]\n\n[vehicle]\nmodel = \"point\"\n");
-    let line = line_of(&text, "[vehicle]");
+    let text = with("groups = [[0]]\n\n[autopilot]\nmode = \"loiter\"\n");
+    let line = line_of(&text, "[autopilot]");
     assert_rejects(
         &text,
-        &format!("vehicle (line {line})"),
-        "unknown field `vehicle`",
+        &format!("autopilot (line {line})"),
+        "unknown field `autopilot`",
     );
     let text = format!(
         "{GOOD}\n{partitions}groups = [[0]]\n\n[[comm.partition]]\nuntil = 99\ngroups = [[1]]\n"

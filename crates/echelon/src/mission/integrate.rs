@@ -13,6 +13,21 @@ use crate::record::EventKind;
 use crate::vehicle::fleet::Broken;
 use crate::world::Status;
 
+/// The most a member moves in one step before the guard takes it out (and the record relies
+/// on it): the leader's step fed forward plus a clamped formation step, with the collision
+/// guard's correction on top, twice over. Anything past it is a broken model or a broken
+/// sensor, not a manoeuvre. Under a physical model the vehicle's envelope decides what is
+/// broken, and a falling or gust-blown vehicle goes further than any command: 30 m/s then, at
+/// least.
+pub(crate) fn step_limit(params: &Params, physical: bool) -> f64 {
+    let commanded = 2.0 * (params.max_step + params.lambda);
+    if physical {
+        commanded.max(30.0 * params.dt)
+    } else {
+        commanded
+    }
+}
+
 /// What the control and the vehicles did this step.
 pub(crate) struct Moved<'a> {
     /// Every member's next position.
@@ -21,19 +36,18 @@ pub(crate) struct Moved<'a> {
     pub singular: u32,
     /// Members whose vehicle left its envelope, and how.
     pub broken: &'a [(usize, Broken)],
+    /// [`step_limit`].
+    pub limit: f64,
 }
 
 /// Moves the members to `next`, each unless the guard stops it.
-pub(crate) fn guard(t: u64, moved: Moved, swarm: &mut SwarmState, params: &Params, log: &mut Log) {
+pub(crate) fn guard(t: u64, moved: Moved, swarm: &mut SwarmState, log: &mut Log) {
     let Moved {
         next,
         singular,
         broken,
+        limit: absurd,
     } = moved;
-    // The largest step the controller can command: the leader's step fed forward plus a
-    // clamped formation step, with the collision guard's correction on top. Anything far past
-    // it is a broken model or a broken sensor, not a manoeuvre (the record relies on it too).
-    let absurd = 2.0 * (params.max_step + params.lambda);
     let mut broken = broken.iter().peekable();
     for (i, p) in next.iter().enumerate() {
         let moved = (*p - swarm.position[i]).length();
@@ -86,8 +100,9 @@ mod tests {
             next: &next,
             singular,
             broken: &[],
+            limit: step_limit(&Params::default(), false),
         };
-        guard(4, moved(0), &mut swarm, &Params::default(), &mut log);
+        guard(4, moved(0), &mut swarm, &mut log);
         assert_eq!(swarm.position[0], DVec3::X * 0.1, "a sound step is taken");
         assert_eq!(
             swarm.position[1..],
@@ -100,7 +115,7 @@ mod tests {
         );
         assert_eq!(log.reports.len(), 2);
         assert!(log.events.iter().all(|e| e.kind == EventKind::Quarantine));
-        guard(5, moved(2), &mut swarm, &Params::default(), &mut log);
+        guard(5, moved(2), &mut swarm, &mut log);
         assert_eq!(
             log.reports.len(),
             2,

@@ -212,7 +212,14 @@ impl Mission {
                 &position,
             ),
             log: Log::default(),
-            recorder: Recorder::new(n, params),
+            recorder: Recorder::new(
+                n,
+                params,
+                integrate::step_limit(
+                    params,
+                    scenario.vehicle.model != crate::vehicle::Model::Point,
+                ),
+            ),
             started: Instant::now(),
             swarm: SwarmState::new(position),
             scenario,

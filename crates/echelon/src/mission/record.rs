@@ -36,10 +36,9 @@ pub(crate) struct Recorder {
 }
 
 impl Recorder {
-    /// For a swarm of `n`.
-    pub fn new(n: usize, params: &Params) -> Recorder {
-        // The guard lets no member move further in a step.
-        let most = 2.0 * (params.max_step + params.lambda);
+    /// For a swarm of `n` whose members move at most `most` in a step (the guard's
+    /// [`super::integrate::step_limit`]).
+    pub fn new(n: usize, params: &Params, most: f64) -> Recorder {
         Recorder {
             frames: Vec::new(),
             keep_frames: true,

@@ -287,8 +287,9 @@ impl Mission {
             next: &self.next,
             singular,
             broken: &broken,
+            limit: integrate::step_limit(p, self.fleet.as_ref().is_some_and(|f| f.physical())),
         };
-        integrate::guard(t, moved, &mut self.swarm, p, &mut self.log);
+        integrate::guard(t, moved, &mut self.swarm, &mut self.log);
         if let Command::Fly(_) = command {
             self.swarm.phi_previous.copy_from_slice(&self.errors.phis);
         }

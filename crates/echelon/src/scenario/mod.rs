@@ -47,7 +47,7 @@ pub struct ScenarioError {
     /// The file as the caller named it: a path, a built-in's name, or another label.
     pub file: String,
     /// Where in the file: a dotted key path (`params.lambda`, `faults[2].at`,
-    /// `swarm.spawn.min`), a table header with its line (`vehicle (line 48)`), a bare
+    /// `swarm.spawn.min`), a table header with its line (`autopilot (line 48)`), a bare
     /// `line N` for a syntax error outside any key, or `(file)` when it cannot be read.
     pub key: String,
     /// Why, in words: the parser's message or the rule the value breaks.

@@ -10,6 +10,9 @@ use crate::vehicle::{Airframe, Environment, Gains, Limits, Model, Vehicle, wind}
 /// The quadrotor's lowest inner rate: its rate loop and motor lag need steps well under 10 ms.
 pub const QUADROTOR_MIN_RATE: f64 = 200.0;
 
+/// The highest inner rate: 100 kHz is 10,000 inner steps an iteration at dt = 0.1 s.
+pub const MAX_RATE: f64 = 100_000.0;
+
 pub(super) fn validate_vehicle(
     r: &RawVehicle,
     dt: f64,
@@ -51,6 +54,12 @@ pub(super) fn validate_vehicle(
         }
     }
     let inner_rate = c.positive("vehicle.inner_rate", r.inner_rate.unwrap_or(500.0))?;
+    if inner_rate > MAX_RATE {
+        return c.fail(
+            "vehicle.inner_rate",
+            format!("{inner_rate} Hz: at most {MAX_RATE} Hz"),
+        );
+    }
     if inner_rate * dt < 1.0 {
         return c.fail(
             "vehicle.inner_rate",

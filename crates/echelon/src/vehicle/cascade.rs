@@ -11,10 +11,10 @@
 //! - **Attitude**, P on the quaternion error (zero yaw set-point): ω_sp = 2·k_att·sgn(q_e.w)·q_e.xyz,
 //!   each axis limited to `rate_max`.
 //! - **Rate**, P with the gyroscopic term: τ = J·k_rate·(ω_sp − ω) + ω × Jω.
-//! - **Allocation**: the X mixer's inverse; when the torques need more spread than the rotors
-//!   have, the torques are scaled down, then the collective is shifted to fit, so attitude wins
-//!   over thrust (PX4's airmode-style desaturation). Rotor commands are √(f/kf), within
-//!   [0, rotor_max].
+//! - **Allocation**: the X mixer's inverse, in PX4's order of priority: roll and pitch first
+//!   (scaled down when they need more spread than the rotors have), then the collective
+//!   (shifted to fit), then yaw within what every rotor has left. Rotor commands are √(f/kf),
+//!   within [0, rotor_max].
 //!
 //! Gains are in 1/s (rates of the loops), the same for every airframe because each loop is
 //! normalised by the mass or the inertia; each loop is about three times slower than the one
@@ -114,13 +114,15 @@ impl Cascade {
         let m = frame.mass;
         let full = 4.0 * frame.kf * frame.rotor_max * frame.rotor_max;
         let mut force = (a_sp + DVec3::Z * G) * m;
+        // Below, b1 = ŷ × b3 needs b3 off the horizontal: the 10 % floor on force.z sees to it.
         force.z = force.z.min(full).max(0.1 * m * G);
         let room = (full * full - force.z * force.z).max(0.0).sqrt();
         let force = limit_xy(force, (force.z * frame.tilt_max_tan).min(room));
-        // The attitude whose z axis is the thrust's, heading +x.
+        // The attitude whose z axis is the thrust's, at zero yaw (PX4's construction: the body
+        // x axis in the plane of b3 and world x).
         let b3 = force.normalize();
-        let b2 = b3.cross(DVec3::X).normalize();
-        let wanted = DQuat::from_mat3(&DMat3::from_cols(b2.cross(b3), b2, b3));
+        let b1 = DVec3::Y.cross(b3).normalize();
+        let wanted = DQuat::from_mat3(&DMat3::from_cols(b1, b3.cross(b1), b3));
         let e = body.attitude.inverse() * wanted;
         let sign = if e.w < 0.0 { -1.0 } else { 1.0 };
         let rates = (DVec3::new(e.x, e.y, e.z) * (2.0 * g.attitude * sign))
@@ -140,23 +142,37 @@ pub fn mix(frame: &Airframe, thrust: f64, torque: DVec3) -> [f64; 4] {
     let s2 = frame.arm * frame.arm / 2.0;
     let c = frame.km / frame.kf;
     let f_max = frame.kf * frame.rotor_max * frame.rotor_max;
-    let mut spread = [0.0; 4];
-    for (k, f) in spread.iter_mut().enumerate() {
+    let (mut roll_pitch, mut yaw) = ([0.0; 4], [0.0; 4]);
+    for k in 0..4 {
         let r = frame.rotor(k);
-        *f = (torque.x * r.y - torque.y * r.x) / (4.0 * s2) - torque.z * frame.spin(k) / (4.0 * c);
+        roll_pitch[k] = (torque.x * r.y - torque.y * r.x) / (4.0 * s2);
+        yaw[k] = -torque.z * frame.spin(k) / (4.0 * c);
     }
-    let lo = spread.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = spread.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    // Roll and pitch first: scaled down if the rotors cannot spread that far, then the
+    // collective shifted to fit (max after min, not clamp: rounding may leave −lo a hair
+    // above f_max − hi).
+    let lo = roll_pitch.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = roll_pitch.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let scale = if hi - lo > f_max {
         f_max / (hi - lo)
     } else {
         1.0
     };
     let (lo, hi) = (lo * scale, hi * scale);
-    // max after min, not clamp: rounding may leave −lo a hair above f_max − hi.
     let each = (thrust / 4.0).min(f_max - hi).max(-lo);
-    spread.map(|f| {
-        ((each + f * scale).max(0.0) / frame.kf)
+    let base = roll_pitch.map(|f| each + f * scale);
+    // Yaw last, within what every rotor has left (yaw authority is small: an X500's rotors
+    // saturate on yaw alone at under 2° of heading error).
+    let room = (0..4)
+        .map(|k| match yaw[k] {
+            y if y > 0.0 => (f_max - base[k]) / y,
+            y if y < 0.0 => base[k] / -y,
+            _ => f64::INFINITY,
+        })
+        .fold(1.0, f64::min)
+        .max(0.0);
+    std::array::from_fn(|k| {
+        ((base[k] + yaw[k] * room).max(0.0) / frame.kf)
             .sqrt()
             .min(frame.rotor_max)
     })
@@ -181,6 +197,22 @@ mod tests {
                 frame.name
             );
         }
+    }
+
+    #[test]
+    fn yaw_gives_way_to_roll_pitch_and_thrust() {
+        let frame = Airframe::X500;
+        let thrust = frame.mass * G;
+        let roll = DVec3::new(0.5, 0.0, 0.0);
+        let alone = wrench(&frame, &mix(&frame, thrust, roll));
+        // A yaw demand far past the rotors' authority changes neither roll nor thrust.
+        let both = wrench(&frame, &mix(&frame, thrust, roll + DVec3::Z * 50.0));
+        assert!(
+            (both.0 - alone.0).abs() < 1e-9 * thrust,
+            "{both:?} {alone:?}"
+        );
+        assert!((both.1.x - alone.1.x).abs() < 1e-9, "{both:?} {alone:?}");
+        assert!(both.1.z > 0.0, "what is left goes to yaw: {both:?}");
     }
 
     #[test]
@@ -247,7 +279,28 @@ mod tests {
             position: DVec3::new(1.0, 0.0, 5.0),
             velocity: DVec3::ZERO,
         };
+        let diagonal = Setpoint {
+            position: DVec3::new(1.0, 1.0, 5.0),
+            velocity: DVec3::ZERO,
+        };
         for frame in Airframe::ALL {
+            // A diagonal step keeps the heading and the altitude too (yaw is not let take the
+            // rotors' authority).
+            let path = fly(&frame, diagonal, false, 8.0);
+            let sag = path
+                .iter()
+                .map(|b| (b.position.z - 5.0).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                sag < 0.05,
+                "{}: altitude held on the diagonal: {sag}",
+                frame.name
+            );
+            let yaw = path
+                .iter()
+                .map(|b| b.attitude.to_euler(glam::EulerRot::ZYX).0.abs())
+                .fold(0.0, f64::max);
+            assert!(yaw < 0.05, "{}: heading held: {yaw}", frame.name);
             let path = fly(&frame, target, false, 8.0);
             let overshoot = path.iter().map(|b| b.position.x).fold(0.0, f64::max) - 1.0;
             let settled = path

@@ -66,7 +66,11 @@ enum Dynamics {
 
 #[derive(Clone, Debug)]
 struct Member {
+    /// The navigation error's stream (stream 2i of the seed's).
     rng: ChaCha8Rng,
+    /// The gusts' own stream (2i + 1), so that turning turbulence on leaves the navigation
+    /// error's draws as they were.
+    gust_rng: ChaCha8Rng,
     dynamics: Dynamics,
     bias: DVec3,
     /// Believed − true position, this iteration.
@@ -113,8 +117,15 @@ impl Fleet {
             .iter()
             .enumerate()
             .map(|(i, &p)| {
-                let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7E41_C1E5_0000_0003);
-                rng.set_stream(i as u64);
+                let stream = |k: u64| {
+                    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7E41_C1E5_0000_0003);
+                    rng.set_stream(2 * i as u64 + k);
+                    rng
+                };
+                let (rng, mut gust_rng) = (stream(0), stream(1));
+                let gust = dryden
+                    .as_ref()
+                    .map_or_else(Gust::default, |d| Gust::start(d, &mut gust_rng));
                 let dynamics = match &vehicle.model {
                     Model::Point => Dynamics::Kinematic,
                     Model::DoubleIntegrator(_) => Dynamics::Double(PointMass {
@@ -127,10 +138,11 @@ impl Fleet {
                 };
                 Member {
                     rng,
+                    gust_rng,
                     dynamics,
                     bias: DVec3::ZERO,
                     error: DVec3::ZERO,
-                    gust: Gust::default(),
+                    gust,
                     broken: None,
                 }
             })
@@ -146,7 +158,8 @@ impl Fleet {
                 Model::Point => 0.0,
                 _ => vehicle.leash,
             },
-            substeps: ((vehicle.inner_rate * dt).round() as usize).max(1),
+            // ceil: an inner step never longer than 1/inner_rate.
+            substeps: ((vehicle.inner_rate * dt).ceil() as usize).max(1),
             dt,
         })
     }
@@ -154,6 +167,11 @@ impl Fleet {
     /// Whether members believe anything but the truth about themselves.
     fn noisy(&self) -> bool {
         self.env.noisy()
+    }
+
+    /// Whether the members have bodies (not Eq. 1's points).
+    pub fn physical(&self) -> bool {
+        self.model != Model::Point
     }
 
     /// Whether the formation sees anything but the members' true positions.
@@ -214,7 +232,11 @@ impl Fleet {
                     return;
                 }
                 let from = *reference;
-                *reference = *next;
+                // A non-finite command (a member taken over with one) leaves the reference; the
+                // guard takes the member out.
+                if next.is_finite() {
+                    *reference = *next;
+                }
                 *next = m.fly(
                     model,
                     env,
@@ -282,14 +304,17 @@ impl Member {
             (Dynamics::Kinematic, _) => truth + u,
             (Dynamics::Double(p), Model::DoubleIntegrator(limits)) => {
                 for k in 0..n {
+                    let before = *p;
                     p.step(target(k), p.position + self.error, limits, h);
+                    if !p.position.is_finite() || !p.velocity.is_finite() {
+                        *p = before;
+                        self.broken = Some(Broken::NonFinite);
+                        break;
+                    }
                     if p.position.z < 0.0 {
                         p.position.z = 0.0;
                         p.velocity.z = p.velocity.z.max(0.0);
                     }
-                }
-                if !p.position.is_finite() || !p.velocity.is_finite() {
-                    self.broken = Some(Broken::NonFinite);
                 }
                 p.position
             }
@@ -297,7 +322,7 @@ impl Member {
                 for k in 0..n {
                     let mut wind = env.wind;
                     if let Some(d) = dryden {
-                        let gust = self.gust.step(d, normal3(&mut self.rng), h);
+                        let gust = self.gust.step(d, normal3(&mut self.gust_rng), h);
                         wind += to_world(env.wind, gust);
                     }
                     let mut cmd = cascade.command(
@@ -311,7 +336,14 @@ impl Member {
                     if motor_lost {
                         cmd[0] = 0.0;
                     }
+                    let before = *body;
                     *body = rk4(body, &cmd, frame, Air { wind, drag: true }, h);
+                    if !body.is_finite() {
+                        // Kept at its last finite state: vehicle.csv never shows a NaN.
+                        *body = before;
+                        self.broken = Some(Broken::NonFinite);
+                        break;
+                    }
                     if body.position.z < 0.0 {
                         let impact = -body.velocity.z;
                         *body = Body {
@@ -326,9 +358,7 @@ impl Member {
                         }
                     }
                     let fastest = body.rotors.iter().copied().fold(0.0, f64::max);
-                    self.broken = if !body.is_finite() {
-                        Some(Broken::NonFinite)
-                    } else if (body.attitude * DVec3::Z).z < 0.0 {
+                    self.broken = if (body.attitude * DVec3::Z).z < 0.0 {
                         // Tilted past 90°: the body's z axis points below the horizon.
                         Some(Broken::Tilted(body.tilt()))
                     } else if fastest > frame.rotor_max * (1.0 + 1e-9) {

@@ -43,13 +43,15 @@ pub struct PointMass {
 }
 
 impl PointMass {
-    /// One inner step of `h` seconds: the acceleration is held over it (exact for a constant
-    /// acceleration), then the speed limited. `estimate` is where it believes it is.
+    /// One inner step of `h` seconds: the acceleration is held over it and the speed limited,
+    /// the position moved by the mean of the old and new velocities (exact for a constant
+    /// acceleration, and never past the speed limit). `estimate` is where it believes it is.
     pub fn step(&mut self, target: Setpoint, estimate: DVec3, limits: &Limits, h: f64) {
         let want = target.velocity + (target.position - estimate) * limits.position;
         let a = ((want - self.velocity) * limits.velocity).clamp_length_max(limits.accel);
-        self.position += self.velocity * h + a * (0.5 * h * h);
-        self.velocity = (self.velocity + a * h).clamp_length_max(limits.speed);
+        let velocity = (self.velocity + a * h).clamp_length_max(limits.speed);
+        self.position += (self.velocity + velocity) * (0.5 * h);
+        self.velocity = velocity;
     }
 }
 

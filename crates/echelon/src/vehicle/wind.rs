@@ -75,6 +75,22 @@ pub struct Gust {
 }
 
 impl Gust {
+    /// A state drawn from the filters' stationary distribution, so that the gusts are at full
+    /// strength from the start (from rest, u's variance would take L_u/V, 36 s at 5 m in calm
+    /// air, to build). The second-order pair's stationary covariance is σ²/2, σ²/4, σ²/4.
+    pub fn start(d: &Dryden, rng: &mut impl Rng) -> Gust {
+        let (a, b) = (normal3(rng), normal3(rng));
+        let pair = |sigma: f64, n0: f64, n1: f64| {
+            let x0 = sigma * std::f64::consts::FRAC_1_SQRT_2 * n0;
+            [x0, x0 / 2.0 + sigma / (2.0 * std::f64::consts::SQRT_2) * n1]
+        };
+        Gust {
+            u: d.sigma.x * a.x,
+            v: pair(d.sigma.y, a.y, b.x),
+            w: pair(d.sigma.z, a.z, b.y),
+        }
+    }
+
     /// Advances the filters by `h` seconds on the draws `n` and returns the gust, wind axes.
     pub fn step(&mut self, d: &Dryden, n: DVec3, h: f64) -> DVec3 {
         let tau = d.length / d.speed;
@@ -123,7 +139,7 @@ mod tests {
     fn the_gusts_have_the_specified_variance() {
         let d = Dryden::new(MODERATE, 10.0, 5.0);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let mut g = Gust::default();
+        let mut g = Gust::start(&d, &mut rng);
         let (h, n) = (0.01, 400_000);
         let mut sum2 = DVec3::ZERO;
         for _ in 0..n {
@@ -134,6 +150,25 @@ mod tests {
         assert!(
             ratio.cmpgt(DVec3::splat(0.9)).all() && ratio.cmplt(DVec3::splat(1.1)).all(),
             "σ measured / σ specified: {ratio}"
+        );
+    }
+
+    /// Started from the stationary state, the ensemble has the full variance at once.
+    #[test]
+    fn a_started_gust_is_at_full_strength_from_the_first_step() {
+        let d = Dryden::new(LIGHT, 5.0, 0.0);
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let n = 40_000;
+        let mut sum2 = DVec3::ZERO;
+        for _ in 0..n {
+            let mut g = Gust::start(&d, &mut rng);
+            let x = g.step(&d, normal3(&mut rng), 0.002);
+            sum2 += x * x;
+        }
+        let ratio = (sum2 / n as f64).powf(0.5) / d.sigma;
+        assert!(
+            ratio.cmpgt(DVec3::splat(0.97)).all() && ratio.cmplt(DVec3::splat(1.03)).all(),
+            "σ at the start / σ specified: {ratio}"
         );
     }
 
