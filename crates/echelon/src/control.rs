@@ -135,38 +135,35 @@ pub fn member_control<P: Potential + ?Sized>(
     };
 
     // Pull (Eqs. 8, 17–18, 27): the mean of the Newton steps saturated once at λ_i (SPEC 4.3
-    // and the README), or as `params.pull` reads Eq. 17 otherwise.
-    let reading = params.pull;
-    let term = |a: DVec2| match reading {
-        PullReading::Saturated => a,
-        PullReading::PerTerm => a / a.length().max(lambda_i),
-        PullReading::UnitSum => a.try_normalize().unwrap_or(DVec2::ZERO),
-    };
-    let mut pull = term(newton(anchor.truncate() + view.offset));
-    for n in view.neighbours {
-        // The paper's switch: a neighbour nearer than ε_r is only pushed, never pulled.
-        if params.pull_push_switch && (me - (n.position + shift)).length() < params.epsilon_r {
-            continue;
+    // and the README), or as `params.pull` reads Eq. 17 otherwise. Each reading and the switch
+    // get a loop of their own (`pull_terms` is generic), so the default's is as it always was.
+    let (eps, terms) = (params.epsilon_r, view.neighbours.len() + 1);
+    let near = |p: DVec3| (me - p).length() < eps;
+    let per_term = |a: DVec2| a / a.length().max(lambda_i);
+    let unit = |a: DVec2| a.try_normalize().unwrap_or(DVec2::ZERO);
+    let at = (anchor, shift, me_xy);
+    let pull = match (params.pull, params.pull_push_switch) {
+        (PullReading::Saturated, false) => {
+            let sum = pull_terms(view, at, &mut newton, |a| a, |_| false);
+            let mean = sum / terms as f64;
+            mean / mean.length().max(lambda_i)
         }
-        let other = (n.position + shift).truncate();
-        let d_ij = n.desired;
-        // Eq. 8: the point at d_ij from j along the current line; the slot line if coincident.
-        let along = (me_xy - other)
-            .try_normalize()
-            .or_else(|| (view.offset - n.offset).try_normalize())
-            .unwrap_or(DVec2::X);
-        pull += term(newton(other + along * d_ij));
-    }
-    match reading {
-        PullReading::Saturated => {
-            pull /= (view.neighbours.len() + 1) as f64;
-            pull /= pull.length().max(lambda_i);
+        (PullReading::Saturated, true) => {
+            let mean = pull_terms(view, at, &mut newton, |a| a, near) / terms as f64;
+            mean / mean.length().max(lambda_i)
         }
         // Each term is a fraction of λ_i already: the mean.
-        PullReading::PerTerm => pull /= (view.neighbours.len() + 1) as f64,
+        (PullReading::PerTerm, false) => {
+            pull_terms(view, at, &mut newton, per_term, |_| false) / terms as f64
+        }
+        (PullReading::PerTerm, true) => {
+            pull_terms(view, at, &mut newton, per_term, near) / terms as f64
+        }
         // Eq. 16 multiplies the plain sum by λ_i.
-        PullReading::UnitSum => {}
-    }
+        (PullReading::UnitSum, false) => pull_terms(view, at, &mut newton, unit, |_| false),
+        (PullReading::UnitSum, true) => pull_terms(view, at, &mut newton, unit, near),
+    };
+    let mut pull = pull;
 
     // Push (Eqs. 19–21) from every sensed body and obstacle surface within ε_r.
     let profile = PushProfile {
@@ -263,6 +260,35 @@ pub fn member_control<P: Potential + ?Sized>(
         step: keep_apart(view, step, shift, params),
         singular,
     }
+}
+
+/// The sum of `term(A_ij)` over the anchor's slot and the neighbours (Eqs. 8, 17–18, 27),
+/// leaving out a neighbour the paper's switch puts in the obstacle set (`skip` of its position
+/// after feed-forward). `at` is the anchor after its step, the feed-forward shift and the
+/// member's own x–y after it.
+#[inline(always)]
+fn pull_terms(
+    view: &LocalView,
+    (anchor, shift, me_xy): (DVec3, DVec3, DVec2),
+    newton: &mut impl FnMut(DVec2) -> DVec2,
+    term: impl Fn(DVec2) -> DVec2,
+    skip: impl Fn(DVec3) -> bool,
+) -> DVec2 {
+    let mut pull = term(newton(anchor.truncate() + view.offset));
+    for n in view.neighbours {
+        if skip(n.position + shift) {
+            continue;
+        }
+        let other = (n.position + shift).truncate();
+        let d_ij = n.desired;
+        // Eq. 8: the point at d_ij from j along the current line; the slot line if coincident.
+        let along = (me_xy - other)
+            .try_normalize()
+            .or_else(|| (view.offset - n.offset).try_normalize())
+            .unwrap_or(DVec2::X);
+        pull += term(newton(other + along * d_ij));
+    }
+    pull
 }
 
 /// [`member_control`] with the reading of the pull and push functions `kind` names, each

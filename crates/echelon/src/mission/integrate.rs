@@ -40,6 +40,18 @@ pub(crate) struct Moved<'a> {
     pub limit: f64,
 }
 
+/// Member i is taken out as if crashed, for `why`.
+fn quarantine(t: u64, i: usize, why: String, swarm: &mut SwarmState, log: &mut Log) {
+    swarm.status[i] = Status::Crashed;
+    swarm.lost_since[i] = t;
+    let detail = format!("{why}: member taken out of the swarm");
+    log.event(t, EventKind::Quarantine, Some(i), detail);
+    // A motor loss's report stays the one open for this member: physics decided its crash.
+    if !swarm.motor_lost[i] {
+        log.report(t, i, FaultKind::Quarantine);
+    }
+}
+
 /// Moves the members to `next`, each unless the guard stops it.
 pub(crate) fn guard(t: u64, moved: Moved, swarm: &mut SwarmState, log: &mut Log) {
     let Moved {
@@ -48,31 +60,26 @@ pub(crate) fn guard(t: u64, moved: Moved, swarm: &mut SwarmState, log: &mut Log)
         broken,
         limit: absurd,
     } = moved;
-    let mut broken = broken.iter().peekable();
     for (i, p) in next.iter().enumerate() {
         let moved = (*p - swarm.position[i]).length();
-        let vehicle = broken.next_if(|(k, _)| *k == i).map(|(_, b)| *b);
-        if p.is_finite() && moved <= absurd && vehicle.is_none() {
+        if p.is_finite() && moved <= absurd {
             swarm.position[i] = *p;
             continue;
         }
         if swarm.status[i] == Status::Crashed {
             continue;
         }
-        let why = match vehicle {
-            Some(b) => b.to_string(),
-            None if p.is_finite() => {
-                format!("step of {moved:.3} units, over the limit {absurd:.3}")
-            }
-            None => "non-finite state".to_string(),
+        let why = if p.is_finite() {
+            format!("step of {moved:.3} units, over the limit {absurd:.3}")
+        } else {
+            "non-finite state".to_string()
         };
-        swarm.status[i] = Status::Crashed;
-        swarm.lost_since[i] = t;
-        let detail = format!("{why}: member taken out of the swarm");
-        log.event(t, EventKind::Quarantine, Some(i), detail);
-        // A motor loss's report stays the one open for this member: physics decided its crash.
-        if !swarm.motor_lost[i] {
-            log.report(t, i, FaultKind::Quarantine);
+        quarantine(t, i, why, swarm, log);
+    }
+    // Vehicles that left their envelope: where they are (their last finite state), taken out.
+    for &(i, b) in broken {
+        if swarm.status[i] != Status::Crashed {
+            quarantine(t, i, b.to_string(), swarm, log);
         }
     }
     if singular > 0 {
