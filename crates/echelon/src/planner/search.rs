@@ -183,44 +183,48 @@ impl Grid {
             // inside `blocked`.
             let block = |row: usize| self.blocked_around(row);
             let (south, here, north) = (block(i - stride), block(i), block(i + stride));
-            let mut relax = |q: usize, step: u64, qx: i32, qy: i32| {
-                let new = cost + step;
-                let node = &mut nodes[q];
-                if node.stamp != stamp || new < node.cost {
-                    *node = Node {
-                        cost: new,
-                        parent: i,
-                        stamp,
-                    };
-                    open.push(E::new(new + heuristic(qx, qy), new, q));
-                }
-            };
+            // A macro, not a closure: LLVM stopped inlining the closure once the crate grew, and
+            // the search cost a fifth more.
+            macro_rules! relax {
+                ($q:expr, $step:expr, $qx:expr, $qy:expr) => {{
+                    let (q, new) = ($q, cost + $step);
+                    let node = &mut nodes[q];
+                    if node.stamp != stamp || new < node.cost {
+                        *node = Node {
+                            cost: new,
+                            parent: i,
+                            stamp,
+                        };
+                        open.push(E::new(new + heuristic($qx, $qy), new, q));
+                    }
+                }};
+            }
             // The successors in the order the crate was given them (it decides ties): +x, -x,
             // +y, -y, then the diagonals (+1,+1), (+1,-1), (-1,+1), (-1,-1), each with both of
             // its sides free (no corner cutting).
             if !here[2] {
-                relax(i + 1, 1000, x + 1, y);
+                relax!(i + 1, 1000, x + 1, y);
             }
             if !here[0] {
-                relax(i - 1, 1000, x - 1, y);
+                relax!(i - 1, 1000, x - 1, y);
             }
             if !north[1] {
-                relax(i + stride, 1000, x, y + 1);
+                relax!(i + stride, 1000, x, y + 1);
             }
             if !south[1] {
-                relax(i - stride, 1000, x, y - 1);
+                relax!(i - stride, 1000, x, y - 1);
             }
             if !north[2] && !here[2] && !north[1] {
-                relax(i + stride + 1, 1414, x + 1, y + 1);
+                relax!(i + stride + 1, 1414, x + 1, y + 1);
             }
             if !south[2] && !here[2] && !south[1] {
-                relax(i - stride + 1, 1414, x + 1, y - 1);
+                relax!(i - stride + 1, 1414, x + 1, y - 1);
             }
             if !north[0] && !here[0] && !north[1] {
-                relax(i + stride - 1, 1414, x - 1, y + 1);
+                relax!(i + stride - 1, 1414, x - 1, y + 1);
             }
             if !south[0] && !here[0] && !south[1] {
-                relax(i - stride - 1, 1414, x - 1, y - 1);
+                relax!(i - stride - 1, 1414, x - 1, y - 1);
             }
         }
         None
