@@ -69,8 +69,8 @@ struct Member {
     /// The navigation error's stream (stream 2i of the seed's).
     rng: ChaCha8Rng,
     /// The gusts' own stream (2i + 1), so that turning turbulence on leaves the navigation
-    /// error's draws as they were.
-    gust_rng: ChaCha8Rng,
+    /// error's draws as they were; none in still air.
+    gust_rng: Option<Box<ChaCha8Rng>>,
     dynamics: Dynamics,
     bias: DVec3,
     /// Believed − true position, this iteration.
@@ -122,10 +122,12 @@ impl Fleet {
                     rng.set_stream(2 * i as u64 + k);
                     rng
                 };
-                let (rng, mut gust_rng) = (stream(0), stream(1));
-                let gust = dryden
-                    .as_ref()
-                    .map_or_else(Gust::default, |d| Gust::start(d, &mut gust_rng));
+                let mut gust_rng = dryden.as_ref().map(|_| Box::new(stream(1)));
+                let gust = match (&dryden, &mut gust_rng) {
+                    (Some(d), Some(rng)) => Gust::start(d, rng.as_mut()),
+                    _ => Gust::default(),
+                };
+                let rng = stream(0);
                 let dynamics = match &vehicle.model {
                     Model::Point => Dynamics::Kinematic,
                     Model::DoubleIntegrator(_) => Dynamics::Double(PointMass {
@@ -321,8 +323,8 @@ impl Member {
             (Dynamics::Quad(body, cascade), Model::Quadrotor(frame, gains)) => {
                 for k in 0..n {
                     let mut wind = env.wind;
-                    if let Some(d) = dryden {
-                        let gust = self.gust.step(d, normal3(&mut self.gust_rng), h);
+                    if let (Some(d), Some(rng)) = (dryden, &mut self.gust_rng) {
+                        let gust = self.gust.step(d, normal3(rng.as_mut()), h);
                         wind += to_world(env.wind, gust);
                     }
                     let mut cmd = cascade.command(
