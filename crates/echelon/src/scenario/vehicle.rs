@@ -8,10 +8,10 @@ use crate::faults::{FaultKind, FaultSpec};
 use crate::vehicle::{Airframe, Environment, Gains, Limits, Model, Vehicle, wind};
 
 /// The quadrotor's lowest inner rate: its rate loop and motor lag need steps well under 10 ms.
-pub const QUADROTOR_MIN_RATE: f64 = 200.0;
+const QUADROTOR_MIN_RATE: f64 = 200.0;
 
 /// The highest inner rate: 100 kHz is 10,000 inner steps an iteration at dt = 0.1 s.
-pub const MAX_RATE: f64 = 100_000.0;
+const MAX_RATE: f64 = 100_000.0;
 
 pub(super) fn validate_vehicle(
     r: &RawVehicle,
@@ -53,7 +53,8 @@ pub(super) fn validate_vehicle(
             }
         }
     }
-    let inner_rate = c.positive("vehicle.inner_rate", r.inner_rate.unwrap_or(500.0))?;
+    let d = Vehicle::default();
+    let inner_rate = c.positive("vehicle.inner_rate", r.inner_rate.unwrap_or(d.inner_rate))?;
     if inner_rate > MAX_RATE {
         return c.fail(
             "vehicle.inner_rate",
@@ -120,7 +121,7 @@ pub(super) fn validate_vehicle(
                 format!("must be a finite distance ≥ 0, got {v}"),
             );
         }
-        v => v.unwrap_or(0.3),
+        v => v.unwrap_or(d.leash),
     };
     Ok(Vehicle {
         model,
@@ -176,7 +177,8 @@ pub(super) fn validate_environment(
         gps_walk: deviation("gps_walk", r.gps_walk)?,
     };
     if env.windy() && !quadrotor {
-        let key = if r.wind.is_some() {
+        // Name what moves the air: a zero wind beside turbulence is not the culprit.
+        let key = if env.wind != glam::DVec3::ZERO {
             "wind"
         } else {
             "turbulence"
