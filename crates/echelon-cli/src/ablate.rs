@@ -16,11 +16,12 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
-use echelon::sweep::quantile;
+use echelon::sweep::{RunRow, quantile};
 use echelon::{Algorithm, Mission, Scenario};
 use rayon::prelude::*;
 
 use crate::files;
+use crate::report::lower_median;
 use crate::scenario::{configure, load};
 
 /// A built-in variant: its name, what it undoes, its keys (dotted path, TOML value).
@@ -167,16 +168,11 @@ pub fn apply(base: &Scenario, v: &Variant) -> Result<Scenario> {
     Ok(Scenario::from_toml_str(&text, &origin)?)
 }
 
-/// One run's figures, as `runs.csv` has them.
+/// One run's figures, as `runs.csv` has them: a sweep's row, the flight over its lower bound
+/// and the terms that hit the paper potential's singularity.
 struct Flown {
-    success: bool,
-    reason: String,
-    gathering: u64,
-    flight: u64,
+    row: RunRow,
     ratio: f64,
-    max_error_pct: f64,
-    min_separation: f64,
-    collisions: u64,
     singular: u64,
 }
 
@@ -204,17 +200,11 @@ pub fn command(
         .par_iter()
         .map(|&(v, seed)| {
             let s = configure(flown[v].clone(), algorithm, Some(seed))?;
+            let a = s.algorithm;
             let run = Mission::new(s)?.without_frames().run();
-            let m = &run.metrics;
             Ok(Flown {
-                success: m.success,
-                reason: run.outcome.reason.clone(),
-                gathering: m.phases.gathering.iterations,
-                flight: m.phases.flight.iterations,
+                row: RunRow::of(seed, a, seed, &run),
                 ratio: run.flight_ratio(),
-                max_error_pct: m.formation_error.max_flight_pct,
-                min_separation: m.min_separation.unwrap_or(f64::NAN),
-                collisions: m.collisions,
                 singular: run.singular,
             })
         })
@@ -223,19 +213,25 @@ pub fn command(
         "variant,seed,success,gathering,flight,flight_ratio,max_error_pct,min_separation,\
          collisions,singular,reason\n",
     );
-    for (&(v, seed), r) in jobs.iter().zip(&runs) {
+    for (
+        &(v, seed),
+        Flown {
+            row: r,
+            ratio,
+            singular,
+        },
+    ) in jobs.iter().zip(&runs)
+    {
         let _ = writeln!(
             per_run,
-            "{},{seed},{},{},{},{},{},{},{},{},\"{}\"",
+            "{},{seed},{},{},{},{ratio},{},{},{},{singular},\"{}\"",
             variants[v].name,
             r.success,
             r.gathering,
             r.flight,
-            r.ratio,
             r.max_error_pct,
-            r.min_separation,
+            r.min_separation.unwrap_or(f64::NAN),
             r.collisions,
-            r.singular,
             r.reason.replace('"', "\"\"")
         );
     }
@@ -259,27 +255,20 @@ pub fn command(
     );
     for (k, v) in variants.iter().enumerate() {
         let rows = &runs[k * seeds as usize..(k + 1) * seeds as usize];
-        let arrived = rows.iter().filter(|r| r.success).count();
-        let gathering: Vec<u64> = rows.iter().map(|r| r.gathering).collect();
+        let arrived = rows.iter().filter(|r| r.row.success).count();
+        let gathering: Vec<u64> = rows.iter().map(|r| r.row.gathering).collect();
         // Flight and its ratio over the runs that arrived; E over those that flew.
-        let arrivals = || rows.iter().filter(|r| r.success);
-        let flight: Vec<u64> = arrivals().map(|r| r.flight).collect();
-        let median = |mut x: Vec<f64>| {
-            x.retain(|v| v.is_finite());
-            x.sort_by(f64::total_cmp);
-            x.get(x.len().saturating_sub(1) / 2)
-                .copied()
-                .unwrap_or(f64::NAN)
-        };
-        let ratio = median(arrivals().map(|r| r.ratio).collect());
-        let flew = || rows.iter().filter(|r| r.flight > 0);
-        let error = median(flew().map(|r| r.max_error_pct).collect());
-        let error_max = flew().map(|r| r.max_error_pct).fold(f64::NAN, f64::max);
+        let arrivals = || rows.iter().filter(|r| r.row.success);
+        let flight: Vec<u64> = arrivals().map(|r| r.row.flight).collect();
+        let ratio = lower_median(arrivals().map(|r| r.ratio));
+        let flew = || rows.iter().filter(|r| r.row.flight > 0);
+        let error = lower_median(flew().map(|r| r.row.max_error_pct));
+        let error_max = flew().map(|r| r.row.max_error_pct).fold(f64::NAN, f64::max);
         let separation = rows
             .iter()
-            .map(|r| r.min_separation)
+            .map(|r| r.row.min_separation.unwrap_or(f64::NAN))
             .fold(f64::NAN, f64::min);
-        let collisions: u64 = rows.iter().map(|r| r.collisions).sum();
+        let collisions: u64 = rows.iter().map(|r| r.row.collisions).sum();
         let singular: u64 = rows.iter().map(|r| r.singular).sum();
         let q = |x: &[u64], p| quantile(x, p).map_or("-".into(), |v| v.to_string());
         let (g50, g95, f50, f95) = (

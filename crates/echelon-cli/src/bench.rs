@@ -33,10 +33,9 @@ pub fn one(agents: usize, iterations: u64, subswarm: usize) -> Result<String> {
     let base = rss_kib("VmRSS")?;
     let setup = Instant::now();
     let mut scenario = bench_swarm(agents, subswarm)?;
-    // The generated swarm's text is not the swarm (its positions are set after parsing), so
-    // `--vehicle` is read through a built-in and its [vehicle] table taken over.
-    let reference = echelon::builtin::builtin("paper-5uav").expect("a built-in")?;
-    scenario.vehicle = crate::scenario::with_vehicle(reference)?.vehicle;
+    if let Some(v) = crate::scenario::vehicle_alone(scenario.params.dt)? {
+        scenario.vehicle = v;
+    }
     let mut mission = Mission::new(scenario)?.without_frames();
     // The swarm starts in shape at z*: the first step ends gathering.
     while mission.phase() == Phase::Gathering {

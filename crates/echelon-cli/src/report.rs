@@ -300,6 +300,15 @@ pub fn compare_labelled(
     s
 }
 
+/// The lower median of the finite values (a value some run did reach); NaN if there are none.
+pub fn lower_median(values: impl IntoIterator<Item = f64>) -> f64 {
+    let mut v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
+    v.sort_by(f64::total_cmp);
+    v.get(v.len().saturating_sub(1) / 2)
+        .copied()
+        .unwrap_or(f64::NAN)
+}
+
 /// Statistics over seeds: what `echelon seeds` prints.
 pub fn seeds(runs: &[Run]) -> String {
     let mut s = String::new();

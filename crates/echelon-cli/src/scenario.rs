@@ -7,6 +7,7 @@ use std::sync::OnceLock;
 
 use anyhow::{Context, Result, bail};
 use echelon::builtin::{BUILTINS, LARGE_BUILTINS, builtin};
+use echelon::vehicle::Vehicle;
 use echelon::{Algorithm, Scenario};
 
 /// The command line's `--vehicle`, for every scenario the command flies.
@@ -42,14 +43,32 @@ pub fn with_vehicle(s: Scenario) -> Result<Scenario> {
             s.origin
         );
     }
-    let (model, airframe) = match spec.split_once(':') {
-        Some((m, a)) => (m, format!("airframe = {a:?}\n")),
-        None => (spec.as_str(), String::new()),
-    };
-    let text = format!("{}\n[vehicle]\nmodel = {model:?}\n{airframe}", s.source);
+    let text = format!("{}\n[vehicle]\n{}", s.source, vehicle_keys(spec));
     let mut v = Scenario::from_toml_str(&text, &format!("{} with --vehicle {spec}", s.origin))?;
     v.origin = s.origin;
     Ok(v)
+}
+
+/// `--vehicle`'s vehicle alone, for a scenario built in code (whose text is not the swarm);
+/// `None` without `--vehicle`.
+pub fn vehicle_alone(dt: f64) -> Result<Option<Vehicle>> {
+    let Some(Some(spec)) = VEHICLE.get() else {
+        return Ok(None);
+    };
+    let file = format!("--vehicle {spec}");
+    Ok(Some(echelon::scenario::vehicle_table(
+        &vehicle_keys(spec),
+        dt,
+        &file,
+    )?))
+}
+
+/// `MODEL[:AIRFRAME]` as the keys of a `[vehicle]` table.
+fn vehicle_keys(spec: &str) -> String {
+    match spec.split_once(':') {
+        Some((m, a)) => format!("model = {m:?}\nairframe = {a:?}\n"),
+        None => format!("model = {spec:?}\n"),
+    }
 }
 
 /// The command line's `--algorithm` and `--seed` over the scenario's own.

@@ -17,6 +17,7 @@ use echelon_viz::figures::{self, Cell};
 use rayon::prelude::*;
 
 use crate::files;
+use crate::report::lower_median;
 use crate::scenario::load;
 
 /// The scenario with λ, ρ and `max_step` scaled to `lambda` and dt = 1/`rate`.
@@ -81,14 +82,9 @@ pub fn command(
         .zip(jobs.iter().step_by(seeds as usize).map(|j| (j.0, j.1)))
     {
         let arrived = chunk.iter().filter(|(ok, _)| *ok).count();
-        let mut e: Vec<f64> = chunk.iter().filter_map(|(_, e)| *e).collect();
-        e.sort_by(f64::total_cmp);
-        // The lower median of an even count: a value some seed did reach.
-        let median = e
-            .get(e.len().saturating_sub(1) / 2)
-            .copied()
-            .unwrap_or(f64::NAN);
-        let max = e.last().copied().unwrap_or(f64::NAN);
+        let e = || chunk.iter().filter_map(|(_, e)| *e);
+        let median = lower_median(e());
+        let max = e().fold(f64::NAN, f64::max);
         let speed = l * r;
         let _ = writeln!(csv, "{l},{r},{speed},{seeds},{arrived},{median},{max}");
         let _ = writeln!(

@@ -136,34 +136,30 @@ pub fn member_control<P: Potential + ?Sized>(
 
     // Pull (Eqs. 8, 17–18, 27): the mean of the Newton steps saturated once at λ_i (SPEC 4.3
     // and the README), or as `params.pull` reads Eq. 17 otherwise. Each reading and the switch
-    // get a loop of their own (`pull_terms` is generic), so the default's is as it always was.
-    let (eps, terms) = (params.epsilon_r, view.neighbours.len() + 1);
+    // get a loop of their own (`pull_terms` is generic; `summed!` picks the switch's), so the
+    // default's loop is as it always was.
+    let (eps, terms) = (params.epsilon_r, (view.neighbours.len() + 1) as f64);
     let near = |p: DVec3| (me - p).length() < eps;
-    let per_term = |a: DVec2| a / a.length().max(lambda_i);
-    let unit = |a: DVec2| a.try_normalize().unwrap_or(DVec2::ZERO);
     let at = (anchor, shift, me_xy);
-    let pull = match (params.pull, params.pull_push_switch) {
-        (PullReading::Saturated, false) => {
-            let sum = pull_terms(view, at, &mut newton, |a| a, |_| false);
-            let mean = sum / terms as f64;
-            mean / mean.length().max(lambda_i)
-        }
-        (PullReading::Saturated, true) => {
-            let mean = pull_terms(view, at, &mut newton, |a| a, near) / terms as f64;
+    macro_rules! summed {
+        ($term:expr) => {
+            if params.pull_push_switch {
+                pull_terms(view, at, &mut newton, $term, near)
+            } else {
+                pull_terms(view, at, &mut newton, $term, |_| false)
+            }
+        };
+    }
+    let mut pull = match params.pull {
+        PullReading::Saturated => {
+            let mean = summed!(|a| a) / terms;
             mean / mean.length().max(lambda_i)
         }
         // Each term is a fraction of λ_i already: the mean.
-        (PullReading::PerTerm, false) => {
-            pull_terms(view, at, &mut newton, per_term, |_| false) / terms as f64
-        }
-        (PullReading::PerTerm, true) => {
-            pull_terms(view, at, &mut newton, per_term, near) / terms as f64
-        }
+        PullReading::PerTerm => summed!(|a: DVec2| a / a.length().max(lambda_i)) / terms,
         // Eq. 16 multiplies the plain sum by λ_i.
-        (PullReading::UnitSum, false) => pull_terms(view, at, &mut newton, unit, |_| false),
-        (PullReading::UnitSum, true) => pull_terms(view, at, &mut newton, unit, near),
+        PullReading::UnitSum => summed!(|a: DVec2| a.try_normalize().unwrap_or(DVec2::ZERO)),
     };
-    let mut pull = pull;
 
     // Push (Eqs. 19–21) from every sensed body and obstacle surface within ε_r.
     let profile = PushProfile {
@@ -185,22 +181,15 @@ pub fn member_control<P: Potential + ?Sized>(
                 DVec3::ZERO
             };
         let r = (me - other).length();
-        // A formation member pushes within min(d_ij, ε_r); under the paper's switch, within ε_r.
-        let reach = |d: f64| {
-            if params.pull_push_switch {
-                params.epsilon_r
-            } else {
-                d
-            }
-        };
-        if r > params.epsilon_r || s.desired.is_some_and(|d| r >= reach(d)) {
+        // A formation member pushes within min(d_ij, ε_r), its push vanishing there; under the
+        // paper's switch it is in the obstacle set like any body, pushed within ε_r.
+        let desired = s.desired.filter(|_| !params.pull_push_switch);
+        if r > params.epsilon_r || desired.is_some_and(|d| r >= d) {
             continue;
         }
         let away = (me - other).try_normalize().unwrap_or(DVec3::X);
         add_push(
-            s.desired
-                .filter(|_| !params.pull_push_switch)
-                .map_or(profile, |d| profile.within(d)),
+            desired.map_or(profile, |d| profile.within(d)),
             other,
             away,
             r,

@@ -1,5 +1,6 @@
-//! Faults and the failsafe (SPEC 4.6): crash, comm loss, Byzantine lies and motor loss, at given iterations or drawn from
-//! the scenario seed; what a comm-lost member does; the per-fault report.
+//! Faults and the failsafe (SPEC 4.6): crash, comm loss, Byzantine lies and motor loss, at
+//! given iterations or drawn from the scenario seed; what a comm-lost member does; the
+//! per-fault report.
 
 use glam::DVec3;
 use rand::seq::SliceRandom;

@@ -65,13 +65,11 @@ pub fn write_vehicle_header(w: &mut impl Write) -> io::Result<()> {
 }
 
 /// One row of `vehicle.csv` (see [`write_vehicle_header`]): a line per member, after the
-/// mission's last step. Writes nothing under the point model with perfect navigation.
+/// mission's latest step. Writes nothing under the point model with perfect navigation.
 pub fn write_vehicle_row(m: &crate::mission::Mission, w: &mut impl Write) -> io::Result<()> {
     let t = m.iteration();
-    for i in 0..m.latest().positions.len() {
-        let Some(v) = m.vehicle(i) else {
-            return Ok(());
-        };
+    let members = (0..m.latest().positions.len()).map_while(|i| m.vehicle(i));
+    for (i, v) in members.enumerate() {
         let (a, e, r) = (v.attitude, v.nav_error, v.reference);
         write!(
             w,

@@ -59,29 +59,19 @@ fn four_survivors_take_the_paper_s_centred_triangle_when_asked() {
     let s = Scenario::from_toml_str(&text, "four.toml").unwrap();
     let run = Mission::new(s).unwrap().run();
     assert!(run.metrics.success, "{}", run.outcome.reason);
-    let last = run
-        .events
-        .iter()
-        .rev()
-        .find(|e| e.kind == echelon::record::EventKind::Reformation)
-        .unwrap();
-    assert!(
-        last.detail.starts_with("shape=centred triangle"),
-        "{}",
-        last.detail
-    );
-    let square = Mission::new(base).unwrap().run();
-    let last = square
-        .events
-        .iter()
-        .rev()
-        .find(|e| e.kind == echelon::record::EventKind::Reformation)
-        .unwrap();
-    assert!(
-        last.detail.starts_with("shape=square"),
-        "the default: {}",
-        last.detail
-    );
+    let last_shape = |r: &Run| {
+        r.events
+            .iter()
+            .rev()
+            .find(|e| e.kind == echelon::record::EventKind::Reformation)
+            .unwrap()
+            .detail
+            .clone()
+    };
+    let last = last_shape(&run);
+    assert!(last.starts_with("shape=centred triangle"), "{last}");
+    let last = last_shape(&Mission::new(base).unwrap().run());
+    assert!(last.starts_with("shape=square"), "the default: {last}");
 }
 
 #[test]

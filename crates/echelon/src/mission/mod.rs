@@ -215,10 +215,7 @@ impl Mission {
             recorder: Recorder::new(
                 n,
                 params,
-                integrate::step_limit(
-                    params,
-                    scenario.vehicle.model != crate::vehicle::Model::Point,
-                ),
+                integrate::step_limit(params, scenario.vehicle.physical()),
             ),
             started: Instant::now(),
             swarm: SwarmState::new(position),

@@ -197,7 +197,7 @@ impl Mission {
                     .into(),
             );
         }
-        if scenario.vehicle.model != crate::vehicle::Model::Point || scenario.environment.noisy() {
+        if scenario.vehicle.physical() || scenario.environment.noisy() {
             return refuse(
                 "vehicle.model",
                 "a networked swarm's processes fly the point model with perfect navigation: \

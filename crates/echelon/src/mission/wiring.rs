@@ -287,7 +287,7 @@ impl Mission {
             next: &self.next,
             singular,
             broken: &broken,
-            limit: integrate::step_limit(p, self.fleet.as_ref().is_some_and(|f| f.physical())),
+            limit: integrate::step_limit(p, self.scenario.vehicle.physical()),
         };
         integrate::guard(t, moved, &mut self.swarm, &mut self.log);
         if let Command::Fly(_) = command {

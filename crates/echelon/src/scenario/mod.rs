@@ -176,6 +176,17 @@ pub struct Scenario {
     pub source: String,
 }
 
+/// A `[vehicle]` table's keys on their own (no header), validated as a scenario's would be with
+/// time step `dt`: for a scenario built in code (`file` names the keys in errors).
+pub fn vehicle_table(text: &str, dt: f64, file: &str) -> Result<Vehicle, ScenarioError> {
+    let raw: raw::RawVehicle = toml::from_str(text).map_err(|e| ScenarioError {
+        file: file.to_string(),
+        key: format!("vehicle.{}", key_at(text, e.span())),
+        reason: e.message().trim().to_string(),
+    })?;
+    vehicle::validate_vehicle(&raw, dt, &Check { file })
+}
+
 impl Scenario {
     /// Reads and validates a scenario file; the error's `file` is the path.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {

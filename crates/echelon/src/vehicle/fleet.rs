@@ -106,7 +106,7 @@ impl Fleet {
         seed: u64,
         start: &[DVec3],
     ) -> Option<Fleet> {
-        if vehicle.model == Model::Point && !env.noisy() {
+        if !vehicle.physical() && !env.noisy() {
             return None;
         }
         let dryden = (env.turbulence > 0.0).then(|| {
@@ -156,9 +156,11 @@ impl Fleet {
             members,
             truth: start.to_vec(),
             reference: start.to_vec(),
-            leash: match vehicle.model {
-                Model::Point => 0.0,
-                _ => vehicle.leash,
+            // A point goes where it is told: its reference is what it believes, no leash.
+            leash: if vehicle.physical() {
+                vehicle.leash
+            } else {
+                0.0
             },
             // ceil: an inner step never longer than 1/inner_rate.
             substeps: ((vehicle.inner_rate * dt).ceil() as usize).max(1),
@@ -169,11 +171,6 @@ impl Fleet {
     /// Whether members believe anything but the truth about themselves.
     fn noisy(&self) -> bool {
         self.env.noisy()
-    }
-
-    /// Whether the members have bodies (not Eq. 1's points).
-    pub fn physical(&self) -> bool {
-        self.model != Model::Point
     }
 
     /// Whether the formation sees anything but the members' true positions.

@@ -79,6 +79,13 @@ pub struct Vehicle {
     pub leash: f64,
 }
 
+impl Vehicle {
+    /// Whether the members have bodies (anything but Eq. 1's point).
+    pub fn physical(&self) -> bool {
+        self.model != Model::Point
+    }
+}
+
 impl Default for Vehicle {
     fn default() -> Self {
         Vehicle {
