@@ -66,19 +66,22 @@ enum Command {
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
         record_every: u64,
     },
-    /// Fly LT and VLT on the same seed and print them side by side (with the paper's Table 2
-    /// beside the paper scenarios).
+    /// Fly LT and VLT (or the --algorithms given) on the same seed and print them side by
+    /// side (with the paper's Table 2 beside the paper scenarios).
     Compare {
         scenario: String,
         #[arg(long)]
         seed: Option<u64>,
-        /// Also write both runs' files into DIR/lt and DIR/vlt.
+        /// Also write every run's files into DIR/<algorithm> (DIR/lt and DIR/vlt by default).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Draw both runs' figures and the side-by-side sheet DIR/compare.png (needs --out,
+        /// Draw every run's figures and the side-by-side sheet DIR/compare.png (needs --out,
         /// default runs/<scenario>-compare-seed<seed>).
         #[arg(long)]
         plot: bool,
+        /// The algorithms to fly, in order, e.g. `vlt,lt,flocking` [default: lt,vlt].
+        #[arg(long, value_delimiter = ',', conflicts_with = "planner")]
+        algorithms: Vec<Algorithm>,
         /// Compare two planners instead (the scenario's algorithm), e.g. `straight,astar`.
         #[arg(long, value_delimiter = ',')]
         planner: Vec<PlannerKind>,
@@ -89,7 +92,7 @@ enum Command {
         scenario: String,
         #[arg(long, default_value_t = 100)]
         runs: u64,
-        /// vlt, lt or both.
+        /// vlt, lt, flocking, a comma-separated list of them, or both (lt,vlt).
         #[arg(long, default_value = "vlt")]
         algorithm: String,
         /// What varies besides the spawn: faults, obstacles (comma-separated).
@@ -284,6 +287,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             out,
             plot,
             planner,
+            ..
         } if planner.len() == 2 => {
             run::compare_planners(&scenario, seed, out, plot, &planner, quiet)
         }
@@ -295,8 +299,9 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             seed,
             out,
             plot,
+            algorithms,
             ..
-        } => run::compare(&scenario, seed, out, plot, quiet),
+        } => run::compare(&scenario, seed, out, plot, &algorithms, quiet),
         Command::Plot { run_dir } => plot::plot(&run_dir),
         Command::Replay { run_dir, output } => plot::replay(&run_dir, output),
         Command::Seeds {

@@ -172,82 +172,75 @@ pub fn summary(run: &Run) -> String {
     s
 }
 
-pub fn compare(lt: &Run, vlt: &Run) -> String {
-    let title = "leader tracking vs consensus-based virtual leader tracking";
-    compare_labelled(lt, vlt, ("LT", "VLT"), title, true)
-}
-
-/// Two runs of one scenario side by side; `paper` adds the Table 2 column where there is one.
-pub fn compare_labelled(
-    lt: &Run,
-    vlt: &Run,
-    labels: (&str, &str),
-    title: &str,
-    paper: bool,
-) -> String {
+/// Runs of one scenario side by side, a column each; `paper` adds the Table 2 column where
+/// there is one.
+pub fn compare_labelled(runs: &[(&str, &Run)], title: &str, paper: bool) -> String {
     let mut s = String::new();
-    let name = &lt.metrics.scenario;
+    let Some(&(_, first)) = runs.first() else {
+        return s;
+    };
+    let name = &first.metrics.scenario;
     let paper = if paper {
         paper_column(name).map(paper_values).unwrap_or_default()
     } else {
         Vec::new()
     };
-    let _ = writeln!(s, "{name}, seed {}: {title}", lt.metrics.seed);
+    let _ = writeln!(s, "{name}, seed {}: {title}", first.metrics.seed);
     let head = if paper.is_empty() {
         String::new()
     } else {
         format!(" {:>12}", "paper")
     };
-    let _ = writeln!(s, "{:<28} {:>12} {:>12}{head}", "", labels.0, labels.1);
+    let labels: String = runs.iter().map(|(l, _)| format!(" {l:>12}")).collect();
+    let _ = writeln!(s, "{:<28}{labels}{head}", "");
     let paper_get = |phase: &str, metric: &str| {
         paper
             .iter()
             .find(|(p, m, _)| p == phase && m == metric)
             .and_then(|r| r.2)
     };
-    let mut row = |label: &str, a: String, b: String, p: Option<f64>| {
+    let mut row = |label: &str, cell: &dyn Fn(&Run) -> String, p: Option<f64>| {
         let p = if paper.is_empty() {
             String::new()
         } else {
             format!(" {:>12}", fmt_opt(p, 1))
         };
-        let _ = writeln!(s, "{label:<28} {a:>12} {b:>12}{p}");
+        let cells: String = runs
+            .iter()
+            .map(|(_, r)| format!(" {:>12}", cell(r)))
+            .collect();
+        let _ = writeln!(s, "{label:<28}{cells}{p}");
     };
     let verdict = |r: &Run| {
         if r.metrics.success {
-            "arrived".to_string()
+            "arrived"
         } else {
-            "FAILED".to_string()
+            "FAILED"
         }
+        .to_string()
     };
-    row("outcome", verdict(lt), verdict(vlt), None);
-    let (gl, gv) = (&lt.metrics.phases.gathering, &vlt.metrics.phases.gathering);
+    row("outcome", &verdict, None);
     row(
         "gathering iterations",
-        gl.iterations.to_string(),
-        gv.iterations.to_string(),
+        &|r| r.metrics.phases.gathering.iterations.to_string(),
         paper_get("gathering", "iterations"),
     );
-    let (fl, fv) = (&lt.metrics.phases.flight, &vlt.metrics.phases.flight);
     row(
         "flight iterations",
-        fl.iterations.to_string(),
-        fv.iterations.to_string(),
+        &|r| r.metrics.phases.flight.iterations.to_string(),
         paper_get("flight", "iterations"),
     );
     row(
         "flight holding",
-        fl.hold_iterations.to_string(),
-        fv.hold_iterations.to_string(),
+        &|r| r.metrics.phases.flight.hold_iterations.to_string(),
         None,
     );
-    let n = gl.path_length.len();
+    let n = first.metrics.phases.gathering.path_length.len();
     for i in 0..n {
         let key = format!("path_{}", i + 1);
         row(
             &format!("gathering path UAV {i}"),
-            format!("{:.2}", gl.path_length[i]),
-            format!("{:.2}", gv.path_length[i]),
+            &|r| format!("{:.2}", r.metrics.phases.gathering.path_length[i]),
             paper_get("gathering", &key),
         );
     }
@@ -255,38 +248,28 @@ pub fn compare_labelled(
         let key = format!("path_{}", i + 1);
         row(
             &format!("flight path UAV {i}"),
-            format!("{:.2}", fl.path_length[i]),
-            format!("{:.2}", fv.path_length[i]),
+            &|r| format!("{:.2}", r.metrics.phases.flight.path_length[i]),
             paper_get("flight", &key),
         );
     }
-    let pct = |r: &Run| format!("{:.3} %", r.metrics.formation_error.max_flight_pct);
-    row("max flight formation error", pct(lt), pct(vlt), None);
+    row(
+        "max flight formation error",
+        &|r| format!("{:.3} %", r.metrics.formation_error.max_flight_pct),
+        None,
+    );
     row(
         "min separation",
-        fmt_opt(lt.metrics.min_separation, 3),
-        fmt_opt(vlt.metrics.min_separation, 3),
+        &|r| fmt_opt(r.metrics.min_separation, 3),
         None,
     );
-    row(
-        "collisions",
-        lt.metrics.collisions.to_string(),
-        vlt.metrics.collisions.to_string(),
-        None,
-    );
-    row(
-        "planner",
-        lt.metrics.planner.clone(),
-        vlt.metrics.planner.clone(),
-        None,
-    );
+    row("collisions", &|r| r.metrics.collisions.to_string(), None);
+    row("planner", &|r| r.metrics.planner.clone(), None);
     row(
         "planned path length",
-        fmt_opt(lt.metrics.planned_path_length, 2),
-        fmt_opt(vlt.metrics.planned_path_length, 2),
+        &|r| fmt_opt(r.metrics.planned_path_length, 2),
         None,
     );
-    for (label, r) in [(labels.0, lt), (labels.1, vlt)] {
+    for (label, r) in runs {
         if !r.metrics.success {
             let _ = writeln!(s, "{label} failed: {}", r.outcome.reason);
         }

@@ -1,5 +1,5 @@
-//! The commands that fly missions in this process: `run`, `compare` (LT against VLT, or two
-//! planners), `seeds` and `cities`.
+//! The commands that fly missions in this process: `run`, `compare` (LT against VLT, any
+//! algorithms, or two planners), `seeds` and `cities`.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -69,53 +69,81 @@ pub fn compare_planners(
     }
     print!(
         "{}",
-        report::compare_labelled(&ra, &rb, (da, db), "planners side by side", false)
+        report::compare_labelled(&[(da, &ra), (db, &rb)], "planners side by side", false)
     );
     if let (true, Some(out)) = (plot, &out) {
         let (a, b) = (RunData::load(&out.join(da))?, RunData::load(&out.join(db))?);
-        for f in figures::plot_compare(&a, &b, out).map_err(|e| anyhow::anyhow!("{e}"))? {
+        for f in figures::plot_compare(&[&a, &b], out).map_err(|e| anyhow::anyhow!("{e}"))? {
             println!("figure: {}", f.display());
         }
     }
     Ok(ExitCode::SUCCESS)
 }
 
-/// `echelon compare`: LT and VLT on the same seed, side by side.
+/// `echelon compare`: LT and VLT on the same seed, side by side; or the `algorithms` given,
+/// in their order.
 pub fn compare(
     scenario: &str,
     seed: Option<u64>,
     out: Option<PathBuf>,
     plot: bool,
+    algorithms: &[Algorithm],
     quiet: bool,
 ) -> Result<ExitCode> {
+    if let Some(a) = (1..algorithms.len()).find(|&k| algorithms[..k].contains(&algorithms[k])) {
+        bail!("--algorithms: {} is listed twice", algorithms[a]);
+    }
     let base = load(scenario)?;
-    let lt = fly(configure(base.clone(), Some(Algorithm::Lt), seed)?, quiet)?;
-    let vlt = fly(configure(base, Some(Algorithm::Vlt), seed)?, quiet)?;
+    let chosen = !algorithms.is_empty();
+    let algorithms = if chosen {
+        algorithms
+    } else {
+        &[Algorithm::Lt, Algorithm::Vlt]
+    };
+    let mut runs = Vec::with_capacity(algorithms.len());
+    for &a in algorithms {
+        runs.push(fly(configure(base.clone(), Some(a), seed)?, quiet)?);
+    }
+    let first = &runs[0].metrics;
     let out = out.or_else(|| {
         plot.then(|| {
-            PathBuf::from("runs").join(format!(
-                "{}-compare-seed{}",
-                lt.metrics.scenario, lt.metrics.seed
-            ))
+            PathBuf::from("runs").join(format!("{}-compare-seed{}", first.scenario, first.seed))
         })
     });
     if let Some(out) = &out {
-        files::write_run(&lt, &out.join("lt"))?;
-        files::write_run(&vlt, &out.join("vlt"))?;
+        for (a, run) in algorithms.iter().zip(&runs) {
+            files::write_run(run, &out.join(a.as_str()))?;
+        }
     }
-    print!("{}", report::compare(&lt, &vlt));
+    let labelled: Vec<(&str, &Run)> = algorithms.iter().map(|a| heading(*a)).zip(&runs).collect();
+    let title = if chosen {
+        let names: Vec<&str> = algorithms.iter().map(|a| a.as_str()).collect();
+        format!("{} side by side", names.join(", "))
+    } else {
+        "leader tracking vs consensus-based virtual leader tracking".to_string()
+    };
+    print!("{}", report::compare_labelled(&labelled, &title, true));
     if let (true, Some(out)) = (plot, &out) {
-        plot_dir(&out.join("lt"))?;
-        plot_dir(&out.join("vlt"))?;
-        let (a, b) = (
-            RunData::load(&out.join("lt"))?,
-            RunData::load(&out.join("vlt"))?,
-        );
-        for f in figures::plot_compare(&a, &b, out).map_err(|e| anyhow::anyhow!("{e}"))? {
+        let mut data = Vec::with_capacity(runs.len());
+        for a in algorithms {
+            plot_dir(&out.join(a.as_str()))?;
+            data.push(RunData::load(&out.join(a.as_str()))?);
+        }
+        let data: Vec<&RunData> = data.iter().collect();
+        for f in figures::plot_compare(&data, out).map_err(|e| anyhow::anyhow!("{e}"))? {
             println!("figure: {}", f.display());
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// An algorithm's column heading.
+fn heading(a: Algorithm) -> &'static str {
+    match a {
+        Algorithm::Vlt => "VLT",
+        Algorithm::Lt => "LT",
+        Algorithm::Flocking => "flocking",
+    }
 }
 
 /// `echelon seeds`: one scenario over consecutive seeds, its statistics on stdout.

@@ -43,12 +43,14 @@ pub fn command(
     let shard = shard.map(parse_shard).transpose()?;
     let algorithms = match algorithm {
         "both" => vec![Algorithm::Lt, Algorithm::Vlt],
-        other => vec![
-            other
-                .parse()
-                .map_err(|e: String| anyhow::anyhow!("--algorithm: {e}"))?,
-        ],
+        list => (list.split(','))
+            .map(|a| a.trim().parse())
+            .collect::<Result<Vec<Algorithm>, String>>()
+            .map_err(|e| anyhow::anyhow!("--algorithm: {e}"))?,
     };
+    if let Some(a) = (1..algorithms.len()).find(|&k| algorithms[..k].contains(&algorithms[k])) {
+        bail!("--algorithm: {} is listed twice", algorithms[a]);
+    }
     let mut v = Vary::default();
     for what in vary {
         match what.as_str() {

@@ -76,7 +76,7 @@ fn obstacle<'py>(py: Python<'py>, o: &Obstacle) -> PyResult<Bound<'py, PyDict>> 
 #[pymethods]
 impl Mission {
     /// A mission of `scenario`, with its seed and algorithm unless `seed` or `algorithm`
-    /// (`"vlt"` or `"lt"`) is given.
+    /// (`"vlt"`, `"lt"` or `"flocking"`) is given.
     #[new]
     #[pyo3(signature = (scenario, seed = None, algorithm = None))]
     fn new(
@@ -87,15 +87,9 @@ impl Mission {
     ) -> PyResult<Mission> {
         let mut s = scenario.inner.clone();
         if let Some(a) = algorithm {
-            s.algorithm = match a {
-                "vlt" => Algorithm::Vlt,
-                "lt" => Algorithm::Lt,
-                other => {
-                    return Err(PyValueError::new_err(format!(
-                        "algorithm must be \"vlt\" or \"lt\", not {other:?}"
-                    )));
-                }
-            };
+            s.algorithm = a
+                .parse::<Algorithm>()
+                .map_err(|e| PyValueError::new_err(format!("algorithm: {e}")))?;
         }
         if let Some(seed) = seed {
             s = s.with_seed(seed).map_err(|e| scenario_error(py, e))?;

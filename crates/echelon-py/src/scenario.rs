@@ -111,7 +111,7 @@ impl Scenario {
         self.inner.count
     }
 
-    /// `"vlt"` or `"lt"`.
+    /// `"vlt"`, `"lt"` or `"flocking"`.
     #[getter]
     fn algorithm(&self) -> &'static str {
         self.inner.algorithm.as_str()

@@ -3,12 +3,13 @@
 
 use std::path::{Path, PathBuf};
 
-use echelon::Scenario;
+use echelon::flocking::{Lattice, lattice_phi};
 use echelon::metrics::{isolated_phi, phi};
 pub use echelon::record::{Event, EventKind};
 use echelon::record::{Reformation, Scope};
 use echelon::topology::linked;
 pub use echelon::world::Status;
+use echelon::{Algorithm, Scenario};
 use glam::{DVec2, DVec3};
 
 /// Why a run directory could not be read.
@@ -240,9 +241,25 @@ impl RunData {
         })
     }
 
-    /// Swarm formation error E at row t, percent (SPEC 4.4), from the rows and the slots.
+    /// Swarm formation error E at row t, percent (SPEC 4.4), from the rows and the slots; for
+    /// the flocking baseline, its lattice deviation ([`echelon::flocking::lattice_phi`]).
     pub fn formation_error_pct(&self, t: usize) -> f64 {
         let f = self.formation_at(t);
+        if self.scenario.algorithm == Algorithm::Flocking {
+            let lattice = Lattice::new(self.scenario.spacing, self.scenario.flocking);
+            let x = &self.positions[t];
+            let active: Vec<usize> = (f.slots.iter().map(|(m, _)| *m))
+                .filter(|&m| self.status[t][m] == Status::Active)
+                .collect();
+            let isolated = isolated_phi(active.len(), self.scenario.params.epsilon_r);
+            let worst = (active.iter())
+                .map(|&i| {
+                    let others = active.iter().filter(|&&j| j != i).map(|&j| x[j]);
+                    lattice_phi(x[i], others, &lattice).unwrap_or(isolated)
+                })
+                .fold(0.0, f64::max);
+            return 100.0 * worst / self.scenario.params.epsilon_r;
+        }
         let vl = self.virtual_leader[t];
         let range = self.scenario.params.comm_range;
         let active: Vec<(usize, DVec2)> = f

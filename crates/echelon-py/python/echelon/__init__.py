@@ -81,7 +81,7 @@ class Scenario:
     name = property(lambda self: self._inner.name, doc="The scenario's name.")
     seed = property(lambda self: self._inner.seed, doc="The seed it flies with.")
     count = property(lambda self: self._inner.count, doc="How many UAVs.")
-    algorithm = property(lambda self: self._inner.algorithm, doc='"vlt" or "lt".')
+    algorithm = property(lambda self: self._inner.algorithm, doc='"vlt", "lt" or "flocking".')
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Scenario) and self._inner == other._inner

@@ -1,4 +1,5 @@
-//! `compare`: LT and VLT side by side, top views over formation error.
+//! `compare`: runs of one scenario side by side (LT and VLT, two planners, or every algorithm),
+//! top views over formation error.
 
 use std::error::Error;
 use std::path::{Path, PathBuf};
@@ -9,27 +10,25 @@ use plotters::prelude::*;
 use super::{DrawResult, formation_error, render, trajectories_top};
 use crate::rundata::RunData;
 
-/// The LT / VLT sheet for `echelon compare`, written into `dir` as `compare.png` / `.svg`.
-pub fn plot_compare(
-    lt: &RunData,
-    vlt: &RunData,
-    dir: &Path,
-) -> Result<Vec<PathBuf>, Box<dyn Error>> {
+/// The side-by-side sheet for `echelon compare`, a column a run, written into `dir` as
+/// `compare.png` / `.svg`.
+pub fn plot_compare(runs: &[&RunData], dir: &Path) -> Result<Vec<PathBuf>, Box<dyn Error>> {
+    let width = 1000 * runs.len().max(2) as u32;
     render(
         dir,
         "compare",
-        (2000, 1500),
-        |r| compare_sheet(r, lt, vlt),
-        |r| compare_sheet(r, lt, vlt),
+        (width, 1500),
+        |r| compare_sheet(r, runs),
+        |r| compare_sheet(r, runs),
     )
 }
 
 /// "leader tracking, astar planner" and the like, for the sheet's title.
 fn describe(run: &RunData) -> String {
-    let who = if run.algorithm() == "lt" {
-        "leader tracking"
-    } else {
-        "virtual leader tracking"
+    let who = match run.algorithm() {
+        "lt" => "leader tracking",
+        "flocking" => "flocking",
+        _ => "virtual leader tracking",
     };
     format!(
         "{who}, {} planner",
@@ -37,30 +36,32 @@ fn describe(run: &RunData) -> String {
     )
 }
 
-fn compare_sheet<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    lt: &RunData,
-    vlt: &RunData,
-) -> DrawResult
+fn compare_sheet<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[&RunData]) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
+    let Some(first) = runs.first() else {
+        return Ok(());
+    };
+    let who: Vec<String> = runs.iter().map(|r| describe(r)).collect();
+    let title = match who.as_slice() {
+        [a, b] => format!("{a} (left) vs {b} (right)"),
+        _ => format!("left to right: {}", who.join("; ")),
+    };
     let title = format!(
-        "{}: {} (left) vs {} (right), seed {}",
-        lt.scenario.name,
-        describe(lt),
-        describe(vlt),
-        lt.metrics["seed"]
+        "{}: {title}, seed {}",
+        first.scenario.name, first.metrics["seed"]
     );
     let root = root.titled(&title, ("sans-serif", 26))?;
     let (_, height) = root.dim_in_pixel();
     let (top, bottom) = root.split_vertically(height * 62 / 100);
-    let halves = top.split_evenly((1, 2));
-    trajectories_top(&halves[0], lt)?;
-    trajectories_top(&halves[1], vlt)?;
-    let halves = bottom.split_evenly((1, 2));
-    formation_error(&halves[0], lt)?;
-    formation_error(&halves[1], vlt)?;
+    let columns = (1, runs.len());
+    for (area, run) in top.split_evenly(columns).iter().zip(runs) {
+        trajectories_top(area, run)?;
+    }
+    for (area, run) in bottom.split_evenly(columns).iter().zip(runs) {
+        formation_error(area, run)?;
+    }
     Ok(())
 }

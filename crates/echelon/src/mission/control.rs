@@ -5,6 +5,7 @@
 
 use glam::DVec3;
 
+use super::flock::{self, Flock};
 use super::parallel::Chunks;
 use super::sense::{Seen, view};
 use crate::control::{adaptive_step, control_for};
@@ -51,6 +52,7 @@ pub(crate) fn run(
     chunks: &mut Chunks,
     seen: &Seen,
     motion: &Motion,
+    flocking: Option<&Flock>,
 ) -> u32 {
     let p = seen.params;
     let swarm = seen.swarm;
@@ -70,6 +72,12 @@ pub(crate) fn run(
                 }
                 (Status::Active, Command::Hold) => here,
                 (Status::Active, Command::Fly(step)) if seen.flies(i) => here + step,
+                (Status::Active, Command::Fly(step)) if let Some(f) = flocking => {
+                    match flock::step(seen, i, heard[i], step, chunk, f) {
+                        Some(s) => motion.integrate(here, s),
+                        None => here,
+                    }
+                }
                 (Status::Active, Command::Fly(step)) => {
                     let lambda = adaptive_step(phis[i], swarm.phi_previous[i], p);
                     match view(seen, heard[i], i, step, chunk, true) {

@@ -3,11 +3,13 @@
 
 use glam::DVec3;
 
+use super::flock;
 use super::formed::Formed;
 use super::parallel::Chunks;
 use super::regime::Hold;
 use super::sense::{Seen, view};
 use crate::control::formation_error;
+use crate::flocking::Lattice;
 use crate::metrics::{Phi, isolated_phi, phi};
 use crate::params::Params;
 use crate::world::Status;
@@ -41,6 +43,7 @@ pub(crate) fn measure(
     pushed: &[bool],
     chunks: &mut Chunks,
     seen: &Seen,
+    lattice: Option<&Lattice>,
 ) {
     let f = &seen.formed.formation;
     let isolated = isolated_phi(f.members().len(), seen.params.epsilon_r);
@@ -48,6 +51,8 @@ pub(crate) fn measure(
         for (k, i) in members.enumerate() {
             out[k] = if seen.swarm.status[i] != Status::Active || !f.contains(i) {
                 0.0
+            } else if let Some(lattice) = lattice {
+                flock::view_phi(seen, i, heard[i], lattice).unwrap_or(isolated)
             } else if seen.flies(i) {
                 // The leader UAV measures itself against its neighbours alone.
                 let list: &[_] = if seen.params.resilient {

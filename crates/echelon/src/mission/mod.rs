@@ -35,6 +35,7 @@ mod exchange;
 mod faults;
 #[cfg(test)]
 pub(crate) mod fixture;
+mod flock;
 mod formed;
 mod integrate;
 mod lead;
@@ -66,6 +67,7 @@ use self::course::Course;
 use self::errors::Errors;
 use self::exchange::{Broadcast, Exchange};
 use self::faults::Schedule;
+use self::flock::Flock;
 use self::formed::{Formed, assign_for};
 use self::leader::{Leader, LeaderUav, VirtualLeader};
 use self::log::Log;
@@ -149,6 +151,8 @@ pub struct Mission {
     motion: Motion,
     /// Vehicles with inertia, wind and navigation error (`None`: Eq. 1 with perfect navigation).
     fleet: Option<Fleet>,
+    /// The flocking baseline's lattice and velocities (`None` under VLT and LT).
+    flock: Option<Flock>,
     log: Log,
     recorder: Recorder,
     started: Instant,
@@ -173,6 +177,7 @@ impl Mission {
                 ),
             });
         }
+        scenario.check_flocking()?;
         let n = scenario.count;
         let (leader, formation) = first_formation(&scenario, &position);
         let anchor = leader.anchor(&position);
@@ -211,6 +216,12 @@ impl Mission {
                 scenario.seed,
                 &position,
             ),
+            flock: (scenario.algorithm == Algorithm::Flocking).then(|| {
+                Flock::new(crate::flocking::Lattice::new(
+                    scenario.spacing,
+                    scenario.flocking,
+                ))
+            }),
             log: Log::default(),
             recorder: Recorder::new(
                 n,
@@ -326,8 +337,8 @@ impl Mission {
 }
 
 /// The first leader and formation (SPEC 4.2): VLT puts the virtual leader over the spawn's
-/// centroid at z* (moved out of any obstacle grown by the formation's clearance); LT takes the
-/// scenario's leader, or the member nearest the centroid.
+/// centroid at z* (moved out of any obstacle grown by the formation's clearance), and so does
+/// flocking its γ-agent; LT takes the scenario's leader, or the member nearest the centroid.
 fn first_formation(scenario: &Scenario, position: &[DVec3]) -> (Box<dyn Leader>, Formation) {
     let n = scenario.count;
     let params = &scenario.params;
@@ -345,7 +356,7 @@ fn first_formation(scenario: &Scenario, position: &[DVec3]) -> (Box<dyn Leader>,
         )
     };
     match scenario.algorithm {
-        Algorithm::Vlt => {
+        Algorithm::Vlt | Algorithm::Flocking => {
             let start = centroid.truncate().extend(params.altitude);
             let radius = assign(start, None).clearance_radius();
             let vl = place_clear(start, &scenario.obstacles, radius, params, 100_000);

@@ -27,6 +27,8 @@ pub(crate) struct Chunk {
     pub neighbours: Vec<Neighbour>,
     pub bodies: Vec<Sensed>,
     pub obstacles: Vec<Obstacle>,
+    /// The flocking baseline's α-neighbours of a member.
+    pub mates: Vec<crate::flocking::Mate>,
     /// A number the chunk's members add up (pull/push terms that hit a singularity).
     pub count: u32,
 }

@@ -3,9 +3,11 @@
 //! at the target. Gathering stalls too (a member trapped behind an obstacle, say).
 
 use super::course::{Course, Reshape};
+use super::flock;
 use super::regime::Hold;
 use crate::gathering::ALTITUDE_TOLERANCE;
 use crate::record::{EventKind, Phase};
+use crate::scenario::Algorithm;
 
 /// Phase changes before step t. Returns false when the mission ends here (arrival, a stall in
 /// gathering, no way to the target at all): step t is not taken.
@@ -19,6 +21,8 @@ pub(crate) fn advance(
     let p = &r.scenario.params;
     let threshold = p.error_threshold;
     let error = hold.error;
+    // The flocking baseline's flock has settled, and is centred on its γ-agent, instead.
+    let flocking = r.scenario.algorithm == Algorithm::Flocking;
     match *phase {
         Phase::Gathering => {
             let z = p.altitude;
@@ -30,7 +34,12 @@ pub(crate) fn advance(
                     .map(|&m| (r.positions[m].z - z).abs())
                     .fold(0.0, f64::max)
             });
-            if altitude_error < ALTITUDE_TOLERANCE && error < threshold {
+            let formed = if flocking {
+                hold.settled
+            } else {
+                error < threshold
+            };
+            if altitude_error < ALTITUDE_TOLERANCE && formed {
                 *phase = Phase::Flight;
                 r.log.event(t, EventKind::Phase, None, "flight".into());
                 if let Err(reason) = course.replan(t, true, r) {
@@ -62,8 +71,15 @@ pub(crate) fn advance(
             true
         }
         Phase::Flight => {
-            let distance = (r.scenario.target - r.leader.anchor(r.positions)).length();
-            if distance <= r.scenario.tolerance && error < threshold && hold.settled {
+            let target = r.scenario.target;
+            let distance = (target - r.leader.anchor(r.positions)).length();
+            let formed = if flocking {
+                flock::centroid(r.positions, r.status)
+                    .is_some_and(|c| (c - target.truncate()).length() <= r.scenario.tolerance)
+            } else {
+                error < threshold
+            };
+            if distance <= r.scenario.tolerance && formed && hold.settled {
                 r.log.arrive(t - 1);
                 return false;
             }

@@ -4,11 +4,13 @@
 
 use glam::DVec3;
 
+use super::flock;
 use super::formed::Formed;
 use super::log::Log;
 use super::parallel::Chunks;
 use super::sense::Views;
 use super::state::SwarmState;
+use crate::flocking::Lattice;
 use crate::metrics::{MetricsAccumulator, Phi, isolated_phi};
 use crate::params::Params;
 use crate::record::{Frame, Phase, Row};
@@ -82,6 +84,8 @@ pub(crate) struct Recording<'a> {
     /// next step are then the record's (while nothing changes in between and all of them are
     /// active): the same terms, summed in the same order.
     pub views_are_true: bool,
+    /// The flocking baseline's lattice: E is its deviation ([`crate::flocking::lattice_phi`]).
+    pub lattice: Option<&'a Lattice>,
 }
 
 /// Records row t.
@@ -140,6 +144,10 @@ fn formation_error(r: &Recording, phis: &mut [f64], chunks: &mut Chunks) -> (f64
         for (k, i) in members.enumerate() {
             out[k] = match (active(i), flat, everyone) {
                 (false, _, _) => 0.0,
+                (true, _, _) if let Some(lattice) = r.lattice => {
+                    let (position, status) = (&r.swarm.position, &r.swarm.status);
+                    flock::true_phi(i, position, status, f.members(), lattice).unwrap_or(isolated)
+                }
                 (true, true, true) => member_phi::<true, true>(r, i, isolated),
                 (true, true, false) => member_phi::<true, false>(r, i, isolated),
                 (true, false, true) => member_phi::<false, true>(r, i, isolated),

@@ -9,7 +9,7 @@ use super::record::{self, Recording};
 use super::regime::{self, LeadInputs};
 use super::sense::{self, Seen, Views};
 use super::state::SwarmState;
-use super::{Mission, errors, integrate, lead, membership, phase};
+use super::{Mission, errors, flock, integrate, lead, membership, phase};
 
 impl Mission {
     pub(super) fn exchange(&mut self, t: u64) {
@@ -103,6 +103,7 @@ impl Mission {
                 &v.pushed,
                 &mut self.chunks,
                 &seen,
+                self.flock.as_ref().map(|f| &f.lattice),
             );
             return;
         }
@@ -123,6 +124,7 @@ impl Mission {
                 &v.pushed,
                 &mut self.chunks,
                 &seen,
+                self.flock.as_ref().map(|f| &f.lattice),
             );
             let same = reused
                 .iter()
@@ -168,6 +170,14 @@ impl Mission {
                 Some(l) => c.acts_on[l].0,
                 None => error,
             };
+        }
+        if let Some(flock) = &mut self.flock {
+            // The γ-agent flies on regardless (no 2 % rule), and the phases wait for the flock
+            // to settle instead of for E under the threshold.
+            hold.pace = 0.0;
+            let (s, f) = (&self.swarm, &self.formed.formation);
+            let one = flock::connected(&s.position, &s.status, f.members(), &flock.lattice);
+            hold.settled = flock.settle(hold.error, self.scenario.params.error_threshold, one);
         }
         hold
     }
@@ -238,6 +248,12 @@ impl Mission {
         if self.views.epoch != self.formed.epoch {
             self.sense();
         }
+        // A flock with inertia agrees on its members' velocities.
+        if let Some(flock) = &mut self.flock
+            && self.scenario.vehicle.physical()
+        {
+            flock.track(&self.swarm.position, self.scenario.params.dt);
+        }
         let seen = seen!(self);
         let singular = control::run(
             t,
@@ -248,6 +264,7 @@ impl Mission {
             &mut self.chunks,
             &seen,
             &self.motion,
+            self.flock.as_ref(),
         );
         if !self.commands.is_empty() {
             self.take_over();
@@ -313,7 +330,8 @@ impl Mission {
             && !p.resilient
             && self.consensus.is_none()
             && self.fleet.as_ref().is_none_or(|f| !f.hides_truth())
-            && self.swarm.lies.iter().all(Option::is_none);
+            && self.swarm.lies.iter().all(Option::is_none)
+            && self.flock.is_none();
         let r = Recording {
             t,
             phase: self.phase,
@@ -324,6 +342,7 @@ impl Mission {
             params: &self.scenario.params,
             obstacles: &self.scenario.obstacles,
             views_are_true,
+            lattice: self.flock.as_ref().map(|f| &f.lattice),
         };
         record::row(
             &mut self.recorder,

@@ -101,14 +101,14 @@ pub(super) fn validate_formation(
                 format!("{m}: must be 0 (one flat formation) or 2 to {EXACT_MAX}"),
             );
         }
-        (Some(m), Algorithm::Lt) if m > 0 => {
+        (Some(m), Algorithm::Lt | Algorithm::Flocking) if m > 0 => {
             return c.fail(
                 "formation.subswarm",
                 "only for algorithm = \"vlt\" (a subswarm follows a virtual leader)",
             );
         }
         (Some(m), _) => m as usize,
-        (None, Algorithm::Lt) => 0,
+        (None, Algorithm::Lt | Algorithm::Flocking) => 0,
         (None, Algorithm::Vlt) => DEFAULT_SUBSWARM,
     };
     let subswarm_min = match raw.subswarm_min {

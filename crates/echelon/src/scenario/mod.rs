@@ -10,6 +10,7 @@
 
 mod comm;
 mod faults;
+mod flocking;
 mod formation;
 mod location;
 mod obstacles;
@@ -62,14 +63,18 @@ pub enum Algorithm {
     Vlt,
     /// Leader tracking, the baseline.
     Lt,
+    /// Olfati-Saber's flocking with a virtual leader, the field's standard baseline
+    /// ([`crate::flocking`]).
+    Flocking,
 }
 
 impl Algorithm {
-    /// The name in scenario files and on the command line: `"vlt"` or `"lt"`.
+    /// The name in scenario files and on the command line: `"vlt"`, `"lt"` or `"flocking"`.
     pub fn as_str(self) -> &'static str {
         match self {
             Algorithm::Vlt => "vlt",
             Algorithm::Lt => "lt",
+            Algorithm::Flocking => "flocking",
         }
     }
 }
@@ -86,8 +91,9 @@ impl std::str::FromStr for Algorithm {
         match s {
             "vlt" => Ok(Algorithm::Vlt),
             "lt" => Ok(Algorithm::Lt),
+            "flocking" => Ok(Algorithm::Flocking),
             other => Err(format!(
-                "unknown algorithm {other:?}, expected \"vlt\" or \"lt\""
+                "unknown algorithm {other:?}, expected \"vlt\", \"lt\" or \"flocking\""
             )),
         }
     }
@@ -160,6 +166,8 @@ pub struct Scenario {
     /// The faults to inject (`[[faults]]`, SPEC 4.6), named or drawn at random from the seed;
     /// each UAV fails at most once. Default none.
     pub faults: Vec<FaultSpec>,
+    /// The flocking baseline's constants (`[flocking]`, for `algorithm = "flocking"` only).
+    pub flocking: crate::flocking::Gains,
     /// How members move (`[vehicle]`); default Eq. 1's point.
     pub vehicle: Vehicle,
     /// Wind, turbulence and navigation error (`[environment]`); default none.

@@ -29,6 +29,8 @@ pub(super) struct RawScenario {
     pub(super) vehicle: RawVehicle,
     #[serde(default)]
     pub(super) environment: RawEnvironment,
+    #[serde(default)]
+    pub(super) flocking: super::flocking::RawFlocking,
 }
 
 #[derive(Deserialize, Default)]

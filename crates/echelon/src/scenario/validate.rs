@@ -4,6 +4,7 @@ use glam::{DVec2, DVec3};
 
 use super::comm::validate_comm;
 use super::faults::validate_faults;
+use super::flocking::validate_flocking;
 use super::formation::validate_formation;
 use super::obstacles::validate_obstacle;
 use super::params::validate_params;
@@ -158,6 +159,7 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
     }
 
     let algorithm = raw.algorithm.unwrap_or(Algorithm::Vlt);
+    let flocking = validate_flocking(&raw.flocking, c)?;
     let (spacing, shape, subswarms) =
         validate_formation(&raw.formation, algorithm, count, &params, c)?;
 
@@ -177,7 +179,7 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
     let vehicle = validate_vehicle(&raw.vehicle, params.dt, c)?;
     let environment = validate_environment(&raw.environment, &vehicle, &faults, c)?;
 
-    Ok(Scenario {
+    let scenario = Scenario {
         name: raw.name,
         seed: raw.seed.unwrap_or(0),
         algorithm,
@@ -192,6 +194,7 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
         tolerance,
         obstacles,
         faults,
+        flocking,
         vehicle,
         environment,
         comm: validate_comm(&raw.comm, count, c)?,
@@ -202,5 +205,7 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
         },
         origin: c.file.to_string(),
         source: String::new(),
-    })
+    };
+    scenario.check_flocking()?;
+    Ok(scenario)
 }

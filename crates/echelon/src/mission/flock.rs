@@ -1,0 +1,237 @@
+//! The flocking baseline's parts of the stages ([`crate::flocking`]): a member's step from what
+//! it hears, the lattice error its views and the record measure, and the rule that says the
+//! flock has settled (it has no formation error to bring under 2 %: a lattice pulled by its
+//! γ-agent stays a little compressed).
+
+use glam::DVec3;
+
+use super::parallel::Chunk;
+use super::sense::Seen;
+use crate::flocking::{Deviation, FlockView, Lattice, Mate, lattice_phi, member_step};
+use crate::gathering::follower_altitude_step;
+use crate::world::Status;
+
+/// Iterations E must stay within its band for the flock to have settled.
+pub(crate) const SETTLE_ITERATIONS: u64 = 50;
+
+/// The band E settles in: 1 % of itself, or 0.2 % of ε_r, whichever is wider.
+const SETTLE_BAND: (f64, f64) = (0.01, 0.002);
+
+/// A flock's own state.
+#[derive(Clone, Debug)]
+pub(crate) struct Flock {
+    pub lattice: Lattice,
+    /// Every member's velocity this step, with inertia (empty for point members): that of
+    /// the reference it flies, which the leash pulls back to where its vehicle is (see
+    /// [`Flock::track`]).
+    pub velocity: Vec<DVec3>,
+    /// Every member's reference at the last step.
+    last: Vec<DVec3>,
+    /// E where it last left its band, and the iterations it has stayed in it since.
+    reference: f64,
+    steady: u64,
+}
+
+impl Flock {
+    /// A flock keeping `lattice`.
+    pub fn new(lattice: Lattice) -> Flock {
+        Flock {
+            lattice,
+            velocity: Vec::new(),
+            last: Vec::new(),
+            reference: f64::INFINITY,
+            steady: 0,
+        }
+    }
+
+    /// Takes the members' references this step (`position`, under a vehicle model), and so
+    /// their velocities since the last step (zero at the first). Not the vehicles' measured
+    /// velocities: fed back through the cascade's lag at the controller's rate, those set a
+    /// quadrotor flock oscillating (the README has the measurement).
+    pub fn track(&mut self, position: &[DVec3], dt: f64) {
+        if self.last.is_empty() {
+            self.last = position.to_vec();
+        }
+        self.velocity.clear();
+        let moved = position.iter().zip(&self.last);
+        self.velocity
+            .extend(moved.map(|(now, then)| (*now - *then) / dt));
+        self.last.copy_from_slice(position);
+    }
+
+    /// Takes this step's E and whether the flock is one (see [`connected`]): whether it has
+    /// settled (one flock, with E under `threshold` or within its band for
+    /// [`SETTLE_ITERATIONS`]).
+    pub fn settle(&mut self, error: f64, threshold: f64, one: bool) -> bool {
+        let band = (SETTLE_BAND.0 * error).max(SETTLE_BAND.1);
+        if !one {
+            self.reference = f64::INFINITY;
+            self.steady = 0;
+            return false;
+        }
+        if (error - self.reference).abs() > band {
+            self.reference = error;
+            self.steady = 0;
+        } else {
+            self.steady += 1;
+        }
+        error < threshold || self.steady >= SETTLE_ITERATIONS
+    }
+}
+
+/// Member i's flocking step, with the leader's step of this iteration: its α-neighbours are
+/// the members it hears within r; its climb is the altitude consensus over every member it
+/// hears and the γ-agent. `None` if it cannot place the γ-agent.
+pub(crate) fn step(
+    seen: &Seen,
+    i: usize,
+    heard: u64,
+    leader_step: DVec3,
+    chunk: &mut Chunk,
+    flock: &Flock,
+) -> Option<DVec3> {
+    let p = seen.params;
+    let (gamma, gamma_step, _) = seen.anchor_of(i, leader_step)?;
+    let x = seen.swarm.position[i];
+    let velocity = |j: usize| flock.velocity.get(j).copied();
+    let Chunk {
+        mates, obstacles, ..
+    } = chunk;
+    mates.clear();
+    let (mut heights, mut heard_count) = (0.0, 0usize);
+    let lattice = &flock.lattice;
+    seen.each_heard(i, heard, |l, q| {
+        heights += q.z;
+        heard_count += 1;
+        if lattice.neighbours((q - x).length()) {
+            mates.push(Mate {
+                position: q,
+                velocity: velocity(l.member).unwrap_or(DVec3::ZERO),
+            });
+        }
+    });
+    let gamma = gamma + gamma_step;
+    let mean = (heights + gamma.z) / (heard_count + 1) as f64;
+    let view = FlockView {
+        position: x,
+        velocity: velocity(i),
+        mates,
+        obstacles: seen.obstacles_near(x, obstacles),
+        gamma,
+        gamma_step,
+        climb: follower_altitude_step(x.z, [mean], p.max_step),
+    };
+    Some(member_step(&view, lattice, p.dt, p.max_step))
+}
+
+/// Member i's lattice φ from its view: over the members it hears within r; `None` with none.
+pub(crate) fn view_phi(seen: &Seen, i: usize, heard: u64, lattice: &Lattice) -> Option<f64> {
+    let mut phi = Deviation::new(seen.swarm.position[i]);
+    seen.each_heard(i, heard, |_, q| phi.add(q, lattice));
+    phi.value()
+}
+
+/// Member i's lattice φ from true positions: over the other active members within r; `None`
+/// with none.
+pub(crate) fn true_phi(
+    i: usize,
+    position: &[DVec3],
+    status: &[Status],
+    members: &[usize],
+    lattice: &Lattice,
+) -> Option<f64> {
+    let others = members
+        .iter()
+        .filter(|&&j| j != i && status[j] == Status::Active)
+        .map(|&j| position[j]);
+    lattice_phi(position[i], others, lattice)
+}
+
+/// Whether the active members among `members` make one flock: a connected graph of pairs
+/// within r (a lone member is one).
+pub(crate) fn connected(
+    position: &[DVec3],
+    status: &[Status],
+    members: &[usize],
+    lattice: &Lattice,
+) -> bool {
+    let active: Vec<usize> = members
+        .iter()
+        .copied()
+        .filter(|&m| status[m] == Status::Active)
+        .collect();
+    let Some(&first) = active.first() else {
+        return true;
+    };
+    let mut reached = vec![false; position.len()];
+    reached[first] = true;
+    let mut stack = vec![first];
+    while let Some(i) = stack.pop() {
+        for &j in &active {
+            if !reached[j] && lattice.neighbours((position[i] - position[j]).length()) {
+                reached[j] = true;
+                stack.push(j);
+            }
+        }
+    }
+    active.iter().all(|&m| reached[m])
+}
+
+/// The centroid of the active members, in x–y: what the γ-agent's feedback brings to it.
+pub(crate) fn centroid(position: &[DVec3], status: &[Status]) -> Option<glam::DVec2> {
+    let (sum, n) = position
+        .iter()
+        .zip(status)
+        .filter(|(_, s)| **s == Status::Active)
+        .fold((glam::DVec2::ZERO, 0usize), |(s, n), (p, _)| {
+            (s + p.truncate(), n + 1)
+        });
+    (n > 0).then(|| sum / n as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::flocking::Gains;
+
+    #[test]
+    fn a_flock_settles_once_its_error_holds_still_or_falls_under_the_threshold() {
+        let mut f = Flock::new(Lattice::new(1.5, Gains::default()));
+        // Falling fast: never settled while it falls, beyond the threshold.
+        for k in 0..100 {
+            assert!(
+                !f.settle(0.5 * 0.95f64.powi(k) + 0.1, 0.02, true),
+                "falling at {k}"
+            );
+        }
+        // From here on it stays at 0.1 ± its band: settled after SETTLE_ITERATIONS.
+        let mut f = Flock::new(Lattice::new(1.5, Gains::default()));
+        let settled: Vec<bool> = (0..60)
+            .map(|k| f.settle(0.1 + 0.0005 * (k % 2) as f64, 0.02, true))
+            .collect();
+        assert_eq!(
+            settled.iter().position(|s| *s),
+            Some(SETTLE_ITERATIONS as usize)
+        );
+        // A jump (a member lost) starts it again; so does a flock in two.
+        assert!(!f.settle(0.3, 0.02, true));
+        assert!(f.settle(0.01, 0.02, true), "under the threshold at once");
+        assert!(!f.settle(0.01, 0.02, false), "not while in two");
+    }
+
+    #[test]
+    fn a_flock_is_one_while_a_chain_of_pairs_within_r_links_every_active_member() {
+        let l = Lattice::new(1.5, Gains::default());
+        let x = |v: f64| DVec3::new(v, 0.0, 0.0);
+        let mut status = vec![Status::Active; 4];
+        // A chain 1.7 apart (r = 1.8): one flock; the last one 1.9 on, two.
+        let chain = [x(0.0), x(1.7), x(3.4), x(5.3)];
+        assert!(connected(&chain, &status, &[0, 1, 2], &l));
+        assert!(!connected(&chain, &status, &[0, 1, 2, 3], &l));
+        // A lost member breaks no chain, and links none.
+        status[3] = Status::Crashed;
+        assert!(connected(&chain, &status, &[0, 1, 2, 3], &l));
+        status[1] = Status::CommLost;
+        assert!(!connected(&chain, &status, &[0, 1, 2, 3], &l));
+    }
+}
