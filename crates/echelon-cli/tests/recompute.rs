@@ -1,6 +1,7 @@
-//! The metrics of every built-in, recomputed without echelon's code from `trajectory.csv`
-//! (obstacles from the scenario's TOML, slots from the reformation events in `events.csv`),
-//! and the same checks on a networked swarm's files.
+//! The metrics of every built-in under every algorithm, recomputed without echelon's code from
+//! `trajectory.csv` (obstacles from the scenario's TOML, slots from the reformation events in
+//! `events.csv`, the flocking baseline's lattice from its spacing), and the same checks on a
+//! networked swarm's files.
 
 mod common;
 
@@ -69,6 +70,33 @@ fn formation_error(
     worst / 1.5
 }
 
+/// The flocking baseline's E at one row: max over active members of the mean |d − ‖x_i − x_j‖|
+/// over the other active members within r = κ d (the α-lattice's neighbours), over ε_r = 1.5;
+/// a member with none counts ε_r.
+fn lattice_error(rows: &Rows, t: u64, n: usize, d: f64, kappa: f64) -> f64 {
+    let active: Vec<usize> = (0..n)
+        .filter(|&m| rows[&(t, m)].status == "active")
+        .collect();
+    let mut worst = 0.0f64;
+    for &i in &active {
+        let x = rows[&(t, i)].x;
+        let near: Vec<f64> = (active.iter())
+            .filter(|&&j| j != i)
+            .map(|&j| dist(x, rows[&(t, j)].x))
+            .filter(|&r| r < kappa * d)
+            .collect();
+        let phi = if near.is_empty() && active.len() > 1 {
+            1.5
+        } else if near.is_empty() {
+            0.0
+        } else {
+            near.iter().map(|r| (d - r).abs()).sum::<f64>() / near.len() as f64
+        };
+        worst = worst.max(phi);
+    }
+    worst / 1.5
+}
+
 /// Signed distance to an obstacle of the scenario file, written here independently.
 fn surface_distance(o: &toml::Value, p: [f64; 3]) -> f64 {
     let f = |k: &str, i: usize| o[k][i].as_float().unwrap();
@@ -125,6 +153,17 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
         .and_then(|p| p.get("comm_range"))
         .and_then(|v| v.as_float())
         .unwrap_or(f64::INFINITY);
+    let float = |table: &str, key: &str| {
+        scenario
+            .get(table)
+            .and_then(|t| t.get(key))
+            .and_then(|v| v.as_float())
+    };
+    // The flocking baseline's lattice: the formation's spacing (default ε_r) and κ.
+    let flocking = (metrics["algorithm"] == "flocking").then(|| {
+        let d = float("formation", "spacing").unwrap_or(1.5);
+        (d, float("flocking", "kappa").unwrap_or(1.2))
+    });
     let (rows, n, leader) = read_trajectory(dir);
     let formations = read_formations(dir);
     let (mut e_max, mut e_sum, mut e_rows) = (0.0f64, 0.0, 0u64);
@@ -162,7 +201,13 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
         }
         assert_eq!(row(0).iteration, t);
         let slots = &formations.iter().rev().find(|f| f.0 <= t).unwrap().1;
-        errors.push(100.0 * formation_error(&rows, t, slots, leader.get(&t).copied(), comm_range));
+        errors.push(
+            100.0
+                * match flocking {
+                    Some((d, kappa)) => lattice_error(&rows, t, n, d, kappa),
+                    None => formation_error(&rows, t, slots, leader.get(&t).copied(), comm_range),
+                },
+        );
     }
     // Recovery, recomputed: from each fault to the first row, from the re-formation that
     // follows its `detected` event on, with E under 2 %.
@@ -285,7 +330,7 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
 #[test]
 fn metrics_equal_what_the_trajectory_says_for_every_builtin() {
     for name in BUILTINS {
-        for algorithm in ["vlt", "lt"] {
+        for algorithm in ["vlt", "lt", "flocking"] {
             let (dir, output) = run_into(name, &["--algorithm", algorithm]);
             assert!(
                 output.status.code().is_some_and(|c| c == 0 || c == 2),

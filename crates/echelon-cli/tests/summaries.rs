@@ -35,3 +35,34 @@ fn run_prints_a_table_2_summary_and_compare_shows_both_and_the_paper() {
     let s = String::from_utf8_lossy(&l.stdout);
     assert!(BUILTINS.iter().all(|b| s.contains(b)));
 }
+
+#[test]
+fn compare_flies_the_algorithms_asked_for_in_their_order_into_a_directory_each() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let c = echelon(&[
+        "compare",
+        "leader-loss",
+        "--algorithms",
+        "vlt,lt,flocking",
+        "--out",
+        out,
+    ]);
+    assert!(c.status.success(), "{c:?}");
+    let s = String::from_utf8_lossy(&c.stdout);
+    let head = s.lines().nth(1).unwrap();
+    let columns: Vec<&str> = head.split_whitespace().collect();
+    assert_eq!(columns, ["VLT", "LT", "flocking"], "{s}");
+    let outcome: Vec<&str> = s.lines().nth(2).unwrap().split_whitespace().collect();
+    assert_eq!(outcome, ["outcome", "arrived", "FAILED", "arrived"], "{s}");
+    for a in ["vlt", "lt", "flocking"] {
+        let metrics = std::fs::read_to_string(dir.path().join(a).join("metrics.json")).unwrap();
+        assert!(metrics.contains(&format!("\"algorithm\": \"{a}\"")), "{a}");
+    }
+    let twice = echelon(&["compare", "paper-5uav", "--algorithms", "vlt,vlt"]);
+    assert_eq!(twice.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&twice.stderr).contains("listed twice"));
+    let unknown = echelon(&["compare", "paper-5uav", "--algorithms", "vlt,boids"]);
+    assert!(!unknown.status.success());
+    assert!(String::from_utf8_lossy(&unknown.stderr).contains("flocking"));
+}

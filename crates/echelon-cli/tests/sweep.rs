@@ -149,3 +149,51 @@ fn shards_merged_are_the_unsharded_sweep_byte_for_byte() {
         .unwrap();
     assert!(String::from_utf8_lossy(&o.stderr).contains("--shard"));
 }
+
+#[test]
+fn a_sweep_flies_every_algorithm_listed_each_on_the_same_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s");
+    let o = echelon()
+        .args([
+            "sweep",
+            "paper-6uav-3down",
+            "--runs",
+            "4",
+            "--vary",
+            "faults",
+        ])
+        .args(["--algorithm", "lt,flocking", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{o:?}");
+    let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 8);
+    // Run by run, each algorithm on the same seed and faults.
+    for pair in rows.chunks(2) {
+        assert_eq!((pair[0][1], pair[1][1]), ("lt", "flocking"));
+        assert_eq!((pair[0][2], pair[0][3]), (pair[1][2], pair[1][3]));
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["flocking"]["runs"], 4);
+    let twice = echelon()
+        .args([
+            "sweep",
+            "paper-5uav",
+            "--runs",
+            "2",
+            "--algorithm",
+            "vlt,vlt",
+        ])
+        .args(["--out", dir.path().join("t").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!twice.status.success());
+    assert!(String::from_utf8_lossy(&twice.stderr).contains("listed twice"));
+}

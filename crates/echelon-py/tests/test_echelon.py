@@ -108,6 +108,16 @@ def test_lt_and_another_seed_are_taken():
         echelon.Mission("paper-6uav-3down", algorithm="abc")
 
 
+def test_the_flocking_baseline_flies_from_python_where_lt_loses_its_leader():
+    flock = echelon.Mission("leader-loss", algorithm="flocking")
+    assert flock.scenario.algorithm == "flocking" and flock.virtual_leader is not None
+    run = flock.run()
+    assert run.success
+    assert not echelon.Mission("leader-loss", algorithm="lt").run().success
+    with pytest.raises(ValueError, match="flocking"):
+        echelon.Mission("leader-loss", algorithm="boids")
+
+
 def test_a_member_taken_over_flies_our_command_and_the_others_fly_cbvlt():
     a = echelon.Mission("paper-6uav-3down")
     b = echelon.Mission("paper-6uav-3down")

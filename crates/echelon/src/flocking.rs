@@ -7,7 +7,9 @@
 //! - the α-lattice gradient `c1α Σ_j φ_α(‖q_j − q_i‖_σ) n_ij` and velocity consensus
 //!   `c2α Σ_j a_ij (p_j − p_i)` over the members within `r = κ d` [(23), (24)];
 //! - the obstacles' β-agents (each obstacle's surface point nearest to the member, moving with
-//!   the member's velocity projected on the surface) [(55)–(60)];
+//!   the member's velocity projected on the surface) [(55)–(60)], and as β-agents too the
+//!   bodies it senses but does not flock with (a member that lost its link: SPEC 4.6's
+//!   physical obstacle);
 //! - the γ-agent's navigational feedback `−c1γ (q_i − q_r) − c2γ (p_i − p_r)` [(25)]: the γ-agent
 //!   is the virtual leader, flying the same course as VLT's, but never held by a 2 % rule.
 //!
@@ -29,7 +31,11 @@ use crate::world::Obstacle;
 /// The gains are chosen for echelon's units (map units, a 0.1 s step): a seven-member hexagon
 /// flown by the first-order flow at dt = 0.1 settles with c1α up to 1 and oscillates at 2, so
 /// c1α = 0.5; and c1γ = 0.05 keeps the γ-agent's pull from compressing it by more than 2 % of
-/// ε_r (1.6 %; 4.6 % at c1γ = 0.1). Every c2 is 2√c1, critically damped.
+/// ε_r (1.6 %; 4.6 % at c1γ = 0.1). The σ-gradient vanishes at contact, so the repulsions do
+/// too: c1β = 5 makes a body two radii (0.2) away push at about 1.35 units/s, more than the
+/// 1 unit/s (λ/dt) the flock rides with its γ-agent (at c1β = 1, members rode into a hovering
+/// comm-lost member in 2 of 200 fault runs of paper-6uav-3down). Every c2 is 2√c1, critically
+/// damped.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gains {
     /// a and b of the action function φ (0 < a ≤ b).
@@ -62,7 +68,7 @@ pub struct Gains {
 
 impl Default for Gains {
     fn default() -> Gains {
-        let (c1_alpha, c1_beta, c1_gamma) = (0.5, 1.0, 0.05);
+        let (c1_alpha, c1_beta, c1_gamma) = (0.5, 5.0, 0.05);
         Gains {
             a: 5.0,
             b: 5.0,
@@ -184,6 +190,8 @@ pub struct FlockView<'a> {
     pub mates: &'a [Mate],
     /// The obstacles near it (only those within d' act).
     pub obstacles: &'a [Obstacle],
+    /// The bodies it senses and does not flock with, as points to keep d' from.
+    pub bodies: &'a [DVec3],
     /// The γ-agent after its step this iteration, and that step.
     pub gamma: DVec3,
     /// See [`FlockView::gamma`].
@@ -207,12 +215,14 @@ pub fn control(view: &FlockView, lattice: &Lattice, dt: f64) -> DVec3 {
             u += g.c2_alpha * lattice.adjacency(z) * (m.velocity - p);
         }
     }
-    for o in view.obstacles {
-        let hat = o.nearest_surface_point(q);
+    let surfaces = (view.obstacles.iter())
+        .filter(|o| o.signed_distance(q) > 0.0)
+        .map(|o| o.nearest_surface_point(q));
+    // Inside an obstacle is the guard's business.
+    for hat in surfaces.chain(view.bodies.iter().copied()) {
         let z = hat - q;
         let zs = lattice.sigma_norm(z);
-        if o.signed_distance(q) <= 0.0 || zs >= lattice.d_beta {
-            // Inside (the guard's business) or out of reach.
+        if zs >= lattice.d_beta || z == DVec3::ZERO {
             continue;
         }
         u += g.c1_beta * lattice.phi_beta(zs) * lattice.sigma_gradient(z);
@@ -382,6 +392,7 @@ mod tests {
                 velocity: DVec3::ZERO,
             }],
             obstacles: &[],
+            bodies: &[],
             gamma: qi,
             gamma_step: DVec3::ZERO,
             climb: 0.0,
@@ -414,12 +425,36 @@ mod tests {
             velocity: None,
             mates: &[],
             obstacles: &[cylinder],
+            bodies: &[],
             gamma: q,
             gamma_step: DVec3::ZERO,
             climb: 0.0,
         };
         let u = control(&view, &l, 0.1);
         assert!(u.x > 0.0 && u.y.abs() < 1e-12 && u.z.abs() < 1e-12, "{u}");
+    }
+
+    #[test]
+    fn a_sensed_body_repels_within_d_prime_and_outruns_the_ride_two_radii_away() {
+        let l = lattice();
+        let body = [DVec3::new(0.0, 0.0, 5.0)];
+        let view = |x: f64| FlockView {
+            position: DVec3::new(x, 0.0, 5.0),
+            velocity: None,
+            mates: &[],
+            obstacles: &[],
+            bodies: &body,
+            gamma: DVec3::new(x, 0.0, 5.0),
+            gamma_step: DVec3::ZERO,
+            climb: 0.0,
+        };
+        assert_eq!(
+            control(&view(0.95), &l, 0.1),
+            DVec3::ZERO,
+            "beyond d' = 0.9"
+        );
+        let u = control(&view(0.2), &l, 0.1);
+        assert!(u.x > 1.0 && u.y == 0.0 && u.z == 0.0, "{u}");
     }
 
     #[test]
@@ -431,6 +466,7 @@ mod tests {
             velocity: Some(DVec3::new(0.0, 0.5, 0.0)),
             mates: &[],
             obstacles: &[],
+            bodies: &[],
             gamma: DVec3::ZERO,
             gamma_step: DVec3::new(0.1, 0.0, 0.0),
             climb: 0.0,
@@ -476,6 +512,7 @@ mod tests {
                     velocity: None,
                     mates: &mates,
                     obstacles: &[],
+                    bodies: &[],
                     gamma: DVec3::ZERO,
                     gamma_step: DVec3::ZERO,
                     climb: 0.0,

@@ -80,8 +80,9 @@ impl Flock {
 }
 
 /// Member i's flocking step, with the leader's step of this iteration: its α-neighbours are
-/// the members it hears within r; its climb is the altitude consensus over every member it
-/// hears and the γ-agent. `None` if it cannot place the γ-agent.
+/// the members it hears within r, the members it senses that lost their link are β-agents;
+/// its climb is the altitude consensus over every member it hears and the γ-agent. `None` if
+/// it cannot place the γ-agent.
 pub(crate) fn step(
     seen: &Seen,
     i: usize,
@@ -94,10 +95,25 @@ pub(crate) fn step(
     let (gamma, gamma_step, _) = seen.anchor_of(i, leader_step)?;
     let x = seen.swarm.position[i];
     let velocity = |j: usize| flock.velocity.get(j).copied();
+    let k = i - chunk.first;
     let Chunk {
-        mates, obstacles, ..
+        mates,
+        obstacles,
+        sensed,
+        sensed_start,
+        points,
+        ..
     } = chunk;
     mates.clear();
+    // What it senses and does not hear: a member that lost its link, hovering or falling.
+    points.clear();
+    let ids = &sensed[sensed_start[k] as usize..sensed_start[k + 1] as usize];
+    let status = &seen.swarm.status;
+    let lost = ids
+        .iter()
+        .map(|&j| j as usize)
+        .filter(|&j| status[j] == Status::CommLost);
+    points.extend(lost.map(|j| seen.swarm.position[j]));
     let (mut heights, mut heard_count) = (0.0, 0usize);
     let lattice = &flock.lattice;
     seen.each_heard(i, heard, |l, q| {
@@ -117,6 +133,7 @@ pub(crate) fn step(
         velocity: velocity(i),
         mates,
         obstacles: seen.obstacles_near(x, obstacles),
+        bodies: points,
         gamma,
         gamma_step,
         climb: follower_altitude_step(x.z, [mean], p.max_step),

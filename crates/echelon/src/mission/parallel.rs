@@ -27,8 +27,9 @@ pub(crate) struct Chunk {
     pub neighbours: Vec<Neighbour>,
     pub bodies: Vec<Sensed>,
     pub obstacles: Vec<Obstacle>,
-    /// The flocking baseline's α-neighbours of a member.
+    /// The flocking baseline's α-neighbours of a member, and the bodies it keeps clear of.
     pub mates: Vec<crate::flocking::Mate>,
+    pub points: Vec<glam::DVec3>,
     /// A number the chunk's members add up (pull/push terms that hit a singularity).
     pub count: u32,
 }

@@ -51,9 +51,13 @@ pub fn summary(plan: &Plan, rows: &[RunRow]) -> (serde_json::Value, String) {
             ""
         }
     );
+    // The label column fits the longest name ("FLOCKING"), five wide as it always was.
+    let w = (plan.algorithms.iter())
+        .map(|a| a.as_str().len())
+        .fold(5, usize::max);
     let _ = writeln!(
         table,
-        "{:<5} {:>8} {:>18} {:>10} {:>14} {:>14} {:>20} {:>10}",
+        "{:<w$} {:>8} {:>18} {:>10} {:>14} {:>14} {:>20} {:>10}",
         "",
         "success",
         "95 % Wilson",
@@ -98,7 +102,7 @@ pub fn summary(plan: &Plan, rows: &[RunRow]) -> (serde_json::Value, String) {
         let fmt = |v: Option<u64>| v.map_or("-".to_string(), |v| v.to_string());
         let _ = writeln!(
             table,
-            "{:<5} {:>7.2}% {:>18} {:>10} {:>14} {:>14} {:>20} {:>10.3}",
+            "{:<w$} {:>7.2}% {:>18} {:>10} {:>14} {:>14} {:>20} {:>10.3}",
             a.to_string().to_uppercase(),
             if n > 0 {
                 100.0 * ok as f64 / n as f64
