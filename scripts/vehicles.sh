@@ -1,14 +1,14 @@
 #!/usr/bin/env bash
 # scripts/vehicles.sh [BIN]: the vehicle models measured.
-# 1. The paper built-ins and leader-loss, 50 seeds each, VLT and LT, under every model.
-# 2. VLT and LT under a 2 m/s wind and each turbulence intensity (Crazyflie), a 1,000-run
+# 1. The paper built-ins and leader-loss, 50 seeds each, VLT, LT and flocking, under every model.
+# 2. VLT, LT and flocking under a 2 m/s wind and each turbulence intensity (Crazyflie), a 1,000-run
 #    --vary faults sweep each.
 # BIN defaults to target/release/echelon.
 set -euo pipefail
 BIN=${1:-target/release/echelon}
 for s in paper-3uav-lt paper-6uav-3down paper-6uav-2down paper-5uav leader-loss; do
   for m in point double_integrator quadrotor quadrotor:x500; do
-    for a in vlt lt; do
+    for a in vlt lt flocking; do
       echo "== $s $a --vehicle $m"
       "$BIN" -q --vehicle "$m" seeds "$s" --algorithm "$a" --count 50
     done
@@ -21,5 +21,5 @@ for t in light moderate severe; do
   sed "s/^name = .*/name = \"paper-6uav-3down-wind-$t\"/" scenarios/paper-6uav-3down.toml > "$f"
   printf '\n[vehicle]\nmodel = "quadrotor"\n\n[environment]\nwind = [2.0, 0.0, 0.0]\nturbulence = "%s"\n' "$t" >> "$f"
   echo "== wind 2 m/s, turbulence $t: sweep of 1,000 runs --vary faults"
-  "$BIN" -q sweep "$f" --runs 1000 --vary faults --algorithm both --out "$dir/sweep-$t"
+  "$BIN" -q sweep "$f" --runs 1000 --vary faults --algorithm lt,vlt,flocking --out "$dir/sweep-$t"
 done

@@ -11,11 +11,13 @@ use crate::flocking::{Deviation, FlockView, Lattice, Mate, lattice_phi, member_s
 use crate::gathering::follower_altitude_step;
 use crate::world::Status;
 
-/// Iterations E must stay within its band for the flock to have settled.
-pub(crate) const SETTLE_ITERATIONS: u64 = 50;
+/// The two windows of E that say whether the flock has settled, iterations each.
+pub(crate) const SETTLE_WINDOW: usize = 25;
 
-/// The band E settles in: 1 % of itself, or 0.2 % of ε_r, whichever is wider.
-const SETTLE_BAND: (f64, f64) = (0.01, 0.002);
+/// How close the two windows' means must be: 5 % of the later one, or 0.2 % of ε_r, whichever
+/// is wider (noise in E, turbulence say, moves a mean of 25 far less than a flock still
+/// settling does).
+const SETTLE_BAND: (f64, f64) = (0.05, 0.002);
 
 /// A flock's own state.
 #[derive(Clone, Debug)]
@@ -27,9 +29,8 @@ pub(crate) struct Flock {
     pub velocity: Vec<DVec3>,
     /// Every member's reference at the last step.
     last: Vec<DVec3>,
-    /// E where it last left its band, and the iterations it has stayed in it since.
-    reference: f64,
-    steady: u64,
+    /// E over the last two windows, since the flock was last one (oldest first).
+    recent: std::collections::VecDeque<f64>,
 }
 
 impl Flock {
@@ -39,8 +40,7 @@ impl Flock {
             lattice,
             velocity: Vec::new(),
             last: Vec::new(),
-            reference: f64::INFINITY,
-            steady: 0,
+            recent: std::collections::VecDeque::with_capacity(2 * SETTLE_WINDOW + 1),
         }
     }
 
@@ -60,22 +60,31 @@ impl Flock {
     }
 
     /// Takes this step's E and whether the flock is one (see [`connected`]): whether it has
-    /// settled (one flock, with E under `threshold` or within its band for
-    /// [`SETTLE_ITERATIONS`]).
+    /// settled (one flock, with E under `threshold`, or the mean E of the last
+    /// [`SETTLE_WINDOW`] iterations within its band of the mean of the window before).
     pub fn settle(&mut self, error: f64, threshold: f64, one: bool) -> bool {
-        let band = (SETTLE_BAND.0 * error).max(SETTLE_BAND.1);
         if !one {
-            self.reference = f64::INFINITY;
-            self.steady = 0;
+            self.recent.clear();
             return false;
         }
-        if (error - self.reference).abs() > band {
-            self.reference = error;
-            self.steady = 0;
-        } else {
-            self.steady += 1;
+        if self.recent.len() == 2 * SETTLE_WINDOW {
+            self.recent.pop_front();
         }
-        error < threshold || self.steady >= SETTLE_ITERATIONS
+        self.recent.push_back(error);
+        if error < threshold {
+            return true;
+        }
+        if self.recent.len() < 2 * SETTLE_WINDOW {
+            return false;
+        }
+        let mean = |k: usize| {
+            let window = self
+                .recent
+                .range(k * SETTLE_WINDOW..(k + 1) * SETTLE_WINDOW);
+            window.sum::<f64>() / SETTLE_WINDOW as f64
+        };
+        let (before, after) = (mean(0), mean(1));
+        (after - before).abs() <= (SETTLE_BAND.0 * after).max(SETTLE_BAND.1)
     }
 }
 
@@ -213,27 +222,30 @@ mod tests {
 
     #[test]
     fn a_flock_settles_once_its_error_holds_still_or_falls_under_the_threshold() {
-        let mut f = Flock::new(Lattice::new(1.5, Gains::default()));
-        // Falling fast: never settled while it falls, beyond the threshold.
-        for k in 0..100 {
+        let lattice = Lattice::new(1.5, Gains::default());
+        let w = SETTLE_WINDOW;
+        // Falling by 1 % an iteration: the windows' means 22 % apart, never settled.
+        let mut f = Flock::new(lattice);
+        for k in 0..200 {
             assert!(
-                !f.settle(0.5 * 0.95f64.powi(k) + 0.1, 0.02, true),
+                !f.settle(0.5 * 0.99f64.powi(k), 0.02, true),
                 "falling at {k}"
             );
         }
-        // From here on it stays at 0.1 ± its band: settled after SETTLE_ITERATIONS.
-        let mut f = Flock::new(Lattice::new(1.5, Gains::default()));
-        let settled: Vec<bool> = (0..60)
-            .map(|k| f.settle(0.1 + 0.0005 * (k % 2) as f64, 0.02, true))
+        // Noisy about 0.1 (±10 %): settled once both windows are full, not before.
+        let mut f = Flock::new(lattice);
+        let settled: Vec<bool> = (0..3 * w)
+            .map(|k| f.settle(0.1 + 0.01 * [1.0, -1.0][k % 2], 0.02, true))
             .collect();
-        assert_eq!(
-            settled.iter().position(|s| *s),
-            Some(SETTLE_ITERATIONS as usize)
-        );
-        // A jump (a member lost) starts it again; so does a flock in two.
+        assert_eq!(settled.iter().position(|s| *s), Some(2 * w - 1));
+        assert!(settled[2 * w - 1..].iter().all(|s| *s));
+        // A jump (a member lost) puts the later window's mean far off: not settled.
         assert!(!f.settle(0.3, 0.02, true));
         assert!(f.settle(0.01, 0.02, true), "under the threshold at once");
+        // A flock in two starts over.
         assert!(!f.settle(0.01, 0.02, false), "not while in two");
+        assert!(f.settle(0.01, 0.02, true));
+        assert!(!f.settle(0.05, 0.02, true), "the windows fill again first");
     }
 
     #[test]
