@@ -36,22 +36,22 @@ seeds() {
   done
 }
 
-for name in paper-3uav-lt paper-5uav paper-6uav-2down paper-6uav-3down; do
+for name in field-3uav-lt paper-5uav field-6uav-2down field-6uav-3down; do
   variant "$name" "" "" ""
   seeds "$name"
 done
-variant paper-6uav-3down "" "\n[comm]\nloss = 0.3\n" "-loss"
-seeds paper-6uav-3down-loss
-variant paper-6uav-3down "" "\n[comm]\nloss = 0.3\ndelay = 3\n" "-loss-delay"
-seeds paper-6uav-3down-loss-delay
-variant paper-6uav-3down "" "\n[comm]\nburst_p = 0.05\nburst_r = 0.3\nburst_loss = 0.9\n" "-bursts"
-seeds paper-6uav-3down-bursts
+variant field-6uav-3down "" "\n[comm]\nloss = 0.3\n" "-loss"
+seeds field-6uav-3down-loss
+variant field-6uav-3down "" "\n[comm]\nloss = 0.3\ndelay = 3\n" "-loss-delay"
+seeds field-6uav-3down-loss-delay
+variant field-6uav-3down "" "\n[comm]\nburst_p = 0.05\nburst_r = 0.3\nburst_loss = 0.9\n" "-bursts"
+seeds field-6uav-3down-bursts
 for range in 6 4; do
   variant swarm-50 "comm_range = $range" "" "-range$range"
   seeds "swarm-50-range$range" 5
 done
 for mode in centralised distributed; do
-  echo "== sweep paper-6uav-3down --runs 2000 --vary faults, $mode"
-  "$BIN" -q sweep "$dir/paper-6uav-3down-$mode.toml" --runs 2000 --vary faults \
+  echo "== sweep field-6uav-3down --runs 2000 --vary faults, $mode"
+  "$BIN" -q sweep "$dir/field-6uav-3down-$mode.toml" --runs 2000 --vary faults \
     --out "$dir/sweep-$mode" | tail -3
 done

@@ -13,6 +13,6 @@ per_step 10 1000 2000
 per_step 100 200 400
 per_step 1000 20 40
 out=$(mktemp -d)
-s=$(count "$BIN" -q sweep paper-6uav-3down --runs 50 --vary faults --threads 1 --out "$out")
+s=$(count "$BIN" -q sweep field-6uav-3down --runs 50 --vary faults --threads 1 --out "$out")
 rm -rf "$out"
 python3 -c "print('fault sweep:', round($s/50/1e6, 2), 'M instructions/run')"

@@ -6,7 +6,7 @@
 # BIN defaults to target/release/echelon.
 set -euo pipefail
 BIN=${1:-target/release/echelon}
-for s in paper-3uav-lt paper-6uav-3down paper-6uav-2down paper-5uav leader-loss; do
+for s in field-3uav-lt field-6uav-3down field-6uav-2down paper-5uav leader-loss; do
   for m in point double_integrator quadrotor quadrotor:x500; do
     for a in vlt lt flocking; do
       echo "== $s $a --vehicle $m"
@@ -18,7 +18,7 @@ dir=$(mktemp -d)
 trap 'rm -rf "$dir"' EXIT
 for t in light moderate severe; do
   f="$dir/wind-$t.toml"
-  sed "s/^name = .*/name = \"paper-6uav-3down-wind-$t\"/" scenarios/paper-6uav-3down.toml > "$f"
+  sed "s/^name = .*/name = \"field-6uav-3down-wind-$t\"/" scenarios/field-6uav-3down.toml > "$f"
   printf '\n[vehicle]\nmodel = "quadrotor"\n\n[environment]\nwind = [2.0, 0.0, 0.0]\nturbulence = "%s"\n' "$t" >> "$f"
   echo "== wind 2 m/s, turbulence $t: sweep of 1,000 runs --vary faults"
   "$BIN" -q sweep "$f" --runs 1000 --vary faults --algorithm lt,vlt,flocking --out "$dir/sweep-$t"

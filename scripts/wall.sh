@@ -9,7 +9,7 @@ for th in 1 2; do for _ in $(seq "$K"); do
 done; done
 out=$(mktemp -d)
 for _ in $(seq "$K"); do
-  /usr/bin/time -f "%e s wall, %M KB peak" "$BIN" -q sweep paper-6uav-3down --runs 10000 \
+  /usr/bin/time -f "%e s wall, %M KB peak" "$BIN" -q sweep field-6uav-3down --runs 10000 \
     --vary faults --threads 2 --out "$out" | tail -1
 done
 rm -rf "$out"

@@ -31,7 +31,7 @@ def per_step(name: str, missions: int, python_loop: bool) -> float:
 
 
 def main() -> None:
-    name = sys.argv[1] if len(sys.argv) > 1 else "paper-6uav-3down"
+    name = sys.argv[1] if len(sys.argv) > 1 else "field-6uav-3down"
     missions = int(sys.argv[2]) if len(sys.argv) > 2 else 20
     for _ in range(5):
         py = per_step(name, missions, True)

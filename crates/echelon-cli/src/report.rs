@@ -235,6 +235,17 @@ pub fn compare_labelled(runs: &[(&str, &Run)], title: &str, paper: bool) -> Stri
         &|r| r.metrics.phases.flight.hold_iterations.to_string(),
         None,
     );
+    // Ours is simulated time (iterations × dt); what the paper's is, the note says.
+    row(
+        "gathering time, s",
+        &|r| format!("{:.1}", r.metrics.phases.gathering.sim_time_s),
+        paper_get("gathering", "time_s"),
+    );
+    row(
+        "flight time, s",
+        &|r| format!("{:.1}", r.metrics.phases.flight.sim_time_s),
+        paper_get("flight", "time_min").map(|m| 60.0 * m),
+    );
     let n = first.metrics.phases.gathering.path_length.len();
     for i in 0..n {
         let key = format!("path_{}", i + 1);
@@ -278,6 +289,14 @@ pub fn compare_labelled(runs: &[(&str, &Run)], title: &str, paper: bool) -> Stri
         let _ = writeln!(
             s,
             "paper: one MATLAB run per column, no seeds or obstacle coordinates published: compare orders of magnitude and trends, not digits"
+        );
+        let wall: Vec<String> = (runs.iter())
+            .map(|(l, r)| format!("{l} {:.1} ms", 1e3 * r.metrics.wall_time_s))
+            .collect();
+        let _ = writeln!(
+            s,
+            "time: ours is simulated, iterations × dt; the paper's runs at 1.7-1.9 iterations a second in every column and phase whatever the swarm's size (about 0.55 s an iteration, a step it does not state); our wall clock here: {}",
+            wall.join(", ")
         );
     }
     s

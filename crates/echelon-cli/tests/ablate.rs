@@ -10,7 +10,7 @@ fn ablate_table_recomputes_from_its_runs() {
     let out = dir.path().to_str().unwrap();
     let o = echelon(&[
         "ablate",
-        "paper-6uav-3down",
+        "field-6uav-3down",
         "--seeds",
         "4",
         "--variants",

@@ -54,7 +54,7 @@ fn sigint_and_sigterm_end_every_process_and_the_files_say_interrupted() {
         let out = dir.path().join("run");
         let mut launcher = Command::new(env!("CARGO_BIN_EXE_echelon"));
         launcher
-            .args(["swarm", "paper-6uav-3down", "--rate", "20", "--out"])
+            .args(["swarm", "field-6uav-3down", "--rate", "20", "--out"])
             .arg(&out)
             .stdout(Stdio::null())
             .stderr(Stdio::piped());

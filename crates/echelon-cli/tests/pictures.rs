@@ -58,7 +58,7 @@ fn assert_not_blank(pixels: &[(u8, u8, u8)], what: &str) {
 
 #[test]
 fn every_figure_is_a_valid_non_blank_png_and_svg_of_the_expected_size() {
-    let dir = run_with_plots("paper-6uav-3down");
+    let dir = run_with_plots("field-6uav-3down");
     for (name, size) in [
         ("trajectories-3d", (1200, 900)),
         ("trajectories-top", (1200, 900)),
@@ -88,7 +88,7 @@ fn every_figure_is_a_valid_non_blank_png_and_svg_of_the_expected_size() {
             svg.matches("<polyline").count() + svg.matches("<path").count() > 10,
             "{name}.svg has drawing"
         );
-        assert!(svg.contains("paper-6uav-3down"), "{name}.svg has its title");
+        assert!(svg.contains("field-6uav-3down"), "{name}.svg has its title");
     }
 }
 
@@ -141,7 +141,7 @@ fn no_progress_bar_when_stderr_is_not_a_terminal() {
     let dir = tempfile::tempdir().unwrap();
     let o = echelon(&[
         "run",
-        "paper-6uav-2down",
+        "field-6uav-2down",
         "--out",
         dir.path().to_str().unwrap(),
     ]);
@@ -195,7 +195,7 @@ fn the_replay_page_renders_the_members_in_a_real_browser_without_errors() {
         eprintln!("skipped: no chromium on this machine (apt-get install chromium)");
         return;
     };
-    let dir = run_with_plots("paper-6uav-3down");
+    let dir = run_with_plots("field-6uav-3down");
     let page = dir.path().join("page.html");
     let o = echelon(&[
         "replay",

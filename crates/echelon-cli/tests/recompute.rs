@@ -355,7 +355,7 @@ fn a_networked_swarms_files_pass_the_same_checks_in_lock_step_and_in_real_time()
     for mode in [&["--lock-step"][..], &["--rate", "20"]] {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().to_str().unwrap();
-        let mut args = vec!["swarm", "paper-6uav-3down", "--out", out];
+        let mut args = vec!["swarm", "field-6uav-3down", "--out", out];
         args.extend_from_slice(mode);
         let output = echelon(&args);
         // Lock-step must arrive. Real time shares two cores with the other tests here: states

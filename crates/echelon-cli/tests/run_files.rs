@@ -9,7 +9,7 @@ use common::run_into;
 
 #[test]
 fn metrics_json_has_exactly_the_documented_keys() {
-    let (dir, _) = run_into("paper-6uav-3down", &[]);
+    let (dir, _) = run_into("field-6uav-3down", &[]);
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("metrics.json")).unwrap())
             .unwrap();
@@ -69,8 +69,8 @@ fn metrics_json_has_exactly_the_documented_keys() {
 
 #[test]
 fn the_same_seed_gives_byte_identical_files_from_the_binary() {
-    let (a, _) = run_into("paper-6uav-2down", &["--seed", "12"]);
-    let (b, _) = run_into("paper-6uav-2down", &["--seed", "12"]);
+    let (a, _) = run_into("field-6uav-2down", &["--seed", "12"]);
+    let (b, _) = run_into("field-6uav-2down", &["--seed", "12"]);
     for f in ["trajectory.csv", "events.csv"] {
         assert!(
             std::fs::read(a.path().join(f)).unwrap() == std::fs::read(b.path().join(f)).unwrap(),

@@ -7,7 +7,7 @@ use common::{BUILTINS, echelon, run_into};
 
 #[test]
 fn run_prints_a_table_2_summary_and_compare_shows_both_and_the_paper() {
-    let (_, o) = run_into("paper-6uav-3down", &[]);
+    let (_, o) = run_into("field-6uav-3down", &[]);
     assert!(o.status.success());
     let s = String::from_utf8_lossy(&o.stdout);
     for needle in [
@@ -31,6 +31,24 @@ fn run_prints_a_table_2_summary_and_compare_shows_both_and_the_paper() {
     let p = echelon(&["compare", "paper-6uav-3down"]);
     let s = String::from_utf8_lossy(&p.stdout);
     assert!(s.contains("paper") && s.contains("1866"), "{s}");
+    // UAV by UAV beside the paper's same UAV (its 1-based UAV 4 is our 3): the crashed three
+    // flew about the paper's 8.2-8.7 units, the survivors about its 19.8-21.0.
+    for (uav, paper) in [(0, 20.6), (3, 8.7), (4, 8.2), (5, 8.5)] {
+        let line = (s.lines())
+            .find(|l| l.starts_with(&format!("flight path UAV {uav} ")))
+            .unwrap();
+        let cells: Vec<f64> = (line.split_whitespace().rev().take(3))
+            .map(|c| c.parse().unwrap())
+            .collect();
+        assert_eq!(cells[0], paper, "{line}");
+        assert!(
+            (cells[1] - paper).abs() < 1.5,
+            "VLT beside the paper: {line}"
+        );
+    }
+    // The field's reading is not the paper's run: no paper column.
+    let f = echelon(&["compare", "field-6uav-3down"]);
+    assert!(!String::from_utf8_lossy(&f.stdout).contains("1866"));
     let l = echelon(&["scenarios"]);
     let s = String::from_utf8_lossy(&l.stdout);
     assert!(BUILTINS.iter().all(|b| s.contains(b)));

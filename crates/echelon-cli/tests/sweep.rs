@@ -16,7 +16,7 @@ fn one_thread_or_two_give_the_same_bytes() {
         let o = echelon()
             .args([
                 "sweep",
-                "paper-6uav-3down",
+                "field-6uav-3down",
                 "--runs",
                 "24",
                 "--vary",
@@ -110,7 +110,7 @@ fn shards_merged_are_the_unsharded_sweep_byte_for_byte() {
     let at = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
     let sweep = |extra: &[&str], out: &str| {
         let o = echelon()
-            .args(["-q", "sweep", "paper-6uav-3down", "--runs", "40"])
+            .args(["-q", "sweep", "field-6uav-3down", "--runs", "40"])
             .args(["--vary", "faults", "--algorithm", "both", "--out", out])
             .args(extra)
             .output()
@@ -157,7 +157,7 @@ fn a_sweep_flies_every_algorithm_listed_each_on_the_same_runs() {
     let o = echelon()
         .args([
             "sweep",
-            "paper-6uav-3down",
+            "field-6uav-3down",
             "--runs",
             "4",
             "--vary",

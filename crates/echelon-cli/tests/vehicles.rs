@@ -6,7 +6,7 @@ use common::{echelon, read_trajectory, run_into};
 
 #[test]
 fn a_quadrotor_run_writes_vehicle_csv_beside_the_trajectory_and_says_so_in_scenario_toml() {
-    let (dir, out) = run_into("paper-6uav-3down", &["--vehicle", "quadrotor", "-q"]);
+    let (dir, out) = run_into("field-6uav-3down", &["--vehicle", "quadrotor", "-q"]);
     assert!(
         out.status.success(),
         "{}",
@@ -115,7 +115,7 @@ fn stability_writes_one_row_per_cell_and_its_figure() {
 
 #[test]
 fn the_replay_page_carries_the_quadrotors_thrust_axes_and_a_point_run_none() {
-    let (dir, out) = run_into("paper-6uav-3down", &["--vehicle", "quadrotor", "-q"]);
+    let (dir, out) = run_into("field-6uav-3down", &["--vehicle", "quadrotor", "-q"]);
     assert!(out.status.success());
     let page = dir.path().join("replay.html");
     let o = echelon(&[

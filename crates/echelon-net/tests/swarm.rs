@@ -123,7 +123,7 @@ fn six_processes_fly_paper_6uav_3down_in_lock_step_with_three_real_kills() {
     isolated(
         "six_processes_fly_paper_6uav_3down_in_lock_step_with_three_real_kills",
         || {
-            let s = builtin("paper-6uav-3down").unwrap().unwrap();
+            let s = builtin("field-6uav-3down").unwrap().unwrap();
             let dir = tempfile::tempdir().unwrap();
             let summary = fly(s.clone(), dir.path());
             assert_simulators_files(dir.path(), &s);
@@ -257,7 +257,7 @@ fn a_rogue_on_the_swarms_keys_changes_nothing_and_is_counted() {
     isolated(
         "a_rogue_on_the_swarms_keys_changes_nothing_and_is_counted",
         || {
-            let s = builtin("paper-6uav-3down").unwrap().unwrap();
+            let s = builtin("field-6uav-3down").unwrap().unwrap();
             let dir = tempfile::tempdir().unwrap();
             let stop = Arc::new(AtomicBool::new(false));
             let attacker = rogue(dir.path().to_path_buf(), stop.clone());
@@ -284,7 +284,7 @@ fn a_comm_loss_stops_its_process_and_the_survivors_re_form_and_arrive() {
         || {
             let text = std::fs::read_to_string(concat!(
                 env!("CARGO_MANIFEST_DIR"),
-                "/../../scenarios/paper-6uav-3down.toml"
+                "/../../scenarios/field-6uav-3down.toml"
             ))
             .unwrap()
             .replacen(

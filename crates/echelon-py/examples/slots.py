@@ -17,7 +17,7 @@ import numpy as np
 from echelon.env import FormationParallelEnv
 
 
-def fly(scenario: str = "paper-6uav-3down", seed: int = 7):
+def fly(scenario: str = "field-6uav-3down", seed: int = 7):
     """Flies the scripted policy to the end; returns the mission's run and E per step."""
     env = FormationParallelEnv(scenario)
     env.reset(seed=seed)
@@ -47,7 +47,7 @@ def fly(scenario: str = "paper-6uav-3down", seed: int = 7):
 
 
 def main() -> None:
-    scenario = sys.argv[1] if len(sys.argv) > 1 else "paper-6uav-3down"
+    scenario = sys.argv[1] if len(sys.argv) > 1 else "field-6uav-3down"
     out = sys.argv[2] if len(sys.argv) > 2 else "slots.png"
     run, errors = fly(scenario)
     print(f"{scenario}: {'arrived' if run.success else 'failed'} ({run.reason}) after {len(errors)} steps")

@@ -16,14 +16,14 @@ import pytest
 import echelon
 
 REPO = pathlib.Path(__file__).resolve().parents[3]
-THREE_DOWN = REPO / "scenarios" / "paper-6uav-3down.toml"
+THREE_DOWN = REPO / "scenarios" / "field-6uav-3down.toml"
 
 
 def test_builtins_are_listed_and_load_by_name():
     names = echelon.builtins()
-    assert "paper-6uav-3down" in names and "swarm-10k" in names
-    s = echelon.Scenario.load("paper-6uav-3down")
-    assert (s.name, s.count, s.algorithm, s.seed) == ("paper-6uav-3down", 6, "vlt", 7)
+    assert "field-6uav-3down" in names and "swarm-10k" in names
+    s = echelon.Scenario.load("field-6uav-3down")
+    assert (s.name, s.count, s.algorithm, s.seed) == ("field-6uav-3down", 6, "vlt", 7)
     assert echelon.Scenario.load(THREE_DOWN) == s
 
 
@@ -82,7 +82,7 @@ def test_a_missing_file_and_a_broken_one_are_refused_with_their_names(tmp_path):
 
 
 def test_a_mission_steps_with_numpy_state():
-    m = echelon.Mission("paper-6uav-3down", seed=3)
+    m = echelon.Mission("field-6uav-3down", seed=3)
     x = m.positions
     assert isinstance(x, np.ndarray) and x.dtype == np.float64 and x.shape == (6, 3)
     assert m.iteration == 0 and m.phase == "gathering" and m.running
@@ -102,10 +102,10 @@ def test_a_mission_steps_with_numpy_state():
 
 
 def test_lt_and_another_seed_are_taken():
-    m = echelon.Mission("paper-6uav-3down", seed=11, algorithm="lt")
+    m = echelon.Mission("field-6uav-3down", seed=11, algorithm="lt")
     assert m.virtual_leader is None and m.scenario.seed == 11 and m.scenario.algorithm == "lt"
     with pytest.raises(ValueError):
-        echelon.Mission("paper-6uav-3down", algorithm="abc")
+        echelon.Mission("field-6uav-3down", algorithm="abc")
 
 
 def test_the_flocking_baseline_flies_from_python_where_lt_loses_its_leader():
@@ -119,8 +119,8 @@ def test_the_flocking_baseline_flies_from_python_where_lt_loses_its_leader():
 
 
 def test_a_member_taken_over_flies_our_command_and_the_others_fly_cbvlt():
-    a = echelon.Mission("paper-6uav-3down")
-    b = echelon.Mission("paper-6uav-3down")
+    a = echelon.Mission("field-6uav-3down")
+    b = echelon.Mission("field-6uav-3down")
     before = a.positions.copy()
     a.step(commands={2: (0.0, 0.05, 0.0)})
     b.step()
@@ -132,7 +132,7 @@ def test_a_member_taken_over_flies_our_command_and_the_others_fly_cbvlt():
 
 
 def test_a_view_is_what_the_controller_decides_from():
-    m = echelon.Mission("paper-6uav-3down")
+    m = echelon.Mission("field-6uav-3down")
     for _ in range(80):
         m.step()
     v = m.view(0)
@@ -148,8 +148,8 @@ def test_a_view_is_what_the_controller_decides_from():
 
 def test_a_scripted_controller_that_holds_two_members_is_compared_on_the_same_seed():
     # Members 0 and 1 hover where they are for 30 steps: the swarm's E rises over CBVLT's.
-    held = echelon.Mission("paper-6uav-3down")
-    free = echelon.Mission("paper-6uav-3down")
+    held = echelon.Mission("field-6uav-3down")
+    free = echelon.Mission("field-6uav-3down")
     for _ in range(60):
         held.step()
         free.step()
@@ -175,10 +175,10 @@ def cli():
 
 
 def test_a_run_saves_the_files_the_cli_writes_for_the_same_seed(tmp_path):
-    run = echelon.Mission("paper-6uav-3down", seed=4).run()
+    run = echelon.Mission("field-6uav-3down", seed=4).run()
     run.save(tmp_path / "py")
     subprocess.run(
-        [cli(), "-q", "run", "paper-6uav-3down", "--seed", "4", "--out", str(tmp_path / "cli")],
+        [cli(), "-q", "run", "field-6uav-3down", "--seed", "4", "--out", str(tmp_path / "cli")],
         check=True,
         stdout=subprocess.DEVNULL,
     )

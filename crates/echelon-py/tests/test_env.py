@@ -18,7 +18,7 @@ EXAMPLES = pathlib.Path(__file__).resolve().parents[1] / "examples"
 
 
 def test_pettingzoo_parallel_api():
-    parallel_api_test(FormationParallelEnv("paper-6uav-3down"), num_cycles=300)
+    parallel_api_test(FormationParallelEnv("field-6uav-3down"), num_cycles=300)
 
 
 def test_pettingzoo_seed_test():
@@ -26,11 +26,11 @@ def test_pettingzoo_seed_test():
 
 
 def test_gymnasium_env_checker():
-    check_env(FormationEnv("paper-6uav-3down", agent=2), skip_render_check=True)
+    check_env(FormationEnv("field-6uav-3down", agent=2), skip_render_check=True)
 
 
 def test_an_episode_terminates_crashed_agents_and_ends_with_the_mission():
-    env = FormationParallelEnv("paper-6uav-3down")
+    env = FormationParallelEnv("field-6uav-3down")
     obs, _ = env.reset(seed=7)
     assert set(obs) == {f"uav_{i}" for i in range(6)}
     assert all(o.shape == env.observation_space("uav_0").shape for o in obs.values())
@@ -52,7 +52,7 @@ def test_an_episode_terminates_crashed_agents_and_ends_with_the_mission():
 
 
 def test_the_observation_is_the_local_view_padded_and_masked():
-    env = FormationParallelEnv("paper-6uav-3down", max_neighbours=3)
+    env = FormationParallelEnv("field-6uav-3down", max_neighbours=3)
     obs, _ = env.reset()
     for _ in range(60):
         obs, *_ = env.step({})
@@ -70,7 +70,7 @@ def test_the_observation_is_the_local_view_padded_and_masked():
 
 def test_a_learner_that_hovers_is_penalised_against_one_that_flies_cbvlt():
     def episode_return(act):
-        env = FormationEnv("paper-6uav-3down", agent=0)
+        env = FormationEnv("field-6uav-3down", agent=0)
         env.reset(seed=1)
         total = 0.0
         for _ in range(150):
@@ -91,7 +91,7 @@ def test_a_learner_that_hovers_is_penalised_against_one_that_flies_cbvlt():
     assert episode_return(to_slot) > hover
 
 
-@pytest.mark.parametrize("scenario", ["paper-6uav-3down", "paper-6uav-2down", "paper-5uav"])
+@pytest.mark.parametrize("scenario", ["field-6uav-3down", "field-6uav-2down", "paper-5uav"])
 def test_the_example_go_to_slot_policy_flies_every_uav_to_the_target(scenario):
     spec = importlib.util.spec_from_file_location("slots", EXAMPLES / "slots.py")
     slots = importlib.util.module_from_spec(spec)

@@ -16,9 +16,9 @@ from test_echelon import cli
 
 
 def test_a_sweep_is_the_clis_runs_csv_and_summary(tmp_path):
-    frame = echelon.sweep("paper-6uav-3down", 120, vary="faults", algorithm="both")
+    frame = echelon.sweep("field-6uav-3down", 120, vary="faults", algorithm="both")
     subprocess.run(
-        [cli(), "-q", "sweep", "paper-6uav-3down", "--runs", "120", "--vary", "faults",
+        [cli(), "-q", "sweep", "field-6uav-3down", "--runs", "120", "--vary", "faults",
          "--algorithm", "both", "--out", str(tmp_path)],
         check=True,
         stdout=subprocess.DEVNULL,
@@ -34,11 +34,11 @@ def test_a_sweep_is_the_clis_runs_csv_and_summary(tmp_path):
 
 
 def test_a_sweep_mapped_through_an_executor_is_the_same_row_for_row():
-    here = echelon.sweep("paper-6uav-3down", 50, vary=["faults", "obstacles"])
+    here = echelon.sweep("field-6uav-3down", 50, vary=["faults", "obstacles"])
     # Spawned, not forked: a fork of a process whose rayon threads are running has no threads.
     spawn = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=2, mp_context=spawn) as pool:
-        there = echelon.sweep("paper-6uav-3down", 50, vary=["faults", "obstacles"], executor=pool, chunk=7)
+        there = echelon.sweep("field-6uav-3down", 50, vary=["faults", "obstacles"], executor=pool, chunk=7)
     pd.testing.assert_frame_equal(here, there)
     assert echelon.summarize(here) == echelon.summarize(there)
 
@@ -48,16 +48,16 @@ def test_a_sweep_on_a_dask_cluster_of_two_worker_processes_is_the_local_one():
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
         with distributed.Client(cluster) as client:
-            there = echelon.sweep("paper-6uav-2down", 60, vary="faults",
+            there = echelon.sweep("field-6uav-2down", 60, vary="faults",
                                   executor=client.get_executor(), chunk=10)
-    here = echelon.sweep("paper-6uav-2down", 60, vary="faults")
+    here = echelon.sweep("field-6uav-2down", 60, vary="faults")
     pd.testing.assert_frame_equal(here, there)
 
 
 def test_a_scenario_pickles_with_its_seed():
     import pickle
 
-    s = echelon.Scenario.load("paper-6uav-3down").with_seed(41)
+    s = echelon.Scenario.load("field-6uav-3down").with_seed(41)
     t = pickle.loads(pickle.dumps(s))
     assert t == s and t.seed == 41
 
@@ -78,7 +78,7 @@ def test_ctrl_c_stops_a_sweep():
 
     child = subprocess.Popen(
         [sys.executable, "-c", "import echelon; print('go', flush=True); "
-         "echelon.sweep('paper-6uav-3down', 1000000, vary='faults')"],
+         "echelon.sweep('field-6uav-3down', 1000000, vary='faults')"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

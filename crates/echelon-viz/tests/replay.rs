@@ -33,7 +33,7 @@ fn payload(html: &str) -> serde_json::Value {
 #[test]
 fn the_page_embeds_every_frame_of_a_small_run() {
     let dir = tempfile::tempdir().unwrap();
-    run_dir("paper-6uav-3down", dir.path());
+    run_dir("field-6uav-3down", dir.path());
     let data = RunData::load(dir.path()).unwrap();
     let html = replay_html(&data);
     assert!(!html.contains("/*DATA*/"), "data substituted");

@@ -6,18 +6,33 @@ use crate::scenario::{Scenario, ScenarioError};
 pub const BUILTINS: &[(&str, &str, &str)] = &[
     (
         "paper-3uav-lt",
-        "3 UAVs, leader tracking, through obstacles (the paper's Fig. 4)",
+        "3 UAVs, leader tracking, through obstacles to a target 13 units away (Fig. 4, Table 2)",
         include_str!("../../../scenarios/paper-3uav-lt.toml"),
     ),
     (
         "paper-6uav-3down",
-        "6 UAVs, VLT, 3 crash in flight; the survivors re-form a triangle (Fig. 5a)",
+        "6 UAVs, VLT; UAVs 4-6 (1-based) crash after 8.5 units, the survivors re-form a triangle (Fig. 5a, Table 2)",
         include_str!("../../../scenarios/paper-6uav-3down.toml"),
     ),
     (
         "paper-6uav-2down",
-        "6 UAVs, VLT, 2 crash in flight (Fig. 5b)",
+        "6 UAVs, VLT; UAVs 4 and 6 crash after 10 units, the survivors re-form a centred triangle (Fig. 5b, Table 2)",
         include_str!("../../../scenarios/paper-6uav-2down.toml"),
+    ),
+    (
+        "field-3uav-lt",
+        "paper-3uav-lt across the whole field (27 units): the first reading, kept for its measurements",
+        include_str!("../../../scenarios/field-3uav-lt.toml"),
+    ),
+    (
+        "field-6uav-3down",
+        "6 UAVs, VLT, 3 crash in flight across the whole field; the survivors re-form a triangle",
+        include_str!("../../../scenarios/field-6uav-3down.toml"),
+    ),
+    (
+        "field-6uav-2down",
+        "6 UAVs, VLT, 2 crash in flight across the whole field; the survivors re-form a square",
+        include_str!("../../../scenarios/field-6uav-2down.toml"),
     ),
     (
         "paper-5uav",

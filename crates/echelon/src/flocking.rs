@@ -34,7 +34,7 @@ use crate::world::Obstacle;
 /// ε_r (1.6 %; 4.6 % at c1γ = 0.1). The σ-gradient vanishes at contact, so the repulsions do
 /// too: c1β = 5 makes a body two radii (0.2) away push at about 1.35 units/s, more than the
 /// 1 unit/s (λ/dt) the flock rides with its γ-agent (at c1β = 1, members rode into a hovering
-/// comm-lost member in 2 of 200 fault runs of paper-6uav-3down). Every c2 is 2√c1, critically
+/// comm-lost member in 2 of 200 fault runs of field-6uav-3down). Every c2 is 2√c1, critically
 /// damped.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gains {

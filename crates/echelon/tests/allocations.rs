@@ -70,12 +70,12 @@ fn steady(scenario: Scenario, warm_up: u64, steps: u64) -> (u64, u64) {
 #[test]
 fn a_steady_flight_step_allocates_nothing() {
     // The paper's swarm, frames off (the paper's complete graph, one thread).
-    let scenario = builtin("paper-6uav-3down").unwrap().unwrap();
+    let scenario = builtin("field-6uav-3down").unwrap().unwrap();
     let (counted, allocated) = steady(scenario, 20, 400);
     assert!(counted > 300, "only {counted} steady steps");
     assert_eq!(
         allocated, 0,
-        "paper-6uav-3down: {allocated} allocations in {counted} steps"
+        "field-6uav-3down: {allocated} allocations in {counted} steps"
     );
 
     // A thousand members in subswarms among columns (the sparse graph, every thread). Flown on

@@ -57,7 +57,7 @@ fn the_small_builtins_end_as_in_the_centralised_mode_without_collision() {
 fn members_that_hear_the_same_hold_the_same_estimates() {
     // Perfect links in a complete graph: every member receives the same states, so every
     // estimate of the virtual leader and of E is the same, at every row.
-    for name in ["paper-6uav-3down", "paper-5uav", "narrow-gap"] {
+    for name in ["field-6uav-3down", "paper-5uav", "narrow-gap"] {
         let d = fly(distributed(builtin(name).unwrap().unwrap()));
         let a = d.metrics.agreement.unwrap();
         assert!(a.virtual_leader_spread_max < 1e-9, "{name}: {a:?}");
@@ -69,7 +69,7 @@ fn members_that_hear_the_same_hold_the_same_estimates() {
 
 /// The 3-down mission over a lossy, delayed radio with a partition, in distributed mode.
 fn lossy() -> Scenario {
-    let base = builtin("paper-6uav-3down").unwrap().unwrap();
+    let base = builtin("field-6uav-3down").unwrap().unwrap();
     let text = format!(
         "{}\n[params]\ncoordination = \"distributed\"\n\n[comm]\nloss = 0.3\ndelay = 1\n\
          delay_jitter = 1\n\n[[comm.partition]]\nfrom = 120\nuntil = 140\n\
@@ -102,7 +102,7 @@ fn a_silence_shorter_than_the_agreement_is_refuted_and_a_longer_one_drops_and_re
     // Member 5 cut off for `cut` iterations in flight, then heard again (the 3-down mission
     // without its crashes, which come last in the file).
     let cut_off = |cut: u64, coordination: &str| {
-        let base = builtin("paper-6uav-3down").unwrap().unwrap();
+        let base = builtin("field-6uav-3down").unwrap().unwrap();
         let no_faults = base.source.split("[[faults]]").next().unwrap();
         let text = format!(
             "{}\n[params]\ncoordination = \"{coordination}\"\n\n[comm]\n\
@@ -153,7 +153,7 @@ fn what_distributed_mode_does_not_model_is_refused_naming_the_key() {
     );
     assert!(e.reason.contains("up to 64"), "{}", e.reason);
     // Built in code past the loader, refused by the mission.
-    let mut s = builtin("paper-6uav-3down").unwrap().unwrap();
+    let mut s = builtin("field-6uav-3down").unwrap().unwrap();
     s.count = 65;
     s = distributed(s);
     assert!(Mission::new(s).is_err_and(|e| e.key == "params.coordination"));

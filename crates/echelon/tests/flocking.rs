@@ -23,9 +23,9 @@ fn fly(s: Scenario) -> Run {
 #[test]
 fn the_flock_flies_every_paper_mission_and_the_leader_loss_to_the_target() {
     for name in [
-        "paper-3uav-lt",
-        "paper-6uav-3down",
-        "paper-6uav-2down",
+        "field-3uav-lt",
+        "field-6uav-3down",
+        "field-6uav-2down",
         "paper-5uav",
         "leader-loss",
     ] {
@@ -68,7 +68,7 @@ fn where_leader_tracking_loses_its_leader_the_flock_flies_on() {
 fn members_with_inertia_flock_too() {
     for model in ["double_integrator", "quadrotor"] {
         let run = fly(flocking(
-            "paper-6uav-2down",
+            "field-6uav-2down",
             &format!("[vehicle]\nmodel = \"{model}\"\n"),
         ));
         assert!(run.metrics.success, "{model}: {}", run.outcome.reason);
@@ -101,7 +101,7 @@ fn lattice_error(positions: &[glam::DVec3], status: &[Status], d: f64, eps: f64)
 
 #[test]
 fn the_recorded_error_is_the_lattice_deviation_and_the_flock_ends_in_a_lattice() {
-    let run = fly(flocking("paper-6uav-2down", ""));
+    let run = fly(flocking("field-6uav-2down", ""));
     let (d, eps) = (run.scenario.spacing, run.scenario.params.epsilon_r);
     for f in &run.frames {
         let want = lattice_error(&f.positions, &f.status, d, eps);
@@ -137,7 +137,7 @@ fn the_flock_is_the_same_bits_at_any_thread_count_and_another_seed_flies_another
         pool.install(|| fly(s))
     };
     let s = flocking(
-        "paper-6uav-3down",
+        "field-6uav-3down",
         "[vehicle]\nmodel = \"double_integrator\"\n",
     );
     let (one, two) = (fly_on(1, s.clone()), fly_on(2, s.clone()));

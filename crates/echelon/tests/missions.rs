@@ -65,7 +65,7 @@ fn lt_fails_on_leader_loss_and_vlt_does_not() {
 #[test]
 fn the_lt_baseline_flies_the_paper_3_uav_run() {
     for seed in SEEDS {
-        let r = run("paper-3uav-lt", Algorithm::Lt, seed);
+        let r = run("field-3uav-lt", Algorithm::Lt, seed);
         assert!(r.metrics.success, "seed {seed}: {}", r.outcome.reason);
         assert_eq!(r.metrics.collisions, 0);
     }
@@ -73,7 +73,7 @@ fn the_lt_baseline_flies_the_paper_3_uav_run() {
 
 #[test]
 fn three_of_six_down_re_form_a_triangle() {
-    let r = run("paper-6uav-3down", Algorithm::Vlt, 7);
+    let r = run("field-6uav-3down", Algorithm::Vlt, 7);
     let shapes: Vec<&str> = r
         .events
         .iter()
@@ -278,7 +278,7 @@ position = [26.0, 18.0, 5.0]
 
 #[test]
 fn the_paper_potential_is_guarded_clamped_and_counted() {
-    let mut s = builtin("paper-6uav-3down").unwrap().unwrap();
+    let mut s = builtin("field-6uav-3down").unwrap().unwrap();
     s.params.potential = echelon::params::PotentialKind::Paper;
     let p = s.params.clone();
     for seed in 0..5 {

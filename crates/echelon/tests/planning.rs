@@ -55,7 +55,7 @@ fn the_leader_keeps_the_formation_clearance_on_its_path() {
         "enormous-wall",
         "urban-canyon",
         "narrow-gap",
-        "paper-6uav-3down",
+        "field-6uav-3down",
     ] {
         let s = builtin(name).unwrap().unwrap();
         let eps = s.params.epsilon_r;

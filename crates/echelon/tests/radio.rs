@@ -30,7 +30,7 @@ fn fly_ok(s: &Scenario, seed: u64) -> echelon::Run {
 
 #[test]
 fn thirty_percent_loss_and_three_iterations_of_delay_still_fly_the_mission() {
-    let s = with_comm("paper-6uav-3down", "loss = 0.3\ndelay = 3");
+    let s = with_comm("field-6uav-3down", "loss = 0.3\ndelay = 3");
     assert!(s.comm.loss == 0.3 && s.comm.delay == 3);
     for seed in 0..20 {
         let r = fly_ok(&s, seed);
@@ -48,7 +48,7 @@ fn thirty_percent_loss_and_three_iterations_of_delay_still_fly_the_mission() {
 #[test]
 fn a_member_lost_to_a_burst_rejoins_when_heard_again() {
     let s = with_comm(
-        "paper-3uav-lt",
+        "field-3uav-lt",
         "burst_p = 0.05\nburst_r = 0.15\nburst_loss = 1.0",
     );
     let mut s = s;
@@ -102,7 +102,7 @@ fn perfect_links_are_the_default_and_comm_values_are_checked() {
 
 #[test]
 fn a_byzantine_member_corrupts_the_default_mode_and_not_the_resilient_one() {
-    let text = builtin("paper-6uav-3down").unwrap().unwrap().source;
+    let text = builtin("field-6uav-3down").unwrap().unwrap().source;
     let i = text.find("[[faults]]").unwrap();
     let base = format!(
         "{}[[faults]]\nat = 60\nuav = 2\nkind = \"byzantine\"\nlie = \"pull\"\n",
@@ -136,9 +136,9 @@ fn a_byzantine_member_corrupts_the_default_mode_and_not_the_resilient_one() {
     }
 }
 
-/// paper-6uav-3down without its crashes, cut into `groups` for iterations `from..until`.
+/// field-6uav-3down without its crashes, cut into `groups` for iterations `from..until`.
 fn partitioned(from: u64, until: u64, groups: &str) -> Scenario {
-    let text = builtin("paper-6uav-3down").unwrap().unwrap().source;
+    let text = builtin("field-6uav-3down").unwrap().unwrap().source;
     let text = before_swarm(
         &text[..text.find("[[faults]]").unwrap()],
         &format!("[[comm.partition]]\nfrom = {from}\nuntil = {until}\ngroups = {groups}"),

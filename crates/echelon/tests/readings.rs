@@ -41,17 +41,17 @@ fn the_plain_sum_of_unit_steps_never_settles_and_the_per_term_saturation_crawls(
 #[test]
 fn the_switch_and_the_flat_push_fly_the_three_down_mission() {
     for params in ["pull_push = \"switch\"", "push_3d = false"] {
-        let run = fly("paper-6uav-3down", params, 7);
+        let run = fly("field-6uav-3down", params, 7);
         assert!(run.metrics.success, "{params}: {}", run.outcome.reason);
         assert_eq!(run.metrics.collisions, 0);
-        let default = fly("paper-6uav-3down", "", 7);
+        let default = fly("field-6uav-3down", "", 7);
         assert_ne!(run.frames, default.frames, "{params} changed nothing");
     }
 }
 
 #[test]
 fn four_survivors_take_the_paper_s_centred_triangle_when_asked() {
-    let base = builtin("paper-6uav-2down").unwrap().unwrap();
+    let base = builtin("field-6uav-2down").unwrap().unwrap();
     let text = base.source.replace(
         "shape = \"auto\"",
         "shape = \"auto\"\nfour = \"centred-triangle\"",

@@ -95,7 +95,7 @@ fn same_as_simulator(scenario: Scenario) {
 
 #[test]
 fn lock_step_replicas_with_real_crashes_fly_the_simulators_mission_bit_for_bit() {
-    let s = builtin("paper-6uav-3down").unwrap().unwrap();
+    let s = builtin("field-6uav-3down").unwrap().unwrap();
     assert_eq!(schedule(&s.faults, s.count, s.seed).len(), 3);
     same_as_simulator(s.clone());
     same_as_simulator(s.with_seed(11).unwrap());
@@ -103,7 +103,7 @@ fn lock_step_replicas_with_real_crashes_fly_the_simulators_mission_bit_for_bit()
 
 #[test]
 fn lock_step_replicas_match_the_simulator_for_lt_and_for_comm_loss() {
-    let mut lt = builtin("paper-3uav-lt").unwrap().unwrap();
+    let mut lt = builtin("field-3uav-lt").unwrap().unwrap();
     lt.algorithm = Algorithm::Lt;
     same_as_simulator(lt);
     // A comm-lost member stops (its process is stopped): the observer records it frozen with
@@ -111,7 +111,7 @@ fn lock_step_replicas_match_the_simulator_for_lt_and_for_comm_loss() {
     // are compared here.
     let text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../scenarios/paper-6uav-3down.toml"
+        "/../../scenarios/field-6uav-3down.toml"
     ))
     .unwrap();
     let text = text.replacen(

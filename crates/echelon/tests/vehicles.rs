@@ -10,7 +10,7 @@ use echelon::{Mission, Run, Scenario};
 
 /// The 3-down mission with `tables` appended.
 fn with(tables: &str) -> Scenario {
-    let base = builtin("paper-6uav-3down").unwrap().unwrap();
+    let base = builtin("field-6uav-3down").unwrap().unwrap();
     Scenario::from_toml_str(&format!("{}\n{tables}", base.source), "vehicles.toml").unwrap()
 }
 
@@ -65,7 +65,7 @@ fn wind_turbulence_and_navigation_error_are_the_same_bits_at_any_thread_count() 
 
 #[test]
 fn a_lost_motor_flips_the_quadrotor_and_the_swarm_re_forms_around_it() {
-    let base = builtin("paper-6uav-3down").unwrap().unwrap();
+    let base = builtin("field-6uav-3down").unwrap().unwrap();
     let text = base
         .source
         .replace("kind = \"crash\"", "kind = \"motor_loss\"");
@@ -106,7 +106,7 @@ fn navigation_error_under_the_point_model_reaches_the_formation() {
 
 #[test]
 fn bad_vehicle_and_environment_tables_are_refused_by_key() {
-    let base = builtin("paper-6uav-3down").unwrap().unwrap();
+    let base = builtin("field-6uav-3down").unwrap().unwrap();
     let cases = [
         ("[vehicle]\nmodel = \"jet\"\n", "vehicle.model"),
         (

@@ -10,10 +10,13 @@ use std::process::Command;
 
 /// The built-ins every end-to-end check flies: all but the large ones, which have tests of
 /// their own.
-pub const BUILTINS: [&str; 8] = [
+pub const BUILTINS: [&str; 11] = [
     "paper-3uav-lt",
     "paper-6uav-3down",
     "paper-6uav-2down",
+    "field-3uav-lt",
+    "field-6uav-3down",
+    "field-6uav-2down",
     "paper-5uav",
     "leader-loss",
     "enormous-wall",

@@ -6,7 +6,7 @@ taken over by your own controller; and finished runs as pandas DataFrames, or sa
 files `echelon run` writes.
 
     >>> import echelon
-    >>> run = echelon.Mission(echelon.Scenario.load("paper-6uav-3down")).run()
+    >>> run = echelon.Mission(echelon.Scenario.load("field-6uav-3down")).run()
     >>> run.metrics["success"]
     True
 """

@@ -139,7 +139,7 @@ mod tests {
 
     #[test]
     fn variants_depend_on_the_index_only() {
-        let base = builtin("paper-6uav-3down").unwrap().unwrap();
+        let base = builtin("field-6uav-3down").unwrap().unwrap();
         let vary = Vary {
             faults: true,
             obstacles: true,
