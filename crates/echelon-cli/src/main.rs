@@ -259,6 +259,14 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // A closed pipe (`echelon seeds … | head`) ends the process quietly, as it does any Unix
+    // tool, instead of a panic at the next print (Rust ignores SIGPIPE by default). Files are
+    // written atomically, so none is left half-written.
+    #[cfg(unix)]
+    // SAFETY: sets a signal's disposition to its default, before any other thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     match run_cli(Cli::parse()) {
         Ok(code) => code,
         Err(e) => {

@@ -50,3 +50,28 @@ fn a_failed_mission_is_exit_code_2_with_its_files() {
     let events = std::fs::read_to_string(dir.path().join("events.csv")).unwrap();
     assert!(events.contains("mission_failed,,leader 0 lost"), "{events}");
 }
+
+/// `echelon … | head`: the reader goes away, and the process ends as any Unix tool does (by
+/// SIGPIPE), without a panic.
+#[cfg(unix)]
+#[test]
+fn a_closed_pipe_ends_the_process_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_echelon"))
+        .args(["-q", "seeds", "paper-5uav", "--count", "20"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(o.status.signal(), Some(libc_sigpipe()), "{:?}", o.status);
+}
+
+#[cfg(unix)]
+fn libc_sigpipe() -> i32 {
+    13 // SIGPIPE on Linux and the BSDs
+}
