@@ -1,5 +1,6 @@
 //! The planner: enormous obstacles stall the straight-line leader and not A*; a gap
-//! narrower than the formation is passed squeezed; a target with no way in fails fast; random
+//! narrower than the formation is passed squeezed, and so is a leader wedged between two; a
+//! target with no way in fails fast; random
 //! city layouts are flown without collision; the leader keeps the planned clearance.
 
 use echelon::builtin::builtin;
@@ -124,6 +125,31 @@ fn a_gap_narrower_than_the_formation_is_passed_squeezed_and_the_shape_restored()
             "seed {seed}"
         );
     }
+}
+
+#[test]
+fn a_leader_wedged_between_two_obstacles_on_a_path_that_fits_squeezes_through() {
+    // The 3-down field with one crash at 166: the five survivors' formation (radius 3) has a
+    // path between the sphere and the cylinder, but the virtual leader sits in the margins of
+    // both, and every step goes deeper into one. It used to hold there until the stall rule.
+    let base = builtin("paper-6uav-3down").unwrap().unwrap();
+    let text = base.source.split("[[faults]]").next().unwrap().to_string()
+        + "[[faults]]\nat = 166\nuav = 5\nkind = \"crash\"\n";
+    let s = Scenario::from_toml_str(&text, "wedged.toml").unwrap();
+    let r = fly(s, PlannerKind::Auto, 13777130355046671489);
+    assert!(r.metrics.success, "{}", r.outcome.reason);
+    assert_eq!(r.metrics.collisions, 0);
+    let squeeze = r
+        .events
+        .iter()
+        .find(|e| e.kind == EventKind::Squeeze)
+        .unwrap();
+    assert!(
+        squeeze.detail.starts_with("no progress for"),
+        "{}",
+        squeeze.detail
+    );
+    assert!(r.events.iter().any(|e| e.kind == EventKind::Restore));
 }
 
 #[test]

@@ -8,7 +8,7 @@ use super::formed::{Formed, assign_for};
 use super::leader::Leader;
 use super::log::Log;
 use crate::formation::{Formation, ShapeKind};
-use crate::planner::{Path, PlanError, path_length, plan};
+use crate::planner::{Path, PlanError, PlannerKind, path_length, plan};
 use crate::record::EventKind;
 use crate::scenario::Scenario;
 use crate::tracking::{Steering, clearance};
@@ -47,6 +47,9 @@ pub(crate) struct Course {
     pub last_progress: u64,
     /// Flight iterations the leader held by the 2 % rule.
     pub hold_iterations: u64,
+    /// A squeeze for a leader blocked on a path that fits was tried, and no progress came of
+    /// it yet: not again (a liar, say, blocks it, and squeezing and restoring would go on).
+    pub squeezed_blocked: bool,
 }
 
 /// What a change of course may re-shape: the formation and the log, with what it is drawn from.
@@ -100,6 +103,7 @@ impl Course {
             best_distance: f64::INFINITY,
             last_progress: 0,
             hold_iterations: 0,
+            squeezed_blocked: false,
         }
     }
 
@@ -194,7 +198,12 @@ impl Course {
 
     /// Where no path fits the formation, fly it with closer spacing (down to a safe minimum)
     /// and restore the shape once past (see [`Course::try_restore`]).
-    fn squeeze(&mut self, t: u64, why: PlanError, r: &mut Reshape) -> Result<(), String> {
+    fn squeeze(
+        &mut self,
+        t: u64,
+        why: impl std::fmt::Display,
+        r: &mut Reshape,
+    ) -> Result<(), String> {
         let floor = SQUEEZE_FLOOR * r.scenario.params.uav_radius;
         let shape = self.shape.clone();
         for scale in SQUEEZE_SCALES {
@@ -220,6 +229,25 @@ impl Course {
         Err(format!(
             "no path to the target: {why}, nor with the spacing down to {floor:.2}"
         ))
+    }
+
+    /// The leader has made no progress for three quarters of the stall time although its path
+    /// fits: the path keeps the formation's clearance, but the steering's margin round two
+    /// obstacles on either side of it leaves the leader no step that goes deeper into neither.
+    /// Fly closer, as where no path fits, once until the leader makes progress again; `false`
+    /// when it did not (at the spacing's floor already, tried, or on the straight planner's
+    /// unchecked line).
+    pub fn squeeze_blocked(&mut self, t: u64, r: &mut Reshape) -> bool {
+        // The straight planner's line was never checked to fit: its leader is the potential
+        // field alone, which enormous obstacles are meant to stall.
+        if self.squeezed_blocked || r.scenario.planner == PlannerKind::Straight {
+            return false;
+        }
+        let blocked = t - self.last_progress;
+        let squeezed =
+            (self.squeeze(t, format!("no progress for {blocked} iterations"), r)).is_ok();
+        self.squeezed_blocked = squeezed;
+        squeezed
     }
 
     /// Back to the scenario's spacing once the full-size formation fits here and has a path.

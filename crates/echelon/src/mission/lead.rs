@@ -60,6 +60,7 @@ pub(crate) fn leader_step(
         if distance < course.best_distance - 1e-9 {
             course.best_distance = distance;
             course.last_progress = t;
+            course.squeezed_blocked = false;
         } else if t - course.last_progress == stall / 2 {
             // Blocked half the stall time: the path may be wrong (SPEC 4.5, replan when the
             // path is found blocked).
@@ -67,6 +68,10 @@ pub(crate) fn leader_step(
                 r.log.fail(t - 1, reason);
                 return None;
             }
+        } else if t - course.last_progress == stall / 2 + stall / 4 {
+            // Still blocked on a path that fits: wedged in the obstacles' margins. Closer
+            // spacing (restored once past) or, at the floor, the stall rule.
+            course.squeeze_blocked(t, r);
         } else if t - course.last_progress >= stall {
             let detail = format!("no progress toward the target for {stall} iterations");
             r.log.event(t - 1, EventKind::Stall, None, detail);
