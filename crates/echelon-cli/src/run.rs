@@ -14,7 +14,7 @@ use echelon_viz::{RunData, figures};
 
 use crate::plot::plot_dir;
 use crate::progress::Progress;
-use crate::scenario::{configure, load};
+use crate::scenario::{configure, distinct, load};
 use crate::{files, report};
 
 /// `echelon run`: one mission, its summary on stdout, its files (and figures) in `out`.
@@ -90,9 +90,7 @@ pub fn compare(
     algorithms: &[Algorithm],
     quiet: bool,
 ) -> Result<ExitCode> {
-    if let Some(a) = (1..algorithms.len()).find(|&k| algorithms[..k].contains(&algorithms[k])) {
-        bail!("--algorithms: {} is listed twice", algorithms[a]);
-    }
+    distinct(algorithms, "--algorithms")?;
     let base = load(scenario)?;
     let chosen = !algorithms.is_empty();
     let algorithms = if chosen {

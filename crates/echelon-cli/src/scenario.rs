@@ -71,6 +71,15 @@ fn vehicle_keys(spec: &str) -> String {
     }
 }
 
+/// An error naming `flag` if `algorithms` lists one twice (its runs would share a directory
+/// and a summary).
+pub fn distinct(algorithms: &[Algorithm], flag: &str) -> Result<()> {
+    match (1..algorithms.len()).find(|&k| algorithms[..k].contains(&algorithms[k])) {
+        Some(k) => bail!("{flag}: {} is listed twice", algorithms[k]),
+        None => Ok(()),
+    }
+}
+
 /// The command line's `--algorithm` and `--seed` over the scenario's own.
 pub fn configure(
     mut s: Scenario,

@@ -15,7 +15,7 @@ use rayon::prelude::*;
 
 use crate::files::atomic;
 use crate::progress::Progress;
-use crate::scenario::load;
+use crate::scenario::{distinct, load};
 
 /// Where a sweep flies and writes: `--out`, `--threads`, `--shard`.
 pub struct Placement<'a> {
@@ -48,9 +48,7 @@ pub fn command(
             .collect::<Result<Vec<Algorithm>, String>>()
             .map_err(|e| anyhow::anyhow!("--algorithm: {e}"))?,
     };
-    if let Some(a) = (1..algorithms.len()).find(|&k| algorithms[..k].contains(&algorithms[k])) {
-        bail!("--algorithm: {} is listed twice", algorithms[a]);
-    }
+    distinct(&algorithms, "--algorithm")?;
     let mut v = Vary::default();
     for what in vary {
         match what.as_str() {

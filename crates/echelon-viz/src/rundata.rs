@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use echelon::flocking::{Lattice, lattice_phi};
+use echelon::flocking::recorded_phi;
 use echelon::metrics::{isolated_phi, phi};
 pub use echelon::record::{Event, EventKind};
 use echelon::record::{Reformation, Scope};
@@ -246,17 +246,13 @@ impl RunData {
     pub fn formation_error_pct(&self, t: usize) -> f64 {
         let f = self.formation_at(t);
         if self.scenario.algorithm == Algorithm::Flocking {
-            let lattice = Lattice::new(self.scenario.spacing, self.scenario.flocking);
-            let x = &self.positions[t];
-            let active: Vec<usize> = (f.slots.iter().map(|(m, _)| *m))
-                .filter(|&m| self.status[t][m] == Status::Active)
-                .collect();
-            let isolated = isolated_phi(active.len(), self.scenario.params.epsilon_r);
-            let worst = (active.iter())
-                .map(|&i| {
-                    let others = active.iter().filter(|&&j| j != i).map(|&j| x[j]);
-                    lattice_phi(x[i], others, &lattice).unwrap_or(isolated)
-                })
+            let lattice = self.scenario.lattice();
+            let (x, status) = (&self.positions[t], &self.status[t]);
+            let members: Vec<usize> = f.slots.iter().map(|(m, _)| *m).collect();
+            let active = members.iter().filter(|&&m| status[m] == Status::Active);
+            let isolated = isolated_phi(active.clone().count(), self.scenario.params.epsilon_r);
+            let worst = active
+                .map(|&i| recorded_phi(i, x, status, &members, &lattice).unwrap_or(isolated))
                 .fold(0.0, f64::max);
             return 100.0 * worst / self.scenario.params.epsilon_r;
         }

@@ -31,11 +31,11 @@ use crate::world::Obstacle;
 /// The gains are chosen for echelon's units (map units, a 0.1 s step): a seven-member hexagon
 /// flown by the first-order flow at dt = 0.1 settles with c1α up to 1 and oscillates at 2, so
 /// c1α = 0.5; and c1γ = 0.05 keeps the γ-agent's pull from compressing it by more than 2 % of
-/// ε_r (1.6 %; 4.6 % at c1γ = 0.1). The σ-gradient vanishes at contact, so the repulsions do
+/// ε_r (1.6 %; 3.0 % at c1γ = 0.1: the tests hold these). The σ-gradient vanishes at contact, so the repulsions do
 /// too: c1β = 5 makes a body two radii (0.2) away push at about 1.35 units/s, more than the
-/// 1 unit/s (λ/dt) the flock rides with its γ-agent (at c1β = 1, members rode into a hovering
-/// comm-lost member in 2 of 200 fault runs of field-6uav-3down). Every c2 is 2√c1, critically
-/// damped.
+/// 1 unit/s (λ/dt) the flock rides with its γ-agent (at c1β = 1, members touched a hovering
+/// comm-lost member in 3 of 200 fault runs of field-6uav-3down; the README has the command).
+/// Every c2 is 2√c1, critically damped.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gains {
     /// a and b of the action function φ (0 < a ≤ b).
@@ -272,6 +272,21 @@ pub fn lattice_phi(
     phi.value()
 }
 
+/// Member i's lattice φ from the swarm's positions, as the record measures it: over the other
+/// active `members` within r; `None` with none.
+pub fn recorded_phi(
+    i: usize,
+    position: &[DVec3],
+    status: &[crate::world::Status],
+    members: &[usize],
+    lattice: &Lattice,
+) -> Option<f64> {
+    let others = (members.iter())
+        .filter(|&&j| j != i && status[j] == crate::world::Status::Active)
+        .map(|&j| position[j]);
+    lattice_phi(position[i], others, lattice)
+}
+
 /// [`lattice_phi`] summed one member at a time.
 #[derive(Clone, Copy, Debug)]
 pub struct Deviation {
@@ -485,51 +500,5 @@ mod tests {
         let step = member_step(&point, &l, 0.1, 0.3);
         let want = DVec3::new(0.1, 0.0, -0.2) - 0.1 * g.c1_gamma * DVec3::new(2.0, 0.0, 0.0);
         assert!((step - want).length() < 1e-12, "{step}");
-    }
-
-    #[test]
-    fn three_point_members_settle_into_a_triangle_of_the_spacing() {
-        // The first-order flow from a bent line: the α-lattice of three is the equilateral
-        // triangle of side d, compressed a little by the γ-agent's pull.
-        let l = lattice();
-        let mut q = [
-            DVec3::new(-1.0, 0.0, 0.0),
-            DVec3::new(0.0, 0.3, 0.0),
-            DVec3::new(1.0, 0.0, 0.0),
-        ];
-        for _ in 0..3000 {
-            let now = q;
-            for i in 0..3 {
-                let mates: Vec<Mate> = (0..3)
-                    .filter(|&j| j != i && l.neighbours((now[j] - now[i]).length()))
-                    .map(|j| Mate {
-                        position: now[j],
-                        velocity: DVec3::ZERO,
-                    })
-                    .collect();
-                let view = FlockView {
-                    position: now[i],
-                    velocity: None,
-                    mates: &mates,
-                    obstacles: &[],
-                    bodies: &[],
-                    gamma: DVec3::ZERO,
-                    gamma_step: DVec3::ZERO,
-                    climb: 0.0,
-                };
-                q[i] += member_step(&view, &l, 0.1, 0.3);
-            }
-        }
-        for (i, j) in [(0, 1), (1, 2), (0, 2)] {
-            let r = (q[i] - q[j]).length();
-            assert!((r - 1.5).abs() < 0.03, "{i}–{j}: {r}");
-        }
-        let phi = lattice_phi(q[0], [q[1], q[2]], &l).unwrap();
-        assert!(phi < 0.03, "{phi}");
-        // The α-terms cancel in the sum: the centroid closes on the γ-agent as e^(−c1γ t).
-        assert!(
-            (q.iter().sum::<DVec3>() / 3.0).length() < 1e-6,
-            "centred on the γ-agent"
-        );
     }
 }

@@ -1,12 +1,14 @@
-//! The flocking baseline end to end: it flies the paper's missions and the leader-loss one to
-//! the target under every model, its E is the α-lattice deviation recomputed here from the
+//! The flocking baseline: the default gains settle a lattice as `Gains` says; end to end it
+//! flies the paper's missions and the leader-loss one to the target under every model, its E is the α-lattice deviation recomputed here from the
 //! rows, its bits do not depend on the thread count, and what it is not built for is refused
 //! by name.
 
 use echelon::builtin::builtin;
+use echelon::flocking::{FlockView, Gains, Lattice, Mate, lattice_phi, member_step};
 use echelon::record::Phase;
 use echelon::world::Status;
 use echelon::{Algorithm, Coordination, Mission, Run, Scenario};
+use glam::DVec3;
 
 fn flocking(name: &str, tables: &str) -> Scenario {
     let base = builtin(name).unwrap().unwrap();
@@ -240,4 +242,113 @@ fn bad_flocking_tables_and_what_the_flock_is_not_built_for_are_refused_by_name()
     let mut s = flocking("paper-5uav", "");
     s.count = 65;
     assert!(Mission::new(s).err().unwrap().reason.contains("up to 64"));
+}
+
+/// A hexagon round a centre, perturbed, flown by the first-order flow for 3,000 steps of
+/// 0.1 s with `gains`: its E (worst φ over ε_r = 1.5) and its largest last step.
+fn hexagon(gains: Gains) -> (f64, f64) {
+    let l = Lattice::new(1.5, gains);
+    let mut q: Vec<DVec3> = (0..7)
+        .map(|k| match k {
+            0 => DVec3::ZERO,
+            _ => {
+                let a = 1.147 * k as f64;
+                DVec3::new(1.3 * a.cos(), 1.3 * a.sin(), 0.0)
+            }
+        })
+        .collect();
+    let mut last = 0.0f64;
+    for _ in 0..3000 {
+        let now = q.clone();
+        last = 0.0;
+        for i in 0..7 {
+            let mates: Vec<Mate> = (0..7)
+                .filter(|&j| j != i && l.neighbours((now[j] - now[i]).length()))
+                .map(|j| Mate {
+                    position: now[j],
+                    velocity: DVec3::ZERO,
+                })
+                .collect();
+            let view = FlockView {
+                position: now[i],
+                velocity: None,
+                mates: &mates,
+                obstacles: &[],
+                bodies: &[],
+                gamma: DVec3::ZERO,
+                gamma_step: DVec3::ZERO,
+                climb: 0.0,
+            };
+            let step = member_step(&view, &l, 0.1, 0.3);
+            last = last.max(step.length());
+            q[i] += step;
+        }
+    }
+    let error = (0..7)
+        .map(|i| lattice_phi(q[i], (0..7).filter(|&j| j != i).map(|j| q[j]), &l).unwrap())
+        .fold(0.0, f64::max)
+        / 1.5;
+    (error, last)
+}
+
+#[test]
+fn the_default_gains_settle_a_hexagon_within_the_2_percent_band_with_margin_to_spare() {
+    // What `Gains`' documentation says of its choices.
+    let d = Gains::default();
+    let (error, last) = hexagon(d);
+    assert!(
+        last < 1e-6 && (0.015..0.02).contains(&error),
+        "{error} {last}"
+    );
+    let stiffer = |c1_alpha| hexagon(Gains { c1_alpha, ..d });
+    assert!(stiffer(1.0).1 < 1e-6, "settles at c1α = 1");
+    assert!(stiffer(2.0).1 > 0.05, "oscillates at c1α = 2");
+    let pulled = hexagon(Gains { c1_gamma: 0.1, ..d });
+    assert!((0.028..0.032).contains(&pulled.0), "{}", pulled.0);
+}
+
+#[test]
+fn three_point_members_settle_into_a_triangle_of_the_spacing() {
+    // The first-order flow from a bent line: the α-lattice of three is the equilateral
+    // triangle of side d, compressed a little by the γ-agent's pull.
+    let l = Lattice::new(1.5, Gains::default());
+    let mut q = [
+        DVec3::new(-1.0, 0.0, 0.0),
+        DVec3::new(0.0, 0.3, 0.0),
+        DVec3::new(1.0, 0.0, 0.0),
+    ];
+    for _ in 0..3000 {
+        let now = q;
+        for i in 0..3 {
+            let mates: Vec<Mate> = (0..3)
+                .filter(|&j| j != i && l.neighbours((now[j] - now[i]).length()))
+                .map(|j| Mate {
+                    position: now[j],
+                    velocity: DVec3::ZERO,
+                })
+                .collect();
+            let view = FlockView {
+                position: now[i],
+                velocity: None,
+                mates: &mates,
+                obstacles: &[],
+                bodies: &[],
+                gamma: DVec3::ZERO,
+                gamma_step: DVec3::ZERO,
+                climb: 0.0,
+            };
+            q[i] += member_step(&view, &l, 0.1, 0.3);
+        }
+    }
+    for (i, j) in [(0, 1), (1, 2), (0, 2)] {
+        let r = (q[i] - q[j]).length();
+        assert!((r - 1.5).abs() < 0.03, "{i}–{j}: {r}");
+    }
+    let phi = lattice_phi(q[0], [q[1], q[2]], &l).unwrap();
+    assert!(phi < 0.03, "{phi}");
+    // The α-terms cancel in the sum: the centroid closes on the γ-agent as e^(−c1γ t).
+    assert!(
+        (q.iter().sum::<DVec3>() / 3.0).length() < 1e-6,
+        "centred on the γ-agent"
+    );
 }

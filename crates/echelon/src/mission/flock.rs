@@ -7,7 +7,7 @@ use glam::DVec3;
 
 use super::parallel::Chunk;
 use super::sense::Seen;
-use crate::flocking::{Deviation, FlockView, Lattice, Mate, lattice_phi, member_step};
+use crate::flocking::{Deviation, FlockView, Lattice, Mate, member_step};
 use crate::gathering::follower_altitude_step;
 use crate::world::Status;
 
@@ -157,50 +157,39 @@ pub(crate) fn view_phi(seen: &Seen, i: usize, heard: u64, lattice: &Lattice) -> 
     phi.value()
 }
 
-/// Member i's lattice φ from true positions: over the other active members within r; `None`
-/// with none.
-pub(crate) fn true_phi(
-    i: usize,
-    position: &[DVec3],
-    status: &[Status],
-    members: &[usize],
-    lattice: &Lattice,
-) -> Option<f64> {
-    let others = members
-        .iter()
-        .filter(|&&j| j != i && status[j] == Status::Active)
-        .map(|&j| position[j]);
-    lattice_phi(position[i], others, lattice)
-}
-
 /// Whether the active members among `members` make one flock: a connected graph of pairs
-/// within r (a lone member is one).
+/// within r (a lone member is one). A flock has at most 64 members
+/// ([`crate::Scenario::check_flocking`]), so the sets are bit masks and a step allocates
+/// nothing.
 pub(crate) fn connected(
     position: &[DVec3],
     status: &[Status],
     members: &[usize],
     lattice: &Lattice,
 ) -> bool {
-    let active: Vec<usize> = members
-        .iter()
-        .copied()
-        .filter(|&m| status[m] == Status::Active)
-        .collect();
-    let Some(&first) = active.first() else {
+    let active = (members.iter())
+        .filter(|&&m| status[m] == Status::Active)
+        .fold(0u64, |set, &m| set | 1 << m);
+    if active == 0 {
         return true;
-    };
-    let mut reached = vec![false; position.len()];
-    reached[first] = true;
-    let mut stack = vec![first];
-    while let Some(i) = stack.pop() {
-        for &j in &active {
-            if !reached[j] && lattice.neighbours((position[i] - position[j]).length()) {
-                reached[j] = true;
-                stack.push(j);
+    }
+    // Grow the reached set from the lowest active member until it stops growing.
+    let mut reached = active & active.wrapping_neg();
+    let mut frontier = reached;
+    while frontier != 0 {
+        let i = frontier.trailing_zeros() as usize;
+        frontier &= frontier - 1;
+        let mut rest = active & !reached;
+        while rest != 0 {
+            let j = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            if lattice.neighbours((position[i] - position[j]).length()) {
+                reached |= 1 << j;
+                frontier |= 1 << j;
             }
         }
     }
-    active.iter().all(|&m| reached[m])
+    reached == active
 }
 
 /// The centroid of the active members, in x–y: what the γ-agent's feedback brings to it.

@@ -216,12 +216,8 @@ impl Mission {
                 scenario.seed,
                 &position,
             ),
-            flock: (scenario.algorithm == Algorithm::Flocking).then(|| {
-                Flock::new(crate::flocking::Lattice::new(
-                    scenario.spacing,
-                    scenario.flocking,
-                ))
-            }),
+            flock: (scenario.algorithm == Algorithm::Flocking)
+                .then(|| Flock::new(scenario.lattice())),
             log: Log::default(),
             recorder: Recorder::new(
                 n,

@@ -4,13 +4,12 @@
 
 use glam::DVec3;
 
-use super::flock;
 use super::formed::Formed;
 use super::log::Log;
 use super::parallel::Chunks;
 use super::sense::Views;
 use super::state::SwarmState;
-use crate::flocking::Lattice;
+use crate::flocking::{Lattice, recorded_phi};
 use crate::metrics::{MetricsAccumulator, Phi, isolated_phi};
 use crate::params::Params;
 use crate::record::{Frame, Phase, Row};
@@ -146,7 +145,7 @@ fn formation_error(r: &Recording, phis: &mut [f64], chunks: &mut Chunks) -> (f64
                 (false, _, _) => 0.0,
                 (true, _, _) if let Some(lattice) = r.lattice => {
                     let (position, status) = (&r.swarm.position, &r.swarm.status);
-                    flock::true_phi(i, position, status, f.members(), lattice).unwrap_or(isolated)
+                    recorded_phi(i, position, status, f.members(), lattice).unwrap_or(isolated)
                 }
                 (true, true, true) => member_phi::<true, true>(r, i, isolated),
                 (true, true, false) => member_phi::<true, false>(r, i, isolated),

@@ -76,6 +76,11 @@ pub(super) fn validate_flocking(r: &RawFlocking, c: &Check) -> Result<Gains, Sce
 }
 
 impl Scenario {
+    /// The lattice its flock keeps: the formation's spacing with the `[flocking]` constants.
+    pub fn lattice(&self) -> crate::flocking::Lattice {
+        crate::flocking::Lattice::new(self.spacing, self.flocking)
+    }
+
     /// Under `algorithm = "flocking"`, what the baseline is not built for: coordination or trust
     /// beyond its own (each member acts on what it hears, with no shared E or estimates to
     /// agree on), and more members than one complete graph (its α-neighbours are drawn from
