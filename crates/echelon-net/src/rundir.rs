@@ -170,12 +170,21 @@ mod tests {
 
     #[test]
     fn cpu_time_is_measured() {
+        // Spin (each step through black_box, so the optimiser cannot fold the loop into a
+        // closed form) until the clock moves: a clock that never moves, or is
+        // not a number, fails after five seconds of wall time.
         let before = cpu_seconds();
+        assert!(before.is_finite() && before >= 0.0, "{before}");
+        let start = std::time::Instant::now();
         let mut x = 0u64;
-        for k in 0..20_000_000u64 {
-            x = x.wrapping_add(k * k);
+        while cpu_seconds() <= before {
+            for k in 0..100_000u64 {
+                x = std::hint::black_box(x.wrapping_add(k * k));
+            }
+            assert!(
+                start.elapsed().as_secs() < 5,
+                "CPU time stayed at {before} s"
+            );
         }
-        std::hint::black_box(x);
-        assert!(cpu_seconds() > before);
     }
 }
