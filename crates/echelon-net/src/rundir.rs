@@ -186,5 +186,6 @@ mod tests {
                 "CPU time stayed at {before} s"
             );
         }
+        assert!(cpu_seconds().is_finite());
     }
 }
