@@ -59,6 +59,16 @@ pub const BUILTINS: &[(&str, &str, &str)] = &[
         "6 UAVs; the LT leader crashes in flight: LT fails, VLT re-forms and arrives",
         include_str!("../../../scenarios/leader-loss.toml"),
     ),
+    (
+        "waypoint-tour",
+        "6 UAVs, VLT, through the paper's field by way of three waypoints; one crashes on the way",
+        include_str!("../../../scenarios/waypoint-tour.toml"),
+    ),
+    (
+        "patrol-route",
+        "6 UAVs patrol a square route round a compound until iteration 2,400; one crashes",
+        include_str!("../../../scenarios/patrol-route.toml"),
+    ),
 ];
 
 /// Built-ins too large to fly fifty times in a test suite: each has its own test.

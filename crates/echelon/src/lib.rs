@@ -26,6 +26,7 @@
 //! - [`scenario`]: the TOML file, raw then validated; [`builtin`]: the built-in scenarios;
 //!   [`generate`]: generated ones (random cities, the benchmark swarm); [`sweep`]: Monte-Carlo
 //!   variants of one.
+//! - [`task`]: what the swarm does in flight: to a target, through waypoints, on patrol.
 //! - [`mission`]: the phases and the one [`mission::Mission::step`], a module per stage;
 //!   [`output`]: the data files, written atomically.
 //!
@@ -60,6 +61,7 @@ pub mod record;
 pub mod scenario;
 pub mod spatial;
 pub mod sweep;
+pub mod task;
 pub mod topology;
 pub mod tracking;
 pub mod vehicle;

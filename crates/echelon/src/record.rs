@@ -120,8 +120,11 @@ macro_rules! event_kinds {
 }
 
 event_kinds! {
-    /// A phase starts (`gathering`, `flight`) or the mission arrives (`arrived`).
+    /// A phase starts (`gathering`, `flight`) or the mission arrives (`arrived`) or ends its
+    /// patrol (`patrolled …`).
     Phase = "phase",
+    /// A waypoint of the task is passed (`passed k lap l`), or flown for (`to k`).
+    Waypoint = "waypoint",
     /// A scheduled fault strikes; the detail is its kind.
     Fault = "fault",
     /// The survivors declare a silent member lost.

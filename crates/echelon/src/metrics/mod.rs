@@ -169,6 +169,9 @@ pub struct Metrics {
     /// Distributed coordination only (absent in the paper's centralised reading).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub agreement: Option<Agreement>,
+    /// The task's waypoints passed and laps (absent for `goto`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub task: Option<crate::task::TaskMetrics>,
 }
 
 #[cfg(test)]

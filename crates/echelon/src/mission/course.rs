@@ -7,6 +7,7 @@ use glam::DVec3;
 use super::formed::{Formed, assign_for};
 use super::leader::Leader;
 use super::log::Log;
+use super::task::Tasking;
 use crate::formation::{Formation, ShapeKind};
 use crate::planner::{Path, PlanError, PlannerKind, path_length, plan};
 use crate::record::EventKind;
@@ -37,11 +38,14 @@ pub(crate) struct Course {
     /// The shape and spacing in force: the scenario's, or a squeezed one while the path needs it.
     pub shape: ShapeKind,
     pub spacing: f64,
-    /// The leader's remaining waypoints (the target last); empty before flight.
+    /// The task: the waypoint flown for, holds, laps.
+    pub task: Tasking,
+    /// The leader's planned path to the task's waypoint (that waypoint last); empty before
+    /// flight.
     pub path: Vec<DVec3>,
     pub plans: PlanLog,
     pub steering: Steering,
-    /// Best progress measure of the phase: distance to the target in flight, remaining error
+    /// Best progress measure of the phase: distance to the waypoint in flight, remaining error
     /// in gathering; with `last_progress`, the stall clock (SPEC 4.4).
     pub best_distance: f64,
     pub last_progress: u64,
@@ -94,6 +98,7 @@ impl Course {
         Course {
             shape: scenario.shape.clone(),
             spacing: scenario.spacing,
+            task: Tasking::new(&scenario.task),
             path: Vec::new(),
             plans: PlanLog {
                 planner: "straight",
@@ -107,12 +112,22 @@ impl Course {
         }
     }
 
-    /// The waypoint to steer for: the first one not yet reached (within λ), the target last.
-    pub fn next_waypoint(&mut self, anchor: DVec3, lambda: f64, target: DVec3) -> DVec3 {
+    /// The point to steer for: the first on the path not yet reached (within λ), the task's
+    /// waypoint last.
+    pub fn next_waypoint(&mut self, anchor: DVec3, lambda: f64) -> DVec3 {
         while self.path.len() > 1 && (self.path[0] - anchor).length() <= lambda {
             self.path.remove(0);
         }
-        self.path.first().copied().unwrap_or(target)
+        self.path.first().copied().unwrap_or(self.task.goal())
+    }
+
+    /// What the leader flies for, in messages: "the target", or "waypoint k" of a task.
+    pub fn goal_name(&self) -> String {
+        if self.task.is_goto() {
+            "the target".into()
+        } else {
+            format!("waypoint {}", self.task.index())
+        }
     }
 
     /// The steering's slide band along obstacles: ε_r for the straight planner, none on a
@@ -125,11 +140,12 @@ impl Course {
         }
     }
 
-    /// Distance left along the path from `from`: the progress measure of the stall rule.
-    pub fn remaining(&self, from: DVec3, target: DVec3) -> f64 {
+    /// Distance left along the path from `from` to the task's waypoint: the progress measure
+    /// of the stall rule.
+    pub fn remaining(&self, from: DVec3) -> f64 {
         match self.path.first() {
             Some(_) => path_length(from, &self.path),
-            None => (target - from).length(),
+            None => (self.task.goal() - from).length(),
         }
     }
 
@@ -162,7 +178,7 @@ impl Course {
         let (result, seconds) = plan(
             scenario.planner,
             from,
-            scenario.target,
+            self.task.goal(),
             &scenario.obstacles,
             radius + PLAN_MARGIN,
             scenario.params.epsilon_r,
@@ -189,7 +205,7 @@ impl Course {
         self.path = path.waypoints;
         if fresh {
             // A new formation or a first path: a new progress measure and a new stall clock.
-            self.best_distance = self.remaining(r.anchor(), r.scenario.target);
+            self.best_distance = self.remaining(r.anchor());
             self.last_progress = t;
         }
         // A replan because the leader is blocked keeps both: it must beat the best distance
@@ -227,7 +243,8 @@ impl Course {
             }
         }
         Err(format!(
-            "no path to the target: {why}, nor with the spacing down to {floor:.2}"
+            "no path to {}: {why}, nor with the spacing down to {floor:.2}",
+            self.goal_name()
         ))
     }
 

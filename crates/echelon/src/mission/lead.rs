@@ -35,10 +35,14 @@ pub(crate) fn leader_step(
     let obstacles = &scenario.obstacles;
     let radius = r.formed.formation.clearance_radius();
     let speed = r.formed.regime.speed(pace, params.error_threshold);
+    // At a waypoint passed, the formation holds for the task's hold time (out of any grown
+    // obstacle, as under the 2 % rule); the stall clock waits.
+    let holding = phase == Phase::Flight && course.task.holding();
     let step = match phase {
         Phase::Gathering => r.leader.gathering_step(anchor, params),
+        Phase::Flight if holding => course.steering.escape(anchor, obstacles, radius, params),
         Phase::Flight if speed > 0.0 => {
-            let goal = course.next_waypoint(anchor, params.lambda, scenario.target);
+            let goal = course.next_waypoint(anchor, params.lambda);
             let band = course.band(params);
             course
                 .steering
@@ -54,8 +58,8 @@ pub(crate) fn leader_step(
         r.log.fail(t - 1, "non-finite leader step".into());
         return None;
     }
-    if phase == Phase::Flight {
-        let distance = course.remaining(anchor + step, scenario.target);
+    if phase == Phase::Flight && !holding {
+        let distance = course.remaining(anchor + step);
         let stall = params.stall_iterations;
         if distance < course.best_distance - 1e-9 {
             course.best_distance = distance;
@@ -73,10 +77,11 @@ pub(crate) fn leader_step(
             // spacing (restored once past) or, at the floor, the stall rule.
             course.squeeze_blocked(t, r);
         } else if t - course.last_progress >= stall {
-            let detail = format!("no progress toward the target for {stall} iterations");
+            let goal = course.goal_name();
+            let detail = format!("no progress toward {goal} for {stall} iterations");
             r.log.event(t - 1, EventKind::Stall, None, detail);
             r.log
-                .fail(t - 1, format!("stalled {distance:.3} from the target"));
+                .fail(t - 1, format!("stalled {distance:.3} from {goal}"));
             return None;
         }
     }
@@ -102,11 +107,11 @@ pub(crate) fn own_steps(phase: Phase, consensus: &mut Consensus, own: &Own) -> O
     let view = consensus::Route {
         path: &course.path,
         plans: course.plans.count,
-        target: scenario.target,
+        target: course.task.goal(),
         obstacles: &scenario.obstacles,
         radius: f.clearance_radius(),
         band: course.band(params),
-        flying: phase == Phase::Flight,
+        flying: phase == Phase::Flight && !course.task.holding(),
     };
     let regime = &own.formed.regime;
     let speed = |error| regime.speed(error, params.error_threshold);

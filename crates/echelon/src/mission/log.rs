@@ -6,9 +6,9 @@ use crate::record::{Event, EventKind};
 /// How a mission ended.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Outcome {
-    /// Arrived.
+    /// Arrived (or patrolled until its time limit).
     pub success: bool,
-    /// "arrived", or why it failed.
+    /// "arrived", "patrolled …", or why it failed.
     pub reason: String,
     /// The last recorded iteration.
     pub iteration: u64,
@@ -59,6 +59,16 @@ impl Log {
         self.outcome = Some(Outcome {
             success: true,
             reason: "arrived".into(),
+            iteration,
+        });
+    }
+
+    /// A patrol's time limit: the mission ends, successfully, at `iteration` with `reason`.
+    pub fn complete(&mut self, iteration: u64, reason: String) {
+        self.event(iteration, EventKind::Phase, None, reason.clone());
+        self.outcome = Some(Outcome {
+            success: true,
+            reason,
             iteration,
         });
     }

@@ -50,6 +50,7 @@ mod replica;
 mod sense;
 mod state;
 mod takeover;
+mod task;
 mod wiring;
 
 use std::time::Instant;
@@ -318,6 +319,7 @@ impl Mission {
             replans: plans.count.saturating_sub(1),
             wall_time_s: self.started.elapsed().as_secs_f64(),
             agreement: self.consensus.as_ref().map(|c| c.agreement),
+            task: self.course.task.metrics(),
         };
         Run {
             scenario: self.scenario,

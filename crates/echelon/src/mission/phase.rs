@@ -1,10 +1,12 @@
 //! Stage 6, phase (SPEC 4): the phase changes, checked on the state before the step. Gathering
 //! ends when every member is at z* and the formation error is under the threshold; flight ends
-//! at the target. Gathering stalls too (a member trapped behind an obstacle, say).
+//! at the target, or at the task's last waypoint (passed as the target is reached), or at a
+//! patrol's time limit. Gathering stalls too (a member trapped behind an obstacle, say).
 
 use super::course::{Course, Reshape};
 use super::flock;
 use super::regime::Hold;
+use super::task::Passed;
 use crate::gathering::ALTITUDE_TOLERANCE;
 use crate::record::{EventKind, Phase};
 use crate::scenario::Algorithm;
@@ -23,7 +25,13 @@ pub(crate) fn advance(
     let error = hold.error;
     // The flocking baseline's flock has settled, and is centred on its γ-agent, instead.
     let flocking = r.scenario.algorithm == Algorithm::Flocking;
+    let row = t - 1;
     match *phase {
+        Phase::Gathering if course.task.over(row) => {
+            let reason = format!("mission.until ({row}) reached before the patrol began");
+            r.log.fail(row, reason);
+            false
+        }
         Phase::Gathering => {
             let z = p.altitude;
             let altitude_error = hold.altitude.unwrap_or_else(|| {
@@ -47,9 +55,9 @@ pub(crate) fn advance(
                     r.log.fail(t - 1, reason);
                     return false;
                 }
-                course.best_distance =
-                    course.remaining(r.leader.anchor(r.positions), r.scenario.target);
+                course.best_distance = course.remaining(r.leader.anchor(r.positions));
                 course.last_progress = t;
+                course.task.start(t);
                 return true;
             }
             // No new best of the remaining error for `stall_iterations` ends it with the reason.
@@ -70,18 +78,41 @@ pub(crate) fn advance(
             }
             true
         }
+        Phase::Flight if course.task.over(row) => {
+            let laps = course.task.laps();
+            r.log.complete(row, format!("patrolled {laps} laps"));
+            false
+        }
         Phase::Flight => {
-            let target = r.scenario.target;
-            let distance = (target - r.leader.anchor(r.positions)).length();
-            let formed = if flocking {
-                flock::centroid(r.positions, r.status)
-                    .is_some_and(|c| (c - target.truncate()).length() <= r.scenario.tolerance)
-            } else {
-                error < threshold
-            };
-            if distance <= r.scenario.tolerance && formed && hold.settled {
-                r.log.arrive(t - 1);
-                return false;
+            if !course.task.holding() {
+                let goal = course.task.goal();
+                let distance = (goal - r.leader.anchor(r.positions)).length();
+                let formed = if flocking {
+                    flock::centroid(r.positions, r.status)
+                        .is_some_and(|c| (c - goal.truncate()).length() <= r.scenario.tolerance)
+                } else {
+                    error < threshold
+                };
+                if distance <= r.scenario.tolerance && formed && hold.settled {
+                    let (k, lap) = (course.task.index(), course.task.lap());
+                    if !course.task.is_goto() {
+                        let detail = format!("passed {k} lap {lap}");
+                        r.log.event(row, EventKind::Waypoint, None, detail);
+                    }
+                    if course.task.pass(row) == Passed::Done {
+                        r.log.arrive(row);
+                        return false;
+                    }
+                }
+            }
+            // The hold at the waypoint passed is over (at once without one): the next.
+            if course.task.go_on(row) {
+                let detail = format!("to {}", course.task.index());
+                r.log.event(t, EventKind::Waypoint, None, detail);
+                if let Err(reason) = course.replan(t, true, r) {
+                    r.log.fail(row, reason);
+                    return false;
+                }
             }
             true
         }

@@ -4,8 +4,9 @@
 //! half-valid file: [`Scenario::from_toml_str`] either returns a scenario that runs or an error.
 //!
 //! The code follows that order: `raw` mirrors the file (serde, unknown keys refused);
-//! `validate` checks it into a [`Scenario`], `[swarm]` and `[target]` itself and each other
-//! table in a module of its own (`params`, `comm`, `obstacles`, `faults`, `formation`);
+//! `validate` checks it into a [`Scenario`], `[swarm]` itself and each other table in a module
+//! of its own (`params`, `comm`, `obstacles`, `faults`, `formation`, `mission`: `[target]`
+//! and `[mission]`);
 //! `location` turns a parse error's span into the key path and line it names.
 
 mod comm;
@@ -13,6 +14,7 @@ mod faults;
 mod flocking;
 mod formation;
 mod location;
+mod mission;
 mod obstacles;
 mod params;
 mod raw;
@@ -156,11 +158,14 @@ pub struct Scenario {
     /// into subswarms (`formation.subswarm`, `formation.subswarm_min`); size 0 is one flat
     /// formation. Default [`DEFAULT_SUBSWARM`] under VLT, 0 under LT.
     pub subswarms: Split,
-    /// Where the mission ends, map units (`target.position`); clear of every obstacle.
+    /// Where the mission ends, map units (`target.position`, or the last of
+    /// `mission.waypoints`); clear of every obstacle.
     pub target: DVec3,
-    /// How near the target the (virtual) leader must come to arrive, map units
-    /// (`target.tolerance`, SPEC 4); default 0.1.
+    /// How near the target (or a waypoint) the (virtual) leader must come to arrive (or pass
+    /// it), map units (`target.tolerance` or `mission.tolerance`, SPEC 4); default 0.1.
     pub tolerance: f64,
+    /// What the swarm does in flight (`[mission]`): by default `goto` the target.
+    pub task: crate::task::Task,
     /// The obstacles (`[[obstacles]]`, SPEC 1): spheres, vertical cylinders, boxes.
     pub obstacles: Vec<Obstacle>,
     /// The faults to inject (`[[faults]]`, SPEC 4.6), named or drawn at random from the seed;

@@ -16,7 +16,8 @@ pub(super) struct RawScenario {
     pub(super) swarm: RawSwarm,
     #[serde(default)]
     pub(super) formation: RawFormation,
-    pub(super) target: RawTarget,
+    pub(super) target: Option<RawTarget>,
+    pub(super) mission: Option<super::mission::RawMission>,
     #[serde(default)]
     pub(super) tracking: RawTracking,
     #[serde(default)]

@@ -6,6 +6,7 @@ use super::comm::validate_comm;
 use super::faults::validate_faults;
 use super::flocking::validate_flocking;
 use super::formation::validate_formation;
+use super::mission::validate_task;
 use super::obstacles::validate_obstacle;
 use super::params::validate_params;
 use super::raw::{RawPlanner, RawScenario, RawSpawnKind};
@@ -163,17 +164,14 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
     let (spacing, shape, subswarms) =
         validate_formation(&raw.formation, algorithm, count, &params, c)?;
 
-    let target = c.vec3("target.position", raw.target.position)?;
-    if let Some(i) = obstacles
-        .iter()
-        .position(|o| o.signed_distance(target) <= params.uav_radius)
-    {
-        return c.fail(
-            "target.position",
-            format!("is inside obstacles[{i}] (or within a body radius of it)"),
-        );
-    }
-    let tolerance = c.positive("target.tolerance", raw.target.tolerance.unwrap_or(0.1))?;
+    let (task, target, tolerance) = validate_task(
+        raw.target.as_ref(),
+        raw.mission.as_ref(),
+        &obstacles,
+        params.uav_radius,
+        params.max_iterations,
+        c,
+    )?;
 
     let faults = validate_faults(&raw.faults, count, c)?;
     let vehicle = validate_vehicle(&raw.vehicle, params.dt, c)?;
@@ -192,6 +190,7 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
         subswarms,
         target,
         tolerance,
+        task,
         obstacles,
         faults,
         flocking,

@@ -51,8 +51,13 @@ pub fn variant(base: &Scenario, index: u64, vary: Vary) -> Result<Scenario, Scen
                 0.0,
             );
             s.obstacles[k] = shifted(before, d);
-            let target_clear = s.obstacles[k].signed_distance(s.target) > s.params.uav_radius;
-            if !target_clear || s.spawn_positions().is_err() {
+            let (o, body) = (s.obstacles[k], s.params.uav_radius);
+            let clear = s
+                .task
+                .waypoints
+                .iter()
+                .all(|&w| o.signed_distance(w) > body);
+            if !clear || s.spawn_positions().is_err() {
                 s.obstacles[k] = before;
             }
         }
@@ -62,7 +67,7 @@ pub fn variant(base: &Scenario, index: u64, vary: Vary) -> Result<Scenario, Scen
         let spawn = s.spawn_positions()?;
         let centroid = spawn.iter().sum::<DVec3>() / n as f64;
         // Faults fall in the expected flight: after a typical gathering, over 80 % of the way.
-        let flight = ((s.target - centroid).length() / s.params.lambda).max(50.0);
+        let flight = (s.task.straight_length(centroid) / s.params.lambda).max(50.0);
         let (from, to) = (100, 100 + (0.8 * flight) as u64);
         let count = rng.random_range(0..=n / 2);
         s.faults = (0..count)

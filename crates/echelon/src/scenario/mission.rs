@@ -1,0 +1,137 @@
+//! The `[target]` and `[mission]` tables: where the swarm flies. A lone `[target]` is the
+//! paper's `goto`; `[mission]` gives waypoints to pass in order or to patrol (SPEC 5).
+
+use glam::DVec3;
+use serde::Deserialize;
+
+use super::ScenarioError;
+use super::raw::RawTarget;
+use super::validate::Check;
+use crate::task::{Task, TaskKind};
+use crate::world::Obstacle;
+
+#[derive(Deserialize, Clone, Copy, PartialEq)]
+#[serde(rename_all = "snake_case")]
+pub(super) enum RawTaskKind {
+    Goto,
+    Waypoints,
+    Patrol,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawMission {
+    task: RawTaskKind,
+    waypoints: Option<Vec<[f64; 3]>>,
+    tolerance: Option<f64>,
+    hold: Option<u64>,
+    until: Option<u64>,
+}
+
+/// The task, the target (its last waypoint) and the tolerance, checked: every waypoint clear
+/// of every obstacle by more than a body radius, a patrol's time limit before `max_iterations`.
+pub(super) fn validate_task(
+    target: Option<&RawTarget>,
+    mission: Option<&RawMission>,
+    obstacles: &[Obstacle],
+    body: f64,
+    max_iterations: u64,
+    c: &Check,
+) -> Result<(Task, DVec3, f64), ScenarioError> {
+    let clear =
+        |key: &str, p: DVec3| match obstacles.iter().position(|o| o.signed_distance(p) <= body) {
+            Some(i) => c.fail(
+                key,
+                format!("is inside obstacles[{i}] (or within a body radius of it)"),
+            ),
+            None => Ok(p),
+        };
+    let goto = mission.is_none_or(|m| m.task == RawTaskKind::Goto);
+    let (target, tolerance) = match (target, goto) {
+        (Some(t), true) => (t.position, t.tolerance),
+        (None, true) => {
+            return c.fail(
+                "target",
+                "missing: give [target] (or [mission] with waypoints)",
+            );
+        }
+        (Some(_), false) => {
+            return c.fail(
+                "target",
+                "[mission] gives the waypoints, the last of which is the target: leave [target] \
+                 out",
+            );
+        }
+        (None, false) => {
+            let m = mission.expect("not goto");
+            let last = m.waypoints.as_ref().and_then(|w| w.last().copied());
+            (last.unwrap_or_default(), m.tolerance)
+        }
+    };
+    let Some(m) = mission.filter(|_| !goto) else {
+        if let Some(m) = mission {
+            for (key, given) in [
+                ("waypoints", m.waypoints.is_some()),
+                ("tolerance", m.tolerance.is_some()),
+                ("hold", m.hold.is_some()),
+                ("until", m.until.is_some()),
+            ] {
+                if given {
+                    return c.fail(
+                        format!("mission.{key}"),
+                        "is not read by task \"goto\" (its target is [target])",
+                    );
+                }
+            }
+        }
+        let target = clear("target.position", c.vec3("target.position", target)?)?;
+        let tolerance = c.positive("target.tolerance", tolerance.unwrap_or(0.1))?;
+        return Ok((Task::goto(target), target, tolerance));
+    };
+    let kind = match m.task {
+        RawTaskKind::Waypoints => TaskKind::Waypoints,
+        _ => TaskKind::Patrol,
+    };
+    let Some(raw) = m.waypoints.as_ref() else {
+        return c.fail("mission.waypoints", "missing: the points to pass, in order");
+    };
+    let fewest = if kind == TaskKind::Patrol { 2 } else { 1 };
+    if raw.len() < fewest {
+        return c.fail(
+            "mission.waypoints",
+            format!(
+                "lists {}, but task \"{}\" needs at least {fewest}",
+                raw.len(),
+                kind.as_str()
+            ),
+        );
+    }
+    let mut waypoints = Vec::with_capacity(raw.len());
+    for (k, &w) in raw.iter().enumerate() {
+        let key = format!("mission.waypoints[{k}]");
+        waypoints.push(clear(&key, c.vec3(&key, w)?)?);
+    }
+    let tolerance = c.positive("mission.tolerance", m.tolerance.unwrap_or(0.1))?;
+    let until = match (kind, m.until) {
+        (TaskKind::Patrol, None) => {
+            return c.fail("mission.until", "missing: the iteration a patrol ends at");
+        }
+        (TaskKind::Patrol, Some(u)) if u == 0 || u >= max_iterations => {
+            return c.fail(
+                "mission.until",
+                format!("must be from 1 to params.max_iterations − 1 ({max_iterations}), got {u}"),
+            );
+        }
+        (TaskKind::Waypoints, Some(_)) => {
+            return c.fail("mission.until", "is read by task \"patrol\" alone");
+        }
+        (_, until) => until,
+    };
+    let task = Task {
+        kind,
+        waypoints,
+        hold: m.hold.unwrap_or(0),
+        until,
+    };
+    Ok((task, DVec3::from_array(target), tolerance))
+}

@@ -1,0 +1,96 @@
+//! What the swarm is sent to do in flight (`[mission]`, SPEC 5): fly to one target (`goto`,
+//! the paper's mission and the meaning of a lone `[target]`), pass an ordered list of
+//! waypoints, or patrol them in a loop until a time limit. A waypoint is passed as the target
+//! is reached (SPEC 4): the (virtual) leader within the tolerance of it and the formation in
+//! shape (E under the threshold), so a formation broken on the way re-forms before it goes on.
+
+use serde::Serialize;
+
+/// The kind of task.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TaskKind {
+    /// To the target, and arrive there.
+    Goto,
+    /// Through each waypoint in order; arrive at the last.
+    Waypoints,
+    /// Round the waypoints, the last back to the first, until the time limit.
+    Patrol,
+}
+
+impl TaskKind {
+    /// The word in the scenario and in `metrics.json`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TaskKind::Goto => "goto",
+            TaskKind::Waypoints => "waypoints",
+            TaskKind::Patrol => "patrol",
+        }
+    }
+}
+
+/// A validated task.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Task {
+    /// What kind.
+    pub kind: TaskKind,
+    /// The points to pass, in order, clear of every obstacle: the target alone for `goto`.
+    pub waypoints: Vec<glam::DVec3>,
+    /// Iterations the formation holds at each waypoint passed before it goes on (not at the
+    /// last of `waypoints`, where the mission arrives).
+    pub hold: u64,
+    /// `patrol`: the mission ends, successfully if in flight, after this iteration's row.
+    pub until: Option<u64>,
+}
+
+impl Task {
+    /// The paper's mission: to `target`.
+    pub fn goto(target: glam::DVec3) -> Task {
+        Task {
+            kind: TaskKind::Goto,
+            waypoints: vec![target],
+            hold: 0,
+            until: None,
+        }
+    }
+
+    /// Length of the task's first pass from `from`: through every waypoint in order (a patrol's
+    /// one lap, without the way back to the first), straight lines.
+    pub fn straight_length(&self, from: glam::DVec3) -> f64 {
+        let mut at = from;
+        let mut length = 0.0;
+        for &w in &self.waypoints {
+            length += (w - at).length();
+            at = w;
+        }
+        length
+    }
+}
+
+/// A waypoint passed, in `metrics.json`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Pass {
+    /// Which waypoint (0-based, as listed).
+    pub waypoint: usize,
+    /// Which lap of a patrol (0 for the first; always 0 otherwise).
+    pub lap: u64,
+    /// The row at which it was passed: the first after the previous waypoint's hold with the
+    /// leader within the tolerance and E under the threshold.
+    pub iteration: u64,
+}
+
+/// `metrics.json`'s `task` block (absent for `goto`, which `success` says all of).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TaskMetrics {
+    /// "waypoints" or "patrol".
+    pub kind: &'static str,
+    /// How many waypoints the task lists.
+    pub waypoints: usize,
+    /// Each waypoint passed, in order.
+    pub passes: Vec<Pass>,
+    /// Laps of a patrol completed (its last waypoint passed); for `waypoints`, 1 once the last
+    /// is passed.
+    pub laps: u64,
+    /// Iterations from the start of flight to the first pass of the last waypoint; `null`
+    /// before it.
+    pub first_lap_iterations: Option<u64>,
+}
