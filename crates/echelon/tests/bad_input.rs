@@ -1,7 +1,10 @@
 //! One test per rejection of SPEC 5: each names the file, the key and the reason, and nothing
 //! is built from the file.
 
-use echelon::{Scenario, ScenarioError};
+mod common;
+
+use common::{assert_rejects, reject};
+use echelon::Scenario;
 
 const GOOD: &str = r#"
 name = "good"
@@ -39,30 +42,6 @@ at = 600
 uav = 2
 kind = "crash"
 "#;
-
-fn reject(text: &str) -> ScenarioError {
-    match Scenario::from_toml_str(text, "bad.toml") {
-        Ok(_) => panic!("accepted:\n{text}"),
-        Err(e) => e,
-    }
-}
-
-/// The error names the file, the key, and a reason containing `why`.
-fn assert_rejects(text: &str, key: &str, why: &str) {
-    let e = reject(text);
-    assert_eq!(e.file, "bad.toml");
-    assert_eq!(e.key, key, "{e}");
-    assert!(
-        e.reason.contains(why),
-        "reason {:?} lacks {why:?}",
-        e.reason
-    );
-    let shown = e.to_string();
-    assert!(
-        shown.starts_with("bad.toml: ") && shown.contains(key),
-        "{shown}"
-    );
-}
 
 #[test]
 fn the_reference_file_is_accepted() {

@@ -173,20 +173,71 @@ impl Course {
         radius: f64,
         scenario: &Scenario,
     ) -> Result<Path, PlanError> {
+        let (result, seconds) = self.plan_leg(from, self.task.goal(), radius, scenario);
+        self.plans.count += 1;
+        self.plans.time_s += seconds;
+        result
+    }
+
+    fn plan_leg(
+        &self,
+        from: DVec3,
+        to: DVec3,
+        radius: f64,
+        scenario: &Scenario,
+    ) -> (Result<Path, PlanError>, f64) {
         // A margin over the steering's clearance: a path that only grazes the grown obstacles
         // would have the leader refuse its own steps at the corners.
-        let (result, seconds) = plan(
+        plan(
             scenario.planner,
             from,
-            self.task.goal(),
+            to,
             &scenario.obstacles,
             radius + PLAN_MARGIN,
             scenario.params.epsilon_r,
             PLAN_CELL,
-        );
-        self.plans.time_s += seconds;
-        self.plans.count += 1;
-        result
+        )
+    }
+
+    /// At the start of flight, every later leg of a task (a patrol's way back to its first
+    /// waypoint too) planned for the formation in force, at its own spacing or squeezed as
+    /// far as a squeeze would go: `Err` naming the first leg nothing fits, so that a task that
+    /// cannot be done fails now, not when the swarm gets there. (Its plans count in the
+    /// planning time, not in the replans.)
+    pub fn check_legs(&mut self, r: &Reshape) -> Result<(), String> {
+        let w = &r.scenario.task.waypoints;
+        let back = r.scenario.task.kind == crate::task::TaskKind::Patrol;
+        let legs = (1..w.len()).chain(back.then_some(0));
+        let floor = SQUEEZE_FLOOR * r.scenario.params.uav_radius;
+        let spacings: Vec<f64> = std::iter::once(1.0)
+            .chain(SQUEEZE_SCALES)
+            .map(|scale| r.scenario.spacing * scale)
+            .filter(|&s| s >= floor || s == r.scenario.spacing)
+            .collect();
+        for k in legs {
+            let from = w[(k + w.len() - 1) % w.len()];
+            let mut last = None;
+            for &spacing in &spacings {
+                let radius = r.formation_with(&self.shape, spacing).clearance_radius();
+                let (result, seconds) = self.plan_leg(from, w[k], radius, r.scenario);
+                self.plans.time_s += seconds;
+                match result {
+                    Ok(_) => {
+                        last = None;
+                        break;
+                    }
+                    Err(why) => last = Some(why),
+                }
+            }
+            if let Some(why) = last {
+                return Err(format!(
+                    "no path from waypoint {} to waypoint {k}: {why}, nor with the spacing \
+                     down to {floor:.2}",
+                    (k + w.len() - 1) % w.len()
+                ));
+            }
+        }
+        Ok(())
     }
 
     fn take_path(&mut self, t: u64, path: Path, fresh: bool, r: &mut Reshape) {

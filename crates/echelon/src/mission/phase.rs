@@ -50,8 +50,10 @@ pub(crate) fn advance(
             if altitude_error < ALTITUDE_TOLERANCE && formed {
                 *phase = Phase::Flight;
                 r.log.event(t, EventKind::Phase, None, "flight".into());
-                if let Err(reason) = course.replan(t, true, r) {
-                    // No way to the target at all: fail now, not at max_iterations.
+                // No way to the target (or along the task) at all: fail now, not at
+                // max_iterations.
+                let planned = course.replan(t, true, r);
+                if let Err(reason) = planned.and_then(|()| course.check_legs(r)) {
                     r.log.fail(t - 1, reason);
                     return false;
                 }

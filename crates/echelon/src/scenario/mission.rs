@@ -47,6 +47,21 @@ pub(super) fn validate_task(
             None => Ok(p),
         };
     let goto = mission.is_none_or(|m| m.task == RawTaskKind::Goto);
+    if let Some(m) = mission.filter(|_| goto) {
+        for (key, given) in [
+            ("waypoints", m.waypoints.is_some()),
+            ("tolerance", m.tolerance.is_some()),
+            ("hold", m.hold.is_some()),
+            ("until", m.until.is_some()),
+        ] {
+            if given {
+                return c.fail(
+                    format!("mission.{key}"),
+                    "is not read by task \"goto\" (its target is [target])",
+                );
+            }
+        }
+    }
     let (target, tolerance) = match (target, goto) {
         (Some(t), true) => (t.position, t.tolerance),
         (None, true) => {
@@ -69,21 +84,6 @@ pub(super) fn validate_task(
         }
     };
     let Some(m) = mission.filter(|_| !goto) else {
-        if let Some(m) = mission {
-            for (key, given) in [
-                ("waypoints", m.waypoints.is_some()),
-                ("tolerance", m.tolerance.is_some()),
-                ("hold", m.hold.is_some()),
-                ("until", m.until.is_some()),
-            ] {
-                if given {
-                    return c.fail(
-                        format!("mission.{key}"),
-                        "is not read by task \"goto\" (its target is [target])",
-                    );
-                }
-            }
-        }
         let target = clear("target.position", c.vec3("target.position", target)?)?;
         let tolerance = c.positive("target.tolerance", tolerance.unwrap_or(0.1))?;
         return Ok((Task::goto(target), target, tolerance));

@@ -1,0 +1,31 @@
+//! What the core's integration tests share: asserting a rejection.
+
+// Each test file compiles this module on its own and uses only part of it.
+#![allow(dead_code)]
+
+use echelon::{Scenario, ScenarioError};
+
+/// The error for `text`, which must be rejected.
+pub fn reject(text: &str) -> ScenarioError {
+    match Scenario::from_toml_str(text, "bad.toml") {
+        Ok(_) => panic!("accepted:\n{text}"),
+        Err(e) => e,
+    }
+}
+
+/// The error names the file, the key, and a reason containing `why`.
+pub fn assert_rejects(text: &str, key: &str, why: &str) {
+    let e = reject(text);
+    assert_eq!(e.file, "bad.toml");
+    assert_eq!(e.key, key, "{e}");
+    assert!(
+        e.reason.contains(why),
+        "reason {:?} lacks {why:?}",
+        e.reason
+    );
+    let shown = e.to_string();
+    assert!(
+        shown.starts_with("bad.toml: ") && shown.contains(key),
+        "{shown}"
+    );
+}

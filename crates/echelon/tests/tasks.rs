@@ -1,0 +1,247 @@
+//! Tasks beyond one target (`[mission]`): waypoints passed in order, in shape and held; a
+//! patrol's laps to its time limit; what a task that cannot be done does; and the rejections.
+
+mod common;
+
+use common::assert_rejects;
+use echelon::builtin::builtin;
+use echelon::record::EventKind;
+use echelon::task::TaskKind;
+use echelon::{Algorithm, Mission, Run, Scenario};
+
+fn fly(name: &str, algorithm: Algorithm, seed: u64) -> Run {
+    let mut s = builtin(name).unwrap().unwrap();
+    s.algorithm = algorithm;
+    Mission::new(s.with_seed(seed).unwrap()).unwrap().run()
+}
+
+/// Iterations of the `waypoint` events whose detail starts with `word`.
+fn waypoint_events(r: &Run, word: &str) -> Vec<u64> {
+    r.events
+        .iter()
+        .filter(|e| e.kind == EventKind::Waypoint && e.detail.starts_with(word))
+        .map(|e| e.iteration)
+        .collect()
+}
+
+#[test]
+fn waypoints_are_passed_in_order_in_shape_within_the_tolerance_and_held() {
+    for seed in [7, 1, 2] {
+        let r = fly("waypoint-tour", Algorithm::Vlt, seed);
+        let s = &r.scenario;
+        assert!(r.metrics.success, "seed {seed}: {}", r.outcome.reason);
+        let task = r.metrics.task.as_ref().expect("a task block");
+        assert_eq!((task.kind, task.waypoints, task.laps), ("waypoints", 3, 1));
+        let order: Vec<usize> = task.passes.iter().map(|p| p.waypoint).collect();
+        assert_eq!(order, [0, 1, 2], "seed {seed}");
+        for p in &task.passes {
+            let f = &r.frames[p.iteration as usize];
+            let vl = f.virtual_leader.unwrap();
+            let w = s.task.waypoints[p.waypoint];
+            assert!((vl - w).length() <= s.tolerance, "seed {seed}: {p:?}");
+            assert!(f.formation_error < s.params.error_threshold, "{p:?}");
+            // The first such row since the leader turned for this waypoint.
+            let from = task
+                .passes
+                .iter()
+                .find(|q| q.waypoint + 1 == p.waypoint)
+                .map_or(0, |q| q.iteration + s.task.hold + 1);
+            let earlier = r.frames[from as usize..p.iteration as usize]
+                .iter()
+                .find(|f| {
+                    f.phase == echelon::mission::Phase::Flight
+                        && (f.virtual_leader.unwrap() - w).length() <= s.tolerance
+                        && f.formation_error < s.params.error_threshold
+                });
+            assert!(earlier.is_none(), "seed {seed}: {p:?} passed late");
+        }
+        // Held `hold` steps at each waypoint but the last, where it arrives.
+        let passed = waypoint_events(&r, "passed");
+        let turned = waypoint_events(&r, "to");
+        assert_eq!(passed.len(), 3);
+        for (p, t) in passed.iter().zip(&turned) {
+            assert_eq!(*t, p + s.task.hold + 1, "seed {seed}");
+            let (a, b) = (
+                r.frames[*p as usize].virtual_leader,
+                r.frames[*t as usize - 1].virtual_leader,
+            );
+            assert_eq!(a, b, "seed {seed}: the leader held from {p} to {t}");
+        }
+        assert_eq!(r.outcome.iteration, passed[2], "arrived at the last");
+    }
+}
+
+#[test]
+fn a_patrol_laps_until_its_time_limit_and_ends_successfully() {
+    let r = fly("patrol-route", Algorithm::Vlt, 7);
+    assert!(r.metrics.success, "{}", r.outcome.reason);
+    let until = r.scenario.task.until.unwrap();
+    assert_eq!(r.outcome.iteration, until);
+    let task = r.metrics.task.as_ref().unwrap();
+    assert!(task.laps >= 2, "{task:?}");
+    assert_eq!(r.outcome.reason, format!("patrolled {} laps", task.laps));
+    for (k, p) in task.passes.iter().enumerate() {
+        assert_eq!(
+            (p.waypoint, p.lap),
+            (k % 4, k as u64 / 4),
+            "round and round"
+        );
+    }
+    assert_eq!(r.metrics.collisions, 0);
+    // The crash on the first lap is recovered from, and the patrol goes on.
+    assert!(r.metrics.faults[0].recovered.is_some());
+}
+
+#[test]
+fn every_algorithm_flies_both_tasks() {
+    for name in ["waypoint-tour", "patrol-route"] {
+        for algorithm in [Algorithm::Vlt, Algorithm::Lt, Algorithm::Flocking] {
+            let r = fly(name, algorithm, 7);
+            assert!(
+                r.metrics.success,
+                "{name} {algorithm:?}: {}",
+                r.outcome.reason
+            );
+            assert_eq!(r.metrics.collisions, 0, "{name} {algorithm:?}");
+            assert!(!r.metrics.task.as_ref().unwrap().passes.is_empty());
+        }
+    }
+}
+
+#[test]
+fn goto_is_the_paper_mission_and_reports_no_task_block() {
+    let r = fly("paper-5uav", Algorithm::Vlt, 7);
+    assert_eq!(r.scenario.task.kind, TaskKind::Goto);
+    assert_eq!(r.scenario.task.waypoints, [r.scenario.target]);
+    assert!(r.metrics.task.is_none());
+    assert!(waypoint_events(&r, "").is_empty());
+    let json = serde_json::to_string(&r.metrics).unwrap();
+    assert!(!json.contains("\"task\""), "{json}");
+}
+
+const TOUR: &str = r#"
+name = "tour"
+[swarm]
+count = 6
+spawn = { kind = "random_box", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }
+[mission]
+task = "waypoints"
+waypoints = [[10.0, 3.0, 5.0], [20.0, 3.0, 5.0]]
+[[obstacles]]
+kind = "box"
+min = [18.0, 5.0, 0.0]
+max = [23.0, 6.0, 10.0]
+[[obstacles]]
+kind = "box"
+min = [18.0, 0.0, 0.0]
+max = [23.0, 1.0, 10.0]
+[[obstacles]]
+kind = "box"
+min = [22.0, 0.0, 0.0]
+max = [23.0, 6.0, 10.0]
+"#;
+
+#[test]
+fn a_waypoint_nothing_can_reach_fails_the_task_when_flight_starts_naming_the_leg() {
+    // The second waypoint sits in a dead end between three boxes, too narrow even for the
+    // squeezed formation: the task fails when flight begins, not when the swarm gets there.
+    let s = Scenario::from_toml_str(TOUR, "tour.toml").unwrap();
+    let r = Mission::new(s).unwrap().run();
+    assert!(!r.metrics.success);
+    assert!(
+        r.outcome
+            .reason
+            .starts_with("no path from waypoint 0 to waypoint 1"),
+        "{}",
+        r.outcome.reason
+    );
+    let flight = r
+        .events
+        .iter()
+        .find(|e| e.kind == EventKind::Phase && e.detail == "flight")
+        .unwrap();
+    assert!(r.outcome.iteration <= flight.iteration);
+    // Without the dead end the same tour is flown.
+    let open = TOUR.split("[[obstacles]]").next().unwrap();
+    let r = Mission::new(Scenario::from_toml_str(open, "tour.toml").unwrap())
+        .unwrap()
+        .run();
+    assert!(r.metrics.success, "{}", r.outcome.reason);
+}
+
+#[test]
+fn bad_tasks_are_rejected_naming_the_key() {
+    let open = TOUR.split("[[obstacles]]").next().unwrap().to_string();
+    let with = |from: &str, to: &str| open.replace(from, to);
+    assert_rejects(
+        &with(
+            "[mission]",
+            "[target]\nposition = [1.0, 1.0, 5.0]\n[mission]",
+        ),
+        "target",
+        "leave [target] out",
+    );
+    assert_rejects(
+        &with("task = \"waypoints\"", "task = \"patrol\""),
+        "mission.until",
+        "missing",
+    );
+    assert_rejects(
+        &with("task = \"waypoints\"", "task = \"patrol\"\nuntil = 20000"),
+        "mission.until",
+        "must be from 1 to params.max_iterations",
+    );
+    assert_rejects(
+        &with("task = \"waypoints\"", "task = \"waypoints\"\nuntil = 200"),
+        "mission.until",
+        "patrol",
+    );
+    assert_rejects(
+        &with(
+            "waypoints = [[10.0, 3.0, 5.0], [20.0, 3.0, 5.0]]",
+            "waypoints = []",
+        ),
+        "mission.waypoints",
+        "at least 1",
+    );
+    assert_rejects(
+        &with(
+            "task = \"waypoints\"\nwaypoints = [[10.0, 3.0, 5.0], [20.0, 3.0, 5.0]]",
+            "task = \"patrol\"\nuntil = 900\nwaypoints = [[10.0, 3.0, 5.0]]",
+        ),
+        "mission.waypoints",
+        "at least 2",
+    );
+    assert_rejects(
+        &with("task = \"waypoints\"", "task = \"goto\""),
+        "mission.waypoints",
+        "not read by task \"goto\"",
+    );
+    assert_rejects(
+        &with("task = \"waypoints\"\n", ""),
+        "mission (line 6)",
+        "missing field `task`",
+    );
+    assert_rejects(
+        &with("task = \"waypoints\"", "task = \"survey\""),
+        "mission.task",
+        "unknown variant",
+    );
+    assert_rejects(
+        &with("[20.0, 3.0, 5.0]", "[20.0, 3.0, 5.0]]\ntolerance = -1.0\n#"),
+        "mission.tolerance",
+        "must be positive",
+    );
+    let inside = TOUR.replace("[20.0, 3.0, 5.0]", "[20.0, 5.5, 5.0]");
+    assert_rejects(&inside, "mission.waypoints[1]", "is inside obstacles[0]");
+    let nan = open.replace("[10.0, 3.0, 5.0]", "[10.0, nan, 5.0]");
+    assert_rejects(&nan, "mission.waypoints[0][1]", "finite");
+    assert_rejects(
+        &open.replace(
+            "[mission]\ntask = \"waypoints\"\nwaypoints = [[10.0, 3.0, 5.0], [20.0, 3.0, 5.0]]\n",
+            "",
+        ),
+        "target",
+        "missing: give [target]",
+    );
+}
