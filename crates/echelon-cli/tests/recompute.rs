@@ -266,6 +266,15 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
             }
         }
     }
+    check_task(
+        &metrics,
+        &scenario,
+        &rows,
+        &leader,
+        &formations,
+        &errors,
+        label,
+    );
     let e_final = errors[last as usize];
     let fe = &metrics["formation_error"];
     assert!(
@@ -325,6 +334,111 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
         collisions,
         "{label}"
     );
+}
+
+/// `metrics.json`'s task block recomputed: each waypoint is passed at the first row, from the
+/// start of flight or the end of the hold at the one before, with the leader (the virtual
+/// leader; under LT the member on the slot at the anchor) within the tolerance and E under
+/// 2 %; the flocking baseline's flock must have settled too (its rule is not recomputed here),
+/// so there the pass is checked to be at or after that row and its centroid within the
+/// tolerance.
+fn check_task(
+    metrics: &serde_json::Value,
+    scenario: &toml::Value,
+    rows: &Rows,
+    leader: &BTreeMap<u64, [f64; 3]>,
+    formations: &[(u64, BTreeMap<usize, [f64; 2]>)],
+    errors: &[f64],
+    label: &str,
+) {
+    let Some(mission) = scenario.get("mission") else {
+        assert!(metrics.get("task").is_none(), "{label}: goto has no block");
+        return;
+    };
+    let task = &metrics["task"];
+    let points: Vec<[f64; 3]> = mission["waypoints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| [0, 1, 2].map(|k| w[k].as_float().unwrap()))
+        .collect();
+    let tolerance = mission
+        .get("tolerance")
+        .map_or(0.1, |v| v.as_float().unwrap());
+    let hold = mission
+        .get("hold")
+        .map_or(0, |v| v.as_integer().unwrap() as u64);
+    let algorithm = metrics["algorithm"].as_str().unwrap();
+    let last = rows.keys().map(|k| k.0).max().unwrap();
+    let flight = (0..=last).find(|&t| rows[&(t, 0)].phase == "flight");
+    let anchor = |t: u64| match algorithm {
+        "lt" => {
+            let slots = &formations.iter().rev().find(|f| f.0 <= t).unwrap().1;
+            let (&l, _) = slots.iter().find(|(_, s)| **s == [0.0, 0.0]).unwrap();
+            rows[&(t, l)].x
+        }
+        _ => leader[&t],
+    };
+    let n = rows.keys().map(|k| k.1).max().unwrap() + 1;
+    let centroid = |t: u64| {
+        let active: Vec<[f64; 3]> = (0..n)
+            .map(|i| &rows[&(t, i)])
+            .filter(|r| r.status == "active")
+            .map(|r| r.x)
+            .collect();
+        let k = active.len() as f64;
+        [0, 1].map(|c| active.iter().map(|x| x[c]).sum::<f64>() / k)
+    };
+    let passes = task["passes"].as_array().unwrap();
+    let mut from = flight.unwrap_or(last + 1);
+    for (k, p) in passes.iter().enumerate() {
+        let w = k % points.len();
+        assert_eq!(p["waypoint"].as_u64(), Some(w as u64), "{label}: pass {k}");
+        assert_eq!(
+            p["lap"].as_u64(),
+            Some((k / points.len()) as u64),
+            "{label}"
+        );
+        let at = p["iteration"].as_u64().unwrap();
+        let here = |t: u64| {
+            dist(anchor(t), points[w]) <= tolerance
+                && if algorithm == "flocking" {
+                    let c = centroid(t);
+                    ((c[0] - points[w][0]).powi(2) + (c[1] - points[w][1]).powi(2)).sqrt()
+                        <= tolerance
+                } else {
+                    errors[t as usize] < 2.0
+                }
+        };
+        let first = (from..=last).find(|&t| here(t));
+        if algorithm == "flocking" {
+            assert!(
+                here(at) && first.is_some_and(|f| f <= at),
+                "{label}: pass {k}"
+            );
+        } else {
+            assert_eq!(first, Some(at), "{label}: pass {k} of waypoint {w}");
+        }
+        from = at + hold + 1;
+    }
+    let laps = passes
+        .iter()
+        .filter(|p| p["waypoint"].as_u64() == Some(points.len() as u64 - 1))
+        .count();
+    assert_eq!(task["laps"].as_u64(), Some(laps as u64), "{label}");
+    let first_lap = passes
+        .iter()
+        .find(|p| p["waypoint"].as_u64() == Some(points.len() as u64 - 1))
+        .map(|p| p["iteration"].as_u64().unwrap() - flight.unwrap());
+    assert_eq!(task["first_lap_iterations"].as_u64(), first_lap, "{label}");
+    // A patrol ends at its time limit; waypoints at the last pass.
+    if metrics["success"] == true {
+        let end = match mission.get("until") {
+            Some(u) => u.as_integer().unwrap() as u64,
+            None => passes.last().unwrap()["iteration"].as_u64().unwrap(),
+        };
+        assert_eq!(end, last, "{label}: the last row");
+    }
 }
 
 #[test]

@@ -10,7 +10,7 @@ use std::process::Command;
 
 /// The built-ins every end-to-end check flies: all but the large ones, which have tests of
 /// their own.
-pub const BUILTINS: [&str; 11] = [
+pub const BUILTINS: [&str; 13] = [
     "paper-3uav-lt",
     "paper-6uav-3down",
     "paper-6uav-2down",
@@ -22,6 +22,8 @@ pub const BUILTINS: [&str; 11] = [
     "enormous-wall",
     "urban-canyon",
     "narrow-gap",
+    "waypoint-tour",
+    "patrol-route",
 ];
 
 /// Runs the `echelon` binary with `args` and waits for it.
