@@ -93,6 +93,27 @@ fn every_figure_is_a_valid_non_blank_png_and_svg_of_the_expected_size() {
 }
 
 #[test]
+fn a_tasks_route_and_numbered_waypoints_are_drawn_and_a_patrol_is_titled_so() {
+    let dir = run_with_plots("patrol-route");
+    for view in ["top", "3d"] {
+        let svg = std::fs::read_to_string(dir.path().join(format!("trajectories-{view}.svg")));
+        let svg = svg.unwrap();
+        assert!(
+            svg.contains("patrol (4)") && svg.contains("patrolled"),
+            "{view}"
+        );
+        // The four waypoints' numbers, in the target's green.
+        let numbers: Vec<&str> = svg
+            .split("<text")
+            .filter(|t| t.contains("fill=\"#00963C\""))
+            .filter_map(|t| t.split('>').nth(1))
+            .map(|t| t.split('<').next().unwrap().trim())
+            .collect();
+        assert_eq!(numbers, ["0", "1", "2", "3"], "{view}");
+    }
+}
+
+#[test]
 fn compare_draws_both_runs_on_one_sheet() {
     let dir = tempfile::tempdir().unwrap();
     let o = echelon(&[
@@ -255,4 +276,33 @@ fn the_replay_page_renders_the_members_in_a_real_browser_without_errors() {
     for (i, n) in counts[..6].iter().enumerate() {
         assert!(*n > 120, "member {i} not visible in its colour: {counts:?}");
     }
+}
+
+#[test]
+fn the_replay_page_of_a_patrol_shows_its_waypoints_without_errors() {
+    let Some(browser) = chromium() else {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "chromium is missing on CI"
+        );
+        eprintln!("skipped: no chromium on this machine (apt-get install chromium)");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    assert!(
+        echelon(&["run", "patrol-route", "--out", out])
+            .status
+            .success()
+    );
+    let page = dir.path().join("page.html");
+    let o = echelon(&["replay", out, "-o", page.to_str().unwrap()]);
+    assert!(o.status.success(), "{o:?}");
+    let url = format!("file://{}#t=900", page.display());
+    let dom = headless(&browser, &dir.path().join("profile"), &["--dump-dom"], &url);
+    let dom = String::from_utf8_lossy(&dom.stdout);
+    assert!(dom.contains("data-rendered=\"1\""), "not rendered");
+    assert!(!dom.contains("data-errors="), "JavaScript errors");
+    assert!(dom.contains("□</span> patrol"), "the legend names the task");
+    assert!(dom.contains("· patrolled"), "the heading says how it ended");
 }

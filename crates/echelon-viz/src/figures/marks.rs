@@ -1,5 +1,5 @@
 //! Marks common to the trajectory views: paths, start dots, the virtual leader, faults, the
-//! target and the legend.
+//! target or the task's waypoints, and the legend.
 
 use glam::DVec3;
 use plotters::prelude::*;
@@ -8,6 +8,7 @@ use super::DrawResult;
 use super::geometry::{fault_points, member_path};
 use super::style::{FAULT, LEADER, LEGEND_MEMBERS, TARGET, member_colour, member_label};
 use crate::rundata::{RunData, Status};
+use echelon::task::TaskKind;
 
 /// Each member's path in its colour, start dots, the virtual leader dashed, crash and
 /// comm-loss markers, the target, and the legend: in any chart, 2-D or 3-D.
@@ -63,14 +64,40 @@ where
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], LEADER.stroke_width(2)));
     }
     draw_fault_markers(chart, data, project)?;
-    chart
-        .draw_series(std::iter::once(Circle::new(
-            project(data.scenario.target),
-            9,
-            TARGET.stroke_width(3),
-        )))?
-        .label("target")
-        .legend(|(x, y)| Circle::new((x + 10, y), 6, TARGET.stroke_width(3)));
+    let task = &data.scenario.task;
+    if task.kind != TaskKind::Goto {
+        // The route the task flies (a patrol's closed), each waypoint numbered as listed.
+        let mut route: Vec<P> = task.waypoints.iter().map(|w| project(*w)).collect();
+        if task.kind == TaskKind::Patrol {
+            route.push(project(task.waypoints[0]));
+        }
+        chart
+            .draw_series(DashedLineSeries::new(route, 4, 6, TARGET.stroke_width(1)))?
+            .label(format!("{} ({})", task.kind.as_str(), task.waypoints.len()))
+            .legend(|(x, y)| {
+                Rectangle::new([(x + 5, y - 5), (x + 15, y + 5)], TARGET.stroke_width(2))
+            });
+        let size = legend_size.max(12);
+        chart.draw_series(task.waypoints.iter().enumerate().map(|(k, w)| {
+            EmptyElement::at(project(*w))
+                + Rectangle::new([(-6, -6), (6, 6)], TARGET.stroke_width(2))
+                + Text::new(
+                    k.to_string(),
+                    (8, -8 - size as i32),
+                    ("sans-serif", size).into_font().color(&TARGET),
+                )
+        }))?;
+    }
+    if task.kind != TaskKind::Patrol {
+        chart
+            .draw_series(std::iter::once(Circle::new(
+                project(data.scenario.target),
+                9,
+                TARGET.stroke_width(3),
+            )))?
+            .label("target")
+            .legend(|(x, y)| Circle::new((x + 10, y), 6, TARGET.stroke_width(3)));
+    }
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperLeft)

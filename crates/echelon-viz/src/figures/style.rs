@@ -58,7 +58,12 @@ pub(super) fn member_label(data: &RunData, i: usize) -> String {
 }
 
 pub(super) fn title(data: &RunData, what: &str) -> String {
-    let verdict = if data.success() { "arrived" } else { "failed" };
+    let patrol = data.scenario.task.kind == echelon::task::TaskKind::Patrol;
+    let verdict = match (data.success(), patrol) {
+        (true, false) => "arrived",
+        (true, true) => "patrolled",
+        (false, _) => "failed",
+    };
     format!(
         "{} ({}, seed {}): {what}, {verdict}",
         data.scenario.name,
