@@ -381,6 +381,38 @@ pub fn seeds(runs: &[Run]) -> String {
             recovery.len()
         );
     }
+    let tasks: Vec<_> = runs.iter().filter_map(|r| r.metrics.task.as_ref()).collect();
+    if let Some(t) = tasks.first() {
+        let passes: Vec<f64> = tasks.iter().map(|t| t.passes.len() as f64).collect();
+        let laps: Vec<f64> = tasks.iter().map(|t| t.laps as f64).collect();
+        let first_lap: Vec<f64> = tasks
+            .iter()
+            .filter_map(|t| t.first_lap_iterations.map(|v| v as f64))
+            .collect();
+        // From one pass to the next (the hold at the first included).
+        let legs: Vec<f64> = tasks
+            .iter()
+            .flat_map(|t| t.passes.windows(2).map(|w| (w[1].iteration - w[0].iteration) as f64))
+            .collect();
+        let min = |v: &[f64]| v.iter().copied().fold(f64::NAN, f64::min);
+        let _ = writeln!(
+            s,
+            "task {} ({} waypoints): passes per run min {:.0} median {:.1}; laps min {:.0} \
+             median {:.1}; first lap median {:.1} max {:.0} iterations ({} runs); pass to \
+             pass median {:.1} max {:.0} iterations",
+            t.kind,
+            t.waypoints,
+            min(&passes),
+            median(passes.clone()),
+            min(&laps),
+            median(laps.clone()),
+            median(first_lap.clone()),
+            max(first_lap.clone()),
+            first_lap.len(),
+            median(legs.clone()),
+            max(legs)
+        );
+    }
     let agreements: Vec<_> = runs.iter().filter_map(|r| r.metrics.agreement).collect();
     if !agreements.is_empty() {
         let top = |f: &dyn Fn(&echelon::metrics::Agreement) -> f64| {
