@@ -130,6 +130,19 @@ impl Scenario {
         (t.x, t.y, t.z)
     }
 
+    /// The task flown: `"goto"`, `"waypoints"` or `"patrol"`.
+    #[getter]
+    fn task(&self) -> &'static str {
+        self.inner.task.kind.as_str()
+    }
+
+    /// The task's waypoints `(x, y, z)`, in order (the target alone for `"goto"`).
+    #[getter]
+    fn waypoints(&self) -> Vec<(f64, f64, f64)> {
+        let w = &self.inner.task.waypoints;
+        w.iter().map(|p| (p.x, p.y, p.z)).collect()
+    }
+
     /// A parameter of `[params]` by name (as in the scenario file), as a number or a bool.
     fn param<'py>(&self, py: Python<'py>, key: &str) -> PyResult<Bound<'py, PyAny>> {
         let p = &self.inner.params;

@@ -43,6 +43,31 @@ def test_a_scenario_round_trips_through_toml_and_a_dict():
     assert echelon.Mission(t).run().success
 
 
+def test_a_patrol_from_a_dict_laps_and_reports_its_passes():
+    d = {
+        "name": "loop",
+        "swarm": {"count": 4, "spawn": {"kind": "random_box", "min": [0, 0, 0], "max": [4, 4, 2]}},
+        "mission": {
+            "task": "patrol",
+            "waypoints": [[10.0, 2.0, 5.0], [10.0, 10.0, 5.0], [2.0, 10.0, 5.0]],
+            "hold": 5,
+            "until": 900,
+        },
+    }
+    s = echelon.Scenario.from_dict(d)
+    assert s.task == "patrol" and s.waypoints[1] == (10.0, 10.0, 5.0)
+    assert s.target == s.waypoints[-1]
+    run = echelon.Mission(s).run()
+    assert run.success
+    task = run.metrics["task"]
+    assert task["kind"] == "patrol" and task["laps"] >= 1
+    assert [p["waypoint"] for p in task["passes"][:4]] == [0, 1, 2, 0]
+    d["mission"]["until"] = 0
+    with pytest.raises(echelon.ScenarioError) as caught:
+        echelon.Scenario.from_dict(d, name="loop.json")
+    assert caught.value.key == "mission.until"
+
+
 @pytest.mark.parametrize(
     "change, key, words",
     [

@@ -82,6 +82,12 @@ class Scenario:
     seed = property(lambda self: self._inner.seed, doc="The seed it flies with.")
     count = property(lambda self: self._inner.count, doc="How many UAVs.")
     algorithm = property(lambda self: self._inner.algorithm, doc='"vlt", "lt" or "flocking".')
+    target = property(lambda self: self._inner.target, doc="Where the mission ends (x, y, z).")
+    task = property(lambda self: self._inner.task, doc='"goto", "waypoints" or "patrol".')
+    waypoints = property(
+        lambda self: self._inner.waypoints,
+        doc="The task's waypoints (x, y, z), in order; the target alone for goto.",
+    )
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Scenario) and self._inner == other._inner
