@@ -381,7 +381,10 @@ pub fn seeds(runs: &[Run]) -> String {
             recovery.len()
         );
     }
-    let tasks: Vec<_> = runs.iter().filter_map(|r| r.metrics.task.as_ref()).collect();
+    let tasks: Vec<_> = runs
+        .iter()
+        .filter_map(|r| r.metrics.task.as_ref())
+        .collect();
     if let Some(t) = tasks.first() {
         let passes: Vec<f64> = tasks.iter().map(|t| t.passes.len() as f64).collect();
         let laps: Vec<f64> = tasks.iter().map(|t| t.laps as f64).collect();
@@ -392,7 +395,11 @@ pub fn seeds(runs: &[Run]) -> String {
         // From one pass to the next (the hold at the first included).
         let legs: Vec<f64> = tasks
             .iter()
-            .flat_map(|t| t.passes.windows(2).map(|w| (w[1].iteration - w[0].iteration) as f64))
+            .flat_map(|t| {
+                t.passes
+                    .windows(2)
+                    .map(|w| (w[1].iteration - w[0].iteration) as f64)
+            })
             .collect();
         let min = |v: &[f64]| v.iter().copied().fold(f64::NAN, f64::min);
         let _ = writeln!(
@@ -411,6 +418,18 @@ pub fn seeds(runs: &[Run]) -> String {
             first_lap.len(),
             median(legs.clone()),
             max(legs)
+        );
+    }
+    let covered: Vec<f64> = tasks
+        .iter()
+        .filter_map(|t| t.coverage.as_ref().map(|c| 100.0 * c.fraction))
+        .collect();
+    if !covered.is_empty() {
+        let least = covered.iter().copied().fold(f64::INFINITY, f64::min);
+        let _ = writeln!(
+            s,
+            "coverage of free cells: median {:.2} %  min {least:.2} %",
+            median(covered.clone())
         );
     }
     let agreements: Vec<_> = runs.iter().filter_map(|r| r.metrics.agreement).collect();

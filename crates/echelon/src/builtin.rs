@@ -65,6 +65,11 @@ pub const BUILTINS: &[(&str, &str, &str)] = &[
         include_str!("../../../scenarios/waypoint-tour.toml"),
     ),
     (
+        "scan-field",
+        "6 UAVs scan a 60 x 40 field with obstacles in boustrophedon lanes; one crashes midway, the lanes close up",
+        include_str!("../../../scenarios/scan-field.toml"),
+    ),
+    (
         "patrol-route",
         "6 UAVs patrol a square route round a compound until iteration 2,400; one crashes",
         include_str!("../../../scenarios/patrol-route.toml"),

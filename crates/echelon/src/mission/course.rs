@@ -12,6 +12,8 @@ use crate::formation::{Formation, ShapeKind};
 use crate::planner::{Path, PlanError, PlannerKind, path_length, plan};
 use crate::record::EventKind;
 use crate::scenario::Scenario;
+use crate::task::TaskKind;
+use crate::task::scan::Clear;
 use crate::tracking::{Steering, clearance};
 
 /// Finest planning grid cell, map units.
@@ -84,6 +86,19 @@ impl Reshape<'_> {
         )
     }
 
+    /// What a scan's lanes are planned from: the anchor, the members' slot offsets and where
+    /// the formation may be taken.
+    fn scan_frame(&self) -> (DVec3, Vec<glam::DVec2>, Clear<'_>) {
+        let f = &self.formed.formation;
+        let offsets = f.members().iter().filter_map(|&m| f.offset(m)).collect();
+        let clear = Clear {
+            obstacles: &self.scenario.obstacles,
+            radius: f.clearance_radius(),
+            epsilon_r: self.scenario.params.epsilon_r,
+        };
+        (self.anchor(), offsets, clear)
+    }
+
     /// A new formation from t on, recorded.
     fn take(&mut self, t: u64, formation: Formation) {
         let anchor = self.anchor();
@@ -98,7 +113,11 @@ impl Course {
         Course {
             shape: scenario.shape.clone(),
             spacing: scenario.spacing,
-            task: Tasking::new(&scenario.task),
+            task: Tasking::new(
+                &scenario.task,
+                &scenario.obstacles,
+                scenario.params.altitude,
+            ),
             path: Vec::new(),
             plans: PlanLog {
                 planner: "straight",
@@ -167,6 +186,23 @@ impl Course {
         }
     }
 
+    /// [`Course::replan`]; a scan goes on without a point it cannot reach (a `waypoint` event
+    /// says so) instead of failing, unless it is its last.
+    pub fn replan_or_skip(&mut self, t: u64, fresh: bool, r: &mut Reshape) -> Result<(), String> {
+        loop {
+            let planned = self.replan(t, fresh, r);
+            let k = self.task.index();
+            match planned {
+                Err(reason) if self.task.kind() == TaskKind::Scan && self.task.skip() => {
+                    let next = self.task.index();
+                    let detail = format!("skipped {k}: {reason}; to {next}");
+                    r.log.event(t, EventKind::Waypoint, None, detail);
+                }
+                other => return other,
+            }
+        }
+    }
+
     fn plan_for(
         &mut self,
         from: DVec3,
@@ -205,8 +241,13 @@ impl Course {
     /// cannot be done fails now, not when the swarm gets there. (Its plans count in the
     /// planning time, not in the replans.)
     pub fn check_legs(&mut self, r: &Reshape) -> Result<(), String> {
-        let w = &r.scenario.task.waypoints;
-        let back = r.scenario.task.kind == crate::task::TaskKind::Patrol;
+        // A scan's points are many and short legs apart: one the planner cannot reach is
+        // skipped in flight instead.
+        if self.task.kind() == TaskKind::Scan {
+            return Ok(());
+        }
+        let w = &self.task.waypoints().to_vec();
+        let back = self.task.kind() == TaskKind::Patrol;
         let legs = (1..w.len()).chain(back.then_some(0));
         let floor = SQUEEZE_FLOOR * r.scenario.params.uav_radius;
         let spacings: Vec<f64> = std::iter::once(1.0)
@@ -318,6 +359,30 @@ impl Course {
         squeezed
     }
 
+    /// A scan's lanes planned again for the formation in force (see [`Tasking::relane`]),
+    /// recorded as a `waypoint` event listing them.
+    pub fn relane(&mut self, t: u64, r: &mut Reshape) {
+        let (anchor, offsets, clear) = r.scan_frame();
+        if let Some((from, lanes)) = self.task.relane(anchor, &offsets, clear) {
+            r.log
+                .event(t, EventKind::Waypoint, None, listed(from, lanes));
+        }
+    }
+
+    /// A scan's last waypoint passed at row `row`: points to see the cells left unseen
+    /// follow (see [`Tasking::repair`]), recorded; `false` when the scan is done.
+    pub fn repair(&mut self, row: u64, r: &mut Reshape) -> bool {
+        let (anchor, offsets, clear) = r.scan_frame();
+        match self.task.repair(row, anchor, &offsets, clear) {
+            Some((from, points)) => {
+                r.log
+                    .event(row, EventKind::Waypoint, None, listed(from, points));
+                true
+            }
+            None => false,
+        }
+    }
+
     /// Back to the scenario's spacing once the full-size formation fits here and has a path.
     pub fn try_restore(&mut self, t: u64, r: &mut Reshape) {
         let f = r.formation_with(&self.shape.clone(), r.scenario.spacing);
@@ -343,4 +408,14 @@ impl Course {
             self.take_path(t, path, true, r);
         }
     }
+}
+
+/// A `waypoint` event's detail for the waypoints from index `from` on, replaced or added:
+/// `waypoints from k: x:y:z …`.
+fn listed(from: usize, points: &[DVec3]) -> String {
+    let points: Vec<String> = points
+        .iter()
+        .map(|p| format!("{}:{}:{}", p.x, p.y, p.z))
+        .collect();
+    format!("waypoints from {from}: {}", points.join(" "))
 }

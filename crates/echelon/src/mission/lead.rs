@@ -68,7 +68,7 @@ pub(crate) fn leader_step(
         } else if t - course.last_progress == stall / 2 {
             // Blocked half the stall time: the path may be wrong (SPEC 4.5, replan when the
             // path is found blocked).
-            if let Err(reason) = course.replan(t, false, r) {
+            if let Err(reason) = course.replan_or_skip(t, false, r) {
                 r.log.fail(t - 1, reason);
                 return None;
             }

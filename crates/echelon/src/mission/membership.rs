@@ -146,8 +146,12 @@ fn reform(
     r.formed.replace(formation, anchor);
     let record = r.formed.record().to_string();
     r.log.event(t, EventKind::Reformation, None, record);
+    if phase == Phase::Flight {
+        // A scan's swath is the formation's: a smaller one needs closer lanes.
+        course.relane(t, r);
+    }
     if phase == Phase::Flight
-        && let Err(reason) = course.replan(t, true, r)
+        && let Err(reason) = course.replan_or_skip(t, true, r)
     {
         // A new size needs a new path (SPEC 4.5); none fits even squeezed.
         r.log.fail(t, reason);

@@ -319,7 +319,7 @@ impl Mission {
             replans: plans.count.saturating_sub(1),
             wall_time_s: self.started.elapsed().as_secs_f64(),
             agreement: self.consensus.as_ref().map(|c| c.agreement),
-            task: self.course.task.metrics(),
+            task: self.course.task.metrics(self.recorder.leader_flight),
         };
         Run {
             scenario: self.scenario,

@@ -52,7 +52,8 @@ pub(crate) fn advance(
                 r.log.event(t, EventKind::Phase, None, "flight".into());
                 // No way to the target (or along the task) at all: fail now, not at
                 // max_iterations.
-                let planned = course.replan(t, true, r);
+                course.relane(t, r);
+                let planned = course.replan_or_skip(t, true, r);
                 if let Err(reason) = planned.and_then(|()| course.check_legs(r)) {
                     r.log.fail(t - 1, reason);
                     return false;
@@ -101,7 +102,7 @@ pub(crate) fn advance(
                         let detail = format!("passed {k} lap {lap}");
                         r.log.event(row, EventKind::Waypoint, None, detail);
                     }
-                    if course.task.pass(row) == Passed::Done {
+                    if course.task.pass(row) == Passed::Done && !course.repair(row, r) {
                         r.log.arrive(row);
                         return false;
                     }
@@ -111,7 +112,7 @@ pub(crate) fn advance(
             if course.task.go_on(row) {
                 let detail = format!("to {}", course.task.index());
                 r.log.event(t, EventKind::Waypoint, None, detail);
-                if let Err(reason) = course.replan(t, true, r) {
+                if let Err(reason) = course.replan_or_skip(t, true, r) {
                     r.log.fail(row, reason);
                     return false;
                 }

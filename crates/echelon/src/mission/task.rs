@@ -1,9 +1,15 @@
 //! The task in flight (see [`crate::task`]): which waypoint the leader flies for, the holds at
-//! those passed, the laps of a patrol, and the passes for `metrics.json`.
+//! those passed, the laps of a patrol, a scan's lanes and coverage, and the passes for
+//! `metrics.json`.
 
-use glam::DVec3;
+use glam::{DVec2, DVec3};
 
-use crate::task::{Pass, Task, TaskKind, TaskMetrics};
+use crate::task::scan::{Clear, Coverage, repair_points};
+use crate::task::{CoverageMetrics, Pass, Task, TaskKind, TaskMetrics};
+use crate::world::{Obstacle, Status};
+
+/// Repair rounds a scan flies at most after its lanes.
+const MAX_REPAIRS: u32 = 2;
 
 /// What passing the current waypoint leads to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -18,6 +24,16 @@ pub(crate) enum Passed {
 #[derive(Clone, Debug)]
 pub(crate) struct Tasking {
     task: Task,
+    /// The waypoints flown: the task's, or a scan's lanes as last planned.
+    waypoints: Vec<DVec3>,
+    /// A scan's cells, and the band across its lanes that the last plan was made for.
+    coverage: Option<Coverage>,
+    band: (f64, f64),
+    first_swath: Option<f64>,
+    /// A scan: the lane of each waypoint (empty until flight plans them).
+    lane: Vec<usize>,
+    /// A scan's repair rounds flown: after the lanes, the cells still unseen.
+    repairs: u32,
     /// The waypoint flown for.
     next: usize,
     lap: u64,
@@ -29,9 +45,16 @@ pub(crate) struct Tasking {
 }
 
 impl Tasking {
-    pub fn new(task: &Task) -> Tasking {
+    /// The task at altitude `z` among `obstacles` (where a scan's free cells are).
+    pub fn new(task: &Task, obstacles: &[Obstacle], z: f64) -> Tasking {
         Tasking {
             task: task.clone(),
+            waypoints: task.waypoints.clone(),
+            coverage: task.scan.as_ref().map(|a| Coverage::new(a, obstacles, z)),
+            band: (0.0, 0.0),
+            first_swath: None,
+            lane: Vec::new(),
+            repairs: 0,
             next: 0,
             lap: 0,
             holding: None,
@@ -42,7 +65,17 @@ impl Tasking {
 
     /// The waypoint flown for (the target, for `goto`).
     pub fn goal(&self) -> DVec3 {
-        self.task.waypoints[self.next]
+        self.waypoints[self.next]
+    }
+
+    /// The waypoints flown (a scan's lanes as last planned).
+    pub fn waypoints(&self) -> &[DVec3] {
+        &self.waypoints
+    }
+
+    /// The task's kind.
+    pub fn kind(&self) -> TaskKind {
+        self.task.kind
     }
 
     /// Which waypoint that is, 0-based.
@@ -67,7 +100,7 @@ impl Tasking {
             lap: self.lap,
             iteration: row,
         });
-        let last = self.next + 1 == self.task.waypoints.len();
+        let last = self.next + 1 == self.waypoints.len();
         if last && self.task.kind != TaskKind::Patrol {
             return Passed::Done;
         }
@@ -87,7 +120,7 @@ impl Tasking {
             Some(until) if row >= until => {
                 self.holding = None;
                 self.next += 1;
-                if self.next == self.task.waypoints.len() {
+                if self.next == self.waypoints.len() {
                     self.next = 0;
                     self.lap += 1;
                 }
@@ -109,25 +142,164 @@ impl Tasking {
 
     /// Laps completed: the last waypoint's passes.
     pub fn laps(&self) -> u64 {
-        let last = self.task.waypoints.len() - 1;
+        let last = self.waypoints.len() - 1;
         self.passes.iter().filter(|p| p.waypoint == last).count() as u64
     }
 
-    /// `metrics.json`'s block (`None` for `goto`).
-    pub fn metrics(&self) -> Option<TaskMetrics> {
+    /// A scan's lanes planned again for the formation in force (`offsets`, from the
+    /// anchor): at the start of flight from the area's edge nearer the anchor, or after a
+    /// loss from the lane flown, its band's trailing edge kept, so that what the old swath
+    /// covered joins what the new one will. Keeps the waypoints passed; on a lane, the leader
+    /// goes on along the new one from where it is. Returns the waypoints from the first one
+    /// changed, `None` unless a scan.
+    pub fn relane(
+        &mut self,
+        anchor: DVec3,
+        offsets: &[DVec2],
+        clear: Clear,
+    ) -> Option<(usize, &[DVec3])> {
+        let area = self.task.scan.as_ref()?;
+        let (u, v) = area.axes();
+        let (lo, hi) = area.bounds();
+        let band = area.swath(offsets);
+        let reach = offsets.iter().map(|o| o.length()).fold(0.0, f64::max);
+        let z = self.waypoints[0].z;
+        let a = anchor.truncate();
+        let first_plan = self.lane.is_empty();
+        let (keep, start, rising, forward) = if first_plan {
+            self.first_swath = Some(band.1 - band.0);
+            let rising = (a.dot(v) - lo.dot(v)).abs() <= (hi.dot(v) - a.dot(v)).abs();
+            let forward = (a.dot(u) - lo.dot(u)).abs() <= (hi.dot(u) - a.dot(u)).abs();
+            let start = if rising {
+                lo.dot(v) - band.0
+            } else {
+                hi.dot(v) - band.1
+            };
+            (0, start, rising, forward)
+        } else {
+            let lane = self.lane[self.next];
+            let first = self.lane.iter().position(|&l| l == lane).expect("a lane");
+            let last = self.lane.iter().rposition(|&l| l == lane).expect("a lane");
+            let (p, q) = (self.waypoints[first], self.waypoints[last]);
+            let across = p.truncate().dot(v);
+            let rising = match self.waypoints.get(last + 1) {
+                Some(c) => c.truncate().dot(v) >= across,
+                None => across - lo.dot(v) <= hi.dot(v) - across,
+            };
+            let start = if rising {
+                across + self.band.0 - band.0
+            } else {
+                across + self.band.1 - band.1
+            };
+            let forward = if first == last {
+                (a.dot(u) - lo.dot(u)).abs() <= (hi.dot(u) - a.dot(u)).abs()
+            } else {
+                (q - p).truncate().dot(u) >= 0.0
+            };
+            (first, start, rising, forward)
+        };
+        let lanes = area.lanes(band, start, rising, forward, reach, z, clear);
+        if lanes.is_empty() {
+            return None;
+        }
+        let on_lane = !first_plan && self.next > keep;
+        let numbered = self.lane.get(keep).copied().unwrap_or(0);
+        self.band = band;
+        self.waypoints.truncate(keep);
+        self.lane.truncate(keep);
+        for (k, l) in lanes.iter().enumerate() {
+            self.waypoints.extend(l);
+            self.lane.extend(std::iter::repeat_n(numbered + k, l.len()));
+        }
+        self.next = keep;
+        if on_lane {
+            // Along the new lane from where the anchor is: its first point ahead.
+            let lane = &lanes[0];
+            let dir = (lane[lane.len() - 1] - lane[0]).truncate();
+            let ahead = lane.iter().position(|p| (p.truncate() - a).dot(dir) > 0.0);
+            self.next = keep + ahead.unwrap_or(lane.len() - 1);
+        }
+        Some((keep, &self.waypoints[keep..]))
+    }
+
+    /// A scan's last waypoint passed at row `row` with free cells unseen: points to see them
+    /// from (see [`repair_points`]) follow, after the hold, at most twice. Returns them, from
+    /// their first index; `None` when the scan is done.
+    pub fn repair(
+        &mut self,
+        row: u64,
+        anchor: DVec3,
+        offsets: &[DVec2],
+        clear: Clear,
+    ) -> Option<(usize, &[DVec3])> {
+        let (area, coverage) = (self.task.scan.as_ref()?, self.coverage.as_ref()?);
+        if self.repairs >= MAX_REPAIRS {
+            return None;
+        }
+        let z = self.waypoints[0].z;
+        let unseen = coverage.unseen();
+        let (a, r) = (anchor.truncate(), area.footprint);
+        let points = repair_points(&unseen, offsets, r, a, z, clear);
+        if points.is_empty() {
+            return None;
+        }
+        self.repairs += 1;
+        let from = self.waypoints.len();
+        let lane = self.lane.last().map_or(0, |l| l + 1);
+        self.lane.extend(std::iter::repeat_n(lane, points.len()));
+        self.waypoints.extend(points);
+        self.holding = Some(row + self.task.hold);
+        Some((from, &self.waypoints[from..]))
+    }
+
+    /// The waypoint flown for cannot be reached: on to the next, `false` if it was the last.
+    pub fn skip(&mut self) -> bool {
+        if self.next + 1 < self.waypoints.len() {
+            self.next += 1;
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Row `row` of flight: what the active members see now is seen.
+    pub fn observe(&mut self, positions: &[DVec3], status: &[Status]) {
+        if let Some(c) = &mut self.coverage {
+            for (p, s) in positions.iter().zip(status) {
+                if *s == Status::Active {
+                    c.observe(*p);
+                }
+            }
+        }
+    }
+
+    /// `metrics.json`'s block (`None` for `goto`), with the leader's flight path.
+    pub fn metrics(&self, leader_path: f64) -> Option<TaskMetrics> {
         if self.is_goto() {
             return None;
         }
-        let last = self.task.waypoints.len() - 1;
+        let last = self.waypoints.len() - 1;
         let first_lap = self.passes.iter().find(|p| p.waypoint == last);
         Some(TaskMetrics {
             kind: self.task.kind.as_str(),
-            waypoints: self.task.waypoints.len(),
+            waypoints: self.waypoints.len(),
             passes: self.passes.clone(),
             laps: self.laps(),
             first_lap_iterations: first_lap
                 .zip(self.flight_from)
                 .map(|(p, from)| p.iteration - from),
+            coverage: self.coverage.as_ref().map(|c| {
+                let (free, seen) = (c.free_cells(), c.seen_cells());
+                CoverageMetrics {
+                    cell: self.task.scan.as_ref().map_or(0.0, |a| a.cell),
+                    free_cells: free,
+                    seen_cells: seen,
+                    fraction: seen as f64 / free.max(1) as f64,
+                    lanes: self.lane.last().map_or(0, |l| l + 1),
+                    swath: self.first_swath.unwrap_or(0.0),
+                    leader_path_length: leader_path,
+                }
+            }),
         })
     }
 }
@@ -137,12 +309,14 @@ mod tests {
     use super::*;
 
     fn patrol(hold: u64) -> Tasking {
-        Tasking::new(&Task {
+        let task = Task {
             kind: TaskKind::Patrol,
             waypoints: vec![DVec3::X, DVec3::Y, DVec3::Z],
             hold,
             until: Some(100),
-        })
+            scan: None,
+        };
+        Tasking::new(&task, &[], 5.0)
     }
 
     #[test]
@@ -160,28 +334,30 @@ mod tests {
         t.pass(40);
         assert!(t.go_on(45));
         assert_eq!((t.goal(), t.index()), (DVec3::X, 0), "round again");
-        let m = t.metrics().unwrap();
+        let m = t.metrics(0.0).unwrap();
         assert_eq!((m.laps, m.first_lap_iterations), (1, Some(30)));
         assert_eq!(m.passes[2].lap, 0);
         t.pass(50);
-        assert_eq!(t.metrics().unwrap().passes[3].lap, 1);
+        assert_eq!(t.metrics(0.0).unwrap().passes[3].lap, 1);
         assert!(!t.over(99) && t.over(100));
     }
 
     #[test]
     fn waypoints_end_at_the_last_and_goto_logs_no_block() {
-        let mut t = Tasking::new(&Task {
+        let task = Task {
             kind: TaskKind::Waypoints,
             waypoints: vec![DVec3::X, DVec3::Y],
             hold: 0,
             until: None,
-        });
+            scan: None,
+        };
+        let mut t = Tasking::new(&task, &[], 5.0);
         assert_eq!(t.pass(3), Passed::Next);
         assert!(t.go_on(3), "no hold: on at once");
         assert_eq!(t.pass(9), Passed::Done);
-        assert_eq!(t.metrics().unwrap().laps, 1);
-        let mut g = Tasking::new(&Task::goto(DVec3::ONE));
+        assert_eq!(t.metrics(0.0).unwrap().laps, 1);
+        let mut g = Tasking::new(&Task::goto(DVec3::ONE), &[], 5.0);
         assert_eq!(g.pass(7), Passed::Done);
-        assert!(g.metrics().is_none());
+        assert!(g.metrics(0.0).is_none());
     }
 }

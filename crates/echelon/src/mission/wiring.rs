@@ -344,6 +344,11 @@ impl Mission {
             views_are_true,
             lattice: self.flock.as_ref().map(|f| &f.lattice),
         };
+        if self.phase == crate::record::Phase::Flight {
+            self.course
+                .task
+                .observe(&self.swarm.position, &self.swarm.status);
+        }
         record::row(
             &mut self.recorder,
             &mut self.log,

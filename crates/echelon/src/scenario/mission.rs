@@ -1,5 +1,6 @@
 //! The `[target]` and `[mission]` tables: where the swarm flies. A lone `[target]` is the
-//! paper's `goto`; `[mission]` gives waypoints to pass in order or to patrol (SPEC 5).
+//! paper's `goto`; `[mission]` gives waypoints to pass in order or to patrol, or an area to
+//! scan (SPEC 5).
 
 use glam::DVec3;
 use serde::Deserialize;
@@ -7,6 +8,8 @@ use serde::Deserialize;
 use super::ScenarioError;
 use super::raw::RawTarget;
 use super::validate::Check;
+use crate::formation::ShapeKind;
+use crate::params::Params;
 use crate::task::{Task, TaskKind};
 use crate::world::Obstacle;
 
@@ -16,28 +19,43 @@ pub(super) enum RawTaskKind {
     Goto,
     Waypoints,
     Patrol,
+    Scan,
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawMission {
-    task: RawTaskKind,
-    waypoints: Option<Vec<[f64; 3]>>,
-    tolerance: Option<f64>,
-    hold: Option<u64>,
-    until: Option<u64>,
+    pub(super) task: RawTaskKind,
+    pub(super) waypoints: Option<Vec<[f64; 3]>>,
+    pub(super) tolerance: Option<f64>,
+    pub(super) hold: Option<u64>,
+    pub(super) until: Option<u64>,
+    pub(super) area: Option<Vec<[f64; 2]>>,
+    pub(super) footprint: Option<f64>,
+    pub(super) overlap: Option<f64>,
+    pub(super) cell: Option<f64>,
+}
+
+/// What a task is checked against: the rest of the validated scenario.
+pub(super) struct Field<'a> {
+    pub(super) obstacles: &'a [Obstacle],
+    pub(super) params: &'a Params,
+    pub(super) shape: &'a ShapeKind,
+    pub(super) spacing: f64,
+    pub(super) count: usize,
 }
 
 /// The task, the target (its last waypoint) and the tolerance, checked: every waypoint clear
-/// of every obstacle by more than a body radius, a patrol's time limit before `max_iterations`.
+/// of every obstacle by more than a body radius, a patrol's time limit before `max_iterations`;
+/// a scan's area by [`super::scan::validate_scan`].
 pub(super) fn validate_task(
     target: Option<&RawTarget>,
     mission: Option<&RawMission>,
-    obstacles: &[Obstacle],
-    body: f64,
-    max_iterations: u64,
+    field: &Field,
     c: &Check,
 ) -> Result<(Task, DVec3, f64), ScenarioError> {
+    let (obstacles, body) = (field.obstacles, field.params.uav_radius);
+    let max_iterations = field.params.max_iterations;
     let clear =
         |key: &str, p: DVec3| match obstacles.iter().position(|o| o.signed_distance(p) <= body) {
             Some(i) => c.fail(
@@ -53,6 +71,10 @@ pub(super) fn validate_task(
             ("tolerance", m.tolerance.is_some()),
             ("hold", m.hold.is_some()),
             ("until", m.until.is_some()),
+            ("area", m.area.is_some()),
+            ("footprint", m.footprint.is_some()),
+            ("overlap", m.overlap.is_some()),
+            ("cell", m.cell.is_some()),
         ] {
             if given {
                 return c.fail(
@@ -73,8 +95,8 @@ pub(super) fn validate_task(
         (Some(_), false) => {
             return c.fail(
                 "target",
-                "[mission] gives the waypoints, the last of which is the target: leave [target] \
-                 out",
+                "[mission] gives the waypoints (or the area), the last of which is the target: \
+                 leave [target] out",
             );
         }
         (None, false) => {
@@ -90,8 +112,19 @@ pub(super) fn validate_task(
     };
     let kind = match m.task {
         RawTaskKind::Waypoints => TaskKind::Waypoints,
+        RawTaskKind::Scan => return super::scan::validate_scan(m, field, c),
         _ => TaskKind::Patrol,
     };
+    for (key, given) in [
+        ("area", m.area.is_some()),
+        ("footprint", m.footprint.is_some()),
+        ("overlap", m.overlap.is_some()),
+        ("cell", m.cell.is_some()),
+    ] {
+        if given {
+            return c.fail(format!("mission.{key}"), "is read by task \"scan\" alone");
+        }
+    }
     let Some(raw) = m.waypoints.as_ref() else {
         return c.fail("mission.waypoints", "missing: the points to pass, in order");
     };
@@ -132,6 +165,7 @@ pub(super) fn validate_task(
         waypoints,
         hold: m.hold.unwrap_or(0),
         until,
+        scan: None,
     };
     Ok((task, DVec3::from_array(target), tolerance))
 }

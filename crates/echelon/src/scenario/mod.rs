@@ -18,6 +18,7 @@ mod mission;
 mod obstacles;
 mod params;
 mod raw;
+mod scan;
 mod validate;
 mod vehicle;
 

@@ -6,7 +6,7 @@ use super::comm::validate_comm;
 use super::faults::validate_faults;
 use super::flocking::validate_flocking;
 use super::formation::validate_formation;
-use super::mission::validate_task;
+use super::mission::{Field, validate_task};
 use super::obstacles::validate_obstacle;
 use super::params::validate_params;
 use super::raw::{RawPlanner, RawScenario, RawSpawnKind};
@@ -164,14 +164,15 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
     let (spacing, shape, subswarms) =
         validate_formation(&raw.formation, algorithm, count, &params, c)?;
 
-    let (task, target, tolerance) = validate_task(
-        raw.target.as_ref(),
-        raw.mission.as_ref(),
-        &obstacles,
-        params.uav_radius,
-        params.max_iterations,
-        c,
-    )?;
+    let field = Field {
+        obstacles: &obstacles,
+        params: &params,
+        shape: &shape,
+        spacing,
+        count,
+    };
+    let (task, target, tolerance) =
+        validate_task(raw.target.as_ref(), raw.mission.as_ref(), &field, c)?;
 
     let faults = validate_faults(&raw.faults, count, c)?;
     let vehicle = validate_vehicle(&raw.vehicle, params.dt, c)?;

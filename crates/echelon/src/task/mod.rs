@@ -1,10 +1,14 @@
 //! What the swarm is sent to do in flight (`[mission]`, SPEC 5): fly to one target (`goto`,
 //! the paper's mission and the meaning of a lone `[target]`), pass an ordered list of
-//! waypoints, or patrol them in a loop until a time limit. A waypoint is passed as the target
+//! waypoints, patrol them in a loop until a time limit, or scan a polygon (see [`scan`]). A waypoint is passed as the target
 //! is reached (SPEC 4): the (virtual) leader within the tolerance of it and the formation in
 //! shape (E under the threshold), so a formation broken on the way re-forms before it goes on.
 
 use serde::Serialize;
+
+pub mod scan;
+
+pub use scan::ScanArea;
 
 /// The kind of task.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -15,6 +19,9 @@ pub enum TaskKind {
     Waypoints,
     /// Round the waypoints, the last back to the first, until the time limit.
     Patrol,
+    /// Lanes over a polygon (the waypoints, two a lane), re-planned for a narrower swath
+    /// after a loss; arrive at the last lane's end.
+    Scan,
 }
 
 impl TaskKind {
@@ -24,6 +31,7 @@ impl TaskKind {
             TaskKind::Goto => "goto",
             TaskKind::Waypoints => "waypoints",
             TaskKind::Patrol => "patrol",
+            TaskKind::Scan => "scan",
         }
     }
 }
@@ -40,6 +48,9 @@ pub struct Task {
     pub hold: u64,
     /// `patrol`: the mission ends, successfully if in flight, after this iteration's row.
     pub until: Option<u64>,
+    /// `scan`: the area and the sensor (`waypoints` are then the lanes planned at load for the
+    /// scenario's shape, until flight plans them for the formation in force).
+    pub scan: Option<ScanArea>,
 }
 
 impl Task {
@@ -50,6 +61,7 @@ impl Task {
             waypoints: vec![target],
             hold: 0,
             until: None,
+            scan: None,
         }
     }
 
@@ -93,4 +105,26 @@ pub struct TaskMetrics {
     /// Iterations from the start of flight to the first pass of the last waypoint; `null`
     /// before it.
     pub first_lap_iterations: Option<u64>,
+    /// `scan` only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub coverage: Option<CoverageMetrics>,
+}
+
+/// What a scan covered.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CoverageMetrics {
+    /// The grid's cell side, map units.
+    pub cell: f64,
+    /// Cells inside the area and outside every obstacle at the scan altitude.
+    pub free_cells: usize,
+    /// Free cells some active member in flight came within its footprint of.
+    pub seen_cells: usize,
+    /// seen / free.
+    pub fraction: f64,
+    /// Lanes flown or planned (each re-plan after a loss replaces those left).
+    pub lanes: usize,
+    /// The width of the swath the first lanes were planned for, map units.
+    pub swath: f64,
+    /// The virtual leader's (LT: the leader's) flight path, map units.
+    pub leader_path_length: f64,
 }
