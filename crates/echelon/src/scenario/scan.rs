@@ -44,9 +44,6 @@ pub(super) fn validate_scan(
     for (k, &v) in raw.iter().enumerate() {
         polygon.push(c.vec2(&format!("mission.area[{k}]"), v)?);
     }
-    if doubled_area(&polygon).abs() <= 1e-12 {
-        return c.fail("mission.area", "has no area (its vertices are on one line)");
-    }
     if let Some((i, j)) = crossing_edges(&polygon) {
         return c.fail(
             "mission.area",
@@ -54,6 +51,9 @@ pub(super) fn validate_scan(
                 "intersects itself: edges {i} and {j} meet (edge k runs from vertex k to k + 1)"
             ),
         );
+    }
+    if doubled_area(&polygon).abs() <= 1e-12 {
+        return c.fail("mission.area", "has no area (its vertices are on one line)");
     }
     let Some(footprint) = m.footprint else {
         return c.fail(

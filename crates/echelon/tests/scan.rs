@@ -1,0 +1,324 @@
+//! Field scanning's geometry against independent references (brute force, sampling, closed
+//! forms), and the scan built-in end to end: coverage with and without the loss, and the
+//! rejections of bad areas.
+
+mod common;
+
+use common::assert_rejects;
+use echelon::builtin::builtin;
+use echelon::task::scan::{Clear, Coverage, crossing_edges, doubled_area, repair_points};
+use echelon::task::{ScanArea, TaskKind};
+use echelon::world::Obstacle;
+use echelon::{Mission, Scenario};
+use glam::{DVec2, DVec3};
+use proptest::prelude::*;
+
+fn area(polygon: Vec<DVec2>, footprint: f64) -> ScanArea {
+    ScanArea {
+        polygon,
+        footprint,
+        overlap: 0.1,
+        cell: 0.5,
+    }
+}
+
+fn v2(x: f64, y: f64) -> DVec2 {
+    DVec2::new(x, y)
+}
+
+/// Winding number about `q`, by summing the angles the edges subtend: a reference for
+/// `contains` written another way.
+fn winding(p: &[DVec2], q: DVec2) -> i32 {
+    let total: f64 = (0..p.len())
+        .map(|k| {
+            let (a, b) = (p[k] - q, p[(k + 1) % p.len()] - q);
+            a.perp_dot(b).atan2(a.dot(b))
+        })
+        .sum();
+    (total / std::f64::consts::TAU).round() as i32
+}
+
+/// Whether two closed segments share a point, by sampling one densely against the other.
+fn segments_meet(a: DVec2, b: DVec2, c: DVec2, d: DVec2) -> bool {
+    let dist = |p: DVec2| {
+        let t = ((p - c).dot(d - c) / (d - c).length_squared()).clamp(0.0, 1.0);
+        (c + (d - c) * t - p).length()
+    };
+    (0..=4000).any(|k| dist(a + (b - a) * (k as f64 / 4000.0)) < 1e-3)
+}
+
+#[test]
+fn a_square_and_a_bow_tie_and_a_comb() {
+    let square = vec![v2(0.0, 0.0), v2(4.0, 0.0), v2(4.0, 4.0), v2(0.0, 4.0)];
+    assert_eq!(crossing_edges(&square), None);
+    assert_eq!(doubled_area(&square), 32.0);
+    let bow = vec![v2(0.0, 0.0), v2(4.0, 4.0), v2(4.0, 0.0), v2(0.0, 4.0)];
+    assert_eq!(crossing_edges(&bow), Some((0, 2)));
+    // A vertex touching a non-adjacent edge is a self-intersection too.
+    let touch = vec![v2(0.0, 0.0), v2(4.0, 0.0), v2(2.0, 0.0), v2(2.0, 3.0)];
+    assert!(crossing_edges(&touch).is_some());
+    let comb = area(
+        vec![
+            v2(0.0, 0.0),
+            v2(6.0, 0.0),
+            v2(6.0, 4.0),
+            v2(4.0, 4.0),
+            v2(4.0, 1.0),
+            v2(2.0, 1.0),
+            v2(2.0, 4.0),
+            v2(0.0, 4.0),
+        ],
+        1.0,
+    );
+    assert!(comb.contains(v2(1.0, 3.0)) && comb.contains(v2(5.0, 3.0)));
+    assert!(!comb.contains(v2(3.0, 3.0)), "the notch");
+    assert_eq!(
+        comb.axes(),
+        (DVec2::X, DVec2::Y),
+        "lanes along the longer side"
+    );
+}
+
+proptest! {
+    #[test]
+    fn contains_agrees_with_the_winding_number(
+        pts in prop::collection::vec((-10.0f64..10.0, -10.0f64..10.0), 3..8),
+        q in (-11.0f64..11.0, -11.0f64..11.0),
+    ) {
+        let p: Vec<DVec2> = pts.iter().map(|&(x, y)| v2(x, y)).collect();
+        prop_assume!(crossing_edges(&p).is_none() && doubled_area(&p).abs() > 1.0);
+        let q = v2(q.0, q.1);
+        // Off the boundary by a margin, where either rule is unambiguous.
+        let near = (0..p.len()).any(|k| {
+            let (a, b) = (p[k], p[(k + 1) % p.len()]);
+            let t = ((q - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
+            (a + (b - a) * t - q).length() < 1e-6
+        });
+        prop_assume!(!near);
+        prop_assert_eq!(area(p.clone(), 1.0).contains(q), winding(&p, q) != 0);
+    }
+
+    #[test]
+    fn crossing_edges_agrees_with_sampling(
+        pts in prop::collection::vec((-5.0f64..5.0, -5.0f64..5.0), 4..7),
+    ) {
+        let p: Vec<DVec2> = pts.iter().map(|&(x, y)| v2(x, y)).collect();
+        let n = p.len();
+        let sampled = (0..n).any(|i| {
+            (i + 1..n).any(|j| {
+                j != i + 1 && !(i == 0 && j == n - 1)
+                    && segments_meet(p[i], p[(i + 1) % n], p[j], p[(j + 1) % n])
+            })
+        });
+        // Sampling misses meetings closer than its step; skip the near misses it cannot judge.
+        let found = crossing_edges(&p).is_some();
+        if found != sampled {
+            let close = (0..n).any(|i| (i + 1..n).any(|j| {
+                let (a, b, c, d) = (p[i], p[(i + 1) % n], p[j], p[(j + 1) % n]);
+                let gap = (0..=400).map(|k| {
+                    let x = a + (b - a) * (k as f64 / 400.0);
+                    let t = ((x - c).dot(d - c) / (d - c).length_squared()).clamp(0.0, 1.0);
+                    (c + (d - c) * t - x).length()
+                }).fold(f64::INFINITY, f64::min);
+                j != i + 1 && !(i == 0 && j == n - 1) && gap < 0.05
+            }));
+            prop_assert!(close, "{:?}: found {} sampled {}", p, found, sampled);
+        }
+    }
+
+    #[test]
+    fn the_lanes_bands_cover_the_area_from_edge_to_edge(
+        w in 10.0f64..60.0, h in 5.0f64..40.0, r in 0.5f64..3.0, overlap in 0.0f64..0.5,
+    ) {
+        let mut a = area(vec![v2(0.0, 0.0), v2(w, 0.0), v2(w, h), v2(0.0, h)], r);
+        a.overlap = overlap;
+        let offsets = [v2(0.0, 1.0), v2(0.0, -1.0), v2(1.0, 0.0), v2(-1.0, 0.0)];
+        let band = a.swath(&offsets);
+        // Across either axis, intervals [±1 − r, ±1 + r] and two at 0: from −1 − r to 1 + r.
+        prop_assert!((band.0 + 1.0 + r).abs() < 1e-12 && (band.1 - 1.0 - r).abs() < 1e-12);
+        let (_, v) = a.axes();
+        let (lo, hi) = a.bounds();
+        let clear = Clear { obstacles: &[], radius: 1.0, epsilon_r: 1.5 };
+        let lanes = a.lanes(band, lo.dot(v) - band.0, true, true, 1.0, 5.0, clear);
+        let across: Vec<f64> = lanes.iter().map(|l| l[0].truncate().dot(v)).collect();
+        // Every line across the area lies in some lane's band.
+        for k in 0..=200 {
+            let y = lo.dot(v) + (hi.dot(v) - lo.dot(v)) * k as f64 / 200.0;
+            prop_assert!(across.iter().any(|&c| y >= c + band.0 - 1e-9 && y <= c + band.1 + 1e-9), "{} uncovered", y);
+        }
+        // Lanes alternate, and each runs the area's length and the formation's reach past it.
+        for (k, l) in lanes.iter().enumerate() {
+            let (u0, u1) = (l[0].truncate().dot(a.axes().0), l[l.len() - 1].truncate().dot(a.axes().0));
+            prop_assert_eq!(u1 > u0, k % 2 == 0);
+            prop_assert!((u0.min(u1) + 1.0).abs() < 1e-9 && (u0.max(u1) - a.bounds().1.dot(a.axes().0) - 1.0).abs() < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn coverage_marks_exactly_the_cells_within_the_footprint() {
+    let a = area(
+        vec![v2(0.0, 0.0), v2(10.0, 0.0), v2(10.0, 6.0), v2(0.0, 6.0)],
+        1.3,
+    );
+    let obstacles = [Obstacle::Sphere {
+        center: DVec3::new(7.0, 3.0, 5.0),
+        radius: 1.0,
+    }];
+    let mut c = Coverage::new(&a, &obstacles, 5.0);
+    let free = c.free_cells();
+    // 20 × 12 cells; the sphere's cut at z = 5 is a disc of radius 1 (π r² ≈ 3.14 → 12 cells).
+    let brute_free = (0..240)
+        .filter(|k| {
+            let p = v2((k % 20) as f64 * 0.5 + 0.25, (k / 20) as f64 * 0.5 + 0.25);
+            (p - v2(7.0, 3.0)).length() > 1.0
+        })
+        .count();
+    assert_eq!(free, brute_free);
+    let at = DVec3::new(3.1, 2.2, 5.0);
+    c.observe(at);
+    let brute_seen = (0..240)
+        .filter(|k| {
+            let p = v2((k % 20) as f64 * 0.5 + 0.25, (k / 20) as f64 * 0.5 + 0.25);
+            (p - at.truncate()).length() <= 1.3 && (p - v2(7.0, 3.0)).length() > 1.0
+        })
+        .count();
+    assert_eq!(c.seen_cells(), brute_seen);
+    assert_eq!(c.unseen().len(), free - brute_seen);
+    // A footprint off the grid's corner sees only what it reaches.
+    c.observe(DVec3::new(-0.6, -0.6, 5.0));
+    assert_eq!(
+        c.seen_cells(),
+        brute_seen + 1,
+        "only the corner cell (0.25, 0.25) is within 1.3"
+    );
+}
+
+#[test]
+fn repair_points_see_every_cell_a_clear_point_can() {
+    let unseen: Vec<DVec2> = (0..30)
+        .map(|k| v2((k % 6) as f64 * 1.7, (k / 6) as f64 * 2.3))
+        .collect();
+    let offsets = [v2(1.0, 0.0), v2(-1.0, 0.0)];
+    let obstacles = [Obstacle::Cylinder {
+        base: v2(4.0, 4.0),
+        radius: 1.0,
+        height: 10.0,
+    }];
+    let clear = Clear {
+        obstacles: &obstacles,
+        radius: 1.0,
+        epsilon_r: 0.5,
+    };
+    let points = repair_points(&unseen, &offsets, 1.5, DVec2::ZERO, 5.0, clear);
+    for p in &points {
+        assert!(clear.at(*p), "{p}");
+    }
+    let sees = |p: DVec2, q: DVec2| offsets.iter().any(|o| (p + *o - q).length() <= 1.5);
+    for q in &unseen {
+        let seen = points.iter().any(|p| sees(p.truncate(), *q));
+        // The candidates tried: on the cell, or with a member over it.
+        let reachable = std::iter::once(*q)
+            .chain(offsets.iter().map(|o| *q - *o))
+            .any(|p| sees(p, *q) && clear.at(p.extend(5.0)));
+        assert_eq!(seen || !reachable, true, "{q} missed");
+    }
+    assert!(points.len() < unseen.len(), "one point sees several cells");
+}
+
+#[test]
+fn the_scan_covers_the_field_with_and_without_its_loss() {
+    let s = builtin("scan-field").unwrap().unwrap();
+    assert_eq!(s.task.kind, TaskKind::Scan);
+    for (faults, least) in [(true, 0.95), (false, 0.98)] {
+        for seed in [7, 1] {
+            let mut s = s.clone().with_seed(seed).unwrap();
+            if !faults {
+                s.faults.clear();
+            }
+            let r = Mission::new(s).unwrap().run();
+            assert!(r.metrics.success, "{}", r.outcome.reason);
+            assert_eq!(r.metrics.collisions, 0);
+            let c = r.metrics.task.as_ref().unwrap().coverage.as_ref().unwrap();
+            assert!(c.fraction >= least, "faults {faults} seed {seed}: {c:?}");
+            assert_eq!(c.fraction, c.seen_cells as f64 / c.free_cells as f64);
+            let re_laned = r
+                .events
+                .iter()
+                .filter(|e| e.detail.starts_with("waypoints from"))
+                .count();
+            // Planned at the start of flight, again after the loss, then the repair.
+            assert!(re_laned >= 1 + usize::from(faults), "{re_laned}");
+        }
+    }
+}
+
+#[test]
+fn bad_areas_are_rejected_naming_the_key() {
+    let good = builtin("scan-field").unwrap().unwrap().source;
+    let with = |from: &str, to: &str| {
+        assert!(good.contains(from), "{from}");
+        good.replace(from, to)
+    };
+    let square = "area = [[0.0, 0.0], [60.0, 0.0], [60.0, 40.0], [0.0, 40.0]]";
+    assert_rejects(
+        &with(
+            square,
+            "area = [[0.0, 0.0], [60.0, 40.0], [60.0, 0.0], [0.0, 40.0]]",
+        ),
+        "mission.area",
+        "intersects itself: edges 0 and 2",
+    );
+    assert_rejects(
+        &with(square, "area = [[0.0, 0.0], [60.0, 0.0]]"),
+        "mission.area",
+        "at least 3",
+    );
+    assert_rejects(
+        &with(square, "area = [[0.0, 0.0], [30.0, 0.0], [60.0, 0.0]]"),
+        "mission.area",
+        "has no area",
+    );
+    assert_rejects(
+        &with(
+            square,
+            "area = [[38.5, 24.5], [43.5, 24.5], [43.5, 29.5], [38.5, 29.5]]",
+        ),
+        "mission.area",
+        "has no free cell",
+    );
+    assert_rejects(
+        &with("footprint = 2.0", "footprint = 0.0"),
+        "mission.footprint",
+        "positive",
+    );
+    assert_rejects(
+        &with("footprint = 2.0\n", ""),
+        "mission.footprint",
+        "missing",
+    );
+    assert_rejects(
+        &with("overlap = 0.1", "overlap = 1.0"),
+        "mission.overlap",
+        "[0, 1)",
+    );
+    assert_rejects(
+        &with("cell = 0.5", "cell = 0.001"),
+        "mission.cell",
+        "coverage cells",
+    );
+    assert_rejects(
+        &with("cell = 0.5", "cell = 0.5\nuntil = 900"),
+        "mission.until",
+        "not read by task \"scan\"",
+    );
+    assert_rejects(
+        &with(
+            "task = \"scan\"",
+            "task = \"waypoints\"\nwaypoints = [[1.0, 1.0, 5.0]]",
+        ),
+        "mission.area",
+        "read by task \"scan\" alone",
+    );
+    assert!(Scenario::from_toml_str(&good, "good.toml").is_ok());
+}
