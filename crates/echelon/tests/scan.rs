@@ -248,7 +248,7 @@ fn the_scan_covers_the_field_with_and_without_its_loss() {
                 .filter(|e| e.detail.starts_with("waypoints from"))
                 .count();
             // Planned at the start of flight, again after the loss, then the repair.
-            assert!(re_laned >= 1 + usize::from(faults), "{re_laned}");
+            assert!(re_laned > usize::from(faults), "{re_laned}");
         }
     }
 }
