@@ -221,7 +221,7 @@ fn repair_points_see_every_cell_a_clear_point_can() {
         let reachable = std::iter::once(*q)
             .chain(offsets.iter().map(|o| *q - *o))
             .any(|p| sees(p, *q) && clear.at(p.extend(5.0)));
-        assert_eq!(seen || !reachable, true, "{q} missed");
+        assert!(seen || !reachable, "{q} missed");
     }
     assert!(points.len() < unseen.len(), "one point sees several cells");
 }
