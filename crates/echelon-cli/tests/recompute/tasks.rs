@@ -1,0 +1,254 @@
+//! The tasks' figures recomputed from a run's files: the waypoints passed, a patrol's laps, a
+//! scan's coverage (see `check_task`).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use super::common::{Rows, close, dist};
+use super::surface_distance;
+
+/// `metrics.json`'s task block recomputed: each waypoint is passed at the first row, from the
+/// start of flight or the end of the hold at the one before, with the leader (the virtual
+/// leader; under LT the member on the slot at the anchor) within the tolerance and E under
+/// 2 %; the flocking baseline's flock must have settled too (its rule is not recomputed here),
+/// so there the pass is checked to be at or after that row and its centroid within the
+/// tolerance. A scan's waypoints are those its `waypoints from k:` events list, and its goal
+/// changes at its turns, skips and re-plans; its coverage is recomputed too.
+#[allow(clippy::too_many_arguments)]
+pub fn check_task(
+    dir: &Path,
+    metrics: &serde_json::Value,
+    scenario: &toml::Value,
+    rows: &Rows,
+    leader: &BTreeMap<u64, [f64; 3]>,
+    formations: &[(u64, BTreeMap<usize, [f64; 2]>)],
+    errors: &[f64],
+    label: &str,
+) {
+    let Some(mission) = scenario.get("mission") else {
+        assert!(metrics.get("task").is_none(), "{label}: goto has no block");
+        return;
+    };
+    let task = &metrics["task"];
+    let scan = mission["task"].as_str() == Some("scan");
+    let listed: Vec<[f64; 3]> = mission
+        .get("waypoints")
+        .and_then(|w| w.as_array())
+        .map(|w| {
+            w.iter()
+                .map(|w| [0, 1, 2].map(|k| w[k].as_float().unwrap()))
+                .collect()
+        })
+        .unwrap_or_default();
+    let events = std::fs::read_to_string(dir.join("events.csv")).unwrap();
+    let waypoint_events: Vec<(u64, String)> = events
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(1) == Some("waypoint"))
+        .map(|l| {
+            let c: Vec<&str> = l.splitn(4, ',').collect();
+            (c[0].parse().unwrap(), c[3].trim_matches('"').to_string())
+        })
+        .collect();
+    // The waypoints in force at a row: as listed, re-listed from k on by the events so far.
+    let points_at = |row: u64| -> Vec<[f64; 3]> {
+        let mut points = listed.clone();
+        for (_, detail) in waypoint_events.iter().filter(|e| e.0 <= row) {
+            if let Some(rest) = detail.strip_prefix("waypoints from ") {
+                let (from, list) = rest.split_once(": ").unwrap();
+                points.truncate(from.parse().unwrap());
+                points.extend(list.split(' ').map(|p| {
+                    let v: Vec<f64> = p.split(':').map(|x| x.parse().unwrap()).collect();
+                    [v[0], v[1], v[2]]
+                }));
+            }
+        }
+        points
+    };
+    let tolerance = mission
+        .get("tolerance")
+        .map_or(0.1, |v| v.as_float().unwrap());
+    let hold = mission
+        .get("hold")
+        .map_or(0, |v| v.as_integer().unwrap() as u64);
+    let algorithm = metrics["algorithm"].as_str().unwrap();
+    let last = rows.keys().map(|k| k.0).max().unwrap();
+    let flight = (0..=last).find(|&t| rows[&(t, 0)].phase == "flight");
+    let anchor = |t: u64| match algorithm {
+        "lt" => {
+            let slots = &formations.iter().rev().find(|f| f.0 <= t).unwrap().1;
+            let (&l, _) = slots.iter().find(|(_, s)| **s == [0.0, 0.0]).unwrap();
+            rows[&(t, l)].x
+        }
+        _ => leader[&t],
+    };
+    let n = rows.keys().map(|k| k.1).max().unwrap() + 1;
+    let centroid = |t: u64| {
+        let active: Vec<[f64; 3]> = (0..n)
+            .map(|i| &rows[&(t, i)])
+            .filter(|r| r.status == "active")
+            .map(|r| r.x)
+            .collect();
+        let k = active.len() as f64;
+        [0, 1].map(|c| active.iter().map(|x| x[c]).sum::<f64>() / k)
+    };
+    let passes = task["passes"].as_array().unwrap();
+    let mut from = flight.unwrap_or(last + 1);
+    let mut previous: Option<usize> = None;
+    for (k, p) in passes.iter().enumerate() {
+        let at = p["iteration"].as_u64().unwrap();
+        let points = points_at(at);
+        let w = p["waypoint"].as_u64().unwrap() as usize;
+        if scan {
+            // In order, though a re-plan may go on along a lane or a point be skipped; the
+            // goal last changed at the latest turn, skip or re-plan before the pass.
+            assert!(previous.is_none_or(|q| w > q), "{label}: pass {k}");
+            from = (waypoint_events.iter())
+                .filter(|e| e.0 <= at && !e.1.starts_with("passed"))
+                .map(|e| e.0)
+                .fold(from, u64::max);
+        } else {
+            assert_eq!(w, k % points.len(), "{label}: pass {k}");
+            let lap = (k / points.len()) as u64;
+            assert_eq!(p["lap"].as_u64(), Some(lap), "{label}");
+        }
+        previous = Some(w);
+        let here = |t: u64| {
+            dist(anchor(t), points[w]) <= tolerance
+                && if algorithm == "flocking" {
+                    let c = centroid(t);
+                    ((c[0] - points[w][0]).powi(2) + (c[1] - points[w][1]).powi(2)).sqrt()
+                        <= tolerance
+                } else {
+                    errors[t as usize] < 2.0
+                }
+        };
+        let first = (from..=last).find(|&t| here(t));
+        if algorithm == "flocking" {
+            assert!(
+                here(at) && first.is_some_and(|f| f <= at),
+                "{label}: pass {k}"
+            );
+        } else {
+            assert_eq!(first, Some(at), "{label}: pass {k} of waypoint {w}");
+        }
+        from = at + hold + 1;
+    }
+    let points = points_at(last);
+    assert_eq!(
+        task["waypoints"].as_u64(),
+        Some(points.len() as u64),
+        "{label}"
+    );
+    let is_last = |p: &&serde_json::Value| p["waypoint"].as_u64() == Some(points.len() as u64 - 1);
+    let laps = passes.iter().filter(is_last).count();
+    assert_eq!(task["laps"].as_u64(), Some(laps as u64), "{label}");
+    let first_lap =
+        (passes.iter().find(is_last)).map(|p| p["iteration"].as_u64().unwrap() - flight.unwrap());
+    assert_eq!(task["first_lap_iterations"].as_u64(), first_lap, "{label}");
+    // A patrol ends at its time limit; waypoints and scans at the last pass.
+    if metrics["success"] == true {
+        let end = match mission.get("until") {
+            Some(u) => u.as_integer().unwrap() as u64,
+            None => passes.last().unwrap()["iteration"].as_u64().unwrap(),
+        };
+        assert_eq!(end, last, "{label}: the last row");
+    }
+    if scan {
+        check_coverage(&task["coverage"], mission, scenario, rows, leader, label);
+    }
+}
+
+/// A scan's coverage recomputed: the cells of the area's bounding box whose centres are inside
+/// the polygon (crossings counted here) and, at z*, outside every obstacle, and those an active
+/// member in flight came within the footprint of; and the virtual leader's flight path.
+fn check_coverage(
+    c: &serde_json::Value,
+    mission: &toml::Value,
+    scenario: &toml::Value,
+    rows: &Rows,
+    leader: &BTreeMap<u64, [f64; 3]>,
+    label: &str,
+) {
+    let poly: Vec<[f64; 2]> = mission["area"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| [v[0].as_float().unwrap(), v[1].as_float().unwrap()])
+        .collect();
+    let r = mission["footprint"].as_float().unwrap();
+    let cell = mission.get("cell").map_or(0.5, |v| v.as_float().unwrap());
+    let z = scenario
+        .get("params")
+        .and_then(|p| p.get("altitude"))
+        .map_or(5.0, |v| v.as_float().unwrap());
+    let obstacles = scenario
+        .get("obstacles")
+        .and_then(|o| o.as_array())
+        .cloned()
+        .unwrap_or_default();
+    let inside = |x: f64, y: f64| {
+        let crossings = (0..poly.len())
+            .filter(|&k| {
+                let (a, b) = (poly[k], poly[(k + 1) % poly.len()]);
+                (a[1] > y) != (b[1] > y) && x < a[0] + (b[0] - a[0]) * (y - a[1]) / (b[1] - a[1])
+            })
+            .count();
+        crossings % 2 == 1
+    };
+    let lo = [0, 1].map(|k| poly.iter().map(|p| p[k]).fold(f64::INFINITY, f64::min));
+    let hi = [0, 1].map(|k| poly.iter().map(|p| p[k]).fold(f64::NEG_INFINITY, f64::max));
+    let nx = ((hi[0] - lo[0]) / cell).ceil() as usize;
+    let ny = ((hi[1] - lo[1]) / cell).ceil() as usize;
+    let centre = |i: usize, j: usize| {
+        [
+            lo[0] + (i as f64 + 0.5) * cell,
+            lo[1] + (j as f64 + 0.5) * cell,
+        ]
+    };
+    let free: Vec<(usize, usize)> = (0..ny)
+        .flat_map(|j| (0..nx).map(move |i| (i, j)))
+        .filter(|&(i, j)| {
+            let [x, y] = centre(i, j);
+            inside(x, y)
+                && obstacles
+                    .iter()
+                    .all(|o| surface_distance(o, [x, y, z]) > 0.0)
+        })
+        .collect();
+    let mut seen = vec![false; nx * ny];
+    let flying = rows
+        .values()
+        .filter(|r| r.phase == "flight" && r.status == "active");
+    for row in flying {
+        let (cx, cy) = (row.x[0], row.x[1]);
+        let i0 = ((cx - r - lo[0]) / cell).floor().max(0.0) as usize;
+        let j0 = ((cy - r - lo[1]) / cell).floor().max(0.0) as usize;
+        let span = (2.0 * r / cell) as usize + 2;
+        for j in j0..ny.min(j0 + span) {
+            for i in i0..nx.min(i0 + span) {
+                let [x, y] = centre(i, j);
+                if (x - cx).powi(2) + (y - cy).powi(2) <= r * r {
+                    seen[j * nx + i] = true;
+                }
+            }
+        }
+    }
+    let seen_free = free.iter().filter(|&&(i, j)| seen[j * nx + i]).count();
+    assert_eq!(c["free_cells"].as_u64(), Some(free.len() as u64), "{label}");
+    assert_eq!(c["seen_cells"].as_u64(), Some(seen_free as u64), "{label}");
+    let fraction = seen_free as f64 / free.len() as f64;
+    assert!(close(c["fraction"].as_f64().unwrap(), fraction), "{label}");
+    // LT's leader is a member: its path is the phases' path lengths, checked above.
+    if !leader.is_empty() {
+        let path: f64 = (leader.keys())
+            .filter(|&&t| t > 0 && rows[&(t, 0)].phase == "flight")
+            .map(|&t| dist(leader[&t], leader[&(t - 1)]))
+            .sum();
+        let reported = c["leader_path_length"].as_f64().unwrap();
+        assert!(
+            close(reported, path),
+            "{label}: leader path {reported} vs {path}"
+        );
+    }
+}
