@@ -114,6 +114,45 @@ fn a_tasks_route_and_numbered_waypoints_are_drawn_and_a_patrol_is_titled_so() {
 }
 
 #[test]
+fn a_scan_draws_its_coverage_map_in_the_green_seen_and_red_missed() {
+    let dir = run_with_plots("scan-field");
+    let (w, h, pixels) = decode_png(&dir.path().join("coverage.png"));
+    assert_eq!((w, h), (1200, 900));
+    let count = |(r, g, b): (u8, u8, u8)| {
+        let near = |p: &&(u8, u8, u8)| {
+            p.0.abs_diff(r) <= 8 && p.1.abs_diff(g) <= 8 && p.2.abs_diff(b) <= 8
+        };
+        pixels.iter().filter(near).count()
+    };
+    // TARGET (0, 150, 60) at 35 % on white, FAULT (200, 0, 0) at 80 %.
+    let seen = count((166, 218, 185));
+    let missed = count((211, 51, 51));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("metrics.json")).unwrap())
+            .unwrap();
+    let fraction = m["task"]["coverage"]["fraction"].as_f64().unwrap();
+    // The map's share of green among its cells is the metric's, within the legend's swatches
+    // and the anti-aliased edges.
+    let drawn = seen as f64 / (seen + missed) as f64;
+    assert!(
+        (drawn - fraction).abs() < 0.02,
+        "{drawn} drawn, {fraction} measured"
+    );
+    let svg = std::fs::read_to_string(dir.path().join("coverage.svg")).unwrap();
+    assert!(
+        svg.contains("free, missed") && svg.contains("coverage"),
+        "legend and title"
+    );
+    // A run without a scan draws no coverage map.
+    assert!(
+        !run_with_plots("paper-5uav")
+            .path()
+            .join("coverage.png")
+            .exists()
+    );
+}
+
+#[test]
 fn compare_draws_both_runs_on_one_sheet() {
     let dir = tempfile::tempdir().unwrap();
     let o = echelon(&[

@@ -112,7 +112,7 @@ pub fn replay_html_with_limit(data: &RunData, max_position_rows: usize) -> Strin
         "obstacles": obstacles,
         "target": data.scenario.target.to_array(),
         "task": data.scenario.task.kind.as_str(),
-        "waypoints": data.scenario.task.waypoints.iter().map(|w| w.to_array()).collect::<Vec<_>>(),
+        "waypoints": data.task_waypoints().iter().map(|w| w.to_array()).collect::<Vec<_>>(),
         "events": events,
         "palette": PALETTE.iter().map(|(r, g, b)| [*r, *g, *b]).collect::<Vec<_>>(),
     });

@@ -303,6 +303,52 @@ impl RunData {
     pub fn success(&self) -> bool {
         self.metrics["success"].as_bool().unwrap_or(false)
     }
+
+    /// The task's waypoints as flown: the scenario's, re-listed from k on by each
+    /// `waypoints from k: x:y:z …` event (a scan's lanes and repairs).
+    pub fn task_waypoints(&self) -> Vec<DVec3> {
+        let mut points = self.scenario.task.waypoints.clone();
+        for e in self.events.iter().filter(|e| e.kind == EventKind::Waypoint) {
+            let Some((from, list)) = e
+                .detail
+                .strip_prefix("waypoints from ")
+                .and_then(|r| r.split_once(": "))
+            else {
+                continue;
+            };
+            let parsed: Option<Vec<DVec3>> = list
+                .split(' ')
+                .map(|p| {
+                    let v: Vec<f64> = p
+                        .split(':')
+                        .map(|x| x.parse().ok())
+                        .collect::<Option<_>>()?;
+                    (v.len() == 3).then(|| DVec3::new(v[0], v[1], v[2]))
+                })
+                .collect();
+            if let (Ok(from), Some(parsed)) = (from.parse::<usize>(), parsed) {
+                points.truncate(from);
+                points.extend(parsed);
+            }
+        }
+        points
+    }
+
+    /// A scan's cells seen by the recorded rows (every row unless `--record-every` thinned
+    /// them): the grid, each free cell seen or not.
+    pub fn coverage(&self) -> Option<echelon::task::scan::Coverage> {
+        let area = self.scenario.task.scan.as_ref()?;
+        let z = self.scenario.params.altitude;
+        let mut c = echelon::task::scan::Coverage::new(area, &self.scenario.obstacles, z);
+        for t in (0..self.positions.len()).filter(|&t| self.flight[t]) {
+            for (p, s) in self.positions[t].iter().zip(&self.status[t]) {
+                if *s == Status::Active {
+                    c.observe(*p);
+                }
+            }
+        }
+        Some(c)
+    }
 }
 
 impl Slots {

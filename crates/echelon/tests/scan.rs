@@ -217,10 +217,13 @@ fn repair_points_see_every_cell_a_clear_point_can() {
     let sees = |p: DVec2, q: DVec2| offsets.iter().any(|o| (p + *o - q).length() <= 1.5);
     for q in &unseen {
         let seen = points.iter().any(|p| sees(p.truncate(), *q));
-        // The candidates tried: on the cell, or with a member over it.
-        let reachable = std::iter::once(*q)
-            .chain(offsets.iter().map(|o| *q - *o))
-            .any(|p| sees(p, *q) && clear.at(p.extend(5.0)));
+        // A fine search round the cell for any clear point that sees it.
+        let reachable = (0..=40).any(|i| {
+            (0..=40).any(|j| {
+                let p = *q + v2(i as f64 - 20.0, j as f64 - 20.0) * 0.15;
+                sees(p, *q) && clear.at(p.extend(5.0))
+            })
+        });
         assert!(seen || !reachable, "{q} missed");
     }
     assert!(points.len() < unseen.len(), "one point sees several cells");

@@ -180,7 +180,7 @@ pub(super) fn extent(data: &RunData) -> (DVec3, DVec3) {
     }
     data.virtual_leader.iter().flatten().for_each(|p| add(*p));
     add(data.scenario.target);
-    data.scenario.task.waypoints.iter().for_each(|w| add(*w));
+    data.task_waypoints().iter().for_each(|w| add(*w));
     for o in &data.scenario.obstacles {
         for line in wireframe(o) {
             line.into_iter().for_each(&mut add);

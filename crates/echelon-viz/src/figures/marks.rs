@@ -65,20 +65,33 @@ where
     }
     draw_fault_markers(chart, data, project)?;
     let task = &data.scenario.task;
-    if task.kind != TaskKind::Goto {
+    let waypoints = data.task_waypoints();
+    if task.kind == TaskKind::Scan {
+        // A scan's many points: its lanes dashed, each point a dot.
+        let route: Vec<P> = waypoints.iter().map(|w| project(*w)).collect();
+        chart
+            .draw_series(DashedLineSeries::new(route, 4, 6, TARGET.stroke_width(1)))?
+            .label(format!("scan lanes ({} points)", waypoints.len()))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], TARGET.stroke_width(1)));
+        chart.draw_series(
+            waypoints
+                .iter()
+                .map(|w| Circle::new(project(*w), 2, TARGET.filled())),
+        )?;
+    } else if task.kind != TaskKind::Goto {
         // The route the task flies (a patrol's closed), each waypoint numbered as listed.
-        let mut route: Vec<P> = task.waypoints.iter().map(|w| project(*w)).collect();
+        let mut route: Vec<P> = waypoints.iter().map(|w| project(*w)).collect();
         if task.kind == TaskKind::Patrol {
-            route.push(project(task.waypoints[0]));
+            route.push(project(waypoints[0]));
         }
         chart
             .draw_series(DashedLineSeries::new(route, 4, 6, TARGET.stroke_width(1)))?
-            .label(format!("{} ({})", task.kind.as_str(), task.waypoints.len()))
+            .label(format!("{} ({})", task.kind.as_str(), waypoints.len()))
             .legend(|(x, y)| {
                 Rectangle::new([(x + 5, y - 5), (x + 15, y + 5)], TARGET.stroke_width(2))
             });
         let size = legend_size.max(12);
-        chart.draw_series(task.waypoints.iter().enumerate().map(|(k, w)| {
+        chart.draw_series(waypoints.iter().enumerate().map(|(k, w)| {
             EmptyElement::at(project(*w))
                 + Rectangle::new([(-6, -6), (6, 6)], TARGET.stroke_width(2))
                 + Text::new(

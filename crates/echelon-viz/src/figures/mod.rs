@@ -8,6 +8,7 @@
 //! - `formation-error`: E (%) against iteration on a log axis, the threshold, phases, faults.
 //! - `altitude`: every member's z through gathering, converging on z*.
 //! - `compare`: LT and VLT side by side (top views and formation error).
+//! - `coverage` (a scan's runs): the area's cells seen and missed, and the lanes flown.
 //! - `stability`: a heat map of the formation error over λ and the controller's rate
 //!   (`echelon stability`).
 //!
@@ -16,6 +17,7 @@
 
 mod altitude;
 mod compare;
+mod coverage;
 mod formation_error;
 mod geometry;
 mod marks;
@@ -37,6 +39,7 @@ use crate::rundata::RunData;
 
 pub use altitude::altitude;
 pub use compare::plot_compare;
+pub use coverage::coverage;
 pub use formation_error::formation_error;
 pub use stability::{Cell, stability};
 pub use style::{PALETTE, member_colour};
@@ -109,5 +112,8 @@ pub fn plot_run(data: &RunData) -> Result<Vec<PathBuf>, Box<dyn Error>> {
     out.extend(figure!("trajectories-top", SIZE, trajectories_top));
     out.extend(figure!("formation-error", (1200, 600), formation_error));
     out.extend(figure!("altitude", (1200, 600), altitude));
+    if data.scenario.task.scan.is_some() {
+        out.extend(figure!("coverage", SIZE, coverage));
+    }
     Ok(out)
 }

@@ -327,6 +327,23 @@ impl Coverage {
         }
     }
 
+    /// The cell side, map units.
+    pub fn cell(&self) -> f64 {
+        self.cell
+    }
+
+    /// Every cell: its centre, whether it is free, whether it has been seen.
+    pub fn cells(&self) -> impl Iterator<Item = (DVec2, bool, bool)> + '_ {
+        let c = self.cell;
+        (0..self.nx * self.ny).map(move |k| {
+            let centre = DVec2::new(
+                ((k % self.nx) as f64 + 0.5) * c,
+                ((k / self.nx) as f64 + 0.5) * c,
+            );
+            (self.origin + centre, self.free[k], self.seen[k])
+        })
+    }
+
     /// The centres of the free cells not seen yet.
     pub fn unseen(&self) -> Vec<DVec2> {
         let c = self.cell;
@@ -345,9 +362,10 @@ impl Coverage {
 
 /// Where to take the formation (members on `offsets` from the anchor, each seeing `footprint`
 /// round it) so that it sees the cells `unseen`, in the order to fly them from `from`: greedily,
-/// the nearest cell not yet planned for, with the anchor on that cell or with one member over
-/// it, `clear`. Each point counts every cell its members will
-/// see as planned for; a cell no clear point sees is left out.
+/// the nearest cell not yet planned for, seen from the clear point near it that sees the most
+/// cells still unplanned (the anchor on the cell, or a member over it or up to nearly a
+/// footprint off it in eight directions). Each point counts every cell its members will see as
+/// planned for; a cell no clear candidate sees is left out.
 pub fn repair_points(
     unseen: &[DVec2],
     offsets: &[DVec2],
@@ -357,6 +375,12 @@ pub fn repair_points(
     clear: Clear,
 ) -> Vec<DVec3> {
     let sees = |p: DVec2, q: DVec2| offsets.iter().any(|o| (p + *o - q).length() <= footprint);
+    let shifts: Vec<DVec2> = std::iter::once(DVec2::ZERO)
+        .chain((0..8).flat_map(|k| {
+            let d = DVec2::from_angle(k as f64 * std::f64::consts::FRAC_PI_4);
+            [0.5, 0.95].map(|f| d * f * footprint)
+        }))
+        .collect();
     let mut done = vec![false; unseen.len()];
     let mut at = from;
     let mut out = Vec::new();
@@ -366,13 +390,23 @@ pub fn repair_points(
             .total_cmp(&(unseen[b] - at).length())
     }) {
         let q = unseen[k];
-        let candidates = std::iter::once(q).chain(offsets.iter().map(|o| q - *o));
-        match candidates
-            .into_iter()
-            .find(|&p| sees(p, q) && clear.at(p.extend(z)))
-        {
+        let candidates = std::iter::once(q).chain(
+            offsets
+                .iter()
+                .flat_map(|o| shifts.iter().map(move |s| q - *o + *s)),
+        );
+        let gain = |p: DVec2| {
+            (done.iter().zip(unseen))
+                .filter(|(d, c)| !**d && sees(p, **c))
+                .count()
+        };
+        let best = candidates
+            .filter(|&p| sees(p, q) && clear.at(p.extend(z)))
+            .map(|p| (gain(p), p))
+            .max_by_key(|g| g.0);
+        match best {
             None => done[k] = true,
-            Some(p) => {
+            Some((_, p)) => {
                 for (d, &c) in done.iter_mut().zip(unseen) {
                     *d |= sees(p, c);
                 }
