@@ -424,6 +424,32 @@ pub fn seeds(runs: &[Run]) -> String {
         .iter()
         .filter_map(|t| t.coverage.as_ref().map(|c| 100.0 * c.fraction))
         .collect();
+    let chases: Vec<_> = tasks.iter().filter_map(|t| t.pursuit.as_ref()).collect();
+    if !chases.is_empty() {
+        let v = |f: &dyn Fn(&echelon::task::PursuitMetrics) -> Option<f64>| -> Vec<f64> {
+            chases.iter().filter_map(|c| f(c)).collect()
+        };
+        let intercept = v(&|c| c.intercept_iterations.map(|i| i as f64));
+        let mean = v(&|c| c.intercepted_at.map(|_| c.tracking_error_mean));
+        let p95 = v(&|c| c.intercepted_at.map(|_| c.tracking_error_p95));
+        let worst = v(&|c| c.intercepted_at.map(|_| c.tracking_error_max));
+        let _ = writeln!(
+            s,
+            "pursuit at {} a step: intercepted {}/{n}, after median {:.1} max {:.0} flight \
+             iterations; tracking error (map units) mean: median {:.4} max {:.4}; p95: median \
+             {:.4} max {:.4}; max: median {:.3} max {:.3}",
+            chases[0].target_speed,
+            intercept.len(),
+            median(intercept.clone()),
+            max(intercept.clone()),
+            median(mean.clone()),
+            max(mean),
+            median(p95.clone()),
+            max(p95),
+            median(worst.clone()),
+            max(worst)
+        );
+    }
     if !covered.is_empty() {
         let least = covered.iter().copied().fold(f64::INFINITY, f64::min);
         let _ = writeln!(

@@ -70,6 +70,11 @@ pub const BUILTINS: &[(&str, &str, &str)] = &[
         include_str!("../../../scenarios/scan-field.toml"),
     ),
     (
+        "pursue-target",
+        "6 UAVs intercept a target flying a loop at half their speed and escort it until iteration 3,000; one crashes",
+        include_str!("../../../scenarios/pursue-target.toml"),
+    ),
+    (
         "patrol-route",
         "6 UAVs patrol a square route round a compound until iteration 2,400; one crashes",
         include_str!("../../../scenarios/patrol-route.toml"),

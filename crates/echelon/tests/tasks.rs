@@ -93,8 +93,8 @@ fn a_patrol_laps_until_its_time_limit_and_ends_successfully() {
 }
 
 #[test]
-fn every_algorithm_flies_both_tasks() {
-    for name in ["waypoint-tour", "patrol-route"] {
+fn every_algorithm_flies_the_waypoint_patrol_and_pursuit_tasks() {
+    for name in ["waypoint-tour", "patrol-route", "pursue-target"] {
         for algorithm in [Algorithm::Vlt, Algorithm::Lt, Algorithm::Flocking] {
             let r = fly(name, algorithm, 7);
             assert!(
@@ -103,7 +103,12 @@ fn every_algorithm_flies_both_tasks() {
                 r.outcome.reason
             );
             assert_eq!(r.metrics.collisions, 0, "{name} {algorithm:?}");
-            assert!(!r.metrics.task.as_ref().unwrap().passes.is_empty());
+            let task = r.metrics.task.as_ref().unwrap();
+            let chased = task
+                .pursuit
+                .as_ref()
+                .is_some_and(|p| p.intercepted_at.is_some());
+            assert!(!task.passes.is_empty() || chased, "{name} {algorithm:?}");
         }
     }
 }
@@ -243,5 +248,92 @@ fn bad_tasks_are_rejected_naming_the_key() {
         ),
         "target",
         "missing: give [target]",
+    );
+}
+
+#[test]
+fn a_pursuit_intercepts_its_target_and_escorts_it_at_the_offset() {
+    for seed in [7, 2] {
+        let r = fly("pursue-target", Algorithm::Vlt, seed);
+        let s = &r.scenario;
+        assert!(r.metrics.success, "seed {seed}: {}", r.outcome.reason);
+        assert_eq!(r.outcome.iteration, s.task.until.unwrap());
+        let p = s.task.pursuit.as_ref().unwrap();
+        let m = r.metrics.task.as_ref().unwrap().pursuit.as_ref().unwrap();
+        let at = m.intercepted_at.expect("intercepted");
+        // The interception row: the leader within the tolerance of the escort point, in shape;
+        // no earlier flight row was.
+        let near = |t: u64| {
+            let f = &r.frames[t as usize];
+            f.phase == echelon::mission::Phase::Flight
+                && (f.virtual_leader.unwrap() - p.escort_at(t)).length() <= s.tolerance
+                && f.formation_error < s.params.error_threshold
+        };
+        assert!(near(at) && !(0..at).any(near), "seed {seed}");
+        // From then on, the recorded tracking error is the leader's distance from the escort.
+        let errors: Vec<f64> = (at..=r.outcome.iteration)
+            .map(|t| (r.frames[t as usize].virtual_leader.unwrap() - p.escort_at(t)).length())
+            .collect();
+        assert_eq!(m.escort_rows, errors.len());
+        let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+        assert!((m.tracking_error_mean - mean).abs() < 1e-9);
+        assert_eq!(
+            m.tracking_error_max,
+            errors.iter().copied().fold(0.0, f64::max)
+        );
+        // Escorted closely: a target at half the leader's speed is tracked to a few cm.
+        assert!(m.tracking_error_p95 < 0.1, "seed {seed}: {m:?}");
+        assert_eq!(r.metrics.collisions, 0);
+    }
+}
+
+#[test]
+fn a_target_never_caught_fails_at_the_time_limit_and_bad_pursuits_are_rejected() {
+    let text = builtin("pursue-target").unwrap().unwrap().source;
+    // The escort ends before the swarm could get there.
+    let short = text.replace("until = 3000", "until = 200");
+    let r = Mission::new(Scenario::from_toml_str(&short, "short.toml").unwrap())
+        .unwrap()
+        .run();
+    assert!(!r.metrics.success);
+    assert!(
+        r.outcome
+            .reason
+            .contains("before the target was intercepted"),
+        "{}",
+        r.outcome.reason
+    );
+    assert_eq!(r.outcome.iteration, 200);
+    let with = |from: &str, to: &str| {
+        assert!(text.contains(from), "{from}");
+        text.replace(from, to)
+    };
+    assert_rejects(
+        &with("speed = 0.05", "speed = 0.1"),
+        "mission.speed",
+        "not below params.lambda",
+    );
+    assert_rejects(&with("speed = 0.05\n", ""), "mission.speed", "missing");
+    assert_rejects(&with("until = 3000\n", ""), "mission.until", "missing");
+    assert_rejects(
+        &with("[36.0, 8.0, 5.0]", "[44.0, 17.0, 5.0]"),
+        "mission.path[1]",
+        "is inside obstacles[1]",
+    );
+    // The segment from (36, 26) back to (16, 26) is clear; one across the column is not.
+    assert_rejects(
+        &with("[16.0, 26.0, 5.0]", "[20.0, 12.0, 5.0]"),
+        "mission.path[2]",
+        "runs through obstacles[0]",
+    );
+    assert_rejects(
+        &with("loop = true", "loop = true\nhold = 5"),
+        "mission.hold",
+        "not read by task \"pursue\"",
+    );
+    assert_rejects(
+        &with("task = \"pursue\"", "task = \"patrol\""),
+        "mission.path",
+        "read by task \"pursue\" alone",
     );
 }

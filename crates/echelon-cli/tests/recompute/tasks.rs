@@ -31,8 +31,8 @@ pub fn check_task(
     };
     let task = &metrics["task"];
     let scan = mission["task"].as_str() == Some("scan");
-    let listed: Vec<[f64; 3]> = mission
-        .get("waypoints")
+    // A pursuit's waypoints are its target's path.
+    let listed: Vec<[f64; 3]> = (mission.get("waypoints").or_else(|| mission.get("path")))
         .and_then(|w| w.as_array())
         .map(|w| {
             w.iter()
@@ -156,6 +156,124 @@ pub fn check_task(
     }
     if scan {
         check_coverage(&task["coverage"], mission, scenario, rows, leader, label);
+    }
+    if mission["task"].as_str() == Some("pursue") {
+        let anchor_at = |t: u64| anchor(t);
+        let in_shape = |t: u64| algorithm == "flocking" || errors[t as usize] < 2.0;
+        check_pursuit(
+            &task["pursuit"],
+            mission,
+            flight,
+            last,
+            &anchor_at,
+            &in_shape,
+            &centroid,
+            algorithm,
+            tolerance,
+            label,
+        );
+    }
+}
+
+/// A pursuit recomputed: the target on its path at its speed (written here again), the
+/// interception at the first flight row with the leader within the tolerance of the escort
+/// point and E under 2 % (the flocking baseline: its centroid there too; its settling is not
+/// recomputed, so there it is checked to be no earlier), and the tracking error from then on.
+#[allow(clippy::too_many_arguments)]
+fn check_pursuit(
+    m: &serde_json::Value,
+    mission: &toml::Value,
+    flight: Option<u64>,
+    last: u64,
+    anchor: &dyn Fn(u64) -> [f64; 3],
+    in_shape: &dyn Fn(u64) -> bool,
+    centroid: &dyn Fn(u64) -> [f64; 2],
+    algorithm: &str,
+    tolerance: f64,
+    label: &str,
+) {
+    let path: Vec<[f64; 3]> = mission["path"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| [0, 1, 2].map(|k| w[k].as_float().unwrap()))
+        .collect();
+    let speed = mission["speed"].as_float().unwrap();
+    let looped = mission
+        .get("loop")
+        .and_then(|v| v.as_bool())
+        .unwrap_or(false);
+    let offset = mission
+        .get("offset")
+        .map_or([0.0; 3], |o| [0, 1, 2].map(|k| o[k].as_float().unwrap()));
+    let mut legs: Vec<([f64; 3], [f64; 3])> = path.windows(2).map(|w| (w[0], w[1])).collect();
+    if looped && path.len() > 1 {
+        legs.push((path[path.len() - 1], path[0]));
+    }
+    let total: f64 = legs.iter().map(|(a, b)| dist(*a, *b)).sum();
+    let escort = |t: u64| {
+        let mut s = speed * t as f64;
+        let mut at = path[path.len() - 1];
+        if total > 0.0 {
+            if looped {
+                s %= total;
+            }
+            for (a, b) in &legs {
+                let l = dist(*a, *b);
+                if s <= l {
+                    at = [0, 1, 2].map(|k| a[k] + (b[k] - a[k]) * s / l);
+                    break;
+                }
+                s -= l;
+            }
+        } else {
+            at = path[0];
+        }
+        [0, 1, 2].map(|k| at[k] + offset[k])
+    };
+    let here = |t: u64| {
+        let e = escort(t);
+        let centred = algorithm != "flocking" || {
+            let c = centroid(t);
+            ((c[0] - e[0]).powi(2) + (c[1] - e[1]).powi(2)).sqrt() <= tolerance
+        };
+        dist(anchor(t), e) <= tolerance && in_shape(t) && centred
+    };
+    let first = flight.and_then(|f| (f..=last).find(|&t| here(t)));
+    let at = m["intercepted_at"].as_u64();
+    if algorithm == "flocking" {
+        assert!(
+            at.is_none_or(|a| here(a) && first.is_some_and(|f| f <= a)),
+            "{label}"
+        );
+    } else {
+        assert_eq!(at, first, "{label}: interception");
+    }
+    let Some(at) = at else { return };
+    assert_eq!(
+        m["intercept_iterations"].as_u64(),
+        Some(at - flight.unwrap())
+    );
+    let errors: Vec<f64> = (at..=last).map(|t| dist(anchor(t), escort(t))).collect();
+    assert_eq!(
+        m["escort_rows"].as_u64(),
+        Some(errors.len() as u64),
+        "{label}"
+    );
+    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+    let mut sorted = errors.clone();
+    sorted.sort_by(f64::total_cmp);
+    let p95 = sorted[((0.95 * sorted.len() as f64).ceil() as usize).max(1) - 1];
+    for (key, value) in [
+        ("tracking_error_mean", mean),
+        ("tracking_error_p95", p95),
+        ("tracking_error_max", sorted[sorted.len() - 1]),
+    ] {
+        let reported = m[key].as_f64().unwrap();
+        assert!(
+            close(reported, value),
+            "{label}: {key} {reported} vs {value}"
+        );
     }
 }
 

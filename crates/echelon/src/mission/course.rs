@@ -9,7 +9,7 @@ use super::leader::Leader;
 use super::log::Log;
 use super::task::Tasking;
 use crate::formation::{Formation, ShapeKind};
-use crate::planner::{Path, PlanError, PlannerKind, path_length, plan};
+use crate::planner::{Path, PlanError, PlannerKind, path_length, plan, segment_clear};
 use crate::record::EventKind;
 use crate::scenario::Scenario;
 use crate::task::TaskKind;
@@ -19,7 +19,9 @@ use crate::tracking::{Steering, clearance};
 /// Finest planning grid cell, map units.
 const PLAN_CELL: f64 = 0.25;
 /// Extra clearance of planned paths over the steering's, map units.
-const PLAN_MARGIN: f64 = 0.25;
+pub(crate) const PLAN_MARGIN: f64 = 0.25;
+/// How often the leader chasing a moving target plans its way again, iterations.
+pub(crate) const CHASE_REPLAN: u64 = 10;
 /// Spacing factors tried, in order, when no path fits the formation.
 const SQUEEZE_SCALES: [f64; 4] = [0.75, 0.5, 0.35, 0.25];
 /// Smallest squeezed spacing, in body radii.
@@ -144,6 +146,8 @@ impl Course {
     pub fn goal_name(&self) -> String {
         if self.task.is_goto() {
             "the target".into()
+        } else if self.task.moving() {
+            "the escort point".into()
         } else {
             format!("waypoint {}", self.task.index())
         }
@@ -177,6 +181,18 @@ impl Course {
     /// formation (closer spacing) until one does. `Err` with the reason when nothing fits.
     pub fn replan(&mut self, t: u64, fresh: bool, r: &mut Reshape) -> Result<(), String> {
         let radius = r.formed.formation.clearance_radius();
+        if self.task.moving() {
+            // A moving goal: straight for it while the way is clear, else a plan to where it is
+            // now (planned again every CHASE_REPLAN iterations), else the leader's avoidance.
+            let (eps, goal) = (r.scenario.params.epsilon_r, self.task.goal());
+            let obstacles = &r.scenario.obstacles;
+            let clear = segment_clear(r.anchor(), goal, obstacles, radius + PLAN_MARGIN, eps);
+            match self.plan_for(r.anchor(), radius, r.scenario) {
+                Ok(path) if !clear => self.take_path(t, path, fresh, r),
+                _ => self.path.clear(),
+            }
+            return Ok(());
+        }
         match self.plan_for(r.anchor(), radius, r.scenario) {
             Ok(path) => {
                 self.take_path(t, path, fresh, r);

@@ -7,7 +7,7 @@
 use glam::DVec3;
 
 use super::consensus::{self, Consensus};
-use super::course::{Course, Reshape};
+use super::course::{CHASE_REPLAN, Course, PLAN_MARGIN, Reshape};
 use super::formed::Formed;
 use super::regime::LeadInputs;
 use crate::record::{EventKind, Phase};
@@ -30,6 +30,17 @@ pub(crate) fn leader_step(
     let params = &scenario.params;
     if phase == Phase::Flight && course.is_squeezed(scenario) && t.is_multiple_of(RESTORE_EVERY) {
         course.try_restore(t, r);
+    }
+    if phase == Phase::Flight && course.task.moving() {
+        // An escort point inside an obstacle grown by the formation's clearance: the nearest
+        // place outside it instead.
+        let radius = r.formed.formation.clearance_radius() + PLAN_MARGIN;
+        let goal = project_out(course.task.goal(), &scenario.obstacles, radius, params);
+        course.task.reach_for(goal);
+        if t.is_multiple_of(CHASE_REPLAN) {
+            // Never fails: a moving goal without a plan is steered for straight.
+            let _ = course.replan(t, false, r);
+        }
     }
     let anchor = r.leader.anchor(r.positions);
     let obstacles = &scenario.obstacles;
@@ -58,7 +69,8 @@ pub(crate) fn leader_step(
         r.log.fail(t - 1, "non-finite leader step".into());
         return None;
     }
-    if phase == Phase::Flight && !holding {
+    // A moving target's distance is no measure of progress: the pursuit's time limit ends it.
+    if phase == Phase::Flight && !holding && !course.task.moving() {
         let distance = course.remaining(anchor + step);
         let stall = params.stall_iterations;
         if distance < course.best_distance - 1e-9 {
@@ -86,6 +98,32 @@ pub(crate) fn leader_step(
         }
     }
     Some(step)
+}
+
+/// `p` moved out of every obstacle grown by `radius` and ε_r (with a hair to spare), along
+/// the grown surface's normal, a few rounds for obstacles that overlap.
+fn project_out(
+    p: DVec3,
+    obstacles: &[crate::world::Obstacle],
+    radius: f64,
+    params: &crate::params::Params,
+) -> DVec3 {
+    let spare = 0.05;
+    let mut q = p;
+    for _ in 0..8 {
+        let mut moved = false;
+        for o in obstacles {
+            let c = crate::tracking::clearance(o, q, radius, params.epsilon_r);
+            if c < spare {
+                q += o.inflated_normal(q, radius) * (spare - c);
+                moved = true;
+            }
+        }
+        if !moved {
+            break;
+        }
+    }
+    q
 }
 
 /// What the members' own steps are taken in.

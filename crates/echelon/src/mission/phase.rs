@@ -26,9 +26,10 @@ pub(crate) fn advance(
     // The flocking baseline's flock has settled, and is centred on its γ-agent, instead.
     let flocking = r.scenario.algorithm == Algorithm::Flocking;
     let row = t - 1;
+    course.task.tick(t);
     match *phase {
         Phase::Gathering if course.task.over(row) => {
-            let reason = format!("mission.until ({row}) reached before the patrol began");
+            let reason = format!("mission.until ({row}) reached in gathering");
             r.log.fail(row, reason);
             false
         }
@@ -81,6 +82,28 @@ pub(crate) fn advance(
             }
             true
         }
+        Phase::Flight if course.task.moving() => {
+            let escort = course.task.escort_at(row).expect("a pursuit");
+            let anchor = r.leader.anchor(r.positions);
+            let formed = in_shape(r, escort, flocking, error < threshold) && hold.settled;
+            if course.task.chase(row, anchor, formed, r.scenario.tolerance) {
+                r.log
+                    .event(row, EventKind::Waypoint, None, "intercepted".into());
+            }
+            if course.task.over(row) {
+                match course.task.intercepted() {
+                    Some(at) => r
+                        .log
+                        .complete(row, format!("escorted the target from {at}")),
+                    None => r.log.fail(
+                        row,
+                        format!("mission.until ({row}) reached before the target was intercepted"),
+                    ),
+                }
+                return false;
+            }
+            true
+        }
         Phase::Flight if course.task.over(row) => {
             let laps = course.task.laps();
             r.log.complete(row, format!("patrolled {laps} laps"));
@@ -90,12 +113,7 @@ pub(crate) fn advance(
             if !course.task.holding() {
                 let goal = course.task.goal();
                 let distance = (goal - r.leader.anchor(r.positions)).length();
-                let formed = if flocking {
-                    flock::centroid(r.positions, r.status)
-                        .is_some_and(|c| (c - goal.truncate()).length() <= r.scenario.tolerance)
-                } else {
-                    error < threshold
-                };
+                let formed = in_shape(r, goal, flocking, error < threshold);
                 if distance <= r.scenario.tolerance && formed && hold.settled {
                     let (k, lap) = (course.task.index(), course.task.lap());
                     if !course.task.is_goto() {
@@ -119,6 +137,17 @@ pub(crate) fn advance(
             }
             true
         }
+    }
+}
+
+/// Whether the formation is in shape for passing `goal`: E under the threshold, or the flocking
+/// baseline's flock centred within the tolerance of it.
+fn in_shape(r: &Reshape, goal: glam::DVec3, flocking: bool, under: bool) -> bool {
+    if flocking {
+        flock::centroid(r.positions, r.status)
+            .is_some_and(|c| (c - goal.truncate()).length() <= r.scenario.tolerance)
+    } else {
+        under
     }
 }
 

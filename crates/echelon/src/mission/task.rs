@@ -4,6 +4,7 @@
 
 use glam::{DVec2, DVec3};
 
+use crate::task::pursuit::Chase;
 use crate::task::scan::{Clear, Coverage, repair_points};
 use crate::task::{CoverageMetrics, Pass, Task, TaskKind, TaskMetrics};
 use crate::world::{Obstacle, Status};
@@ -34,6 +35,11 @@ pub(crate) struct Tasking {
     lane: Vec<usize>,
     /// A scan's repair rounds flown: after the lanes, the cells still unseen.
     repairs: u32,
+    /// A pursuit, the row the step under way produces (the escort point's), and where the
+    /// leader can go for it (the escort point moved out of the grown obstacles).
+    chase: Option<Chase>,
+    now: u64,
+    reachable: Option<DVec3>,
     /// The waypoint flown for.
     next: usize,
     lap: u64,
@@ -55,6 +61,9 @@ impl Tasking {
             first_swath: None,
             lane: Vec::new(),
             repairs: 0,
+            chase: task.pursuit.as_ref().map(Chase::new),
+            now: 0,
+            reachable: None,
             next: 0,
             lap: 0,
             holding: None,
@@ -65,7 +74,50 @@ impl Tasking {
 
     /// The waypoint flown for (the target, for `goto`).
     pub fn goal(&self) -> DVec3 {
-        self.waypoints[self.next]
+        match &self.chase {
+            // Where the escort point will be at the end of this step, or the nearest place
+            // the formation can be to it.
+            Some(c) => self
+                .reachable
+                .unwrap_or_else(|| c.pursuit.escort_at(self.now)),
+            None => self.waypoints[self.next],
+        }
+    }
+
+    /// The step under way produces row `t`.
+    pub fn tick(&mut self, t: u64) {
+        self.now = t;
+        self.reachable = None;
+    }
+
+    /// A pursuit: the leader goes for `p` this step instead of the escort point itself.
+    pub fn reach_for(&mut self, p: DVec3) {
+        if self.chase.is_some() {
+            self.reachable = Some(p);
+        }
+    }
+
+    /// A pursuit: row `row`'s leader at `anchor`, in shape or not; `true` when this row
+    /// intercepts the target.
+    pub fn chase(&mut self, row: u64, anchor: DVec3, formed: bool, tolerance: f64) -> bool {
+        self.chase
+            .as_mut()
+            .is_some_and(|c| c.observe(row, anchor, formed, tolerance))
+    }
+
+    /// A pursuit's escort point at row `row`.
+    pub fn escort_at(&self, row: u64) -> Option<DVec3> {
+        self.chase.as_ref().map(|c| c.pursuit.escort_at(row))
+    }
+
+    /// Whether the goal moves (a pursuit): no plan, no stall rule.
+    pub fn moving(&self) -> bool {
+        self.chase.is_some()
+    }
+
+    /// A pursuit's interception row, if it came.
+    pub fn intercepted(&self) -> Option<u64> {
+        self.chase.as_ref().and_then(Chase::intercepted)
     }
 
     /// The waypoints flown (a scan's lanes as last planned).
@@ -300,6 +352,7 @@ impl Tasking {
                     leader_path_length: leader_path,
                 }
             }),
+            pursuit: self.chase.as_ref().map(|c| c.metrics(self.flight_from)),
         })
     }
 }
@@ -315,6 +368,7 @@ mod tests {
             hold,
             until: Some(100),
             scan: None,
+            pursuit: None,
         };
         Tasking::new(&task, &[], 5.0)
     }
@@ -350,6 +404,7 @@ mod tests {
             hold: 0,
             until: None,
             scan: None,
+            pursuit: None,
         };
         let mut t = Tasking::new(&task, &[], 5.0);
         assert_eq!(t.pass(3), Passed::Next);

@@ -20,6 +20,7 @@ pub(super) enum RawTaskKind {
     Waypoints,
     Patrol,
     Scan,
+    Pursue,
 }
 
 #[derive(Deserialize)]
@@ -34,6 +35,11 @@ pub(super) struct RawMission {
     pub(super) footprint: Option<f64>,
     pub(super) overlap: Option<f64>,
     pub(super) cell: Option<f64>,
+    pub(super) path: Option<Vec<[f64; 3]>>,
+    pub(super) speed: Option<f64>,
+    pub(super) offset: Option<[f64; 3]>,
+    #[serde(rename = "loop")]
+    pub(super) looped: Option<bool>,
 }
 
 /// What a task is checked against: the rest of the validated scenario.
@@ -75,6 +81,10 @@ pub(super) fn validate_task(
             ("footprint", m.footprint.is_some()),
             ("overlap", m.overlap.is_some()),
             ("cell", m.cell.is_some()),
+            ("path", m.path.is_some()),
+            ("speed", m.speed.is_some()),
+            ("offset", m.offset.is_some()),
+            ("loop", m.looped.is_some()),
         ] {
             if given {
                 return c.fail(
@@ -113,6 +123,7 @@ pub(super) fn validate_task(
     let kind = match m.task {
         RawTaskKind::Waypoints => TaskKind::Waypoints,
         RawTaskKind::Scan => return super::scan::validate_scan(m, field, c),
+        RawTaskKind::Pursue => return super::pursuit::validate_pursuit(m, field, c),
         _ => TaskKind::Patrol,
     };
     for (key, given) in [
@@ -123,6 +134,16 @@ pub(super) fn validate_task(
     ] {
         if given {
             return c.fail(format!("mission.{key}"), "is read by task \"scan\" alone");
+        }
+    }
+    for (key, given) in [
+        ("path", m.path.is_some()),
+        ("speed", m.speed.is_some()),
+        ("offset", m.offset.is_some()),
+        ("loop", m.looped.is_some()),
+    ] {
+        if given {
+            return c.fail(format!("mission.{key}"), "is read by task \"pursue\" alone");
         }
     }
     let Some(raw) = m.waypoints.as_ref() else {
@@ -166,6 +187,7 @@ pub(super) fn validate_task(
         hold: m.hold.unwrap_or(0),
         until,
         scan: None,
+        pursuit: None,
     };
     Ok((task, DVec3::from_array(target), tolerance))
 }

@@ -17,6 +17,7 @@ mod location;
 mod mission;
 mod obstacles;
 mod params;
+mod pursuit;
 mod raw;
 mod scan;
 mod validate;

@@ -23,6 +23,10 @@ pub(super) fn validate_scan(
     for (key, given) in [
         ("waypoints", m.waypoints.is_some()),
         ("until", m.until.is_some()),
+        ("path", m.path.is_some()),
+        ("speed", m.speed.is_some()),
+        ("offset", m.offset.is_some()),
+        ("loop", m.looped.is_some()),
     ] {
         if given {
             return c.fail(
@@ -127,6 +131,7 @@ pub(super) fn validate_scan(
         hold: m.hold.unwrap_or(0),
         until: None,
         scan: Some(area),
+        pursuit: None,
     };
     Ok((task, target, tolerance))
 }

@@ -1,13 +1,16 @@
 //! What the swarm is sent to do in flight (`[mission]`, SPEC 5): fly to one target (`goto`,
 //! the paper's mission and the meaning of a lone `[target]`), pass an ordered list of
-//! waypoints, patrol them in a loop until a time limit, or scan a polygon (see [`scan`]). A waypoint is passed as the target
+//! waypoints, patrol them in a loop until a time limit, scan a polygon (see [`scan`]), or
+//! intercept and escort a moving target (see [`pursuit`]). A waypoint is passed as the target
 //! is reached (SPEC 4): the (virtual) leader within the tolerance of it and the formation in
 //! shape (E under the threshold), so a formation broken on the way re-forms before it goes on.
 
 use serde::Serialize;
 
+pub mod pursuit;
 pub mod scan;
 
+pub use pursuit::{Pursuit, PursuitMetrics};
 pub use scan::ScanArea;
 
 /// The kind of task.
@@ -22,6 +25,8 @@ pub enum TaskKind {
     /// Lanes over a polygon (the waypoints, two a lane), re-planned for a narrower swath
     /// after a loss; arrive at the last lane's end.
     Scan,
+    /// Intercept a moving target, then escort it until the time limit.
+    Pursue,
 }
 
 impl TaskKind {
@@ -32,6 +37,7 @@ impl TaskKind {
             TaskKind::Waypoints => "waypoints",
             TaskKind::Patrol => "patrol",
             TaskKind::Scan => "scan",
+            TaskKind::Pursue => "pursue",
         }
     }
 }
@@ -46,11 +52,14 @@ pub struct Task {
     /// Iterations the formation holds at each waypoint passed before it goes on (not at the
     /// last of `waypoints`, where the mission arrives).
     pub hold: u64,
-    /// `patrol`: the mission ends, successfully if in flight, after this iteration's row.
+    /// `patrol` and `pursue`: the mission ends after this iteration's row, successfully if in
+    /// flight (a pursuit, if it intercepted the target).
     pub until: Option<u64>,
     /// `scan`: the area and the sensor (`waypoints` are then the lanes planned at load for the
     /// scenario's shape, until flight plans them for the formation in force).
     pub scan: Option<ScanArea>,
+    /// `pursue`: the target (`waypoints` are then its path).
+    pub pursuit: Option<Pursuit>,
 }
 
 impl Task {
@@ -62,6 +71,7 @@ impl Task {
             hold: 0,
             until: None,
             scan: None,
+            pursuit: None,
         }
     }
 
@@ -108,6 +118,9 @@ pub struct TaskMetrics {
     /// `scan` only.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub coverage: Option<CoverageMetrics>,
+    /// `pursue` only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pursuit: Option<PursuitMetrics>,
 }
 
 /// What a scan covered.
