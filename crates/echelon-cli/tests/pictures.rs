@@ -318,7 +318,7 @@ fn the_replay_page_renders_the_members_in_a_real_browser_without_errors() {
 }
 
 #[test]
-fn the_replay_page_of_a_patrol_shows_its_waypoints_without_errors() {
+fn the_replay_pages_of_the_tasks_show_them_without_errors() {
     let Some(browser) = chromium() else {
         assert!(
             std::env::var_os("CI").is_none(),
@@ -327,21 +327,30 @@ fn the_replay_page_of_a_patrol_shows_its_waypoints_without_errors() {
         eprintln!("skipped: no chromium on this machine (apt-get install chromium)");
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().to_str().unwrap();
-    assert!(
-        echelon(&["run", "patrol-route", "--out", out])
-            .status
-            .success()
-    );
-    let page = dir.path().join("page.html");
-    let o = echelon(&["replay", out, "-o", page.to_str().unwrap()]);
-    assert!(o.status.success(), "{o:?}");
-    let url = format!("file://{}#t=900", page.display());
-    let dom = headless(&browser, &dir.path().join("profile"), &["--dump-dom"], &url);
-    let dom = String::from_utf8_lossy(&dom.stdout);
-    assert!(dom.contains("data-rendered=\"1\""), "not rendered");
-    assert!(!dom.contains("data-errors="), "JavaScript errors");
-    assert!(dom.contains("□</span> patrol"), "the legend names the task");
-    assert!(dom.contains("· patrolled"), "the heading says how it ended");
+    for (name, legend, ending) in [
+        ("patrol-route", "□</span> patrol", "· patrolled"),
+        (
+            "pursue-target",
+            "▲</span> the target on its path",
+            "· escorted",
+        ),
+        ("scan-field", "□</span> scan", "· arrived"),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().to_str().unwrap();
+        assert!(echelon(&["run", name, "--out", out]).status.success());
+        let page = dir.path().join("page.html");
+        let o = echelon(&["replay", out, "-o", page.to_str().unwrap()]);
+        assert!(o.status.success(), "{o:?}");
+        let url = format!("file://{}#t=900", page.display());
+        let dom = headless(&browser, &dir.path().join("profile"), &["--dump-dom"], &url);
+        let dom = String::from_utf8_lossy(&dom.stdout);
+        assert!(dom.contains("data-rendered=\"1\""), "{name}: not rendered");
+        assert!(!dom.contains("data-errors="), "{name}: JavaScript errors");
+        assert!(dom.contains(legend), "{name}: the legend names the task");
+        assert!(
+            dom.contains(ending),
+            "{name}: the heading says how it ended"
+        );
+    }
 }

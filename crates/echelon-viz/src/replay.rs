@@ -113,6 +113,10 @@ pub fn replay_html_with_limit(data: &RunData, max_position_rows: usize) -> Strin
         "target": data.scenario.target.to_array(),
         "task": data.scenario.task.kind.as_str(),
         "waypoints": data.task_waypoints().iter().map(|w| w.to_array()).collect::<Vec<_>>(),
+        // A pursuit's target, where it is at each frame.
+        "target_path": data.scenario.task.pursuit.as_ref().map(|p| {
+            frames.iter().map(|&t| p.target_at(t as u64).to_array()).collect::<Vec<_>>()
+        }),
         "events": events,
         "palette": PALETTE.iter().map(|(r, g, b)| [*r, *g, *b]).collect::<Vec<_>>(),
     });

@@ -6,7 +6,7 @@ use plotters::prelude::*;
 
 use super::DrawResult;
 use super::geometry::{fault_points, member_path};
-use super::style::{FAULT, LEADER, LEGEND_MEMBERS, TARGET, member_colour, member_label};
+use super::style::{FAULT, LEADER, LEGEND_MEMBERS, TARGET, THRESHOLD, member_colour, member_label};
 use crate::rundata::{RunData, Status};
 use echelon::task::TaskKind;
 
@@ -66,7 +66,33 @@ where
     draw_fault_markers(chart, data, project)?;
     let task = &data.scenario.task;
     let waypoints = data.task_waypoints();
-    if task.kind == TaskKind::Scan {
+    if let Some(p) = &task.pursuit {
+        // The target's path (closed if it loops), and where it was at the last row.
+        let mut route: Vec<P> = p.path.iter().map(|w| project(*w)).collect();
+        if p.looped {
+            route.push(project(p.path[0]));
+        }
+        chart
+            .draw_series(DashedLineSeries::new(
+                route,
+                6,
+                4,
+                THRESHOLD.stroke_width(2),
+            ))?
+            .label(format!("target's path ({} a step)", p.speed))
+            .legend(|(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], THRESHOLD.stroke_width(2))
+            });
+        let row = (data.positions.len() as u64).saturating_sub(1);
+        chart
+            .draw_series(std::iter::once(TriangleMarker::new(
+                project(p.target_at(row)),
+                9,
+                THRESHOLD.filled(),
+            )))?
+            .label("target at the end")
+            .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, THRESHOLD.filled()));
+    } else if task.kind == TaskKind::Scan {
         // A scan's many points: its lanes dashed, each point a dot.
         let route: Vec<P> = waypoints.iter().map(|w| project(*w)).collect();
         chart
@@ -101,7 +127,7 @@ where
                 )
         }))?;
     }
-    if task.kind != TaskKind::Patrol {
+    if task.kind != TaskKind::Patrol && task.kind != TaskKind::Pursue {
         chart
             .draw_series(std::iter::once(Circle::new(
                 project(data.scenario.target),

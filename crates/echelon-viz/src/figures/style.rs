@@ -58,11 +58,12 @@ pub(super) fn member_label(data: &RunData, i: usize) -> String {
 }
 
 pub(super) fn title(data: &RunData, what: &str) -> String {
-    let patrol = data.scenario.task.kind == echelon::task::TaskKind::Patrol;
-    let verdict = match (data.success(), patrol) {
-        (true, false) => "arrived",
-        (true, true) => "patrolled",
+    use echelon::task::TaskKind;
+    let verdict = match (data.success(), data.scenario.task.kind) {
         (false, _) => "failed",
+        (true, TaskKind::Patrol) => "patrolled",
+        (true, TaskKind::Pursue) => "escorted",
+        (true, _) => "arrived",
     };
     format!(
         "{} ({}, seed {}): {what}, {verdict}",
