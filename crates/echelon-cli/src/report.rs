@@ -385,7 +385,7 @@ pub fn seeds(runs: &[Run]) -> String {
         .iter()
         .filter_map(|r| r.metrics.task.as_ref())
         .collect();
-    if let Some(t) = tasks.first() {
+    if let Some(t) = tasks.first().filter(|t| t.pursuit.is_none()) {
         let passes: Vec<f64> = tasks.iter().map(|t| t.passes.len() as f64).collect();
         let laps: Vec<f64> = tasks.iter().map(|t| t.laps as f64).collect();
         let first_lap: Vec<f64> = tasks
