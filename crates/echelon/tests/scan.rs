@@ -321,7 +321,7 @@ fn bad_areas_are_rejected_naming_the_key() {
             "task = \"waypoints\"\nwaypoints = [[1.0, 1.0, 5.0]]",
         ),
         "mission.area",
-        "read by task \"scan\" alone",
+        "only by \"scan\"",
     );
     assert!(Scenario::from_toml_str(&good, "good.toml").is_ok());
 }

@@ -334,6 +334,6 @@ fn a_target_never_caught_fails_at_the_time_limit_and_bad_pursuits_are_rejected()
     assert_rejects(
         &with("task = \"pursue\"", "task = \"patrol\""),
         "mission.path",
-        "read by task \"pursue\" alone",
+        "only by \"pursue\"",
     );
 }

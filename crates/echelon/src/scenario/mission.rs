@@ -42,6 +42,60 @@ pub(super) struct RawMission {
     pub(super) looped: Option<bool>,
 }
 
+impl RawMission {
+    /// The keys given, and the tasks that read each.
+    fn given(&self) -> [(&'static str, bool, &'static [RawTaskKind]); 12] {
+        use RawTaskKind::*;
+        [
+            ("waypoints", self.waypoints.is_some(), &[Waypoints, Patrol]),
+            (
+                "tolerance",
+                self.tolerance.is_some(),
+                &[Waypoints, Patrol, Scan, Pursue],
+            ),
+            ("hold", self.hold.is_some(), &[Waypoints, Patrol, Scan]),
+            ("until", self.until.is_some(), &[Patrol, Pursue]),
+            ("area", self.area.is_some(), &[Scan]),
+            ("footprint", self.footprint.is_some(), &[Scan]),
+            ("overlap", self.overlap.is_some(), &[Scan]),
+            ("cell", self.cell.is_some(), &[Scan]),
+            ("path", self.path.is_some(), &[Pursue]),
+            ("speed", self.speed.is_some(), &[Pursue]),
+            ("offset", self.offset.is_some(), &[Pursue]),
+            ("loop", self.looped.is_some(), &[Pursue]),
+        ]
+    }
+
+    /// The first key given that the task does not read, refused with the tasks that do.
+    fn refuse_unread(&self, c: &Check) -> Result<(), ScenarioError> {
+        let name = |k: &RawTaskKind| match k {
+            RawTaskKind::Goto => "goto",
+            RawTaskKind::Waypoints => "waypoints",
+            RawTaskKind::Patrol => "patrol",
+            RawTaskKind::Scan => "scan",
+            RawTaskKind::Pursue => "pursue",
+        };
+        match self
+            .given()
+            .into_iter()
+            .find(|(_, given, readers)| *given && !readers.contains(&self.task))
+        {
+            Some((key, _, readers)) => {
+                let by: Vec<String> = readers.iter().map(|r| format!("\"{}\"", name(r))).collect();
+                c.fail(
+                    format!("mission.{key}"),
+                    format!(
+                        "is not read by task \"{}\" (only by {})",
+                        name(&self.task),
+                        by.join(", ")
+                    ),
+                )
+            }
+            None => Ok(()),
+        }
+    }
+}
+
 /// What a task is checked against: the rest of the validated scenario.
 pub(super) struct Field<'a> {
     pub(super) obstacles: &'a [Obstacle],
@@ -71,28 +125,8 @@ pub(super) fn validate_task(
             None => Ok(p),
         };
     let goto = mission.is_none_or(|m| m.task == RawTaskKind::Goto);
-    if let Some(m) = mission.filter(|_| goto) {
-        for (key, given) in [
-            ("waypoints", m.waypoints.is_some()),
-            ("tolerance", m.tolerance.is_some()),
-            ("hold", m.hold.is_some()),
-            ("until", m.until.is_some()),
-            ("area", m.area.is_some()),
-            ("footprint", m.footprint.is_some()),
-            ("overlap", m.overlap.is_some()),
-            ("cell", m.cell.is_some()),
-            ("path", m.path.is_some()),
-            ("speed", m.speed.is_some()),
-            ("offset", m.offset.is_some()),
-            ("loop", m.looped.is_some()),
-        ] {
-            if given {
-                return c.fail(
-                    format!("mission.{key}"),
-                    "is not read by task \"goto\" (its target is [target])",
-                );
-            }
-        }
+    if let Some(m) = mission {
+        m.refuse_unread(c)?;
     }
     let (target, tolerance) = match (target, goto) {
         (Some(t), true) => (t.position, t.tolerance),
@@ -126,26 +160,6 @@ pub(super) fn validate_task(
         RawTaskKind::Pursue => return super::pursuit::validate_pursuit(m, field, c),
         _ => TaskKind::Patrol,
     };
-    for (key, given) in [
-        ("area", m.area.is_some()),
-        ("footprint", m.footprint.is_some()),
-        ("overlap", m.overlap.is_some()),
-        ("cell", m.cell.is_some()),
-    ] {
-        if given {
-            return c.fail(format!("mission.{key}"), "is read by task \"scan\" alone");
-        }
-    }
-    for (key, given) in [
-        ("path", m.path.is_some()),
-        ("speed", m.speed.is_some()),
-        ("offset", m.offset.is_some()),
-        ("loop", m.looped.is_some()),
-    ] {
-        if given {
-            return c.fail(format!("mission.{key}"), "is read by task \"pursue\" alone");
-        }
-    }
     let Some(raw) = m.waypoints.as_ref() else {
         return c.fail("mission.waypoints", "missing: the points to pass, in order");
     };
@@ -175,9 +189,6 @@ pub(super) fn validate_task(
                 "mission.until",
                 format!("must be from 1 to params.max_iterations − 1 ({max_iterations}), got {u}"),
             );
-        }
-        (TaskKind::Waypoints, Some(_)) => {
-            return c.fail("mission.until", "is read by task \"patrol\" alone");
         }
         (_, until) => until,
     };

@@ -14,21 +14,6 @@ pub(super) fn validate_pursuit(
     field: &Field,
     c: &Check,
 ) -> Result<(Task, DVec3, f64), ScenarioError> {
-    for (key, given) in [
-        ("waypoints", m.waypoints.is_some()),
-        ("hold", m.hold.is_some()),
-        ("area", m.area.is_some()),
-        ("footprint", m.footprint.is_some()),
-        ("overlap", m.overlap.is_some()),
-        ("cell", m.cell.is_some()),
-    ] {
-        if given {
-            return c.fail(
-                format!("mission.{key}"),
-                "is not read by task \"pursue\" (the target flies mission.path)",
-            );
-        }
-    }
     let Some(raw) = m.path.as_ref().filter(|p| !p.is_empty()) else {
         return c.fail("mission.path", "missing: the target's path, [[x, y, z], …]");
     };

@@ -20,21 +20,6 @@ pub(super) fn validate_scan(
     field: &Field,
     c: &Check,
 ) -> Result<(Task, DVec3, f64), ScenarioError> {
-    for (key, given) in [
-        ("waypoints", m.waypoints.is_some()),
-        ("until", m.until.is_some()),
-        ("path", m.path.is_some()),
-        ("speed", m.speed.is_some()),
-        ("offset", m.offset.is_some()),
-        ("loop", m.looped.is_some()),
-    ] {
-        if given {
-            return c.fail(
-                format!("mission.{key}"),
-                "is not read by task \"scan\" (its lanes are planned over mission.area)",
-            );
-        }
-    }
     let Some(raw) = m.area.as_ref() else {
         return c.fail("mission.area", "missing: the polygon to scan, [[x, y], …]");
     };
