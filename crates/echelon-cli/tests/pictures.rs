@@ -224,6 +224,20 @@ fn chromium() -> Option<PathBuf> {
     .find(|p| p.exists())
 }
 
+/// The browser, or `None` (the test skips, saying so) off CI: `.ci/run` installs Debian's
+/// chromium, so CI always runs the browser tests.
+fn browser() -> Option<PathBuf> {
+    let found = chromium();
+    if found.is_none() {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "chromium is missing on CI"
+        );
+        eprintln!("skipped: no chromium on this machine (apt-get install chromium)");
+    }
+    found
+}
+
 fn headless(browser: &Path, profile: &Path, extra: &[&str], url: &str) -> std::process::Output {
     let mut cmd = Command::new(browser);
     cmd.args([
@@ -246,13 +260,7 @@ fn headless(browser: &Path, profile: &Path, extra: &[&str], url: &str) -> std::p
 
 #[test]
 fn the_replay_page_renders_the_members_in_a_real_browser_without_errors() {
-    let Some(browser) = chromium() else {
-        // .ci/run installs Debian's chromium, so CI always runs this test.
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "chromium is missing on CI"
-        );
-        eprintln!("skipped: no chromium on this machine (apt-get install chromium)");
+    let Some(browser) = browser() else {
         return;
     };
     let dir = run_with_plots("field-6uav-3down");
@@ -319,12 +327,7 @@ fn the_replay_page_renders_the_members_in_a_real_browser_without_errors() {
 
 #[test]
 fn the_replay_pages_of_the_tasks_show_them_without_errors() {
-    let Some(browser) = chromium() else {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "chromium is missing on CI"
-        );
-        eprintln!("skipped: no chromium on this machine (apt-get install chromium)");
+    let Some(browser) = browser() else {
         return;
     };
     for (name, legend, ending) in [
