@@ -212,10 +212,12 @@ pub fn compare_labelled(runs: &[(&str, &Run)], title: &str, paper: bool) -> Stri
         let _ = writeln!(s, "{label:<28}{cells}{p}");
     };
     let verdict = |r: &Run| {
-        if r.metrics.success {
-            "arrived"
-        } else {
-            "FAILED"
+        use echelon::task::TaskKind;
+        match (r.metrics.success, r.scenario.task.kind) {
+            (false, _) => "FAILED",
+            (true, TaskKind::Patrol) => "patrolled",
+            (true, TaskKind::Pursue) => "escorted",
+            (true, _) => "arrived",
         }
         .to_string()
     };
