@@ -383,6 +383,18 @@ pub fn seeds(runs: &[Run]) -> String {
             recovery.len()
         );
     }
+    let breaches: Vec<u64> = runs
+        .iter()
+        .filter_map(|r| r.metrics.geofence_breaches)
+        .collect();
+    if !breaches.is_empty() {
+        let total: u64 = breaches.iter().sum();
+        let breaching = breaches.iter().filter(|&&b| b > 0).count();
+        let _ = writeln!(
+            s,
+            "geofence breaches: {total} (row, member) pairs, in {breaching} runs"
+        );
+    }
     let tasks: Vec<_> = runs
         .iter()
         .filter_map(|r| r.metrics.task.as_ref())
@@ -518,13 +530,14 @@ pub fn bench_planner(runs: u32) -> String {
             start,
             goal,
             &obstacles,
+            &[],
             radius,
             eps,
             cell,
         );
         times.push(seconds * 1000.0);
         if k == 0 {
-            let (w, h) = Grid::for_query(start, goal, &obstacles, radius, eps, cell).dims();
+            let (w, h) = Grid::for_query(start, goal, &obstacles, &[], radius, eps, cell).dims();
             match path {
                 Ok(p) => {
                     let _ = writeln!(

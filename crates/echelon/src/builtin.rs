@@ -60,6 +60,11 @@ pub const BUILTINS: &[(&str, &str, &str)] = &[
         include_str!("../../../scenarios/leader-loss.toml"),
     ),
     (
+        "geofenced-city",
+        "urban-canyon with a keep-out geofence over the street A* flew: the planner finds another way",
+        include_str!("../../../scenarios/geofenced-city.toml"),
+    ),
+    (
         "waypoint-tour",
         "6 UAVs, VLT, through the paper's field by way of three waypoints; one crashes on the way",
         include_str!("../../../scenarios/waypoint-tour.toml"),

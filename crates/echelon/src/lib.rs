@@ -26,6 +26,7 @@
 //! - [`scenario`]: the TOML file, raw then validated; [`builtin`]: the built-in scenarios;
 //!   [`generate`]: generated ones (random cities, the benchmark swarm); [`sweep`]: Monte-Carlo
 //!   variants of one.
+//! - [`geofence`]: keep-out and keep-in zones the planner respects, breaches counted.
 //! - [`task`]: what the swarm does in flight: to a target, through waypoints, on patrol.
 //! - [`mission`]: the phases and the one [`mission::Mission::step`], a module per stage;
 //!   [`output`]: the data files, written atomically.
@@ -50,6 +51,7 @@ pub mod flocking;
 pub mod formation;
 pub mod gathering;
 pub mod generate;
+pub mod geofence;
 pub mod metrics;
 pub mod mission;
 pub mod output;

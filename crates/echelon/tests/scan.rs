@@ -138,7 +138,7 @@ proptest! {
         prop_assert!((band.0 + 1.0 + r).abs() < 1e-12 && (band.1 - 1.0 - r).abs() < 1e-12);
         let (_, v) = a.axes();
         let (lo, hi) = a.bounds();
-        let clear = Clear { obstacles: &[], radius: 1.0, epsilon_r: 1.5 };
+        let clear = Clear { obstacles: &[], fences: &[], radius: 1.0, epsilon_r: 1.5 };
         let lanes = a.lanes(band, lo.dot(v) - band.0, true, true, 1.0, 5.0, clear);
         let across: Vec<f64> = lanes.iter().map(|l| l[0].truncate().dot(v)).collect();
         // Every line across the area lies in some lane's band.
@@ -207,6 +207,7 @@ fn repair_points_see_every_cell_a_clear_point_can() {
     }];
     let clear = Clear {
         obstacles: &obstacles,
+        fences: &[],
         radius: 1.0,
         epsilon_r: 0.5,
     };

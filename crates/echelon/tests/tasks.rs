@@ -337,3 +337,146 @@ fn a_target_never_caught_fails_at_the_time_limit_and_bad_pursuits_are_rejected()
         "only by \"pursue\"",
     );
 }
+
+#[test]
+fn the_planner_keeps_the_formation_out_of_a_keep_out_and_inside_a_keep_in() {
+    // The city's no-fly zone: no member in it, on any seed, and the path is not urban-canyon's.
+    for seed in [31, 0, 1] {
+        let fenced = fly("geofenced-city", Algorithm::Vlt, seed);
+        assert!(
+            fenced.metrics.success,
+            "seed {seed}: {}",
+            fenced.outcome.reason
+        );
+        assert_eq!(fenced.metrics.geofence_breaches, Some(0), "seed {seed}");
+        assert_eq!(fenced.metrics.collisions, 0);
+        let zone = &fenced.scenario.geofences[0];
+        assert!(
+            fenced
+                .frames
+                .iter()
+                .all(|f| f.positions.iter().all(|p| !zone.breached(*p)))
+        );
+        let open = fly("urban-canyon", Algorithm::Vlt, seed);
+        assert!(
+            open.metrics.geofence_breaches.is_none(),
+            "no fences, no count"
+        );
+        let entered = open
+            .frames
+            .iter()
+            .any(|f| f.positions.iter().any(|p| zone.breached(*p)));
+        assert!(
+            entered,
+            "seed {seed}: without the fence the swarm flies through the zone"
+        );
+    }
+    // A keep-in corridor round the straight line, narrower on the side the free path goes
+    // round the column: the path goes round the other side.
+    let text = r#"
+name = "corridor"
+[swarm]
+count = 3
+spawn = { kind = "random_box", min = [0.0, 0.0, 0.0], max = [3.0, 3.0, 2.0] }
+[target]
+position = [30.0, 1.5, 5.0]
+[[obstacles]]
+kind = "cylinder"
+base = [15.0, 1.5]
+radius = 1.0
+height = 12.0
+[[geofence]]
+kind = "keep_in"
+polygon = [[-4.0, -1.5], [36.0, -1.5], [36.0, 10.0], [-4.0, 10.0]]
+"#;
+    let r = Mission::new(Scenario::from_toml_str(text, "corridor.toml").unwrap())
+        .unwrap()
+        .run();
+    assert!(r.metrics.success, "{}", r.outcome.reason);
+    assert_eq!(r.metrics.geofence_breaches, Some(0));
+    // Without the fence, the same swarm leaves the corridor.
+    let zone = &r.scenario.geofences[0];
+    let free = text.split("[[geofence]]").next().unwrap();
+    let r = Mission::new(Scenario::from_toml_str(free, "corridor.toml").unwrap())
+        .unwrap()
+        .run();
+    let left = (r.frames.iter()).any(|f| f.positions.iter().any(|p| zone.breached(*p)));
+    assert!(r.metrics.success && left, "the corridor must matter");
+}
+
+#[test]
+fn every_row_of_every_active_member_in_a_fence_is_a_breach() {
+    // A keep-out over the spawn: the members gather inside it (the planner leads only the
+    // flight), and each such (row, member) is counted.
+    let text = r#"
+name = "spawned-inside"
+[swarm]
+count = 3
+spawn = { kind = "random_box", min = [0.0, 0.0, 0.0], max = [3.0, 3.0, 2.0] }
+[target]
+position = [20.0, 1.5, 5.0]
+[[geofence]]
+kind = "keep_out"
+polygon = [[-1.0, -1.0], [4.0, -1.0], [4.0, 4.0], [-1.0, 4.0]]
+ceiling = 4.0
+"#;
+    let r = Mission::new(Scenario::from_toml_str(text, "inside.toml").unwrap())
+        .unwrap()
+        .run();
+    let zone = &r.scenario.geofences[0];
+    let brute: u64 = (r.frames.iter())
+        .map(|f| {
+            (f.positions.iter().zip(&f.status))
+                .filter(|(p, s)| **s == echelon::world::Status::Active && zone.breached(**p))
+                .count() as u64
+        })
+        .sum();
+    assert!(brute > 0, "they start inside, below its ceiling");
+    assert_eq!(r.metrics.geofence_breaches, Some(brute));
+}
+
+#[test]
+fn bad_geofences_and_points_in_them_are_rejected() {
+    let city = builtin("geofenced-city").unwrap().unwrap().source;
+    let square = "polygon = [[16.0, 21.5], [21.5, 21.5], [21.5, 34.0], [16.0, 34.0]]";
+    let with = |from: &str, to: &str| {
+        assert!(city.contains(from), "{from}");
+        city.replace(from, to)
+    };
+    assert_rejects(
+        &with(
+            square,
+            "polygon = [[16.0, 21.5], [21.5, 34.0], [21.5, 21.5], [16.0, 34.0]]",
+        ),
+        "geofence[0].polygon",
+        "intersects itself",
+    );
+    assert_rejects(
+        &with(square, "polygon = [[1.0, 1.0], [2.0, 2.0]]"),
+        "geofence[0].polygon",
+        "at least 3",
+    );
+    assert_rejects(
+        &with("ceiling = 30.0", "ceiling = -1.0"),
+        "geofence[0].ceiling",
+        "above the floor",
+    );
+    assert_rejects(
+        &with("kind = \"keep_out\"", "kind = \"keep_away\""),
+        "geofence[0].kind",
+        "unknown variant",
+    );
+    // The target inside the zone, or outside a keep-in.
+    let over_target = "polygon = [[55.0, 30.0], [65.0, 30.0], [65.0, 40.0], [55.0, 40.0]]";
+    assert_rejects(
+        &with(square, over_target),
+        "target.position",
+        "inside keep-out geofence[0]",
+    );
+    let elsewhere = with("kind = \"keep_out\"", "kind = \"keep_in\"");
+    assert_rejects(&elsewhere, "target.position", "outside keep-in geofence[0]");
+    // A waypoint inside one.
+    let tour = builtin("waypoint-tour").unwrap().unwrap().source
+        + "\n[[geofence]]\nkind = \"keep_out\"\npolygon = [[20.0, 11.0], [23.0, 11.0], [23.0, 13.0], [20.0, 13.0]]\n";
+    assert_rejects(&tour, "mission.waypoints[1]", "inside keep-out geofence[0]");
+}

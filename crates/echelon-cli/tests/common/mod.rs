@@ -10,7 +10,7 @@ use std::process::Command;
 
 /// The built-ins every end-to-end check flies: all but the large ones, which have tests of
 /// their own.
-pub const BUILTINS: [&str; 15] = [
+pub const BUILTINS: [&str; 16] = [
     "paper-3uav-lt",
     "paper-6uav-3down",
     "paper-6uav-2down",
@@ -26,6 +26,7 @@ pub const BUILTINS: [&str; 15] = [
     "patrol-route",
     "scan-field",
     "pursue-target",
+    "geofenced-city",
 ];
 
 /// Runs the `echelon` binary with `args` and waits for it.

@@ -25,6 +25,7 @@ pub fn check_task(
     errors: &[f64],
     label: &str,
 ) {
+    check_geofences(metrics, scenario, rows, label);
     let Some(mission) = scenario.get("mission") else {
         assert!(metrics.get("task").is_none(), "{label}: goto has no block");
         return;
@@ -369,4 +370,44 @@ fn check_coverage(
             "{label}: leader path {reported} vs {path}"
         );
     }
+}
+
+/// The geofence breaches recomputed: (row, active member) pairs inside a keep-out's polygon
+/// (crossings counted here) within its floor and ceiling, or not inside a keep-in's.
+fn check_geofences(metrics: &serde_json::Value, scenario: &toml::Value, rows: &Rows, label: &str) {
+    let Some(fences) = scenario.get("geofence").and_then(|g| g.as_array()) else {
+        assert!(
+            metrics.get("geofence_breaches").is_none(),
+            "{label}: no fences, no count"
+        );
+        return;
+    };
+    let mut breaches = 0u64;
+    for row in rows.values().filter(|r| r.status == "active") {
+        let [x, y, z] = row.x;
+        let breached = fences.iter().any(|f| {
+            let poly: Vec<[f64; 2]> = (f["polygon"].as_array().unwrap().iter())
+                .map(|v| [v[0].as_float().unwrap(), v[1].as_float().unwrap()])
+                .collect();
+            let crossings = (0..poly.len())
+                .filter(|&k| {
+                    let (a, b) = (poly[k], poly[(k + 1) % poly.len()]);
+                    (a[1] > y) != (b[1] > y)
+                        && x < a[0] + (b[0] - a[0]) * (y - a[1]) / (b[1] - a[1])
+                })
+                .count();
+            let floor = f.get("floor").map_or(0.0, |v| v.as_float().unwrap());
+            let ceiling = f
+                .get("ceiling")
+                .map_or(f64::INFINITY, |v| v.as_float().unwrap());
+            let within = crossings % 2 == 1 && (floor..=ceiling).contains(&z);
+            (f["kind"].as_str() == Some("keep_out")) == within
+        });
+        breaches += u64::from(breached);
+    }
+    assert_eq!(
+        metrics["geofence_breaches"].as_u64(),
+        Some(breaches),
+        "{label}: breaches"
+    );
 }

@@ -7,8 +7,9 @@ use plotters::prelude::*;
 use super::DrawResult;
 use super::geometry::{extent, footprint, ring_order, snapshot_rows, wireframe};
 use super::marks::draw_paths_and_marks;
-use super::style::{OBSTACLE, OBSTACLE_FILL, title};
+use super::style::{FAULT, OBSTACLE, OBSTACLE_FILL, TARGET, title};
 use crate::rundata::RunData;
+use echelon::geofence::FenceKind;
 
 /// `trajectories-3d`: obstacle wireframes and every path in 3-D, equal scales on all axes.
 pub fn trajectories_3d<DB: DrawingBackend>(
@@ -115,6 +116,24 @@ where
         let mut outline = footprint(o);
         outline.push(outline[0]);
         chart.draw_series(LineSeries::new(outline, OBSTACLE))?;
+    }
+    for (k, f) in data.scenario.geofences.iter().enumerate() {
+        let (colour, what) = match f.kind {
+            FenceKind::KeepOut => (FAULT, "keep-out geofence"),
+            FenceKind::KeepIn => (TARGET, "keep-in geofence"),
+        };
+        let mut outline: Vec<(f64, f64)> = f.polygon.iter().map(|p| (p.x, p.y)).collect();
+        outline.push(outline[0]);
+        let s = chart.draw_series(DashedLineSeries::new(outline, 8, 5, colour.stroke_width(2)))?;
+        if k == 0
+            || data.scenario.geofences[..k]
+                .iter()
+                .all(|g| g.kind != f.kind)
+        {
+            s.label(what).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
+        }
     }
     let xy = |p: DVec3| (p.x, p.y);
     for t in snapshot_rows(data) {

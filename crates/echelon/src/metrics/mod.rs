@@ -169,6 +169,10 @@ pub struct Metrics {
     /// Distributed coordination only (absent in the paper's centralised reading).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub agreement: Option<Agreement>,
+    /// (row, active member) pairs inside a keep-out or outside a keep-in geofence (absent
+    /// without geofences).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub geofence_breaches: Option<u64>,
     /// The task's waypoints passed and laps (absent for `goto`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub task: Option<crate::task::TaskMetrics>,

@@ -95,6 +95,7 @@ impl Reshape<'_> {
         let offsets = f.members().iter().filter_map(|&m| f.offset(m)).collect();
         let clear = Clear {
             obstacles: &self.scenario.obstacles,
+            fences: &self.scenario.geofences,
             radius: f.clearance_radius(),
             epsilon_r: self.scenario.params.epsilon_r,
         };
@@ -186,7 +187,9 @@ impl Course {
             // now (planned again every CHASE_REPLAN iterations), else the leader's avoidance.
             let (eps, goal) = (r.scenario.params.epsilon_r, self.task.goal());
             let obstacles = &r.scenario.obstacles;
-            let clear = segment_clear(r.anchor(), goal, obstacles, radius + PLAN_MARGIN, eps);
+            let fences = &r.scenario.geofences;
+            let grown = radius + PLAN_MARGIN;
+            let clear = segment_clear(r.anchor(), goal, obstacles, fences, grown, eps);
             match self.plan_for(r.anchor(), radius, r.scenario) {
                 Ok(path) if !clear => self.take_path(t, path, fresh, r),
                 _ => self.path.clear(),
@@ -245,6 +248,7 @@ impl Course {
             from,
             to,
             &scenario.obstacles,
+            &scenario.geofences,
             radius + PLAN_MARGIN,
             scenario.params.epsilon_r,
             PLAN_CELL,

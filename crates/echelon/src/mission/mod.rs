@@ -319,6 +319,8 @@ impl Mission {
             replans: plans.count.saturating_sub(1),
             wall_time_s: self.started.elapsed().as_secs_f64(),
             agreement: self.consensus.as_ref().map(|c| c.agreement),
+            geofence_breaches: (!self.scenario.geofences.is_empty())
+                .then_some(self.recorder.breaches),
             task: self.course.task.metrics(self.recorder.leader_flight),
         };
         Run {

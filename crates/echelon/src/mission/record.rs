@@ -31,6 +31,8 @@ pub(crate) struct Recorder {
     last: (u64, Phase, Option<DVec3>, f64, bool),
     /// Each member's φ from true positions, this row.
     pub phis: Vec<f64>,
+    /// (row, active member) pairs inside a keep-out or outside a keep-in.
+    pub breaches: u64,
     /// The formation epoch for which `phis` are also every member's φ as its own view sees it
     /// at the next step, if they are (see [`Recording::views_are_true`]).
     pub phis_seen: Option<u64>,
@@ -49,6 +51,7 @@ impl Recorder {
             last: (0, Phase::Gathering, None, 0.0, false),
             phis: vec![0.0; n],
             phis_seen: None,
+            breaches: 0,
         }
     }
 
@@ -78,6 +81,8 @@ pub(crate) struct Recording<'a> {
     pub anchor: DVec3,
     pub params: &'a Params,
     pub obstacles: &'a [Obstacle],
+    /// The geofences whose breaches are counted.
+    pub fences: &'a [crate::geofence::Geofence],
     /// Every member's view holds the truth: a flat formation round the virtual leader, perfect
     /// links in an infinite range, no liar and no resilient filtering. Its members' φ at the
     /// next step are then the record's (while nothing changes in between and all of them are
@@ -113,6 +118,12 @@ pub(crate) fn row(
     };
     let grid = (r.swarm.len() > GRID_FROM).then_some(&views.index.bodies);
     rec.metrics.observe(&row, r.obstacles, grid);
+    // (row, active member) pairs breaching a fence.
+    for (p, s) in r.swarm.position.iter().zip(&r.swarm.status) {
+        if *s == Status::Active && r.fences.iter().any(|f| f.breached(*p)) {
+            rec.breaches += 1;
+        }
+    }
     if r.phase == Phase::Flight {
         rec.leader_flight += (r.anchor - rec.last_anchor).length();
     }

@@ -341,6 +341,7 @@ impl Mission {
             anchor: self.leader.anchor(&self.swarm.position),
             params: &self.scenario.params,
             obstacles: &self.scenario.obstacles,
+            fences: &self.scenario.geofences,
             views_are_true,
             lattice: self.flock.as_ref().map(|f| &f.lattice),
         };

@@ -5,6 +5,7 @@ use std::ops::Range;
 use glam::{DVec2, DVec3};
 
 use super::reach::{Reach, modest};
+use crate::geofence::Geofence;
 use crate::tracking::clearance;
 use crate::world::Obstacle;
 
@@ -25,9 +26,12 @@ pub struct Grid {
 pub const MAX_CELLS: usize = 250_000;
 
 impl Grid {
-    /// A grid over the box spanned by `corners` (plus a margin of the clearance), at altitude z.
+    /// A grid over the box spanned by `corners` (plus a margin of the clearance), at altitude z;
+    /// a cell is blocked by the obstacles, and by the geofences as [`Geofence::blocks`] says for
+    /// the clearance `radius` + ε_r.
     pub fn new(
         obstacles: &[Obstacle],
+        fences: &[Geofence],
         radius: f64,
         epsilon_r: f64,
         z: f64,
@@ -124,6 +128,15 @@ impl Grid {
                 }
             }
         }
+        for f in fences {
+            for y in 0..height {
+                let row = (y + 1) as usize * stride + 1;
+                for x in 0..width {
+                    let k = row + x as usize;
+                    grid.blocked[k] = grid.blocked[k] || f.blocks(grid.centre((x, y)), grow);
+                }
+            }
+        }
         grid
     }
 
@@ -154,6 +167,7 @@ impl Grid {
         start: DVec3,
         goal: DVec3,
         obstacles: &[Obstacle],
+        fences: &[Geofence],
         radius: f64,
         epsilon_r: f64,
         finest: f64,
@@ -163,7 +177,13 @@ impl Grid {
             let (lo, hi) = o.bounds_xy();
             corners.extend([lo, hi]);
         }
-        Grid::new(obstacles, radius, epsilon_r, start.z, &corners, finest)
+        for f in fences {
+            let (lo, hi) = f.bounds_xy();
+            corners.extend([lo, hi]);
+        }
+        Grid::new(
+            obstacles, fences, radius, epsilon_r, start.z, &corners, finest,
+        )
     }
 
     /// The centre of cell `(x, y)`, at the grid's altitude.
@@ -242,7 +262,7 @@ impl Grid {
         z: f64,
         cells: &[bool],
     ) -> Grid {
-        let mut grid = Grid::new(&[], 0.0, 0.0, z, &[origin], cell);
+        let mut grid = Grid::new(&[], &[], 0.0, 0.0, z, &[origin], cell);
         (grid.origin, grid.cell, grid.width, grid.height) = (origin, cell, width, height);
         grid.blocked = vec![true; grid.stride() * (height as usize + 2)];
         for y in 0..height {

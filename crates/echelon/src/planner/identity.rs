@@ -201,6 +201,7 @@ fn the_grid_blocks_the_cells_every_obstacle_test_blocks() {
             q.start,
             q.goal,
             &q.obstacles,
+            &[],
             q.radius,
             q.epsilon_r,
             q.finest,
@@ -219,7 +220,7 @@ fn the_grid_blocks_the_cells_every_obstacle_test_blocks() {
         let corners = [q.start.truncate(), rng.point(20.0, 0.0).truncate()];
         let z = q.start.z;
         let args = (q.radius, q.epsilon_r, z, &corners, q.finest);
-        let fast = Grid::new(&q.obstacles, args.0, args.1, args.2, args.3, args.4);
+        let fast = Grid::new(&q.obstacles, &[], args.0, args.1, args.2, args.3, args.4);
         let slow = reference::Grid::new(&q.obstacles, args.0, args.1, args.2, args.3, args.4);
         same_grid(&fast, &slow, &format!("{what}, corners {corners:?}"));
     }
@@ -256,7 +257,7 @@ fn grown_faces_a_hair_from_cell_centres_block_the_same_cells() {
             }
         };
         let one = [o];
-        let fast = Grid::new(&one, radius, epsilon_r, z, &corners, 0.25);
+        let fast = Grid::new(&one, &[], radius, epsilon_r, z, &corners, 0.25);
         let slow = reference::Grid::new(&one, radius, epsilon_r, z, &corners, 0.25);
         same_grid(&fast, &slow, &format!("case {case}: {o:?}"));
     }
@@ -312,7 +313,7 @@ fn odd_obstacles_block_the_same_cells_and_segments() {
     for o in odd_obstacles() {
         for radius in [0.0, 1.0, -0.5, f64::INFINITY] {
             let one = [o];
-            let fast = Grid::new(&one, radius, 1.5, 3.0, &corners, 0.25);
+            let fast = Grid::new(&one, &[], radius, 1.5, 3.0, &corners, 0.25);
             let slow = reference::Grid::new(&one, radius, 1.5, 3.0, &corners, 0.25);
             same_grid(&fast, &slow, &format!("{o:?} radius {radius}"));
             for k in 0..50 {
@@ -324,7 +325,7 @@ fn odd_obstacles_block_the_same_cells_and_segments() {
                     _ => {}
                 }
                 assert_eq!(
-                    segment_clear(a, b, &one, radius, 1.5),
+                    segment_clear(a, b, &one, &[], radius, 1.5),
                     reference::segment_clear(a, b, &one, radius, 1.5),
                     "{o:?} radius {radius}: {a} → {b}"
                 );
@@ -350,7 +351,7 @@ fn segments_are_clear_exactly_when_every_sample_is() {
                 3 => a + DVec3::new(rng.range(-0.3, 0.3), rng.range(-0.3, 0.3), 0.0),
                 _ => rng.lifted(size),
             };
-            let fast = segment_clear(a, b, &q.obstacles, q.radius, q.epsilon_r);
+            let fast = segment_clear(a, b, &q.obstacles, &[], q.radius, q.epsilon_r);
             let slow = reference::segment_clear(a, b, &q.obstacles, q.radius, q.epsilon_r);
             assert_eq!(fast, slow, "case {case}: {a} → {b} in {:?}", q.obstacles);
             clear += usize::from(slow);
@@ -414,7 +415,7 @@ fn segments_grazing_the_grown_obstacles_are_judged_as_every_sample_is() {
                 };
                 (p - along.extend(tilt) * half, p + along.extend(tilt) * half)
             };
-            let fast = segment_clear(a, b, &q.obstacles, q.radius, q.epsilon_r);
+            let fast = segment_clear(a, b, &q.obstacles, &[], q.radius, q.epsilon_r);
             let slow = reference::segment_clear(a, b, &q.obstacles, q.radius, q.epsilon_r);
             assert_eq!(fast, slow, "case {case}: {a} → {b} by {o:?}, depth {depth}");
             clear += usize::from(slow);
@@ -472,7 +473,7 @@ fn plans_are_the_plans_of_the_reference_to_the_last_bit() {
     for case in 0..400 {
         let q = query(&mut rng);
         let args = (q.radius, q.epsilon_r, q.finest);
-        let fast = plan_astar(q.start, q.goal, &q.obstacles, args.0, args.1, args.2);
+        let fast = plan_astar(q.start, q.goal, &q.obstacles, &[], args.0, args.1, args.2);
         let slow = reference::plan_astar(q.start, q.goal, &q.obstacles, args.0, args.1, args.2);
         assert_eq!(
             bits(&fast),

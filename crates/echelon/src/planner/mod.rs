@@ -12,6 +12,7 @@ use glam::DVec3;
 
 use reach::{Reach, modest};
 
+use crate::geofence::Geofence;
 use crate::tracking::clearance;
 use crate::world::Obstacle;
 
@@ -79,16 +80,26 @@ pub enum PlanError {
     NoPath(f64),
 }
 
-/// Whether the segment a–b keeps the clearance everywhere (sampled every 0.1 units).
+/// Whether the segment a–b keeps the clearance everywhere (sampled every 0.1 units), from the
+/// obstacles and the geofences.
 pub fn segment_clear(
     a: DVec3,
     b: DVec3,
     obstacles: &[Obstacle],
+    fences: &[Geofence],
     radius: f64,
     epsilon_r: f64,
 ) -> bool {
     let n = ((b - a).length() / 0.1).ceil().max(1.0) as usize;
     let sample = |k: usize| a.lerp(b, k as f64 / n as f64);
+    let fenced = |k: usize| {
+        fences
+            .iter()
+            .any(|f| f.blocks(sample(k), radius + epsilon_r))
+    };
+    if !fences.is_empty() && (0..=n).any(fenced) {
+        return false;
+    }
     let keeps = |o: &Obstacle, k: usize| clearance(o, sample(k), radius, epsilon_r) >= 0.0;
     // A sum, not a maximum: a NaN anywhere makes it NaN (and every sample tested).
     let scale = a.abs().element_sum() + b.abs().element_sum();
@@ -126,6 +137,7 @@ pub fn plan_astar(
     start: DVec3,
     goal: DVec3,
     obstacles: &[Obstacle],
+    fences: &[Geofence],
     radius: f64,
     epsilon_r: f64,
     finest: f64,
@@ -135,10 +147,13 @@ pub fn plan_astar(
     if obstacles
         .iter()
         .any(|o| clearance(o, goal_flat, radius, epsilon_r) < 0.0)
+        || fences
+            .iter()
+            .any(|f| f.blocks(goal_flat, radius + epsilon_r))
     {
         return Err(PlanError::GoalBlocked(radius + epsilon_r));
     }
-    let grid = Grid::for_query(start, goal, obstacles, radius, epsilon_r, finest);
+    let grid = Grid::for_query(start, goal, obstacles, fences, radius, epsilon_r, finest);
     let from = grid
         .nearest_free(grid.cell_of(start))
         .ok_or(PlanError::NoPath(radius + epsilon_r))?;
@@ -160,7 +175,7 @@ pub fn plan_astar(
     while k < points.len() {
         let mut far = k;
         for j in (k..points.len()).rev() {
-            if segment_clear(here, points[j], obstacles, radius, epsilon_r) {
+            if segment_clear(here, points[j], obstacles, fences, radius, epsilon_r) {
                 far = j;
                 break;
             }
@@ -196,11 +211,13 @@ pub fn path_length(start: DVec3, waypoints: &[DVec3]) -> f64 {
 }
 
 /// The leader's path for this planner kind, and how long planning took (seconds).
+#[allow(clippy::too_many_arguments)]
 pub fn plan(
     kind: PlannerKind,
     start: DVec3,
     goal: DVec3,
     obstacles: &[Obstacle],
+    fences: &[Geofence],
     radius: f64,
     epsilon_r: f64,
     finest: f64,
@@ -213,11 +230,11 @@ pub fn plan(
     };
     let result = match kind {
         PlannerKind::Straight => Ok(straight()),
-        PlannerKind::Auto if segment_clear(start, goal, obstacles, radius, epsilon_r) => {
+        PlannerKind::Auto if segment_clear(start, goal, obstacles, fences, radius, epsilon_r) => {
             Ok(straight())
         }
         PlannerKind::Auto | PlannerKind::Astar => {
-            plan_astar(start, goal, obstacles, radius, epsilon_r, finest)
+            plan_astar(start, goal, obstacles, fences, radius, epsilon_r, finest)
         }
     };
     (result, started.elapsed().as_secs_f64())

@@ -22,12 +22,12 @@ fn wall() -> Vec<Obstacle> {
 fn astar_goes_through_the_gap_with_the_clearance_kept() {
     let obstacles = wall();
     let (start, goal) = (DVec3::new(0.0, 0.0, 5.0), DVec3::new(20.0, 0.0, 5.0));
-    let path = plan_astar(start, goal, &obstacles, 1.5, 1.5, 0.25).unwrap();
+    let path = plan_astar(start, goal, &obstacles, &[], 1.5, 1.5, 0.25).unwrap();
     assert_eq!(*path.waypoints.last().unwrap(), goal);
     let mut prev = start;
     for w in &path.waypoints {
         assert!(
-            segment_clear(prev, *w, &obstacles, 1.5, 1.5),
+            segment_clear(prev, *w, &obstacles, &[], 1.5, 1.5),
             "segment {prev} → {w} cuts a grown obstacle"
         );
         prev = *w;
@@ -75,9 +75,9 @@ fn a_door_too_narrow_for_the_formation_has_no_path() {
     let goal = DVec3::new(30.0, 0.0, 5.0);
     let obstacles = room(goal, 6.0);
     let start = DVec3::new(0.0, 3.0, 5.0);
-    assert!(plan_astar(start, goal, &obstacles, 1.0, 1.5, 0.25).is_ok());
+    assert!(plan_astar(start, goal, &obstacles, &[], 1.0, 1.5, 0.25).is_ok());
     assert_eq!(
-        plan_astar(start, goal, &obstacles, 2.0, 1.5, 0.25),
+        plan_astar(start, goal, &obstacles, &[], 2.0, 1.5, 0.25),
         Err(PlanError::NoPath(3.5))
     );
 }
@@ -86,7 +86,15 @@ fn a_door_too_narrow_for_the_formation_has_no_path() {
 fn an_enclosed_target_has_no_path() {
     let goal = DVec3::new(30.0, 0.0, 5.0);
     let closed = room(goal, 0.0);
-    let r = plan_astar(DVec3::new(0.0, 0.0, 5.0), goal, &closed, 0.0, 1.5, 0.25);
+    let r = plan_astar(
+        DVec3::new(0.0, 0.0, 5.0),
+        goal,
+        &closed,
+        &[],
+        0.0,
+        1.5,
+        0.25,
+    );
     assert_eq!(
         r,
         Err(PlanError::NoPath(1.5)),
@@ -101,7 +109,7 @@ fn low_obstacles_leave_room_above() {
         max: DVec3::new(11.0, 30.0, 2.0),
     }];
     let (start, goal) = (DVec3::new(0.0, 0.0, 5.0), DVec3::new(20.0, 0.0, 5.0));
-    let (path, _) = plan(PlannerKind::Auto, start, goal, &low, 1.5, 1.5, 0.25);
+    let (path, _) = plan(PlannerKind::Auto, start, goal, &low, &[], 1.5, 1.5, 0.25);
     assert_eq!(
         path.unwrap().planner,
         "straight",

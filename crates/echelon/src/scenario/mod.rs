@@ -13,6 +13,7 @@ mod comm;
 mod faults;
 mod flocking;
 mod formation;
+mod geofence;
 mod location;
 mod mission;
 mod obstacles;
@@ -168,6 +169,8 @@ pub struct Scenario {
     pub tolerance: f64,
     /// What the swarm does in flight (`[mission]`): by default `goto` the target.
     pub task: crate::task::Task,
+    /// Keep-out and keep-in zones (`[[geofence]]`); default none.
+    pub geofences: Vec<crate::geofence::Geofence>,
     /// The obstacles (`[[obstacles]]`, SPEC 1): spheres, vertical cylinders, boxes.
     pub obstacles: Vec<Obstacle>,
     /// The faults to inject (`[[faults]]`, SPEC 4.6), named or drawn at random from the seed;

@@ -19,6 +19,8 @@ pub(super) struct RawScenario {
     pub(super) target: Option<RawTarget>,
     pub(super) mission: Option<super::mission::RawMission>,
     #[serde(default)]
+    pub(super) geofence: Vec<super::geofence::RawGeofence>,
+    #[serde(default)]
     pub(super) tracking: RawTracking,
     #[serde(default)]
     pub(super) comm: RawComm,

@@ -90,6 +90,7 @@ pub(super) fn validate_scan(
     let start = lo.dot(v) - band.0;
     let clear = Clear {
         obstacles: field.obstacles,
+        fences: &[],
         radius: reach,
         epsilon_r: field.params.epsilon_r,
     };

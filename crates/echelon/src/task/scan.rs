@@ -21,6 +21,8 @@ pub const END_MARGIN: f64 = 0.5;
 pub struct Clear<'a> {
     /// The obstacles.
     pub obstacles: &'a [Obstacle],
+    /// The geofences.
+    pub fences: &'a [crate::geofence::Geofence],
     /// The formation's clearance radius, map units.
     pub radius: f64,
     /// The planner's band, ε_r.
@@ -32,6 +34,7 @@ impl Clear<'_> {
     pub fn at(&self, p: DVec3) -> bool {
         let r = self.radius + END_MARGIN;
         (self.obstacles.iter()).all(|o| crate::tracking::clearance(o, p, r, self.epsilon_r) > 0.0)
+            && !self.fences.iter().any(|f| f.blocks(p, r + self.epsilon_r))
     }
 }
 
@@ -94,6 +97,20 @@ pub fn crossing_edges(p: &[DVec2]) -> Option<(usize, usize)> {
     None
 }
 
+/// Whether `q` is inside the closed polygon `p` (even–odd rule).
+pub fn inside(p: &[DVec2], q: DVec2) -> bool {
+    let mut inside = false;
+    let mut j = p.len() - 1;
+    for i in 0..p.len() {
+        let (a, b) = (p[i], p[j]);
+        if (a.y > q.y) != (b.y > q.y) && q.x < (b.x - a.x) * (q.y - a.y) / (b.y - a.y) + a.x {
+            inside = !inside;
+        }
+        j = i;
+    }
+    inside
+}
+
 /// Twice the signed area (shoelace).
 pub fn doubled_area(p: &[DVec2]) -> f64 {
     (0..p.len())
@@ -104,17 +121,7 @@ pub fn doubled_area(p: &[DVec2]) -> f64 {
 impl ScanArea {
     /// Whether `q` is inside the polygon (even–odd rule).
     pub fn contains(&self, q: DVec2) -> bool {
-        let p = &self.polygon;
-        let mut inside = false;
-        let mut j = p.len() - 1;
-        for i in 0..p.len() {
-            let (a, b) = (p[i], p[j]);
-            if (a.y > q.y) != (b.y > q.y) && q.x < (b.x - a.x) * (q.y - a.y) / (b.y - a.y) + a.x {
-                inside = !inside;
-            }
-            j = i;
-        }
-        inside
+        inside(&self.polygon, q)
     }
 
     /// The polygon's bounding box.

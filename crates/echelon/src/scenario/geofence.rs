@@ -1,0 +1,97 @@
+//! `[[geofence]]`: keep-out and keep-in zones, each a simple polygon between a floor and a
+//! ceiling, checked; and what may not be in them: the target, the task's waypoints.
+
+use glam::DVec3;
+use serde::Deserialize;
+
+use super::ScenarioError;
+use super::validate::Check;
+use crate::geofence::{FenceKind, Geofence};
+use crate::task::scan::{crossing_edges, doubled_area};
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+pub(super) enum RawFenceKind {
+    KeepOut,
+    KeepIn,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawGeofence {
+    kind: RawFenceKind,
+    polygon: Vec<[f64; 2]>,
+    floor: Option<f64>,
+    ceiling: Option<f64>,
+}
+
+/// Every fence checked: at least three vertices, finite, simple, with an area; floor below
+/// ceiling (default 0 and no ceiling).
+pub(super) fn validate_geofences(
+    raw: &[RawGeofence],
+    c: &Check,
+) -> Result<Vec<Geofence>, ScenarioError> {
+    let mut out = Vec::with_capacity(raw.len());
+    for (k, f) in raw.iter().enumerate() {
+        let key = |part: &str| format!("geofence[{k}].{part}");
+        if f.polygon.len() < 3 {
+            return c.fail(
+                key("polygon"),
+                format!(
+                    "lists {} vertices, a polygon needs at least 3",
+                    f.polygon.len()
+                ),
+            );
+        }
+        let mut polygon = Vec::with_capacity(f.polygon.len());
+        for (i, &v) in f.polygon.iter().enumerate() {
+            polygon.push(c.vec2(&format!("{}[{i}]", key("polygon")), v)?);
+        }
+        if let Some((i, j)) = crossing_edges(&polygon) {
+            return c.fail(
+                key("polygon"),
+                format!("intersects itself: edges {i} and {j} meet"),
+            );
+        }
+        if doubled_area(&polygon).abs() <= 1e-12 {
+            return c.fail(key("polygon"), "has no area (its vertices are on one line)");
+        }
+        let floor = c.finite(&key("floor"), f.floor.unwrap_or(0.0))?;
+        let ceiling = f.ceiling.unwrap_or(f64::INFINITY);
+        if ceiling.is_nan() || ceiling <= floor {
+            return c.fail(
+                key("ceiling"),
+                format!("must be above the floor ({floor}), got {ceiling}"),
+            );
+        }
+        out.push(Geofence {
+            kind: match f.kind {
+                RawFenceKind::KeepOut => FenceKind::KeepOut,
+                RawFenceKind::KeepIn => FenceKind::KeepIn,
+            },
+            polygon,
+            floor,
+            ceiling,
+        });
+    }
+    Ok(out)
+}
+
+/// A point the swarm must reach (`key`) must not breach a fence.
+pub(super) fn check_reachable(
+    fences: &[Geofence],
+    key: &str,
+    p: DVec3,
+    c: &Check,
+) -> Result<(), ScenarioError> {
+    match fences.iter().position(|f| f.breached(p)) {
+        Some(i) => {
+            let side = match fences[i].kind {
+                FenceKind::KeepOut => "inside keep-out",
+                FenceKind::KeepIn => "outside keep-in",
+            };
+            c.fail(key, format!("is {side} geofence[{i}]"))
+        }
+        None => Ok(()),
+    }
+}
