@@ -6,7 +6,7 @@
 
 use glam::{DVec2, DVec3};
 
-use crate::task::scan::inside;
+use crate::task::scan::{inside, polygon_bounds};
 
 /// Which side of the fence is allowed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -70,13 +70,7 @@ impl Geofence {
 
     /// The footprint's bounding box.
     pub fn bounds_xy(&self) -> (DVec2, DVec2) {
-        let lo = self
-            .polygon
-            .iter()
-            .copied()
-            .fold(DVec2::INFINITY, DVec2::min);
-        let hi = (self.polygon.iter().copied()).fold(DVec2::NEG_INFINITY, DVec2::max);
-        (lo, hi)
+        polygon_bounds(&self.polygon)
     }
 }
 

@@ -244,25 +244,16 @@ fn bad_flocking_tables_and_what_the_flock_is_not_built_for_are_refused_by_name()
     assert!(Mission::new(s).err().unwrap().reason.contains("up to 64"));
 }
 
-/// A hexagon round a centre, perturbed, flown by the first-order flow for 3,000 steps of
-/// 0.1 s with `gains`: its E (worst φ over ε_r = 1.5) and its largest last step.
-fn hexagon(gains: Gains) -> (f64, f64) {
-    let l = Lattice::new(1.5, gains);
-    let mut q: Vec<DVec3> = (0..7)
-        .map(|k| match k {
-            0 => DVec3::ZERO,
-            _ => {
-                let a = 1.147 * k as f64;
-                DVec3::new(1.3 * a.cos(), 1.3 * a.sin(), 0.0)
-            }
-        })
-        .collect();
+/// Flies point members at `q` by the first-order flow (no obstacles, the γ-agent at the
+/// origin) for 3,000 steps of 0.1 s; returns the largest step of the last sweep.
+fn flow(q: &mut [DVec3], l: &Lattice) -> f64 {
+    let n = q.len();
     let mut last = 0.0f64;
     for _ in 0..3000 {
-        let now = q.clone();
+        let now = q.to_vec();
         last = 0.0;
-        for i in 0..7 {
-            let mates: Vec<Mate> = (0..7)
+        for i in 0..n {
+            let mates: Vec<Mate> = (0..n)
                 .filter(|&j| j != i && l.neighbours((now[j] - now[i]).length()))
                 .map(|j| Mate {
                     position: now[j],
@@ -279,11 +270,28 @@ fn hexagon(gains: Gains) -> (f64, f64) {
                 gamma_step: DVec3::ZERO,
                 climb: 0.0,
             };
-            let step = member_step(&view, &l, 0.1, 0.3);
+            let step = member_step(&view, l, 0.1, 0.3);
             last = last.max(step.length());
             q[i] += step;
         }
     }
+    last
+}
+
+/// A hexagon round a centre, perturbed, flown by the first-order flow for 3,000 steps of
+/// 0.1 s with `gains`: its E (worst φ over ε_r = 1.5) and its largest last step.
+fn hexagon(gains: Gains) -> (f64, f64) {
+    let l = Lattice::new(1.5, gains);
+    let mut q: Vec<DVec3> = (0..7)
+        .map(|k| match k {
+            0 => DVec3::ZERO,
+            _ => {
+                let a = 1.147 * k as f64;
+                DVec3::new(1.3 * a.cos(), 1.3 * a.sin(), 0.0)
+            }
+        })
+        .collect();
+    let last = flow(&mut q, &l);
     let error = (0..7)
         .map(|i| lattice_phi(q[i], (0..7).filter(|&j| j != i).map(|j| q[j]), &l).unwrap())
         .fold(0.0, f64::max)
@@ -317,29 +325,7 @@ fn three_point_members_settle_into_a_triangle_of_the_spacing() {
         DVec3::new(0.0, 0.3, 0.0),
         DVec3::new(1.0, 0.0, 0.0),
     ];
-    for _ in 0..3000 {
-        let now = q;
-        for i in 0..3 {
-            let mates: Vec<Mate> = (0..3)
-                .filter(|&j| j != i && l.neighbours((now[j] - now[i]).length()))
-                .map(|j| Mate {
-                    position: now[j],
-                    velocity: DVec3::ZERO,
-                })
-                .collect();
-            let view = FlockView {
-                position: now[i],
-                velocity: None,
-                mates: &mates,
-                obstacles: &[],
-                bodies: &[],
-                gamma: DVec3::ZERO,
-                gamma_step: DVec3::ZERO,
-                climb: 0.0,
-            };
-            q[i] += member_step(&view, &l, 0.1, 0.3);
-        }
-    }
+    flow(&mut q, &l);
     for (i, j) in [(0, 1), (1, 2), (0, 2)] {
         let r = (q[i] - q[j]).length();
         assert!((r - 1.5).abs() < 0.03, "{i}–{j}: {r}");

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::assert_rejects;
+use common::{assert_rejects, fly_toml};
 use echelon::builtin::builtin;
 use echelon::record::EventKind;
 use echelon::task::TaskKind;
@@ -168,9 +168,7 @@ fn a_waypoint_nothing_can_reach_fails_the_task_when_flight_starts_naming_the_leg
     assert!(r.outcome.iteration <= flight.iteration);
     // Without the dead end the same tour is flown.
     let open = TOUR.split("[[obstacles]]").next().unwrap();
-    let r = Mission::new(Scenario::from_toml_str(open, "tour.toml").unwrap())
-        .unwrap()
-        .run();
+    let r = fly_toml(open, "tour.toml");
     assert!(r.metrics.success, "{}", r.outcome.reason);
 }
 
@@ -292,9 +290,7 @@ fn a_target_never_caught_fails_at_the_time_limit_and_bad_pursuits_are_rejected()
     let text = builtin("pursue-target").unwrap().unwrap().source;
     // The escort ends before the swarm could get there.
     let short = text.replace("until = 3000", "until = 200");
-    let r = Mission::new(Scenario::from_toml_str(&short, "short.toml").unwrap())
-        .unwrap()
-        .run();
+    let r = fly_toml(&short, "short.toml");
     assert!(!r.metrics.success);
     assert!(
         r.outcome
@@ -389,17 +385,13 @@ height = 12.0
 kind = "keep_in"
 polygon = [[-4.0, -1.5], [36.0, -1.5], [36.0, 10.0], [-4.0, 10.0]]
 "#;
-    let r = Mission::new(Scenario::from_toml_str(text, "corridor.toml").unwrap())
-        .unwrap()
-        .run();
+    let r = fly_toml(text, "corridor.toml");
     assert!(r.metrics.success, "{}", r.outcome.reason);
     assert_eq!(r.metrics.geofence_breaches, Some(0));
     // Without the fence, the same swarm leaves the corridor.
     let zone = &r.scenario.geofences[0];
     let free = text.split("[[geofence]]").next().unwrap();
-    let r = Mission::new(Scenario::from_toml_str(free, "corridor.toml").unwrap())
-        .unwrap()
-        .run();
+    let r = fly_toml(free, "corridor.toml");
     let left = (r.frames.iter()).any(|f| f.positions.iter().any(|p| zone.breached(*p)));
     assert!(r.metrics.success && left, "the corridor must matter");
 }
@@ -420,9 +412,7 @@ kind = "keep_out"
 polygon = [[-1.0, -1.0], [4.0, -1.0], [4.0, 4.0], [-1.0, 4.0]]
 ceiling = 4.0
 "#;
-    let r = Mission::new(Scenario::from_toml_str(text, "inside.toml").unwrap())
-        .unwrap()
-        .run();
+    let r = fly_toml(text, "inside.toml");
     let zone = &r.scenario.geofences[0];
     let brute: u64 = (r.frames.iter())
         .map(|f| {

@@ -7,7 +7,7 @@ use plotters::prelude::*;
 
 use super::DrawResult;
 use super::geometry::footprint;
-use super::style::{FAULT, LEADER, OBSTACLE, OBSTACLE_FILL, TARGET, title};
+use super::style::{FAULT, LEADER, OBSTACLE, OBSTACLE_FILL, TARGET, draw_map_mesh, title};
 use crate::rundata::RunData;
 
 /// `coverage` (a scan's runs only): the cells seen in the target's green, the free ones missed
@@ -37,14 +37,7 @@ where
         .x_label_area_size(45)
         .y_label_area_size(60)
         .build_cartesian_2d((lo.x - pad)..(hi.x + pad), (lo.y - pad)..(hi.y + pad))?;
-    chart
-        .configure_mesh()
-        .light_line_style(BLACK.mix(0.05))
-        .x_desc("x (map units)")
-        .y_desc("y (map units)")
-        .label_style(("sans-serif", 15))
-        .axis_desc_style(("sans-serif", 17))
-        .draw()?;
+    draw_map_mesh(&mut chart)?;
     let h = cells.cell() / 2.0;
     let square = |c: glam::DVec2, colour: RGBAColor| {
         Rectangle::new([(c.x - h, c.y - h), (c.x + h, c.y + h)], colour.filled())

@@ -72,3 +72,29 @@ pub(super) fn title(data: &RunData, what: &str) -> String {
         data.metrics["seed"]
     )
 }
+
+/// A map's mesh from above: x and y in map units, light lines.
+pub(super) fn draw_map_mesh<DB: plotters::prelude::DrawingBackend>(
+    chart: &mut plotters::prelude::ChartContext<
+        '_,
+        DB,
+        plotters::prelude::Cartesian2d<
+            plotters::coord::types::RangedCoordf64,
+            plotters::coord::types::RangedCoordf64,
+        >,
+    >,
+) -> super::DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    use plotters::prelude::{BLACK, Color};
+    chart
+        .configure_mesh()
+        .light_line_style(BLACK.mix(0.05))
+        .x_desc("x (map units)")
+        .y_desc("y (map units)")
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .draw()?;
+    Ok(())
+}

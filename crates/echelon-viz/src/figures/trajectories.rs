@@ -7,7 +7,7 @@ use plotters::prelude::*;
 use super::DrawResult;
 use super::geometry::{extent, footprint, ring_order, snapshot_rows, wireframe};
 use super::marks::draw_paths_and_marks;
-use super::style::{FAULT, OBSTACLE, OBSTACLE_FILL, TARGET, title};
+use super::style::{FAULT, OBSTACLE, OBSTACLE_FILL, TARGET, draw_map_mesh, title};
 use crate::rundata::RunData;
 use echelon::geofence::FenceKind;
 
@@ -95,14 +95,7 @@ where
             (c.x - dx / 2.0)..(c.x + dx / 2.0),
             (c.y - dy / 2.0)..(c.y + dy / 2.0),
         )?;
-    chart
-        .configure_mesh()
-        .light_line_style(BLACK.mix(0.05))
-        .x_desc("x (map units)")
-        .y_desc("y (map units)")
-        .label_style(("sans-serif", 15))
-        .axis_desc_style(("sans-serif", 17))
-        .draw()?;
+    draw_map_mesh(&mut chart)?;
     for (k, o) in data.scenario.obstacles.iter().enumerate() {
         let s = chart.draw_series(std::iter::once(Polygon::new(
             footprint(o),

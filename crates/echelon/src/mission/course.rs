@@ -266,7 +266,8 @@ impl Course {
         if self.task.kind() == TaskKind::Scan {
             return Ok(());
         }
-        let w = &self.task.waypoints().to_vec();
+        // A copy: the plans below borrow the course.
+        let w = self.task.waypoints().to_vec();
         let back = self.task.kind() == TaskKind::Patrol;
         let legs = (1..w.len()).chain(back.then_some(0));
         let floor = SQUEEZE_FLOOR * r.scenario.params.uav_radius;

@@ -118,11 +118,12 @@ pub(crate) fn row(
     };
     let grid = (r.swarm.len() > GRID_FROM).then_some(&views.index.bodies);
     rec.metrics.observe(&row, r.obstacles, grid);
-    // (row, active member) pairs breaching a fence.
-    for (p, s) in r.swarm.position.iter().zip(&r.swarm.status) {
-        if *s == Status::Active && r.fences.iter().any(|f| f.breached(*p)) {
-            rec.breaches += 1;
-        }
+    // (row, active member) pairs breaching a fence (no pass over the members without one).
+    if !r.fences.is_empty() {
+        let members = r.swarm.position.iter().zip(&r.swarm.status);
+        rec.breaches += members
+            .filter(|(p, s)| **s == Status::Active && r.fences.iter().any(|f| f.breached(**p)))
+            .count() as u64;
     }
     if r.phase == Phase::Flight {
         rec.leader_flight += (r.anchor - rec.last_anchor).length();

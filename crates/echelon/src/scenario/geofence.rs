@@ -1,13 +1,13 @@
 //! `[[geofence]]`: keep-out and keep-in zones, each a simple polygon between a floor and a
-//! ceiling, checked; and what may not be in them: the target, the task's waypoints.
+//! ceiling, checked; and what may not be in them: the target, the task's waypoints and path.
 
-use glam::DVec3;
 use serde::Deserialize;
 
 use super::ScenarioError;
 use super::validate::Check;
 use crate::geofence::{FenceKind, Geofence};
 use crate::task::scan::{crossing_edges, doubled_area};
+use crate::task::{Task, TaskKind};
 
 #[derive(Deserialize, Clone, Copy)]
 #[serde(rename_all = "snake_case")]
@@ -77,21 +77,30 @@ pub(super) fn validate_geofences(
     Ok(out)
 }
 
-/// A point the swarm must reach (`key`) must not breach a fence.
-pub(super) fn check_reachable(
+/// The points the swarm must reach (the target, the waypoints, a pursuit's path) must not
+/// breach a fence. A scan's lanes are planned round the fences instead (and its points the
+/// planner cannot reach are skipped in flight).
+pub(super) fn check_task_points(
     fences: &[Geofence],
-    key: &str,
-    p: DVec3,
+    task: &Task,
     c: &Check,
 ) -> Result<(), ScenarioError> {
-    match fences.iter().position(|f| f.breached(p)) {
-        Some(i) => {
+    if task.kind == TaskKind::Scan {
+        return Ok(());
+    }
+    let key = |k: usize| match task.kind {
+        TaskKind::Goto => "target.position".to_string(),
+        TaskKind::Pursue => format!("mission.path[{k}]"),
+        _ => format!("mission.waypoints[{k}]"),
+    };
+    for (k, &p) in task.waypoints.iter().enumerate() {
+        if let Some(i) = fences.iter().position(|f| f.breached(p)) {
             let side = match fences[i].kind {
                 FenceKind::KeepOut => "inside keep-out",
                 FenceKind::KeepIn => "outside keep-in",
             };
-            c.fail(key, format!("is {side} geofence[{i}]"))
+            return c.fail(key(k), format!("is {side} geofence[{i}]"));
         }
-        None => Ok(()),
     }
+    Ok(())
 }

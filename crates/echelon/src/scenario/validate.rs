@@ -6,7 +6,7 @@ use super::comm::validate_comm;
 use super::faults::validate_faults;
 use super::flocking::validate_flocking;
 use super::formation::validate_formation;
-use super::geofence::{check_reachable, validate_geofences};
+use super::geofence::{check_task_points, validate_geofences};
 use super::mission::{Field, validate_task};
 use super::obstacles::validate_obstacle;
 use super::params::validate_params;
@@ -175,18 +175,7 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
     let (task, target, tolerance) =
         validate_task(raw.target.as_ref(), raw.mission.as_ref(), &field, c)?;
     let geofences = validate_geofences(&raw.geofence, c)?;
-    let reach_key = |k: usize| match task.kind {
-        crate::task::TaskKind::Goto => "target.position".to_string(),
-        crate::task::TaskKind::Pursue => format!("mission.path[{k}]"),
-        // A scan's lanes are planned round the fences: only the target (its last end) counts.
-        crate::task::TaskKind::Scan => "mission.area".to_string(),
-        _ => format!("mission.waypoints[{k}]"),
-    };
-    if task.kind != crate::task::TaskKind::Scan {
-        for (k, &w) in task.waypoints.iter().enumerate() {
-            check_reachable(&geofences, &reach_key(k), w, c)?;
-        }
-    }
+    check_task_points(&geofences, &task, c)?;
 
     let faults = validate_faults(&raw.faults, count, c)?;
     let vehicle = validate_vehicle(&raw.vehicle, params.dt, c)?;

@@ -111,6 +111,13 @@ pub fn inside(p: &[DVec2], q: DVec2) -> bool {
     inside
 }
 
+/// The bounding box of the polygon `p`.
+pub fn polygon_bounds(p: &[DVec2]) -> (DVec2, DVec2) {
+    let lo = p.iter().copied().fold(DVec2::INFINITY, DVec2::min);
+    let hi = p.iter().copied().fold(DVec2::NEG_INFINITY, DVec2::max);
+    (lo, hi)
+}
+
 /// Twice the signed area (shoelace).
 pub fn doubled_area(p: &[DVec2]) -> f64 {
     (0..p.len())
@@ -126,13 +133,7 @@ impl ScanArea {
 
     /// The polygon's bounding box.
     pub fn bounds(&self) -> (DVec2, DVec2) {
-        let lo = self
-            .polygon
-            .iter()
-            .copied()
-            .fold(DVec2::INFINITY, DVec2::min);
-        let hi = (self.polygon.iter().copied()).fold(DVec2::NEG_INFINITY, DVec2::max);
-        (lo, hi)
+        polygon_bounds(&self.polygon)
     }
 
     /// The lanes' direction `u` (along the bounding box's longer side) and the across `v`.

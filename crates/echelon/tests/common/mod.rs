@@ -1,9 +1,9 @@
-//! What the core's integration tests share: asserting a rejection.
+//! What the core's integration tests share: asserting a rejection, flying a scenario text.
 
 // Each test file compiles this module on its own and uses only part of it.
 #![allow(dead_code)]
 
-use echelon::{Scenario, ScenarioError};
+use echelon::{Mission, Run, Scenario, ScenarioError};
 
 /// The error for `text`, which must be rejected.
 pub fn reject(text: &str) -> ScenarioError {
@@ -28,4 +28,10 @@ pub fn assert_rejects(text: &str, key: &str, why: &str) {
         shown.starts_with("bad.toml: ") && shown.contains(key),
         "{shown}"
     );
+}
+
+/// Flies the scenario `text` (which must be valid; `file` names it) to its end.
+pub fn fly_toml(text: &str, file: &str) -> Run {
+    let s = Scenario::from_toml_str(text, file).unwrap_or_else(|e| panic!("{e}"));
+    Mission::new(s).unwrap().run()
 }
