@@ -99,6 +99,39 @@ fn lattice_error(rows: &Rows, t: u64, n: usize, d: f64, kappa: f64) -> f64 {
     worst / 1.5
 }
 
+/// The timed plan's entries (`[[plan]]`), in time order.
+fn plan_entries(scenario: &toml::Value) -> Vec<toml::Value> {
+    (scenario.get("plan").and_then(|p| p.as_array()))
+        .cloned()
+        .unwrap_or_default()
+}
+
+/// The obstacles in force at row `t`: the file's `[[obstacles]]` and the plan's pop-ups up to
+/// `t` (numbered after them in file order), less those its orders cleared.
+fn obstacles_at(scenario: &toml::Value, t: u64) -> Vec<toml::Value> {
+    let list = |v: Option<&toml::Value>| v.and_then(|o| o.as_array()).cloned().unwrap_or_default();
+    let mut all: Vec<(usize, toml::Value)> = list(scenario.get("obstacles"))
+        .into_iter()
+        .enumerate()
+        .collect();
+    let mut next = all.len();
+    for entry in plan_entries(scenario) {
+        if entry["at"].as_integer().unwrap() as u64 > t {
+            break;
+        }
+        let cleared: Vec<usize> = list(entry.get("remove_obstacles"))
+            .iter()
+            .map(|v| v.as_integer().unwrap() as usize)
+            .collect();
+        all.retain(|(k, _)| !cleared.contains(k));
+        for o in list(entry.get("obstacles")) {
+            all.push((next, o));
+            next += 1;
+        }
+    }
+    all.into_iter().map(|(_, o)| o).collect()
+}
+
 /// Signed distance to an obstacle of the scenario file, written here independently.
 fn surface_distance(o: &toml::Value, p: [f64; 3]) -> f64 {
     let f = |k: &str, i: usize| o[k][i].as_float().unwrap();
@@ -144,11 +177,6 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
         serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap();
     let scenario: toml::Value =
         toml::from_str(&std::fs::read_to_string(dir.join("scenario.toml")).unwrap()).unwrap();
-    let obstacles = scenario
-        .get("obstacles")
-        .and_then(|o| o.as_array())
-        .cloned()
-        .unwrap_or_default();
     let radius = 0.1;
     let comm_range = scenario
         .get("params")
@@ -166,6 +194,7 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
         let d = float("formation", "spacing").unwrap_or(1.5);
         (d, float("flocking", "kappa").unwrap_or(1.2))
     });
+    let plan = plan_entries(&scenario);
     let (rows, n, leader) = read_trajectory(dir);
     let formations = read_formations(dir);
     let (mut e_max, mut e_sum, mut e_rows) = (0.0f64, 0.0, 0u64);
@@ -189,13 +218,14 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
             }
         }
         let bodies: Vec<usize> = (0..n).filter(|&i| row(i).status != "crashed").collect();
+        let world = obstacles_at(&scenario, t);
         for (k, &i) in bodies.iter().enumerate() {
             for &j in &bodies[k + 1..] {
                 let d = dist(row(i).x, row(j).x);
                 min_sep = min_sep.min(d);
                 collisions += u64::from(d < 2.0 * radius);
             }
-            for o in &obstacles {
+            for o in &world {
                 let c = surface_distance(o, row(i).x);
                 min_clear = min_clear.min(c);
                 collisions += u64::from(c < radius);
@@ -206,7 +236,14 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
         errors.push(
             100.0
                 * match flocking {
-                    Some((d, kappa)) => lattice_error(&rows, t, n, d, kappa),
+                    Some((d, kappa)) => {
+                        // An order of the timed plan may set a new spacing.
+                        let d = (plan.iter().rev())
+                            .filter(|e| e["at"].as_integer().unwrap() as u64 <= t)
+                            .find_map(|e| e.get("formation")?.get("spacing")?.as_float())
+                            .unwrap_or(d);
+                        lattice_error(&rows, t, n, d, kappa)
+                    }
                     None => formation_error(&rows, t, slots, leader.get(&t).copied(), comm_range),
                 },
         );
@@ -247,10 +284,11 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
         );
         windows.push((at, recovered.unwrap_or(u64::MAX)));
     }
-    // A squeeze or restore of the formation opens a window too, until E is back under.
+    // A squeeze or restore of the formation, or an order of the timed plan, opens a window
+    // too, until E is back under.
     for e in event_rows
         .iter()
-        .filter(|e| e[1] == "squeeze" || e[1] == "restore")
+        .filter(|e| ["squeeze", "restore", "order"].contains(&e[1]))
     {
         let from: u64 = e[0].parse().unwrap();
         let to = (from + 1..=last)

@@ -84,6 +84,11 @@ pub const BUILTINS: &[(&str, &str, &str)] = &[
         "6 UAVs patrol a square route round a compound until iteration 2,400; one crashes",
         include_str!("../../../scenarios/patrol-route.toml"),
     ),
+    (
+        "timed-plan",
+        "6 UAVs under a timed plan: a pop-up obstacle, a new shape and spacing, a new task; one crashes",
+        include_str!("../../../scenarios/timed-plan.toml"),
+    ),
 ];
 
 /// Built-ins too large to fly fifty times in a test suite: each has its own test.

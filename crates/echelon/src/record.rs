@@ -145,6 +145,9 @@ event_kinds! {
     Stall = "stall",
     /// The mission ends as failed; the detail is the reason.
     MissionFailed = "mission_failed",
+    /// An order of the timed plan takes effect: a pop-up obstacle, one cleared, a new
+    /// formation or a new task.
+    Order = "order",
     /// A member's state went non-finite or absurd and it was taken out.
     Quarantine = "quarantine",
     /// Terms of the paper's potential hit its singular line.

@@ -10,7 +10,7 @@ use std::process::Command;
 
 /// The built-ins every end-to-end check flies: all but the large ones, which have tests of
 /// their own.
-pub const BUILTINS: [&str; 16] = [
+pub const BUILTINS: [&str; 17] = [
     "paper-3uav-lt",
     "paper-6uav-3down",
     "paper-6uav-2down",
@@ -27,6 +27,7 @@ pub const BUILTINS: [&str; 16] = [
     "scan-field",
     "pursue-target",
     "geofenced-city",
+    "timed-plan",
 ];
 
 /// Runs the `echelon` binary with `args` and waits for it.

@@ -26,11 +26,28 @@ pub fn check_task(
     label: &str,
 ) {
     check_geofences(metrics, scenario, rows, label);
-    let Some(mission) = scenario.get("mission") else {
+    let last = rows.keys().map(|k| k.0).max().unwrap();
+    // The task in force at the end: the last one an order of the timed plan gave before it,
+    // or the file's; its figures count from the order on.
+    let given = (super::plan_entries(scenario).into_iter().rev())
+        .filter(|e| e.get("mission").is_some() || e.get("target").is_some())
+        .find(|e| e["at"].as_integer().unwrap() as u64 <= last);
+    let given_at = given.as_ref().map(|e| e["at"].as_integer().unwrap() as u64);
+    let mission = match &given {
+        Some(e) => e.get("mission"),
+        None => scenario.get("mission"),
+    };
+    let Some(mission) = mission else {
         assert!(metrics.get("task").is_none(), "{label}: goto has no block");
         return;
     };
     let task = &metrics["task"];
+    assert_eq!(
+        task.get("given_at").and_then(|v| v.as_u64()),
+        given_at,
+        "{label}"
+    );
+    let since = given_at.unwrap_or(0);
     let scan = mission["task"].as_str() == Some("scan");
     // A pursuit's waypoints are its target's path.
     let listed: Vec<[f64; 3]> = (mission.get("waypoints").or_else(|| mission.get("path")))
@@ -50,6 +67,7 @@ pub fn check_task(
             let c: Vec<&str> = l.splitn(4, ',').collect();
             (c[0].parse().unwrap(), c[3].trim_matches('"').to_string())
         })
+        .filter(|e: &(u64, String)| e.0 >= since)
         .collect();
     // The waypoints in force at a row: as listed, re-listed from k on by the events so far.
     let points_at = |row: u64| -> Vec<[f64; 3]> {
@@ -73,8 +91,9 @@ pub fn check_task(
         .get("hold")
         .map_or(0, |v| v.as_integer().unwrap() as u64);
     let algorithm = metrics["algorithm"].as_str().unwrap();
-    let last = rows.keys().map(|k| k.0).max().unwrap();
-    let flight = (0..=last).find(|&t| rows[&(t, 0)].phase == "flight");
+    let flight = (0..=last)
+        .find(|&t| rows[&(t, 0)].phase == "flight")
+        .map(|f| f.max(since));
     let anchor = |t: u64| match algorithm {
         "lt" => {
             let slots = &formations.iter().rev().find(|f| f.0 <= t).unwrap().1;
@@ -156,7 +175,18 @@ pub fn check_task(
         assert_eq!(end, last, "{label}: the last row");
     }
     if scan {
-        check_coverage(&task["coverage"], mission, scenario, rows, leader, label);
+        let obstacles = super::obstacles_at(scenario, since);
+        let from = flight.unwrap_or(last + 1);
+        check_coverage(
+            &task["coverage"],
+            mission,
+            scenario,
+            &obstacles,
+            from,
+            rows,
+            leader,
+            label,
+        );
     }
     if mission["task"].as_str() == Some("pursue") {
         let anchor_at = |t: u64| anchor(t);
@@ -279,12 +309,16 @@ fn check_pursuit(
 }
 
 /// A scan's coverage recomputed: the cells of the area's bounding box whose centres are inside
-/// the polygon (crossings counted here) and, at z*, outside every obstacle, and those an active
-/// member in flight came within the footprint of; and the virtual leader's flight path.
+/// the polygon (crossings counted here) and, at z*, outside every obstacle in force when the
+/// scan began, and those an active member in flight came within the footprint of from row
+/// `from` on; and the virtual leader's flight path from there.
+#[allow(clippy::too_many_arguments)]
 fn check_coverage(
     c: &serde_json::Value,
     mission: &toml::Value,
     scenario: &toml::Value,
+    obstacles: &[toml::Value],
+    from: u64,
     rows: &Rows,
     leader: &BTreeMap<u64, [f64; 3]>,
     label: &str,
@@ -301,11 +335,6 @@ fn check_coverage(
         .get("params")
         .and_then(|p| p.get("altitude"))
         .map_or(5.0, |v| v.as_float().unwrap());
-    let obstacles = scenario
-        .get("obstacles")
-        .and_then(|o| o.as_array())
-        .cloned()
-        .unwrap_or_default();
     let inside = |x: f64, y: f64| {
         let crossings = (0..poly.len())
             .filter(|&k| {
@@ -338,7 +367,7 @@ fn check_coverage(
     let mut seen = vec![false; nx * ny];
     let flying = rows
         .values()
-        .filter(|r| r.phase == "flight" && r.status == "active");
+        .filter(|r| r.phase == "flight" && r.status == "active" && r.iteration >= from);
     for row in flying {
         let (cx, cy) = (row.x[0], row.x[1]);
         let i0 = ((cx - r - lo[0]) / cell).floor().max(0.0) as usize;
@@ -361,7 +390,7 @@ fn check_coverage(
     // LT's leader is a member: its path is the phases' path lengths, checked above.
     if !leader.is_empty() {
         let path: f64 = (leader.keys())
-            .filter(|&&t| t > 0 && rows[&(t, 0)].phase == "flight")
+            .filter(|&&t| t >= from.max(1) && rows[&(t, 0)].phase == "flight")
             .map(|&t| dist(leader[&t], leader[&(t - 1)]))
             .sum();
         let reported = c["leader_path_length"].as_f64().unwrap();

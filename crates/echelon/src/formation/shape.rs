@@ -46,6 +46,21 @@ pub struct Shape {
 }
 
 impl ShapeKind {
+    /// The word for it in `formation.shape`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ShapeKind::Auto | ShapeKind::AutoCentred => "auto",
+            ShapeKind::Polygon => "polygon",
+            ShapeKind::Line => "line",
+            ShapeKind::Wedge => "wedge",
+            ShapeKind::Grid => "grid",
+            ShapeKind::Rows(_) => "rows",
+            ShapeKind::Rings => "rings",
+            ShapeKind::Filled => "filled",
+            ShapeKind::Custom(_) => "custom",
+        }
+    }
+
     /// The kind to use for `n` members. A custom shape only fits the count it was written for;
     /// after a loss the swarm re-forms with the auto rule (SPEC 4.6).
     pub fn for_count(&self, n: usize) -> ShapeKind {

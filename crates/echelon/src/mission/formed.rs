@@ -92,6 +92,17 @@ pub(crate) fn assign_for(
     }
 }
 
+/// Where each member should be: its slot round `anchor`, or where it is without one. What a
+/// distributed swarm assigns new slots from, since every member knows the slots alike.
+pub(crate) fn slot_positions(f: &Formation, anchor: DVec3, positions: &[DVec3]) -> Vec<DVec3> {
+    (0..positions.len())
+        .map(|m| match f.offset(m) {
+            Some(o) => anchor + o.extend(0.0),
+            None => positions[m],
+        })
+        .collect()
+}
+
 /// Unit x–y direction from `from` toward `to` (+x when they coincide).
 fn heading(from: DVec3, to: DVec3) -> DVec2 {
     (to - from).truncate().try_normalize().unwrap_or(DVec2::X)

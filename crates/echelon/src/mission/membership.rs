@@ -7,7 +7,7 @@ use glam::DVec3;
 
 use super::consensus::Consensus;
 use super::course::{Course, Reshape};
-use super::formed::assign_for;
+use super::formed::{assign_for, slot_positions};
 use crate::formation::EXACT_MAX;
 use crate::params::Coordination;
 use crate::radio::Radio;
@@ -123,13 +123,7 @@ fn reform(
     let anchor = r.leader.anchor(r.positions);
     let slots: Vec<DVec3>;
     let positions = if from_slots {
-        let f = &r.formed.formation;
-        slots = (0..r.positions.len())
-            .map(|m| match f.offset(m) {
-                Some(o) => anchor + o.extend(0.0),
-                None => r.positions[m],
-            })
-            .collect();
+        slots = slot_positions(&r.formed.formation, anchor, r.positions);
         &slots[..]
     } else {
         r.positions

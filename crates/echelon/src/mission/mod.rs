@@ -2,7 +2,7 @@
 //!
 //! The step reads as the paper's flowchart (its Fig. 3), one module per stage, in order:
 //! `faults` strike → `exchange` of states (radio, or network) → `membership`: detect the
-//! lost, re-form → `sense`: each member's view → `errors`: φ_i and E → `phase` changes →
+//! lost, re-form → `orders` of the timed plan → `sense`: each member's view → `errors`: φ_i and E → `phase` changes →
 //! `lead`: the leader's step by the 2 % rule → `control`: each member's step from its view →
 //! `integrate` and guard → `record` the row. A stage takes the parts of the state it needs
 //! and nothing else; the per-member state is kept in columns (`state::SwarmState`), and every
@@ -42,6 +42,7 @@ mod lead;
 mod leader;
 mod log;
 mod membership;
+mod orders;
 mod parallel;
 mod phase;
 mod record;
@@ -130,7 +131,12 @@ impl Run {
 
 /// A mission in progress. Owns the state a step works on.
 pub struct Mission {
+    /// The scenario in force: the file's, with the timed plan's orders so far applied.
     scenario: Scenario,
+    /// The file's scenario, kept while it has a timed plan (`None` without one).
+    original: Option<Box<Scenario>>,
+    /// The next order of the plan to take effect.
+    next_order: usize,
     iteration: u64,
     phase: Phase,
     swarm: SwarmState,
@@ -227,6 +233,8 @@ impl Mission {
             ),
             started: Instant::now(),
             swarm: SwarmState::new(position),
+            original: (!scenario.plan.is_empty()).then(|| Box::new(scenario.clone())),
+            next_order: 0,
             scenario,
         };
         mission
@@ -257,6 +265,9 @@ impl Mission {
             self.navigate();
             self.exchange(t);
             self.membership(t);
+            if self.log.running() {
+                self.orders(t);
+            }
             self.sense();
             // The membership stage may have ended the mission (the LT leader lost, everyone
             // lost): the step then shows the swarm holding, so that the detection is recorded.
@@ -324,7 +335,7 @@ impl Mission {
             task: self.course.task.metrics(self.recorder.leader_flight),
         };
         Run {
-            scenario: self.scenario,
+            scenario: self.original.map_or(self.scenario, |s| *s),
             metrics,
             frames: self.recorder.frames,
             events: self.log.events,

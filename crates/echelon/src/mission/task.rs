@@ -46,8 +46,11 @@ pub(crate) struct Tasking {
     /// A waypoint was passed and the formation holds there through this row.
     holding: Option<u64>,
     passes: Vec<Pass>,
-    /// The row flight started at.
+    /// The row flight started at (for a task given in flight, the order's).
     flight_from: Option<u64>,
+    /// A task given by an order of the timed plan: its iteration, and how far the leader had
+    /// flown by then.
+    given: Option<(u64, f64)>,
 }
 
 impl Tasking {
@@ -69,7 +72,13 @@ impl Tasking {
             holding: None,
             passes: Vec::new(),
             flight_from: None,
+            given: None,
         }
+    }
+
+    /// The task is given by an order at step t, the leader having flown `leader_path` so far.
+    pub fn given(&mut self, t: u64, leader_path: f64) {
+        self.given = Some((t, leader_path));
     }
 
     /// The waypoint flown for (the target, for `goto`).
@@ -349,10 +358,11 @@ impl Tasking {
                     fraction: seen as f64 / free.max(1) as f64,
                     lanes: self.lane.last().map_or(0, |l| l + 1),
                     swath: self.first_swath.unwrap_or(0.0),
-                    leader_path_length: leader_path,
+                    leader_path_length: leader_path - self.given.map_or(0.0, |g| g.1),
                 }
             }),
             pursuit: self.chase.as_ref().map(|c| c.metrics(self.flight_from)),
+            given_at: self.given.map(|g| g.0),
         })
     }
 }

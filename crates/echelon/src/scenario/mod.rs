@@ -18,6 +18,7 @@ mod location;
 mod mission;
 mod obstacles;
 mod params;
+mod plan;
 mod pursuit;
 mod raw;
 mod scan;
@@ -176,6 +177,8 @@ pub struct Scenario {
     /// The faults to inject (`[[faults]]`, SPEC 4.6), named or drawn at random from the seed;
     /// each UAV fails at most once. Default none.
     pub faults: Vec<FaultSpec>,
+    /// Timed orders (`[[plan]]`, see [`crate::task::plan`]), in time order; default none.
+    pub plan: Vec<crate::task::plan::Order>,
     /// The flocking baseline's constants (`[flocking]`, for `algorithm = "flocking"` only).
     pub flocking: crate::flocking::Gains,
     /// How members move (`[vehicle]`); default Eq. 1's point.

@@ -34,6 +34,8 @@ pub(super) struct RawScenario {
     pub(super) environment: RawEnvironment,
     #[serde(default)]
     pub(super) flocking: super::flocking::RawFlocking,
+    #[serde(default)]
+    pub(super) plan: Vec<super::plan::RawPlan>,
 }
 
 #[derive(Deserialize, Default)]

@@ -10,6 +10,7 @@ use super::geofence::{check_task_points, validate_geofences};
 use super::mission::{Field, validate_task};
 use super::obstacles::validate_obstacle;
 use super::params::validate_params;
+use super::plan::{Start, validate_plan};
 use super::raw::{RawPlanner, RawScenario, RawSpawnKind};
 use super::vehicle::{validate_environment, validate_vehicle};
 use super::{Algorithm, MAX_COUNT, Scenario, ScenarioError, Spawn};
@@ -176,6 +177,17 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
         validate_task(raw.target.as_ref(), raw.mission.as_ref(), &field, c)?;
     let geofences = validate_geofences(&raw.geofence, c)?;
     check_task_points(&geofences, &task, c)?;
+    let start = Start {
+        obstacles: &obstacles,
+        fences: &geofences,
+        params: &params,
+        algorithm,
+        count,
+        shape: &shape,
+        spacing,
+        task: &task,
+    };
+    let plan = validate_plan(&raw.plan, &start, c)?;
 
     let faults = validate_faults(&raw.faults, count, c)?;
     let vehicle = validate_vehicle(&raw.vehicle, params.dt, c)?;
@@ -198,6 +210,7 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
         geofences,
         obstacles,
         faults,
+        plan,
         flocking,
         vehicle,
         environment,

@@ -7,6 +7,7 @@
 
 use serde::Serialize;
 
+pub mod plan;
 pub mod pursuit;
 pub mod scan;
 
@@ -121,6 +122,10 @@ pub struct TaskMetrics {
     /// `pursue` only.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pursuit: Option<PursuitMetrics>,
+    /// A task given by an order of the timed plan (`[[plan]]`): the order's iteration. The
+    /// block is the last task's; the passes, laps and coverage count from this iteration on.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub given_at: Option<u64>,
 }
 
 /// What a scan covered.

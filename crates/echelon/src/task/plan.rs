@@ -1,0 +1,110 @@
+//! A timed plan (`[[plan]]`, SPEC 5): orders that take effect at given iterations of a
+//! mission, in flight or still gathering. An order replaces the task, changes the formation's
+//! shape or spacing, or changes the world: pop-up obstacles appear, others are cleared. The
+//! swarm re-forms and re-plans from there, and `events.csv` records each change (an `order`
+//! event), so every figure stays recomputable from the files.
+//!
+//! Obstacles keep one numbering over the whole mission: the scenario's `[[obstacles]]` first,
+//! then each order's pop-ups in file order. An order clears obstacles by that number.
+
+use crate::formation::ShapeKind;
+use crate::world::Obstacle;
+
+use super::Task;
+
+/// One `[[plan]]` entry, validated.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Order {
+    /// The step that takes it into account: rows from `at` on fly under it (`plan[k].at`,
+    /// at least 1, each later than the one before).
+    pub at: u64,
+    /// A new task (`plan[k].mission` or `plan[k].target`): the old one is dropped, done or not.
+    pub task: Option<Retask>,
+    /// The shape and spacing from here on (`plan[k].formation`; a key left out keeps the one
+    /// in force).
+    pub formation: Option<(ShapeKind, f64)>,
+    /// Pop-up obstacles (`plan[k].obstacles`), numbered after every obstacle before them.
+    pub add: Vec<Obstacle>,
+    /// Obstacles cleared (`plan[k].remove_obstacles`), by their number.
+    pub remove: Vec<usize>,
+}
+
+/// A task given by an order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Retask {
+    /// The task.
+    pub task: Task,
+    /// Its last waypoint, which the formation faces from now on.
+    pub target: glam::DVec3,
+    /// How near each waypoint the (virtual) leader must come, map units.
+    pub tolerance: f64,
+}
+
+/// The obstacles in force at row `row`: the scenario's and every order's pop-ups up to it, less
+/// those cleared, each with its number (see the module's doc), in number order.
+pub fn obstacles_at(base: &[Obstacle], plan: &[Order], row: u64) -> Vec<(usize, Obstacle)> {
+    let mut all: Vec<(usize, Obstacle)> = base.iter().copied().enumerate().collect();
+    let mut next = base.len();
+    for order in plan.iter().take_while(|o| o.at <= row) {
+        all.retain(|(k, _)| !order.remove.contains(k));
+        for o in &order.add {
+            all.push((next, *o));
+            next += 1;
+        }
+    }
+    all
+}
+
+/// Each order's first pop-up's number (see the module's doc).
+pub fn first_numbers(base: usize, plan: &[Order]) -> Vec<usize> {
+    plan.iter()
+        .scan(base, |next, o| {
+            let first = *next;
+            *next += o.add.len();
+            Some(first)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec3;
+
+    fn sphere(x: f64) -> Obstacle {
+        Obstacle::Sphere {
+            center: DVec3::new(x, 0.0, 0.0),
+            radius: 1.0,
+        }
+    }
+
+    fn order(at: u64, add: Vec<Obstacle>, remove: Vec<usize>) -> Order {
+        Order {
+            at,
+            task: None,
+            formation: None,
+            add,
+            remove,
+        }
+    }
+
+    #[test]
+    fn obstacles_appear_and_clear_by_their_numbers() {
+        let base = [sphere(0.0), sphere(1.0)];
+        let plan = [
+            order(10, vec![sphere(2.0), sphere(3.0)], vec![0]),
+            order(20, vec![sphere(4.0)], vec![2]),
+        ];
+        let numbers = |row| -> Vec<usize> {
+            obstacles_at(&base, &plan, row)
+                .iter()
+                .map(|(k, _)| *k)
+                .collect()
+        };
+        assert_eq!(numbers(9), [0, 1]);
+        assert_eq!(numbers(10), [1, 2, 3]);
+        assert_eq!(numbers(25), [1, 3, 4]);
+        assert_eq!(obstacles_at(&base, &plan, 25)[2].1, sphere(4.0));
+        assert_eq!(first_numbers(2, &plan), [2, 4]);
+    }
+}
