@@ -213,7 +213,10 @@ pub fn compare_labelled(runs: &[(&str, &Run)], title: &str, paper: bool) -> Stri
     };
     let verdict = |r: &Run| {
         use echelon::task::TaskKind;
-        match (r.metrics.success, r.scenario.task.kind) {
+        match (
+            r.metrics.success,
+            r.scenario.task_at(r.outcome.iteration).0.kind,
+        ) {
             (false, _) => "FAILED",
             (true, TaskKind::Patrol) => "patrolled",
             (true, TaskKind::Pursue) => "escorted",

@@ -338,6 +338,8 @@ fn the_replay_pages_of_the_tasks_show_them_without_errors() {
             "· escorted",
         ),
         ("scan-field", "□</span> scan", "· arrived"),
+        ("geofenced-city", "dashed prisms: geofences", "· arrived"),
+        ("timed-plan", "pop-up obstacles</span> appear", "· arrived"),
     ] {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().to_str().unwrap();

@@ -4,6 +4,7 @@
 use std::io::Write;
 use std::path::Path;
 
+use echelon::geofence::FenceKind;
 use echelon::output::write_atomic;
 use echelon::world::Obstacle;
 use serde_json::{Value, json};
@@ -72,18 +73,33 @@ pub fn replay_html_with_limit(data: &RunData, max_position_rows: usize) -> Strin
         }
         json!(axes)
     });
-    let obstacles: Vec<Value> = data
-        .scenario
-        .obstacles
-        .iter()
-        .map(|o| match *o {
-            Obstacle::Sphere { center, radius } => json!({"kind": "sphere", "center": center.to_array(), "radius": radius}),
-            Obstacle::Cylinder { base, radius, height } => {
-                json!({"kind": "cylinder", "base": base.to_array(), "radius": radius, "height": height})
-            }
-            Obstacle::Box { min, max } => json!({"kind": "box", "min": min.to_array(), "max": max.to_array()}),
+    // Each obstacle with the rows it stands in force (a timed plan's pop-ups and clearings).
+    let obstacles: Vec<Value> = (data.scenario.obstacle_spans().into_iter())
+        .map(|(_, o, from, until)| {
+            let mut v = match o {
+                Obstacle::Sphere { center, radius } => json!({"kind": "sphere", "center": center.to_array(), "radius": radius}),
+                Obstacle::Cylinder { base, radius, height } => {
+                    json!({"kind": "cylinder", "base": base.to_array(), "radius": radius, "height": height})
+                }
+                Obstacle::Box { min, max } => json!({"kind": "box", "min": min.to_array(), "max": max.to_array()}),
+            };
+            v["from"] = json!(from);
+            v["until"] = json!(until);
+            v
         })
         .collect();
+    let fences: Vec<Value> = (data.scenario.geofences.iter())
+        .map(|f| {
+            json!({
+                "keep_out": f.kind == FenceKind::KeepOut,
+                "polygon": f.polygon.iter().map(|p| p.to_array()).collect::<Vec<_>>(),
+                "floor": f.floor,
+                // JSON has no infinity: an open ceiling is drawn at the scene's top.
+                "ceiling": f.ceiling.is_finite().then_some(f.ceiling),
+            })
+        })
+        .collect();
+    let (task, target) = data.task();
     let events: Vec<Value> = data
         .events
         .iter()
@@ -110,11 +126,12 @@ pub fn replay_html_with_limit(data: &RunData, max_position_rows: usize) -> Strin
         "phase": frames.iter().map(|&t| if data.flight[t] { "f" } else { "g" }).collect::<Vec<_>>(),
         "error": frames.iter().map(|&t| round(data.formation_error_pct(t))).collect::<Vec<_>>(),
         "obstacles": obstacles,
-        "target": data.scenario.target.to_array(),
-        "task": data.scenario.task.kind.as_str(),
+        "fences": fences,
+        "target": target.to_array(),
+        "task": task.kind.as_str(),
         "waypoints": data.task_waypoints().iter().map(|w| w.to_array()).collect::<Vec<_>>(),
         // A pursuit's target, where it is at each frame.
-        "target_path": data.scenario.task.pursuit.as_ref().map(|p| {
+        "target_path": task.pursuit.as_ref().map(|p| {
             frames.iter().map(|&t| p.target_at(t as u64).to_array()).collect::<Vec<_>>()
         }),
         "events": events,

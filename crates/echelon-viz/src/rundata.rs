@@ -304,11 +304,38 @@ impl RunData {
         self.metrics["success"].as_bool().unwrap_or(false)
     }
 
-    /// The task's waypoints as flown: the scenario's, re-listed from k on by each
-    /// `waypoints from k: x:y:z …` event (a scan's lanes and repairs).
+    /// The last iteration run.
+    pub fn last_iteration(&self) -> u64 {
+        let phase = |p: &str| {
+            self.metrics["phases"][p]["iterations"]
+                .as_u64()
+                .unwrap_or(0)
+        };
+        phase("gathering") + phase("flight")
+    }
+
+    /// The task flown last and its target: the file's, or the last one an order of the timed
+    /// plan gave before the end.
+    pub fn task(&self) -> (&echelon::task::Task, DVec3) {
+        self.scenario.task_at(self.last_iteration())
+    }
+
+    /// The iteration of the order that gave the last task (0 for the file's).
+    pub fn task_given_at(&self) -> u64 {
+        let last = self.last_iteration();
+        (self.scenario.plan.iter().rev())
+            .filter(|o| o.at <= last)
+            .find(|o| o.task.is_some())
+            .map_or(0, |o| o.at)
+    }
+
+    /// The last task's waypoints as flown: as given, re-listed from k on by each
+    /// `waypoints from k: x:y:z …` event since (a scan's lanes and repairs).
     pub fn task_waypoints(&self) -> Vec<DVec3> {
-        let mut points = self.scenario.task.waypoints.clone();
-        for e in self.events.iter().filter(|e| e.kind == EventKind::Waypoint) {
+        let mut points = self.task().0.waypoints.clone();
+        let since = self.task_given_at();
+        let events = self.events.iter().filter(|e| e.iteration >= since);
+        for e in events.filter(|e| e.kind == EventKind::Waypoint) {
             let Some((from, list)) = e
                 .detail
                 .strip_prefix("waypoints from ")
@@ -335,12 +362,14 @@ impl RunData {
     }
 
     /// A scan's cells seen by the recorded rows (every row unless `--record-every` thinned
-    /// them): the grid, each free cell seen or not.
+    /// them) since the scan was given: the grid, each free cell seen or not.
     pub fn coverage(&self) -> Option<echelon::task::scan::Coverage> {
-        let area = self.scenario.task.scan.as_ref()?;
+        let area = self.task().0.scan.as_ref()?;
         let z = self.scenario.params.altitude;
-        let mut c = echelon::task::scan::Coverage::new(area, &self.scenario.obstacles, z);
-        for t in (0..self.positions.len()).filter(|&t| self.flight[t]) {
+        let since = self.task_given_at();
+        let mut c = echelon::task::scan::Coverage::new(area, &self.obstacles_at(since), z);
+        let rows = (since as usize).min(self.positions.len())..self.positions.len();
+        for t in rows.filter(|&t| self.flight[t]) {
             for (p, s) in self.positions[t].iter().zip(&self.status[t]) {
                 if *s == Status::Active {
                     c.observe(*p);
@@ -348,6 +377,14 @@ impl RunData {
             }
         }
         Some(c)
+    }
+}
+
+impl RunData {
+    /// The obstacles in force at row `row` (see [`echelon::task::plan`]).
+    pub fn obstacles_at(&self, row: u64) -> Vec<echelon::world::Obstacle> {
+        let world = self.scenario.obstacles_at(row);
+        world.into_iter().map(|(_, o)| o).collect()
     }
 }
 

@@ -84,3 +84,27 @@ fn a_large_run_is_decimated_and_the_page_says_so() {
         "about the limit, the last row added"
     );
 }
+
+#[test]
+fn the_page_shows_each_obstacle_while_it_stands_the_fences_and_the_last_task() {
+    let dir = tempfile::tempdir().unwrap();
+    run_dir("timed-plan", dir.path());
+    let p = payload(&replay_html(&RunData::load(dir.path()).unwrap()));
+    let spans: Vec<(u64, Option<u64>)> = (p["obstacles"].as_array().unwrap().iter())
+        .map(|o| (o["from"].as_u64().unwrap(), o["until"].as_u64()))
+        .collect();
+    // The file's box, cleared at 300; the plan's pop-up cylinder, from 110.
+    assert_eq!(spans, [(0, Some(300)), (110, None)]);
+    assert_eq!(p["task"], "waypoints", "the task the plan gave last");
+    assert_eq!(p["target"], serde_json::json!([8.0, 18.0, 5.0]));
+    assert_eq!(p["waypoints"].as_array().unwrap().len(), 2);
+    assert!(p["fences"].as_array().unwrap().is_empty());
+
+    let dir = tempfile::tempdir().unwrap();
+    run_dir("geofenced-city", dir.path());
+    let p = payload(&replay_html(&RunData::load(dir.path()).unwrap()));
+    let fence = &p["fences"][0];
+    assert_eq!(fence["keep_out"], true);
+    assert!(fence["polygon"].as_array().unwrap().len() >= 3);
+    assert!(fence["floor"].is_number());
+}

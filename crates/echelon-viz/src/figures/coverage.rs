@@ -17,7 +17,7 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
-    let (Some(area), Some(cells)) = (data.scenario.task.scan.as_ref(), data.coverage()) else {
+    let (Some(area), Some(cells)) = (data.task().0.scan.as_ref(), data.coverage()) else {
         return Ok(());
     };
     let (lo, hi) = area.bounds();
@@ -70,7 +70,7 @@ where
         )?
         .label("inside an obstacle")
         .legend(|(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], OBSTACLE_FILL.filled()));
-    for o in &data.scenario.obstacles {
+    for o in &data.obstacles_at(data.task_given_at()) {
         let mut outline = footprint(o);
         outline.push(outline[0]);
         chart.draw_series(LineSeries::new(outline, OBSTACLE))?;

@@ -179,9 +179,9 @@ pub(super) fn extent(data: &RunData) -> (DVec3, DVec3) {
         row.iter().for_each(|p| add(*p));
     }
     data.virtual_leader.iter().flatten().for_each(|p| add(*p));
-    add(data.scenario.target);
+    add(data.task().1);
     data.task_waypoints().iter().for_each(|w| add(*w));
-    for o in &data.scenario.obstacles {
+    for (_, o, _, _) in &data.scenario.obstacle_spans() {
         for line in wireframe(o) {
             line.into_iter().for_each(&mut add);
         }

@@ -64,7 +64,7 @@ where
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], LEADER.stroke_width(2)));
     }
     draw_fault_markers(chart, data, project)?;
-    let task = &data.scenario.task;
+    let (task, target) = data.task();
     let waypoints = data.task_waypoints();
     if let Some(p) = &task.pursuit {
         // The target's path (closed if it loops), and where it was at the last row.
@@ -130,7 +130,7 @@ where
     if task.kind != TaskKind::Patrol && task.kind != TaskKind::Pursue {
         chart
             .draw_series(std::iter::once(Circle::new(
-                project(data.scenario.target),
+                project(target),
                 9,
                 TARGET.stroke_width(3),
             )))?

@@ -112,7 +112,7 @@ pub fn plot_run(data: &RunData) -> Result<Vec<PathBuf>, Box<dyn Error>> {
     out.extend(figure!("trajectories-top", SIZE, trajectories_top));
     out.extend(figure!("formation-error", (1200, 600), formation_error));
     out.extend(figure!("altitude", (1200, 600), altitude));
-    if data.scenario.task.scan.is_some() {
+    if data.task().0.scan.is_some() {
         out.extend(figure!("coverage", SIZE, coverage));
     }
     Ok(out)

@@ -28,6 +28,9 @@ pub fn member_colour(i: usize) -> RGBColor {
 
 pub(super) const OBSTACLE: RGBColor = RGBColor(150, 150, 150);
 pub(super) const OBSTACLE_FILL: RGBColor = RGBColor(215, 215, 215);
+/// A pop-up obstacle of the timed plan (`[[plan]]`), in force from its order on.
+pub(super) const POP_UP: RGBColor = RGBColor(205, 92, 60);
+pub(super) const POP_UP_FILL: RGBColor = RGBColor(245, 208, 195);
 pub(super) const LEADER: RGBColor = RGBColor(20, 20, 20);
 pub(super) const TARGET: RGBColor = RGBColor(0, 150, 60);
 pub(super) const FAULT: RGBColor = RGBColor(200, 0, 0);
@@ -59,7 +62,7 @@ pub(super) fn member_label(data: &RunData, i: usize) -> String {
 
 pub(super) fn title(data: &RunData, what: &str) -> String {
     use echelon::task::TaskKind;
-    let verdict = match (data.success(), data.scenario.task.kind) {
+    let verdict = match (data.success(), data.task().0.kind) {
         (false, _) => "failed",
         (true, TaskKind::Patrol) => "patrolled",
         (true, TaskKind::Pursue) => "escorted",

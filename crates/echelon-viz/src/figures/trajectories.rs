@@ -7,7 +7,9 @@ use plotters::prelude::*;
 use super::DrawResult;
 use super::geometry::{extent, footprint, ring_order, snapshot_rows, wireframe};
 use super::marks::draw_paths_and_marks;
-use super::style::{FAULT, OBSTACLE, OBSTACLE_FILL, TARGET, draw_map_mesh, title};
+use super::style::{
+    FAULT, OBSTACLE, OBSTACLE_FILL, POP_UP, POP_UP_FILL, TARGET, draw_map_mesh, title,
+};
 use crate::rundata::RunData;
 use echelon::geofence::FenceKind;
 
@@ -49,15 +51,23 @@ where
         .draw()?;
     // plotters' 3-D axes are (x, y, z) with y up: map the world's (x, y, z) to (x, z, y).
     let p3 = |p: DVec3| (p.x, p.z, p.y);
-    for (k, o) in data.scenario.obstacles.iter().enumerate() {
+    let spans = data.scenario.obstacle_spans();
+    for (k, (_, o, from, _)) in spans.iter().enumerate() {
+        // A pop-up of the timed plan in its own colour, labelled once.
+        let (colour, what) = if *from > 0 {
+            (POP_UP, "pop-up obstacles")
+        } else {
+            (OBSTACLE, "obstacles")
+        };
+        let first = spans[..k].iter().all(|s| (s.2 > 0) != (*from > 0));
         for (n, line) in wireframe(o).into_iter().enumerate() {
             let s = chart.draw_series(LineSeries::new(
                 line.into_iter().map(p3),
-                OBSTACLE.stroke_width(1),
+                colour.stroke_width(1),
             ))?;
-            if k == 0 && n == 0 {
-                s.label("obstacles")
-                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], OBSTACLE));
+            if first && n == 0 {
+                s.label(what)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
             }
         }
     }
@@ -96,19 +106,54 @@ where
             (c.y - dy / 2.0)..(c.y + dy / 2.0),
         )?;
     draw_map_mesh(&mut chart)?;
-    for (k, o) in data.scenario.obstacles.iter().enumerate() {
+    let spans = data.scenario.obstacle_spans();
+    for (k, &(_, o, from, until)) in spans.iter().enumerate() {
+        // The timed plan's pop-ups in their own colour, and what it cleared dashed; each
+        // labelled with the rows it stood in force.
+        let (line, fill, what) = if from > 0 {
+            (POP_UP, POP_UP_FILL, "pop-up obstacle (from iteration)")
+        } else {
+            (OBSTACLE, OBSTACLE_FILL, "obstacle footprint")
+        };
+        let first = spans[..k].iter().all(|s| (s.2 > 0) != (from > 0));
         let s = chart.draw_series(std::iter::once(Polygon::new(
-            footprint(o),
-            OBSTACLE_FILL.filled(),
+            footprint(&o),
+            fill.mix(if until.is_some() { 0.4 } else { 1.0 }).filled(),
         )))?;
-        if k == 0 {
-            s.label("obstacle footprint").legend(|(x, y)| {
-                Rectangle::new([(x, y - 6), (x + 20, y + 6)], OBSTACLE_FILL.filled())
-            });
+        if first {
+            s.label(what)
+                .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], fill.filled()));
         }
-        let mut outline = footprint(o);
+        let mut outline = footprint(&o);
         outline.push(outline[0]);
-        chart.draw_series(LineSeries::new(outline, OBSTACLE))?;
+        match until {
+            Some(_) => chart.draw_series(DashedLineSeries::new(
+                outline.clone(),
+                5,
+                4,
+                line.stroke_width(1),
+            ))?,
+            None => chart.draw_series(LineSeries::new(outline.clone(), line))?,
+        };
+        let when = match (from, until) {
+            (0, None) => None,
+            (0, Some(u)) => Some(format!("until {u}")),
+            (f, None) => Some(format!("from {f}")),
+            (f, Some(u)) => Some(format!("{f} to {u}")),
+        };
+        if let Some(when) = when {
+            let top = outline
+                .iter()
+                .copied()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
+                    (a.0.min(p.0), a.1.max(p.1))
+                });
+            chart.draw_series(std::iter::once(Text::new(
+                when,
+                (top.0, top.1 + 0.3),
+                ("sans-serif", 14).into_font().color(&line),
+            )))?;
+        }
     }
     for (k, f) in data.scenario.geofences.iter().enumerate() {
         let (colour, what) = match f.kind {
@@ -131,8 +176,27 @@ where
     let xy = |p: DVec3| (p.x, p.y);
     for t in snapshot_rows(data) {
         let mut ring: Vec<(f64, f64)> = ring_order(data, t).into_iter().map(xy).collect();
-        if ring.len() > 2 {
+        let twice_area: f64 = (0..ring.len())
+            .map(|k| {
+                let (a, b) = (ring[k], ring[(k + 1) % ring.len()]);
+                a.0 * b.1 - b.0 * a.1
+            })
+            .sum();
+        let span = |k: fn(&(f64, f64)) -> f64| {
+            let v = ring.iter().map(k);
+            v.clone().fold(f64::NEG_INFINITY, f64::max) - v.fold(f64::INFINITY, f64::min)
+        };
+        let (sx, sy) = (span(|p| p.0), span(|p| p.1));
+        if twice_area.abs() > 0.1 * sx.max(sy).powi(2) {
             ring.push(ring[0]);
+        } else if ring.len() > 1 {
+            // (Nearly) a line: drawn end to end, by x or by y, whichever it runs more along,
+            // since a wide stroke doubling back on itself spikes.
+            if sx >= sy {
+                ring.sort_by(|p, q| p.0.total_cmp(&q.0));
+            } else {
+                ring.sort_by(|p, q| p.1.total_cmp(&q.1));
+            }
         }
         chart.draw_series(LineSeries::new(
             ring.clone(),

@@ -235,6 +235,38 @@ impl Scenario {
         Ok(scenario)
     }
 
+    /// The task in force at row `row` and its target: the last one an order of the timed plan
+    /// gave by then, or the file's.
+    pub fn task_at(&self, row: u64) -> (&crate::task::Task, DVec3) {
+        (self.plan.iter().rev())
+            .filter(|o| o.at <= row)
+            .find_map(|o| o.task.as_ref())
+            .map_or((&self.task, self.target), |r| (&r.task, r.target))
+    }
+
+    /// The obstacles in force at row `row`, each with its number (see [`crate::task::plan`]).
+    pub fn obstacles_at(&self, row: u64) -> Vec<(usize, Obstacle)> {
+        crate::task::plan::obstacles_at(&self.obstacles, &self.plan, row)
+    }
+
+    /// Every obstacle of the mission with its number and the rows it stands in force,
+    /// `[from, until)` (`until` `None`: to the end): the file's from row 0, the plan's pop-ups
+    /// from their order's.
+    pub fn obstacle_spans(&self) -> Vec<(usize, Obstacle, u64, Option<u64>)> {
+        let mut spans: Vec<(usize, Obstacle, u64, Option<u64>)> = (self.obstacles.iter())
+            .enumerate()
+            .map(|(k, o)| (k, *o, 0, None))
+            .collect();
+        for o in &self.plan {
+            for s in spans.iter_mut().filter(|s| o.remove.contains(&s.0)) {
+                s.3 = Some(o.at);
+            }
+            let next = spans.len();
+            spans.extend((o.add.iter().enumerate()).map(|(j, a)| (next + j, *a, o.at, None)));
+        }
+        spans
+    }
+
     /// The same scenario with another seed (the spawn and random faults are redrawn).
     pub fn with_seed(mut self, seed: u64) -> Result<Scenario, ScenarioError> {
         self.seed = seed;
