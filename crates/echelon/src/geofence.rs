@@ -1,8 +1,11 @@
 //! Geofences (`[[geofence]]`): keep-out and keep-in zones, each a vertical prism over a simple
 //! polygon between a floor and a ceiling. The leader's planner keeps the formation's clearance
 //! from them as from an obstacle (a keep-in's outside is the obstacle), so the members, in
-//! their slots round it, stay where they may be; a member that is not anyway is a breach,
-//! counted row by row in `metrics.json`. A fence is not a body: nothing collides with it.
+//! their slots round it, stay where they may be. Each member also fences its own steps, as an
+//! autopilot does (see [`keep`]): a step that would cross into a zone it may not enter ends at
+//! the fence instead, sliding along it. A member in a zone anyway (it started there, or was
+//! pushed) is a breach, counted row by row in `metrics.json`. A fence is not a body: nothing
+//! collides with it.
 
 use glam::{DVec2, DVec3};
 
@@ -72,6 +75,80 @@ impl Geofence {
     pub fn bounds_xy(&self) -> (DVec2, DVec2) {
         polygon_bounds(&self.polygon)
     }
+
+    /// The allowed point nearest `p` (which breaches the fence), `margin` clear of it: out
+    /// through the nearest wall, or over the ceiling or under the floor, for a keep-out; back
+    /// inside the walls and into the band for a keep-in.
+    fn nearest_allowed(&self, p: DVec3, margin: f64) -> DVec3 {
+        let q = p.truncate();
+        // The nearest boundary point, and the unit normal pointing out of the footprint there.
+        let (wall, out) = self.nearest_wall(q);
+        match self.kind {
+            FenceKind::KeepOut => {
+                let sideways = (wall + out * margin).extend(p.z);
+                let over = q.extend(self.ceiling + margin);
+                let under = q.extend(self.floor - margin);
+                let mut best = sideways;
+                for c in [over, under] {
+                    if c.z.is_finite() && c.z >= 0.0 && (c - p).length() < (best - p).length() {
+                        best = c;
+                    }
+                }
+                best
+            }
+            FenceKind::KeepIn => {
+                let xy = if self.signed_distance_xy(q) > -margin {
+                    wall - out * margin
+                } else {
+                    q
+                };
+                let z =
+                    p.z.clamp(self.floor + margin, (self.ceiling - margin).max(self.floor));
+                xy.extend(z)
+            }
+        }
+    }
+
+    /// The footprint's boundary point nearest `q`, and the outward unit normal there.
+    fn nearest_wall(&self, q: DVec2) -> (DVec2, DVec2) {
+        let p = &self.polygon;
+        let (mut wall, mut edge, mut best) = (p[0], DVec2::X, f64::INFINITY);
+        for k in 0..p.len() {
+            let (a, b) = (p[k], p[(k + 1) % p.len()]);
+            let t = ((q - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
+            let c = a + (b - a) * t;
+            if (c - q).length() < best {
+                (wall, edge, best) = (c, b - a, (c - q).length());
+            }
+        }
+        // Outward: away from q if q is inside, toward it if outside; along the edge's normal
+        // when q is on the wall itself.
+        let normal = edge.perp().normalize_or(DVec2::X);
+        let outward = match (q - wall).try_normalize() {
+            Some(d) if inside(p, q) => -d,
+            Some(d) => d,
+            None if inside(p, wall + normal * 1e-6) => -normal,
+            None => normal,
+        };
+        (wall, outward)
+    }
+}
+
+/// A member's step from `from` to `to`, fenced: `to` when it breaches no fence that `from`
+/// keeps, else the allowed point nearest `to`, `margin` clear of the fence (so the member slides
+/// along it); `from` itself when no such point keeps every fence. Fences `from` already breaches
+/// do not hold it back: it may leave them.
+pub fn keep(fences: &[Geofence], from: DVec3, to: DVec3, margin: f64) -> DVec3 {
+    let binding = |p: DVec3| fences.iter().find(|f| f.breached(p) && !f.breached(from));
+    let mut at = to;
+    // Overlapping fences: each projection may land in the next; a few rounds settle it.
+    for _ in 0..4 {
+        match binding(at) {
+            Some(f) => at = f.nearest_allowed(at, margin),
+            None => return at,
+        }
+    }
+    if binding(at).is_some() { from } else { at }
 }
 
 #[cfg(test)]
@@ -138,5 +215,59 @@ mod tests {
         assert!(out.blocks(DVec3::new(4.5, 2.0, 5.0), 1.0));
         assert!(!keep.blocks(DVec3::new(2.5, 2.0, 5.0), 1.0));
         assert!(keep.blocks(DVec3::new(3.5, 2.0, 5.0), 1.0));
+    }
+
+    #[test]
+    fn a_fenced_step_ends_outside_a_keep_out_and_slides_along_its_wall() {
+        let f = [square(FenceKind::KeepOut)];
+        let from = DVec3::new(-1.0, 1.0, 5.0);
+        // Straight into the west wall, and a little north: it stops a margin short, keeping
+        // the northward part of the step.
+        let kept = keep(&f, from, DVec3::new(0.5, 1.5, 5.0), 0.1);
+        assert!(
+            (kept - DVec3::new(-0.1, 1.5, 5.0)).length() < 1e-12,
+            "{kept}"
+        );
+        // Clear of it, or over it from above the ceiling: untouched.
+        let clear = DVec3::new(-0.5, 1.0, 5.0);
+        assert_eq!(keep(&f, from, clear, 0.1), clear);
+        let over = DVec3::new(2.0, 2.0, 10.5);
+        assert_eq!(keep(&f, DVec3::new(-1.0, 2.0, 10.5), over, 0.1), over);
+        // Dropping onto the roof: stopped a margin over the ceiling, the nearest way out.
+        let roof = keep(
+            &f,
+            DVec3::new(2.0, 2.0, 10.2),
+            DVec3::new(2.0, 2.0, 9.9),
+            0.1,
+        );
+        assert!(
+            (roof - DVec3::new(2.0, 2.0, 10.1)).length() < 1e-12,
+            "{roof}"
+        );
+        // A member already inside may move: the fence does not trap it.
+        let inner = DVec3::new(2.0, 2.0, 5.0);
+        assert_eq!(keep(&f, inner, inner + DVec3::X, 0.1), inner + DVec3::X);
+    }
+
+    #[test]
+    fn a_fenced_step_stays_inside_a_keep_in_and_its_band() {
+        let f = [square(FenceKind::KeepIn)];
+        let from = DVec3::new(3.5, 2.0, 5.0);
+        let kept = keep(&f, from, DVec3::new(4.5, 2.5, 10.5), 0.1);
+        assert!(
+            (kept - DVec3::new(3.9, 2.5, 9.9)).length() < 1e-12,
+            "{kept}"
+        );
+        assert!(!f[0].breached(kept));
+        // Two overlapping keep-outs: out of one into the other is no way out; a way that keeps
+        // both is found, or the member stays where it was.
+        let mut east = square(FenceKind::KeepOut);
+        for p in &mut east.polygon {
+            p.x += 3.0;
+        }
+        let both = [square(FenceKind::KeepOut), east];
+        let from = DVec3::new(3.5, -0.5, 5.0);
+        let kept = keep(&both, from, DVec3::new(3.5, 0.5, 5.0), 0.1);
+        assert!(both.iter().all(|f| !f.breached(kept)), "{kept}");
     }
 }

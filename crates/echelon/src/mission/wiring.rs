@@ -290,6 +290,7 @@ impl Mission {
         self.formed
             .regime
             .advance(matches!(command, Command::Fly(_)));
+        self.fence_steps();
         let broken = match &mut self.fleet {
             Some(f) => f.fly(
                 &mut self.next,
@@ -309,6 +310,22 @@ impl Mission {
         integrate::guard(t, moved, &mut self.swarm, &mut self.log);
         if let Command::Fly(_) = command {
             self.swarm.phi_previous.copy_from_slice(&self.errors.phis);
+        }
+    }
+
+    /// Each flying member fences its own step, as its autopilot would (see
+    /// [`crate::geofence::keep`]), a body radius clear.
+    fn fence_steps(&mut self) {
+        let fences = &self.scenario.geofences;
+        if fences.is_empty() {
+            return;
+        }
+        let margin = self.scenario.params.uav_radius;
+        let s = &self.swarm;
+        for (i, next) in self.next.iter_mut().enumerate() {
+            if s.status[i] != crate::world::Status::Crashed {
+                *next = crate::geofence::keep(fences, s.position[i], *next, margin);
+            }
         }
     }
 
