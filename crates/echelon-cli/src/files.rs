@@ -7,7 +7,9 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use echelon::Run;
-use echelon::output::{AtomicFile, write_atomic, write_events, write_metrics, write_trajectory};
+use echelon::output::{
+    AtomicFile, write_atomic, write_events, write_metrics, write_scale, write_trajectory,
+};
 
 /// Every file of a finished run, into `dir` (created if need be).
 pub fn write_run(run: &Run, dir: &Path) -> Result<()> {
@@ -18,6 +20,9 @@ pub fn write_run(run: &Run, dir: &Path) -> Result<()> {
 /// The files of a run whose trajectory was streamed (see [`streamed`]).
 pub fn write_run_except_trajectory(run: &Run, dir: &Path) -> Result<()> {
     atomic(dir, "events.csv", |w| write_events(run, w))?;
+    if !run.scale_rows.is_empty() {
+        atomic(dir, "formation.csv", |w| write_scale(run, w))?;
+    }
     atomic(dir, "metrics.json", |w| write_metrics(run, w))?;
     atomic(dir, "scenario.toml", |w| {
         w.write_all(run.scenario.source.as_bytes())

@@ -11,6 +11,7 @@ mod plot;
 mod progress;
 mod report;
 mod run;
+mod scale;
 mod scenario;
 mod stability;
 mod swarm;

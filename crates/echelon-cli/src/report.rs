@@ -118,6 +118,7 @@ pub fn summary(run: &Run) -> String {
         fmt_opt(m.min_obstacle_clearance, 3),
         m.collisions
     );
+    s.push_str(&crate::scale::run_lines(m));
     if run.singular > 0 {
         let _ = writeln!(
             s,
@@ -386,6 +387,7 @@ pub fn seeds(runs: &[Run]) -> String {
             recovery.len()
         );
     }
+    s.push_str(&crate::scale::seeds_lines(runs));
     let breaches: Vec<u64> = runs
         .iter()
         .filter_map(|r| r.metrics.geofence_breaches)

@@ -88,15 +88,16 @@ fn a_large_swarms_formation_error_is_recomputed_from_its_files() {
     let formations = read_large_formations(&out);
     assert!(formations.len() > 1, "repairs in the events");
     let last = rows.keys().map(|k| k.0).max().unwrap();
-    let errors: Vec<f64> = (0..=last)
+    // Every active formation member's φ (map units) and subswarm, row by row.
+    let phis: Vec<BTreeMap<usize, (f64, usize)>> = (0..=last)
         .map(|t| {
             let (_, slots, graph) = formations.iter().rev().find(|f| f.0 <= t).unwrap();
             let vl = leader[&t];
             let active = |m: usize| slots.contains_key(&m) && rows[&(t, m)].status == "active";
-            let worst = slots
+            slots
                 .iter()
                 .filter(|(m, _)| active(**m))
-                .map(|(&i, &(o, _))| {
+                .map(|(&i, &(o, s))| {
                     let x = rows[&(t, i)].x;
                     let mut terms =
                         vec![((o[0].powi(2) + o[1].powi(2)).sqrt() - dist(x, vl)).abs()];
@@ -105,11 +106,13 @@ fn a_large_swarms_formation_error_is_recomputed_from_its_files() {
                         let d = ((o[0] - oj[0]).powi(2) + (o[1] - oj[1]).powi(2)).sqrt();
                         terms.push((d - dist(x, rows[&(t, j)].x)).abs());
                     }
-                    terms.iter().sum::<f64>() / terms.len() as f64
+                    (i, (terms.iter().sum::<f64>() / terms.len() as f64, s))
                 })
-                .fold(0.0, f64::max);
-            100.0 * worst / 1.5
+                .collect()
         })
+        .collect();
+    let errors: Vec<f64> = (phis.iter())
+        .map(|row| 100.0 * row.values().map(|v| v.0).fold(0.0, f64::max) / 1.5)
         .collect();
     let flight: Vec<f64> = (1..=last)
         .filter(|&t| rows[&(t, 0)].phase == "flight")
@@ -132,5 +135,193 @@ fn a_large_swarms_formation_error_is_recomputed_from_its_files() {
         let reformed = f["reformed"].as_u64().unwrap();
         let recovered = (reformed..=last).find(|&t| errors[t as usize] < 2.0);
         assert_eq!(f["recovered"].as_u64(), recovered, "{f}");
+    }
+    let scenario: toml::Value =
+        toml::from_str(&std::fs::read_to_string(out.join("scenario.toml")).unwrap()).unwrap();
+    check_scale(&out, &metrics, &scenario, &rows, &phis);
+}
+
+/// The ⌈p n⌉-th smallest.
+fn rank(mut v: Vec<f64>, p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() as f64 * p).ceil() as usize).clamp(1, v.len()) - 1]
+}
+
+/// `formation.csv` and `metrics.json`'s `scale` block recomputed from the members' φ: each row's
+/// φ percentiles (by rank) and fraction under 2 % of ε_r, over all active members and over those
+/// ε_r or more from every obstacle; then each loss's recovery in the subswarm its repair names,
+/// and each subswarm's E outside its own windows (a loss unrepaired from its fault on, in its
+/// member's subswarm; from the repair until that subswarm's E is under 2 %, in the repaired one).
+fn check_scale(
+    dir: &Path,
+    metrics: &serde_json::Value,
+    scenario: &toml::Value,
+    rows: &common::Rows,
+    phis: &[BTreeMap<usize, (f64, usize)>],
+) {
+    let obstacles = scenario["obstacles"].as_array().unwrap();
+    let text = std::fs::read_to_string(dir.join("formation.csv")).unwrap();
+    let num = |v: &str| {
+        if v.is_empty() {
+            f64::NAN
+        } else {
+            v.parse().unwrap()
+        }
+    };
+    let same = |a: f64, b: f64| (a.is_nan() && b.is_nan()) || close(a, b);
+    let mut flight = Vec::new();
+    for (t, line) in text.lines().skip(1).enumerate() {
+        let c: Vec<&str> = line.split(',').collect();
+        assert_eq!(c[0].parse::<usize>().unwrap(), t);
+        let all: Vec<f64> = phis[t].values().map(|v| v.0).collect();
+        let away: Vec<f64> = (phis[t].iter())
+            .filter(|(m, _)| {
+                let x = rows[&(t as u64, **m)].x;
+                obstacles
+                    .iter()
+                    .all(|o| common::surface_distance(o, x) >= 1.5)
+            })
+            .map(|(_, v)| v.0)
+            .collect();
+        let within = |v: &[f64]| {
+            let n = v.iter().filter(|&&p| p / 1.5 < 0.02).count();
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                n as f64 / v.len() as f64
+            }
+        };
+        let pct = |v: f64| 100.0 * v / 1.5;
+        let expected = [
+            all.len() as f64,
+            pct(rank(all.clone(), 0.5)),
+            pct(rank(all.clone(), 0.95)),
+            pct(all.iter().copied().fold(0.0, f64::max)),
+            within(&all),
+            away.len() as f64,
+            pct(rank(away.clone(), 0.95)),
+            within(&away),
+        ];
+        for (k, want) in expected.iter().enumerate() {
+            assert!(
+                same(num(c[k + 2]), *want),
+                "row {t} column {}: {} vs {want}",
+                k + 2,
+                c[k + 2]
+            );
+        }
+        if c[1] == "flight" {
+            flight.push(expected);
+        }
+    }
+    let k = &metrics["scale"];
+    let col = |i: usize| {
+        flight
+            .iter()
+            .map(|r| r[i])
+            .filter(|v| !v.is_nan())
+            .collect::<Vec<_>>()
+    };
+    for (key, want) in [
+        ("in_formation_median", rank(col(4), 0.5)),
+        (
+            "in_formation_min",
+            col(4).into_iter().fold(f64::NAN, f64::min),
+        ),
+        ("phi_p95_median_pct", rank(col(2), 0.5)),
+        ("away_phi_p95_median_pct", rank(col(6), 0.5)),
+        (
+            "away_phi_p95_max_pct",
+            col(6).into_iter().fold(f64::NAN, f64::max),
+        ),
+    ] {
+        assert!(
+            close(k[key].as_f64().unwrap(), want),
+            "{key}: {} vs {want}",
+            k[key]
+        );
+    }
+    assert_eq!(k["flight_rows"].as_u64(), Some(flight.len() as u64));
+
+    // Each subswarm's own E at each row, percent.
+    let labels = phis[0].values().map(|v| v.1).max().unwrap() + 1;
+    let own = |t: usize, s: usize| {
+        100.0
+            * (phis[t].values())
+                .filter(|v| v.1 == s)
+                .map(|v| v.0)
+                .fold(0.0, f64::max)
+            / 1.5
+    };
+    let events = std::fs::read_to_string(dir.join("events.csv")).unwrap();
+    let reformations: Vec<(usize, String)> = (events.lines().skip(1))
+        .map(|l| l.splitn(4, ',').collect::<Vec<_>>())
+        .filter(|c| c[1] == "reformation")
+        .map(|c| (c[0].parse().unwrap(), c[3].to_string()))
+        .collect();
+    let mut windows = vec![Vec::new(); labels];
+    let mut recoveries = Vec::new();
+    for f in metrics["faults"].as_array().unwrap() {
+        let at = f["iteration"].as_u64().unwrap() as usize;
+        let reformed = f["reformed"].as_u64().unwrap() as usize;
+        let struck_in = phis[at - 1][&(f["uav"].as_u64().unwrap() as usize)].1;
+        // The repair of the member's subswarm, or of the one it merged into, at the detection
+        // (none for a subswarm left empty: its own number).
+        let repaired = |detail: &str| -> Vec<usize> {
+            (detail.split("subswarm ").skip(1))
+                .map(|p| p.split([',', ';', ' ']).next().unwrap().parse().unwrap())
+                .collect()
+        };
+        let s = (reformations.iter())
+            .filter(|r| r.0 == reformed)
+            .map(|r| repaired(&r.1))
+            .find(|ids| ids.contains(&struck_in))
+            .map_or(struck_in, |ids| ids[0]);
+        assert_eq!(f["subswarm"].as_u64(), Some(s as u64), "{f}");
+        let recovered = (reformed..phis.len()).find(|&t| own(t, s) < 2.0);
+        assert_eq!(
+            f["subswarm_recovered"].as_u64(),
+            recovered.map(|r| r as u64),
+            "{f}"
+        );
+        windows[struck_in].push((at, reformed));
+        windows[s].push((reformed, recovered.unwrap_or(usize::MAX)));
+        recoveries.extend(recovered.map(|r| (r - reformed) as f64));
+    }
+    let worst: Vec<f64> = (0..labels)
+        .map(|s| {
+            (0..phis.len())
+                .filter(|&t| rows[&(t as u64, 0)].phase == "flight")
+                .filter(|&t| !windows[s].iter().any(|&(a, b)| t >= a && t < b))
+                .map(|t| own(t, s))
+                .fold(f64::NAN, f64::max)
+        })
+        .filter(|w| !w.is_nan())
+        .collect();
+    let sub = &k["subswarms"];
+    assert_eq!(sub["count"].as_u64(), Some(labels as u64));
+    for (key, want) in [
+        (
+            "error_outside_recovery_worst_pct",
+            worst.iter().copied().fold(f64::NAN, f64::max),
+        ),
+        (
+            "error_outside_recovery_median_pct",
+            rank(worst.clone(), 0.5),
+        ),
+        ("recovery_median", rank(recoveries.clone(), 0.5)),
+        (
+            "recovery_max",
+            recoveries.iter().copied().fold(f64::NAN, f64::max),
+        ),
+    ] {
+        assert!(
+            close(sub[key].as_f64().unwrap(), want),
+            "{key}: {} vs {want}",
+            sub[key]
+        );
     }
 }

@@ -481,6 +481,11 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
         writeln!(consensus, "{t},{k},{s}")?;
     }
     write_atomic(&dir.join("consensus.csv"), &consensus)?;
+    if !run.scale_rows.is_empty() {
+        let mut scale = Vec::new();
+        echelon::output::write_scale(&run, &mut scale)?;
+        write_atomic(&dir.join("formation.csv"), &scale)?;
+    }
     stats.cpu_s = cpu_seconds();
     stats.wall_s = started.elapsed().as_secs_f64();
     write_json(&stats_path(dir, "observer"), &stats)?;

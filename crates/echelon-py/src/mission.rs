@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use echelon::output::{write_atomic, write_events, write_metrics, write_trajectory};
+use echelon::output::{write_atomic, write_events, write_metrics, write_scale, write_trajectory};
 use echelon::world::Obstacle;
 use echelon::{Algorithm, Run};
 use glam::DVec3;
@@ -308,6 +308,9 @@ impl RunData {
             std::fs::create_dir_all(&dir)?;
             write_atomic(&dir.join("trajectory.csv"), |w| write_trajectory(run, w))?;
             write_atomic(&dir.join("events.csv"), |w| write_events(run, w))?;
+            if !run.scale_rows.is_empty() {
+                write_atomic(&dir.join("formation.csv"), |w| write_scale(run, w))?;
+            }
             write_atomic(&dir.join("metrics.json"), |w| write_metrics(run, w))?;
             write_atomic(&dir.join("scenario.toml"), |w| {
                 std::io::Write::write_all(w, run.scenario.source.as_bytes())

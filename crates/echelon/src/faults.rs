@@ -137,6 +137,13 @@ pub struct FaultReport {
     pub reformed: Option<u64>,
     /// The first iteration from re-formation on with the formation error under the threshold.
     pub recovered: Option<u64>,
+    /// In subswarms, a loss repaired in one: that subswarm (absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub subswarm: Option<usize>,
+    /// In subswarms: the first iteration from the repair on with that subswarm's own E under
+    /// the threshold (see [`crate::metrics::scale`]); absent without a repair in a subswarm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub subswarm_recovered: Option<u64>,
 }
 
 /// The failsafe of a comm-lost member (SPEC 4.6): hover for `failsafe_hold` iterations, then

@@ -101,6 +101,42 @@ pub fn write_events(run: &Run, w: &mut impl Write) -> io::Result<()> {
     Ok(())
 }
 
+/// `formation.csv`, a swarm of more than 64 members' figures at scale, row by row (see
+/// [`crate::metrics::scale`]): `iteration,phase,members,phi_p50_pct,phi_p95_pct,phi_max_pct,
+/// in_formation,away_members,away_phi_p95_pct,away_in_formation` (a figure over no member is
+/// left empty). Nothing to write for a smaller swarm ([`Run::scale_rows`] is empty).
+pub fn write_scale(run: &Run, w: &mut impl Write) -> io::Result<()> {
+    writeln!(
+        w,
+        "iteration,phase,members,phi_p50_pct,phi_p95_pct,phi_max_pct,in_formation,\
+         away_members,away_phi_p95_pct,away_in_formation"
+    )?;
+    let f = |v: f64| {
+        if v.is_nan() {
+            String::new()
+        } else {
+            v.to_string()
+        }
+    };
+    for r in &run.scale_rows {
+        let phase = if r.flight { "flight" } else { "gathering" };
+        writeln!(
+            w,
+            "{},{phase},{},{},{},{},{},{},{},{}",
+            r.iteration,
+            r.members,
+            f(r.phi_p50_pct),
+            f(r.phi_p95_pct),
+            f(r.phi_max_pct),
+            f(r.in_formation),
+            r.away_members,
+            f(r.away_phi_p95_pct),
+            f(r.away_in_formation)
+        )?;
+    }
+    Ok(())
+}
+
 /// `metrics.json`, pretty-printed, keys in SPEC 6 order.
 pub fn write_metrics(run: &Run, w: &mut impl Write) -> io::Result<()> {
     serde_json::to_writer_pretty(&mut *w, &run.metrics)?;

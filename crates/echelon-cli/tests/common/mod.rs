@@ -113,3 +113,39 @@ pub fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
 pub fn close(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-6 * a.abs().max(b.abs()).max(1.0)
 }
+
+/// Signed distance to an obstacle of the scenario file, written here independently.
+pub fn surface_distance(o: &toml::Value, p: [f64; 3]) -> f64 {
+    let f = |k: &str, i: usize| o[k][i].as_float().unwrap();
+    match o["kind"].as_str().unwrap() {
+        "sphere" => {
+            dist(p, [f("center", 0), f("center", 1), f("center", 2)])
+                - o["radius"].as_float().unwrap()
+        }
+        "cylinder" => {
+            let (r, h) = (
+                o["radius"].as_float().unwrap(),
+                o["height"].as_float().unwrap(),
+            );
+            let radial = ((p[0] - f("base", 0)).powi(2) + (p[1] - f("base", 1)).powi(2)).sqrt() - r;
+            let vertical = (p[2] - h / 2.0).abs() - h / 2.0;
+            if radial <= 0.0 && vertical <= 0.0 {
+                radial.max(vertical)
+            } else {
+                (radial.max(0.0).powi(2) + vertical.max(0.0).powi(2)).sqrt()
+            }
+        }
+        "box" => {
+            let e: Vec<f64> = (0..3)
+                .map(|i| (f("min", i) - p[i]).max(p[i] - f("max", i)))
+                .collect();
+            let outside = e.iter().map(|v| v.max(0.0).powi(2)).sum::<f64>().sqrt();
+            if outside > 0.0 {
+                outside
+            } else {
+                e.iter().cloned().fold(f64::MIN, f64::max)
+            }
+        }
+        other => panic!("unknown obstacle {other}"),
+    }
+}

@@ -4,8 +4,8 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use super::common::surface_distance;
 use super::common::{Rows, close, dist};
-use super::surface_distance;
 
 /// `metrics.json`'s task block recomputed: each waypoint is passed at the first row, from the
 /// start of flight or the end of the hold at the one before, with the leader (the virtual

@@ -75,6 +75,11 @@ impl Subswarms {
         }
     }
 
+    /// The subswarm member i was in when it was lost (or is in now).
+    pub fn lost_from(&self, i: usize) -> Option<usize> {
+        self.of.get(i).filter(|&&s| s != NONE).map(|&s| s as usize)
+    }
+
     /// How many subswarms there were at assignment (their numbers are `0..count`).
     pub fn count(&self) -> usize {
         self.groups.len()

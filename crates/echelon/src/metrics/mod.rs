@@ -5,6 +5,7 @@
 
 mod accumulator;
 mod pairs;
+pub mod scale;
 
 pub use accumulator::MetricsAccumulator;
 pub use pairs::{PairScratch, close_pairs, close_pairs_among};
@@ -176,6 +177,9 @@ pub struct Metrics {
     /// The task's waypoints passed and laps (absent for `goto`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub task: Option<crate::task::TaskMetrics>,
+    /// Figures at scale, for swarms of more than 64 members (see [`scale`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scale: Option<scale::ScaleMetrics>,
 }
 
 #[cfg(test)]

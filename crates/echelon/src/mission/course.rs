@@ -106,7 +106,7 @@ impl Reshape<'_> {
     fn take(&mut self, t: u64, formation: Formation) {
         let anchor = self.anchor();
         self.formed.replace(formation, anchor);
-        self.log.reshaping = Some(t);
+        self.log.reshape_whole(t);
     }
 }
 

@@ -24,6 +24,9 @@ pub(crate) struct Log {
     /// effect at this iteration and E has not come back under the threshold since: a recovery
     /// window like a fault's, left out of the flight maximum.
     pub reshaping: Option<u64>,
+    /// Of those, one that re-formed the whole swarm (not a repair in a subswarm), in force
+    /// until the same row: every subswarm is in a window meanwhile (see `mission::scale`).
+    pub whole: Option<u64>,
     /// Pull/push terms that hit the paper potential's singularity.
     pub singular: u64,
 }
@@ -41,6 +44,12 @@ impl Log {
             uav,
             detail,
         });
+    }
+
+    /// The whole swarm re-forms at t, for no fault: a window for its E and for every subswarm's.
+    pub fn reshape_whole(&mut self, t: u64) {
+        self.reshaping = Some(t);
+        self.whole = Some(t);
     }
 
     /// The mission ends as failed at `iteration`, for `reason`.
@@ -82,6 +91,8 @@ impl Log {
             detected: None,
             reformed: None,
             recovered: None,
+            subswarm: None,
+            subswarm_recovered: None,
         });
     }
 
@@ -93,6 +104,15 @@ impl Log {
             .find(|r| r.uav == uav && r.detected.is_none())
         {
             r.detected = Some(t);
+        }
+    }
+
+    /// The loss of `uav`, just detected, is repaired in subswarm `s`.
+    pub fn repaired_in(&mut self, uav: usize, s: usize) {
+        if let Some(r) = (self.reports.iter_mut().rev())
+            .find(|r| r.uav == uav && r.detected.is_some() && r.reformed.is_none())
+        {
+            r.subswarm = Some(s);
         }
     }
 
@@ -125,6 +145,7 @@ impl Log {
         }
         if self.reshaping.is_some_and(|from| t > from) && error < threshold {
             self.reshaping = None;
+            self.whole = None;
         }
         // A Byzantine member is never detected nor re-formed around: no window of its own.
         self.reports

@@ -11,7 +11,7 @@ use super::formed::{assign_for, slot_positions};
 use crate::formation::EXACT_MAX;
 use crate::params::Coordination;
 use crate::radio::Radio;
-use crate::record::{EventKind, Phase};
+use crate::record::{EventKind, Phase, Scope};
 use crate::world::Status;
 
 /// Step t's membership changes, and the re-formation they call for: by the centralised rule
@@ -112,6 +112,24 @@ fn reform(
             .regime
             .repair(&mut formed.formation, r.positions, lost)
         {
+            // Each loss is repaired in its subswarm, or in the one that subswarm merged into
+            // (one left empty needs no repair).
+            if let Some(sub) = formed.formation.subswarms() {
+                for &uav in lost {
+                    let Some(g) = sub.lost_from(uav) else {
+                        continue;
+                    };
+                    let s = (records.iter())
+                        .find_map(|rec| match rec.scope {
+                            Scope::Subswarm {
+                                subswarm, merged, ..
+                            } if subswarm == g || merged == Some(g) => Some(subswarm),
+                            _ => None,
+                        })
+                        .unwrap_or(g);
+                    r.log.repaired_in(uav, s);
+                }
+            }
             for record in records {
                 r.log
                     .event(t, EventKind::Reformation, None, record.to_string());
@@ -138,6 +156,7 @@ fn reform(
         r.leader.uav(),
     );
     r.formed.replace(formation, anchor);
+    r.log.whole = Some(t);
     let record = r.formed.record().to_string();
     r.log.event(t, EventKind::Reformation, None, record);
     if phase == Phase::Flight {

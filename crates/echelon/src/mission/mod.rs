@@ -48,6 +48,7 @@ mod phase;
 mod record;
 mod regime;
 mod replica;
+mod scale;
 mod sense;
 mod state;
 mod takeover;
@@ -81,6 +82,7 @@ use crate::dynamics::Dynamics;
 use crate::faults::schedule;
 use crate::formation::Formation;
 use crate::metrics::Metrics;
+use crate::metrics::scale::summarise;
 use crate::params::{Coordination, Params};
 use crate::radio::Radio;
 use crate::record::EventKind;
@@ -107,6 +109,8 @@ pub struct Run {
     pub singular: u64,
     /// LT: the leader UAV.
     pub lt_leader: Option<usize>,
+    /// Beyond 64 members, each row's figures at scale (`formation.csv`; empty otherwise).
+    pub scale_rows: Vec<crate::metrics::scale::ScaleRow>,
     /// See [`Run::leader_flight_path`].
     leader_flight: f64,
 }
@@ -333,6 +337,10 @@ impl Mission {
             geofence_breaches: (!self.scenario.geofences.is_empty())
                 .then_some(self.recorder.breaches),
             task: self.course.task.metrics(self.recorder.leader_flight),
+            scale: self.recorder.scale.as_ref().map(|s| {
+                let eps = self.scenario.params.epsilon_r;
+                summarise(&s.rows, s.subswarm_metrics(&self.log, eps))
+            }),
         };
         Run {
             scenario: self.original.map_or(self.scenario, |s| *s),
@@ -343,6 +351,7 @@ impl Mission {
             singular: self.log.singular,
             leader_flight: self.recorder.leader_flight,
             lt_leader,
+            scale_rows: self.recorder.scale.map(|s| s.rows).unwrap_or_default(),
         }
     }
 }

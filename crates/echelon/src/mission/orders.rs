@@ -81,7 +81,7 @@ impl Mission {
         let phase = self.phase;
         let distributed = self.scenario.params.coordination == Coordination::Distributed;
         let (course, mut r) = self.reshape();
-        r.log.reshaping = Some(t);
+        r.log.reshape_whole(t);
         if order.formation.is_some() {
             // The order's spacing is the formation's own from now on: any squeeze ends.
             course.shape = r.scenario.shape.clone();

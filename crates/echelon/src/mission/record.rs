@@ -7,6 +7,7 @@ use glam::DVec3;
 use super::formed::Formed;
 use super::log::Log;
 use super::parallel::Chunks;
+use super::scale::{Scale, ScaleInputs};
 use super::sense::Views;
 use super::state::SwarmState;
 use crate::flocking::{Lattice, recorded_phi};
@@ -36,6 +37,8 @@ pub(crate) struct Recorder {
     /// The formation epoch for which `phis` are also every member's φ as its own view sees it
     /// at the next step, if they are (see [`Recording::views_are_true`]).
     pub phis_seen: Option<u64>,
+    /// Beyond 64 members, the figures at scale.
+    pub scale: Option<Scale>,
 }
 
 impl Recorder {
@@ -52,6 +55,7 @@ impl Recorder {
             phis: vec![0.0; n],
             phis_seen: None,
             breaches: 0,
+            scale: (n > crate::formation::EXACT_MAX).then(Scale::default),
         }
     }
 
@@ -118,6 +122,20 @@ pub(crate) fn row(
     };
     let grid = (r.swarm.len() > GRID_FROM).then_some(&views.index.bodies);
     rec.metrics.observe(&row, r.obstacles, grid);
+    if let Some(scale) = &mut rec.scale {
+        let inputs = ScaleInputs {
+            t: r.t,
+            flight: r.phase == Phase::Flight,
+            phis: &rec.phis,
+            formation: &r.formed.formation,
+            status: &r.swarm.status,
+            positions: &r.swarm.position,
+            obstacles: r.obstacles,
+            near: &views.index.near,
+            params: p,
+        };
+        scale.observe(&inputs, log);
+    }
     // (row, active member) pairs breaching a fence (no pass over the members without one).
     if !r.fences.is_empty() {
         let members = r.swarm.position.iter().zip(&r.swarm.status);

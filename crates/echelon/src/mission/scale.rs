@@ -1,0 +1,162 @@
+//! The record stage's figures at scale (see [`crate::metrics::scale`]), for swarms of more than
+//! [`EXACT_MAX`](crate::formation::EXACT_MAX) members: each row's φ percentiles and fraction in
+//! formation, and in subswarms each subswarm's own E, its losses' recovery in it and its
+//! largest E outside its own recovery windows.
+//!
+//! A subswarm s is in a recovery window at row t while a loss of one of its members has not
+//! been repaired yet (from the fault on), or from the repair of a loss in s until s's own E is
+//! under the threshold; and every subswarm is while the whole swarm re-forms (a loss not
+//! repaired in place, a squeeze, a restore, an order of the timed plan).
+
+use glam::DVec3;
+
+use super::log::Log;
+use crate::faults::FaultKind;
+use crate::formation::Formation;
+use crate::metrics::scale::{ScaleRow, SubswarmMetrics, percentile, row_figures};
+use crate::params::Params;
+use crate::spatial::ObstacleIndex;
+use crate::world::{Obstacle, Status};
+
+/// What one row is measured from.
+pub(crate) struct ScaleInputs<'a> {
+    pub t: u64,
+    pub flight: bool,
+    /// Every member's φ from true positions (0 for one not an active formation member).
+    pub phis: &'a [f64],
+    pub formation: &'a Formation,
+    pub status: &'a [Status],
+    pub positions: &'a [DVec3],
+    pub obstacles: &'a [Obstacle],
+    /// The obstacles by cell, out to ε_r.
+    pub near: &'a ObstacleIndex,
+    pub params: &'a Params,
+}
+
+/// The figures so far.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Scale {
+    pub rows: Vec<ScaleRow>,
+    phis: Vec<f64>,
+    away: Vec<f64>,
+    /// Each subswarm's E_s this row (its worst φ, map units), and whether it is in a window.
+    own: Vec<f64>,
+    window: Vec<bool>,
+    /// Each subswarm's largest E_s over flight rows outside its windows (NaN: none yet).
+    worst: Vec<f64>,
+    /// Per fault report, the subswarm its member was in when it struck.
+    struck_in: Vec<Option<usize>>,
+}
+
+impl Scale {
+    /// Row `r.t`; the fault reports in `log` learn their subswarm recoveries.
+    pub fn observe(&mut self, r: &ScaleInputs, log: &mut Log) {
+        let (f, eps) = (r.formation, r.params.epsilon_r);
+        self.phis.clear();
+        self.away.clear();
+        for &m in f.members() {
+            if r.status[m] != Status::Active {
+                continue;
+            }
+            let (phi, p) = (r.phis[m], r.positions[m]);
+            self.phis.push(phi);
+            let near = r.near.near(p).iter();
+            if near
+                .map(|&k| &r.obstacles[k as usize])
+                .all(|o| o.signed_distance(p) >= eps)
+            {
+                self.away.push(phi);
+            }
+        }
+        let threshold = r.params.error_threshold;
+        let row = row_figures(
+            r.t,
+            r.flight,
+            &mut self.phis,
+            &mut self.away,
+            threshold,
+            eps,
+        );
+        self.rows.push(row);
+        if let Some(sub) = f.subswarms() {
+            self.subswarms(r, sub, log);
+        }
+    }
+
+    fn subswarms(&mut self, r: &ScaleInputs, sub: &crate::formation::Subswarms, log: &mut Log) {
+        let (eps, threshold, t) = (r.params.epsilon_r, r.params.error_threshold, r.t);
+        let count = sub.count();
+        self.own.clear();
+        self.own.resize(count, 0.0);
+        if self.worst.len() < count {
+            self.worst.resize(count, f64::NAN);
+        }
+        for &m in r.formation.members() {
+            if let Some(s) = sub.of(m).filter(|_| r.status[m] == Status::Active) {
+                self.own[s] = self.own[s].max(r.phis[m]);
+            }
+        }
+        // A new fault's member is still in the formation: its subswarm now.
+        while self.struck_in.len() < log.reports.len() {
+            let uav = log.reports[self.struck_in.len()].uav;
+            self.struck_in.push(sub.of(uav));
+        }
+        self.window.clear();
+        self.window.resize(count, log.whole.is_some());
+        for (k, report) in log.reports.iter_mut().enumerate() {
+            if matches!(report.kind, FaultKind::Byzantine(_)) {
+                continue;
+            }
+            match (report.reformed, report.subswarm) {
+                (None, _) => {
+                    if let Some(s) = self.struck_in[k] {
+                        self.window[s] = true;
+                    }
+                }
+                (Some(at), Some(s)) if at <= t => {
+                    if report.subswarm_recovered.is_none() && self.own[s] / eps < threshold {
+                        report.subswarm_recovered = Some(t);
+                    }
+                    self.window[s] |= report.subswarm_recovered.is_none();
+                }
+                // Re-formed whole: every subswarm until the swarm has recovered.
+                (Some(at), None) if at <= t && report.recovered.is_none_or(|rec| t < rec) => {
+                    self.window.iter_mut().for_each(|w| *w = true);
+                }
+                _ => {}
+            }
+        }
+        if r.flight {
+            for s in 0..count {
+                if !self.window[s] {
+                    self.worst[s] = self.worst[s].max(self.own[s]);
+                }
+            }
+        }
+    }
+
+    /// The subswarms' block, if the swarm flew in subswarms.
+    pub fn subswarm_metrics(&self, log: &Log, epsilon_r: f64) -> Option<SubswarmMetrics> {
+        if self.own.is_empty() {
+            return None;
+        }
+        let mut worst: Vec<f64> = (self.worst.iter())
+            .filter(|w| !w.is_nan())
+            .map(|w| 100.0 * w / epsilon_r)
+            .collect();
+        let recoveries: Vec<u64> = (log.reports.iter())
+            .filter_map(|r| Some(r.subswarm_recovered? - r.reformed?))
+            .collect();
+        let mut sorted: Vec<f64> = recoveries.iter().map(|&v| v as f64).collect();
+        Some(SubswarmMetrics {
+            count: self.own.len(),
+            error_outside_recovery_worst_pct: worst.iter().copied().fold(f64::NAN, f64::max),
+            error_outside_recovery_median_pct: percentile(&mut worst, 0.5),
+            repaired_losses: (log.reports.iter())
+                .filter(|r| r.subswarm.is_some())
+                .count(),
+            recovery_median: (!sorted.is_empty()).then(|| percentile(&mut sorted, 0.5)),
+            recovery_max: recoveries.iter().copied().max(),
+        })
+    }
+}
