@@ -139,6 +139,15 @@ fn a_large_swarms_formation_error_is_recomputed_from_its_files() {
     let scenario: toml::Value =
         toml::from_str(&std::fs::read_to_string(out.join("scenario.toml")).unwrap()).unwrap();
     check_scale(&out, &metrics, &scenario, &rows, &phis);
+    // The figure of the figures at scale, drawn from formation.csv.
+    let plotted = echelon(&["plot", out.to_str().unwrap()]);
+    assert!(plotted.status.success(), "{plotted:?}");
+    let png = std::fs::read(out.join("formation-scale.png")).unwrap();
+    assert!(
+        png.starts_with(b"\x89PNG") && png.len() > 20_000,
+        "{} bytes",
+        png.len()
+    );
 }
 
 /// The ⌈p n⌉-th smallest.

@@ -11,5 +11,6 @@
 pub mod figures;
 pub mod replay;
 pub mod rundata;
+pub mod scale;
 
 pub use rundata::RunData;

@@ -52,6 +52,8 @@ pub struct RunData {
     /// `attitude[t][i]`: roll, pitch, yaw (rad), from `vehicle.csv` when the run flew
     /// quadrotors.
     pub attitude: Option<Vec<Vec<DVec3>>>,
+    /// A swarm of more than 64: `formation.csv`, its figures at scale by row.
+    pub scale: Option<Vec<crate::scale::ScaleLine>>,
 }
 
 fn format_error(path: &Path, reason: impl Into<String>) -> ReadError {
@@ -144,6 +146,7 @@ impl RunData {
             events: Vec::new(),
             formations: Vec::new(),
             attitude: None,
+            scale: None,
             scenario,
             metrics,
         };
@@ -214,6 +217,7 @@ impl RunData {
             ));
         }
         data.attitude = read_attitude(&dir.join("vehicle.csv"), data.rows(), data.count)?;
+        data.scale = crate::scale::read_scale(&dir.join("formation.csv"), data.rows())?;
         Ok(data)
     }
 
@@ -242,8 +246,13 @@ impl RunData {
     }
 
     /// Swarm formation error E at row t, percent (SPEC 4.4), from the rows and the slots; for
-    /// the flocking baseline, its lattice deviation ([`echelon::flocking::lattice_phi`]).
+    /// the flocking baseline, its lattice deviation ([`echelon::flocking::lattice_phi`]); for a
+    /// swarm of more than 64, from `formation.csv` (its sparse links are not rebuilt here).
     pub fn formation_error_pct(&self, t: usize) -> f64 {
+        // A large swarm's E, its worst member's φ over its sparse links, as the run measured it.
+        if let Some(scale) = &self.scale {
+            return scale[t].phi_max_pct;
+        }
         let f = self.formation_at(t);
         if self.scenario.algorithm == Algorithm::Flocking {
             let lattice = self.scenario.lattice();

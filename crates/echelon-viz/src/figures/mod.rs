@@ -9,6 +9,8 @@
 //! - `altitude`: every member's z through gathering, converging on z*.
 //! - `compare`: LT and VLT side by side (top views and formation error).
 //! - `coverage` (a scan's runs): the area's cells seen and missed, and the lanes flown.
+//! - `formation-scale` (a swarm of more than 64): φ's percentiles and the members in formation
+//!   over the run, from `formation.csv`.
 //! - `stability`: a heat map of the formation error over λ and the controller's rate
 //!   (`echelon stability`).
 //!
@@ -21,6 +23,7 @@ mod coverage;
 mod formation_error;
 mod geometry;
 mod marks;
+mod scale;
 mod stability;
 mod style;
 mod trajectories;
@@ -41,6 +44,7 @@ pub use altitude::altitude;
 pub use compare::plot_compare;
 pub use coverage::coverage;
 pub use formation_error::formation_error;
+pub use scale::formation_scale;
 pub use stability::{Cell, stability};
 pub use style::{PALETTE, member_colour};
 pub use trajectories::{trajectories_3d, trajectories_top};
@@ -114,6 +118,9 @@ pub fn plot_run(data: &RunData) -> Result<Vec<PathBuf>, Box<dyn Error>> {
     out.extend(figure!("altitude", (1200, 600), altitude));
     if data.task().0.scan.is_some() {
         out.extend(figure!("coverage", SIZE, coverage));
+    }
+    if data.scale.is_some() {
+        out.extend(figure!("formation-scale", (1200, 900), formation_scale));
     }
     Ok(out)
 }
