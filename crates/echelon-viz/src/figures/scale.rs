@@ -11,6 +11,9 @@ use super::style::{THRESHOLD, member_colour, title};
 use crate::rundata::RunData;
 use crate::scale::ScaleLine;
 
+/// A curve: its label, the figure drawn, and the palette colour.
+type Curve = (&'static str, fn(&ScaleLine) -> f64, usize);
+
 /// The figure, if the run has `formation.csv`.
 pub fn formation_scale<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
@@ -65,7 +68,7 @@ where
         4,
         BLACK.mix(0.6).stroke_width(2),
     ))?;
-    let curves: [(&str, fn(&ScaleLine) -> f64, usize); 4] = [
+    let curves: [Curve; 4] = [
         ("median", |l| l.phi_p50_pct, 2),
         ("95th percentile", |l| l.phi_p95_pct, 0),
         (
@@ -110,7 +113,7 @@ where
         4,
         BLACK.mix(0.6).stroke_width(2),
     ))?;
-    let fractions: [(&str, fn(&ScaleLine) -> f64, usize); 2] = [
+    let fractions: [Curve; 2] = [
         ("all members", |l| l.in_formation, 0),
         ("away from obstacles", |l| l.away_in_formation, 4),
     ];
