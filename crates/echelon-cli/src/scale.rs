@@ -70,9 +70,11 @@ pub fn seeds_lines(runs: &[Run]) -> String {
     );
     let _ = writeln!(
         s,
-        "p95 φ away from obstacles (each run's median): median {:.3} %  max {:.3} %",
+        "p95 φ away from obstacles (each run's median): median {:.3} %  max {:.3} %; its largest in a run: median {:.3} %  max {:.3} %",
         lower_median(col(&|k| k.away_phi_p95_median_pct)),
-        most(col(&|k| k.away_phi_p95_median_pct))
+        most(col(&|k| k.away_phi_p95_median_pct)),
+        lower_median(col(&|k| k.away_phi_p95_max_pct)),
+        most(col(&|k| k.away_phi_p95_max_pct))
     );
     let recovery: Vec<f64> = (runs.iter())
         .flat_map(|r| r.metrics.faults.iter())
