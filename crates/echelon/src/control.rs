@@ -61,6 +61,10 @@ pub struct LocalView<'a> {
     pub sensed: &'a [Sensed],
     /// The obstacle map (known in advance, SPEC 4 assumptions); only those within ε_r push.
     pub obstacles: &'a [Obstacle],
+    /// Pushed by an obstacle on the way to its slot, the member turns round it on the side its
+    /// slot lies (a large swarm's member, flowing round columns); otherwise always +90°, as two
+    /// members that meet do.
+    pub round_to_slot: bool,
 }
 
 /// A member's control for one iteration.
@@ -195,11 +199,13 @@ pub fn member_control<P: Potential + ?Sized>(
             r,
         );
     }
+    let mut by_obstacle = false;
     for o in view.obstacles {
         let sd = o.signed_distance(me);
         if sd > params.epsilon_r {
             continue;
         }
+        by_obstacle = true;
         let surface = o.nearest_surface_point(me);
         let outward = (me - surface).try_normalize().unwrap_or(DVec3::Z);
         // Inside (a collision already): push out along the surface normal, at full strength.
@@ -218,12 +224,21 @@ pub fn member_control<P: Potential + ?Sized>(
     // Where the pull drives a member into what pushes it (a body between it and its slot),
     // the part of the pull that the push cancels is turned sideways, +90° from the push:
     // otherwise pull and push meet in a symmetric equilibrium. Every member turns the same way,
-    // so two members meeting head-on pass each other on the same side. Zero without push.
+    // so two members meeting head-on pass each other on the same side. Zero without push. A
+    // large swarm's member pushed by an obstacle turns toward its slot's side instead, so that
+    // it flows round a column the short way and rejoins its neighbours beyond it.
     let push_xy = push.truncate();
     if let Some(away) = push_xy.try_normalize() {
         let cancelled = (-pull.dot(away)).min(push_xy.length());
         if cancelled > 0.0 {
-            pull += cancelled * away.perp();
+            let to_slot = anchor.truncate() + view.offset - me_xy;
+            let other_side = view.round_to_slot && by_obstacle && to_slot.dot(away.perp()) < 0.0;
+            pull += cancelled
+                * if other_side {
+                    -away.perp()
+                } else {
+                    away.perp()
+                };
         }
     }
     let formation_step = (lambda_i * (pull.extend(0.0) + push)).clamp_length_max(params.max_step);
@@ -369,6 +384,7 @@ mod tests {
             offset,
             anchor: DVec3::new(0.0, 0.0, 5.0),
             anchor_step: DVec3::ZERO,
+            round_to_slot: false,
             neighbours,
             sensed: &[],
             obstacles: &[],
@@ -572,5 +588,43 @@ mod tests {
             (c.z - f.z) > 0.0,
             "3-D push lifts it away from the lower neighbour"
         );
+    }
+
+    #[test]
+    fn a_large_swarms_member_goes_round_a_column_on_its_slots_side() {
+        // A column straight ahead between the member and its slot, 3 units on and a little to
+        // one side: pushed back, the member turns round it.
+        let column = [Obstacle::Cylinder {
+            base: DVec2::new(1.2, 0.0),
+            radius: 0.5,
+            height: 12.0,
+        }];
+        let me = DVec3::new(0.0, 0.0, 5.0);
+        let turn = |side: f64, round: bool| {
+            let v = LocalView {
+                anchor: me,
+                obstacles: &column,
+                round_to_slot: round,
+                ..view(me, DVec2::new(3.0, 0.3 * side), &[])
+            };
+            member_control(&v, 0.1, &Params::default(), &NewtonPotential)
+                .step
+                .y
+        };
+        // The fixed turn, +90° from the push (here −y): the same way whichever side the slot
+        // is on, beyond the slot's own pull sideways.
+        assert!(turn(1.0, false) < 0.0 && turn(-1.0, false) < 0.0);
+        // Round to the slot: toward its side, so the one on the right goes right.
+        assert!(turn(1.0, true) > 0.0 && turn(-1.0, true) < 0.0);
+        // No column, no turn to choose: the pull alone, alike either way.
+        let open = |round: bool| {
+            let v = LocalView {
+                anchor: me,
+                round_to_slot: round,
+                ..view(me, DVec2::new(3.0, -0.3), &[])
+            };
+            member_control(&v, 0.1, &Params::default(), &NewtonPotential).step
+        };
+        assert_eq!(open(true), open(false));
     }
 }

@@ -145,6 +145,7 @@ mod tests {
                 neighbours: &neighbours,
                 sensed: &[],
                 obstacles: &[],
+                round_to_slot: false,
             };
             assert_eq!(m.errors.phis[i], formation_error(&view), "member {i}");
         }

@@ -347,6 +347,7 @@ impl Regime for Subswarms {
                 neighbours: &self.neighbours,
                 sensed: &[],
                 obstacles: &[],
+                round_to_slot: false,
             };
             let lambda = adaptive_step(self.phis[s], self.phi_previous[s], p);
             self.steps[s] = control_for(p.potential, &view, lambda, p).step * speed;

@@ -507,6 +507,7 @@ pub(crate) fn view<'c>(
         neighbours,
         sensed: bodies,
         obstacles: seen.obstacles_near(x, obstacles),
+        round_to_slot: seen.swarm.len() > crate::formation::EXACT_MAX,
     })
 }
 
