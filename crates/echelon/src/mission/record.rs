@@ -55,7 +55,7 @@ impl Recorder {
             phis: vec![0.0; n],
             phis_seen: None,
             breaches: 0,
-            scale: (n > crate::formation::EXACT_MAX).then(Scale::default),
+            scale: (n > crate::formation::EXACT_MAX).then(|| Scale::new(params.max_iterations)),
         }
     }
 

@@ -48,7 +48,20 @@ pub(crate) struct Scale {
     struck_in: Vec<Option<usize>>,
 }
 
+/// Rows reserved at most up front: a longer mission's rows grow as they come.
+const RESERVED_ROWS: u64 = 100_000;
+
 impl Scale {
+    /// For a mission of at most `max_iterations` steps. Its rows are reserved now (address
+    /// space, not memory, until they are written), so that a steady step allocates nothing.
+    pub fn new(max_iterations: u64) -> Scale {
+        let rows = max_iterations.saturating_add(1).min(RESERVED_ROWS) as usize;
+        Scale {
+            rows: Vec::with_capacity(rows),
+            ..Scale::default()
+        }
+    }
+
     /// Row `r.t`; the fault reports in `log` learn their subswarm recoveries.
     pub fn observe(&mut self, r: &ScaleInputs, log: &mut Log) {
         let (f, eps) = (r.formation, r.params.epsilon_r);
