@@ -10,6 +10,8 @@ use crate::gathering::follower_altitude_step;
 use crate::metrics::phi;
 use crate::params::{Params, PotentialKind, PullReading};
 use crate::potential::{NewtonPotential, PaperPotential, Potential, PushProfile, Singular};
+use crate::resilience::Heights;
+pub use crate::resilience::w_msr;
 use crate::world::Obstacle;
 
 /// A formation neighbour's state as received.
@@ -92,19 +94,6 @@ pub fn adaptive_step(phi: f64, phi_previous: f64, params: &Params) -> f64 {
     } else {
         params.lambda
     }
-}
-
-/// W-MSR (weighted mean-subsequence-reduced) filtering of received values: of those above
-/// `own`, the `f` largest are dropped, and of those below it the `f` smallest. With at most f
-/// Byzantine neighbours, what is left lies within the range of honest values. Sorts `values`
-/// in place and returns what is kept, ascending.
-pub fn w_msr(own: f64, values: &mut [f64], f: usize) -> &[f64] {
-    values.sort_by(f64::total_cmp);
-    let above = values.iter().filter(|v| **v > own).count();
-    let below = values.iter().filter(|v| **v < own).count();
-    let (drop_low, drop_high) = (below.min(f), above.min(f));
-    let n = values.len();
-    &values[drop_low..n - drop_high]
 }
 
 /// Member i's step (Eq. 16 with the anchor's step fed forward, SPEC 4.3):
@@ -309,43 +298,6 @@ pub fn control_for(
     }
 }
 
-/// The altitudes a resilient member filters (W-MSR): on the stack for a view of up to 64
-/// neighbours (the complete graph's largest), on the heap beyond.
-struct Heights {
-    stack: [f64; 64],
-    heap: Vec<f64>,
-}
-
-impl Default for Heights {
-    fn default() -> Self {
-        Heights {
-            stack: [0.0; 64],
-            heap: Vec::new(),
-        }
-    }
-}
-
-impl Heights {
-    fn filter(
-        &mut self,
-        own: f64,
-        heights: impl ExactSizeIterator<Item = f64>,
-        f: usize,
-    ) -> &[f64] {
-        let n = heights.len();
-        let values = if n <= self.stack.len() {
-            &mut self.stack[..n]
-        } else {
-            self.heap.resize(n, 0.0);
-            &mut self.heap[..]
-        };
-        for (v, h) in values.iter_mut().zip(heights) {
-            *v = h;
-        }
-        w_msr(own, values, f)
-    }
-}
-
 /// The last guard against collisions: a member closes in on a sensed body by at most half the
 /// gap left above a safety distance (2.5 body radii) per iteration, and on a body that does not
 /// fly with the formation (no feed-forward, maybe no avoidance) by at most the whole gap. Two
@@ -464,22 +416,6 @@ mod tests {
             c.step.x <= (0.3 - 0.25) / 2.0 + 1e-12,
             "closes by at most half the gap: {}",
             c.step
-        );
-    }
-
-    #[test]
-    fn w_msr_drops_the_extremes_beyond_the_own_value() {
-        // One liar far below: dropped; the honest spread survives.
-        assert_eq!(w_msr(5.0, &mut [5.1, 4.9, 0.0, 5.05], 1), [4.9, 5.05]);
-        assert_eq!(
-            w_msr(5.0, &mut [6.0, 7.0], 1),
-            [6.0],
-            "only values above: one dropped"
-        );
-        assert_eq!(
-            w_msr(5.0, &mut [5.0, 5.0], 1),
-            [5.0, 5.0],
-            "equal values stay"
         );
     }
 

@@ -17,7 +17,7 @@
 //! - [`formation`]: shapes, Kuhn–Munkres slot assignment, desired distances (Eq. 4), subswarms.
 //! - [`potential`]: pull and push functions and their Newton steps (Eqs. 8–21), two readings.
 //! - [`control`]: one member's control from its local view (Eqs. 16, 22–24): the function a
-//!   networked member runs too.
+//!   networked member runs too; [`resilience`]: the W-MSR filter of a resilient member.
 //! - [`tracking`]: the leader's / virtual leader's step (Eqs. 25–27).
 //! - [`planner`]: A* on an occupancy grid for the leader, line-of-sight pruned (SPEC 4.5).
 //! - [`faults`]: crash, comm loss, the failsafe, fault reports.
@@ -60,6 +60,7 @@ pub mod planner;
 pub mod potential;
 pub mod radio;
 pub mod record;
+pub mod resilience;
 pub mod scenario;
 pub mod spatial;
 pub mod sweep;
