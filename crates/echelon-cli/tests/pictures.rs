@@ -197,6 +197,41 @@ fn plot_reads_the_run_directory_and_rejects_a_bad_one() {
 }
 
 #[test]
+fn a_run_recorded_every_kth_iteration_is_plotted_and_replayed_at_its_iterations() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let o = echelon(&[
+        "run",
+        "field-6uav-3down",
+        "--record-every",
+        "7",
+        "--out",
+        out,
+    ]);
+    assert!(o.status.success(), "{o:?}");
+    let data = echelon_viz::RunData::load(dir.path()).unwrap();
+    let last = data.last_iteration_recorded();
+    assert!(data.iterations.iter().all(|&i| i % 7 == 0 || i == last));
+    assert!(data.rows() < last as usize / 6, "decimated");
+    // Row at an iteration: the last recorded at or before it.
+    assert_eq!(data.iterations[data.row_at(20)], 14);
+    let plotted = echelon(&["plot", out]);
+    assert!(plotted.status.success(), "{plotted:?}");
+    assert!(dir.path().join("formation-error.png").exists());
+    let page = dir.path().join("page.html");
+    let o = echelon(&["replay", out, "-o", page.to_str().unwrap()]);
+    assert!(o.status.success(), "{o:?}");
+    let html = std::fs::read_to_string(&page).unwrap();
+    let frames = html.split("\"frames\":[").nth(1).unwrap();
+    let frames = &frames[..frames.find(']').unwrap()];
+    assert!(
+        frames.starts_with("0,7,14,"),
+        "frames named by their iterations"
+    );
+    assert!(frames.ends_with(&format!(",{last}")), "{frames}");
+}
+
+#[test]
 fn no_progress_bar_when_stderr_is_not_a_terminal() {
     let dir = tempfile::tempdir().unwrap();
     let o = echelon(&[

@@ -118,7 +118,8 @@ pub fn replay_html_with_limit(data: &RunData, max_position_rows: usize) -> Strin
         "threshold": 100.0 * p.error_threshold,
         "rows": rows,
         "decimation": decimation,
-        "frames": frames,
+        // The page names each frame by its iteration.
+        "frames": frames.iter().map(|&t| data.iterations[t]).collect::<Vec<_>>(),
         "pos": pos,
         "status": status,
         "vl": vl,
@@ -132,7 +133,7 @@ pub fn replay_html_with_limit(data: &RunData, max_position_rows: usize) -> Strin
         "waypoints": data.task_waypoints().iter().map(|w| w.to_array()).collect::<Vec<_>>(),
         // A pursuit's target, where it is at each frame.
         "target_path": task.pursuit.as_ref().map(|p| {
-            frames.iter().map(|&t| p.target_at(t as u64).to_array()).collect::<Vec<_>>()
+            frames.iter().map(|&t| p.target_at(data.iterations[t]).to_array()).collect::<Vec<_>>()
         }),
         "events": events,
         "palette": PALETTE.iter().map(|(r, g, b)| [*r, *g, *b]).collect::<Vec<_>>(),

@@ -41,7 +41,10 @@ pub struct RunData {
     pub scenario: Scenario,
     pub metrics: serde_json::Value,
     pub count: usize,
-    /// Per row (iteration 0, 1, …): phase is flight?
+    /// Each row's iteration: 0, 1, 2, … or, for a run recorded with `--record-every K`, 0, K,
+    /// 2K, … and the last.
+    pub iterations: Vec<u64>,
+    /// Per row: phase is flight?
     pub flight: Vec<bool>,
     /// `positions[t][i]`.
     pub positions: Vec<Vec<DVec3>>,
@@ -74,12 +77,13 @@ fn read(path: &Path) -> Result<String, ReadError> {
 /// speeds (a quadrotor's); the rows must be those of `trajectory.csv`.
 fn read_attitude(
     path: &Path,
-    rows: usize,
+    iterations: &[u64],
     count: usize,
 ) -> Result<Option<Vec<Vec<DVec3>>>, ReadError> {
     if !path.exists() {
         return Ok(None);
     }
+    let rows = iterations.len();
     let mut reader = csv::Reader::from_path(path).map_err(|e| format_error(path, e.to_string()))?;
     let mut attitude = vec![vec![DVec3::ZERO; count]; rows];
     let mut seen = 0;
@@ -89,11 +93,13 @@ fn read_attitude(
         if record.len() < 9 || record[8].is_empty() {
             return Ok(None);
         }
-        let t: usize = record[0].parse().map_err(|_| bad("iteration"))?;
+        let iteration: u64 = record[0].parse().map_err(|_| bad("iteration"))?;
         let i: usize = record[1].parse().map_err(|_| bad("uav"))?;
         let angle = |k: usize| record[k].parse::<f64>().map_err(|_| bad("attitude"));
-        let slot = attitude
-            .get_mut(t)
+        let slot = iterations
+            .binary_search(&iteration)
+            .ok()
+            .and_then(|t| attitude.get_mut(t))
             .and_then(|row| row.get_mut(i))
             .ok_or_else(|| bad("row: not one of trajectory.csv's"))?;
         *slot = DVec3::new(angle(5)?, angle(6)?, angle(7)?);
@@ -102,7 +108,7 @@ fn read_attitude(
     if seen != rows * count {
         return Err(format_error(
             path,
-            "needs a row for every member and iteration",
+            "needs a row for every member and iteration of trajectory.csv",
         ));
     }
     Ok(Some(attitude))
@@ -139,6 +145,7 @@ impl RunData {
         let mut data = RunData {
             dir: dir.to_path_buf(),
             count: 0,
+            iterations: Vec::new(),
             flight: Vec::new(),
             positions: Vec::new(),
             status: Vec::new(),
@@ -155,19 +162,24 @@ impl RunData {
             let bad = |what: &str| {
                 format_error(&trajectory_path, format!("row {}: bad {what}", line + 2))
             };
-            let t: usize = record[0].parse().map_err(|_| bad("iteration"))?;
+            let iteration: u64 = record[0].parse().map_err(|_| bad("iteration"))?;
             let xyz = (1..4)
                 .map(|k| record[2 + k].parse::<f64>().map_err(|_| bad("coordinate")))
                 .collect::<Result<Vec<_>, _>>()?;
             let p = DVec3::new(xyz[0], xyz[1], xyz[2]);
-            if t == data.positions.len() {
-                data.positions.push(Vec::new());
-                data.status.push(Vec::new());
-                data.virtual_leader.push(None);
-                data.flight.push(&record[1] == "flight");
-            } else if t + 1 != data.positions.len() {
-                return Err(bad("iteration order"));
+            // A new row at a later iteration (every one, or every K-th: `--record-every`).
+            match data.iterations.last() {
+                Some(&last) if last == iteration => {}
+                last if last.is_none_or(|&l| iteration > l) => {
+                    data.iterations.push(iteration);
+                    data.positions.push(Vec::new());
+                    data.status.push(Vec::new());
+                    data.virtual_leader.push(None);
+                    data.flight.push(&record[1] == "flight");
+                }
+                _ => return Err(bad("iteration order")),
             }
+            let t = data.positions.len() - 1;
             if &record[2] == "vl" {
                 data.virtual_leader[t] = Some(p);
                 continue;
@@ -216,8 +228,12 @@ impl RunData {
                 "no reformation event: the slots are unknown",
             ));
         }
-        data.attitude = read_attitude(&dir.join("vehicle.csv"), data.rows(), data.count)?;
-        data.scale = crate::scale::read_scale(&dir.join("formation.csv"), data.rows())?;
+        if data.iterations.first() != Some(&0) {
+            return Err(format_error(&trajectory_path, "no row for iteration 0"));
+        }
+        data.attitude = read_attitude(&dir.join("vehicle.csv"), &data.iterations, data.count)?;
+        let every = data.last_iteration_recorded() as usize + 1;
+        data.scale = crate::scale::read_scale(&dir.join("formation.csv"), every)?;
         Ok(data)
     }
 
@@ -227,11 +243,24 @@ impl RunData {
 
     /// The formation in force at row t.
     pub fn formation_at(&self, t: usize) -> &Slots {
+        let iteration = self.iterations[t];
         self.formations
             .iter()
             .rev()
-            .find(|f| f.from as usize <= t)
+            .find(|f| f.from <= iteration)
             .unwrap_or(&self.formations[0])
+    }
+
+    /// The last row at or before `iteration` (row 0 before the first).
+    pub fn row_at(&self, iteration: u64) -> usize {
+        self.iterations
+            .partition_point(|&i| i <= iteration)
+            .saturating_sub(1)
+    }
+
+    /// The last iteration in `trajectory.csv`.
+    pub fn last_iteration_recorded(&self) -> u64 {
+        self.iterations.last().copied().unwrap_or(0)
     }
 
     /// Anchor position at row t: the virtual leader, or the LT leader (the slot at offset 0).
@@ -251,7 +280,7 @@ impl RunData {
     pub fn formation_error_pct(&self, t: usize) -> f64 {
         // A large swarm's E, its worst member's φ over its sparse links, as the run measured it.
         if let Some(scale) = &self.scale {
-            return scale[t].phi_max_pct;
+            return scale[self.iterations[t] as usize].phi_max_pct;
         }
         let f = self.formation_at(t);
         if self.scenario.algorithm == Algorithm::Flocking {
@@ -377,7 +406,7 @@ impl RunData {
         let z = self.scenario.params.altitude;
         let since = self.task_given_at();
         let mut c = echelon::task::scan::Coverage::new(area, &self.obstacles_at(since), z);
-        let rows = (since as usize).min(self.positions.len())..self.positions.len();
+        let rows = self.row_at(since)..self.positions.len();
         for t in rows.filter(|&t| self.flight[t]) {
             for (p, s) in self.positions[t].iter().zip(&self.status[t]) {
                 if *s == Status::Active {

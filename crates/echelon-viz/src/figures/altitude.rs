@@ -27,6 +27,9 @@ where
         }
     }
     let pad = 0.08 * (hi - lo).max(1.0);
+    // Rows are iterations, or every K-th of a run recorded with `--record-every K`.
+    let x = |t: usize| data.iterations[t] as f64;
+    let right = x(end.max(2) - 1).max(1.0);
     let mut chart = ChartBuilder::on(root)
         .caption(
             title(data, "altitude consensus (Eqs. 5-7)"),
@@ -35,7 +38,7 @@ where
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(60)
-        .build_cartesian_2d(0.0..(end.max(2) - 1) as f64, (lo - pad)..(hi + pad))?;
+        .build_cartesian_2d(0.0..right, (lo - pad)..(hi + pad))?;
     chart
         .configure_mesh()
         .light_line_style(BLACK.mix(0.05))
@@ -47,7 +50,7 @@ where
         .draw()?;
     chart
         .draw_series(DashedLineSeries::new(
-            vec![(0.0, z_star), ((end.max(2) - 1) as f64, z_star)],
+            vec![(0.0, z_star), (right, z_star)],
             8,
             6,
             BLACK.stroke_width(2),
@@ -55,7 +58,7 @@ where
         .label(format!("z* = {z_star}"))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
     if let Some(start) = data.flight_start() {
-        let x = start as f64;
+        let x = x(start);
         chart.draw_series(LineSeries::new(
             vec![(x, lo - pad), (x, hi + pad)],
             BLACK.mix(0.4),
@@ -70,7 +73,7 @@ where
         let colour = member_colour(i);
         chart
             .draw_series(LineSeries::new(
-                (0..end).map(|t| (t as f64, data.positions[t][i].z)),
+                (0..end).map(|t| (x(t), data.positions[t][i].z)),
                 colour.stroke_width(2),
             ))?
             .label(member_label(data, i))

@@ -19,11 +19,13 @@ where
 {
     root.fill(&WHITE)?;
     const FLOOR: f64 = 1e-3;
+    // Rows are iterations, or every K-th of a run recorded with `--record-every K`.
+    let x = |t: usize| data.iterations[t] as f64;
     let series: Vec<(f64, f64)> = (0..data.rows())
-        .map(|t| (t as f64, data.formation_error_pct(t).max(FLOOR)))
+        .map(|t| (x(t), data.formation_error_pct(t).max(FLOOR)))
         .collect();
     let top = series.iter().map(|p| p.1).fold(10.0, f64::max) * 2.0;
-    let last = data.rows().saturating_sub(1).max(1) as f64;
+    let last = (data.last_iteration_recorded() as f64).max(1.0);
     let mut chart = ChartBuilder::on(root)
         .caption(title(data, "swarm formation error E"), ("sans-serif", 22))
         .margin(15)
@@ -48,7 +50,7 @@ where
         .draw()?;
     let threshold = 100.0 * data.scenario.params.error_threshold;
     if let Some(start) = data.flight_start() {
-        let x = start as f64;
+        let x = x(start);
         chart
             .draw_series(DashedLineSeries::new(
                 vec![(x, FLOOR), (x, top)],

@@ -129,18 +129,15 @@ pub(super) fn member_path(data: &RunData, i: usize) -> Vec<DVec3> {
 pub(super) fn snapshot_rows(data: &RunData) -> Vec<usize> {
     let mut rows: Vec<usize> = data.flight_start().into_iter().collect();
     for f in &data.formations {
-        let t = f.from as usize;
+        let t = data.row_at(f.from);
         if data.flight.get(t).copied().unwrap_or(false) {
-            // When the new shape stands: its recovery (or a few rows on without one).
+            // When the new shape stands: its recovery (or 30 iterations on without one).
             let recovered = data
                 .events
                 .iter()
                 .find(|e| e.kind == EventKind::Recovered && e.iteration >= f.from);
-            rows.push(
-                recovered
-                    .map_or(t + 30, |e| e.iteration as usize)
-                    .min(data.rows() - 1),
-            );
+            let at = recovered.map_or(f.from + 30, |e| e.iteration);
+            rows.push(data.row_at(at).min(data.rows() - 1));
         }
     }
     rows.push(data.rows() - 1);

@@ -29,7 +29,9 @@ where
     let (upper, lower) = root.split_vertically(root.dim_in_pixel().1 * 3 / 5);
     const FLOOR: f64 = 1e-3;
     let last = lines.len().saturating_sub(1).max(1) as f64;
-    let start = data.flight_start().unwrap_or(0) as f64;
+    let start = data
+        .flight_start()
+        .map_or(0.0, |t| data.iterations[t] as f64);
     let series = |f: fn(&ScaleLine) -> f64| -> Vec<(f64, f64)> {
         (lines.iter().enumerate())
             .filter(|(_, l)| !f(l).is_nan())
