@@ -131,7 +131,7 @@ pub(crate) fn row(
             status: &r.swarm.status,
             positions: &r.swarm.position,
             obstacles: r.obstacles,
-            near: &views.index.near,
+            bodies: &views.index.bodies,
             params: p,
         };
         scale.observe(&inputs, log);

@@ -15,7 +15,7 @@ use crate::faults::FaultKind;
 use crate::formation::Formation;
 use crate::metrics::scale::{ScaleRow, SubswarmMetrics, percentile, row_figures};
 use crate::params::Params;
-use crate::spatial::ObstacleIndex;
+use crate::spatial::CellGrid;
 use crate::world::{Obstacle, Status};
 
 /// What one row is measured from.
@@ -28,8 +28,8 @@ pub(crate) struct ScaleInputs<'a> {
     pub status: &'a [Status],
     pub positions: &'a [DVec3],
     pub obstacles: &'a [Obstacle],
-    /// The obstacles by cell, out to ε_r.
-    pub near: &'a ObstacleIndex,
+    /// The physical bodies by cell, where they are at this row.
+    pub bodies: &'a CellGrid,
     pub params: &'a Params,
 }
 
@@ -39,6 +39,8 @@ pub(crate) struct Scale {
     pub rows: Vec<ScaleRow>,
     phis: Vec<f64>,
     away: Vec<f64>,
+    /// Each member within ε_r of an obstacle, this row.
+    pushed: Vec<bool>,
     /// Each subswarm's E_s this row (its worst φ, map units), and whether it is in a window.
     own: Vec<f64>,
     window: Vec<bool>,
@@ -65,19 +67,27 @@ impl Scale {
     /// Row `r.t`; the fault reports in `log` learn their subswarm recoveries.
     pub fn observe(&mut self, r: &ScaleInputs, log: &mut Log) {
         let (f, eps) = (r.formation, r.params.epsilon_r);
+        // Who is within ε_r of an obstacle, found from the obstacles: the bodies within its
+        // footprint's reach, each tested (a member is near one far more rarely than not).
+        self.pushed.clear();
+        self.pushed.resize(r.positions.len(), false);
+        for o in r.obstacles {
+            let (lo, hi) = o.bounds_xy();
+            let reach = 0.5 * (hi - lo).length() + eps;
+            let centre = (0.5 * (lo + hi)).extend(0.0);
+            r.bodies.near(centre, reach, |j| {
+                self.pushed[j] |= o.signed_distance(r.positions[j]) < eps;
+            });
+        }
         self.phis.clear();
         self.away.clear();
         for &m in f.members() {
             if r.status[m] != Status::Active {
                 continue;
             }
-            let (phi, p) = (r.phis[m], r.positions[m]);
+            let phi = r.phis[m];
             self.phis.push(phi);
-            let near = r.near.near(p).iter();
-            if near
-                .map(|&k| &r.obstacles[k as usize])
-                .all(|o| o.signed_distance(p) >= eps)
-            {
+            if !self.pushed[m] {
                 self.away.push(phi);
             }
         }
