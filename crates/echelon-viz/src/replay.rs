@@ -75,8 +75,9 @@ pub fn replay_html_with_limit(data: &RunData, max_position_rows: usize) -> Strin
     });
     // Each obstacle with the rows it stands in force (a timed plan's pop-ups and clearings).
     let obstacles: Vec<Value> = (data.scenario.obstacle_spans().into_iter())
-        .map(|(_, o, from, until)| {
-            let mut v = match o {
+        .map(|span| {
+            let (from, until) = (span.from, span.until);
+            let mut v = match span.obstacle {
                 Obstacle::Sphere { center, radius } => json!({"kind": "sphere", "center": center.to_array(), "radius": radius}),
                 Obstacle::Cylinder { base, radius, height } => {
                     json!({"kind": "cylinder", "base": base.to_array(), "radius": radius, "height": height})

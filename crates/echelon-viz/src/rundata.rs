@@ -360,11 +360,9 @@ impl RunData {
 
     /// The iteration of the order that gave the last task (0 for the file's).
     pub fn task_given_at(&self) -> u64 {
-        let last = self.last_iteration();
-        (self.scenario.plan.iter().rev())
-            .filter(|o| o.at <= last)
-            .find(|o| o.task.is_some())
-            .map_or(0, |o| o.at)
+        self.scenario
+            .task_given_at(self.last_iteration())
+            .unwrap_or(0)
     }
 
     /// The last task's waypoints as flown: as given, re-listed from k on by each

@@ -36,15 +36,23 @@ pub struct Geofence {
 impl Geofence {
     /// Distance in x–y from the footprint's boundary, negative inside it.
     pub fn signed_distance_xy(&self, q: DVec2) -> f64 {
+        let d = (self.closest_on_boundary(q).0 - q).length();
+        if inside(&self.polygon, q) { -d } else { d }
+    }
+
+    /// The footprint's boundary point nearest `q`, and the edge (b − a) it lies on.
+    fn closest_on_boundary(&self, q: DVec2) -> (DVec2, DVec2) {
         let p = &self.polygon;
-        let d = (0..p.len())
-            .map(|k| {
-                let (a, b) = (p[k], p[(k + 1) % p.len()]);
-                let t = ((q - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
-                (a + (b - a) * t - q).length()
-            })
-            .fold(f64::INFINITY, f64::min);
-        if inside(p, q) { -d } else { d }
+        let (mut wall, mut edge, mut best) = (p[0], DVec2::X, f64::INFINITY);
+        for k in 0..p.len() {
+            let (a, b) = (p[k], p[(k + 1) % p.len()]);
+            let t = ((q - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
+            let c = a + (b - a) * t;
+            if (c - q).length() < best {
+                (wall, edge, best) = (c, b - a, (c - q).length());
+            }
+        }
+        (wall, edge)
     }
 
     fn in_band(&self, z: f64) -> bool {
@@ -112,15 +120,7 @@ impl Geofence {
     /// The footprint's boundary point nearest `q`, and the outward unit normal there.
     fn nearest_wall(&self, q: DVec2) -> (DVec2, DVec2) {
         let p = &self.polygon;
-        let (mut wall, mut edge, mut best) = (p[0], DVec2::X, f64::INFINITY);
-        for k in 0..p.len() {
-            let (a, b) = (p[k], p[(k + 1) % p.len()]);
-            let t = ((q - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
-            let c = a + (b - a) * t;
-            if (c - q).length() < best {
-                (wall, edge, best) = (c, b - a, (c - q).length());
-            }
-        }
+        let (wall, edge) = self.closest_on_boundary(q);
         // Outward: away from q if q is inside, toward it if outside; along the edge's normal
         // when q is on the wall itself.
         let normal = edge.perp().normalize_or(DVec2::X);

@@ -178,8 +178,8 @@ pub(super) fn extent(data: &RunData) -> (DVec3, DVec3) {
     data.virtual_leader.iter().flatten().for_each(|p| add(*p));
     add(data.task().1);
     data.task_waypoints().iter().for_each(|w| add(*w));
-    for (_, o, _, _) in &data.scenario.obstacle_spans() {
-        for line in wireframe(o) {
+    for span in &data.scenario.obstacle_spans() {
+        for line in wireframe(&span.obstacle) {
             line.into_iter().for_each(&mut add);
         }
     }

@@ -52,14 +52,15 @@ where
     // plotters' 3-D axes are (x, y, z) with y up: map the world's (x, y, z) to (x, z, y).
     let p3 = |p: DVec3| (p.x, p.z, p.y);
     let spans = data.scenario.obstacle_spans();
-    for (k, (_, o, from, _)) in spans.iter().enumerate() {
+    for (k, span) in spans.iter().enumerate() {
+        let (o, from) = (&span.obstacle, span.from);
         // A pop-up of the timed plan in its own colour, labelled once.
-        let (colour, what) = if *from > 0 {
+        let (colour, what) = if from > 0 {
             (POP_UP, "pop-up obstacles")
         } else {
             (OBSTACLE, "obstacles")
         };
-        let first = spans[..k].iter().all(|s| (s.2 > 0) != (*from > 0));
+        let first = spans[..k].iter().all(|s| (s.from > 0) != (from > 0));
         for (n, line) in wireframe(o).into_iter().enumerate() {
             let s = chart.draw_series(LineSeries::new(
                 line.into_iter().map(p3),
@@ -107,7 +108,8 @@ where
         )?;
     draw_map_mesh(&mut chart)?;
     let spans = data.scenario.obstacle_spans();
-    for (k, &(_, o, from, until)) in spans.iter().enumerate() {
+    for (k, span) in spans.iter().enumerate() {
+        let (o, from, until) = (span.obstacle, span.from, span.until);
         // The timed plan's pop-ups in their own colour, and what it cleared dashed; each
         // labelled with the rows it stood in force.
         let (line, fill, what) = if from > 0 {
@@ -115,7 +117,7 @@ where
         } else {
             (OBSTACLE, OBSTACLE_FILL, "obstacle footprint")
         };
-        let first = spans[..k].iter().all(|s| (s.2 > 0) != (from > 0));
+        let first = spans[..k].iter().all(|s| (s.from > 0) != (from > 0));
         let s = chart.draw_series(std::iter::once(Polygon::new(
             footprint(&o),
             fill.mix(if until.is_some() { 0.4 } else { 1.0 }).filled(),

@@ -85,7 +85,8 @@ pub struct SubswarmMetrics {
     pub recovery_max: Option<u64>,
 }
 
-/// The ⌈p n⌉-th smallest of `values` (reordered), NaN when empty.
+/// The ⌈p n⌉-th smallest of `values` (reordered), NaN when empty: every percentile by rank
+/// echelon reports or paces by (the 2 % rule's, a pursuit's tracking error, the figures here).
 pub fn percentile(values: &mut [f64], p: f64) -> f64 {
     if values.is_empty() {
         return f64::NAN;

@@ -403,9 +403,7 @@ fn quantile(values: &mut [f64]) -> f64 {
     if values.is_empty() {
         return 0.0;
     }
-    let k =
-        ((values.len() as f64 * LARGE_SWARM_QUANTILE).ceil() as usize).clamp(1, values.len()) - 1;
-    *values.select_nth_unstable_by(k, f64::total_cmp).1
+    crate::metrics::scale::percentile(values, LARGE_SWARM_QUANTILE)
 }
 
 #[cfg(test)]

@@ -238,10 +238,20 @@ impl Scenario {
     /// The task in force at row `row` and its target: the last one an order of the timed plan
     /// gave by then, or the file's.
     pub fn task_at(&self, row: u64) -> (&crate::task::Task, DVec3) {
-        (self.plan.iter().rev())
-            .filter(|o| o.at <= row)
-            .find_map(|o| o.task.as_ref())
+        self.retask_at(row)
+            .and_then(|o| o.task.as_ref())
             .map_or((&self.task, self.target), |r| (&r.task, r.target))
+    }
+
+    /// The iteration of the order that gave the task in force at row `row` (`None`: the
+    /// file's).
+    pub fn task_given_at(&self, row: u64) -> Option<u64> {
+        self.retask_at(row).map(|o| o.at)
+    }
+
+    /// The last order up to row `row` that gave a task.
+    fn retask_at(&self, row: u64) -> Option<&crate::task::plan::Order> {
+        (self.plan.iter().rev()).find(|o| o.at <= row && o.task.is_some())
     }
 
     /// The obstacles in force at row `row`, each with its number (see [`crate::task::plan`]).
@@ -249,22 +259,10 @@ impl Scenario {
         crate::task::plan::obstacles_at(&self.obstacles, &self.plan, row)
     }
 
-    /// Every obstacle of the mission with its number and the rows it stands in force,
-    /// `[from, until)` (`until` `None`: to the end): the file's from row 0, the plan's pop-ups
-    /// from their order's.
-    pub fn obstacle_spans(&self) -> Vec<(usize, Obstacle, u64, Option<u64>)> {
-        let mut spans: Vec<(usize, Obstacle, u64, Option<u64>)> = (self.obstacles.iter())
-            .enumerate()
-            .map(|(k, o)| (k, *o, 0, None))
-            .collect();
-        for o in &self.plan {
-            for s in spans.iter_mut().filter(|s| o.remove.contains(&s.0)) {
-                s.3 = Some(o.at);
-            }
-            let next = spans.len();
-            spans.extend((o.add.iter().enumerate()).map(|(j, a)| (next + j, *a, o.at, None)));
-        }
-        spans
+    /// Every obstacle of the mission and the rows it stands in force (see
+    /// [`crate::task::plan::spans`]).
+    pub fn obstacle_spans(&self) -> Vec<crate::task::plan::Span> {
+        crate::task::plan::spans(&self.obstacles, &self.plan)
     }
 
     /// The same scenario with another seed (the spawn and random faults are redrawn).

@@ -40,19 +40,51 @@ pub struct Retask {
     pub tolerance: f64,
 }
 
-/// The obstacles in force at row `row`: the scenario's and every order's pop-ups up to it, less
-/// those cleared, each with its number (see the module's doc), in number order.
-pub fn obstacles_at(base: &[Obstacle], plan: &[Order], row: u64) -> Vec<(usize, Obstacle)> {
-    let mut all: Vec<(usize, Obstacle)> = base.iter().copied().enumerate().collect();
-    let mut next = base.len();
-    for order in plan.iter().take_while(|o| o.at <= row) {
-        all.retain(|(k, _)| !order.remove.contains(k));
-        for o in &order.add {
-            all.push((next, *o));
-            next += 1;
+/// One obstacle of a mission and the rows it stands in force.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Span {
+    /// Its number (see the module's doc).
+    pub number: usize,
+    /// The obstacle.
+    pub obstacle: Obstacle,
+    /// In force from this row (0 for the scenario's own)...
+    pub from: u64,
+    /// ...until this one, if an order clears it.
+    pub until: Option<u64>,
+}
+
+/// Every obstacle of the scenario's `base` and of its orders' pop-ups, in number order.
+pub fn spans(base: &[Obstacle], plan: &[Order]) -> Vec<Span> {
+    let mut spans: Vec<Span> = (base.iter().enumerate())
+        .map(|(number, &obstacle)| Span {
+            number,
+            obstacle,
+            from: 0,
+            until: None,
+        })
+        .collect();
+    for o in plan {
+        for s in spans.iter_mut().filter(|s| o.remove.contains(&s.number)) {
+            s.until = Some(o.at);
         }
+        let next = spans.len();
+        spans.extend(o.add.iter().enumerate().map(|(j, &obstacle)| Span {
+            number: next + j,
+            obstacle,
+            from: o.at,
+            until: None,
+        }));
     }
-    all
+    spans
+}
+
+/// The obstacles in force at row `row`: the scenario's and every order's pop-ups up to it, less
+/// those cleared, each with its number, in number order.
+pub fn obstacles_at(base: &[Obstacle], plan: &[Order], row: u64) -> Vec<(usize, Obstacle)> {
+    (spans(base, plan).into_iter())
+        .filter(|s| s.from <= row && s.until.is_none_or(|u| row < u))
+        .map(|s| (s.number, s.obstacle))
+        .collect()
 }
 
 /// Each order's first pop-up's number (see the module's doc).

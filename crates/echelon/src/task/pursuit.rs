@@ -116,10 +116,7 @@ impl Chase {
 
     /// The figures, with flight from row `flight_from`.
     pub fn metrics(&self, flight_from: Option<u64>) -> PursuitMetrics {
-        let mut sorted = self.errors.clone();
-        sorted.sort_by(f64::total_cmp);
-        let n = sorted.len();
-        let rank = |q: f64| sorted[((q * n as f64).ceil() as usize).clamp(1, n) - 1];
+        let n = self.errors.len();
         PursuitMetrics {
             target_speed: self.pursuit.speed,
             intercepted_at: self.intercepted,
@@ -130,8 +127,12 @@ impl Chase {
             } else {
                 self.errors.iter().sum::<f64>() / n as f64
             },
-            tracking_error_p95: if n == 0 { 0.0 } else { rank(0.95) },
-            tracking_error_max: sorted.last().copied().unwrap_or(0.0),
+            tracking_error_p95: if n == 0 {
+                0.0
+            } else {
+                crate::metrics::scale::percentile(&mut self.errors.clone(), 0.95)
+            },
+            tracking_error_max: self.errors.iter().copied().fold(0.0, f64::max),
         }
     }
 }
