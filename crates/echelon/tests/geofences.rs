@@ -2,21 +2,15 @@
 //! round) stops at the fence instead of crossing it, under every algorithm, where without the
 //! fence it flies through the zone.
 
-use echelon::{Algorithm, Mission, Run, Scenario};
+mod common;
 
-const STRAIGHT_AT_IT: &str = r#"name = "fenced-straight"
-[swarm]
-count = 4
-positions = [[-0.75, -0.75, 5.0], [0.75, -0.75, 5.0], [0.75, 0.75, 5.0], [-0.75, 0.75, 5.0]]
-[formation]
-shape = "polygon"
-[target]
-position = [24.0, 0.0, 5.0]
-[tracking]
-planner = "straight"
-[params]
-stall_iterations = 200
-"#;
+use common::fly_as;
+use echelon::{Algorithm, Scenario};
+
+/// The open field, sent straight for its target: no planner leads the swarm round anything.
+fn straight_at_it() -> String {
+    common::open_field("[tracking]\nplanner = \"straight\"\n[params]\nstall_iterations = 200\n")
+}
 
 const ZONE: &str = r#"
 [[geofence]]
@@ -24,21 +18,15 @@ kind = "keep_out"
 polygon = [[10.0, -1.0], [14.0, -1.0], [14.0, 6.0], [10.0, 6.0]]
 "#;
 
-fn fly(text: &str, algorithm: Algorithm) -> Run {
-    let mut s = Scenario::from_toml_str(text, "fence.toml").unwrap();
-    s.algorithm = algorithm;
-    Mission::new(s).unwrap().run()
-}
-
 #[test]
 fn members_stop_at_a_keep_out_they_are_flown_straight_at() {
-    let fenced_text = format!("{STRAIGHT_AT_IT}{ZONE}");
+    let fenced_text = format!("{}{ZONE}", straight_at_it());
     let zone = Scenario::from_toml_str(&fenced_text, "fence.toml")
         .unwrap()
         .geofences
         .remove(0);
     for algorithm in [Algorithm::Vlt, Algorithm::Lt, Algorithm::Flocking] {
-        let fenced = fly(&fenced_text, algorithm);
+        let fenced = fly_as(&fenced_text, "fence.toml", algorithm);
         assert_eq!(fenced.metrics.geofence_breaches, Some(0), "{algorithm}");
         let nearest = (fenced.frames.iter())
             .flat_map(|f| f.positions.iter())
@@ -47,7 +35,7 @@ fn members_stop_at_a_keep_out_they_are_flown_straight_at() {
         // Pressed against it (a body radius off), never in it.
         assert!((0.0..0.15).contains(&nearest), "{algorithm}: {nearest}");
         // The same swarm without the fence flies into the zone.
-        let open = fly(STRAIGHT_AT_IT, algorithm);
+        let open = fly_as(&straight_at_it(), "fence.toml", algorithm);
         let entered = (open.frames.iter())
             .flat_map(|f| f.positions.iter())
             .any(|p| zone.breached(*p));

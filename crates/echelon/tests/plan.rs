@@ -4,26 +4,10 @@
 
 mod common;
 
-use common::{assert_rejects, fly_toml};
+use common::{assert_rejects, fly_as, fly_toml, open_field as field};
 use echelon::record::{EventKind, Reformation};
 use echelon::world::Status;
-use echelon::{Algorithm, Mission, Run, Scenario};
-
-/// Four UAVs already in shape at z* over (0, 0), flying for (24, 0) across an open field, with
-/// `extra` appended.
-fn field(extra: &str) -> String {
-    format!(
-        r#"name = "plan"
-[swarm]
-count = 4
-positions = [[-0.75, -0.75, 5.0], [0.75, -0.75, 5.0], [0.75, 0.75, 5.0], [-0.75, 0.75, 5.0]]
-[formation]
-shape = "polygon"
-[target]
-position = [24.0, 0.0, 5.0]
-{extra}"#
-    )
-}
+use echelon::{Algorithm, Run};
 
 fn orders(r: &Run) -> Vec<(u64, String)> {
     (r.events.iter())
@@ -197,13 +181,11 @@ fn every_algorithm_carries_out_the_orders_and_the_same_seed_gives_the_same_bits(
         "{POP_UP}{RETASK}\n[[plan]]\nat = 120\nformation = {{ spacing = 1.2 }}\n"
     ));
     for algorithm in [Algorithm::Vlt, Algorithm::Lt, Algorithm::Flocking] {
-        let mut s = Scenario::from_toml_str(&text, "all.toml").unwrap();
-        s.algorithm = algorithm;
-        let a = Mission::new(s.clone()).unwrap().run();
+        let a = fly_as(&text, "all.toml", algorithm);
         assert!(a.metrics.success, "{algorithm}: {}", a.outcome.reason);
         assert_eq!(a.metrics.collisions, 0, "{algorithm}");
         assert_eq!(orders(&a).len(), 3, "{algorithm}");
-        let b = Mission::new(s).unwrap().run();
+        let b = fly_as(&text, "all.toml", algorithm);
         let bits = |r: &Run| -> Vec<u64> {
             (r.frames.iter())
                 .flat_map(|f| f.positions.iter().flat_map(|p| p.to_array()))

@@ -4,7 +4,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::DrawResult;
-use super::style::{member_colour, member_label, title};
+use super::style::{draw_legend, member_colour, member_label, title};
 use crate::rundata::RunData;
 
 /// `altitude`: each member's z against iteration through gathering and a little of the flight,
@@ -81,12 +81,6 @@ where
                 PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
             });
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .label_font(("sans-serif", 15))
-        .draw()?;
+    draw_legend(&mut chart, SeriesLabelPosition::LowerRight, 15)?;
     Ok(())
 }

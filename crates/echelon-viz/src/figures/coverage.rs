@@ -7,7 +7,9 @@ use plotters::prelude::*;
 
 use super::DrawResult;
 use super::geometry::footprint;
-use super::style::{FAULT, LEADER, OBSTACLE, OBSTACLE_FILL, TARGET, draw_map_mesh, title};
+use super::style::{
+    FAULT, LEADER, OBSTACLE, OBSTACLE_FILL, TARGET, draw_legend, draw_map_mesh, title,
+};
 use crate::rundata::RunData;
 
 /// `coverage` (a scan's runs only): the cells seen in the target's green, the free ones missed
@@ -90,12 +92,6 @@ where
         .draw_series(LineSeries::new(flown, LEADER.stroke_width(1)))?
         .label("virtual leader in flight")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], LEADER.stroke_width(1)));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .label_font(("sans-serif", 14))
-        .draw()?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 14)?;
     Ok(())
 }

@@ -5,7 +5,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::DrawResult;
-use super::style::{FAULT, REFORM, THRESHOLD, title};
+use super::style::{FAULT, REFORM, THRESHOLD, draw_legend, title};
 use crate::rundata::{EventKind, RunData};
 
 /// `formation-error`: E (%) on a log axis against iteration, with the threshold, the start of
@@ -123,12 +123,6 @@ where
                 RGBColor(31, 119, 180).stroke_width(3),
             )
         });
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .label_font(("sans-serif", 15))
-        .draw()?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 15)?;
     Ok(())
 }

@@ -6,7 +6,9 @@ use plotters::prelude::*;
 
 use super::DrawResult;
 use super::geometry::{fault_points, member_path};
-use super::style::{FAULT, LEADER, LEGEND_MEMBERS, TARGET, THRESHOLD, member_colour, member_label};
+use super::style::{
+    FAULT, LEADER, LEGEND_MEMBERS, TARGET, THRESHOLD, draw_legend, member_colour, member_label,
+};
 use crate::rundata::{RunData, Status};
 use echelon::task::TaskKind;
 
@@ -137,13 +139,7 @@ where
             .label("target")
             .legend(|(x, y)| Circle::new((x + 10, y), 6, TARGET.stroke_width(3)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .label_font(("sans-serif", legend_size))
-        .draw()?;
+    draw_legend(chart, SeriesLabelPosition::UpperLeft, legend_size)?;
     Ok(())
 }
 

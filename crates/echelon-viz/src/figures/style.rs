@@ -2,7 +2,12 @@
 
 use std::sync::Once;
 
+use plotters::chart::{ChartContext, SeriesLabelPosition};
+use plotters::coord::CoordTranslate;
+use plotters::prelude::{BLACK, Color, DrawingBackend, WHITE};
 use plotters::style::{FontStyle, RGBColor};
+
+use super::DrawResult;
 
 use crate::rundata::RunData;
 
@@ -98,6 +103,25 @@ where
         .y_desc("y (map units)")
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
+        .draw()?;
+    Ok(())
+}
+
+/// The series' legend box, as every figure draws it: at `position`, labels `size` px.
+pub(super) fn draw_legend<'a, DB: DrawingBackend + 'a, C: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, C>,
+    position: SeriesLabelPosition,
+    size: u32,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .label_font(("sans-serif", size))
         .draw()?;
     Ok(())
 }

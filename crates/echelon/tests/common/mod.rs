@@ -3,7 +3,7 @@
 // Each test file compiles this module on its own and uses only part of it.
 #![allow(dead_code)]
 
-use echelon::{Mission, Run, Scenario, ScenarioError};
+use echelon::{Algorithm, Mission, Run, Scenario, ScenarioError};
 
 /// The error for `text`, which must be rejected.
 pub fn reject(text: &str) -> ScenarioError {
@@ -34,4 +34,27 @@ pub fn assert_rejects(text: &str, key: &str, why: &str) {
 pub fn fly_toml(text: &str, file: &str) -> Run {
     let s = Scenario::from_toml_str(text, file).unwrap_or_else(|e| panic!("{e}"));
     Mission::new(s).unwrap().run()
+}
+
+/// Flies the scenario `text` under `algorithm` to its end.
+pub fn fly_as(text: &str, file: &str, algorithm: Algorithm) -> Run {
+    let mut s = Scenario::from_toml_str(text, file).unwrap_or_else(|e| panic!("{e}"));
+    s.algorithm = algorithm;
+    Mission::new(s).unwrap().run()
+}
+
+/// Four UAVs already in shape at z* over (0, 0), flying for (24, 0) across an open field, with
+/// `extra` appended.
+pub fn open_field(extra: &str) -> String {
+    format!(
+        r#"name = "open-field"
+[swarm]
+count = 4
+positions = [[-0.75, -0.75, 5.0], [0.75, -0.75, 5.0], [0.75, 0.75, 5.0], [-0.75, 0.75, 5.0]]
+[formation]
+shape = "polygon"
+[target]
+position = [24.0, 0.0, 5.0]
+{extra}"#
+    )
 }
