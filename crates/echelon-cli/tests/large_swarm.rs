@@ -128,12 +128,14 @@ fn a_large_swarms_formation_error_is_recomputed_from_its_files() {
         close(fe["mean_flight_pct"].as_f64().unwrap(), mean),
         "{fe} vs {mean}"
     );
-    // Each fault recovers at the first row, from the repair after its detection, with E < 2 %.
+    // Each fault recovers at the first row, from the repair after its detection, from which
+    // E holds under 2 % for 10 rows (the default `recovery_hold`), or to the last row.
     let faults = metrics["faults"].as_array().unwrap();
     assert_eq!(faults.len(), 16);
     for f in faults {
         let reformed = f["reformed"].as_u64().unwrap();
-        let recovered = (reformed..=last).find(|&t| errors[t as usize] < 2.0);
+        let held = |s: u64| (s..=last.min(s + 9)).all(|t| errors[t as usize] < 2.0);
+        let recovered = (reformed..=last).find(|&s| held(s));
         assert_eq!(f["recovered"].as_u64(), recovered, "{f}");
     }
     let scenario: toml::Value =

@@ -10,9 +10,9 @@ mod tasks;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-#[cfg(feature = "net")]
-use common::echelon;
-use common::{BUILTINS, Rows, close, dist, read_trajectory, run_into, surface_distance};
+use common::{
+    BUILTINS, Rows, close, dist, echelon, read_trajectory, run_into, surface_distance, workspace,
+};
 
 /// The formations in force, from the `reformation` events: (from iteration, member → slot).
 fn read_formations(dir: &Path) -> Vec<(u64, BTreeMap<usize, [f64; 2]>)> {
@@ -136,6 +136,12 @@ fn obstacles_at(scenario: &toml::Value, t: u64) -> Vec<toml::Value> {
 /// row (slots from the `reformation` events), its flight maximum outside the recovery windows,
 /// mean and final; recovery per fault; iterations and path lengths per phase; separation,
 /// clearance and collisions (obstacles from the directory's `scenario.toml`).
+/// The first row from `from` on from which E (percent, by row) stays under 2 % for `hold`
+/// rows, or up to `last`.
+fn held_from(errors: &[f64], from: u64, last: u64, hold: u64) -> Option<u64> {
+    (from..=last).find(|&s| (s..=last.min(s + hold - 1)).all(|t| errors[t as usize] < 2.0))
+}
+
 fn check_metrics_against_files(dir: &Path, label: &str) {
     let metrics: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap();
@@ -159,6 +165,11 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
         (d, float("flocking", "kappa").unwrap_or(1.2))
     });
     let plan = plan_entries(&scenario);
+    let hold = scenario
+        .get("params")
+        .and_then(|p| p.get("recovery_hold"))
+        .and_then(|v| v.as_integer())
+        .unwrap_or(10) as u64;
     let (rows, n, leader) = read_trajectory(dir);
     let formations = read_formations(dir);
     let (mut e_max, mut e_sum, mut e_rows) = (0.0f64, 0.0, 0u64);
@@ -213,7 +224,8 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
         );
     }
     // Recovery, recomputed: from each fault to the first row, from the re-formation that
-    // follows its `detected` event on, with E under 2 %.
+    // follows its `detected` event on, from which E holds under 2 % for `recovery_hold` rows
+    // (or to the last row).
     let events = std::fs::read_to_string(dir.join("events.csv")).unwrap();
     let event_rows: Vec<Vec<&str>> = events
         .lines()
@@ -236,7 +248,7 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
                 .find(|&(kind, t)| kind == "reformation" && t >= d)
                 .map(|(_, t)| t)
         });
-        let recovered = reformed.and_then(|r| (r..=last).find(|&t| errors[t as usize] < 2.0));
+        let recovered = reformed.and_then(|r| held_from(&errors, r, last, hold));
         let reported = metrics["faults"].as_array().unwrap().iter().find(|f| {
             f["iteration"].as_u64() == Some(at) && f["uav"].as_u64() == fault[2].parse().ok()
         });
@@ -255,9 +267,7 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
         .filter(|e| ["squeeze", "restore", "order"].contains(&e[1]))
     {
         let from: u64 = e[0].parse().unwrap();
-        let to = (from + 1..=last)
-            .find(|&t| errors[t as usize] < 2.0)
-            .unwrap_or(u64::MAX);
+        let to = held_from(&errors, from + 1, last, hold).unwrap_or(u64::MAX);
         windows.push((from, to));
     }
     for t in 1..=last {
@@ -393,4 +403,49 @@ fn a_networked_swarms_files_pass_the_same_checks_in_lock_step_and_in_real_time()
             assert_eq!(network["member_stats"], 3, "{mode:?}");
         }
     }
+}
+
+/// A crash, another, then a member lost to silence (field-6uav-3down on a seed that a fault
+/// sweep drew): the re-formed triangle dips under the threshold at 265, then E climbs over it
+/// again. The recovery holds only from 281, and the files say the same.
+#[test]
+fn a_dip_under_the_threshold_that_e_climbs_out_of_does_not_end_the_recovery() {
+    let text = std::fs::read_to_string(workspace().join("scenarios/field-6uav-3down.toml"))
+        .unwrap()
+        .replace("seed = 7", "seed = 1633874812660608398");
+    let text = text.split("[[faults]]").next().unwrap().to_string()
+        + "[[faults]]\nat = 118\nuav = 4\nkind = \"crash\"\n\n\
+           [[faults]]\nat = 226\nuav = 3\nkind = \"crash\"\n\n\
+           [[faults]]\nat = 254\nuav = 5\nkind = \"comm_loss\"\n";
+    let dir = tempfile::tempdir().unwrap();
+    let mut seen = Vec::new();
+    for (label, extra) in [
+        ("held", ""),
+        ("first-under", "\n[params]\nrecovery_hold = 1\n"),
+    ] {
+        let file = dir.path().join(format!("{label}.toml"));
+        std::fs::write(&file, text.clone() + extra).unwrap();
+        let out = dir.path().join(label);
+        let output = echelon(&[
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(output.status.success(), "{output:?}");
+        check_metrics_against_files(&out, label);
+        let metrics: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap())
+                .unwrap();
+        let max = metrics["formation_error"]["max_flight_pct"]
+            .as_f64()
+            .unwrap();
+        let faults = metrics["faults"].as_array().unwrap();
+        seen.push((max, faults[2]["recovered"].as_u64().unwrap()));
+    }
+    let [(held_max, held_at), (first_max, first_at)] = seen[..] else {
+        unreachable!()
+    };
+    assert!(first_max > 3.0 && first_at == 265, "{seen:?}");
+    assert!(held_max < 2.0 && held_at == 281, "{seen:?}");
 }

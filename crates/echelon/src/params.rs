@@ -78,6 +78,9 @@ pub struct Params {
     pub stall_iterations: u64,
     /// Seconds per iteration, for reporting only. Default 0.1.
     pub dt: f64,
+    /// Rows E must hold under the threshold for a recovery window to close (at the first of
+    /// them). Default 10; 1 closes it at the first row under.
+    pub recovery_hold: u64,
     /// Iterations a comm-lost member hovers before it starts to descend (failsafe). Default 20.
     pub failsafe_hold: u64,
     /// Failsafe descent per iteration, map units. Default 0.05.
@@ -125,6 +128,7 @@ impl Default for Params {
             feedforward: true,
             stall_iterations: 500,
             dt: 0.1,
+            recovery_hold: 10,
             failsafe_hold: 20,
             failsafe_descent: 0.05,
             resilient: false,

@@ -198,6 +198,7 @@ fn other_rejections_name_their_key() {
         (GOOD.replace("at = 600\nuav = 2\nkind = \"crash\"", "random = { count = 1, kind = \"crash\", window = [30, 20] }"), "faults[0].random.window", "from ≤ to"),
         (GOOD.replace("lambda = 0.1", "error_threshold = 2.0"), "params.error_threshold", "fraction"),
         (GOOD.replace("lambda = 0.1", "heartbeat_timeout = 0"), "params.heartbeat_timeout", "at least 1"),
+        (GOOD.replace("lambda = 0.1", "recovery_hold = 0"), "params.recovery_hold", "at least 1"),
         (GOOD.replace("min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0]", "min = [7.0, 0.0, 0.0], max = [6.0, 6.0, 3.0]"), "swarm.spawn", "must not exceed"),
         (GOOD.replace("[[obstacles]]\nkind = \"sphere\"", "[[obstacles]]\nkind = \"box\"\nmin = [1.0, 1.0, 1.0]\nmax = [1.0, 2.0, 2.0]\n[[obstacles]]\nkind = \"sphere\""), "obstacles[1].max", "positive size"),
         (GOOD.replace("count = 3", "count = 3\nleader = 5"), "swarm.leader", "there are 3"),

@@ -117,13 +117,21 @@ fn a_formation_order_re_forms_the_swarm_with_its_shape_and_spacing() {
     for (got, want) in along.iter().zip([0.4, 0.4, 1.2, 1.2]) {
         assert!((got - want).abs() < 1e-9, "{along:?}");
     }
-    // The change opens a recovery window, which closes once E is back under the threshold;
-    // outside it (past the start's own transient) E stays under.
-    let threshold = r.scenario.params.error_threshold;
-    let back = (r.frames[61..].iter())
-        .find(|f| f.formation_error < threshold)
-        .expect("back in shape")
-        .iteration;
+    // The change opens a recovery window, which closes once E holds under the threshold (at
+    // the first row of the hold); outside it (past the start's own transient) E stays under.
+    let (threshold, hold) = (
+        r.scenario.params.error_threshold,
+        r.scenario.params.recovery_hold,
+    );
+    let back = (61..r.frames.len())
+        .find(|&k| {
+            let upto = (k + hold as usize).min(r.frames.len());
+            r.frames[k..upto]
+                .iter()
+                .all(|f| f.formation_error < threshold)
+        })
+        .map(|k| r.frames[k].iteration)
+        .expect("back in shape");
     for f in &r.frames[10..] {
         let window = (60..back).contains(&f.iteration);
         assert_eq!(f.in_recovery, window, "row {}", f.iteration);

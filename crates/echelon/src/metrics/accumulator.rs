@@ -324,6 +324,11 @@ impl MetricsAccumulator {
         }
     }
 
+    /// A flight row taken in as inside a recovery window, with E `pct` percent, is outside.
+    pub fn outside_recovery(&mut self, pct: f64) {
+        self.error_max = self.error_max.max(pct);
+    }
+
     /// E's statistics so far.
     pub fn formation_error(&self) -> FormationErrorMetrics {
         FormationErrorMetrics {

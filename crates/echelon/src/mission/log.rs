@@ -1,4 +1,13 @@
 //! The mission's log: its events, each fault's report, the recovery windows and how it ended.
+//!
+//! A recovery window (a fault's, or a re-formation's that no fault explains) closes at the
+//! first row, from the re-formation on, from which E holds under the threshold for
+//! `params.recovery_hold` rows (or until the mission ends): a dip under it that E climbs out
+//! of again, as when a hovering comm-lost member pushes the re-formed swarm, does not end the
+//! recovery. So a row under the threshold may be *pending* for up to that many rows: outside
+//! every window if E holds, inside if it does not.
+
+use std::collections::VecDeque;
 
 use crate::faults::{FaultKind, FaultReport};
 use crate::record::{Event, EventKind};
@@ -29,9 +38,36 @@ pub(crate) struct Log {
     pub whole: Option<u64>,
     /// Pull/push terms that hit the paper potential's singularity.
     pub singular: u64,
+    /// Rows E must hold under the threshold for a window to close (0 reads as 1).
+    hold: u64,
+    /// The first row of the run of rows, up to the last one, with E under the threshold.
+    under_since: Option<u64>,
+    /// E of the last `hold` rows, the latest last.
+    recent: VecDeque<f64>,
+}
+
+/// Where a row stands against the recovery windows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Standing {
+    Inside,
+    Outside,
+    /// Under the threshold with every open window able to close at or before it: outside if
+    /// E stays under the threshold up to row `until`, inside if it does not.
+    Pending {
+        until: u64,
+    },
 }
 
 impl Log {
+    /// A log whose windows close once E holds for `hold` rows (see the module's docs).
+    pub fn new(hold: u64) -> Log {
+        Log {
+            hold,
+            recent: VecDeque::with_capacity(hold as usize),
+            ..Log::default()
+        }
+    }
+
     /// Whether the mission goes on.
     pub fn running(&self) -> bool {
         self.outcome.is_none()
@@ -127,27 +163,99 @@ impl Log {
         }
     }
 
-    /// Row t's formation error is `error` (a fraction): the recovery windows it closes close,
-    /// with an event for each fault. Returns whether row t is still inside a window.
-    pub fn recovery(&mut self, t: u64, error: f64, threshold: f64) -> bool {
-        for k in 0..self.reports.len() {
-            let r = &mut self.reports[k];
-            if r.recovered.is_none() && r.reformed.is_some_and(|at| t >= at) && error < threshold {
-                r.recovered = Some(t);
-                let uav = r.uav;
-                self.event(
-                    t,
-                    EventKind::Recovered,
-                    Some(uav),
-                    format!("formation error {:.3} % after the loss", 100.0 * error),
-                );
+    /// Row t's formation error is `error` (a fraction): the recovery windows it lets close
+    /// close, at the first row of E's hold under `threshold`, each fault's with an event at
+    /// that row. Returns where row t stands.
+    pub fn recovery(&mut self, t: u64, error: f64, threshold: f64) -> Standing {
+        let under = error < threshold;
+        self.under_since = if under {
+            self.under_since.or(Some(t))
+        } else {
+            None
+        };
+        let hold = self.hold.max(1);
+        if self.recent.len() as u64 == hold {
+            self.recent.pop_front();
+        }
+        self.recent.push_back(error);
+        self.close_held(t, |from| t + 1 - from >= hold);
+        if !under {
+            return if self.open() {
+                Standing::Inside
+            } else {
+                Standing::Outside
+            };
+        }
+        // Every open window's earliest close, if it can close at row t or before.
+        let mut until = None::<u64>;
+        let since = self.under_since.unwrap_or(t);
+        for r in self.reports.iter().filter(|r| r.recovered.is_none()) {
+            if matches!(r.kind, FaultKind::Byzantine(_)) {
+                continue;
+            }
+            match r.reformed {
+                Some(at) if at <= t => until = until.max(Some(at.max(since) + hold - 1)),
+                _ => return Standing::Inside,
             }
         }
-        if self.reshaping.is_some_and(|from| t > from) && error < threshold {
+        if let Some(from) = self.reshaping {
+            if from >= t {
+                return Standing::Inside;
+            }
+            until = until.max(Some((from + 1).max(since) + hold - 1));
+        }
+        until.map_or(Standing::Outside, |until| Standing::Pending { until })
+    }
+
+    /// The mission has ended at row `last`: a window that E has held under the threshold for
+    /// since a row it may close at closes there.
+    pub fn close_at_end(&mut self, last: u64) {
+        self.close_held(last, |_| true);
+    }
+
+    /// Closes the open windows whose hold, begun at or after their re-formation, `held`
+    /// accepts (given its first row), as of row t.
+    fn close_held(&mut self, t: u64, held: impl Fn(u64) -> bool) {
+        let Some(since) = self.under_since else {
+            return;
+        };
+        let hold = self.hold.max(1);
+        for k in 0..self.reports.len() {
+            let r = &self.reports[k];
+            let Some(from) = r.reformed.filter(|&at| r.recovered.is_none() && at <= t) else {
+                continue;
+            };
+            let from = from.max(since);
+            if !held(from) {
+                continue;
+            }
+            self.reports[k].recovered = Some(from);
+            let uav = self.reports[k].uav;
+            // E of row `from`, one of the last `hold` rows.
+            let back = (t - from) as usize;
+            let error = self.recent[self.recent.len() - 1 - back.min(hold as usize - 1)];
+            // Its event goes among row `from`'s, after those logged then.
+            let at = self.events.partition_point(|e| e.iteration <= from);
+            let detail = format!("formation error {:.3} % after the loss", 100.0 * error);
+            let event = Event {
+                iteration: from,
+                kind: EventKind::Recovered,
+                uav: Some(uav),
+                detail,
+            };
+            self.events.insert(at, event);
+        }
+        if let Some(from) = self.reshaping.filter(|&from| from < t)
+            && held((from + 1).max(since))
+        {
             self.reshaping = None;
             self.whole = None;
         }
-        // A Byzantine member is never detected nor re-formed around: no window of its own.
+    }
+
+    /// Whether a recovery window is open: a fault's (a Byzantine member is never detected nor
+    /// re-formed around, so it has none) or a re-formation's.
+    fn open(&self) -> bool {
         self.reports
             .iter()
             .any(|r| r.recovered.is_none() && !matches!(r.kind, FaultKind::Byzantine(_)))
@@ -158,16 +266,21 @@ impl Log {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use Standing::{Inside, Outside, Pending};
 
     #[test]
     fn a_window_runs_from_the_fault_to_the_first_row_under_the_threshold_after_re_forming() {
-        let mut log = Log::default();
+        let mut log = Log::new(1);
         log.report(10, 3, FaultKind::Crash);
-        assert!(log.recovery(10, 0.001, 0.02), "open until re-formed");
+        assert_eq!(
+            log.recovery(10, 0.001, 0.02),
+            Inside,
+            "open until re-formed"
+        );
         log.detected(13, 3);
         log.reformed(13);
-        assert!(log.recovery(13, 0.05, 0.02), "over the threshold");
-        assert!(!log.recovery(14, 0.01, 0.02), "recovered at 14");
+        assert_eq!(log.recovery(13, 0.05, 0.02), Inside, "over the threshold");
+        assert_eq!(log.recovery(14, 0.01, 0.02), Outside, "recovered at 14");
         let r = &log.reports[0];
         assert_eq!(
             (r.detected, r.reformed, r.recovered),
@@ -177,7 +290,76 @@ mod tests {
         assert_eq!(kinds, [EventKind::Recovered]);
         // A reshaping window closes only after the row it opened in.
         log.reshaping = Some(20);
-        assert!(log.recovery(20, 0.0, 0.02));
-        assert!(!log.recovery(21, 0.0, 0.02));
+        assert_eq!(log.recovery(20, 0.0, 0.02), Inside);
+        assert_eq!(log.recovery(21, 0.0, 0.02), Outside);
+    }
+
+    #[test]
+    fn a_window_closes_at_the_first_row_of_a_hold_under_the_threshold_not_at_a_dip() {
+        let mut log = Log::new(3);
+        log.report(10, 3, FaultKind::CommLoss);
+        log.detected(13, 3);
+        log.reformed(13);
+        assert_eq!(log.recovery(13, 0.05, 0.02), Inside);
+        assert_eq!(log.recovery(14, 0.01, 0.02), Pending { until: 16 });
+        // E climbs out again: 14 was no recovery.
+        assert_eq!(log.recovery(15, 0.03, 0.02), Inside);
+        assert_eq!(log.recovery(16, 0.012, 0.02), Pending { until: 18 });
+        log.event(17, EventKind::Plan, None, "logged at 17".into());
+        assert_eq!(log.recovery(17, 0.01, 0.02), Pending { until: 18 });
+        assert_eq!(log.reports[0].recovered, None, "not yet held");
+        assert_eq!(log.recovery(18, 0.01, 0.02), Outside);
+        assert_eq!(log.reports[0].recovered, Some(16));
+        // Its event is row 16's, before the one logged at 17, with row 16's E.
+        let e = &log.events[0];
+        assert_eq!((e.iteration, e.kind), (16, EventKind::Recovered));
+        assert_eq!(e.detail, "formation error 1.200 % after the loss");
+        assert_eq!(log.events[1].iteration, 17);
+    }
+
+    #[test]
+    fn a_hold_under_way_when_the_mission_ends_closes_the_window() {
+        let mut log = Log::new(10);
+        log.report(5, 1, FaultKind::Crash);
+        log.detected(8, 1);
+        log.reformed(8);
+        assert_eq!(log.recovery(8, 0.03, 0.02), Inside);
+        assert_eq!(log.recovery(9, 0.015, 0.02), Pending { until: 18 });
+        assert_eq!(log.recovery(10, 0.01, 0.02), Pending { until: 18 });
+        log.close_at_end(10);
+        assert_eq!(log.reports[0].recovered, Some(9));
+        // A window whose E is over the threshold at the end stays open.
+        let mut log = Log::new(10);
+        log.report(5, 1, FaultKind::Crash);
+        log.detected(8, 1);
+        log.reformed(8);
+        log.recovery(8, 0.01, 0.02);
+        log.recovery(9, 0.03, 0.02);
+        log.close_at_end(9);
+        assert_eq!(log.reports[0].recovered, None);
+    }
+
+    #[test]
+    fn a_row_under_the_threshold_before_a_new_loss_is_re_formed_around_is_inside() {
+        let mut log = Log::new(3);
+        log.report(10, 3, FaultKind::Crash);
+        log.detected(13, 3);
+        log.reformed(13);
+        assert_eq!(log.recovery(13, 0.01, 0.02), Pending { until: 15 });
+        log.report(14, 2, FaultKind::Crash);
+        assert_eq!(
+            log.recovery(14, 0.01, 0.02),
+            Inside,
+            "2 not re-formed around"
+        );
+        assert_eq!(
+            log.recovery(15, 0.01, 0.02),
+            Inside,
+            "3's window closed at 13"
+        );
+        assert_eq!(log.reports[0].recovered, Some(13));
+        log.detected(17, 2);
+        log.reformed(17);
+        assert_eq!(log.recovery(17, 0.01, 0.02), Pending { until: 19 });
     }
 }

@@ -229,7 +229,7 @@ impl Mission {
             ),
             flock: (scenario.algorithm == Algorithm::Flocking)
                 .then(|| Flock::new(scenario.lattice())),
-            log: Log::default(),
+            log: Log::new(scenario.params.recovery_hold),
             recorder: Recorder::new(
                 n,
                 params,
@@ -307,7 +307,9 @@ impl Mission {
 
     /// What the mission produced (call once it has ended; a mission still running reports
     /// "not finished").
-    pub fn finish(self) -> Run {
+    pub fn finish(mut self) -> Run {
+        let last = self.iteration;
+        self.recorder.close_at_end(&mut self.log, last);
         let lt_leader = self.leader.uav();
         let outcome = self.log.outcome.clone().unwrap_or(Outcome {
             success: false,

@@ -5,7 +5,7 @@
 use glam::DVec3;
 
 use super::formed::Formed;
-use super::log::Log;
+use super::log::{Log, Standing};
 use super::parallel::Chunks;
 use super::scale::{Scale, ScaleInputs};
 use super::sense::Views;
@@ -39,6 +39,9 @@ pub(crate) struct Recorder {
     pub phis_seen: Option<u64>,
     /// Beyond 64 members, the figures at scale.
     pub scale: Option<Scale>,
+    /// Rows under the threshold whose standing waits on E's hold (see [`Standing::Pending`]):
+    /// each row's iteration, its E in percent if a flight row, and the row it waits for.
+    pending: Vec<(u64, Option<f64>, u64)>,
 }
 
 impl Recorder {
@@ -56,6 +59,50 @@ impl Recorder {
             phis_seen: None,
             breaches: 0,
             scale: (n > crate::formation::EXACT_MAX).then(|| Scale::new(params.max_iterations)),
+            pending: Vec::with_capacity(params.recovery_hold as usize + 1),
+        }
+    }
+
+    /// Row t stands so against the windows: the pending rows it settles are settled, as
+    /// inside (E is over the threshold again) or outside (their windows have closed).
+    fn settle(&mut self, t: u64, standing: Standing, under: bool, flight_pct: Option<f64>) {
+        if !under {
+            self.pending.clear();
+        }
+        let mut k = 0;
+        while k < self.pending.len() {
+            let (row, pct, until) = self.pending[k];
+            if until > t {
+                k += 1;
+                continue;
+            }
+            self.pending.swap_remove(k);
+            self.outside(row, pct);
+        }
+        if let Standing::Pending { until } = standing {
+            self.pending.push((t, flight_pct, until));
+        }
+    }
+
+    /// Row `row`, which the metrics and the frames took as inside a window, is outside.
+    fn outside(&mut self, row: u64, flight_pct: Option<f64>) {
+        if let Some(pct) = flight_pct {
+            self.metrics.outside_recovery(pct);
+        }
+        if let Ok(k) = self.frames.binary_search_by_key(&row, |f| f.iteration) {
+            self.frames[k].in_recovery = false;
+        }
+        if self.last.0 == row {
+            self.last.4 = false;
+        }
+    }
+
+    /// The mission has ended at row `last`: the windows E held to the end close, and the rows
+    /// that waited on them are outside.
+    pub fn close_at_end(&mut self, log: &mut Log, last: u64) {
+        log.close_at_end(last);
+        for (row, pct, _) in std::mem::take(&mut self.pending) {
+            self.outside(row, pct);
         }
     }
 
@@ -107,7 +154,9 @@ pub(crate) fn row(
     let p = r.params;
     let (error, all_active) = formation_error(r, &mut rec.phis, chunks);
     rec.phis_seen = (r.views_are_true && all_active).then_some(r.formed.epoch);
-    let in_recovery = log.recovery(r.t, error, p.error_threshold);
+    let standing = log.recovery(r.t, error, p.error_threshold);
+    // A pending row is taken as inside until it is settled.
+    let in_recovery = standing != Standing::Outside;
     // The bodies indexed where they are now serve this row's closest pair and the next
     // step's sensing.
     views.index_bodies(r.swarm, p.epsilon_r);
@@ -151,6 +200,8 @@ pub(crate) fn row(
         rec.frames.push(row.to_frame());
     }
     rec.last = (r.t, r.phase, r.virtual_leader, error, in_recovery);
+    let flight_pct = (r.phase == Phase::Flight && r.t > 0).then_some(100.0 * error);
+    rec.settle(r.t, standing, error < p.error_threshold, flight_pct);
 }
 
 /// The swarm's formation error rate `E = max_i φ_i / ε_r` (SPEC 4.4) from true positions, over

@@ -76,6 +76,7 @@ pub(super) fn validate_params(r: &RawParams, c: &Check) -> Result<Params, Scenar
         feedforward: r.feedforward.unwrap_or(d.feedforward),
         stall_iterations: count("stall_iterations", r.stall_iterations, d.stall_iterations)?,
         dt: pos("dt", r.dt, d.dt)?,
+        recovery_hold: count("recovery_hold", r.recovery_hold, d.recovery_hold)?,
         failsafe_hold: r.failsafe_hold.unwrap_or(d.failsafe_hold),
         failsafe_descent: pos("failsafe_descent", r.failsafe_descent, d.failsafe_descent)?,
         resilient: r.resilient.unwrap_or(d.resilient),

@@ -134,6 +134,7 @@ pub(super) struct RawParams {
     pub(super) feedforward: Option<bool>,
     pub(super) stall_iterations: Option<u64>,
     pub(super) dt: Option<f64>,
+    pub(super) recovery_hold: Option<u64>,
     pub(super) failsafe_hold: Option<u64>,
     pub(super) failsafe_descent: Option<f64>,
     pub(super) resilient: Option<bool>,
