@@ -136,6 +136,38 @@ fn a_byzantine_member_corrupts_the_default_mode_and_not_the_resilient_one() {
     }
 }
 
+/// A liar that offsets its position (ε_r sideways, 2 down) from the first iterations of
+/// gathering: its neighbours bend to fit the lie before the resilient filter can tell it from
+/// them by distances alone, and gathering stalled so (seeds a fault sweep drew, each once
+/// failing). Each honest member checks its neighbours against the shared anchor too, where the
+/// liar stays far off its slot: the swarm gathers and arrives.
+#[test]
+fn a_resilient_swarm_leaves_out_an_offset_liar_that_lies_from_the_start_of_gathering() {
+    let text = builtin("field-6uav-3down").unwrap().unwrap().source;
+    let i = text.find("[[faults]]").unwrap();
+    for (seed, uav, at) in [
+        (275268158265434144u64, 2, 1),
+        (581432309927388244, 1, 20),
+        (1441736998105198187, 1, 5),
+        (4807529012860410719, 3, 1),
+        (5670725149015635371, 3, 4),
+    ] {
+        let text = format!(
+            "{}[[faults]]\nat = {at}\nuav = {uav}\nkind = \"byzantine\"\nlie = \"offset\"\n",
+            &text[..i]
+        )
+        .replacen("[swarm]", "[params]\nresilient = true\n\n[swarm]", 1);
+        let s = Scenario::from_toml_str(&text, "offset.toml").unwrap();
+        let r = fly_ok(&s, seed);
+        assert!(
+            r.metrics.formation_error.max_flight_pct < 2.0,
+            "seed {seed}: {:?}",
+            r.metrics.formation_error
+        );
+        assert_eq!(r.metrics.faults[0].kind.as_str(), "byzantine_offset");
+    }
+}
+
 /// field-6uav-3down without its crashes, cut into `groups` for iterations `from..until`.
 fn partitioned(from: u64, until: u64, groups: &str) -> Scenario {
     let text = builtin("field-6uav-3down").unwrap().unwrap().source;

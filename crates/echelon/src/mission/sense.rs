@@ -328,8 +328,8 @@ impl<'a> Seen<'a> {
     /// Resilient mode: a received position that disagrees with what the member's own sensors
     /// see of that member (within ε_r) is replaced by the sensed one; a member claimed to be
     /// within sensing range where nothing is sensed is dropped; then the `resilient_f`
-    /// neighbours least consistent with the formation (largest |d_ij − ‖x_i − x_j‖|) are left
-    /// out.
+    /// neighbours least consistent with the formation are left out: the largest of
+    /// |d_ij − ‖x_i − x_j‖| and of x_j's distance from its own slot round the anchor.
     pub fn distrust(&self, i: usize, neighbours: &mut Vec<Neighbour>, sensed: &[Sensed]) {
         let p = self.params;
         let x = self.swarm.position[i];
@@ -363,7 +363,17 @@ impl<'a> Seen<'a> {
         });
         let f = p.resilient_f as usize;
         if neighbours.len() > f + 1 {
-            let misfit = |n: &Neighbour| (n.desired - (x - n.position).length()).abs();
+            // Inconsistent with the member itself (its distance off d_ij), or with the anchor
+            // everyone shares (off its own slot): a liar whose neighbours have bent to fit its
+            // lie, as they do when it lies from the start of gathering, is still far off its slot.
+            let anchor = self.anchor_of(i, DVec3::ZERO).map(|(a, _, _)| a);
+            let misfit = |n: &Neighbour| {
+                let apart = (n.desired - (x - n.position).length()).abs();
+                let off_slot = anchor.map_or(0.0, |a| {
+                    (n.position - (a.truncate() + n.offset).extend(a.z)).length()
+                });
+                apart.max(off_slot)
+            };
             neighbours.sort_by(|a, b| misfit(a).total_cmp(&misfit(b)));
             neighbours.truncate(neighbours.len() - f);
         }
