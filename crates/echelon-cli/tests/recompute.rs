@@ -136,10 +136,9 @@ fn obstacles_at(scenario: &toml::Value, t: u64) -> Vec<toml::Value> {
 /// row (slots from the `reformation` events), its flight maximum outside the recovery windows,
 /// mean and final; recovery per fault; iterations and path lengths per phase; separation,
 /// clearance and collisions (obstacles from the directory's `scenario.toml`).
-/// The first row from `from` on from which E (percent, by row) stays under 2 % for `hold`
-/// rows, or up to `last`.
-fn held_from(errors: &[f64], from: u64, last: u64, hold: u64) -> Option<u64> {
-    (from..=last).find(|&s| (s..=last.min(s + hold - 1)).all(|t| errors[t as usize] < 2.0))
+/// The first row from `from` on from which every row holds for `hold` rows, or up to `last`.
+fn held_from(holds: impl Fn(u64) -> bool, from: u64, last: u64, hold: u64) -> Option<u64> {
+    (from..=last).find(|&s| (s..=last.min(s + hold - 1)).all(&holds))
 }
 
 fn check_metrics_against_files(dir: &Path, label: &str) {
@@ -248,7 +247,24 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
                 .find(|&(kind, t)| kind == "reformation" && t >= d)
                 .map(|(_, t)| t)
         });
-        let recovered = reformed.and_then(|r| held_from(&errors, r, last, hold));
+        // A comm-lost member within ε_r of an active formation member still pushes it: its
+        // fault is not over.
+        let lost = fault[2].parse::<usize>().unwrap();
+        let comm_loss = fault[3] == "comm_loss";
+        let in_reach = |t: u64| {
+            let slots = &formations.iter().rev().find(|f| f.0 <= t).unwrap().1;
+            let x = rows[&(t, lost)].x;
+            comm_loss
+                && rows[&(t, lost)].status == "comm_lost"
+                && (0..n).any(|i| {
+                    i != lost
+                        && rows[&(t, i)].status == "active"
+                        && slots.contains_key(&i)
+                        && dist(rows[&(t, i)].x, x) < 1.5
+                })
+        };
+        let holds = |t: u64| errors[t as usize] < 2.0 && !in_reach(t);
+        let recovered = reformed.and_then(|r| held_from(holds, r, last, hold));
         let reported = metrics["faults"].as_array().unwrap().iter().find(|f| {
             f["iteration"].as_u64() == Some(at) && f["uav"].as_u64() == fault[2].parse().ok()
         });
@@ -267,7 +283,8 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
         .filter(|e| ["squeeze", "restore", "order"].contains(&e[1]))
     {
         let from: u64 = e[0].parse().unwrap();
-        let to = held_from(&errors, from + 1, last, hold).unwrap_or(u64::MAX);
+        let under = |t: u64| errors[t as usize] < 2.0;
+        let to = held_from(under, from + 1, last, hold).unwrap_or(u64::MAX);
         windows.push((from, to));
     }
     for t in 1..=last {
@@ -405,47 +422,77 @@ fn a_networked_swarms_files_pass_the_same_checks_in_lock_step_and_in_real_time()
     }
 }
 
-/// A crash, another, then a member lost to silence (field-6uav-3down on a seed that a fault
-/// sweep drew): the re-formed triangle dips under the threshold at 265, then E climbs over it
-/// again. The recovery holds only from 281, and the files say the same.
-#[test]
-fn a_dip_under_the_threshold_that_e_climbs_out_of_does_not_end_the_recovery() {
+/// field-6uav-3down on a seed a fault sweep drew, with `faults` and `params` tables added:
+/// flown into a directory of `dir` named `label`, its files checked against a recomputation,
+/// its metrics.json returned.
+fn fly_checked(
+    dir: &Path,
+    label: &str,
+    seed: u64,
+    faults: &str,
+    params: &str,
+) -> serde_json::Value {
     let text = std::fs::read_to_string(workspace().join("scenarios/field-6uav-3down.toml"))
         .unwrap()
-        .replace("seed = 7", "seed = 1633874812660608398");
-    let text = text.split("[[faults]]").next().unwrap().to_string()
-        + "[[faults]]\nat = 118\nuav = 4\nkind = \"crash\"\n\n\
-           [[faults]]\nat = 226\nuav = 3\nkind = \"crash\"\n\n\
-           [[faults]]\nat = 254\nuav = 5\nkind = \"comm_loss\"\n";
+        .replace("seed = 7", &format!("seed = {seed}"));
+    let text = text.split("[[faults]]").next().unwrap().to_string() + faults + params;
+    let file = dir.join(format!("{label}.toml"));
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join(label);
+    let output = echelon(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{output:?}");
+    check_metrics_against_files(&out, label);
+    serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
+}
+
+fn fault(at: u64, uav: usize, kind: &str) -> String {
+    format!("[[faults]]\nat = {at}\nuav = {uav}\nkind = \"{kind}\"\n\n")
+}
+
+/// Three crashes: after one, E dips under the threshold and climbs over it again. Windows that
+/// close at the first row under (`recovery_hold = 1`) end there; the default ones close once E
+/// holds, later, and leave the climb inside.
+#[test]
+fn a_dip_under_the_threshold_that_e_climbs_out_of_does_not_end_the_recovery() {
     let dir = tempfile::tempdir().unwrap();
-    let mut seen = Vec::new();
-    for (label, extra) in [
-        ("held", ""),
-        ("first-under", "\n[params]\nrecovery_hold = 1\n"),
-    ] {
-        let file = dir.path().join(format!("{label}.toml"));
-        std::fs::write(&file, text.clone() + extra).unwrap();
-        let out = dir.path().join(label);
-        let output = echelon(&[
-            "run",
-            file.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(output.status.success(), "{output:?}");
-        check_metrics_against_files(&out, label);
-        let metrics: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap())
-                .unwrap();
-        let max = metrics["formation_error"]["max_flight_pct"]
-            .as_f64()
-            .unwrap();
-        let faults = metrics["faults"].as_array().unwrap();
-        seen.push((max, faults[2]["recovered"].as_u64().unwrap()));
-    }
-    let [(held_max, held_at), (first_max, first_at)] = seen[..] else {
-        unreachable!()
+    let faults = fault(261, 3, "crash") + &fault(288, 0, "crash") + &fault(310, 4, "crash");
+    let seed = 2735393886380588306;
+    let first = "[params]\nrecovery_hold = 1\n";
+    let held = fly_checked(dir.path(), "held", seed, &faults, "");
+    let first = fly_checked(dir.path(), "first-under", seed, &faults, first);
+    let recovered = |m: &serde_json::Value| -> Vec<u64> {
+        let faults = m["faults"].as_array().unwrap();
+        faults
+            .iter()
+            .map(|f| f["recovered"].as_u64().unwrap())
+            .collect()
     };
-    assert!(first_max > 3.0 && first_at == 265, "{seen:?}");
-    assert!(held_max < 2.0 && held_at == 281, "{seen:?}");
+    let (a, b) = (recovered(&held), recovered(&first));
+    assert!(
+        a.iter().zip(&b).all(|(a, b)| a >= b) && a != b,
+        "{a:?} {b:?}"
+    );
+    let max = |m: &serde_json::Value| m["formation_error"]["max_flight_pct"].as_f64().unwrap();
+    assert!(max(&held) < max(&first), "{} {}", max(&held), max(&first));
+}
+
+/// A crash, then a member lost to silence whose failsafe hovers it where the re-formed swarm
+/// flies: E dips under the threshold, then the hovering member pushes the swarm over it again,
+/// more than the hold later (2.12 % outside recovery when only E's hold closed the window). The
+/// comm loss recovers only once no active member has it within ε_r, and E holds.
+#[test]
+fn a_comm_loss_recovers_only_once_its_hovering_member_is_out_of_reach() {
+    let dir = tempfile::tempdir().unwrap();
+    let faults = fault(223, 1, "crash") + &fault(227, 2, "comm_loss");
+    let m = fly_checked(dir.path(), "reach", 591455807721581804, &faults, "");
+    let faults = m["faults"].as_array().unwrap();
+    let recovered = |k: usize| faults[k]["recovered"].as_u64().unwrap();
+    assert!(recovered(1) > recovered(0) + 20, "{faults:?}");
+    let max = m["formation_error"]["max_flight_pct"].as_f64().unwrap();
+    assert!(max < 2.0, "{max}");
 }

@@ -40,8 +40,11 @@ pub(crate) struct Log {
     pub singular: u64,
     /// Rows E must hold under the threshold for a window to close (0 reads as 1).
     hold: u64,
-    /// The first row of the run of rows, up to the last one, with E under the threshold.
-    under_since: Option<u64>,
+    /// Per fault report, the first row of its window's current hold: the run of rows, up to
+    /// the last one, with E under the threshold and, for a comm loss, its member out of reach.
+    holds: Vec<Option<u64>>,
+    /// The same for the reshaping window.
+    reshape_hold: Option<u64>,
     /// E of the last `hold` rows, the latest last.
     recent: VecDeque<f64>,
 }
@@ -52,10 +55,18 @@ pub(crate) enum Standing {
     Inside,
     Outside,
     /// Under the threshold with every open window able to close at or before it: outside if
-    /// E stays under the threshold up to row `until`, inside if it does not.
+    /// their holds last up to row `until`, inside if one does not.
     Pending {
         until: u64,
     },
+}
+
+/// Row t against the windows: where it stands, and the earliest start of a window whose hold
+/// this row broke (a pending row from there on is inside after all).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Recovery {
+    pub standing: Standing,
+    pub broken_from: Option<u64>,
 }
 
 impl Log {
@@ -120,6 +131,7 @@ impl Log {
 
     /// A fault (or a quarantine) of member `uav` at iteration t: its report opens.
     pub fn report(&mut self, t: u64, uav: usize, kind: FaultKind) {
+        self.holds.push(None);
         self.reports.push(FaultReport {
             iteration: t,
             uav,
@@ -163,72 +175,98 @@ impl Log {
         }
     }
 
-    /// Row t's formation error is `error` (a fraction): the recovery windows it lets close
-    /// close, at the first row of E's hold under `threshold`, each fault's with an event at
-    /// that row. Returns where row t stands.
-    pub fn recovery(&mut self, t: u64, error: f64, threshold: f64) -> Standing {
+    /// Row t's formation error is `error` (a fraction): the recovery windows whose hold has
+    /// lasted `hold` rows close, at the first row of the hold, each fault's with an event at
+    /// that row. A row holds for a window when E is under `threshold` and, for a comm loss,
+    /// no active member has the lost one within reach (`in_reach`: it is still there to push
+    /// them, so its fault is not over).
+    pub fn recovery(
+        &mut self,
+        t: u64,
+        error: f64,
+        threshold: f64,
+        in_reach: impl Fn(usize) -> bool,
+    ) -> Recovery {
         let under = error < threshold;
-        self.under_since = if under {
-            self.under_since.or(Some(t))
-        } else {
-            None
-        };
         let hold = self.hold.max(1);
         if self.recent.len() as u64 == hold {
             self.recent.pop_front();
         }
         self.recent.push_back(error);
-        self.close_held(t, |from| t + 1 - from >= hold);
-        if !under {
-            return if self.open() {
-                Standing::Inside
-            } else {
-                Standing::Outside
-            };
-        }
-        // Every open window's earliest close, if it can close at row t or before.
-        let mut until = None::<u64>;
-        let since = self.under_since.unwrap_or(t);
-        for r in self.reports.iter().filter(|r| r.recovered.is_none()) {
-            if matches!(r.kind, FaultKind::Byzantine(_)) {
+        let mut broken_from = None::<u64>;
+        let mut broke = |at: u64| broken_from = Some(broken_from.map_or(at, |b| b.min(at)));
+        for (k, r) in self.reports.iter().enumerate() {
+            if r.recovered.is_some() || matches!(r.kind, FaultKind::Byzantine(_)) {
                 continue;
             }
-            match r.reformed {
-                Some(at) if at <= t => until = until.max(Some(at.max(since) + hold - 1)),
+            let holds = under && !(r.kind == FaultKind::CommLoss && in_reach(r.uav));
+            if holds {
+                self.holds[k] = self.holds[k].or(Some(t));
+            } else {
+                self.holds[k] = None;
+                broke(r.iteration);
+            }
+        }
+        if let Some(from) = self.reshaping {
+            if under {
+                self.reshape_hold = self.reshape_hold.or(Some(t));
+            } else {
+                self.reshape_hold = None;
+                broke(from);
+            }
+        }
+        self.close_held(t, |from| t + 1 - from >= hold);
+        Recovery {
+            standing: self.standing(t, hold),
+            broken_from,
+        }
+    }
+
+    /// Where row t stands once its windows have closed.
+    fn standing(&self, t: u64, hold: u64) -> Standing {
+        // Every open window's earliest close, if it can close at row t or before.
+        let mut until = None::<u64>;
+        for (k, r) in self.reports.iter().enumerate() {
+            if r.recovered.is_some() || matches!(r.kind, FaultKind::Byzantine(_)) {
+                continue;
+            }
+            match (r.reformed, self.holds[k]) {
+                (Some(at), Some(since)) if at <= t => {
+                    until = until.max(Some(at.max(since) + hold - 1));
+                }
                 _ => return Standing::Inside,
             }
         }
         if let Some(from) = self.reshaping {
-            if from >= t {
-                return Standing::Inside;
+            match self.reshape_hold {
+                Some(since) if from < t => {
+                    until = until.max(Some((from + 1).max(since) + hold - 1));
+                }
+                _ => return Standing::Inside,
             }
-            until = until.max(Some((from + 1).max(since) + hold - 1));
         }
         until.map_or(Standing::Outside, |until| Standing::Pending { until })
     }
 
-    /// The mission has ended at row `last`: a window that E has held under the threshold for
-    /// since a row it may close at closes there.
+    /// The mission has ended at row `last`: a window whose hold is under way closes at its
+    /// first row.
     pub fn close_at_end(&mut self, last: u64) {
         self.close_held(last, |_| true);
     }
 
-    /// Closes the open windows whose hold, begun at or after their re-formation, `held`
-    /// accepts (given its first row), as of row t.
+    /// Closes the open windows whose hold, taken from their re-formation on, `held` accepts
+    /// (given its first row), as of row t.
     fn close_held(&mut self, t: u64, held: impl Fn(u64) -> bool) {
-        let Some(since) = self.under_since else {
-            return;
-        };
         let hold = self.hold.max(1);
         for k in 0..self.reports.len() {
             let r = &self.reports[k];
-            let Some(from) = r.reformed.filter(|&at| r.recovered.is_none() && at <= t) else {
+            let (Some(at), Some(since)) = (r.reformed, self.holds[k]) else {
                 continue;
             };
-            let from = from.max(since);
-            if !held(from) {
+            if r.recovered.is_some() || at > t || !held(at.max(since)) {
                 continue;
             }
+            let from = at.max(since);
             self.reports[k].recovered = Some(from);
             let uav = self.reports[k].uav;
             // E of row `from`, one of the last `hold` rows.
@@ -245,21 +283,14 @@ impl Log {
             };
             self.events.insert(at, event);
         }
-        if let Some(from) = self.reshaping.filter(|&from| from < t)
+        if let (Some(from), Some(since)) = (self.reshaping, self.reshape_hold)
+            && from < t
             && held((from + 1).max(since))
         {
             self.reshaping = None;
+            self.reshape_hold = None;
             self.whole = None;
         }
-    }
-
-    /// Whether a recovery window is open: a fault's (a Byzantine member is never detected nor
-    /// re-formed around, so it has none) or a re-formation's.
-    fn open(&self) -> bool {
-        self.reports
-            .iter()
-            .any(|r| r.recovered.is_none() && !matches!(r.kind, FaultKind::Byzantine(_)))
-            || self.reshaping.is_some()
     }
 }
 
@@ -268,19 +299,32 @@ mod tests {
     use super::*;
     use Standing::{Inside, Outside, Pending};
 
+    /// No comm-lost member near anyone.
+    fn far(_: usize) -> bool {
+        false
+    }
+
     #[test]
     fn a_window_runs_from_the_fault_to_the_first_row_under_the_threshold_after_re_forming() {
         let mut log = Log::new(1);
         log.report(10, 3, FaultKind::Crash);
         assert_eq!(
-            log.recovery(10, 0.001, 0.02),
+            log.recovery(10, 0.001, 0.02, far).standing,
             Inside,
             "open until re-formed"
         );
         log.detected(13, 3);
         log.reformed(13);
-        assert_eq!(log.recovery(13, 0.05, 0.02), Inside, "over the threshold");
-        assert_eq!(log.recovery(14, 0.01, 0.02), Outside, "recovered at 14");
+        assert_eq!(
+            log.recovery(13, 0.05, 0.02, far).standing,
+            Inside,
+            "over the threshold"
+        );
+        assert_eq!(
+            log.recovery(14, 0.01, 0.02, far).standing,
+            Outside,
+            "recovered at 14"
+        );
         let r = &log.reports[0];
         assert_eq!(
             (r.detected, r.reformed, r.recovered),
@@ -290,8 +334,8 @@ mod tests {
         assert_eq!(kinds, [EventKind::Recovered]);
         // A reshaping window closes only after the row it opened in.
         log.reshaping = Some(20);
-        assert_eq!(log.recovery(20, 0.0, 0.02), Inside);
-        assert_eq!(log.recovery(21, 0.0, 0.02), Outside);
+        assert_eq!(log.recovery(20, 0.0, 0.02, far).standing, Inside);
+        assert_eq!(log.recovery(21, 0.0, 0.02, far).standing, Outside);
     }
 
     #[test]
@@ -300,15 +344,24 @@ mod tests {
         log.report(10, 3, FaultKind::CommLoss);
         log.detected(13, 3);
         log.reformed(13);
-        assert_eq!(log.recovery(13, 0.05, 0.02), Inside);
-        assert_eq!(log.recovery(14, 0.01, 0.02), Pending { until: 16 });
+        assert_eq!(log.recovery(13, 0.05, 0.02, far).standing, Inside);
+        assert_eq!(
+            log.recovery(14, 0.01, 0.02, far).standing,
+            Pending { until: 16 }
+        );
         // E climbs out again: 14 was no recovery.
-        assert_eq!(log.recovery(15, 0.03, 0.02), Inside);
-        assert_eq!(log.recovery(16, 0.012, 0.02), Pending { until: 18 });
+        assert_eq!(log.recovery(15, 0.03, 0.02, far).standing, Inside);
+        assert_eq!(
+            log.recovery(16, 0.012, 0.02, far).standing,
+            Pending { until: 18 }
+        );
         log.event(17, EventKind::Plan, None, "logged at 17".into());
-        assert_eq!(log.recovery(17, 0.01, 0.02), Pending { until: 18 });
+        assert_eq!(
+            log.recovery(17, 0.01, 0.02, far).standing,
+            Pending { until: 18 }
+        );
         assert_eq!(log.reports[0].recovered, None, "not yet held");
-        assert_eq!(log.recovery(18, 0.01, 0.02), Outside);
+        assert_eq!(log.recovery(18, 0.01, 0.02, far).standing, Outside);
         assert_eq!(log.reports[0].recovered, Some(16));
         // Its event is row 16's, before the one logged at 17, with row 16's E.
         let e = &log.events[0];
@@ -323,9 +376,15 @@ mod tests {
         log.report(5, 1, FaultKind::Crash);
         log.detected(8, 1);
         log.reformed(8);
-        assert_eq!(log.recovery(8, 0.03, 0.02), Inside);
-        assert_eq!(log.recovery(9, 0.015, 0.02), Pending { until: 18 });
-        assert_eq!(log.recovery(10, 0.01, 0.02), Pending { until: 18 });
+        assert_eq!(log.recovery(8, 0.03, 0.02, far).standing, Inside);
+        assert_eq!(
+            log.recovery(9, 0.015, 0.02, far).standing,
+            Pending { until: 18 }
+        );
+        assert_eq!(
+            log.recovery(10, 0.01, 0.02, far).standing,
+            Pending { until: 18 }
+        );
         log.close_at_end(10);
         assert_eq!(log.reports[0].recovered, Some(9));
         // A window whose E is over the threshold at the end stays open.
@@ -333,8 +392,8 @@ mod tests {
         log.report(5, 1, FaultKind::Crash);
         log.detected(8, 1);
         log.reformed(8);
-        log.recovery(8, 0.01, 0.02);
-        log.recovery(9, 0.03, 0.02);
+        log.recovery(8, 0.01, 0.02, far);
+        log.recovery(9, 0.03, 0.02, far);
         log.close_at_end(9);
         assert_eq!(log.reports[0].recovered, None);
     }
@@ -345,21 +404,54 @@ mod tests {
         log.report(10, 3, FaultKind::Crash);
         log.detected(13, 3);
         log.reformed(13);
-        assert_eq!(log.recovery(13, 0.01, 0.02), Pending { until: 15 });
+        assert_eq!(
+            log.recovery(13, 0.01, 0.02, far).standing,
+            Pending { until: 15 }
+        );
         log.report(14, 2, FaultKind::Crash);
         assert_eq!(
-            log.recovery(14, 0.01, 0.02),
+            log.recovery(14, 0.01, 0.02, far).standing,
             Inside,
             "2 not re-formed around"
         );
         assert_eq!(
-            log.recovery(15, 0.01, 0.02),
+            log.recovery(15, 0.01, 0.02, far).standing,
             Inside,
             "3's window closed at 13"
         );
         assert_eq!(log.reports[0].recovered, Some(13));
         log.detected(17, 2);
         log.reformed(17);
-        assert_eq!(log.recovery(17, 0.01, 0.02), Pending { until: 19 });
+        assert_eq!(
+            log.recovery(17, 0.01, 0.02, far).standing,
+            Pending { until: 19 }
+        );
+    }
+
+    #[test]
+    fn a_comm_loss_recovers_only_once_its_member_is_out_of_reach_and_e_holds() {
+        let mut log = Log::new(2);
+        log.report(10, 3, FaultKind::CommLoss);
+        log.report(10, 4, FaultKind::Crash);
+        log.detected(13, 3);
+        log.detected(13, 4);
+        log.reformed(13);
+        let near = |j: usize| j == 3;
+        // E under the threshold, but member 3 still pushes: only the crash's hold begins.
+        let r = log.recovery(13, 0.01, 0.02, near);
+        assert_eq!((r.standing, r.broken_from), (Inside, Some(10)));
+        assert_eq!(log.recovery(14, 0.01, 0.02, near).standing, Inside);
+        assert_eq!(
+            log.reports[1].recovered,
+            Some(13),
+            "the crash's held from 13"
+        );
+        assert_eq!(log.reports[0].recovered, None);
+        assert_eq!(
+            log.recovery(15, 0.01, 0.02, far).standing,
+            Pending { until: 16 }
+        );
+        assert_eq!(log.recovery(16, 0.01, 0.02, far).standing, Outside);
+        assert_eq!(log.reports[0].recovered, Some(15));
     }
 }

@@ -5,7 +5,7 @@
 use glam::DVec3;
 
 use super::formed::Formed;
-use super::log::{Log, Standing};
+use super::log::{Log, Recovery, Standing};
 use super::parallel::Chunks;
 use super::scale::{Scale, ScaleInputs};
 use super::sense::Views;
@@ -64,10 +64,10 @@ impl Recorder {
     }
 
     /// Row t stands so against the windows: the pending rows it settles are settled, as
-    /// inside (E is over the threshold again) or outside (their windows have closed).
-    fn settle(&mut self, t: u64, standing: Standing, under: bool, flight_pct: Option<f64>) {
-        if !under {
-            self.pending.clear();
+    /// inside (a hold they waited on broke) or outside (their windows have closed).
+    fn settle(&mut self, t: u64, recovery: Recovery, flight_pct: Option<f64>) {
+        if let Some(from) = recovery.broken_from {
+            self.pending.retain(|&(row, _, _)| row < from);
         }
         let mut k = 0;
         while k < self.pending.len() {
@@ -79,7 +79,7 @@ impl Recorder {
             self.pending.swap_remove(k);
             self.outside(row, pct);
         }
-        if let Standing::Pending { until } = standing {
+        if let Standing::Pending { until } = recovery.standing {
             self.pending.push((t, flight_pct, until));
         }
     }
@@ -154,12 +154,12 @@ pub(crate) fn row(
     let p = r.params;
     let (error, all_active) = formation_error(r, &mut rec.phis, chunks);
     rec.phis_seen = (r.views_are_true && all_active).then_some(r.formed.epoch);
-    let standing = log.recovery(r.t, error, p.error_threshold);
-    // A pending row is taken as inside until it is settled.
-    let in_recovery = standing != Standing::Outside;
-    // The bodies indexed where they are now serve this row's closest pair and the next
-    // step's sensing.
+    // The bodies indexed where they are now serve this row's windows, its closest pair and
+    // the next step's sensing.
     views.index_bodies(r.swarm, p.epsilon_r);
+    let recovery = log.recovery(r.t, error, p.error_threshold, |j| in_reach(r, views, j));
+    // A pending row is taken as inside until it is settled.
+    let in_recovery = recovery.standing != Standing::Outside;
     let row = Row {
         iteration: r.t,
         phase: r.phase,
@@ -201,7 +201,30 @@ pub(crate) fn row(
     }
     rec.last = (r.t, r.phase, r.virtual_leader, error, in_recovery);
     let flight_pct = (r.phase == Phase::Flight && r.t > 0).then_some(100.0 * error);
-    rec.settle(r.t, standing, error < p.error_threshold, flight_pct);
+    rec.settle(r.t, recovery, flight_pct);
+}
+
+/// Whether comm-lost member j is still within ε_r of an active formation member: there to
+/// push them.
+fn in_reach(r: &Recording, views: &Views, j: usize) -> bool {
+    let (position, status) = (&r.swarm.position, &r.swarm.status);
+    if status[j] != Status::CommLost {
+        return false;
+    }
+    let (x, eps) = (position[j], r.params.epsilon_r);
+    let pushes = |i: usize| {
+        i != j
+            && status[i] == Status::Active
+            && r.formed.formation.contains(i)
+            && (position[i] - x).length() < eps
+    };
+    if r.swarm.len() > GRID_FROM {
+        let mut any = false;
+        views.index.bodies.near(x, eps, |i| any |= pushes(i));
+        any
+    } else {
+        (0..r.swarm.len()).any(pushes)
+    }
 }
 
 /// The swarm's formation error rate `E = max_i φ_i / ε_r` (SPEC 4.4) from true positions, over
