@@ -135,7 +135,9 @@ pub struct FaultReport {
     pub detected: Option<u64>,
     /// When the survivors took the new shape and slots.
     pub reformed: Option<u64>,
-    /// The first iteration from re-formation on with the formation error under the threshold.
+    /// The first iteration, from re-formation on, from which the formation error holds under
+    /// the threshold for `params.recovery_hold` rows (for a comm loss, with no active member
+    /// having the lost one within ε_r); see `mission::log`.
     pub recovered: Option<u64>,
     /// In subswarms, a loss repaired in one: that subswarm (absent otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]

@@ -133,7 +133,7 @@ event_kinds! {
     Rejoined = "rejoined",
     /// A formation takes effect; the detail is a [`Reformation`].
     Reformation = "reformation",
-    /// The formation error is under the threshold again after a loss.
+    /// The formation error holds under the threshold again after a loss, from this row.
     Recovered = "recovered",
     /// The leader follows a new path.
     Plan = "plan",
