@@ -177,3 +177,28 @@ fn a_loss_is_repaired_inside_its_subswarm_and_a_depleted_subswarm_merges() {
         }
     }
 }
+
+/// A member an obstacle is pushing lags its slot; in a large swarm its neighbours' pull leaves
+/// it out, so that the lag does not spread to members the obstacle is not bending.
+#[test]
+fn a_large_swarms_pull_leaves_out_the_neighbours_an_obstacle_is_pushing() {
+    let s = subswarm_scenario("");
+    let (obstacles, eps) = (s.obstacles.clone(), s.params.epsilon_r);
+    let near = |p: glam::DVec3| obstacles.iter().any(|o| o.signed_distance(p) <= eps);
+    let mut m = Mission::new(s).unwrap().without_frames();
+    let mut checked = 0;
+    while m.step() && checked < 20 {
+        let pushed = (0..320).filter(|&i| near(m.position(i))).count();
+        if pushed == 0 {
+            continue;
+        }
+        checked += 1;
+        let views: Vec<_> = (0..320).filter_map(|i| m.view(i)).collect();
+        for v in &views {
+            assert!(v.neighbours.iter().all(|n| !near(n.position)), "{v:?}");
+        }
+        // Those away from the columns still pull toward their neighbours.
+        assert!(views.iter().filter(|v| !v.neighbours.is_empty()).count() > 250);
+    }
+    assert_eq!(checked, 20, "the swarm met the columns");
+}

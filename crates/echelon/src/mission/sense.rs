@@ -43,6 +43,9 @@ pub(crate) struct Index {
     /// With perfect links everyone knows the same of member j: its state as received, carried
     /// forward (see [`Seen::known`]), once for all.
     pub known: Vec<DVec3>,
+    /// With perfect links in a swarm that flows round obstacles: whether member j, where
+    /// everyone knows it to be, is within ε_r of an obstacle (empty otherwise).
+    pub known_near: Vec<bool>,
     /// Every physical body by x–y cell (side ε_r), beyond [`GRID_FROM`] members.
     pub bodies: CellGrid,
     /// The obstacles by cell, out to ε_r: what a member's push can feel.
@@ -58,6 +61,7 @@ impl Views {
             epoch: u64::MAX,
             index: Index {
                 known: Vec::new(),
+                known_near: Vec::new(),
                 bodies: CellGrid::default(),
                 near: ObstacleIndex::build(obstacles, epsilon_r),
             },
@@ -92,6 +96,8 @@ pub(crate) struct Seen<'a> {
     uav: Option<usize>,
     /// What everyone knows of each member, with perfect links.
     known_all: Option<&'a [DVec3]>,
+    /// With it, in a swarm that flows round obstacles, which of them are near one.
+    known_near: Option<&'a [bool]>,
     /// Distributed VLT: each member's own estimate of the virtual leader, and its own steps.
     own: Option<&'a Consensus>,
 }
@@ -127,6 +133,10 @@ impl<'a> Seen<'a> {
                 .perfect()
                 .filter(|_| own.is_none())
                 .map(|_| &index.known[..]),
+            known_near: (radio.perfect().is_some()
+                && own.is_none()
+                && !index.known_near.is_empty())
+            .then_some(&index.known_near[..]),
             own,
         }
     }
@@ -136,6 +146,7 @@ impl<'a> Seen<'a> {
     pub fn knowing(mut self, known: &'a [DVec3]) -> Seen<'a> {
         if self.known_all.is_some() {
             self.known_all = Some(known);
+            self.known_near = None;
         }
         self
     }
@@ -218,17 +229,24 @@ impl<'a> Seen<'a> {
 
     /// Whether an obstacle is pushing member i (its surface within ε_r).
     pub fn near_obstacle(&self, i: usize) -> bool {
-        let x = self.swarm.position[i];
-        let eps = self.params.epsilon_r;
-        let near = |o: &Obstacle| o.signed_distance(x) <= eps;
-        if self.obstacles.len() > FEW_OBSTACLES {
-            self.near
-                .near(x)
-                .iter()
-                .any(|&k| near(&self.obstacles[k as usize]))
-        } else {
-            self.obstacles.iter().any(near)
+        self.near_obstacle_at(self.swarm.position[i])
+    }
+
+    /// Whether an obstacle is pushing member i, found once for all where the swarm knows the
+    /// members to be if it does: with perfect links an active member is known where it is.
+    fn pushed(&self, i: usize) -> bool {
+        match self.known_near {
+            Some(near) if self.swarm.status[i] == Status::Active => {
+                debug_assert_eq!(self.known_all.map(|k| k[i]), Some(self.swarm.position[i]));
+                near[i]
+            }
+            _ => self.near_obstacle(i),
         }
+    }
+
+    /// Whether an obstacle's surface is within ε_r of x.
+    pub fn near_obstacle_at(&self, x: DVec3) -> bool {
+        near_obstacle(x, self.obstacles, self.near, self.params.epsilon_r)
     }
 
     /// Member i's anchor (position and step this iteration) and the offset its slot is
@@ -253,15 +271,45 @@ impl<'a> Seen<'a> {
 
     /// Member i's heard neighbours (bits of `mask`) as its view holds them, into `out`.
     pub fn neighbours(&self, i: usize, mask: u64, origin: DVec2, out: &mut Vec<Neighbour>) {
+        self.neighbours_where(i, mask, origin, out, |_, _| true);
+    }
+
+    /// [`Seen::neighbours`], those `keep` accepts (given the member and its known position).
+    #[inline(always)]
+    fn neighbours_where(
+        &self,
+        i: usize,
+        mask: u64,
+        origin: DVec2,
+        out: &mut Vec<Neighbour>,
+        keep: impl Fn(usize, DVec3) -> bool,
+    ) {
         let f = &self.formed.formation;
         out.clear();
         self.each_heard(i, mask, |l, position| {
-            out.push(Neighbour {
-                position,
-                offset: f.offset(l.member).unwrap_or_default() - origin,
-                desired: l.desired,
-            });
+            if keep(l.member, position) {
+                out.push(Neighbour {
+                    position,
+                    offset: f.offset(l.member).unwrap_or_default() - origin,
+                    desired: l.desired,
+                });
+            }
         });
+    }
+
+    /// Member i's pull neighbours: in a swarm that flows round obstacles, not those an
+    /// obstacle is pushing (their known position within ε_r of one, which the member tells
+    /// from the map): one bent round a column lags its slot, and its neighbours away from the
+    /// column would be pulled out of shape after it.
+    fn pull_neighbours(&self, i: usize, mask: u64, origin: DVec2, out: &mut Vec<Neighbour>) {
+        match (self.formed.regime.flows(), self.known_near) {
+            (false, _) => self.neighbours(i, mask, origin, out),
+            (true, Some(near)) => self.neighbours_where(i, mask, origin, out, |j, _| !near[j]),
+            (true, None) => {
+                let clear = |_, p| !self.near_obstacle_at(p);
+                self.neighbours_where(i, mask, origin, out, clear);
+            }
+        }
     }
 
     /// Calls `f` with each link of member i in `mask` and the neighbour's position as known.
@@ -410,6 +458,35 @@ fn carried(m: Received, carried_by: Option<DVec3>) -> DVec3 {
     m.position + carried
 }
 
+/// Whether an obstacle's surface is within `eps` of x (`near` indexes `obstacles`).
+fn near_obstacle(x: DVec3, obstacles: &[Obstacle], near: &ObstacleIndex, eps: f64) -> bool {
+    let close = |o: &Obstacle| o.signed_distance(x) <= eps;
+    if obstacles.len() > FEW_OBSTACLES {
+        near.near(x).iter().any(|&k| close(&obstacles[k as usize]))
+    } else {
+        obstacles.iter().any(close)
+    }
+}
+
+/// In a swarm that `flows` round obstacles, with perfect links: which members, where everyone
+/// knows them to be, are within ε_r of an obstacle, once for all (into `index.known_near`).
+pub(crate) fn know_near(index: &mut Index, flows: bool, obstacles: &[Obstacle], eps: f64) {
+    let Index {
+        known,
+        known_near,
+        near,
+        ..
+    } = index;
+    known_near.clear();
+    if flows {
+        known_near.extend(
+            known
+                .iter()
+                .map(|&x| near_obstacle(x, obstacles, near, eps)),
+        );
+    }
+}
+
 /// With perfect links, what everyone knows of each member now, into `known`.
 pub(crate) fn know(known: &mut Vec<DVec3>, radio: &Radio, leader: &dyn Leader, params: &Params) {
     known.clear();
@@ -434,7 +511,7 @@ pub(crate) fn build(heard: &mut [u64], pushed: &mut [bool], chunks: &mut Chunks,
             let member =
                 seen.swarm.status[i] == Status::Active && seen.formed.formation.contains(i);
             heard[k] = if member { seen.heard(i) } else { 0 };
-            pushed[k] = flows && seen.formed.formation.contains(i) && seen.near_obstacle(i);
+            pushed[k] = flows && seen.formed.formation.contains(i) && seen.pushed(i);
             if seen.senses(i) {
                 seen.sense(i, &mut chunk.sensed);
             }
@@ -501,7 +578,7 @@ pub(crate) fn view<'c>(
         neighbours
             .extend_from_slice(&trusted[trusted_start[k] as usize..trusted_start[k + 1] as usize]);
     } else {
-        seen.neighbours(i, heard, origin, neighbours);
+        seen.pull_neighbours(i, heard, origin, neighbours);
     }
     bodies.clear();
     if sensing {

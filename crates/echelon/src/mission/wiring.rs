@@ -80,6 +80,8 @@ impl Mission {
         } = &mut self.views;
         let params = &self.scenario.params;
         sense::know(&mut index.known, &self.radio, self.leader.as_ref(), params);
+        let flows = self.formed.regime.flows();
+        sense::know_near(index, flows, &self.scenario.obstacles, eps);
         let seen = Seen::new(
             &self.swarm,
             &self.formed,
