@@ -53,6 +53,7 @@ mod sense;
 mod state;
 mod takeover;
 mod task;
+mod trust;
 mod wiring;
 
 use std::time::Instant;

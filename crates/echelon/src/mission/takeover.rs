@@ -58,7 +58,7 @@ impl Mission {
         chunk.sensed_start.push(chunk.sensed.len() as u32);
         chunk.trusted_start.push(0);
         if seen.params.resilient {
-            sense::trust(&seen, i, heard, &mut chunk);
+            super::trust::trust(&seen, i, heard, &mut chunk);
         }
         chunk.trusted_start.push(chunk.trusted.len() as u32);
         let v = sense::view(&seen, heard, i, DVec3::ZERO, &mut chunk, true)?;
