@@ -187,6 +187,13 @@ impl Mission {
         Ok(self.get()?.virtual_leader().map(vec3))
     }
 
+    /// Where the leader flies for now `(x, y, z)`: the task's waypoint in force (a moving
+    /// target where it is; the task a timed plan's order gave once it has).
+    #[getter]
+    fn goal(&self) -> PyResult<(f64, f64, f64)> {
+        Ok(vec3(self.get()?.goal()))
+    }
+
     /// Whether the mission goes on (False once it has ended).
     #[getter]
     fn running(&self) -> PyResult<bool> {

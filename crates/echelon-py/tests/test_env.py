@@ -51,6 +51,22 @@ def test_an_episode_terminates_crashed_agents_and_ends_with_the_mission():
     assert {gone[f"uav_{i}"][1] for i in (0, 2, 4)} == {"active"}
 
 
+def test_progress_is_measured_toward_the_waypoint_in_force():
+    env = FormationParallelEnv("waypoint-tour")
+    env.reset(seed=3)
+    waypoints = [tuple(w) for w in env.scenario.waypoints]
+    assert tuple(env.target_of()) == tuple(env.mission.goal) == waypoints[0]
+    goals = [waypoints[0]]
+    while env.agents:
+        env.step({})
+        goal = tuple(env.target_of())
+        if goal != goals[-1]:
+            goals.append(goal)
+    # Each waypoint in turn, the last one the target: not the target from the start.
+    assert goals == waypoints and waypoints[-1] == tuple(env.scenario.target)
+    assert env.mission.finish().success
+
+
 def test_the_observation_is_the_local_view_padded_and_masked():
     env = FormationParallelEnv("field-6uav-3down", max_neighbours=3)
     obs, _ = env.reset()

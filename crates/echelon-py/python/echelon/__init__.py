@@ -161,6 +161,10 @@ class Mission:
     virtual_leader = property(
         lambda self: self._inner.virtual_leader, doc="(x, y, z), or None for LT."
     )
+    goal = property(
+        lambda self: self._inner.goal,
+        doc="(x, y, z): where the leader flies for now (the task's waypoint in force).",
+    )
     running = property(lambda self: self._inner.running, doc="Whether the mission goes on.")
     scenario = property(lambda self: Scenario(self._inner.scenario), doc="The scenario flown.")
 

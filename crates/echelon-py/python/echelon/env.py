@@ -15,8 +15,9 @@ Nearest first; a member with no view (dropped from the formation) sees zeros.
 
 Reward, per member and step (documented weights, all adjustable):
     - formation error: -phi_i / epsilon_r (Eq. 22, the member's own);
-    + progress: the virtual leader's (LT: the swarm centroid's) approach to the target this
-      step, over lambda (1 for a full step toward it);
+    + progress: the virtual leader's (LT: the swarm centroid's) approach this step to the goal
+      it flew for (the task's waypoint in force, a moving target where it is, the task a timed
+      plan's order gave), over lambda (1 for a full step toward it);
     - collision: `collision_penalty` (10) if a body or an obstacle surface is within two body
       radii;
     - separation: `separation_penalty` (1) if the nearest body is closer than half the
@@ -61,7 +62,6 @@ class _Views:
         self.body = float(scenario._inner.param("uav_radius"))
         self.limit = float(scenario._inner.param("max_step")) + self.lam
         self.spacing = float(scenario._inner.spacing)
-        self.target = np.array(scenario._inner.target)
         self.collision_penalty = collision_penalty
         self.separation_penalty = separation_penalty
         self.action_space = spaces.Box(-self.limit, self.limit, shape=(3,), dtype=np.float32)
@@ -169,6 +169,7 @@ class FormationParallelEnv(ParallelEnv):
         self.mission = Mission(self.scenario, seed=seed)
         self.agents = list(self.possible_agents)
         self._last = self._views.anchor(self.mission)
+        self._goal = self.target_of()
         obs = {a: self._views.observe(self.mission, int(a[4:])) for a in self.agents}
         return obs, {a: {} for a in self.agents}
 
@@ -177,10 +178,10 @@ class FormationParallelEnv(ParallelEnv):
         commands = {int(a[4:]): np.asarray(u, dtype=np.float64) for a, u in actions.items()}
         m.step(commands={k: tuple(v) for k, v in commands.items() if k < self.scenario.count})
         anchor = self._views.anchor(m)
-        progress = (
-            np.linalg.norm(self.target_of() - self._last) - np.linalg.norm(self.target_of() - anchor)
-        ) / self._views.lam
-        self._last = anchor
+        goal = self._goal
+        approach = np.linalg.norm(goal - self._last) - np.linalg.norm(goal - anchor)
+        progress = approach / self._views.lam
+        self._last, self._goal = anchor, self.target_of()
         ended, run_out = _ends(m)
         status = m.status
         obs, rewards, terms, truncs, infos = {}, {}, {}, {}, {}
@@ -195,7 +196,8 @@ class FormationParallelEnv(ParallelEnv):
         return obs, rewards, terms, truncs, infos
 
     def target_of(self) -> np.ndarray:
-        return self._views.target
+        """Where the leader flies for now (the mission's goal)."""
+        return np.array(self.mission.goal)
 
     def render(self) -> None:
         return None

@@ -450,6 +450,12 @@ impl Mission {
         &self.scenario.params
     }
 
+    /// Where the leader flies for now: the task's waypoint in force (a moving target where it
+    /// is; the task a timed plan's order gave once it has).
+    pub fn goal(&self) -> DVec3 {
+        self.course.task.goal()
+    }
+
     /// The last iteration run (0 before the first step).
     pub fn iteration(&self) -> u64 {
         self.iteration

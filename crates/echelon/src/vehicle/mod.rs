@@ -16,8 +16,8 @@
 //! - [`quadrotor`] and [`cascade`]: a 6-DoF rigid body integrated by RK4, flown by a PX4-style
 //!   cascade; [`airframe`]: the Crazyflie 2.x and an X500.
 //! - [`wind`]: a mean wind plus Dryden turbulence.
-//! - [`fleet`]: every member's vehicle, its navigation error (GPS-like noise and a bias random
-//!   walk) and its gusts, stepped together.
+//! - `fleet` (crate-private): every member's vehicle, its navigation error (GPS-like noise and
+//!   a bias random walk) and its gusts, stepped together.
 //!
 //! **Units.** With a physical model, map units are metres and `dt` is in seconds: λ = 0.1 is a
 //! leader speed of λ/dt = 1 m/s, `max_step` 0.3 a member's 3 m/s, ε_r = 1.5 m the formation
