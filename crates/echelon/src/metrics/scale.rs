@@ -91,7 +91,7 @@ pub fn percentile(values: &mut [f64], p: f64) -> f64 {
     if values.is_empty() {
         return f64::NAN;
     }
-    let k = ((values.len() as f64 * p).ceil() as usize).clamp(1, values.len()) - 1;
+    let k = rank(values.len(), p).expect("not empty");
     *values.select_nth_unstable_by(k, f64::total_cmp).1
 }
 
@@ -114,18 +114,36 @@ pub fn row_figures(
             n as f64 / v.len() as f64
         }
     };
+    let (in_formation, away_in_formation) = (within(phis), within(away));
+    let p50 = percentile(phis, 0.5);
+    // The 50th percentile's selection leaves every larger rank above it: the 95th and the
+    // maximum are found among those alone.
+    let n = phis.len();
+    let (p95, max) = match (rank(n, 0.5), rank(n, 0.95)) {
+        (Some(k), Some(j)) => {
+            let upper = &mut phis[k..];
+            let p95 = *upper.select_nth_unstable_by(j - k, f64::total_cmp).1;
+            (p95, upper.iter().copied().fold(0.0, f64::max))
+        }
+        _ => (f64::NAN, 0.0),
+    };
     ScaleRow {
         iteration,
         flight,
         members: phis.len(),
-        in_formation: within(phis),
+        in_formation,
         away_members: away.len(),
-        away_in_formation: within(away),
-        phi_max_pct: pct(phis.iter().copied().fold(0.0, f64::max)),
-        phi_p50_pct: pct(percentile(phis, 0.5)),
-        phi_p95_pct: pct(percentile(phis, 0.95)),
+        away_in_formation,
+        phi_max_pct: pct(max),
+        phi_p50_pct: pct(p50),
+        phi_p95_pct: pct(p95),
         away_phi_p95_pct: pct(percentile(away, 0.95)),
     }
+}
+
+/// The 0-based rank [`percentile`] takes for p of n values (`None` when empty).
+fn rank(n: usize, p: f64) -> Option<usize> {
+    (n > 0).then(|| ((n as f64 * p).ceil() as usize).clamp(1, n) - 1)
 }
 
 /// The `scale` block from the rows, with the subswarms' figures if any.
