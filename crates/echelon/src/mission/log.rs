@@ -30,9 +30,11 @@ pub(crate) struct Log {
     pub reports: Vec<FaultReport>,
     pub outcome: Option<Outcome>,
     /// A re-formation that no fault explains (a squeeze, a restore, a loss to silence) took
-    /// effect at this iteration and E has not come back under the threshold since: a recovery
-    /// window like a fault's, left out of the flight maximum.
-    pub reshaping: Option<u64>,
+    /// effect at this iteration and E has not held under the threshold since: a recovery
+    /// window like a fault's, left out of the flight maximum (see [`Log::reshape`]).
+    reshaping: Option<u64>,
+    /// The iteration that window opened at, before any later re-formation extended it.
+    reshaping_opened: u64,
     /// Of those, one that re-formed the whole swarm (not a repair in a subswarm), in force
     /// until the same row: every subswarm is in a window meanwhile (see `mission::scale`).
     pub whole: Option<u64>,
@@ -93,9 +95,18 @@ impl Log {
         });
     }
 
+    /// The swarm re-forms at t for no fault (a squeeze, a restore, a loss to silence, an
+    /// order): a recovery window, or the open one extended, which may then close only after t.
+    pub fn reshape(&mut self, t: u64) {
+        if self.reshaping.is_none() {
+            self.reshaping_opened = t;
+        }
+        self.reshaping = Some(t);
+    }
+
     /// The whole swarm re-forms at t, for no fault: a window for its E and for every subswarm's.
     pub fn reshape_whole(&mut self, t: u64) {
-        self.reshaping = Some(t);
+        self.reshape(t);
         self.whole = Some(t);
     }
 
@@ -207,12 +218,13 @@ impl Log {
                 broke(r.iteration);
             }
         }
-        if let Some(from) = self.reshaping {
+        if self.reshaping.is_some() {
             if under {
                 self.reshape_hold = self.reshape_hold.or(Some(t));
             } else {
+                // Rows pending on the window since it opened, extended or not, are inside it.
                 self.reshape_hold = None;
-                broke(from);
+                broke(self.reshaping_opened);
             }
         }
         self.close_held(t, |from| t + 1 - from >= hold);
@@ -333,7 +345,7 @@ mod tests {
         let kinds: Vec<EventKind> = log.events.iter().map(|e| e.kind).collect();
         assert_eq!(kinds, [EventKind::Recovered]);
         // A reshaping window closes only after the row it opened in.
-        log.reshaping = Some(20);
+        log.reshape(20);
         assert_eq!(log.recovery(20, 0.0, 0.02, far).standing, Inside);
         assert_eq!(log.recovery(21, 0.0, 0.02, far).standing, Outside);
     }
@@ -453,5 +465,29 @@ mod tests {
         );
         assert_eq!(log.recovery(16, 0.01, 0.02, far).standing, Outside);
         assert_eq!(log.reports[0].recovered, Some(15));
+    }
+
+    #[test]
+    fn a_hold_broken_after_a_second_re_formation_puts_the_rows_since_the_first_inside() {
+        let mut log = Log::new(3);
+        log.reshape(10);
+        assert_eq!(log.recovery(10, 0.01, 0.02, far).standing, Inside);
+        assert_eq!(
+            log.recovery(11, 0.01, 0.02, far).standing,
+            Pending { until: 13 }
+        );
+        // A squeeze at 12 extends the window; E climbs over at 13.
+        log.reshape(12);
+        assert_eq!(log.recovery(12, 0.01, 0.02, far).standing, Inside);
+        let r = log.recovery(13, 0.03, 0.02, far);
+        assert_eq!(
+            (r.standing, r.broken_from),
+            (Inside, Some(10)),
+            "row 11 too"
+        );
+        assert_eq!(
+            log.recovery(14, 0.01, 0.02, far).standing,
+            Pending { until: 16 }
+        );
     }
 }

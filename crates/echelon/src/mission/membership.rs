@@ -62,7 +62,7 @@ pub(crate) fn update(
     };
     // Losing a member to silence (no fault behind it) or taking one back is a re-formation
     // like a fault's: its recovery window is left out of the flight maximum.
-    r.log.reshaping = Some(t);
+    r.log.reshape(t);
     for &j in &returning {
         dropped[j] = false;
         r.formed.formation.add(j);
