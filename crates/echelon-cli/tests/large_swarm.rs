@@ -6,7 +6,7 @@ mod common;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use common::{close, dist, echelon, read_trajectory, workspace};
+use common::{close, dist, echelon, read_trajectory, run_text, workspace};
 
 /// A large swarm's formations from `events.csv`: full `slots=` lists, and repairs that list only
 /// what changed (`… without <ids>; slots=m:dx:dy:s …`). For each formation: member → (slot,
@@ -69,19 +69,10 @@ fn read_large_formations(dir: &Path) -> Vec<(u64, Formation, BTreeMap<usize, Vec
 fn a_large_swarms_formation_error_is_recomputed_from_its_files() {
     // 320 UAVs in 20 subswarms; 16 crashes at random in flight, each repaired in its subswarm.
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("subswarms.toml");
     let base = workspace().join("crates/echelon/tests/data/subswarms-320.toml");
     let text = std::fs::read_to_string(base).unwrap()
         + "\n[[faults]]\nrandom = { count = 16, kind = \"crash\", window = [300, 500] }\n";
-    std::fs::write(&file, text).unwrap();
-    let out = dir.path().join("run");
-    let output = echelon(&[
-        "run",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(output.status.success(), "{output:?}");
+    let out = run_text(dir.path(), "run", &text);
     let metrics: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
     let (rows, _, leader) = read_trajectory(&out);

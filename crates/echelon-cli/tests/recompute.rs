@@ -10,8 +10,10 @@ mod tasks;
 use std::collections::BTreeMap;
 use std::path::Path;
 
+#[cfg(feature = "net")]
+use common::echelon;
 use common::{
-    BUILTINS, Rows, close, dist, echelon, read_trajectory, run_into, surface_distance, workspace,
+    BUILTINS, Rows, close, dist, read_trajectory, run_into, run_text, surface_distance, workspace,
 };
 
 /// The formations in force, from the `reformation` events: (from iteration, member → slot).
@@ -436,16 +438,7 @@ fn fly_checked(
         .unwrap()
         .replace("seed = 7", &format!("seed = {seed}"));
     let text = text.split("[[faults]]").next().unwrap().to_string() + faults + params;
-    let file = dir.join(format!("{label}.toml"));
-    std::fs::write(&file, text).unwrap();
-    let out = dir.join(label);
-    let output = echelon(&[
-        "run",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(output.status.success(), "{output:?}");
+    let out = run_text(dir, label, &text);
     check_metrics_against_files(&out, label);
     serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
 }

@@ -53,6 +53,22 @@ pub fn run_into(name: &str, extra: &[&str]) -> (tempfile::TempDir, std::process:
     (dir, output)
 }
 
+/// Writes `text` to `dir/label.toml` and runs it into `dir/label`, which it returns; the run
+/// must succeed.
+pub fn run_text(dir: &Path, label: &str, text: &str) -> PathBuf {
+    let file = dir.join(format!("{label}.toml"));
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join(label);
+    let output = echelon(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{output:?}");
+    out
+}
+
 /// One member at one iteration, as `trajectory.csv` has it.
 pub struct Row {
     pub iteration: u64,

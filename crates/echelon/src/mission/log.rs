@@ -316,27 +316,27 @@ mod tests {
         false
     }
 
+    /// Row t, E `error` (the threshold 2 %, no comm-lost member near anyone): its standing.
+    fn row(log: &mut Log, t: u64, error: f64) -> Standing {
+        log.recovery(t, error, 0.02, far).standing
+    }
+
+    /// Member `uav` fails (`kind`) at `at`; the survivors detect it and re-form at `reformed`.
+    fn lost(log: &mut Log, at: u64, uav: usize, kind: FaultKind, reformed: u64) {
+        log.report(at, uav, kind);
+        log.detected(reformed, uav);
+        log.reformed(reformed);
+    }
+
     #[test]
     fn a_window_runs_from_the_fault_to_the_first_row_under_the_threshold_after_re_forming() {
         let mut log = Log::new(1);
         log.report(10, 3, FaultKind::Crash);
-        assert_eq!(
-            log.recovery(10, 0.001, 0.02, far).standing,
-            Inside,
-            "open until re-formed"
-        );
+        assert_eq!(row(&mut log, 10, 0.001), Inside, "open until re-formed");
         log.detected(13, 3);
         log.reformed(13);
-        assert_eq!(
-            log.recovery(13, 0.05, 0.02, far).standing,
-            Inside,
-            "over the threshold"
-        );
-        assert_eq!(
-            log.recovery(14, 0.01, 0.02, far).standing,
-            Outside,
-            "recovered at 14"
-        );
+        assert_eq!(row(&mut log, 13, 0.05), Inside, "over the threshold");
+        assert_eq!(row(&mut log, 14, 0.01), Outside, "recovered at 14");
         let r = &log.reports[0];
         assert_eq!(
             (r.detected, r.reformed, r.recovered),
@@ -346,34 +346,23 @@ mod tests {
         assert_eq!(kinds, [EventKind::Recovered]);
         // A reshaping window closes only after the row it opened in.
         log.reshape(20);
-        assert_eq!(log.recovery(20, 0.0, 0.02, far).standing, Inside);
-        assert_eq!(log.recovery(21, 0.0, 0.02, far).standing, Outside);
+        assert_eq!(row(&mut log, 20, 0.0), Inside);
+        assert_eq!(row(&mut log, 21, 0.0), Outside);
     }
 
     #[test]
     fn a_window_closes_at_the_first_row_of_a_hold_under_the_threshold_not_at_a_dip() {
         let mut log = Log::new(3);
-        log.report(10, 3, FaultKind::CommLoss);
-        log.detected(13, 3);
-        log.reformed(13);
-        assert_eq!(log.recovery(13, 0.05, 0.02, far).standing, Inside);
-        assert_eq!(
-            log.recovery(14, 0.01, 0.02, far).standing,
-            Pending { until: 16 }
-        );
+        lost(&mut log, 10, 3, FaultKind::CommLoss, 13);
+        assert_eq!(row(&mut log, 13, 0.05), Inside);
+        assert_eq!(row(&mut log, 14, 0.01), Pending { until: 16 });
         // E climbs out again: 14 was no recovery.
-        assert_eq!(log.recovery(15, 0.03, 0.02, far).standing, Inside);
-        assert_eq!(
-            log.recovery(16, 0.012, 0.02, far).standing,
-            Pending { until: 18 }
-        );
+        assert_eq!(row(&mut log, 15, 0.03), Inside);
+        assert_eq!(row(&mut log, 16, 0.012), Pending { until: 18 });
         log.event(17, EventKind::Plan, None, "logged at 17".into());
-        assert_eq!(
-            log.recovery(17, 0.01, 0.02, far).standing,
-            Pending { until: 18 }
-        );
+        assert_eq!(row(&mut log, 17, 0.01), Pending { until: 18 });
         assert_eq!(log.reports[0].recovered, None, "not yet held");
-        assert_eq!(log.recovery(18, 0.01, 0.02, far).standing, Outside);
+        assert_eq!(row(&mut log, 18, 0.01), Outside);
         assert_eq!(log.reports[0].recovered, Some(16));
         // Its event is row 16's, before the one logged at 17, with row 16's E.
         let e = &log.events[0];
@@ -385,27 +374,17 @@ mod tests {
     #[test]
     fn a_hold_under_way_when_the_mission_ends_closes_the_window() {
         let mut log = Log::new(10);
-        log.report(5, 1, FaultKind::Crash);
-        log.detected(8, 1);
-        log.reformed(8);
-        assert_eq!(log.recovery(8, 0.03, 0.02, far).standing, Inside);
-        assert_eq!(
-            log.recovery(9, 0.015, 0.02, far).standing,
-            Pending { until: 18 }
-        );
-        assert_eq!(
-            log.recovery(10, 0.01, 0.02, far).standing,
-            Pending { until: 18 }
-        );
+        lost(&mut log, 5, 1, FaultKind::Crash, 8);
+        assert_eq!(row(&mut log, 8, 0.03), Inside);
+        assert_eq!(row(&mut log, 9, 0.015), Pending { until: 18 });
+        assert_eq!(row(&mut log, 10, 0.01), Pending { until: 18 });
         log.close_at_end(10);
         assert_eq!(log.reports[0].recovered, Some(9));
         // A window whose E is over the threshold at the end stays open.
         let mut log = Log::new(10);
-        log.report(5, 1, FaultKind::Crash);
-        log.detected(8, 1);
-        log.reformed(8);
-        log.recovery(8, 0.01, 0.02, far);
-        log.recovery(9, 0.03, 0.02, far);
+        lost(&mut log, 5, 1, FaultKind::Crash, 8);
+        row(&mut log, 8, 0.01);
+        row(&mut log, 9, 0.03);
         log.close_at_end(9);
         assert_eq!(log.reports[0].recovered, None);
     }
@@ -413,31 +392,15 @@ mod tests {
     #[test]
     fn a_row_under_the_threshold_before_a_new_loss_is_re_formed_around_is_inside() {
         let mut log = Log::new(3);
-        log.report(10, 3, FaultKind::Crash);
-        log.detected(13, 3);
-        log.reformed(13);
-        assert_eq!(
-            log.recovery(13, 0.01, 0.02, far).standing,
-            Pending { until: 15 }
-        );
+        lost(&mut log, 10, 3, FaultKind::Crash, 13);
+        assert_eq!(row(&mut log, 13, 0.01), Pending { until: 15 });
         log.report(14, 2, FaultKind::Crash);
-        assert_eq!(
-            log.recovery(14, 0.01, 0.02, far).standing,
-            Inside,
-            "2 not re-formed around"
-        );
-        assert_eq!(
-            log.recovery(15, 0.01, 0.02, far).standing,
-            Inside,
-            "3's window closed at 13"
-        );
+        assert_eq!(row(&mut log, 14, 0.01), Inside, "2 not re-formed around");
+        assert_eq!(row(&mut log, 15, 0.01), Inside, "3's window closed at 13");
         assert_eq!(log.reports[0].recovered, Some(13));
         log.detected(17, 2);
         log.reformed(17);
-        assert_eq!(
-            log.recovery(17, 0.01, 0.02, far).standing,
-            Pending { until: 19 }
-        );
+        assert_eq!(row(&mut log, 17, 0.01), Pending { until: 19 });
     }
 
     #[test]
@@ -459,11 +422,8 @@ mod tests {
             "the crash's held from 13"
         );
         assert_eq!(log.reports[0].recovered, None);
-        assert_eq!(
-            log.recovery(15, 0.01, 0.02, far).standing,
-            Pending { until: 16 }
-        );
-        assert_eq!(log.recovery(16, 0.01, 0.02, far).standing, Outside);
+        assert_eq!(row(&mut log, 15, 0.01), Pending { until: 16 });
+        assert_eq!(row(&mut log, 16, 0.01), Outside);
         assert_eq!(log.reports[0].recovered, Some(15));
     }
 
@@ -471,23 +431,17 @@ mod tests {
     fn a_hold_broken_after_a_second_re_formation_puts_the_rows_since_the_first_inside() {
         let mut log = Log::new(3);
         log.reshape(10);
-        assert_eq!(log.recovery(10, 0.01, 0.02, far).standing, Inside);
-        assert_eq!(
-            log.recovery(11, 0.01, 0.02, far).standing,
-            Pending { until: 13 }
-        );
+        assert_eq!(row(&mut log, 10, 0.01), Inside);
+        assert_eq!(row(&mut log, 11, 0.01), Pending { until: 13 });
         // A squeeze at 12 extends the window; E climbs over at 13.
         log.reshape(12);
-        assert_eq!(log.recovery(12, 0.01, 0.02, far).standing, Inside);
+        assert_eq!(row(&mut log, 12, 0.01), Inside);
         let r = log.recovery(13, 0.03, 0.02, far);
         assert_eq!(
             (r.standing, r.broken_from),
             (Inside, Some(10)),
             "row 11 too"
         );
-        assert_eq!(
-            log.recovery(14, 0.01, 0.02, far).standing,
-            Pending { until: 16 }
-        );
+        assert_eq!(row(&mut log, 14, 0.01), Pending { until: 16 });
     }
 }
