@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # scripts/scale.sh [BIN] [SEEDS]: large swarms measured at scale (echelon seeds, SEEDS seeds,
 # default 10): swarm-10k, and field-1000, 1,000 UAVs in subswarms through a field of 46 thin
-# columns (about one per 100 square units) losing 50 members (5 %) at random. The field's
+# columns (about one per 100 square units) losing 50 members (5 %) at random; each as it is and
+# with `formation.yield = true` (the rings open gaps for the columns). The field's
 # columns are drawn here by a fixed generator (MINSTD), so every machine writes the same file:
 # FIELD_ONLY=1 scripts/scale.sh prints it and stops.
 set -euo pipefail
@@ -51,7 +52,9 @@ awk 'BEGIN {
   }
 }' >> "$field"
 if [ "${FIELD_ONLY:-0}" = 1 ]; then cat "$field"; exit 0; fi
-for s in swarm-10k "$field"; do
+sed 's/^\[formation\]$/[formation]\nyield = true/' "$field" > "$dir/field-1000-yield.toml"
+sed 's/^\[formation\]$/[formation]\nyield = true/' scenarios/swarm-10k.toml > "$dir/swarm-10k-yield.toml"
+for s in swarm-10k "$dir/swarm-10k-yield.toml" "$field" "$dir/field-1000-yield.toml"; do
   echo "== $(basename "$s" .toml)"
   "$BIN" -q seeds "$s" --count "$SEEDS"
 done

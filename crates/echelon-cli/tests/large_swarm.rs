@@ -8,10 +8,11 @@ use std::path::Path;
 
 use common::{close, dist, echelon, read_trajectory, run_text, workspace};
 
-/// A large swarm's formations from `events.csv`: full `slots=` lists, and repairs that list only
-/// what changed (`… without <ids>; slots=m:dx:dy:s …`). For each formation: member → (slot,
-/// subswarm), and each member's neighbours, rebuilt by the documented rule (the 8 slots of its
-/// subswarm nearest its own, ties by member number) for the members a repair lists.
+/// A large swarm's formations from `events.csv`: full `slots=` lists, repairs that list only
+/// what changed (`… without <ids>; slots=m:dx:dy:s …`), and a yielding ring's slides (`yield`
+/// events, the slots that moved). For each formation: member → (slot, subswarm), and each
+/// member's neighbours, rebuilt by the documented rule (the 8 slots of its subswarm nearest its
+/// own, ties by member number) for the members a repair lists; a yield keeps them.
 type Formation = BTreeMap<usize, ([f64; 2], usize)>;
 
 fn read_large_formations(dir: &Path) -> Vec<(u64, Formation, BTreeMap<usize, Vec<usize>>)> {
@@ -19,12 +20,13 @@ fn read_large_formations(dir: &Path) -> Vec<(u64, Formation, BTreeMap<usize, Vec
     let mut out: Vec<(u64, Formation, BTreeMap<usize, Vec<usize>>)> = Vec::new();
     for l in text.lines().skip(1) {
         let c: Vec<&str> = l.splitn(4, ',').collect();
-        if c[1] != "reformation" {
+        if c[1] != "reformation" && c[1] != "yield" {
             continue;
         }
+        let slides = c[1] == "yield";
         let detail = c[3].trim_matches('"');
         let (mut slots, mut graph) = match out.last() {
-            Some((_, s, g)) if detail.contains(", without ") => (s.clone(), g.clone()),
+            Some((_, s, g)) if slides || detail.contains(", without ") => (s.clone(), g.clone()),
             _ => Default::default(),
         };
         if let Some(gone) = detail.split("without ").nth(1) {
@@ -47,7 +49,7 @@ fn read_large_formations(dir: &Path) -> Vec<(u64, Formation, BTreeMap<usize, Vec
         for &(m, o, s) in &listed {
             slots.insert(m, (o, s));
         }
-        for &(m, o, s) in &listed {
+        for &(m, o, s) in listed.iter().filter(|_| !slides) {
             let d = |j: usize| {
                 ((slots[&j].0[0] - o[0]).powi(2) + (slots[&j].0[1] - o[1]).powi(2)).sqrt()
             };
@@ -67,17 +69,33 @@ fn read_large_formations(dir: &Path) -> Vec<(u64, Formation, BTreeMap<usize, Vec
 
 #[test]
 fn a_large_swarms_formation_error_is_recomputed_from_its_files() {
-    // 320 UAVs in 20 subswarms; 16 crashes at random in flight, each repaired in its subswarm.
+    recomputed(false);
+}
+
+#[test]
+fn a_yielding_large_swarms_formation_error_is_recomputed_from_its_files() {
+    recomputed(true);
+}
+
+/// 320 UAVs in 20 subswarms past two columns; 16 crashes at random in flight, each repaired in
+/// its subswarm; with `yields`, the rings yield round the columns.
+fn recomputed(yields: bool) {
     let dir = tempfile::tempdir().unwrap();
     let base = workspace().join("crates/echelon/tests/data/subswarms-320.toml");
-    let text = std::fs::read_to_string(base).unwrap()
+    let mut text = std::fs::read_to_string(base).unwrap()
         + "\n[[faults]]\nrandom = { count = 16, kind = \"crash\", window = [300, 500] }\n";
+    if yields {
+        text = text.replace("[formation]\n", "[formation]\nyield = true\n");
+    }
     let out = run_text(dir.path(), "run", &text);
     let metrics: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
     let (rows, _, leader) = read_trajectory(&out);
     let formations = read_large_formations(&out);
     assert!(formations.len() > 1, "repairs in the events");
+    let events = std::fs::read_to_string(out.join("events.csv")).unwrap();
+    let slides = events.lines().filter(|l| l.contains(",yield,")).count();
+    assert_eq!(slides > 0, yields, "{slides} yields");
     let last = rows.keys().map(|k| k.0).max().unwrap();
     // Every active formation member's φ (map units) and subswarm, row by row.
     let phis: Vec<BTreeMap<usize, (f64, usize)>> = (0..=last)

@@ -211,6 +211,9 @@ impl RunData {
                 uav: record[2].parse().ok(),
                 detail: record[3].to_string(),
             };
+            // A yielding ring's slides (`yield` events, large swarms only) are not kept: a large
+            // swarm's E comes from formation.csv, and tens of thousands of slot lists would not
+            // fit.
             if event.kind == EventKind::Reformation {
                 let reformation: Reformation = event
                     .detail
@@ -439,6 +442,7 @@ impl Slots {
                 });
             }
             Scope::Subswarm { without, .. } | Scope::Kept { without } => without,
+            Scope::Yield { .. } => &Vec::new(),
         };
         let mut slots: Vec<(usize, DVec2)> = previous?
             .slots

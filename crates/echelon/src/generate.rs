@@ -66,6 +66,7 @@ pub fn bench_swarm(n: usize, subswarm: usize) -> Result<Scenario, ScenarioError>
     s.subswarms = crate::formation::Split {
         size: subswarm,
         min: (subswarm / 4).max(1),
+        yields: false,
     };
     // A benchmark steps as long as it is asked to.
     s.params.max_iterations = u64::MAX / 2;

@@ -100,6 +100,26 @@ impl PushProfile {
         (self.g(r.max(1e-6)) - self.g(self.epsilon_r)).max(0.0)
     }
 
+    /// The distance at which the push equals a full pull (magnitude 1): nearer, it overpowers
+    /// any pull. Zero if it never gets that strong within ε_r. By bisection: the magnitude
+    /// falls with r.
+    pub fn balance(&self) -> f64 {
+        let (mut lo, mut hi) = (0.0, self.epsilon_r);
+        let strongest = self.magnitude(1e-6);
+        if strongest.is_nan() || strongest < 1.0 {
+            return 0.0;
+        }
+        for _ in 0..64 {
+            let mid = 0.5 * (lo + hi);
+            if self.magnitude(mid) >= 1.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
+    }
+
     /// The same profile vanishing at `cutoff` instead (when closer than ε_r): a formation
     /// neighbour is pushed only inside its desired distance d_ij, and for a push that does not
     /// jump there, from zero at d_ij (the same as SPEC 4.3 whenever d_ij ≥ ε_r).
@@ -221,5 +241,23 @@ mod tests {
         assert!(!singular);
         assert!(v.x > 0.0 && v.y.abs() < 1e-12 && v.z.abs() < 1e-12);
         assert!((v.length() - TABLE_1.magnitude(0.5)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_balance_distance_is_where_the_push_equals_a_full_pull() {
+        for profile in [TABLE_1, PushProfile { mu: 2.0, ..TABLE_1 }] {
+            let b = profile.balance();
+            assert!(b > 0.0 && b < profile.epsilon_r);
+            assert!((profile.magnitude(b) - 1.0).abs() < 1e-9, "{b}");
+            assert!(profile.magnitude(0.99 * b) > 1.0 && profile.magnitude(1.01 * b) < 1.0);
+        }
+        // A push that never gets that strong within ε_r has none.
+        let weak = PushProfile {
+            c_r: 1e-20,
+            mu: 1.0,
+            epsilon_r: 1.5,
+        };
+        assert!(weak.magnitude(1e-6) < 1.0);
+        assert_eq!(weak.balance(), 0.0);
     }
 }

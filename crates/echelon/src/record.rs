@@ -145,6 +145,9 @@ event_kinds! {
     Stall = "stall",
     /// The mission ends as failed; the detail is the reason.
     MissionFailed = "mission_failed",
+    /// A subswarm's ring opens or closes its gaps round obstacles (`formation.yield`); the
+    /// detail is a [`Reformation`] listing the slots that moved.
+    Yield = "yield",
     /// An order of the timed plan takes effect: a pop-up obstacle, one cleared, a new
     /// formation or a new task.
     Order = "order",
@@ -210,6 +213,12 @@ pub enum Scope {
         /// The members lost.
         without: Vec<usize>,
     },
+    /// One subswarm's ring yields round obstacles: the listed slots moved along it, every
+    /// other member keeps its slot.
+    Yield {
+        /// The subswarm.
+        subswarm: usize,
+    },
     /// Every member keeps its slot; `without` lost theirs (a flat large swarm's repair).
     Kept {
         /// The members lost.
@@ -252,6 +261,7 @@ impl fmt::Display for Reformation {
                 }
                 write!(f, ", without {}; ", ids(without))?;
             }
+            Scope::Yield { subswarm } => write!(f, "yield of subswarm {subswarm}; ")?,
             Scope::Kept { without } => return write!(f, "kept slots, without {}", ids(without)),
         }
         f.write_str("slots=")?;
@@ -280,6 +290,10 @@ impl FromStr for Reformation {
         };
         let (scope, slots) = if let Some(slots) = rest.strip_prefix("slots=") {
             (Scope::Whole, slots)
+        } else if let Some(rest) = rest.strip_prefix("yield of subswarm ") {
+            let (subswarm, slots) = rest.split_once("; slots=").ok_or_else(bad)?;
+            let subswarm = number(subswarm)?;
+            (Scope::Yield { subswarm }, slots)
         } else if let Some(without) = rest.strip_prefix("kept slots, without ") {
             let without = list(without)?;
             (Scope::Kept { without }, "")
@@ -388,6 +402,14 @@ mod tests {
                     slots: vec![slot(8, 0.1, -0.2, Some(4))],
                 },
                 "shape=g; subswarm 4, without 7 9; slots=8:0.1:-0.2:4",
+            ),
+            (
+                Reformation {
+                    shape: "g".into(),
+                    scope: Scope::Yield { subswarm: 2 },
+                    slots: vec![slot(5, 1.25, -3.5, Some(2))],
+                },
+                "shape=g; yield of subswarm 2; slots=5:1.25:-3.5:2",
             ),
         ];
         for (r, text) in cases {

@@ -120,6 +120,19 @@ impl Obstacle {
         }
     }
 
+    /// Whether every point of the segment from `a` to `b` is at least `margin` (> 0) outside
+    /// the surface. Samples at most `margin / 2` apart, each held half their spacing further
+    /// off: the signed distance is exact, so 1-Lipschitz, and dips by no more between two.
+    pub fn segment_keeps(&self, a: DVec3, b: DVec3, margin: f64) -> bool {
+        let length = (b - a).length();
+        let n = (2.0 * length / margin).ceil().max(1.0);
+        let slack = 0.5 * length / n;
+        // Not finite (a NaN anywhere, a zero margin): not kept.
+        n.is_finite()
+            && (0..=n as usize)
+                .all(|k| self.signed_distance(a.lerp(b, k as f64 / n)) >= margin + slack)
+    }
+
     /// Outward unit normal of the grown body at `p`, by central differences of
     /// [`Self::inflated_distance`]; the distance is exact and smooth outside, which is where the
     /// virtual leader asks. Falls back to straight up where the gradient vanishes.
@@ -396,5 +409,47 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_segment_keeps_a_margin_exactly_when_every_point_of_it_does() {
+        let obstacles = [
+            Obstacle::Cylinder {
+                base: DVec2::new(0.0, 0.0),
+                radius: 0.5,
+                height: 12.0,
+            },
+            Obstacle::Sphere {
+                center: DVec3::new(0.0, 0.0, 5.0),
+                radius: 0.7,
+            },
+            Obstacle::Box {
+                min: DVec3::new(-0.5, -0.3, 0.0),
+                max: DVec3::new(0.5, 0.3, 8.0),
+            },
+        ];
+        let margin = 0.4;
+        for o in &obstacles {
+            for k in 0..200 {
+                let t = k as f64 * 0.1;
+                let a = DVec3::new(-2.0 + 0.3 * t.sin(), -1.5 + 0.2 * t, 5.0);
+                let b = DVec3::new(1.5 * t.cos(), 1.2 - 0.1 * t, 5.0);
+                let least = (0..=4000)
+                    .map(|j| o.signed_distance(a.lerp(b, j as f64 / 4000.0)))
+                    .fold(f64::INFINITY, f64::min);
+                let kept = o.segment_keeps(a, b, margin);
+                // Kept only if every point is at least the margin off; not kept only if some
+                // point is within the margin and the samples' slack (a quarter margin).
+                if kept {
+                    assert!(least >= margin - 1e-9, "{o:?} {a} {b}: {least}");
+                } else {
+                    assert!(least < 1.25 * margin + 1e-9, "{o:?} {a} {b}: {least}");
+                }
+            }
+        }
+        assert!(
+            !obstacles[0].segment_keeps(DVec3::ZERO, DVec3::X, 0.0),
+            "no margin"
+        );
     }
 }

@@ -274,6 +274,24 @@ fn a_subswarm_size_out_of_range() {
             "must be 1 to formation.subswarm",
         );
     }
+    // A ring to yield needs subswarms: more than 64 members, and a split.
+    let yields = GOOD.replace("spacing = 1.5", "spacing = 1.5\nyield = true");
+    assert_rejects(
+        &yields,
+        "formation.yield",
+        "only for a swarm flown in subswarms",
+    );
+    let large = |extra: &str| {
+        GOOD.replace("count = 3", "count = 100")
+            .replace("max = [6.0, 6.0, 3.0]", "max = [30.0, 30.0, 3.0]")
+            .replace(
+                "spacing = 1.5",
+                &format!("spacing = 1.5\nyield = true{extra}"),
+            )
+    };
+    assert_rejects(&large("\nsubswarm = 0"), "formation.yield", "in subswarms");
+    let ok = Scenario::from_toml_str(&large(""), "ok.toml").unwrap();
+    assert!(ok.subswarms.yields);
     let flat = GOOD.replace("spacing = 1.5", "spacing = 1.5\nsubswarm = 0");
     assert_eq!(
         Scenario::from_toml_str(&flat, "ok.toml")

@@ -3,6 +3,7 @@
 mod assignment;
 mod shape;
 mod subswarms;
+mod yielding;
 
 pub use assignment::{EXACT_MAX, assign};
 pub use shape::{Shape, ShapeKind};

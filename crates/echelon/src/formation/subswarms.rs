@@ -28,6 +28,8 @@ pub struct Split {
     pub size: usize,
     /// A subswarm left with fewer members than this merges with its nearest neighbour.
     pub min: usize,
+    /// Each subswarm's ring opens gaps for the obstacles it passes (`formation.yield`).
+    pub yields: bool,
 }
 
 /// A subswarm re-formed after a loss, for the events.
@@ -51,12 +53,17 @@ pub struct Subswarms {
     /// `of[i]`: member i's subswarm, kept after i is lost (to know which subswarm to repair).
     of: Vec<u32>,
     /// Each subswarm's members, ascending; empty once merged away or emptied.
-    groups: Vec<Vec<usize>>,
+    pub(super) groups: Vec<Vec<usize>>,
     /// Subswarms that lost a member since the last repair.
     pending: Vec<usize>,
     /// The subswarm leaders' formation around the swarm's anchor: its members are the
     /// subswarms' numbers, its offsets their leaders' slots.
     pub leaders: Formation,
+    /// `home[i]`: member i's slot as its polygon was assigned (what a yielding ring returns to).
+    pub(super) home: Vec<DVec2>,
+    /// Each subswarm's gaps open at the last step (see `yielding`): a subswarm with one is
+    /// passing an obstacle.
+    pub(super) held: Vec<Vec<super::yielding::Gap>>,
 }
 
 impl Subswarms {
@@ -83,6 +90,11 @@ impl Subswarms {
     /// How many subswarms there were at assignment (their numbers are `0..count`).
     pub fn count(&self) -> usize {
         self.groups.len()
+    }
+
+    /// Whether subswarm s's ring holds a gap open round an obstacle (`formation.yield`).
+    pub fn yielding(&self, s: usize) -> bool {
+        self.held.get(s).is_some_and(|h| !h.is_empty())
     }
 
     /// Subswarm s's members, ascending.
@@ -218,6 +230,7 @@ impl Formation {
             .iter()
             .map(|o| Some(heading.rotate(*o)))
             .collect();
+        let home: Vec<DVec2> = offsets.iter().map(|o| o.unwrap_or_default()).collect();
         let leaders = Formation::from_offsets(leader_shape.name.clone(), leader_offsets);
         let radius = largest_offset(&offsets);
         let origin = |i: usize| match of[i] {
@@ -243,6 +256,8 @@ impl Formation {
                 groups,
                 pending: Vec::new(),
                 leaders,
+                home,
+                held: vec![Vec::new(); k],
             })),
         }
     }
@@ -323,8 +338,11 @@ impl Formation {
             for (k, slot) in assign(&relative, &shape).into_iter().enumerate() {
                 let offset = centre + shape[slot];
                 self.offsets[group[k]] = Some(offset);
+                sub.home[group[k]] = offset;
                 slots.push((group[k], offset));
             }
+            // A new polygon: any gap opens afresh.
+            sub.held[target].clear();
             if let Some(graph) = self.graph.as_mut() {
                 group_graph(&self.offsets, group, graph);
                 if let Desired::Rows(rows) = &mut self.desired {
@@ -376,7 +394,11 @@ fn group_graph(offsets: &[Option<DVec2>], group: &[usize], graph: &mut [Row]) {
 mod tests {
     use super::*;
 
-    const SPLIT: Split = Split { size: 16, min: 4 };
+    const SPLIT: Split = Split {
+        size: 16,
+        min: 4,
+        yields: false,
+    };
 
     fn scattered(n: usize) -> Vec<DVec3> {
         (0..n)

@@ -111,7 +111,7 @@ pub(crate) fn hold(
 mod tests {
     use crate::control::{LocalView, Neighbour, formation_error};
     use crate::mission::fixture::square;
-    use glam::DVec3;
+    use glam::{DVec2, DVec3};
 
     #[test]
     fn each_members_phi_is_eq_22_of_its_view() {
@@ -146,6 +146,7 @@ mod tests {
                 sensed: &[],
                 obstacles: &[],
                 round_to_slot: false,
+                slide: DVec2::ZERO,
             };
             assert_eq!(m.errors.phis[i], formation_error(&view), "member {i}");
         }

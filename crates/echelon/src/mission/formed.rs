@@ -14,6 +14,11 @@ pub(crate) struct Formed {
     pub formation: Formation,
     pub regime: Box<dyn Regime>,
     pub epoch: u64,
+    /// A yielding ring's slots slid along it this step (`formation.yield`): by member, how far
+    /// (zero for the rest; empty when nothing ever slid), fed forward like the anchor's step.
+    pub slid: Vec<DVec2>,
+    /// The members whose `slid` is not zero.
+    pub sliding: Vec<usize>,
 }
 
 impl Formed {
@@ -25,6 +30,8 @@ impl Formed {
             formation,
             regime,
             epoch: 0,
+            slid: Vec::new(),
+            sliding: Vec::new(),
         }
     }
 

@@ -3,15 +3,18 @@
 //! a new shape for the new count, new slots, new desired distances. LT without its leader has
 //! no one to follow: it fails.
 
-use glam::DVec3;
+use glam::{DVec2, DVec3};
 
 use super::consensus::Consensus;
 use super::course::{Course, Reshape};
-use super::formed::{assign_for, slot_positions};
+use super::formed::{Formed, assign_for, slot_positions};
+use super::log::Log;
 use crate::formation::EXACT_MAX;
 use crate::params::Coordination;
+use crate::potential::PushProfile;
 use crate::radio::Radio;
 use crate::record::{EventKind, Phase, Scope};
+use crate::scenario::Scenario;
 use crate::world::Status;
 
 /// Step t's membership changes, and the re-formation they call for: by the centralised rule
@@ -171,6 +174,53 @@ fn reform(
     }
     r.log.reformed(t);
     course.last_progress = t;
+}
+
+/// Step t: a large swarm's rings yield round the obstacles in force (`formation.yield`). Their
+/// slots keep the push's balance distance plus a body's diameter from an obstacle's surface, so
+/// that a member near its slot is not pushed there (SPEC 4.3's push, gated as `member_control`
+/// says); a ring takes its new slots once one is a body radius behind where its gaps put it
+/// (half the diameter the clearance allows for). Each change is an event listing the slots
+/// that moved.
+pub(crate) fn yield_round(t: u64, formed: &mut Formed, scenario: &Scenario, log: &mut Log) {
+    let p = &scenario.params;
+    let profile = PushProfile {
+        c_r: p.c_r,
+        mu: p.mu,
+        epsilon_r: p.epsilon_r,
+    };
+    let clearance = profile.balance() + 2.0 * p.uav_radius;
+    let tolerance = p.uav_radius;
+    let Formed {
+        formation,
+        regime,
+        slid,
+        sliding,
+        ..
+    } = formed;
+    // The last step's slides are over.
+    for m in sliding.drain(..) {
+        slid[m] = DVec2::ZERO;
+    }
+    let mut moved = Vec::new();
+    let obstacles = &scenario.obstacles;
+    let records = regime.yield_round(
+        formation, obstacles, p.lambda, clearance, tolerance, &mut moved,
+    );
+    if records.is_empty() {
+        return;
+    }
+    if slid.is_empty() {
+        slid.resize(scenario.count, DVec2::ZERO);
+    }
+    for (m, d) in moved {
+        slid[m] = d;
+        sliding.push(m);
+    }
+    for record in records {
+        log.event(t, EventKind::Yield, None, record.to_string());
+    }
+    formed.touched();
 }
 
 #[cfg(test)]

@@ -9,6 +9,7 @@ use crate::control::{LocalView, Neighbour, adaptive_step, control_for};
 use crate::formation::Formation;
 use crate::params::Params;
 use crate::record::{Reformation, Scope, Slot};
+use crate::world::Obstacle;
 
 /// The quantile of φ_i a large swarm's 2 % rule reads (see [`Regime::hold`]).
 const LARGE_SWARM_QUANTILE: f64 = 0.95;
@@ -87,6 +88,20 @@ pub(crate) trait Regime: std::fmt::Debug + Send + Sync {
     ) -> Option<Vec<Reformation>> {
         None
     }
+    /// The subswarms' rings open and close their gaps round `obstacles`
+    /// ([`Formation::yield_subswarms`]); what changed, to be recorded, and how far each slot
+    /// that moved slid (into `slid`). Nothing to yield without subswarms.
+    fn yield_round(
+        &mut self,
+        _formation: &mut Formation,
+        _obstacles: &[Obstacle],
+        _speed: f64,
+        _clearance: f64,
+        _tolerance: f64,
+        _slid: &mut Vec<(usize, DVec2)>,
+    ) -> Vec<Reformation> {
+        Vec::new()
+    }
 }
 
 /// What a subswarm leader's step is made from.
@@ -119,6 +134,7 @@ pub(crate) fn regime_for(
                     .map(|s| anchor + sub.leaders.offset(s).unwrap_or_default().extend(0.0))
                     .collect(),
                 steps: vec![DVec3::ZERO; count],
+                heading: DVec2::ZERO,
                 phis,
                 phi_previous: vec![0.0; count],
                 neighbours: Vec::new(),
@@ -227,6 +243,8 @@ impl Regime for Sparse {
 pub(crate) struct Subswarms {
     leaders: Vec<DVec3>,
     steps: Vec<DVec3>,
+    /// The swarm's heading over the ground: its leader's last step that moved it, as a unit.
+    heading: DVec2,
     phis: Vec<f64>,
     phi_previous: Vec<f64>,
     neighbours: Vec<Neighbour>,
@@ -317,6 +335,9 @@ impl Regime for Subswarms {
             return;
         };
         let p = inputs.params;
+        if let Some(unit) = inputs.step.truncate().try_normalize() {
+            self.heading = unit;
+        }
         let leaders = &sub.leaders;
         for s in 0..sub.count() {
             let Some(offset) = leaders.offset(s) else {
@@ -330,7 +351,7 @@ impl Regime for Subswarms {
             // it must still be able to move up to its slot, or both would hold each other for
             // ever. One flowing round an obstacle keeps full speed: its slots must move on past
             // the obstacle for the members pushed behind it to get round.
-            let passing = members.iter().any(|&m| inputs.pushed[m]);
+            let passing = sub.yielding(s) || members.iter().any(|&m| inputs.pushed[m]);
             let floor = if passing { 1.0 } else { 0.25 };
             let speed = (2.0 * (1.0 - error / p.error_threshold)).clamp(floor, 1.0);
             self.neighbours.clear();
@@ -348,6 +369,7 @@ impl Regime for Subswarms {
                 sensed: &[],
                 obstacles: &[],
                 round_to_slot: false,
+                slide: DVec2::ZERO,
             };
             let lambda = adaptive_step(self.phis[s], self.phi_previous[s], p);
             self.steps[s] = control_for(p.potential, &view, lambda, p).step * speed;
@@ -362,6 +384,43 @@ impl Regime for Subswarms {
             }
             *s = DVec3::ZERO;
         }
+    }
+
+    fn yield_round(
+        &mut self,
+        formation: &mut Formation,
+        obstacles: &[Obstacle],
+        speed: f64,
+        clearance: f64,
+        tolerance: f64,
+        slid: &mut Vec<(usize, DVec2)>,
+    ) -> Vec<Reformation> {
+        let changes = formation.yield_subswarms(
+            &self.leaders,
+            self.heading,
+            speed,
+            obstacles,
+            clearance,
+            tolerance,
+        );
+        slid.extend(
+            changes
+                .iter()
+                .flat_map(|c| c.1.iter().map(|&(m, _, d)| (m, d))),
+        );
+        (changes.into_iter())
+            .map(|(subswarm, slots)| Reformation {
+                shape: formation.shape.clone(),
+                scope: Scope::Yield { subswarm },
+                slots: (slots.iter())
+                    .map(|&(member, offset, _)| Slot {
+                        member,
+                        offset,
+                        subswarm: Some(subswarm),
+                    })
+                    .collect(),
+            })
+            .collect()
     }
 
     /// A loss is repaired inside its subswarm: its survivors take a new polygon round their

@@ -101,6 +101,8 @@ pub(crate) struct Seen<'a> {
     known_near: Option<&'a [bool]>,
     /// Distributed VLT: each member's own estimate of the virtual leader, and its own steps.
     own: Option<&'a Consensus>,
+    /// A yielding ring's slides this step, by member (see [`Formed::slid`]).
+    slid: Option<&'a [DVec2]>,
 }
 
 impl<'a> Seen<'a> {
@@ -139,6 +141,7 @@ impl<'a> Seen<'a> {
                 && !index.known_near.is_empty())
             .then_some(&index.known_near[..]),
             own,
+            slid: (!formed.sliding.is_empty()).then_some(&formed.slid[..]),
         }
     }
 
@@ -290,7 +293,7 @@ impl<'a> Seen<'a> {
         self.each_heard(i, mask, |l, position| {
             if keep(l.member, position) {
                 out.push(Neighbour {
-                    position,
+                    position: self.slid_to(l.member, position),
                     offset: f.offset(l.member).unwrap_or_default() - origin,
                     desired: l.desired,
                 });
@@ -340,10 +343,32 @@ impl<'a> Seen<'a> {
     pub fn bodies_of(&self, i: usize, ids: &[u32], out: &mut Vec<Sensed>) {
         let f = &self.formed.formation;
         out.clear();
-        out.extend(ids.iter().map(|&j| Sensed {
-            position: self.swarm.position[j as usize],
-            desired: f.desired_distance(i, j as usize),
+        out.extend(ids.iter().map(|&j| {
+            let desired = f.desired_distance(i, j as usize);
+            let at = self.swarm.position[j as usize];
+            Sensed {
+                position: match desired {
+                    Some(_) => self.slid_to(j as usize, at),
+                    None => at,
+                },
+                desired,
+            }
         }));
+    }
+
+    /// Formation member j at `position`, moved on by its slot's slide this step: where its
+    /// neighbours take it to be going, as they take the anchor's step.
+    #[inline]
+    pub fn slid_to(&self, j: usize, position: DVec3) -> DVec3 {
+        match self.slid {
+            Some(slid) if slid[j] != DVec2::ZERO => position + slid[j].extend(0.0),
+            _ => position,
+        }
+    }
+
+    /// Member i's own slide this step.
+    pub fn slide(&self, i: usize) -> DVec2 {
+        self.slid.map_or(DVec2::ZERO, |slid| slid[i])
     }
 
     /// The offset member i's slot is measured from: its subswarm leader's slot, or zero.
@@ -518,6 +543,7 @@ pub(crate) fn view<'c>(
         sensed: bodies,
         obstacles: seen.obstacles_near(x, obstacles),
         round_to_slot: seen.swarm.len() > crate::formation::EXACT_MAX,
+        slide: seen.slide(i),
     })
 }
 

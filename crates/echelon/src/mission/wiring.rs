@@ -60,6 +60,9 @@ impl Mission {
         };
         let consensus = consensus.as_mut();
         membership::update(t, *phase, radio, consensus, dropped, course, &mut r);
+        if scenario.subswarms.yields && log.running() {
+            membership::yield_round(t, formed, scenario, log);
+        }
     }
 
     /// Each member's view of this step (and the bodies indexed again if anything moved since

@@ -121,12 +121,25 @@ pub(super) fn validate_formation(
         Some(k) => k as usize,
         None => (subswarms / 4).max(1),
     };
+    let in_subswarms =
+        count > EXACT_MAX && subswarms >= 2 && !matches!(shape, ShapeKind::Custom(_));
+    let yields = match raw.yields {
+        Some(true) if !in_subswarms => {
+            return c.fail(
+                "formation.yield",
+                "only for a swarm flown in subswarms (more than 64 members under VLT, formation.subswarm of 2 or more, a shape other than custom)",
+            );
+        }
+        Some(y) => y,
+        None => false,
+    };
     Ok((
         spacing,
         shape,
         Split {
             size: subswarms,
             min: subswarm_min,
+            yields,
         },
     ))
 }

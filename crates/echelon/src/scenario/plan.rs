@@ -101,11 +101,13 @@ pub(super) fn validate_plan(
             );
         }
         let formation = match &r.formation {
-            Some(f) if f.subswarm.is_some() || f.subswarm_min.is_some() => {
+            Some(f) if f.subswarm.is_some() || f.subswarm_min.is_some() || f.yields.is_some() => {
                 let key = if f.subswarm.is_some() {
                     "subswarm"
-                } else {
+                } else if f.subswarm_min.is_some() {
                     "subswarm_min"
+                } else {
+                    "yield"
                 };
                 return c.fail(
                     format!("{prefix}.formation.{key}"),

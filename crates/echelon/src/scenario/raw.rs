@@ -205,6 +205,8 @@ pub(super) struct RawFormation {
     pub(super) rows: Option<u64>,
     pub(super) subswarm: Option<u64>,
     pub(super) subswarm_min: Option<u64>,
+    #[serde(rename = "yield")]
+    pub(super) yields: Option<bool>,
     pub(super) four: Option<RawFour>,
 }
 

@@ -67,6 +67,10 @@ pub struct LocalView<'a> {
     /// slot lies (a large swarm's member, flowing round columns); otherwise always +90°, as two
     /// members that meet do.
     pub round_to_slot: bool,
+    /// Its slot's own move this step, sliding along a ring that yields round an obstacle
+    /// (`formation.yield`; zero otherwise): fed forward like the anchor's step. The neighbours'
+    /// positions come with their own slides.
+    pub slide: DVec2,
 }
 
 /// A member's control for one iteration.
@@ -83,7 +87,17 @@ pub struct Control {
 pub fn formation_error(view: &LocalView) -> f64 {
     let neighbours = view.neighbours.iter().map(|n| (n.position, n.desired));
     let anchor = (view.anchor, view.offset.length());
-    phi(view.position, Some(anchor), neighbours).unwrap_or(0.0)
+    phi(slid(view.position, view.slide), Some(anchor), neighbours).unwrap_or(0.0)
+}
+
+/// `x` moved on by a slide (the same bits without one).
+#[inline]
+fn slid(x: DVec3, slide: DVec2) -> DVec3 {
+    if slide == DVec2::ZERO {
+        x
+    } else {
+        x + slide.extend(0.0)
+    }
 }
 
 /// Eq. 24: `λ_i = ρ · exp(S_i)` with `S_i = φ_i(t) − φ_i(t−1)` (Eq. 23), clamped to [ρ/2, 2ρ];
@@ -113,7 +127,7 @@ pub fn member_control<P: Potential + ?Sized>(
     } else {
         DVec3::ZERO
     };
-    let me = view.position + shift;
+    let me = slid(view.position + shift, view.slide);
     let anchor = view.anchor + view.anchor_step;
     let me_xy = me.truncate();
     let mut singular = 0;
@@ -189,10 +203,20 @@ pub fn member_control<P: Potential + ?Sized>(
         );
     }
     let mut by_obstacle = false;
+    let slot = (anchor.truncate() + view.offset).extend(me.z);
+    let mut balance = None;
     for o in view.obstacles {
         let sd = o.signed_distance(me);
         if sd > params.epsilon_r {
             continue;
+        }
+        // A large swarm's member whose way to its slot keeps clear of an obstacle by the
+        // push's balance distance needs no push from it: it stays in its slot, in formation.
+        if view.round_to_slot && sd > 0.0 {
+            let margin = *balance.get_or_insert_with(|| profile.balance());
+            if margin > 0.0 && o.segment_keeps(me, slot, margin) {
+                continue;
+            }
         }
         by_obstacle = true;
         let surface = o.nearest_surface_point(me);
@@ -246,7 +270,7 @@ pub fn member_control<P: Potential + ?Sized>(
     };
     // The vertical total is limited too: a climbing LT leader's fed-forward step plus a full
     // consensus step would otherwise lift a follower by twice max_step (SPEC 4.1).
-    let mut step = shift + formation_step;
+    let mut step = slid(shift + formation_step, view.slide);
     let limit = params.max_step.max(shift.z.abs());
     step.z = (step.z + altitude).clamp(-limit, limit);
     Control {
@@ -306,16 +330,23 @@ pub fn control_for(
 fn keep_apart(view: &LocalView, mut step: DVec3, shift: DVec3, params: &Params) -> DVec3 {
     let safe = 2.5 * params.uav_radius;
     for s in view.sensed {
-        let gap = view.position - s.position;
+        // A formation neighbour takes the same feed-forward step, and is sensed where its slot
+        // slides it: only our own part closes in, from where ours slides us.
+        let (from, own, share) = if s.desired.is_some() {
+            let own = step - shift;
+            let own = if view.slide == DVec2::ZERO {
+                own
+            } else {
+                own - view.slide.extend(0.0)
+            };
+            (slid(view.position, view.slide), own, 0.5)
+        } else {
+            (view.position, step, 1.0)
+        };
+        let gap = from - s.position;
         let r = gap.length();
         let Some(away) = gap.try_normalize() else {
             continue;
-        };
-        // A formation neighbour takes the same feed-forward step: only our own part closes in.
-        let (own, share) = if s.desired.is_some() {
-            (step - shift, 0.5)
-        } else {
-            (step, 1.0)
         };
         let allowed = ((r - safe) * share).max(0.0);
         let closing = -own.dot(away);
@@ -327,240 +358,4 @@ fn keep_apart(view: &LocalView, mut step: DVec3, shift: DVec3, params: &Params) 
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn view<'a>(position: DVec3, offset: DVec2, neighbours: &'a [Neighbour]) -> LocalView<'a> {
-        LocalView {
-            position,
-            offset,
-            anchor: DVec3::new(0.0, 0.0, 5.0),
-            anchor_step: DVec3::ZERO,
-            round_to_slot: false,
-            neighbours,
-            sensed: &[],
-            obstacles: &[],
-        }
-    }
-
-    #[test]
-    fn a_member_in_its_slot_does_not_move_and_has_zero_error() {
-        let offsets = [
-            DVec2::new(1.0, 0.0),
-            DVec2::new(-0.5, 0.8),
-            DVec2::new(-0.5, -0.8),
-        ];
-        let neighbours: Vec<Neighbour> = offsets[1..]
-            .iter()
-            .map(|o| Neighbour::new(o.extend(5.0), *o, offsets[0]))
-            .collect();
-        let v = view(offsets[0].extend(5.0), offsets[0], &neighbours);
-        assert!(formation_error(&v) < 1e-15);
-        let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
-        assert!(c.step.length() < 1e-12, "{}", c.step);
-    }
-
-    #[test]
-    fn feedforward_carries_a_formed_member_with_the_anchor() {
-        let mut v = view(DVec3::new(1.0, 0.0, 5.0), DVec2::new(1.0, 0.0), &[]);
-        v.anchor_step = DVec3::new(0.25, 0.0, 0.0);
-        let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
-        assert!(
-            (c.step - v.anchor_step).length() < 1e-12,
-            "carried rigidly: {}",
-            c.step
-        );
-        let off = Params {
-            feedforward: false,
-            ..Params::default()
-        };
-        let c = member_control(&v, 0.1, &off, &NewtonPotential);
-        // Without feed-forward the member chases its slot 0.25 ahead at the pull's λ_i.
-        assert!(
-            (c.step - DVec3::new(0.1, 0.0, 0.0)).length() < 1e-12,
-            "chases: {}",
-            c.step
-        );
-    }
-
-    #[test]
-    fn a_far_member_moves_at_most_lambda_toward_its_slot_and_climbs_to_the_anchor() {
-        let v = view(DVec3::new(10.0, 0.0, 2.0), DVec2::new(1.0, 0.0), &[]);
-        let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
-        assert!((c.step.truncate() - DVec2::new(-0.1, 0.0)).length() < 1e-12);
-        assert!(
-            (c.step.z - 0.3).abs() < 1e-12,
-            "altitude step clamped to max_step"
-        );
-    }
-
-    #[test]
-    fn two_members_rushing_together_stop_short_of_each_other() {
-        // Offsets that want them swapped, 0.3 apart: without the guard both would step 0.3 at
-        // each other and pass through.
-        let me = DVec3::new(0.0, 0.0, 5.0);
-        let other = DVec3::new(0.3, 0.0, 5.0);
-        let sensed = [Sensed {
-            position: other,
-            desired: Some(1.5),
-        }];
-        let neighbours = [Neighbour::new(
-            other,
-            DVec2::new(-0.75, 0.0),
-            DVec2::new(0.75, 0.0),
-        )];
-        let mut v = view(me, DVec2::new(0.75, 0.0), &neighbours);
-        v.sensed = &sensed;
-        let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
-        assert!(
-            c.step.x <= (0.3 - 0.25) / 2.0 + 1e-12,
-            "closes by at most half the gap: {}",
-            c.step
-        );
-    }
-
-    #[test]
-    fn close_bodies_and_obstacles_push() {
-        let sensed = [Sensed {
-            position: DVec3::new(0.7, 0.0, 5.0),
-            desired: None,
-        }];
-        let obstacles = [Obstacle::Sphere {
-            center: DVec3::new(1.0, 2.0, 5.0),
-            radius: 1.0,
-        }];
-        let mut v = view(DVec3::new(1.0, 0.0, 5.0), DVec2::new(1.0, 0.0), &[]);
-        v.sensed = &sensed;
-        let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
-        assert!(c.step.x > 0.0, "pushed away from the UAV at -x");
-        v.sensed = &[];
-        v.obstacles = &obstacles;
-        let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
-        assert!(c.step.y < 0.0, "pushed away from the sphere at +y");
-        assert!(c.step.length() <= Params::default().max_step + 1e-12);
-    }
-
-    /// A member 10 units west of its slot beside one neighbour: the three readings of Eq. 17.
-    #[test]
-    fn the_pull_readings_combine_the_newton_steps_as_documented() {
-        let me = DVec3::new(-10.0, 0.0, 5.0);
-        let own = DVec2::new(1.0, 0.0);
-        // The neighbour sits in its own slot, 1.5 north of the member's slot.
-        let n = [Neighbour::new(
-            DVec3::new(1.0, 1.5, 5.0),
-            DVec2::new(1.0, 1.5),
-            own,
-        )];
-        let v = view(me, own, &n);
-        let with = |pull| Params {
-            pull,
-            max_step: 10.0,
-            ..Params::default()
-        };
-        let lambda = 0.1;
-        let step = |pull| {
-            member_control(&v, lambda, &with(pull), &NewtonPotential)
-                .step
-                .truncate()
-        };
-        let a_anchor = DVec2::new(1.0, 0.0) - me.truncate();
-        let other = DVec2::new(1.0, 1.5);
-        let a_n = other + (me.truncate() - other).normalize() * 1.5 - me.truncate();
-        // Saturated once: λ along the mean.
-        let once = ((a_anchor + a_n) / 2.0).normalize() * lambda;
-        assert!((step(PullReading::Saturated) - once).length() < 1e-12);
-        // Per term: the mean of the two unit steps, times λ.
-        let per_term = (a_anchor.normalize() + a_n.normalize()) / 2.0 * lambda;
-        assert!((step(PullReading::PerTerm) - per_term).length() < 1e-12);
-        // Eq. 17 as printed: the plain sum of unit vectors, times λ (nearly 2λ here).
-        let sum = (a_anchor.normalize() + a_n.normalize()) * lambda;
-        assert!((step(PullReading::UnitSum) - sum).length() < 1e-12);
-        assert!(sum.length() > 1.9 * lambda);
-    }
-
-    #[test]
-    fn under_the_switch_a_near_neighbour_only_pushes_and_the_push_can_stay_in_x_y() {
-        let me = DVec3::new(1.0, 0.0, 5.0);
-        let own = DVec2::new(1.0, 0.0);
-        // A neighbour 0.6 away and 0.3 below, slot 1.5 away: it pulls and pushes by default.
-        let there = DVec3::new(1.0, 0.52, 4.7);
-        let n = [Neighbour::new(there, DVec2::new(1.0, 1.5), own)];
-        let sensed = [Sensed {
-            position: there,
-            desired: Some(1.5),
-        }];
-        let v = LocalView {
-            sensed: &sensed,
-            ..view(me, own, &n)
-        };
-        let switch = Params {
-            pull_push_switch: true,
-            ..Params::default()
-        };
-        // Under the switch the only pull is the anchor's, and the member is in its slot: what
-        // moves it is the push, straight away from the neighbour.
-        let c = member_control(&v, 0.1, &switch, &NewtonPotential).step;
-        // Away from the neighbour (which is north): south, and nothing east or west.
-        assert!(
-            c.y < 0.0 && c.x.abs() < 1e-12,
-            "pushed away, not pulled: {c}"
-        );
-        let default = member_control(&v, 0.1, &Params::default(), &NewtonPotential).step;
-        assert!(
-            default.y < c.y - 0.05,
-            "by default the pull toward d_ij adds to the push: {default} vs {c}"
-        );
-        // The push in x–y only: the same member, but the push's z part dropped (the altitude
-        // consensus still moves it toward the neighbour's and the anchor's heights).
-        let flat = Params {
-            push_3d: false,
-            ..switch
-        };
-        let f = member_control(&v, 0.1, &flat, &NewtonPotential).step;
-        assert!((f.truncate() - c.truncate()).length() < 1e-12);
-        let consensus = ((there.z + 5.0) / 2.0 - me.z).clamp(-0.3, 0.3);
-        assert!((f.z - consensus).abs() < 1e-12, "{f} vs {consensus}");
-        assert!(
-            (c.z - f.z) > 0.0,
-            "3-D push lifts it away from the lower neighbour"
-        );
-    }
-
-    #[test]
-    fn a_large_swarms_member_goes_round_a_column_on_its_slots_side() {
-        // A column straight ahead between the member and its slot, 3 units on and a little to
-        // one side: pushed back, the member turns round it.
-        let column = [Obstacle::Cylinder {
-            base: DVec2::new(1.2, 0.0),
-            radius: 0.5,
-            height: 12.0,
-        }];
-        let me = DVec3::new(0.0, 0.0, 5.0);
-        let turn = |side: f64, round: bool| {
-            let v = LocalView {
-                anchor: me,
-                obstacles: &column,
-                round_to_slot: round,
-                ..view(me, DVec2::new(3.0, 0.3 * side), &[])
-            };
-            member_control(&v, 0.1, &Params::default(), &NewtonPotential)
-                .step
-                .y
-        };
-        // The fixed turn, +90° from the push (here −y): the same way whichever side the slot
-        // is on, beyond the slot's own pull sideways.
-        assert!(turn(1.0, false) < 0.0 && turn(-1.0, false) < 0.0);
-        // Round to the slot: toward its side, so the one on the right goes right.
-        assert!(turn(1.0, true) > 0.0 && turn(-1.0, true) < 0.0);
-        // No column, no turn to choose: the pull alone, alike either way.
-        let open = |round: bool| {
-            let v = LocalView {
-                anchor: me,
-                round_to_slot: round,
-                ..view(me, DVec2::new(3.0, -0.3), &[])
-            };
-            member_control(&v, 0.1, &Params::default(), &NewtonPotential).step
-        };
-        assert_eq!(open(true), open(false));
-    }
-}
+mod tests;

@@ -1,0 +1,285 @@
+//! The controller's tests, a behaviour of `member_control` each.
+
+use super::*;
+
+fn view<'a>(position: DVec3, offset: DVec2, neighbours: &'a [Neighbour]) -> LocalView<'a> {
+    LocalView {
+        position,
+        offset,
+        anchor: DVec3::new(0.0, 0.0, 5.0),
+        anchor_step: DVec3::ZERO,
+        round_to_slot: false,
+        slide: DVec2::ZERO,
+        neighbours,
+        sensed: &[],
+        obstacles: &[],
+    }
+}
+
+#[test]
+fn a_member_in_its_slot_does_not_move_and_has_zero_error() {
+    let offsets = [
+        DVec2::new(1.0, 0.0),
+        DVec2::new(-0.5, 0.8),
+        DVec2::new(-0.5, -0.8),
+    ];
+    let neighbours: Vec<Neighbour> = offsets[1..]
+        .iter()
+        .map(|o| Neighbour::new(o.extend(5.0), *o, offsets[0]))
+        .collect();
+    let v = view(offsets[0].extend(5.0), offsets[0], &neighbours);
+    assert!(formation_error(&v) < 1e-15);
+    let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
+    assert!(c.step.length() < 1e-12, "{}", c.step);
+}
+
+#[test]
+fn feedforward_carries_a_formed_member_with_the_anchor() {
+    let mut v = view(DVec3::new(1.0, 0.0, 5.0), DVec2::new(1.0, 0.0), &[]);
+    v.anchor_step = DVec3::new(0.25, 0.0, 0.0);
+    let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
+    assert!(
+        (c.step - v.anchor_step).length() < 1e-12,
+        "carried rigidly: {}",
+        c.step
+    );
+    let off = Params {
+        feedforward: false,
+        ..Params::default()
+    };
+    let c = member_control(&v, 0.1, &off, &NewtonPotential);
+    // Without feed-forward the member chases its slot 0.25 ahead at the pull's λ_i.
+    assert!(
+        (c.step - DVec3::new(0.1, 0.0, 0.0)).length() < 1e-12,
+        "chases: {}",
+        c.step
+    );
+}
+
+#[test]
+fn a_far_member_moves_at_most_lambda_toward_its_slot_and_climbs_to_the_anchor() {
+    let v = view(DVec3::new(10.0, 0.0, 2.0), DVec2::new(1.0, 0.0), &[]);
+    let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
+    assert!((c.step.truncate() - DVec2::new(-0.1, 0.0)).length() < 1e-12);
+    assert!(
+        (c.step.z - 0.3).abs() < 1e-12,
+        "altitude step clamped to max_step"
+    );
+}
+
+#[test]
+fn two_members_rushing_together_stop_short_of_each_other() {
+    // Offsets that want them swapped, 0.3 apart: without the guard both would step 0.3 at
+    // each other and pass through.
+    let me = DVec3::new(0.0, 0.0, 5.0);
+    let other = DVec3::new(0.3, 0.0, 5.0);
+    let sensed = [Sensed {
+        position: other,
+        desired: Some(1.5),
+    }];
+    let neighbours = [Neighbour::new(
+        other,
+        DVec2::new(-0.75, 0.0),
+        DVec2::new(0.75, 0.0),
+    )];
+    let mut v = view(me, DVec2::new(0.75, 0.0), &neighbours);
+    v.sensed = &sensed;
+    let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
+    assert!(
+        c.step.x <= (0.3 - 0.25) / 2.0 + 1e-12,
+        "closes by at most half the gap: {}",
+        c.step
+    );
+}
+
+#[test]
+fn close_bodies_and_obstacles_push() {
+    let sensed = [Sensed {
+        position: DVec3::new(0.7, 0.0, 5.0),
+        desired: None,
+    }];
+    let obstacles = [Obstacle::Sphere {
+        center: DVec3::new(1.0, 2.0, 5.0),
+        radius: 1.0,
+    }];
+    let mut v = view(DVec3::new(1.0, 0.0, 5.0), DVec2::new(1.0, 0.0), &[]);
+    v.sensed = &sensed;
+    let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
+    assert!(c.step.x > 0.0, "pushed away from the UAV at -x");
+    v.sensed = &[];
+    v.obstacles = &obstacles;
+    let c = member_control(&v, 0.1, &Params::default(), &NewtonPotential);
+    assert!(c.step.y < 0.0, "pushed away from the sphere at +y");
+    assert!(c.step.length() <= Params::default().max_step + 1e-12);
+}
+
+/// A member 10 units west of its slot beside one neighbour: the three readings of Eq. 17.
+#[test]
+fn the_pull_readings_combine_the_newton_steps_as_documented() {
+    let me = DVec3::new(-10.0, 0.0, 5.0);
+    let own = DVec2::new(1.0, 0.0);
+    // The neighbour sits in its own slot, 1.5 north of the member's slot.
+    let n = [Neighbour::new(
+        DVec3::new(1.0, 1.5, 5.0),
+        DVec2::new(1.0, 1.5),
+        own,
+    )];
+    let v = view(me, own, &n);
+    let with = |pull| Params {
+        pull,
+        max_step: 10.0,
+        ..Params::default()
+    };
+    let lambda = 0.1;
+    let step = |pull| {
+        member_control(&v, lambda, &with(pull), &NewtonPotential)
+            .step
+            .truncate()
+    };
+    let a_anchor = DVec2::new(1.0, 0.0) - me.truncate();
+    let other = DVec2::new(1.0, 1.5);
+    let a_n = other + (me.truncate() - other).normalize() * 1.5 - me.truncate();
+    // Saturated once: λ along the mean.
+    let once = ((a_anchor + a_n) / 2.0).normalize() * lambda;
+    assert!((step(PullReading::Saturated) - once).length() < 1e-12);
+    // Per term: the mean of the two unit steps, times λ.
+    let per_term = (a_anchor.normalize() + a_n.normalize()) / 2.0 * lambda;
+    assert!((step(PullReading::PerTerm) - per_term).length() < 1e-12);
+    // Eq. 17 as printed: the plain sum of unit vectors, times λ (nearly 2λ here).
+    let sum = (a_anchor.normalize() + a_n.normalize()) * lambda;
+    assert!((step(PullReading::UnitSum) - sum).length() < 1e-12);
+    assert!(sum.length() > 1.9 * lambda);
+}
+
+#[test]
+fn under_the_switch_a_near_neighbour_only_pushes_and_the_push_can_stay_in_x_y() {
+    let me = DVec3::new(1.0, 0.0, 5.0);
+    let own = DVec2::new(1.0, 0.0);
+    // A neighbour 0.6 away and 0.3 below, slot 1.5 away: it pulls and pushes by default.
+    let there = DVec3::new(1.0, 0.52, 4.7);
+    let n = [Neighbour::new(there, DVec2::new(1.0, 1.5), own)];
+    let sensed = [Sensed {
+        position: there,
+        desired: Some(1.5),
+    }];
+    let v = LocalView {
+        sensed: &sensed,
+        ..view(me, own, &n)
+    };
+    let switch = Params {
+        pull_push_switch: true,
+        ..Params::default()
+    };
+    // Under the switch the only pull is the anchor's, and the member is in its slot: what
+    // moves it is the push, straight away from the neighbour.
+    let c = member_control(&v, 0.1, &switch, &NewtonPotential).step;
+    // Away from the neighbour (which is north): south, and nothing east or west.
+    assert!(
+        c.y < 0.0 && c.x.abs() < 1e-12,
+        "pushed away, not pulled: {c}"
+    );
+    let default = member_control(&v, 0.1, &Params::default(), &NewtonPotential).step;
+    assert!(
+        default.y < c.y - 0.05,
+        "by default the pull toward d_ij adds to the push: {default} vs {c}"
+    );
+    // The push in x–y only: the same member, but the push's z part dropped (the altitude
+    // consensus still moves it toward the neighbour's and the anchor's heights).
+    let flat = Params {
+        push_3d: false,
+        ..switch
+    };
+    let f = member_control(&v, 0.1, &flat, &NewtonPotential).step;
+    assert!((f.truncate() - c.truncate()).length() < 1e-12);
+    let consensus = ((there.z + 5.0) / 2.0 - me.z).clamp(-0.3, 0.3);
+    assert!((f.z - consensus).abs() < 1e-12, "{f} vs {consensus}");
+    assert!(
+        (c.z - f.z) > 0.0,
+        "3-D push lifts it away from the lower neighbour"
+    );
+}
+
+#[test]
+fn a_large_swarms_member_goes_round_a_column_on_its_slots_side() {
+    // A column straight ahead between the member and its slot, 3 units on and a little to
+    // one side: pushed back, the member turns round it.
+    let column = [Obstacle::Cylinder {
+        base: DVec2::new(1.2, 0.0),
+        radius: 0.5,
+        height: 12.0,
+    }];
+    let me = DVec3::new(0.0, 0.0, 5.0);
+    let turn = |side: f64, round: bool| {
+        let v = LocalView {
+            anchor: me,
+            obstacles: &column,
+            round_to_slot: round,
+            ..view(me, DVec2::new(3.0, 0.3 * side), &[])
+        };
+        member_control(&v, 0.1, &Params::default(), &NewtonPotential)
+            .step
+            .y
+    };
+    // The fixed turn, +90° from the push (here −y): the same way whichever side the slot
+    // is on, beyond the slot's own pull sideways.
+    assert!(turn(1.0, false) < 0.0 && turn(-1.0, false) < 0.0);
+    // Round to the slot: toward its side, so the one on the right goes right.
+    assert!(turn(1.0, true) > 0.0 && turn(-1.0, true) < 0.0);
+    // No column, no turn to choose: the pull alone, alike either way.
+    let open = |round: bool| {
+        let v = LocalView {
+            anchor: me,
+            round_to_slot: round,
+            ..view(me, DVec2::new(3.0, -0.3), &[])
+        };
+        member_control(&v, 0.1, &Params::default(), &NewtonPotential).step
+    };
+    assert_eq!(open(true), open(false));
+}
+
+#[test]
+fn a_large_swarms_member_is_pushed_by_a_column_only_where_its_way_to_its_slot_comes_near_it() {
+    let column = [Obstacle::Cylinder {
+        base: DVec2::new(0.0, 1.3),
+        radius: 0.5,
+        height: 12.0,
+    }];
+    let p = Params::default();
+    let balance = PushProfile {
+        c_r: p.c_r,
+        mu: p.mu,
+        epsilon_r: p.epsilon_r,
+    }
+    .balance();
+    let me = DVec3::new(0.0, 0.0, 5.0);
+    let step = |slot: DVec2, round: bool| {
+        let v = LocalView {
+            anchor: DVec3::new(0.0, 0.0, 5.0),
+            obstacles: &column,
+            round_to_slot: round,
+            ..view(me, slot, &[])
+        };
+        member_control(&v, 0.1, &p, &NewtonPotential).step
+    };
+    // In its slot 0.8 from the column's surface (beyond the balance distance, within ε_r): a
+    // large swarm's member stays; a small swarm's is pushed away as the paper says.
+    assert!(0.8 > balance && 0.8 < p.epsilon_r, "{balance}");
+    assert_eq!(step(DVec2::ZERO, true), DVec3::ZERO);
+    assert!(
+        step(DVec2::ZERO, false).y < -1e-3,
+        "{}",
+        step(DVec2::ZERO, false)
+    );
+    // Its slot beyond the column: the way there crosses it, and the push is back.
+    let beyond = DVec2::new(0.0, 2.6);
+    let pushed = step(beyond, true);
+    let unpushed = {
+        let v = LocalView {
+            anchor: DVec3::new(0.0, 0.0, 5.0),
+            round_to_slot: true,
+            ..view(me, beyond, &[])
+        };
+        member_control(&v, 0.1, &p, &NewtonPotential).step
+    };
+    assert!(pushed.y < unpushed.y - 1e-3, "{pushed} vs {unpushed}");
+}
