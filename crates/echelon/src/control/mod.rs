@@ -203,7 +203,6 @@ pub fn member_control<P: Potential + ?Sized>(
         );
     }
     let mut by_obstacle = false;
-    let slot = (anchor.truncate() + view.offset).extend(me.z);
     let mut balance = None;
     for o in view.obstacles {
         let sd = o.signed_distance(me);
@@ -214,6 +213,7 @@ pub fn member_control<P: Potential + ?Sized>(
         // push's balance distance needs no push from it: it stays in its slot, in formation.
         if view.round_to_slot && sd > 0.0 {
             let margin = *balance.get_or_insert_with(|| profile.balance());
+            let slot = (anchor.truncate() + view.offset).extend(me.z);
             if margin > 0.0 && o.segment_keeps(me, slot, margin) {
                 continue;
             }
@@ -329,19 +329,14 @@ pub fn control_for(
 /// unless a step would eat that gap (the first steps of gathering, from a close spawn).
 fn keep_apart(view: &LocalView, mut step: DVec3, shift: DVec3, params: &Params) -> DVec3 {
     let safe = 2.5 * params.uav_radius;
+    // A formation neighbour takes the same feed-forward step, and is sensed where its slot
+    // slides it: only our own part closes in, from where ours slides us.
+    let (sliding, slid_from) = (view.slide != DVec2::ZERO, slid(view.position, view.slide));
     for s in view.sensed {
-        // A formation neighbour takes the same feed-forward step, and is sensed where its slot
-        // slides it: only our own part closes in, from where ours slides us.
-        let (from, own, share) = if s.desired.is_some() {
-            let own = step - shift;
-            let own = if view.slide == DVec2::ZERO {
-                own
-            } else {
-                own - view.slide.extend(0.0)
-            };
-            (slid(view.position, view.slide), own, 0.5)
-        } else {
-            (view.position, step, 1.0)
+        let (from, own, share) = match (s.desired, sliding) {
+            (Some(_), false) => (view.position, step - shift, 0.5),
+            (Some(_), true) => (slid_from, step - shift - view.slide.extend(0.0), 0.5),
+            (None, _) => (view.position, step, 1.0),
         };
         let gap = from - s.position;
         let r = gap.length();

@@ -290,15 +290,24 @@ impl<'a> Seen<'a> {
     ) {
         let f = &self.formed.formation;
         out.clear();
-        self.each_heard(i, mask, |l, position| {
-            if keep(l.member, position) {
-                out.push(Neighbour {
-                    position: self.slid_to(l.member, position),
-                    offset: f.offset(l.member).unwrap_or_default() - origin,
-                    desired: l.desired,
-                });
-            }
-        });
+        let neighbour = |l: Link, position: DVec3| Neighbour {
+            position,
+            offset: f.offset(l.member).unwrap_or_default() - origin,
+            desired: l.desired,
+        };
+        // The loop without slides is the one every swarm but a yielding one runs.
+        match self.slid {
+            None => self.each_heard(i, mask, |l, position| {
+                if keep(l.member, position) {
+                    out.push(neighbour(l, position));
+                }
+            }),
+            Some(_) => self.each_heard(i, mask, |l, position| {
+                if keep(l.member, position) {
+                    out.push(neighbour(l, self.slid_to(l.member, position)));
+                }
+            }),
+        }
     }
 
     /// Member i's pull neighbours: in a swarm that flows round obstacles, not those an
@@ -343,17 +352,23 @@ impl<'a> Seen<'a> {
     pub fn bodies_of(&self, i: usize, ids: &[u32], out: &mut Vec<Sensed>) {
         let f = &self.formed.formation;
         out.clear();
-        out.extend(ids.iter().map(|&j| {
-            let desired = f.desired_distance(i, j as usize);
-            let at = self.swarm.position[j as usize];
-            Sensed {
-                position: match desired {
-                    Some(_) => self.slid_to(j as usize, at),
-                    None => at,
-                },
-                desired,
-            }
-        }));
+        let sensed = |j: u32| Sensed {
+            position: self.swarm.position[j as usize],
+            desired: f.desired_distance(i, j as usize),
+        };
+        match self.slid {
+            None => out.extend(ids.iter().map(|&j| sensed(j))),
+            Some(_) => out.extend(ids.iter().map(|&j| {
+                let s = sensed(j);
+                match s.desired {
+                    Some(_) => Sensed {
+                        position: self.slid_to(j as usize, s.position),
+                        ..s
+                    },
+                    None => s,
+                }
+            })),
+        }
     }
 
     /// Formation member j at `position`, moved on by its slot's slide this step: where its
@@ -548,45 +563,4 @@ pub(crate) fn view<'c>(
 }
 
 #[cfg(test)]
-mod tests {
-    use crate::mission::fixture::square;
-
-    #[test]
-    fn a_member_senses_exactly_the_bodies_within_its_sensor_radius() {
-        let mut m = square("[params]\nepsilon_r = 1.6\n");
-        // Side 1.5 (within 1.6), diagonal 2.12 (beyond): each member senses its two sides.
-        m.sense();
-        for i in 0..4 {
-            let mut got: Vec<u32> = m.chunks.list()[0].sensed_of(i).to_vec();
-            got.sort_unstable();
-            let want: Vec<u32> = (0..4u32)
-                .filter(|&j| j as usize != i)
-                .filter(|&j| (m.swarm.position[i] - m.swarm.position[j as usize]).length() <= 1.6)
-                .collect();
-            assert_eq!(got, want, "member {i}");
-            assert_eq!(want.len(), 2);
-        }
-    }
-
-    #[test]
-    fn out_of_comm_range_a_neighbour_is_not_heard() {
-        // Sides 1.5, diagonals 2.12: a range of 2 links each member with its two sides only.
-        let mut m = square("[params]\ncomm_range = 2.0\n");
-        m.sense();
-        for i in 0..4 {
-            let heard: Vec<usize> = {
-                let mut v = Vec::new();
-                m.formed.formation.each_link(i, |l| {
-                    if m.views.heard[i] & (1 << l.entry) != 0 {
-                        v.push(l.member);
-                    }
-                });
-                v
-            };
-            let near: Vec<usize> = (0..4)
-                .filter(|&j| j != i && (m.swarm.position[i] - m.swarm.position[j]).length() <= 2.0)
-                .collect();
-            assert_eq!(heard, near, "member {i}");
-        }
-    }
-}
+mod tests;
