@@ -11,11 +11,13 @@
 //!
 //! A gap opens over a ramp of relative travel twice the arc a slot may slide, so that no slot
 //! slides at more than half the speed at which the obstacle comes; the members are fed their
-//! slots' slides forward, as they are the anchor's step, and keep their places in the ring. A continuous map
-//! of the ring onto the ring less an arc has to break somewhere: each gap breaks it at a cut
-//! between two slots, chosen when the gap starts to open (when it moves nobody) and kept until it
-//! has closed again, so no slot ever jumps across a gap. A gap also opens and closes no faster
-//! than its ramp at the leader's speed, whatever happens (a turn, a start next to an obstacle).
+//! slots' slides forward, as they are the anchor's step, and keep their places in the ring. A
+//! continuous map of the ring onto the ring less an arc has to break somewhere: each gap breaks
+//! it at a cut between two slots, chosen when the gap starts to open (when it moves nobody) and
+//! kept until it has closed again. Gaps that overlap add up, each taken from the home angles,
+//! so no slot ever jumps across a cut; however crowded, neighbouring slots keep 0.6 of a pitch
+//! apart. A gap also opens and closes no faster than its ramp at the leader's speed, whatever
+//! happens (a turn, a start next to an obstacle), and a slot moves at most half λ a step.
 
 use std::f64::consts::{PI, TAU};
 
