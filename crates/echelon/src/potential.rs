@@ -79,6 +79,15 @@ pub struct PushProfile {
 }
 
 impl PushProfile {
+    /// The profile `params` set (C_r, μ, ε_r).
+    pub fn of(params: &crate::params::Params) -> PushProfile {
+        PushProfile {
+            c_r: params.c_r,
+            mu: params.mu,
+            epsilon_r: params.epsilon_r,
+        }
+    }
+
     /// `g(r) = 1 / ((1 + (r/C_r)^μ) · r²)`.
     pub fn g(&self, r: f64) -> f64 {
         // x^1 is x exactly: the default μ skips `powf`, a few per cent of a large swarm's step.

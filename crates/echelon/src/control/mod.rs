@@ -67,6 +67,10 @@ pub struct LocalView<'a> {
     /// slot lies (a large swarm's member, flowing round columns); otherwise always +90°, as two
     /// members that meet do.
     pub round_to_slot: bool,
+    /// A large swarm's member needs no push from an obstacle its straight way to its slot
+    /// keeps this far from (the push's balance distance, [`PushProfile::balance`]): it stays
+    /// in its slot. Zero: every obstacle within ε_r pushes, as SPEC 4.3 says.
+    pub clear_by: f64,
     /// Its slot's own move this step, sliding along a ring that yields round an obstacle
     /// (`formation.yield`; zero otherwise): fed forward like the anchor's step. The neighbours'
     /// positions come with their own slides.
@@ -169,11 +173,7 @@ pub fn member_control<P: Potential + ?Sized>(
     };
 
     // Push (Eqs. 19–21) from every sensed body and obstacle surface within ε_r.
-    let profile = PushProfile {
-        c_r: params.c_r,
-        mu: params.mu,
-        epsilon_r: params.epsilon_r,
-    };
+    let profile = PushProfile::of(params);
     let mut push = DVec3::ZERO;
     let mut add_push = |profile: PushProfile, o: DVec3, away: DVec3, r: f64| {
         let (p, s) = profile.push(potential, me, o, away, r);
@@ -203,18 +203,14 @@ pub fn member_control<P: Potential + ?Sized>(
         );
     }
     let mut by_obstacle = false;
-    let mut balance = None;
     for o in view.obstacles {
         let sd = o.signed_distance(me);
         if sd > params.epsilon_r {
             continue;
         }
-        // A large swarm's member whose way to its slot keeps clear of an obstacle by the
-        // push's balance distance needs no push from it: it stays in its slot, in formation.
-        if view.round_to_slot && sd > 0.0 {
-            let margin = *balance.get_or_insert_with(|| profile.balance());
+        if view.clear_by > 0.0 && sd > 0.0 {
             let slot = (anchor.truncate() + view.offset).extend(me.z);
-            if margin > 0.0 && o.segment_keeps(me, slot, margin) {
+            if o.segment_keeps(me, slot, view.clear_by) {
                 continue;
             }
         }

@@ -9,6 +9,7 @@ fn view<'a>(position: DVec3, offset: DVec2, neighbours: &'a [Neighbour]) -> Loca
         anchor: DVec3::new(0.0, 0.0, 5.0),
         anchor_step: DVec3::ZERO,
         round_to_slot: false,
+        clear_by: 0.0,
         slide: DVec2::ZERO,
         neighbours,
         sensed: &[],
@@ -245,18 +246,14 @@ fn a_large_swarms_member_is_pushed_by_a_column_only_where_its_way_to_its_slot_co
         height: 12.0,
     }];
     let p = Params::default();
-    let balance = PushProfile {
-        c_r: p.c_r,
-        mu: p.mu,
-        epsilon_r: p.epsilon_r,
-    }
-    .balance();
+    let balance = PushProfile::of(&p).balance();
     let me = DVec3::new(0.0, 0.0, 5.0);
     let step = |slot: DVec2, round: bool| {
         let v = LocalView {
             anchor: DVec3::new(0.0, 0.0, 5.0),
             obstacles: &column,
             round_to_slot: round,
+            clear_by: if round { balance } else { 0.0 },
             ..view(me, slot, &[])
         };
         member_control(&v, 0.1, &p, &NewtonPotential).step
@@ -277,6 +274,7 @@ fn a_large_swarms_member_is_pushed_by_a_column_only_where_its_way_to_its_slot_co
         let v = LocalView {
             anchor: DVec3::new(0.0, 0.0, 5.0),
             round_to_slot: true,
+            clear_by: balance,
             ..view(me, beyond, &[])
         };
         member_control(&v, 0.1, &p, &NewtonPotential).step

@@ -7,7 +7,7 @@ mod yielding;
 
 pub use assignment::{EXACT_MAX, assign};
 pub use shape::{Shape, ShapeKind};
-pub use subswarms::{Repair, Split, Subswarms, slots_for};
+pub use subswarms::{Repair, Split, Subswarms, slots_for, uses_subswarms};
 
 use glam::{DVec2, DVec3};
 

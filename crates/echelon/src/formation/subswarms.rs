@@ -171,7 +171,8 @@ pub fn slots_for(kind: &ShapeKind, spacing: f64, split: Split, n: usize) -> Vec<
     }
 }
 
-fn uses_subswarms(kind: &ShapeKind, split: Split, n: usize) -> bool {
+/// Whether `n` members with `kind` and `split` fly in subswarms.
+pub fn uses_subswarms(kind: &ShapeKind, split: Split, n: usize) -> bool {
     n > super::EXACT_MAX && split.size >= 2 && !matches!(kind, ShapeKind::Custom(_))
 }
 

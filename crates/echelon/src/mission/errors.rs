@@ -146,6 +146,7 @@ mod tests {
                 sensed: &[],
                 obstacles: &[],
                 round_to_slot: false,
+                clear_by: 0.0,
                 slide: DVec2::ZERO,
             };
             assert_eq!(m.errors.phis[i], formation_error(&view), "member {i}");

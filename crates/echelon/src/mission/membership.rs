@@ -13,7 +13,7 @@ use crate::formation::EXACT_MAX;
 use crate::params::Coordination;
 use crate::potential::PushProfile;
 use crate::radio::Radio;
-use crate::record::{EventKind, Phase, Scope};
+use crate::record::{EventKind, Phase, Reformation, Scope, Slot};
 use crate::scenario::Scenario;
 use crate::world::Status;
 
@@ -184,12 +184,7 @@ fn reform(
 /// that moved.
 pub(crate) fn yield_round(t: u64, formed: &mut Formed, scenario: &Scenario, log: &mut Log) {
     let p = &scenario.params;
-    let profile = PushProfile {
-        c_r: p.c_r,
-        mu: p.mu,
-        epsilon_r: p.epsilon_r,
-    };
-    let clearance = profile.balance() + 2.0 * p.uav_radius;
+    let clearance = PushProfile::of(p).balance() + 2.0 * p.uav_radius;
     let tolerance = p.uav_radius;
     let Formed {
         formation,
@@ -202,22 +197,32 @@ pub(crate) fn yield_round(t: u64, formed: &mut Formed, scenario: &Scenario, log:
     for m in sliding.drain(..) {
         slid[m] = DVec2::ZERO;
     }
-    let mut moved = Vec::new();
+    let Some((leaders, heading)) = regime.subswarm_leaders() else {
+        return;
+    };
     let obstacles = &scenario.obstacles;
-    let records = regime.yield_round(
-        formation, obstacles, p.lambda, clearance, tolerance, &mut moved,
-    );
-    if records.is_empty() {
+    let changes =
+        formation.yield_subswarms(leaders, heading, p.lambda, obstacles, clearance, tolerance);
+    if changes.is_empty() {
         return;
     }
-    if slid.is_empty() {
-        slid.resize(scenario.count, DVec2::ZERO);
-    }
-    for (m, d) in moved {
-        slid[m] = d;
-        sliding.push(m);
-    }
-    for record in records {
+    slid.resize(scenario.count, DVec2::ZERO);
+    for (subswarm, slots) in changes {
+        for &(m, _, d) in &slots {
+            slid[m] = d;
+            sliding.push(m);
+        }
+        let record = Reformation {
+            shape: formation.shape.clone(),
+            scope: Scope::Yield { subswarm },
+            slots: (slots.iter())
+                .map(|&(member, offset, _)| Slot {
+                    member,
+                    offset,
+                    subswarm: Some(subswarm),
+                })
+                .collect(),
+        };
         log.event(t, EventKind::Yield, None, record.to_string());
     }
     formed.touched();

@@ -9,7 +9,6 @@ use crate::control::{LocalView, Neighbour, adaptive_step, control_for};
 use crate::formation::Formation;
 use crate::params::Params;
 use crate::record::{Reformation, Scope, Slot};
-use crate::world::Obstacle;
 
 /// The quantile of φ_i a large swarm's 2 % rule reads (see [`Regime::hold`]).
 const LARGE_SWARM_QUANTILE: f64 = 0.95;
@@ -88,19 +87,10 @@ pub(crate) trait Regime: std::fmt::Debug + Send + Sync {
     ) -> Option<Vec<Reformation>> {
         None
     }
-    /// The subswarms' rings open and close their gaps round `obstacles`
-    /// ([`Formation::yield_subswarms`]); what changed, to be recorded, and how far each slot
-    /// that moved slid (into `slid`). Nothing to yield without subswarms.
-    fn yield_round(
-        &mut self,
-        _formation: &mut Formation,
-        _obstacles: &[Obstacle],
-        _speed: f64,
-        _clearance: f64,
-        _tolerance: f64,
-        _slid: &mut Vec<(usize, DVec2)>,
-    ) -> Vec<Reformation> {
-        Vec::new()
+    /// The subswarm leaders, where they are, and the swarm's heading over the ground: what a
+    /// yielding ring is placed by ([`Formation::yield_subswarms`]). `None` without subswarms.
+    fn subswarm_leaders(&self) -> Option<(&[DVec3], DVec2)> {
+        None
     }
 }
 
@@ -369,6 +359,7 @@ impl Regime for Subswarms {
                 sensed: &[],
                 obstacles: &[],
                 round_to_slot: false,
+                clear_by: 0.0,
                 slide: DVec2::ZERO,
             };
             let lambda = adaptive_step(self.phis[s], self.phi_previous[s], p);
@@ -386,41 +377,8 @@ impl Regime for Subswarms {
         }
     }
 
-    fn yield_round(
-        &mut self,
-        formation: &mut Formation,
-        obstacles: &[Obstacle],
-        speed: f64,
-        clearance: f64,
-        tolerance: f64,
-        slid: &mut Vec<(usize, DVec2)>,
-    ) -> Vec<Reformation> {
-        let changes = formation.yield_subswarms(
-            &self.leaders,
-            self.heading,
-            speed,
-            obstacles,
-            clearance,
-            tolerance,
-        );
-        slid.extend(
-            changes
-                .iter()
-                .flat_map(|c| c.1.iter().map(|&(m, _, d)| (m, d))),
-        );
-        (changes.into_iter())
-            .map(|(subswarm, slots)| Reformation {
-                shape: formation.shape.clone(),
-                scope: Scope::Yield { subswarm },
-                slots: (slots.iter())
-                    .map(|&(member, offset, _)| Slot {
-                        member,
-                        offset,
-                        subswarm: Some(subswarm),
-                    })
-                    .collect(),
-            })
-            .collect()
+    fn subswarm_leaders(&self) -> Option<(&[DVec3], DVec2)> {
+        Some((&self.leaders, self.heading))
     }
 
     /// A loss is repaired inside its subswarm: its survivors take a new polygon round their

@@ -7,7 +7,7 @@ use glam::DVec2;
 use super::raw::{RawFormation, RawFour, RawShape};
 use super::validate::Check;
 use super::{Algorithm, DEFAULT_SUBSWARM, ScenarioError};
-use crate::formation::{EXACT_MAX, ShapeKind, Split};
+use crate::formation::{EXACT_MAX, ShapeKind, Split, uses_subswarms};
 use crate::params::Params;
 
 /// The spacing (default ε_r), the shape and the subswarm split; `algorithm` decides whether
@@ -121,10 +121,13 @@ pub(super) fn validate_formation(
         Some(k) => k as usize,
         None => (subswarms / 4).max(1),
     };
-    let in_subswarms =
-        count > EXACT_MAX && subswarms >= 2 && !matches!(shape, ShapeKind::Custom(_));
+    let split = Split {
+        size: subswarms,
+        min: subswarm_min,
+        yields: false,
+    };
     let yields = match raw.yields {
-        Some(true) if !in_subswarms => {
+        Some(true) if !uses_subswarms(&shape, split, count) => {
             return c.fail(
                 "formation.yield",
                 "only for a swarm flown in subswarms (more than 64 members under VLT, formation.subswarm of 2 or more, a shape other than custom)",
@@ -133,13 +136,5 @@ pub(super) fn validate_formation(
         Some(y) => y,
         None => false,
     };
-    Ok((
-        spacing,
-        shape,
-        Split {
-            size: subswarms,
-            min: subswarm_min,
-            yields,
-        },
-    ))
+    Ok((spacing, shape, Split { yields, ..split }))
 }

@@ -12,8 +12,9 @@ use super::parallel::{Chunk, Chunks};
 use super::state::SwarmState;
 use super::trust::trust;
 use crate::control::{LocalView, Neighbour, Sensed};
-use crate::formation::Link;
+use crate::formation::{EXACT_MAX, Link};
 use crate::params::Params;
+use crate::potential::PushProfile;
 use crate::radio::{Radio, Received};
 use crate::scenario::Scenario;
 use crate::spatial::{CellGrid, GRID_FROM, ObstacleIndex};
@@ -103,6 +104,9 @@ pub(crate) struct Seen<'a> {
     own: Option<&'a Consensus>,
     /// A yielding ring's slides this step, by member (see [`Formed::slid`]).
     slid: Option<&'a [DVec2]>,
+    /// Beyond [`EXACT_MAX`] members, the push's balance distance (see
+    /// [`LocalView::clear_by`]), found once for every view; zero otherwise.
+    clear_by: f64,
 }
 
 impl<'a> Seen<'a> {
@@ -142,6 +146,10 @@ impl<'a> Seen<'a> {
             .then_some(&index.known_near[..]),
             own,
             slid: (!formed.sliding.is_empty()).then_some(&formed.slid[..]),
+            clear_by: match swarm.len() > EXACT_MAX {
+                true => PushProfile::of(params).balance(),
+                false => 0.0,
+            },
         }
     }
 
@@ -557,7 +565,8 @@ pub(crate) fn view<'c>(
         neighbours,
         sensed: bodies,
         obstacles: seen.obstacles_near(x, obstacles),
-        round_to_slot: seen.swarm.len() > crate::formation::EXACT_MAX,
+        round_to_slot: seen.swarm.len() > EXACT_MAX,
+        clear_by: seen.clear_by,
         slide: seen.slide(i),
     })
 }
