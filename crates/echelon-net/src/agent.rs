@@ -420,27 +420,28 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
             ready = Some(node.link.token("ready", n as u32)?);
         }
         // Step t: the members heard what tick t listed, and ended in their states of tick t.
-        // In lock-step those come before tick t + 1 (whose list, with the members killed just
-        // before it, says whose to wait for); in real time the observer takes what came by
-        // tick t + 1, and a member late with its state stays where it was last seen.
+        // Tick t + 1 lists whose of those reached the clock, so they exist: the observer waits
+        // for them (in lock-step also for the members killed just before tick t + 1). In real
+        // time it takes what else came by then, and a member later still with its state stays
+        // where it was last seen (the record would show it jump, not the swarm).
         loop {
             let t = mission.iteration() + 1;
             let (Some(now), Some(next)) = (inbox.ticks.get(&t), inbox.ticks.get(&(t + 1))) else {
                 break;
             };
             let talked: Vec<usize> = now.heard.iter().map(|&j| j as usize).collect();
-            if node.config.lock_step {
-                let store = &inbox.store;
-                let missing = next
-                    .heard
-                    .iter()
-                    .copied()
-                    .chain(killed_at(t + 1).filter(|j| now.heard.contains(j)))
-                    .filter(|&j| store.at(j, t).is_none())
-                    .count();
-                if !may_go_on(&mut inbox.waiting, missing, &mut stats.missing) {
-                    break;
-                }
+            let store = &inbox.store;
+            let killed =
+                killed_at(t + 1).filter(|j| node.config.lock_step && now.heard.contains(j));
+            let missing = next
+                .heard
+                .iter()
+                .copied()
+                .chain(killed)
+                .filter(|&j| store.at(j, t).is_none())
+                .count();
+            if !may_go_on(&mut inbox.waiting, missing, &mut stats.missing) {
+                break;
             }
             let states: Vec<State> = (0..n as u32)
                 .filter_map(|j| inbox.store.at(j, t).copied())
