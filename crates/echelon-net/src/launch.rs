@@ -225,6 +225,7 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
         let mut down = vec![false; n];
         let mut killed_at: BTreeMap<u32, u64> = BTreeMap::new();
         let ticking = Instant::now();
+        let mut last_tick = ticking;
         let limit = scenario.params.max_iterations + 10;
         while t < limit && !interrupted() {
             t += 1;
@@ -255,7 +256,14 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
                     }
                 }
                 Mode::RealTime { rate_hz } => {
-                    let due = ticking + Duration::from_secs_f64(t as f64 / rate_hz);
+                    // On schedule, but never sooner than three quarters of a period after the
+                    // last tick: a clock that fell behind (the machine stalled) and caught up
+                    // with ticks sent back to back would give no one time to report, and every
+                    // member left unlisted for more than the heartbeat would be taken as lost.
+                    // It catches up at 4/3 of the rate instead.
+                    let gap = Duration::from_secs_f64(0.75 / rate_hz);
+                    let due = (ticking + Duration::from_secs_f64(t as f64 / rate_hz))
+                        .max(last_tick + gap);
                     while let Some(left) = due.checked_duration_since(Instant::now())
                         && !interrupted()
                     {
@@ -291,6 +299,7 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
                 ..Tick::default()
             };
             Link::send(&ticks, &clock.seal_tick(tick))?;
+            last_tick = Instant::now();
         }
         // Let the last tokens go (a stopped process's goes after the lease).
         let settle = Instant::now() + lease * 3;
