@@ -383,6 +383,10 @@ impl Course {
     /// A scan's lanes planned again for the formation in force (see [`Tasking::relane`]),
     /// recorded as a `waypoint` event listing them.
     pub fn relane(&mut self, t: u64, r: &mut Reshape) {
+        if !self.task.scans() {
+            // No lanes to plan: no list of every slot (a large swarm's peak memory).
+            return;
+        }
         let (anchor, offsets, clear) = r.scan_frame();
         if let Some((from, lanes)) = self.task.relane(anchor, &offsets, clear) {
             r.log

@@ -201,6 +201,11 @@ impl Tasking {
         self.lap
     }
 
+    /// Whether the task is a scan (its lanes are planned for the formation in force).
+    pub fn scans(&self) -> bool {
+        self.task.scan.is_some()
+    }
+
     /// Laps completed: the last waypoint's passes.
     pub fn laps(&self) -> u64 {
         let last = self.waypoints.len() - 1;
