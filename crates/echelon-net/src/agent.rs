@@ -412,6 +412,9 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
             .filter(move |f| f.at == t)
             .map(|f| f.uav as u32)
     };
+    // How many ticks the real-time record may lag behind the clock (a recorder has no deadline;
+    // the clock runs 10 ticks past `max_iterations`, so the record still ends where it would).
+    const LAG: u64 = 5;
     'run: loop {
         if !inbox.listen(&mut node, mission.iteration()) {
             break 'run;
@@ -422,8 +425,11 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
         // Step t: the members heard what tick t listed, and ended in their states of tick t.
         // Tick t + 1 lists whose of those reached the clock, so they exist: the observer waits
         // for them (in lock-step also for the members killed just before tick t + 1). In real
-        // time it takes what else came by then, and a member later still with its state stays
-        // where it was last seen (the record would show it jump, not the swarm).
+        // time every live member sends its state of t, listed or late: the observer records t
+        // once all not down by then (killed, stopped) have come, or `LAG` ticks later at most,
+        // so that a late state is recorded where it was, not as a member standing still and
+        // then jumping (which the integrate stage would quarantine as an absurd step). A member
+        // later still stays where it was last seen.
         loop {
             let t = mission.iteration() + 1;
             let (Some(now), Some(next)) = (inbox.ticks.get(&t), inbox.ticks.get(&(t + 1))) else {
@@ -442,6 +448,12 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
                 .count();
             if !may_go_on(&mut inbox.waiting, missing, &mut stats.missing) {
                 break;
+            }
+            if !node.config.lock_step && !inbox.ticks.contains_key(&(t + LAG)) {
+                let down = |j: u32| faults.iter().any(|f| f.uav == j as usize && f.at <= t);
+                if (0..n as u32).any(|j| !down(j) && store.at(j, t).is_none()) {
+                    break;
+                }
             }
             let states: Vec<State> = (0..n as u32)
                 .filter_map(|j| inbox.store.at(j, t).copied())
