@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# scripts/network.sh [BIN] [RUNS] [SPECS...]: the README's networked-swarm figures. Each SPEC is
+# COUNT@RATE (processes at ticks per second) and is flown RUNS times (default 1) as
+# `echelon swarm FILE --rate RATE`, one run after another, the file being scenarios/swarm-50.toml
+# resized: 20 (2 kills), 50 as written (5 kills), 100 (10 kills, a 28 x 28 box), each run on
+# seed 3 + its index, so that the runs differ in spawn and in who is killed when. A line per
+# run: its result and network.json's figures. BIN defaults to target/release/echelon, the
+# SPECS to 20@20 50@20 50@10 100@10. Needs a build with the `net` feature. With KEEP=DIR set,
+# each run's directory is kept as DIR/COUNT@RATE-SEED.
+set -euo pipefail
+BIN=${1:-target/release/echelon}; RUNS=${2:-1}; shift $(( $# > 2 ? 2 : $# ))
+SPECS=("$@"); [ ${#SPECS[@]} -gt 0 ] || SPECS=(20@20 50@20 50@10 100@10)
+dir=$(mktemp -d)
+trap 'rm -rf "$dir"' EXIT
+
+# swarm COUNT SEED: scenarios/swarm-50.toml with COUNT members, COUNT/10 random kills, seed SEED.
+swarm() {
+  local n=$1 seed=$2 side=20.0
+  [ "$n" -gt 50 ] && side=28.0
+  sed -e "s/^count = 50/count = $n/" -e "s/^seed = 3/seed = $seed/" \
+    -e "s/max = \[20.0, 20.0, 3.0\]/max = [$side, $side, 3.0]/" \
+    -e "s/random = { count = 5,/random = { count = $((n / 10)),/" \
+    -e "s/\"swarm-50\"/\"swarm-$n\"/" scenarios/swarm-50.toml >"$dir/swarm-$n-$seed.toml"
+  echo "$dir/swarm-$n-$seed.toml"
+}
+
+printf '%-9s %4s %8s %6s %7s %9s %9s %10s %8s %7s %10s %s\n' spec seed arrived ticks ready_s \
+  age_p50 age_p99 received/s cpu/mem dropped collisions max_flight_E%
+for spec in "${SPECS[@]}"; do
+  n=${spec%@*}; rate=${spec#*@}
+  for k in $(seq 0 $((RUNS - 1))); do
+    seed=$((3 + k)); out="$dir/run"
+    rm -rf "$out"
+    "$BIN" swarm "$(swarm "$n" "$seed")" --rate "$rate" -q --out "$out" >/dev/null 2>&1 || true
+    python3 - "$out" "$spec" "$seed" <<'EOF'
+import json, sys
+out, spec, seed = sys.argv[1:]
+try:
+    net = json.load(open(f"{out}/network.json"))
+    m = json.load(open(f"{out}/metrics.json"))
+except (OSError, ValueError) as e:
+    print(f"{spec:<9} {seed:>4}  no files: {e}")
+    sys.exit()
+dropped = sum(v for k, v in net.get("rejected", {}).items() if isinstance(v, int))
+print(f"{spec:<9} {seed:>4} {str(m['success']):>8} {net['ticks']:>6} {net['mesh_s']:>7.1f} "
+      f"{net['age_p50_ms']:>9.1f} {net['age_p99_ms']:>9.1f} {net['received_per_s']:>10.0f} "
+      f"{net['cpu_pct_mean']:>7.1f}% {dropped:>7} {m['collisions']:>10} "
+      f"{m['formation_error']['max_flight_pct']:.3f}")
+EOF
+    if [ -n "${KEEP:-}" ]; then
+      mkdir -p "$KEEP" && rm -rf "${KEEP:?}/$spec-$seed" && mv "$out" "$KEEP/$spec-$seed"
+    fi
+  done
+done
