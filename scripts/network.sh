@@ -2,7 +2,7 @@
 # scripts/network.sh [BIN] [RUNS] [SPECS...]: the README's networked-swarm figures. Each SPEC is
 # COUNT@RATE (processes at ticks per second) and is flown RUNS times (default 1) as
 # `echelon swarm FILE --rate RATE`, one run after another, the file being scenarios/swarm-50.toml
-# resized: 20 (2 kills), 50 as written (5 kills), 100 (10 kills, a 28 x 28 box), each run on
+# resized to COUNT members with COUNT/10 random crashes (a 28 x 28 box beyond 50), each run on
 # seed 3 + its index, so that the runs differ in spawn and in who is killed when. A line per
 # run: its result and network.json's figures. BIN defaults to target/release/echelon, the
 # SPECS to 20@20 50@20 50@10 100@10. Needs a build with the `net` feature. With KEEP=DIR set,
@@ -21,6 +21,11 @@ swarm() {
     -e "s/max = \[20.0, 20.0, 3.0\]/max = [$side, $side, 3.0]/" \
     -e "s/random = { count = 5,/random = { count = $((n / 10)),/" \
     -e "s/\"swarm-50\"/\"swarm-$n\"/" scenarios/swarm-50.toml >"$dir/swarm-$n-$seed.toml"
+  # A changed swarm-50.toml would otherwise fly unresized, and the line would be of another swarm.
+  grep -q "^count = $n$" "$dir/swarm-$n-$seed.toml" &&
+    grep -q "^seed = $seed$" "$dir/swarm-$n-$seed.toml" &&
+    grep -q "random = { count = $((n / 10))," "$dir/swarm-$n-$seed.toml" ||
+    { echo "scripts/network.sh: scenarios/swarm-50.toml no longer resizes to $n members" >&2; exit 1; }
   echo "$dir/swarm-$n-$seed.toml"
 }
 
@@ -31,7 +36,8 @@ for spec in "${SPECS[@]}"; do
   for k in $(seq 0 $((RUNS - 1))); do
     seed=$((3 + k)); out="$dir/run"
     rm -rf "$out"
-    "$BIN" swarm "$(swarm "$n" "$seed")" --rate "$rate" -q --out "$out" >/dev/null 2>&1 || true
+    file=$(swarm "$n" "$seed")
+    "$BIN" swarm "$file" --rate "$rate" -q --out "$out" >/dev/null 2>&1 || true
     python3 - "$out" "$spec" "$seed" <<'EOF'
 import json, sys
 out, spec, seed = sys.argv[1:]

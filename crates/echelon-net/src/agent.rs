@@ -412,9 +412,10 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
             .filter(move |f| f.at == t)
             .map(|f| f.uav as u32)
     };
-    // How many ticks the real-time record may lag behind the clock (a recorder has no deadline;
-    // the clock runs 10 ticks past `max_iterations`, so the record still ends where it would).
+    // How many ticks the real-time record may lag behind the clock (a recorder has no
+    // deadline), fewer than the clock runs past `max_iterations`.
     const LAG: u64 = 5;
+    const _: () = assert!(LAG < crate::launch::OVERRUN);
     'run: loop {
         if !inbox.listen(&mut node, mission.iteration()) {
             break 'run;

@@ -67,6 +67,10 @@ const TICK_TIMEOUT: Duration = Duration::from_secs(10);
 const KILL_SETTLE: Duration = Duration::from_millis(100);
 /// Interrupted: how long the processes have to write their files before they are killed.
 pub const INTERRUPT_GRACE: Duration = Duration::from_millis(500);
+/// How many ticks the clock runs past `max_iterations`: a mission that has not ended by then
+/// never will, and the observer's real-time record, a few ticks behind, still ends where it
+/// would.
+pub(crate) const OVERRUN: u64 = 10;
 /// How often a wait looks at the stop flag.
 const POLL: Duration = Duration::from_millis(50);
 
@@ -226,7 +230,7 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
         let mut killed_at: BTreeMap<u32, u64> = BTreeMap::new();
         let ticking = Instant::now();
         let mut last_tick = ticking;
-        let limit = scenario.params.max_iterations + 10;
+        let limit = scenario.params.max_iterations + OVERRUN;
         while t < limit && !interrupted() {
             t += 1;
             match mode {

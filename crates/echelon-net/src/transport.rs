@@ -105,9 +105,9 @@ impl Link {
     }
 
     /// Where UAV `uav` sends its states. They are batched: a router forwards every member's
-    /// state to every other, and batched it passes about 2.5 times as many a second
-    /// (47,000 against 19,000 for 50 processes at 20 Hz on this 2-core machine), each
-    /// message queued for at most zenoh's batching time limit.
+    /// state to every other, and batched it passes more of them a second than one message
+    /// at a time (the README's "Over a network"), each queued for at most zenoh's batching
+    /// time limit.
     pub fn state_publisher(&self, uav: u32) -> Result<Publisher<'static>, Error> {
         self.publisher(self.key("state", uav), false)
     }

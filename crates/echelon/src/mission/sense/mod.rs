@@ -146,9 +146,10 @@ impl<'a> Seen<'a> {
             .then_some(&index.known_near[..]),
             own,
             slid: (!formed.sliding.is_empty()).then_some(&formed.slid[..]),
-            clear_by: match swarm.len() > EXACT_MAX {
-                true => PushProfile::of(params).balance(),
-                false => 0.0,
+            clear_by: if swarm.len() > EXACT_MAX {
+                PushProfile::of(params).balance()
+            } else {
+                0.0
             },
         }
     }
