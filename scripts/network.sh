@@ -29,8 +29,8 @@ swarm() {
   echo "$dir/swarm-$n-$seed.toml"
 }
 
-printf '%-9s %4s %8s %6s %7s %9s %9s %10s %8s %7s %10s %s\n' spec seed arrived ticks ready_s \
-  age_p50 age_p99 received/s cpu/mem dropped collisions max_flight_E%
+printf '%-9s %4s %8s %6s %7s %9s %9s %10s %8s %8s %7s %10s %s\n' spec seed arrived ticks ready_s \
+  age_p50 age_p99 received/s heard/s cpu/mem dropped collisions max_flight_E%
 for spec in "${SPECS[@]}"; do
   n=${spec%@*}; rate=${spec#*@}
   for k in $(seq 0 $((RUNS - 1))); do
@@ -50,6 +50,7 @@ except (OSError, ValueError) as e:
 dropped = sum(v for k, v in net.get("rejected", {}).items() if isinstance(v, int))
 print(f"{spec:<9} {seed:>4} {str(m['success']):>8} {net['ticks']:>6} {net['mesh_s']:>7.1f} "
       f"{net['age_p50_ms']:>9.1f} {net['age_p99_ms']:>9.1f} {net['received_per_s']:>10.0f} "
+      f"{net['heard_per_s']:>8.0f} "
       f"{net['cpu_pct_mean']:>7.1f}% {dropped:>7} {m['collisions']:>10} "
       f"{m['formation_error']['max_flight_pct']:.3f}")
 EOF

@@ -102,9 +102,10 @@ fn fly(
         summary.mode
     );
     println!(
-        "messages: {:.0} sent/s, {:.0} received/s; CPU per member {} % (max {} %)",
+        "messages: {:.0} sent/s, {:.0} received/s ({:.0} states/s in the ticks); CPU per member {} % (max {} %)",
         summary.sent_per_s,
         summary.received_per_s,
+        summary.heard_per_s,
         f(summary.cpu_pct_mean),
         f(summary.cpu_pct_max)
     );

@@ -1,4 +1,4 @@
-"""Print a live echelon swarm: every state message of a run, decoded (wire format version 2).
+"""Print a live echelon swarm: every state message of a run, decoded (wire format version 3).
 
     python3 watch.py tcp/127.0.0.1:7447 <run> [seconds]
 
@@ -18,7 +18,7 @@ PHASES = ("gathering", "flight", "arrived")
 
 def show(sample):
     data = sample.payload.to_bytes()
-    if len(data) != 160 or data[:4] != b"ECHL" or data[4] != 2 or data[5] != 1:
+    if len(data) != 160 or data[:4] != b"ECHL" or data[4] != 3 or data[5] != 1:
         return
     _, _, _, _, uav, seq, tick, _, x, y, z, vx, vy, vz, phi, status, phase, _ = struct.unpack(
         "<4sBBHIQQQ3d3ddBBH", data[:96]

@@ -10,8 +10,9 @@
 //! `events.csv` and `metrics.json` exactly as `echelon run` does, and `consensus.csv` (the
 //! spread of the members' virtual-leader estimates per iteration).
 //!
-//! In lock-step a tick lists the members whose states of the previous tick count as heard,
-//! and a process waits for exactly those; in real time it takes whatever came.
+//! A tick carries the states of the previous tick that count as heard, as their members signed
+//! them: a member hears every member's first state directly (so it knows the swarm is there),
+//! then only the clock. The observer hears every state directly too, late ones included.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::io::Write;
@@ -34,7 +35,7 @@ use crate::rundir::{
 use crate::transport::{Link, client_config, peer_config};
 use crate::wire::{END, Message, State, Tick, now_us};
 
-/// How long a lock-step process waits for a listed state before it goes on without it.
+/// How long the lock-step observer waits for a listed state before it goes on without it.
 const LISTED_WAIT: Duration = Duration::from_secs(10);
 /// A process that hears nothing from the clock for this long takes the run as over (before
 /// the first tick, for [`START_SILENCE`]: a large swarm takes a while to mesh).
@@ -64,7 +65,9 @@ struct Node {
     /// States received and not yet checked.
     unchecked: Vec<Vec<u8>>,
     config: SwarmConfig,
-    _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    /// The members' states, heard directly; `None` once a member needs only the clock's ticks.
+    states: Option<zenoh::pubsub::Subscriber<()>>,
+    _ticks: zenoh::pubsub::Subscriber<()>,
 }
 
 impl Node {
@@ -85,17 +88,16 @@ impl Node {
         )?;
         let (tx, rx) = mpsc::channel();
         let (a, b) = (tx.clone(), tx);
-        let subscribers = vec![
-            link.on_states(move |p| drop(a.send(Input::State(p))))?,
-            link.on_ticks(move |p| drop(b.send(Input::Tick(p))))?,
-        ];
+        let states = link.on_states(move |p| drop(a.send(Input::State(p))))?;
+        let ticks = link.on_ticks(move |p| drop(b.send(Input::Tick(p))))?;
         let node = Node {
             link,
             rx,
             guard: Guard::new(roster),
             unchecked: Vec::new(),
             config,
-            _subscribers: subscribers,
+            states: Some(states),
+            _ticks: ticks,
         };
         Ok((node, scenario))
     }
@@ -113,7 +115,8 @@ impl Node {
                         ticks.push(t);
                     }
                 }
-                Input::State(p) => self.unchecked.push(p),
+                Input::State(p) if self.states.is_some() => self.unchecked.push(p),
+                Input::State(_) => {}
             }
             input = self.rx.try_recv().ok();
         }
@@ -124,6 +127,9 @@ impl Node {
     /// sender's state of a tick is in hand already, and then a copy is not checked again (the
     /// first state is repeated until the first tick).
     fn states(&mut self, have: impl Fn(u32, u64) -> bool) -> Vec<State> {
+        if self.unchecked.is_empty() {
+            return Vec::new();
+        }
         let mut payloads = std::mem::take(&mut self.unchecked);
         payloads.retain(|p| {
             let header = p.get(..crate::wire::BODY).and_then(State::parse);
@@ -217,6 +223,9 @@ impl Inbox {
                     }
                     self.heard_clock = Instant::now();
                     self.clock_seen = true;
+                    for r in &t.states {
+                        self.store.put(r.state, iteration);
+                    }
                     self.ticks.insert(t.tick, t);
                 }
             }
@@ -331,6 +340,11 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
                 hello = Instant::now();
             }
         }
+        if inbox.clock_seen && node.states.take().is_some() {
+            // The first tick says everyone is ready: from now on the states come in the ticks,
+            // and the router need not pass this process every other member's.
+            node.unchecked.clear();
+        }
         while let Some((&t, tick)) = inbox.ticks.first_key_value() {
             let step = mission.iteration() + 1;
             if mission.outcome().is_some() {
@@ -348,23 +362,15 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
                 inbox.ticks.pop_first();
                 continue;
             }
-            // Exactly the states the tick lists, in both modes: every replica then hears the
+            // Exactly the states the tick carries, in both modes: every replica then hears the
             // same and takes the same decisions (in real time, a state that missed the tick's
-            // deadline is unheard by everyone alike).
-            let store = &inbox.store;
-            let missing = tick
-                .heard
-                .iter()
-                .filter(|&&j| j != uav && store.at(j, step - 1).is_none())
-                .count();
-            if !may_go_on(&mut inbox.waiting, missing, &mut stats.missing) {
-                break;
-            }
+            // deadline is unheard by everyone alike). A tick ahead of the replica's step (one
+            // was lost) carries none of this step's.
             let now = now_us();
-            for &j in tick.heard.iter().filter(|&&j| j != uav) {
-                if let Some(s) = inbox.store.at(j, step - 1) {
-                    stats.ages.add(now.saturating_sub(s.time_us));
-                    mission.hear(j as usize, heard(s));
+            for r in tick.states.iter().filter(|r| r.state.uav != uav) {
+                if r.state.tick == step - 1 {
+                    stats.ages.add(now.saturating_sub(r.state.time_us));
+                    mission.hear(r.state.uav as usize, heard(&r.state));
                 }
             }
             mission.step();
@@ -436,14 +442,11 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
             let (Some(now), Some(next)) = (inbox.ticks.get(&t), inbox.ticks.get(&(t + 1))) else {
                 break;
             };
-            let talked: Vec<usize> = now.heard.iter().map(|&j| j as usize).collect();
+            let talked: Vec<usize> = now.heard().map(|j| j as usize).collect();
             let store = &inbox.store;
-            let killed =
-                killed_at(t + 1).filter(|j| node.config.lock_step && now.heard.contains(j));
+            let killed = killed_at(t + 1).filter(|&j| node.config.lock_step && now.lists(j));
             let missing = next
-                .heard
-                .iter()
-                .copied()
+                .heard()
                 .chain(killed)
                 .filter(|&j| store.at(j, t).is_none())
                 .count();

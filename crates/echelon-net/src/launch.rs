@@ -2,17 +2,18 @@
 //! the swarm's time, makes the scenario's faults real, and gathers what the processes measured.
 //!
 //! The launcher is the swarm's clock (GPS time, in a real swarm): it signs a tick per step,
-//! listing the members whose states of the previous tick everyone is to hear. In lock-step a
-//! tick goes out once every live member's state has come; in real time one goes out every
-//! 1/rate s, waiting for no one, and lists the states that came by then. Every replica hears
-//! exactly what the tick lists, so all take the same decisions in both modes.
+//! carrying the states of the previous tick that everyone is to hear, each as its member signed
+//! it. In lock-step a tick goes out once every live member's state has come; in real time one
+//! goes out every 1/rate s, waiting for no one, and carries the states that came by then. Every
+//! replica hears exactly what the tick carries, so all take the same decisions in both modes.
+//! The clock checks each state once; a member checks one signature a tick, the clock's.
 //!
 //! A fault due at step t is made real so that its member is last heard at step t − 1, as in
 //! the simulator: a `crash` kills the process (SIGKILL), a `comm_loss` stops it (SIGSTOP). Neither
 //! is announced: the survivors notice the silence as the simulator's members do, and the
 //! liveliness token goes when the transport lease runs out (the time is measured).
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
@@ -30,7 +31,7 @@ use crate::rundir::{SwarmConfig, Topology, write_json};
 pub use crate::summary::{FaultRecord, RejectedTotals, Summary};
 use crate::summary::{guard_totals, summarise};
 use crate::transport::{Link, Liveliness, peer_config, router_config};
-use crate::wire::{CLOCK, END, Message, Tick, now_us};
+use crate::wire::{CLOCK, END, Message, Relayed, Tick, now_us};
 
 /// How the swarm keeps time.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -79,12 +80,12 @@ enum Input {
     Token(&'static str, Liveliness),
 }
 
-/// What the launcher hears: which ticks each member reported (the newest few), which processes
-/// are ready, and when each liveliness token went.
+/// What the launcher hears: each member's states of the newest few ticks, which processes are
+/// ready, and when each liveliness token went.
 struct Watch {
     rx: mpsc::Receiver<Input>,
     guard: Guard,
-    reported: Vec<BTreeSet<u64>>,
+    reported: Vec<BTreeMap<u64, Relayed>>,
     ready: Vec<bool>,
     gone_at: BTreeMap<u32, u64>,
 }
@@ -96,8 +97,9 @@ impl Watch {
             Ok(Input::State(p)) => {
                 if let Ok(Message::State(s)) = self.guard.accept(&p)
                     && let Some(r) = self.reported.get_mut(s.uav as usize)
+                    && let Some(relayed) = Relayed::from_signed(&p)
                 {
-                    r.insert(s.tick);
+                    r.insert(s.tick, relayed);
                     while r.len() > 16 {
                         r.pop_first();
                     }
@@ -203,7 +205,7 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
     let mut watch = Watch {
         rx,
         guard: Guard::new(roster),
-        reported: vec![BTreeSet::new(); n],
+        reported: vec![BTreeMap::new(); n],
         ready: vec![false; n + 1],
         gone_at: BTreeMap::new(),
     };
@@ -244,7 +246,7 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
                             }
                         }
                         let waiting: Vec<usize> = (0..n)
-                            .filter(|&j| !down[j] && !watch.reported[j].contains(&(t - 1)))
+                            .filter(|&j| !down[j] && !watch.reported[j].contains_key(&(t - 1)))
                             .collect();
                         if waiting.is_empty() || processes.observer_done() || interrupted() {
                             break;
@@ -290,16 +292,16 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
                 killed_at.insert(f.uav as u32, now_us());
                 processes.make_real(f.uav, f.kind)?;
             }
-            // Whose states of t − 1 everyone is to hear: those that came (in real time, by the
+            // The states of t − 1 everyone is to hear: those that came (in real time, by the
             // tick's deadline; a late one is unheard by every replica alike).
-            let heard: Vec<u32> = (0..n)
-                .filter(|&j| !down[j] && watch.reported[j].contains(&(t - 1)))
-                .map(|j| j as u32)
+            let states: Vec<Relayed> = (0..n)
+                .filter(|&j| !down[j])
+                .filter_map(|j| watch.reported[j].get(&(t - 1)).copied())
                 .collect();
             let tick = Tick {
                 tick: t,
                 time_us: now_us(),
-                heard,
+                states,
                 ..Tick::default()
             };
             Link::send(&ticks, &clock.seal_tick(tick))?;

@@ -185,7 +185,8 @@ impl Sender {
 /// Why a message was dropped.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Rejected {
-    /// Not a version-2 message of the right length.
+    /// Not a version-3 message of the right length, or a tick relaying an unsound state or one
+    /// from outside the roster.
     Malformed,
     /// A body with no signature.
     Unsigned,
@@ -319,9 +320,17 @@ impl Guard {
             .checked_sub(SIGNATURE)
             .ok_or(Rejected::Malformed)?;
         let message = Message::parse(&payload[..split]).ok_or(Rejected::Malformed)?;
-        if let Message::State(s) = &message
-            && !s.is_sound()
-        {
+        // A tick's states were checked by the clock, which signed the tick: a member takes them
+        // on its word (checking them again is the N² cost the relay saves), but only sound states
+        // of members the roster lists.
+        let sound = match &message {
+            Message::State(s) => s.is_sound(),
+            Message::Tick(t) => t
+                .states
+                .iter()
+                .all(|r| r.state.is_sound() && self.roster.key(r.state.uav).is_some()),
+        };
+        if !sound {
             return Err(Rejected::Malformed);
         }
         self.roster
@@ -375,7 +384,7 @@ fn write_private(path: &Path, text: &str) -> Result<(), RosterError> {
 mod tests {
     use super::*;
 
-    use crate::wire::BODY;
+    use crate::wire::{BODY, Relayed};
 
     fn state(tick: u64) -> State {
         State {
@@ -416,9 +425,11 @@ mod tests {
         assert_eq!(guard.accept(&first[..BODY]), Err(Rejected::Unsigned));
         // The clock's ticks are checked against its own key: a UAV's key cannot sign one.
         let mut clock = Sender::load(dir.path(), CLOCK).unwrap();
+        let mut zero = Sender::load(dir.path(), 0).unwrap();
+        let relay = |m: &[u8]| Relayed::from_signed(m).unwrap();
         let tick = Tick {
             tick: 4,
-            heard: vec![0, 1],
+            states: vec![relay(&zero.seal(state(3))), relay(&second)],
             ..Tick::default()
         };
         let sealed = clock.seal_tick(tick.clone());
@@ -435,6 +446,19 @@ mod tests {
             Err(Rejected::BadSignature)
         );
         assert_eq!(guard.accept(&sealed), Err(Rejected::Replayed));
+        // A tick relaying a state of a UAV outside the roster, or an unsound one, is malformed
+        // (however the clock signed it).
+        let mut strange = relay(&second);
+        strange.state.uav = 9;
+        let mut unsound = relay(&second);
+        unsound.state.position[0] = f64::NAN;
+        for bad in [strange, unsound] {
+            let t = Tick {
+                states: vec![bad],
+                ..tick.clone()
+            };
+            assert_eq!(guard.accept(&clock.seal_tick(t)), Err(Rejected::Malformed));
+        }
         forged[8..12].copy_from_slice(&9u32.to_le_bytes());
         assert_eq!(guard.accept(&forged), Err(Rejected::UnknownKey));
         assert_eq!(guard.accept(b"hello"), Err(Rejected::Malformed));
@@ -446,7 +470,7 @@ mod tests {
             guard.counts,
             Counts {
                 accepted: 3,
-                malformed: 2,
+                malformed: 4,
                 unsigned: 1,
                 unknown_key: 1,
                 bad_signature: 3,

@@ -93,9 +93,9 @@ pub struct MemberStats {
     pub uav: u32,
     pub steps: u64,
     pub sent: u64,
+    /// The messages it heard: every member's first states, then the clock's ticks.
     pub received: Counts,
-    /// Listed states that had not come when the wait gave up (lock-step).
-    pub missing: u64,
+    /// The other members' states it stepped with (each came in a tick), by age.
     pub ages: Ages,
     pub cpu_s: f64,
     pub wall_s: f64,
@@ -106,6 +106,7 @@ pub struct MemberStats {
 pub struct ObserverStats {
     pub steps: u64,
     pub received: Counts,
+    /// Listed states that had not come when the wait gave up (lock-step).
     pub missing: u64,
     /// The largest spread of the members' virtual-leader estimates over the run (the largest
     /// distance of one from their mean), map units; the spread per iteration is in

@@ -25,8 +25,11 @@ pub struct Summary {
     pub tick_rate_hz: f64,
     /// State messages the members sent, per s, summed over the swarm.
     pub sent_per_s: f64,
-    /// State messages the members accepted (all senders), per s, summed over the swarm.
+    /// Messages the members accepted (every member's first states, then the clock's ticks), per
+    /// s, summed over the swarm.
     pub received_per_s: f64,
+    /// Other members' states the members stepped with (each relayed in a tick), per s, summed.
+    pub heard_per_s: f64,
     /// CPU per member process, % of one core (mean and largest over those that reported).
     pub cpu_pct_mean: Option<f64>,
     pub cpu_pct_max: Option<f64>,
@@ -39,7 +42,7 @@ pub struct Summary {
     /// Largest spread of the members' virtual-leader estimates, map units (`consensus.csv`).
     pub max_leader_spread: Option<f64>,
     pub faults: Vec<FaultRecord>,
-    /// Listed states that never came within the wait (lock-step; 0 in a sound run).
+    /// Listed states the observer never got within its wait (lock-step; 0 in a sound run).
     pub missing: u64,
     /// Lock-step: members that stopped answering without a fault (their process died).
     pub lost_without_fault: Vec<u32>,
@@ -135,6 +138,7 @@ pub(crate) fn summarise(
         tick_rate_hz: per_s(ticks),
         sent_per_s: per_s(members.iter().map(|m| m.sent).sum()),
         received_per_s: per_s(members.iter().map(|m| m.received.accepted).sum()),
+        heard_per_s: per_s(ages.count()),
         cpu_pct_mean: (!cpu.is_empty()).then(|| cpu.iter().sum::<f64>() / cpu.len() as f64),
         cpu_pct_max: cpu.iter().copied().reduce(f64::max),
         age_p50_ms: ages.quantile_ms(0.5),
@@ -143,7 +147,7 @@ pub(crate) fn summarise(
         rejected,
         max_leader_spread: (observer.steps > 0).then_some(observer.max_leader_spread),
         faults,
-        missing: observer.missing + members.iter().map(|m| m.missing).sum::<u64>(),
+        missing: observer.missing,
         lost_without_fault: lost,
         member_stats: members.len(),
     })

@@ -1,10 +1,11 @@
-//! The wire format, version 2: every message is a body and the ed25519 signature of the body
+//! The wire format, version 3: every message is a body and the ed25519 signature of the body
 //! (its last 64 bytes), little-endian throughout. Two kinds of body share a 36-byte header.
+//! Reserved bytes are 0, or the message is malformed.
 //!
 //! | bytes | field | type |
 //! |---|---|---|
 //! | 0..4 | magic `ECHL` | 4 ASCII bytes |
-//! | 4 | version (2) | u8 |
+//! | 4 | version (3) | u8 |
 //! | 5 | kind (1 = state, 2 = tick) | u8 |
 //! | 6..8 | reserved, 0 | u16 |
 //! | 8..12 | sender: a UAV, or 4294967295 for the swarm's clock | u32 |
@@ -25,19 +26,20 @@
 //!
 //! In Python: `struct.unpack("<4sBBHIQQQ3d3ddBBH", payload[:96])`.
 //!
-//! A **tick** (kind 2, 40 + 4k bytes + 64) is the swarm's clock telling everyone to take the
-//! tick's step (the swarm's time source, GPS time in a real swarm); in lock-step it also lists
-//! the k UAVs whose states of the previous tick count as heard:
+//! A **tick** (kind 2, 40 + 160k bytes + 64) is the swarm's clock telling everyone to take the
+//! tick's step (the swarm's time source, GPS time in a real swarm). It carries the k states of
+//! the previous tick that count as heard, each whole and as its sender signed it, so that a
+//! member hears one message a tick instead of one from every other member:
 //!
 //! | bytes | field | type |
 //! |---|---|---|
 //! | 36..40 | k | u32 |
-//! | 40..40+4k | the UAVs heard, ascending | k × u32 |
+//! | 40..40+160k | the states heard, their senders ascending: body and signature each | k × 160 bytes |
 //!
 //! A tick numbered 2⁶⁴ − 1 is the end of the run.
 
 /// The format's version, byte 4.
-pub const VERSION: u8 = 2;
+pub const VERSION: u8 = 3;
 /// Bytes 0..4.
 pub const MAGIC: [u8; 4] = *b"ECHL";
 /// A state's signed part.
@@ -69,14 +71,48 @@ pub struct State {
     pub phase: u8,
 }
 
+/// A member's state as the clock relays it: the state and its sender's signature of its body.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Relayed {
+    pub state: State,
+    pub signature: [u8; SIGNATURE],
+}
+
+impl Relayed {
+    /// A whole state message (body and signature) as a tick carries it; `None` unless it is one.
+    pub fn from_signed(message: &[u8]) -> Option<Relayed> {
+        if message.len() != LENGTH {
+            return None;
+        }
+        Some(Relayed {
+            state: State::parse(&message[..BODY])?,
+            signature: message[BODY..].try_into().expect("64 bytes"),
+        })
+    }
+}
+
 /// The clock's word to take a tick's step.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Tick {
     pub seq: u64,
     pub tick: u64,
     pub time_us: u64,
-    /// Lock-step: the UAVs whose states of the previous tick count as heard (ascending).
-    pub heard: Vec<u32>,
+    /// The states of the previous tick that count as heard, their senders ascending.
+    pub states: Vec<Relayed>,
+}
+
+impl Tick {
+    /// The UAVs whose states of the previous tick count as heard, ascending.
+    pub fn heard(&self) -> impl Iterator<Item = u32> + '_ {
+        self.states.iter().map(|r| r.state.uav)
+    }
+
+    /// Whether `uav`'s state of the previous tick counts as heard.
+    pub fn lists(&self, uav: u32) -> bool {
+        self.states
+            .binary_search_by_key(&uav, |r| r.state.uav)
+            .is_ok()
+    }
 }
 
 /// A parsed body.
@@ -101,9 +137,10 @@ impl Message {
         }
     }
 
-    /// Reads a body; `None` unless it is a whole, well-formed version-2 body.
+    /// Reads a body; `None` unless it is a whole, well-formed version-3 body.
     pub fn parse(body: &[u8]) -> Option<Message> {
-        if body.len() < HEADER || body[0..4] != MAGIC || body[4] != VERSION {
+        if body.len() < HEADER || body[0..4] != MAGIC || body[4] != VERSION || body[6..8] != [0, 0]
+        {
             return None;
         }
         let u32_at = |k: usize| u32::from_le_bytes(body[k..k + 4].try_into().expect("4 bytes"));
@@ -111,28 +148,36 @@ impl Message {
         let f64_at = |k: usize| f64::from_bits(u64_at(k));
         let (sender, seq, tick, time_us) = (u32_at(8), u64_at(12), u64_at(20), u64_at(28));
         match body[5] {
-            KIND_STATE if body.len() == BODY && sender != CLOCK => Some(Message::State(State {
-                uav: sender,
-                seq,
-                tick,
-                time_us,
-                position: [f64_at(36), f64_at(44), f64_at(52)],
-                virtual_leader: [f64_at(60), f64_at(68), f64_at(76)],
-                phi: f64_at(84),
-                status: body[92],
-                phase: body[93],
-            })),
+            KIND_STATE if body.len() == BODY && sender != CLOCK && body[94..96] == [0, 0] => {
+                Some(Message::State(State {
+                    uav: sender,
+                    seq,
+                    tick,
+                    time_us,
+                    position: [f64_at(36), f64_at(44), f64_at(52)],
+                    virtual_leader: [f64_at(60), f64_at(68), f64_at(76)],
+                    phi: f64_at(84),
+                    status: body[92],
+                    phase: body[93],
+                }))
+            }
             KIND_TICK if sender == CLOCK && body.len() >= HEADER + 4 => {
                 let k = u32_at(36) as usize;
-                if body.len() != HEADER + 4 + 4 * k {
+                if body.len() != HEADER + 4 + LENGTH * k {
                     return None;
                 }
-                let heard = (0..k).map(|i| u32_at(HEADER + 4 + 4 * i)).collect();
+                let states = body[HEADER + 4..]
+                    .chunks_exact(LENGTH)
+                    .map(Relayed::from_signed)
+                    .collect::<Option<Vec<Relayed>>>()?;
+                if !states.windows(2).all(|w| w[0].state.uav < w[1].state.uav) {
+                    return None;
+                }
                 Some(Message::Tick(Tick {
                     seq,
                     tick,
                     time_us,
-                    heard,
+                    states,
                 }))
             }
             _ => None,
@@ -160,9 +205,11 @@ impl Message {
                 b.extend_from_slice(&[s.status, s.phase, 0, 0]);
             }
             Message::Tick(t) => {
-                b.extend_from_slice(&(t.heard.len() as u32).to_le_bytes());
-                for u in &t.heard {
-                    b.extend_from_slice(&u.to_le_bytes());
+                b.reserve(4 + LENGTH * t.states.len());
+                b.extend_from_slice(&(t.states.len() as u32).to_le_bytes());
+                for r in &t.states {
+                    b.extend_from_slice(&r.state.body());
+                    b.extend_from_slice(&r.signature);
                 }
             }
         }
@@ -184,7 +231,7 @@ impl State {
         Message::State(*self).body()
     }
 
-    /// Reads a body; `None` unless it is a version-2 state.
+    /// Reads a body; `None` unless it is a version-3 state.
     pub fn parse(body: &[u8]) -> Option<State> {
         match Message::parse(body)? {
             Message::State(s) => Some(s),
@@ -233,27 +280,59 @@ mod tests {
         );
     }
 
+    fn relayed(uav: u32) -> Relayed {
+        Relayed {
+            state: State { uav, ..sample() },
+            signature: [uav as u8; SIGNATURE],
+        }
+    }
+
     #[test]
-    fn a_tick_survives_the_round_trip() {
+    fn a_tick_survives_the_round_trip_with_the_states_it_carries_as_signed() {
         let t = Tick {
             seq: 5,
             tick: 9,
             time_us: 12,
-            heard: vec![0, 2, 5],
+            states: vec![relayed(0), relayed(2), relayed(5)],
         };
         let body = Message::Tick(t.clone()).body();
-        assert_eq!(body.len(), 40 + 12);
-        assert_eq!(Message::parse(&body), Some(Message::Tick(t)));
-        // A list longer or shorter than its count is not a tick.
-        assert!(Message::parse(&body[..body.len() - 4]).is_none());
-        assert!(Message::parse(&[body.as_slice(), &[0, 0, 0, 0]].concat()).is_none());
+        assert_eq!(body.len(), 40 + 3 * 160);
+        // Each relayed state is its sender's message byte for byte: body, then signature.
+        assert_eq!(&body[40 + 160..40 + 160 + BODY], relayed(2).state.body());
+        assert_eq!(&body[40 + 160 + BODY..40 + 320], &[2u8; SIGNATURE]);
+        assert_eq!(Message::parse(&body), Some(Message::Tick(t.clone())));
+        assert_eq!(t.heard().collect::<Vec<_>>(), [0, 2, 5]);
+        assert!(t.lists(2) && !t.lists(3));
+        // States longer or shorter than their count, or out of order, make no tick.
+        assert!(Message::parse(&body[..body.len() - LENGTH]).is_none());
+        assert!(Message::parse(&[body.as_slice(), &[0; LENGTH]].concat()).is_none());
+        let shuffled = Tick {
+            states: vec![relayed(2), relayed(0)],
+            ..t.clone()
+        };
+        assert!(Message::parse(&Message::Tick(shuffled).body()).is_none());
+        let twice = Tick {
+            states: vec![relayed(2), relayed(2)],
+            ..t
+        };
+        assert!(Message::parse(&Message::Tick(twice).body()).is_none());
+    }
+
+    #[test]
+    fn reserved_bytes_must_be_zero() {
+        let mut b = sample().body();
+        b[7] = 1;
+        assert!(State::parse(&b).is_none());
+        let mut b = sample().body();
+        b[95] = 1;
+        assert!(State::parse(&b).is_none());
     }
 
     #[test]
     fn the_layout_is_the_documented_one() {
         let b = sample().body();
         assert_eq!(&b[0..4], b"ECHL");
-        assert_eq!(b[4], 2);
+        assert_eq!(b[4], 3);
         assert_eq!(u32::from_le_bytes(b[8..12].try_into().unwrap()), 3);
         assert_eq!(u64::from_le_bytes(b[12..20].try_into().unwrap()), 41);
         assert_eq!(
@@ -269,7 +348,7 @@ mod tests {
     fn other_versions_and_kinds_and_lengths_are_not_messages() {
         let mut b = sample().body();
         assert!(State::parse(&b[..BODY - 1]).is_none());
-        b[4] = 1;
+        b[4] = 2;
         assert!(State::parse(&b).is_none());
         b[4] = VERSION;
         b[5] = 9;

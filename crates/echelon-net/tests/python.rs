@@ -45,6 +45,6 @@ print(magic.decode(), version, kind, uav, seq, tick, us, x, y, z, vx, vy, vz, ph
     );
     assert_eq!(
         String::from_utf8_lossy(&out.stdout).trim(),
-        "ECHL 2 1 4 2 77 1765000000123456 1.25 -3.5 5.0 0.5 0.75 5.0 0.03125 1 1"
+        "ECHL 3 1 4 2 77 1765000000123456 1.25 -3.5 5.0 0.5 0.75 5.0 0.03125 1 1"
     );
 }

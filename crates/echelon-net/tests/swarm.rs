@@ -14,7 +14,7 @@ use echelon_net::launch::{Mode, Options, Summary, swarm};
 use echelon_net::roster::Sender;
 use echelon_net::rundir::{SwarmConfig, Topology};
 use echelon_net::transport::{Link, peer_config};
-use echelon_net::wire::{BODY, CLOCK, State, Tick};
+use echelon_net::wire::{BODY, CLOCK, Relayed, State, Tick};
 
 const LEASE: Duration = Duration::from_millis(500);
 
@@ -230,9 +230,12 @@ fn rogue(dir: std::path::PathBuf, stop: Arc<AtomicBool>) -> std::thread::JoinHan
                 stranger.seal(lie),
                 lie.body(),
                 b"not a message".to_vec(),
+                // A tick of its own, relaying its forged state as UAV 2's.
                 fake_clock.seal_tick(Tick {
                     tick: k,
-                    heard: vec![],
+                    states: Relayed::from_signed(&as_two.seal(lie))
+                        .into_iter()
+                        .collect(),
                     ..Tick::default()
                 }),
             ];
