@@ -93,13 +93,15 @@ fn fly(
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json"))?)?;
     let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
     println!(
-        "{} members ({topology:?}), ready in {:.1} s, {} ticks in {:.1} s ({:.1} Hz, {})",
+        "{} members ({topology:?}), ready in {:.1} s, {} ticks in {:.1} s ({:.1} Hz, {}; {} held for a quorum, {:.2} s)",
         summary.members,
         summary.mesh_s,
         summary.ticks,
         summary.wall_s,
         summary.tick_rate_hz,
-        summary.mode
+        summary.mode,
+        summary.held_ticks,
+        summary.held_s
     );
     println!(
         "messages: {:.0} sent/s, {:.0} received/s ({:.0} states/s in the ticks); CPU per member {} % (max {} %)",

@@ -62,9 +62,10 @@ const START_TIMEOUT: Duration = Duration::from_secs(300);
 /// Lock-step: how long a tick waits for a live member's state before it counts it lost.
 const TICK_TIMEOUT: Duration = Duration::from_secs(10);
 /// Lock-step: how long a member whose fault is due lives on after the clock heard its last
-/// state. Its process sends that state to each peer on a link of its own, so the clock having
-/// it does not mean the others do; a kill at once can take the other copies with it (the
-/// observer then waits for it in vain, and the record misses that member's last move).
+/// state. The observer hears that state on a path of its own (through the router, or on a
+/// link of its own in a mesh), so the clock having it does not mean the observer does; a kill
+/// at once can take the observer's copy with it (the observer then waits for it in vain, and
+/// the record misses that member's last move). The other members hear it in the next tick.
 const KILL_SETTLE: Duration = Duration::from_millis(100);
 /// Interrupted: how long the processes have to write their files before they are killed.
 pub const INTERRUPT_GRACE: Duration = Duration::from_millis(500);
@@ -72,6 +73,13 @@ pub const INTERRUPT_GRACE: Duration = Duration::from_millis(500);
 /// never will, and the observer's real-time record, a few ticks behind, still ends where it
 /// would.
 pub(crate) const OVERRUN: u64 = 10;
+/// Real time: the share of the live members whose states must have come before a tick goes,
+/// and how long past its due time the clock holds it for them. A machine that stalls the whole
+/// swarm at once (on this host, every replica planning the route in the same tick) would
+/// otherwise leave everyone unlisted, and everyone lost after the heartbeat; a minority that is
+/// late is left out, as it should be. A held tick moves the schedule on by the hold.
+const QUORUM: (usize, usize) = (3, 4);
+const HOLD_LIMIT: Duration = Duration::from_secs(2);
 /// How often a wait looks at the stop flag.
 const POLL: Duration = Duration::from_millis(50);
 
@@ -212,6 +220,8 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
     // The last tick sent, kept if the run ends in an error (an interrupted one's, often: a
     // signal to the whole process group takes the agents too, and the launcher sees them die).
     let mut t = 0u64;
+    // Real time: the ticks held for a quorum, and for how long in all.
+    let (mut held_ticks, mut held) = (0u64, Duration::ZERO);
     let result = (|| -> anyhow::Result<(f64, Vec<FaultRecord>)> {
         while !watch.ready.iter().all(|r| *r) {
             if interrupted() {
@@ -268,12 +278,30 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
                     // member left unlisted for more than the heartbeat would be taken as lost.
                     // It catches up at 4/3 of the rate instead.
                     let gap = Duration::from_secs_f64(0.75 / rate_hz);
-                    let due = (ticking + Duration::from_secs_f64(t as f64 / rate_hz))
+                    let due = (ticking + held + Duration::from_secs_f64(t as f64 / rate_hz))
                         .max(last_tick + gap);
                     while let Some(left) = due.checked_duration_since(Instant::now())
                         && !interrupted()
                     {
                         watch.take(left.min(POLL));
+                    }
+                    let quorum = |watch: &Watch| {
+                        let live = (0..n)
+                            .filter(|&j| !down[j] && !watch.gone_at.contains_key(&(j as u32)));
+                        let (mut all, mut came) = (0, 0);
+                        for j in live {
+                            all += 1;
+                            came += usize::from(watch.reported[j].contains_key(&(t - 1)));
+                        }
+                        QUORUM.1 * came >= QUORUM.0 * all
+                    };
+                    if !quorum(&watch) {
+                        let since = Instant::now();
+                        while !quorum(&watch) && since.elapsed() < HOLD_LIMIT && !interrupted() {
+                            watch.take(Duration::from_millis(5));
+                        }
+                        held_ticks += 1;
+                        held += since.elapsed();
                     }
                 }
             }
@@ -377,6 +405,8 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
         processes.lost.clone(),
     )?;
     summary.interrupted = stopped;
+    summary.held_ticks = held_ticks;
+    summary.held_s = held.as_secs_f64();
     write_json(&out.join("network.json"), &summary)?;
     Ok(summary)
 }

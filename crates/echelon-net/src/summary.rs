@@ -16,6 +16,11 @@ pub struct Summary {
     /// Ended early by a signal (SIGINT, SIGTERM): the record stops where the swarm was.
     pub interrupted: bool,
     pub rate_hz: Option<f64>,
+    /// Real time: ticks the clock held past their due time because fewer than three quarters
+    /// of the live members' states had come (a swarm-wide stall of the machine), and the time
+    /// held in all, s; the schedule moved on by it.
+    pub held_ticks: u64,
+    pub held_s: f64,
     pub members: usize,
     pub ticks: u64,
     pub wall_s: f64,
@@ -127,6 +132,8 @@ pub(crate) fn summarise(
             Mode::RealTime { .. } => "real-time",
         },
         interrupted: false,
+        held_ticks: 0,
+        held_s: 0.0,
         rate_hz: match mode {
             Mode::LockStep => None,
             Mode::RealTime { rate_hz } => Some(rate_hz),
