@@ -76,8 +76,12 @@ def test_ctrl_c_stops_a_sweep():
     import sys
     import time
 
+    # Python leaves SIGINT ignored if it started ignored (a child of a shell's background job):
+    # the child takes Ctrl-C as an interactive Python does, however this test was started.
     child = subprocess.Popen(
-        [sys.executable, "-c", "import echelon; print('go', flush=True); "
+        [sys.executable, "-c", "import signal; "
+         "signal.signal(signal.SIGINT, signal.default_int_handler); "
+         "import echelon; print('go', flush=True); "
          "echelon.sweep('field-6uav-3down', 1000000, vary='faults')"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
