@@ -223,8 +223,12 @@ impl Inbox {
                     }
                     self.heard_clock = Instant::now();
                     self.clock_seen = true;
-                    for r in &t.states {
-                        self.store.put(r.state, iteration);
+                    // A process still hearing the states directly (the observer) keeps the relayed
+                    // copies with them; a member in flight steps with the tick's own.
+                    if node.states.is_some() {
+                        for r in &t.states {
+                            self.store.put(r.state, iteration);
+                        }
                     }
                     self.ticks.insert(t.tick, t);
                 }
@@ -367,11 +371,10 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
             // deadline is unheard by everyone alike). A tick ahead of the replica's step (one
             // was lost) carries none of this step's.
             let now = now_us();
-            for r in tick.states.iter().filter(|r| r.state.uav != uav) {
-                if r.state.tick == step - 1 {
-                    stats.ages.add(now.saturating_sub(r.state.time_us));
-                    mission.hear(r.state.uav as usize, heard(&r.state));
-                }
+            let others = tick.states.iter().map(|r| &r.state);
+            for s in others.filter(|s| s.uav != uav && s.tick == step - 1) {
+                stats.ages.add(now.saturating_sub(s.time_us));
+                mission.hear(s.uav as usize, heard(s));
             }
             mission.step();
             stats.steps += 1;

@@ -31,7 +31,7 @@ use crate::rundir::{SwarmConfig, Topology, write_json};
 pub use crate::summary::{FaultRecord, RejectedTotals, Summary};
 use crate::summary::{guard_totals, summarise};
 use crate::transport::{Link, Liveliness, peer_config, router_config};
-use crate::wire::{CLOCK, END, Message, Relayed, Tick, now_us};
+use crate::wire::{CLOCK, END, Message, Relayed, SIGNATURE, Tick, now_us};
 
 /// How the swarm keeps time.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -103,11 +103,12 @@ impl Watch {
     fn take(&mut self, timeout: Duration) {
         match self.rx.recv_timeout(timeout) {
             Ok(Input::State(p)) => {
-                if let Ok(Message::State(s)) = self.guard.accept(&p)
-                    && let Some(r) = self.reported.get_mut(s.uav as usize)
-                    && let Some(relayed) = Relayed::from_signed(&p)
+                if let Ok(Message::State(state)) = self.guard.accept(&p)
+                    && let Some(r) = self.reported.get_mut(state.uav as usize)
                 {
-                    r.insert(s.tick, relayed);
+                    // The guard took a whole state message: its last bytes are the signature.
+                    let signature = p[p.len() - SIGNATURE..].try_into().expect("64 bytes");
+                    r.insert(state.tick, Relayed { state, signature });
                     while r.len() > 16 {
                         r.pop_first();
                     }
@@ -123,6 +124,17 @@ impl Watch {
             }
             Ok(Input::Token(..)) | Err(_) => {}
         }
+    }
+
+    /// Whether [`QUORUM`] of the live members (not `down`, token not gone) have reported
+    /// `tick`.
+    fn quorum(&self, down: &[bool], tick: u64) -> bool {
+        let (mut live, mut came) = (0, 0);
+        for j in (0..down.len()).filter(|&j| !down[j] && !self.gone_at.contains_key(&(j as u32))) {
+            live += 1;
+            came += usize::from(self.reported[j].contains_key(&tick));
+        }
+        QUORUM.1 * came >= QUORUM.0 * live
     }
 }
 
@@ -285,19 +297,12 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
                     {
                         watch.take(left.min(POLL));
                     }
-                    let quorum = |watch: &Watch| {
-                        let live = (0..n)
-                            .filter(|&j| !down[j] && !watch.gone_at.contains_key(&(j as u32)));
-                        let (mut all, mut came) = (0, 0);
-                        for j in live {
-                            all += 1;
-                            came += usize::from(watch.reported[j].contains_key(&(t - 1)));
-                        }
-                        QUORUM.1 * came >= QUORUM.0 * all
-                    };
-                    if !quorum(&watch) {
+                    if !watch.quorum(&down, t - 1) {
                         let since = Instant::now();
-                        while !quorum(&watch) && since.elapsed() < HOLD_LIMIT && !interrupted() {
+                        while !watch.quorum(&down, t - 1)
+                            && since.elapsed() < HOLD_LIMIT
+                            && !interrupted()
+                        {
                             watch.take(Duration::from_millis(5));
                         }
                         held_ticks += 1;

@@ -104,10 +104,9 @@ impl Link {
             .map_err(Error::from)
     }
 
-    /// Where UAV `uav` sends its states. They are batched: a router forwards every member's
-    /// state to every other, and batched it passes more of them a second than one message
-    /// at a time (the README's "Over a network"), each queued for at most zenoh's batching
-    /// time limit.
+    /// Where UAV `uav` sends its states: to the clock and the observer (the members hear them
+    /// in the clock's ticks, and each other's directly only until the first). They are
+    /// batched, each queued for at most zenoh's batching time limit.
     pub fn state_publisher(&self, uav: u32) -> Result<Publisher<'static>, Error> {
         self.publisher(self.key("state", uav), false)
     }
