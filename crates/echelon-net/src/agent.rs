@@ -366,17 +366,14 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
                 inbox.ticks.pop_first();
                 continue;
             }
-            // Exactly the states the tick carries, this member's own among them, in both modes:
-            // every replica then holds the same swarm and takes the same decisions (in real
-            // time, a state that missed the tick's deadline is unheard by everyone alike, and a
-            // move of its own that missed it is void). A tick ahead of the replica's step (one
+            // Exactly the states the tick carries, in both modes: every replica then hears the
+            // same and takes the same decisions (in real time, a state that missed the tick's
+            // deadline is unheard by everyone alike). A tick ahead of the replica's step (one
             // was lost) carries none of this step's.
             let now = now_us();
-            let carried = tick.states.iter().map(|r| &r.state);
-            for s in carried.filter(|s| s.tick == step - 1) {
-                if s.uav != uav {
-                    stats.ages.add(now.saturating_sub(s.time_us));
-                }
+            let others = tick.states.iter().map(|r| &r.state);
+            for s in others.filter(|s| s.uav != uav && s.tick == step - 1) {
+                stats.ages.add(now.saturating_sub(s.time_us));
                 mission.hear(s.uav as usize, heard(s));
             }
             mission.step();
@@ -424,6 +421,10 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
             .filter(move |f| f.at == t)
             .map(|f| f.uav as u32)
     };
+    // How many ticks the real-time record may lag behind the clock (a recorder has no
+    // deadline), fewer than the clock runs past `max_iterations`.
+    const LAG: u64 = 5;
+    const _: () = assert!(LAG < crate::launch::OVERRUN);
     'run: loop {
         if !inbox.listen(&mut node, mission.iteration()) {
             break 'run;
@@ -433,10 +434,12 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
         }
         // Step t: the members heard what tick t listed, and ended in their states of tick t.
         // Tick t + 1 lists whose of those reached the clock, so they exist: the observer waits
-        // for them, and records those moves (in lock-step also those of the members killed
-        // just before tick t + 1, whose last move the simulator has). A move tick t + 1 does
-        // not list is void in every member's replica, the mover's own included (it missed the
-        // deadline, no one heard it), so the member stays where it was in the record too.
+        // for them (in lock-step also for the members killed just before tick t + 1). In real
+        // time every live member sends its state of t, listed or late: the observer records t
+        // once all not down by then (killed, stopped) have come, or `LAG` ticks later at most,
+        // so that a late state is recorded where it was, not as a member standing still and
+        // then jumping (which the integrate stage would quarantine as an absurd step). A member
+        // later still stays where it was last seen.
         loop {
             let t = mission.iteration() + 1;
             let (Some(now), Some(next)) = (inbox.ticks.get(&t), inbox.ticks.get(&(t + 1))) else {
@@ -445,19 +448,22 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
             let talked: Vec<usize> = now.heard().map(|j| j as usize).collect();
             let store = &inbox.store;
             let killed = killed_at(t + 1).filter(|&j| node.config.lock_step && now.lists(j));
-            let mut recorded: Vec<u32> = next.heard().chain(killed).collect();
-            recorded.sort_unstable();
-            recorded.dedup();
-            let missing = recorded
-                .iter()
-                .filter(|&&j| store.at(j, t).is_none())
+            let missing = next
+                .heard()
+                .chain(killed)
+                .filter(|&j| store.at(j, t).is_none())
                 .count();
             if !may_go_on(&mut inbox.waiting, missing, &mut stats.missing) {
                 break;
             }
-            let states: Vec<State> = recorded
-                .iter()
-                .filter_map(|&j| store.at(j, t).copied())
+            if !node.config.lock_step && !inbox.ticks.contains_key(&(t + LAG)) {
+                let down = |j: u32| faults.iter().any(|f| f.uav == j as usize && f.at <= t);
+                if (0..n as u32).any(|j| !down(j) && store.at(j, t).is_none()) {
+                    break;
+                }
+            }
+            let states: Vec<State> = (0..n as u32)
+                .filter_map(|j| inbox.store.at(j, t).copied())
                 .collect();
             let estimates: Vec<DVec3> = states.iter().filter_map(|s| heard(s).leader).collect();
             // The same mean as the members agree by: estimates that agree spread exactly 0.

@@ -70,7 +70,7 @@ const KILL_SETTLE: Duration = Duration::from_millis(100);
 /// Interrupted: how long the processes have to write their files before they are killed.
 pub const INTERRUPT_GRACE: Duration = Duration::from_millis(500);
 /// How many ticks the clock runs past `max_iterations`: a mission that has not ended by then
-/// never will, and the observer's record, a tick or so behind, still ends where it
+/// never will, and the observer's real-time record, a few ticks behind, still ends where it
 /// would.
 pub(crate) const OVERRUN: u64 = 10;
 /// Real time: the share of the live members whose states must have come before a tick goes,

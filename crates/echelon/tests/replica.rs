@@ -6,7 +6,6 @@
 use echelon::builtin::builtin;
 use echelon::faults::{FaultKind, schedule};
 use echelon::mission::{Heard, Role};
-use echelon::record::EventKind;
 use echelon::world::Status;
 use echelon::{Algorithm, Mission, Run, Scenario};
 
@@ -35,10 +34,10 @@ fn lock_step(scenario: &Scenario) -> Run {
             members[f.uav] = None;
             states[f.uav] = None;
         }
-        for m in members.iter_mut().flatten() {
-            // Every live member's state of the last step, its own among them (the tick's word).
+        for (i, m) in members.iter_mut().enumerate() {
+            let Some(m) = m else { continue };
             for (j, s) in states.iter().enumerate() {
-                if let Some(s) = s {
+                if let (true, Some(s)) = (j != i, s) {
                     m.hear(j, *s);
                 }
             }
@@ -138,96 +137,6 @@ fn lock_step_replicas_match_the_simulator_for_lt_and_for_comm_loss() {
         };
         assert_eq!(last.status[f.uav], expected);
     }
-}
-
-/// As `lock_step` but in real time, without faults: the tick of t does not carry the states of
-/// t − 1 that `late(t, j)` says missed its deadline, to anyone (their senders included), and
-/// the observer records the moves of t that the tick of t + 1 carries. After every step every
-/// member's replica holds the same φ_i of every member it takes as present, and the same
-/// virtual leader, bit for bit, as the observer does.
-fn with_deadlines(scenario: &Scenario, grace: u64, late: impl Fn(u64, usize) -> bool) -> Run {
-    let n = scenario.count;
-    let replica = |role| Mission::replica(scenario.clone(), role, grace).unwrap();
-    let mut members: Vec<Mission> = (0..n).map(|i| replica(Role::Member(i))).collect();
-    let mut observer = replica(Role::Observer);
-    let state = |m: &Mission, i: usize| Heard {
-        iteration: m.iteration(),
-        position: m.position(i),
-        leader: m.virtual_leader(),
-    };
-    let mut states: Vec<Heard> = (0..n).map(|i| state(&members[i], i)).collect();
-    for t in 1.. {
-        let carried: Vec<usize> = (0..n).filter(|&j| !late(t, j)).collect();
-        for m in &mut members {
-            for &j in &carried {
-                m.hear(j, states[j]);
-            }
-        }
-        for (i, m) in members.iter_mut().enumerate() {
-            m.step();
-            states[i] = state(m, i);
-        }
-        observer.talked(&carried);
-        for j in (0..n).filter(|&j| !late(t + 1, j)) {
-            observer.hear(j, states[j]);
-        }
-        let going = observer.step();
-        for (k, m) in members.iter().enumerate() {
-            assert_eq!(
-                m.virtual_leader(),
-                observer.virtual_leader(),
-                "t {t}: replica {k}"
-            );
-            for j in (0..n).filter(|&j| m.status(j) == Status::Active) {
-                let (got, want) = (m.local_phi(j), observer.local_phi(j));
-                assert_eq!(
-                    got.to_bits(),
-                    want.to_bits(),
-                    "t {t}: replica {k}, φ of {j}"
-                );
-            }
-        }
-        if !going {
-            break;
-        }
-    }
-    observer.finish()
-}
-
-#[test]
-fn a_move_that_missed_the_tick_is_void_in_every_replica_so_all_hold_one_swarm() {
-    let s = builtin("paper-5uav").unwrap().unwrap();
-    assert!(s.faults.is_empty());
-    // Member 2 misses every ninth deadline; member 4 two in a row, within the grace.
-    let late = |t: u64, j: usize| (j == 2 && t % 9 == 4) || (j == 4 && (300..302).contains(&t));
-    let run = with_deadlines(&s, 2, late);
-    assert!(run.metrics.success, "{}", run.outcome.reason);
-    assert_eq!(run.metrics.collisions, 0);
-    // Nobody was taken for lost: a late move is void, not a silence.
-    assert!(!run.events.iter().any(|e| e.kind == EventKind::Detected));
-    // The record holds the late member where the ticks put it: its move of 12, which missed
-    // the tick of 13, is void; the others moved.
-    let row = |t: u64| {
-        &run.frames
-            .iter()
-            .find(|f| f.iteration == t)
-            .unwrap()
-            .positions
-    };
-    assert_eq!(row(11)[2], row(12)[2]);
-    assert_ne!(row(12)[2], row(13)[2]);
-    assert_ne!(row(11)[1], row(12)[1]);
-    // A scan's replicas compute every member's move (its coverage is recorded from them): the
-    // moves that missed the tick are void all the same.
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../scenarios/scan-field.toml"
-    ))
-    .unwrap();
-    let mut scan = Scenario::from_toml_str(&text, "scan-field.toml").unwrap();
-    scan.faults.clear();
-    let run = with_deadlines(&scan, 2, late);
-    assert!(run.metrics.success, "{}", run.outcome.reason);
 }
 
 #[test]

@@ -40,9 +40,7 @@ impl Motion {
     }
 }
 
-/// Every member's next position into `next` (`phis`: this step's φ_i, for the adaptive step);
-/// with `only`, the others' controls are not computed (a networked member's process: their
-/// moves come from the network), and they stay where they are until then.
+/// Every member's next position into `next` (`phis`: this step's φ_i, for the adaptive step).
 /// Returns how many pull/push terms hit the paper potential's singularity.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run(
@@ -55,7 +53,6 @@ pub(crate) fn run(
     seen: &Seen,
     motion: &Motion,
     flocking: Option<&Flock>,
-    only: Option<usize>,
 ) -> u32 {
     let p = seen.params;
     let swarm = seen.swarm;
@@ -75,7 +72,6 @@ pub(crate) fn run(
                 }
                 (Status::Active, Command::Hold) => here,
                 (Status::Active, Command::Fly(step)) if seen.flies(i) => here + step,
-                (Status::Active, Command::Fly(_)) if only.is_some_and(|own| own != i) => here,
                 (Status::Active, Command::Fly(step)) if let Some(f) = flocking => {
                     match flock::step(seen, i, heard[i], step, chunk, f) {
                         Some(s) => motion.integrate(here, s),

@@ -45,15 +45,6 @@ impl Exchange {
         }
     }
 
-    /// The one member whose move this process computes (see [`Replica::computes_only`]), or
-    /// `None`: every member's.
-    pub fn computes_only(&self) -> Option<usize> {
-        match self {
-            Exchange::Broadcast(_) => None,
-            Exchange::Replica(r) => r.computes_only(),
-        }
-    }
-
     /// Where the step ends: a networked observer takes where the members said they are.
     pub fn settle(&mut self, next: &mut [DVec3], swarm: &SwarmState, leader: &mut dyn Leader) {
         if let Exchange::Replica(r) = self {

@@ -49,11 +49,6 @@ pub(crate) struct Replica {
     /// Observer: whose broadcasts count as received in the coming step (the members' processes
     /// heard exactly these: see [`crate::Mission::talked`]).
     talking: Vec<bool>,
-    /// A member's process computes its own member's move and no other (see
-    /// [`Replica::computes_only`]).
-    only: Option<usize>,
-    /// A member's process: where the ticks last put each member (see [`Replica::receive`]).
-    carried: Vec<DVec3>,
 }
 
 impl Replica {
@@ -64,21 +59,7 @@ impl Replica {
             grace,
             pending: vec![None; n],
             talking: vec![true; n],
-            only: match role {
-                Role::Member(own) => Some(own),
-                Role::Observer => None,
-            },
-            carried: Vec::new(),
         }
-    }
-
-    /// The one member whose control this replica computes: a member's process its own. The
-    /// others' moves are the ticks' word: a member the coming tick carries ends where it said,
-    /// one it does not stays where it was, in every replica alike, its own included (see
-    /// [`Replica::receive`]). The observer computes them all: its record counts their singular
-    /// terms. `None`: every member's.
-    pub fn computes_only(&self) -> Option<usize> {
-        self.only
     }
 
     /// A state for the coming step; the newest per member counts.
@@ -103,14 +84,10 @@ impl Replica {
     /// What the network brought is what was received.
     ///
     /// A member's process takes in the states heard since the last step: each sets that
-    /// member's position and arrives now; a member unheard stays where it was, and one unheard
-    /// for more than the grace is silent (like a crashed one to the simulator: not talking,
-    /// not sensed, out of E). Its own member is heard too: when the tick did not carry its
-    /// state (it missed the deadline), no one heard that move, and it is void: the member is
-    /// back where the ticks last put it, so that every replica holds the same swarm and takes
-    /// the same decisions. Its own estimate of the virtual leader moves to the mean of its own
-    /// and those heard, the consensus of Eqs. 2–3 with the members it heard as neighbours
-    /// (then the step moves it).
+    /// member's position and arrives now; a member unheard for more than the grace is silent
+    /// (like a crashed one to the simulator: not talking, not sensed, out of E). Its own
+    /// estimate of the virtual leader moves to the mean of its own and those heard, the
+    /// consensus of Eqs. 2–3 with the members it heard as neighbours (then the step moves it).
     ///
     /// The observer's members broadcast the states the last step ended in, those of them the
     /// members' processes heard (their true statuses come from the fault schedule).
@@ -135,23 +112,24 @@ impl Replica {
             }
         };
         if let Some(vl) = leader.virtual_leader() {
-            // The others' estimates: its own is `vl` (the one its carried state said).
-            let others = self.pending.iter().enumerate().filter(|(j, _)| *j != own);
-            let estimates = others.filter_map(|(_, h)| h.and_then(|h| h.leader));
+            let estimates = self.pending.iter().flatten().filter_map(|h| h.leader);
             if let Some(mean) = agreeing_mean(std::iter::once(vl).chain(estimates)) {
                 leader.agree(mean);
             }
         }
         let anchor = leader.virtual_leader().unwrap_or_default();
         for (j, slot) in self.pending.iter_mut().enumerate() {
-            match slot.take() {
+            let heard = slot.take();
+            if j == own {
+                if swarm.status[own] == Status::Active {
+                    radio.deliver(own, t, t, swarm.position[own], anchor);
+                }
+                continue;
+            }
+            match heard {
                 Some(h) => {
-                    // Its own member's carried state is its own last move, the same bits.
                     swarm.position[j] = h.position;
-                    self.carried[j] = h.position;
-                    if j != own {
-                        swarm.status[j] = Status::Active;
-                    }
+                    swarm.status[j] = Status::Active;
                     // Its state after iteration k was broadcast at k + 1, when the virtual
                     // leader was where it said (this process's own estimate, for the state of
                     // the last iteration: the one it agreed on just now).
@@ -162,16 +140,10 @@ impl Replica {
                     };
                     radio.deliver(j, h.iteration + 1, t, h.position, then);
                 }
-                // Its own move that the tick did not carry is void, and its radio, like
-                // everyone else's, still holds what was last heard of it. It does not take
-                // itself for silent: its process flies on, and the others hear it again.
-                None if j == own => swarm.position[own] = self.carried[own],
                 None if radio.last_arrival(j).is_none_or(|at| t - at > self.grace) => {
                     swarm.status[j] = Status::Crashed;
                 }
-                // Where it was last carried (this replica computed its move only for a scan,
-                // whose coverage is recorded from every member's move).
-                None => swarm.position[j] = self.carried[j],
+                None => {}
             }
         }
     }
@@ -262,23 +234,13 @@ impl Mission {
             mission.schedule.faults.clear();
             mission = mission.without_frames();
         }
-        let mut replica = Replica::new(role, grace, n);
-        if let Role::Member(_) = role {
-            replica.carried = mission.swarm.position.clone();
-        }
-        if mission.course.task.observes_swarm() {
-            // A scan's coverage is made of where every member went, read at the record:
-            // the others' moves are computed, as the observer's are.
-            replica.only = None;
-        }
-        mission.exchange = Exchange::Replica(replica);
+        mission.exchange = Exchange::Replica(Replica::new(role, grace, n));
         Ok(mission)
     }
 
     /// A state received for the coming step (a replica's input; the newest per member counts).
-    /// A member's process hears the states of the last iteration the tick carries, its own
-    /// member's among them (one it does not hear is a move no one heard: void, see
-    /// [`Replica::receive`]); the observer hears the states the coming step ends in.
+    /// A member's process hears the others' states of the last iteration; the observer hears
+    /// the states the coming step ends in.
     pub fn hear(&mut self, uav: usize, heard: Heard) {
         if let Exchange::Replica(r) = &mut self.exchange {
             r.hear(uav, heard);

@@ -144,11 +144,6 @@ impl Tasking {
         self.next
     }
 
-    /// Whether the task's progress depends on where every member has been (a scan's coverage).
-    pub fn observes_swarm(&self) -> bool {
-        self.coverage.is_some()
-    }
-
     /// Whether the task is the paper's `goto`, which logs nothing of its own.
     pub fn is_goto(&self) -> bool {
         self.task.kind == TaskKind::Goto

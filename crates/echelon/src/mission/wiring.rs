@@ -270,7 +270,6 @@ impl Mission {
             &seen,
             &self.motion,
             self.flock.as_ref(),
-            self.exchange.computes_only(),
         );
         if !self.commands.is_empty() {
             self.take_over();
