@@ -366,14 +366,17 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
                 inbox.ticks.pop_first();
                 continue;
             }
-            // Exactly the states the tick carries, in both modes: every replica then hears the
-            // same and takes the same decisions (in real time, a state that missed the tick's
-            // deadline is unheard by everyone alike). A tick ahead of the replica's step (one
-            // was lost) carries none of this step's.
+            // Exactly the states the tick carries, this member's own among them, in both
+            // modes: every replica then hears the same and takes the same decisions (in real
+            // time, a state that missed the tick's deadline is unheard by everyone alike, its
+            // sender's replica included). A tick ahead of the replica's step (one was lost)
+            // carries none of this step's.
             let now = now_us();
-            let others = tick.states.iter().map(|r| &r.state);
-            for s in others.filter(|s| s.uav != uav && s.tick == step - 1) {
-                stats.ages.add(now.saturating_sub(s.time_us));
+            let carried = tick.states.iter().map(|r| &r.state);
+            for s in carried.filter(|s| s.tick == step - 1) {
+                if s.uav != uav {
+                    stats.ages.add(now.saturating_sub(s.time_us));
+                }
                 mission.hear(s.uav as usize, heard(s));
             }
             mission.step();

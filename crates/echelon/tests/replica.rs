@@ -6,6 +6,7 @@
 use echelon::builtin::builtin;
 use echelon::faults::{FaultKind, schedule};
 use echelon::mission::{Heard, Role};
+use echelon::record::EventKind;
 use echelon::world::Status;
 use echelon::{Algorithm, Mission, Run, Scenario};
 
@@ -34,10 +35,10 @@ fn lock_step(scenario: &Scenario) -> Run {
             members[f.uav] = None;
             states[f.uav] = None;
         }
-        for (i, m) in members.iter_mut().enumerate() {
-            let Some(m) = m else { continue };
+        for m in members.iter_mut().flatten() {
+            // Every live member's state of the last step, its own among them (the tick's).
             for (j, s) in states.iter().enumerate() {
-                if let (true, Some(s)) = (j != i, s) {
+                if let Some(s) = s {
                     m.hear(j, *s);
                 }
             }
@@ -136,6 +137,93 @@ fn lock_step_replicas_match_the_simulator_for_lt_and_for_comm_loss() {
             _ => Status::Crashed,
         };
         assert_eq!(last.status[f.uav], expected);
+    }
+}
+
+/// As `lock_step` but in real time, without faults: the tick of t does not carry the states of
+/// t − 1 that `late(t, j)` says missed its deadline, so no member hears them; the observer
+/// records every state of t, late or not (it waits for late ones). After every step every
+/// member's replica holds the same φ_i of every member, and the same virtual leader, bit for
+/// bit, as the observer: each predicts a late member's move exactly as it made it.
+fn with_deadlines(scenario: &Scenario, grace: u64, late: impl Fn(u64, usize) -> bool) -> Run {
+    let n = scenario.count;
+    let replica = |role| Mission::replica(scenario.clone(), role, grace).unwrap();
+    let mut members: Vec<Mission> = (0..n).map(|i| replica(Role::Member(i))).collect();
+    let mut observer = replica(Role::Observer);
+    let state = |m: &Mission, i: usize| Heard {
+        iteration: m.iteration(),
+        position: m.position(i),
+        leader: m.virtual_leader(),
+    };
+    let mut states: Vec<Heard> = (0..n).map(|i| state(&members[i], i)).collect();
+    for t in 1.. {
+        let carried: Vec<usize> = (0..n).filter(|&j| !late(t, j)).collect();
+        for m in &mut members {
+            for &j in &carried {
+                m.hear(j, states[j]);
+            }
+        }
+        for (i, m) in members.iter_mut().enumerate() {
+            m.step();
+            states[i] = state(m, i);
+        }
+        observer.talked(&carried);
+        for (j, s) in states.iter().enumerate() {
+            observer.hear(j, *s);
+        }
+        let going = observer.step();
+        for (k, m) in members.iter().enumerate() {
+            assert_eq!(
+                m.virtual_leader(),
+                observer.virtual_leader(),
+                "t {t}: replica {k}"
+            );
+            for j in 0..n {
+                assert_eq!(m.status(j), Status::Active, "t {t}: replica {k} lost {j}");
+                let (got, want) = (m.local_phi(j), observer.local_phi(j));
+                assert_eq!(
+                    got.to_bits(),
+                    want.to_bits(),
+                    "t {t}: replica {k}, φ of {j}"
+                );
+            }
+        }
+        if !going {
+            break;
+        }
+    }
+    observer.finish()
+}
+
+#[test]
+fn after_a_missed_deadline_every_replica_predicts_the_late_move_and_all_hold_one_swarm() {
+    // Member 2 misses every ninth deadline; member 4 two in a row, within the grace.
+    let late = |t: u64, j: usize| (j == 2 && t % 9 == 4) || (j == 4 && (300..302).contains(&t));
+    let paper = builtin("paper-5uav").unwrap().unwrap();
+    // A scan too: its coverage, which decides its repair passes, is made of every move.
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/scan-field.toml"
+    ))
+    .unwrap();
+    let mut scan = Scenario::from_toml_str(&text, "scan-field.toml").unwrap();
+    scan.faults.clear();
+    for s in [paper, scan] {
+        assert!(s.faults.is_empty());
+        let run = with_deadlines(&s, 2, late);
+        assert!(run.metrics.success, "{}: {}", s.name, run.outcome.reason);
+        assert_eq!(run.metrics.collisions, 0, "{}", s.name);
+        // Nobody was taken for lost, and the late member's move of 12, which missed the tick
+        // of 13, stands in the record.
+        assert!(!run.events.iter().any(|e| e.kind == EventKind::Detected));
+        let row = |t: u64| {
+            &run.frames
+                .iter()
+                .find(|f| f.iteration == t)
+                .unwrap()
+                .positions
+        };
+        assert_ne!(row(11)[2], row(12)[2], "{}", s.name);
     }
 }
 

@@ -83,7 +83,8 @@ impl Replica {
 
     /// What the network brought is what was received.
     ///
-    /// A member's process takes in the states heard since the last step: each sets that
+    /// A member's process takes in the states heard since the last step, its own member's
+    /// among them (a tick carries every state that met its deadline): each sets that
     /// member's position and arrives now; a member unheard for more than the grace is silent
     /// (like a crashed one to the simulator: not talking, not sensed, out of E). Its own
     /// estimate of the virtual leader moves to the mean of its own and those heard, the
@@ -112,24 +113,22 @@ impl Replica {
             }
         };
         if let Some(vl) = leader.virtual_leader() {
-            let estimates = self.pending.iter().flatten().filter_map(|h| h.leader);
+            // The others' estimates: its own is `vl`, which its own state carried.
+            let others = self.pending.iter().enumerate().filter(|(j, _)| *j != own);
+            let estimates = others.filter_map(|(_, h)| h.and_then(|h| h.leader));
             if let Some(mean) = agreeing_mean(std::iter::once(vl).chain(estimates)) {
                 leader.agree(mean);
             }
         }
         let anchor = leader.virtual_leader().unwrap_or_default();
         for (j, slot) in self.pending.iter_mut().enumerate() {
-            let heard = slot.take();
-            if j == own {
-                if swarm.status[own] == Status::Active {
-                    radio.deliver(own, t, t, swarm.position[own], anchor);
-                }
-                continue;
-            }
-            match heard {
+            match slot.take() {
                 Some(h) => {
-                    swarm.position[j] = h.position;
-                    swarm.status[j] = Status::Active;
+                    // Its own member is where its own state says already (the same bits).
+                    if j != own {
+                        swarm.position[j] = h.position;
+                        swarm.status[j] = Status::Active;
+                    }
                     // Its state after iteration k was broadcast at k + 1, when the virtual
                     // leader was where it said (this process's own estimate, for the state of
                     // the last iteration: the one it agreed on just now).
@@ -139,6 +138,14 @@ impl Replica {
                         h.leader.unwrap_or(anchor)
                     };
                     radio.deliver(j, h.iteration + 1, t, h.position, then);
+                }
+                // Its own state missed the tick: no one received it, and the views of its own
+                // replica do not either (they are everyone's). It knows it is alive, though:
+                // it does not take its own silence for a loss.
+                None if j == own => {
+                    if let Some(m) = radio.heard(own, own) {
+                        radio.deliver(own, m.sent, t, m.position, m.anchor);
+                    }
                 }
                 None if radio.last_arrival(j).is_none_or(|at| t - at > self.grace) => {
                     swarm.status[j] = Status::Crashed;
@@ -239,8 +246,9 @@ impl Mission {
     }
 
     /// A state received for the coming step (a replica's input; the newest per member counts).
-    /// A member's process hears the others' states of the last iteration; the observer hears
-    /// the states the coming step ends in.
+    /// A member's process hears the states of the last iteration the tick carries, its own
+    /// member's among them (unheard, its own broadcast reached no one: see
+    /// [`Replica::receive`]); the observer hears the states the coming step ends in.
     pub fn hear(&mut self, uav: usize, heard: Heard) {
         if let Exchange::Replica(r) = &mut self.exchange {
             r.hear(uav, heard);
