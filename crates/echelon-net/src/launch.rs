@@ -524,3 +524,65 @@ fn wait_until(c: &mut Child, deadline: Instant) -> Option<std::process::ExitStat
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wire::State;
+
+    /// A watch over `n` members whose reports are `came[j]` (tick 7 or nothing).
+    fn watch(came: &[bool]) -> Watch {
+        let dir = tempfile::tempdir().unwrap();
+        let roster = Roster::create(dir.path(), "quorum", came.len()).unwrap();
+        let report = |uav: u32| {
+            let state = State {
+                uav,
+                tick: 7,
+                ..State::default()
+            };
+            BTreeMap::from([(
+                7,
+                Relayed {
+                    state,
+                    signature: [0; SIGNATURE],
+                },
+            )])
+        };
+        Watch {
+            rx: mpsc::channel().1,
+            guard: Guard::new(roster),
+            reported: (0..came.len() as u32)
+                .map(|j| {
+                    if came[j as usize] {
+                        report(j)
+                    } else {
+                        BTreeMap::new()
+                    }
+                })
+                .collect(),
+            ready: vec![true; came.len()],
+            gone_at: BTreeMap::new(),
+        }
+    }
+
+    #[test]
+    fn a_tick_goes_once_three_quarters_of_the_live_members_have_reported() {
+        let up = [false; 8];
+        // 6 of 8 is three quarters; 5 of 8 is not.
+        let six = [true, true, true, true, true, true, false, false];
+        assert!(watch(&six).quorum(&up, 7));
+        let five = [true, true, true, true, true, false, false, false];
+        assert!(!watch(&five).quorum(&up, 7));
+        // Another tick's reports do not count.
+        assert!(!watch(&six).quorum(&up, 8));
+        // The killed and those whose token went are not waited for: 5 of the 6 left.
+        let mut down = up;
+        down[6] = true;
+        let mut w = watch(&five);
+        w.gone_at.insert(7, 0);
+        assert!(!w.quorum(&up, 7), "the token alone leaves 5 of 7");
+        assert!(w.quorum(&down, 7));
+        // Nobody left alive: nothing to wait for.
+        assert!(watch(&[false; 3]).quorum(&[true; 3], 7));
+    }
+}
