@@ -10,6 +10,15 @@ use echelon::record::EventKind;
 use echelon::world::Status;
 use echelon::{Algorithm, Mission, Run, Scenario};
 
+/// Member i's state as its process sends it after a step.
+fn state(m: &Mission, i: usize) -> Heard {
+    Heard {
+        iteration: m.iteration(),
+        position: m.position(i),
+        leader: m.virtual_leader(),
+    }
+}
+
 /// Flies `scenario` as one replica per member plus an observer, in lock-step: before step t
 /// every member whose fault is due at t is gone (killed just after it reported iteration
 /// t − 1, as `echelon swarm` does), and the live members hear each other's states of t − 1.
@@ -20,11 +29,6 @@ fn lock_step(scenario: &Scenario) -> Run {
         .map(|i| Some(Mission::replica(scenario.clone(), Role::Member(i), 0).unwrap()))
         .collect();
     let mut observer = Mission::replica(scenario.clone(), Role::Observer, 0).unwrap();
-    let state = |m: &Mission, i: usize| Heard {
-        iteration: m.iteration(),
-        position: m.position(i),
-        leader: m.virtual_leader(),
-    };
     let mut states: Vec<Option<Heard>> = members
         .iter()
         .enumerate()
@@ -150,11 +154,6 @@ fn with_deadlines(scenario: &Scenario, grace: u64, late: impl Fn(u64, usize) -> 
     let replica = |role| Mission::replica(scenario.clone(), role, grace).unwrap();
     let mut members: Vec<Mission> = (0..n).map(|i| replica(Role::Member(i))).collect();
     let mut observer = replica(Role::Observer);
-    let state = |m: &Mission, i: usize| Heard {
-        iteration: m.iteration(),
-        position: m.position(i),
-        leader: m.virtual_leader(),
-    };
     let mut states: Vec<Heard> = (0..n).map(|i| state(&members[i], i)).collect();
     for t in 1.. {
         let carried: Vec<usize> = (0..n).filter(|&j| !late(t, j)).collect();
@@ -201,12 +200,7 @@ fn after_a_missed_deadline_every_replica_predicts_the_late_move_and_all_hold_one
     let late = |t: u64, j: usize| (j == 2 && t % 9 == 4) || (j == 4 && (300..302).contains(&t));
     let paper = builtin("paper-5uav").unwrap().unwrap();
     // A scan too: its coverage, which decides its repair passes, is made of every move.
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../scenarios/scan-field.toml"
-    ))
-    .unwrap();
-    let mut scan = Scenario::from_toml_str(&text, "scan-field.toml").unwrap();
+    let mut scan = builtin("scan-field").unwrap().unwrap();
     scan.faults.clear();
     for s in [paper, scan] {
         assert!(s.faults.is_empty());
