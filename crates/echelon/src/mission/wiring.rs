@@ -347,7 +347,7 @@ impl Mission {
         let p = &self.scenario.params;
         let views_are_true = self.leader.virtual_leader().is_some()
             && self.formed.formation.subswarms().is_none()
-            && self.radio.perfect().is_some()
+            && self.radio.is_perfect()
             && p.comm_range == f64::INFINITY
             && !p.resilient
             && self.consensus.is_none()

@@ -136,14 +136,9 @@ impl<'a> Seen<'a> {
             carried_by: carried_by(leader, params),
             uav: leader.uav(),
             // Each member carries what it received by its own steps: no one knowledge for all.
-            known_all: radio
-                .perfect()
-                .filter(|_| own.is_none())
-                .map(|_| &index.known[..]),
-            known_near: (radio.perfect().is_some()
-                && own.is_none()
-                && !index.known_near.is_empty())
-            .then_some(&index.known_near[..]),
+            known_all: (radio.is_perfect() && own.is_none()).then_some(&index.known[..]),
+            known_near: (radio.is_perfect() && own.is_none() && !index.known_near.is_empty())
+                .then_some(&index.known_near[..]),
             own,
             slid: (!formed.sliding.is_empty()).then_some(&formed.slid[..]),
             clear_by: if swarm.len() > EXACT_MAX {
@@ -488,7 +483,7 @@ pub(crate) fn know(known: &mut Vec<DVec3>, radio: &Radio, leader: &dyn Leader, p
     known.clear();
     if let Some(last) = radio.perfect() {
         let by = carried_by(leader, params);
-        known.extend(last.iter().map(|m| carried(*m, by)));
+        known.extend(last.map(|m| carried(m, by)));
     }
 }
 

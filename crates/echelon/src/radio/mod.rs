@@ -12,11 +12,15 @@
 //! A partition cuts every link between members of different groups for an interval of
 //! iterations: nothing crosses, whatever the other settings say.
 
+mod perfect;
+
 use std::collections::VecDeque;
 
 use glam::DVec3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+
+use self::perfect::Mailboxes;
 
 /// The `[comm]` table. `Default` is the paper's perfect links.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -99,7 +103,7 @@ pub struct Received {
 #[derive(Clone, Debug)]
 enum Links {
     /// Everyone hears every broadcast at once: one mailbox per sender.
-    Perfect(Vec<Received>),
+    Perfect(Mailboxes),
     Lossy {
         /// `mailbox[receiver * n + sender]`.
         mailbox: Vec<Option<Received>>,
@@ -130,7 +134,7 @@ impl Radio {
             anchor,
         };
         let links = if comm.is_perfect() {
-            Links::Perfect(start.iter().map(|p| first(*p)).collect())
+            Links::Perfect(Mailboxes::new(start, anchor))
         } else {
             let keep = (comm.delay + comm.delay_jitter + 1) as usize;
             Links::Lossy {
@@ -167,14 +171,9 @@ impl Radio {
         let n = self.n;
         match &mut self.links {
             Links::Perfect(last) => {
-                for (j, slot) in last.iter_mut().enumerate() {
+                for (j, &p) in position.iter().enumerate() {
                     if sending(j) {
-                        *slot = Received {
-                            sent: t,
-                            arrived: t,
-                            position: position[j],
-                            anchor,
-                        };
+                        last.put(j, p, t, t, anchor);
                     }
                 }
             }
@@ -265,7 +264,7 @@ impl Radio {
             anchor,
         };
         match &mut self.links {
-            Links::Perfect(last) => last[sender] = received,
+            Links::Perfect(last) => last.put(sender, position, sent, arrived, anchor),
             Links::Lossy { mailbox, .. } => {
                 for i in (0..self.n).filter(|&i| i != sender) {
                     mailbox[i * self.n + sender] = Some(received);
@@ -274,11 +273,16 @@ impl Radio {
         }
     }
 
-    /// What everyone last received from each sender, with perfect links (one mailbox per
-    /// sender); `None` for imperfect ones.
-    pub fn perfect(&self) -> Option<&[Received]> {
+    /// Whether the links are perfect: everyone has received the same of each sender.
+    pub fn is_perfect(&self) -> bool {
+        matches!(self.links, Links::Perfect(_))
+    }
+
+    /// What everyone last received from each sender, in sender order, with perfect links;
+    /// `None` for imperfect ones.
+    pub fn perfect(&self) -> Option<impl Iterator<Item = Received> + '_> {
         match &self.links {
-            Links::Perfect(last) => Some(last),
+            Links::Perfect(last) => Some(last.all()),
             Links::Lossy { .. } => None,
         }
     }
@@ -286,7 +290,7 @@ impl Radio {
     /// What `receiver` last received from `sender`.
     pub fn heard(&self, receiver: usize, sender: usize) -> Option<Received> {
         match &self.links {
-            Links::Perfect(last) => Some(last[sender]),
+            Links::Perfect(last) => Some(last.get(sender)),
             Links::Lossy { mailbox, .. } => mailbox[receiver * self.n + sender],
         }
     }
@@ -294,7 +298,7 @@ impl Radio {
     /// The last iteration anyone received anything from `sender` (its heartbeat, SPEC 4.6).
     pub fn last_arrival(&self, sender: usize) -> Option<u64> {
         match &self.links {
-            Links::Perfect(last) => Some(last[sender].arrived),
+            Links::Perfect(last) => Some(last.arrived(sender)),
             Links::Lossy { mailbox, .. } => (0..self.n)
                 .filter(|&i| i != sender)
                 .filter_map(|i| mailbox[i * self.n + sender].map(|m| m.arrived))
