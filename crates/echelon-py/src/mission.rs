@@ -208,7 +208,7 @@ impl Mission {
             .get()?
             .events()
             .iter()
-            .map(|e| (e.iteration, e.kind.as_str(), e.uav, e.detail.clone()))
+            .map(|e| (e.iteration, e.kind.as_str(), e.uav, e.detail.to_string()))
             .collect())
     }
 

@@ -105,7 +105,7 @@ pub fn replay_html_with_limit(data: &RunData, max_position_rows: usize) -> Strin
         .events
         .iter()
         .map(
-            |e| json!({"iteration": e.iteration, "kind": e.kind.as_str(), "uav": e.uav, "detail": e.detail}),
+            |e| json!({"iteration": e.iteration, "kind": e.kind.as_str(), "uav": e.uav, "detail": e.detail.to_string()}),
         )
         .collect();
     let p = &data.scenario.params;

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 
 use echelon::flocking::recorded_phi;
 use echelon::metrics::{isolated_phi, phi};
+use echelon::record::{Detail, Reformation, Scope};
 pub use echelon::record::{Event, EventKind};
-use echelon::record::{Reformation, Scope};
 use echelon::topology::linked;
 pub use echelon::world::Status;
 use echelon::{Algorithm, Scenario};
@@ -201,24 +201,23 @@ impl RunData {
             .map_err(|e| format_error(&events_path, e.to_string()))?;
         for record in reader.records() {
             let record = record.map_err(|e| format_error(&events_path, e.to_string()))?;
+            let kind = record[1]
+                .parse()
+                .map_err(|e: String| format_error(&events_path, e))?;
             let event = Event {
                 iteration: record[0]
                     .parse()
                     .map_err(|_| format_error(&events_path, "bad iteration"))?,
-                kind: record[1]
-                    .parse()
-                    .map_err(|e: String| format_error(&events_path, e))?,
+                kind,
                 uav: record[2].parse().ok(),
-                detail: record[3].to_string(),
+                detail: Detail::parse(kind, &record[3])
+                    .map_err(|e: String| format_error(&events_path, e))?,
             };
             // A yielding ring's slides (`yield` events, large swarms only) are not kept: a large
             // swarm's E comes from formation.csv, and tens of thousands of slot lists would not
             // fit.
-            if event.kind == EventKind::Reformation {
-                let reformation: Reformation = event
-                    .detail
-                    .parse()
-                    .map_err(|e: String| format_error(&events_path, e))?;
+            if let (EventKind::Reformation, Some(reformation)) = (event.kind, event.detail.slots())
+            {
                 let slots = Slots::after(event.iteration, reformation, data.formations.last())
                     .ok_or_else(|| format_error(&events_path, "a repair before any formation"))?;
                 data.formations.push(slots);
@@ -375,8 +374,10 @@ impl RunData {
         let since = self.task_given_at();
         let events = self.events.iter().filter(|e| e.iteration >= since);
         for e in events.filter(|e| e.kind == EventKind::Waypoint) {
-            let Some((from, list)) = e
-                .detail
+            let Detail::Text(detail) = &e.detail else {
+                continue;
+            };
+            let Some((from, list)) = detail
                 .strip_prefix("waypoints from ")
                 .and_then(|r| r.split_once(": "))
             else {
@@ -431,13 +432,13 @@ impl Slots {
     /// The slots in force after a reformation event at `from`. A large swarm's repair lists
     /// only what changed: the `previous` formation's slots, less the lost members, with the
     /// listed slots put in. `None` for a repair with no formation before it.
-    fn after(from: u64, r: Reformation, previous: Option<&Slots>) -> Option<Slots> {
-        let listed = r.slots.iter().map(|s| (s.member, s.offset));
+    fn after(from: u64, r: &Reformation, previous: Option<&Slots>) -> Option<Slots> {
+        let listed = r.slots.iter().map(|s| (s.member as usize, s.offset));
         let gone = match &r.scope {
             Scope::Whole => {
                 return Some(Slots {
                     from,
-                    shape: r.shape,
+                    shape: r.shape.clone(),
                     slots: listed.collect(),
                 });
             }
@@ -448,13 +449,13 @@ impl Slots {
             .slots
             .iter()
             .copied()
-            .filter(|(m, _)| !gone.contains(m) && !r.slots.iter().any(|l| l.member == *m))
+            .filter(|(m, _)| !gone.contains(m) && !r.slots.iter().any(|l| l.member as usize == *m))
             .collect();
         slots.extend(listed);
         slots.sort_by_key(|(m, _)| *m);
         Some(Slots {
             from,
-            shape: r.shape,
+            shape: r.shape.clone(),
             slots,
         })
     }
@@ -465,7 +466,7 @@ mod tests {
     use super::*;
 
     fn parse(from: u64, detail: &str, previous: Option<&Slots>) -> Option<Slots> {
-        Slots::after(from, detail.parse().ok()?, previous)
+        Slots::after(from, &detail.parse().ok()?, previous)
     }
 
     #[test]

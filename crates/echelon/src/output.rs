@@ -95,7 +95,7 @@ pub fn write_events(run: &Run, w: &mut impl Write) -> io::Result<()> {
             "{},{},{uav},{}",
             e.iteration,
             e.kind,
-            csv_field(&e.detail)
+            csv_field(&e.detail.to_string())
         )?;
     }
     Ok(())

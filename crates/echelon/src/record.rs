@@ -183,19 +183,83 @@ pub struct Event {
     pub kind: EventKind,
     /// The member concerned, if one is.
     pub uav: Option<usize>,
-    /// Free text, or for [`EventKind::Reformation`] a [`Reformation`] written out.
-    pub detail: String,
+    /// What it says (the `detail` column).
+    pub detail: Detail,
+}
+
+/// What an event says: free text, or the slots of a [`EventKind::Reformation`] or a
+/// [`EventKind::Yield`], kept typed (a million members' slots are 32 bytes each this way, about
+/// 76 as text) and written out as text in `events.csv`.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Detail {
+    /// Free text.
+    Text(String),
+    /// A formation's slots.
+    Slots(Box<Reformation>),
+}
+
+impl Detail {
+    /// The detail of an event of `kind` as `events.csv` writes it: typed slots for the kinds
+    /// that list them, text for the others.
+    pub fn parse(kind: EventKind, text: &str) -> Result<Detail, String> {
+        Ok(match kind {
+            EventKind::Reformation | EventKind::Yield => Detail::from(text.parse::<Reformation>()?),
+            _ => Detail::Text(text.to_string()),
+        })
+    }
+
+    /// The slots, if the detail lists them.
+    pub fn slots(&self) -> Option<&Reformation> {
+        match self {
+            Detail::Slots(r) => Some(r),
+            Detail::Text(_) => None,
+        }
+    }
+}
+
+impl fmt::Display for Detail {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Detail::Text(t) => f.write_str(t),
+            Detail::Slots(r) => r.fmt(f),
+        }
+    }
+}
+
+impl From<String> for Detail {
+    fn from(text: String) -> Detail {
+        Detail::Text(text)
+    }
+}
+
+impl From<&str> for Detail {
+    fn from(text: &str) -> Detail {
+        Detail::Text(text.to_string())
+    }
+}
+
+impl From<Reformation> for Detail {
+    fn from(r: Reformation) -> Detail {
+        Detail::Slots(Box::new(r))
+    }
+}
+
+impl PartialEq<&str> for Detail {
+    fn eq(&self, text: &&str) -> bool {
+        matches!(self, Detail::Text(t) if t == text)
+    }
 }
 
 /// A member's slot as a reformation event lists it: `m:dx:dy`, or `m:dx:dy:s` in subswarms.
+/// (Numbers as `u32`: slots of a million members are kept in the events.)
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Slot {
     /// The member.
-    pub member: usize,
+    pub member: u32,
+    /// Its subswarm, in a swarm flown in subswarms.
+    pub subswarm: Option<u32>,
     /// Its offset from the swarm's anchor, world frame, map units.
     pub offset: DVec2,
-    /// Its subswarm, in a swarm flown in subswarms.
-    pub subswarm: Option<usize>,
 }
 
 /// Which slots a reformation event changes.
@@ -283,6 +347,7 @@ impl FromStr for Reformation {
         let rest = detail.strip_prefix("shape=").ok_or_else(bad)?;
         let (shape, rest) = rest.split_once("; ").ok_or_else(bad)?;
         let number = |s: &str| s.parse::<usize>().map_err(|_| bad());
+        let small = |s: &str| s.parse::<u32>().map_err(|_| bad());
         let list = |s: &str| {
             s.split_whitespace()
                 .map(number)
@@ -321,10 +386,10 @@ impl FromStr for Reformation {
             .map(|s| {
                 let mut p = s.split(':');
                 let mut next = || p.next().ok_or_else(bad);
-                let member = number(next()?)?;
+                let member = small(next()?)?;
                 let x = next()?.parse().map_err(|_| bad())?;
                 let y = next()?.parse().map_err(|_| bad())?;
-                let subswarm = p.next().map(number).transpose()?;
+                let subswarm = p.next().map(small).transpose()?;
                 Ok(Slot {
                     member,
                     offset: DVec2::new(x, y),

@@ -1,5 +1,5 @@
-//! Large swarms: the swarm-10k built-in end to end, and the same bits on one thread
-//! as on two.
+//! Large swarms: the swarm-10k built-in end to end, the same bits on one thread as on two, and
+//! row 0 and the first formation's slots kept lean with frames off.
 
 use echelon::builtin::builtin;
 use echelon::faults::FaultKind;
@@ -37,7 +37,11 @@ fn swarm_10k_gathers_flies_through_the_field_loses_500_and_arrives_in_formation(
         .iter()
         .filter(|e| e.kind == EventKind::Reformation && e.iteration > 0);
     assert!(repairs.clone().count() > 0);
-    assert!(repairs.clone().all(|e| e.detail.contains("; subswarm ")));
+    assert!(
+        repairs
+            .clone()
+            .all(|e| e.detail.to_string().contains("; subswarm "))
+    );
     let lost = r.frames[0].status.len() - 500;
     assert_eq!(lost, 9_500);
 }
@@ -146,12 +150,16 @@ fn a_loss_is_repaired_inside_its_subswarm_and_a_depleted_subswarm_merges() {
         .collect();
     assert_eq!(repairs.len(), 2, "{repairs:?}");
     assert!(
-        repairs[0].detail.contains("subswarm 5, without"),
+        repairs[0]
+            .detail
+            .to_string()
+            .contains("subswarm 5, without"),
         "{}",
         repairs[0].detail
     );
     // The slots listed are subswarm 5's fifteen survivors, in a 15-gon.
-    let listed = repairs[0].detail.split("slots=").nth(1).unwrap();
+    let text = repairs[0].detail.to_string();
+    let listed = text.split("slots=").nth(1).unwrap();
     assert_eq!(listed.split_whitespace().count(), 15);
     // Each names its subswarm (m:dx:dy:s), so the neighbours can be rebuilt from the files.
     assert!(
@@ -159,7 +167,10 @@ fn a_loss_is_repaired_inside_its_subswarm_and_a_depleted_subswarm_merges() {
         "{listed}"
     );
     assert!(
-        repairs[1].detail.contains("subswarm 7 merged into it"),
+        repairs[1]
+            .detail
+            .to_string()
+            .contains("subswarm 7 merged into it"),
         "{}",
         repairs[1].detail
     );
@@ -201,4 +212,30 @@ fn a_large_swarms_pull_leaves_out_the_neighbours_an_obstacle_is_pushing() {
         assert!(views.iter().filter(|v| !v.neighbours.is_empty()).count() > 250);
     }
     assert_eq!(checked, 20, "the swarm met the columns");
+}
+
+#[test]
+fn a_run_without_frames_still_ends_with_row_0_as_flown_and_its_slots_typed() {
+    // Given positions (the bench swarm's): row 0's copy is dropped in flight and refilled.
+    let s = echelon::generate::bench_swarm(200, 16).unwrap();
+    let fly = |m: Mission| {
+        let mut m = m;
+        for _ in 0..5 {
+            assert!(m.step());
+        }
+        m.finish()
+    };
+    let full = fly(Mission::new(s.clone()).unwrap());
+    let lean = fly(Mission::new(s).unwrap().without_frames());
+    assert_eq!(lean.frames.len(), 1);
+    assert_eq!(lean.frames[0], full.frames[0]);
+    assert_eq!(lean.events, full.events);
+    // The first formation's event lists every slot, typed, and reads back from its text.
+    let first = &lean.events[1];
+    assert_eq!(first.kind, EventKind::Reformation);
+    let slots = first.detail.slots().expect("typed slots");
+    assert_eq!(slots.slots.len(), 200);
+    let text = first.detail.to_string();
+    let back = echelon::record::Detail::parse(EventKind::Reformation, &text).unwrap();
+    assert_eq!(back, first.detail);
 }

@@ -74,11 +74,11 @@ fn the_lt_baseline_flies_the_paper_3_uav_run() {
 #[test]
 fn three_of_six_down_re_form_a_triangle() {
     let r = run("field-6uav-3down", Algorithm::Vlt, 7);
-    let shapes: Vec<&str> = r
+    let shapes: Vec<String> = r
         .events
         .iter()
         .filter(|e| e.kind == EventKind::Reformation)
-        .map(|e| e.detail.as_str())
+        .map(|e| e.detail.to_string())
         .collect();
     assert!(shapes[0].starts_with("shape=6-gon;"), "{shapes:?}");
     assert!(
@@ -137,11 +137,11 @@ kind = "comm_loss"
     assert_eq!(at(150 + hold - 1).positions[2], at(149).positions[2]);
     assert!(at(150 + hold + 10).positions[2].z < at(149).positions[2].z - 0.4);
     assert_eq!(r.frames.last().unwrap().status[2], Status::CommLost);
-    let shapes: Vec<&str> = r
+    let shapes: Vec<String> = r
         .events
         .iter()
         .filter(|e| e.kind == EventKind::Reformation)
-        .map(|e| e.detail.as_str())
+        .map(|e| e.detail.to_string())
         .collect();
     assert!(
         shapes.last().unwrap().starts_with("shape=square;"),
@@ -306,6 +306,7 @@ fn the_paper_potential_is_guarded_clamped_and_counted() {
             .filter(|e| e.kind == EventKind::Singularity)
             .map(|e| {
                 e.detail
+                    .to_string()
                     .split_whitespace()
                     .next()
                     .unwrap()

@@ -12,7 +12,7 @@ use echelon::{Algorithm, Run};
 fn orders(r: &Run) -> Vec<(u64, String)> {
     (r.events.iter())
         .filter(|e| e.kind == EventKind::Order)
-        .map(|e| (e.iteration, e.detail.clone()))
+        .map(|e| (e.iteration, e.detail.to_string()))
         .collect()
 }
 
@@ -89,7 +89,7 @@ remove_obstacles = [0]
         .find(|e| e.kind == EventKind::Plan && e.iteration == 30)
         .expect("planned again at the order");
     assert!(
-        at_30.detail.starts_with("straight path"),
+        at_30.detail.to_string().starts_with("straight path"),
         "{}",
         at_30.detail
     );
@@ -109,7 +109,7 @@ fn a_formation_order_re_forms_the_swarm_with_its_shape_and_spacing() {
     let record = (r.events.iter())
         .find(|e| e.kind == EventKind::Reformation && e.iteration == 60)
         .expect("re-formed at the order");
-    let f: Reformation = record.detail.parse().unwrap();
+    let f: Reformation = record.detail.to_string().parse().unwrap();
     assert_eq!(f.shape, "line");
     // Four on a line, 0.8 apart, centred on the virtual leader.
     let mut along: Vec<f64> = f.slots.iter().map(|s| s.offset.length()).collect();

@@ -69,6 +69,7 @@ fn the_leader_keeps_the_formation_clearance_on_its_path() {
             .filter(|e| e.kind == EventKind::Plan)
             .filter_map(|e| {
                 e.detail
+                    .to_string()
                     .rsplit("formation radius ")
                     .next()?
                     .parse::<f64>()
@@ -145,7 +146,7 @@ fn a_leader_wedged_between_two_obstacles_on_a_path_that_fits_squeezes_through() 
         .find(|e| e.kind == EventKind::Squeeze)
         .unwrap();
     assert!(
-        squeeze.detail.starts_with("no progress for"),
+        squeeze.detail.to_string().starts_with("no progress for"),
         "{}",
         squeeze.detail
     );

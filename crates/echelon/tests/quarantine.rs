@@ -55,7 +55,7 @@ fn check_quarantined(r: &Run, why: &str) {
         .collect();
     assert_eq!(events.len(), 1, "{:?}", r.events);
     let e = events[0];
-    assert!(e.detail.contains(why), "{}", e.detail);
+    assert!(e.detail.to_string().contains(why), "{}", e.detail);
     let uav = e.uav.expect("names the member");
     let report = r
         .metrics

@@ -66,7 +66,7 @@ fn four_survivors_take_the_paper_s_centred_triangle_when_asked() {
             .find(|e| e.kind == echelon::record::EventKind::Reformation)
             .unwrap()
             .detail
-            .clone()
+            .to_string()
     };
     let last = last_shape(&run);
     assert!(last.starts_with("shape=centred triangle"), "{last}");

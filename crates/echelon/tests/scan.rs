@@ -249,7 +249,7 @@ fn the_scan_covers_the_field_with_and_without_its_loss() {
             let re_laned = r
                 .events
                 .iter()
-                .filter(|e| e.detail.starts_with("waypoints from"))
+                .filter(|e| e.detail.to_string().starts_with("waypoints from"))
                 .count();
             // Planned at the start of flight, again after the loss, then the repair.
             assert!(re_laned > usize::from(faults), "{re_laned}");

@@ -19,7 +19,7 @@ fn fly(name: &str, algorithm: Algorithm, seed: u64) -> Run {
 fn waypoint_events(r: &Run, word: &str) -> Vec<u64> {
     r.events
         .iter()
-        .filter(|e| e.kind == EventKind::Waypoint && e.detail.starts_with(word))
+        .filter(|e| e.kind == EventKind::Waypoint && e.detail.to_string().starts_with(word))
         .map(|e| e.iteration)
         .collect()
 }

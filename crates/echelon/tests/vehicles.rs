@@ -80,7 +80,7 @@ fn a_lost_motor_flips_the_quadrotor_and_the_swarm_re_forms_around_it() {
             .find(|e| e.kind == EventKind::Quarantine && e.uav == Some(uav))
             .unwrap_or_else(|| panic!("member {uav} never left its envelope"));
         assert!(
-            q.detail.contains("past 90°") || q.detail.contains("ground"),
+            q.detail.to_string().contains("past 90°") || q.detail.to_string().contains("ground"),
             "{}",
             q.detail
         );

@@ -349,7 +349,7 @@ impl Course {
                     r.formed.formation.radius
                 );
                 r.log.event(t, EventKind::Squeeze, None, detail);
-                let record = r.formed.record().to_string();
+                let record = r.formed.record();
                 r.log.event(t, EventKind::Reformation, None, record);
                 self.take_path(t, path, true, r);
                 return Ok(());
@@ -428,7 +428,7 @@ impl Course {
                 self.spacing, r.formed.formation.radius
             );
             r.log.event(t, EventKind::Restore, None, detail);
-            let record = r.formed.record().to_string();
+            let record = r.formed.record();
             r.log.event(t, EventKind::Reformation, None, record);
             self.take_path(t, path, true, r);
         }

@@ -47,7 +47,7 @@ pub(crate) fn apply(t: u64, schedule: &mut Schedule, swarm: &mut SwarmState, log
         };
         swarm.lost_since[f.uav] = t;
         swarm.touched = true;
-        log.event(t, EventKind::Fault, Some(f.uav), f.kind.as_str().into());
+        log.event(t, EventKind::Fault, Some(f.uav), f.kind.as_str());
         log.report(t, f.uav, f.kind);
     }
 }

@@ -54,20 +54,19 @@ impl Formed {
     pub fn record(&self) -> Reformation {
         let f = &self.formation;
         let sub = f.subswarms();
+        // Sized up front: at a million members a grown list would waste a quarter of its size.
+        let mut slots = Vec::with_capacity(f.members().len());
+        slots.extend(f.members().iter().filter_map(|&m| {
+            Some(Slot {
+                member: m as u32,
+                offset: f.offset(m)?,
+                subswarm: sub.and_then(|sub| sub.of(m)).map(|s| s as u32),
+            })
+        }));
         Reformation {
             shape: f.shape.clone(),
             scope: Scope::Whole,
-            slots: f
-                .members()
-                .iter()
-                .filter_map(|&m| {
-                    Some(Slot {
-                        member: m,
-                        offset: f.offset(m)?,
-                        subswarm: sub.and_then(|sub| sub.of(m)),
-                    })
-                })
-                .collect(),
+            slots,
         }
     }
 }

@@ -10,7 +10,7 @@
 use std::collections::VecDeque;
 
 use crate::faults::{FaultKind, FaultReport};
-use crate::record::{Event, EventKind};
+use crate::record::{Detail, Event, EventKind};
 
 /// How a mission ended.
 #[derive(Clone, Debug, PartialEq)]
@@ -86,12 +86,18 @@ impl Log {
         self.outcome.is_none()
     }
 
-    pub fn event(&mut self, iteration: u64, kind: EventKind, uav: Option<usize>, detail: String) {
+    pub fn event(
+        &mut self,
+        iteration: u64,
+        kind: EventKind,
+        uav: Option<usize>,
+        detail: impl Into<Detail>,
+    ) {
         self.events.push(Event {
             iteration,
             kind,
             uav,
-            detail,
+            detail: detail.into(),
         });
     }
 
@@ -122,7 +128,7 @@ impl Log {
 
     /// The mission arrived: the last row is `iteration`.
     pub fn arrive(&mut self, iteration: u64) {
-        self.event(iteration, EventKind::Phase, None, "arrived".into());
+        self.event(iteration, EventKind::Phase, None, "arrived");
         self.outcome = Some(Outcome {
             success: true,
             reason: "arrived".into(),
@@ -291,7 +297,7 @@ impl Log {
                 iteration: from,
                 kind: EventKind::Recovered,
                 uav: Some(uav),
-                detail,
+                detail: detail.into(),
             };
             self.events.insert(at, event);
         }
@@ -359,7 +365,7 @@ mod tests {
         // E climbs out again: 14 was no recovery.
         assert_eq!(row(&mut log, 15, 0.03), Inside);
         assert_eq!(row(&mut log, 16, 0.012), Pending { until: 18 });
-        log.event(17, EventKind::Plan, None, "logged at 17".into());
+        log.event(17, EventKind::Plan, None, "logged at 17");
         assert_eq!(row(&mut log, 17, 0.01), Pending { until: 18 });
         assert_eq!(log.reports[0].recovered, None, "not yet held");
         assert_eq!(row(&mut log, 18, 0.01), Outside);

@@ -69,14 +69,13 @@ pub(crate) fn update(
     for &j in &returning {
         dropped[j] = false;
         r.formed.formation.add(j);
-        r.log
-            .event(t, EventKind::Rejoined, Some(j), "heard again".into());
+        r.log.event(t, EventKind::Rejoined, Some(j), "heard again");
     }
     for &j in &lost {
         dropped[j] = true;
         r.formed.formation.remove(j);
         r.log
-            .event(t, EventKind::Detected, Some(j), detail.to_string());
+            .event(t, EventKind::Detected, Some(j), detail.as_str());
         r.log.detected(t, j);
     }
     r.formed.touched();
@@ -134,8 +133,7 @@ fn reform(
                 }
             }
             for record in records {
-                r.log
-                    .event(t, EventKind::Reformation, None, record.to_string());
+                r.log.event(t, EventKind::Reformation, None, record);
             }
             r.log.reformed(t);
             return;
@@ -160,7 +158,7 @@ fn reform(
     );
     r.formed.replace(formation, anchor);
     r.log.whole = Some(t);
-    let record = r.formed.record().to_string();
+    let record = r.formed.record();
     r.log.event(t, EventKind::Reformation, None, record);
     if phase == Phase::Flight {
         // A scan's swath is the formation's: a smaller one needs closer lanes.
@@ -217,13 +215,13 @@ pub(crate) fn yield_round(t: u64, formed: &mut Formed, scenario: &Scenario, log:
             scope: Scope::Yield { subswarm },
             slots: (slots.iter())
                 .map(|&(member, offset, _)| Slot {
-                    member,
+                    member: member as u32,
                     offset,
-                    subswarm: Some(subswarm),
+                    subswarm: Some(subswarm as u32),
                 })
                 .collect(),
         };
-        log.event(t, EventKind::Yield, None, record.to_string());
+        log.event(t, EventKind::Yield, None, record);
     }
     formed.touched();
 }

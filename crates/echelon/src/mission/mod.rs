@@ -87,7 +87,7 @@ use crate::metrics::scale::summarise;
 use crate::params::{Coordination, Params};
 use crate::radio::Radio;
 use crate::record::EventKind;
-use crate::scenario::{Algorithm, Scenario, ScenarioError};
+use crate::scenario::{Algorithm, Scenario, ScenarioError, Spawn};
 use crate::tracking::place_clear;
 use crate::vehicle::VehicleState;
 use crate::vehicle::fleet::Fleet;
@@ -242,10 +242,8 @@ impl Mission {
             next_order: 0,
             scenario,
         };
-        mission
-            .log
-            .event(0, EventKind::Phase, None, "gathering".into());
-        let formation = mission.formed.record().to_string();
+        mission.log.event(0, EventKind::Phase, None, "gathering");
+        let formation = mission.formed.record();
         mission
             .log
             .event(0, EventKind::Reformation, None, formation);
@@ -309,6 +307,12 @@ impl Mission {
     /// What the mission produced (call once it has ended; a mission still running reports
     /// "not finished").
     pub fn finish(mut self) -> Run {
+        if let (Spawn::Positions(spawn), Some(row0)) =
+            (&self.scenario.spawn, self.recorder.frames.first_mut())
+            && row0.positions.is_empty()
+        {
+            row0.positions.clone_from(spawn);
+        }
         let last = self.iteration;
         self.recorder.close_at_end(&mut self.log, last);
         let lt_leader = self.leader.uav();
@@ -431,6 +435,15 @@ impl Mission {
     /// (`Run::frames` then holds row 0 alone; the metrics are unaffected).
     pub fn without_frames(mut self) -> Mission {
         self.recorder.keep_frames = false;
+        // Row 0's positions are the given spawn's, which the scenario keeps anyway: one copy
+        // in flight (a million members' 24 bytes each), the frame's refilled by `finish`.
+        if let (Spawn::Positions(spawn), [row0]) =
+            (&self.scenario.spawn, &mut self.recorder.frames[..])
+            && row0.iteration == 0
+            && row0.positions == *spawn
+        {
+            row0.positions = Vec::new();
+        }
         self
     }
 

@@ -126,7 +126,7 @@ fn reform(r: &mut Reshape, shape: &crate::formation::ShapeKind, spacing: f64, sl
     let uav = r.leader.uav();
     let formation = assign_for(r.scenario, shape, spacing, &members, positions, anchor, uav);
     r.formed.replace(formation, anchor);
-    let record = r.formed.record().to_string();
+    let record = r.formed.record();
     r.log.event(t, EventKind::Reformation, None, record);
 }
 

@@ -50,7 +50,7 @@ pub(crate) fn advance(
             };
             if altitude_error < ALTITUDE_TOLERANCE && formed {
                 *phase = Phase::Flight;
-                r.log.event(t, EventKind::Phase, None, "flight".into());
+                r.log.event(t, EventKind::Phase, None, "flight");
                 // No way to the target (or along the task) at all: fail now, not at
                 // max_iterations.
                 course.relane(t, r);
@@ -87,8 +87,7 @@ pub(crate) fn advance(
             let anchor = r.leader.anchor(r.positions);
             let formed = in_shape(r, escort, flocking, error < threshold) && hold.settled;
             if course.task.chase(row, anchor, formed, r.scenario.tolerance) {
-                r.log
-                    .event(row, EventKind::Waypoint, None, "intercepted".into());
+                r.log.event(row, EventKind::Waypoint, None, "intercepted");
             }
             if course.task.over(row) {
                 match course.task.intercepted() {
@@ -177,8 +176,8 @@ mod tests {
         );
         let last = m.log.events.last().unwrap();
         assert_eq!(
-            (last.kind, last.detail.as_str()),
-            (EventKind::Phase, "arrived")
+            (last.kind, last.detail.to_string()),
+            (EventKind::Phase, "arrived".to_string())
         );
     }
 

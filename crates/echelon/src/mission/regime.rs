@@ -404,9 +404,9 @@ impl Regime for Subswarms {
                     .slots
                     .iter()
                     .map(|&(member, offset)| Slot {
-                        member,
+                        member: member as u32,
                         offset,
-                        subswarm: Some(r.subswarm),
+                        subswarm: Some(r.subswarm as u32),
                     })
                     .collect(),
             })
