@@ -162,7 +162,7 @@ impl Formation {
             .filter(|&i| offsets[i].is_some())
             .collect();
         let radius = largest_offset(&offsets);
-        let graph = (members.len() > EXACT_MAX).then(|| sparse_graph(&offsets, &members));
+        let graph = Formation::sparse_for(members.len()).then(|| sparse_graph(&offsets, &members));
         let desired = match &graph {
             Some(g) => Desired::Rows(row_distances(&offsets, g, |_| DVec2::ZERO)),
             None => complete_distances(&offsets, &members),
@@ -267,6 +267,12 @@ impl Formation {
     /// Whether this is a large swarm's formation (more than [`EXACT_MAX`] members, sparse graph).
     pub fn is_sparse(&self) -> bool {
         self.graph.is_some()
+    }
+
+    /// Whether a formation of `members` members is a large swarm's (see [`Formation::is_sparse`]),
+    /// flat or in subswarms.
+    pub fn sparse_for(members: usize) -> bool {
+        members > EXACT_MAX
     }
 
     /// The clearance the leader keeps from obstacles, planning and steering: the formation's

@@ -385,7 +385,13 @@ fn first_formation(scenario: &Scenario, position: &[DVec3]) -> (Box<dyn Leader>,
     match scenario.algorithm {
         Algorithm::Vlt | Algorithm::Flocking => {
             let start = centroid.truncate().extend(params.altitude);
-            let radius = assign(start, None).clearance_radius();
+            // A large swarm's clearance is nil whatever its slots: no trial assignment (at a
+            // million members it took half the setup).
+            let radius = if Formation::sparse_for(n) {
+                0.0
+            } else {
+                assign(start, None).clearance_radius()
+            };
             let vl = place_clear(start, &scenario.obstacles, radius, params, 100_000);
             (Box::new(VirtualLeader { position: vl }), assign(vl, None))
         }
