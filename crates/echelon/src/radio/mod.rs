@@ -171,9 +171,10 @@ impl Radio {
         let n = self.n;
         match &mut self.links {
             Links::Perfect(last) => {
+                let k = last.stamp(t, t, anchor);
                 for (j, &p) in position.iter().enumerate() {
                     if sending(j) {
-                        last.put(j, p, t, t, anchor);
+                        last.put(j, p, k);
                     }
                 }
             }
@@ -264,7 +265,10 @@ impl Radio {
             anchor,
         };
         match &mut self.links {
-            Links::Perfect(last) => last.put(sender, position, sent, arrived, anchor),
+            Links::Perfect(last) => {
+                let k = last.stamp(sent, arrived, anchor);
+                last.put(sender, position, k);
+            }
             Links::Lossy { mailbox, .. } => {
                 for i in (0..self.n).filter(|&i| i != sender) {
                     mailbox[i * self.n + sender] = Some(received);

@@ -3,7 +3,8 @@
 //! A state's position is the sender's own, but its stamp (sent, arrived, the anchor then) is the
 //! same for everyone who broadcast at that iteration. So each sender keeps its position and the
 //! number of a shared stamp: 28 bytes a member instead of a whole [`Received`]'s 64, which at a
-//! million members is most of the radio. A stamp no one's last state carries any more is reused.
+//! million members is most of the radio. The stamps no sender carries any more are dropped when
+//! the table fills (one new stamp an iteration: rarely).
 
 use glam::DVec3;
 
@@ -31,14 +32,18 @@ pub(super) struct Mailboxes {
     position: Vec<DVec3>,
     /// `stamp[j]`: the number of sender j's stamp in `stamps`.
     stamp: Vec<u32>,
+    /// The stamps given out, the latest last; some no sender carries any more until the table
+    /// is compacted (when full: it holds at most `n + SLACK`).
     stamps: Vec<Stamp>,
-    /// How many senders' last state carries each stamp (0: free for reuse).
-    users: Vec<u32>,
-    /// The stamps no one uses.
-    free: Vec<u32>,
-    /// The stamp given out last, to share with the next state that comes with the same one.
-    latest: u32,
+    /// Compaction's scratch: each stamp's new number.
+    renumber: Vec<u32>,
 }
+
+/// Stamps given out between two compactions, beyond one per sender.
+const SLACK: usize = 64;
+
+/// Not carried by any sender (compaction).
+const UNUSED: u32 = u32::MAX;
 
 impl Mailboxes {
     /// Everyone heard at `sent` = `arrived` = 0, at `start`, with the anchor at `anchor`.
@@ -48,20 +53,15 @@ impl Mailboxes {
             arrived: 0,
             anchor,
         };
-        // At most one stamp per sender is in use, and one more being given out: reserved now
-        // (address space until written) so that a step never allocates, whoever falls silent.
-        let most = start.len() + 1;
+        // Reserved now (address space until written) so that a step never allocates.
+        let most = start.len() + SLACK;
         let mut stamps = Vec::with_capacity(most);
         stamps.push(first);
-        let mut users = Vec::with_capacity(most);
-        users.push(start.len() as u32);
         Mailboxes {
             position: start.to_vec(),
             stamp: vec![0; start.len()],
             stamps,
-            users,
-            free: Vec::with_capacity(most),
-            latest: 0,
+            renumber: Vec::with_capacity(most),
         }
     }
 
@@ -88,40 +88,53 @@ impl Mailboxes {
         self.stamps[self.stamp[j] as usize].arrived
     }
 
-    /// Sender j's last state is now `position`, sent at `sent`, arrived at `arrived`, with the
-    /// anchor at `anchor`: the latest stamp if it is that one (bit for bit), else a new one.
-    #[inline]
-    pub fn put(&mut self, j: usize, position: DVec3, sent: u64, arrived: u64, anchor: DVec3) {
+    /// The number of the stamp (sent, arrived, anchor): the latest if it is the same bit for
+    /// bit, else a new one.
+    pub fn stamp(&mut self, sent: u64, arrived: u64, anchor: DVec3) -> u32 {
         let wanted = Stamp {
             sent,
             arrived,
             anchor,
         };
-        let latest = self.latest as usize;
-        let k = if self.users[latest] > 0 && self.stamps[latest].same(&wanted) {
-            self.latest
-        } else {
-            let k = match self.free.pop() {
-                Some(k) => {
-                    self.stamps[k as usize] = wanted;
-                    k
-                }
-                None => {
-                    self.stamps.push(wanted);
-                    self.users.push(0);
-                    (self.stamps.len() - 1) as u32
-                }
-            };
-            self.latest = k;
-            k
-        };
-        self.users[k as usize] += 1;
-        let old = std::mem::replace(&mut self.stamp[j], k) as usize;
-        self.users[old] -= 1;
-        if self.users[old] == 0 {
-            self.free.push(old as u32);
+        if let Some(last) = self.stamps.last()
+            && last.same(&wanted)
+        {
+            return (self.stamps.len() - 1) as u32;
         }
+        if self.stamps.len() == self.stamps.capacity() {
+            self.compact();
+        }
+        self.stamps.push(wanted);
+        (self.stamps.len() - 1) as u32
+    }
+
+    /// Sender j's last state is now `position`, with stamp `k` (from [`Mailboxes::stamp`]).
+    #[inline]
+    pub fn put(&mut self, j: usize, position: DVec3, k: u32) {
+        self.stamp[j] = k;
         self.position[j] = position;
+    }
+
+    /// Drops the stamps no sender carries, keeping the others in order (and so the latest
+    /// last, if carried).
+    fn compact(&mut self) {
+        self.renumber.clear();
+        self.renumber.resize(self.stamps.len(), UNUSED);
+        for &k in &self.stamp {
+            self.renumber[k as usize] = 0;
+        }
+        let mut kept = 0;
+        for k in 0..self.stamps.len() {
+            if self.renumber[k] != UNUSED {
+                self.stamps[kept] = self.stamps[k];
+                self.renumber[k] = kept as u32;
+                kept += 1;
+            }
+        }
+        self.stamps.truncate(kept);
+        for k in &mut self.stamp {
+            *k = self.renumber[*k as usize];
+        }
     }
 }
 
@@ -130,45 +143,50 @@ mod tests {
     use super::*;
 
     #[test]
-    fn states_sent_together_share_one_stamp_and_a_stamp_left_unused_is_reused() {
+    fn states_sent_together_share_one_stamp_and_the_stamps_no_one_carries_are_dropped() {
         let start = [DVec3::ZERO, DVec3::X, DVec3::Y];
         let mut m = Mailboxes::new(&start, DVec3::Z);
         let a = DVec3::new(1.0, 2.0, 3.0);
-        for t in 1..=50u64 {
+        for t in 1..=500u64 {
+            let k = m.stamp(t, t, a * t as f64);
             // Member 2 fell silent after iteration 3.
             for j in (0..3).filter(|&j| j != 2 || t <= 3) {
-                m.put(j, start[j] + DVec3::X * t as f64, t, t, a * t as f64);
+                m.put(j, start[j] + DVec3::X * t as f64, k);
             }
         }
         assert_eq!(
             m.get(0),
             Received {
-                sent: 50,
-                arrived: 50,
-                position: DVec3::X * 50.0,
-                anchor: a * 50.0,
+                sent: 500,
+                arrived: 500,
+                position: DVec3::X * 500.0,
+                anchor: a * 500.0,
             }
         );
         assert_eq!(m.get(2).sent, 3);
         assert_eq!(m.get(2).anchor, a * 3.0);
         assert_eq!(m.arrived(2), 3);
-        // Live: member 2's stamp and the latest; the rest came free and were taken again.
-        assert!(m.stamps.len() <= 3, "{} stamps", m.stamps.len());
-        assert_eq!(m.users.iter().sum::<u32>(), 3);
+        // Compacted on the way (50 stamps in a table of 3 + SLACK): never more than it holds.
+        assert!(m.stamps.len() <= 3 + SLACK, "{} stamps", m.stamps.len());
+        assert_eq!(m.stamps.capacity(), 3 + SLACK, "never grown");
     }
 
     #[test]
     fn a_state_with_another_stamp_gets_its_own() {
         let mut m = Mailboxes::new(&[DVec3::ZERO, DVec3::X], DVec3::ZERO);
-        m.put(0, DVec3::Z, 5, 7, DVec3::Y);
-        m.put(1, DVec3::X, 4, 7, DVec3::Y);
+        let k = m.stamp(5, 7, DVec3::Y);
+        m.put(0, DVec3::Z, k);
+        let k = m.stamp(4, 7, DVec3::Y);
+        m.put(1, DVec3::X, k);
         assert_ne!(m.stamp[0], m.stamp[1]);
         assert_eq!((m.get(0).sent, m.get(1).sent), (5, 4));
         assert_eq!((m.arrived(0), m.arrived(1)), (7, 7));
         assert_eq!(m.get(0).position, DVec3::Z);
         // A signed zero is another anchor: its stamp is not shared.
-        m.put(0, DVec3::Z, 8, 8, DVec3::ZERO);
-        m.put(1, DVec3::Z, 8, 8, -DVec3::ZERO);
+        let k = m.stamp(8, 8, DVec3::ZERO);
+        m.put(0, DVec3::Z, k);
+        let k = m.stamp(8, 8, -DVec3::ZERO);
+        m.put(1, DVec3::Z, k);
         assert_ne!(m.stamp[0], m.stamp[1]);
         assert_eq!(m.get(1).anchor.x.to_bits(), (-0.0f64).to_bits());
     }
