@@ -12,6 +12,7 @@ pub const ALTITUDE_TOLERANCE: f64 = 1e-3;
 
 /// Eqs. 5–6: the follower's altitude step `−(1/|N_i|) Σ_j (z_i − z_j)`, clamped to `max_step`.
 /// `neighbours` are the altitudes it received, the leader's included. Zero if it heard no one.
+#[inline]
 pub fn follower_altitude_step(
     z: f64,
     neighbours: impl IntoIterator<Item = f64>,

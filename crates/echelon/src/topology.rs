@@ -103,6 +103,7 @@ impl RowStochastic {
 
 /// One member's consensus row with equal weights over the values it received (Eq. 2 with
 /// `d_ij = 1/|N_i|`): the mean of its neighbours' values. `None` when it heard no one.
+#[inline]
 pub fn neighbour_mean(values: impl IntoIterator<Item = f64>) -> Option<f64> {
     let (sum, n) = values
         .into_iter()

@@ -33,13 +33,14 @@ pub(super) struct Mailboxes {
     /// `stamp[j]`: the number of sender j's stamp in `stamps`.
     stamp: Vec<u32>,
     /// The stamps given out, the latest last; some no sender carries any more until the table
-    /// is compacted (when full: it holds at most `n + SLACK`).
+    /// is compacted (when full; it holds `2 * SLACK` to start with, room for the few stamps
+    /// that silent members carry).
     stamps: Vec<Stamp>,
     /// Compaction's scratch: each stamp's new number.
     renumber: Vec<u32>,
 }
 
-/// Stamps given out between two compactions, beyond one per sender.
+/// Half the stamps the table holds to start with.
 const SLACK: usize = 64;
 
 /// Not carried by any sender (compaction).
@@ -53,15 +54,13 @@ impl Mailboxes {
             arrived: 0,
             anchor,
         };
-        // Reserved now (address space until written) so that a step never allocates.
-        let most = start.len() + SLACK;
-        let mut stamps = Vec::with_capacity(most);
+        let mut stamps = Vec::with_capacity(2 * SLACK);
         stamps.push(first);
         Mailboxes {
             position: start.to_vec(),
             stamp: vec![0; start.len()],
             stamps,
-            renumber: Vec::with_capacity(most),
+            renumber: Vec::with_capacity(2 * SLACK),
         }
     }
 
@@ -103,6 +102,14 @@ impl Mailboxes {
         }
         if self.stamps.len() == self.stamps.capacity() {
             self.compact();
+            // Still half full: more members carry stamps of their own than the table was made
+            // for (many fell silent at different iterations). It doubles, rarely.
+            if 2 * self.stamps.len() > self.stamps.capacity() {
+                let more = self.stamps.capacity();
+                self.stamps.reserve_exact(more);
+                self.renumber
+                    .reserve_exact(self.stamps.capacity() - self.renumber.len());
+            }
         }
         self.stamps.push(wanted);
         (self.stamps.len() - 1) as u32
@@ -166,9 +173,36 @@ mod tests {
         assert_eq!(m.get(2).sent, 3);
         assert_eq!(m.get(2).anchor, a * 3.0);
         assert_eq!(m.arrived(2), 3);
-        // Compacted on the way (50 stamps in a table of 3 + SLACK): never more than it holds.
-        assert!(m.stamps.len() <= 3 + SLACK, "{} stamps", m.stamps.len());
-        assert_eq!(m.stamps.capacity(), 3 + SLACK, "never grown");
+        // Compacted on the way (500 stamps in a table of 2 * SLACK): never grown.
+        assert_eq!(m.stamps.capacity(), 2 * SLACK, "never grown");
+    }
+
+    #[test]
+    fn members_silent_since_different_iterations_keep_their_stamps_as_the_table_grows() {
+        let n = 300;
+        let start = vec![DVec3::ZERO; n];
+        let mut m = Mailboxes::new(&start, DVec3::ZERO);
+        for t in 1..=400u64 {
+            let k = m.stamp(t, t, DVec3::X * t as f64);
+            // Member j < 200 falls silent after iteration j.
+            for j in (0..n).filter(|&j| j >= 200 || t <= j as u64) {
+                m.put(j, DVec3::Y * t as f64, k);
+            }
+        }
+        for j in 0..n {
+            let last = if j >= 200 { 400 } else { j as u64 };
+            let got = m.get(j);
+            assert_eq!((got.sent, got.arrived), (last, last), "member {j}");
+            assert_eq!(got.anchor, DVec3::X * last as f64, "member {j}");
+            if last > 0 {
+                assert_eq!(got.position, DVec3::Y * last as f64, "member {j}");
+            }
+        }
+        assert!(
+            m.stamps.capacity() > 2 * SLACK,
+            "grown for 200 silent members"
+        );
+        assert!(m.stamps.len() <= m.stamps.capacity());
     }
 
     #[test]
