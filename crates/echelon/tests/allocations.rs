@@ -78,15 +78,16 @@ fn a_steady_flight_step_allocates_nothing() {
         "field-6uav-3down: {allocated} allocations in {counted} steps"
     );
 
-    // A thousand members in subswarms among columns (the sparse graph, every thread). Flown on
+    // Five thousand members in subswarms among columns (the sparse graph, every thread, the
+    // closest pair searched in parallel). Flown on
     // a worker of rayon's pool, as a sweep flies its missions: a thread outside the pool
     // hands each parallel stage in through rayon's injector queue, which takes a block from
     // the heap every 63 jobs.
-    let scenario = bench_swarm(1000, DEFAULT_SUBSWARM).unwrap();
+    let scenario = bench_swarm(5000, DEFAULT_SUBSWARM).unwrap();
     let (counted, allocated) = rayon::scope(|_| steady(scenario, 5, 25));
     assert_eq!(counted, 25);
     assert_eq!(
         allocated, 0,
-        "1,000 members: {allocated} allocations in {counted} steps"
+        "5,000 members: {allocated} allocations in {counted} steps"
     );
 }

@@ -2,8 +2,13 @@
 //! linear time.
 
 use glam::DVec3;
+use rayon::prelude::*;
 
 use crate::spatial::{CellGrid, GRID_FROM};
+
+/// From this many bodies the grid's search runs on rayon, in chunks of [`PAIR_CHUNK`].
+const PARALLEL_FROM: usize = 4096;
+const PAIR_CHUNK: usize = 1024;
 
 /// Buffers for [`close_pairs`], reused row to row: the bodies sorted along x at the last row,
 /// which the next row's sort starts from (bodies move little: it is nearly sorted already).
@@ -49,17 +54,29 @@ pub fn close_pairs_among(
         && bodies.len() > GRID_FROM
         && let Some(grid) = grid
     {
-        let (mut closest, mut touching) = (f64::INFINITY, 0u64);
-        for &a in bodies {
-            let p = points[a];
-            grid.near(p, reach, |b| {
-                if b > a {
-                    let d = (p - points[b]).length();
-                    closest = closest.min(d);
-                    touching += u64::from(d < contact);
-                }
-            });
-        }
+        let near = |some: &[usize]| {
+            let (mut closest, mut touching) = (f64::INFINITY, 0u64);
+            for &a in some {
+                let p = points[a];
+                grid.near(p, reach, |b| {
+                    if b > a {
+                        let d = (p - points[b]).length();
+                        closest = closest.min(d);
+                        touching += u64::from(d < contact);
+                    }
+                });
+            }
+            (closest, touching)
+        };
+        // A minimum and a count: the same in any order, so on any number of threads.
+        let (closest, touching) = if bodies.len() >= PARALLEL_FROM {
+            bodies
+                .par_chunks(PAIR_CHUNK)
+                .map(near)
+                .reduce(|| (f64::INFINITY, 0), |a, b| (a.0.min(b.0), a.1 + b.1))
+        } else {
+            near(bodies)
+        };
         if closest <= reach {
             return (closest, touching);
         }
@@ -103,7 +120,7 @@ mod tests {
     fn close_pairs_match_brute_force() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let mut rnd = || rng.random_range(0.0..1.0);
-        for n in [0, 1, 2, 10, 300, 2000] {
+        for n in [0, 1, 2, 10, 300, 2000, 5000] {
             let points: Vec<DVec3> = (0..n)
                 .map(|_| DVec3::new(rnd() * 30.0, rnd() * 30.0, rnd() * 2.0))
                 .collect();
