@@ -2,7 +2,9 @@
 
 use glam::{DVec2, DVec3};
 
-use super::pairs::{PairScratch, close_pairs_among};
+use rayon::prelude::*;
+
+use super::pairs::{BODY_CHUNK, PARALLEL_BODIES, PairScratch, close_pairs_among};
 use super::{FlightMetrics, FormationErrorMetrics, PhaseMetrics, Phases};
 use crate::record::{Phase, Row};
 use crate::spatial::{CellGrid, GRID_FROM, ObstacleIndex};
@@ -47,6 +49,7 @@ pub struct MetricsAccumulator {
 const FEW_OBSTACLES: usize = 16;
 
 /// The least body–obstacle clearance and the contacts among the pairs tested.
+#[derive(Clone, Copy)]
 struct Tally {
     contact: f64,
     least: f64,
@@ -59,6 +62,15 @@ impl Tally {
             contact,
             least: f64::INFINITY,
             hits: 0,
+        }
+    }
+
+    /// Both tallies' pairs in one.
+    fn merge(a: Tally, b: Tally) -> Tally {
+        Tally {
+            contact: a.contact,
+            least: a.least.min(b.least),
+            hits: a.hits + b.hits,
         }
     }
 
@@ -228,12 +240,23 @@ impl MetricsAccumulator {
                     None => self.obstacle_index = Some(ObstacleIndex::build(obstacles, 2.0 * want)),
                 }
                 let index = self.obstacle_index.as_ref().expect("built above");
-                for &b in &self.bodies {
-                    let p = positions[b];
-                    for &k in index.near(p) {
-                        tally.add(&obstacles[k as usize], p);
+                let near = |some: &[usize]| {
+                    let mut tally = Tally::new(contact);
+                    for &b in some {
+                        let p = positions[b];
+                        for &k in index.near(p) {
+                            tally.add(&obstacles[k as usize], p);
+                        }
                     }
-                }
+                    tally
+                };
+                // A minimum and a count: the same in any order, so on any number of threads.
+                tally = if self.bodies.len() >= PARALLEL_BODIES {
+                    let parts = self.bodies.par_chunks(BODY_CHUNK).map(near);
+                    parts.reduce(|| Tally::new(contact), Tally::merge)
+                } else {
+                    near(&self.bodies)
+                };
                 index.reach()
             };
             // Every pair within the reach was tested: the least of them is the least of all.
@@ -372,27 +395,30 @@ mod tests {
                 height: 10.0,
             })
             .collect();
-        let mut acc = MetricsAccumulator::new(200, 0.1);
-        // Rows drifting from inside the field to 5,000 units away, jumping back in, then just
-        // past the field (the bodies' box clear of it) and far past it.
-        let shifts = [0.0, 0.3, 40.0, 5000.0, 0.1, 101.0, 130.0, 400.0];
-        for (row, shift) in shifts.into_iter().enumerate() {
-            let bodies: Vec<DVec3> = (0..200)
-                .map(|_| DVec3::new(rnd() * 100.0 + shift, rnd() * 100.0, rnd() * 6.0))
-                .collect();
-            let (mut least, mut hits) = (f64::INFINITY, 0);
-            for p in &bodies {
-                for o in &obstacles {
-                    least = least.min(o.signed_distance(*p));
-                    hits += u64::from(o.signed_distance(*p) < 0.1);
+        // 5,000 bodies: the search runs in parallel.
+        for n in [200, 5000] {
+            let mut acc = MetricsAccumulator::new(n, 0.1);
+            // Rows drifting from inside the field to 5,000 units away, jumping back in, then
+            // just past the field (the bodies' box clear of it) and far past it.
+            let shifts = [0.0, 0.3, 40.0, 5000.0, 0.1, 101.0, 130.0, 400.0];
+            for (row, shift) in shifts.into_iter().enumerate() {
+                let bodies: Vec<DVec3> = (0..n)
+                    .map(|_| DVec3::new(rnd() * 100.0 + shift, rnd() * 100.0, rnd() * 6.0))
+                    .collect();
+                let (mut least, mut hits) = (f64::INFINITY, 0);
+                for p in &bodies {
+                    for o in &obstacles {
+                        least = least.min(o.signed_distance(*p));
+                        hits += u64::from(o.signed_distance(*p) < 0.1);
+                    }
                 }
+                acc.bodies = (0..bodies.len()).collect();
+                assert_eq!(
+                    acc.clearances(&bodies, &obstacles),
+                    (least, hits),
+                    "{n} bodies, row {row}"
+                );
             }
-            acc.bodies = (0..bodies.len()).collect();
-            assert_eq!(
-                acc.clearances(&bodies, &obstacles),
-                (least, hits),
-                "row {row}"
-            );
         }
     }
 
