@@ -30,8 +30,9 @@ use crate::roster::{Guard, Roster, Sender};
 use crate::rundir::{SwarmConfig, Topology, write_json};
 pub use crate::summary::{FaultRecord, RejectedTotals, Summary};
 use crate::summary::{guard_totals, summarise};
-use crate::transport::{Link, Liveliness, peer_config, router_config};
-use crate::wire::{CLOCK, END, Message, Relayed, SIGNATURE, Tick, now_us};
+use crate::transport::{Link, peer_config, router_config};
+use crate::watch::{Input, Watch};
+use crate::wire::{CLOCK, END, Relayed, Tick, now_us};
 
 /// How the swarm keeps time.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -73,70 +74,11 @@ pub const INTERRUPT_GRACE: Duration = Duration::from_millis(500);
 /// never will, and the observer's real-time record, a few ticks behind, still ends where it
 /// would.
 pub(crate) const OVERRUN: u64 = 10;
-/// Real time: the share of the live members whose states must have come before a tick goes,
-/// and how long past its due time the clock holds it for them. A machine that stalls the whole
-/// swarm at once (on this host, every replica planning the route in the same tick) would
-/// otherwise leave everyone unlisted, and everyone lost after the heartbeat; a minority that is
-/// late is left out, as it should be. A held tick moves the schedule on by the hold.
-const QUORUM: (usize, usize) = (3, 4);
+/// Real time: how long past its due time the clock holds a tick for a quorum of reports (see
+/// [`Watch::hold`]). A held tick moves the schedule on by the hold.
 const HOLD_LIMIT: Duration = Duration::from_secs(2);
 /// How often a wait looks at the stop flag.
 const POLL: Duration = Duration::from_millis(50);
-
-enum Input {
-    State(Vec<u8>),
-    Token(&'static str, Liveliness),
-}
-
-/// What the launcher hears: each member's states of the newest few ticks, which processes are
-/// ready, and when each liveliness token went.
-struct Watch {
-    rx: mpsc::Receiver<Input>,
-    guard: Guard,
-    reported: Vec<BTreeMap<u64, Relayed>>,
-    ready: Vec<bool>,
-    gone_at: BTreeMap<u32, u64>,
-}
-
-impl Watch {
-    /// Takes in what comes within `timeout` (one message at most).
-    fn take(&mut self, timeout: Duration) {
-        match self.rx.recv_timeout(timeout) {
-            Ok(Input::State(p)) => {
-                if let Ok(Message::State(state)) = self.guard.accept(&p)
-                    && let Some(r) = self.reported.get_mut(state.uav as usize)
-                {
-                    // The guard took a whole state message: its last bytes are the signature.
-                    let signature = p[p.len() - SIGNATURE..].try_into().expect("64 bytes");
-                    r.insert(state.tick, Relayed { state, signature });
-                    while r.len() > 16 {
-                        r.pop_first();
-                    }
-                }
-            }
-            Ok(Input::Token("ready", Liveliness::Alive(u))) => {
-                if let Some(r) = self.ready.get_mut(u as usize) {
-                    *r = true;
-                }
-            }
-            Ok(Input::Token("alive", Liveliness::Gone(u))) => {
-                self.gone_at.entry(u).or_insert_with(now_us);
-            }
-            Ok(Input::Token(..)) | Err(_) => {}
-        }
-    }
-
-    /// Whether [`QUORUM`] of the live members (not `down`, token not gone) have reported
-    /// `tick`.
-    fn quorum(&self, down: &[bool], tick: u64) -> bool {
-        let (mut live, mut came) = (0, 0);
-        for j in (0..down.len()).filter(|&j| !down[j] && !self.gone_at.contains_key(&(j as u32))) {
-            live += 1;
-            came += usize::from(self.reported[j].contains_key(&tick));
-        }
-        QUORUM.1 * came >= QUORUM.0 * live
-    }
-}
 
 /// Flies `options.scenario` as a networked swarm; the run's files go into `options.out`.
 pub fn swarm(options: Options) -> anyhow::Result<Summary> {
@@ -297,16 +239,9 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
                     {
                         watch.take(left.min(POLL));
                     }
-                    if !watch.quorum(&down, t - 1) {
-                        let since = Instant::now();
-                        while !watch.quorum(&down, t - 1)
-                            && since.elapsed() < HOLD_LIMIT
-                            && !interrupted()
-                        {
-                            watch.take(Duration::from_millis(5));
-                        }
+                    if let Some(h) = watch.hold(&down, t - 1, HOLD_LIMIT, interrupted) {
                         held_ticks += 1;
-                        held += since.elapsed();
+                        held += h;
                     }
                 }
             }
@@ -522,67 +457,5 @@ fn wait_until(c: &mut Child, deadline: Instant) -> Option<std::process::ExitStat
             return None;
         }
         std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::wire::State;
-
-    /// A watch over `n` members whose reports are `came[j]` (tick 7 or nothing).
-    fn watch(came: &[bool]) -> Watch {
-        let dir = tempfile::tempdir().unwrap();
-        let roster = Roster::create(dir.path(), "quorum", came.len()).unwrap();
-        let report = |uav: u32| {
-            let state = State {
-                uav,
-                tick: 7,
-                ..State::default()
-            };
-            BTreeMap::from([(
-                7,
-                Relayed {
-                    state,
-                    signature: [0; SIGNATURE],
-                },
-            )])
-        };
-        Watch {
-            rx: mpsc::channel().1,
-            guard: Guard::new(roster),
-            reported: (0..came.len() as u32)
-                .map(|j| {
-                    if came[j as usize] {
-                        report(j)
-                    } else {
-                        BTreeMap::new()
-                    }
-                })
-                .collect(),
-            ready: vec![true; came.len()],
-            gone_at: BTreeMap::new(),
-        }
-    }
-
-    #[test]
-    fn a_tick_goes_once_three_quarters_of_the_live_members_have_reported() {
-        let up = [false; 8];
-        // 6 of 8 is three quarters; 5 of 8 is not.
-        let six = [true, true, true, true, true, true, false, false];
-        assert!(watch(&six).quorum(&up, 7));
-        let five = [true, true, true, true, true, false, false, false];
-        assert!(!watch(&five).quorum(&up, 7));
-        // Another tick's reports do not count.
-        assert!(!watch(&six).quorum(&up, 8));
-        // The killed and those whose token went are not waited for: 5 of the 6 left.
-        let mut down = up;
-        down[6] = true;
-        let mut w = watch(&five);
-        w.gone_at.insert(7, 0);
-        assert!(!w.quorum(&up, 7), "the token alone leaves 5 of 7");
-        assert!(w.quorum(&down, 7));
-        // Nobody left alive: nothing to wait for.
-        assert!(watch(&[false; 3]).quorum(&[true; 3], 7));
     }
 }

@@ -27,4 +27,6 @@ pub mod rundir;
 pub mod summary;
 #[cfg(feature = "zenoh")]
 pub mod transport;
+#[cfg(feature = "zenoh")]
+mod watch;
 pub mod wire;
