@@ -6,12 +6,21 @@
 //! out candidates (the caller tests the exact distance). Deterministic: no hashing.
 
 use glam::{DVec2, DVec3};
+use rayon::prelude::*;
 
 use crate::world::Obstacle;
 
 /// Up to this many members, sensing scans every body (in index order, as the paper's small
 /// swarms always did) and the closest pair is found by a sweep; beyond, through a [`CellGrid`].
 pub const GRID_FROM: usize = 64;
+
+/// From this many points a grid's rebuild finds the bounds and the cells on rayon, in chunks
+/// of [`POINT_CHUNK`].
+pub const PARALLEL_POINTS: usize = 4096;
+const POINT_CHUNK: usize = 1024;
+
+/// The key of a point left out of the grid.
+const OUT: u32 = u32::MAX;
 
 /// Points binned by x–y cell (row-major cells, ascending point index within a cell).
 #[derive(Clone, Debug, Default)]
@@ -23,7 +32,7 @@ pub struct CellGrid {
     /// `start[c]..start[c + 1]` indexes `items` for cell c (row-major).
     start: Vec<u32>,
     items: Vec<u32>,
-    /// While rebuilding: each point's cell, in point order.
+    /// While rebuilding: each point's cell ([`OUT`] for one left out), in point order.
     keys: Vec<u32>,
 }
 
@@ -63,17 +72,41 @@ impl CellGrid {
     }
 
     /// Bins `positions[i]` for every `i` that `include` takes, in place: the same grid as
-    /// [`CellGrid::build`] of those points, reusing this one's memory.
-    pub fn rebuild(&mut self, positions: &[DVec3], include: impl Fn(usize) -> bool, cell: f64) {
+    /// [`CellGrid::build`] of those points, reusing this one's memory. From
+    /// [`PARALLEL_POINTS`] points the bounds and the cells are found on rayon (a minimum, a
+    /// maximum and each point's own cell: the same in any order); the binning stays in order.
+    pub fn rebuild(
+        &mut self,
+        positions: &[DVec3],
+        include: impl Fn(usize) -> bool + Sync,
+        cell: f64,
+    ) {
         let point = |i: usize| {
             let p = positions[i].truncate();
             (include(i) && p.is_finite()).then_some(p)
         };
-        let mut count = 0;
-        let (lo, hi) = bounds((0..positions.len()).filter_map(point).map(|p| {
-            count += 1;
-            (p, p)
-        }));
+        let n = positions.len();
+        let parallel = n >= PARALLEL_POINTS;
+        let (count, lo, hi) = if parallel {
+            let none = || (0, DVec2::INFINITY, DVec2::NEG_INFINITY);
+            let (count, lo, hi) = (0..n)
+                .into_par_iter()
+                .with_min_len(POINT_CHUNK)
+                .filter_map(point)
+                .map(|p| (1, p, p))
+                .reduce(none, |a, b| (a.0 + b.0, a.1.min(b.1), a.2.max(b.2)));
+            match count {
+                0 => (0, DVec2::ZERO, DVec2::ZERO),
+                _ => (count, lo, hi),
+            }
+        } else {
+            let mut count = 0;
+            let (lo, hi) = bounds((0..n).filter_map(point).map(|p| {
+                count += 1;
+                (p, p)
+            }));
+            (count, lo, hi)
+        };
         let most = 4 * count + 64;
         let (cell, cols, rows) = layout(lo, hi, cell, most);
         self.cell = cell;
@@ -84,38 +117,46 @@ impl CellGrid {
         // step after step never allocates again.
         self.start
             .reserve((most + 1).saturating_sub(self.start.len()));
-        self.items
-            .reserve(positions.len().saturating_sub(self.items.len()));
-        self.keys
-            .reserve(positions.len().saturating_sub(self.keys.len()));
+        self.items.reserve(n.saturating_sub(self.items.len()));
+        self.keys.reserve(n.saturating_sub(self.keys.len()));
         self.start.clear();
         self.start.resize(cols * rows + 1, 0);
         self.items.clear();
         self.items.resize(count, 0);
-        self.keys.clear();
-        for i in 0..positions.len() {
-            if let Some(p) = point(i) {
-                let c = self.cell_of(p);
-                self.start[c + 1] += 1;
-                self.keys.push(c as u32);
+        // Each point's cell, `OUT` for those left out.
+        let mut keys = std::mem::take(&mut self.keys);
+        keys.clear();
+        keys.resize(n, OUT);
+        let grid = &*self;
+        let key = |i: usize| point(i).map_or(OUT, |p| grid.cell_of(p) as u32);
+        if parallel {
+            let chunks = keys.par_chunks_mut(POINT_CHUNK).enumerate();
+            chunks.for_each(|(k, chunk)| {
+                for (j, c) in chunk.iter_mut().enumerate() {
+                    *c = key(k * POINT_CHUNK + j);
+                }
+            });
+        } else {
+            for (i, c) in keys.iter_mut().enumerate() {
+                *c = key(i);
             }
+        }
+        for &c in keys.iter().filter(|&&c| c != OUT) {
+            self.start[c as usize + 1] += 1;
         }
         for c in 0..cols * rows {
             self.start[c + 1] += self.start[c];
         }
         // Fill each cell from its start, then shift the starts back into place.
-        let mut keys = self.keys.iter();
-        for i in 0..positions.len() {
-            if point(i).is_some() {
-                let c = *keys.next().expect("one key a point") as usize;
-                self.items[self.start[c] as usize] = i as u32;
-                self.start[c] += 1;
-            }
+        for (i, &c) in keys.iter().enumerate().filter(|(_, c)| **c != OUT) {
+            self.items[self.start[c as usize] as usize] = i as u32;
+            self.start[c as usize] += 1;
         }
         for c in (1..=cols * rows).rev() {
             self.start[c] = self.start[c - 1];
         }
         self.start[0] = 0;
+        self.keys = keys;
     }
 
     /// The side of a cell (at least the one asked for).
@@ -440,11 +481,18 @@ mod tests {
 
     #[test]
     fn a_grid_rebuilt_in_place_is_the_grid_built_afresh() {
-        let points = cloud(700, 5);
+        // 6,000 points: rebuilt on rayon; k = 1 leaves every point out.
+        for n in [700, 6000] {
+            let points = cloud(n, 5);
+            rebuilt_as_built(&points);
+        }
+    }
+
+    fn rebuilt_as_built(points: &[DVec3]) {
         let mut grid = CellGrid::default();
-        for (k, cell) in [(2, 1.5), (3, 0.4), (5, 7.0)] {
+        for (k, cell) in [(2, 1.5), (3, 0.4), (5, 7.0), (1, 1.0)] {
             let keep = |i: usize| !i.is_multiple_of(k);
-            grid.rebuild(&points, keep, cell);
+            grid.rebuild(points, keep, cell);
             let fresh = CellGrid::build(
                 points.iter().copied().enumerate().filter(|(i, _)| keep(*i)),
                 cell,
@@ -454,7 +502,9 @@ mod tests {
                 (fresh.cell, fresh.origin, fresh.cols, fresh.rows)
             );
             assert_eq!((&grid.start, &grid.items), (&fresh.start, &fresh.items));
-            assert!(grid.within(&points, points[1], 2.0).contains(&1));
+            if k > 1 {
+                assert!(grid.within(points, points[1], 2.0).contains(&1));
+            }
         }
     }
 
