@@ -60,6 +60,7 @@ pub struct Subswarms {
     /// subswarms' numbers, its offsets their leaders' slots.
     pub leaders: Formation,
     /// `home[i]`: member i's slot as its polygon was assigned (what a yielding ring returns to).
+    /// Empty when the rings do not yield (16 bytes a member not kept).
     pub(super) home: Vec<DVec2>,
     /// Each subswarm's gaps open at the last step (see `yielding`): a subswarm with one is
     /// passing an obstacle.
@@ -231,7 +232,10 @@ impl Formation {
             .iter()
             .map(|o| Some(heading.rotate(*o)))
             .collect();
-        let home: Vec<DVec2> = offsets.iter().map(|o| o.unwrap_or_default()).collect();
+        let home: Vec<DVec2> = match split.yields {
+            true => offsets.iter().map(|o| o.unwrap_or_default()).collect(),
+            false => Vec::new(),
+        };
         let leaders = Formation::from_offsets(leader_shape.name.clone(), leader_offsets);
         let radius = largest_offset(&offsets);
         let origin = |i: usize| match of[i] {
@@ -339,7 +343,9 @@ impl Formation {
             for (k, slot) in assign(&relative, &shape).into_iter().enumerate() {
                 let offset = centre + shape[slot];
                 self.offsets[group[k]] = Some(offset);
-                sub.home[group[k]] = offset;
+                if let Some(home) = sub.home.get_mut(group[k]) {
+                    *home = offset;
+                }
                 slots.push((group[k], offset));
             }
             // A new polygon: any gap opens afresh.

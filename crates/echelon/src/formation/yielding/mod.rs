@@ -58,7 +58,7 @@ impl Formation {
     /// gap has closed (back to its polygon exactly), each by at most half `speed` along the
     /// ring; each change is returned with the slots that moved, their
     /// new offsets and how far they moved. The formation links stay: a ring keeps its order,
-    /// so its members their neighbours.
+    /// so its members their neighbours. Nothing yields in subswarms split without `yields`.
     pub fn yield_subswarms(
         &mut self,
         leaders: &[DVec3],
@@ -82,6 +82,10 @@ impl Formation {
         else {
             return changes;
         };
+        // Rings that do not yield keep no home slots to return to.
+        if !sub.split().yields {
+            return changes;
+        }
         let (mut open_now, mut angles, mut warped) = (Vec::new(), Vec::new(), Vec::new());
         for s in 0..sub.groups.len() {
             let group = &sub.groups[s];
