@@ -14,10 +14,26 @@ use crate::world::Obstacle;
 /// swarms always did) and the closest pair is found by a sweep; beyond, through a [`CellGrid`].
 pub const GRID_FROM: usize = 64;
 
-/// From this many points a grid's rebuild finds the bounds and the cells on rayon, in chunks
-/// of [`POINT_CHUNK`].
-pub const PARALLEL_POINTS: usize = 4096;
-const POINT_CHUNK: usize = 1024;
+/// From this many points (bodies) a pass over them runs on rayon, in chunks of
+/// [`POINT_CHUNK`]: a grid's rebuild, a row's closest pair and obstacle clearance.
+pub(crate) const PARALLEL_POINTS: usize = 4096;
+pub(crate) const POINT_CHUNK: usize = 1024;
+
+/// `f` over `items` in chunks, the results merged: on rayon from [`PARALLEL_POINTS`] items, in
+/// one go below. `merge` must give the same in any order (a minimum, a count), so that the
+/// result is the same on any number of threads.
+pub(crate) fn merged<I: Sync, T: Send>(
+    items: &[I],
+    empty: impl Fn() -> T + Sync + Send,
+    f: impl Fn(&[I]) -> T + Sync + Send,
+    merge: impl Fn(T, T) -> T + Sync + Send,
+) -> T {
+    if items.len() >= PARALLEL_POINTS {
+        items.par_chunks(POINT_CHUNK).map(f).reduce(empty, merge)
+    } else {
+        f(items)
+    }
+}
 
 /// The key of a point left out of the grid.
 const OUT: u32 = u32::MAX;
@@ -72,9 +88,9 @@ impl CellGrid {
     }
 
     /// Bins `positions[i]` for every `i` that `include` takes, in place: the same grid as
-    /// [`CellGrid::build`] of those points, reusing this one's memory. From
-    /// [`PARALLEL_POINTS`] points the bounds and the cells are found on rayon (a minimum, a
-    /// maximum and each point's own cell: the same in any order); the binning stays in order.
+    /// [`CellGrid::build`] of those points, reusing this one's memory. From 4,096 points the
+    /// bounds and the cells are found on rayon (a minimum, a maximum and each point's own cell:
+    /// the same in any order); the binning stays in order.
     pub fn rebuild(
         &mut self,
         positions: &[DVec3],

@@ -2,12 +2,10 @@
 
 use glam::{DVec2, DVec3};
 
-use rayon::prelude::*;
-
-use super::pairs::{BODY_CHUNK, PARALLEL_BODIES, PairScratch, close_pairs_among};
+use super::pairs::{PairScratch, close_pairs_among};
 use super::{FlightMetrics, FormationErrorMetrics, PhaseMetrics, Phases};
 use crate::record::{Phase, Row};
-use crate::spatial::{CellGrid, GRID_FROM, ObstacleIndex};
+use crate::spatial::{CellGrid, GRID_FROM, ObstacleIndex, merged};
 use crate::world::{Obstacle, Status};
 
 fn phase_index(p: Phase) -> usize {
@@ -251,12 +249,7 @@ impl MetricsAccumulator {
                     tally
                 };
                 // A minimum and a count: the same in any order, so on any number of threads.
-                tally = if self.bodies.len() >= PARALLEL_BODIES {
-                    let parts = self.bodies.par_chunks(BODY_CHUNK).map(near);
-                    parts.reduce(|| Tally::new(contact), Tally::merge)
-                } else {
-                    near(&self.bodies)
-                };
+                tally = merged(&self.bodies, || Tally::new(contact), near, Tally::merge);
                 index.reach()
             };
             // Every pair within the reach was tested: the least of them is the least of all.

@@ -2,14 +2,8 @@
 //! linear time.
 
 use glam::DVec3;
-use rayon::prelude::*;
 
-use crate::spatial::{CellGrid, GRID_FROM};
-
-/// From this many bodies a row's searches (closest pair, obstacle clearance) run on rayon, in
-/// chunks of [`BODY_CHUNK`].
-pub(crate) const PARALLEL_BODIES: usize = 4096;
-pub(crate) const BODY_CHUNK: usize = 1024;
+use crate::spatial::{CellGrid, GRID_FROM, merged};
 
 /// Buffers for [`close_pairs`], reused row to row: the bodies sorted along x at the last row,
 /// which the next row's sort starts from (bodies move little: it is nearly sorted already).
@@ -70,14 +64,8 @@ pub fn close_pairs_among(
             (closest, touching)
         };
         // A minimum and a count: the same in any order, so on any number of threads.
-        let (closest, touching) = if bodies.len() >= PARALLEL_BODIES {
-            bodies
-                .par_chunks(BODY_CHUNK)
-                .map(near)
-                .reduce(|| (f64::INFINITY, 0), |a, b| (a.0.min(b.0), a.1 + b.1))
-        } else {
-            near(bodies)
-        };
+        let none = || (f64::INFINITY, 0);
+        let (closest, touching) = merged(bodies, none, near, |a, b| (a.0.min(b.0), a.1 + b.1));
         if closest <= reach {
             return (closest, touching);
         }
