@@ -127,15 +127,15 @@ impl Radio {
     /// Everyone has heard everyone's starting position at iteration 0, the anchor at `anchor`.
     pub fn new(comm: Comm, seed: u64, start: &[DVec3], anchor: DVec3) -> Radio {
         let n = start.len();
-        let first = |p: DVec3| Received {
-            sent: 0,
-            arrived: 0,
-            position: p,
-            anchor,
-        };
         let links = if comm.is_perfect() {
             Links::Perfect(Mailboxes::new(start, anchor))
         } else {
+            let first = |p: DVec3| Received {
+                sent: 0,
+                arrived: 0,
+                position: p,
+                anchor,
+            };
             let keep = (comm.delay + comm.delay_jitter + 1) as usize;
             Links::Lossy {
                 mailbox: (0..n * n).map(|k| Some(first(start[k % n]))).collect(),
@@ -258,18 +258,18 @@ impl Radio {
         position: DVec3,
         anchor: DVec3,
     ) {
-        let received = Received {
-            sent,
-            arrived,
-            position,
-            anchor,
-        };
         match &mut self.links {
             Links::Perfect(last) => {
                 let k = last.stamp(sent, arrived, anchor);
                 last.put(sender, position, k);
             }
             Links::Lossy { mailbox, .. } => {
+                let received = Received {
+                    sent,
+                    arrived,
+                    position,
+                    anchor,
+                };
                 for i in (0..self.n).filter(|&i| i != sender) {
                     mailbox[i * self.n + sender] = Some(received);
                 }

@@ -10,8 +10,9 @@ use glam::DVec3;
 
 use super::Received;
 
-/// When a state was sent and arrived, and the anchor as it stood when it was sent.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// When a state was sent and arrived, and the anchor as it stood when it was sent. Compared by
+/// [`Stamp::same`] only (`==` would take −0 for +0).
+#[derive(Clone, Copy, Debug)]
 struct Stamp {
     sent: u64,
     arrived: u64,
@@ -202,7 +203,6 @@ mod tests {
             m.stamps.capacity() > 2 * SLACK,
             "grown for 200 silent members"
         );
-        assert!(m.stamps.len() <= m.stamps.capacity());
     }
 
     #[test]
