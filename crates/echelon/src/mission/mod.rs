@@ -87,7 +87,7 @@ use crate::metrics::scale::summarise;
 use crate::params::{Coordination, Params};
 use crate::radio::Radio;
 use crate::record::EventKind;
-use crate::scenario::{Algorithm, Scenario, ScenarioError, Spawn};
+use crate::scenario::{Algorithm, Scenario, ScenarioError};
 use crate::tracking::place_clear;
 use crate::vehicle::VehicleState;
 use crate::vehicle::fleet::Fleet;
@@ -307,11 +307,8 @@ impl Mission {
     /// What the mission produced (call once it has ended; a mission still running reports
     /// "not finished").
     pub fn finish(mut self) -> Run {
-        if let (Spawn::Positions(spawn), Some(row0)) =
-            (&self.scenario.spawn, self.recorder.frames.first_mut())
-            && row0.positions.is_empty()
-        {
-            row0.positions.clone_from(spawn);
+        if let Some(spawn) = self.scenario.given_positions() {
+            self.recorder.return_row0(spawn);
         }
         let last = self.iteration;
         self.recorder.close_at_end(&mut self.log, last);
@@ -441,14 +438,8 @@ impl Mission {
     /// (`Run::frames` then holds row 0 alone; the metrics are unaffected).
     pub fn without_frames(mut self) -> Mission {
         self.recorder.keep_frames = false;
-        // Row 0's positions are the given spawn's, which the scenario keeps anyway: one copy
-        // in flight (a million members' 24 bytes each), the frame's refilled by `finish`.
-        if let (Spawn::Positions(spawn), [row0]) =
-            (&self.scenario.spawn, &mut self.recorder.frames[..])
-            && row0.iteration == 0
-            && row0.positions == *spawn
-        {
-            row0.positions = Vec::new();
+        if let Some(spawn) = self.scenario.given_positions() {
+            self.recorder.lend_row0(spawn);
         }
         self
     }

@@ -106,6 +106,26 @@ impl Recorder {
         }
     }
 
+    /// With frames off: row 0's positions dropped if they are `spawn`, which the scenario
+    /// keeps anyway (a million members' 24 bytes each, one copy fewer in flight).
+    pub fn lend_row0(&mut self, spawn: &[DVec3]) {
+        if let [row0] = &mut self.frames[..]
+            && row0.iteration == 0
+            && row0.positions == spawn
+        {
+            row0.positions = Vec::new();
+        }
+    }
+
+    /// Row 0's positions back from `spawn`, if [`Recorder::lend_row0`] took them.
+    pub fn return_row0(&mut self, spawn: &[DVec3]) {
+        if let Some(row0) = self.frames.first_mut()
+            && row0.positions.is_empty()
+        {
+            row0.positions.extend_from_slice(spawn);
+        }
+    }
+
     /// The last row recorded.
     pub fn latest(&self) -> Row<'_> {
         let (positions, status) = self.metrics.last_row();

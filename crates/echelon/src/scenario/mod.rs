@@ -272,6 +272,14 @@ impl Scenario {
         Ok(self)
     }
 
+    /// The starting positions, when the scenario gives them (`swarm.positions`).
+    pub fn given_positions(&self) -> Option<&[DVec3]> {
+        match &self.spawn {
+            Spawn::Positions(p) => Some(p),
+            Spawn::RandomBox { .. } => None,
+        }
+    }
+
     /// The members' starting positions: as given, or drawn from the seed in the spawn box, at
     /// least [`SPAWN_SEPARATION`] body radii apart and two body radii clear of every obstacle.
     pub fn spawn_positions(&self) -> Result<Vec<DVec3>, ScenarioError> {
