@@ -26,7 +26,7 @@ use anyhow::{Context, bail};
 use echelon::faults::{FaultKind, schedule};
 use echelon::{Mission, Role, Scenario};
 
-use crate::roster::{Guard, Roster, Sender};
+use crate::roster::{Roster, Sender};
 use crate::rundir::{SwarmConfig, Topology, write_json};
 pub use crate::summary::{FaultRecord, RejectedTotals, Summary};
 use crate::summary::{guard_totals, summarise};
@@ -164,13 +164,8 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
             .push(Some(spawn(&args, &format!("{uav}.log"))?));
     }
     let started = Instant::now();
-    let mut watch = Watch {
-        rx,
-        guard: Guard::new(roster),
-        reported: vec![BTreeMap::new(); n],
-        ready: vec![false; n + 1],
-        gone_at: BTreeMap::new(),
-    };
+    // The members and the observer report ready.
+    let mut watch = Watch::new(rx, roster, n, n + 1);
     // The last tick sent, kept if the run ends in an error (an interrupted one's, often: a
     // signal to the whole process group takes the agents too, and the launcher sees them die).
     let mut t = 0u64;

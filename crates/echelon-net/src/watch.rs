@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use crate::roster::Guard;
+use crate::roster::{Guard, Roster};
 use crate::transport::Liveliness;
 use crate::wire::{Message, Relayed, SIGNATURE, now_us};
 
@@ -25,7 +25,7 @@ pub(crate) enum Input {
 /// What the launcher hears: each member's states of the newest few ticks, which processes are
 /// ready, and when each liveliness token went.
 pub(crate) struct Watch {
-    pub(crate) rx: mpsc::Receiver<Input>,
+    rx: mpsc::Receiver<Input>,
     pub(crate) guard: Guard,
     pub(crate) reported: Vec<BTreeMap<u64, Relayed>>,
     pub(crate) ready: Vec<bool>,
@@ -33,6 +33,23 @@ pub(crate) struct Watch {
 }
 
 impl Watch {
+    /// Listening on `rx` for the states of `members` signed by `roster`'s keys, and for
+    /// `processes` processes to be ready; nothing heard yet.
+    pub(crate) fn new(
+        rx: mpsc::Receiver<Input>,
+        roster: Roster,
+        members: usize,
+        processes: usize,
+    ) -> Watch {
+        Watch {
+            rx,
+            guard: Guard::new(roster),
+            reported: vec![BTreeMap::new(); members],
+            ready: vec![false; processes],
+            gone_at: BTreeMap::new(),
+        }
+    }
+
     /// Takes in what comes within `timeout` (one message at most).
     pub(crate) fn take(&mut self, timeout: Duration) {
         match self.rx.recv_timeout(timeout) {
@@ -94,7 +111,7 @@ impl Watch {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::roster::{Roster, Sender};
+    use crate::roster::Sender;
     use crate::wire::State;
 
     /// A watch over `n` members whose reports are `came[j]` (tick 7 or nothing).
@@ -115,21 +132,11 @@ mod tests {
                 },
             )])
         };
-        Watch {
-            rx: mpsc::channel().1,
-            guard: Guard::new(roster),
-            reported: (0..came.len() as u32)
-                .map(|j| {
-                    if came[j as usize] {
-                        report(j)
-                    } else {
-                        BTreeMap::new()
-                    }
-                })
-                .collect(),
-            ready: vec![true; came.len()],
-            gone_at: BTreeMap::new(),
+        let mut w = Watch::new(mpsc::channel().1, roster, came.len(), came.len());
+        for j in (0..came.len()).filter(|&j| came[j]) {
+            w.reported[j] = report(j as u32);
         }
+        w
     }
 
     #[test]
@@ -157,14 +164,7 @@ mod tests {
     fn listening(dir: &std::path::Path, n: usize) -> (Watch, mpsc::Sender<Input>) {
         let roster = Roster::create(dir, "hold", n).unwrap();
         let (tx, rx) = mpsc::channel();
-        let watch = Watch {
-            rx,
-            guard: Guard::new(roster),
-            reported: vec![BTreeMap::new(); n],
-            ready: vec![true; n],
-            gone_at: BTreeMap::new(),
-        };
-        (watch, tx)
+        (Watch::new(rx, roster, n, n), tx)
     }
 
     /// Member `uav`'s signed report of `tick`.
