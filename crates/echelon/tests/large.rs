@@ -215,9 +215,11 @@ fn a_large_swarms_pull_leaves_out_the_neighbours_an_obstacle_is_pushing() {
 }
 
 #[test]
-fn a_run_without_frames_still_ends_with_row_0_as_flown_and_its_slots_typed() {
-    // Given positions (the bench swarm's): row 0's copy is dropped in flight and refilled.
+fn row_0_ends_as_flown_with_frames_or_without_and_its_slots_typed() {
+    // Given positions (the bench swarm's): row 0 copies none of them while the mission flies,
+    // with frames or without, and has them back at the end.
     let s = echelon::generate::bench_swarm(200, 16).unwrap();
+    let spawn = s.given_positions().expect("given positions").to_vec();
     let fly = |m: Mission| {
         let mut m = m;
         for _ in 0..5 {
@@ -227,7 +229,8 @@ fn a_run_without_frames_still_ends_with_row_0_as_flown_and_its_slots_typed() {
     };
     let full = fly(Mission::new(s.clone()).unwrap());
     let lean = fly(Mission::new(s).unwrap().without_frames());
-    assert_eq!(lean.frames.len(), 1);
+    assert_eq!((full.frames.len(), lean.frames.len()), (6, 1));
+    assert_eq!(full.frames[0].positions, spawn);
     assert_eq!(lean.frames[0], full.frames[0]);
     assert_eq!(lean.events, full.events);
     // The first formation's event lists every slot, typed, and reads back from its text.

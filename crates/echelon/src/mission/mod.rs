@@ -438,9 +438,6 @@ impl Mission {
     /// (`Run::frames` then holds row 0 alone; the metrics are unaffected).
     pub fn without_frames(mut self) -> Mission {
         self.recorder.keep_frames = false;
-        if let Some(spawn) = self.scenario.given_positions() {
-            self.recorder.lend_row0(spawn);
-        }
         self
     }
 

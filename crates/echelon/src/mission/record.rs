@@ -106,18 +106,7 @@ impl Recorder {
         }
     }
 
-    /// With frames off: row 0's positions dropped if they are `spawn`, which the scenario
-    /// keeps anyway (a million members' 24 bytes each, one copy fewer in flight).
-    pub fn lend_row0(&mut self, spawn: &[DVec3]) {
-        if let [row0] = &mut self.frames[..]
-            && row0.iteration == 0
-            && row0.positions == spawn
-        {
-            row0.positions = Vec::new();
-        }
-    }
-
-    /// Row 0's positions back from `spawn`, if [`Recorder::lend_row0`] took them.
+    /// Row 0's positions back from `spawn`, if the record left them out (see [`row`]).
     pub fn return_row0(&mut self, spawn: &[DVec3]) {
         if let Some(row0) = self.frames.first_mut()
             && row0.positions.is_empty()
@@ -161,6 +150,10 @@ pub(crate) struct Recording<'a> {
     pub views_are_true: bool,
     /// The flocking baseline's lattice: E is its deviation ([`crate::flocking::lattice_phi`]).
     pub lattice: Option<&'a Lattice>,
+    /// The scenario's given starting positions, which row 0 does not copy when it starts there
+    /// (the scenario keeps them to the end: a million members' 24 bytes each, and no copy at
+    /// the setup's peak).
+    pub spawn: Option<&'a [DVec3]>,
 }
 
 /// Records row t.
@@ -217,7 +210,10 @@ pub(crate) fn row(
     }
     rec.last_anchor = r.anchor;
     if rec.keep_frames || rec.frames.is_empty() {
-        rec.frames.push(row.to_frame());
+        // Row 0 started where the scenario says: its positions come back at the end.
+        let given = rec.frames.is_empty() && r.spawn == Some(row.positions);
+        let positions = if given { &[][..] } else { row.positions };
+        rec.frames.push(Row { positions, ..row }.to_frame());
     }
     rec.last = (r.t, r.phase, r.virtual_leader, error, in_recovery);
     let flight_pct = (r.phase == Phase::Flight && r.t > 0).then_some(100.0 * error);

@@ -366,6 +366,7 @@ impl Mission {
             fences: &self.scenario.geofences,
             views_are_true,
             lattice: self.flock.as_ref().map(|f| &f.lattice),
+            spawn: self.scenario.given_positions(),
         };
         if self.phase == crate::record::Phase::Flight {
             self.course
