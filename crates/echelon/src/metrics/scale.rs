@@ -95,13 +95,15 @@ pub fn percentile(values: &mut [f64], p: f64) -> f64 {
     *values.select_nth_unstable_by(k, f64::total_cmp).1
 }
 
-/// A row's figures from its members' φ_i (map units): `phis` for the active formation members,
-/// `away` for those of them clear of the obstacles, with the threshold and ε_r.
+/// A row's figures from its members' φ_i (map units), with the threshold and ε_r: `fill`
+/// pushes into `values` the φ of the active formation members (`false`), then, once those
+/// figures are taken, of those of them clear of the obstacles (`true`). One buffer serves both:
+/// a million members' 8 bytes each fewer than two (every figure is by value, in any order).
 pub fn row_figures(
     iteration: u64,
     flight: bool,
-    phis: &mut [f64],
-    away: &mut [f64],
+    values: &mut Vec<f64>,
+    mut fill: impl FnMut(&mut Vec<f64>, bool),
     threshold: f64,
     epsilon_r: f64,
 ) -> ScaleRow {
@@ -114,7 +116,10 @@ pub fn row_figures(
             n as f64 / v.len() as f64
         }
     };
-    let (in_formation, away_in_formation) = (within(phis), within(away));
+    values.clear();
+    fill(values, false);
+    let phis = &mut values[..];
+    let in_formation = within(phis);
     let p50 = percentile(phis, 0.5);
     // The 50th percentile's selection leaves every larger rank above it: the 95th and the
     // maximum are found among those alone.
@@ -127,13 +132,16 @@ pub fn row_figures(
         }
         _ => (f64::NAN, 0.0),
     };
+    values.clear();
+    fill(values, true);
+    let away = &mut values[..];
     ScaleRow {
         iteration,
         flight,
-        members: phis.len(),
+        members: n,
         in_formation,
         away_members: away.len(),
-        away_in_formation,
+        away_in_formation: within(away),
         phi_max_pct: pct(max),
         phi_p50_pct: pct(p50),
         phi_p95_pct: pct(p95),
@@ -191,16 +199,20 @@ mod tests {
         assert_eq!(percentile(&mut [3.0], 0.95), 3.0);
         assert!(percentile(&mut [], 0.5).is_nan());
         // ε_r = 1.5, threshold 2 %: in formation below φ = 0.03.
-        let mut phis = vec![0.0, 0.01, 0.02, 0.029, 0.031, 0.3];
-        let mut away = vec![0.0, 0.3];
-        let r = row_figures(7, true, &mut phis, &mut away, 0.02, 1.5);
+        let phis = [0.0, 0.01, 0.02, 0.029, 0.031, 0.3];
+        let away = [0.3, 0.0];
+        let mut values = Vec::new();
+        let fill = |v: &mut Vec<f64>, clear: bool| {
+            v.extend_from_slice(if clear { &away[..] } else { &phis[..] })
+        };
+        let r = row_figures(7, true, &mut values, fill, 0.02, 1.5);
         assert_eq!((r.members, r.away_members), (6, 2));
         assert_eq!(r.in_formation, 4.0 / 6.0);
         assert_eq!(r.away_in_formation, 0.5);
         assert!((r.phi_max_pct - 20.0).abs() < 1e-12);
         assert!((r.phi_p50_pct - 100.0 * 0.02 / 1.5).abs() < 1e-12);
         assert!((r.phi_p95_pct - 20.0).abs() < 1e-12, "the 6th of 6");
-        let empty = row_figures(8, true, &mut [], &mut [], 0.02, 1.5);
+        let empty = row_figures(8, true, &mut values, |_, _| (), 0.02, 1.5);
         assert!(empty.in_formation.is_nan() && empty.away_phi_p95_pct.is_nan());
         let s = summarise(&[r, empty], None);
         assert_eq!(s.flight_rows, 2);

@@ -37,8 +37,8 @@ pub(crate) struct ScaleInputs<'a> {
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Scale {
     pub rows: Vec<ScaleRow>,
+    /// The row's φ, for its percentiles.
     phis: Vec<f64>,
-    away: Vec<f64>,
     /// Each member within ε_r of an obstacle, this row.
     pushed: Vec<bool>,
     /// Each subswarm's E_s this row (its worst φ, map units), and whether it is in a window.
@@ -79,27 +79,15 @@ impl Scale {
                 self.pushed[j] |= o.signed_distance(r.positions[j]) < eps;
             });
         }
-        self.phis.clear();
-        self.away.clear();
-        for &m in f.members() {
-            if r.status[m] != Status::Active {
-                continue;
+        let (pushed, threshold) = (&self.pushed, r.params.error_threshold);
+        let fill = |values: &mut Vec<f64>, away: bool| {
+            for &m in f.members() {
+                if r.status[m] == Status::Active && !(away && pushed[m]) {
+                    values.push(r.phis[m]);
+                }
             }
-            let phi = r.phis[m];
-            self.phis.push(phi);
-            if !self.pushed[m] {
-                self.away.push(phi);
-            }
-        }
-        let threshold = r.params.error_threshold;
-        let row = row_figures(
-            r.t,
-            r.flight,
-            &mut self.phis,
-            &mut self.away,
-            threshold,
-            eps,
-        );
+        };
+        let row = row_figures(r.t, r.flight, &mut self.phis, fill, threshold, eps);
         self.rows.push(row);
         if let Some(sub) = f.subswarms() {
             self.subswarms(r, sub, log);
