@@ -35,7 +35,7 @@ pub struct MetricsAccumulator {
     error_sum: f64,
     error_rows: u64,
     error_final: f64,
-    bodies: Vec<usize>,
+    bodies: Vec<u32>,
     /// The obstacles a row's few bodies test.
     candidates: Vec<usize>,
     /// The most a body moves from one row to the next, if known.
@@ -128,7 +128,7 @@ impl MetricsAccumulator {
         }
         self.bodies.clear();
         self.bodies
-            .extend((0..row.status.len()).filter(|&i| row.status[i].is_physical()));
+            .extend((0..row.status.len() as u32).filter(|&i| row.status[i as usize].is_physical()));
         let contact = 2.0 * self.uav_radius;
         let reach = self.last_closest.max(contact);
         let own;
@@ -136,7 +136,7 @@ impl MetricsAccumulator {
             // A grid of far larger cells than the reach would make every query a crowd.
             Some(g) if reach <= 2.0 * g.cell_size() => Some(g),
             _ if reach.is_finite() && self.bodies.len() > GRID_FROM => {
-                let points = self.bodies.iter().map(|&b| (b, row.positions[b]));
+                let points = (self.bodies.iter()).map(|&b| (b as usize, row.positions[b as usize]));
                 own = CellGrid::build(points, reach);
                 Some(&own)
             }
@@ -192,7 +192,7 @@ impl MetricsAccumulator {
         if obstacles.len() <= FEW_OBSTACLES {
             for &b in &self.bodies {
                 for o in obstacles {
-                    tally.add(o, positions[b]);
+                    tally.add(o, positions[b as usize]);
                 }
             }
             return (tally.least, tally.hits);
@@ -208,8 +208,8 @@ impl MetricsAccumulator {
         let few = self.bodies.len() <= GRID_FROM;
         let (mut lo, mut hi) = (DVec2::INFINITY, DVec2::NEG_INFINITY);
         for &b in &self.bodies {
-            lo = lo.min(positions[b].truncate());
-            hi = hi.max(positions[b].truncate());
+            lo = lo.min(positions[b as usize].truncate());
+            hi = hi.max(positions[b as usize].truncate());
         }
         if !few && let Some(found) = self.clear_of_the_field(positions, obstacles, (lo, hi)) {
             return found;
@@ -227,7 +227,7 @@ impl MetricsAccumulator {
                     .extend((0..obstacles.len()).filter(|&k| within(&obstacles[k])));
                 for &b in &self.bodies {
                     for &k in &self.candidates {
-                        tally.add(&obstacles[k], positions[b]);
+                        tally.add(&obstacles[k], positions[b as usize]);
                     }
                 }
                 reach
@@ -238,10 +238,10 @@ impl MetricsAccumulator {
                     None => self.obstacle_index = Some(ObstacleIndex::build(obstacles, 2.0 * want)),
                 }
                 let index = self.obstacle_index.as_ref().expect("built above");
-                let near = |some: &[usize]| {
+                let near = |some: &[u32]| {
                     let mut tally = Tally::new(contact);
                     for &b in some {
-                        let p = positions[b];
+                        let p = positions[b as usize];
                         for &k in index.near(p) {
                             tally.add(&obstacles[k as usize], p);
                         }
@@ -262,7 +262,7 @@ impl MetricsAccumulator {
         let mut tally = Tally::new(contact);
         for &b in &self.bodies {
             for o in obstacles {
-                tally.add(o, positions[b]);
+                tally.add(o, positions[b as usize]);
             }
         }
         self.last_clearance = tally.least.max(0.0);
@@ -296,7 +296,7 @@ impl MetricsAccumulator {
             return None;
         }
         let upper = (self.bodies.iter())
-            .map(|&b| obstacles[nearest].signed_distance(positions[b]))
+            .map(|&b| obstacles[nearest].signed_distance(positions[b as usize]))
             .fold(f64::INFINITY, f64::min)
             .max(self.uav_radius);
         self.candidates.clear();
@@ -311,7 +311,7 @@ impl MetricsAccumulator {
         let mut tally = Tally::new(self.uav_radius);
         for &b in &self.bodies {
             for &k in &self.candidates {
-                tally.add(&obstacles[k], positions[b]);
+                tally.add(&obstacles[k], positions[b as usize]);
             }
         }
         self.last_clearance = tally.least.max(0.0);
@@ -405,7 +405,7 @@ mod tests {
                         hits += u64::from(o.signed_distance(*p) < 0.1);
                     }
                 }
-                acc.bodies = (0..bodies.len()).collect();
+                acc.bodies = (0..bodies.len() as u32).collect();
                 assert_eq!(
                     acc.clearances(&bodies, &obstacles),
                     (least, hits),

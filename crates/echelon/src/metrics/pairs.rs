@@ -11,7 +11,7 @@ use crate::spatial::{CellGrid, GRID_FROM, merged};
 pub struct PairScratch {
     order: Vec<u32>,
     /// The bodies `order` holds, ascending.
-    of: Vec<usize>,
+    of: Vec<u32>,
 }
 
 /// The smallest distance between two of `points` and the number of pairs closer than `contact`,
@@ -23,7 +23,7 @@ pub fn close_pairs(points: &[DVec3], contact: f64, hint: f64) -> (f64, u64) {
     let reach = hint.max(contact);
     let grid = (reach.is_finite() && points.len() > GRID_FROM)
         .then(|| CellGrid::build(points.iter().copied().enumerate(), reach));
-    let all: Vec<usize> = (0..points.len()).collect();
+    let all: Vec<u32> = (0..points.len() as u32).collect();
     close_pairs_among(
         points,
         &all,
@@ -38,7 +38,7 @@ pub fn close_pairs(points: &[DVec3], contact: f64, hint: f64) -> (f64, u64) {
 /// size: the answer does not depend on it) when there are more than [`GRID_FROM`].
 pub fn close_pairs_among(
     points: &[DVec3],
-    bodies: &[usize],
+    bodies: &[u32],
     contact: f64,
     hint: f64,
     grid: Option<&CellGrid>,
@@ -49,9 +49,10 @@ pub fn close_pairs_among(
         && bodies.len() > GRID_FROM
         && let Some(grid) = grid
     {
-        let near = |some: &[usize]| {
+        let near = |some: &[u32]| {
             let (mut closest, mut touching) = (f64::INFINITY, 0u64);
             for &a in some {
+                let a = a as usize;
                 let p = points[a];
                 grid.near(p, reach, |b| {
                     if b > a {
@@ -75,7 +76,7 @@ pub fn close_pairs_among(
         scratch.of.clear();
         scratch.of.extend_from_slice(bodies);
         order.clear();
-        order.extend(bodies.iter().map(|&b| b as u32));
+        order.extend_from_slice(bodies);
     }
     // A total order (ties by member): the result does not depend on where the sort starts.
     order.sort_by(|&a, &b| {
