@@ -95,15 +95,15 @@ pub fn percentile(values: &mut [f64], p: f64) -> f64 {
     *values.select_nth_unstable_by(k, f64::total_cmp).1
 }
 
-/// A row's figures from its members' φ_i (map units), with the threshold and ε_r: `fill`
-/// pushes into `values` the φ of the active formation members (`false`), then, once those
-/// figures are taken, of those of them clear of the obstacles (`true`). One buffer serves both:
-/// a million members' 8 bytes each fewer than two (every figure is by value, in any order).
+/// A row's figures from its members' φ_i (map units), with the threshold and ε_r: `values`
+/// holds the active formation members' φ, those clear of the obstacles first (`clear` of
+/// them). One buffer serves both sets: a million members' 8 bytes each fewer than two (every
+/// figure is by value, in any order, and each set's selections stay within it).
 pub fn row_figures(
     iteration: u64,
     flight: bool,
-    values: &mut Vec<f64>,
-    mut fill: impl FnMut(&mut Vec<f64>, bool),
+    values: &mut [f64],
+    clear: usize,
     threshold: f64,
     epsilon_r: f64,
 ) -> ScaleRow {
@@ -116,9 +116,10 @@ pub fn row_figures(
             n as f64 / v.len() as f64
         }
     };
-    values.clear();
-    fill(values, false);
-    let phis = &mut values[..];
+    let away = &mut values[..clear];
+    let (away_members, away_in_formation) = (away.len(), within(away));
+    let away_p95 = percentile(away, 0.95);
+    let phis = values;
     let in_formation = within(phis);
     let p50 = percentile(phis, 0.5);
     // The 50th percentile's selection leaves every larger rank above it: the 95th and the
@@ -132,20 +133,17 @@ pub fn row_figures(
         }
         _ => (f64::NAN, 0.0),
     };
-    values.clear();
-    fill(values, true);
-    let away = &mut values[..];
     ScaleRow {
         iteration,
         flight,
         members: n,
         in_formation,
-        away_members: away.len(),
-        away_in_formation: within(away),
+        away_members,
+        away_in_formation,
         phi_max_pct: pct(max),
         phi_p50_pct: pct(p50),
         phi_p95_pct: pct(p95),
-        away_phi_p95_pct: pct(percentile(away, 0.95)),
+        away_phi_p95_pct: pct(away_p95),
     }
 }
 
@@ -199,20 +197,16 @@ mod tests {
         assert_eq!(percentile(&mut [3.0], 0.95), 3.0);
         assert!(percentile(&mut [], 0.5).is_nan());
         // ε_r = 1.5, threshold 2 %: in formation below φ = 0.03.
-        let phis = [0.0, 0.01, 0.02, 0.029, 0.031, 0.3];
-        let away = [0.3, 0.0];
-        let mut values = Vec::new();
-        let fill = |v: &mut Vec<f64>, clear: bool| {
-            v.extend_from_slice(if clear { &away[..] } else { &phis[..] })
-        };
-        let r = row_figures(7, true, &mut values, fill, 0.02, 1.5);
+        // The two clear of the obstacles first.
+        let mut phis = [0.3, 0.0, 0.01, 0.02, 0.029, 0.031];
+        let r = row_figures(7, true, &mut phis, 2, 0.02, 1.5);
         assert_eq!((r.members, r.away_members), (6, 2));
         assert_eq!(r.in_formation, 4.0 / 6.0);
         assert_eq!(r.away_in_formation, 0.5);
         assert!((r.phi_max_pct - 20.0).abs() < 1e-12);
         assert!((r.phi_p50_pct - 100.0 * 0.02 / 1.5).abs() < 1e-12);
         assert!((r.phi_p95_pct - 20.0).abs() < 1e-12, "the 6th of 6");
-        let empty = row_figures(8, true, &mut values, |_, _| (), 0.02, 1.5);
+        let empty = row_figures(8, true, &mut [], 0, 0.02, 1.5);
         assert!(empty.in_formation.is_nan() && empty.away_phi_p95_pct.is_nan());
         let s = summarise(&[r, empty], None);
         assert_eq!(s.flight_rows, 2);

@@ -37,7 +37,7 @@ pub(crate) struct ScaleInputs<'a> {
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Scale {
     pub rows: Vec<ScaleRow>,
-    /// The row's φ, for its percentiles.
+    /// The row's φ, for its percentiles (as many as the formation has members).
     phis: Vec<f64>,
     /// Each member within ε_r of an obstacle, this row.
     pushed: Vec<bool>,
@@ -79,15 +79,27 @@ impl Scale {
                 self.pushed[j] |= o.signed_distance(r.positions[j]) < eps;
             });
         }
-        let (pushed, threshold) = (&self.pushed, r.params.error_threshold);
-        let fill = |values: &mut Vec<f64>, away: bool| {
-            for &m in f.members() {
-                if r.status[m] == Status::Active && !(away && pushed[m]) {
-                    values.push(r.phis[m]);
-                }
+        // The active members' φ, those clear of the obstacles from the front, the others from
+        // the back, then brought up behind them.
+        let members = f.members();
+        self.phis.resize(members.len(), 0.0);
+        let (mut front, mut back) = (0, members.len());
+        for &m in members {
+            if r.status[m] != Status::Active {
+                continue;
             }
-        };
-        let row = row_figures(r.t, r.flight, &mut self.phis, fill, threshold, eps);
+            if self.pushed[m] {
+                back -= 1;
+                self.phis[back] = r.phis[m];
+            } else {
+                self.phis[front] = r.phis[m];
+                front += 1;
+            }
+        }
+        self.phis.copy_within(back.., front);
+        let values = &mut self.phis[..front + members.len() - back];
+        let threshold = r.params.error_threshold;
+        let row = row_figures(r.t, r.flight, values, front, threshold, eps);
         self.rows.push(row);
         if let Some(sub) = f.subswarms() {
             self.subswarms(r, sub, log);
