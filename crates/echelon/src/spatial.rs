@@ -194,6 +194,7 @@ impl CellGrid {
 
     /// Calls `f` with every point whose cell lies within `r` of `p` in x–y: a superset of the
     /// points within distance r, in cell order.
+    #[inline]
     pub fn near(&self, p: DVec3, r: f64, mut f: impl FnMut(usize)) {
         let p = p.truncate();
         if !p.is_finite() || !r.is_finite() {
