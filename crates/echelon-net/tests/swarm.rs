@@ -185,6 +185,43 @@ fn six_processes_fly_paper_6uav_3down_in_lock_step_with_three_real_kills() {
     );
 }
 
+#[test]
+fn six_processes_fly_the_distributed_coordination_in_lock_step_with_three_real_kills() {
+    isolated(
+        "six_processes_fly_the_distributed_coordination_in_lock_step_with_three_real_kills",
+        || {
+            // Each process keeps every member's estimates (virtual leader, E, who is lost) from
+            // the states the ticks carry: the files are the simulator's distributed mode's.
+            let base = builtin("field-6uav-3down").unwrap().unwrap();
+            let text = format!(
+                "{}\n[params]\ncoordination = \"distributed\"\n",
+                base.source
+            );
+            let s = Scenario::from_toml_str(&text, "distributed.toml").unwrap();
+            assert_eq!(s.params.coordination, echelon::Coordination::Distributed);
+            let dir = tempfile::tempdir().unwrap();
+            let summary = fly(s.clone(), dir.path());
+            assert_simulators_files(dir.path(), &s);
+            let metrics = untimed(&std::fs::read(dir.path().join("metrics.json")).unwrap());
+            assert_eq!(
+                (&metrics["success"], &metrics["collisions"]),
+                (&true.into(), &0.into())
+            );
+            assert!(metrics["agreement"].is_object(), "{metrics}");
+            let killed: Vec<u32> = summary.faults.iter().map(|f| f.uav).collect();
+            assert_eq!(killed, [1, 3, 5]);
+            assert!(
+                summary
+                    .faults
+                    .iter()
+                    .all(|f| f.token_gone_after_ms.is_some())
+            );
+            assert_eq!((summary.member_stats, summary.missing), (3, 0));
+            assert!(summary.lost_without_fault.is_empty());
+        },
+    );
+}
+
 /// A rogue process on the swarm's keys: it forges states and ticks with its own keys, sends
 /// unsigned and unknown-sender messages and garbage, and replays what it overhears.
 fn rogue(dir: std::path::PathBuf, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<u64> {

@@ -6,7 +6,7 @@
 
 use echelon::builtin::{BUILTINS, builtin};
 use echelon::record::EventKind;
-use echelon::{Coordination, Mission, Role, Run, Scenario};
+use echelon::{Coordination, Mission, Run, Scenario};
 
 fn distributed(mut s: Scenario) -> Scenario {
     s.params.coordination = Coordination::Distributed;
@@ -157,7 +157,4 @@ fn what_distributed_mode_does_not_model_is_refused_naming_the_key() {
     s.count = 65;
     s = distributed(s);
     assert!(Mission::new(s).is_err_and(|e| e.key == "params.coordination"));
-    // A networked swarm's processes are replicas of the centralised mission.
-    let e = Mission::replica(distributed(base), Role::Observer, 5).err();
-    assert_eq!(e.unwrap().key, "params.coordination");
 }

@@ -8,7 +8,7 @@ use echelon::faults::{FaultKind, schedule};
 use echelon::mission::{Heard, Role};
 use echelon::record::EventKind;
 use echelon::world::Status;
-use echelon::{Algorithm, Mission, Run, Scenario};
+use echelon::{Algorithm, Coordination, Mission, Run, Scenario};
 
 /// Member i's state as its process sends it after a step.
 fn state(m: &Mission, i: usize) -> Heard {
@@ -107,6 +107,22 @@ fn lock_step_replicas_with_real_crashes_fly_the_simulators_mission_bit_for_bit()
 }
 
 #[test]
+fn lock_step_replicas_fly_the_simulators_distributed_coordination_bit_for_bit() {
+    // Every replica keeps every member's estimates from the states the tick carries, as the
+    // simulator does from its radio: the losses, the notices and the re-formation agree.
+    for name in ["field-6uav-3down", "paper-5uav"] {
+        let mut s = builtin(name).unwrap().unwrap();
+        s.params.coordination = Coordination::Distributed;
+        same_as_simulator(s.clone());
+        same_as_simulator(s.with_seed(11).unwrap());
+    }
+    let mut lt = builtin("field-3uav-lt").unwrap().unwrap();
+    lt.algorithm = Algorithm::Lt;
+    lt.params.coordination = Coordination::Distributed;
+    same_as_simulator(lt);
+}
+
+#[test]
 fn lock_step_replicas_match_the_simulator_for_lt_and_for_comm_loss() {
     let mut lt = builtin("field-3uav-lt").unwrap().unwrap();
     lt.algorithm = Algorithm::Lt;
@@ -202,7 +218,10 @@ fn after_a_missed_deadline_every_replica_predicts_the_late_move_and_all_hold_one
     // A scan too: its coverage, which decides its repair passes, is made of every move.
     let mut scan = builtin("scan-field").unwrap().unwrap();
     scan.faults.clear();
-    for s in [paper, scan] {
+    // And with distributed coordination: every replica keeps everyone's estimates alike.
+    let mut own = builtin("paper-5uav").unwrap().unwrap();
+    own.params.coordination = Coordination::Distributed;
+    for s in [paper, scan, own] {
         assert!(s.faults.is_empty());
         let run = with_deadlines(&s, 2, late);
         assert!(run.metrics.success, "{}: {}", s.name, run.outcome.reason);

@@ -49,16 +49,20 @@ pub(crate) struct Replica {
     /// Observer: whose broadcasts count as received in the coming step (the members' processes
     /// heard exactly these: see [`crate::Mission::talked`]).
     talking: Vec<bool>,
+    /// Distributed coordination: every member's estimates are the consensus stage's, from the
+    /// states heard, and the replica's own virtual leader is their mean, as in the simulator.
+    distributed: bool,
 }
 
 impl Replica {
     /// A replica in `role` for a swarm of `n`.
-    pub fn new(role: Role, grace: u64, n: usize) -> Replica {
+    pub fn new(role: Role, grace: u64, n: usize, distributed: bool) -> Replica {
         Replica {
             role,
             grace,
             pending: vec![None; n],
             talking: vec![true; n],
+            distributed,
         }
     }
 
@@ -86,9 +90,10 @@ impl Replica {
     /// A member's process takes in the states heard since the last step, its own member's
     /// among them (a tick carries every state that met its deadline): each sets that
     /// member's position and arrives now; a member unheard for more than the grace is silent
-    /// (like a crashed one to the simulator: not talking, not sensed, out of E). Its own
-    /// estimate of the virtual leader moves to the mean of its own and those heard, the
-    /// consensus of Eqs. 2–3 with the members it heard as neighbours (then the step moves it).
+    /// (like a crashed one to the simulator: not talking, not sensed, out of E). Centralised,
+    /// its own estimate of the virtual leader moves to the mean of its own and those heard, the
+    /// consensus of Eqs. 2–3 with the members it heard as neighbours (then the step moves it);
+    /// distributed, the consensus stage keeps every member's estimate instead.
     ///
     /// The observer's members broadcast the states the last step ended in, those of them the
     /// members' processes heard (their true statuses come from the fault schedule).
@@ -112,7 +117,7 @@ impl Replica {
                 return;
             }
         };
-        if let Some(vl) = leader.virtual_leader() {
+        if let Some(vl) = leader.virtual_leader().filter(|_| !self.distributed) {
             // The others' estimates: its own is `vl`, which its own state carried.
             let others = self.pending.iter().enumerate().filter(|(j, _)| *j != own);
             let estimates = others.filter_map(|(_, h)| h.and_then(|h| h.leader));
@@ -143,7 +148,10 @@ impl Replica {
                 // replica do not either (they are everyone's). It knows it is alive, though:
                 // it does not take its own silence for a loss.
                 None if j == own => {
-                    if let Some(m) = radio.heard(own, own) {
+                    // Distributed, the consensus would take a message arriving now as heard by
+                    // everyone now (other replicas heard nothing); its own heartbeat keeps it
+                    // alive there.
+                    if let Some(m) = radio.heard(own, own).filter(|_| !self.distributed) {
                         radio.deliver(own, m.sent, t, m.position, m.anchor);
                     }
                 }
@@ -165,7 +173,11 @@ impl Replica {
             next[j] = heard.map_or(swarm.position[j], |h| h.position);
         }
         let estimates = self.pending.iter().flatten().filter_map(|h| h.leader);
-        if let (Some(_), Some(mean)) = (leader.virtual_leader(), agreeing_mean(estimates)) {
+        if let (Some(_), false, Some(mean)) = (
+            leader.virtual_leader(),
+            self.distributed,
+            agreeing_mean(estimates),
+        ) {
             leader.agree(mean);
         }
         self.pending.fill(None);
@@ -179,7 +191,9 @@ impl Mission {
     /// same decisions (phases, detection, re-formation, slots) as the simulator would.
     ///
     /// The network is the radio, so the scenario's links must be perfect; and only faults a
-    /// process can suffer for real (crash, comm loss) can be in its schedule.
+    /// process can suffer for real (crash, comm loss) can be in its schedule. In distributed
+    /// coordination every replica keeps every member's estimates from the states it hears, as
+    /// the simulator does from its radio.
     pub fn replica(scenario: Scenario, role: Role, grace: u64) -> Result<Mission, ScenarioError> {
         let origin = scenario.origin.clone();
         let refuse = |key: &str, reason: String| {
@@ -193,14 +207,6 @@ impl Mission {
             return refuse(
                 "comm",
                 "a networked swarm's radio is the real network: the [comm] model must be perfect"
-                    .into(),
-            );
-        }
-        if scenario.params.coordination != crate::params::Coordination::Centralised {
-            return refuse(
-                "params.coordination",
-                "a networked swarm's processes are replicas of the centralised mission: \
-                 distributed coordination runs in the simulator only"
                     .into(),
             );
         }
@@ -221,6 +227,7 @@ impl Mission {
             );
         }
         let n = scenario.count;
+        let distributed = scenario.params.coordination == crate::params::Coordination::Distributed;
         let mut mission = Mission::new(scenario)?;
         if let Some(f) = mission
             .schedule
@@ -241,7 +248,7 @@ impl Mission {
             mission.schedule.faults.clear();
             mission = mission.without_frames();
         }
-        mission.exchange = Exchange::Replica(Replica::new(role, grace, n));
+        mission.exchange = Exchange::Replica(Replica::new(role, grace, n, distributed));
         Ok(mission)
     }
 
