@@ -7,7 +7,8 @@
 # run: its result and network.json's figures (kills: the faults made real before the end; held:
 # the ticks the clock held for a quorum, and for how long in all). BIN defaults to
 # target/release/echelon, the SPECS to 20@20 50@20 50@10 100@10. Needs a build with the `net` feature. With KEEP=DIR set,
-# each run's directory is kept as DIR/COUNT@RATE-SEED.
+# each run's directory is kept as DIR/COUNT@RATE-SEED; with COORDINATION=distributed the swarm
+# flies distributed coordination (up to 64 members).
 set -euo pipefail
 BIN=${1:-target/release/echelon}; RUNS=${2:-1}; shift $(( $# > 2 ? 2 : $# ))
 SPECS=("$@"); [ ${#SPECS[@]} -gt 0 ] || SPECS=(20@20 50@20 50@10 100@10)
@@ -21,11 +22,14 @@ swarm() {
   sed -e "s/^count = 50/count = $n/" -e "s/^seed = 3/seed = $seed/" \
     -e "s/max = \[20.0, 20.0, 3.0\]/max = [$side, $side, 3.0]/" \
     -e "s/random = { count = 5,/random = { count = $((n / 10)),/" \
-    -e "s/\"swarm-50\"/\"swarm-$n\"/" scenarios/swarm-50.toml >"$dir/swarm-$n-$seed.toml"
+    -e "s/\"swarm-50\"/\"swarm-$n\"/" \
+    -e "s/^\[params\]$/[params]\ncoordination = \"${COORDINATION:-centralised}\"/" \
+    scenarios/swarm-50.toml >"$dir/swarm-$n-$seed.toml"
   # A changed swarm-50.toml would otherwise fly unresized, and the line would be of another swarm.
   grep -q "^count = $n$" "$dir/swarm-$n-$seed.toml" &&
     grep -q "^seed = $seed$" "$dir/swarm-$n-$seed.toml" &&
-    grep -q "random = { count = $((n / 10))," "$dir/swarm-$n-$seed.toml" ||
+    grep -q "random = { count = $((n / 10))," "$dir/swarm-$n-$seed.toml" &&
+    grep -q "^coordination = \"${COORDINATION:-centralised}\"$" "$dir/swarm-$n-$seed.toml" ||
     { echo "scripts/network.sh: scenarios/swarm-50.toml no longer resizes to $n members" >&2; exit 1; }
   echo "$dir/swarm-$n-$seed.toml"
 }
