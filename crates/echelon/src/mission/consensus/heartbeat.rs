@@ -33,6 +33,9 @@ pub(crate) struct Heartbeats {
     reach: Vec<u16>,
     /// The row of `reach` being gathered from this step's neighbours.
     gathering: Vec<u16>,
+    /// A table as said (see [`Heartbeats::said`]): whether row j holds any notice. Empty in a
+    /// member's own table, where every row is read.
+    noticing: Vec<bool>,
 }
 
 /// How long news takes and how long silence may last, iterations.
@@ -68,7 +71,18 @@ impl Heartbeats {
             notice: vec![NEVER; n * n],
             direct: vec![0; n * n],
             gathering: vec![n as u16; n],
+            noticing: Vec::new(),
         }
+    }
+
+    /// This table as what its members say: each row marked with whether it holds a notice,
+    /// so that a receiver skips the rows of those who hold none (most, most of the time: in
+    /// a swarm of n, n² rows a step, n entries each).
+    pub fn said(&mut self) {
+        let n = self.n;
+        self.noticing.clear();
+        self.noticing
+            .extend((0..n).map(|j| self.notice[j * n..(j + 1) * n].iter().any(|x| *x != NEVER)));
     }
 
     /// Member i is alive at t (it knows that of itself); its receipt of step t begins.
@@ -118,6 +132,10 @@ impl Heartbeats {
         }
         for (g, r) in self.gathering.iter_mut().zip(&said.reach[theirs.clone()]) {
             *g = (*g).min(r.saturating_add(1).min(n as u16));
+        }
+        // A row of no notices changes nothing (NEVER is the largest stamp).
+        if !said.noticing.get(j).is_none_or(|&any| any) {
+            return;
         }
         for (m, theirs) in row.zip(&said.notice[theirs]) {
             if *theirs < self.notice[m] && !self.refutes(m, theirs.0, timing) {
@@ -310,6 +328,26 @@ mod tests {
         stale.heard(1, 2, 3);
         table.relay(0, 1, &stale, &timing());
         assert_eq!(table.alive[2], 7);
+    }
+
+    #[test]
+    fn a_said_table_passes_on_the_notices_its_rows_hold_and_skips_the_rows_of_none() {
+        // Member 1 holds a notice of 2; member 2 holds none.
+        let mut table = Heartbeats::new(3);
+        table.notice[3 + 2] = (20, 30);
+        let mut said = table.clone();
+        said.said();
+        assert_eq!(said.noticing, [false, true, false]);
+        let (mut marked, mut unmarked) = (table.clone(), table.clone());
+        for j in [1, 2] {
+            marked.relay(0, j, &said, &timing());
+            unmarked.relay(0, j, &table, &timing());
+        }
+        assert_eq!(marked.notice[2], (20, 30), "passed on");
+        assert_eq!(
+            (marked.notice, marked.alive),
+            (unmarked.notice, unmarked.alive)
+        );
     }
 
     #[test]

@@ -148,6 +148,7 @@ impl Consensus {
         said.error.clone_from(&self.error);
         said.altitude.clone_from(&self.altitude);
         said.heartbeats.clone_from(&self.heartbeats);
+        said.heartbeats.said();
         self.said.push_front(said);
     }
 
