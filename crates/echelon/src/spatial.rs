@@ -103,25 +103,22 @@ impl CellGrid {
         };
         let n = positions.len();
         let parallel = n >= PARALLEL_POINTS;
+        // The count and the bounds: the same fold on one thread or on many.
+        let none = || (0usize, DVec2::INFINITY, DVec2::NEG_INFINITY);
+        let merge = |a: (usize, DVec2, DVec2), b: (usize, DVec2, DVec2)| {
+            (a.0 + b.0, a.1.min(b.1), a.2.max(b.2))
+        };
+        let one = |p: DVec2| (1, p, p);
         let (count, lo, hi) = if parallel {
-            let none = || (0, DVec2::INFINITY, DVec2::NEG_INFINITY);
-            let (count, lo, hi) = (0..n)
-                .into_par_iter()
-                .with_min_len(POINT_CHUNK)
-                .filter_map(point)
-                .map(|p| (1, p, p))
-                .reduce(none, |a, b| (a.0 + b.0, a.1.min(b.1), a.2.max(b.2)));
-            match count {
-                0 => (0, DVec2::ZERO, DVec2::ZERO),
-                _ => (count, lo, hi),
-            }
+            let points = (0..n).into_par_iter().with_min_len(POINT_CHUNK);
+            points.filter_map(point).map(one).reduce(none, merge)
         } else {
-            let mut count = 0;
-            let (lo, hi) = bounds((0..n).filter_map(point).map(|p| {
-                count += 1;
-                (p, p)
-            }));
-            (count, lo, hi)
+            (0..n).filter_map(point).map(one).fold(none(), merge)
+        };
+        let (lo, hi) = if count == 0 {
+            (DVec2::ZERO, DVec2::ZERO)
+        } else {
+            (lo, hi)
         };
         let most = 4 * count + 64;
         let (cell, cols, rows) = layout(lo, hi, cell, most);
