@@ -117,7 +117,11 @@ impl Replica {
                 return;
             }
         };
-        if let Some(vl) = leader.virtual_leader().filter(|_| !self.distributed) {
+        // Distributed, the consensus stage keeps every member's estimate, and the replica's
+        // virtual leader is their mean: nothing heard moves it here.
+        if !self.distributed
+            && let Some(vl) = leader.virtual_leader()
+        {
             // The others' estimates: its own is `vl`, which its own state carried.
             let others = self.pending.iter().enumerate().filter(|(j, _)| *j != own);
             let estimates = others.filter_map(|(_, h)| h.and_then(|h| h.leader));
@@ -173,11 +177,10 @@ impl Replica {
             next[j] = heard.map_or(swarm.position[j], |h| h.position);
         }
         let estimates = self.pending.iter().flatten().filter_map(|h| h.leader);
-        if let (Some(_), false, Some(mean)) = (
-            leader.virtual_leader(),
-            self.distributed,
-            agreeing_mean(estimates),
-        ) {
+        if !self.distributed
+            && leader.virtual_leader().is_some()
+            && let Some(mean) = agreeing_mean(estimates)
+        {
             leader.agree(mean);
         }
         self.pending.fill(None);

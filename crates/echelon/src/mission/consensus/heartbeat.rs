@@ -134,7 +134,7 @@ impl Heartbeats {
             *g = (*g).min(r.saturating_add(1).min(n as u16));
         }
         // A row of no notices changes nothing (NEVER is the largest stamp).
-        if !said.noticing.get(j).is_none_or(|&any| any) {
+        if said.noticing.get(j) == Some(&false) {
             return;
         }
         for (m, theirs) in row.zip(&said.notice[theirs]) {
