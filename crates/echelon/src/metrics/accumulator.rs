@@ -1,11 +1,12 @@
 //! The metrics of `metrics.json` accumulated online, row by row (SPEC 6).
 
-use glam::{DVec2, DVec3};
+use glam::DVec3;
 
+use super::clearance::Clearance;
 use super::pairs::{PairScratch, close_pairs_among};
 use super::{FlightMetrics, FormationErrorMetrics, PhaseMetrics, Phases};
 use crate::record::{Phase, Row};
-use crate::spatial::{CellGrid, GRID_FROM, ObstacleIndex, merged};
+use crate::spatial::{CellGrid, GRID_FROM};
 use crate::world::{Obstacle, Status};
 
 fn phase_index(p: Phase) -> usize {
@@ -26,9 +27,8 @@ pub struct MetricsAccumulator {
     min_separation: f64,
     /// 1.5 × the last row's smallest separation: the search radius of the next.
     last_closest: f64,
-    /// The last row's smallest obstacle clearance, and the obstacle index sized for it.
-    last_clearance: f64,
-    obstacle_index: Option<ObstacleIndex>,
+    /// The search for the least obstacle clearance.
+    clearance: Clearance,
     min_clearance: f64,
     collisions: u64,
     error_max: f64,
@@ -36,47 +36,48 @@ pub struct MetricsAccumulator {
     error_rows: u64,
     error_final: f64,
     bodies: Vec<u32>,
-    /// The obstacles a row's few bodies test.
-    candidates: Vec<usize>,
-    /// The most a body moves from one row to the next, if known.
-    step_bound: Option<f64>,
     pairs: PairScratch,
+    /// Floors under the closest pair and the obstacle clearance of the rows since each was
+    /// last searched: a row whose floor is above the least so far (and above contact) can
+    /// neither lower it nor touch, and is not searched.
+    pair_floor: Floor,
+    clearance_floor: Floor,
+    /// Rows whose closest pair, and whose clearance, were searched.
+    searched: [u64; 2],
 }
 
-/// Up to this many obstacles a row's clearance tests every body against every obstacle.
-const FEW_OBSTACLES: usize = 16;
-
-/// The least body–obstacle clearance and the contacts among the pairs tested.
-#[derive(Clone, Copy)]
-struct Tally {
-    contact: f64,
-    least: f64,
-    hits: u64,
+/// A lower bound on a row's least distance (between two bodies, or from a body to an
+/// obstacle), carried from the last row that found it: since then no body moved further than
+/// `drift` in all (the sum over the rows of the largest step in each), and both distances are
+/// 1-Lipschitz in each body's position.
+#[derive(Clone, Copy, Debug)]
+struct Floor {
+    /// The least distance of the row that found it (−∞ until one did).
+    at: f64,
+    drift: f64,
 }
 
-impl Tally {
-    fn new(contact: f64) -> Tally {
-        Tally {
-            contact,
-            least: f64::INFINITY,
-            hits: 0,
-        }
+impl Floor {
+    const UNKNOWN: Floor = Floor {
+        at: f64::NEG_INFINITY,
+        drift: 0.0,
+    };
+
+    fn found(at: f64) -> Floor {
+        Floor { at, drift: 0.0 }
     }
 
-    /// Both tallies' pairs in one.
-    fn merge(a: Tally, b: Tally) -> Tally {
-        Tally {
-            contact: a.contact,
-            least: a.least.min(b.least),
-            hits: a.hits + b.hits,
-        }
+    /// Whether every distance now is above `least`, each of its terms moving by `movers`
+    /// bodies' drift (two for a pair, one for a body and a fixed obstacle). The margin covers
+    /// the rounding of the distances and of the drift's sum many times over.
+    fn above(self, least: f64, movers: f64) -> bool {
+        let floor = self.at * (1.0 - 1e-9) - movers * self.drift * (1.0 + 1e-9) - 1e-6;
+        floor > least
     }
 
-    #[inline]
-    fn add(&mut self, o: &Obstacle, p: DVec3) {
-        let c = o.signed_distance(p);
-        self.least = self.least.min(c);
-        self.hits += u64::from(c < self.contact);
+    /// An upper bound on the least distance now, `movers` as in [`Floor::above`].
+    fn ceiling(self, movers: f64) -> f64 {
+        self.at + movers * self.drift
     }
 }
 
@@ -90,8 +91,7 @@ impl MetricsAccumulator {
             path: [vec![0.0; count], vec![0.0; count]],
             min_separation: f64::INFINITY,
             last_closest: f64::INFINITY,
-            last_clearance: f64::INFINITY,
-            obstacle_index: None,
+            clearance: Clearance::new(uav_radius),
             min_clearance: f64::INFINITY,
             collisions: 0,
             error_max: 0.0,
@@ -99,63 +99,84 @@ impl MetricsAccumulator {
             error_rows: 0,
             error_final: 0.0,
             bodies: Vec::with_capacity(count),
-            candidates: Vec::new(),
-            step_bound: None,
             pairs: PairScratch::default(),
+            pair_floor: Floor::UNKNOWN,
+            clearance_floor: Floor::UNKNOWN,
+            searched: [0; 2],
         }
+    }
+
+    /// The obstacles given to [`MetricsAccumulator::observe`] are not those of the last row
+    /// (a timed plan's entry changed the world): its clearance is searched again.
+    pub fn world_changed(&mut self) {
+        self.clearance_floor = Floor::UNKNOWN;
     }
 
     /// Bodies move at most `d` from one row to the next (it only makes the search for the
     /// closest obstacle cheaper; every figure stays exact).
     pub fn moving_at_most(mut self, d: f64) -> Self {
-        self.step_bound = Some(d);
+        self.clearance.step_bound = Some(d);
         self
     }
 
     /// Takes in the next row. `grid`, when given, holds exactly the row's physical bodies by
     /// cell (any cell size): the closest pair is searched through it instead of a grid of its
-    /// own.
+    /// own. `obstacles` are the last row's unless [`MetricsAccumulator::world_changed`] says
+    /// otherwise.
     pub fn observe(&mut self, row: &Row, obstacles: &[Obstacle], grid: Option<&CellGrid>) {
         let k = phase_index(row.phase);
         let (prev, prev_status) = &mut self.previous;
+        // The largest step of a body since the last row; a body back from a crash (or a row
+        // of another length) has no bound.
+        let (mut step, mut unbounded) = (0.0f64, prev.len() != row.positions.len());
         if !prev.is_empty() {
             self.iterations[k] += 1;
             for i in 0..prev.len() {
                 if prev_status[i] != Status::Crashed {
-                    self.path[k][i] += (row.positions[i] - prev[i]).length();
+                    let d = (row.positions[i] - prev[i]).length();
+                    self.path[k][i] += d;
+                    step = step.max(d);
+                    unbounded |= d.is_nan();
+                } else {
+                    unbounded |= row.status[i].is_physical();
                 }
+            }
+        }
+        for floor in [&mut self.pair_floor, &mut self.clearance_floor] {
+            floor.drift += step;
+            if unbounded {
+                *floor = Floor::UNKNOWN;
             }
         }
         self.bodies.clear();
         self.bodies
             .extend((0..row.status.len() as u32).filter(|&i| row.status[i as usize].is_physical()));
         let contact = 2.0 * self.uav_radius;
-        let reach = self.last_closest.max(contact);
-        let own;
-        let grid = match grid {
-            // A grid of far larger cells than the reach would make every query a crowd.
-            Some(g) if reach <= 2.0 * g.cell_size() => Some(g),
-            _ if reach.is_finite() && self.bodies.len() > GRID_FROM => {
-                let points = (self.bodies.iter()).map(|&b| (b as usize, row.positions[b as usize]));
-                own = CellGrid::build(points, reach);
-                Some(&own)
+        if self
+            .pair_floor
+            .above(self.min_separation.min(f64::MAX).max(contact), 2.0)
+        {
+            self.last_closest = 1.5 * self.pair_floor.ceiling(2.0);
+        } else {
+            let (closest, touching) = self.closest_pair(row.positions, grid);
+            self.searched[0] += 1;
+            self.pair_floor = Floor::found(closest);
+            self.last_closest = 1.5 * closest;
+            self.min_separation = self.min_separation.min(closest);
+            self.collisions += touching;
+        }
+        let least = self.min_clearance.min(f64::MAX).max(self.uav_radius);
+        if self.clearance_floor.above(least, 1.0) {
+            if self.clearance.last.is_finite() {
+                self.clearance.last = self.clearance_floor.ceiling(1.0).max(0.0);
             }
-            _ => None,
-        };
-        let (closest, touching) = close_pairs_among(
-            row.positions,
-            &self.bodies,
-            contact,
-            self.last_closest,
-            grid,
-            &mut self.pairs,
-        );
-        self.last_closest = 1.5 * closest;
-        self.min_separation = self.min_separation.min(closest);
-        self.collisions += touching;
-        let (clearance, hits) = self.clearances(row.positions, obstacles);
-        self.min_clearance = self.min_clearance.min(clearance);
-        self.collisions += hits;
+        } else {
+            let (clearance, hits) = (self.clearance).least(row.positions, &self.bodies, obstacles);
+            self.searched[1] += 1;
+            self.clearance_floor = Floor::found(clearance);
+            self.min_clearance = self.min_clearance.min(clearance);
+            self.collisions += hits;
+        }
         if row.phase == Phase::Flight && row.iteration > 0 {
             let pct = 100.0 * row.formation_error;
             self.error_sum += pct;
@@ -172,150 +193,34 @@ impl MetricsAccumulator {
         prev_status.extend_from_slice(row.status);
     }
 
+    /// The closest pair among the row's bodies and the pairs in contact, exactly.
+    fn closest_pair(&mut self, positions: &[DVec3], grid: Option<&CellGrid>) -> (f64, u64) {
+        let contact = 2.0 * self.uav_radius;
+        let reach = self.last_closest.max(contact);
+        let own;
+        let grid = match grid {
+            // A grid of far larger cells than the reach would make every query a crowd.
+            Some(g) if reach <= 2.0 * g.cell_size() => Some(g),
+            _ if reach.is_finite() && self.bodies.len() > GRID_FROM => {
+                let points = (self.bodies.iter()).map(|&b| (b as usize, positions[b as usize]));
+                own = CellGrid::build(points, reach);
+                Some(&own)
+            }
+            _ => None,
+        };
+        let (bodies, last) = (&self.bodies, self.last_closest);
+        close_pairs_among(positions, bodies, contact, last, grid, &mut self.pairs)
+    }
+
+    /// How many rows had their closest pair, and their obstacle clearance, searched; the
+    /// others were bounded away from the least so far and from contact.
+    pub fn searched_rows(&self) -> [u64; 2] {
+        self.searched
+    }
+
     /// The last row taken in: positions and statuses.
     pub fn last_row(&self) -> (&[DVec3], &[Status]) {
         (&self.previous.0, &self.previous.1)
-    }
-
-    /// The smallest body–obstacle clearance of a row and the body–obstacle contacts, exactly.
-    /// Few obstacles are all tested. Among many, bodies test only those near: out to a reach of
-    /// about twice the last row's clearance (16 body radii at first), those within reach of the
-    /// box round all the bodies when they are few, else those a cell index lists near each one;
-    /// when nothing is found within the reach, it grows fourfold, and after eight tries every
-    /// pair is tested.
-    fn clearances(&mut self, positions: &[DVec3], obstacles: &[Obstacle]) -> (f64, u64) {
-        if obstacles.is_empty() {
-            return (f64::INFINITY, 0);
-        }
-        let contact = self.uav_radius;
-        let mut tally = Tally::new(contact);
-        if obstacles.len() <= FEW_OBSTACLES {
-            for &b in &self.bodies {
-                for o in obstacles {
-                    tally.add(o, positions[b as usize]);
-                }
-            }
-            return (tally.least, tally.hits);
-        }
-        let mut want = match (self.last_clearance.is_finite(), self.step_bound) {
-            // No body moved further: the nearest pair is within the last clearance plus that.
-            (true, Some(d)) => (self.last_clearance + d).max(contact),
-            (true, None) => (1.5 * self.last_clearance).max(contact),
-            (false, _) => 16.0 * contact,
-        };
-        // A few bodies test the obstacles within reach of all of them (of their x–y box): an
-        // index fine enough to tell them apart would be rebuilt at every change of the reach.
-        let few = self.bodies.len() <= GRID_FROM;
-        let (mut lo, mut hi) = (DVec2::INFINITY, DVec2::NEG_INFINITY);
-        for &b in &self.bodies {
-            lo = lo.min(positions[b as usize].truncate());
-            hi = hi.max(positions[b as usize].truncate());
-        }
-        if !few && let Some(found) = self.clear_of_the_field(positions, obstacles, (lo, hi)) {
-            return found;
-        }
-        for _ in 0..8 {
-            let mut tally = Tally::new(contact);
-            let reach = if few {
-                let reach = want;
-                let within = |o: &Obstacle| {
-                    let (a, b) = o.bounds_xy();
-                    (a - hi).max(lo - b).max(DVec2::ZERO).length() <= reach
-                };
-                self.candidates.clear();
-                self.candidates
-                    .extend((0..obstacles.len()).filter(|&k| within(&obstacles[k])));
-                for &b in &self.bodies {
-                    for &k in &self.candidates {
-                        tally.add(&obstacles[k], positions[b as usize]);
-                    }
-                }
-                reach
-            } else {
-                match &mut self.obstacle_index {
-                    Some(x) if x.reach() >= want && x.reach() <= 4.0 * want => {}
-                    Some(x) => x.rebuild(obstacles, 2.0 * want),
-                    None => self.obstacle_index = Some(ObstacleIndex::build(obstacles, 2.0 * want)),
-                }
-                let index = self.obstacle_index.as_ref().expect("built above");
-                let near = |some: &[u32]| {
-                    let mut tally = Tally::new(contact);
-                    for &b in some {
-                        let p = positions[b as usize];
-                        for &k in index.near(p) {
-                            tally.add(&obstacles[k as usize], p);
-                        }
-                    }
-                    tally
-                };
-                // A minimum and a count: the same in any order, so on any number of threads.
-                tally = merged(&self.bodies, || Tally::new(contact), near, Tally::merge);
-                index.reach()
-            };
-            // Every pair within the reach was tested: the least of them is the least of all.
-            if tally.least <= reach {
-                self.last_clearance = tally.least.max(0.0);
-                return (tally.least, tally.hits);
-            }
-            want = 4.0 * reach;
-        }
-        let mut tally = Tally::new(contact);
-        for &b in &self.bodies {
-            for o in obstacles {
-                tally.add(o, positions[b as usize]);
-            }
-        }
-        self.last_clearance = tally.least.max(0.0);
-        (tally.least, tally.hits)
-    }
-
-    /// A swarm clear of an obstacle field (flown past it, or not there yet): the reach that
-    /// finds its nearest obstacle spans most of the field, and the index would list nearly
-    /// every obstacle for every body. Each obstacle's x–y box is at least as far from every body
-    /// as from the bodies' box; the obstacle with the least such bound gives an upper bound of
-    /// the clearance, and only the obstacles bounded within it (or within contact) can hold the
-    /// least clearance or a contact. `None` when the swarm is in the field: an obstacle's box
-    /// meets the bodies' box, or more than a few obstacles are bounded within reach.
-    fn clear_of_the_field(
-        &mut self,
-        positions: &[DVec3],
-        obstacles: &[Obstacle],
-        (lo, hi): (DVec2, DVec2),
-    ) -> Option<(f64, u64)> {
-        let bound = |o: &Obstacle| {
-            let (a, b) = o.bounds_xy();
-            (a - hi).max(lo - b).max(DVec2::ZERO).length()
-        };
-        let (nearest, least) = obstacles
-            .iter()
-            .enumerate()
-            .map(|(k, o)| (k, bound(o)))
-            .min_by(|a, b| a.1.total_cmp(&b.1))?;
-        // An obstacle's box meets the bodies' box: the swarm is in the field.
-        if least <= 0.0 {
-            return None;
-        }
-        let upper = (self.bodies.iter())
-            .map(|&b| obstacles[nearest].signed_distance(positions[b as usize]))
-            .fold(f64::INFINITY, f64::min)
-            .max(self.uav_radius);
-        self.candidates.clear();
-        for (k, o) in obstacles.iter().enumerate() {
-            if bound(o) <= upper {
-                if self.candidates.len() == FEW_OBSTACLES {
-                    return None;
-                }
-                self.candidates.push(k);
-            }
-        }
-        let mut tally = Tally::new(self.uav_radius);
-        for &b in &self.bodies {
-            for &k in &self.candidates {
-                tally.add(&obstacles[k], positions[b as usize]);
-            }
-        }
-        self.last_clearance = tally.least.max(0.0);
-        Some((tally.least, tally.hits))
     }
 
     /// Contacts so far.
@@ -374,45 +279,139 @@ impl MetricsAccumulator {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use glam::DVec2;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
     #[test]
-    fn clearance_and_contacts_match_brute_force_near_and_far() {
-        let mut rng = ChaCha8Rng::seed_from_u64(21);
-        let mut rnd = || rng.random_range(0.0..1.0);
-        let obstacles: Vec<Obstacle> = (0..40)
-            .map(|_| Obstacle::Cylinder {
-                base: DVec2::new(rnd() * 100.0, rnd() * 100.0),
-                radius: 0.2 + rnd(),
-                height: 10.0,
-            })
+    fn bounded_rows_give_the_brute_force_minima_and_contacts() {
+        use crate::record::Frame;
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let n = 12;
+        let column = |x: f64| Obstacle::Cylinder {
+            base: DVec2::new(x, -2.0),
+            radius: 0.5,
+            height: 10.0,
+        };
+        let mut positions: Vec<DVec3> = (0..n)
+            .map(|k| DVec3::new(-8.0 + 0.9 * k as f64, 3.0 * (k % 3) as f64, 5.0))
             .collect();
-        // 5,000 bodies: the search runs in parallel.
-        for n in [200, 5000] {
-            let mut acc = MetricsAccumulator::new(n, 0.1);
-            // Rows drifting from inside the field to 5,000 units away, jumping back in, then
-            // just past the field (the bodies' box clear of it) and far past it.
-            let shifts = [0.0, 0.3, 40.0, 5000.0, 0.1, 101.0, 130.0, 400.0];
-            for (row, shift) in shifts.into_iter().enumerate() {
-                let bodies: Vec<DVec3> = (0..n)
-                    .map(|_| DVec3::new(rnd() * 100.0 + shift, rnd() * 100.0, rnd() * 6.0))
-                    .collect();
-                let (mut least, mut hits) = (f64::INFINITY, 0);
-                for p in &bodies {
-                    for o in &obstacles {
-                        least = least.min(o.signed_distance(*p));
-                        hits += u64::from(o.signed_distance(*p) < 0.1);
-                    }
-                }
-                acc.bodies = (0..bodies.len() as u32).collect();
-                assert_eq!(
-                    acc.clearances(&bodies, &obstacles),
-                    (least, hits),
-                    "{n} bodies, row {row}"
-                );
+        let mut status = vec![Status::Active; n];
+        let mut world = vec![column(0.0), column(6.0)];
+        let mut acc = MetricsAccumulator::new(n, 0.1);
+        let (mut least_pair, mut least_clear, mut contacts) = (f64::INFINITY, f64::INFINITY, 0);
+        for t in 0..600u64 {
+            // Small steps towards +x, now and then a member that jumps next to another and
+            // back, a crash, a member back from one, or a column that appears in the way.
+            for p in positions.iter_mut() {
+                p.x += 0.01 + rng.random_range(-0.002..0.002);
+                p.y += rng.random_range(-0.002..0.002);
             }
+            match t % 97 {
+                13 => positions[3] = positions[4] + DVec3::new(0.15, 0.0, 0.0),
+                14 => positions[3] = positions[4] - DVec3::new(0.9, 0.0, 0.0),
+                40 => status[7] = Status::Crashed,
+                71 => {
+                    status[7] = Status::Active;
+                    positions[7] = positions[8] + DVec3::new(0.0, 0.1, 0.0);
+                }
+                72 => positions[7] = positions[8] - DVec3::new(0.9, 0.0, 0.0),
+                90 => {
+                    // Just behind member 0: in contact, then left behind.
+                    world.push(Obstacle::Cylinder {
+                        base: DVec2::new(positions[0].x - 0.55, positions[0].y),
+                        radius: 0.5,
+                        height: 10.0,
+                    });
+                    acc.world_changed();
+                }
+                _ => {}
+            }
+            let bodies: Vec<usize> = (0..n).filter(|&i| status[i].is_physical()).collect();
+            for (a, &i) in bodies.iter().enumerate() {
+                for o in &world {
+                    let c = o.signed_distance(positions[i]);
+                    least_clear = f64::min(least_clear, c);
+                    contacts += u64::from(c < 0.1);
+                }
+                for &j in &bodies[a + 1..] {
+                    let d = (positions[i] - positions[j]).length();
+                    least_pair = f64::min(least_pair, d);
+                    contacts += u64::from(d < 0.2);
+                }
+            }
+            let frame = Frame {
+                iteration: t,
+                phase: Phase::Flight,
+                positions: positions.clone(),
+                status: status.clone(),
+                virtual_leader: None,
+                formation_error: 0.0,
+                in_recovery: false,
+            };
+            acc.observe(&frame.row(), &world, None);
+            assert_eq!(acc.min_separation(), Some(least_pair), "row {t}");
+            assert_eq!(acc.min_obstacle_clearance(), Some(least_clear), "row {t}");
+            assert_eq!(acc.collisions(), contacts, "row {t}");
         }
+        // Most rows were bounded, not searched: the test is of the bounds.
+        let [pairs, clearances] = acc.searched_rows();
+        assert!(
+            pairs < 300 && clearances < 300,
+            "searched {pairs} and {clearances}"
+        );
+        assert!(contacts > 0);
+    }
+
+    #[test]
+    fn bounds_fall_as_fast_as_a_pair_closes_head_on_and_a_body_flies_at_a_wall() {
+        use crate::record::Frame;
+        let wall = [Obstacle::Box {
+            min: DVec3::new(-100.0, 50.0, 0.0),
+            max: DVec3::new(100.0, 60.0, 10.0),
+        }];
+        // Bodies 0 and 1 close head-on, 0.05 each a row; body 2 flies at the wall at 0.05.
+        // Bodies 3 and 4 start closer than any other pair, body 5 closer to the wall than any
+        // other body, and at row 1 they all leave (the least so far is theirs).
+        let at = |t: f64| {
+            let leave = if t >= 1.0 { 30.0 } else { 0.0 };
+            vec![
+                DVec3::new(-5.0 + 0.05 * t, 0.0, 5.0),
+                DVec3::new(5.0 - 0.05 * t, 0.0, 5.0),
+                DVec3::new(40.0, 30.0 + 0.05 * t, 5.0),
+                DVec3::new(-40.0 - leave, 10.0, 5.0),
+                DVec3::new(-39.0 + leave, 10.0, 5.0),
+                DVec3::new(0.0, 48.0 - leave, 5.0),
+            ]
+        };
+        let mut acc = MetricsAccumulator::new(6, 0.1);
+        let (mut least_pair, mut least_clear) = (f64::INFINITY, f64::INFINITY);
+        for t in 0..400u64 {
+            let positions = at(t as f64);
+            for (a, p) in positions.iter().enumerate() {
+                least_clear = least_clear.min(wall[0].signed_distance(*p));
+                for q in &positions[a + 1..] {
+                    least_pair = least_pair.min((*p - *q).length());
+                }
+            }
+            let frame = Frame {
+                iteration: t,
+                phase: Phase::Flight,
+                positions,
+                status: vec![Status::Active; 6],
+                virtual_leader: None,
+                formation_error: 0.0,
+                in_recovery: false,
+            };
+            acc.observe(&frame.row(), &wall, None);
+            assert_eq!(acc.min_separation(), Some(least_pair), "row {t}");
+            assert_eq!(acc.min_obstacle_clearance(), Some(least_clear), "row {t}");
+        }
+        let [pairs, clearances] = acc.searched_rows();
+        assert!(
+            pairs < 350 && clearances < 350,
+            "searched {pairs} and {clearances}"
+        );
     }
 
     #[test]

@@ -4,6 +4,7 @@
 //! SPEC 6, so that they equal what anyone recomputes from `trajectory.csv`.
 
 mod accumulator;
+mod clearance;
 mod pairs;
 pub mod scale;
 

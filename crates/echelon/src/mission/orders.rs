@@ -34,6 +34,7 @@ impl Mission {
             self.scenario.obstacles = world.into_iter().map(|(_, o)| o).collect();
             let eps = self.scenario.params.epsilon_r;
             self.views.index.near = ObstacleIndex::build(&self.scenario.obstacles, eps);
+            self.recorder.metrics.world_changed();
             // What the members are pushed by changed: no φ carried over from the record.
             self.swarm.touched = true;
             for &n in &order.remove {
