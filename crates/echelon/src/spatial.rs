@@ -35,6 +35,16 @@ pub(crate) fn merged<I: Sync, T: Send>(
     }
 }
 
+/// `out` refilled with `f` of each of `0..n`, in order: on rayon from [`PARALLEL_POINTS`].
+pub(crate) fn mapped<T: Send>(n: usize, out: &mut Vec<T>, f: impl Fn(usize) -> T + Sync + Send) {
+    out.clear();
+    if n >= PARALLEL_POINTS {
+        out.par_extend((0..n).into_par_iter().map(f));
+    } else {
+        out.extend((0..n).map(f));
+    }
+}
+
 /// The key of a point left out of the grid.
 const OUT: u32 = u32::MAX;
 

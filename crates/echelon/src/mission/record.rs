@@ -183,20 +183,28 @@ pub(crate) fn row(
         in_recovery,
     };
     let grid = (r.swarm.len() > GRID_FROM).then_some(&views.index.bodies);
-    rec.metrics.observe(&row, r.obstacles, grid);
-    if let Some(scale) = &mut rec.scale {
-        let inputs = ScaleInputs {
-            t: r.t,
-            flight: r.phase == Phase::Flight,
-            phis: &rec.phis,
-            formation: &r.formed.formation,
-            status: &r.swarm.status,
-            positions: &r.swarm.position,
-            obstacles: r.obstacles,
-            bodies: &views.index.bodies,
-            params: p,
-        };
-        scale.observe(&inputs, log);
+    let metrics = &mut rec.metrics;
+    match &mut rec.scale {
+        Some(scale) => {
+            let inputs = ScaleInputs {
+                t: r.t,
+                flight: r.phase == Phase::Flight,
+                phis: &rec.phis,
+                formation: &r.formed.formation,
+                status: &r.swarm.status,
+                positions: &r.swarm.position,
+                obstacles: r.obstacles,
+                bodies: &views.index.bodies,
+                params: p,
+            };
+            // Each reads the row and the bodies' grid and keeps figures of its own: at scale,
+            // side by side.
+            rayon::join(
+                || metrics.observe(&row, r.obstacles, grid),
+                || scale.observe(&inputs, log),
+            );
+        }
+        None => metrics.observe(&row, r.obstacles, grid),
     }
     // (row, active member) pairs breaching a fence (no pass over the members without one).
     if !r.fences.is_empty() {

@@ -291,6 +291,16 @@ impl Radio {
         }
     }
 
+    /// How many members send and receive.
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// Whether there is no member at all.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
     /// What `receiver` last received from `sender`.
     pub fn heard(&self, receiver: usize, sender: usize) -> Option<Received> {
         match &self.links {

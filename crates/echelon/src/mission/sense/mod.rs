@@ -17,7 +17,7 @@ use crate::params::Params;
 use crate::potential::PushProfile;
 use crate::radio::{Radio, Received};
 use crate::scenario::Scenario;
-use crate::spatial::{CellGrid, GRID_FROM, ObstacleIndex};
+use crate::spatial::{CellGrid, GRID_FROM, ObstacleIndex, mapped};
 use crate::topology::linked;
 use crate::world::{Obstacle, Status};
 
@@ -470,20 +470,18 @@ pub(crate) fn know_near(index: &mut Index, flows: bool, obstacles: &[Obstacle], 
     } = index;
     known_near.clear();
     if flows {
-        known_near.extend(
-            known
-                .iter()
-                .map(|&x| near_obstacle(x, obstacles, near, eps)),
-        );
+        let near = |j: usize| near_obstacle(known[j], obstacles, near, eps);
+        mapped(known.len(), known_near, near);
     }
 }
 
 /// With perfect links, what everyone knows of each member now, into `known`.
 pub(crate) fn know(known: &mut Vec<DVec3>, radio: &Radio, leader: &dyn Leader, params: &Params) {
     known.clear();
-    if let Some(last) = radio.perfect() {
+    if radio.is_perfect() {
         let by = carried_by(leader, params);
-        known.extend(last.map(|m| carried(m, by)));
+        let heard = |j: usize| radio.heard(j, j).expect("perfect links hear everyone");
+        mapped(radio.len(), known, |j| carried(heard(j), by));
     }
 }
 
