@@ -17,7 +17,7 @@ use crate::params::Params;
 use crate::potential::PushProfile;
 use crate::radio::{Radio, Received};
 use crate::scenario::Scenario;
-use crate::spatial::{CellGrid, GRID_FROM, ObstacleIndex, mapped};
+use crate::spatial::{CellGrid, GRID_FROM, ObstacleIndex, PARALLEL_POINTS, mapped};
 use crate::topology::linked;
 use crate::world::{Obstacle, Status};
 
@@ -478,10 +478,14 @@ pub(crate) fn know_near(index: &mut Index, flows: bool, obstacles: &[Obstacle], 
 /// With perfect links, what everyone knows of each member now, into `known`.
 pub(crate) fn know(known: &mut Vec<DVec3>, radio: &Radio, leader: &dyn Leader, params: &Params) {
     known.clear();
-    if radio.is_perfect() {
+    if let Some(last) = radio.perfect() {
         let by = carried_by(leader, params);
-        let heard = |j: usize| radio.heard(j, j).expect("perfect links hear everyone");
-        mapped(radio.len(), known, |j| carried(heard(j), by));
+        if radio.len() < PARALLEL_POINTS {
+            known.extend(last.map(|m| carried(m, by)));
+        } else {
+            let heard = |j: usize| radio.heard(j, j).expect("perfect links hear everyone");
+            mapped(radio.len(), known, |j| carried(heard(j), by));
+        }
     }
 }
 
