@@ -20,6 +20,8 @@ use super::{
 
 /// A member of no subswarm.
 const NONE: u32 = u32::MAX;
+/// Marks `of[i]` of a member lost from that subswarm (found without searching its group).
+const LOST: u32 = 1 << 31;
 
 /// How the swarm splits (`formation.subswarm`, `formation.subswarm_min`).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -74,18 +76,22 @@ impl Subswarms {
     }
 
     /// Member i's subswarm, while i is in the formation.
+    #[inline]
     pub fn of(&self, i: usize) -> Option<usize> {
-        match self.of.get(i) {
-            Some(&s) if s != NONE && self.groups[s as usize].binary_search(&i).is_ok() => {
-                Some(s as usize)
-            }
-            _ => None,
-        }
+        let s = *self.of.get(i)?;
+        let member = s & LOST == 0;
+        debug_assert!(
+            s == NONE || member == self.groups[(s & !LOST) as usize].binary_search(&i).is_ok()
+        );
+        member.then_some(s as usize)
     }
 
     /// The subswarm member i was in when it was lost (or is in now).
     pub fn lost_from(&self, i: usize) -> Option<usize> {
-        self.of.get(i).filter(|&&s| s != NONE).map(|&s| s as usize)
+        self.of
+            .get(i)
+            .filter(|&&s| s != NONE)
+            .map(|&s| (s & !LOST) as usize)
     }
 
     /// How many subswarms there were at assignment (their numbers are `0..count`).
@@ -371,14 +377,14 @@ impl Formation {
     /// Notes a lost member's subswarm for the next [`Formation::repair_subswarms`].
     pub(super) fn forget_in_subswarm(&mut self, i: usize) {
         if let Some(sub) = self.subswarms.as_deref_mut()
-            && let Some(&s) = sub.of.get(i)
-            && s != NONE
+            && let Some(s) = sub.of(i)
         {
-            let group = &mut sub.groups[s as usize];
+            let group = &mut sub.groups[s];
             if let Ok(k) = group.binary_search(&i) {
                 group.remove(k);
-                sub.pending.push(s as usize);
+                sub.pending.push(s);
             }
+            sub.of[i] |= LOST;
         }
     }
 }
