@@ -126,27 +126,36 @@ impl MetricsAccumulator {
     pub fn observe(&mut self, row: &Row, obstacles: &[Obstacle], grid: Option<&CellGrid>) {
         let k = phase_index(row.phase);
         let (prev, prev_status) = &mut self.previous;
-        // The largest step of a body since the last row; a body back from a crash (or a row
-        // of another length) has no bound.
-        let (mut step, mut unbounded) = (0.0f64, prev.len() != row.positions.len());
+        // The largest step of a body since the last row, and the largest step relative to
+        // one body's (a formation flying as one moves its pairs apart by far less than it
+        // moves); a body back from a crash (or a row of another length) has no bound.
+        let (mut step, mut relative) = (0.0f64, 0.0f64);
+        let mut unbounded = prev.len() != row.positions.len();
         if !prev.is_empty() {
             self.iterations[k] += 1;
+            let moved = |i: usize| row.positions[i] - prev[i];
+            let first = (0..prev.len()).find(|&i| prev_status[i] != Status::Crashed);
+            let reference = first.map_or(DVec3::ZERO, moved);
             for i in 0..prev.len() {
                 if prev_status[i] != Status::Crashed {
-                    let d = (row.positions[i] - prev[i]).length();
+                    let delta = moved(i);
+                    let d = delta.length();
                     self.path[k][i] += d;
                     step = step.max(d);
+                    relative = relative.max((delta - reference).length_squared());
                     unbounded |= d.is_nan();
                 } else {
                     unbounded |= row.status[i].is_physical();
                 }
             }
         }
-        for floor in [&mut self.pair_floor, &mut self.clearance_floor] {
-            floor.drift += step;
-            if unbounded {
-                *floor = Floor::UNKNOWN;
-            }
+        // A pair's distance changes by at most the two bodies' steps, or their steps relative
+        // to any one vector; a body's clearance by at most its step.
+        self.pair_floor.drift += step.min(relative.sqrt());
+        self.clearance_floor.drift += step;
+        if unbounded {
+            self.pair_floor = Floor::UNKNOWN;
+            self.clearance_floor = Floor::UNKNOWN;
         }
         self.bodies.clear();
         self.bodies
@@ -364,18 +373,30 @@ mod tests {
     }
 
     #[test]
-    fn bounds_fall_as_fast_as_a_pair_closes_head_on_and_a_body_flies_at_a_wall() {
+    fn bounds_fall_as_fast_as_a_pair_closes_in_a_moving_swarm_and_a_body_flies_at_a_wall() {
         use crate::record::Frame;
-        let wall = [Obstacle::Box {
-            min: DVec3::new(-100.0, 50.0, 0.0),
-            max: DVec3::new(100.0, 60.0, 10.0),
-        }];
-        // Bodies 0 and 1 close head-on, 0.05 each a row; body 2 flies at the wall at 0.05.
-        // Bodies 3 and 4 start closer than any other pair, body 5 closer to the wall than any
-        // other body, and at row 1 they all leave (the least so far is theirs).
+        // A wall along the swarm's way, and one across it that body 3 reaches near the end.
+        let wall = [
+            Obstacle::Box {
+                min: DVec3::new(-1000.0, 50.0, 0.0),
+                max: DVec3::new(1000.0, 60.0, 10.0),
+            },
+            Obstacle::Box {
+                min: DVec3::new(120.0, -1000.0, 0.0),
+                max: DVec3::new(130.0, 1000.0, 10.0),
+            },
+        ];
+        // The whole swarm flies at 0.3 a row along x (body 0 with nothing else). Bodies 1 and
+        // 2 close head-on besides, 0.05 each a row: the pair bound falls by twice the largest
+        // step relative to body 0's. Body 3 flies at the wall at 0.05. Bodies 4 and 5 start
+        // closer than any other pair, body 6 closer to the wall than any other body, and at
+        // row 1 they all leave (the least so far is theirs). The clearance bound falls with
+        // the whole step: the wall across the way comes 0.3 a row closer.
         let at = |t: f64| {
             let leave = if t >= 1.0 { 30.0 } else { 0.0 };
-            vec![
+            let with = DVec3::new(0.3 * t, 0.0, 0.0);
+            [
+                DVec3::new(-60.0, 20.0, 5.0),
                 DVec3::new(-5.0 + 0.05 * t, 0.0, 5.0),
                 DVec3::new(5.0 - 0.05 * t, 0.0, 5.0),
                 DVec3::new(40.0, 30.0 + 0.05 * t, 5.0),
@@ -383,13 +404,17 @@ mod tests {
                 DVec3::new(-39.0 + leave, 10.0, 5.0),
                 DVec3::new(0.0, 48.0 - leave, 5.0),
             ]
+            .map(|p| p + with)
+            .to_vec()
         };
-        let mut acc = MetricsAccumulator::new(6, 0.1);
+        let mut acc = MetricsAccumulator::new(7, 0.1);
         let (mut least_pair, mut least_clear) = (f64::INFINITY, f64::INFINITY);
         for t in 0..400u64 {
             let positions = at(t as f64);
             for (a, p) in positions.iter().enumerate() {
-                least_clear = least_clear.min(wall[0].signed_distance(*p));
+                for w in &wall {
+                    least_clear = least_clear.min(w.signed_distance(*p));
+                }
                 for q in &positions[a + 1..] {
                     least_pair = least_pair.min((*p - *q).length());
                 }
@@ -398,7 +423,7 @@ mod tests {
                 iteration: t,
                 phase: Phase::Flight,
                 positions,
-                status: vec![Status::Active; 6],
+                status: vec![Status::Active; 7],
                 virtual_leader: None,
                 formation_error: 0.0,
                 in_recovery: false,
