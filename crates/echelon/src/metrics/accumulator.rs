@@ -136,8 +136,8 @@ impl MetricsAccumulator {
             let moved = |i: usize| row.positions[i] - prev[i];
             let first = (0..prev.len()).find(|&i| prev_status[i] != Status::Crashed);
             let reference = first.map_or(DVec3::ZERO, moved);
-            for i in 0..prev.len() {
-                if prev_status[i] != Status::Crashed {
+            for (i, &was) in prev_status.iter().enumerate() {
+                if was != Status::Crashed {
                     let delta = moved(i);
                     let d = delta.length();
                     self.path[k][i] += d;
