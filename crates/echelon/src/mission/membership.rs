@@ -35,7 +35,13 @@ pub(crate) fn update(
     let (lost, returning) = match consensus {
         Some(c) => c.membership(t, r.status, formation, dropped),
         None => {
-            let silent = |j: usize| radio.last_arrival(j).is_none_or(|at| t - at > timeout);
+            // Everyone's starting state counts as heard until the first states sent in flight
+            // can have arrived: the radio's delay alone must not make a member seem silent.
+            let comm = &r.scenario.comm;
+            let first = comm.delay + comm.delay_jitter;
+            let silent = |j: usize| {
+                (radio.last_arrival(j)).is_none_or(|at| t.saturating_sub(at.max(first)) > timeout)
+            };
             let lost = formation
                 .members()
                 .iter()
@@ -261,6 +267,36 @@ mod tests {
         );
         let r = &m.log.reports[0];
         assert_eq!((r.iteration, r.detected, r.reformed), (5, Some(8), Some(8)));
+    }
+
+    #[test]
+    fn a_delay_past_the_heartbeat_loses_no_one_and_a_crash_is_still_found() {
+        // Every state arrives 5 iterations after it was sent, past the heartbeat of 3.
+        let mut m = square("[comm]\ndelay = 5\n[[faults]]\nat = 20\nuav = 2\nkind = \"crash\"\n");
+        for t in 1..=19 {
+            m.step();
+            assert_eq!(m.formation().members(), &[0, 1, 2, 3], "step {t}");
+        }
+        // Last sent at 19, last arrived at 24: silent for more than 3 iterations at 28.
+        for t in 20..=28 {
+            m.step();
+            assert_eq!(!m.formation().contains(2), t == 28, "step {t}");
+        }
+    }
+
+    #[test]
+    fn a_swarm_cut_in_halves_keeps_everyone_in_distributed_coordination() {
+        // Each half stops hearing the other: each member's notice is held by the other half,
+        // half of the voters once the member itself counts (it keeps itself), so no majority.
+        let mut m = square(
+            "[params]\ncoordination = \"distributed\"\n[comm]\nloss = 0.0\n\
+             [[comm.partition]]\nfrom = 10\nuntil = 60\ngroups = [[0, 1]]\n",
+        );
+        for t in 1..=70 {
+            m.step();
+            assert_eq!(m.formation().members(), &[0, 1, 2, 3], "step {t}");
+        }
+        assert!(m.outcome().is_none());
     }
 
     #[test]

@@ -227,7 +227,10 @@ impl Heartbeats {
                 .filter(|&&i| self.notice[i * n + j] != NEVER)
                 .count();
             let of = others.count();
-            let drop = 2 * holding > of || of == 0;
+            // A member still flying votes too, to keep itself: in a swarm cut in halves each
+            // half would otherwise drop the other, and every member would be lost.
+            let voters = of + usize::from(knowing.contains(&j));
+            let drop = 2 * holding > voters || of == 0;
             agreement.late_members += if drop { of - holding } else { holding } as u64;
             if drop {
                 lost.push(j);
