@@ -346,11 +346,15 @@ impl Mission {
                 summarise(&s.rows, s.subswarm_metrics(&self.log, eps))
             }),
         };
+        // In iteration order, each iteration's as they came: a stage logs for the row before
+        // the step (a waypoint passed) after an earlier stage logged for the step (a fault).
+        let mut events = self.log.events;
+        events.sort_by_key(|e| e.iteration);
         Run {
             scenario: self.original.map_or(self.scenario, |s| *s),
             metrics,
             frames: self.recorder.frames,
-            events: self.log.events,
+            events,
             outcome,
             singular: self.log.singular,
             leader_flight: self.recorder.leader_flight,

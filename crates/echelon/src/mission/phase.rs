@@ -50,12 +50,17 @@ pub(crate) fn advance(
             };
             if altitude_error < ALTITUDE_TOLERANCE && formed {
                 *phase = Phase::Flight;
+                let before = r.log.events.len();
                 r.log.event(t, EventKind::Phase, None, "flight");
                 // No way to the target (or along the task) at all: fail now, not at
                 // max_iterations.
                 course.relane(t, r);
                 let planned = course.replan_or_skip(t, true, r);
                 if let Err(reason) = planned.and_then(|()| course.check_legs(r)) {
+                    // Step t is not taken, so its flight never began: the record ends with
+                    // row t − 1 in gathering, and so do the events.
+                    r.log.events.truncate(before);
+                    *phase = Phase::Gathering;
                     r.log.fail(t - 1, reason);
                     return false;
                 }
@@ -178,6 +183,29 @@ mod tests {
         assert_eq!(
             (last.kind, last.detail.to_string()),
             (EventKind::Phase, "arrived".to_string())
+        );
+    }
+
+    #[test]
+    fn no_way_to_the_target_fails_in_gathering_with_no_flight_in_the_events() {
+        // The target 0.5 from a column: inside it once grown by the formation's clearance.
+        let column = "[[obstacles]]\nkind = \"cylinder\"\nbase = [31.5, 10.0]\nradius = 1.0\n\
+                      height = 12.0\n";
+        let mut m = square(column);
+        assert!(!m.step(), "in shape at z*: flight would begin at step 1");
+        let o = m.outcome().unwrap();
+        assert!(!o.success && o.reason.contains("no path"), "{}", o.reason);
+        assert_eq!(
+            (o.iteration, m.iteration(), m.phase()),
+            (0, 0, Phase::Gathering)
+        );
+        let last = m.log.events.last().unwrap();
+        assert_eq!((last.iteration, last.kind), (0, EventKind::MissionFailed));
+        assert!(
+            m.log
+                .events
+                .iter()
+                .all(|e| e.kind != EventKind::Phase || e.detail != "flight")
         );
     }
 
