@@ -207,6 +207,11 @@ fn other_rejections_name_their_key() {
         (GOOD.replace("spacing = 1.5", "spacing = 0.15"), "formation.spacing", "inside each other"),
         (GOOD.replace("kind = \"crash\"", "kind = \"crash\"\nlie = \"pull\""), "faults[0].lie", "only for kind"),
         (GOOD.replace("lambda = 0.1", "lambda = 0.1\n[comm]\nnoise = -1.0"), "comm.noise", "standard deviation"),
+        // Found by flying generated scenarios: a fixed list took its first numbers and dropped
+        // the rest without a word.
+        (GOOD.replace("base = [10.0, 9.0]", "base = [10.0, 9.0, 2.0]"), "obstacles[0].base", "expected 2 numbers"),
+        (GOOD.replace("position = [24.0, 20.0, 5.0]", "position = [24.0, 20.0, 5.0, 1.0]"), "target.position", "expected 3 numbers"),
+        (GOOD.replace("center = [18.0, 14.0, 5.0]", "center = [18.0, 14.0]"), "obstacles[1].center", "expected 3 numbers"),
     ];
     for (text, key, why) in cases {
         assert_rejects(&text, key, why);

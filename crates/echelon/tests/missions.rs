@@ -369,15 +369,13 @@ max = [23.0, 6.0, 10.0]
         "{}",
         r.outcome.reason
     );
-    let flight = r
-        .events
-        .iter()
-        .find(|e| e.kind == EventKind::Phase && e.detail == "flight")
-        .unwrap();
-    assert!(
-        r.outcome.iteration <= flight.iteration,
-        "failed when flight began"
-    );
+    // It fails as flight would begin: the record ends with gathering's last row, and no
+    // flight is in the events.
+    let flight = |e: &echelon::record::Event| e.kind == EventKind::Phase && e.detail == "flight";
+    assert!(!r.events.iter().any(flight), "no flight began");
+    let last = r.frames.last().unwrap();
+    assert_eq!(last.iteration, r.outcome.iteration);
+    assert_eq!(last.phase, echelon::record::Phase::Gathering);
     let mut straight = s;
     straight.planner = echelon::planner::PlannerKind::Straight;
     let r = Mission::new(straight).unwrap().run();

@@ -3,6 +3,8 @@
 
 use serde::Deserialize;
 
+use super::raw::Exactly;
+
 use super::ScenarioError;
 use super::validate::Check;
 use crate::geofence::{FenceKind, Geofence};
@@ -20,7 +22,7 @@ pub(super) enum RawFenceKind {
 #[serde(deny_unknown_fields)]
 pub(super) struct RawGeofence {
     kind: RawFenceKind,
-    polygon: Vec<[f64; 2]>,
+    polygon: Vec<Exactly<2>>,
     floor: Option<f64>,
     ceiling: Option<f64>,
 }

@@ -5,6 +5,8 @@
 use glam::DVec3;
 use serde::Deserialize;
 
+use super::raw::Exactly;
+
 use super::ScenarioError;
 use super::raw::RawTarget;
 use super::validate::Check;
@@ -27,17 +29,17 @@ pub(super) enum RawTaskKind {
 #[serde(deny_unknown_fields)]
 pub(super) struct RawMission {
     pub(super) task: RawTaskKind,
-    pub(super) waypoints: Option<Vec<[f64; 3]>>,
+    pub(super) waypoints: Option<Vec<Exactly<3>>>,
     pub(super) tolerance: Option<f64>,
     pub(super) hold: Option<u64>,
     pub(super) until: Option<u64>,
-    pub(super) area: Option<Vec<[f64; 2]>>,
+    pub(super) area: Option<Vec<Exactly<2>>>,
     pub(super) footprint: Option<f64>,
     pub(super) overlap: Option<f64>,
     pub(super) cell: Option<f64>,
-    pub(super) path: Option<Vec<[f64; 3]>>,
+    pub(super) path: Option<Vec<Exactly<3>>>,
     pub(super) speed: Option<f64>,
-    pub(super) offset: Option<[f64; 3]>,
+    pub(super) offset: Option<Exactly<3>>,
     #[serde(rename = "loop")]
     pub(super) looped: Option<bool>,
 }
@@ -200,5 +202,5 @@ pub(super) fn validate_task(
         scan: None,
         pursuit: None,
     };
-    Ok((task, DVec3::from_array(target), tolerance))
+    Ok((task, DVec3::from_array(target.into()), tolerance))
 }

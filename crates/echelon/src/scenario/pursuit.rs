@@ -70,7 +70,7 @@ pub(super) fn validate_pursuit(
             ),
         );
     }
-    let offset = c.vec3("mission.offset", m.offset.unwrap_or([0.0; 3]))?;
+    let offset = c.vec3("mission.offset", m.offset.unwrap_or_default())?;
     let max_iterations = field.params.max_iterations;
     let until = match m.until {
         None => return c.fail("mission.until", "missing: the iteration the escort ends at"),

@@ -1,6 +1,7 @@
 //! The raw layer: the file as written, one serde struct per table, unknown keys refused.
 
 use serde::Deserialize;
+use serde::de::{Deserializer, Error};
 
 use super::Algorithm;
 use crate::faults::{FaultKind, Lie};
@@ -60,7 +61,7 @@ pub(super) enum RawModel {
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawEnvironment {
-    pub(super) wind: Option<[f64; 3]>,
+    pub(super) wind: Option<Exactly<3>>,
     pub(super) turbulence: Option<RawTurbulence>,
     pub(super) turbulence_altitude: Option<f64>,
     pub(super) gps_sigma: Option<f64>,
@@ -178,7 +179,7 @@ pub(super) enum RawPotential {
 pub(super) struct RawSwarm {
     pub(super) count: u64,
     pub(super) spawn: Option<RawSpawn>,
-    pub(super) positions: Option<Vec<[f64; 3]>>,
+    pub(super) positions: Option<Vec<Exactly<3>>>,
     pub(super) leader: Option<u64>,
 }
 
@@ -186,8 +187,8 @@ pub(super) struct RawSwarm {
 #[serde(deny_unknown_fields)]
 pub(super) struct RawSpawn {
     pub(super) kind: RawSpawnKind,
-    pub(super) min: [f64; 3],
-    pub(super) max: [f64; 3],
+    pub(super) min: Exactly<3>,
+    pub(super) max: Exactly<3>,
 }
 
 #[derive(Deserialize)]
@@ -201,7 +202,7 @@ pub(super) enum RawSpawnKind {
 pub(super) struct RawFormation {
     pub(super) shape: Option<RawShape>,
     pub(super) spacing: Option<f64>,
-    pub(super) offsets: Option<Vec<[f64; 2]>>,
+    pub(super) offsets: Option<Vec<Exactly<2>>>,
     pub(super) rows: Option<u64>,
     pub(super) subswarm: Option<u64>,
     pub(super) subswarm_min: Option<u64>,
@@ -235,7 +236,7 @@ pub(super) enum RawShape {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawTarget {
-    pub(super) position: [f64; 3],
+    pub(super) position: Exactly<3>,
     pub(super) tolerance: Option<f64>,
 }
 
@@ -243,12 +244,12 @@ pub(super) struct RawTarget {
 #[serde(deny_unknown_fields)]
 pub(super) struct RawObstacle {
     pub(super) kind: RawObstacleKind,
-    pub(super) center: Option<[f64; 3]>,
+    pub(super) center: Option<Exactly<3>>,
     pub(super) radius: Option<f64>,
-    pub(super) base: Option<[f64; 2]>,
+    pub(super) base: Option<Exactly<2>>,
     pub(super) height: Option<f64>,
-    pub(super) min: Option<[f64; 3]>,
-    pub(super) max: Option<[f64; 3]>,
+    pub(super) min: Option<Exactly<3>>,
+    pub(super) max: Option<Exactly<3>>,
 }
 
 #[derive(Deserialize, Clone, Copy)]
@@ -312,5 +313,32 @@ pub(super) fn fault_kind(k: FaultKindRaw, lie: Option<RawLie>) -> FaultKind {
         FaultKindRaw::CommLoss => FaultKind::CommLoss,
         FaultKindRaw::Byzantine => FaultKind::Byzantine(lie.map_or(Lie::Pull, Lie::from)),
         FaultKindRaw::MotorLoss => FaultKind::MotorLoss,
+    }
+}
+
+/// N numbers, exactly: serde's own fixed array takes the first N of a longer list and drops
+/// the rest without a word (a cylinder's `base = [x, y, z]` lost its z).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Exactly<const N: usize>(pub [f64; N]);
+
+impl<'de, const N: usize> Deserialize<'de> for Exactly<N> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v = Vec::<f64>::deserialize(d)?;
+        let expected = format!("{N} numbers");
+        let a = <[f64; N]>::try_from(v.as_slice())
+            .map_err(|_| D::Error::invalid_length(v.len(), &expected.as_str()))?;
+        Ok(Exactly(a))
+    }
+}
+
+impl<const N: usize> Default for Exactly<N> {
+    fn default() -> Self {
+        Exactly([0.0; N])
+    }
+}
+
+impl<const N: usize> From<Exactly<N>> for [f64; N] {
+    fn from(e: Exactly<N>) -> [f64; N] {
+        e.0
     }
 }

@@ -53,14 +53,16 @@ impl Check<'_> {
         }
     }
 
-    pub(super) fn vec3(&self, key: &str, v: [f64; 3]) -> Result<DVec3, ScenarioError> {
+    pub(super) fn vec3(&self, key: &str, v: impl Into<[f64; 3]>) -> Result<DVec3, ScenarioError> {
+        let v = v.into();
         for (k, x) in v.iter().enumerate() {
             self.finite(&format!("{key}[{k}]"), *x)?;
         }
         Ok(DVec3::from_array(v))
     }
 
-    pub(super) fn vec2(&self, key: &str, v: [f64; 2]) -> Result<DVec2, ScenarioError> {
+    pub(super) fn vec2(&self, key: &str, v: impl Into<[f64; 2]>) -> Result<DVec2, ScenarioError> {
+        let v = v.into();
         for (k, x) in v.iter().enumerate() {
             self.finite(&format!("{key}[{k}]"), *x)?;
         }
