@@ -387,3 +387,32 @@ max = [23.0, 6.0, 10.0]
     );
     assert!(r.outcome.iteration < 5000);
 }
+
+#[test]
+fn a_leader_uav_under_an_obstacle_stops_short_of_it_instead_of_climbing_in() {
+    // Found by flying generated scenarios: LT's leader climbed straight for z* into the sphere
+    // above it (630 contacts); the followers, pushed aside by what they sense, did not.
+    let s = scenario(
+        r#"
+name = "lt-under-sphere"
+algorithm = "lt"
+[swarm]
+count = 3
+positions = [[0.0, 0.0, 1.0], [3.0, 0.0, 1.0], [0.0, 3.0, 1.0]]
+leader = 0
+[target]
+position = [20.0, 0.0, 5.0]
+[[obstacles]]
+kind = "sphere"
+center = [0.0, 0.0, 5.0]
+radius = 1.5
+"#,
+    );
+    let r = Mission::new(s).unwrap().without_frames().run();
+    assert_eq!(r.metrics.collisions, 0);
+    let clearance = r.metrics.min_obstacle_clearance.unwrap();
+    assert!(clearance >= 0.2 - 1e-9, "{clearance}");
+    // Held under it, the swarm is in shape and short of z*: the reason says which.
+    assert!(!r.metrics.success);
+    assert!(r.outcome.reason.contains("from z*"), "{}", r.outcome.reason);
+}

@@ -12,7 +12,7 @@ use super::formed::Formed;
 use super::regime::LeadInputs;
 use crate::record::{EventKind, Phase};
 use crate::scenario::Scenario;
-use crate::world::Status;
+use crate::world::{Obstacle, Status};
 
 /// How often a squeezed formation tries its own spacing again, iterations.
 const RESTORE_EVERY: u64 = 25;
@@ -50,7 +50,20 @@ pub(crate) fn leader_step(
     // obstacle, as under the 2 % rule); the stall clock waits.
     let holding = phase == Phase::Flight && course.task.holding();
     let step = match phase {
-        Phase::Gathering => r.leader.gathering_step(anchor, params),
+        Phase::Gathering => {
+            let climb = r.leader.gathering_step(anchor, params);
+            // A leader UAV climbs straight for z*, with nothing to push it aside: it stops
+            // short of an obstacle in its way instead of climbing into it.
+            let margin = 2.0 * params.uav_radius;
+            let into = |o: &Obstacle| {
+                !o.segment_keeps(anchor, anchor + climb, margin)
+                    && o.signed_distance(anchor + climb) < o.signed_distance(anchor)
+            };
+            match r.leader.uav() {
+                Some(_) if climb != DVec3::ZERO && obstacles.iter().any(into) => DVec3::ZERO,
+                _ => climb,
+            }
+        }
         Phase::Flight if holding => course.steering.escape(anchor, obstacles, radius, params),
         Phase::Flight if speed > 0.0 => {
             let goal = course.next_waypoint(anchor, params.lambda);

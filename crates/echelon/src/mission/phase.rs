@@ -78,8 +78,10 @@ pub(crate) fn advance(
                 let stall = p.stall_iterations;
                 let detail = format!("gathering made no progress for {stall} iterations");
                 r.log.event(t - 1, EventKind::Stall, None, detail);
+                // Say which of the two gathering waits on: a swarm held under an obstacle is
+                // in shape, short of z*.
                 let reason = format!(
-                    "gathering stalled at formation error {:.2} %",
+                    "gathering stalled at formation error {:.2} %, {altitude_error:.2} from z*",
                     100.0 * error
                 );
                 r.log.fail(t - 1, reason);
