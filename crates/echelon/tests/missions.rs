@@ -369,6 +369,10 @@ max = [23.0, 6.0, 10.0]
         "{}",
         r.outcome.reason
     );
+    // The closest spacing tried is the last of the squeeze's scales above the floor (0.4):
+    // 0.35 of the spacing, not the floor the scales jump past.
+    let tried = format!("down to {:.2}", 0.35 * s.spacing);
+    assert!(r.outcome.reason.ends_with(&tried), "{}", r.outcome.reason);
     // It fails as flight would begin: the record ends with gathering's last row, and no
     // flight is in the events.
     let flight = |e: &echelon::record::Event| e.kind == EventKind::Phase && e.detail == "flight";

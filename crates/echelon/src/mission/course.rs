@@ -276,6 +276,7 @@ impl Course {
             .map(|scale| r.scenario.spacing * scale)
             .filter(|&s| s >= floor || s == r.scenario.spacing)
             .collect();
+        let closest = spacings.last().copied().unwrap_or(r.scenario.spacing);
         for k in legs {
             let from = w[(k + w.len() - 1) % w.len()];
             let mut last = None;
@@ -294,7 +295,7 @@ impl Course {
             if let Some(why) = last {
                 return Err(format!(
                     "no path from waypoint {} to waypoint {k}: {why}, nor with the spacing \
-                     down to {floor:.2}",
+                     down to {closest:.2}",
                     (k + w.len() - 1) % w.len()
                 ));
             }
@@ -335,11 +336,13 @@ impl Course {
     ) -> Result<(), String> {
         let floor = SQUEEZE_FLOOR * r.scenario.params.uav_radius;
         let shape = self.shape.clone();
+        let mut closest = None;
         for scale in SQUEEZE_SCALES {
             let spacing = r.scenario.spacing * scale;
             if spacing < floor || spacing >= self.spacing {
                 continue;
             }
+            closest = Some(spacing);
             let f = r.formation_with(&shape, spacing);
             if let Ok(path) = self.plan_for(r.anchor(), f.clearance_radius(), r.scenario) {
                 self.spacing = spacing;
@@ -355,10 +358,12 @@ impl Course {
                 return Ok(());
             }
         }
-        Err(format!(
-            "no path to {}: {why}, nor with the spacing down to {floor:.2}",
-            self.goal_name()
-        ))
+        // The closest spacing tried, which the scales may leave above the floor.
+        let tried = match closest {
+            Some(s) => format!("nor with the spacing down to {s:.2}"),
+            None => format!("and no closer spacing to try above the floor {floor:.2}"),
+        };
+        Err(format!("no path to {}: {why}, {tried}", self.goal_name()))
     }
 
     /// The leader has made no progress for three quarters of the stall time although its path
