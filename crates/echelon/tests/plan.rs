@@ -252,6 +252,21 @@ fn bad_orders_are_rejected_naming_the_entry_and_key() {
         "plan[0].speed",
         "unknown field",
     );
+    // A pop-up on the path of the target pursued (found by flying generated scenarios: two
+    // members were trapped in one, and the mission still arrived).
+    let pursue = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/pursue-target.toml"
+    ))
+    .unwrap();
+    // Between the path's points 1 and 2, (36, 8) and (36, 26): on a leg, on no point.
+    let on_the_leg = "\n[[plan]]\nat = 50\n[[plan.obstacles]]\nkind = \"cylinder\"\n\
+                      base = [36.5, 17.0]\nradius = 1.0\nheight = 12.0\n";
+    assert_rejects(
+        &format!("{pursue}{on_the_leg}"),
+        "plan[0].obstacles[0]",
+        "covers the path of the target",
+    );
     // A pop-up on the target in force; a new waypoint inside one in force.
     bad(
         "[[plan]]\nat = 20\n[[plan.obstacles]]\nkind = \"sphere\"\ncenter = [24.0, 0.0, 5.0]\nradius = 1.0\n",

@@ -9,6 +9,7 @@ use super::formation::validate_formation;
 use super::geofence::check_task_points;
 use super::mission::{Field, RawMission, validate_task};
 use super::obstacles::validate_obstacle;
+use super::pursuit::segment_blocked;
 use super::raw::{RawFormation, RawObstacle, RawTarget};
 use super::validate::Check;
 use super::{Algorithm, ScenarioError};
@@ -203,6 +204,22 @@ pub(super) fn validate_plan(
                              radius of it)",
                             task.kind.as_str()
                         ),
+                    );
+                }
+            }
+        }
+        // Nor the path of a target the task in force pursues.
+        if let Some(pursuit) = &task.pursuit {
+            let body = s.params.uav_radius;
+            for (j, o) in order.add.iter().enumerate() {
+                let one = std::slice::from_ref(o);
+                let on_a_point = pursuit.path.iter().any(|&p| o.signed_distance(p) <= body);
+                let on_a_leg = segment_blocked(&pursuit.path, pursuit.looped, one, body);
+                if on_a_point || on_a_leg.is_some() {
+                    return c.fail(
+                        format!("{prefix}.obstacles[{j}]"),
+                        "covers the path of the target the task in force pursues (or comes \
+                         within a body radius of it)",
                     );
                 }
             }

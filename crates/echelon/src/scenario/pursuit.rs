@@ -8,6 +8,7 @@ use super::ScenarioError;
 use super::mission::{Field, RawMission};
 use super::validate::Check;
 use crate::task::{Pursuit, Task, TaskKind};
+use crate::world::Obstacle;
 
 pub(super) fn validate_pursuit(
     m: &RawMission,
@@ -32,26 +33,17 @@ pub(super) fn validate_pursuit(
         path.push(p);
     }
     let looped = m.looped.unwrap_or(false);
-    let closing = usize::from(looped && path.len() > 1);
-    for k in 0..path.len() - 1 + closing {
-        let (a, b) = (path[k], path[(k + 1) % path.len()]);
-        // Sampled a tenth of a body radius apart: the target flies through nothing.
-        let samples = ((b - a).length() / (0.1 * body)).ceil().max(1.0) as usize;
-        if let Some((i, p)) = (0..=samples)
-            .map(|s| a + (b - a) * (s as f64 / samples as f64))
-            .find_map(|p| blocked(p).map(|i| (i, p)))
-        {
-            return c.fail(
-                format!("mission.path[{k}]"),
-                format!(
-                    "its segment to point {} runs through obstacles[{i}] (at {:.2}, {:.2}, {:.2})",
-                    (k + 1) % path.len(),
-                    p.x,
-                    p.y,
-                    p.z
-                ),
-            );
-        }
+    if let Some((k, i, p)) = segment_blocked(&path, looped, obstacles, body) {
+        return c.fail(
+            format!("mission.path[{k}]"),
+            format!(
+                "its segment to point {} runs through obstacles[{i}] (at {:.2}, {:.2}, {:.2})",
+                (k + 1) % path.len(),
+                p.x,
+                p.y,
+                p.z
+            ),
+        );
     }
     let Some(speed) = m.speed else {
         return c.fail(
@@ -98,4 +90,24 @@ pub(super) fn validate_pursuit(
         }),
     };
     Ok((task, target, tolerance))
+}
+
+/// The first segment of a target's `path` (closed if `looped`) that comes within `body` of one
+/// of `obstacles`: the segment's first point, the obstacle and where. Sampled a tenth of a body
+/// radius apart: the target flies through nothing.
+pub(super) fn segment_blocked(
+    path: &[DVec3],
+    looped: bool,
+    obstacles: &[Obstacle],
+    body: f64,
+) -> Option<(usize, usize, DVec3)> {
+    let blocked = |p: DVec3| obstacles.iter().position(|o| o.signed_distance(p) <= body);
+    let closing = usize::from(looped && path.len() > 1);
+    (0..(path.len() + closing).saturating_sub(1)).find_map(|k| {
+        let (a, b) = (path[k], path[(k + 1) % path.len()]);
+        let samples = ((b - a).length() / (0.1 * body)).ceil().max(1.0) as usize;
+        (0..=samples)
+            .map(|s| a + (b - a) * (s as f64 / samples as f64))
+            .find_map(|p| blocked(p).map(|i| (k, i, p)))
+    })
 }
