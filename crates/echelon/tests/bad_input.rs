@@ -212,6 +212,7 @@ fn other_rejections_name_their_key() {
         (GOOD.replace("base = [10.0, 9.0]", "base = [10.0, 9.0, 2.0]"), "obstacles[0].base", "expected 2 numbers"),
         (GOOD.replace("position = [24.0, 20.0, 5.0]", "position = [24.0, 20.0, 5.0, 1.0]"), "target.position", "expected 3 numbers"),
         (GOOD.replace("center = [18.0, 14.0, 5.0]", "center = [18.0, 14.0]"), "obstacles[1].center", "expected 3 numbers"),
+        (GOOD.replace("position = [24.0, 20.0, 5.0]", "position = [24.0, 20.0, -5.0]"), "target.position", "below the ground"),
     ];
     for (text, key, why) in cases {
         assert_rejects(&text, key, why);

@@ -124,6 +124,8 @@ pub(super) fn validate_task(
                 key,
                 format!("is inside obstacles[{i}] (or within a body radius of it)"),
             ),
+            // The ground is z = 0: obstacles stand on it, and a vehicle that reaches it lands.
+            None if p.z < 0.0 => c.fail(key, format!("is below the ground (z = {} < 0)", p.z)),
             None => Ok(p),
         };
     let goto = mission.is_none_or(|m| m.task == RawTaskKind::Goto);

@@ -30,6 +30,9 @@ pub(super) fn validate_pursuit(
                 format!("is inside obstacles[{i}] (or within a body radius of it)"),
             );
         }
+        if p.z < 0.0 {
+            return c.fail(key, format!("is below the ground (z = {} < 0)", p.z));
+        }
         path.push(p);
     }
     let looped = m.looped.unwrap_or(false);
