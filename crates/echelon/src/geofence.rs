@@ -10,6 +10,7 @@
 use glam::{DVec2, DVec3};
 
 use crate::task::scan::{inside, polygon_bounds};
+use crate::world::Obstacle;
 
 /// Which side of the fence is allowed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -151,6 +152,27 @@ pub fn keep(fences: &[Geofence], from: DVec3, to: DVec3, margin: f64) -> DVec3 {
     if binding(at).is_some() { from } else { at }
 }
 
+/// [`keep`], and the slide along a fence knows nothing of obstacles: one that would take the
+/// member into one (within `margin`, and nearer than it was) is not taken, the member stays.
+pub fn keep_clear(
+    fences: &[Geofence],
+    obstacles: &[Obstacle],
+    from: DVec3,
+    to: DVec3,
+    margin: f64,
+) -> DVec3 {
+    let fenced = keep(fences, from, to, margin);
+    let into = |o: &Obstacle| {
+        let d = o.signed_distance(fenced);
+        d < margin && d < o.signed_distance(from)
+    };
+    if fenced != to && obstacles.iter().any(into) {
+        from
+    } else {
+        fenced
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -215,6 +237,33 @@ mod tests {
         assert!(out.blocks(DVec3::new(4.5, 2.0, 5.0), 1.0));
         assert!(!keep.blocks(DVec3::new(2.5, 2.0, 5.0), 1.0));
         assert!(keep.blocks(DVec3::new(3.5, 2.0, 5.0), 1.0));
+    }
+
+    #[test]
+    fn a_slide_along_a_fence_into_an_obstacle_is_not_taken() {
+        // Found by flying generated scenarios: a member sliding along a keep-out wall was put
+        // inside a sphere standing against it.
+        let f = [square(FenceKind::KeepOut)];
+        let from = DVec3::new(-1.0, 1.0, 5.0);
+        let to = DVec3::new(0.5, 1.5, 5.0);
+        let slid = keep(&f, from, to, 0.1);
+        let sphere = Obstacle::Sphere {
+            center: slid,
+            radius: 0.3,
+        };
+        assert_eq!(keep_clear(&f, &[sphere], from, to, 0.1), from);
+        // An obstacle clear of the slide, or a step the fence leaves alone: as `keep`.
+        let far = Obstacle::Sphere {
+            center: DVec3::new(-3.0, 1.0, 5.0),
+            radius: 0.3,
+        };
+        assert_eq!(keep_clear(&f, &[far], from, to, 0.1), slid);
+        let clear = DVec3::new(-0.5, 1.0, 5.0);
+        let near = Obstacle::Sphere {
+            center: clear,
+            radius: 0.3,
+        };
+        assert_eq!(keep_clear(&f, &[near], from, clear, 0.1), clear);
     }
 
     #[test]

@@ -326,11 +326,12 @@ impl Mission {
             return;
         }
         let margin = self.scenario.params.uav_radius;
-        let s = &self.swarm;
+        let (s, obstacles) = (&self.swarm, &self.scenario.obstacles);
         for (i, next) in self.next.iter_mut().enumerate() {
-            if s.status[i] != crate::world::Status::Crashed {
-                *next = crate::geofence::keep(fences, s.position[i], *next, margin);
+            if s.status[i] == crate::world::Status::Crashed {
+                continue;
             }
+            *next = crate::geofence::keep_clear(fences, obstacles, s.position[i], *next, margin);
         }
     }
 
