@@ -169,11 +169,15 @@ fn a_target_with_no_way_in_fails_fast_with_its_reason() {
         "{}",
         r.outcome.reason
     );
-    let flight = r.events.iter().find(|e| e.detail == "flight").unwrap();
+    // It failed when flight was to begin, not later: the record ends with gathering's last
+    // row, and no flight is in the events.
     assert!(
-        r.outcome.iteration < flight.iteration,
-        "failed when flight was to begin, not later"
+        !r.events.iter().any(|e| e.detail == "flight"),
+        "no flight began"
     );
+    let last = r.frames.last().unwrap();
+    assert_eq!(last.iteration, r.outcome.iteration);
+    assert_eq!(last.phase, echelon::record::Phase::Gathering);
 }
 
 #[test]

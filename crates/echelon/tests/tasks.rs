@@ -160,12 +160,12 @@ fn a_waypoint_nothing_can_reach_fails_the_task_when_flight_starts_naming_the_leg
         "{}",
         r.outcome.reason
     );
-    let flight = r
-        .events
-        .iter()
-        .find(|e| e.kind == EventKind::Phase && e.detail == "flight")
-        .unwrap();
-    assert!(r.outcome.iteration <= flight.iteration);
+    // When flight was to begin: the record ends with gathering's last row, no flight begun.
+    let flight = |e: &echelon::record::Event| e.kind == EventKind::Phase && e.detail == "flight";
+    assert!(!r.events.iter().any(flight));
+    let last = r.frames.last().unwrap();
+    assert_eq!(last.iteration, r.outcome.iteration);
+    assert_eq!(last.phase, echelon::record::Phase::Gathering);
     // Without the dead end the same tour is flown.
     let open = TOUR.split("[[obstacles]]").next().unwrap();
     let r = fly_toml(open, "tour.toml");
