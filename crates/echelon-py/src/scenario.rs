@@ -79,9 +79,23 @@ impl Scenario {
         Self::from_toml(py, &text, name)
     }
 
-    /// The scenario as TOML text: `Scenario.from_toml(s.to_toml())` is the same scenario.
+    /// The scenario as TOML text: `Scenario.from_toml(s.to_toml())` is the same scenario. The
+    /// file's own text, unless the scenario flies another seed or algorithm than the file says
+    /// (`with_seed`, or a mission's `algorithm`): then those two keys are set in it.
     fn to_toml(&self) -> String {
-        self.inner.source.clone()
+        let s = &self.inner;
+        let as_written = echelon::Scenario::from_toml_str(&s.source, &s.origin);
+        if as_written.is_ok_and(|w| w.seed == s.seed && w.algorithm == s.algorithm) {
+            return s.source.clone();
+        }
+        let (Ok(mut table), Ok(seed)) = (s.source.parse::<toml::Table>(), i64::try_from(s.seed))
+        else {
+            return s.source.clone();
+        };
+        table.insert("seed".into(), toml::Value::Integer(seed));
+        let algorithm = s.algorithm.as_str().to_string();
+        table.insert("algorithm".into(), toml::Value::String(algorithm));
+        toml::to_string(&table).unwrap_or_else(|_| s.source.clone())
     }
 
     /// The same scenario with another seed (spawn, random faults and links are drawn from it).
@@ -165,10 +179,11 @@ impl Scenario {
         self.inner.origin.clone()
     }
 
-    /// The same scenario, whatever file it was read from.
+    /// The same scenario, whatever file it was read from and however its text was written.
     fn __eq__(&self, other: &Scenario) -> bool {
         let mut theirs = other.inner.clone();
         theirs.origin.clone_from(&self.inner.origin);
+        theirs.source.clone_from(&self.inner.source);
         self.inner == theirs
     }
 

@@ -12,6 +12,7 @@ import pathlib
 from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
+import echelon
 from echelon.env import FormationEnv, FormationParallelEnv
 
 EXAMPLES = pathlib.Path(__file__).resolve().parents[1] / "examples"
@@ -65,6 +66,35 @@ def test_progress_is_measured_toward_the_waypoint_in_force():
     # Each waypoint in turn, the last one the target: not the target from the start.
     assert goals == waypoints and waypoints[-1] == tuple(env.scenario.target)
     assert env.mission.finish().success
+
+
+def test_lt_progress_is_the_centroids_over_the_same_members_when_one_crashes():
+    # Found by testing many scenarios: the centroid of the active members jumped when UAV 1
+    # crashed, and every agent's progress read about 3 (1 is a full step toward the goal).
+    env = FormationParallelEnv(echelon.Scenario.load("field-6uav-3down"))
+    env.scenario = echelon.Mission(env.scenario, algorithm="lt").scenario
+    env.reset(seed=7)
+    most = 0.0
+    while env.agents:
+        _, rewards, _, _, _ = env.step({})
+        for a, r in rewards.items():
+            phi = env.mission._inner.phi(int(a[4:])) / env._views.eps
+            most = max(most, r + phi)
+    assert env.mission.finish().metrics["faults"], "UAVs crashed on the way"
+    assert most <= 1.0 + 1e-9, most
+
+
+def test_a_learner_stepped_after_its_episode_is_told_so():
+    env = FormationEnv("field-6uav-3down", agent=1)
+    env.reset(seed=7)
+    done = False
+    while not done:
+        _, _, term, trunc, _ = env.step(np.zeros(3, dtype=np.float32))
+        done = term or trunc
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(3, dtype=np.float32))
+    env.close()
+    assert env.mission is None
 
 
 def test_the_observation_is_the_local_view_padded_and_masked():

@@ -62,11 +62,33 @@ def test_a_scenario_pickles_with_its_seed():
     assert t == s and t.seed == 41
 
 
+def test_a_scenario_pickles_with_the_algorithm_a_mission_gave_it():
+    import pickle
+
+    s = echelon.Mission("paper-5uav", algorithm="flocking", seed=9).scenario
+    for t in (pickle.loads(pickle.dumps(s)), echelon.Scenario.from_toml(s.to_toml())):
+        assert t == s and (t.algorithm, t.seed) == ("flocking", 9)
+
+
+def test_a_sweep_takes_the_algorithms_the_cli_takes():
+    frame = echelon.sweep("paper-5uav", 3, algorithm="flocking,vlt")
+    assert list(frame.algorithm) == ["flocking", "vlt"] * 3
+
+
 def test_bad_sweep_choices_are_refused():
     with pytest.raises(ValueError, match="vary"):
         echelon.sweep("paper-5uav", 2, vary="wind")
     with pytest.raises(ValueError, match="algorithm"):
         echelon.sweep("paper-5uav", 2, algorithm="boids")
+    with pytest.raises(ValueError, match="twice"):
+        echelon.sweep("paper-5uav", 2, algorithm="vlt,vlt")
+    # An empty sweep without a word, before: every chunk of none.
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(1) as pool, pytest.raises(ValueError, match="chunk"):
+        echelon.sweep("paper-5uav", 20, executor=pool, chunk=0)
+    with pytest.raises(ValueError, match="runs"):
+        echelon.sweep("paper-5uav", -3)
     with pytest.raises(ValueError, match="attrs"):
         echelon.summarize(pd.DataFrame())
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import json
+import operator
 from concurrent.futures import Executor
 from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple
 
@@ -19,11 +20,19 @@ Rows = List[Tuple[str, List[int]]]
 
 
 def _algorithms(algorithm: str) -> List[str]:
+    """As `echelon sweep --algorithm` reads it: a name, a comma-separated list, or "both"."""
     if algorithm == "both":
         return ["lt", "vlt"]
-    if algorithm not in ("vlt", "lt"):
-        raise ValueError(f'algorithm must be "vlt", "lt" or "both", not {algorithm!r}')
-    return [algorithm]
+    names = [a.strip() for a in algorithm.split(",")]
+    for a in names:
+        if a not in ("vlt", "lt", "flocking"):
+            raise ValueError(
+                f'algorithm must be "vlt", "lt", "flocking", a comma-separated list of them '
+                f'or "both", not {algorithm!r}'
+            )
+    if len(set(names)) != len(names):
+        raise ValueError(f"algorithm: {algorithm!r} names one twice")
+    return names
 
 
 def _vary(vary: "str | Iterable[str]") -> Tuple[bool, bool]:
@@ -53,7 +62,8 @@ def sweep(
     columns (and `recovery`, each run's recovery iterations, which the summary needs); its
     `attrs` hold the plan for `summarize`.
 
-    `vary`: "faults", "obstacles" (or both). `algorithm`: "vlt", "lt" or "both".
+    `vary`: "faults", "obstacles" (or both). `algorithm`: "vlt", "lt", "flocking", a
+    comma-separated list of them, or "both" (lt, vlt), as `echelon sweep --algorithm` takes it.
     `executor`: map chunks of `chunk` run indices through it instead of running here (for
     example `distributed.Client(...).get_executor()`); the DataFrame is the same either way.
     A process pool must spawn its workers (`mp_context=multiprocessing.get_context("spawn")`):
@@ -64,12 +74,17 @@ def sweep(
 
     if isinstance(scenario, str):
         scenario = Scenario.load(scenario)
+    runs, chunk = operator.index(runs), operator.index(chunk)
+    if runs < 0:
+        raise ValueError(f"runs must be 0 or more, not {runs}")
+    if chunk < 1:
+        raise ValueError(f"chunk must be 1 or more, not {chunk}")
     algorithms = _algorithms(algorithm)
     faults, obstacles = _vary(vary)
     if executor is None:
         rows = _chunk(scenario, range(runs), algorithms, faults, obstacles)
     else:
-        starts = range(0, runs, max(1, chunk))
+        starts = range(0, runs, chunk)
         parts = [range(s, min(s + chunk, runs)) for s in starts]
         results = executor.map(
             _chunk,

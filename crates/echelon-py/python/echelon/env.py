@@ -28,7 +28,6 @@ ends (arrival or failure), and truncated instead when it ran out of `max_iterati
 
 from __future__ import annotations
 
-import functools
 from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
@@ -157,11 +156,10 @@ class FormationParallelEnv(ParallelEnv):
         self.render_mode = render_mode
         self.mission: Optional[Mission] = None
 
-    @functools.lru_cache(maxsize=None)
+    # The same space object every call (built once per scenario): no cache to keep the env.
     def observation_space(self, agent: str) -> spaces.Box:
         return self._views.observation_space
 
-    @functools.lru_cache(maxsize=None)
     def action_space(self, agent: str) -> spaces.Box:
         return self._views.action_space
 
@@ -169,6 +167,7 @@ class FormationParallelEnv(ParallelEnv):
         self.mission = Mission(self.scenario, seed=seed)
         self.agents = list(self.possible_agents)
         self._last = self._views.anchor(self.mission)
+        self._last_positions = np.array(self.mission.positions)
         self._goal = self.target_of()
         obs = {a: self._views.observe(self.mission, int(a[4:])) for a in self.agents}
         return obs, {a: {} for a in self.agents}
@@ -179,9 +178,17 @@ class FormationParallelEnv(ParallelEnv):
         m.step(commands={k: tuple(v) for k, v in commands.items() if k < self.scenario.count})
         anchor = self._views.anchor(m)
         goal = self._goal
-        approach = np.linalg.norm(goal - self._last) - np.linalg.norm(goal - anchor)
+        before = self._last
+        if m.virtual_leader is None:
+            # LT's centroid, before and after over the same members: one that crashed or lost
+            # its link would move the centroid by more than anyone flew.
+            alive = [i for i, s in enumerate(m.status) if s == "active"]
+            if alive:
+                before = self._last_positions[alive].mean(axis=0)
+        approach = np.linalg.norm(goal - before) - np.linalg.norm(goal - anchor)
         progress = approach / self._views.lam
         self._last, self._goal = anchor, self.target_of()
+        self._last_positions = np.array(m.positions)
         ended, run_out = _ends(m)
         status = m.status
         obs, rewards, terms, truncs, infos = {}, {}, {}, {}, {}
@@ -230,6 +237,11 @@ class FormationEnv(gymnasium.Env):
         return obs[self.agent], infos[self.agent]
 
     def step(self, action):
+        if self.agent not in self._env.agents:
+            raise RuntimeError(f"{self.agent}'s episode is over (terminated or truncated): reset()")
         obs, rewards, terms, truncs, infos = self._env.step({self.agent: action})
         a = self.agent
         return obs[a], rewards[a], terms[a], truncs[a], infos[a]
+
+    def close(self) -> None:
+        self._env.close()
