@@ -179,12 +179,18 @@ impl Scenario {
         self.inner.origin.clone()
     }
 
-    /// The same scenario, whatever file it was read from and however its text was written.
+    /// The same scenario, whatever file it was read from and however its text was written:
+    /// each as its `to_toml()` reads (a seed or an algorithm given after loading fills what
+    /// the file's validation would have filled for them).
     fn __eq__(&self, other: &Scenario) -> bool {
-        let mut theirs = other.inner.clone();
-        theirs.origin.clone_from(&self.inner.origin);
-        theirs.source.clone_from(&self.inner.source);
-        self.inner == theirs
+        let read = |s: &Scenario| {
+            let mut r = echelon::Scenario::from_toml_str(&s.to_toml(), &s.inner.origin)
+                .unwrap_or_else(|_| s.inner.clone());
+            r.origin.clear();
+            r.source.clear();
+            r
+        };
+        read(self) == read(other)
     }
 
     fn __repr__(&self) -> String {
