@@ -470,3 +470,26 @@ fn bad_geofences_and_points_in_them_are_rejected() {
         + "\n[[geofence]]\nkind = \"keep_out\"\npolygon = [[20.0, 11.0], [23.0, 11.0], [23.0, 13.0], [20.0, 13.0]]\n";
     assert_rejects(&tour, "mission.waypoints[1]", "inside keep-out geofence[0]");
 }
+
+#[test]
+fn events_are_in_iteration_order_when_a_waypoint_and_a_fault_meet() {
+    // Found by flying generated scenarios, and in patrol-route under flocking: a waypoint
+    // passed at row t - 1 was logged by the phase stage after the faults stage logged a crash
+    // at t (`400,fault` came before `399,waypoint`).
+    let mut s = echelon::builtin::builtin("patrol-route").unwrap().unwrap();
+    s.algorithm = Algorithm::Flocking;
+    let s = s.with_seed(3).unwrap();
+    let r = Mission::new(s).unwrap().without_frames().run();
+    let at = |k: EventKind| {
+        r.events
+            .iter()
+            .filter(move |e| e.kind == k)
+            .map(|e| e.iteration)
+    };
+    assert!(at(EventKind::Fault).any(|t| at(EventKind::Waypoint).any(|w| w + 1 == t)));
+    assert!(
+        r.events
+            .windows(2)
+            .all(|w| w[0].iteration <= w[1].iteration)
+    );
+}
