@@ -97,6 +97,19 @@ def test_a_learner_stepped_after_its_episode_is_told_so():
     assert env.mission is None
 
 
+def test_an_env_let_go_is_collected():
+    # Its spaces were an lru_cache on the class's methods, which kept every env alive.
+    import gc
+    import weakref
+
+    env = FormationParallelEnv("paper-5uav")
+    env.observation_space("uav_0"), env.action_space("uav_0")
+    gone = weakref.ref(env)
+    del env
+    gc.collect()
+    assert gone() is None
+
+
 def test_the_observation_is_the_local_view_padded_and_masked():
     env = FormationParallelEnv("field-6uav-3down", max_neighbours=3)
     obs, _ = env.reset()
