@@ -47,9 +47,9 @@ pub struct MetricsAccumulator {
 }
 
 /// A lower bound on a row's least distance (between two bodies, or from a body to an
-/// obstacle), carried from the last row that found it: since then no body moved further than
-/// `drift` in all (the sum over the rows of the largest step in each), and both distances are
-/// 1-Lipschitz in each body's position.
+/// obstacle), carried from the last row that found it: since then the distance fell by at most
+/// `drift` (the sum over the rows of each row's bound: both distances are 1-Lipschitz in each
+/// body's position).
 #[derive(Clone, Copy, Debug)]
 struct Floor {
     /// The least distance of the row that found it (−∞ until one did).
@@ -67,17 +67,17 @@ impl Floor {
         Floor { at, drift: 0.0 }
     }
 
-    /// Whether every distance now is above `least`, each of its terms moving by `movers`
-    /// bodies' drift (two for a pair, one for a body and a fixed obstacle). The margin covers
-    /// the rounding of the distances and of the drift's sum many times over.
-    fn above(self, least: f64, movers: f64) -> bool {
-        let floor = self.at * (1.0 - 1e-9) - movers * self.drift * (1.0 + 1e-9) - 1e-6;
-        floor > least
+    /// Whether every distance now is above `least`; always, when the row that found it had
+    /// none (no pair, no obstacle: none since either). The margin covers the rounding of the
+    /// distances and of the drift's sum many times over.
+    fn above(self, least: f64) -> bool {
+        let floor = self.at * (1.0 - 1e-9) - self.drift * (1.0 + 1e-9) - 1e-6;
+        floor > least || self.at == f64::INFINITY
     }
 
-    /// An upper bound on the least distance now, `movers` as in [`Floor::above`].
-    fn ceiling(self, movers: f64) -> f64 {
-        self.at + movers * self.drift
+    /// An upper bound on the least distance now.
+    fn ceiling(self) -> f64 {
+        self.at + self.drift
     }
 }
 
@@ -151,7 +151,7 @@ impl MetricsAccumulator {
         }
         // A pair's distance changes by at most the two bodies' steps, or their steps relative
         // to any one vector; a body's clearance by at most its step.
-        self.pair_floor.drift += step.min(relative.sqrt());
+        self.pair_floor.drift += 2.0 * step.min(relative.sqrt());
         self.clearance_floor.drift += step;
         if unbounded {
             self.pair_floor = Floor::UNKNOWN;
@@ -161,11 +161,8 @@ impl MetricsAccumulator {
         self.bodies
             .extend((0..row.status.len() as u32).filter(|&i| row.status[i as usize].is_physical()));
         let contact = 2.0 * self.uav_radius;
-        if self
-            .pair_floor
-            .above(self.min_separation.min(f64::MAX).max(contact), 2.0)
-        {
-            self.last_closest = 1.5 * self.pair_floor.ceiling(2.0);
+        if self.pair_floor.above(self.min_separation.max(contact)) {
+            self.last_closest = 1.5 * self.pair_floor.ceiling();
         } else {
             let (closest, touching) = self.closest_pair(row.positions, grid);
             self.searched[0] += 1;
@@ -174,10 +171,12 @@ impl MetricsAccumulator {
             self.min_separation = self.min_separation.min(closest);
             self.collisions += touching;
         }
-        let least = self.min_clearance.min(f64::MAX).max(self.uav_radius);
-        if self.clearance_floor.above(least, 1.0) {
+        if self
+            .clearance_floor
+            .above(self.min_clearance.max(self.uav_radius))
+        {
             if self.clearance.last.is_finite() {
-                self.clearance.last = self.clearance_floor.ceiling(1.0).max(0.0);
+                self.clearance.last = self.clearance_floor.ceiling().max(0.0);
             }
         } else {
             let (clearance, hits) = (self.clearance).least(row.positions, &self.bodies, obstacles);
@@ -292,9 +291,21 @@ mod tests {
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
+    /// A flight row of `positions` and `status`, in shape, outside any recovery window.
+    fn flight(iteration: u64, positions: Vec<DVec3>, status: Vec<Status>) -> crate::record::Frame {
+        crate::record::Frame {
+            iteration,
+            phase: Phase::Flight,
+            positions,
+            status,
+            virtual_leader: None,
+            formation_error: 0.0,
+            in_recovery: false,
+        }
+    }
+
     #[test]
     fn bounded_rows_give_the_brute_force_minima_and_contacts() {
-        use crate::record::Frame;
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let n = 12;
         let column = |x: f64| Obstacle::Cylinder {
@@ -349,16 +360,11 @@ mod tests {
                     contacts += u64::from(d < 0.2);
                 }
             }
-            let frame = Frame {
-                iteration: t,
-                phase: Phase::Flight,
-                positions: positions.clone(),
-                status: status.clone(),
-                virtual_leader: None,
-                formation_error: 0.0,
-                in_recovery: false,
-            };
-            acc.observe(&frame.row(), &world, None);
+            acc.observe(
+                &flight(t, positions.clone(), status.clone()).row(),
+                &world,
+                None,
+            );
             assert_eq!(acc.min_separation(), Some(least_pair), "row {t}");
             assert_eq!(acc.min_obstacle_clearance(), Some(least_clear), "row {t}");
             assert_eq!(acc.collisions(), contacts, "row {t}");
@@ -374,7 +380,6 @@ mod tests {
 
     #[test]
     fn bounds_fall_as_fast_as_a_pair_closes_in_a_moving_swarm_and_a_body_flies_at_a_wall() {
-        use crate::record::Frame;
         // A wall along the swarm's way, and one across it that body 3 reaches near the end.
         let wall = [
             Obstacle::Box {
@@ -419,15 +424,7 @@ mod tests {
                     least_pair = least_pair.min((*p - *q).length());
                 }
             }
-            let frame = Frame {
-                iteration: t,
-                phase: Phase::Flight,
-                positions,
-                status: vec![Status::Active; 7],
-                virtual_leader: None,
-                formation_error: 0.0,
-                in_recovery: false,
-            };
+            let frame = flight(t, positions, vec![Status::Active; 7]);
             acc.observe(&frame.row(), &wall, None);
             assert_eq!(acc.min_separation(), Some(least_pair), "row {t}");
             assert_eq!(acc.min_obstacle_clearance(), Some(least_clear), "row {t}");
