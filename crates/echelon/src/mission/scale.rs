@@ -126,8 +126,12 @@ impl Scale {
         }
         self.window.clear();
         self.window.resize(count, log.whole.is_some());
+        // A subswarm number from a layout since replaced by one with fewer subswarms (a timed
+        // plan re-forms the whole swarm) names none of the subswarms now.
+        let gone = |s: Option<usize>| s.is_some_and(|s| s >= count);
         for (k, report) in log.reports.iter_mut().enumerate() {
-            if matches!(report.kind, FaultKind::Byzantine(_)) {
+            let stale = gone(report.subswarm) || gone(self.struck_in[k]);
+            if matches!(report.kind, FaultKind::Byzantine(_)) || stale {
                 continue;
             }
             match (report.reformed, report.subswarm) {
