@@ -266,3 +266,28 @@ fn partitions_are_checked() {
         assert_eq!(e.file, "bad.toml");
     }
 }
+
+/// Over an imperfect radio a member flying with no other active member had no one to hear it,
+/// so its silence dropped it and the mission failed with no members left: a one-UAV swarm at
+/// iteration 1, the last survivor of crashes a heartbeat after the last crash (found by flying
+/// generated scenarios). It flies on; the crashed are still detected.
+#[test]
+fn a_member_flying_alone_is_not_lost_to_its_own_silence() {
+    let alone = "name = \"one\"\nseed = 1\n[swarm]\ncount = 1\npositions = [[0.0, 0.0, 1.0]]\n\
+                 [target]\nposition = [10.0, 0.0, 5.0]\n[comm]\nnoise = 0.01\n";
+    fly_ok(&Scenario::from_toml_str(alone, "one.toml").unwrap(), 1);
+    let survivor = "name = \"survivor\"\nseed = 1\n[swarm]\ncount = 3\n\
+        positions = [[0.0, 0.0, 1.0], [1.5, 0.0, 1.0], [0.0, 1.5, 1.0]]\n\
+        [target]\nposition = [20.0, 0.0, 5.0]\n[comm]\nloss = 0.05\n\
+        [[faults]]\nat = 100\nuav = 1\nkind = \"crash\"\n\
+        [[faults]]\nat = 120\nuav = 2\nkind = \"crash\"\n";
+    let r = fly_ok(
+        &Scenario::from_toml_str(survivor, "survivor.toml").unwrap(),
+        1,
+    );
+    let detected: Vec<_> = (r.events.iter())
+        .filter(|e| e.kind == EventKind::Detected)
+        .map(|e| e.uav)
+        .collect();
+    assert_eq!(detected, [Some(1), Some(2)]);
+}

@@ -39,8 +39,16 @@ pub(crate) fn update(
             // can have arrived: the radio's delay alone must not make a member seem silent.
             let comm = &r.scenario.comm;
             let first = comm.delay + comm.delay_jitter;
+            // A member flying with no other active member has no one to hear it: its silence
+            // is nobody's news (it knows itself to be flying, as a member does that votes to
+            // keep itself in distributed coordination).
+            let active = |m: &&usize| r.status[**m] == Status::Active;
+            let flying = formation.members().iter().filter(active).count();
+            let alone = |j: usize| flying == 1 && r.status[j] == Status::Active;
             let silent = |j: usize| {
-                (radio.last_arrival(j)).is_none_or(|at| t.saturating_sub(at.max(first)) > timeout)
+                !alone(j)
+                    && (radio.last_arrival(j))
+                        .is_none_or(|at| t.saturating_sub(at.max(first)) > timeout)
             };
             let lost = formation
                 .members()
