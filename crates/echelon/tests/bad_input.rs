@@ -213,6 +213,12 @@ fn other_rejections_name_their_key() {
         (GOOD.replace("position = [24.0, 20.0, 5.0]", "position = [24.0, 20.0, 5.0, 1.0]"), "target.position", "expected 3 numbers"),
         (GOOD.replace("center = [18.0, 14.0, 5.0]", "center = [18.0, 14.0]"), "obstacles[1].center", "expected 3 numbers"),
         (GOOD.replace("position = [24.0, 20.0, 5.0]", "position = [24.0, 20.0, -5.0]"), "target.position", "below the ground"),
+        // Found by flying generated scenarios (a second time): a random fault's window of three
+        // numbers lost its third; a hold past the end panicked sizing its records; an escort
+        // offset took the swarm underground.
+        (GOOD.replace("at = 600\nuav = 2\nkind = \"crash\"", "random = { count = 1, kind = \"crash\", window = [10, 20, 30] }"), "faults[0].random.window", "expected 2 numbers"),
+        (GOOD.replace("lambda = 0.1", "recovery_hold = 4611686018427387904"), "params.recovery_hold", "at most params.max_iterations"),
+        (GOOD.replace("[target]\nposition = [24.0, 20.0, 5.0]\ntolerance = 0.1", "[mission]\ntask = \"pursue\"\npath = [[30.0, 0.0, 5.0], [30.0, 10.0, 5.0]]\nspeed = 0.05\nuntil = 500\noffset = [0.0, 0.0, -8.0]"), "mission.offset", "below the ground"),
     ];
     for (text, key, why) in cases {
         assert_rejects(&text, key, why);

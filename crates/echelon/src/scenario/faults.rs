@@ -27,7 +27,8 @@ pub(super) fn validate_faults(
         let spec = match (f.at, f.uav, f.kind, &f.random) {
             (None, None, None, Some(r)) => {
                 let n = c.at_least_one(&format!("{key}.random.count"), r.count)? as usize;
-                if r.window[0] > r.window[1] || r.window[0] == 0 {
+                let [from, to] = r.window.0;
+                if from > to || from == 0 {
                     return c.fail(
                         format!("{key}.random.window"),
                         "must be [from, to] with 1 ≤ from ≤ to",
@@ -37,7 +38,7 @@ pub(super) fn validate_faults(
                 FaultSpec::Random {
                     count: n,
                     kind: fault_kind(r.kind, r.lie),
-                    window: (r.window[0], r.window[1]),
+                    window: (from, to),
                 }
             }
             (Some(at), Some(uav), Some(kind), None) => {

@@ -44,6 +44,18 @@ pub(super) fn validate_params(r: &RawParams, c: &Check) -> Result<Params, Scenar
             ),
         );
     }
+    let max_iterations = count("max_iterations", r.max_iterations, d.max_iterations)?;
+    let recovery_hold = count("recovery_hold", r.recovery_hold, d.recovery_hold)?;
+    if recovery_hold > max_iterations {
+        // A hold past the mission's end could never close a window (and each row's pending
+        // record is sized by it).
+        return c.fail(
+            "params.recovery_hold",
+            format!(
+                "must be at most params.max_iterations ({max_iterations}), got {recovery_hold}"
+            ),
+        );
+    }
     Ok(Params {
         lambda,
         rho: pos("rho", r.rho, d.rho)?,
@@ -71,12 +83,12 @@ pub(super) fn validate_params(r: &RawParams, c: &Check) -> Result<Params, Scenar
             r.heartbeat_timeout,
             d.heartbeat_timeout,
         )?,
-        max_iterations: count("max_iterations", r.max_iterations, d.max_iterations)?,
+        max_iterations,
         max_step: pos("max_step", r.max_step, 3.0 * lambda)?,
         feedforward: r.feedforward.unwrap_or(d.feedforward),
         stall_iterations: count("stall_iterations", r.stall_iterations, d.stall_iterations)?,
         dt: pos("dt", r.dt, d.dt)?,
-        recovery_hold: count("recovery_hold", r.recovery_hold, d.recovery_hold)?,
+        recovery_hold,
         failsafe_hold: r.failsafe_hold.unwrap_or(d.failsafe_hold),
         failsafe_descent: pos("failsafe_descent", r.failsafe_descent, d.failsafe_descent)?,
         resilient: r.resilient.unwrap_or(d.resilient),

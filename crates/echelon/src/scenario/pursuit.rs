@@ -66,6 +66,16 @@ pub(super) fn validate_pursuit(
         );
     }
     let offset = c.vec3("mission.offset", m.offset.unwrap_or_default())?;
+    // The swarm escorts the target's point plus the offset: that point flies the path too.
+    if let Some((k, p)) = path.iter().enumerate().find(|(_, p)| p.z + offset.z < 0.0) {
+        return c.fail(
+            "mission.offset",
+            format!(
+                "puts the escort point below the ground at mission.path[{k}] (z = {} < 0)",
+                p.z + offset.z
+            ),
+        );
+    }
     let max_iterations = field.params.max_iterations;
     let until = match m.until {
         None => return c.fail("mission.until", "missing: the iteration the escort ends at"),

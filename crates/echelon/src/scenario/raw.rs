@@ -277,7 +277,7 @@ pub(super) struct RawRandomFault {
     pub(super) count: u64,
     pub(super) kind: FaultKindRaw,
     pub(super) lie: Option<RawLie>,
-    pub(super) window: [u64; 2],
+    pub(super) window: Exactly<2, u64>,
 }
 
 #[derive(Deserialize, Clone, Copy)]
@@ -319,13 +319,13 @@ pub(super) fn fault_kind(k: FaultKindRaw, lie: Option<RawLie>) -> FaultKind {
 /// N numbers, exactly: serde's own fixed array takes the first N of a longer list and drops
 /// the rest without a word (a cylinder's `base = [x, y, z]` lost its z).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(super) struct Exactly<const N: usize>(pub [f64; N]);
+pub(super) struct Exactly<const N: usize, T = f64>(pub [T; N]);
 
-impl<'de, const N: usize> Deserialize<'de> for Exactly<N> {
+impl<'de, const N: usize, T: Deserialize<'de> + Copy> Deserialize<'de> for Exactly<N, T> {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let v = Vec::<f64>::deserialize(d)?;
+        let v = Vec::<T>::deserialize(d)?;
         let expected = format!("{N} numbers");
-        let a = <[f64; N]>::try_from(v.as_slice())
+        let a = <[T; N]>::try_from(v.as_slice())
             .map_err(|_| D::Error::invalid_length(v.len(), &expected.as_str()))?;
         Ok(Exactly(a))
     }
