@@ -28,11 +28,15 @@ pub struct Measure {
     leader_step: f64,
 }
 
-/// Times `iterations` flight steps of the benchmark swarm of `agents` UAVs.
-pub fn one(agents: usize, iterations: u64, subswarm: usize) -> Result<String> {
+/// Times `iterations` flight steps of the benchmark swarm of `agents` UAVs (`scattered`:
+/// numbered at random over its slots, see [`echelon::generate::scatter`]).
+pub fn one(agents: usize, iterations: u64, subswarm: usize, scattered: bool) -> Result<String> {
     let base = rss_kib("VmRSS")?;
     let setup = Instant::now();
     let mut scenario = bench_swarm(agents, subswarm)?;
+    if scattered {
+        echelon::generate::scatter(&mut scenario, 1);
+    }
     if let Some(v) = crate::scenario::vehicle_alone(scenario.params.dt)? {
         scenario.vehicle = v;
     }
@@ -77,7 +81,13 @@ pub fn one(agents: usize, iterations: u64, subswarm: usize) -> Result<String> {
 }
 
 /// Runs every size in its own process and tabulates.
-pub fn run(agents: &[usize], threads: Option<usize>, work: u64, subswarm: usize) -> Result<String> {
+pub fn run(
+    agents: &[usize],
+    threads: Option<usize>,
+    work: u64,
+    subswarm: usize,
+    scattered: bool,
+) -> Result<String> {
     let exe = std::env::current_exe().context("finding the echelon binary")?;
     let mut rows = Vec::new();
     for &n in agents {
@@ -89,6 +99,9 @@ pub fn run(agents: &[usize], threads: Option<usize>, work: u64, subswarm: usize)
         cmd.args(["bench-one", "--agents", &n.to_string()])
             .args(["--iterations", &iterations.to_string()])
             .args(["--subswarm", &subswarm.to_string()]);
+        if scattered {
+            cmd.arg("--scattered");
+        }
         if let Some(t) = threads {
             cmd.env("RAYON_NUM_THREADS", t.to_string());
         }
@@ -138,11 +151,14 @@ pub fn run(agents: &[usize], threads: Option<usize>, work: u64, subswarm: usize)
             m.setup_seconds
         );
     }
-    let layout = if subswarm >= 2 {
+    let mut layout = if subswarm >= 2 {
         format!("in subswarms of at most {subswarm} beyond 64 UAVs")
     } else {
         "flat beyond 64 UAVs".to_string()
     };
+    if scattered {
+        layout.push_str(", numbered at random over its slots");
+    }
     let _ = writeln!(
         s,
         "flight steps of a grid swarm ({layout}) through a lattice of cylinders \

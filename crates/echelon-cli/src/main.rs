@@ -155,6 +155,10 @@ enum Command {
         /// Largest subswarm beyond 64 UAVs (`formation.subswarm`); 0: one flat formation.
         #[arg(long, default_value_t = echelon::scenario::DEFAULT_SUBSWARM)]
         subswarm: usize,
+        /// Number the members at random over their slots, as a swarm spawned at random is
+        /// numbered (by default member numbers follow the slots, row by row).
+        #[arg(long)]
+        scattered: bool,
     },
     /// One size of `bench`, in its own process (prints one JSON line).
     #[command(hide = true)]
@@ -165,6 +169,8 @@ enum Command {
         iterations: u64,
         #[arg(long)]
         subswarm: usize,
+        #[arg(long)]
+        scattered: bool,
     },
     /// Draw a finished run's figures (PNG and SVG) into its directory.
     Plot {
@@ -364,16 +370,21 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             threads,
             work,
             subswarm,
+            scattered,
         } => {
-            print!("{}", bench::run(&agents, threads, work, subswarm)?);
+            print!(
+                "{}",
+                bench::run(&agents, threads, work, subswarm, scattered)?
+            );
             Ok(ExitCode::SUCCESS)
         }
         Command::BenchOne {
             agents,
             iterations,
             subswarm,
+            scattered,
         } => {
-            println!("{}", bench::one(agents, iterations, subswarm)?);
+            println!("{}", bench::one(agents, iterations, subswarm, scattered)?);
             Ok(ExitCode::SUCCESS)
         }
         Command::BenchPlanner { runs } => {

@@ -44,6 +44,19 @@ pub fn city(seed: u64) -> Result<Scenario, ScenarioError> {
     Scenario::from_toml_str(&text, &format!("city-{seed}"))
 }
 
+/// Numbers the members of a scenario with given spawn positions at random (drawn from
+/// `seed`): the same places, each taken by another member, as a swarm spawned at random is
+/// numbered with no regard to where its members are. Does nothing to a spawn box.
+pub fn scatter(scenario: &mut Scenario, seed: u64) {
+    if let crate::scenario::Spawn::Positions(p) = &mut scenario.spawn {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5CA7_7E40_0000_0004);
+        // Fisher–Yates.
+        for i in (1..p.len()).rev() {
+            p.swap(i, rng.random_range(0..=i));
+        }
+    }
+}
+
 /// The benchmark swarm: `n` UAVs already in a square grid at z* (spacing ε_r), the
 /// virtual leader at its centre, the target a million units ahead (and no iteration limit), and a lattice of thin cylinders
 /// (radius 0.4, every 10 spacings, each midway between four slots) over the whole area the swarm covers and flies over, so that the
@@ -115,6 +128,31 @@ pub fn bench_swarm(n: usize, subswarm: usize) -> Result<Scenario, ScenarioError>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn scattering_renumbers_the_same_places_and_the_same_way_each_time() {
+        let places = |s: &Scenario| match &s.spawn {
+            crate::scenario::Spawn::Positions(p) => p.clone(),
+            _ => unreachable!("the bench swarm is given its places"),
+        };
+        let before = places(&bench_swarm(500, 16).unwrap());
+        let mut a = bench_swarm(500, 16).unwrap();
+        scatter(&mut a, 1);
+        let mut b = bench_swarm(500, 16).unwrap();
+        scatter(&mut b, 1);
+        let (after, again) = (places(&a), places(&b));
+        assert_eq!(after, again, "drawn from the seed");
+        let moved = before.iter().zip(&after).filter(|(x, y)| x != y).count();
+        assert!(moved > 450, "only {moved} of 500 renumbered");
+        let key = |p: &glam::DVec3| (p.x.to_bits(), p.y.to_bits(), p.z.to_bits());
+        let (mut x, mut y): (Vec<_>, Vec<_>) = (
+            before.iter().map(key).collect(),
+            after.iter().map(key).collect(),
+        );
+        x.sort_unstable();
+        y.sort_unstable();
+        assert_eq!(x, y, "the same places");
+    }
 
     #[test]
     fn cities_are_valid_deterministic_and_varied() {
