@@ -285,21 +285,22 @@ fn bad_orders_are_rejected_naming_the_entry_and_key() {
     );
 }
 
-/// A spacing order re-forms a large swarm in subswarms into fewer of them, while a crash's
-/// report still names a subswarm of the layout before: the figures at scale indexed the new
-/// layout with it and panicked (found by flying generated scenarios). They now leave such a
-/// report out, and the run ends with its files.
+/// A spacing order re-forms a large swarm in subswarms into fewer of them (24 of 145 crashed
+/// just before: 8 subswarms of 16 where there were 10), while the crashes' reports still name
+/// subswarms of the layout before: the figures at scale indexed the new layout with them and
+/// panicked (found by flying generated scenarios). They now leave such reports out, and the
+/// run ends with its files.
 #[test]
 fn an_order_that_leaves_fewer_subswarms_keeps_the_figures_at_scale_whole() {
-    let text = "name = \"fewer-subswarms\"\nseed = 306\n\
-        [params]\nmax_iterations = 2500\nresilient = true\nresilient_f = 2\n\
+    let text = "name = \"fewer-subswarms\"\nseed = 1\n[params]\nmax_iterations = 1500\n\
         [swarm]\ncount = 145\n\
         spawn = { kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [19.267, 19.267, 3.0] }\n\
         [formation]\nshape = \"filled\"\n\
         [target]\nposition = [28.92, 12.99, 5.0]\n\
-        [[faults]]\nrandom = { count = 3, kind = \"crash\", window = [60, 400] }\n\
+        [[faults]]\nrandom = { count = 24, kind = \"crash\", window = [100, 120] }\n\
         [[plan]]\nat = 123\nformation = { spacing = 1.2 }\n";
     let run = fly_toml(text, "fewer-subswarms.toml");
+    assert!(run.metrics.success, "{}", run.outcome.reason);
     let scale = run.metrics.scale.as_ref().expect("figures at scale");
     let subswarms = scale.subswarms.as_ref().expect("flown in subswarms");
     assert!(
@@ -307,5 +308,5 @@ fn an_order_that_leaves_fewer_subswarms_keeps_the_figures_at_scale_whole() {
         "the order left {} subswarms",
         subswarms.count
     );
-    assert_eq!(run.metrics.faults.len(), 3);
+    assert_eq!(run.metrics.faults.len(), 24);
 }

@@ -291,3 +291,24 @@ fn a_member_flying_alone_is_not_lost_to_its_own_silence() {
         .collect();
     assert_eq!(detected, [Some(1), Some(2)]);
 }
+
+/// The resilient mode in a formation tighter than ε_r (spacing 1.2 against 1.5): a neighbour
+/// claimed beyond sensing range was "corrected" to the nearest body the member sensed, an honest
+/// neighbour of its own, so the pull chased the wrong members and gathering never settled (0 of
+/// 5 seeds arrived; found by flying generated scenarios). Only a sensed body that no
+/// neighbour's claim is at can stand in for a claim now.
+#[test]
+fn a_resilient_formation_tighter_than_the_sensing_range_settles() {
+    let text = "name = \"tight\"\nseed = 2\n[params]\nmax_iterations = 2000\nresilient = true\n\
+        [swarm]\ncount = 6\n\
+        spawn = { kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }\n\
+        [formation]\nspacing = 1.2\n[target]\nposition = [28.0, 12.0, 5.0]\n";
+    let s = Scenario::from_toml_str(text, "tight.toml").unwrap();
+    for seed in 0..5 {
+        let r = fly_ok(&s, seed);
+        assert!(
+            r.metrics.formation_error.max_flight_pct < 2.0,
+            "seed {seed}"
+        );
+    }
+}

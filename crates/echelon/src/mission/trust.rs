@@ -4,6 +4,10 @@
 
 use glam::DVec3;
 
+/// The most sensed bodies no neighbour claims that a member keeps track of: more would be more
+/// liars than the mode tolerates by far.
+const UNCLAIMED: usize = 8;
+
 use super::parallel::Chunk;
 use super::sense::Seen;
 use crate::control::{Neighbour, Sensed};
@@ -42,31 +46,51 @@ impl Seen<'_> {
         let p = self.params;
         let x = self.swarm.position[i];
         let tolerance = 0.25 * p.epsilon_r;
-        neighbours.retain_mut(|n| {
-            // Sensed formation members (those with a desired distance).
-            let sensed = sensed
+        // Sensed formation members (those with a desired distance).
+        let bodies = || {
+            sensed
                 .iter()
                 .filter(|s| s.desired.is_some())
                 .map(|s| s.position)
-                .min_by(|a, b| {
-                    (*a - n.position)
-                        .length()
-                        .total_cmp(&(*b - n.position).length())
-                });
-            match sensed {
-                Some(y) if (y - n.position).length() <= tolerance => true,
-                Some(y)
-                    if (x - n.position).length() > p.epsilon_r
-                        && (x - y).length() > 0.8 * p.epsilon_r =>
-                {
+        };
+        // A sensed body no neighbour's claim is at: someone there lies about where it is.
+        // (Bodies carry no names: in a formation tighter than ε_r a neighbour claimed beyond
+        // sensing range has honest neighbours of its own near the member, which its claim
+        // must not be replaced with.)
+        let claims_at = |y: DVec3| {
+            neighbours
+                .iter()
+                .any(|n| (y - n.position).length() <= tolerance)
+        };
+        let mut unclaimed = [DVec3::NAN; UNCLAIMED];
+        let mut count = 0;
+        for y in bodies().filter(|&y| !claims_at(y)).take(UNCLAIMED) {
+            unclaimed[count] = y;
+            count += 1;
+        }
+        let unclaimed = &unclaimed[..count];
+        let nearest = |c: DVec3, among: &mut dyn Iterator<Item = DVec3>| {
+            among.min_by(|a, b| (*a - c).length().total_cmp(&(*b - c).length()))
+        };
+        neighbours.retain_mut(|n| {
+            let c = n.position;
+            match nearest(c, &mut bodies()) {
+                Some(y) if (y - c).length() <= tolerance => true,
+                // Claimed beyond sensing range: what is sensed cannot gainsay it, unless a body
+                // no one claims is close by (the liar's own).
+                Some(_) if (x - c).length() > p.epsilon_r => {
+                    match nearest(c, &mut unclaimed.iter().copied()) {
+                        Some(u) if (x - u).length() <= 0.8 * p.epsilon_r => n.position = u,
+                        _ => {}
+                    }
                     true
                 }
                 Some(y) => {
-                    n.position = y;
+                    n.position = nearest(c, &mut unclaimed.iter().copied()).unwrap_or(y);
                     true
                 }
                 // Claimed close, but nothing there.
-                None => (x - n.position).length() > 0.8 * p.epsilon_r,
+                None => (x - c).length() > 0.8 * p.epsilon_r,
             }
         });
         let f = p.resilient_f as usize;
