@@ -218,6 +218,9 @@ fn other_rejections_name_their_key() {
         // offset took the swarm underground.
         (GOOD.replace("at = 600\nuav = 2\nkind = \"crash\"", "random = { count = 1, kind = \"crash\", window = [10, 20, 30] }"), "faults[0].random.window", "expected 2 numbers"),
         (GOOD.replace("lambda = 0.1", "recovery_hold = 4611686018427387904"), "params.recovery_hold", "at most params.max_iterations"),
+        // A spawn underground validated (the swarm climbed out of the ground).
+        (GOOD.replace("min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0]", "min = [0.0, 0.0, -3.0], max = [6.0, 6.0, 3.0]"), "swarm.spawn.min", "below the ground"),
+        (GOOD.replace("spawn = { kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }", "positions = [[0.0, 0.0, 0.0], [2.0, 0.0, -3.0], [4.0, 0.0, 0.0]]"), "swarm.positions[1]", "below the ground"),
         (GOOD.replace("[target]\nposition = [24.0, 20.0, 5.0]\ntolerance = 0.1", "[mission]\ntask = \"pursue\"\npath = [[30.0, 0.0, 5.0], [30.0, 10.0, 5.0]]\nspeed = 0.05\nuntil = 500\noffset = [0.0, 0.0, -8.0]"), "mission.offset", "below the ground"),
     ];
     for (text, key, why) in cases {

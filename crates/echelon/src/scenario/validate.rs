@@ -105,6 +105,13 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
             if !min.cmple(max).all() {
                 return c.fail("swarm.spawn", "min must not exceed max on any axis");
             }
+            // The ground is z = 0: a UAV starts on it or above it.
+            if min.z < 0.0 {
+                return c.fail(
+                    "swarm.spawn.min",
+                    format!("is below the ground (z = {} < 0)", min.z),
+                );
+            }
             match s.kind {
                 RawSpawnKind::RandomBox => Spawn::RandomBox { min, max },
             }
@@ -120,6 +127,9 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
             for (k, p) in list.iter().enumerate() {
                 let key = format!("swarm.positions[{k}]");
                 let p = c.vec3(&key, *p)?;
+                if p.z < 0.0 {
+                    return c.fail(key, format!("is below the ground (z = {} < 0)", p.z));
+                }
                 if let Some(i) = obstacles
                     .iter()
                     .position(|o| o.signed_distance(p) < params.uav_radius)
