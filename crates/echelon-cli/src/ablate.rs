@@ -277,21 +277,34 @@ pub fn command(
             q(&flight, 0.5),
             q(&flight, 0.95),
         );
+        // Nothing to summarise (no arrival, no flight) is "-", as the quantiles have it.
+        let cell = |v: f64| match v.is_nan() {
+            true => "-".to_string(),
+            false => v.to_string(),
+        };
         let _ = writeln!(
             csv,
-            "{},{seeds},{arrived},{g50},{g95},{f50},{f95},{ratio},{error},{error_max},\
-             {separation},{collisions},{singular}",
-            v.name
+            "{},{seeds},{arrived},{g50},{g95},{f50},{f95},{},{},{},{},{collisions},{singular}",
+            v.name,
+            cell(ratio),
+            cell(error),
+            cell(error_max),
+            cell(separation)
         );
+        let fixed = |v: f64, digits: usize| match v.is_nan() {
+            true => "-".to_string(),
+            false => format!("{v:.digits$}"),
+        };
         let _ = writeln!(
             table,
-            "{:<18} {:>8} {:>13} {:>13} {ratio:>7.3} {:>15} {separation:>8.3} {collisions:>5} \
-             {singular:>9}",
+            "{:<18} {:>8} {:>13} {:>13} {:>7} {:>15} {:>8} {collisions:>5} {singular:>9}",
             v.name,
             format!("{arrived}/{seeds}"),
             format!("{g50}/{g95}"),
             format!("{f50}/{f95}"),
-            format!("{error:.2}/{error_max:.2} %"),
+            fixed(ratio, 3),
+            format!("{}/{} %", fixed(error, 2), fixed(error_max, 2)),
+            fixed(separation, 3),
         );
     }
     files::atomic(&out, "ablate.csv", |w| w.write_all(csv.as_bytes()))?;

@@ -337,7 +337,23 @@ pub fn seeds(runs: &[Run]) -> String {
     };
     let max = |v: Vec<f64>| v.into_iter().fold(f64::NAN, f64::max);
     let col = |f: &dyn Fn(&Run) -> f64| runs.iter().map(f).collect::<Vec<f64>>();
+    // The flight's length and its ratio over the arrivals, as `sweep` and `ablate` take them:
+    // a failed run's flight ended where it failed.
+    let arrived = |f: &dyn Fn(&Run) -> f64| {
+        let arrivals = runs.iter().filter(|r| r.metrics.success);
+        arrivals.map(f).collect::<Vec<f64>>()
+    };
+    // Nothing to summarise (no arrivals, say) reads as a dash, not NaN.
+    let shown = |v: f64, digits: usize| match v.is_nan() {
+        true => "–".to_string(),
+        false => format!("{v:.digits$}"),
+    };
     let ok = runs.iter().filter(|r| r.metrics.success).count();
+    let over = if ok < n {
+        format!("  (the {ok} arrivals)")
+    } else {
+        String::new()
+    };
     let collisions: u64 = runs.iter().map(|r| r.metrics.collisions).sum();
     let _ = writeln!(
         s,
@@ -351,23 +367,28 @@ pub fn seeds(runs: &[Run]) -> String {
         median(col(&|r| r.metrics.phases.gathering.iterations as f64)),
         max(col(&|r| r.metrics.phases.gathering.iterations as f64))
     );
+    let flight = |r: &Run| r.metrics.phases.flight.iterations as f64;
     let _ = writeln!(
         s,
-        "flight iterations:    median {:.1}  max {:.0}",
-        median(col(&|r| r.metrics.phases.flight.iterations as f64)),
-        max(col(&|r| r.metrics.phases.flight.iterations as f64))
+        "flight iterations:    median {}  max {}{over}",
+        shown(median(arrived(&flight)), 1),
+        shown(max(arrived(&flight)), 0)
+    );
+    let ratio = |r: &Run| r.flight_ratio();
+    let _ = writeln!(
+        s,
+        "flight / lower bound: median {}  max {}{over}",
+        shown(median(arrived(&ratio)), 3),
+        shown(max(arrived(&ratio)), 3)
     );
     let _ = writeln!(
         s,
-        "flight / lower bound: median {:.3}  max {:.3}",
-        median(col(&|r| r.flight_ratio())),
-        max(col(&|r| r.flight_ratio()))
-    );
-    let _ = writeln!(
-        s,
-        "max flight formation error (outside recovery): median {:.3} %  max {:.3} %",
-        median(col(&|r| r.metrics.formation_error.max_flight_pct)),
-        max(col(&|r| r.metrics.formation_error.max_flight_pct))
+        "max flight formation error (outside recovery): median {} %  max {} %",
+        shown(
+            median(col(&|r| r.metrics.formation_error.max_flight_pct)),
+            3
+        ),
+        shown(max(col(&|r| r.metrics.formation_error.max_flight_pct)), 3)
     );
     let recovery: Vec<f64> = runs
         .iter()
@@ -381,7 +402,7 @@ pub fn seeds(runs: &[Run]) -> String {
     if !recovery.is_empty() {
         let _ = writeln!(
             s,
-            "recovery after re-formation: median {:.1}  max {:.0} iterations ({} faults)",
+            "recovery after re-formation: median {:.1}  max {:.0} iterations ({} recoveries)",
             median(recovery.clone()),
             max(recovery.clone()),
             recovery.len()

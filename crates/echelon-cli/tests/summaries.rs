@@ -84,3 +84,34 @@ fn compare_flies_the_algorithms_asked_for_in_their_order_into_a_directory_each()
     assert!(!unknown.status.success());
     assert!(String::from_utf8_lossy(&unknown.stderr).contains("flocking"));
 }
+
+/// `seeds` takes the flight and its ratio over the arrivals (as `sweep` and `ablate` do) and
+/// prints a dash where there is nothing to summarise: over a scenario no seed arrives in it
+/// printed a flight median of failed runs, or NaN.
+#[test]
+fn seeds_summarise_the_arrivals_and_show_nothing_as_a_dash() {
+    let o = echelon(&[
+        "-q",
+        "seeds",
+        "narrow-gap",
+        "--algorithm",
+        "lt",
+        "--count",
+        "2",
+    ]);
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("success 0/2"), "{s}");
+    assert!(!s.contains("NaN"), "{s}");
+    let flight = s
+        .lines()
+        .find(|l| l.starts_with("flight iterations"))
+        .unwrap();
+    assert!(
+        flight.contains("median –") && flight.contains("(the 0 arrivals)"),
+        "{s}"
+    );
+    let o = echelon(&["-q", "seeds", "field-6uav-2down", "--count", "2"]);
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("success 2/2") && !s.contains("arrivals"), "{s}");
+    assert!(s.contains("(4 recoveries)"), "{s}");
+}

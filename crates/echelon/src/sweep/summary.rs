@@ -63,7 +63,7 @@ pub fn summary(plan: &Plan, rows: &[RunRow]) -> (serde_json::Value, String) {
         "95 % Wilson",
         "collisions",
         "flight med/p95",
-        "recovery runs",
+        "recoveries",
         "recovery med/p95/max",
         "max E %"
     );
