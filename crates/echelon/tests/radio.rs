@@ -312,3 +312,16 @@ fn a_resilient_formation_tighter_than_the_sensing_range_settles() {
         );
     }
 }
+
+/// Radio noise of 0.02 (the README's own example value) held every member's altitude a few
+/// hundredths off z*, never within the gathering's 1 mm: 3 of 20 seeds of field-6uav-3down
+/// gathered (found by flying generated scenarios). Over a noisy radio the gathering ends within
+/// three standard deviations of the noise.
+#[test]
+fn a_noisy_radio_still_gathers_and_arrives() {
+    let s = with_comm("field-6uav-3down", "noise = 0.02");
+    for seed in 0..5 {
+        let r = fly_ok(&s, seed);
+        assert!(r.metrics.phases.gathering.iterations < 100, "seed {seed}");
+    }
+}

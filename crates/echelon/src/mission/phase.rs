@@ -11,6 +11,14 @@ use crate::gathering::ALTITUDE_TOLERANCE;
 use crate::record::{EventKind, Phase};
 use crate::scenario::Algorithm;
 
+/// How close to z* every member must be for the gathering to end: [`ALTITUDE_TOLERANCE`], or
+/// over a radio with Gaussian `noise` on each received coordinate three of its standard
+/// deviations. A member steps to the mean of the altitudes it hears, each that far off, so no
+/// consensus holds the members closer (noise 0.02 stalled 17 gatherings of 20).
+fn altitude_tolerance(noise: f64) -> f64 {
+    ALTITUDE_TOLERANCE.max(3.0 * noise)
+}
+
 /// Phase changes before step t. Returns false when the mission ends here (arrival, a stall in
 /// gathering, no way to the target at all): step t is not taken.
 pub(crate) fn advance(
@@ -48,7 +56,7 @@ pub(crate) fn advance(
             } else {
                 error < threshold
             };
-            if altitude_error < ALTITUDE_TOLERANCE && formed {
+            if altitude_error < altitude_tolerance(r.scenario.comm.noise) && formed {
                 *phase = Phase::Flight;
                 let before = r.log.events.len();
                 r.log.event(t, EventKind::Phase, None, "flight");
