@@ -161,3 +161,25 @@ def test_the_example_go_to_slot_policy_flies_every_uav_to_the_target(scenario):
     assert len(errors) == run.metrics["phases"]["gathering"]["iterations"] + run.metrics[
         "phases"
     ]["flight"]["iterations"]
+
+
+def test_unseeded_episodes_differ_and_follow_from_the_first_seed():
+    # field-6uav-3down spawns at random in a box: each seed another start. Every unseeded
+    # reset used to return to the scenario's seed, so every episode was the same.
+    def starts(env, first_seed):
+        obs = [env.reset(seed=first_seed)[0]["uav_0"]]
+        obs += [env.reset()[0]["uav_0"] for _ in range(3)]
+        return obs
+
+    a = starts(FormationParallelEnv("field-6uav-3down"), 11)
+    for x, y in zip(a, a[1:]):
+        assert not np.array_equal(x, y)
+    b = starts(FormationParallelEnv("field-6uav-3down"), 11)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+    # The first unseeded episode is the scenario's own seed.
+    env = FormationParallelEnv("field-6uav-3down")
+    first = env.reset()[0]["uav_0"]
+    own = FormationParallelEnv("field-6uav-3down").reset(seed=env.scenario.seed)[0]["uav_0"]
+    np.testing.assert_array_equal(first, own)
+    assert env.mission.scenario.seed == env.scenario.seed

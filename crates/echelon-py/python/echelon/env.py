@@ -155,6 +155,8 @@ class FormationParallelEnv(ParallelEnv):
         self.agents: list = []
         self.render_mode = render_mode
         self.mission: Optional[Mission] = None
+        # Where unseeded episodes draw their seeds from (see `reset`).
+        self._seeds: Optional[np.random.Generator] = None
 
     # The same space object every call (built once per scenario): no cache to keep the env.
     def observation_space(self, agent: str) -> spaces.Box:
@@ -164,6 +166,17 @@ class FormationParallelEnv(ParallelEnv):
         return self._views.action_space
 
     def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
+        """A new episode. `seed` flies that seed and starts the sequence later unseeded episodes
+        draw theirs from; the first unseeded episode flies the scenario's own seed and starts it
+        from that. So every unseeded episode is another one (as Gymnasium's environments have
+        it), and a run of episodes is the same from the same first seed."""
+        if seed is not None:
+            self._seeds = np.random.default_rng(seed)
+        elif self._seeds is None:
+            seed = self.scenario.seed
+            self._seeds = np.random.default_rng(seed)
+        else:
+            seed = int(self._seeds.integers(0, 2**63))
         self.mission = Mission(self.scenario, seed=seed)
         self.agents = list(self.possible_agents)
         self._last = self._views.anchor(self.mission)
