@@ -283,6 +283,13 @@ fn bad_orders_are_rejected_naming_the_entry_and_key() {
         "plan[0].mission.waypoints",
         "at least 2",
     );
+    // A patrol given at 300 to end at 200 validated, and the mission "succeeded" at row 299
+    // with no lap flown (found by flying generated scenarios).
+    bad(
+        "[[plan]]\nat = 300\n[plan.mission]\ntask = \"patrol\"\nwaypoints = [[10.0, 5.0, 5.0], [14.0, 5.0, 5.0]]\nuntil = 200\n",
+        "plan[0].mission.until",
+        "must be after plan[0].at (300)",
+    );
 }
 
 /// A spacing order re-forms a large swarm in subswarms into fewer of them (24 of 145 crashed

@@ -180,6 +180,14 @@ pub(super) fn validate_plan(
                 validate_task(r.target.as_ref(), r.mission.as_ref(), &field, c),
             )?;
             within(&prefix, check_task_points(s.fences, &t, c))?;
+            // A patrol's or a pursuit's `until` is a row of the mission: one an order gives
+            // must come after the order (the task would have ended before it began).
+            if let Some(until) = t.until.filter(|&u| u <= r.at) {
+                return c.fail(
+                    format!("{prefix}.mission.until"),
+                    format!("must be after {prefix}.at ({}), got {until}", r.at),
+                );
+            }
             task = t.clone();
             plan.last_mut().expect("pushed").task = Some(Retask {
                 task: t,
