@@ -242,3 +242,24 @@ fn row_0_ends_as_flown_with_frames_or_without_and_its_slots_typed() {
     let back = echelon::record::Detail::parse(EventKind::Reformation, &text).unwrap();
     assert_eq!(back, first.detail);
 }
+
+/// A subswarm left below `subswarm_min` merged into its nearest even when the merged ring was
+/// far wider than the layout leaves room for (eights at spacing 3 with `subswarm_min = 8`: a
+/// 15-gon beside 8-gons), and its slots came down on the next subswarm's: 1,108 contacts in a
+/// run that still "arrived" (found by flying generated scenarios). A merge now keeps half a
+/// spacing from every other ring, or the subswarm re-forms where it is.
+#[test]
+fn a_merged_subswarm_keeps_clear_of_the_next_ring() {
+    let text = "name = \"merge\"\nseed = 56\n[params]\nmax_iterations = 4000\n\
+        [swarm]\ncount = 194\n\
+        spawn = { kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [20.89, 20.89, 3.0] }\n\
+        [formation]\nshape = \"grid\"\nspacing = 3.0\nsubswarm = 8\nsubswarm_min = 8\n\
+        [target]\nposition = [31.28, 29.61, 5.0]\ntolerance = 0.25\n\
+        [[faults]]\nrandom = { count = 10, kind = \"comm_loss\", window = [78, 318] }\n";
+    let s = Scenario::from_toml_str(text, "merge.toml").unwrap();
+    let r = Mission::new(s).unwrap().run();
+    assert!(r.metrics.success, "{}", r.outcome.reason);
+    assert_eq!(r.metrics.collisions, 0);
+    let separation = r.metrics.min_separation.unwrap();
+    assert!(separation > 0.3, "closest pair {separation}");
+}

@@ -183,6 +183,11 @@ pub fn uses_subswarms(kind: &ShapeKind, split: Split, n: usize) -> bool {
     n > super::EXACT_MAX && split.size >= 2 && !matches!(kind, ShapeKind::Custom(_))
 }
 
+/// The largest distance of a shape's slots from its centre.
+fn radius(shape: &[DVec2]) -> f64 {
+    shape.iter().map(|p| p.length()).fold(0.0, f64::max)
+}
+
 /// The polygon a subswarm of `n` takes around its leader. The regular polygon, centred: the
 /// paper's auto rule puts the leader on a vertex for odd counts, which would shift a subswarm
 /// that lost one member forward by its radius, into the next.
@@ -307,12 +312,28 @@ impl Formation {
             }
             if sub.groups[g].len() < sub.split.min {
                 let here = sub.leaders.offset(g).unwrap_or_default();
+                // Only into a subswarm whose larger ring still keeps half a spacing from every
+                // other ring (the layout leaves a whole one between the largest): merged
+                // into a neighbour twice its size, the ring came down on the next one's slots
+                // (1,108 contacts in a generated run). With none, it re-forms where it is.
+                let ring = |k: usize| radius(&polygon(k, sub.spacing));
+                let centre = |h: usize| sub.leaders.offset(h).unwrap_or_default();
+                let room = |h: &usize| {
+                    let grown = ring(sub.groups[*h].len() + sub.groups[g].len());
+                    sub.leaders.members().iter().all(|&o| {
+                        o == *h
+                            || o == g
+                            || (centre(o) - centre(*h)).length()
+                                >= grown + ring(sub.groups[o].len()) + 0.5 * sub.spacing
+                    })
+                };
                 let nearest = sub
                     .leaders
                     .members()
                     .iter()
                     .copied()
                     .filter(|&h| h != g)
+                    .filter(room)
                     .min_by(|&a, &b| {
                         let d =
                             |h: usize| (sub.leaders.offset(h).unwrap_or_default() - here).length();
