@@ -394,3 +394,34 @@ fn the_replay_pages_of_the_tasks_show_them_without_errors() {
         );
     }
 }
+
+/// A run finished before its first step (as `Mission.finish()` from Python leaves it) has one
+/// row: the altitude figure's axis read a second row and `plot` panicked.
+#[test]
+fn a_run_of_one_row_is_plotted() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = echelon::builtin::builtin("paper-6uav-3down")
+        .unwrap()
+        .unwrap();
+    let s = echelon::Scenario::from_toml_str(&s.source, "paper-6uav-3down.toml").unwrap();
+    let run = echelon::Mission::new(s).unwrap().finish();
+    let write = |name: &str, f: &dyn Fn(&mut Vec<u8>) -> std::io::Result<()>| {
+        let mut bytes = Vec::new();
+        f(&mut bytes).unwrap();
+        std::fs::write(dir.path().join(name), bytes).unwrap();
+    };
+    write("trajectory.csv", &|w| {
+        echelon::output::write_trajectory(&run, w)
+    });
+    write("events.csv", &|w| echelon::output::write_events(&run, w));
+    write("metrics.json", &|w| echelon::output::write_metrics(&run, w));
+    write("scenario.toml", &|w| {
+        std::io::Write::write_all(w, run.scenario.source.as_bytes())
+    });
+    let o = echelon(&["plot", dir.path().to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.success() && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+}

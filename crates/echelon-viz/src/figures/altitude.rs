@@ -29,7 +29,7 @@ where
     let pad = 0.08 * (hi - lo).max(1.0);
     // Rows are iterations, or every K-th of a run recorded with `--record-every K`.
     let x = |t: usize| data.iterations[t] as f64;
-    let right = x(end.max(2) - 1).max(1.0);
+    let right = x(end.min(data.rows()).saturating_sub(1)).max(1.0);
     let mut chart = ChartBuilder::on(root)
         .caption(
             title(data, "altitude consensus (Eqs. 5-7)"),
