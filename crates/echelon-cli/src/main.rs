@@ -274,7 +274,18 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    match run_cli(Cli::parse()) {
+    // A bad flag or value is bad input, exit 1 as any other: clap's own 2 is a failed mission's.
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let _ = e.print();
+            return match e.use_stderr() {
+                true => ExitCode::FAILURE,
+                false => ExitCode::SUCCESS, // --help, --version
+            };
+        }
+    };
+    match run_cli(cli) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");

@@ -71,8 +71,14 @@ pub fn command(
         threads,
         shard,
     };
-    print!("{}", sweep(&base, &spec, &out, quiet)?);
-    Ok(ExitCode::SUCCESS)
+    let (table, interrupted) = sweep(&base, &spec, &out, quiet)?;
+    print!("{table}");
+    // Interrupted, its directory is whole but the sweep is not: 130, as `run` exits on Ctrl-C,
+    // so that a batch job's shard cut short is not taken for a finished one.
+    Ok(match interrupted {
+        true => ExitCode::from(130),
+        false => ExitCode::SUCCESS,
+    })
 }
 
 /// `I/N` of `--shard`: shard I (0-based) of N.
@@ -96,8 +102,9 @@ pub struct Sweep {
     pub shard: Option<(u64, u64)>,
 }
 
-/// Runs the sweep, writes `runs.csv` and `summary.json` into `out`, returns the printed table.
-pub fn sweep(base: &Scenario, spec: &Sweep, out: &Path, quiet: bool) -> Result<String> {
+/// Runs the sweep, writes `runs.csv` and `summary.json` into `out`, returns the printed table
+/// and whether Ctrl-C cut it short.
+pub fn sweep(base: &Scenario, spec: &Sweep, out: &Path, quiet: bool) -> Result<(String, bool)> {
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = Arc::clone(&stop);
@@ -184,5 +191,5 @@ pub fn sweep(base: &Scenario, spec: &Sweep, out: &Path, quiet: bool) -> Result<S
             jobs.len()
         );
     }
-    Ok(table)
+    Ok((table, interrupted))
 }

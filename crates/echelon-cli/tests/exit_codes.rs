@@ -37,6 +37,16 @@ fn bad_input_exits_non_zero_and_writes_nothing() {
     assert!(good.status.success(), "{good:?}");
     let missing = echelon(&["run", "no-such-scenario"]);
     assert_eq!(missing.status.code(), Some(1));
+    // A bad flag or value is bad input too (clap's own code, 2, is a failed mission's).
+    for args in [
+        &["run", "paper-5uav", "--bogus"][..],
+        &["run", "paper-5uav", "--record-every", "0"],
+        &["run", "paper-5uav", "--algorithm", "xyz"],
+    ] {
+        let o = echelon(args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}");
+    }
+    assert_eq!(echelon(&["--help"]).status.code(), Some(0));
 }
 
 #[test]

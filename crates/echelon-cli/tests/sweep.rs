@@ -88,7 +88,7 @@ fn ctrl_c_keeps_the_finished_rows() {
         .unwrap();
     assert!(status.success());
     let o = child.wait_with_output().unwrap();
-    assert!(o.status.success(), "{o:?}");
+    assert_eq!(o.status.code(), Some(130), "{o:?}");
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("interrupted"), "{stdout}");
     let summary: serde_json::Value =
