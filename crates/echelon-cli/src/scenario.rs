@@ -105,7 +105,11 @@ pub fn list() -> Result<ExitCode> {
 
 /// `echelon validate`: reads a scenario file and says what it holds, without flying it.
 pub fn validate(file: &Path) -> Result<ExitCode> {
-    let s = Scenario::load(file)?;
+    // A file, or a built-in's name, as every other command takes it.
+    let s = match file.to_str() {
+        Some(name) if !file.exists() && builtin(name).is_some() => load(name)?,
+        _ => Scenario::load(file)?,
+    };
     println!(
         "{}: ok ({}, {} UAVs, {} obstacles, {} fault entries)",
         file.display(),

@@ -35,6 +35,9 @@ fn bad_input_exits_non_zero_and_writes_nothing() {
             .unwrap(),
     ]);
     assert!(good.status.success(), "{good:?}");
+    // A built-in's name, as every other command takes it.
+    let named = echelon(&["validate", "paper-5uav"]);
+    assert!(named.status.success(), "{named:?}");
     let missing = echelon(&["run", "no-such-scenario"]);
     assert_eq!(missing.status.code(), Some(1));
     // A bad flag or value is bad input too (clap's own code, 2, is a failed mission's).
