@@ -110,8 +110,13 @@ pub fn parse_variant(spec: &str) -> Result<Variant> {
             None => bail!("--variant {spec:?}: {k:?} is not key = value"),
         })
         .collect::<Result<_>>()?;
+    // A name is a row of ablate.csv and runs.csv: one field, unquoted.
+    let name = name.trim();
+    if name.is_empty() || name.contains([',', '"', '\n', '\r']) {
+        bail!("--variant {spec:?}: a name must be non-empty, without commas or quotes");
+    }
     Ok(Variant {
-        name: name.trim().to_string(),
+        name: name.to_string(),
         keys,
     })
 }
@@ -140,6 +145,12 @@ pub fn variants(named: &[String], given: &[String]) -> Result<Vec<Variant>> {
     }
     if out.is_empty() {
         bail!("no variants to fly");
+    }
+    // Two rows of one name could not be told apart.
+    for (k, v) in out.iter().enumerate() {
+        if out[..k].iter().any(|u| u.name == v.name) {
+            bail!("variant {:?} is given twice: names must differ", v.name);
+        }
     }
     Ok(out)
 }
@@ -230,7 +241,8 @@ pub fn command(
             r.gathering,
             r.flight,
             r.max_error_pct,
-            r.min_separation.unwrap_or(f64::NAN),
+            // As sweep's runs.csv has it: empty with no pair to measure (one member).
+            r.min_separation.map_or(String::new(), |d| d.to_string()),
             r.collisions,
             r.reason.replace('"', "\"\"")
         );
@@ -320,6 +332,25 @@ mod tests {
 
     fn base() -> Scenario {
         echelon::builtin::builtin("paper-5uav").unwrap().unwrap()
+    }
+
+    /// A name with a comma wrote a row of 14 fields under 13 columns, and two variants of one
+    /// name two rows no one could tell apart.
+    #[test]
+    fn variant_names_are_single_fields_and_distinct() {
+        for bad in [
+            "a,b: params.lambda = 0.2",
+            "\"q\": params.lambda = 0.2",
+            ": params.lambda = 0.2",
+        ] {
+            assert!(parse_variant(bad).is_err(), "{bad}");
+        }
+        let twice = variants(
+            &["default".into()],
+            &["default: params.lambda = 0.2".into()],
+        );
+        assert!(twice.unwrap_err().to_string().contains("given twice"));
+        assert!(variants(&["default".into(), "default".into()], &[]).is_err());
     }
 
     #[test]
