@@ -20,6 +20,10 @@ use crate::files::atomic;
 #[derive(Serialize, Deserialize)]
 struct ShardFile {
     scenario: String,
+    /// What was flown, as a fingerprint of the scenario's text (its vehicle included) and seed:
+    /// two files of one name are two sweeps. Absent in shards written before it was kept.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    flown: Option<String>,
     runs: u64,
     algorithms: Vec<String>,
     vary: VaryFile,
@@ -46,12 +50,14 @@ struct ShardNumber {
 pub fn write_shard(
     out: &Path,
     plan: &Plan,
+    flown: &echelon::Scenario,
     shard: (u64, u64),
     rows: &[RunRow],
     interrupted: bool,
 ) -> Result<()> {
     let file = ShardFile {
         scenario: plan.scenario.clone(),
+        flown: Some(fingerprint(flown)),
         runs: plan.runs,
         algorithms: plan.algorithms.iter().map(|a| a.to_string()).collect(),
         vary: VaryFile {
@@ -74,9 +80,19 @@ pub fn write_shard(
     })
 }
 
+/// FNV-1a (64 bits) of the scenario's seed and text: stable across builds and machines.
+fn fingerprint(s: &echelon::Scenario) -> String {
+    let text = format!("{}\n{}", s.seed, s.source);
+    let hash = (text.bytes()).fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    });
+    format!("{hash:016x}")
+}
+
 /// One shard as read back: its plan, its shard numbers, and its rows (line and row).
 struct Shard {
     plan: Plan,
+    flown: Option<String>,
     index: u64,
     of: u64,
     interrupted: bool,
@@ -93,6 +109,7 @@ fn read_shard(dir: &Path) -> Result<Shard> {
         .map(|a| a.parse::<Algorithm>())
         .collect::<Result<Vec<_>, String>>()
         .map_err(|e| anyhow::anyhow!("{}: algorithms: {e}", name("shard.json").display()))?;
+    let flown = file.flown;
     let plan = Plan {
         scenario: file.scenario,
         runs: file.runs,
@@ -150,6 +167,7 @@ fn read_shard(dir: &Path) -> Result<Shard> {
     }
     Ok(Shard {
         plan,
+        flown,
         index: file.shard.index,
         of: file.shard.of,
         interrupted: file.interrupted,
@@ -169,7 +187,7 @@ pub fn command(dirs: &[PathBuf], out: Option<PathBuf>) -> Result<ExitCode> {
     let n = first.of;
     let mut seen = vec![false; n as usize];
     for (s, dir) in shards.iter().zip(dirs) {
-        if s.plan != first.plan || s.of != n {
+        if s.plan != first.plan || s.of != n || s.flown != first.flown {
             bail!(
                 "{}: not a shard of the same sweep as {}",
                 dir.display(),

@@ -164,7 +164,7 @@ pub fn sweep(base: &Scenario, spec: &Sweep, out: &Path, quiet: bool) -> Result<(
     match spec.shard {
         // A shard's rows with what its summary needs beside them; `sweep-merge` writes the
         // summary of them all.
-        Some(shard) => crate::merge::write_shard(out, &plan, shard, &rows, interrupted)?,
+        Some(shard) => crate::merge::write_shard(out, &plan, base, shard, &rows, interrupted)?,
         None => atomic(out, "summary.json", |w| {
             serde_json::to_writer_pretty(&mut *w, &summary)?;
             std::io::Write::write_all(w, b"\n")

@@ -143,6 +143,40 @@ fn shards_merged_are_the_unsharded_sweep_byte_for_byte() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("shard 2/3 is missing"));
     let o = merge(&["s0", "s1", "s1"]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("given twice"));
+    // A shard of another scenario of the same name (its target moved) is another sweep's.
+    let text = echelon::builtin::builtin("field-6uav-3down")
+        .unwrap()
+        .unwrap()
+        .source;
+    let moved = dir.path().join("moved.toml");
+    std::fs::write(
+        &moved,
+        text.replace("[24.0, 20.0, 5.0]", "[23.0, 20.0, 5.0]"),
+    )
+    .unwrap();
+    let o = echelon()
+        .args([
+            "-q",
+            "sweep",
+            moved.to_str().unwrap(),
+            "--runs",
+            "40",
+            "--shard",
+            "2/3",
+        ])
+        .args([
+            "--vary",
+            "faults",
+            "--algorithm",
+            "both",
+            "--out",
+            &at("other"),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{o:?}");
+    let o = merge(&["s0", "s1", "other"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a shard of the same sweep"));
     let o = echelon()
         .args(["sweep", "paper-5uav", "--shard", "3/3"])
         .output()
