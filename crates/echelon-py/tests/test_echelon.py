@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import pathlib
+import pickle
 import shutil
 import subprocess
 
@@ -218,3 +219,23 @@ def test_a_run_saves_the_files_the_cli_writes_for_the_same_seed(tmp_path):
     pd.testing.assert_frame_equal(run.trajectory, t)
     assert list(run.events.columns) == ["iteration", "kind", "uav", "detail"]
     assert run.metrics["seed"] == 4
+
+
+def test_a_seed_past_tomls_integers_is_not_lost():
+    # Half of a sweep's run seeds are past 2^63 - 1: to_toml() wrote the file's seed instead,
+    # and scenarios of different seeds compared equal.
+    s = echelon.Scenario.load("paper-6uav-3down")
+    big = s.with_seed(2**63 + 5)
+    assert big != s and big != s.with_seed(2**63 + 6) and big == s.with_seed(2**63 + 5)
+    with pytest.raises(ValueError, match="2\\^63"):
+        big.to_toml()
+    again = pickle.loads(pickle.dumps(big))
+    assert again.seed == 2**63 + 5 and again == big
+
+
+def test_a_path_is_taken_wherever_a_scenario_is():
+    # Scenario.load took a pathlib.Path; Mission and sweep raised AttributeError.
+    m = echelon.Mission(THREE_DOWN, seed=1)
+    assert m.step()
+    df = echelon.sweep(THREE_DOWN, runs=2)
+    assert len(df) == 2

@@ -71,7 +71,14 @@ class Scenario:
         return Scenario(_echelon.Scenario.from_json(text, name))
 
     def to_toml(self) -> str:
-        """The scenario as TOML: `Scenario.from_toml(s.to_toml()) == s`."""
+        """The scenario as TOML: `Scenario.from_toml(s.to_toml()) == s`. A seed past TOML's
+        integers (2^63 - 1; half of a sweep's run seeds are) cannot be written: ValueError,
+        where the text had silently kept the file's seed (pickling keeps any seed)."""
+        if self.seed > _TOML_MAX:
+            raise ValueError(
+                f"seed {self.seed} is past TOML's largest integer (2^63 - 1): to_toml() cannot "
+                "write it (pickle the Scenario, or give a smaller seed)"
+            )
         return self._inner.to_toml()
 
     def with_seed(self, seed: int) -> "Scenario":
@@ -90,14 +97,20 @@ class Scenario:
     )
 
     def __eq__(self, other: object) -> bool:
-        return isinstance(other, Scenario) and self._inner == other._inner
+        # The seed beside the text: one past TOML's integers is not in it.
+        return isinstance(other, Scenario) and self.seed == other.seed and self._inner == other._inner
 
     def __reduce__(self):
-        # Picklable (for executors): its text, the file its errors name, its seed.
-        return (_rebuild, (self.to_toml(), self._inner.origin, self.seed))
+        # Picklable (for executors): its text, the file its errors name, its seed (given
+        # apart: it may be past what the text can hold).
+        return (_rebuild, (self._inner.to_toml(), self._inner.origin, self.seed))
 
     def __repr__(self) -> str:
         return repr(self._inner)
+
+
+# TOML's integers are 64-bit signed.
+_TOML_MAX = 2**63 - 1
 
 
 def _rebuild(text: str, origin: str, seed: int) -> Scenario:
@@ -122,7 +135,7 @@ class Mission:
         seed: Optional[int] = None,
         algorithm: Optional[str] = None,
     ) -> None:
-        if isinstance(scenario, str):
+        if isinstance(scenario, (str, os.PathLike)):
             scenario = Scenario.load(scenario)
         self._inner = _echelon.Mission(scenario._inner, seed, algorithm)
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import io
 import json
 import operator
+import os
 from concurrent.futures import Executor
 from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple
 
@@ -72,7 +73,7 @@ def sweep(
     """
     from . import Scenario
 
-    if isinstance(scenario, str):
+    if isinstance(scenario, (str, os.PathLike)):
         scenario = Scenario.load(scenario)
     runs, chunk = operator.index(runs), operator.index(chunk)
     if runs < 0:

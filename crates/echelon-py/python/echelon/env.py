@@ -28,6 +28,7 @@ ends (arrival or failure), and truncated instead when it ran out of `max_iterati
 
 from __future__ import annotations
 
+import os
 from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
@@ -145,7 +146,7 @@ class FormationParallelEnv(ParallelEnv):
         separation_penalty: float = 1.0,
         render_mode: Optional[str] = None,
     ) -> None:
-        if isinstance(scenario, str):
+        if isinstance(scenario, (str, os.PathLike)):
             scenario = Scenario.load(scenario)
         self.scenario = scenario
         self._views = _Views(
