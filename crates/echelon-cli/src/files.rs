@@ -22,7 +22,16 @@ pub fn write_run_except_trajectory(run: &Run, dir: &Path) -> Result<()> {
     atomic(dir, "events.csv", |w| write_events(run, w))?;
     if !run.scale_rows.is_empty() {
         atomic(dir, "formation.csv", |w| write_scale(run, w))?;
+    } else {
+        remove_stale(dir, "formation.csv")?;
     }
+    // A directory is one run's: the figures and the replay page of a run flown into it before
+    // describe that run (and a stale formation.csv stopped `plot`). `--plot` draws them anew.
+    for name in echelon_viz::figures::FIGURES {
+        remove_stale(dir, &format!("{name}.png"))?;
+        remove_stale(dir, &format!("{name}.svg"))?;
+    }
+    remove_stale(dir, "replay.html")?;
     atomic(dir, "metrics.json", |w| write_metrics(run, w))?;
     atomic(dir, "scenario.toml", |w| {
         w.write_all(run.scenario.source.as_bytes())
@@ -45,6 +54,15 @@ pub fn atomic(
 ) -> Result<()> {
     create_dir(dir)?;
     Ok(write_atomic(&dir.join(name), write)?)
+}
+
+/// Removes `dir/name`, an earlier run's file this run does not write, if it is there.
+pub fn remove_stale(dir: &Path, name: &str) -> Result<()> {
+    match std::fs::remove_file(dir.join(name)) {
+        Err(e) if e.kind() != io::ErrorKind::NotFound => Err(e)
+            .with_context(|| format!("removing the earlier run's {}", dir.join(name).display())),
+        _ => Ok(()),
+    }
 }
 
 fn create_dir(dir: &Path) -> Result<()> {

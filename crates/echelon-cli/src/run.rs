@@ -265,8 +265,9 @@ fn fly_streaming(scenario: Scenario, quiet: bool, out: &Path, every: u64) -> Res
     }
     let run = mission.finish();
     trajectory.persist()?;
-    if let Some(v) = vehicle {
-        v.persist()?;
+    match vehicle {
+        Some(v) => v.persist()?,
+        None => files::remove_stale(out, "vehicle.csv")?,
     }
     files::write_run_except_trajectory(&run, out)?;
     Ok(run)

@@ -87,3 +87,33 @@ fn the_same_seed_gives_byte_identical_files_from_the_binary() {
     };
     assert_eq!(strip(a.path()), strip(b.path()));
 }
+
+/// A directory is one run's: flown into again, the earlier run's files that this one does not
+/// write (a large swarm's formation.csv, the figures, the replay page) go, and nothing else.
+/// A stale formation.csv had stopped `plot` ("507 rows for trajectory.csv's 262 iterations").
+#[test]
+fn a_run_into_a_used_directory_leaves_none_of_the_earlier_runs_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let stale = [
+        "formation.csv",
+        "vehicle.csv",
+        "altitude.png",
+        "trajectories-3d.svg",
+        "replay.html",
+    ];
+    for name in stale.iter().chain(&["notes.txt"]) {
+        std::fs::write(dir.path().join(name), "from before\n").unwrap();
+    }
+    let out = dir.path().to_str().unwrap();
+    let o = common::echelon(&["-q", "run", "paper-5uav", "--out", out]);
+    assert!(o.status.success(), "{o:?}");
+    for name in stale {
+        assert!(!dir.path().join(name).exists(), "{name} is still there");
+    }
+    assert!(
+        dir.path().join("notes.txt").exists(),
+        "a file of the user's stays"
+    );
+    let o = common::echelon(&["plot", out]);
+    assert!(o.status.success(), "{o:?}");
+}

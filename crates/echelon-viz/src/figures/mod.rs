@@ -97,6 +97,16 @@ pub fn render(
     Ok(vec![png, svg_path])
 }
 
+/// Every figure [`plot_run`] can draw, by name (each a `.png` and an `.svg`).
+pub const FIGURES: &[&str] = &[
+    "trajectories-3d",
+    "trajectories-top",
+    "formation-error",
+    "altitude",
+    "coverage",
+    "formation-scale",
+];
+
 /// Writes every figure of one run into its directory.
 pub fn plot_run(data: &RunData) -> Result<Vec<PathBuf>, Box<dyn Error>> {
     // The same generic drawing function, once per backend (see `render`).
