@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Result, bail};
 use echelon::output::{
@@ -17,6 +18,21 @@ use crate::progress::Progress;
 use crate::scenario::{configure, distinct, load};
 use crate::{files, report};
 
+/// Set by Ctrl-C during `run` (see [`run`]).
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// A run that Ctrl-C stopped.
+#[derive(Debug)]
+struct Interrupted;
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("interrupted")
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
 /// `echelon run`: one mission, its summary on stdout, its files (and figures) in `out`.
 pub fn run(
     scenario: &str,
@@ -29,7 +45,16 @@ pub fn run(
 ) -> Result<ExitCode> {
     let scenario = configure(load(scenario)?, algorithm, seed)?;
     let out = out.unwrap_or_else(|| default_out(&scenario));
-    let run = fly_streaming(scenario, quiet, &out, record_every)?;
+    // Ctrl-C (or SIGTERM) ends the run between two steps, so that the files being streamed are
+    // dropped (their temporary files with them) and the directory keeps its earlier ones.
+    let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
+    let run = match fly_streaming(scenario, quiet, &out, record_every) {
+        Err(e) if e.is::<Interrupted>() => {
+            eprintln!("interrupted: {} keeps the files it had", out.display());
+            return Ok(ExitCode::from(130));
+        }
+        run => run?,
+    };
     print!("{}", report::summary(&run));
     println!("files: {}", out.display());
     if plot {
@@ -208,6 +233,9 @@ fn fly_with(
 ) -> Result<Mission> {
     let mut progress = Progress::new(mission.params().max_iterations, "iterations", quiet);
     while mission.step() {
+        if STOP.load(Ordering::SeqCst) {
+            return Err(Interrupted.into());
+        }
         after_step(&mission)?;
         let t = mission.iteration();
         if t.is_multiple_of(64) {

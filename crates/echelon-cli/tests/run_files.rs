@@ -117,3 +117,45 @@ fn a_run_into_a_used_directory_leaves_none_of_the_earlier_runs_files() {
     let o = common::echelon(&["plot", out]);
     assert!(o.status.success(), "{o:?}");
 }
+
+/// Ctrl-C during `run` ends it between two steps: exit 130, the trajectory being streamed is
+/// dropped with its temporary file (a 43 MB one had been left behind), the earlier files stay.
+#[cfg(unix)]
+#[test]
+fn ctrl_c_during_a_run_leaves_no_temporary_file() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("trajectory.csv"), "from before\n").unwrap();
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_echelon"))
+        .args([
+            "-q",
+            "run",
+            "swarm-10k",
+            "--out",
+            dir.path().to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Until the streamed trajectory's temporary file is there: the run is flying.
+    let streaming = || {
+        std::fs::read_dir(dir.path())
+            .unwrap()
+            .any(|e| e.unwrap().file_name().to_string_lossy().ends_with(".tmp"))
+    };
+    let start = std::time::Instant::now();
+    while !streaming() && start.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    assert!(streaming(), "the run never started streaming");
+    let kill = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{o:?}");
+    assert!(!streaming(), "a temporary file is left");
+    let before = std::fs::read_to_string(dir.path().join("trajectory.csv")).unwrap();
+    assert_eq!(before, "from before\n", "the earlier file stays whole");
+}
