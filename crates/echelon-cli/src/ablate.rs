@@ -199,7 +199,7 @@ pub fn command(
         bail!("--seeds: at least one");
     }
     let base = load(scenario)?;
-    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-ablate", base.name)));
+    let out = out.unwrap_or_else(|| crate::files::default_dir(format!("{}-ablate", base.name)));
     let flown: Vec<Scenario> = variants
         .iter()
         .map(|v| apply(&base, v))

@@ -3,7 +3,7 @@
 //! file and a failed run leaves the previous files whole.
 
 use std::io::{self, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use echelon::Run;
@@ -65,6 +65,47 @@ pub fn remove_stale(dir: &Path, name: &str) -> Result<()> {
     }
 }
 
+/// `runs/<label>`, the default directory of a command's files. The label comes from the
+/// scenario's name, which is free text: a path separator or a leading dot in it (`../../x`)
+/// would put the files outside `runs/`, so those become `_`.
+pub fn default_dir(label: String) -> PathBuf {
+    let mut safe: String = (label.chars())
+        .map(|c| match c {
+            '/' | '\\' => '_',
+            c if c.is_control() => '_',
+            c => c,
+        })
+        .collect();
+    if safe.starts_with('.') || safe.is_empty() {
+        safe.insert(0, '_');
+    }
+    PathBuf::from("runs").join(safe)
+}
+
 fn create_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A scenario named `../../x` wrote its files two levels above `runs/`.
+    #[test]
+    fn a_default_directory_stays_inside_runs() {
+        assert_eq!(
+            default_dir("paper-5uav-vlt-seed7".into()),
+            Path::new("runs/paper-5uav-vlt-seed7")
+        );
+        for name in ["../../x-vlt-seed7", "/tmp/abs-sweep", "a\\b", ".hidden", ""] {
+            let d = default_dir(name.into());
+            let parts: Vec<_> = d.components().collect();
+            assert_eq!(parts.len(), 2, "{name:?} gave {}", d.display());
+            assert_eq!(parts[0].as_os_str(), "runs");
+            assert!(
+                !parts[1].as_os_str().to_string_lossy().starts_with('.'),
+                "{name:?}"
+            );
+        }
+    }
 }

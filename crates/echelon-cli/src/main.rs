@@ -229,7 +229,7 @@ enum Command {
         #[arg(long)]
         algorithm: Option<Algorithm>,
         /// How many seeds, starting at --first.
-        #[arg(long, default_value_t = 50)]
+        #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u64).range(1..))]
         count: u64,
         #[arg(long, default_value_t = 0)]
         first: u64,

@@ -210,7 +210,7 @@ pub fn command(dirs: &[PathBuf], out: Option<PathBuf>) -> Result<ExitCode> {
     let interrupted = shards.iter().any(|s| s.interrupted);
     let mut rows: Vec<(String, RunRow)> = shards.into_iter().flat_map(|s| s.rows).collect();
     rows.sort_by_key(|(_, r)| (r.run, order(r.algorithm)));
-    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-sweep", plan.scenario)));
+    let out = out.unwrap_or_else(|| crate::files::default_dir(format!("{}-sweep", plan.scenario)));
     atomic(&out, "runs.csv", |w| {
         use std::io::Write;
         writeln!(w, "{HEADER}")?;

@@ -81,7 +81,7 @@ pub fn compare_planners(
     let (ra, rb) = (fly(a, quiet)?, fly(b, quiet)?);
     let out = out.or_else(|| {
         plot.then(|| {
-            PathBuf::from("runs").join(format!(
+            crate::files::default_dir(format!(
                 "{}-planners-seed{}",
                 ra.metrics.scenario, ra.metrics.seed
             ))
@@ -130,7 +130,7 @@ pub fn compare(
     let first = &runs[0].metrics;
     let out = out.or_else(|| {
         plot.then(|| {
-            PathBuf::from("runs").join(format!("{}-compare-seed{}", first.scenario, first.seed))
+            crate::files::default_dir(format!("{}-compare-seed{}", first.scenario, first.seed))
         })
     });
     if let Some(out) = &out {
@@ -302,7 +302,7 @@ fn fly_streaming(scenario: Scenario, quiet: bool, out: &Path, every: u64) -> Res
 }
 
 fn default_out(s: &Scenario) -> PathBuf {
-    PathBuf::from("runs").join(format!("{}-{}-seed{}", s.name, s.algorithm, s.seed))
+    crate::files::default_dir(format!("{}-{}-seed{}", s.name, s.algorithm, s.seed))
 }
 
 /// A failed mission is a result, not an error of the tool: exit 0 for success, 2 for a

@@ -52,7 +52,7 @@ pub fn command(
         bail!("--seeds: at least one");
     }
     let base = load(scenario)?;
-    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-stability", base.name)));
+    let out = out.unwrap_or_else(|| crate::files::default_dir(format!("{}-stability", base.name)));
     let jobs: Vec<(f64, f64, u64)> = lambdas
         .iter()
         .flat_map(|&l| {

@@ -27,7 +27,7 @@ pub fn command(
     topology: Topology,
 ) -> Result<ExitCode> {
     let scenario = load(scenario)?;
-    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-swarm", scenario.name)));
+    let out = out.unwrap_or_else(|| crate::files::default_dir(format!("{}-swarm", scenario.name)));
     fly(scenario, &out, rate, lock_step, lease_ms, topology)
 }
 

@@ -61,8 +61,8 @@ pub fn command(
         }
     }
     let out = out.unwrap_or_else(|| match shard {
-        Some((i, n)) => PathBuf::from("runs").join(format!("{}-sweep-{i}-of-{n}", base.name)),
-        None => PathBuf::from("runs").join(format!("{}-sweep", base.name)),
+        Some((i, n)) => crate::files::default_dir(format!("{}-sweep-{i}-of-{n}", base.name)),
+        None => crate::files::default_dir(format!("{}-sweep", base.name)),
     });
     let spec = Sweep {
         runs,

@@ -45,6 +45,7 @@ fn bad_input_exits_non_zero_and_writes_nothing() {
         &["run", "paper-5uav", "--bogus"][..],
         &["run", "paper-5uav", "--record-every", "0"],
         &["run", "paper-5uav", "--algorithm", "xyz"],
+        &["seeds", "paper-5uav", "--count", "0"],
     ] {
         let o = echelon(args);
         assert_eq!(o.status.code(), Some(1), "{args:?}");
