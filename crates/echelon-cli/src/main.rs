@@ -93,9 +93,10 @@ enum Command {
         scenario: String,
         #[arg(long, default_value_t = 100)]
         runs: u64,
-        /// vlt, lt, flocking, a comma-separated list of them, or both (lt,vlt).
-        #[arg(long, default_value = "vlt")]
-        algorithm: String,
+        /// vlt, lt, flocking, a comma-separated list of them, or both (lt,vlt) [default: the
+        /// scenario's own].
+        #[arg(long)]
+        algorithm: Option<String>,
         /// What varies besides the spawn: faults, obstacles (comma-separated).
         #[arg(long, value_delimiter = ',')]
         vary: Vec<String>,
@@ -373,7 +374,14 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 threads,
                 shard: shard.as_deref(),
             };
-            sweep::command(&scenario, runs, &algorithm, &vary, placement, quiet)
+            sweep::command(
+                &scenario,
+                runs,
+                algorithm.as_deref(),
+                &vary,
+                placement,
+                quiet,
+            )
         }
         Command::SweepMerge { dirs, out } => merge::command(&dirs, out),
         Command::Bench {

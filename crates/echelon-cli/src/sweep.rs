@@ -29,7 +29,7 @@ pub struct Placement<'a> {
 pub fn command(
     scenario: &str,
     runs: u64,
-    algorithm: &str,
+    algorithm: Option<&str>,
     vary: &[String],
     placement: Placement,
     quiet: bool,
@@ -41,6 +41,8 @@ pub fn command(
     } = placement;
     let base = load(scenario)?;
     let shard = shard.map(parse_shard).transpose()?;
+    // The file's own algorithm unless told otherwise, as `run` and `seeds` fly it.
+    let algorithm = algorithm.unwrap_or(base.algorithm.as_str());
     let algorithms = match algorithm {
         "both" => vec![Algorithm::Lt, Algorithm::Vlt],
         list => (list.split(','))

@@ -231,3 +231,36 @@ fn a_sweep_flies_every_algorithm_listed_each_on_the_same_runs() {
     assert!(!twice.status.success());
     assert!(String::from_utf8_lossy(&twice.stderr).contains("listed twice"));
 }
+
+/// A sweep flies the file's own algorithm unless told otherwise, as `run` and `seeds` do (an
+/// LT file swept as VLT).
+#[test]
+fn a_sweep_flies_the_scenarios_own_algorithm_by_default() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s");
+    let o = echelon()
+        .args([
+            "-q",
+            "sweep",
+            "paper-3uav-lt",
+            "--runs",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{o:?}");
+    let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let column = csv
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == "algorithm")
+        .unwrap();
+    let algorithms: Vec<&str> = (csv.lines().skip(1))
+        .map(|l| l.split(',').nth(column).unwrap())
+        .collect();
+    assert_eq!(algorithms, ["lt", "lt"]);
+}

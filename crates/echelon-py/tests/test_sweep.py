@@ -116,3 +116,8 @@ def test_ctrl_c_stops_a_sweep():
     _, err = child.communicate(timeout=30)
     assert time.monotonic() - started < 10
     assert child.returncode != 0 and "KeyboardInterrupt" in err, err[-500:]
+
+
+def test_a_sweep_flies_the_scenarios_own_algorithm_by_default():
+    df = echelon.sweep("paper-3uav-lt", runs=2)
+    assert list(df["algorithm"]) == ["lt", "lt"]

@@ -54,7 +54,7 @@ def sweep(
     scenario,
     runs: int,
     vary: "str | Iterable[str]" = (),
-    algorithm: str = "vlt",
+    algorithm: Optional[str] = None,
     executor: Optional[Executor] = None,
     chunk: int = 64,
 ) -> pd.DataFrame:
@@ -64,7 +64,8 @@ def sweep(
     `attrs` hold the plan for `summarize`.
 
     `vary`: "faults", "obstacles" (or both). `algorithm`: "vlt", "lt", "flocking", a
-    comma-separated list of them, or "both" (lt, vlt), as `echelon sweep --algorithm` takes it.
+    comma-separated list of them, or "both" (lt, vlt), as `echelon sweep --algorithm` takes it;
+    by default the scenario's own.
     `executor`: map chunks of `chunk` run indices through it instead of running here (for
     example `distributed.Client(...).get_executor()`); the DataFrame is the same either way.
     A process pool must spawn its workers (`mp_context=multiprocessing.get_context("spawn")`):
@@ -80,7 +81,7 @@ def sweep(
         raise ValueError(f"runs must be 0 or more, not {runs}")
     if chunk < 1:
         raise ValueError(f"chunk must be 1 or more, not {chunk}")
-    algorithms = _algorithms(algorithm)
+    algorithms = _algorithms(scenario.algorithm if algorithm is None else algorithm)
     faults, obstacles = _vary(vary)
     if executor is None:
         rows = _chunk(scenario, range(runs), algorithms, faults, obstacles)
