@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use echelon_viz::{RunData, figures, replay};
 
 /// `echelon plot`: the run's figures, drawn into its directory; their paths on stdout.
@@ -18,6 +18,11 @@ pub fn plot(run_dir: &Path) -> Result<ExitCode> {
 pub fn replay(run_dir: &Path, output: Option<PathBuf>) -> Result<ExitCode> {
     let data = RunData::load(run_dir)?;
     let output = output.unwrap_or_else(|| run_dir.join("replay.html"));
+    // Into a directory not made yet, as `run --out` writes into one.
+    if let Some(parent) = output.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
+    }
     // The error names the page already.
     replay::write_replay(&data, &output)?;
     println!("{}", output.display());

@@ -218,7 +218,8 @@ fn a_run_recorded_every_kth_iteration_is_plotted_and_replayed_at_its_iterations(
     let plotted = echelon(&["plot", out]);
     assert!(plotted.status.success(), "{plotted:?}");
     assert!(dir.path().join("formation-error.png").exists());
-    let page = dir.path().join("page.html");
+    // Into a directory not made yet, as `run --out` writes (it had failed).
+    let page = dir.path().join("pages").join("page.html");
     let o = echelon(&["replay", out, "-o", page.to_str().unwrap()]);
     assert!(o.status.success(), "{o:?}");
     let html = std::fs::read_to_string(&page).unwrap();

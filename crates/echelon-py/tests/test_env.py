@@ -183,3 +183,8 @@ def test_unseeded_episodes_differ_and_follow_from_the_first_seed():
     own = FormationParallelEnv("field-6uav-3down").reset(seed=env.scenario.seed)[0]["uav_0"]
     np.testing.assert_array_equal(first, own)
     assert env.mission.scenario.seed == env.scenario.seed
+
+
+def test_a_negative_observation_size_is_refused():
+    with pytest.raises(ValueError, match="max_neighbours"):
+        FormationParallelEnv("paper-5uav", max_neighbours=-1)

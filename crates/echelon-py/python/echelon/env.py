@@ -148,6 +148,14 @@ class FormationParallelEnv(ParallelEnv):
     ) -> None:
         if isinstance(scenario, (str, os.PathLike)):
             scenario = Scenario.load(scenario)
+        # A negative size made a corrupt observation layout.
+        for name, value in [
+            ("max_neighbours", max_neighbours),
+            ("max_sensed", max_sensed),
+            ("max_obstacles", max_obstacles),
+        ]:
+            if int(value) != value or value < 0:
+                raise ValueError(f"{name} must be a whole number, 0 or more, not {value!r}")
         self.scenario = scenario
         self._views = _Views(
             scenario, max_neighbours, max_sensed, max_obstacles, collision_penalty, separation_penalty
