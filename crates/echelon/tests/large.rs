@@ -263,3 +263,23 @@ fn a_merged_subswarm_keeps_clear_of_the_next_ring() {
     let separation = r.metrics.min_separation.unwrap();
     assert!(separation > 0.3, "closest pair {separation}");
 }
+
+/// Open problems of flat large swarms (`subswarm = 0`), found by flying generated scenarios
+/// and not solved yet: a dense formation pushes members into a cylinder, a small box jams the
+/// swarm, an obstacle in its footprint at the target stalls it there. What each should do:
+/// arrive without a contact. Run with `cargo test -p echelon --test large -- --ignored`.
+#[test]
+#[ignore = "open: flat large swarms against obstacles (README, third generated-scenario pass)"]
+fn flat_large_swarms_pass_obstacles_without_contact() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/open");
+    for name in [
+        "flat-member-into-cylinder",
+        "flat-box-jam",
+        "flat-stall-at-target",
+    ] {
+        let s = Scenario::load(std::path::Path::new(&format!("{dir}/{name}.toml"))).unwrap();
+        let r = Mission::new(s).unwrap().run();
+        assert!(r.metrics.success, "{name}: {}", r.outcome.reason);
+        assert_eq!(r.metrics.collisions, 0, "{name}");
+    }
+}
