@@ -311,13 +311,13 @@ impl Formation {
                 continue;
             }
             if sub.groups[g].len() < sub.split.min {
-                let here = sub.leaders.offset(g).unwrap_or_default();
+                let centre = |h: usize| sub.leaders.offset(h).unwrap_or_default();
+                let here = centre(g);
                 // Only into a subswarm whose larger ring still keeps half a spacing from every
                 // other ring (the layout leaves a whole one between the largest): merged
                 // into a neighbour twice its size, the ring came down on the next one's slots
                 // (1,108 contacts in a generated run). With none, it re-forms where it is.
                 let ring = |k: usize| radius(&polygon(k, sub.spacing));
-                let centre = |h: usize| sub.leaders.offset(h).unwrap_or_default();
                 let room = |h: &usize| {
                     let grown = ring(sub.groups[*h].len() + sub.groups[g].len());
                     sub.leaders.members().iter().all(|&o| {
@@ -335,8 +335,7 @@ impl Formation {
                     .filter(|&h| h != g)
                     .filter(room)
                     .min_by(|&a, &b| {
-                        let d =
-                            |h: usize| (sub.leaders.offset(h).unwrap_or_default() - here).length();
+                        let d = |h: usize| (centre(h) - here).length();
                         d(a).total_cmp(&d(b))
                             .then(sub.groups[a].len().cmp(&sub.groups[b].len()))
                             .then(a.cmp(&b))

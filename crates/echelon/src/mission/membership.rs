@@ -39,23 +39,24 @@ pub(crate) fn update(
             // can have arrived: the radio's delay alone must not make a member seem silent.
             let comm = &r.scenario.comm;
             let first = comm.delay + comm.delay_jitter;
-            // A member flying with no other active member has no one to hear it: its silence
-            // is nobody's news (it knows itself to be flying, as a member does that votes to
-            // keep itself in distributed coordination).
-            let active = |m: &&usize| r.status[**m] == Status::Active;
-            let flying = formation.members().iter().filter(active).count();
-            let alone = |j: usize| flying == 1 && r.status[j] == Status::Active;
             let silent = |j: usize| {
-                !alone(j)
-                    && (radio.last_arrival(j))
-                        .is_none_or(|at| t.saturating_sub(at.max(first)) > timeout)
+                (radio.last_arrival(j)).is_none_or(|at| t.saturating_sub(at.max(first)) > timeout)
             };
-            let lost = formation
+            let mut lost: Vec<usize> = formation
                 .members()
                 .iter()
                 .copied()
                 .filter(|&j| silent(j))
                 .collect();
+            // A member flying with no other active member has no one to hear it: its silence
+            // is nobody's news (it knows itself to be flying, as a member does that votes to
+            // keep itself in distributed coordination). Looked at only when someone is silent.
+            if !lost.is_empty() {
+                let active = |j: &usize| r.status[*j] == Status::Active;
+                if formation.members().iter().filter(|j| active(j)).count() == 1 {
+                    lost.retain(|j| !active(j));
+                }
+            }
             // Members declared lost that are heard again (a long burst of loss, not a fault).
             let returning = (0..dropped.len())
                 .filter(|&j| r.status[j] == Status::Active && !formation.contains(j) && dropped[j])

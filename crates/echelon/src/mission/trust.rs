@@ -4,13 +4,13 @@
 
 use glam::DVec3;
 
-/// The most sensed bodies no neighbour claims that a member keeps track of: more would be more
-/// liars than the mode tolerates by far.
-const UNCLAIMED: usize = 8;
-
 use super::parallel::Chunk;
 use super::sense::Seen;
 use crate::control::{Neighbour, Sensed};
+
+/// The most sensed bodies no neighbour claims that a member keeps track of: more would be more
+/// liars than the mode tolerates by far.
+const UNCLAIMED: usize = 8;
 
 /// Member i's neighbours as it trusts them (resilient mode), appended to the chunk's lists.
 /// The leader UAV checks its neighbours against no sensing: its view is never built with it.
