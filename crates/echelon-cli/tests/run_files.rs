@@ -148,11 +148,7 @@ fn ctrl_c_during_a_run_leaves_no_temporary_file() {
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
     assert!(streaming(), "the run never started streaming");
-    let kill = std::process::Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(kill.success());
+    common::interrupt(&child);
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(130), "{o:?}");
     assert!(!streaming(), "a temporary file is left");

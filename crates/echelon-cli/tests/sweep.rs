@@ -1,6 +1,8 @@
 //! `echelon sweep`: the files do not depend on the number of threads; Ctrl-C keeps the rows
 //! already finished and says so.
 
+mod common;
+
 use std::process::{Command, Stdio};
 
 fn echelon() -> Command {
@@ -81,12 +83,7 @@ fn ctrl_c_keeps_the_finished_rows() {
         .spawn()
         .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(2500));
-    // SIGINT, as Ctrl-C sends it.
-    let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
+    common::interrupt(&child);
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(130), "{o:?}");
     let stdout = String::from_utf8_lossy(&o.stdout);

@@ -165,3 +165,12 @@ pub fn surface_distance(o: &toml::Value, p: [f64; 3]) -> f64 {
         other => panic!("unknown obstacle {other}"),
     }
 }
+
+/// Sends `child` SIGINT, as Ctrl-C does.
+pub fn interrupt(child: &std::process::Child) {
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success(), "kill -INT {}", child.id());
+}
