@@ -160,7 +160,7 @@ fn a_task_given_in_flight_replaces_the_target_and_counts_from_its_order() {
     assert_eq!((task.kind, task.given_at), ("waypoints", Some(80)));
     let last = task.passes.last().unwrap();
     assert_eq!(last.waypoint, 1);
-    assert_eq!(task.first_lap_iterations, Some(last.iteration - 80));
+    assert_eq!(task.first_lap_iterations, Some(last.iteration - 80 + 1));
     let end = r.frames.last().unwrap().virtual_leader.unwrap();
     assert!((end - glam::DVec3::new(0.0, 12.0, 5.0)).length() <= r.scenario.tolerance);
     // It had been flying for (24, 0): at the order the leader was well on its way there.
@@ -178,7 +178,7 @@ fn a_task_given_in_gathering_is_the_one_flown() {
     let task = r.metrics.task.as_ref().unwrap();
     assert_eq!(task.given_at, Some(2));
     let last = task.passes.last().unwrap().iteration;
-    assert_eq!(task.first_lap_iterations, Some(last - flight));
+    assert_eq!(task.first_lap_iterations, Some(last - flight + 1));
     // The target (24, 0) never was flown for.
     assert!(r.frames.iter().all(|f| f.virtual_leader.unwrap().x < 9.0));
 }

@@ -163,9 +163,20 @@ pub fn check_task(
     let is_last = |p: &&serde_json::Value| p["waypoint"].as_u64() == Some(points.len() as u64 - 1);
     let laps = passes.iter().filter(is_last).count();
     assert_eq!(task["laps"].as_u64(), Some(laps as u64), "{label}");
-    let first_lap =
-        (passes.iter().find(is_last)).map(|p| p["iteration"].as_u64().unwrap() - flight.unwrap());
+    // Flight rows from the first one to the pass, both counted, as the flight phase counts.
+    let first_lap = (passes.iter().find(is_last))
+        .map(|p| p["iteration"].as_u64().unwrap() - flight.unwrap() + 1);
     assert_eq!(task["first_lap_iterations"].as_u64(), first_lap, "{label}");
+    if mission["task"].as_str() == Some("waypoints")
+        && metrics["success"] == true
+        && task.get("given_at").is_none()
+    {
+        let flown = metrics["phases"]["flight"]["iterations"].as_u64();
+        assert_eq!(
+            first_lap, flown,
+            "{label}: a tour's first lap is its flight"
+        );
+    }
     // A patrol ends at its time limit; waypoints and scans at the last pass.
     if metrics["success"] == true {
         let end = match mission.get("until") {
@@ -283,7 +294,7 @@ fn check_pursuit(
     let Some(at) = at else { return };
     assert_eq!(
         m["intercept_iterations"].as_u64(),
-        Some(at - flight.unwrap())
+        Some(at - flight.unwrap() + 1)
     );
     let errors: Vec<f64> = (at..=last).map(|t| dist(anchor(t), escort(t))).collect();
     assert_eq!(

@@ -353,7 +353,7 @@ impl Tasking {
             laps: self.laps(),
             first_lap_iterations: first_lap
                 .zip(self.flight_from)
-                .map(|(p, from)| p.iteration - from),
+                .map(|(p, from)| p.iteration - from + 1),
             coverage: self.coverage.as_ref().map(|c| {
                 let (free, seen) = (c.free_cells(), c.seen_cells());
                 CoverageMetrics {
@@ -404,7 +404,8 @@ mod tests {
         assert!(t.go_on(45));
         assert_eq!((t.goal(), t.index()), (DVec3::X, 0), "round again");
         let m = t.metrics(0.0).unwrap();
-        assert_eq!((m.laps, m.first_lap_iterations), (1, Some(30)));
+        // Flight rows 10 to 40, as the flight phase counts its iterations.
+        assert_eq!((m.laps, m.first_lap_iterations), (1, Some(31)));
         assert_eq!(m.passes[2].lap, 0);
         t.pass(50);
         assert_eq!(t.metrics(0.0).unwrap().passes[3].lap, 1);

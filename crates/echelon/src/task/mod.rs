@@ -113,8 +113,8 @@ pub struct TaskMetrics {
     /// Laps of a patrol completed (its last waypoint passed); for `waypoints`, 1 once the last
     /// is passed.
     pub laps: u64,
-    /// Iterations from the start of flight to the first pass of the last waypoint; `null`
-    /// before it.
+    /// Flight iterations up to the first pass of the last waypoint, its row included (a
+    /// waypoints run's whole flight); `null` before it.
     pub first_lap_iterations: Option<u64>,
     /// `scan` only.
     #[serde(skip_serializing_if = "Option::is_none")]

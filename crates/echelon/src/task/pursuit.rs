@@ -62,7 +62,7 @@ pub struct PursuitMetrics {
     pub target_speed: f64,
     /// The row of the interception; `null` if it never came.
     pub intercepted_at: Option<u64>,
-    /// Iterations from the start of flight to the interception.
+    /// Flight iterations up to the interception, its row included.
     pub intercept_iterations: Option<u64>,
     /// Rows escorted: from the interception to the end.
     pub escort_rows: usize,
@@ -120,7 +120,7 @@ impl Chase {
         PursuitMetrics {
             target_speed: self.pursuit.speed,
             intercepted_at: self.intercepted,
-            intercept_iterations: self.intercepted.zip(flight_from).map(|(i, f)| i - f),
+            intercept_iterations: self.intercepted.zip(flight_from).map(|(i, f)| i - f + 1),
             escort_rows: n,
             tracking_error_mean: if n == 0 {
                 0.0
@@ -194,10 +194,11 @@ mod tests {
         for (row, x) in (13..=30).zip(1..) {
             c.observe(row, DVec3::new(0.01 * x as f64, 0.0, 0.0), true, 0.1);
         }
+        // Flight rows 5 to 11: seven flight iterations to the interception.
         let m = c.metrics(Some(5));
         assert_eq!(
             (m.intercepted_at, m.intercept_iterations, m.escort_rows),
-            (Some(11), Some(6), 20)
+            (Some(11), Some(7), 20)
         );
         assert!((m.tracking_error_max - 0.3).abs() < 1e-12);
         // 20 errors: the 95th percentile by nearest rank is the 19th smallest, 0.18.
