@@ -204,7 +204,9 @@ fn other_rejections_name_their_key() {
         (GOOD.replace("count = 3", "count = 3\nleader = 5"), "swarm.leader", "there are 3"),
         (GOOD.replace("name = \"good\"", "name = \"good\"\nname = \"twice\""), "name", "duplicate key"),
         (GOOD.replace("count = 3", "count = 18446744073709551615"), "swarm.count", "at most"),
-        (GOOD.replace("spacing = 1.5", "spacing = 0.15"), "formation.spacing", "inside each other"),
+        (GOOD.replace("spacing = 1.5", "spacing = 0.15"), "formation.spacing", "safety distance"),
+        // Just above two body radii validated, and members touched in gathering.
+        (GOOD.replace("spacing = 1.5", "spacing = 0.21"), "formation.spacing", "safety distance"),
         (GOOD.replace("kind = \"crash\"", "kind = \"crash\"\nlie = \"pull\""), "faults[0].lie", "only for kind"),
         (GOOD.replace("lambda = 0.1", "lambda = 0.1\n[comm]\nnoise = -1.0"), "comm.noise", "standard deviation"),
         // Found by flying generated scenarios: a fixed list took its first numbers and dropped
@@ -222,6 +224,13 @@ fn other_rejections_name_their_key() {
         (GOOD.replace("min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0]", "min = [0.0, 0.0, -3.0], max = [6.0, 6.0, 3.0]"), "swarm.spawn.min", "below the ground"),
         (GOOD.replace("spawn = { kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }", "positions = [[0.0, 0.0, 0.0], [2.0, 0.0, -3.0], [4.0, 0.0, 0.0]]"), "swarm.positions[1]", "below the ground"),
         (GOOD.replace("[target]\nposition = [24.0, 20.0, 5.0]\ntolerance = 0.1", "[mission]\ntask = \"pursue\"\npath = [[30.0, 0.0, 5.0], [30.0, 10.0, 5.0]]\nspeed = 0.05\nuntil = 500\noffset = [0.0, 0.0, -8.0]"), "mission.offset", "below the ground"),
+        // λ = 50 jumped the swarm through an obstacle between two rows.
+        (GOOD.replace("lambda = 0.1", "lambda = 50"), "params.lambda", "beyond the sensing range"),
+        (GOOD.replace("lambda = 0.1", "lambda = 1"), "params.max_step", "3λ unless given"),
+        (GOOD.replace("lambda = 0.1", "max_step = 2"), "params.max_step", "beyond the sensing range"),
+        (GOOD.replace("shape = \"auto\"", "shape = \"custom\"\noffsets = [[0.0, 0.0], [0.22, 0.0], [1.0, 0.0]]"), "formation.offsets[1]", "safety distance"),
+        // W-MSR cannot outvote f liars among fewer than 3f + 1 (f = 1 here, of 3).
+        (GOOD.replace("lambda = 0.1", "resilient = true\nresilient_f = 1"), "params.resilient_f", "at least 4 UAVs"),
     ];
     for (text, key, why) in cases {
         assert_rejects(&text, key, why);

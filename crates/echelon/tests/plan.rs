@@ -240,7 +240,7 @@ fn bad_orders_are_rejected_naming_the_entry_and_key() {
     bad(
         "[[plan]]\nat = 20\nformation = { spacing = 0.1 }\n",
         "plan[0].formation.spacing",
-        "inside each other",
+        "safety distance",
     );
     bad(
         "[[plan]]\nat = 20\nformation = { subswarm = 4 }\n",

@@ -318,13 +318,17 @@ pub fn control_for(
     }
 }
 
+/// The collision guard's safety distance in body radii: a formation must keep its members at
+/// least this far apart, or the guard holds them off their slots.
+pub(crate) const SAFE_RADII: f64 = 2.5;
+
 /// The last guard against collisions: a member closes in on a sensed body by at most half the
 /// gap left above a safety distance (2.5 body radii) per iteration, and on a body that does not
 /// fly with the formation (no feed-forward, maybe no avoidance) by at most the whole gap. Two
 /// members doing the same can never meet, whatever push and pull say; it changes nothing
 /// unless a step would eat that gap (the first steps of gathering, from a close spawn).
 fn keep_apart(view: &LocalView, mut step: DVec3, shift: DVec3, params: &Params) -> DVec3 {
-    let safe = 2.5 * params.uav_radius;
+    let safe = SAFE_RADII * params.uav_radius;
     // A formation neighbour takes the same feed-forward step, and is sensed where its slot
     // slides it: only our own part closes in, from where ours slides us.
     let (sliding, slid_from) = (view.slide != DVec2::ZERO, slid(view.position, view.slide));

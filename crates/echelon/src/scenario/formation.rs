@@ -7,6 +7,7 @@ use glam::DVec2;
 use super::raw::{RawFormation, RawFour, RawShape};
 use super::validate::Check;
 use super::{Algorithm, DEFAULT_SUBSWARM, ScenarioError};
+use crate::control::SAFE_RADII;
 use crate::formation::{EXACT_MAX, ShapeKind, Split, uses_subswarms};
 use crate::params::Params;
 
@@ -19,13 +20,16 @@ pub(super) fn validate_formation(
     params: &Params,
     c: &Check,
 ) -> Result<(f64, ShapeKind, Split), ScenarioError> {
+    // Closer than the collision guard's safety distance, the guard holds members off their
+    // slots, and in gathering they touched (0.21 with radius 0.1: 28 contacts).
+    let safe = SAFE_RADII * params.uav_radius;
     let spacing = match raw.spacing {
-        Some(s) if c.positive("formation.spacing", s)? <= 2.0 * params.uav_radius => {
+        Some(s) if c.positive("formation.spacing", s)? < safe => {
             return c.fail(
                 "formation.spacing",
                 format!(
-                    "{s} would put neighbours inside each other (two body radii are {})",
-                    2.0 * params.uav_radius
+                    "{s} is below the collision guard's safety distance ({SAFE_RADII} body \
+                     radii, {safe}): neighbours could not reach their slots"
                 ),
             );
         }
@@ -44,8 +48,9 @@ pub(super) fn validate_formation(
                 );
             }
             let mut offsets: Vec<DVec2> = Vec::with_capacity(list.len());
-            // Offsets so far by cell of side 2 body radii: a clash is with one of the 9 around.
-            let side = 2.0 * params.uav_radius;
+            // Offsets so far by cell of side the safety distance: a clash is with one of the 9
+            // around.
+            let side = safe;
             let cell = |o: DVec2| ((o.x / side).floor() as i64, (o.y / side).floor() as i64);
             let mut seen: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
             for (k, o) in list.iter().enumerate() {
@@ -62,7 +67,10 @@ pub(super) fn validate_formation(
                 if let Some(j) = clash {
                     return c.fail(
                         key,
-                        format!("puts two members in one place with formation.offsets[{j}]"),
+                        format!(
+                            "is closer to formation.offsets[{j}] than the collision guard's \
+                             safety distance ({SAFE_RADII} body radii, {safe})"
+                        ),
                     );
                 }
                 seen.entry(cell(o)).or_default().push(k);

@@ -56,12 +56,34 @@ pub(super) fn validate_params(r: &RawParams, c: &Check) -> Result<Params, Scenar
             ),
         );
     }
+    // A step past the sensing range lands where nothing was sensed, and contacts are counted
+    // at rows only: λ = 50 flew a swarm through an obstacle between two rows.
+    let epsilon_r = pos("epsilon_r", r.epsilon_r, d.epsilon_r)?;
+    let max_step = pos("max_step", r.max_step, 3.0 * lambda)?;
+    for (key, step, what) in [
+        ("lambda", lambda, "the leader's step"),
+        (
+            "max_step",
+            max_step,
+            "a member's largest step (3λ unless given)",
+        ),
+    ] {
+        if step > epsilon_r {
+            return c.fail(
+                format!("params.{key}"),
+                format!(
+                    "{what} is {step}, beyond the sensing range ε_r = {epsilon_r}: a member \
+                     would move past what it senses in one iteration"
+                ),
+            );
+        }
+    }
     Ok(Params {
         lambda,
         rho: pos("rho", r.rho, d.rho)?,
         c_r: pos("c_r", r.c_r, d.c_r)?,
         mu: pos("mu", r.mu, d.mu)?,
-        epsilon_r: pos("epsilon_r", r.epsilon_r, d.epsilon_r)?,
+        epsilon_r,
         error_threshold,
         adaptive_step: r.adaptive_step.unwrap_or(d.adaptive_step),
         potential: match r.potential {
@@ -84,7 +106,7 @@ pub(super) fn validate_params(r: &RawParams, c: &Check) -> Result<Params, Scenar
             d.heartbeat_timeout,
         )?,
         max_iterations,
-        max_step: pos("max_step", r.max_step, 3.0 * lambda)?,
+        max_step,
         feedforward: r.feedforward.unwrap_or(d.feedforward),
         stall_iterations: count("stall_iterations", r.stall_iterations, d.stall_iterations)?,
         dt: pos("dt", r.dt, d.dt)?,

@@ -173,6 +173,21 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
         );
     }
 
+    // W-MSR needs n ≥ 3f + 1 to bound f Byzantine members in a complete graph (its
+    // (f+1, f+1)-robustness, LeBlanc et al. 2013); fewer, and the liars can outvote.
+    let f = params.resilient_f as usize;
+    if params.resilient && 3 * f + 1 > count {
+        return c.fail(
+            "params.resilient_f",
+            format!(
+                "tolerating {f} Byzantine members takes at least {} UAVs (3f + 1), but \
+                 swarm.count is {count}: at most {} here",
+                3 * f + 1,
+                (count - 1) / 3
+            ),
+        );
+    }
+
     let algorithm = raw.algorithm.unwrap_or(Algorithm::Vlt);
     let flocking = validate_flocking(&raw.flocking, c)?;
     let (spacing, shape, subswarms) =
