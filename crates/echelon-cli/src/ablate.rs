@@ -240,7 +240,7 @@ pub fn command(
             r.success,
             r.gathering,
             r.flight,
-            r.max_error_pct,
+            r.max_error_pct.map_or(String::new(), |e| e.to_string()),
             // As sweep's runs.csv has it: empty with no pair to measure (one member).
             r.min_separation.map_or(String::new(), |d| d.to_string()),
             r.collisions,
@@ -274,8 +274,9 @@ pub fn command(
         let flight: Vec<u64> = arrivals().map(|r| r.row.flight).collect();
         let ratio = lower_median(arrivals().map(|r| r.ratio));
         let flew = || rows.iter().filter(|r| r.row.flight > 0);
-        let error = lower_median(flew().map(|r| r.row.max_error_pct));
-        let error_max = flew().map(|r| r.row.max_error_pct).fold(f64::NAN, f64::max);
+        let error_of = |r: &Flown| r.row.max_error_pct.unwrap_or(f64::NAN);
+        let error = lower_median(flew().map(error_of));
+        let error_max = flew().map(error_of).fold(f64::NAN, f64::max);
         let separation = rows
             .iter()
             .map(|r| r.row.min_separation.unwrap_or(f64::NAN))

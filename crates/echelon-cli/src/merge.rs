@@ -154,7 +154,10 @@ fn read_shard(dir: &Path) -> Result<Shard> {
             flight: num(7)?,
             collisions: num(8)?,
             min_separation: None,
-            max_error_pct: f[10].parse().with_context(at)?,
+            max_error_pct: match f[10] {
+                "" => None,
+                v => Some(v.parse().with_context(at)?),
+            },
             recovery: recovery.remove(&(run, f[1].to_string())).ok_or_else(|| {
                 anyhow::anyhow!(
                     "{}: run {run} {} has no recoveries in shard.json",

@@ -108,8 +108,10 @@ pub fn summary(run: &Run) -> String {
     let e = &m.formation_error;
     let _ = writeln!(
         s,
-        "formation error: max {:.3} % (flight, outside recovery)  mean {:.3} %  final {:.3} %",
-        e.max_flight_pct, e.mean_flight_pct, e.final_pct
+        "formation error: max {} % (flight, outside recovery)  mean {} %  final {:.3} %",
+        fmt_opt(e.max_flight_pct, 3),
+        fmt_opt(e.mean_flight_pct, 3),
+        e.final_pct
     );
     let _ = writeln!(
         s,
@@ -271,7 +273,7 @@ pub fn compare_labelled(runs: &[(&str, &Run)], title: &str, paper: bool) -> Stri
     }
     row(
         "max flight formation error",
-        &|r| format!("{:.3} %", r.metrics.formation_error.max_flight_pct),
+        &|r| format!("{} %", fmt_opt(r.metrics.formation_error.max_flight_pct, 3)),
         None,
     );
     row(
@@ -381,14 +383,15 @@ pub fn seeds(runs: &[Run]) -> String {
         shown(median(arrived(&ratio)), 3),
         shown(max(arrived(&ratio)), 3)
     );
+    // Over the runs with a flight row outside recovery (none, and there is nothing to read).
+    let errors: Vec<f64> = (runs.iter())
+        .filter_map(|r| r.metrics.formation_error.max_flight_pct)
+        .collect();
     let _ = writeln!(
         s,
         "max flight formation error (outside recovery): median {} %  max {} %",
-        shown(
-            median(col(&|r| r.metrics.formation_error.max_flight_pct)),
-            3
-        ),
-        shown(max(col(&|r| r.metrics.formation_error.max_flight_pct)), 3)
+        shown(median(errors.clone()), 3),
+        shown(max(errors), 3)
     );
     let recovery: Vec<f64> = runs
         .iter()

@@ -67,7 +67,7 @@ pub fn command(
             let run = Mission::new(at(&base, l, r, seed)?)?.without_frames().run();
             let m = &run.metrics;
             let flew = m.phases.flight.iterations > 0;
-            Ok((m.success, flew.then_some(m.formation_error.max_flight_pct)))
+            Ok((m.success, m.formation_error.max_flight_pct.filter(|_| flew)))
         })
         .collect::<Result<_>>()?;
     let mut cells = Vec::new();

@@ -173,7 +173,7 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
         .unwrap_or(10) as u64;
     let (rows, n, leader) = read_trajectory(dir);
     let formations = read_formations(dir);
-    let (mut e_max, mut e_sum, mut e_rows) = (0.0f64, 0.0, 0u64);
+    let (mut e_max, mut e_sum, mut e_rows) = (None::<f64>, 0.0, 0u64);
     let mut errors = Vec::new();
     let last = rows.keys().map(|k| k.0).max().unwrap();
 
@@ -295,7 +295,7 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
             e_sum += e;
             e_rows += 1;
             if !windows.iter().any(|&(from, to)| t >= from && t < to) {
-                e_max = e_max.max(e);
+                e_max = Some(e_max.map_or(e, |m| m.max(e)));
             }
         }
     }
@@ -311,18 +311,19 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
     );
     let e_final = errors[last as usize];
     let fe = &metrics["formation_error"];
-    assert!(
-        close(fe["max_flight_pct"].as_f64().unwrap(), e_max),
-        "{label}: max E {} vs {e_max}",
-        fe["max_flight_pct"]
-    );
-    let mean = if e_rows == 0 {
-        0.0
-    } else {
-        e_sum / e_rows as f64
+    // Null, not 0, where there is no row to take it over.
+    let both = |got: Option<f64>, want: Option<f64>| match (got, want) {
+        (Some(g), Some(w)) => close(g, w),
+        (g, w) => g.is_none() && w.is_none(),
     };
     assert!(
-        close(fe["mean_flight_pct"].as_f64().unwrap(), mean),
+        both(fe["max_flight_pct"].as_f64(), e_max),
+        "{label}: max E {} vs {e_max:?}",
+        fe["max_flight_pct"]
+    );
+    let mean = (e_rows > 0).then(|| e_sum / e_rows as f64);
+    assert!(
+        both(fe["mean_flight_pct"].as_f64(), mean),
         "{label}: mean E"
     );
     assert!(

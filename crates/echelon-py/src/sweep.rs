@@ -62,7 +62,8 @@ pub fn sweep_rows(
 
 /// `summary.json` (as text) of a sweep named `scenario` of `runs` runs of `algorithms` varying
 /// `faults`/`obstacles`, from its rows: (algorithm, success, collisions, flight iterations,
-/// max flight error %, recoveries) each.
+/// max flight error % (None where no flight row was outside a recovery window), recoveries)
+/// each.
 #[pyfunction]
 #[allow(clippy::type_complexity, clippy::too_many_arguments)]
 pub fn summary_json(
@@ -71,7 +72,7 @@ pub fn summary_json(
     algorithms: Vec<String>,
     faults: bool,
     obstacles: bool,
-    rows: Vec<(String, bool, u64, u64, f64, Vec<u64>)>,
+    rows: Vec<(String, bool, u64, u64, Option<f64>, Vec<u64>)>,
 ) -> PyResult<String> {
     let plan = Plan {
         scenario,

@@ -121,7 +121,7 @@ fn the_recorded_error_is_the_lattice_deviation_and_the_flock_ends_in_a_lattice()
         .collect();
     let mean = flight.iter().map(|f| f.formation_error).sum::<f64>() / flight.len() as f64;
     assert!(
-        (100.0 * mean - run.metrics.formation_error.mean_flight_pct).abs() < 1e-9,
+        (100.0 * mean - run.metrics.formation_error.mean_flight_pct.unwrap()).abs() < 1e-9,
         "mean E"
     );
     // The four survivors end as a quasi-lattice: every member within r of another, E small.

@@ -28,8 +28,8 @@ fn every_vlt_builtin_succeeds_over_50_seeds_without_collision_inside_the_2_perce
             assert!(m.success, "{name} seed {seed}: {}", r.outcome.reason);
             assert_eq!(m.collisions, 0, "{name} seed {seed}");
             assert!(
-                m.formation_error.max_flight_pct < 2.0,
-                "{name} seed {seed}: max flight formation error {} %",
+                m.formation_error.max_flight_pct.is_some_and(|e| e < 2.0),
+                "{name} seed {seed}: max flight formation error {:?} %",
                 m.formation_error.max_flight_pct
             );
             for f in &m.faults {
@@ -419,4 +419,21 @@ radius = 1.5
     // Held under it, the swarm is in shape and short of z*: the reason says which.
     assert!(!r.metrics.success);
     assert!(r.outcome.reason.contains("from z*"), "{}", r.outcome.reason);
+}
+
+/// A mission stopped in gathering has no flight row to take E's max or mean over: both are
+/// null in `metrics.json`, not a 0 that reads as a perfect formation.
+#[test]
+fn e_over_no_flight_row_is_null_not_zero() {
+    let mut s = builtin("field-6uav-3down").unwrap().unwrap();
+    s.params.max_iterations = 5;
+    let r = Mission::new(s).unwrap().run();
+    assert!(!r.metrics.success);
+    assert_eq!(r.metrics.phases.flight.iterations, 0);
+    let e = &r.metrics.formation_error;
+    assert_eq!((e.max_flight_pct, e.mean_flight_pct), (None, None));
+    let json = serde_json::to_value(&r.metrics).unwrap();
+    assert!(json["formation_error"]["max_flight_pct"].is_null(), "{json}");
+    assert!(json["formation_error"]["mean_flight_pct"].is_null(), "{json}");
+    assert!(json["formation_error"]["final_pct"].as_f64().unwrap() > 0.0);
 }

@@ -122,7 +122,10 @@ fn a_gap_narrower_than_the_formation_is_passed_squeezed_and_the_shape_restored()
         let vl = r.frames[restore.iteration as usize].virtual_leader.unwrap();
         assert!(vl.x > 21.0, "seed {seed}: restored at {vl}");
         assert!(
-            r.metrics.formation_error.max_flight_pct < 2.0,
+            r.metrics
+                .formation_error
+                .max_flight_pct
+                .is_some_and(|e| e < 2.0),
             "seed {seed}"
         );
     }

@@ -129,7 +129,10 @@ fn a_byzantine_member_corrupts_the_default_mode_and_not_the_resilient_one() {
         assert!(r.metrics.success, "seed {seed}: {}", r.outcome.reason);
         assert_eq!(r.metrics.collisions, 0);
         assert!(
-            r.metrics.formation_error.max_flight_pct < 2.0,
+            r.metrics
+                .formation_error
+                .max_flight_pct
+                .is_some_and(|e| e < 2.0),
             "seed {seed}: honest members in the 2 % band"
         );
         assert_eq!(r.metrics.faults[0].kind.as_str(), "byzantine_pull");
@@ -160,7 +163,10 @@ fn a_resilient_swarm_leaves_out_an_offset_liar_that_lies_from_the_start_of_gathe
         let s = Scenario::from_toml_str(&text, "offset.toml").unwrap();
         let r = fly_ok(&s, seed);
         assert!(
-            r.metrics.formation_error.max_flight_pct < 2.0,
+            r.metrics
+                .formation_error
+                .max_flight_pct
+                .is_some_and(|e| e < 2.0),
             "seed {seed}: {:?}",
             r.metrics.formation_error
         );
@@ -307,7 +313,10 @@ fn a_resilient_formation_tighter_than_the_sensing_range_settles() {
     for seed in 0..5 {
         let r = fly_ok(&s, seed);
         assert!(
-            r.metrics.formation_error.max_flight_pct < 2.0,
+            r.metrics
+                .formation_error
+                .max_flight_pct
+                .is_some_and(|e| e < 2.0),
             "seed {seed}"
         );
     }

@@ -99,7 +99,7 @@ def sweep(
         rows = [row for part in results for row in part]
     text = _echelon.runs_header() + "\n" + "".join(line + "\n" for line, _ in rows)
     frame = pd.read_csv(io.StringIO(text), keep_default_na=False, na_values={
-        "min_separation": [""], "recovery_max": [""],
+        "min_separation": [""], "max_flight_pct": [""], "recovery_max": [""],
     })
     frame["recovery"] = [list(r) for _, r in rows]
     frame.attrs.update(
@@ -120,7 +120,8 @@ def summarize(frame: pd.DataFrame) -> Dict[str, Any]:
         raise ValueError(f"not a sweep's DataFrame (no {sorted(missing)} in its attrs)")
     rows = [
         (str(r.algorithm), bool(r.success), int(r.collisions), int(r.flight_iterations),
-         float(r.max_flight_pct), [int(x) for x in r.recovery])
+         None if pd.isna(r.max_flight_pct) else float(r.max_flight_pct),
+         [int(x) for x in r.recovery])
         for r in frame.itertuples(index=False)
     ]
     text = _echelon.summary_json(

@@ -31,7 +31,7 @@ pub struct MetricsAccumulator {
     clearance: Clearance,
     min_clearance: f64,
     collisions: u64,
-    error_max: f64,
+    error_max: Option<f64>,
     error_sum: f64,
     error_rows: u64,
     error_final: f64,
@@ -94,7 +94,7 @@ impl MetricsAccumulator {
             clearance: Clearance::new(uav_radius),
             min_clearance: f64::INFINITY,
             collisions: 0,
-            error_max: 0.0,
+            error_max: None,
             error_sum: 0.0,
             error_rows: 0,
             error_final: 0.0,
@@ -190,7 +190,7 @@ impl MetricsAccumulator {
             self.error_sum += pct;
             self.error_rows += 1;
             if !row.in_recovery {
-                self.error_max = self.error_max.max(pct);
+                self.outside_recovery(pct);
             }
         }
         self.error_final = 100.0 * row.formation_error;
@@ -255,18 +255,14 @@ impl MetricsAccumulator {
 
     /// A flight row taken in as inside a recovery window, with E `pct` percent, is outside.
     pub fn outside_recovery(&mut self, pct: f64) {
-        self.error_max = self.error_max.max(pct);
+        self.error_max = Some(self.error_max.map_or(pct, |m| m.max(pct)));
     }
 
     /// E's statistics so far.
     pub fn formation_error(&self) -> FormationErrorMetrics {
         FormationErrorMetrics {
             max_flight_pct: self.error_max,
-            mean_flight_pct: if self.error_rows == 0 {
-                0.0
-            } else {
-                self.error_sum / self.error_rows as f64
-            },
+            mean_flight_pct: (self.error_rows > 0).then(|| self.error_sum / self.error_rows as f64),
             final_pct: self.error_final,
         }
     }
@@ -491,10 +487,10 @@ mod tests {
         assert!((acc.min_separation().unwrap() - 0.5).abs() < 1e-12);
         let e = acc.formation_error();
         assert!(
-            (e.max_flight_pct - 4.0).abs() < 1e-12,
+            (e.max_flight_pct.unwrap() - 4.0).abs() < 1e-12,
             "row 3 is in a recovery window"
         );
-        assert!((e.mean_flight_pct - 3.0).abs() < 1e-12);
+        assert!((e.mean_flight_pct.unwrap() - 3.0).abs() < 1e-12);
         assert!((e.final_pct - 4.0).abs() < 1e-12);
     }
 }

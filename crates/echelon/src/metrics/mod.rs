@@ -107,10 +107,11 @@ pub struct Phases {
 /// The formation error's statistics, percent of ε_r (SPEC 6).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FormationErrorMetrics {
-    /// Over flight rows outside the recovery windows, percent.
-    pub max_flight_pct: f64,
-    /// Over all flight rows, percent.
-    pub mean_flight_pct: f64,
+    /// Over flight rows outside the recovery windows, percent; `None` (null) with no such row
+    /// (no flight, or a window that never closed), rather than a 0 that reads as perfect.
+    pub max_flight_pct: Option<f64>,
+    /// Over all flight rows, percent; `None` (null) with no flight row.
+    pub mean_flight_pct: Option<f64>,
     /// At the last row, percent.
     pub final_pct: f64,
 }

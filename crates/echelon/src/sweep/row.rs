@@ -31,7 +31,7 @@ pub struct RunRow {
     /// Smallest separation; `None` with fewer than two members.
     pub min_separation: Option<f64>,
     /// Max flight formation error outside recovery, percent.
-    pub max_error_pct: f64,
+    pub max_error_pct: Option<f64>,
     /// Iterations from each re-formation to its recovery.
     pub recovery: Vec<u64>,
 }
@@ -94,7 +94,9 @@ impl RunRow {
             self.min_separation
                 .map(|v| v.to_string())
                 .unwrap_or_default(),
-            self.max_error_pct,
+            self.max_error_pct
+                .map(|v| v.to_string())
+                .unwrap_or_default(),
             self.recovery
                 .iter()
                 .max()

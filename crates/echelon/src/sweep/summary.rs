@@ -85,8 +85,8 @@ pub fn summary(plan: &Plan, rows: &[RunRow]) -> (serde_json::Value, String) {
         let max_error = mine
             .iter()
             .filter(|r| r.success)
-            .map(|r| r.max_error_pct)
-            .fold(0.0, f64::max);
+            .filter_map(|r| r.max_error_pct)
+            .reduce(f64::max);
         let q = |v: &[u64], p: f64| quantile(v, p);
         summary.insert(
             a.to_string(),
@@ -102,7 +102,7 @@ pub fn summary(plan: &Plan, rows: &[RunRow]) -> (serde_json::Value, String) {
         let fmt = |v: Option<u64>| v.map_or("-".to_string(), |v| v.to_string());
         let _ = writeln!(
             table,
-            "{:<w$} {:>7.2}% {:>18} {:>10} {:>14} {:>14} {:>20} {:>10.3}",
+            "{:<w$} {:>7.2}% {:>18} {:>10} {:>14} {:>14} {:>20} {:>10}",
             a.to_string().to_uppercase(),
             if n > 0 {
                 100.0 * ok as f64 / n as f64
@@ -119,7 +119,7 @@ pub fn summary(plan: &Plan, rows: &[RunRow]) -> (serde_json::Value, String) {
                 fmt(q(&recovery, 0.95)),
                 fmt(recovery.iter().max().copied())
             ),
-            max_error
+            max_error.map_or("-".to_string(), |e| format!("{e:.3}"))
         );
     }
     (serde_json::Value::Object(summary), table)
