@@ -433,7 +433,47 @@ fn e_over_no_flight_row_is_null_not_zero() {
     let e = &r.metrics.formation_error;
     assert_eq!((e.max_flight_pct, e.mean_flight_pct), (None, None));
     let json = serde_json::to_value(&r.metrics).unwrap();
-    assert!(json["formation_error"]["max_flight_pct"].is_null(), "{json}");
-    assert!(json["formation_error"]["mean_flight_pct"].is_null(), "{json}");
+    assert!(
+        json["formation_error"]["max_flight_pct"].is_null(),
+        "{json}"
+    );
+    assert!(
+        json["formation_error"]["mean_flight_pct"].is_null(),
+        "{json}"
+    );
     assert!(json["formation_error"]["final_pct"].as_f64().unwrap() > 0.0);
+}
+
+/// A line of three at a tight spacing (0.3, body radius 0.1) arrives: each member's push from
+/// a neighbour inside d_ij makes up at most half of the gap. Eq. 20's push alone is stiff
+/// there, and the line swung between two shapes every iteration until the stall rule ended it
+/// (0 of 8 seeds arrived).
+#[test]
+fn a_tight_line_of_three_settles_and_arrives() {
+    let text = r#"
+name = "tight-line"
+[swarm]
+count = 3
+spawn = { kind = "random_box", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }
+[formation]
+shape = "line"
+spacing = 0.3
+[target]
+position = [24.0, 20.0, 5.0]
+tolerance = 0.1
+[[obstacles]]
+kind = "cylinder"
+base = [10.0, 9.0]
+radius = 1.5
+height = 12.0
+"#;
+    for seed in 0..8 {
+        let r = Mission::new(scenario(text).with_seed(seed).unwrap())
+            .unwrap()
+            .run();
+        let m = &r.metrics;
+        assert!(m.success, "seed {seed}: {}", r.outcome.reason);
+        assert_eq!(m.collisions, 0, "seed {seed}");
+        assert!(m.min_separation.unwrap() > 0.25, "seed {seed}");
+    }
 }

@@ -175,9 +175,13 @@ pub fn member_control<P: Potential + ?Sized>(
     // Push (Eqs. 19–21) from every sensed body and obstacle surface within ε_r.
     let profile = PushProfile::of(params);
     let mut push = DVec3::ZERO;
-    let mut add_push = |profile: PushProfile, o: DVec3, away: DVec3, r: f64| {
+    let mut add_push = |profile: PushProfile, o: DVec3, away: DVec3, r: f64, most: f64| {
         let (p, s) = profile.push(potential, me, o, away, r);
-        push += p;
+        push += if p.length() > most {
+            p * (most / p.length())
+        } else {
+            p
+        };
         singular += u32::from(s);
     };
     for s in view.sensed {
@@ -195,12 +199,13 @@ pub fn member_control<P: Potential + ?Sized>(
             continue;
         }
         let away = (me - other).try_normalize().unwrap_or(DVec3::X);
-        add_push(
-            desired.map_or(profile, |d| profile.within(d)),
-            other,
-            away,
-            r,
-        );
+        match desired {
+            None => add_push(profile, other, away, r, f64::INFINITY),
+            // Both members of a pair push apart at once: each makes up at most half of what
+            // the pair lacks of d_ij, or a push stiff at a tight spacing overshoots and the
+            // pair swings about d_ij (a line at spacing 0.3 with body radius 0.1).
+            Some(d) => add_push(profile.within(d), other, away, r, 0.5 * (d - r) / lambda_i),
+        }
     }
     let mut by_obstacle = false;
     for o in view.obstacles {
@@ -223,7 +228,7 @@ pub fn member_control<P: Potential + ?Sized>(
         } else {
             (outward, sd)
         };
-        add_push(profile, surface, away, r);
+        add_push(profile, surface, away, r, f64::INFINITY);
     }
 
     if !params.push_3d {

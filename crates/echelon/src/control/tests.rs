@@ -281,3 +281,37 @@ fn a_large_swarms_member_is_pushed_by_a_column_only_where_its_way_to_its_slot_co
     };
     assert!(pushed.y < unpushed.y - 1e-3, "{pushed} vs {unpushed}");
 }
+
+/// A formation neighbour inside d_ij pushes a member in its slot by at most half of what the
+/// pair lacks (the neighbour makes up the other half), however stiff the push is there; at a
+/// loose spacing the cap does not bind and the push is Eq. 20's.
+#[test]
+fn a_neighbours_push_makes_up_at_most_half_of_the_gap() {
+    let p = Params::default();
+    let lambda = 0.1;
+    let push_alone = |r: f64, d: f64| {
+        let sensed = [Sensed {
+            position: DVec3::new(r, 0.0, 5.0),
+            desired: Some(d),
+        }];
+        let mut v = view(DVec3::new(0.0, 0.0, 5.0), DVec2::ZERO, &[]);
+        v.sensed = &sensed;
+        member_control(&v, lambda, &p, &NewtonPotential).step
+    };
+    // Spacing 0.3, 0.25 apart: Eq. 20 alone would step 0.179 away, 3.6 times the gap.
+    let profile = PushProfile::of(&p).within(0.3);
+    assert!(lambda * profile.magnitude(0.25) > 0.17);
+    let step = push_alone(0.25, 0.3);
+    assert!(
+        (step - DVec3::new(-0.025, 0.0, 0.0)).length() < 1e-12,
+        "{step}"
+    );
+    // Spacing 1.5, 1.0 apart: λ (g(1.0) − g(1.5)), well under half the gap.
+    let free = lambda * PushProfile::of(&p).within(1.5).magnitude(1.0);
+    assert!(free < 0.25);
+    let step = push_alone(1.0, 1.5);
+    assert!(
+        (step - DVec3::new(-free, 0.0, 0.0)).length() < 1e-15,
+        "{step}"
+    );
+}
