@@ -2,41 +2,18 @@
 //! written atomically through [`echelon::output::write_atomic`]: a reader never sees half a
 //! file and a failed run leaves the previous files whole.
 
-use std::io::{self, Write};
+use std::io;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use echelon::Run;
-use echelon::output::{
-    AtomicFile, write_atomic, write_events, write_metrics, write_scale, write_trajectory,
-};
+use echelon::output::{AtomicFile, write_atomic, write_run_files};
 
-/// Every file of a finished run, into `dir` (created if need be).
-pub fn write_run(run: &Run, dir: &Path) -> Result<()> {
-    atomic(dir, "trajectory.csv", |w| write_trajectory(run, w))?;
-    write_run_except_trajectory(run, dir)
-}
-
-/// The files of a run whose trajectory was streamed (see [`streamed`]).
+/// The files of a run whose trajectory was streamed (see [`streamed`]), into `dir` (created if
+/// need be), an earlier run's left there removed (see [`echelon::output::write_run_files`];
+/// `--plot` draws the figures anew).
 pub fn write_run_except_trajectory(run: &Run, dir: &Path) -> Result<()> {
-    atomic(dir, "events.csv", |w| write_events(run, w))?;
-    if !run.scale_rows.is_empty() {
-        atomic(dir, "formation.csv", |w| write_scale(run, w))?;
-    } else {
-        remove_stale(dir, "formation.csv")?;
-    }
-    // A directory is one run's: the figures and the replay page of a run flown into it before
-    // describe that run (and a stale formation.csv stopped `plot`). `--plot` draws them anew.
-    for name in echelon_viz::figures::FIGURES {
-        remove_stale(dir, &format!("{name}.png"))?;
-        remove_stale(dir, &format!("{name}.svg"))?;
-    }
-    remove_stale(dir, "replay.html")?;
-    atomic(dir, "metrics.json", |w| write_metrics(run, w))?;
-    atomic(dir, "scenario.toml", |w| {
-        w.write_all(run.scenario.source.as_bytes())
-    })?;
-    Ok(())
+    Ok(write_run_files(run, dir, false)?)
 }
 
 /// A file of `dir` (created if need be) written bit by bit while a run goes on, put in place
@@ -58,11 +35,7 @@ pub fn atomic(
 
 /// Removes `dir/name`, an earlier run's file this run does not write, if it is there.
 pub fn remove_stale(dir: &Path, name: &str) -> Result<()> {
-    match std::fs::remove_file(dir.join(name)) {
-        Err(e) if e.kind() != io::ErrorKind::NotFound => Err(e)
-            .with_context(|| format!("removing the earlier run's {}", dir.join(name).display())),
-        _ => Ok(()),
-    }
+    Ok(echelon::output::remove_stale(dir, name)?)
 }
 
 /// `runs/<label>`, the default directory of a command's files. The label comes from the

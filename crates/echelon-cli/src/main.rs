@@ -124,7 +124,8 @@ enum Command {
     /// Fly N generated random city layouts (seeded; box count, sizes and gaps varied) and print
     /// the statistics, as `seeds` does.
     Cities {
-        #[arg(long, default_value_t = 100)]
+        /// How many layouts, starting at --first.
+        #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..))]
         count: u64,
         #[arg(long, default_value_t = 0)]
         first: u64,
@@ -134,7 +135,7 @@ enum Command {
     /// Benchmark the planner: A* with line-of-sight pruning on a 200 x 200-cell city map.
     BenchPlanner {
         /// Plans to time.
-        #[arg(long, default_value_t = 30)]
+        #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(1..))]
         runs: u32,
     },
     /// Benchmark the step: for each swarm size, flight iterations per second and

@@ -78,25 +78,22 @@ pub fn compare_planners(
     let (mut a, mut b) = (base.clone(), base);
     a.planner = planner[0];
     b.planner = planner[1];
-    let (ra, rb) = (fly(a, quiet)?, fly(b, quiet)?);
     let out = out.or_else(|| {
-        plot.then(|| {
-            crate::files::default_dir(format!(
-                "{}-planners-seed{}",
-                ra.metrics.scenario, ra.metrics.seed
-            ))
-        })
+        plot.then(|| crate::files::default_dir(format!("{}-planners-seed{}", a.name, a.seed)))
     });
     let (da, db) = (planner[0].as_str(), planner[1].as_str());
-    if let Some(out) = &out {
-        files::write_run(&ra, &out.join(da))?;
-        files::write_run(&rb, &out.join(db))?;
-    }
+    let into = |d: &str| out.as_ref().map(|o| o.join(d));
+    let ra = fly_into(a, quiet, into(da).as_deref())?;
+    let rb = fly_into(b, quiet, into(db).as_deref())?;
     print!(
         "{}",
         report::compare_labelled(&[(da, &ra), (db, &rb)], "planners side by side", false)
     );
     if let (true, Some(out)) = (plot, &out) {
+        // Every run's figures, as `compare --plot` draws them, then the side by side.
+        for d in [da, db] {
+            plot_dir(&out.join(d))?;
+        }
         let (a, b) = (RunData::load(&out.join(da))?, RunData::load(&out.join(db))?);
         for f in figures::plot_compare(&[&a, &b], out).map_err(|e| anyhow::anyhow!("{e}"))? {
             println!("figure: {}", f.display());
@@ -123,20 +120,19 @@ pub fn compare(
     } else {
         &[Algorithm::Lt, Algorithm::Vlt]
     };
-    let mut runs = Vec::with_capacity(algorithms.len());
-    for &a in algorithms {
-        runs.push(fly(configure(base.clone(), Some(a), seed)?, quiet)?);
-    }
-    let first = &runs[0].metrics;
+    let scenarios = (algorithms.iter())
+        .map(|&a| configure(base.clone(), Some(a), seed))
+        .collect::<Result<Vec<_>>>()?;
+    let first = &scenarios[0];
     let out = out.or_else(|| {
         plot.then(|| {
-            crate::files::default_dir(format!("{}-compare-seed{}", first.scenario, first.seed))
+            crate::files::default_dir(format!("{}-compare-seed{}", first.name, first.seed))
         })
     });
-    if let Some(out) = &out {
-        for (a, run) in algorithms.iter().zip(&runs) {
-            files::write_run(run, &out.join(a.as_str()))?;
-        }
+    let mut runs = Vec::with_capacity(algorithms.len());
+    for (a, s) in algorithms.iter().zip(scenarios) {
+        let dir = out.as_ref().map(|o| o.join(a.as_str()));
+        runs.push(fly_into(s, quiet, dir.as_deref())?);
     }
     let labelled: Vec<(&str, &Run)> = algorithms.iter().map(|a| heading(*a)).zip(&runs).collect();
     let title = if chosen {
@@ -180,13 +176,14 @@ pub fn seeds(
     let base = load(scenario)?;
     let mut runs = Vec::with_capacity(count as usize);
     let mut progress = Progress::new(count, "seeds", quiet);
-    let Some(end) = first.checked_add(count) else {
+    // The last seed is first + count - 1 (count is at least 1): u64::MAX itself is a seed.
+    let Some(last) = first.checked_add(count - 1) else {
         bail!(
             "--first {first} --count {count}: the seeds run past {}",
             u64::MAX
         );
     };
-    for seed in first..end {
+    for seed in first..=last {
         runs.push(Mission::new(configure(base.clone(), algorithm, Some(seed))?)?.run());
         progress.set(seed - first + 1, &format!("seed {seed}"));
     }
@@ -202,7 +199,8 @@ pub fn cities(
     planner: Option<PlannerKind>,
     quiet: bool,
 ) -> Result<ExitCode> {
-    let Some(end) = first.checked_add(count) else {
+    // The last seed is first + count - 1 (count is at least 1): u64::MAX itself is a seed.
+    let Some(last) = first.checked_add(count - 1) else {
         bail!(
             "--first {first} --count {count}: the seeds run past {}",
             u64::MAX
@@ -210,8 +208,8 @@ pub fn cities(
     };
     let mut runs = Vec::with_capacity(count as usize);
     let mut progress = Progress::new(count, "cities", quiet);
-    for seed in first..end {
-        let mut s = echelon::generate::city(seed)?;
+    for seed in first..=last {
+        let mut s = crate::scenario::with_vehicle(echelon::generate::city(seed)?)?;
         if let Some(p) = planner {
             s.planner = p;
         }
@@ -248,6 +246,15 @@ fn fly_with(
 
 fn label(scenario: &Scenario) -> String {
     format!("{} {}", scenario.name, scenario.algorithm)
+}
+
+/// Flies a mission into `dir` as `run` does (its files, `vehicle.csv` too), or else keeping
+/// every frame.
+fn fly_into(scenario: Scenario, quiet: bool, dir: Option<&Path>) -> Result<Run> {
+    match dir {
+        Some(dir) => fly_streaming(scenario, quiet, dir, 1),
+        None => fly(scenario, quiet),
+    }
 }
 
 /// Flies a mission keeping every frame.

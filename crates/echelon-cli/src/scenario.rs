@@ -17,6 +17,13 @@ pub static VEHICLE: OnceLock<Option<String>> = OnceLock::new();
 pub fn load(name: &str) -> Result<Scenario> {
     let path = Path::new(name);
     let s = if path.exists() {
+        // With --vehicle, the file is validated with its table appended, once: a file that
+        // needs a vehicle (a motor loss, wind) is valid only so.
+        if let Some(Some(spec)) = VEHICLE.get() {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("{}: cannot read", path.display()))?;
+            return appended(&text, &path.display().to_string(), spec);
+        }
         Scenario::load(path)?
     } else {
         match builtin(name) {
@@ -34,18 +41,22 @@ pub fn with_vehicle(s: Scenario) -> Result<Scenario> {
     let Some(Some(spec)) = VEHICLE.get() else {
         return Ok(s);
     };
-    if s.source
+    appended(&s.source, &s.origin, spec)
+}
+
+/// The scenario `source` (from `origin`) with `--vehicle spec`'s table appended.
+fn appended(source: &str, origin: &str, spec: &str) -> Result<Scenario> {
+    if source
         .lines()
         .any(|l| l.trim_start().starts_with("[vehicle]"))
     {
         bail!(
-            "{}: --vehicle: the scenario has a [vehicle] table of its own; edit it instead",
-            s.origin
+            "{origin}: --vehicle: the scenario has a [vehicle] table of its own; edit it instead"
         );
     }
-    let text = format!("{}\n[vehicle]\n{}", s.source, vehicle_keys(spec));
-    let mut v = Scenario::from_toml_str(&text, &format!("{} with --vehicle {spec}", s.origin))?;
-    v.origin = s.origin;
+    let text = format!("{source}\n[vehicle]\n{}", vehicle_keys(spec));
+    let mut v = Scenario::from_toml_str(&text, &format!("{origin} with --vehicle {spec}"))?;
+    v.origin = origin.to_string();
     Ok(v)
 }
 
@@ -106,9 +117,10 @@ pub fn list() -> Result<ExitCode> {
 /// `echelon validate`: reads a scenario file and says what it holds, without flying it.
 pub fn validate(file: &Path) -> Result<ExitCode> {
     // A file, or a built-in's name, as every other command takes it.
+    // As the commands that fly it take it: `--vehicle` applied.
     let s = match file.to_str() {
-        Some(name) if !file.exists() && builtin(name).is_some() => load(name)?,
-        _ => Scenario::load(file)?,
+        Some(name) => load(name)?,
+        None => with_vehicle(Scenario::load(file)?)?,
     };
     println!(
         "{}: ok ({}, {} UAVs, {} obstacles, {} fault entries)",

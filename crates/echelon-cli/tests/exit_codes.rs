@@ -46,10 +46,41 @@ fn bad_input_exits_non_zero_and_writes_nothing() {
         &["run", "paper-5uav", "--record-every", "0"],
         &["run", "paper-5uav", "--algorithm", "xyz"],
         &["seeds", "paper-5uav", "--count", "0"],
+        &["cities", "--count", "0"],
+        &["bench-planner", "--runs", "0"],
     ] {
         let o = echelon(args);
         assert_eq!(o.status.code(), Some(1), "{args:?}");
     }
+    // A directory that is not there: named once, with the reason once.
+    let gone = dir.path().join("gone");
+    for command in ["plot", "replay"] {
+        let o = echelon(&[command, gone.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{command}");
+        assert_eq!(err.matches("No such file").count(), 1, "{command}: {err}");
+    }
+    // The last seed is a seed: u64::MAX and no more.
+    let last = echelon(&[
+        "-q",
+        "seeds",
+        "paper-5uav",
+        "--first",
+        "18446744073709551615",
+        "--count",
+        "1",
+    ]);
+    assert!(last.status.success(), "{last:?}");
+    let past = echelon(&[
+        "-q",
+        "seeds",
+        "paper-5uav",
+        "--first",
+        "18446744073709551615",
+        "--count",
+        "2",
+    ]);
+    assert_eq!(past.status.code(), Some(1));
     assert_eq!(echelon(&["--help"]).status.code(), Some(0));
 }
 

@@ -111,6 +111,22 @@ fn stability_writes_one_row_per_cell_and_its_figure() {
     }
     assert!(dir.path().join("stability.png").exists());
     assert!(dir.path().join("stability.svg").exists());
+    // A cell a scenario file would refuse (max_step = 3λ = 1.8 past ε_r = 1.5) is refused
+    // too, before anything flies: it "arrived" with E at 0.00 %, jumping the field.
+    let o = echelon(&[
+        "stability",
+        "paper-5uav",
+        "--lambda",
+        "0.1,0.6",
+        "--out",
+        out,
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--lambda 0.6: max_step") && err.contains("sensing range"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -147,4 +163,89 @@ fn the_replay_page_carries_the_quadrotors_thrust_axes_and_a_point_run_none() {
             .unwrap()
             .contains("\"thrust\":null")
     );
+}
+
+/// `--vehicle` is as if the file ended with the table: a file valid only with a quadrotor (a
+/// motor loss) runs under `--vehicle quadrotor`, and `validate` takes the flag as `run` does.
+#[test]
+fn vehicle_applies_before_a_file_is_validated_and_validate_takes_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let three_down = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/field-6uav-3down.toml"
+    );
+    let text = std::fs::read_to_string(three_down).unwrap();
+    let motor = dir.path().join("motor.toml");
+    std::fs::write(
+        &motor,
+        text.replacen("kind = \"crash\"", "kind = \"motor_loss\"", 1),
+    )
+    .unwrap();
+    let motor = motor.to_str().unwrap();
+    let v = echelon(&["validate", motor]);
+    assert_eq!(v.status.code(), Some(1), "needs a quadrotor alone");
+    let v = echelon(&["--vehicle", "quadrotor", "validate", motor]);
+    assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stderr));
+    let out = dir.path().join("run");
+    let r = echelon(&[
+        "-q",
+        "--vehicle",
+        "quadrotor",
+        "run",
+        motor,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        r.status.code() == Some(0) || r.status.code() == Some(2),
+        "{r:?}"
+    );
+    assert!(out.join("vehicle.csv").exists());
+    // A bad model, and a file with a [vehicle] of its own, are refused by validate too.
+    let v = echelon(&["--vehicle", "bogus", "validate", three_down]);
+    assert_eq!(v.status.code(), Some(1));
+    let own = dir.path().join("own.toml");
+    std::fs::write(
+        &own,
+        format!("{text}\n[vehicle]\nmodel = \"double_integrator\"\n"),
+    )
+    .unwrap();
+    let v = echelon(&["--vehicle", "quadrotor", "validate", own.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&v.stderr);
+    assert!(
+        v.status.code() == Some(1) && err.contains("of its own"),
+        "{err}"
+    );
+}
+
+/// `compare` writes each run's directory as `run` writes it: `vehicle.csv` under a vehicle
+/// model too (it was missing), the trajectory byte for byte the same.
+#[test]
+fn compare_writes_each_runs_files_as_run_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let (c, r) = (dir.path().join("c"), dir.path().join("r"));
+    let di = ["-q", "--vehicle", "double_integrator"];
+    let o = echelon(
+        &[
+            &di[..],
+            &["compare", "paper-5uav", "--out", c.to_str().unwrap()],
+        ]
+        .concat(),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let args = [
+        "run",
+        "paper-5uav",
+        "--algorithm",
+        "vlt",
+        "--out",
+        r.to_str().unwrap(),
+    ];
+    let o = echelon(&[&di[..], &args[..]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for file in ["trajectory.csv", "vehicle.csv", "events.csv"] {
+        let a = std::fs::read(c.join("vlt").join(file)).unwrap();
+        assert_eq!(a, std::fs::read(r.join(file)).unwrap(), "{file}");
+    }
+    assert!(c.join("lt").join("vehicle.csv").exists());
 }

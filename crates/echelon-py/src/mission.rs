@@ -2,8 +2,11 @@
 //! finished run's files. The GIL is released while a step or a run computes.
 
 use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
-use echelon::output::{write_atomic, write_events, write_metrics, write_scale, write_trajectory};
+use echelon::output::{
+    remove_stale, write_events, write_metrics, write_run_files, write_trajectory,
+};
 use echelon::world::Obstacle;
 use echelon::{Algorithm, Run};
 use glam::DVec3;
@@ -124,14 +127,32 @@ impl Mission {
         Ok(py.detach(|| m.step_with(&list)))
     }
 
-    /// Runs to the end and returns the run; the mission is finished after it.
+    /// Runs to the end and returns the run; the mission is finished after it. Ctrl-C stops it
+    /// between two steps (KeyboardInterrupt), the mission left where it was, unfinished.
     fn run(&mut self, py: Python<'_>) -> PyResult<RunData> {
+        let m = self.get_mut()?;
+        // Steps in slices of about 50 ms without the GIL, the signals checked between two.
+        loop {
+            let going = py.detach(|| {
+                let start = Instant::now();
+                while m.step() {
+                    if start.elapsed() > Duration::from_millis(50) {
+                        return true;
+                    }
+                }
+                false
+            });
+            if !going {
+                break;
+            }
+            py.check_signals()?;
+        }
         let m = self
             .inner
             .take()
-            .ok_or_else(|| PyRuntimeError::new_err("the mission has finished: see its Run"))?;
+            .expect("the mission is there: it was just stepped");
         Ok(RunData {
-            run: py.detach(|| m.run()),
+            run: py.detach(|| m.finish()),
         })
     }
 
@@ -192,6 +213,12 @@ impl Mission {
     #[getter]
     fn goal(&self) -> PyResult<(f64, f64, f64)> {
         Ok(vec3(self.get()?.goal()))
+    }
+
+    /// Whether the goal in force moves on its own (a pursued target's escort point).
+    #[getter]
+    fn goal_moves(&self) -> PyResult<bool> {
+        Ok(self.get()?.goal_moves())
     }
 
     /// Whether the mission goes on (False once it has ended).
@@ -308,20 +335,14 @@ impl RunData {
         text(|w| write_events(&self.run, w))
     }
 
-    /// Writes the files `echelon run` writes into `dir` (created if need be), each atomically.
+    /// Writes the files `echelon run` writes into `dir` (created if need be), each atomically,
+    /// but `vehicle.csv`; what an earlier run left there is removed, as `echelon run` does.
     fn save(&self, py: Python<'_>, dir: PathBuf) -> PyResult<()> {
         let run = &self.run;
         py.detach(|| {
-            std::fs::create_dir_all(&dir)?;
-            write_atomic(&dir.join("trajectory.csv"), |w| write_trajectory(run, w))?;
-            write_atomic(&dir.join("events.csv"), |w| write_events(run, w))?;
-            if !run.scale_rows.is_empty() {
-                write_atomic(&dir.join("formation.csv"), |w| write_scale(run, w))?;
-            }
-            write_atomic(&dir.join("metrics.json"), |w| write_metrics(run, w))?;
-            write_atomic(&dir.join("scenario.toml"), |w| {
-                std::io::Write::write_all(w, run.scenario.source.as_bytes())
-            })
+            write_run_files(run, &dir, true)?;
+            // Streamed by `echelon run` as it flies; a Run does not hold the vehicle states.
+            remove_stale(&dir, "vehicle.csv")
         })
         .map_err(|e: std::io::Error| PyOSError::new_err(format!("{}: {e}", dir.display())))
     }

@@ -239,3 +239,63 @@ def test_a_path_is_taken_wherever_a_scenario_is():
     assert m.step()
     df = echelon.sweep(THREE_DOWN, runs=2)
     assert len(df) == 2
+
+
+def test_ctrl_c_stops_a_run_between_two_steps_and_leaves_the_mission_unfinished():
+    import signal
+    import sys
+    import time
+
+    # Found by review: run() held the interrupt until the whole mission had flown.
+    child = subprocess.Popen(
+        [sys.executable, "-c", "import signal; "
+         "signal.signal(signal.SIGINT, signal.default_int_handler); "
+         "import echelon; m = echelon.Mission('swarm-10k'); print('go', flush=True)\n"
+         "try:\n    m.run()\nexcept KeyboardInterrupt:\n"
+         "    print('stopped', m.iteration, m.running, flush=True)"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert child.stdout.readline().strip() == "go"
+    time.sleep(1.0)
+    child.send_signal(signal.SIGINT)
+    started = time.monotonic()
+    out, err = child.communicate(timeout=60)
+    assert time.monotonic() - started < 5, "stopped within a slice of steps"
+    assert child.returncode == 0, err[-500:]
+    word, iteration, running = out.split()
+    assert word == "stopped" and int(iteration) > 0 and running == "True", out
+
+
+def test_a_step_too_long_to_square_is_clamped_not_dropped():
+    m = echelon.Mission("field-6uav-3down")
+    before = np.array(m.positions[0])
+    m.step({0: (1e200, 0.0, 0.0)})
+    moved = np.array(m.positions[0]) - before
+    most = 0.3 + 0.1  # the defaults' max_step + λ
+    assert abs(np.linalg.norm(moved) - most) < 1e-9 and moved[0] > 0, moved
+
+
+def test_bad_seeds_scenarios_and_uav_numbers_say_what_is_wrong():
+    s = echelon.Scenario.load("field-6uav-3down")
+    with pytest.raises(ValueError, match="seed must be in"):
+        echelon.Mission(s, seed=-1)
+    with pytest.raises(ValueError, match="seed must be in"):
+        s.with_seed(2**64)
+    with pytest.raises(TypeError, match="Mission takes a Scenario.*dict"):
+        echelon.Mission({"name": "x"})
+    with pytest.raises(TypeError):
+        echelon.Mission(s).step({1.7: (0.0, 0.0, 0.0)})
+
+
+def test_save_clears_what_an_earlier_run_left_in_the_directory(tmp_path):
+    # Found by review: a large swarm's formation.csv stayed beside a small run's files, and
+    # `echelon plot` refused the directory (its rows did not match the trajectory's).
+    stale = ["formation.csv", "altitude.png", "altitude.svg", "replay.html", "vehicle.csv"]
+    for name in stale:
+        (tmp_path / name).write_text("an earlier run's\n")
+    (tmp_path / "notes.txt").write_text("mine\n")
+    echelon.Mission("paper-5uav").run().save(tmp_path)
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == ["events.csv", "metrics.json", "notes.txt", "scenario.toml", "trajectory.csv"]

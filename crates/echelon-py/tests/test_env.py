@@ -68,6 +68,23 @@ def test_progress_is_measured_toward_the_waypoint_in_force():
     assert env.mission.finish().success
 
 
+def test_keeping_on_a_moving_target_is_no_loss_of_progress():
+    # Found by review: the approach was measured to where the target had been, so the virtual
+    # leader on the escort point read -speed/λ (-0.5) every step.
+    env = FormationParallelEnv("pursue-target")
+    env.reset(seed=7)
+    on = 0
+    while env.agents:
+        was_on = env.mission.virtual_leader == env.mission.goal
+        _, rewards, _, _, _ = env.step({})
+        if was_on and env.mission.virtual_leader == env.mission.goal and env.mission.goal_moves:
+            for a, r in rewards.items():
+                progress = r + env.mission._inner.phi(int(a[4:])) / env._views.eps
+                assert abs(progress) < 1e-9, (a, progress)
+            on += 1
+    assert on > 100, on
+
+
 def test_lt_progress_is_the_centroids_over_the_same_members_when_one_crashes():
     # Found by testing many scenarios: the centroid of the active members jumped when UAV 1
     # crashed, and every agent's progress read about 3 (1 is a full step toward the goal).

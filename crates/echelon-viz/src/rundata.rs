@@ -15,10 +15,11 @@ use glam::{DVec2, DVec3};
 /// Why a run directory could not be read.
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
-    #[error("{path}: {source}")]
+    // Not `source`: thiserror would chain it, and the reason was printed twice.
+    #[error("{}: {error}", path.display())]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error("{path}: {reason}")]
     Format { path: PathBuf, reason: String },
@@ -67,9 +68,9 @@ fn format_error(path: &Path, reason: impl Into<String>) -> ReadError {
 }
 
 fn read(path: &Path) -> Result<String, ReadError> {
-    std::fs::read_to_string(path).map_err(|source| ReadError::Io {
+    std::fs::read_to_string(path).map_err(|error| ReadError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     })
 }
 

@@ -137,6 +137,58 @@ pub fn write_scale(run: &Run, w: &mut impl Write) -> io::Result<()> {
     Ok(())
 }
 
+/// The figures `echelon plot` draws into a run's directory, by name (each a `.png` and an
+/// `.svg`).
+pub const FIGURES: &[&str] = &[
+    "trajectories-3d",
+    "trajectories-top",
+    "formation-error",
+    "altitude",
+    "coverage",
+    "formation-scale",
+];
+
+/// A finished run's files into `dir` (created if need be), each atomically: `trajectory.csv`
+/// (unless it was streamed), `events.csv`, `formation.csv` for a large swarm, `metrics.json`
+/// and `scenario.toml`. A directory is one run's: what an earlier run flown into it left and
+/// this one does not write (its `formation.csv`, figures, replay page) is removed, since it
+/// describes that run (and a stale `formation.csv` stopped `plot`).
+pub fn write_run_files(run: &Run, dir: &Path, with_trajectory: bool) -> io::Result<()> {
+    fs::create_dir_all(dir)?;
+    if with_trajectory {
+        write_atomic(&dir.join("trajectory.csv"), |w| write_trajectory(run, w))?;
+    }
+    write_atomic(&dir.join("events.csv"), |w| write_events(run, w))?;
+    if run.scale_rows.is_empty() {
+        remove_stale(dir, "formation.csv")?;
+    } else {
+        write_atomic(&dir.join("formation.csv"), |w| write_scale(run, w))?;
+    }
+    for name in FIGURES {
+        remove_stale(dir, &format!("{name}.png"))?;
+        remove_stale(dir, &format!("{name}.svg"))?;
+    }
+    remove_stale(dir, "replay.html")?;
+    write_atomic(&dir.join("metrics.json"), |w| write_metrics(run, w))?;
+    write_atomic(&dir.join("scenario.toml"), |w| {
+        w.write_all(run.scenario.source.as_bytes())
+    })
+}
+
+/// Removes `dir/name`, an earlier run's file, if it is there.
+pub fn remove_stale(dir: &Path, name: &str) -> io::Result<()> {
+    match fs::remove_file(dir.join(name)) {
+        Err(e) if e.kind() != io::ErrorKind::NotFound => Err(io::Error::new(
+            e.kind(),
+            format!(
+                "removing the earlier run's {}: {e}",
+                dir.join(name).display()
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// `metrics.json`, pretty-printed, keys in SPEC 6 order.
 pub fn write_metrics(run: &Run, w: &mut impl Write) -> io::Result<()> {
     serde_json::to_writer_pretty(&mut *w, &run.metrics)?;

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import io
 import json
+import operator
 import os
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple
 
@@ -83,14 +84,14 @@ class Scenario:
 
     def with_seed(self, seed: int) -> "Scenario":
         """The same scenario with another seed."""
-        return Scenario(self._inner.with_seed(seed))
+        return Scenario(self._inner.with_seed(_seed(seed)))
 
     name = property(lambda self: self._inner.name, doc="The scenario's name.")
     seed = property(lambda self: self._inner.seed, doc="The seed it flies with.")
     count = property(lambda self: self._inner.count, doc="How many UAVs.")
     algorithm = property(lambda self: self._inner.algorithm, doc='"vlt", "lt" or "flocking".')
     target = property(lambda self: self._inner.target, doc="Where the mission ends (x, y, z).")
-    task = property(lambda self: self._inner.task, doc='"goto", "waypoints" or "patrol".')
+    task = property(lambda self: self._inner.task, doc='"goto", "waypoints", "patrol", "scan" or "pursue".')
     waypoints = property(
         lambda self: self._inner.waypoints,
         doc="The task's waypoints (x, y, z), in order; the target alone for goto.",
@@ -120,6 +121,14 @@ def _rebuild(text: str, origin: str, seed: int) -> Scenario:
 Command = Tuple[float, float, float]
 
 
+def _seed(seed: int) -> int:
+    """A seed, checked: an integer in [0, 2^64)."""
+    seed = operator.index(seed)
+    if not 0 <= seed < 2**64:
+        raise ValueError(f"seed must be in [0, 2^64), got {seed}")
+    return seed
+
+
 class Mission:
     """A mission in progress (SPEC 4).
 
@@ -137,18 +146,28 @@ class Mission:
     ) -> None:
         if isinstance(scenario, (str, os.PathLike)):
             scenario = Scenario.load(scenario)
+        if not isinstance(scenario, Scenario):
+            raise TypeError(
+                "Mission takes a Scenario, a file path or a built-in name, got "
+                f"{type(scenario).__name__}"
+            )
+        seed = None if seed is None else _seed(seed)
         self._inner = _echelon.Mission(scenario._inner, seed, algorithm)
 
     def step(self, commands: Optional[Mapping[int, Iterable[float]]] = None) -> bool:
         """One iteration; False once the mission has ended. `commands` maps members taken
         over to their own steps (dx, dy, dz), clamped to max_step + λ."""
         if commands:
-            commands = {int(k): tuple(float(x) for x in v) for k, v in commands.items()}
+            # operator.index: a UAV number is an integer (1.7 is not UAV 1).
+            commands = {
+                operator.index(k): tuple(float(x) for x in v) for k, v in commands.items()
+            }
             return self._inner.step(commands)
         return self._inner.step()
 
     def run(self) -> "Run":
-        """Flies to the end; the mission is finished after it."""
+        """Flies to the end; the mission is finished after it. Ctrl-C stops it between two
+        steps (KeyboardInterrupt) and leaves the mission unfinished where it was."""
         return Run(self._inner.run())
 
     def finish(self) -> "Run":
@@ -177,6 +196,10 @@ class Mission:
     goal = property(
         lambda self: self._inner.goal,
         doc="(x, y, z): where the leader flies for now (the task's waypoint in force).",
+    )
+    goal_moves = property(
+        lambda self: self._inner.goal_moves,
+        doc="Whether the goal in force moves on its own (a pursued target's escort point).",
     )
     running = property(lambda self: self._inner.running, doc="Whether the mission goes on.")
     scenario = property(lambda self: Scenario(self._inner.scenario), doc="The scenario flown.")

@@ -16,8 +16,9 @@ Nearest first; a member with no view (dropped from the formation) sees zeros.
 Reward, per member and step (documented weights, all adjustable):
     - formation error: -phi_i / epsilon_r (Eq. 22, the member's own);
     + progress: the virtual leader's (LT: the swarm centroid's) approach this step to the goal
-      it flew for (the task's waypoint in force, a moving target where it is, the task a timed
-      plan's order gave), over lambda (1 for a full step toward it);
+      it flew for (the task's waypoint in force, the task a timed plan's order gave), over
+      lambda (1 for a full step toward it); for a moving target, how much nearer it is than
+      before, each distance to where the target was then (0 for tracking it exactly);
     - collision: `collision_penalty` (10) if a body or an obstacle surface is within two body
       radii;
     - separation: `separation_penalty` (1) if the nearest body is closer than half the
@@ -207,7 +208,9 @@ class FormationParallelEnv(ParallelEnv):
             alive = [i for i, s in enumerate(m.status) if s == "active"]
             if alive:
                 before = self._last_positions[alive].mean(axis=0)
-        approach = np.linalg.norm(goal - before) - np.linalg.norm(goal - anchor)
+        # A moving target is measured where it is now: keeping on it is no loss.
+        now = self.target_of() if m.goal_moves else goal
+        approach = np.linalg.norm(goal - before) - np.linalg.norm(now - anchor)
         progress = approach / self._views.lam
         self._last, self._goal = anchor, self.target_of()
         self._last_positions = np.array(m.positions)

@@ -97,15 +97,9 @@ pub fn render(
     Ok(vec![png, svg_path])
 }
 
-/// Every figure [`plot_run`] can draw, by name (each a `.png` and an `.svg`).
-pub const FIGURES: &[&str] = &[
-    "trajectories-3d",
-    "trajectories-top",
-    "formation-error",
-    "altitude",
-    "coverage",
-    "formation-scale",
-];
+/// Every figure [`plot_run`] can draw, by name (each a `.png` and an `.svg`): the list the
+/// run's writer clears an earlier run's figures by.
+pub use echelon::output::FIGURES;
 
 /// Writes every figure of one run into its directory.
 pub fn plot_run(data: &RunData) -> Result<Vec<PathBuf>, Box<dyn Error>> {

@@ -467,6 +467,11 @@ impl Mission {
         self.course.task.goal()
     }
 
+    /// Whether the goal in force moves on its own (a pursued target's escort point).
+    pub fn goal_moves(&self) -> bool {
+        self.course.task.moving()
+    }
+
     /// The last iteration run (0 before the first step).
     pub fn iteration(&self) -> u64 {
         self.iteration

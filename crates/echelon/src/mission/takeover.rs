@@ -94,10 +94,12 @@ impl Mission {
         let most = p.max_step + p.lambda;
         for &(i, u) in &self.commands {
             if i < self.next.len() && self.swarm.status[i] == Status::Active {
-                let u = if u.is_finite() {
-                    u.clamp_length_max(most)
-                } else {
-                    u
+                let u = match u.is_finite() {
+                    true if u.length_squared().is_finite() => u.clamp_length_max(most),
+                    // A step so long that its squared length overflows clamped to nothing:
+                    // it is longer than `most` whatever its direction.
+                    true => (u / u.abs().max_element()).normalize() * most,
+                    false => u,
                 };
                 self.next[i] = self.swarm.position[i] + u;
             }
@@ -129,6 +131,15 @@ mod tests {
         a.step_with(&[(2, DVec3::X * 10.0)]);
         let most = a.params().max_step + a.params().lambda;
         assert!(((a.swarm.position[2] - at).length() - most).abs() < 1e-12);
+        // So is a finite step whose squared length overflows (it moved the member by 0).
+        let at = a.swarm.position[2];
+        a.step_with(&[(2, DVec3::new(-1e200, 1e200, 0.0))]);
+        let moved = a.swarm.position[2] - at;
+        assert!((moved.length() - most).abs() < 1e-12, "{moved}");
+        assert!(
+            moved.x < 0.0 && (moved.x + moved.y).abs() < 1e-12,
+            "{moved}"
+        );
         a.step_with(&[(3, DVec3::NAN)]);
         assert_eq!(a.status(3), crate::world::Status::Crashed);
         assert!(a.swarm.position.iter().all(|p| p.is_finite()));
