@@ -98,7 +98,9 @@ pub fn configure(
     seed: Option<u64>,
 ) -> Result<Scenario> {
     if let Some(a) = algorithm {
-        s.algorithm = a;
+        s = s
+            .with_algorithm(a)
+            .with_context(|| format!("--algorithm {a}"))?;
     }
     if let Some(seed) = seed {
         s = s.with_seed(seed).context("with the seed given")?;

@@ -51,6 +51,12 @@ pub fn command(
             .map_err(|e| anyhow::anyhow!("--algorithm: {e}"))?,
     };
     distinct(&algorithms, "--algorithm")?;
+    // Refused as the file would be if it named that algorithm (once each, not a run each).
+    for &a in &algorithms {
+        base.clone()
+            .with_algorithm(a)
+            .with_context(|| format!("--algorithm {a}"))?;
+    }
     let mut v = Vary::default();
     for what in vary {
         match what.as_str() {
@@ -114,10 +120,19 @@ pub fn sweep(base: &Scenario, spec: &Sweep, out: &Path, quiet: bool) -> Result<(
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
     }
     let mine = |i: &u64| spec.shard.is_none_or(|(k, n)| i % n == k);
-    let jobs: Vec<(u64, Algorithm)> = (0..spec.runs)
-        .filter(mine)
-        .flat_map(|i| spec.algorithms.iter().map(move |a| (i, *a)))
-        .collect();
+    // Every run's job and row are held: a count no memory holds is refused, not aborted on.
+    let count = (spec.runs / spec.shard.map_or(1, |(_, n)| n))
+        .saturating_add(1)
+        .saturating_mul(spec.algorithms.len() as u64);
+    let mut jobs: Vec<(u64, Algorithm)> = Vec::new();
+    let too_many = || anyhow::anyhow!("--runs {}: more runs than this machine can hold", spec.runs);
+    let reserve = usize::try_from(count).map_err(|_| too_many())?;
+    jobs.try_reserve_exact(reserve).map_err(|_| too_many())?;
+    jobs.extend(
+        (0..spec.runs)
+            .filter(mine)
+            .flat_map(|i| spec.algorithms.iter().map(move |a| (i, *a))),
+    );
     let done = AtomicU64::new(0);
     let progress = std::sync::Mutex::new(Progress::new(jobs.len() as u64, "runs", quiet));
     let started = std::time::Instant::now();

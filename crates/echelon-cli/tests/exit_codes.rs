@@ -60,6 +60,19 @@ fn bad_input_exits_non_zero_and_writes_nothing() {
         assert_eq!(o.status.code(), Some(1), "{command}");
         assert_eq!(err.matches("No such file").count(), 1, "{command}: {err}");
     }
+    // More runs than memory holds: refused, not an abort building the job list.
+    let huge = dir.path().join("huge");
+    let o = echelon(&[
+        "-q",
+        "sweep",
+        "paper-5uav",
+        "--runs",
+        "18446744073709551615",
+        "--out",
+        huge.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{o:?}");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("more runs than"));
     // The last seed is a seed: u64::MAX and no more.
     let last = echelon(&[
         "-q",

@@ -357,12 +357,11 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
         close(metrics["min_separation"].as_f64().unwrap(), min_sep),
         "{label}: separation"
     );
+    // Null without obstacles.
+    let clearance = metrics["min_obstacle_clearance"].as_f64();
     assert!(
-        close(
-            metrics["min_obstacle_clearance"].as_f64().unwrap(),
-            min_clear
-        ),
-        "{label}: clearance"
+        clearance.map_or(min_clear == f64::INFINITY, |c| close(c, min_clear)),
+        "{label}: clearance {clearance:?} vs {min_clear}"
     );
     assert_eq!(
         metrics["collisions"].as_u64().unwrap(),
@@ -489,4 +488,30 @@ fn a_comm_loss_recovers_only_once_its_hovering_member_is_out_of_reach() {
     assert!(recovered(1) > recovered(0) + 20, "{faults:?}");
     let max = m["formation_error"]["max_flight_pct"].as_f64().unwrap();
     assert!(max < 2.0, "{max}");
+}
+
+/// A loss recovered at its re-formation row (E under the threshold there at once): that row
+/// is outside the fault's window and counts in the flight maximum. A second window opened for
+/// the same loss, as for a loss to silence with no fault behind it, took it out (the max read
+/// 0.514 % against the recovered row's 0.676 %).
+#[test]
+fn a_loss_recovered_at_its_re_formation_row_counts_that_row() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = "name = \"pair\"\nseed = 340905\n[swarm]\ncount = 2\n\
+        spawn = { kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [4.0, 4.0, 0.0] }\n\
+        [formation]\nspacing = 0.251\n[target]\nposition = [16.398, 21.08, 5.0]\n\
+        [[faults]]\nat = 174\nuav = 0\nkind = \"crash\"\n";
+    let out = run_text(dir.path(), "pair", text);
+    check_metrics_against_files(&out, "pair");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    let f = &m["faults"][0];
+    assert_eq!(
+        (f["reformed"].as_u64(), f["recovered"].as_u64()),
+        (Some(177), Some(177))
+    );
+    assert!(
+        m["formation_error"]["max_flight_pct"].as_f64().unwrap() > 0.5,
+        "{m}"
+    );
 }

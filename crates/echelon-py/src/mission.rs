@@ -90,9 +90,11 @@ impl Mission {
     ) -> PyResult<Mission> {
         let mut s = scenario.inner.clone();
         if let Some(a) = algorithm {
-            s.algorithm = a
+            let a = a
                 .parse::<Algorithm>()
                 .map_err(|e| PyValueError::new_err(format!("algorithm: {e}")))?;
+            // Refused as the file would be if it named that algorithm.
+            s = s.with_algorithm(a).map_err(|e| scenario_error(py, e))?;
         }
         if let Some(seed) = seed {
             s = s.with_seed(seed).map_err(|e| scenario_error(py, e))?;

@@ -98,6 +98,18 @@ impl Scenario {
         toml::to_string(&table).unwrap_or_else(|_| s.source.clone())
     }
 
+    /// The same scenario flown by `algorithm`, refused where its file naming it would be.
+    fn with_algorithm(&self, py: Python<'_>, algorithm: &str) -> PyResult<Scenario> {
+        let a = algorithm
+            .parse::<echelon::Algorithm>()
+            .map_err(|e| pyo3::exceptions::PyValueError::new_err(format!("algorithm: {e}")))?;
+        self.inner
+            .clone()
+            .with_algorithm(a)
+            .map(|inner| Scenario { inner })
+            .map_err(|e| scenario_error(py, e))
+    }
+
     /// The same scenario with another seed (spawn, random faults and links are drawn from it).
     fn with_seed(&self, py: Python<'_>, seed: u64) -> PyResult<Scenario> {
         self.inner

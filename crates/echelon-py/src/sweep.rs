@@ -33,6 +33,10 @@ pub fn sweep_rows(
         .iter()
         .map(|a| algorithm(a))
         .collect::<PyResult<Vec<_>>>()?;
+    // Refused as the file would be if it named that algorithm (once a chunk).
+    for &a in &algorithms {
+        (scenario.inner.clone().with_algorithm(a)).map_err(|e| scenario_error(py, e))?;
+    }
     let vary = Vary { faults, obstacles };
     let jobs: Vec<(u64, Algorithm)> = indices
         .iter()

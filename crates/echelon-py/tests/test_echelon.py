@@ -299,3 +299,30 @@ def test_save_clears_what_an_earlier_run_left_in_the_directory(tmp_path):
     echelon.Mission("paper-5uav").run().save(tmp_path)
     left = sorted(p.name for p in tmp_path.iterdir())
     assert left == ["events.csv", "metrics.json", "notes.txt", "scenario.toml", "trajectory.csv"]
+
+
+def test_an_algorithm_given_is_refused_where_the_file_would_be():
+    # Found by review: subswarms flew under LT, and the scenario could not round-trip.
+    text = (
+        'name = "sub"\nseed = 1\n[swarm]\ncount = 70\n'
+        'spawn = { kind = "random_box", min = [0.0, 0.0, 0.0], max = [30.0, 30.0, 3.0] }\n'
+        '[formation]\nshape = "auto"\nsubswarm = 16\n[target]\nposition = [60.0, 60.0, 5.0]\n'
+    )
+    s = echelon.Scenario.from_toml(text)
+    with pytest.raises(echelon.ScenarioError, match="only for algorithm") as e:
+        echelon.Mission(s, algorithm="lt")
+    assert e.value.key == "formation.subswarm"
+    with pytest.raises(echelon.ScenarioError, match="only for algorithm"):
+        echelon.sweep(s, 2, algorithm="lt")
+    assert echelon.Mission(s, algorithm="vlt").scenario == s
+
+
+def test_a_seed_past_toml_and_another_algorithm_pickle_and_compare_whole():
+    # Found by review: such a scenario pickled back as the file's algorithm, and compared
+    # equal to the same seed under another one.
+    s = echelon.Scenario.load("field-6uav-3down")
+    lt = echelon.Mission(s, seed=2**63 + 5, algorithm="lt").scenario
+    vlt = echelon.Mission(s, seed=2**63 + 5, algorithm="vlt").scenario
+    back = pickle.loads(pickle.dumps(lt))
+    assert (back.algorithm, back.seed) == ("lt", 2**63 + 5) and back == lt
+    assert lt != vlt

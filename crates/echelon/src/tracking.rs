@@ -228,10 +228,12 @@ pub fn place_clear(
             break;
         };
         let n = worst.0.inflated_normal(p, radius);
-        let mut n_flat = n;
-        n_flat.z = 0.0;
-        // Stay at the flight altitude: move sideways unless the obstacle is straight below/above.
-        p += n_flat.try_normalize().unwrap_or(n) * params.lambda;
+        // Stay at the flight altitude: sideways, out of the footprint where the way out of the
+        // grown body is straight up or down (it went above z*, or under the ground, and the
+        // gathering could never end).
+        let flat =
+            (n.truncate().try_normalize()).unwrap_or_else(|| worst.0.footprint_normal(p, radius));
+        p += flat.extend(0.0) * params.lambda;
     }
     p
 }

@@ -147,6 +147,33 @@ impl Obstacle {
         g.try_normalize().unwrap_or(DVec3::Z)
     }
 
+    /// Signed distance from `p`'s x–y to the footprint grown by `h`: the shape seen from above
+    /// (a sphere's equator, a cylinder's base, a box's rectangle), whatever `p`'s height.
+    pub fn footprint_distance(&self, p: DVec3, h: f64) -> f64 {
+        let xy = p.truncate();
+        match *self {
+            Obstacle::Sphere { center, radius } => (xy - center.truncate()).length() - (radius + h),
+            Obstacle::Cylinder { base, radius, .. } => (xy - base).length() - (radius + h),
+            Obstacle::Box { min, max } => {
+                let e = (xy - 0.5 * (min + max).truncate()).abs() - 0.5 * (max - min).truncate();
+                e.max(DVec2::ZERO).length() + e.max_element().min(0.0) - h
+            }
+        }
+    }
+
+    /// Outward unit normal of the grown footprint in x–y at `p` (central differences of
+    /// [`Self::footprint_distance`]): the way out sideways, for a point that must keep its
+    /// height. +x at the footprint's centre, where every way is as short.
+    pub fn footprint_normal(&self, p: DVec3, h: f64) -> DVec2 {
+        const STEP: f64 = 1e-5;
+        let f = |d: DVec3| self.footprint_distance(p + d, h);
+        let g = DVec2::new(
+            f(DVec3::X * STEP) - f(-DVec3::X * STEP),
+            f(DVec3::Y * STEP) - f(-DVec3::Y * STEP),
+        );
+        g.try_normalize().unwrap_or(DVec2::X)
+    }
+
     /// The point of the surface nearest to `p` (inside or outside).
     pub fn nearest_surface_point(&self, p: DVec3) -> DVec3 {
         match *self {
@@ -451,5 +478,66 @@ mod tests {
             !obstacles[0].segment_keeps(DVec3::ZERO, DVec3::X, 0.0),
             "no margin"
         );
+    }
+
+    /// The footprint's distance against brute force (the nearest of many points of the grown
+    /// outline, seen from above), and its normal the way out sideways at any height.
+    #[test]
+    fn the_footprint_is_the_shape_seen_from_above() {
+        let h = 0.3;
+        for o in obstacles() {
+            let (lo, hi) = o.bounds_xy();
+            let outline: Vec<DVec2> = (0..4000)
+                .map(|k| {
+                    let a = k as f64 * std::f64::consts::TAU / 4000.0;
+                    let d = DVec2::new(a.cos(), a.sin());
+                    // Out from the centre to the grown footprint's edge, by bisection.
+                    let c = 0.5 * (lo + hi);
+                    let (mut a, mut b) = (0.0, 100.0);
+                    for _ in 0..60 {
+                        let m = 0.5 * (a + b);
+                        if o.footprint_distance((c + d * m).extend(0.0), h) < 0.0 {
+                            a = m;
+                        } else {
+                            b = m;
+                        }
+                    }
+                    c + d * a
+                })
+                .collect();
+            for p in [
+                DVec2::new(7.0, 1.0),
+                DVec2::new(-3.0, -6.0),
+                DVec2::new(0.0, 9.0),
+            ] {
+                let brute = outline
+                    .iter()
+                    .map(|q| (p - *q).length())
+                    .fold(f64::MAX, f64::min);
+                let d = o.footprint_distance(p.extend(123.0), h);
+                assert!((d - brute).abs() < 1e-2, "{o:?} at {p}: {d} vs {brute}");
+            }
+        }
+        let column = Obstacle::Cylinder {
+            base: DVec2::ZERO,
+            radius: 1.0,
+            height: 10.0,
+        };
+        let n = column.footprint_normal(DVec3::new(0.2, 0.1, 0.5), 0.0);
+        assert!(
+            (n - DVec2::new(2.0, 1.0).normalize()).length() < 1e-6,
+            "{n}"
+        );
+        assert_eq!(
+            column.footprint_normal(DVec3::new(0.0, 0.0, 5.0), 0.0),
+            DVec2::X
+        );
+        let slab = Obstacle::Box {
+            min: DVec3::new(-5.0, -1.0, 0.0),
+            max: DVec3::new(5.0, 1.0, 2.0),
+        };
+        // Inside, under its top: out through the nearer long side, not up.
+        let n = slab.footprint_normal(DVec3::new(1.0, 0.6, 1.9), 0.0);
+        assert!((n - DVec2::Y).length() < 1e-6, "{n}");
     }
 }

@@ -530,3 +530,25 @@ fn an_error_in_a_comm_partition_names_its_entry() {
         "missing field `from`",
     );
 }
+
+/// An algorithm set in code (the CLI's `--algorithm`, Python's `Mission(algorithm=)`) is
+/// refused where a file naming it would be: subswarms under LT flew, though the same text with
+/// `algorithm = "lt"` is refused.
+#[test]
+fn an_algorithm_given_in_code_is_refused_where_the_file_would_be() {
+    let text = GOOD
+        .replace("count = 3", "count = 70")
+        .replace("max = [6.0, 6.0, 3.0]", "max = [30.0, 30.0, 3.0]")
+        .replace("shape = \"auto\"", "shape = \"auto\"\nsubswarm = 16");
+    let s = Scenario::from_toml_str(&text, "sub.toml").unwrap();
+    let e = s
+        .clone()
+        .with_algorithm(echelon::Algorithm::Lt)
+        .unwrap_err();
+    assert_eq!(e.key, "formation.subswarm", "{e}");
+    assert!(e.file.contains("sub.toml flown as lt"), "{e}");
+    let lt = text.replace("algorithm = \"vlt\"", "algorithm = \"lt\"");
+    assert_eq!(reject(&lt).key, "formation.subswarm");
+    let vlt = s.with_algorithm(echelon::Algorithm::Vlt).unwrap();
+    assert_eq!(vlt.algorithm, echelon::Algorithm::Vlt);
+}

@@ -99,12 +99,18 @@ class Scenario:
 
     def __eq__(self, other: object) -> bool:
         # The seed beside the text: one past TOML's integers is not in it.
-        return isinstance(other, Scenario) and self.seed == other.seed and self._inner == other._inner
+        # The algorithm too: with such a seed the text is the file's, whatever flies it.
+        return (
+            isinstance(other, Scenario)
+            and (self.seed, self.algorithm) == (other.seed, other.algorithm)
+            and self._inner == other._inner
+        )
 
     def __reduce__(self):
-        # Picklable (for executors): its text, the file its errors name, its seed (given
-        # apart: it may be past what the text can hold).
-        return (_rebuild, (self._inner.to_toml(), self._inner.origin, self.seed))
+        # Picklable (for executors): its text, the file its errors name, its seed and its
+        # algorithm (given apart: a seed past what the text can hold leaves the text the
+        # file's, algorithm and all).
+        return (_rebuild, (self._inner.to_toml(), self._inner.origin, self.seed, self.algorithm))
 
     def __repr__(self) -> str:
         return repr(self._inner)
@@ -114,8 +120,11 @@ class Scenario:
 _TOML_MAX = 2**63 - 1
 
 
-def _rebuild(text: str, origin: str, seed: int) -> Scenario:
-    return Scenario.from_toml(text, origin).with_seed(seed)
+def _rebuild(text: str, origin: str, seed: int, algorithm: Optional[str] = None) -> Scenario:
+    s = Scenario.from_toml(text, origin)
+    if algorithm is not None and algorithm != s.algorithm:
+        s = Scenario(s._inner.with_algorithm(algorithm))
+    return s.with_seed(seed)
 
 
 Command = Tuple[float, float, float]

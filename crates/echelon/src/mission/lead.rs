@@ -128,7 +128,15 @@ fn project_out(
         for o in obstacles {
             let c = crate::tracking::clearance(o, q, radius, params.epsilon_r);
             if c < spare {
-                q += o.inflated_normal(q, radius) * (spare - c);
+                let out = q + o.inflated_normal(q, radius) * (spare - c);
+                // Not under the ground (down through a grown bottom): sideways, out of the
+                // footprint, instead. The swarm followed a pursued target's point to z < 0.
+                q = if out.z >= 0.0 {
+                    out
+                } else {
+                    let c = o.footprint_distance(q, radius) - params.epsilon_r;
+                    q + (o.footprint_normal(q, radius) * (spare - c)).extend(0.0)
+                };
                 moved = true;
             }
         }

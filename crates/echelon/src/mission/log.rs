@@ -161,6 +161,11 @@ impl Log {
         });
     }
 
+    /// Whether `uav` has a fault report not yet detected: its silence is the fault's.
+    pub fn awaits_detection(&self, uav: usize) -> bool {
+        (self.reports.iter()).any(|r| r.uav == uav && r.detected.is_none())
+    }
+
     /// The survivors declared `uav` lost at t: its open report, if any, says so.
     pub fn detected(&mut self, t: u64, uav: usize) {
         if let Some(r) = self

@@ -78,9 +78,13 @@ pub(crate) fn update(
     } else {
         format!("silent for more than {timeout} iterations")
     };
-    // Losing a member to silence (no fault behind it) or taking one back is a re-formation
-    // like a fault's: its recovery window is left out of the flight maximum.
-    r.log.reshape(t);
+    // Losing a member to silence with no fault behind it (a burst of loss) or taking one back
+    // is a re-formation like a fault's: its recovery window is left out of the flight
+    // maximum. A fault's loss has its own window, from the fault to its recovery; a second
+    // one, which closes a row later at the soonest, took the recovered row itself out.
+    if !returning.is_empty() || lost.iter().any(|&j| !r.log.awaits_detection(j)) {
+        r.log.reshape(t);
+    }
     for &j in &returning {
         dropped[j] = false;
         r.formed.formation.add(j);

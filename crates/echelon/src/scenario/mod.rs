@@ -265,6 +265,24 @@ impl Scenario {
         crate::task::plan::spans(&self.obstacles, &self.plan)
     }
 
+    /// The same scenario flown by `algorithm`, refused as its file would be if it said so
+    /// (subswarms only under VLT, the flocking baseline's limits, ...): the text is validated
+    /// again under that algorithm, once, unless it is the algorithm already set.
+    pub fn with_algorithm(mut self, algorithm: Algorithm) -> Result<Scenario, ScenarioError> {
+        if algorithm != self.algorithm {
+            let mut raw: RawScenario = toml::from_str(&self.source).map_err(|e| ScenarioError {
+                file: self.origin.clone(),
+                key: key_at(&self.source, e.span()),
+                reason: e.message().trim().to_string(),
+            })?;
+            raw.algorithm = Some(algorithm);
+            let file = format!("{} flown as {algorithm}", self.origin);
+            validate(raw, &Check { file: &file })?;
+            self.algorithm = algorithm;
+        }
+        Ok(self)
+    }
+
     /// The same scenario with another seed (the spawn and random faults are redrawn).
     pub fn with_seed(mut self, seed: u64) -> Result<Scenario, ScenarioError> {
         self.seed = seed;
