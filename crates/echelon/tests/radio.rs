@@ -334,3 +334,34 @@ fn a_noisy_radio_still_gathers_and_arrives() {
         assert!(r.metrics.phases.gathering.iterations < 100, "seed {seed}");
     }
 }
+
+/// LT over bursts of total loss: the leader UAV, silent but flying, is not lost (its
+/// followers keep its last state and follow on when it is heard again). It was declared lost,
+/// and the mission failed on "leader lost" with no fault (0 of 10 seeds; VLT 10 of 10). A
+/// leader that does fail still ends the mission (`leader-loss`).
+#[test]
+fn an_lt_leader_silenced_by_a_burst_is_not_lost() {
+    let s = with_comm(
+        "field-3uav-lt",
+        "burst_p = 0.05\nburst_r = 0.1\nburst_loss = 1.0",
+    );
+    for seed in 0..3 {
+        let r = fly_ok(&s, seed);
+        assert!(r.metrics.faults.is_empty());
+        let leader = r.lt_leader;
+        assert!(leader.is_some());
+        let lost = |e: &&echelon::record::Event| e.kind == EventKind::Detected && e.uav == leader;
+        assert!(
+            !r.events.iter().any(|e| lost(&e)),
+            "seed {seed}: the leader declared lost"
+        );
+    }
+    let mut ll = builtin("leader-loss").unwrap().unwrap();
+    ll.algorithm = echelon::Algorithm::Lt;
+    let r = Mission::new(ll).unwrap().run();
+    assert!(
+        !r.metrics.success && r.outcome.reason.contains("leader 0 lost"),
+        "{}",
+        r.outcome.reason
+    );
+}

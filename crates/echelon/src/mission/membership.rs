@@ -56,6 +56,15 @@ pub(crate) fn update(
                 if formation.members().iter().filter(|j| active(j)).count() == 1 {
                     lost.retain(|j| !active(j));
                 }
+                // An LT leader silent with no fault behind it (a burst of loss) is not lost:
+                // its followers keep its last state and follow on once it is heard again.
+                // Declared lost, it ended the mission with the reason "leader lost" while it
+                // flew on.
+                if let Some(l) = r.leader.uav()
+                    && !r.log.awaits_detection(l)
+                {
+                    lost.retain(|&j| j != l);
+                }
             }
             // Members declared lost that are heard again (a long burst of loss, not a fault).
             let returning = (0..dropped.len())
