@@ -8,31 +8,43 @@ use echelon::metrics::Metrics;
 
 use crate::report::lower_median;
 
+/// `v` to `digits` places; a dash for NaN, a figure with no row to take it over (a swarm that
+/// never left gathering).
+fn shown(v: f64, digits: usize) -> String {
+    if v.is_nan() {
+        "–".into()
+    } else {
+        format!("{v:.digits$}")
+    }
+}
+
 /// A run's lines (empty for a small swarm).
 pub fn run_lines(m: &Metrics) -> String {
     let mut s = String::new();
     let Some(k) = &m.scale else { return s };
     let _ = writeln!(
         s,
-        "at scale (flight): in formation median {:.1} %  least {:.1} %; φ median of p50 {:.3} %  p95 {:.3} %  max {:.3} %",
-        100.0 * k.in_formation_median,
-        100.0 * k.in_formation_min,
-        k.phi_p50_median_pct,
-        k.phi_p95_median_pct,
-        k.phi_max_median_pct
+        "at scale (flight): in formation median {} %  least {} %; φ median of p50 {} %  p95 {} %  max {} %",
+        shown(100.0 * k.in_formation_median, 1),
+        shown(100.0 * k.in_formation_min, 1),
+        shown(k.phi_p50_median_pct, 3),
+        shown(k.phi_p95_median_pct, 3),
+        shown(k.phi_max_median_pct, 3)
     );
     let _ = writeln!(
         s,
-        "  away from obstacles: p95 φ median {:.3} %  max {:.3} %; in formation median {:.1} %",
-        k.away_phi_p95_median_pct,
-        k.away_phi_p95_max_pct,
-        100.0 * k.away_in_formation_median
+        "  away from obstacles: p95 φ median {} %  max {} %; in formation median {} %",
+        shown(k.away_phi_p95_median_pct, 3),
+        shown(k.away_phi_p95_max_pct, 3),
+        shown(100.0 * k.away_in_formation_median, 1)
     );
     if let Some(sub) = &k.subswarms {
         let _ = write!(
             s,
-            "  {} subswarms: E outside their own recovery worst {:.3} %  median {:.3} %",
-            sub.count, sub.error_outside_recovery_worst_pct, sub.error_outside_recovery_median_pct
+            "  {} subswarms: E outside their own recovery worst {} %  median {} %",
+            sub.count,
+            shown(sub.error_outside_recovery_worst_pct, 3),
+            shown(sub.error_outside_recovery_median_pct, 3)
         );
         if let (Some(median), Some(max)) = (sub.recovery_median, sub.recovery_max) {
             let _ = write!(
@@ -64,17 +76,17 @@ pub fn seeds_lines(runs: &[Run]) -> String {
     let most = |v: Vec<f64>| v.into_iter().fold(f64::NAN, f64::max);
     let _ = writeln!(
         s,
-        "in formation over the flight (each run's median): median {:.1} %  least {:.1} %",
-        100.0 * lower_median(col(&|k| k.in_formation_median)),
-        100.0 * least(col(&|k| k.in_formation_median))
+        "in formation over the flight (each run's median): median {} %  least {} %",
+        shown(100.0 * lower_median(col(&|k| k.in_formation_median)), 1),
+        shown(100.0 * least(col(&|k| k.in_formation_median)), 1)
     );
     let _ = writeln!(
         s,
-        "p95 φ away from obstacles (each run's median): median {:.3} %  max {:.3} %; its largest in a run: median {:.3} %  max {:.3} %",
-        lower_median(col(&|k| k.away_phi_p95_median_pct)),
-        most(col(&|k| k.away_phi_p95_median_pct)),
-        lower_median(col(&|k| k.away_phi_p95_max_pct)),
-        most(col(&|k| k.away_phi_p95_max_pct))
+        "p95 φ away from obstacles (each run's median): median {} %  max {} %; its largest in a run: median {} %  max {} %",
+        shown(lower_median(col(&|k| k.away_phi_p95_median_pct)), 3),
+        shown(most(col(&|k| k.away_phi_p95_median_pct)), 3),
+        shown(lower_median(col(&|k| k.away_phi_p95_max_pct)), 3),
+        shown(most(col(&|k| k.away_phi_p95_max_pct)), 3)
     );
     let recovery: Vec<f64> = (runs.iter())
         .flat_map(|r| r.metrics.faults.iter())

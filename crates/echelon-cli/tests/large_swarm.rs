@@ -345,3 +345,31 @@ fn check_scale(
         );
     }
 }
+
+/// A large swarm stopped in gathering has no flight row for its figures at scale: the summary
+/// prints dashes (it printed "NaN %"), and `metrics.json` holds nulls.
+#[test]
+fn a_large_swarm_that_never_flew_prints_dashes_not_nan() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(workspace().join("scenarios/swarm-50.toml"))
+        .unwrap()
+        .replace("count = 50", "count = 70")
+        .replace("max_iterations = 4000", "max_iterations = 12")
+        .replace("window = [500, 900]", "window = [2, 4]");
+    let file = dir.path().join("short.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = dir.path().join("out");
+    let o = echelon(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{o:?}");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("at scale (flight): in formation median – %"),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("NaN"), "{stdout}");
+}

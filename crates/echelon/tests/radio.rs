@@ -365,3 +365,18 @@ fn an_lt_leader_silenced_by_a_burst_is_not_lost() {
         r.outcome.reason
     );
 }
+
+/// Two members silenced at once by one burst: no one is left who has not heard, so no one is
+/// lost. Both were declared lost, and the mission ended on "no members left" while both flew
+/// (9 of 10 seeds).
+#[test]
+fn two_members_silent_to_each_other_are_not_both_lost() {
+    let text = "name = \"two-burst\"\nseed = 1\n[swarm]\ncount = 2\n\
+        spawn = { kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [4.0, 4.0, 0.0] }\n\
+        [target]\nposition = [20.0, 20.0, 5.0]\n\
+        [comm]\nburst_p = 0.2\nburst_r = 0.2\nburst_loss = 1.0\n";
+    let s = Scenario::from_toml_str(text, "two-burst.toml").unwrap();
+    for seed in 0..3 {
+        fly_ok(&s, seed);
+    }
+}

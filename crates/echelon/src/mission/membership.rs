@@ -50,10 +50,18 @@ pub(crate) fn update(
                 .collect();
             // A member flying with no other active member has no one to hear it: its silence
             // is nobody's news (it knows itself to be flying, as a member does that votes to
-            // keep itself in distributed coordination). Looked at only when someone is silent.
+            // keep itself in distributed coordination). So with every active member silent at
+            // once (two in one burst): no one is left who has not heard, and no one is lost
+            // ("no members left" ended such a mission while both flew). Looked at only when
+            // someone is silent.
             if !lost.is_empty() {
                 let active = |j: &usize| r.status[*j] == Status::Active;
-                if formation.members().iter().filter(|j| active(j)).count() == 1 {
+                let members = formation.members();
+                if members
+                    .iter()
+                    .filter(|j| active(j))
+                    .all(|j| lost.contains(j))
+                {
                     lost.retain(|j| !active(j));
                 }
                 // An LT leader silent with no fault behind it (a burst of loss) is not lost:
