@@ -80,6 +80,12 @@ impl Geofence {
         }
     }
 
+    /// Whether a formation of clearance `grow` round `p` is blocked in a way a move in x–y
+    /// can mend: by a keep-out in its band, or a keep-in whose band holds `p.z`.
+    fn blocks_sideways(&self, p: DVec3, grow: f64) -> bool {
+        (self.kind == FenceKind::KeepOut || self.in_band(p.z)) && self.blocks(p, grow)
+    }
+
     /// The footprint's bounding box.
     pub fn bounds_xy(&self) -> (DVec2, DVec2) {
         polygon_bounds(&self.polygon)
@@ -133,6 +139,31 @@ impl Geofence {
         };
         (wall, outward)
     }
+}
+
+/// `p` moved in x–y, `step` at a time (at most `max_moves`), until no fence blocks a formation
+/// of clearance `grow` round it: out through a keep-out's nearest wall, in through a keep-in's.
+/// The virtual leader's start: placed clear of the obstacles only, a line's end slot lay in a
+/// keep-out zone beside the spawn and the gathering stalled.
+pub fn place_clear_of(
+    fences: &[Geofence],
+    mut p: DVec3,
+    grow: f64,
+    step: f64,
+    max_moves: usize,
+) -> DVec3 {
+    for _ in 0..max_moves {
+        let Some(f) = fences.iter().find(|f| f.blocks_sideways(p, grow)) else {
+            break;
+        };
+        let (_, out) = f.nearest_wall(p.truncate());
+        let way = match f.kind {
+            FenceKind::KeepOut => out,
+            FenceKind::KeepIn => -out,
+        };
+        p += way.extend(0.0) * step;
+    }
+    p
 }
 
 /// A member's step from `from` to `to`, fenced: `to` when it breaches no fence that `from`

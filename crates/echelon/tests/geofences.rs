@@ -1,11 +1,12 @@
 //! Every member fences its own steps: a swarm sent straight at a keep-out (no planner to lead it
 //! round) stops at the fence instead of crossing it, under every algorithm, where without the
-//! fence it flies through the zone.
+//! fence it flies through the zone. The virtual leader starts clear of the fences, as of the
+//! obstacles.
 
 mod common;
 
 use common::fly_as;
-use echelon::{Algorithm, Scenario};
+use echelon::{Algorithm, Mission, Scenario};
 
 /// The open field, sent straight for its target: no planner leads the swarm round anything.
 fn straight_at_it() -> String {
@@ -43,5 +44,42 @@ fn members_stop_at_a_keep_out_they_are_flown_straight_at() {
             entered,
             "{algorithm}: the straight way runs through the zone"
         );
+    }
+}
+
+/// A line gathering beside a fence: the virtual leader's start is moved clear of it, as the
+/// planner keeps the formation, so that no slot lies in a keep-out zone (or out of a keep-in).
+/// Placed clear of the obstacles only, a line's end slot lay at x = −2.31 in the zone and the
+/// gathering stalled on 7 of 10 seeds, where a box on the same footprint moved it.
+#[test]
+fn a_line_gathering_beside_a_fence_starts_clear_of_it() {
+    let swarm = "seed = 1\n[swarm]\ncount = 6\n\
+        spawn = { kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [4.0, 4.0, 0.0] }\n\
+        [formation]\nshape = \"line\"\nspacing = 1.5\n[target]\nposition = [30.0, 2.0, 5.0]\n";
+    for (kind, polygon) in [
+        (
+            "keep_out",
+            "[[-3.0, -10.0], [-1.0, -10.0], [-1.0, 20.0], [-3.0, 20.0]]",
+        ),
+        (
+            "keep_in",
+            "[[-1.0, -2.0], [40.0, -2.0], [40.0, 40.0], [-1.0, 40.0]]",
+        ),
+    ] {
+        let text = format!(
+            "name = \"beside\"\n{swarm}[[geofence]]\nkind = \"{kind}\"\npolygon = {polygon}\n"
+        );
+        let s = Scenario::from_toml_str(&text, "beside.toml").unwrap();
+        for seed in 0..6 {
+            let r = Mission::new(s.clone().with_seed(seed).unwrap())
+                .unwrap()
+                .run();
+            assert!(
+                r.metrics.success,
+                "{kind} seed {seed}: {}",
+                r.outcome.reason
+            );
+            assert_eq!(r.metrics.geofence_breaches, Some(0), "{kind} seed {seed}");
+        }
     }
 }
