@@ -83,3 +83,24 @@ fn a_line_gathering_beside_a_fence_starts_clear_of_it() {
         }
     }
 }
+
+/// A pursued target whose escort point crosses a keep-out: the point the leader chases is moved
+/// clear of the fence as of the obstacles. Chasing it into the zone, the leader wedged itself in
+/// the zone's margin and never moved again (0 of 6 seeds intercepted).
+#[test]
+fn an_escort_point_crossing_a_keep_out_is_chased_round_it() {
+    let text = "name = \"pursue-keepout\"\nseed = 1\n[swarm]\ncount = 6\n\
+        spawn = { kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 2.0] }\n\
+        [mission]\ntask = \"pursue\"\npath = [[10.0, 10.0, 5.0], [30.0, 10.0, 5.0]]\n\
+        speed = 0.04\noffset = [0.0, 4.0, 0.0]\nloop = false\nuntil = 1500\ntolerance = 0.25\n\
+        [[geofence]]\nkind = \"keep_out\"\n\
+        polygon = [[15.0, 12.0], [25.0, 12.0], [25.0, 16.0], [15.0, 16.0]]\n";
+    let s = Scenario::from_toml_str(text, "pursue-keepout.toml").unwrap();
+    for seed in 0..3 {
+        let r = Mission::new(s.clone().with_seed(seed).unwrap())
+            .unwrap()
+            .run();
+        assert!(r.metrics.success, "seed {seed}: {}", r.outcome.reason);
+        assert_eq!(r.metrics.geofence_breaches, Some(0), "seed {seed}");
+    }
+}

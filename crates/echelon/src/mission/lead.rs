@@ -36,6 +36,11 @@ pub(crate) fn leader_step(
         // place outside it instead.
         let radius = r.formed.formation.clearance_radius() + PLAN_MARGIN;
         let goal = project_out(course.task.goal(), &scenario.obstacles, radius, params);
+        // Out of the fences too: chasing a point in a keep-out, the leader wedged itself in
+        // the zone's margin and never moved again.
+        let fences = &scenario.geofences;
+        let grow = radius + params.epsilon_r;
+        let goal = crate::geofence::place_clear_of(fences, goal, grow, params.lambda, 100_000);
         course.task.reach_for(goal);
         if t.is_multiple_of(CHASE_REPLAN) {
             // Never fails: a moving goal without a plan is steered for straight.
