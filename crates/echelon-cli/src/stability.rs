@@ -52,18 +52,15 @@ pub fn command(
         bail!("--seeds: at least one");
     }
     let base = load(scenario)?;
-    // What a scenario file refuses (`params.lambda`, `params.max_step`): a step past the
-    // sensing range. The grid's cells are set in code, so checked here.
+    // The grid's cells are set in code: refused where a scenario file would be.
     for &l in lambdas {
         let p = &at(&base, l, rates[0], 0)?.params;
-        for (key, step) in [("lambda", p.lambda), ("max_step", p.max_step)] {
-            if step > p.epsilon_r {
-                bail!(
-                    "--lambda {l}: {key} would be {step}, beyond the sensing range ε_r = {} \
-                     (a scenario file refuses it: a member would move past what it senses)",
-                    p.epsilon_r
-                );
-            }
+        if let Some((key, step)) = p.step_past_sensing() {
+            bail!(
+                "--lambda {l}: {key} would be {step}, beyond the sensing range ε_r = {} \
+                 (a scenario file refuses it: a member would move past what it senses)",
+                p.epsilon_r
+            );
         }
     }
     let out = out.unwrap_or_else(|| crate::files::default_dir(format!("{}-stability", base.name)));

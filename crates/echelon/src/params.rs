@@ -104,6 +104,18 @@ pub struct Params {
     pub agreement_window: u64,
 }
 
+impl Params {
+    /// λ (the leader's step) or `max_step` (a member's largest), by key, with its value, if it
+    /// is beyond the sensing range ε_r: such a step lands where nothing was sensed, and
+    /// contacts are counted at rows only (λ = 50 flew a swarm through an obstacle between two
+    /// rows). A scenario file refuses it.
+    pub fn step_past_sensing(&self) -> Option<(&'static str, f64)> {
+        [("lambda", self.lambda), ("max_step", self.max_step)]
+            .into_iter()
+            .find(|&(_, step)| step > self.epsilon_r)
+    }
+}
+
 impl Default for Params {
     fn default() -> Self {
         let lambda = 0.1;

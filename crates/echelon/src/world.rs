@@ -101,22 +101,15 @@ impl Obstacle {
                 let rho = d.truncate().length();
                 DVec2::new((rho - h).max(0.0), d.z).length() - radius
             }
-            Obstacle::Cylinder {
-                base,
-                radius,
-                height,
-            } => {
-                let across = (p.truncate() - base).length() - (radius + h);
-                extrude(across, (p.z - 0.5 * height).abs() - 0.5 * height)
-            }
-            Obstacle::Box { min, max } => {
-                let center = 0.5 * (min + max);
-                let half = 0.5 * (max - min);
-                let e = (p - center).abs() - half;
-                let rect = DVec2::new(e.x, e.y);
-                let across = rect.max(DVec2::ZERO).length() + rect.max_element().min(0.0) - h;
-                extrude(across, e.z)
-            }
+            // A prism: its grown footprint's distance extruded over its height.
+            Obstacle::Cylinder { height, .. } => extrude(
+                self.footprint_distance(p, h),
+                (p.z - 0.5 * height).abs() - 0.5 * height,
+            ),
+            Obstacle::Box { min, max } => extrude(
+                self.footprint_distance(p, h),
+                (p.z - 0.5 * (min.z + max.z)).abs() - 0.5 * (max.z - min.z),
+            ),
         }
     }
 
@@ -148,7 +141,8 @@ impl Obstacle {
     }
 
     /// Signed distance from `p`'s x–y to the footprint grown by `h`: the shape seen from above
-    /// (a sphere's equator, a cylinder's base, a box's rectangle), whatever `p`'s height.
+    /// (a sphere's equator, a cylinder's base, a box's rectangle), whatever `p`'s height; a
+    /// prism's [`Self::inflated_distance`] extrudes it.
     pub fn footprint_distance(&self, p: DVec3, h: f64) -> f64 {
         let xy = p.truncate();
         match *self {

@@ -175,12 +175,12 @@ pub fn member_control<P: Potential + ?Sized>(
     // Push (Eqs. 19–21) from every sensed body and obstacle surface within ε_r.
     let profile = PushProfile::of(params);
     let mut push = DVec3::ZERO;
-    let mut add_push = |profile: PushProfile, o: DVec3, away: DVec3, r: f64, most: f64| {
+    // `most`: the longest the push may be (a formation neighbour's cap, below).
+    let mut add_push = |profile: PushProfile, o: DVec3, away: DVec3, r: f64, most: Option<f64>| {
         let (p, s) = profile.push(potential, me, o, away, r);
-        push += if p.length() > most {
-            p * (most / p.length())
-        } else {
-            p
+        push += match most {
+            Some(most) if p.length() > most => p * (most / p.length()),
+            _ => p,
         };
         singular += u32::from(s);
     };
@@ -200,11 +200,17 @@ pub fn member_control<P: Potential + ?Sized>(
         }
         let away = (me - other).try_normalize().unwrap_or(DVec3::X);
         match desired {
-            None => add_push(profile, other, away, r, f64::INFINITY),
+            None => add_push(profile, other, away, r, None),
             // Both members of a pair push apart at once: each makes up at most half of what
             // the pair lacks of d_ij, or a push stiff at a tight spacing overshoots and the
             // pair swings about d_ij (a line at spacing 0.3 with body radius 0.1).
-            Some(d) => add_push(profile.within(d), other, away, r, 0.5 * (d - r) / lambda_i),
+            Some(d) => add_push(
+                profile.within(d),
+                other,
+                away,
+                r,
+                Some(0.5 * (d - r) / lambda_i),
+            ),
         }
     }
     let mut by_obstacle = false;
@@ -228,7 +234,7 @@ pub fn member_control<P: Potential + ?Sized>(
         } else {
             (outward, sd)
         };
-        add_push(profile, surface, away, r, f64::INFINITY);
+        add_push(profile, surface, away, r, None);
     }
 
     if !params.push_3d {

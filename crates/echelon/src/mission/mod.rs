@@ -396,11 +396,12 @@ fn first_formation(scenario: &Scenario, position: &[DVec3]) -> (Box<dyn Leader>,
             let mut vl = place_clear(start, &scenario.obstacles, radius, params, 100_000);
             // Clear of the fences too, as the planner keeps it, then of the obstacles again
             // should that have moved it into one: a few rounds, each a no-op once clear.
-            let fences = &scenario.geofences;
-            for _ in 0..(4 * usize::from(!fences.is_empty())) {
-                let grow = radius + params.epsilon_r;
-                vl = crate::geofence::place_clear_of(fences, vl, grow, params.lambda, 100_000);
-                vl = place_clear(vl, &scenario.obstacles, radius, params, 100_000);
+            let (fences, grow) = (&scenario.geofences, radius + params.epsilon_r);
+            if !fences.is_empty() {
+                for _ in 0..4 {
+                    vl = crate::geofence::place_clear_of(fences, vl, grow, params.lambda, 100_000);
+                    vl = place_clear(vl, &scenario.obstacles, radius, params, 100_000);
+                }
             }
             (Box::new(VirtualLeader { position: vl }), assign(vl, None))
         }

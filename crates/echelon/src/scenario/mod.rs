@@ -223,12 +223,7 @@ impl Scenario {
     /// Parses and validates scenario text (SPEC 5); `file` names it in errors. The spawn is
     /// drawn once here, so a box too small for the swarm is rejected now, not at the start.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
-        let raw: RawScenario = toml::from_str(text).map_err(|e| ScenarioError {
-            file: file.to_string(),
-            key: key_at(text, e.span()),
-            reason: e.message().trim().to_string(),
-        })?;
-        let mut scenario = validate(raw, &Check { file })?;
+        let mut scenario = validate(parse(text, file)?, &Check { file })?;
         scenario.source = text.to_string();
         // Drawing the spawn is part of validation: a box that cannot hold the swarm is an error.
         scenario.spawn_positions()?;
@@ -270,11 +265,7 @@ impl Scenario {
     /// again under that algorithm, once, unless it is the algorithm already set.
     pub fn with_algorithm(mut self, algorithm: Algorithm) -> Result<Scenario, ScenarioError> {
         if algorithm != self.algorithm {
-            let mut raw: RawScenario = toml::from_str(&self.source).map_err(|e| ScenarioError {
-                file: self.origin.clone(),
-                key: key_at(&self.source, e.span()),
-                reason: e.message().trim().to_string(),
-            })?;
+            let mut raw = parse(&self.source, &self.origin)?;
             raw.algorithm = Some(algorithm);
             let file = format!("{} flown as {algorithm}", self.origin);
             validate(raw, &Check { file: &file })?;
@@ -379,4 +370,14 @@ impl Scenario {
             }
         }
     }
+}
+
+/// Scenario text read into its raw tables, unchecked; a syntax or type error names `file` and
+/// the key (or line) it is at.
+fn parse(text: &str, file: &str) -> Result<RawScenario, ScenarioError> {
+    toml::from_str(text).map_err(|e| ScenarioError {
+        file: file.to_string(),
+        key: key_at(text, e.span()),
+        reason: e.message().trim().to_string(),
+    })
 }

@@ -56,34 +56,12 @@ pub(super) fn validate_params(r: &RawParams, c: &Check) -> Result<Params, Scenar
             ),
         );
     }
-    // A step past the sensing range lands where nothing was sensed, and contacts are counted
-    // at rows only: λ = 50 flew a swarm through an obstacle between two rows.
-    let epsilon_r = pos("epsilon_r", r.epsilon_r, d.epsilon_r)?;
-    let max_step = pos("max_step", r.max_step, 3.0 * lambda)?;
-    for (key, step, what) in [
-        ("lambda", lambda, "the leader's step"),
-        (
-            "max_step",
-            max_step,
-            "a member's largest step (3λ unless given)",
-        ),
-    ] {
-        if step > epsilon_r {
-            return c.fail(
-                format!("params.{key}"),
-                format!(
-                    "{what} is {step}, beyond the sensing range ε_r = {epsilon_r}: a member \
-                     would move past what it senses in one iteration"
-                ),
-            );
-        }
-    }
-    Ok(Params {
+    let params = Params {
         lambda,
         rho: pos("rho", r.rho, d.rho)?,
         c_r: pos("c_r", r.c_r, d.c_r)?,
         mu: pos("mu", r.mu, d.mu)?,
-        epsilon_r,
+        epsilon_r: pos("epsilon_r", r.epsilon_r, d.epsilon_r)?,
         error_threshold,
         adaptive_step: r.adaptive_step.unwrap_or(d.adaptive_step),
         potential: match r.potential {
@@ -106,7 +84,7 @@ pub(super) fn validate_params(r: &RawParams, c: &Check) -> Result<Params, Scenar
             d.heartbeat_timeout,
         )?,
         max_iterations,
-        max_step,
+        max_step: pos("max_step", r.max_step, 3.0 * lambda)?,
         feedforward: r.feedforward.unwrap_or(d.feedforward),
         stall_iterations: count("stall_iterations", r.stall_iterations, d.stall_iterations)?,
         dt: pos("dt", r.dt, d.dt)?,
@@ -121,5 +99,20 @@ pub(super) fn validate_params(r: &RawParams, c: &Check) -> Result<Params, Scenar
         },
         error_horizon: count("error_horizon", r.error_horizon, d.error_horizon)?,
         agreement_window: count("agreement_window", r.agreement_window, d.agreement_window)?,
-    })
+    };
+    if let Some((key, step)) = params.step_past_sensing() {
+        let what = match key {
+            "lambda" => "the leader's step",
+            _ => "a member's largest step (3λ unless given)",
+        };
+        return c.fail(
+            format!("params.{key}"),
+            format!(
+                "{what} is {step}, beyond the sensing range ε_r = {}: a member would move past \
+                 what it senses in one iteration",
+                params.epsilon_r
+            ),
+        );
+    }
+    Ok(params)
 }
