@@ -37,6 +37,15 @@ fn fmt_opt(v: Option<f64>, digits: usize) -> String {
     v.map_or_else(|| "-".into(), |v| format!("{v:.digits$}"))
 }
 
+/// `v` to `digits` places, or a dash for NaN: nothing to summarise (no arrivals, say, or no
+/// flight row) reads as a dash, not NaN.
+pub fn shown(v: f64, digits: usize) -> String {
+    match v.is_nan() {
+        true => "–".to_string(),
+        false => format!("{v:.digits$}"),
+    }
+}
+
 fn fmt_iter(v: Option<u64>) -> String {
     v.map_or_else(|| "-".into(), |v| v.to_string())
 }
@@ -344,11 +353,6 @@ pub fn seeds(runs: &[Run]) -> String {
     let arrived = |f: &dyn Fn(&Run) -> f64| {
         let arrivals = runs.iter().filter(|r| r.metrics.success);
         arrivals.map(f).collect::<Vec<f64>>()
-    };
-    // Nothing to summarise (no arrivals, say) reads as a dash, not NaN.
-    let shown = |v: f64, digits: usize| match v.is_nan() {
-        true => "–".to_string(),
-        false => format!("{v:.digits$}"),
     };
     let ok = runs.iter().filter(|r| r.metrics.success).count();
     let over = if ok < n {

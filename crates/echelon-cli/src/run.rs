@@ -174,16 +174,10 @@ pub fn seeds(
     quiet: bool,
 ) -> Result<ExitCode> {
     let base = load(scenario)?;
+    let seeds = seed_range(first, count)?;
     let mut runs = Vec::with_capacity(count as usize);
     let mut progress = Progress::new(count, "seeds", quiet);
-    // The last seed is first + count - 1 (count is at least 1): u64::MAX itself is a seed.
-    let Some(last) = first.checked_add(count - 1) else {
-        bail!(
-            "--first {first} --count {count}: the seeds run past {}",
-            u64::MAX
-        );
-    };
-    for seed in first..=last {
+    for seed in seeds {
         runs.push(Mission::new(configure(base.clone(), algorithm, Some(seed))?)?.run());
         progress.set(seed - first + 1, &format!("seed {seed}"));
     }
@@ -199,16 +193,10 @@ pub fn cities(
     planner: Option<PlannerKind>,
     quiet: bool,
 ) -> Result<ExitCode> {
-    // The last seed is first + count - 1 (count is at least 1): u64::MAX itself is a seed.
-    let Some(last) = first.checked_add(count - 1) else {
-        bail!(
-            "--first {first} --count {count}: the seeds run past {}",
-            u64::MAX
-        );
-    };
+    let seeds = seed_range(first, count)?;
     let mut runs = Vec::with_capacity(count as usize);
     let mut progress = Progress::new(count, "cities", quiet);
-    for seed in first..=last {
+    for seed in seeds {
         let mut s = crate::scenario::with_vehicle(echelon::generate::city(seed)?)?;
         if let Some(p) = planner {
             s.planner = p;
@@ -219,6 +207,18 @@ pub fn cities(
     progress.finish();
     print!("{}", report::seeds(&runs));
     Ok(ExitCode::SUCCESS)
+}
+
+/// `--first` and `--count` as the seeds they name: the last is first + count - 1 (count is at
+/// least 1), so u64::MAX itself is a seed.
+fn seed_range(first: u64, count: u64) -> Result<std::ops::RangeInclusive<u64>> {
+    match first.checked_add(count - 1) {
+        Some(last) => Ok(first..=last),
+        None => bail!(
+            "--first {first} --count {count}: the seeds run past {}",
+            u64::MAX
+        ),
+    }
 }
 
 /// Flies a mission to its end, with a progress bar on a terminal for long runs; `after_step`

@@ -6,17 +6,8 @@ use std::fmt::Write;
 use echelon::Run;
 use echelon::metrics::Metrics;
 
-use crate::report::lower_median;
-
-/// `v` to `digits` places; a dash for NaN, a figure with no row to take it over (a swarm that
-/// never left gathering).
-fn shown(v: f64, digits: usize) -> String {
-    if v.is_nan() {
-        "–".into()
-    } else {
-        format!("{v:.digits$}")
-    }
-}
+// A figure with no row to take it over (a swarm that never left gathering) is NaN: a dash.
+use crate::report::{lower_median, shown};
 
 /// A run's lines (empty for a small swarm).
 pub fn run_lines(m: &Metrics) -> String {

@@ -118,8 +118,7 @@ pub fn list() -> Result<ExitCode> {
 
 /// `echelon validate`: reads a scenario file and says what it holds, without flying it.
 pub fn validate(file: &Path) -> Result<ExitCode> {
-    // A file, or a built-in's name, as every other command takes it.
-    // As the commands that fly it take it: `--vehicle` applied.
+    // A file or a built-in's name, `--vehicle` applied, as the commands that fly it take it.
     let s = match file.to_str() {
         Some(name) => load(name)?,
         None => with_vehicle(Scenario::load(file)?)?,

@@ -74,26 +74,20 @@ fn bad_input_exits_non_zero_and_writes_nothing() {
     assert_eq!(o.status.code(), Some(1), "{o:?}");
     assert!(String::from_utf8_lossy(&o.stderr).contains("more runs than"));
     // The last seed is a seed: u64::MAX and no more.
-    let last = echelon(&[
-        "-q",
-        "seeds",
-        "paper-5uav",
-        "--first",
-        "18446744073709551615",
-        "--count",
-        "1",
-    ]);
+    let from_last = |count: &str| {
+        let args = [
+            "-q",
+            "seeds",
+            "paper-5uav",
+            "--first",
+            "18446744073709551615",
+            "--count",
+        ];
+        echelon(&[&args[..], &[count]].concat())
+    };
+    let last = from_last("1");
     assert!(last.status.success(), "{last:?}");
-    let past = echelon(&[
-        "-q",
-        "seeds",
-        "paper-5uav",
-        "--first",
-        "18446744073709551615",
-        "--count",
-        "2",
-    ]);
-    assert_eq!(past.status.code(), Some(1));
+    assert_eq!(from_last("2").status.code(), Some(1));
     assert_eq!(echelon(&["--help"]).status.code(), Some(0));
 }
 
