@@ -4,14 +4,14 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
+use echelon::Run;
 use echelon::output::{
     remove_stale, write_events, write_metrics, write_run_files, write_trajectory,
 };
 use echelon::world::Obstacle;
-use echelon::{Algorithm, Run};
 use glam::DVec3;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
-use pyo3::exceptions::{PyIndexError, PyOSError, PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyIndexError, PyOSError, PyRuntimeError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -88,14 +88,11 @@ impl Mission {
         seed: Option<u64>,
         algorithm: Option<&str>,
     ) -> PyResult<Mission> {
-        let mut s = scenario.inner.clone();
-        if let Some(a) = algorithm {
-            let a = a
-                .parse::<Algorithm>()
-                .map_err(|e| PyValueError::new_err(format!("algorithm: {e}")))?;
-            // Refused as the file would be if it named that algorithm.
-            s = s.with_algorithm(a).map_err(|e| scenario_error(py, e))?;
-        }
+        // Refused as the file would be if it named that algorithm.
+        let mut s = match algorithm {
+            Some(a) => scenario.with_algorithm(py, a)?.inner,
+            None => scenario.inner.clone(),
+        };
         if let Some(seed) = seed {
             s = s.with_seed(seed).map_err(|e| scenario_error(py, e))?;
         }

@@ -99,7 +99,7 @@ impl Scenario {
     }
 
     /// The same scenario flown by `algorithm`, refused where its file naming it would be.
-    fn with_algorithm(&self, py: Python<'_>, algorithm: &str) -> PyResult<Scenario> {
+    pub(crate) fn with_algorithm(&self, py: Python<'_>, algorithm: &str) -> PyResult<Scenario> {
         let a = algorithm
             .parse::<echelon::Algorithm>()
             .map_err(|e| pyo3::exceptions::PyValueError::new_err(format!("algorithm: {e}")))?;

@@ -15,6 +15,7 @@ import pandas as pd
 import pytest
 
 import echelon
+from conftest import interrupted
 
 REPO = pathlib.Path(__file__).resolve().parents[3]
 THREE_DOWN = REPO / "scenarios" / "field-6uav-3down.toml"
@@ -242,28 +243,14 @@ def test_a_path_is_taken_wherever_a_scenario_is():
 
 
 def test_ctrl_c_stops_a_run_between_two_steps_and_leaves_the_mission_unfinished():
-    import signal
-    import sys
-    import time
-
     # Found by review: run() held the interrupt until the whole mission had flown.
-    child = subprocess.Popen(
-        [sys.executable, "-c", "import signal; "
-         "signal.signal(signal.SIGINT, signal.default_int_handler); "
-         "import echelon; m = echelon.Mission('swarm-10k'); print('go', flush=True)\n"
-         "try:\n    m.run()\nexcept KeyboardInterrupt:\n"
-         "    print('stopped', m.iteration, m.running, flush=True)"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    code, out, err, took = interrupted(
+        "import echelon; m = echelon.Mission('swarm-10k'); print('go', flush=True)\n"
+        "try:\n    m.run()\nexcept KeyboardInterrupt:\n"
+        "    print('stopped', m.iteration, m.running, flush=True)"
     )
-    assert child.stdout.readline().strip() == "go"
-    time.sleep(1.0)
-    child.send_signal(signal.SIGINT)
-    started = time.monotonic()
-    out, err = child.communicate(timeout=60)
-    assert time.monotonic() - started < 5, "stopped within a slice of steps"
-    assert child.returncode == 0, err[-500:]
+    assert took < 5, "stopped within a slice of steps"
+    assert code == 0, err[-500:]
     word, iteration, running = out.split()
     assert word == "stopped" and int(iteration) > 0 and running == "True", out
 

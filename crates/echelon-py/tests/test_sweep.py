@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 
 import echelon
+from conftest import interrupted
 from test_echelon import cli
 
 
@@ -94,28 +95,13 @@ def test_bad_sweep_choices_are_refused():
 
 
 def test_ctrl_c_stops_a_sweep():
-    import signal
-    import sys
-    import time
-
-    # Python leaves SIGINT ignored if it started ignored (a child of a shell's background job):
-    # the child takes Ctrl-C as an interactive Python does, however this test was started.
-    child = subprocess.Popen(
-        [sys.executable, "-c", "import signal; "
-         "signal.signal(signal.SIGINT, signal.default_int_handler); "
-         "import echelon; print('go', flush=True); "
-         "echelon.sweep('field-6uav-3down', 1000000, vary='faults')"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    code, _, err, took = interrupted(
+        "import echelon; print('go', flush=True); "
+        "echelon.sweep('field-6uav-3down', 1000000, vary='faults')",
+        timeout=30,
     )
-    assert child.stdout.readline().strip() == "go"
-    time.sleep(1.0)
-    child.send_signal(signal.SIGINT)
-    started = time.monotonic()
-    _, err = child.communicate(timeout=30)
-    assert time.monotonic() - started < 10
-    assert child.returncode != 0 and "KeyboardInterrupt" in err, err[-500:]
+    assert took < 10
+    assert code != 0 and "KeyboardInterrupt" in err, err[-500:]
 
 
 def test_a_sweep_flies_the_scenarios_own_algorithm_by_default():
