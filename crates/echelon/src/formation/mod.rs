@@ -100,6 +100,19 @@ pub struct Link {
     pub desired: f64,
 }
 
+/// Member `own`'s row of the complete graph (see [`Formation::complete_row`]).
+#[derive(Clone, Copy, Debug)]
+pub struct CompleteRow<'a> {
+    /// Its own rank: the entry that is not a link.
+    pub own: usize,
+    /// The members by rank.
+    pub members: &'a [usize],
+    /// Every member's slot offset, by member.
+    pub offsets: &'a [Option<DVec2>],
+    /// d_ij by rank (NaN: no slot, not a link).
+    pub desired: &'a [f64],
+}
+
 impl Formation {
     /// Builds the shape for `members` and assigns its slots (SPEC 4.2).
     ///
@@ -262,6 +275,25 @@ impl Formation {
                 }
             }
         }
+    }
+
+    /// The complete graph's row of member i: its own rank, the members in order, their slot
+    /// offsets by member and its d_ij to each (NaN for a member with no slot); `None` in the
+    /// sparse graph or for a member with no rank. The same links as [`Formation::each_link`],
+    /// for the loops that want the row itself.
+    #[inline]
+    pub fn complete_row(&self, i: usize) -> Option<CompleteRow<'_>> {
+        let Desired::Complete { rank, table } = &self.desired else {
+            return None;
+        };
+        let m = self.members.len();
+        let r = rank.get(i).map(|&r| r as usize).filter(|&r| r < m)?;
+        Some(CompleteRow {
+            own: r,
+            members: &self.members,
+            offsets: &self.offsets,
+            desired: &table[r * m..(r + 1) * m],
+        })
     }
 
     /// Whether this is a large swarm's formation (more than [`EXACT_MAX`] members, sparse graph).
@@ -448,118 +480,4 @@ fn sparse_graph(offsets: &[Option<DVec2>], members: &[usize]) -> Vec<Row> {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn assignment_respects_heading_and_desired_distances() {
-        let positions: Vec<DVec3> = [[0.0, 0.0], [3.0, 0.0], [1.5, 2.0]]
-            .iter()
-            .map(|p| DVec3::new(p[0], p[1], 5.0))
-            .collect();
-        let anchor = DVec3::new(1.5, 0.8, 5.0);
-        let heading = DVec2::new(0.0, 1.0);
-        let f = Formation::assign(
-            &ShapeKind::Auto,
-            1.5,
-            &[0, 1, 2],
-            &positions,
-            anchor,
-            heading,
-            None,
-        );
-        assert_eq!(f.shape, "triangle");
-        for (i, j) in [(0, 1), (1, 2), (0, 2)] {
-            assert!((f.desired_distance(i, j).unwrap() - 1.5).abs() < 1e-12);
-        }
-        // The top vertex points along the heading (+y) and goes to member 2, the one up there.
-        let top = f.offset(2).unwrap();
-        assert!(top.x.abs() < 1e-12 && top.y > 0.0);
-        assert!((f.radius - 1.5 / 3f64.sqrt()).abs() < 1e-12);
-    }
-
-    #[test]
-    fn lt_leader_takes_the_top_at_offset_zero() {
-        let positions: Vec<DVec3> = (0..4).map(|k| DVec3::new(k as f64, 0.0, 5.0)).collect();
-        let f = Formation::assign(
-            &ShapeKind::Auto,
-            1.5,
-            &[0, 1, 2, 3],
-            &positions,
-            positions[0],
-            DVec2::X,
-            Some(0),
-        );
-        assert_eq!(f.offset(0), Some(DVec2::ZERO));
-        assert!(
-            (1..4).all(|m| f.offset(m).unwrap().x < 0.0),
-            "followers behind the leader"
-        );
-        assert!(
-            (f.desired_distance(0, 1).unwrap() - 1.5).abs() < 1e-9
-                || (f.desired_distance(0, 3).unwrap() - 1.5).abs() < 1e-9
-        );
-    }
-
-    #[test]
-    fn large_swarms_get_a_sparse_graph_of_the_nearest_slots() {
-        let n = 400;
-        let positions: Vec<DVec3> = (0..n)
-            .map(|k| DVec3::new((k % 20) as f64 * 2.0, (k / 20) as f64 * 2.0, 5.0))
-            .collect();
-        let members: Vec<usize> = (0..n).collect();
-        let f = Formation::assign(
-            &ShapeKind::Grid,
-            1.5,
-            &members,
-            &positions,
-            DVec3::new(19.0, 19.0, 5.0),
-            DVec2::X,
-            None,
-        );
-        for i in 0..n {
-            let near: Vec<usize> = f.neighbours(i).collect();
-            assert_eq!(near.len(), SPARSE_NEIGHBOURS, "member {i}");
-            // Brute force: the chosen slots are as near as the 8 nearest can be (ties aside).
-            let oi = f.offset(i).unwrap();
-            let mut all: Vec<f64> = (0..n)
-                .filter(|&j| j != i)
-                .map(|j| (f.offset(j).unwrap() - oi).length())
-                .collect();
-            all.sort_by(f64::total_cmp);
-            let mut chosen: Vec<f64> = near
-                .iter()
-                .map(|&j| (f.offset(j).unwrap() - oi).length())
-                .collect();
-            chosen.sort_by(f64::total_cmp);
-            assert_eq!(chosen, all[..SPARSE_NEIGHBOURS], "member {i}");
-        }
-        let small = Formation::assign(
-            &ShapeKind::Grid,
-            1.5,
-            &members[..EXACT_MAX],
-            &positions,
-            DVec3::ZERO,
-            DVec2::X,
-            None,
-        );
-        assert_eq!(small.neighbours(0).count(), EXACT_MAX - 1, "complete graph");
-    }
-
-    #[test]
-    fn remove_drops_a_member() {
-        let positions: Vec<DVec3> = (0..3).map(|k| DVec3::new(k as f64, 1.0, 5.0)).collect();
-        let mut f = Formation::assign(
-            &ShapeKind::Auto,
-            1.5,
-            &[0, 1, 2],
-            &positions,
-            DVec3::ZERO,
-            DVec2::X,
-            None,
-        );
-        f.remove(1);
-        assert_eq!(f.members(), &[0, 2]);
-        assert!(f.desired_distance(0, 1).is_none());
-    }
-}
+mod tests;

@@ -302,6 +302,18 @@ fn member_phi<const FLAT: bool, const EVERYONE: bool>(
     let x = position[i];
     let oi = f.offset(i).unwrap_or_default();
     let mut phi = Phi::new(x, r.virtual_leader.map(|a| (a, oi.length())));
+    // The complete graph's row read straight: the same links in the same order.
+    if FLAT
+        && EVERYONE
+        && let Some(row) = f.complete_row(i)
+    {
+        for (k, (&j, &d)) in row.members.iter().zip(row.desired).enumerate() {
+            if k != row.own && !d.is_nan() && status[j] == Status::Active {
+                phi.add(position[j], d);
+            }
+        }
+        return phi.value().unwrap_or(isolated);
+    }
     f.each_link(i, |l| {
         let p = position[l.member];
         if status[l.member] == Status::Active && (EVERYONE || linked((x - p).length(), range)) {

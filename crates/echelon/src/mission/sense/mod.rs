@@ -223,15 +223,18 @@ impl<'a> Seen<'a> {
         let status = &self.swarm.status;
         let x = position[i];
         let r = self.params.epsilon_r;
-        let visit = |j: usize| {
-            if j != i && status[j].is_physical() && (x - position[j]).length() <= r {
-                out.push(j as u32);
-            }
-        };
         if position.len() <= GRID_FROM {
-            (0..position.len()).for_each(visit);
+            for (j, (p, s)) in position.iter().zip(status).enumerate() {
+                if j != i && s.is_physical() && (x - *p).length() <= r {
+                    out.push(j as u32);
+                }
+            }
         } else {
-            self.bodies.near(x, r, visit);
+            self.bodies.near(x, r, |j| {
+                if j != i && status[j].is_physical() && (x - position[j]).length() <= r {
+                    out.push(j as u32);
+                }
+            });
         }
     }
 
@@ -294,6 +297,26 @@ impl<'a> Seen<'a> {
     ) {
         let f = &self.formed.formation;
         out.clear();
+        // Perfect links in a complete graph with no slides, the common small swarm: the row
+        // read straight, the same links in the same order as the general loop below.
+        if let (Some(known), None, Some(row)) = (self.known_all, self.slid, f.complete_row(i)) {
+            out.reserve(row.members.len());
+            for (k, (&j, &desired)) in row.members.iter().zip(row.desired).enumerate() {
+                let heard = mask == u64::MAX || mask & 1u64.checked_shl(k as u32).unwrap_or(0) != 0;
+                if k == row.own || desired.is_nan() || !heard {
+                    continue;
+                }
+                let position = known[j];
+                if keep(j, position) {
+                    out.push(Neighbour {
+                        position,
+                        offset: row.offsets[j].unwrap_or_default() - origin,
+                        desired,
+                    });
+                }
+            }
+            return;
+        }
         let neighbour = |l: Link, position: DVec3| Neighbour {
             position,
             offset: f.offset(l.member).unwrap_or_default() - origin,

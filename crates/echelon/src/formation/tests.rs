@@ -1,0 +1,171 @@
+use super::*;
+
+#[test]
+fn assignment_respects_heading_and_desired_distances() {
+    let positions: Vec<DVec3> = [[0.0, 0.0], [3.0, 0.0], [1.5, 2.0]]
+        .iter()
+        .map(|p| DVec3::new(p[0], p[1], 5.0))
+        .collect();
+    let anchor = DVec3::new(1.5, 0.8, 5.0);
+    let heading = DVec2::new(0.0, 1.0);
+    let f = Formation::assign(
+        &ShapeKind::Auto,
+        1.5,
+        &[0, 1, 2],
+        &positions,
+        anchor,
+        heading,
+        None,
+    );
+    assert_eq!(f.shape, "triangle");
+    for (i, j) in [(0, 1), (1, 2), (0, 2)] {
+        assert!((f.desired_distance(i, j).unwrap() - 1.5).abs() < 1e-12);
+    }
+    // The top vertex points along the heading (+y) and goes to member 2, the one up there.
+    let top = f.offset(2).unwrap();
+    assert!(top.x.abs() < 1e-12 && top.y > 0.0);
+    assert!((f.radius - 1.5 / 3f64.sqrt()).abs() < 1e-12);
+}
+
+#[test]
+fn lt_leader_takes_the_top_at_offset_zero() {
+    let positions: Vec<DVec3> = (0..4).map(|k| DVec3::new(k as f64, 0.0, 5.0)).collect();
+    let f = Formation::assign(
+        &ShapeKind::Auto,
+        1.5,
+        &[0, 1, 2, 3],
+        &positions,
+        positions[0],
+        DVec2::X,
+        Some(0),
+    );
+    assert_eq!(f.offset(0), Some(DVec2::ZERO));
+    assert!(
+        (1..4).all(|m| f.offset(m).unwrap().x < 0.0),
+        "followers behind the leader"
+    );
+    assert!(
+        (f.desired_distance(0, 1).unwrap() - 1.5).abs() < 1e-9
+            || (f.desired_distance(0, 3).unwrap() - 1.5).abs() < 1e-9
+    );
+}
+
+#[test]
+fn large_swarms_get_a_sparse_graph_of_the_nearest_slots() {
+    let n = 400;
+    let positions: Vec<DVec3> = (0..n)
+        .map(|k| DVec3::new((k % 20) as f64 * 2.0, (k / 20) as f64 * 2.0, 5.0))
+        .collect();
+    let members: Vec<usize> = (0..n).collect();
+    let f = Formation::assign(
+        &ShapeKind::Grid,
+        1.5,
+        &members,
+        &positions,
+        DVec3::new(19.0, 19.0, 5.0),
+        DVec2::X,
+        None,
+    );
+    for i in 0..n {
+        let near: Vec<usize> = f.neighbours(i).collect();
+        assert_eq!(near.len(), SPARSE_NEIGHBOURS, "member {i}");
+        // Brute force: the chosen slots are as near as the 8 nearest can be (ties aside).
+        let oi = f.offset(i).unwrap();
+        let mut all: Vec<f64> = (0..n)
+            .filter(|&j| j != i)
+            .map(|j| (f.offset(j).unwrap() - oi).length())
+            .collect();
+        all.sort_by(f64::total_cmp);
+        let mut chosen: Vec<f64> = near
+            .iter()
+            .map(|&j| (f.offset(j).unwrap() - oi).length())
+            .collect();
+        chosen.sort_by(f64::total_cmp);
+        assert_eq!(chosen, all[..SPARSE_NEIGHBOURS], "member {i}");
+    }
+    let small = Formation::assign(
+        &ShapeKind::Grid,
+        1.5,
+        &members[..EXACT_MAX],
+        &positions,
+        DVec3::ZERO,
+        DVec2::X,
+        None,
+    );
+    assert_eq!(small.neighbours(0).count(), EXACT_MAX - 1, "complete graph");
+}
+
+#[test]
+fn remove_drops_a_member() {
+    let positions: Vec<DVec3> = (0..3).map(|k| DVec3::new(k as f64, 1.0, 5.0)).collect();
+    let mut f = Formation::assign(
+        &ShapeKind::Auto,
+        1.5,
+        &[0, 1, 2],
+        &positions,
+        DVec3::ZERO,
+        DVec2::X,
+        None,
+    );
+    f.remove(1);
+    assert_eq!(f.members(), &[0, 2]);
+    assert!(f.desired_distance(0, 1).is_none());
+}
+
+#[test]
+fn the_complete_rows_are_the_links_in_order() {
+    let links = |f: &Formation, i: usize| {
+        let mut out = Vec::new();
+        f.each_link(i, |l| {
+            out.push((l.entry as usize, l.member, l.desired.to_bits()))
+        });
+        out
+    };
+    let from_row = |f: &Formation, i: usize| {
+        let row = f.complete_row(i).expect("a complete graph");
+        let entries = row.members.iter().zip(row.desired).enumerate();
+        let linked = entries.filter(|&(k, (_, d))| k != row.own && !d.is_nan());
+        linked
+            .map(|(k, (&j, d))| (k, j, d.to_bits()))
+            .collect::<Vec<_>>()
+    };
+    let positions: Vec<DVec3> = (0..7)
+        .map(|i| DVec3::new(i as f64, 0.3 * i as f64, 5.0))
+        .collect();
+    let members: Vec<usize> = (0..7).collect();
+    let (anchor, heading) = (DVec3::new(3.0, 1.0, 5.0), DVec2::Y);
+    let mut f = Formation::assign(
+        &ShapeKind::Grid,
+        1.0,
+        &members,
+        &positions,
+        anchor,
+        heading,
+        None,
+    );
+    // A member dropped, then one counted in again before its slot is assigned (no offset).
+    f.remove(2);
+    f.add(2);
+    for i in 0..7 {
+        assert_eq!(from_row(&f, i), links(&f, i), "member {i}");
+        assert_eq!(f.complete_row(i).unwrap().offsets[3], f.offset(3));
+    }
+    assert!(
+        f.complete_row(2)
+            .is_some_and(|r| r.desired.iter().all(|d| d.is_nan()))
+    );
+    // The sparse graph of a large swarm has no complete rows.
+    let n = 2 * EXACT_MAX;
+    let positions: Vec<DVec3> = (0..n).map(|i| DVec3::new(i as f64, 0.0, 5.0)).collect();
+    let members: Vec<usize> = (0..n).collect();
+    let big = Formation::assign(
+        &ShapeKind::Grid,
+        1.0,
+        &members,
+        &positions,
+        anchor,
+        heading,
+        None,
+    );
+    assert!(big.complete_row(0).is_none() && !links(&big, 0).is_empty());
+}
