@@ -45,6 +45,7 @@
 
 pub mod builtin;
 pub mod control;
+pub mod distances;
 pub mod dynamics;
 pub mod faults;
 pub mod flocking;

@@ -5,6 +5,7 @@ use glam::DVec3;
 use super::clearance::Clearance;
 use super::pairs::{PairScratch, close_pairs_among};
 use super::{FlightMetrics, FormationErrorMetrics, PhaseMetrics, Phases};
+use crate::distances::Distances;
 use crate::record::{Phase, Row};
 use crate::spatial::{CellGrid, GRID_FROM};
 use crate::world::{Obstacle, Status};
@@ -14,6 +15,15 @@ fn phase_index(p: Phase) -> usize {
         Phase::Gathering => 0,
         Phase::Flight => 1,
     }
+}
+
+/// What a row's bodies are indexed by, for its closest pair.
+#[derive(Clone, Copy, Debug)]
+pub enum BodyIndex<'a> {
+    /// The physical bodies by cell (a large swarm).
+    Cells(&'a CellGrid),
+    /// Every pair's distance at the row's positions (a small swarm).
+    Pairs(&'a Distances),
 }
 
 /// Running totals over rows (SPEC 6 definitions).
@@ -119,11 +129,11 @@ impl MetricsAccumulator {
         self
     }
 
-    /// Takes in the next row. `grid`, when given, holds exactly the row's physical bodies by
-    /// cell (any cell size): the closest pair is searched through it instead of a grid of its
-    /// own. `obstacles` are the last row's unless [`MetricsAccumulator::world_changed`] says
-    /// otherwise.
-    pub fn observe(&mut self, row: &Row, obstacles: &[Obstacle], grid: Option<&CellGrid>) {
+    /// Takes in the next row. `index`, when given, holds the row's physical bodies by cell (any
+    /// cell size), or every pair's distance at the row's positions: the closest pair is found
+    /// through it instead of a grid or a sweep of its own. `obstacles` are the last row's
+    /// unless [`MetricsAccumulator::world_changed`] says otherwise.
+    pub fn observe(&mut self, row: &Row, obstacles: &[Obstacle], index: Option<BodyIndex>) {
         let k = phase_index(row.phase);
         let (prev, prev_status) = &mut self.previous;
         // The largest step of a body since the last row, and the largest step relative to
@@ -164,7 +174,7 @@ impl MetricsAccumulator {
         if self.pair_floor.above(self.min_separation.max(contact)) {
             self.last_closest = 1.5 * self.pair_floor.ceiling();
         } else {
-            let (closest, touching) = self.closest_pair(row.positions, grid);
+            let (closest, touching) = self.closest_pair(row.positions, index);
             self.searched[0] += 1;
             self.pair_floor = Floor::found(closest);
             self.last_closest = 1.5 * closest;
@@ -202,8 +212,15 @@ impl MetricsAccumulator {
     }
 
     /// The closest pair among the row's bodies and the pairs in contact, exactly.
-    fn closest_pair(&mut self, positions: &[DVec3], grid: Option<&CellGrid>) -> (f64, u64) {
+    fn closest_pair(&mut self, positions: &[DVec3], index: Option<BodyIndex>) -> (f64, u64) {
         let contact = 2.0 * self.uav_radius;
+        let grid = match index {
+            Some(BodyIndex::Pairs(pairs)) if pairs.len() == positions.len() => {
+                return pairs.close_pairs_among(&self.bodies, contact);
+            }
+            Some(BodyIndex::Cells(grid)) => Some(grid),
+            _ => None,
+        };
         let reach = self.last_closest.max(contact);
         let own;
         let grid = match grid {
@@ -315,6 +332,8 @@ mod tests {
         let mut status = vec![Status::Active; n];
         let mut world = vec![column(0.0), column(6.0)];
         let mut acc = MetricsAccumulator::new(n, 0.1);
+        // The same rows with every pair's distance given.
+        let (mut indexed, mut table) = (acc.clone(), crate::distances::Distances::default());
         let (mut least_pair, mut least_clear, mut contacts) = (f64::INFINITY, f64::INFINITY, 0);
         for t in 0..600u64 {
             // Small steps towards +x, now and then a member that jumps next to another and
@@ -340,6 +359,7 @@ mod tests {
                         height: 10.0,
                     });
                     acc.world_changed();
+                    indexed.world_changed();
                 }
                 _ => {}
             }
@@ -364,6 +384,11 @@ mod tests {
             assert_eq!(acc.min_separation(), Some(least_pair), "row {t}");
             assert_eq!(acc.min_obstacle_clearance(), Some(least_clear), "row {t}");
             assert_eq!(acc.collisions(), contacts, "row {t}");
+            table.rebuild(&positions);
+            let row = flight(t, positions.clone(), status.clone());
+            indexed.observe(&row.row(), &world, Some(BodyIndex::Pairs(&table)));
+            assert_eq!(indexed.min_separation(), Some(least_pair), "row {t}");
+            assert_eq!(indexed.collisions(), contacts, "row {t}");
         }
         // Most rows were bounded, not searched: the test is of the bounds.
         let [pairs, clearances] = acc.searched_rows();

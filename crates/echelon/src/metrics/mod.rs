@@ -8,7 +8,7 @@ mod clearance;
 mod pairs;
 pub mod scale;
 
-pub use accumulator::MetricsAccumulator;
+pub use accumulator::{BodyIndex, MetricsAccumulator};
 pub use pairs::{PairScratch, close_pairs, close_pairs_among};
 
 use glam::DVec3;
@@ -55,6 +55,13 @@ impl Phi {
     #[inline]
     pub fn add(&mut self, p: DVec3, d: f64) {
         self.sum += (d - (self.position - p).length()).abs();
+        self.n += 1;
+    }
+
+    /// A neighbour at distance `r` (‖x_i − x_j‖, measured already) with desired distance `d`.
+    #[inline]
+    pub fn add_distance(&mut self, r: f64, d: f64) {
+        self.sum += (d - r).abs();
         self.n += 1;
     }
 

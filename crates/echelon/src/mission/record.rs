@@ -10,8 +10,9 @@ use super::parallel::Chunks;
 use super::scale::{Scale, ScaleInputs};
 use super::sense::Views;
 use super::state::SwarmState;
+use crate::distances::Distances;
 use crate::flocking::{Lattice, recorded_phi};
-use crate::metrics::{MetricsAccumulator, Phi, isolated_phi};
+use crate::metrics::{BodyIndex, MetricsAccumulator, Phi, isolated_phi};
 use crate::params::Params;
 use crate::record::{Frame, Phase, Row};
 use crate::spatial::GRID_FROM;
@@ -165,11 +166,11 @@ pub(crate) fn row(
     r: &Recording,
 ) {
     let p = r.params;
-    let (error, all_active) = formation_error(r, &mut rec.phis, chunks);
-    rec.phis_seen = (r.views_are_true && all_active).then_some(r.formed.epoch);
-    // The bodies indexed where they are now serve this row's windows, its closest pair and
-    // the next step's sensing.
+    // The bodies indexed where they are now serve this row's E, its windows, its closest pair
+    // and the next step's sensing.
     views.index_bodies(r.swarm, p.epsilon_r);
+    let (error, all_active) = formation_error(r, &views.index.pairs, &mut rec.phis, chunks);
+    rec.phis_seen = (r.views_are_true && all_active).then_some(r.formed.epoch);
     let recovery = log.recovery(r.t, error, p.error_threshold, |j| in_reach(r, views, j));
     // A pending row is taken as inside until it is settled.
     let in_recovery = recovery.standing != Standing::Outside;
@@ -182,7 +183,11 @@ pub(crate) fn row(
         formation_error: error,
         in_recovery,
     };
-    let grid = (r.swarm.len() > GRID_FROM).then_some(&views.index.bodies);
+    let index = Some(if r.swarm.len() > GRID_FROM {
+        BodyIndex::Cells(&views.index.bodies)
+    } else {
+        BodyIndex::Pairs(&views.index.pairs)
+    });
     let metrics = &mut rec.metrics;
     match &mut rec.scale {
         Some(scale) => {
@@ -200,11 +205,11 @@ pub(crate) fn row(
             // Each reads the row and the bodies' grid and keeps figures of its own: at scale,
             // side by side.
             rayon::join(
-                || metrics.observe(&row, r.obstacles, grid),
+                || metrics.observe(&row, r.obstacles, index),
                 || scale.observe(&inputs, log),
             );
         }
-        None => metrics.observe(&row, r.obstacles, grid),
+        None => metrics.observe(&row, r.obstacles, index),
     }
     // (row, active member) pairs breaching a fence (no pass over the members without one).
     if !r.fences.is_empty() {
@@ -256,7 +261,12 @@ fn in_reach(r: &Recording, views: &Views, j: usize) -> bool {
 /// neighbours N_i are the other active formation members within `comm_range` (all of them with
 /// the default infinite range), as in its own view; one with none counts [`isolated_phi`].
 /// Also whether every member of the formation is active.
-fn formation_error(r: &Recording, phis: &mut [f64], chunks: &mut Chunks) -> (f64, bool) {
+fn formation_error(
+    r: &Recording,
+    pairs: &Distances,
+    phis: &mut [f64],
+    chunks: &mut Chunks,
+) -> (f64, bool) {
     let f = &r.formed.formation;
     let status = &r.swarm.status;
     let active = |i: usize| status[i] == Status::Active && f.contains(i);
@@ -274,6 +284,24 @@ fn formation_error(r: &Recording, phis: &mut [f64], chunks: &mut Chunks) -> (f64
                 (true, _, _) if let Some(lattice) = r.lattice => {
                     let (position, status) = (&r.swarm.position, &r.swarm.status);
                     recorded_phi(i, position, status, f.members(), lattice).unwrap_or(isolated)
+                }
+                (true, true, true) if pairs.len() == r.swarm.len() => {
+                    let at = pairs.row(i);
+                    match f.complete_row(i) {
+                        Some(row) => {
+                            let x = r.swarm.position[i];
+                            let oi = f.offset(i).unwrap_or_default();
+                            let mut phi = Phi::new(x, r.virtual_leader.map(|a| (a, oi.length())));
+                            let links = row.members.iter().zip(row.desired).enumerate();
+                            for (k, (&j, &d)) in links {
+                                if k != row.own && !d.is_nan() && status[j] == Status::Active {
+                                    phi.add_distance(at[j], d);
+                                }
+                            }
+                            phi.value().unwrap_or(isolated)
+                        }
+                        None => member_phi::<true, true>(r, i, isolated),
+                    }
                 }
                 (true, true, true) => member_phi::<true, true>(r, i, isolated),
                 (true, true, false) => member_phi::<true, false>(r, i, isolated),
@@ -302,18 +330,6 @@ fn member_phi<const FLAT: bool, const EVERYONE: bool>(
     let x = position[i];
     let oi = f.offset(i).unwrap_or_default();
     let mut phi = Phi::new(x, r.virtual_leader.map(|a| (a, oi.length())));
-    // The complete graph's row read straight: the same links in the same order.
-    if FLAT
-        && EVERYONE
-        && let Some(row) = f.complete_row(i)
-    {
-        for (k, (&j, &d)) in row.members.iter().zip(row.desired).enumerate() {
-            if k != row.own && !d.is_nan() && status[j] == Status::Active {
-                phi.add(position[j], d);
-            }
-        }
-        return phi.value().unwrap_or(isolated);
-    }
     f.each_link(i, |l| {
         let p = position[l.member];
         if status[l.member] == Status::Active && (EVERYONE || linked((x - p).length(), range)) {

@@ -12,6 +12,7 @@ use super::parallel::{Chunk, Chunks};
 use super::state::SwarmState;
 use super::trust::trust;
 use crate::control::{LocalView, Neighbour, Sensed};
+use crate::distances::Distances;
 use crate::formation::{EXACT_MAX, Link};
 use crate::params::Params;
 use crate::potential::PushProfile;
@@ -50,6 +51,8 @@ pub(crate) struct Index {
     pub known_near: Vec<bool>,
     /// Every physical body by x–y cell (side ε_r), beyond [`GRID_FROM`] members.
     pub bodies: CellGrid,
+    /// Up to [`GRID_FROM`] members, every pair's distance.
+    pub pairs: Distances,
     /// The obstacles by cell, out to ε_r: what a member's push can feel.
     pub near: ObstacleIndex,
 }
@@ -65,18 +68,22 @@ impl Views {
                 known: Vec::new(),
                 known_near: Vec::new(),
                 bodies: CellGrid::default(),
+                pairs: Distances::default(),
                 near: ObstacleIndex::build(obstacles, epsilon_r),
             },
         }
     }
 
-    /// Indexes the physical bodies where they are now (beyond [`GRID_FROM`] members).
+    /// Indexes the physical bodies where they are now: by cell beyond [`GRID_FROM`] members,
+    /// every pair's distance up to it.
     pub fn index_bodies(&mut self, swarm: &SwarmState, epsilon_r: f64) {
         if swarm.len() > GRID_FROM {
             let status = &swarm.status;
             self.index
                 .bodies
                 .rebuild(&swarm.position, |j| status[j].is_physical(), epsilon_r);
+        } else {
+            self.index.pairs.rebuild(&swarm.position);
         }
     }
 }
@@ -92,6 +99,9 @@ pub(crate) struct Seen<'a> {
     pub obstacles: &'a [Obstacle],
     pub near: &'a ObstacleIndex,
     pub bodies: &'a CellGrid,
+    /// Up to [`GRID_FROM`] members: every pair's distance, if measured where they are now
+    /// (not if a position changed since the last record without the index rebuilt).
+    pairs: Option<&'a Distances>,
     /// The virtual leader, when received states are carried forward by its steps.
     carried_by: Option<DVec3>,
     /// The leader UAV (LT).
@@ -133,6 +143,7 @@ impl<'a> Seen<'a> {
             obstacles: &scenario.obstacles,
             near: &index.near,
             bodies: &index.bodies,
+            pairs: (!swarm.touched).then_some(&index.pairs),
             carried_by: carried_by(leader, params),
             uav: leader.uav(),
             // Each member carries what it received by its own steps: no one knowledge for all.
@@ -223,7 +234,17 @@ impl<'a> Seen<'a> {
         let status = &self.swarm.status;
         let x = position[i];
         let r = self.params.epsilon_r;
-        if position.len() <= GRID_FROM {
+        if let Some(pairs) = self.pairs.filter(|p| p.len() == position.len()) {
+            // Measured where the members are: at the record after the integration, or again in
+            // the sense stage after a position changed outside it.
+            let d = pairs.row(i);
+            for (j, (d, s)) in d.iter().zip(status).enumerate() {
+                debug_assert!(!s.is_physical() || *d == (x - position[j]).length());
+                if j != i && s.is_physical() && *d <= r {
+                    out.push(j as u32);
+                }
+            }
+        } else if position.len() <= GRID_FROM {
             for (j, (p, s)) in position.iter().zip(status).enumerate() {
                 if j != i && s.is_physical() && (x - *p).length() <= r {
                     out.push(j as u32);
