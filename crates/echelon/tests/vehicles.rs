@@ -92,6 +92,32 @@ fn a_lost_motor_flips_the_quadrotor_and_the_swarm_re_forms_around_it() {
     }
 }
 
+/// A vehicle that loses a motor on the ground (spawned there, before take-off) is downed: it
+/// leaves its envelope and the swarm re-forms without it, instead of waiting for it.
+#[test]
+fn a_motor_lost_on_the_ground_downs_the_vehicle() {
+    let base = builtin("field-6uav-3down").unwrap().unwrap();
+    let text = base
+        .source
+        .split("[[faults]]")
+        .next()
+        .unwrap()
+        .replace("max = [6.0, 6.0, 3.0]", "max = [6.0, 6.0, 0.05]");
+    assert!(text.contains("0.05"), "the spawn box is on the ground");
+    let tables = "[vehicle]\nmodel = \"quadrotor\"\nairframe = \"x500\"\n\
+                  [[faults]]\nat = 1\nuav = 3\nkind = \"motor_loss\"\n";
+    let run = fly(Scenario::from_toml_str(&format!("{text}\n{tables}"), "m").unwrap());
+    assert!(run.metrics.success, "{}", run.outcome.reason);
+    let q = (run.events.iter())
+        .find(|e| e.kind == EventKind::Quarantine && e.uav == Some(3))
+        .expect("member 3 leaves its envelope");
+    assert!(
+        q.detail.to_string().contains("stopped motor"),
+        "{}",
+        q.detail
+    );
+}
+
 /// The point model's members act on what they believe: the noise reaches the formation (the
 /// gathering's 1 mm altitude tolerance caps it well below GPS-like figures, see the README).
 #[test]
@@ -135,12 +161,26 @@ fn bad_vehicle_and_environment_tables_are_refused_by_key() {
             "environment.turbulence",
         ),
         ("[environment]\ngps_sigma = -0.1\n", "environment.gps_sigma"),
+        // A billion-second step: 5e11 inner steps, one iteration for weeks.
+        (
+            "[params]\ndt = 1e9\n[vehicle]\nmodel = \"double_integrator\"\n",
+            "vehicle.inner_rate",
+        ),
+        (
+            "[environment]\nturbulence_altitude = 50.0\n",
+            "environment.turbulence_altitude",
+        ),
+        (
+            "[vehicle]\nmodel = \"quadrotor\"\n[environment]\nturbulence = true\n",
+            "environment.turbulence",
+        ),
     ];
     for (tables, key) in cases {
         let e = Scenario::from_toml_str(&format!("{}\n{tables}", base.source), "bad.toml")
             .expect_err(tables);
         assert_eq!(e.file, "bad.toml");
         assert!(e.key.starts_with(key), "{tables}: {e}");
+        assert!(!e.reason.contains("Raw"), "no type names: {e}");
     }
     let motor = base
         .source

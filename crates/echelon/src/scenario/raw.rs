@@ -70,7 +70,10 @@ pub(super) struct RawEnvironment {
 
 /// A named intensity or W₂₀ in m/s.
 #[derive(Deserialize)]
-#[serde(untagged)]
+#[serde(
+    untagged,
+    expecting = "an intensity (\"none\", \"light\", \"moderate\", \"severe\") or W20 in m/s"
+)]
 pub(super) enum RawTurbulence {
     Named(String),
     Speed(f64),

@@ -12,6 +12,9 @@ const QUADROTOR_MIN_RATE: f64 = 200.0;
 
 /// The highest inner rate: 100 kHz is 10,000 inner steps an iteration at dt = 0.1 s.
 const MAX_RATE: f64 = 100_000.0;
+/// The most inner steps a physical model takes in one iteration (`inner_rate · dt`): more would
+/// hold one step for minutes, out of reach of an interrupt.
+const MAX_INNER_STEPS: f64 = 1_000_000.0;
 
 pub(super) fn validate_vehicle(
     r: &RawVehicle,
@@ -59,6 +62,17 @@ pub(super) fn validate_vehicle(
         return c.fail(
             "vehicle.inner_rate",
             format!("{inner_rate} Hz: at most {MAX_RATE} Hz"),
+        );
+    }
+    // A physical model integrates inner_rate·dt steps an iteration, uninterruptibly.
+    if kind != RawModel::Point && inner_rate * dt > MAX_INNER_STEPS {
+        return c.fail(
+            "vehicle.inner_rate",
+            format!(
+                "{inner_rate} Hz over params.dt = {dt} s is {:.3e} inner steps an iteration: at \
+                 most {MAX_INNER_STEPS:.0} (a smaller dt or inner_rate)",
+                inner_rate * dt
+            ),
         );
     }
     if inner_rate * dt < 1.0 {
@@ -176,6 +190,15 @@ pub(super) fn validate_environment(
         gps_sigma: deviation("gps_sigma", r.gps_sigma)?,
         gps_walk: deviation("gps_walk", r.gps_walk)?,
     };
+    if r.turbulence_altitude.is_some() && !quadrotor {
+        return c.fail(
+            "environment.turbulence_altitude",
+            format!(
+                "sets where turbulence is felt: needs vehicle.model = \"quadrotor\", not {:?}",
+                vehicle.model.as_str()
+            ),
+        );
+    }
     if env.windy() && !quadrotor {
         // Name what moves the air: a zero wind beside turbulence is not the culprit.
         let key = if env.wind != glam::DVec3::ZERO {

@@ -41,6 +41,8 @@ pub(crate) enum Broken {
     Ground(f64),
     /// Rotor speed over the limit, rad/s.
     Rotor(f64),
+    /// On the ground with a stopped motor: it cannot take off again.
+    Downed,
 }
 
 impl fmt::Display for Broken {
@@ -50,6 +52,7 @@ impl fmt::Display for Broken {
             Broken::Tilted(a) => write!(f, "tilted {:.1}°, past 90°", a.to_degrees()),
             Broken::Ground(v) => write!(f, "hit the ground at {v:.2} m/s"),
             Broken::Rotor(w) => write!(f, "rotor at {w:.0} rad/s, past its limit"),
+            Broken::Downed => write!(f, "on the ground with a stopped motor"),
         }
     }
 }
@@ -353,6 +356,12 @@ impl Member {
                         };
                         if impact > IMPACT {
                             self.broken = Some(Broken::Ground(impact));
+                            break;
+                        }
+                        // Softly, on three rotors (a large airframe rests level instead of
+                        // flipping): it never flies again, and the swarm must not wait for it.
+                        if motor_lost {
+                            self.broken = Some(Broken::Downed);
                             break;
                         }
                     }
