@@ -97,11 +97,26 @@ pub fn command(
         let median = lower_median(e());
         let max = e().fold(f64::NAN, f64::max);
         let speed = l * r;
-        let _ = writeln!(csv, "{l},{r},{speed},{seeds},{arrived},{median},{max}");
+        // No run of the cell flew: no figure (an empty field, a dash), not NaN.
+        let field = |v: f64| {
+            if v.is_nan() {
+                String::new()
+            } else {
+                v.to_string()
+            }
+        };
+        let pct = |v: f64| match v.is_nan() {
+            true => crate::report::shown(v, 2),
+            false => format!("{v:.2}%"),
+        };
+        let (m, x) = (field(median), field(max));
+        let _ = writeln!(csv, "{l},{r},{speed},{seeds},{arrived},{m},{x}");
         let _ = writeln!(
             table,
-            "{l:>8} {r:>8} {speed:>8.2} {:>9} {median:>9.2}% {max:>9.2}%",
-            format!("{arrived}/{seeds}")
+            "{l:>8} {r:>8} {speed:>8.2} {:>9} {:>10} {:>10}",
+            format!("{arrived}/{seeds}"),
+            pct(median),
+            pct(max)
         );
         cells.push(Cell {
             lambda: l,

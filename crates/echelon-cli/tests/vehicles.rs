@@ -249,3 +249,19 @@ fn compare_writes_each_runs_files_as_run_does() {
     }
     assert!(c.join("lt").join("vehicle.csv").exists());
 }
+
+#[test]
+fn a_stability_cell_where_nothing_flew_has_no_figure_not_nan() {
+    let dir = tempfile::tempdir().unwrap();
+    // A quadrotor's leader at 10 units a second (λ 0.05 at 200 Hz): no run gets to fly.
+    let args = ["--vehicle", "quadrotor", "stability", "field-6uav-3down"];
+    let cell = [
+        "--lambda", "0.05", "--rate", "200", "--seeds", "1", "-q", "--out",
+    ];
+    let o = echelon(&[&args[..], &cell[..], &[dir.path().to_str().unwrap()]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(dir.path().join("stability.csv")).unwrap();
+    assert_eq!(csv.lines().nth(1), Some("0.05,200,10,1,0,,"), "{csv}");
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(!table.contains("NaN") && table.contains('–'), "{table}");
+}
