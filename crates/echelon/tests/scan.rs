@@ -324,5 +324,39 @@ fn bad_areas_are_rejected_naming_the_key() {
         "mission.area",
         "only by \"scan\"",
     );
+    // Too many lanes to fly are refused before they are built (an overlap of 0.9999 once
+    // made a million lanes of points and ran out of memory), naming what makes them many.
+    assert_rejects(
+        &with("overlap = 0.1", "overlap = 0.9999"),
+        "mission.overlap",
+        "lanes across the area",
+    );
+    assert_rejects(
+        &with(
+            square,
+            "area = [[0.0, 0.0], [1e6, 0.0], [1e6, 1e6], [0.0, 1e6]]",
+        )
+        .replace("cell = 0.5", "cell = 1000.0"),
+        "mission.footprint",
+        "lanes across the area",
+    );
+    assert_rejects(
+        &with(
+            square,
+            "area = [[0.0, 0.0], [1e6, 0.0], [1e6, 3000.0], [0.0, 3000.0]]",
+        )
+        .replace("cell = 0.5", "cell = 1000.0"),
+        "mission.area",
+        "waypoints",
+    );
+    // An area wholly in a keep-out has nothing to scan.
+    let fence = "\n[[geofence]]\nkind = \"keep_out\"\n\
+                 polygon = [[-5.0, -5.0], [65.0, -5.0], [65.0, 45.0], [-5.0, 45.0]]\n\
+                 ceiling = 30.0\n";
+    assert_rejects(
+        &format!("{good}{fence}"),
+        "mission.area",
+        "no lane point the fences allow",
+    );
     assert!(Scenario::from_toml_str(&good, "good.toml").is_ok());
 }

@@ -194,6 +194,17 @@ fn bad_tasks_are_rejected_naming_the_key() {
         "mission.until",
         "must be from 1 to params.max_iterations",
     );
+    // A hold the mission cannot outlast (a huge one wrapped the clock: no hold at all).
+    for hold in ["20000", "18446744073709551615"] {
+        assert_rejects(
+            &with(
+                "task = \"waypoints\"",
+                &format!("task = \"waypoints\"\nhold = {hold}"),
+            ),
+            "mission.hold",
+            "must be below params.max_iterations",
+        );
+    }
     assert_rejects(
         &with("task = \"waypoints\"", "task = \"waypoints\"\nuntil = 200"),
         "mission.until",

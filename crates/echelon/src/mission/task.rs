@@ -165,7 +165,7 @@ impl Tasking {
         if last && self.task.kind != TaskKind::Patrol {
             return Passed::Done;
         }
-        self.holding = Some(row + self.task.hold);
+        self.holding = Some(row.saturating_add(self.task.hold));
         Passed::Next
     }
 
@@ -314,7 +314,7 @@ impl Tasking {
         let lane = self.lane.last().map_or(0, |l| l + 1);
         self.lane.extend(std::iter::repeat_n(lane, points.len()));
         self.waypoints.extend(points);
-        self.holding = Some(row + self.task.hold);
+        self.holding = Some(row.saturating_add(self.task.hold));
         Some((from, &self.waypoints[from..]))
     }
 

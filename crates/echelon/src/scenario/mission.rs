@@ -131,6 +131,13 @@ pub(super) fn validate_task(
     let goto = mission.is_none_or(|m| m.task == RawTaskKind::Goto);
     if let Some(m) = mission {
         m.refuse_unread(c)?;
+        // A hold the mission cannot outlast never ends (and a huge one wrapped the clock).
+        if let Some(h) = m.hold.filter(|&h| h >= max_iterations) {
+            return c.fail(
+                "mission.hold",
+                format!("must be below params.max_iterations ({max_iterations}), got {h}"),
+            );
+        }
     }
     let (target, tolerance) = match (target, goto) {
         (Some(t), true) => (t.position, t.tolerance),

@@ -14,6 +14,20 @@ use crate::task::{ScanArea, Task, TaskKind};
 const MAX_CELLS: f64 = 4.0e6;
 /// At most this many lanes.
 const MAX_LANES: usize = 2_000;
+/// The most waypoints a scan's lanes may hold (the lane points of a 1,000-unit square at the
+/// smallest footprint are far fewer).
+const MAX_POINTS: f64 = 4.0e6;
+
+/// The key to blame for too many lanes: the overlap if the lanes without it would do, else the
+/// footprint.
+fn lanes_at_fault(area: &ScanArea, band: (f64, f64), reach: f64) -> &'static str {
+    let (without, _) = area.lanes_bound(band, 0.0, reach);
+    if area.overlap > 0.0 && without <= MAX_LANES as f64 {
+        "mission.overlap"
+    } else {
+        "mission.footprint"
+    }
+}
 
 pub(super) fn validate_scan(
     m: &RawMission,
@@ -94,6 +108,20 @@ pub(super) fn validate_scan(
         radius: reach,
         epsilon_r: field.params.epsilon_r,
     };
+    // The lanes are built only if there are not too many to fly: bounded first.
+    let (most, points) = area.lanes_bound(band, overlap, reach);
+    if most > 2.0 * MAX_LANES as f64 {
+        return c.fail(
+            lanes_at_fault(&area, band, reach),
+            format!("{footprint} at overlap {overlap} needs about {most:.0} lanes across the area, more than {MAX_LANES}"),
+        );
+    }
+    if points > MAX_POINTS {
+        return c.fail(
+            "mission.area",
+            format!("its lanes would hold about {points:.0} waypoints, more than {MAX_POINTS:.0}: a smaller area"),
+        );
+    }
     let lanes = area.lanes(band, start, true, true, reach, z, clear);
     let count = lanes.len();
     let lanes: Vec<DVec3> = lanes.into_iter().flatten().collect();
@@ -105,8 +133,8 @@ pub(super) fn validate_scan(
     }
     if count > MAX_LANES {
         return c.fail(
-            "mission.footprint",
-            format!("{footprint} needs {count} lanes across the area, more than {MAX_LANES}"),
+            lanes_at_fault(&area, band, reach),
+            format!("{footprint} at overlap {overlap} needs {count} lanes across the area, more than {MAX_LANES}"),
         );
     }
     let tolerance = c.positive("mission.tolerance", m.tolerance.unwrap_or(0.1))?;

@@ -136,6 +136,21 @@ impl ScanArea {
         polygon_bounds(&self.polygon)
     }
 
+    /// At most how many lanes [`ScanArea::lanes`] makes for `band` at `overlap`, and how many
+    /// points they hold together (lanes `reach` longer at both ends): found before they are,
+    /// so that an area no mission could fly is refused without building it.
+    pub fn lanes_bound(&self, band: (f64, f64), overlap: f64, reach: f64) -> (f64, f64) {
+        let (ua, va) = self.axes();
+        let (lo, hi) = self.bounds();
+        let width = band.1 - band.0;
+        let step = (width * (1.0 - overlap)).max(1e-3);
+        // One lane a step from the first band's edge to the last's, and the last one clamped.
+        let lanes = ((hi.dot(va) - lo.dot(va) - width) / step).max(0.0).ceil() + 2.0;
+        let length = hi.dot(ua) - lo.dot(ua) + 2.0 * reach;
+        let points = (length / step.clamp(1.0, 10.0)).ceil().max(1.0) + 1.0;
+        (lanes, lanes * points)
+    }
+
     /// The lanes' direction `u` (along the bounding box's longer side) and the across `v`.
     pub fn axes(&self) -> (DVec2, DVec2) {
         let (lo, hi) = self.bounds();
