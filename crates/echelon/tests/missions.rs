@@ -444,12 +444,43 @@ fn e_over_no_flight_row_is_null_not_zero() {
     assert!(json["formation_error"]["final_pct"].as_f64().unwrap() > 0.0);
 }
 
-/// A line of three at a tight spacing (0.3, body radius 0.1) arrives: each member's push from
-/// a neighbour inside d_ij makes up at most half of the gap. Eq. 20's push alone is stiff
-/// there, and the line swung between two shapes every iteration until the stall rule ended it
-/// (0 of 8 seeds arrived).
+/// Lines at tight spacings (body radius 0.1) arrive: each member's push from a neighbour inside
+/// d_ij makes up at most half of the gap, its own pull toward d_ij counted in. Eq. 20's push
+/// alone is stiff there, and a line of three at 0.3 swung between two shapes every iteration
+/// until the stall rule ended it (0 of 8 seeds arrived); with the pull's share uncounted a line
+/// of five at 0.4 still swung in open air ("stalled 9.710 from the target" on seed 7; four at
+/// 0.4 on 2 of 10 seeds).
 #[test]
-fn a_tight_line_of_three_settles_and_arrives() {
+fn tight_lines_settle_and_arrive() {
+    let open = r#"
+name = "tight-line-5"
+[swarm]
+count = 5
+spawn = { kind = "random_box", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }
+[formation]
+shape = "line"
+spacing = 0.4
+[target]
+position = [24.0, 20.0, 5.0]
+tolerance = 0.1
+"#;
+    for (count, seeds) in [("5", [7, 3, 9]), ("4", [7, 9, 1])] {
+        for seed in seeds {
+            let text = open.replace("count = 5", &format!("count = {count}"));
+            let r = Mission::new(scenario(&text).with_seed(seed).unwrap())
+                .unwrap()
+                .run();
+            let m = &r.metrics;
+            assert!(m.success, "{count} seed {seed}: {}", r.outcome.reason);
+            assert_eq!(m.collisions, 0, "{count} seed {seed}");
+            // Flown at the leader's pace: hardly a hold (the swinging line held for hundreds).
+            let flight = &m.phases.flight;
+            assert!(
+                flight.hold_iterations < 20,
+                "{count} seed {seed}: {flight:?}"
+            );
+        }
+    }
     let text = r#"
 name = "tight-line"
 [swarm]

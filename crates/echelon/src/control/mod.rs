@@ -44,6 +44,9 @@ pub struct Sensed {
     /// `Some(d_ij)` for a formation member (it moves with the anchor; pushed only when closer
     /// than d_ij), `None` for any other body (a comm-lost UAV).
     pub desired: Option<f64>,
+    /// A formation member that is also one of the view's neighbours: the pull already moves
+    /// toward d_ij from it, and its push makes up only the rest of half the gap.
+    pub pulled: bool,
 }
 
 /// What member i knows at iteration t.
@@ -161,15 +164,25 @@ pub fn member_control<P: Potential + ?Sized>(
             }
         };
     }
-    let mut pull = match params.pull {
+    // `opens`: the part of a neighbour's gap its own pull term makes up this step (Eq. 8's
+    // target is d_ij from it; the mean's weight on the term, after the saturation), for the
+    // push's cap below; the other readings' share is left uncounted.
+    let (mut pull, opens) = match params.pull {
         PullReading::Saturated => {
             let mean = summed!(|a| a) / terms;
-            mean / mean.length().max(lambda_i)
+            let saturated = mean.length().max(lambda_i);
+            (mean / saturated, lambda_i / saturated / terms)
         }
         // Each term is a fraction of λ_i already: the mean.
-        PullReading::PerTerm => summed!(|a: DVec2| a / a.length().max(lambda_i)) / terms,
+        PullReading::PerTerm => (
+            summed!(|a: DVec2| a / a.length().max(lambda_i)) / terms,
+            0.0,
+        ),
         // Eq. 16 multiplies the plain sum by λ_i.
-        PullReading::UnitSum => summed!(|a: DVec2| a.try_normalize().unwrap_or(DVec2::ZERO)),
+        PullReading::UnitSum => (
+            summed!(|a: DVec2| a.try_normalize().unwrap_or(DVec2::ZERO)),
+            0.0,
+        ),
     };
 
     // Push (Eqs. 19–21) from every sensed body and obstacle surface within ε_r.
@@ -202,15 +215,14 @@ pub fn member_control<P: Potential + ?Sized>(
         match desired {
             None => add_push(profile, other, away, r, None),
             // Both members of a pair push apart at once: each makes up at most half of what
-            // the pair lacks of d_ij, or a push stiff at a tight spacing overshoots and the
-            // pair swings about d_ij (a line at spacing 0.3 with body radius 0.1).
-            Some(d) => add_push(
-                profile.within(d),
-                other,
-                away,
-                r,
-                Some(0.5 * (d - r) / lambda_i),
-            ),
+            // the pair lacks of d_ij, its pull's share from the other counted in, or a push
+            // stiff at a tight spacing overshoots and the pair swings about d_ij (a line of
+            // three at spacing 0.3 with body radius 0.1; of five at 0.4, the pull uncounted).
+            Some(d) => {
+                let half = 0.5 - if s.pulled { opens } else { 0.0 };
+                let most = half.max(0.0) * (d - r) / lambda_i;
+                add_push(profile.within(d), other, away, r, Some(most))
+            }
         }
     }
     let mut by_obstacle = false;

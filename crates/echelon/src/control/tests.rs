@@ -77,6 +77,7 @@ fn two_members_rushing_together_stop_short_of_each_other() {
     let sensed = [Sensed {
         position: other,
         desired: Some(1.5),
+        pulled: true,
     }];
     let neighbours = [Neighbour::new(
         other,
@@ -98,6 +99,7 @@ fn close_bodies_and_obstacles_push() {
     let sensed = [Sensed {
         position: DVec3::new(0.7, 0.0, 5.0),
         desired: None,
+        pulled: false,
     }];
     let obstacles = [Obstacle::Sphere {
         center: DVec3::new(1.0, 2.0, 5.0),
@@ -162,6 +164,7 @@ fn under_the_switch_a_near_neighbour_only_pushes_and_the_push_can_stay_in_x_y() 
     let sensed = [Sensed {
         position: there,
         desired: Some(1.5),
+        pulled: true,
     }];
     let v = LocalView {
         sensed: &sensed,
@@ -293,6 +296,7 @@ fn a_neighbours_push_makes_up_at_most_half_of_the_gap() {
         let sensed = [Sensed {
             position: DVec3::new(r, 0.0, 5.0),
             desired: Some(d),
+            pulled: false,
         }];
         let mut v = view(DVec3::new(0.0, 0.0, 5.0), DVec2::ZERO, &[]);
         v.sensed = &sensed;
@@ -314,4 +318,44 @@ fn a_neighbours_push_makes_up_at_most_half_of_the_gap() {
         (step - DVec3::new(-free, 0.0, 0.0)).length() < 1e-15,
         "{step}"
     );
+}
+
+/// A neighbour inside d_ij that the pull holds too: its push makes up half the gap less what
+/// the member's pull toward d_ij from it does (a fifth of the gap, unsaturated, in a view of
+/// four neighbours and the anchor), so that the pair, both doing so, opens by the gap and no
+/// more (a line of five at spacing 0.4 swung about its slots every iteration and stalled).
+#[test]
+fn a_pulled_neighbours_push_counts_the_pulls_share_of_the_gap() {
+    let p = Params::default();
+    let (lambda, d, r) = (0.1, 0.4, 0.35);
+    let me = DVec3::new(0.0, 0.0, 5.0);
+    // Three far neighbours exactly at their distances and the anchor at the member's slot:
+    // their terms are zero, and the pull is the close one's (d − r)/5 away from it.
+    let own = DVec2::ZERO;
+    let at = |x: f64, y: f64| DVec3::new(x, y, 5.0);
+    let mut n = vec![Neighbour::new(at(r, 0.0), DVec2::new(d, 0.0), own)];
+    for (x, y) in [(-0.8, 0.0), (0.0, 0.8), (0.0, -0.8)] {
+        n.push(Neighbour::new(at(x, y), DVec2::new(x, y), own));
+    }
+    let step = |pulled: bool| {
+        let sensed = [Sensed {
+            position: at(r, 0.0),
+            desired: Some(d),
+            pulled,
+        }];
+        let v = LocalView {
+            sensed: &sensed,
+            anchor: me,
+            ..view(me, own, &n)
+        };
+        member_control(&v, lambda, &p, &NewtonPotential).step
+    };
+    let gap = d - r;
+    let pull = gap / 5.0;
+    // Pulled: the pull's fifth and the push's capped rest make up half the gap together.
+    let held = step(true);
+    assert!((held.x + 0.5 * gap).abs() < 1e-12, "{held}");
+    // Not pulled (not heard this step): the push alone may make up half.
+    let alone = step(false);
+    assert!((alone.x + pull + 0.5 * gap).abs() < 1e-12, "{alone}");
 }

@@ -146,9 +146,18 @@ fn the_complete_rows_are_the_links_in_order() {
     // A member dropped, then one counted in again before its slot is assigned (no offset).
     f.remove(2);
     f.add(2);
+    // Each link's entry found from its two members, in either graph; nothing else is a link.
+    let entries_agree = |f: &Formation, i: usize, n: usize| {
+        let found: Vec<_> = (0..n)
+            .filter_map(|j| f.link_entry(i, j).map(|k| (k as usize, j)))
+            .collect();
+        let listed: Vec<_> = links(f, i).into_iter().map(|(k, j, _)| (k, j)).collect();
+        assert_eq!(found, listed, "member {i}");
+    };
     for i in 0..7 {
         assert_eq!(from_row(&f, i), links(&f, i), "member {i}");
         assert_eq!(f.complete_row(i).unwrap().offsets[3], f.offset(3));
+        entries_agree(&f, i, 7);
     }
     assert!(
         f.complete_row(2)
@@ -168,4 +177,7 @@ fn the_complete_rows_are_the_links_in_order() {
         None,
     );
     assert!(big.complete_row(0).is_none() && !links(&big, 0).is_empty());
+    for i in [0, 5, n - 1] {
+        entries_agree(&big, i, n);
+    }
 }

@@ -30,7 +30,7 @@ pub(crate) fn trust(seen: &Seen, i: usize, mask: u64, chunk: &mut Chunk) {
     if !seen.flies(i) {
         let k = i - *first;
         let ids = &sensed[sensed_start[k] as usize..];
-        seen.bodies_of(i, ids, bodies);
+        seen.bodies_of(i, mask, ids, bodies);
     }
     seen.distrust(i, neighbours, bodies);
     trusted.extend_from_slice(neighbours);

@@ -396,13 +396,18 @@ impl<'a> Seen<'a> {
     }
 
     /// The bodies `ids` as member i senses them, into `out`: a formation member with its
-    /// desired distance (it moves with the anchor; pushed only when closer than d_ij).
-    pub fn bodies_of(&self, i: usize, ids: &[u32], out: &mut Vec<Sensed>) {
+    /// desired distance (it moves with the anchor; pushed only when closer than d_ij), and
+    /// whether it is one of the neighbours (bits of `mask`) the view's pull holds.
+    pub fn bodies_of(&self, i: usize, mask: u64, ids: &[u32], out: &mut Vec<Sensed>) {
         let f = &self.formed.formation;
         out.clear();
-        let sensed = |j: u32| Sensed {
-            position: self.swarm.position[j as usize],
-            desired: f.desired_distance(i, j as usize),
+        let sensed = |j: u32| {
+            let desired = f.desired_distance(i, j as usize);
+            Sensed {
+                position: self.swarm.position[j as usize],
+                desired,
+                pulled: desired.is_some() && self.pulls(i, j as usize, mask),
+            }
         };
         match self.slid {
             None => out.extend(ids.iter().map(|&j| sensed(j))),
@@ -417,6 +422,25 @@ impl<'a> Seen<'a> {
                 }
             })),
         }
+    }
+
+    /// Whether formation member j is among member i's pull neighbours this step (as
+    /// [`Seen::pull_neighbours`] lists them from `mask`); never in the resilient mode, whose
+    /// trusted lists are its own.
+    fn pulls(&self, i: usize, j: usize, mask: u64) -> bool {
+        if self.params.resilient || self.flies(j) {
+            return false;
+        }
+        let heard = self.formed.formation.link_entry(i, j).is_some_and(|k| {
+            let bit = mask & 1u64.checked_shl(k).unwrap_or(0) != 0;
+            bit && (self.known_all.is_some() || self.radio.heard(i, j).is_some())
+        });
+        heard
+            && match (self.formed.regime.flows(), self.known_near) {
+                (false, _) => true,
+                (true, Some(near)) => !near[j],
+                (true, None) => self.known(i, j).is_some_and(|p| !self.near_obstacle_at(p)),
+            }
     }
 
     /// Formation member j at `position`, moved on by its slot's slide this step: where its
@@ -596,7 +620,7 @@ pub(crate) fn view<'c>(
     bodies.clear();
     if sensing {
         let ids = &sensed[sensed_start[k] as usize..sensed_start[k + 1] as usize];
-        seen.bodies_of(i, ids, bodies);
+        seen.bodies_of(i, heard, ids, bodies);
     }
     let x = seen.swarm.position[i];
     Some(LocalView {
