@@ -111,6 +111,18 @@ pub struct CompleteRow<'a> {
     pub offsets: &'a [Option<DVec2>],
     /// d_ij by rank (NaN: no slot, not a link).
     pub desired: &'a [f64],
+    /// Every member's rank, by member (`u32::MAX`: not in the formation).
+    pub rank: &'a [u32],
+}
+
+impl CompleteRow<'_> {
+    /// Member j's entry and d_ij, if it is linked to the row's member.
+    #[inline]
+    pub fn link(&self, j: usize) -> Option<(u32, f64)> {
+        let q = *self.rank.get(j)? as usize;
+        let d = *self.desired.get(q)?;
+        (q != self.own && !d.is_nan()).then_some((q as u32, d))
+    }
 }
 
 impl Formation {
@@ -293,6 +305,7 @@ impl Formation {
             members: &self.members,
             offsets: &self.offsets,
             desired: &table[r * m..(r + 1) * m],
+            rank,
         })
     }
 

@@ -396,45 +396,85 @@ impl<'a> Seen<'a> {
     }
 
     /// The bodies `ids` as member i senses them, into `out`: a formation member with its
-    /// desired distance (it moves with the anchor; pushed only when closer than d_ij), and
-    /// whether it is one of the neighbours (bits of `mask`) the view's pull holds.
+    /// desired distance (it moves with the anchor; pushed only when closer than d_ij), and,
+    /// if it is that close, whether it is one of the neighbours (bits of `mask`) the view's
+    /// pull holds.
     pub fn bodies_of(&self, i: usize, mask: u64, ids: &[u32], out: &mut Vec<Sensed>) {
         let f = &self.formed.formation;
         out.clear();
+        // The complete graph's row gives d_ij and the link's entry in one load (its d_ij are
+        // the offsets' distances, as `desired_distance` takes them).
+        let row = f.complete_row(i);
+        // Perfect links, every link heard, no leader UAV and no obstacle taking neighbours out
+        // of the pull: every formation member sensed is a pull neighbour.
+        let all = row.is_some()
+            && mask == u64::MAX
+            && self.known_all.is_some()
+            && self.uav.is_none()
+            && !self.params.resilient
+            && !self.formed.regime.flows();
+        if all && self.slid.is_none() {
+            let row = row.expect("a complete row");
+            out.extend(ids.iter().map(|&j| {
+                let desired = row.link(j as usize).map(|(_, d)| d);
+                Sensed {
+                    position: self.swarm.position[j as usize],
+                    desired,
+                    pulled: desired.is_some(),
+                }
+            }));
+            return;
+        }
+        // A large swarm's sparse graph: its nine pull terms leave each pair a share of a ninth
+        // at most, uncounted (the push makes up half the gap, as it did).
+        let Some(row) = row else {
+            out.extend(ids.iter().map(|&j| {
+                let j = j as usize;
+                let desired = f.desired_distance(i, j);
+                let position = self.swarm.position[j];
+                Sensed {
+                    position: desired.map_or(position, |_| self.slid_to(j, position)),
+                    desired,
+                    pulled: false,
+                }
+            }));
+            return;
+        };
+        let own = slid(self.swarm.position[i], self.slide(i));
         let sensed = |j: u32| {
-            let desired = f.desired_distance(i, j as usize);
+            let j = j as usize;
+            let link = row.link(j);
+            let desired = link.map(|(_, d)| d);
+            let position = match desired {
+                Some(_) => self.slid_to(j, self.swarm.position[j]),
+                None => self.swarm.position[j],
+            };
+            // Only a pair inside d_ij pushes: the flag is read for no other (the controller
+            // measures the pair after the feed-forward, a rounding away from this).
+            let inside = |d: f64| (own - position).length() < d * (1.0 + 1e-9);
+            let pulled = || self.pulls(i, j, link.map(|(k, _)| k), mask);
             Sensed {
-                position: self.swarm.position[j as usize],
+                position,
                 desired,
-                pulled: desired.is_some() && self.pulls(i, j as usize, mask),
+                pulled: desired.is_some_and(inside) && (all || pulled()),
             }
         };
-        match self.slid {
-            None => out.extend(ids.iter().map(|&j| sensed(j))),
-            Some(_) => out.extend(ids.iter().map(|&j| {
-                let s = sensed(j);
-                match s.desired {
-                    Some(_) => Sensed {
-                        position: self.slid_to(j as usize, s.position),
-                        ..s
-                    },
-                    None => s,
-                }
-            })),
-        }
+        out.extend(ids.iter().map(|&j| sensed(j)));
     }
 
-    /// Whether formation member j is among member i's pull neighbours this step (as
-    /// [`Seen::pull_neighbours`] lists them from `mask`); never in the resilient mode, whose
-    /// trusted lists are its own.
-    fn pulls(&self, i: usize, j: usize, mask: u64) -> bool {
+    /// Whether formation member j, linked by `entry`, is among member i's pull neighbours this
+    /// step (as [`Seen::pull_neighbours`] lists them from `mask`); never in the resilient mode,
+    /// whose trusted lists are its own.
+    #[inline]
+    fn pulls(&self, i: usize, j: usize, entry: Option<u32>, mask: u64) -> bool {
+        let Some(k) = entry else {
+            return false;
+        };
         if self.params.resilient || self.flies(j) {
             return false;
         }
-        let heard = self.formed.formation.link_entry(i, j).is_some_and(|k| {
-            let bit = mask & 1u64.checked_shl(k).unwrap_or(0) != 0;
-            bit && (self.known_all.is_some() || self.radio.heard(i, j).is_some())
-        });
+        let heard = mask & 1u64.checked_shl(k).unwrap_or(0) != 0
+            && (self.known_all.is_some() || self.radio.heard(i, j).is_some());
         heard
             && match (self.formed.regime.flows(), self.known_near) {
                 (false, _) => true,
@@ -494,6 +534,16 @@ impl<'a> Seen<'a> {
             Status::Active => self.formed.formation.contains(i) && !self.flies(i),
             Status::Crashed => false,
         }
+    }
+}
+
+/// `x` moved on by a slide (the same bits without one).
+#[inline]
+fn slid(x: DVec3, slide: DVec2) -> DVec3 {
+    if slide == DVec2::ZERO {
+        x
+    } else {
+        x + slide.extend(0.0)
     }
 }
 
