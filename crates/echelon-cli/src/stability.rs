@@ -53,6 +53,19 @@ pub fn command(
     }
     let base = load(scenario)?;
     // The grid's cells are set in code: refused where a scenario file would be.
+    for &r in rates {
+        let s = at(&base, lambdas[0], r, 0)?;
+        if let Some(steps) = s.vehicle.too_many_inner_steps(s.params.dt) {
+            bail!(
+                "--rate {r}: dt = {} s is {steps:.3e} inner steps an iteration at \
+                 vehicle.inner_rate = {} Hz, more than {:.0} (a scenario file refuses it: one \
+                 step would run for minutes)",
+                s.params.dt,
+                s.vehicle.inner_rate,
+                echelon::vehicle::MAX_INNER_STEPS
+            );
+        }
+    }
     for &l in lambdas {
         let p = &at(&base, l, rates[0], 0)?.params;
         if let Some((key, step)) = p.step_past_sensing() {

@@ -127,6 +127,23 @@ fn stability_writes_one_row_per_cell_and_its_figure() {
         err.contains("--lambda 0.6: max_step") && err.contains("sensing range"),
         "{err}"
     );
+    // A rate whose dt a quadrotor would integrate for weeks a step is refused as in a file.
+    let o = echelon(&[
+        "--vehicle",
+        "quadrotor",
+        "stability",
+        "paper-5uav",
+        "--rate",
+        "0.0001",
+        "--out",
+        out,
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--rate 0.0001") && err.contains("inner steps"),
+        "{err}"
+    );
 }
 
 #[test]

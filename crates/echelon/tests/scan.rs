@@ -139,7 +139,14 @@ proptest! {
         let (_, v) = a.axes();
         let (lo, hi) = a.bounds();
         let clear = Clear { obstacles: &[], fences: &[], radius: 1.0, epsilon_r: 1.5 };
-        let lanes = a.lanes(band, lo.dot(v) - band.0, true, true, 1.0, 5.0, clear);
+        let lanes = a.lanes(band, lo.dot(v) - band.0, true, true, 1.0, 5.0, clear, usize::MAX);
+        // The bound validation takes before building them holds: no more lanes, no longer ones.
+        let (most, per_lane) = a.lanes_bound(band, a.overlap, 1.0);
+        prop_assert!(lanes.len() as f64 <= most, "{} lanes, bound {}", lanes.len(), most);
+        prop_assert!(lanes.iter().all(|l| l.len() as f64 <= per_lane), "bound {}", per_lane);
+        // Built with a limit, one past it tells there are too many.
+        let few = a.lanes(band, lo.dot(v) - band.0, true, true, 1.0, 5.0, clear, 1);
+        prop_assert_eq!(few.len(), lanes.len().min(2));
         let across: Vec<f64> = lanes.iter().map(|l| l[0].truncate().dot(v)).collect();
         // Every line across the area lies in some lane's band.
         for k in 0..=200 {
@@ -337,8 +344,8 @@ fn bad_areas_are_rejected_naming_the_key() {
             "area = [[0.0, 0.0], [1e6, 0.0], [1e6, 1e6], [0.0, 1e6]]",
         )
         .replace("cell = 0.5", "cell = 1000.0"),
-        "mission.footprint",
-        "lanes across the area",
+        "mission.area",
+        "waypoints",
     );
     assert_rejects(
         &with(
@@ -359,4 +366,26 @@ fn bad_areas_are_rejected_naming_the_key() {
         "no lane point the fences allow",
     );
     assert!(Scenario::from_toml_str(&good, "good.toml").is_ok());
+}
+
+/// Lanes an obstacle takes out do not count against the limit: the lanes are counted as built
+/// (at most one past the limit), not bounded from the area alone.
+#[test]
+fn lanes_an_obstacle_removes_do_not_count_against_the_limit() {
+    let text = |overlap: &str, obstacle: bool| {
+        let box_ = "[[obstacles]]\nkind = \"box\"\nmin = [-50.0, -10.0, 0.0]\nmax = [250.0, 60.0, 100.0]\n";
+        format!(
+            "name = \"thinned\"\n[swarm]\ncount = 3\n\
+             spawn = {{ kind = \"random_box\", min = [0.0, 90.0, 0.0], max = [6.0, 96.0, 3.0] }}\n\
+             [mission]\ntask = \"scan\"\n\
+             area = [[0.0, 0.0], [200.0, 0.0], [200.0, 100.0], [0.0, 100.0]]\n\
+             footprint = 0.5\noverlap = {overlap}\ncell = 1.0\n{}",
+            if obstacle { box_ } else { "" }
+        )
+    };
+    // Some 4,100 lanes across the open area, about 1,500 beside the box.
+    assert!(Scenario::from_toml_str(&text("0.976", true), "thinned.toml").is_ok());
+    let e = Scenario::from_toml_str(&text("0.976", false), "open.toml").unwrap_err();
+    assert_eq!(e.key, "mission.overlap", "{e}");
+    assert!(e.reason.contains("more than 2000 lanes"), "{e}");
 }

@@ -171,7 +171,14 @@ pub fn member_control<P: Potential + ?Sized>(
         PullReading::Saturated => {
             let mean = summed!(|a| a) / terms;
             let saturated = mean.length().max(lambda_i);
-            (mean / saturated, lambda_i / saturated / terms)
+            // Only the Newton potential's term is the whole way to Eq. 8's target.
+            let newton = params.potential == PotentialKind::Newton;
+            let opens = if newton {
+                lambda_i / saturated / terms
+            } else {
+                0.0
+            };
+            (mean / saturated, opens)
         }
         // Each term is a fraction of λ_i already: the mean.
         PullReading::PerTerm => (

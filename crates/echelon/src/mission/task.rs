@@ -12,6 +12,11 @@ use crate::world::{Obstacle, Status};
 /// Repair rounds a scan flies at most after its lanes.
 const MAX_REPAIRS: u32 = 2;
 
+/// The most lanes a re-laned scan keeps in flight (the file's lanes are at most
+/// [`crate::scenario::MAX_SCAN_LANES`] at the whole formation's band; a smaller formation's
+/// narrower band lays more, and beyond this the scan covers what its lanes do).
+const FLIGHT_LANES: usize = 8 * crate::scenario::MAX_SCAN_LANES;
+
 /// What passing the current waypoint leads to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Passed {
@@ -264,7 +269,11 @@ impl Tasking {
             };
             (first, start, rising, forward)
         };
-        let lanes = area.lanes(band, start, rising, forward, reach, z, clear);
+        // A smaller formation's narrower band lays more lanes than the file was checked for:
+        // as many as the narrowest band of one member could need, at most.
+        let most = FLIGHT_LANES;
+        let mut lanes = area.lanes(band, start, rising, forward, reach, z, clear, most);
+        lanes.truncate(most);
         if lanes.is_empty() {
             return None;
         }

@@ -47,6 +47,9 @@ use location::key_at;
 use raw::RawScenario;
 use validate::{Check, validate};
 
+/// The most lanes a scan file may need across its area.
+pub const MAX_SCAN_LANES: usize = scan::MAX_LANES;
+
 /// A rejected scenario: which file, which key, why (SPEC 5).
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[error("{file}: {key}: {reason}")]

@@ -13,7 +13,7 @@ use crate::task::{ScanArea, Task, TaskKind};
 /// At most this many coverage cells (a 2,000 × 2,000 grid).
 const MAX_CELLS: f64 = 4.0e6;
 /// At most this many lanes.
-const MAX_LANES: usize = 2_000;
+pub(crate) const MAX_LANES: usize = 2_000;
 /// The most waypoints a scan's lanes may hold (the lane points of a 1,000-unit square at the
 /// smallest footprint are far fewer).
 const MAX_POINTS: f64 = 4.0e6;
@@ -108,21 +108,20 @@ pub(super) fn validate_scan(
         radius: reach,
         epsilon_r: field.params.epsilon_r,
     };
-    // The lanes are built only if there are not too many to fly: bounded first.
-    let (most, points) = area.lanes_bound(band, overlap, reach);
-    if most > 2.0 * MAX_LANES as f64 {
-        return c.fail(
-            lanes_at_fault(&area, band, reach),
-            format!("{footprint} at overlap {overlap} needs about {most:.0} lanes across the area, more than {MAX_LANES}"),
-        );
-    }
+    // No more lanes than one past the limit are built, and their points are bounded first:
+    // an area no mission could fly is refused without building it.
+    let (bound, per_lane) = area.lanes_bound(band, overlap, reach);
+    let points = bound.min((MAX_LANES + 1) as f64) * per_lane;
     if points > MAX_POINTS {
         return c.fail(
             "mission.area",
-            format!("its lanes would hold about {points:.0} waypoints, more than {MAX_POINTS:.0}: a smaller area"),
+            format!(
+                "its lanes would hold up to {points:.0} waypoints, more than {MAX_POINTS:.0}: a \
+                 smaller area"
+            ),
         );
     }
-    let lanes = area.lanes(band, start, true, true, reach, z, clear);
+    let lanes = area.lanes(band, start, true, true, reach, z, clear, MAX_LANES);
     let count = lanes.len();
     let lanes: Vec<DVec3> = lanes.into_iter().flatten().collect();
     if lanes.is_empty() {
@@ -134,7 +133,10 @@ pub(super) fn validate_scan(
     if count > MAX_LANES {
         return c.fail(
             lanes_at_fault(&area, band, reach),
-            format!("{footprint} at overlap {overlap} needs {count} lanes across the area, more than {MAX_LANES}"),
+            format!(
+                "{footprint} at overlap {overlap} needs more than {MAX_LANES} lanes across the \
+                 area (up to {bound:.0})"
+            ),
         );
     }
     let tolerance = c.positive("mission.tolerance", m.tolerance.unwrap_or(0.1))?;

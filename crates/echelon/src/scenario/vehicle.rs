@@ -5,16 +5,13 @@ use super::ScenarioError;
 use super::raw::{RawEnvironment, RawModel, RawTurbulence, RawVehicle};
 use super::validate::Check;
 use crate::faults::{FaultKind, FaultSpec};
-use crate::vehicle::{Airframe, Environment, Gains, Limits, Model, Vehicle, wind};
+use crate::vehicle::{Airframe, Environment, Gains, Limits, MAX_INNER_STEPS, Model, Vehicle, wind};
 
 /// The quadrotor's lowest inner rate: its rate loop and motor lag need steps well under 10 ms.
 const QUADROTOR_MIN_RATE: f64 = 200.0;
 
 /// The highest inner rate: 100 kHz is 10,000 inner steps an iteration at dt = 0.1 s.
 const MAX_RATE: f64 = 100_000.0;
-/// The most inner steps a physical model takes in one iteration (`inner_rate · dt`): more would
-/// hold one step for minutes, out of reach of an interrupt.
-const MAX_INNER_STEPS: f64 = 1_000_000.0;
 
 pub(super) fn validate_vehicle(
     r: &RawVehicle,

@@ -137,8 +137,7 @@ impl ScanArea {
     }
 
     /// At most how many lanes [`ScanArea::lanes`] makes for `band` at `overlap`, and how many
-    /// points they hold together (lanes `reach` longer at both ends): found before they are,
-    /// so that an area no mission could fly is refused without building it.
+    /// points a lane holds at most (`reach` longer at both ends): found before they are built.
     pub fn lanes_bound(&self, band: (f64, f64), overlap: f64, reach: f64) -> (f64, f64) {
         let (ua, va) = self.axes();
         let (lo, hi) = self.bounds();
@@ -148,7 +147,7 @@ impl ScanArea {
         let lanes = ((hi.dot(va) - lo.dot(va) - width) / step).max(0.0).ceil() + 2.0;
         let length = hi.dot(ua) - lo.dot(ua) + 2.0 * reach;
         let points = (length / step.clamp(1.0, 10.0)).ceil().max(1.0) + 1.0;
-        (lanes, lanes * points)
+        (lanes, points)
     }
 
     /// The lanes' direction `u` (along the bounding box's longer side) and the across `v`.
@@ -208,7 +207,8 @@ impl ScanArea {
     /// points about one lane spacing apart: so that the planner, going round an obstacle on
     /// the lane, rejoins the lane right after it instead of cutting the corner. Points not
     /// `clear` are left out (a lane with none left is); the first lane
-    /// runs toward `forward` (up `u` or down), then they alternate. At altitude `z`.
+    /// runs toward `forward` (up `u` or down), then they alternate. At altitude `z`; no more
+    /// than `most` + 1 lanes (so that too many are told without building them all).
     #[allow(clippy::too_many_arguments)]
     pub fn lanes(
         &self,
@@ -219,6 +219,7 @@ impl ScanArea {
         reach: f64,
         z: f64,
         clear: Clear,
+        most: usize,
     ) -> Vec<Vec<DVec3>> {
         let (ua, va) = self.axes();
         let (lo, hi) = self.bounds();
@@ -252,6 +253,10 @@ impl ScanArea {
                     }
                     out.push(lane);
                     forward = !forward;
+                    // One past the most tells the caller there are too many.
+                    if out.len() > most {
+                        break;
+                    }
                 }
             }
             let edge_reached = if rising {

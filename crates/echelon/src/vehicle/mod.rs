@@ -79,10 +79,21 @@ pub struct Vehicle {
     pub leash: f64,
 }
 
+/// The most inner steps a physical model takes in one iteration (`inner_rate · dt`): more would
+/// hold one step for minutes, out of reach of an interrupt.
+pub const MAX_INNER_STEPS: f64 = 1_000_000.0;
+
 impl Vehicle {
     /// Whether the members have bodies (anything but Eq. 1's point).
     pub fn physical(&self) -> bool {
         self.model != Model::Point
+    }
+
+    /// A physical model's inner steps an iteration at step `dt`, if more than
+    /// [`MAX_INNER_STEPS`] (the point model has none).
+    pub fn too_many_inner_steps(&self, dt: f64) -> Option<f64> {
+        let steps = self.inner_rate * dt;
+        (self.physical() && steps > MAX_INNER_STEPS).then_some(steps)
     }
 }
 

@@ -323,7 +323,8 @@ impl<'a> Seen<'a> {
         if let (Some(known), None, Some(row)) = (self.known_all, self.slid, f.complete_row(i)) {
             out.reserve(row.members.len());
             for (k, (&j, &desired)) in row.members.iter().zip(row.desired).enumerate() {
-                let heard = mask == u64::MAX || mask & 1u64.checked_shl(k as u32).unwrap_or(0) != 0;
+                // (A 65th entry, the step a member rejoins 64, has no bit: not heard.)
+                let heard = mask & 1u64.checked_shl(k as u32).unwrap_or(0) != 0;
                 if k == row.own || desired.is_nan() || !heard {
                     continue;
                 }
@@ -407,7 +408,7 @@ impl<'a> Seen<'a> {
         let row = f.complete_row(i);
         // Perfect links, every link heard, no leader UAV and no obstacle taking neighbours out
         // of the pull: every formation member sensed is a pull neighbour.
-        let all = row.is_some()
+        let all = row.is_some_and(|r| r.members.len() <= 64)
             && mask == u64::MAX
             && self.known_all.is_some()
             && self.uav.is_none()
