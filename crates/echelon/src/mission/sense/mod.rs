@@ -324,7 +324,11 @@ impl<'a> Seen<'a> {
             out.reserve(row.members.len());
             for (k, (&j, &desired)) in row.members.iter().zip(row.desired).enumerate() {
                 // (A 65th entry, the step a member rejoins 64, has no bit: not heard.)
-                let heard = mask & 1u64.checked_shl(k as u32).unwrap_or(0) != 0;
+                let heard = if mask == u64::MAX {
+                    k < 64
+                } else {
+                    mask & 1u64.checked_shl(k as u32).unwrap_or(0) != 0
+                };
                 if k == row.own || desired.is_nan() || !heard {
                     continue;
                 }
