@@ -363,7 +363,18 @@ fn bad_areas_are_rejected_naming_the_key() {
     assert_rejects(
         &format!("{good}{fence}"),
         "mission.area",
-        "no lane point the fences allow",
+        "no lane point the formation",
+    );
+    // So is one the fences leave too narrow for the formation's clearance (a keep-in half a
+    // unit round a strip): it failed as flight started.
+    let strip = "area = [[0.0, 0.0], [60.0, 0.0], [60.0, 3.0], [0.0, 3.0]]";
+    let keep_in = "\n[[geofence]]\nkind = \"keep_in\"\n\
+                   polygon = [[-20.0, -0.5], [80.0, -0.5], [80.0, 3.5], [-20.0, 3.5]]\n\
+                   floor = 0.0\nceiling = 50.0\n";
+    assert_rejects(
+        &format!("{}{keep_in}", with(square, strip)),
+        "mission.area",
+        "no lane point the formation",
     );
     assert!(Scenario::from_toml_str(&good, "good.toml").is_ok());
 }

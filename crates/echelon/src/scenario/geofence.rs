@@ -1,7 +1,6 @@
 //! `[[geofence]]`: keep-out and keep-in zones, each a simple polygon between a floor and a
 //! ceiling, checked; and what may not be in them: the target, the task's waypoints and path.
 
-use glam::DVec3;
 use serde::Deserialize;
 
 use super::raw::Exactly;
@@ -82,21 +81,15 @@ pub(super) fn validate_geofences(
 
 /// The points the swarm must reach (the target, the waypoints, a pursuit's path) must not
 /// breach a fence. A scan's lanes are planned round the fences instead (and its points the
-/// planner cannot reach are skipped in flight), unless no lane point is clear of them.
+/// planner cannot reach are skipped in flight), unless there is no lane point the formation
+/// can reach (see `validate_scan`).
 pub(super) fn check_task_points(
     fences: &[Geofence],
     task: &Task,
     c: &Check,
 ) -> Result<(), ScenarioError> {
-    let breached = |p: &DVec3| fences.iter().any(|f| f.breached(*p));
+    // (A scan's lane points are checked against the fences where its lanes are laid.)
     if task.kind == TaskKind::Scan {
-        if !fences.is_empty() && task.waypoints.iter().all(breached) {
-            return c.fail(
-                "mission.area",
-                "has no lane point the fences allow: every one is inside a keep-out or \
-                 outside a keep-in",
-            );
-        }
         return Ok(());
     }
     let key = |k: usize| match task.kind {

@@ -101,6 +101,7 @@ impl RawMission {
 /// What a task is checked against: the rest of the validated scenario.
 pub(super) struct Field<'a> {
     pub(super) obstacles: &'a [Obstacle],
+    pub(super) fences: &'a [crate::geofence::Geofence],
     pub(super) params: &'a Params,
     pub(super) shape: &'a ShapeKind,
     pub(super) spacing: f64,

@@ -170,6 +170,7 @@ pub(super) fn validate_plan(
         if r.target.is_some() || r.mission.is_some() {
             let field = Field {
                 obstacles: &world,
+                fences: s.fences,
                 params: s.params,
                 shape: &shape,
                 spacing,

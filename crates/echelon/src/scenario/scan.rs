@@ -130,6 +130,22 @@ pub(super) fn validate_scan(
             "no lane has an end the formation can reach clear of the obstacles",
         );
     }
+    // The lanes are planned round the fences in flight, a point the planner cannot reach
+    // skipped: with none the formation can reach, the scan would fail as flight starts.
+    let fenced = Clear {
+        obstacles: &[],
+        fences: field.fences,
+        ..clear
+    };
+    if !field.fences.is_empty() && !lanes.iter().any(|&p| fenced.at(p)) {
+        return c.fail(
+            "mission.area",
+            format!(
+                "has no lane point the formation (clearance {reach:.2} + ε_r) can reach within \
+                 the geofences"
+            ),
+        );
+    }
     if count > MAX_LANES {
         return c.fail(
             lanes_at_fault(&area, band, reach),

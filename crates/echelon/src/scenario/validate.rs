@@ -193,8 +193,10 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
     let (spacing, shape, subswarms) =
         validate_formation(&raw.formation, algorithm, count, &params, c)?;
 
+    let geofences = validate_geofences(&raw.geofence, c)?;
     let field = Field {
         obstacles: &obstacles,
+        fences: &geofences,
         params: &params,
         shape: &shape,
         spacing,
@@ -202,7 +204,6 @@ pub(super) fn validate(raw: RawScenario, c: &Check) -> Result<Scenario, Scenario
     };
     let (task, target, tolerance) =
         validate_task(raw.target.as_ref(), raw.mission.as_ref(), &field, c)?;
-    let geofences = validate_geofences(&raw.geofence, c)?;
     check_task_points(&geofences, &task, c)?;
     let start = Start {
         obstacles: &obstacles,
