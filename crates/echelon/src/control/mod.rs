@@ -99,7 +99,7 @@ pub fn formation_error(view: &LocalView) -> f64 {
 
 /// `x` moved on by a slide (the same bits without one).
 #[inline]
-fn slid(x: DVec3, slide: DVec2) -> DVec3 {
+pub(crate) fn slid(x: DVec3, slide: DVec2) -> DVec3 {
     if slide == DVec2::ZERO {
         x
     } else {
