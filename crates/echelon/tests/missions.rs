@@ -452,26 +452,26 @@ fn e_over_no_flight_row_is_null_not_zero() {
 /// 0.4 on 2 of 10 seeds).
 #[test]
 fn tight_lines_settle_and_arrive() {
-    let open = r#"
-name = "tight-line-5"
-[swarm]
-count = 5
-spawn = { kind = "random_box", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }
-[formation]
-shape = "line"
-spacing = 0.4
-[target]
-position = [24.0, 20.0, 5.0]
-tolerance = 0.1
-"#;
-    for (count, seeds) in [("5", [7, 3, 9]), ("4", [7, 9, 1])] {
+    // A line of `count` at `spacing` from the 3-down field's spawn box to its target, with
+    // `more` after it.
+    let line = |count: usize, spacing: f64, more: &str| {
+        format!(
+            "name = \"tight-line\"\n[swarm]\ncount = {count}\n\
+             spawn = {{ kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }}\n\
+             [formation]\nshape = \"line\"\nspacing = {spacing}\n\
+             [target]\nposition = [24.0, 20.0, 5.0]\ntolerance = 0.1\n{more}"
+        )
+    };
+    let fly = |text: &str, seed: u64| {
+        Mission::new(scenario(text).with_seed(seed).unwrap())
+            .unwrap()
+            .run()
+            .metrics
+    };
+    for (count, seeds) in [(5, [7, 3, 9]), (4, [7, 9, 1])] {
         for seed in seeds {
-            let text = open.replace("count = 5", &format!("count = {count}"));
-            let r = Mission::new(scenario(&text).with_seed(seed).unwrap())
-                .unwrap()
-                .run();
-            let m = &r.metrics;
-            assert!(m.success, "{count} seed {seed}: {}", r.outcome.reason);
+            let m = fly(&line(count, 0.4, ""), seed);
+            assert!(m.success, "{count} seed {seed}");
             assert_eq!(m.collisions, 0, "{count} seed {seed}");
             // Flown at the leader's pace: hardly a hold (the swinging line held for hundreds).
             let flight = &m.phases.flight;
@@ -481,29 +481,11 @@ tolerance = 0.1
             );
         }
     }
-    let text = r#"
-name = "tight-line"
-[swarm]
-count = 3
-spawn = { kind = "random_box", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }
-[formation]
-shape = "line"
-spacing = 0.3
-[target]
-position = [24.0, 20.0, 5.0]
-tolerance = 0.1
-[[obstacles]]
-kind = "cylinder"
-base = [10.0, 9.0]
-radius = 1.5
-height = 12.0
-"#;
+    let column =
+        "[[obstacles]]\nkind = \"cylinder\"\nbase = [10.0, 9.0]\nradius = 1.5\nheight = 12.0\n";
     for seed in 0..8 {
-        let r = Mission::new(scenario(text).with_seed(seed).unwrap())
-            .unwrap()
-            .run();
-        let m = &r.metrics;
-        assert!(m.success, "seed {seed}: {}", r.outcome.reason);
+        let m = fly(&line(3, 0.3, column), seed);
+        assert!(m.success, "seed {seed}");
         assert_eq!(m.collisions, 0, "seed {seed}");
         assert!(m.min_separation.unwrap() > 0.25, "seed {seed}");
     }

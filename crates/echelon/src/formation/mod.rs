@@ -351,26 +351,6 @@ impl Formation {
             .filter(move |&j| j != i && self.contains(j))
     }
 
-    /// The entry (the bit of member i's heard mask) of its link to member j, if they are linked:
-    /// the link [`Formation::each_link`] gives with `member == j`.
-    pub fn link_entry(&self, i: usize, j: usize) -> Option<u32> {
-        if i == j || self.offset(j).is_none() {
-            return None;
-        }
-        match &self.desired {
-            Desired::Complete { rank, table } => {
-                let m = self.members.len();
-                let (r, q) = (*rank.get(i)? as usize, *rank.get(j)? as usize);
-                (r < m && q < m && !table[r * m + q].is_nan()).then_some(q as u32)
-            }
-            Desired::Rows(_) => {
-                let row = self.graph.as_ref()?.get(i)?;
-                let mut row = row.iter().take_while(|&&k| k != NO_NEIGHBOUR);
-                row.position(|&k| k as usize == j).map(|k| k as u32)
-            }
-        }
-    }
-
     /// Member i's slot offset from the anchor, world frame.
     pub fn offset(&self, i: usize) -> Option<DVec2> {
         self.offsets.get(i).copied().flatten()

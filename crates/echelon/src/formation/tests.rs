@@ -129,55 +129,39 @@ fn the_complete_rows_are_the_links_in_order() {
             .map(|(k, (&j, d))| (k, j, d.to_bits()))
             .collect::<Vec<_>>()
     };
-    let positions: Vec<DVec3> = (0..7)
-        .map(|i| DVec3::new(i as f64, 0.3 * i as f64, 5.0))
-        .collect();
-    let members: Vec<usize> = (0..7).collect();
     let (anchor, heading) = (DVec3::new(3.0, 1.0, 5.0), DVec2::Y);
-    let mut f = Formation::assign(
-        &ShapeKind::Grid,
-        1.0,
-        &members,
-        &positions,
-        anchor,
-        heading,
-        None,
-    );
+    let grid = |positions: &[DVec3]| {
+        let members: Vec<usize> = (0..positions.len()).collect();
+        Formation::assign(
+            &ShapeKind::Grid,
+            1.0,
+            &members,
+            positions,
+            anchor,
+            heading,
+            None,
+        )
+    };
+    let at = |i: usize, y: f64| DVec3::new(i as f64, y * i as f64, 5.0);
+    let mut f = grid(&(0..7).map(|i| at(i, 0.3)).collect::<Vec<_>>());
     // A member dropped, then one counted in again before its slot is assigned (no offset).
     f.remove(2);
     f.add(2);
-    // Each link's entry found from its two members, in either graph; nothing else is a link.
-    let entries_agree = |f: &Formation, i: usize, n: usize| {
-        let found: Vec<_> = (0..n)
-            .filter_map(|j| f.link_entry(i, j).map(|k| (k as usize, j)))
-            .collect();
-        let listed: Vec<_> = links(f, i).into_iter().map(|(k, j, _)| (k, j)).collect();
-        assert_eq!(found, listed, "member {i}");
-    };
     for i in 0..7 {
         assert_eq!(from_row(&f, i), links(&f, i), "member {i}");
-        assert_eq!(f.complete_row(i).unwrap().offsets[3], f.offset(3));
-        entries_agree(&f, i, 7);
+        let row = f.complete_row(i).unwrap();
+        assert_eq!(row.offsets[3], f.offset(3));
+        // Each link found from its two members; nothing else is a link.
+        let found: Vec<_> = (0..7)
+            .filter_map(|j| row.link(j).map(|(k, d)| (k as usize, j, d.to_bits())))
+            .collect();
+        assert_eq!(found, links(&f, i), "member {i}");
     }
     assert!(
         f.complete_row(2)
             .is_some_and(|r| r.desired.iter().all(|d| d.is_nan()))
     );
     // The sparse graph of a large swarm has no complete rows.
-    let n = 2 * EXACT_MAX;
-    let positions: Vec<DVec3> = (0..n).map(|i| DVec3::new(i as f64, 0.0, 5.0)).collect();
-    let members: Vec<usize> = (0..n).collect();
-    let big = Formation::assign(
-        &ShapeKind::Grid,
-        1.0,
-        &members,
-        &positions,
-        anchor,
-        heading,
-        None,
-    );
+    let big = grid(&(0..2 * EXACT_MAX).map(|i| at(i, 0.0)).collect::<Vec<_>>());
     assert!(big.complete_row(0).is_none() && !links(&big, 0).is_empty());
-    for i in [0, 5, n - 1] {
-        entries_agree(&big, i, n);
-    }
 }

@@ -130,8 +130,7 @@ impl Seen<'_> {
             && mask == u64::MAX
             && self.known_all.is_some()
             && self.uav.is_none()
-            && !self.params.resilient
-            && !self.formed.regime.flows();
+            && !self.params.resilient;
         if all && self.slid.is_none() {
             let row = row.expect("a complete row");
             out.extend(ids.iter().map(|&j| {
@@ -181,9 +180,10 @@ impl Seen<'_> {
         out.extend(ids.iter().map(|&j| sensed(j)));
     }
 
-    /// Whether formation member j, linked by `entry`, is among member i's pull neighbours this
-    /// step (as [`Seen::pull_neighbours`] lists them from `mask`); never in the resilient mode,
-    /// whose trusted lists are its own.
+    /// Whether formation member j, linked by `entry` in the complete graph, is among member i's
+    /// pull neighbours this step (as [`Seen::pull_neighbours`] lists them from `mask`; a
+    /// complete graph never flows round obstacles, so none is left out for one); never in the
+    /// resilient mode, whose trusted lists are its own.
     #[inline]
     fn pulls(&self, i: usize, j: usize, entry: Option<u32>, mask: u64) -> bool {
         let Some(k) = entry else {
@@ -192,14 +192,9 @@ impl Seen<'_> {
         if self.params.resilient || self.flies(j) {
             return false;
         }
-        let heard = mask & 1u64.checked_shl(k).unwrap_or(0) != 0
-            && (self.known_all.is_some() || self.radio.heard(i, j).is_some());
-        heard
-            && match (self.formed.regime.flows(), self.known_near) {
-                (false, _) => true,
-                (true, Some(near)) => !near[j],
-                (true, None) => self.known(i, j).is_some_and(|p| !self.near_obstacle_at(p)),
-            }
+        debug_assert!(!self.formed.regime.flows());
+        mask & 1u64.checked_shl(k).unwrap_or(0) != 0
+            && (self.known_all.is_some() || self.radio.heard(i, j).is_some())
     }
 
     /// Formation member j at `position`, moved on by its slot's slide this step: where its
