@@ -18,7 +18,9 @@ use crate::world::Status;
 #[derive(Clone, Debug)]
 pub(crate) struct Errors {
     pub phis: Vec<f64>,
-    scratch: Vec<f64>,
+    /// The hold's buffer; from a record to the next step's φ, in subswarms whose views hold
+    /// the truth, the views' φ the record measured (see `record::row`).
+    pub scratch: Vec<f64>,
     /// Debug builds: where the reused φ wait while the views' own are measured.
     #[cfg(debug_assertions)]
     pub spare: Vec<f64>,

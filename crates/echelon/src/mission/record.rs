@@ -38,6 +38,9 @@ pub(crate) struct Recorder {
     /// The formation epoch for which `phis` are also every member's φ as its own view sees it
     /// at the next step, if they are (see [`Recording::views_are_true`]).
     pub phis_seen: Option<u64>,
+    /// With `phis_seen`: the views' φ are not `phis` but the record's second buffer (in
+    /// subswarms a view measures from its subswarm's leader and E from the whole shape).
+    pub phis_apart: bool,
     /// Beyond 64 members, the figures at scale.
     pub scale: Option<Scale>,
     /// Rows under the threshold whose standing waits on E's hold (see [`Standing::Pending`]):
@@ -58,6 +61,7 @@ impl Recorder {
             last: (0, Phase::Gathering, None, 0.0, false),
             phis: vec![0.0; n],
             phis_seen: None,
+            phis_apart: false,
             breaches: 0,
             scale: (n > crate::formation::EXACT_MAX).then(|| Scale::new(params.max_iterations)),
             pending: Vec::with_capacity(params.recovery_hold as usize + 1),
@@ -157,20 +161,25 @@ pub(crate) struct Recording<'a> {
     pub spawn: Option<&'a [DVec3]>,
 }
 
-/// Records row t.
+/// Records row t; in subswarms whose views hold the truth, also every member's φ as its view
+/// will see it at the next step, into `next` (the errors stage's spare buffer).
 pub(crate) fn row(
     rec: &mut Recorder,
     log: &mut Log,
     views: &mut Views,
     chunks: &mut Chunks,
+    next: &mut Vec<f64>,
     r: &Recording,
 ) {
     let p = r.params;
     // The bodies indexed where they are now serve this row's E, its windows, its closest pair
     // and the next step's sensing.
     views.index_bodies(r.swarm, p.epsilon_r);
-    let (error, all_active) = formation_error(r, &views.index.pairs, &mut rec.phis, chunks);
+    let apart = r.views_are_true && r.lattice.is_none() && r.formed.formation.subswarms().is_some();
+    let next = apart.then_some(next);
+    let (error, all_active) = formation_error(r, &views.index.pairs, &mut rec.phis, next, chunks);
     rec.phis_seen = (r.views_are_true && all_active).then_some(r.formed.epoch);
+    rec.phis_apart = apart;
     let recovery = log.recovery(r.t, error, p.error_threshold, |j| in_reach(r, views, j));
     // A pending row is taken as inside until it is settled.
     let in_recovery = recovery.standing != Standing::Outside;
@@ -260,11 +269,14 @@ fn in_reach(r: &Recording, views: &Views, j: usize) -> bool {
 /// the active members of the formation and the virtual leader (when there is one). A member's
 /// neighbours N_i are the other active formation members within `comm_range` (all of them with
 /// the default infinite range), as in its own view; one with none counts [`isolated_phi`].
-/// Also whether every member of the formation is active.
+/// Also whether every member of the formation is active. With `next` (subswarms, every view
+/// holding the truth), each member's φ as its view will measure it at the next step too, from
+/// the same distances (see [`subswarm_phis`]).
 fn formation_error(
     r: &Recording,
     pairs: &Distances,
     phis: &mut [f64],
+    next: Option<&mut Vec<f64>>,
     chunks: &mut Chunks,
 ) -> (f64, bool) {
     let f = &r.formed.formation;
@@ -277,6 +289,21 @@ fn formation_error(
     let flat = f.subswarms().is_none();
     // Positions are always finite (the guard sees to it): within an infinite range.
     let everyone = r.params.comm_range == f64::INFINITY;
+    if let Some(next) = next {
+        debug_assert!(!flat && everyone && r.lattice.is_none());
+        next.clear();
+        next.resize(phis.len(), 0.0);
+        chunks.run2(phis, next, |_, members, out, own| {
+            for (k, i) in members.enumerate() {
+                (out[k], own[k]) = match active(i) {
+                    true => subswarm_phis(r, i, isolated),
+                    false => (0.0, 0.0),
+                };
+            }
+        });
+        let error = phis.iter().copied().fold(0.0, f64::max) / r.params.epsilon_r;
+        return (error, count == f.members().len());
+    }
     chunks.run(phis, |_, members, out| {
         for (k, i) in members.enumerate() {
             out[k] = match (active(i), flat, everyone) {
@@ -344,6 +371,36 @@ fn member_phi<const FLAT: bool, const EVERYONE: bool>(
     phi.value().unwrap_or(isolated)
 }
 
+/// Active member i's φ in subswarms from true positions: the record's, against the whole
+/// shape round the virtual leader ([`member_phi`]), and its view's at the next step, against
+/// its subswarm's leader with its links' own distances (as `errors::measure` sums it from
+/// its lists: every link heard, every neighbour known where it is), in one pass over its links.
+#[inline(always)]
+fn subswarm_phis(r: &Recording, i: usize, isolated: f64) -> (f64, f64) {
+    let f = &r.formed.formation;
+    let (position, status) = (&r.swarm.position, &r.swarm.status);
+    let x = position[i];
+    let oi = f.offset(i).unwrap_or_default();
+    let mut whole = Phi::new(x, r.virtual_leader.map(|a| (a, oi.length())));
+    let (anchor, origin) = match r.formed.regime.anchor_of(f, i) {
+        Some(sub) => (sub.position, sub.origin),
+        None => (r.virtual_leader.unwrap_or_default(), glam::DVec2::ZERO),
+    };
+    let mut own = Phi::new(x, Some((anchor, (oi - origin).length())));
+    f.each_link(i, |l| {
+        let p = position[l.member];
+        if status[l.member] == Status::Active {
+            let d = (x - p).length();
+            whole.add_distance(d, (oi - f.offset(l.member).unwrap_or_default()).length());
+            own.add_distance(d, l.desired);
+        }
+    });
+    (
+        whole.value().unwrap_or(isolated),
+        own.value().unwrap_or(0.0),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use crate::metrics::phi;
@@ -370,5 +427,30 @@ mod tests {
         assert_eq!(m.latest().formation_error, worst / 1.5);
         assert!(worst > 0.0);
         assert_eq!(m.latest().positions, &m.swarm.position[..]);
+    }
+
+    #[test]
+    fn in_subswarms_the_record_measures_the_next_steps_view_phi_too() {
+        let scenario = crate::generate::bench_swarm(200, 16).unwrap();
+        let mut m = crate::mission::Mission::new(scenario).unwrap();
+        m.step();
+        m.step();
+        assert!(m.recorder.phis_apart);
+        assert_eq!(m.recorder.phis_seen, Some(m.formed.epoch));
+        let recorded = m.errors.scratch.clone();
+        // The next step's views, measured by the errors stage itself.
+        m.exchange(m.iteration + 1);
+        m.sense();
+        m.recorder.phis_seen = None;
+        m.measure_phis();
+        let mut apart = 0;
+        for (i, r) in recorded.iter().enumerate() {
+            if !m.views.pushed[i] {
+                assert_eq!(r.to_bits(), m.errors.phis[i].to_bits(), "member {i}");
+            }
+            apart += usize::from(*r != m.recorder.phis[i]);
+        }
+        // Against a subswarm's leader, not the whole shape: not E's φ.
+        assert!(apart > 100, "{apart}");
     }
 }

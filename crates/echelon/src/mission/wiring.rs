@@ -113,9 +113,20 @@ impl Mission {
             return;
         }
         // Every view holds the truth the record measured (see `Recording::views_are_true`).
-        let phis = self.errors.phis.iter_mut().zip(&self.recorder.phis);
-        for ((phi, &recorded), &pushed) in phis.zip(&v.pushed) {
-            *phi = if pushed { 0.0 } else { recorded };
+        if self.recorder.phis_apart {
+            // The record left them in the spare buffer, which takes the last step's in turn.
+            let errors::Errors { phis, scratch, .. } = &mut self.errors;
+            std::mem::swap(phis, scratch);
+            for (phi, &pushed) in phis.iter_mut().zip(&v.pushed) {
+                if pushed {
+                    *phi = 0.0;
+                }
+            }
+        } else {
+            let phis = self.errors.phis.iter_mut().zip(&self.recorder.phis);
+            for ((phi, &recorded), &pushed) in phis.zip(&v.pushed) {
+                *phi = if pushed { 0.0 } else { recorded };
+            }
         }
         // Tests run with debug assertions: each step holds it to the views' own φ.
         #[cfg(debug_assertions)]
@@ -347,7 +358,6 @@ impl Mission {
     pub(super) fn record(&mut self, t: u64) {
         let p = &self.scenario.params;
         let views_are_true = self.leader.virtual_leader().is_some()
-            && self.formed.formation.subswarms().is_none()
             && self.radio.is_perfect()
             && p.comm_range == f64::INFINITY
             && !p.resilient
@@ -379,6 +389,7 @@ impl Mission {
             &mut self.log,
             &mut self.views,
             &mut self.chunks,
+            &mut self.errors.scratch,
             &r,
         );
         self.swarm.touched = false;
