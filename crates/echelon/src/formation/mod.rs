@@ -125,6 +125,17 @@ impl CompleteRow<'_> {
     }
 }
 
+/// Member i's row of the sparse graph (see [`Formation::sparse_row`]).
+#[derive(Clone, Copy, Debug)]
+pub struct SparseRow<'a> {
+    /// Its neighbours by entry, [`NO_NEIGHBOUR`] after the last.
+    pub members: &'a [u32; SPARSE_NEIGHBOURS],
+    /// d_ij by entry.
+    pub desired: &'a [f64; SPARSE_NEIGHBOURS],
+    /// Every member's slot offset, by member (a link to a member with none is no link).
+    pub offsets: &'a [Option<DVec2>],
+}
+
 impl Formation {
     /// Builds the shape for `members` and assigns its slots (SPEC 4.2).
     ///
@@ -306,6 +317,21 @@ impl Formation {
             offsets: &self.offsets,
             desired: &table[r * m..(r + 1) * m],
             rank,
+        })
+    }
+
+    /// The sparse graph's row of member i; `None` in the complete graph. The same links as
+    /// [`Formation::each_link`] (an entry to i itself or to a member with no slot skipped), for
+    /// the loops that want the row itself.
+    #[inline]
+    pub fn sparse_row(&self, i: usize) -> Option<SparseRow<'_>> {
+        let Desired::Rows(rows) = &self.desired else {
+            return None;
+        };
+        Some(SparseRow {
+            members: self.graph.as_ref()?.get(i)?,
+            desired: rows.get(i)?,
+            offsets: &self.offsets,
         })
     }
 

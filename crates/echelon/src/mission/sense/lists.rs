@@ -6,7 +6,7 @@ use glam::{DVec2, DVec3};
 
 use super::Seen;
 use crate::control::{Neighbour, Sensed, slid};
-use crate::formation::Link;
+use crate::formation::{Link, NO_NEIGHBOUR};
 
 impl Seen<'_> {
     /// Member i's heard neighbours (bits of `mask`) as its view holds them, into `out`.
@@ -45,6 +45,31 @@ impl Seen<'_> {
                     out.push(Neighbour {
                         position,
                         offset: row.offsets[j].unwrap_or_default() - origin,
+                        desired,
+                    });
+                }
+            }
+            return;
+        }
+        // The same for a large swarm's sparse graph: its row read straight, as `each_link`
+        // walks it (the closure it calls a link was not inlined: a call a link).
+        if let (Some(known), None, Some(row)) = (self.known_all, self.slid, f.sparse_row(i)) {
+            for (k, (&j, &desired)) in row.members.iter().zip(row.desired).enumerate() {
+                if j == NO_NEIGHBOUR {
+                    break;
+                }
+                let j = j as usize;
+                let Some(offset) = row.offsets[j].filter(|_| j != i) else {
+                    continue;
+                };
+                if mask & (1 << k) == 0 {
+                    continue;
+                }
+                let position = known[j];
+                if keep(j, position) {
+                    out.push(Neighbour {
+                        position,
+                        offset: offset - origin,
                         desired,
                     });
                 }
