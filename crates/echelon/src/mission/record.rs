@@ -2,7 +2,7 @@
 //! and the virtual leader (SPEC 4.4), the recovery windows it closes, the metrics, and the row
 //! itself when frames are kept.
 
-use glam::DVec3;
+use glam::{DVec2, DVec3};
 
 use super::formed::Formed;
 use super::log::{Log, Recovery, Standing};
@@ -12,6 +12,7 @@ use super::sense::Views;
 use super::state::SwarmState;
 use crate::distances::Distances;
 use crate::flocking::{Lattice, recorded_phi};
+use crate::formation::NO_NEIGHBOUR;
 use crate::metrics::{BodyIndex, MetricsAccumulator, Phi, isolated_phi};
 use crate::params::Params;
 use crate::record::{Frame, Phase, Row};
@@ -384,17 +385,33 @@ fn subswarm_phis(r: &Recording, i: usize, isolated: f64) -> (f64, f64) {
     let mut whole = Phi::new(x, r.virtual_leader.map(|a| (a, oi.length())));
     let (anchor, origin) = match r.formed.regime.anchor_of(f, i) {
         Some(sub) => (sub.position, sub.origin),
-        None => (r.virtual_leader.unwrap_or_default(), glam::DVec2::ZERO),
+        None => (r.virtual_leader.unwrap_or_default(), DVec2::ZERO),
     };
     let mut own = Phi::new(x, Some((anchor, (oi - origin).length())));
-    f.each_link(i, |l| {
-        let p = position[l.member];
-        if status[l.member] == Status::Active {
-            let d = (x - p).length();
-            whole.add_distance(d, (oi - f.offset(l.member).unwrap_or_default()).length());
-            own.add_distance(d, l.desired);
+    let mut add = |j: usize, oj: DVec2, desired: f64| {
+        if status[j] == Status::Active {
+            let d = (x - position[j]).length();
+            whole.add_distance(d, (oi - oj).length());
+            own.add_distance(d, desired);
         }
-    });
+    };
+    // The sparse row read straight: the same links as `each_link`, without a call a link.
+    match f.sparse_row(i) {
+        Some(row) => {
+            for (&j, &desired) in row.members.iter().zip(row.desired) {
+                if j == NO_NEIGHBOUR {
+                    break;
+                }
+                let j = j as usize;
+                if let Some(oj) = row.offsets[j].filter(|_| j != i) {
+                    add(j, oj, desired);
+                }
+            }
+        }
+        None => f.each_link(i, |l| {
+            add(l.member, f.offset(l.member).unwrap_or_default(), l.desired)
+        }),
+    }
     (
         whole.value().unwrap_or(isolated),
         own.value().unwrap_or(0.0),
