@@ -408,7 +408,9 @@ impl RunData {
         let area = self.task().0.scan.as_ref()?;
         let z = self.scenario.params.altitude;
         let since = self.task_given_at();
-        let mut c = echelon::task::scan::Coverage::new(area, &self.obstacles_at(since), z);
+        let obstacles = self.obstacles_at(since);
+        let fences = &self.scenario.geofences;
+        let mut c = echelon::task::scan::Coverage::new(area, &obstacles, fences, z);
         let rows = self.row_at(since)..self.positions.len();
         for t in rows.filter(|&t| self.flight[t]) {
             for (p, s) in self.positions[t].iter().zip(&self.status[t]) {

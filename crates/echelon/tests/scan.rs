@@ -6,6 +6,7 @@ mod common;
 
 use common::assert_rejects;
 use echelon::builtin::builtin;
+use echelon::geofence::{FenceKind, Geofence};
 use echelon::task::scan::{Clear, Coverage, crossing_edges, doubled_area, repair_points};
 use echelon::task::{ScanArea, TaskKind};
 use echelon::world::Obstacle;
@@ -172,7 +173,7 @@ fn coverage_marks_exactly_the_cells_within_the_footprint() {
         center: DVec3::new(7.0, 3.0, 5.0),
         radius: 1.0,
     }];
-    let mut c = Coverage::new(&a, &obstacles, 5.0);
+    let mut c = Coverage::new(&a, &obstacles, &[], 5.0);
     let free = c.free_cells();
     // 20 × 12 cells; the sphere's cut at z = 5 is a disc of radius 1 (π r² ≈ 3.14 → 12 cells).
     let brute_free = (0..240)
@@ -199,6 +200,39 @@ fn coverage_marks_exactly_the_cells_within_the_footprint() {
         brute_seen + 1,
         "only the corner cell (0.25, 0.25) is within 1.3"
     );
+}
+
+#[test]
+fn cells_a_geofence_forbids_are_not_free() {
+    let a = area(
+        vec![v2(0.0, 0.0), v2(10.0, 0.0), v2(10.0, 6.0), v2(0.0, 6.0)],
+        1.3,
+    );
+    let fence = |kind, polygon: Vec<DVec2>, floor: f64| Geofence {
+        kind,
+        polygon,
+        floor,
+        ceiling: f64::INFINITY,
+    };
+    let square = |x0: f64, y0: f64, x1: f64, y1: f64| {
+        vec![v2(x0, y0), v2(x1, y0), v2(x1, y1), v2(x0, y1)]
+    };
+    let centre = |k: usize| v2((k % 20) as f64 * 0.5 + 0.25, (k / 20) as f64 * 0.5 + 0.25);
+    let count = |keep: &dyn Fn(DVec2) -> bool| (0..240).filter(|&k| keep(centre(k))).count();
+    // A keep-out over x in [2, 5], y in [1, 4]: its 6 × 6 cells are not free.
+    let out = [fence(FenceKind::KeepOut, square(2.0, 1.0, 5.0, 4.0), 0.0)];
+    let c = Coverage::new(&a, &[], &out, 5.0);
+    let outside = |p: DVec2| !(p.x > 2.0 && p.x < 5.0 && p.y > 1.0 && p.y < 4.0);
+    assert_eq!(c.free_cells(), count(&outside));
+    assert_eq!(c.free_cells(), 240 - 36);
+    // The same zone above the scan altitude forbids nothing there.
+    let high = [fence(FenceKind::KeepOut, square(2.0, 1.0, 5.0, 4.0), 8.0)];
+    assert_eq!(Coverage::new(&a, &[], &high, 5.0).free_cells(), 240);
+    // A keep-in over x < 6: only the cells inside it are free.
+    let keep_in = [fence(FenceKind::KeepIn, square(-1.0, -1.0, 6.0, 7.0), 0.0)];
+    let c = Coverage::new(&a, &[], &keep_in, 5.0);
+    assert_eq!(c.free_cells(), count(&|p: DVec2| p.x < 6.0));
+    assert!(c.unseen().iter().all(|p| p.x < 6.0));
 }
 
 #[test]

@@ -321,7 +321,7 @@ fn check_pursuit(
 
 /// A scan's coverage recomputed: the cells of the area's bounding box whose centres are inside
 /// the polygon (crossings counted here) and, at z*, outside every obstacle in force when the
-/// scan began, and those an active member in flight came within the footprint of from row
+/// scan began and breaching no geofence, and those an active member in flight came within the footprint of from row
 /// `from` on; and the virtual leader's flight path from there.
 #[allow(clippy::too_many_arguments)]
 fn check_coverage(
@@ -342,6 +342,10 @@ fn check_coverage(
         .collect();
     let r = mission["footprint"].as_float().unwrap();
     let cell = mission.get("cell").map_or(0.5, |v| v.as_float().unwrap());
+    let fences = scenario
+        .get("geofence")
+        .and_then(|g| g.as_array())
+        .map_or(&[][..], |g| g.as_slice());
     let z = scenario
         .get("params")
         .and_then(|p| p.get("altitude"))
@@ -373,6 +377,7 @@ fn check_coverage(
                 && obstacles
                     .iter()
                     .all(|o| surface_distance(o, [x, y, z]) > 0.0)
+                && !breached(fences, [x, y, z])
         })
         .collect();
     let mut seen = vec![false; nx * ny];
@@ -424,30 +429,34 @@ fn check_geofences(metrics: &serde_json::Value, scenario: &toml::Value, rows: &R
     };
     let mut breaches = 0u64;
     for row in rows.values().filter(|r| r.status == "active") {
-        let [x, y, z] = row.x;
-        let breached = fences.iter().any(|f| {
-            let poly: Vec<[f64; 2]> = (f["polygon"].as_array().unwrap().iter())
-                .map(|v| [v[0].as_float().unwrap(), v[1].as_float().unwrap()])
-                .collect();
-            let crossings = (0..poly.len())
-                .filter(|&k| {
-                    let (a, b) = (poly[k], poly[(k + 1) % poly.len()]);
-                    (a[1] > y) != (b[1] > y)
-                        && x < a[0] + (b[0] - a[0]) * (y - a[1]) / (b[1] - a[1])
-                })
-                .count();
-            let floor = f.get("floor").map_or(0.0, |v| v.as_float().unwrap());
-            let ceiling = f
-                .get("ceiling")
-                .map_or(f64::INFINITY, |v| v.as_float().unwrap());
-            let within = crossings % 2 == 1 && (floor..=ceiling).contains(&z);
-            (f["kind"].as_str() == Some("keep_out")) == within
-        });
-        breaches += u64::from(breached);
+        breaches += u64::from(breached(fences, row.x));
     }
     assert_eq!(
         metrics["geofence_breaches"].as_u64(),
         Some(breaches),
         "{label}: breaches"
     );
+}
+
+/// Whether a point at `[x, y, z]` breaches any of `fences` (the scenario's `geofence` tables):
+/// inside a keep-out's polygon (crossings counted here) within its floor and ceiling, or not
+/// inside a keep-in's.
+fn breached(fences: &[toml::Value], [x, y, z]: [f64; 3]) -> bool {
+    fences.iter().any(|f| {
+        let poly: Vec<[f64; 2]> = (f["polygon"].as_array().unwrap().iter())
+            .map(|v| [v[0].as_float().unwrap(), v[1].as_float().unwrap()])
+            .collect();
+        let crossings = (0..poly.len())
+            .filter(|&k| {
+                let (a, b) = (poly[k], poly[(k + 1) % poly.len()]);
+                (a[1] > y) != (b[1] > y) && x < a[0] + (b[0] - a[0]) * (y - a[1]) / (b[1] - a[1])
+            })
+            .count();
+        let floor = f.get("floor").map_or(0.0, |v| v.as_float().unwrap());
+        let ceiling = f
+            .get("ceiling")
+            .map_or(f64::INFINITY, |v| v.as_float().unwrap());
+        let within = crossings % 2 == 1 && (floor..=ceiling).contains(&z);
+        (f["kind"].as_str() == Some("keep_out")) == within
+    })
 }

@@ -119,6 +119,7 @@ impl Course {
             task: Tasking::new(
                 &scenario.task,
                 &scenario.obstacles,
+                &scenario.geofences,
                 scenario.params.altitude,
             ),
             path: Vec::new(),

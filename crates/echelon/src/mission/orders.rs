@@ -60,7 +60,8 @@ impl Mission {
             self.scenario.target = r.target;
             self.scenario.tolerance = r.tolerance;
             let z = self.scenario.params.altitude;
-            let mut task = Tasking::new(&r.task, &self.scenario.obstacles, z);
+            let s = &self.scenario;
+            let mut task = Tasking::new(&r.task, &s.obstacles, &s.geofences, z);
             task.given(t, self.recorder.leader_flight);
             if self.phase == Phase::Flight {
                 task.start(t);

@@ -5,6 +5,7 @@
 use glam::{DVec2, DVec3};
 
 use crate::task::pursuit::Chase;
+use crate::geofence::Geofence;
 use crate::task::scan::{Clear, Coverage, repair_points};
 use crate::task::{CoverageMetrics, Pass, Task, TaskKind, TaskMetrics};
 use crate::world::{Obstacle, Status};
@@ -59,12 +60,13 @@ pub(crate) struct Tasking {
 }
 
 impl Tasking {
-    /// The task at altitude `z` among `obstacles` (where a scan's free cells are).
-    pub fn new(task: &Task, obstacles: &[Obstacle], z: f64) -> Tasking {
+    /// The task at altitude `z` among `obstacles` and within `fences` (where a scan's free
+    /// cells are).
+    pub fn new(task: &Task, obstacles: &[Obstacle], fences: &[Geofence], z: f64) -> Tasking {
         Tasking {
             task: task.clone(),
             waypoints: task.waypoints.clone(),
-            coverage: task.scan.as_ref().map(|a| Coverage::new(a, obstacles, z)),
+            coverage: task.scan.as_ref().map(|a| Coverage::new(a, obstacles, fences, z)),
             band: (0.0, 0.0),
             first_swath: None,
             lane: Vec::new(),
@@ -394,7 +396,7 @@ mod tests {
             scan: None,
             pursuit: None,
         };
-        Tasking::new(&task, &[], 5.0)
+        Tasking::new(&task, &[], &[], 5.0)
     }
 
     #[test]
@@ -431,12 +433,12 @@ mod tests {
             scan: None,
             pursuit: None,
         };
-        let mut t = Tasking::new(&task, &[], 5.0);
+        let mut t = Tasking::new(&task, &[], &[], 5.0);
         assert_eq!(t.pass(3), Passed::Next);
         assert!(t.go_on(3), "no hold: on at once");
         assert_eq!(t.pass(9), Passed::Done);
         assert_eq!(t.metrics(0.0).unwrap().laps, 1);
-        let mut g = Tasking::new(&Task::goto(DVec3::ONE), &[], 5.0);
+        let mut g = Tasking::new(&Task::goto(DVec3::ONE), &[], &[], 5.0);
         assert_eq!(g.pass(7), Passed::Done);
         assert!(g.metrics(0.0).is_none());
     }

@@ -90,10 +90,13 @@ pub(super) fn validate_scan(
         );
     }
     let z = field.params.altitude;
-    if Coverage::new(&area, field.obstacles, z).free_cells() == 0 {
+    if Coverage::new(&area, field.obstacles, field.fences, z).free_cells() == 0 {
         return c.fail(
             "mission.area",
-            format!("has no free cell: at the scan altitude {z} every cell is inside an obstacle"),
+            format!(
+                "has no free cell: at the scan altitude {z} every cell is inside an obstacle \
+                 or where a geofence forbids flight"
+            ),
         );
     }
     let n = field.count;

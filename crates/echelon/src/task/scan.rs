@@ -3,11 +3,13 @@
 //! lanes across the area's shorter side, as far apart as the formation's swath (the contiguous
 //! band its members' footprints sweep) less the overlap, and the planner routes each leg round
 //! what is in the way. Coverage is counted on a grid of cells: a cell is free when its centre at
-//! the scan altitude is outside every obstacle, and seen once an active member in flight has
+//! the scan altitude is outside every obstacle and no geofence forbids it (inside a keep-out,
+//! outside a keep-in: ground the swarm may not fly over), and seen once an active member in flight has
 //! come within the footprint of it (in x–y).
 
 use glam::{DVec2, DVec3};
 
+use crate::geofence::Geofence;
 use crate::world::Obstacle;
 
 /// How far a lane's point keeps from every obstacle beyond the formation's radius (and the
@@ -293,8 +295,8 @@ pub struct Coverage {
 
 impl Coverage {
     /// The cells of `area`: free where inside the polygon and, at altitude `z`, outside every
-    /// obstacle.
-    pub fn new(area: &ScanArea, obstacles: &[Obstacle], z: f64) -> Coverage {
+    /// obstacle and breaching no fence.
+    pub fn new(area: &ScanArea, obstacles: &[Obstacle], fences: &[Geofence], z: f64) -> Coverage {
         let (lo, hi) = area.bounds();
         let cell = area.cell;
         let nx = ((hi.x - lo.x) / cell).ceil().max(1.0) as usize;
@@ -303,10 +305,10 @@ impl Coverage {
         for j in 0..ny {
             for i in 0..nx {
                 let c = lo + DVec2::new((i as f64 + 0.5) * cell, (j as f64 + 0.5) * cell);
+                let at = c.extend(z);
                 free[j * nx + i] = area.contains(c)
-                    && obstacles
-                        .iter()
-                        .all(|o| o.signed_distance(c.extend(z)) > 0.0);
+                    && obstacles.iter().all(|o| o.signed_distance(at) > 0.0)
+                    && !fences.iter().any(|f| f.breached(at));
             }
         }
         Coverage {
