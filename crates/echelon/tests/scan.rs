@@ -214,9 +214,8 @@ fn cells_a_geofence_forbids_are_not_free() {
         floor,
         ceiling: f64::INFINITY,
     };
-    let square = |x0: f64, y0: f64, x1: f64, y1: f64| {
-        vec![v2(x0, y0), v2(x1, y0), v2(x1, y1), v2(x0, y1)]
-    };
+    let square =
+        |x0: f64, y0: f64, x1: f64, y1: f64| vec![v2(x0, y0), v2(x1, y0), v2(x1, y1), v2(x0, y1)];
     let centre = |k: usize| v2((k % 20) as f64 * 0.5 + 0.25, (k / 20) as f64 * 0.5 + 0.25);
     let count = |keep: &dyn Fn(DVec2) -> bool| (0..240).filter(|&k| keep(centre(k))).count();
     // A keep-out over x in [2, 5], y in [1, 4]: its 6 × 6 cells are not free.

@@ -89,8 +89,9 @@ pub(crate) fn advance(
                 // Say which of the two gathering waits on: a swarm held under an obstacle is
                 // in shape, short of z*.
                 let reason = format!(
-                    "gathering stalled at formation error {:.2} %, {altitude_error:.2} from z*",
-                    100.0 * error
+                    "gathering stalled at formation error {} %, {} from z*",
+                    figure(100.0 * error),
+                    figure(altitude_error)
                 );
                 r.log.fail(t - 1, reason);
                 return false;
@@ -165,8 +166,30 @@ fn in_shape(r: &Reshape, goal: glam::DVec3, flocking: bool, under: bool) -> bool
     }
 }
 
+/// `x` to two decimals, or to two significant figures when smaller (a reason must not print
+/// 0.00 for an unmet 0.002, which reads as met).
+fn figure(x: f64) -> String {
+    let digits = if x == 0.0 || !x.is_finite() || x.abs() >= 0.01 {
+        2
+    } else {
+        (1.0 - x.abs().log10().floor()) as usize
+    };
+    format!("{x:.digits$}")
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_figure_under_a_hundredth_keeps_two_significant_digits() {
+        use super::figure;
+        assert_eq!(figure(1.234), "1.23");
+        assert_eq!(figure(0.0), "0.00");
+        assert_eq!(figure(0.002), "0.0020");
+        assert_eq!(figure(0.0123), "0.01");
+        assert_eq!(figure(-0.00047), "-0.00047");
+        assert_eq!(figure(f64::NAN), "NaN");
+    }
+
     use super::advance;
     use crate::mission::fixture::square;
     use crate::mission::regime::Hold;

@@ -4,8 +4,8 @@
 
 use glam::{DVec2, DVec3};
 
-use crate::task::pursuit::Chase;
 use crate::geofence::Geofence;
+use crate::task::pursuit::Chase;
 use crate::task::scan::{Clear, Coverage, repair_points};
 use crate::task::{CoverageMetrics, Pass, Task, TaskKind, TaskMetrics};
 use crate::world::{Obstacle, Status};
@@ -66,7 +66,10 @@ impl Tasking {
         Tasking {
             task: task.clone(),
             waypoints: task.waypoints.clone(),
-            coverage: task.scan.as_ref().map(|a| Coverage::new(a, obstacles, fences, z)),
+            coverage: task
+                .scan
+                .as_ref()
+                .map(|a| Coverage::new(a, obstacles, fences, z)),
             band: (0.0, 0.0),
             first_swath: None,
             lane: Vec::new(),
