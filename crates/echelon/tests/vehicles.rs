@@ -188,3 +188,31 @@ fn bad_vehicle_and_environment_tables_are_refused_by_key() {
     let e = Scenario::from_toml_str(&motor, "bad.toml").unwrap_err();
     assert_eq!(e.key, "faults[0].kind", "{e}");
 }
+
+/// An LT leader flown by a quadrotor in wind arrives where its vehicle is, not where its
+/// reference is: the reference runs up to the leash ahead, and arriving on it left the leader
+/// 0.19–0.33 from the target with a tolerance of 0.1 on three of these four seeds.
+#[test]
+fn an_lt_leader_in_wind_arrives_on_its_vehicle_not_on_its_reference() {
+    let base = builtin("field-3uav-lt").unwrap().unwrap();
+    let text = format!(
+        "{}\n[vehicle]\nmodel = \"quadrotor\"\n\n\
+         [environment]\nwind = [2.0, 0.0, 0.0]\nturbulence = \"moderate\"\n",
+        base.source
+    );
+    for seed in [1, 2, 3, 4] {
+        let mut s = Scenario::from_toml_str(&text, "wind.toml").unwrap();
+        s.seed = seed;
+        let (target, tolerance) = (s.target, s.tolerance);
+        let run = fly(s);
+        assert!(run.outcome.success, "seed {seed}: {}", run.outcome.reason);
+        let leader = run.lt_leader.expect("LT");
+        let last = run.frames.last().unwrap();
+        assert_eq!(last.iteration, run.outcome.iteration);
+        let off = (last.positions[leader] - target).length();
+        assert!(
+            off <= tolerance,
+            "seed {seed}: the leader {off} from the target"
+        );
+    }
+}

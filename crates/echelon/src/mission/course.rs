@@ -15,6 +15,7 @@ use crate::scenario::Scenario;
 use crate::task::TaskKind;
 use crate::task::scan::Clear;
 use crate::tracking::{Steering, clearance};
+use crate::vehicle::fleet::Fleet;
 
 /// Finest planning grid cell, map units.
 const PLAN_CELL: f64 = 0.25;
@@ -68,11 +69,24 @@ pub(crate) struct Reshape<'a> {
     pub leader: &'a dyn Leader,
     pub formed: &'a mut Formed,
     pub log: &'a mut Log,
+    /// The members' vehicles, when a model flies them.
+    pub fleet: Option<&'a Fleet>,
 }
 
 impl Reshape<'_> {
     fn anchor(&self) -> DVec3 {
         self.leader.anchor(self.positions)
+    }
+
+    /// Where the anchor is for arriving: an LT leader flown by a vehicle model is where it
+    /// believes its vehicle to be, not at its reference, which may run up to the leash ahead
+    /// (it declared arrival 0.21–0.45 from the target with a tolerance of 0.2); otherwise the
+    /// anchor.
+    pub fn arriving_at(&self) -> DVec3 {
+        match (self.leader.uav(), self.fleet) {
+            (Some(uav), Some(fleet)) if fleet.hides_truth() => fleet.believed(uav),
+            _ => self.anchor(),
+        }
     }
 
     /// The formation with `shape` at `spacing` for the formation's members, round the anchor.

@@ -100,7 +100,7 @@ pub(crate) fn advance(
         }
         Phase::Flight if course.task.moving() => {
             let escort = course.task.escort_at(row).expect("a pursuit");
-            let anchor = r.leader.anchor(r.positions);
+            let anchor = r.arriving_at();
             let formed = in_shape(r, escort, flocking, error < threshold) && hold.settled;
             if course.task.chase(row, anchor, formed, r.scenario.tolerance) {
                 r.log.event(row, EventKind::Waypoint, None, "intercepted");
@@ -127,7 +127,7 @@ pub(crate) fn advance(
         Phase::Flight => {
             if !course.task.holding() {
                 let goal = course.task.goal();
-                let distance = (goal - r.leader.anchor(r.positions)).length();
+                let distance = (goal - r.arriving_at()).length();
                 let formed = in_shape(r, goal, flocking, error < threshold);
                 if distance <= r.scenario.tolerance && formed && hold.settled {
                     let (k, lap) = (course.task.index(), course.task.lap());

@@ -42,6 +42,7 @@ impl Mission {
             log,
             phase,
             consensus,
+            fleet,
             ..
         } = self;
         let SwarmState {
@@ -57,6 +58,7 @@ impl Mission {
             leader: leader.as_ref(),
             formed,
             log,
+            fleet: fleet.as_ref(),
         };
         let consensus = consensus.as_mut();
         membership::update(t, *phase, radio, consensus, dropped, course, &mut r);
@@ -206,6 +208,7 @@ impl Mission {
             leader,
             course,
             log,
+            fleet,
             ..
         } = self;
         let r = Reshape {
@@ -215,6 +218,7 @@ impl Mission {
             leader: &**leader,
             formed,
             log,
+            fleet: fleet.as_ref(),
         };
         (course, r)
     }

@@ -260,6 +260,12 @@ impl Fleet {
         broken
     }
 
+    /// Where member i believes its vehicle is this iteration (after [`Fleet::observe`]): the
+    /// truth plus its navigation error, where its reference may run up to the leash ahead.
+    pub fn believed(&self, i: usize) -> DVec3 {
+        self.truth[i] + self.members[i].error
+    }
+
     /// Member i's vehicle state, for `vehicle.csv`.
     pub fn state(&self, i: usize) -> VehicleState {
         let m = &self.members[i];
