@@ -74,6 +74,11 @@ pub struct LocalView<'a> {
     /// keeps this far from (the push's balance distance, [`PushProfile::balance`]): it stays
     /// in its slot. Zero: every obstacle within ε_r pushes, as SPEC 4.3 says.
     pub clear_by: f64,
+    /// How much farther apart than the safety distance the collision guard keeps it from every
+    /// sensed body (0 for point masses): under a vehicle model, how far its own reference is from
+    /// where its vehicle is believed to be plus the most any sensed body's is, so that the
+    /// references kept that much farther apart keep the vehicles apart too.
+    pub margin: f64,
     /// Its slot's own move this step, sliding along a ring that yields round an obstacle
     /// (`formation.yield`; zero otherwise): fed forward like the anchor's step. The neighbours'
     /// positions come with their own slides.
@@ -358,7 +363,7 @@ pub(crate) const SAFE_RADII: f64 = 2.5;
 /// members doing the same can never meet, whatever push and pull say; it changes nothing
 /// unless a step would eat that gap (the first steps of gathering, from a close spawn).
 fn keep_apart(view: &LocalView, mut step: DVec3, shift: DVec3, params: &Params) -> DVec3 {
-    let safe = SAFE_RADII * params.uav_radius;
+    let safe = SAFE_RADII * params.uav_radius + view.margin;
     // A formation neighbour takes the same feed-forward step, and is sensed where its slot
     // slides it: only our own part closes in, from where ours slides us.
     let (sliding, slid_from) = (view.slide != DVec2::ZERO, slid(view.position, view.slide));

@@ -10,6 +10,7 @@ fn view<'a>(position: DVec3, offset: DVec2, neighbours: &'a [Neighbour]) -> Loca
         anchor_step: DVec3::ZERO,
         round_to_slot: false,
         clear_by: 0.0,
+        margin: 0.0,
         slide: DVec2::ZERO,
         neighbours,
         sensed: &[],
@@ -92,6 +93,36 @@ fn two_members_rushing_together_stop_short_of_each_other() {
         "closes by at most half the gap: {}",
         c.step
     );
+}
+
+/// Under a vehicle model each reference may sit off its vehicle: the guard keeps the pair's
+/// references that much farther apart (the margin), so that the vehicles keep the safety
+/// distance too. A member pulled east at λ toward a body 0.3 ahead that does not fly with the
+/// formation (outside a tiny ε_r, so that only the guard acts): it closes by the whole gap
+/// over the safety distance (0.25) and the margin, never more.
+#[test]
+fn the_guard_keeps_the_references_apart_by_the_margin_too() {
+    let me = DVec3::new(0.0, 0.0, 5.0);
+    let params = Params {
+        epsilon_r: 0.2,
+        ..Params::default()
+    };
+    for (margin, expected) in [(0.0, 0.05), (0.02, 0.03), (0.05, 0.0), (0.1, 0.0)] {
+        let sensed = [Sensed {
+            position: DVec3::new(0.3, 0.0, 5.0),
+            desired: None,
+            pulled: false,
+        }];
+        let mut v = view(me, DVec2::new(5.0, 0.0), &[]);
+        v.sensed = &sensed;
+        v.margin = margin;
+        let c = member_control(&v, 0.1, &params, &NewtonPotential);
+        assert!(
+            (c.step.x - expected).abs() < 1e-12,
+            "margin {margin}: {}",
+            c.step
+        );
+    }
 }
 
 #[test]
@@ -257,6 +288,7 @@ fn a_large_swarms_member_is_pushed_by_a_column_only_where_its_way_to_its_slot_co
             obstacles: &column,
             round_to_slot: round,
             clear_by: if round { balance } else { 0.0 },
+            margin: 0.0,
             ..view(me, slot, &[])
         };
         member_control(&v, 0.1, &p, &NewtonPotential).step
@@ -278,6 +310,7 @@ fn a_large_swarms_member_is_pushed_by_a_column_only_where_its_way_to_its_slot_co
             anchor: DVec3::new(0.0, 0.0, 5.0),
             round_to_slot: true,
             clear_by: balance,
+            margin: 0.0,
             ..view(me, beyond, &[])
         };
         member_control(&v, 0.1, &p, &NewtonPotential).step

@@ -149,6 +149,7 @@ mod tests {
                 obstacles: &[],
                 round_to_slot: false,
                 clear_by: 0.0,
+                margin: 0.0,
                 slide: DVec2::ZERO,
             };
             assert_eq!(m.errors.phis[i], formation_error(&view), "member {i}");

@@ -360,6 +360,7 @@ impl Regime for Subswarms {
                 obstacles: &[],
                 round_to_slot: false,
                 clear_by: 0.0,
+                margin: 0.0,
                 slide: DVec2::ZERO,
             };
             let lambda = adaptive_step(self.phis[s], self.phi_previous[s], p);

@@ -23,6 +23,10 @@ pub(crate) struct SwarmState {
     pub lies: Vec<Option<Lie>>,
     /// Quadrotors whose rotor 0 has stopped.
     pub motor_lost: Vec<bool>,
+    /// Under a vehicle model that hides the truth, how far each member's reference is from
+    /// where it believes its vehicle to be this iteration (empty otherwise): the collision
+    /// guard keeps references apart by that much more (see [`crate::control::Sensed::margin`]).
+    pub lag: Vec<f64>,
     /// Set when a status or a position changed outside the integration (faults, the network):
     /// what was indexed for sensing at the last record is stale.
     pub touched: bool,
@@ -40,6 +44,7 @@ impl SwarmState {
             dropped: vec![false; n],
             lies: vec![None; n],
             motor_lost: vec![false; n],
+            lag: Vec::new(),
             touched: true,
         }
     }

@@ -356,6 +356,9 @@ impl Mission {
         if let Some(f) = &mut self.fleet {
             f.observe(&mut self.swarm.position, &self.swarm.status);
             self.swarm.touched |= f.hides_truth();
+            if f.hides_truth() {
+                f.lags(&mut self.swarm.lag);
+            }
         }
     }
 

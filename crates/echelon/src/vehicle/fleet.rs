@@ -260,6 +260,19 @@ impl Fleet {
         broken
     }
 
+    /// How far each member's reference is from where it believes its vehicle to be, this
+    /// iteration (after [`Fleet::observe`]), into `out`.
+    pub fn lags(&self, out: &mut Vec<f64>) {
+        out.clear();
+        let believed = (0..self.truth.len()).map(|i| self.believed(i));
+        out.extend(
+            self.reference
+                .iter()
+                .zip(believed)
+                .map(|(r, b)| (*r - b).length()),
+        );
+    }
+
     /// Where member i believes its vehicle is this iteration (after [`Fleet::observe`]): the
     /// truth plus its navigation error, where its reference may run up to the leash ahead.
     pub fn believed(&self, i: usize) -> DVec3 {

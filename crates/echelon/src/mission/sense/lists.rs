@@ -6,7 +6,7 @@ use glam::{DVec2, DVec3};
 
 use super::Seen;
 use crate::control::{Neighbour, Sensed, slid};
-use crate::formation::{Link, NO_NEIGHBOUR};
+use crate::formation::{Link, NO_NEIGHBOUR, SparseRow};
 
 impl Seen<'_> {
     /// Member i's heard neighbours (bits of `mask`) as its view holds them, into `out`.
@@ -51,29 +51,10 @@ impl Seen<'_> {
             }
             return;
         }
-        // The same for a large swarm's sparse graph: its row read straight, as `each_link`
-        // walks it (the closure it calls a link was not inlined: a call a link).
+        // The same for a large swarm's sparse graph (the closure `each_link` calls a link
+        // was not inlined: a call a link), out of line so as not to grow the small swarm's.
         if let (Some(known), None, Some(row)) = (self.known_all, self.slid, f.sparse_row(i)) {
-            for (k, (&j, &desired)) in row.members.iter().zip(row.desired).enumerate() {
-                if j == NO_NEIGHBOUR {
-                    break;
-                }
-                let j = j as usize;
-                let Some(offset) = row.offsets[j].filter(|_| j != i) else {
-                    continue;
-                };
-                if mask & (1 << k) == 0 {
-                    continue;
-                }
-                let position = known[j];
-                if keep(j, position) {
-                    out.push(Neighbour {
-                        position,
-                        offset: offset - origin,
-                        desired,
-                    });
-                }
-            }
+            sparse_neighbours(row, i, mask, known, origin, out, keep);
             return;
         }
         let neighbour = |l: Link, position: DVec3| Neighbour {
@@ -222,6 +203,17 @@ impl Seen<'_> {
             && (self.known_all.is_some() || self.radio.heard(i, j).is_some())
     }
 
+    /// The collision guard's margin for member i among the bodies `ids` (see
+    /// [`crate::control::LocalView::margin`]): its reference's lag behind its vehicle and the
+    /// largest of theirs, under a vehicle model that hides the truth (see `SwarmState::lag`).
+    #[inline]
+    pub fn margin(&self, i: usize, ids: &[u32]) -> f64 {
+        match self.swarm.lag.as_slice() {
+            [] => 0.0,
+            lag => lag[i] + ids.iter().map(|&j| lag[j as usize]).fold(0.0, f64::max),
+        }
+    }
+
     /// Formation member j at `position`, moved on by its slot's slide this step: where its
     /// neighbours take it to be going, as they take the anchor's step.
     #[inline]
@@ -244,5 +236,40 @@ impl Seen<'_> {
             .regime
             .anchor_of(f, i)
             .map_or(DVec2::ZERO, |sub| sub.origin)
+    }
+}
+
+/// Member i's heard neighbours (bits of `mask`) from its sparse graph `row`, those `keep`
+/// accepts, each where everyone knows it to be (`known`), into `out`: the links of
+/// `Formation::each_link`, in its order.
+#[inline(never)]
+fn sparse_neighbours(
+    row: SparseRow,
+    i: usize,
+    mask: u64,
+    known: &[DVec3],
+    origin: DVec2,
+    out: &mut Vec<Neighbour>,
+    keep: impl Fn(usize, DVec3) -> bool,
+) {
+    for (k, (&j, &desired)) in row.members.iter().zip(row.desired).enumerate() {
+        if j == NO_NEIGHBOUR {
+            break;
+        }
+        let j = j as usize;
+        let Some(offset) = row.offsets[j].filter(|_| j != i) else {
+            continue;
+        };
+        if mask & (1 << k) == 0 {
+            continue;
+        }
+        let position = known[j];
+        if keep(j, position) {
+            out.push(Neighbour {
+                position,
+                offset: offset - origin,
+                desired,
+            });
+        }
     }
 }

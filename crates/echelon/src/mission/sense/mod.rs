@@ -452,9 +452,11 @@ pub(crate) fn view<'c>(
         seen.pull_neighbours(i, heard, origin, neighbours);
     }
     bodies.clear();
+    let mut margin = 0.0;
     if sensing {
         let ids = &sensed[sensed_start[k] as usize..sensed_start[k + 1] as usize];
         seen.bodies_of(i, heard, ids, bodies);
+        margin = seen.margin(i, ids);
     }
     let x = seen.swarm.position[i];
     Some(LocalView {
@@ -467,6 +469,7 @@ pub(crate) fn view<'c>(
         obstacles: seen.obstacles_near(x, obstacles),
         round_to_slot: seen.swarm.len() > EXACT_MAX,
         clear_by: seen.clear_by,
+        margin,
         slide: seen.slide(i),
     })
 }
