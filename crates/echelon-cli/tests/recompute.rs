@@ -517,22 +517,29 @@ fn a_loss_recovered_at_its_re_formation_row_counts_that_row() {
 }
 
 /// A scan with a keep-out over part of its area: the cells under the zone are no free cells
-/// (the swarm may not fly there), as the recomputation from the files counts them too.
+/// (the swarm may not fly there), as the recomputation from the files counts them too; a cell
+/// centre on the zone's edge is not in it (for the library as for the recomputation).
 #[test]
 fn a_scans_coverage_leaves_out_the_cells_a_keep_out_forbids() {
     let dir = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(workspace().join("scenarios/scan-field.toml")).unwrap()
-        + "\n[[geofence]]\nkind = \"keep_out\"\n\
-           polygon = [[30.0, 5.0], [37.0, 5.0], [37.0, 15.0], [30.0, 15.0]]\n";
-    let out = run_text(dir.path(), "fenced-scan", &text);
-    check_metrics_against_files(&out, "fenced-scan");
-    let m: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
-    let c = &m["task"]["coverage"];
-    // 60 × 40 at cells of 0.5, less the obstacles' cells and the 7 × 10 zone's 280.
     let plain = builtin_coverage_free_cells();
-    assert_eq!(c["free_cells"].as_u64(), Some(plain - 280), "{c}");
-    assert!(c["fraction"].as_f64().unwrap() > 0.92, "{c}");
+    // 7 × 10 units at cells of 0.5: 280 cells; from x = 30.25, a column of centres on the edge.
+    for (x0, zone) in [("30.0", 280), ("30.25", 260)] {
+        let text = std::fs::read_to_string(workspace().join("scenarios/scan-field.toml")).unwrap()
+            + &format!(
+                "\n[[geofence]]\nkind = \"keep_out\"\n\
+                 polygon = [[{x0}, 5.0], [37.0, 5.0], [37.0, 15.0], [{x0}, 15.0]]\n"
+            );
+        let label = format!("fenced-scan-{x0}");
+        let out = run_text(dir.path(), &label, &text);
+        check_metrics_against_files(&out, &label);
+        let m: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap())
+                .unwrap();
+        let c = &m["task"]["coverage"];
+        assert_eq!(c["free_cells"].as_u64(), Some(plain - zone), "{label}: {c}");
+        assert!(c["fraction"].as_f64().unwrap() > 0.92, "{label}: {c}");
+    }
 }
 
 /// `scan-field`'s free cells without a fence.

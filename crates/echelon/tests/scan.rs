@@ -389,14 +389,14 @@ fn bad_areas_are_rejected_naming_the_key() {
         "mission.area",
         "waypoints",
     );
-    // An area wholly in a keep-out has nothing to scan.
+    // An area wholly in a keep-out has nothing to scan: no cell of it is free.
     let fence = "\n[[geofence]]\nkind = \"keep_out\"\n\
                  polygon = [[-5.0, -5.0], [65.0, -5.0], [65.0, 45.0], [-5.0, 45.0]]\n\
                  ceiling = 30.0\n";
     assert_rejects(
         &format!("{good}{fence}"),
         "mission.area",
-        "no lane point the formation",
+        "where a geofence forbids flight",
     );
     // So is one the fences leave too narrow for the formation's clearance (a keep-in half a
     // unit round a strip): it failed as flight started.

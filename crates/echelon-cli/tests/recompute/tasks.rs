@@ -439,8 +439,8 @@ fn check_geofences(metrics: &serde_json::Value, scenario: &toml::Value, rows: &R
 }
 
 /// Whether a point at `[x, y, z]` breaches any of `fences` (the scenario's `geofence` tables):
-/// inside a keep-out's polygon (crossings counted here) within its floor and ceiling, or not
-/// inside a keep-in's.
+/// strictly inside a keep-out's polygon (crossings counted here, its edges left out) within its
+/// floor and ceiling, or not strictly inside a keep-in's.
 fn breached(fences: &[toml::Value], [x, y, z]: [f64; 3]) -> bool {
     fences.iter().any(|f| {
         let poly: Vec<[f64; 2]> = (f["polygon"].as_array().unwrap().iter())
@@ -456,7 +456,16 @@ fn breached(fences: &[toml::Value], [x, y, z]: [f64; 3]) -> bool {
         let ceiling = f
             .get("ceiling")
             .map_or(f64::INFINITY, |v| v.as_float().unwrap());
-        let within = crossings % 2 == 1 && (floor..=ceiling).contains(&z);
+        // A point on the boundary is not inside (the library's signed distance is 0 there).
+        let on_edge = (0..poly.len()).any(|k| {
+            let (a, b) = (poly[k], poly[(k + 1) % poly.len()]);
+            let (ab, aq) = ([b[0] - a[0], b[1] - a[1]], [x - a[0], y - a[1]]);
+            let t =
+                ((aq[0] * ab[0] + aq[1] * ab[1]) / (ab[0] * ab[0] + ab[1] * ab[1])).clamp(0.0, 1.0);
+            let c = [a[0] + ab[0] * t - x, a[1] + ab[1] * t - y];
+            (c[0] * c[0] + c[1] * c[1]).sqrt() == 0.0
+        });
+        let within = crossings % 2 == 1 && !on_edge && (floor..=ceiling).contains(&z);
         (f["kind"].as_str() == Some("keep_out")) == within
     })
 }
