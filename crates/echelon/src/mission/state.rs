@@ -25,7 +25,7 @@ pub(crate) struct SwarmState {
     pub motor_lost: Vec<bool>,
     /// Under a vehicle model that hides the truth, how far each member's reference is from
     /// where it believes its vehicle to be this iteration (empty otherwise): the collision
-    /// guard keeps references apart by that much more (see [`crate::control::Sensed::margin`]).
+    /// guard keeps references apart by that much more (see [`crate::control::LocalView::margin`]).
     pub lag: Vec<f64>,
     /// Set when a status or a position changed outside the integration (faults, the network):
     /// what was indexed for sensing at the last record is stale.
