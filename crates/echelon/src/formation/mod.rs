@@ -125,15 +125,39 @@ impl CompleteRow<'_> {
     }
 }
 
-/// Member i's row of the sparse graph (see [`Formation::sparse_row`]).
+/// Member `own`'s row of the sparse graph (see [`Formation::sparse_row`]).
 #[derive(Clone, Copy, Debug)]
 pub struct SparseRow<'a> {
+    /// The row's member.
+    pub own: usize,
     /// Its neighbours by entry, [`NO_NEIGHBOUR`] after the last.
     pub members: &'a [u32; SPARSE_NEIGHBOURS],
     /// d_ij by entry.
     pub desired: &'a [f64; SPARSE_NEIGHBOURS],
     /// Every member's slot offset, by member (a link to a member with none is no link).
     pub offsets: &'a [Option<DVec2>],
+}
+
+impl<'a> SparseRow<'a> {
+    /// The row's links in entry order, each with the neighbour's slot offset: those of
+    /// [`Formation::each_link`] (an entry to the row's own member or to one with no slot is
+    /// none).
+    #[inline]
+    pub fn links(self) -> impl Iterator<Item = (Link, DVec2)> + 'a {
+        let (own, offsets) = (self.own, self.offsets);
+        (self.members.iter().zip(self.desired).enumerate())
+            .take_while(|(_, (j, _))| **j != NO_NEIGHBOUR)
+            .filter_map(move |(k, (&j, &desired))| {
+                let member = j as usize;
+                let offset = offsets[member].filter(|_| member != own)?;
+                let link = Link {
+                    entry: k as u32,
+                    member,
+                    desired,
+                };
+                Some((link, offset))
+            })
+    }
 }
 
 impl Formation {
@@ -219,24 +243,9 @@ impl Formation {
     #[inline(always)]
     pub fn each_link(&self, i: usize, mut f: impl FnMut(Link)) {
         match &self.desired {
-            Desired::Rows(rows) => {
-                let (Some(row), Some(d)) =
-                    (self.graph.as_ref().and_then(|g| g.get(i)), rows.get(i))
-                else {
-                    return;
-                };
-                for (k, (&j, &desired)) in row.iter().zip(d).enumerate() {
-                    if j == NO_NEIGHBOUR {
-                        break;
-                    }
-                    let member = j as usize;
-                    if member != i && self.offsets[member].is_some() {
-                        f(Link {
-                            entry: k as u32,
-                            member,
-                            desired,
-                        });
-                    }
+            Desired::Rows(_) => {
+                if let Some(row) = self.sparse_row(i) {
+                    row.links().for_each(|(l, _)| f(l));
                 }
             }
             Desired::Complete { rank, table } => {
@@ -329,6 +338,7 @@ impl Formation {
             return None;
         };
         Some(SparseRow {
+            own: i,
             members: self.graph.as_ref()?.get(i)?,
             desired: rows.get(i)?,
             offsets: &self.offsets,

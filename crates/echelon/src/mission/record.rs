@@ -12,7 +12,6 @@ use super::sense::Views;
 use super::state::SwarmState;
 use crate::distances::Distances;
 use crate::flocking::{Lattice, recorded_phi};
-use crate::formation::NO_NEIGHBOUR;
 use crate::metrics::{BodyIndex, MetricsAccumulator, Phi, isolated_phi};
 use crate::params::Params;
 use crate::record::{Frame, Phase, Row};
@@ -397,17 +396,7 @@ fn subswarm_phis(r: &Recording, i: usize, isolated: f64) -> (f64, f64) {
     };
     // The sparse row read straight: the same links as `each_link`, without a call a link.
     match f.sparse_row(i) {
-        Some(row) => {
-            for (&j, &desired) in row.members.iter().zip(row.desired) {
-                if j == NO_NEIGHBOUR {
-                    break;
-                }
-                let j = j as usize;
-                if let Some(oj) = row.offsets[j].filter(|_| j != i) {
-                    add(j, oj, desired);
-                }
-            }
-        }
+        Some(row) => row.links().for_each(|(l, oj)| add(l.member, oj, l.desired)),
         None => f.each_link(i, |l| {
             add(l.member, f.offset(l.member).unwrap_or_default(), l.desired)
         }),

@@ -6,7 +6,7 @@ use glam::{DVec2, DVec3};
 
 use super::Seen;
 use crate::control::{Neighbour, Sensed, slid};
-use crate::formation::{Link, NO_NEIGHBOUR, SparseRow};
+use crate::formation::{Link, SparseRow};
 
 impl Seen<'_> {
     /// Member i's heard neighbours (bits of `mask`) as its view holds them, into `out`.
@@ -54,7 +54,7 @@ impl Seen<'_> {
         // The same for a large swarm's sparse graph (the closure `each_link` calls a link
         // was not inlined: a call a link), out of line so as not to grow the small swarm's.
         if let (Some(known), None, Some(row)) = (self.known_all, self.slid, f.sparse_row(i)) {
-            sparse_neighbours(row, i, mask, known, origin, out, keep);
+            sparse_neighbours(row, mask, known, origin, out, keep);
             return;
         }
         let neighbour = |l: Link, position: DVec3| Neighbour {
@@ -239,36 +239,25 @@ impl Seen<'_> {
     }
 }
 
-/// Member i's heard neighbours (bits of `mask`) from its sparse graph `row`, those `keep`
-/// accepts, each where everyone knows it to be (`known`), into `out`: the links of
+/// The row's member's heard neighbours (bits of `mask`) from its sparse graph `row`, those
+/// `keep` accepts, each where everyone knows it to be (`known`), into `out`: the links of
 /// `Formation::each_link`, in its order.
 #[inline(never)]
 fn sparse_neighbours(
     row: SparseRow,
-    i: usize,
     mask: u64,
     known: &[DVec3],
     origin: DVec2,
     out: &mut Vec<Neighbour>,
     keep: impl Fn(usize, DVec3) -> bool,
 ) {
-    for (k, (&j, &desired)) in row.members.iter().zip(row.desired).enumerate() {
-        if j == NO_NEIGHBOUR {
-            break;
-        }
-        let j = j as usize;
-        let Some(offset) = row.offsets[j].filter(|_| j != i) else {
-            continue;
-        };
-        if mask & (1 << k) == 0 {
-            continue;
-        }
-        let position = known[j];
-        if keep(j, position) {
+    for (l, offset) in row.links() {
+        let position = known[l.member];
+        if mask & (1 << l.entry) != 0 && keep(l.member, position) {
             out.push(Neighbour {
                 position,
                 offset: offset - origin,
-                desired,
+                desired: l.desired,
             });
         }
     }
