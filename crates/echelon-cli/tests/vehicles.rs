@@ -111,24 +111,26 @@ fn stability_writes_one_row_per_cell_and_its_figure() {
     }
     assert!(dir.path().join("stability.png").exists());
     assert!(dir.path().join("stability.svg").exists());
+    // Refused before anything flies, exit 1, the message naming what.
+    let refused = |args: &[&str], says: [&str; 2]| {
+        let o = echelon(args);
+        assert_eq!(o.status.code(), Some(1));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(says.iter().all(|s| err.contains(s)), "{err}");
+    };
     // A cell a scenario file would refuse (max_step = 3λ = 1.8 past ε_r = 1.5) is refused
-    // too, before anything flies: it "arrived" with E at 0.00 %, jumping the field.
-    let o = echelon(&[
+    // too: it "arrived" with E at 0.00 %, jumping the field.
+    let lambda = [
         "stability",
         "paper-5uav",
         "--lambda",
         "0.1,0.6",
         "--out",
         out,
-    ]);
-    assert_eq!(o.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("--lambda 0.6: max_step") && err.contains("sensing range"),
-        "{err}"
-    );
+    ];
+    refused(&lambda, ["--lambda 0.6: max_step", "sensing range"]);
     // A rate whose dt a quadrotor would integrate for weeks a step is refused as in a file.
-    let o = echelon(&[
+    let rate = [
         "--vehicle",
         "quadrotor",
         "stability",
@@ -137,13 +139,8 @@ fn stability_writes_one_row_per_cell_and_its_figure() {
         "0.0001",
         "--out",
         out,
-    ]);
-    assert_eq!(o.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("--rate 0.0001") && err.contains("inner steps"),
-        "{err}"
-    );
+    ];
+    refused(&rate, ["--rate 0.0001", "inner steps"]);
 }
 
 #[test]

@@ -191,7 +191,7 @@ fn bad_vehicle_and_environment_tables_are_refused_by_key() {
 
 /// An LT leader flown by a quadrotor in wind arrives where its vehicle is, not where its
 /// reference is: the reference runs up to the leash ahead, and arriving on it left the leader
-/// 0.19–0.33 from the target with a tolerance of 0.1 on three of these four seeds.
+/// 0.106–0.329 from the target with a tolerance of 0.1 on these four seeds.
 #[test]
 fn an_lt_leader_in_wind_arrives_on_its_vehicle_not_on_its_reference() {
     let base = builtin("field-3uav-lt").unwrap().unwrap();
@@ -200,10 +200,10 @@ fn an_lt_leader_in_wind_arrives_on_its_vehicle_not_on_its_reference() {
          [environment]\nwind = [2.0, 0.0, 0.0]\nturbulence = \"moderate\"\n",
         base.source
     );
+    let windy = Scenario::from_toml_str(&text, "wind.toml").unwrap();
+    let (target, tolerance) = (windy.target, windy.tolerance);
     for seed in [1, 2, 3, 4] {
-        let mut s = Scenario::from_toml_str(&text, "wind.toml").unwrap();
-        s.seed = seed;
-        let (target, tolerance) = (s.target, s.tolerance);
+        let s = windy.clone().with_seed(seed).unwrap();
         let run = fly(s);
         assert!(run.outcome.success, "seed {seed}: {}", run.outcome.reason);
         let leader = run.lt_leader.expect("LT");

@@ -321,8 +321,8 @@ fn check_pursuit(
 
 /// A scan's coverage recomputed: the cells of the area's bounding box whose centres are inside
 /// the polygon (crossings counted here) and, at z*, outside every obstacle in force when the
-/// scan began and breaching no geofence, and those an active member in flight came within the footprint of from row
-/// `from` on; and the virtual leader's flight path from there.
+/// scan began and breaching no geofence, and those an active member in flight came within the
+/// footprint of from row `from` on; and the virtual leader's flight path from there.
 #[allow(clippy::too_many_arguments)]
 fn check_coverage(
     c: &serde_json::Value,

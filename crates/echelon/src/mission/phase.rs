@@ -179,18 +179,7 @@ fn figure(x: f64) -> String {
 
 #[cfg(test)]
 mod tests {
-    #[test]
-    fn a_figure_under_a_hundredth_keeps_two_significant_digits() {
-        use super::figure;
-        assert_eq!(figure(1.234), "1.23");
-        assert_eq!(figure(0.0), "0.00");
-        assert_eq!(figure(0.002), "0.0020");
-        assert_eq!(figure(0.0123), "0.01");
-        assert_eq!(figure(-0.00047), "-0.00047");
-        assert_eq!(figure(f64::NAN), "NaN");
-    }
-
-    use super::advance;
+    use super::{advance, figure};
     use crate::mission::fixture::square;
     use crate::mission::regime::Hold;
     use crate::record::{EventKind, Phase};
@@ -272,5 +261,15 @@ mod tests {
         );
         assert_eq!(o.iteration, 5, "the last row taken");
         assert!(m.log.events.iter().any(|e| e.kind == EventKind::Stall));
+    }
+
+    #[test]
+    fn a_figure_under_a_hundredth_keeps_two_significant_digits() {
+        assert_eq!(figure(1.234), "1.23");
+        assert_eq!(figure(0.0), "0.00");
+        assert_eq!(figure(0.002), "0.0020");
+        assert_eq!(figure(0.0123), "0.01");
+        assert_eq!(figure(-0.00047), "-0.00047");
+        assert_eq!(figure(f64::NAN), "NaN");
     }
 }

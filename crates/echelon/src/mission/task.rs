@@ -276,9 +276,8 @@ impl Tasking {
         };
         // A smaller formation's narrower band lays more lanes than the file was checked for:
         // as many as the narrowest band of one member could need, at most.
-        let most = FLIGHT_LANES;
-        let mut lanes = area.lanes(band, start, rising, forward, reach, z, clear, most);
-        lanes.truncate(most);
+        let mut lanes = area.lanes(band, start, rising, forward, reach, z, clear, FLIGHT_LANES);
+        lanes.truncate(FLIGHT_LANES);
         if lanes.is_empty() {
             return None;
         }

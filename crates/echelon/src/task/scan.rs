@@ -4,8 +4,8 @@
 //! band its members' footprints sweep) less the overlap, and the planner routes each leg round
 //! what is in the way. Coverage is counted on a grid of cells: a cell is free when its centre at
 //! the scan altitude is outside every obstacle and no geofence forbids it (inside a keep-out,
-//! outside a keep-in: ground the swarm may not fly over), and seen once an active member in flight has
-//! come within the footprint of it (in x–y).
+//! outside a keep-in: ground the swarm may not fly over), and seen once an active member in
+//! flight has come within the footprint of it (in x–y).
 
 use glam::{DVec2, DVec3};
 
