@@ -165,3 +165,77 @@ fn the_complete_rows_are_the_links_in_order() {
     let big = grid(&(0..2 * EXACT_MAX).map(|i| at(i, 0.0)).collect::<Vec<_>>());
     assert!(big.complete_row(0).is_none() && !links(&big, 0).is_empty());
 }
+
+#[test]
+fn the_sparse_graphs_distances_are_taken_from_each_members_anchor() {
+    use super::subswarms::Split;
+    let n = 320;
+    let positions: Vec<DVec3> = (0..n)
+        .map(|k| DVec3::new((k % 37) as f64 * 1.3, (k / 37) as f64 * 1.1, 2.0))
+        .collect();
+    let members: Vec<usize> = (0..n).collect();
+    let split = Split {
+        size: 16,
+        min: 4,
+        yields: false,
+    };
+    let (anchor, heading) = (DVec3::new(20.0, 10.0, 5.0), DVec2::new(0.6, 0.8));
+    let mut f = Formation::assign_subswarms(
+        &ShapeKind::Grid,
+        1.5,
+        split,
+        &members,
+        &positions,
+        anchor,
+        heading,
+    );
+    let flat = Formation::assign(
+        &ShapeKind::Grid,
+        1.5,
+        &members,
+        &positions,
+        anchor,
+        heading,
+        None,
+    );
+    let check = |f: &Formation| {
+        let origin = |i: usize| match f.subswarms() {
+            Some(sub) => sub.leaders.offset(sub.of(i).unwrap()).unwrap(),
+            None => DVec2::ZERO,
+        };
+        let mut count = 0;
+        for &i in f.members() {
+            let (oi, c) = (f.offset(i).unwrap(), origin(i));
+            let mut each = Vec::new();
+            f.each_link(i, |l| each.push(l));
+            let row: Vec<Link> = f.sparse_row(i).unwrap().links().map(|(l, _)| l).collect();
+            assert_eq!(each, row, "member {i}");
+            assert_eq!(f.links(i).collect::<Vec<_>>(), row, "member {i}");
+            for l in row {
+                let oj = f.offset(l.member).unwrap();
+                // Bit for bit as the member's view holds the two slots: from its anchor.
+                assert_eq!(
+                    l.desired.to_bits(),
+                    ((oi - c) - (oj - c)).length().to_bits()
+                );
+                // Eq. 4 over the slots themselves, to rounding.
+                assert!((l.desired - f.desired_distance(i, l.member).unwrap()).abs() < 1e-12);
+                count += 1;
+            }
+        }
+        assert!(count > 6 * f.members().len(), "{count} links");
+    };
+    check(&flat);
+    check(&f);
+    // After a loss repaired inside its subswarm, and a depleted subswarm merged into another.
+    let sub = f.subswarms().unwrap().clone();
+    let leaders: Vec<DVec3> = (0..sub.count())
+        .map(|s| (anchor.truncate() + sub.leaders.offset(s).unwrap()).extend(5.0))
+        .collect();
+    f.remove(sub.members(3)[0]);
+    for &m in &sub.members(7)[3..] {
+        f.remove(m);
+    }
+    assert_eq!(f.repair_subswarms(&positions, &leaders).len(), 2);
+    check(&f);
+}
