@@ -40,14 +40,13 @@ impl Mission {
             return None;
         }
         // What everyone knows now, carried by the virtual leader's step since the last sense.
-        let mut known = Vec::new();
-        sense::know(
-            &mut known,
-            &self.radio,
-            self.leader.as_ref(),
-            &self.scenario.params,
-        );
-        let seen = seen!(self).knowing(&known);
+        let by = sense::carried_by(self.leader.as_ref(), &self.scenario.params);
+        let mut carry = Vec::new();
+        self.radio.carry(by, &mut carry);
+        let mut seen = seen!(self);
+        if let Some(known) = self.radio.known(&carry) {
+            seen = seen.knowing(known);
+        }
         let mut chunk = Chunk {
             first: i,
             ..Chunk::default()

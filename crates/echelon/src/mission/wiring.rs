@@ -84,9 +84,9 @@ impl Mission {
             index,
         } = &mut self.views;
         let params = &self.scenario.params;
-        sense::know(&mut index.known, &self.radio, self.leader.as_ref(), params);
+        sense::know(index, &self.radio, self.leader.as_ref(), params);
         let flows = self.formed.regime.flows();
-        sense::know_near(index, flows, &self.scenario.obstacles, eps);
+        sense::know_near(index, &self.radio, flows, &self.scenario.obstacles, eps);
         let seen = Seen::new(
             &self.swarm,
             &self.formed,

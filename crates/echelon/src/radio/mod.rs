@@ -22,6 +22,67 @@ use rand_chacha::ChaCha8Rng;
 
 use self::perfect::Mailboxes;
 
+/// With perfect links, what everyone knows of each sender now: its last position, carried
+/// forward by the virtual leader's steps since it was sent. Read from the mailboxes on demand
+/// (a list of them would take 24 bytes a member), or from a list where that costs little.
+#[derive(Clone, Copy, Debug)]
+pub struct Known<'a>(Source<'a>);
+
+#[derive(Clone, Copy, Debug)]
+enum Source<'a> {
+    /// Each sender's last position and the number of its stamp, and each stamp's carry (from
+    /// [`Radio::carry`]): the senders of an iteration share a stamp, so a read is the sum
+    /// carrying each state on its own makes, bit for bit.
+    Carried {
+        position: &'a [DVec3],
+        stamp: &'a [u32],
+        carry: &'a [DVec3],
+    },
+    Listed(&'a [DVec3]),
+}
+
+impl<'a> Known<'a> {
+    /// What everyone knows, listed by sender (as [`Known::at`] gives it).
+    pub fn listed(known: &'a [DVec3]) -> Known<'a> {
+        Known(Source::Listed(known))
+    }
+
+    /// Where everyone knows sender j to be.
+    #[inline]
+    pub fn at(&self, j: usize) -> DVec3 {
+        match self.0 {
+            Source::Carried {
+                position,
+                stamp,
+                carry,
+            } => position[j] + carry[stamp[j] as usize],
+            Source::Listed(known) => known[j],
+        }
+    }
+
+    /// The list, if it is one.
+    #[inline]
+    pub fn as_list(&self) -> Option<&'a [DVec3]> {
+        match self.0 {
+            Source::Listed(known) => Some(known),
+            Source::Carried { .. } => None,
+        }
+    }
+
+    /// How many senders.
+    pub fn len(&self) -> usize {
+        match self.0 {
+            Source::Carried { position, .. } => position.len(),
+            Source::Listed(known) => known.len(),
+        }
+    }
+
+    /// Whether there is none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 /// The `[comm]` table. `Default` is the paper's perfect links.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Comm {
@@ -291,6 +352,38 @@ impl Radio {
         }
     }
 
+    /// With perfect links, each stamp's carry by `by` (the virtual leader now, if received
+    /// states are carried by its steps: it less the stamp's anchor) into `carry`, for
+    /// [`Radio::known`]; empty otherwise.
+    pub fn carry(&self, by: Option<DVec3>, carry: &mut Vec<DVec3>) {
+        carry.clear();
+        if let Links::Perfect(last) = &self.links {
+            // Room for as many stamps as the table holds, so that a steady step allocates nothing.
+            carry.reserve(last.anchors().len().max(last.room()));
+            carry.extend(last.anchors().map(|anchor| match by {
+                Some(vl) => vl - anchor,
+                None => DVec3::ZERO,
+            }));
+        }
+    }
+
+    /// With perfect links, what everyone knows of each sender by `carry` (from
+    /// [`Radio::carry`] since the last transmission); `None` for imperfect ones.
+    pub fn known<'a>(&'a self, carry: &'a [DVec3]) -> Option<Known<'a>> {
+        match &self.links {
+            Links::Perfect(last) => {
+                let (position, stamp) = last.senders();
+                debug_assert_eq!(carry.len(), last.anchors().len());
+                Some(Known(Source::Carried {
+                    position,
+                    stamp,
+                    carry,
+                }))
+            }
+            Links::Lossy { .. } => None,
+        }
+    }
+
     /// How many members send and receive.
     pub fn len(&self) -> usize {
         self.n
@@ -327,6 +420,45 @@ mod tests {
 
     fn line(n: usize) -> Vec<DVec3> {
         (0..n).map(|k| DVec3::new(k as f64, 0.0, 5.0)).collect()
+    }
+
+    #[test]
+    fn what_everyone_knows_is_each_state_carried_on_its_own_bit_for_bit() {
+        let n = 40;
+        let start: Vec<DVec3> = (0..n)
+            .map(|k| DVec3::new(0.1 * k as f64, -0.0, 5.0))
+            .collect();
+        let mut r = Radio::new(Comm::default(), 1, &start, DVec3::new(0.3, -0.0, 5.0));
+        // The anchor moves by steps that do not sum exactly; member j falls silent after
+        // iteration j, so the members carry many stamps (and the table compacts and grows).
+        let anchor = |t: u64| DVec3::new(0.3 + 0.1 * t as f64, 0.7 / (t as f64 + 3.0), 5.0);
+        for t in 1..=300u64 {
+            let at: Vec<DVec3> = (0..n)
+                .map(|k| start[k] + DVec3::new(0.013, -0.007, 0.0) * t as f64)
+                .collect();
+            r.transmit(t, &at, anchor(t), |j| t <= 3 * j as u64, |_| true);
+            let mut carry = Vec::new();
+            for by in [None, Some(anchor(t) + DVec3::new(0.05, 0.02, 0.0))] {
+                r.carry(by, &mut carry);
+                let known = r.known(&carry).expect("perfect links");
+                assert_eq!(known.len(), n);
+                for j in 0..n {
+                    let m = r.heard(j, j).unwrap();
+                    let one = m.position + by.map_or(DVec3::ZERO, |vl| vl - m.anchor);
+                    let bits = |p: DVec3| p.to_array().map(f64::to_bits);
+                    assert_eq!(bits(known.at(j)), bits(one), "iteration {t}, member {j}");
+                }
+            }
+        }
+        let lossy = Comm {
+            loss: 0.1,
+            ..Comm::default()
+        };
+        let r = Radio::new(lossy, 1, &start, DVec3::ZERO);
+        assert!(
+            r.known(&[]).is_none(),
+            "no one knowledge for all over lossy links"
+        );
     }
 
     #[test]

@@ -82,6 +82,21 @@ impl Mailboxes {
         (0..self.position.len()).map(|j| self.get(j))
     }
 
+    /// Each stamp's anchor, by number.
+    pub fn anchors(&self) -> impl ExactSizeIterator<Item = DVec3> + '_ {
+        self.stamps.iter().map(|s| s.anchor)
+    }
+
+    /// How many stamps the table holds before it is compacted or grows.
+    pub fn room(&self) -> usize {
+        self.stamps.capacity()
+    }
+
+    /// Each sender's last position, and the number of its stamp.
+    pub fn senders(&self) -> (&[DVec3], &[u32]) {
+        (&self.position, &self.stamp)
+    }
+
     /// When anyone last heard from sender j.
     #[inline]
     pub fn arrived(&self, j: usize) -> u64 {

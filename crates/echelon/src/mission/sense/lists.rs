@@ -28,7 +28,11 @@ impl Seen<'_> {
         out.clear();
         // Perfect links in a complete graph with no slides, the common small swarm: the row
         // read straight, the same links in the same order as the general loop below.
-        if let (Some(known), None, Some(row)) = (self.known_all, self.slid, f.complete_row(i)) {
+        if let (Some(known), None, Some(row)) = (
+            self.known_all.and_then(|k| k.as_list()),
+            self.slid,
+            f.complete_row(i),
+        ) {
             out.reserve(row.members.len());
             for (k, (&j, &desired)) in row.members.iter().zip(row.desired).enumerate() {
                 // (A 65th entry, the step a member rejoins 64, has no bit: not heard.)
@@ -56,7 +60,11 @@ impl Seen<'_> {
         if let (Some(known), None, Some(row)) =
             (self.known_all, self.slid, f.sparse_row_from(i, origin))
         {
-            sparse_neighbours(row, mask, known, out, keep);
+            // A loop for each source of what everyone knows: a read of a list is one load.
+            match known.as_list() {
+                Some(list) => sparse_neighbours(row, mask, |j| list[j], out, keep),
+                None => sparse_neighbours(row, mask, |j| known.at(j), out, keep),
+            }
             return;
         }
         let neighbour = |l: Link, position: DVec3| Neighbour {
@@ -105,11 +113,19 @@ impl Seen<'_> {
     pub fn each_heard(&self, i: usize, mask: u64, mut f: impl FnMut(Link, DVec3)) {
         let bit = |l: &Link| mask & 1u64.checked_shl(l.entry).unwrap_or(0) != 0;
         let f = &mut f;
-        // One loop for each kind of radio: the perfect one's is a load a link.
+        // One loop for each kind of radio: the perfect one's is a load a link (or three, when
+        // what everyone knows is not listed).
         match self.known_all {
+            Some(known) if let Some(known) = known.as_list() => {
+                self.formed.formation.each_link(i, |l| {
+                    if bit(&l) {
+                        f(l, known[l.member]);
+                    }
+                })
+            }
             Some(known) => self.formed.formation.each_link(i, |l| {
                 if bit(&l) {
-                    f(l, known[l.member]);
+                    f(l, known.at(l.member));
                 }
             }),
             None => self.formed.formation.each_link(i, |l| {
@@ -248,13 +264,13 @@ impl Seen<'_> {
 fn sparse_neighbours(
     row: SparseRow,
     mask: u64,
-    known: &[DVec3],
+    known: impl Fn(usize) -> DVec3,
     out: &mut Vec<Neighbour>,
     keep: impl Fn(usize, DVec3) -> bool,
 ) {
     let origin = row.origin;
     for (l, offset) in row.links() {
-        let position = known[l.member];
+        let position = known(l.member);
         if mask & (1 << l.entry) != 0 && keep(l.member, position) {
             out.push(Neighbour {
                 position,

@@ -16,7 +16,7 @@ use crate::distances::Distances;
 use crate::formation::EXACT_MAX;
 use crate::params::Params;
 use crate::potential::PushProfile;
-use crate::radio::{Radio, Received};
+use crate::radio::{Known, Radio, Received};
 use crate::scenario::Scenario;
 use crate::spatial::{CellGrid, GRID_FROM, ObstacleIndex, PARALLEL_POINTS, mapped};
 use crate::topology::linked;
@@ -44,8 +44,12 @@ pub(crate) struct Views {
 #[derive(Clone, Debug)]
 pub(crate) struct Index {
     /// With perfect links everyone knows the same of member j: its state as received, carried
-    /// forward (see [`Seen::known`]), once for all.
+    /// forward (see [`Seen::known`]). Listed once for all below [`PARALLEL_POINTS`] members;
+    /// beyond, read from the mailboxes as needed (see [`Known`]), and this is empty.
     pub known: Vec<DVec3>,
+    /// Beyond them, each stamp's carry at the sense stage (see [`Radio::carry`]), which the
+    /// step's views carry the mailboxes' states by (the leader moves on before control).
+    pub carry: Vec<DVec3>,
     /// With perfect links in a swarm that flows round obstacles: whether member j, where
     /// everyone knows it to be, is within ε_r of an obstacle (empty otherwise).
     pub known_near: Vec<bool>,
@@ -66,6 +70,7 @@ impl Views {
             epoch: u64::MAX,
             index: Index {
                 known: Vec::new(),
+                carry: Vec::new(),
                 known_near: Vec::new(),
                 bodies: CellGrid::default(),
                 pairs: Distances::default(),
@@ -107,7 +112,7 @@ pub(crate) struct Seen<'a> {
     /// The leader UAV (LT).
     uav: Option<usize>,
     /// What everyone knows of each member, with perfect links.
-    known_all: Option<&'a [DVec3]>,
+    known_all: Option<Known<'a>>,
     /// With it, in a swarm that flows round obstacles, which of them are near one.
     known_near: Option<&'a [bool]>,
     /// Distributed VLT: each member's own estimate of the virtual leader, and its own steps.
@@ -147,7 +152,7 @@ impl<'a> Seen<'a> {
             carried_by: carried_by(leader, params),
             uav: leader.uav(),
             // Each member carries what it received by its own steps: no one knowledge for all.
-            known_all: (radio.is_perfect() && own.is_none()).then_some(&index.known[..]),
+            known_all: known(&index.known, &index.carry, radio).filter(|_| own.is_none()),
             known_near: (radio.is_perfect() && own.is_none() && !index.known_near.is_empty())
                 .then_some(&index.known_near[..]),
             own,
@@ -162,7 +167,7 @@ impl<'a> Seen<'a> {
 
     /// The same views, with what everyone knows (perfect links) taken from `known` instead
     /// (a view between steps: carried by the anchor's steps since the last sense stage).
-    pub fn knowing(mut self, known: &'a [DVec3]) -> Seen<'a> {
+    pub fn knowing(mut self, known: Known<'a>) -> Seen<'a> {
         if self.known_all.is_some() {
             self.known_all = Some(known);
             self.known_near = None;
@@ -182,7 +187,7 @@ impl<'a> Seen<'a> {
     #[inline]
     pub fn known(&self, i: usize, j: usize) -> Option<DVec3> {
         match self.known_all {
-            Some(known) => Some(known[j]),
+            Some(known) => Some(known.at(j)),
             None => self.radio.heard(i, j).map(|m| self.carry(i, m)),
         }
     }
@@ -269,7 +274,10 @@ impl<'a> Seen<'a> {
     fn pushed(&self, i: usize) -> bool {
         match self.known_near {
             Some(near) if self.swarm.status[i] == Status::Active => {
-                debug_assert_eq!(self.known_all.map(|k| k[i]), Some(self.swarm.position[i]));
+                debug_assert_eq!(
+                    self.known_all.map(|k| k.at(i)),
+                    Some(self.swarm.position[i])
+                );
                 near[i]
             }
             _ => self.near_obstacle(i),
@@ -333,7 +341,7 @@ impl<'a> Seen<'a> {
 
 /// The virtual leader, when received states are carried forward by its steps (VLT with
 /// feed-forward).
-fn carried_by(leader: &dyn Leader, params: &Params) -> Option<DVec3> {
+pub(crate) fn carried_by(leader: &dyn Leader, params: &Params) -> Option<DVec3> {
     leader
         .carries(params)
         .then(|| leader.virtual_leader())
@@ -363,31 +371,49 @@ fn near_obstacle(x: DVec3, obstacles: &[Obstacle], near: &ObstacleIndex, eps: f6
 
 /// In a swarm that `flows` round obstacles, with perfect links: which members, where everyone
 /// knows them to be, are within ε_r of an obstacle, once for all (into `index.known_near`).
-pub(crate) fn know_near(index: &mut Index, flows: bool, obstacles: &[Obstacle], eps: f64) {
+pub(crate) fn know_near(
+    index: &mut Index,
+    radio: &Radio,
+    flows: bool,
+    obstacles: &[Obstacle],
+    eps: f64,
+) {
     let Index {
-        known,
+        known: list,
+        carry,
         known_near,
         near,
         ..
     } = index;
     known_near.clear();
-    if flows {
-        let near = |j: usize| near_obstacle(known[j], obstacles, near, eps);
+    if let Some(known) = known(list, carry, radio).filter(|_| flows) {
+        let near = |j: usize| near_obstacle(known.at(j), obstacles, near, eps);
         mapped(known.len(), known_near, near);
     }
 }
 
-/// With perfect links, what everyone knows of each member now, into `known`.
-pub(crate) fn know(known: &mut Vec<DVec3>, radio: &Radio, leader: &dyn Leader, params: &Params) {
-    known.clear();
-    if let Some(last) = radio.perfect() {
-        let by = carried_by(leader, params);
-        if radio.len() < PARALLEL_POINTS {
-            known.extend(last.map(|m| carried(m, by)));
-        } else {
-            let heard = |j: usize| radio.heard(j, j).expect("perfect links hear everyone");
-            mapped(radio.len(), known, |j| carried(heard(j), by));
+/// With perfect links, what everyone knows of each member: from `list` if it lists them all,
+/// else from the mailboxes by each stamp's `carry`.
+fn known<'a>(list: &'a [DVec3], carry: &'a [DVec3], radio: &'a Radio) -> Option<Known<'a>> {
+    match list.len() == radio.len() && radio.is_perfect() {
+        true => Some(Known::listed(list)),
+        false => radio.known(carry),
+    }
+}
+
+/// With perfect links, what everyone knows of each member now: below [`PARALLEL_POINTS`]
+/// members its position carried, listed (a small swarm's list costs little memory and saves
+/// each read two loads); beyond, each stamp's carry, and the list is empty.
+pub(crate) fn know(index: &mut Index, radio: &Radio, leader: &dyn Leader, params: &Params) {
+    index.known.clear();
+    index.carry.clear();
+    let by = carried_by(leader, params);
+    match radio.perfect() {
+        Some(last) if radio.len() < PARALLEL_POINTS => {
+            index.known.extend(last.map(|m| carried(m, by)));
         }
+        Some(_) => radio.carry(by, &mut index.carry),
+        None => {}
     }
 }
 
@@ -422,6 +448,8 @@ pub(crate) fn build(heard: &mut [u64], pushed: &mut [bool], chunks: &mut Chunks,
 /// Member i's local view, drawn from the step's views into the chunk's buffers, with the
 /// leader's step of this iteration; without `sensing` its sensed bodies are left out (what the
 /// formation error alone needs). `None` if it cannot place itself (see [`Seen::anchor_of`]).
+/// Always inlined: out of line, its view was copied out to the caller (a `memcpy` a member).
+#[inline(always)]
 pub(crate) fn view<'c>(
     seen: &Seen<'c>,
     heard: u64,
