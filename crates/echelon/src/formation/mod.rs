@@ -357,24 +357,6 @@ impl Formation {
         })
     }
 
-    /// [`Formation::sparse_row`] for a caller that has member i's anchor offset at hand
-    /// (`origin`: its view's), which it must be (checked in debug builds).
-    #[inline]
-    pub fn sparse_row_from(&self, i: usize, origin: DVec2) -> Option<SparseRow<'_>> {
-        let Desired::Rows = &self.desired else {
-            return None;
-        };
-        debug_assert_eq!(origin.to_array().map(f64::to_bits), {
-            self.origin(i).to_array().map(f64::to_bits)
-        });
-        Some(SparseRow {
-            own: i,
-            members: self.graph.as_ref()?.get(i)?,
-            offsets: &self.offsets,
-            origin,
-        })
-    }
-
     /// The offset of member i's anchor in its view: zero, or in subswarms its subswarm
     /// leader's slot (what each slot is taken from in the sparse graph's d_ij). Out of line:
     /// inlined, it grew the small swarm's hot loops (a view copied out of `view`, 49 more

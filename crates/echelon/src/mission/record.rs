@@ -395,7 +395,7 @@ fn subswarm_phis(r: &Recording, i: usize, isolated: f64) -> (f64, f64) {
         }
     };
     // The sparse row read straight: the same links as `each_link`, without a call a link.
-    match f.sparse_row_from(i, origin) {
+    match f.sparse_row(i) {
         Some(row) => row.links().for_each(|(l, oj)| add(l.member, oj, l.desired)),
         None => f.each_link(i, |l| {
             add(l.member, f.offset(l.member).unwrap_or_default(), l.desired)

@@ -57,13 +57,11 @@ impl Seen<'_> {
         }
         // The same for a large swarm's sparse graph (the closure `each_link` calls a link
         // was not inlined: a call a link), out of line so as not to grow the small swarm's.
-        if let (Some(known), None, Some(row)) =
-            (self.known_all, self.slid, f.sparse_row_from(i, origin))
-        {
+        if let (Some(known), None, Some(row)) = (self.known_all, self.slid, f.sparse_row(i)) {
             // A loop for each source of what everyone knows: a read of a list is one load.
             match known.as_list() {
-                Some(list) => sparse_neighbours(row, mask, |j| list[j], out, keep),
-                None => sparse_neighbours(row, mask, |j| known.at(j), out, keep),
+                Some(list) => sparse_neighbours(row, mask, |j| list[j], origin, out, keep),
+                None => sparse_neighbours(row, mask, |j| known.at(j), origin, out, keep),
             }
             return;
         }
@@ -259,16 +257,16 @@ impl Seen<'_> {
 
 /// The row's member's heard neighbours (bits of `mask`) from its sparse graph `row`, those
 /// `keep` accepts, each where everyone knows it to be (`known`), into `out`: the links of
-/// `Formation::each_link`, in its order, their offsets from the row's anchor (as their d_ij).
+/// `Formation::each_link`, in its order.
 #[inline(never)]
 fn sparse_neighbours(
     row: SparseRow,
     mask: u64,
     known: impl Fn(usize) -> DVec3,
+    origin: DVec2,
     out: &mut Vec<Neighbour>,
     keep: impl Fn(usize, DVec3) -> bool,
 ) {
-    let origin = row.origin;
     for (l, offset) in row.links() {
         let position = known(l.member);
         if mask & (1 << l.entry) != 0 && keep(l.member, position) {
