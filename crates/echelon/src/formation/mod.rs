@@ -35,9 +35,8 @@ pub struct Formation {
     graph: Option<Vec<Row>>,
     /// Large swarms in subswarms: the hierarchy (see [`Formation::assign_subswarms`]).
     subswarms: Option<Box<Subswarms>>,
-    /// Eq. 4's desired distances between each member and its formation neighbours: the
-    /// complete graph's table, built with the formation and again whenever its members
-    /// change; the sparse graph's, taken from the slots as they are read.
+    /// Eq. 4's desired distances between each member and its formation neighbours, built with
+    /// the formation and again whenever its members or slots change.
     desired: Desired,
 }
 
@@ -47,9 +46,8 @@ pub struct Formation {
 enum Desired {
     /// The complete graph: `table[rank(i) * m + rank(j)]` over the m members in order.
     Complete { rank: Vec<u32>, table: Vec<f64> },
-    /// The sparse graph: each link's d_ij is taken from the two slots when it is read (see
-    /// [`SparseRow::links`]), since a table of them would take 64 bytes a member.
-    Rows,
+    /// The sparse graph: `rows[i][k]` for the k-th entry of member i's graph row.
+    Rows(Vec<[f64; SPARSE_NEIGHBOURS]>),
 }
 
 /// The iterator of [`Formation::links`]: the entries of a member's graph row, or of the
@@ -61,12 +59,8 @@ pub struct Links<'a> {
     members: &'a [usize],
     /// The sparse graph's row, or empty.
     row: &'a [u32],
-    /// The complete graph's d_ij by rank, or empty.
     desired: &'a [f64],
     offsets: &'a [Option<DVec2>],
-    /// In the sparse graph, the member's offset and its anchor's (see [`sparse_desired`]).
-    own_offset: Option<DVec2>,
-    origin: DVec2,
     k: usize,
 }
 
@@ -75,23 +69,18 @@ impl Iterator for Links<'_> {
 
     #[inline]
     fn next(&mut self) -> Option<Link> {
-        while self.k < self.desired.len().max(self.row.len()) {
+        while self.k < self.desired.len() {
             let k = self.k;
             self.k += 1;
-            let (j, desired) = match self.row.get(k) {
-                Some(&j) => {
-                    let Some(o) = self.offsets[j as usize] else {
-                        continue;
-                    };
-                    (j as usize, sparse_desired(self.own_offset, o, self.origin))
-                }
-                None => (self.members[k], self.desired[k]),
+            let j = match self.row.get(k) {
+                Some(&j) => j as usize,
+                None => self.members[k],
             };
             if j != self.own && self.offsets[j].is_some() {
                 return Some(Link {
                     entry: k as u32,
                     member: j,
-                    desired,
+                    desired: self.desired[k],
                 });
             }
         }
@@ -143,10 +132,10 @@ pub struct SparseRow<'a> {
     pub own: usize,
     /// Its neighbours by entry, [`NO_NEIGHBOUR`] after the last.
     pub members: &'a [u32; SPARSE_NEIGHBOURS],
+    /// d_ij by entry.
+    pub desired: &'a [f64; SPARSE_NEIGHBOURS],
     /// Every member's slot offset, by member (a link to a member with none is no link).
     pub offsets: &'a [Option<DVec2>],
-    /// The offset of the member's anchor: zero, or in subswarms its subswarm leader's slot.
-    pub origin: DVec2,
 }
 
 impl<'a> SparseRow<'a> {
@@ -155,17 +144,16 @@ impl<'a> SparseRow<'a> {
     /// none).
     #[inline]
     pub fn links(self) -> impl Iterator<Item = (Link, DVec2)> + 'a {
-        let (own, offsets, origin) = (self.own, self.offsets, self.origin);
-        let here = offsets[own];
-        (self.members.iter().enumerate())
-            .take_while(|(_, j)| **j != NO_NEIGHBOUR)
-            .filter_map(move |(k, &j)| {
+        let (own, offsets) = (self.own, self.offsets);
+        (self.members.iter().zip(self.desired).enumerate())
+            .take_while(|(_, (j, _))| **j != NO_NEIGHBOUR)
+            .filter_map(move |(k, (&j, &desired))| {
                 let member = j as usize;
                 let offset = offsets[member].filter(|_| member != own)?;
                 let link = Link {
                     entry: k as u32,
                     member,
-                    desired: sparse_desired(here, offset, origin),
+                    desired,
                 };
                 Some((link, offset))
             })
@@ -236,7 +224,7 @@ impl Formation {
         let radius = largest_offset(&offsets);
         let graph = Formation::sparse_for(members.len()).then(|| sparse_graph(&offsets, &members));
         let desired = match &graph {
-            Some(_) => Desired::Rows,
+            Some(g) => Desired::Rows(row_distances(&offsets, g, |_| DVec2::ZERO)),
             None => complete_distances(&offsets, &members),
         };
         Formation {
@@ -255,7 +243,7 @@ impl Formation {
     #[inline(always)]
     pub fn each_link(&self, i: usize, mut f: impl FnMut(Link)) {
         match &self.desired {
-            Desired::Rows => {
+            Desired::Rows(_) => {
                 if let Some(row) = self.sparse_row(i) {
                     row.links().for_each(|(l, _)| f(l));
                 }
@@ -291,22 +279,22 @@ impl Formation {
             row: &[],
             desired: &[],
             offsets: &self.offsets,
-            own_offset: self.offset(i),
-            origin: DVec2::ZERO,
             k: 0,
         };
         match &self.desired {
-            Desired::Rows => match self.graph.as_ref().and_then(|g| g.get(i)) {
-                Some(row) => {
-                    let len = row.iter().take_while(|&&j| j != NO_NEIGHBOUR).count();
-                    Links {
-                        row: &row[..len],
-                        origin: self.origin(i),
-                        ..none
+            Desired::Rows(rows) => {
+                match (self.graph.as_ref().and_then(|g| g.get(i)), rows.get(i)) {
+                    (Some(row), Some(d)) => {
+                        let len = row.iter().take_while(|&&j| j != NO_NEIGHBOUR).count();
+                        Links {
+                            row: &row[..len],
+                            desired: &d[..len],
+                            ..none
+                        }
                     }
+                    _ => none,
                 }
-                None => none,
-            },
+            }
             Desired::Complete { rank, table } => {
                 let m = self.members.len();
                 match rank.get(i).map(|&r| r as usize).filter(|&r| r < m) {
@@ -346,27 +334,15 @@ impl Formation {
     /// the loops that want the row itself.
     #[inline]
     pub fn sparse_row(&self, i: usize) -> Option<SparseRow<'_>> {
-        let Desired::Rows = &self.desired else {
+        let Desired::Rows(rows) = &self.desired else {
             return None;
         };
         Some(SparseRow {
             own: i,
             members: self.graph.as_ref()?.get(i)?,
+            desired: rows.get(i)?,
             offsets: &self.offsets,
-            origin: self.origin(i),
         })
-    }
-
-    /// The offset of member i's anchor in its view: zero, or in subswarms its subswarm
-    /// leader's slot (what each slot is taken from in the sparse graph's d_ij). Out of line:
-    /// inlined, it grew the small swarm's hot loops (a view copied out of `view`, 49 more
-    /// instructions an agent-step at N = 10, though they never take this path).
-    #[inline(never)]
-    fn origin(&self, i: usize) -> DVec2 {
-        let Some(sub) = self.subswarms.as_deref() else {
-            return DVec2::ZERO;
-        };
-        (sub.of(i).and_then(|s| sub.leaders.offset(s))).unwrap_or_default()
     }
 
     /// Whether this is a large swarm's formation (more than [`EXACT_MAX`] members, sparse graph).
@@ -477,16 +453,37 @@ fn complete_distances(offsets: &[Option<DVec2>], members: &[usize]) -> Desired {
     Desired::Complete { rank, table }
 }
 
-/// The sparse graph's d_ij between a member at slot `own` (`None`: no slot, no distance) and
-/// a neighbour at slot `other`, as the member's view holds them: each offset from its anchor's
-/// `origin` (zero, or its subswarm leader's slot), so that it is bit for bit the distance the
-/// view's offsets give.
-#[inline]
-fn sparse_desired(own: Option<DVec2>, other: DVec2, origin: DVec2) -> f64 {
-    match own {
-        Some(own) => ((own - origin) - (other - origin)).length(),
-        None => f64::NAN,
+/// The sparse graph's d_ij per row entry, in each member's view frame (`origin(i)` is the
+/// offset of member i's anchor: zero, or its subswarm leader's slot).
+fn row_distances(
+    offsets: &[Option<DVec2>],
+    graph: &[Row],
+    origin: impl Fn(usize) -> DVec2,
+) -> Vec<[f64; SPARSE_NEIGHBOURS]> {
+    (0..graph.len())
+        .map(|i| row_distance(offsets, &graph[i], i, &origin))
+        .collect()
+}
+
+/// One member's row of [`row_distances`].
+fn row_distance(
+    offsets: &[Option<DVec2>],
+    row: &Row,
+    i: usize,
+    origin: &impl Fn(usize) -> DVec2,
+) -> [f64; SPARSE_NEIGHBOURS] {
+    let mut d = [f64::NAN; SPARSE_NEIGHBOURS];
+    let Some(own) = offsets.get(i).copied().flatten() else {
+        return d;
+    };
+    let c = origin(i);
+    for (slot, &j) in d.iter_mut().zip(row) {
+        if let Some(o) = offsets.get(j as usize).copied().flatten() {
+            // As the view holds them: each offset from the member's own anchor.
+            *slot = ((own - c) - (o - c)).length();
+        }
     }
+    d
 }
 
 /// r_f: the largest slot distance from the anchor.

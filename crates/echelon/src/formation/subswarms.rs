@@ -15,7 +15,7 @@ use glam::{DVec2, DVec3};
 
 use super::{
     Desired, Formation, NO_NEIGHBOUR, Row, SPARSE_NEIGHBOURS, ShapeKind, assign, largest_offset,
-    row,
+    row, row_distance, row_distances,
 };
 
 /// A member of no subswarm.
@@ -249,6 +249,11 @@ impl Formation {
         };
         let leaders = Formation::from_offsets(leader_shape.name.clone(), leader_offsets);
         let radius = largest_offset(&offsets);
+        let origin = |i: usize| match of[i] {
+            NONE => DVec2::ZERO,
+            s => leaders.offset(s as usize).unwrap_or_default(),
+        };
+        let desired = Desired::Rows(row_distances(&offsets, &graph, origin));
         Formation {
             shape: format!(
                 "{} of {k} subswarms ({}-gons)",
@@ -258,7 +263,7 @@ impl Formation {
             members: sorted,
             radius,
             graph: Some(graph),
-            desired: Desired::Rows,
+            desired,
             subswarms: Some(Box::new(Subswarms {
                 split,
                 spacing,
@@ -373,6 +378,11 @@ impl Formation {
             sub.held[target].clear();
             if let Some(graph) = self.graph.as_mut() {
                 group_graph(&self.offsets, group, graph);
+                if let Desired::Rows(rows) = &mut self.desired {
+                    for &m in group {
+                        rows[m] = row_distance(&self.offsets, &graph[m], m, &|_| centre);
+                    }
+                }
             }
             repairs.push(Repair {
                 subswarm: target,

@@ -23,7 +23,7 @@ use std::f64::consts::{PI, TAU};
 
 use glam::{DVec2, DVec3};
 
-use super::{Formation, largest_offset};
+use super::{Desired, Formation, largest_offset, row_distance};
 use crate::world::Obstacle;
 
 /// Gaps wider than this (half-angle) are not opened: the ring would close up too far. The
@@ -74,6 +74,8 @@ impl Formation {
         }
         let Formation {
             offsets,
+            graph,
+            desired,
             subswarms: Some(sub),
             ..
         } = self
@@ -157,6 +159,11 @@ impl Formation {
                 };
                 offsets[m] = Some(new);
                 listed.push((m, new, new - old));
+            }
+            if let (Some(graph), Desired::Rows(rows)) = (graph.as_ref(), &mut *desired) {
+                for &m in group {
+                    rows[m] = row_distance(offsets, &graph[m], m, &|_| centre);
+                }
             }
             changes.push((s, listed));
         }
