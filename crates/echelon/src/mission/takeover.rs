@@ -41,7 +41,7 @@ impl Mission {
         }
         // What everyone knows now, carried by the virtual leader's step since the last sense.
         let by = sense::carried_by(self.leader.as_ref(), &self.scenario.params);
-        let mut carry = Vec::new();
+        let mut carry = crate::radio::Carry::default();
         self.radio.carry(by, &mut carry);
         let mut seen = seen!(self);
         if let Some(known) = self.radio.known(&carry) {

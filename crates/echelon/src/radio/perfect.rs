@@ -39,6 +39,9 @@ pub(super) struct Mailboxes {
     stamps: Vec<Stamp>,
     /// Compaction's scratch: each stamp's new number.
     renumber: Vec<u32>,
+    /// Counts the changes to `stamps` (a stamp given out, the table compacted): a carry found
+    /// for one state of the table is good only for it (see [`super::Carry`]).
+    generation: u64,
 }
 
 /// Half the stamps the table holds to start with.
@@ -62,6 +65,7 @@ impl Mailboxes {
             stamp: vec![0; start.len()],
             stamps,
             renumber: Vec::with_capacity(2 * SLACK),
+            generation: 1,
         }
     }
 
@@ -90,6 +94,11 @@ impl Mailboxes {
     /// How many stamps the table holds before it is compacted or grows.
     pub fn room(&self) -> usize {
         self.stamps.capacity()
+    }
+
+    /// How many times the stamps have changed (see [`super::Carry`]).
+    pub fn generation(&self) -> u64 {
+        self.generation
     }
 
     /// Each sender's last position, and the number of its stamp.
@@ -128,6 +137,7 @@ impl Mailboxes {
             }
         }
         self.stamps.push(wanted);
+        self.generation += 1;
         (self.stamps.len() - 1) as u32
     }
 
@@ -141,6 +151,7 @@ impl Mailboxes {
     /// Drops the stamps no sender carries, keeping the others in order (and so the latest
     /// last, if carried).
     fn compact(&mut self) {
+        self.generation += 1;
         self.renumber.clear();
         self.renumber.resize(self.stamps.len(), UNUSED);
         for &k in &self.stamp {

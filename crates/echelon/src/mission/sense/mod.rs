@@ -16,7 +16,7 @@ use crate::distances::Distances;
 use crate::formation::EXACT_MAX;
 use crate::params::Params;
 use crate::potential::PushProfile;
-use crate::radio::{Known, Radio, Received};
+use crate::radio::{Carry, Known, Radio, Received};
 use crate::scenario::Scenario;
 use crate::spatial::{CellGrid, GRID_FROM, ObstacleIndex, PARALLEL_POINTS, mapped};
 use crate::topology::linked;
@@ -47,9 +47,10 @@ pub(crate) struct Index {
     /// forward (see [`Seen::known`]). Listed once for all below [`PARALLEL_POINTS`] members;
     /// beyond, read from the mailboxes as needed (see [`Known`]), and this is empty.
     pub known: Vec<DVec3>,
-    /// Beyond them, each stamp's carry at the sense stage (see [`Radio::carry`]), which the
-    /// step's views carry the mailboxes' states by (the leader moves on before control).
-    pub carry: Vec<DVec3>,
+    /// Beyond them, each stamp's carry at the sense stage (see [`Radio::carry`]): what the
+    /// step's views carry the mailboxes' states by. ([`crate::Mission::view`] between steps
+    /// finds its own, for the leader where it is then.)
+    pub carry: Carry,
     /// With perfect links in a swarm that flows round obstacles: whether member j, where
     /// everyone knows it to be, is within ε_r of an obstacle (empty otherwise).
     pub known_near: Vec<bool>,
@@ -70,7 +71,7 @@ impl Views {
             epoch: u64::MAX,
             index: Index {
                 known: Vec::new(),
-                carry: Vec::new(),
+                carry: Carry::default(),
                 known_near: Vec::new(),
                 bodies: CellGrid::default(),
                 pairs: Distances::default(),
@@ -392,10 +393,10 @@ pub(crate) fn know_near(
     }
 }
 
-/// With perfect links, what everyone knows of each member: from `list` if it lists them all,
-/// else from the mailboxes by each stamp's `carry`.
-fn known<'a>(list: &'a [DVec3], carry: &'a [DVec3], radio: &'a Radio) -> Option<Known<'a>> {
-    match list.len() == radio.len() && radio.is_perfect() {
+/// With perfect links, what everyone knows of each member (see [`know`]): from `list` below
+/// [`PARALLEL_POINTS`] members, else from the mailboxes by each stamp's `carry`.
+fn known<'a>(list: &'a [DVec3], carry: &'a Carry, radio: &'a Radio) -> Option<Known<'a>> {
+    match radio.is_perfect() && radio.len() < PARALLEL_POINTS {
         true => Some(Known::listed(list)),
         false => radio.known(carry),
     }
@@ -406,14 +407,12 @@ fn known<'a>(list: &'a [DVec3], carry: &'a [DVec3], radio: &'a Radio) -> Option<
 /// each read two loads); beyond, each stamp's carry, and the list is empty.
 pub(crate) fn know(index: &mut Index, radio: &Radio, leader: &dyn Leader, params: &Params) {
     index.known.clear();
-    index.carry.clear();
     let by = carried_by(leader, params);
-    match radio.perfect() {
-        Some(last) if radio.len() < PARALLEL_POINTS => {
-            index.known.extend(last.map(|m| carried(m, by)));
+    if let Some(last) = radio.perfect() {
+        match radio.len() < PARALLEL_POINTS {
+            true => index.known.extend(last.map(|m| carried(m, by))),
+            false => radio.carry(by, &mut index.carry),
         }
-        Some(_) => radio.carry(by, &mut index.carry),
-        None => {}
     }
 }
 
@@ -448,7 +447,7 @@ pub(crate) fn build(heard: &mut [u64], pushed: &mut [bool], chunks: &mut Chunks,
 /// Member i's local view, drawn from the step's views into the chunk's buffers, with the
 /// leader's step of this iteration; without `sensing` its sensed bodies are left out (what the
 /// formation error alone needs). `None` if it cannot place itself (see [`Seen::anchor_of`]).
-/// Always inlined: out of line, its view was copied out to the caller (a `memcpy` a member).
+// Always inlined: out of line, its view was copied out to the caller (a `memcpy` a member).
 #[inline(always)]
 pub(crate) fn view<'c>(
     seen: &Seen<'c>,
