@@ -16,7 +16,7 @@ use crate::distances::Distances;
 use crate::formation::EXACT_MAX;
 use crate::params::Params;
 use crate::potential::PushProfile;
-use crate::radio::{Carry, Known, Radio, Received};
+use crate::radio::{self, Carry, Known, Radio, Received};
 use crate::scenario::Scenario;
 use crate::spatial::{CellGrid, GRID_FROM, ObstacleIndex, PARALLEL_POINTS, mapped};
 use crate::topology::linked;
@@ -353,11 +353,7 @@ pub(crate) fn carried_by(leader: &dyn Leader, params: &Params) -> Option<DVec3> 
 /// leader's steps since it was sent (`carried_by` the virtual leader now).
 #[inline]
 fn carried(m: Received, carried_by: Option<DVec3>) -> DVec3 {
-    let carried = match carried_by {
-        Some(vl) => vl - m.anchor,
-        None => DVec3::ZERO,
-    };
-    m.position + carried
+    m.position + radio::carry(carried_by, m.anchor)
 }
 
 /// Whether an obstacle's surface is within `eps` of x (`near` indexes `obstacles`).
@@ -396,10 +392,16 @@ pub(crate) fn know_near(
 /// With perfect links, what everyone knows of each member (see [`know`]): from `list` below
 /// [`PARALLEL_POINTS`] members, else from the mailboxes by each stamp's `carry`.
 fn known<'a>(list: &'a [DVec3], carry: &'a Carry, radio: &'a Radio) -> Option<Known<'a>> {
-    match radio.is_perfect() && radio.len() < PARALLEL_POINTS {
+    match radio.is_perfect() && listed(radio) {
         true => Some(Known::listed(list)),
         false => radio.known(carry),
     }
+}
+
+/// Whether what everyone knows is listed (below [`PARALLEL_POINTS`] members) rather than
+/// read from the mailboxes.
+fn listed(radio: &Radio) -> bool {
+    radio.len() < PARALLEL_POINTS
 }
 
 /// With perfect links, what everyone knows of each member now: below [`PARALLEL_POINTS`]
@@ -409,7 +411,7 @@ pub(crate) fn know(index: &mut Index, radio: &Radio, leader: &dyn Leader, params
     index.known.clear();
     let by = carried_by(leader, params);
     if let Some(last) = radio.perfect() {
-        match radio.len() < PARALLEL_POINTS {
+        match listed(radio) {
             true => index.known.extend(last.map(|m| carried(m, by))),
             false => radio.carry(by, &mut index.carry),
         }
