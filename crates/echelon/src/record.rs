@@ -251,15 +251,35 @@ impl PartialEq<&str> for Detail {
 }
 
 /// A member's slot as a reformation event lists it: `m:dx:dy`, or `m:dx:dy:s` in subswarms.
-/// (Numbers as `u32`: slots of a million members are kept in the events.)
+/// (Numbers as `u32`, and no subswarm as `u32::MAX` rather than an `Option` that would pad
+/// the slot to 32 bytes: a million members' slots are kept in the events.)
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Slot {
     /// The member.
     pub member: u32,
-    /// Its subswarm, in a swarm flown in subswarms.
-    pub subswarm: Option<u32>,
+    /// Its subswarm, `FLAT` for none (see [`Slot::subswarm`]).
+    subswarm: u32,
     /// Its offset from the swarm's anchor, world frame, map units.
     pub offset: DVec2,
+}
+
+impl Slot {
+    const FLAT: u32 = u32::MAX;
+
+    /// Member `member`'s slot at `offset`, in subswarm `subswarm` (`None`: a swarm not flown
+    /// in subswarms). Subswarm numbers are below the member count, far under `u32::MAX`.
+    pub fn new(member: u32, offset: DVec2, subswarm: Option<u32>) -> Slot {
+        Slot {
+            member,
+            subswarm: subswarm.unwrap_or(Slot::FLAT),
+            offset,
+        }
+    }
+
+    /// Its subswarm, in a swarm flown in subswarms.
+    pub fn subswarm(&self) -> Option<u32> {
+        (self.subswarm != Slot::FLAT).then_some(self.subswarm)
+    }
 }
 
 /// Which slots a reformation event changes.
@@ -332,7 +352,7 @@ impl fmt::Display for Reformation {
         for (k, s) in self.slots.iter().enumerate() {
             let sep = if k == 0 { "" } else { " " };
             write!(f, "{sep}{}:{}:{}", s.member, s.offset.x, s.offset.y)?;
-            if let Some(g) = s.subswarm {
+            if let Some(g) = s.subswarm() {
                 write!(f, ":{g}")?;
             }
         }
@@ -390,11 +410,10 @@ impl FromStr for Reformation {
                 let x = next()?.parse().map_err(|_| bad())?;
                 let y = next()?.parse().map_err(|_| bad())?;
                 let subswarm = p.next().map(small).transpose()?;
-                Ok(Slot {
-                    member,
-                    offset: DVec2::new(x, y),
-                    subswarm,
-                })
+                if subswarm == Some(Slot::FLAT) {
+                    return Err(bad());
+                }
+                Ok(Slot::new(member, DVec2::new(x, y), subswarm))
             })
             .collect::<Result<Vec<_>, String>>()?;
         Ok(Reformation {
@@ -419,11 +438,7 @@ mod tests {
 
     #[test]
     fn reformations_are_written_as_before_and_read_back() {
-        let slot = |member, x, y, subswarm| Slot {
-            member,
-            offset: DVec2::new(x, y),
-            subswarm,
-        };
+        let slot = |member, x, y, subswarm| Slot::new(member, DVec2::new(x, y), subswarm);
         let cases = [
             (
                 Reformation {
@@ -483,5 +498,18 @@ mod tests {
         }
         assert!("nonsense".parse::<Reformation>().is_err());
         assert!("shape=x; slots=1:2".parse::<Reformation>().is_err());
+        // The one subswarm number a slot cannot hold.
+        assert!(
+            "shape=x; slots=1:2:3:4294967295"
+                .parse::<Reformation>()
+                .is_err()
+        );
+        assert_eq!(
+            slot(1, 2.0, 3.0, Some(4294967294)).subswarm(),
+            Some(4294967294)
+        );
+        assert_eq!(slot(1, 2.0, 3.0, None).subswarm(), None);
+        // 24 bytes a slot: a million members' first formation is kept in the events.
+        assert_eq!(std::mem::size_of::<Slot>(), 24);
     }
 }

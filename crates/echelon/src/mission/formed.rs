@@ -57,11 +57,8 @@ impl Formed {
         // Sized up front: at a million members a grown list would waste a quarter of its size.
         let mut slots = Vec::with_capacity(f.members().len());
         slots.extend(f.members().iter().filter_map(|&m| {
-            Some(Slot {
-                member: m as u32,
-                offset: f.offset(m)?,
-                subswarm: sub.and_then(|sub| sub.of(m)).map(|s| s as u32),
-            })
+            let subswarm = sub.and_then(|sub| sub.of(m)).map(|s| s as u32);
+            Some(Slot::new(m as u32, f.offset(m)?, subswarm))
         }));
         Reformation {
             shape: f.shape.clone(),

@@ -250,11 +250,7 @@ pub(crate) fn yield_round(t: u64, formed: &mut Formed, scenario: &Scenario, log:
             shape: formation.shape.clone(),
             scope: Scope::Yield { subswarm },
             slots: (slots.iter())
-                .map(|&(member, offset, _)| Slot {
-                    member: member as u32,
-                    offset,
-                    subswarm: Some(subswarm as u32),
-                })
+                .map(|&(member, offset, _)| Slot::new(member as u32, offset, Some(subswarm as u32)))
                 .collect(),
         };
         log.event(t, EventKind::Yield, None, record);

@@ -404,10 +404,8 @@ impl Regime for Subswarms {
                 slots: r
                     .slots
                     .iter()
-                    .map(|&(member, offset)| Slot {
-                        member: member as u32,
-                        offset,
-                        subswarm: Some(r.subswarm as u32),
+                    .map(|&(member, offset)| {
+                        Slot::new(member as u32, offset, Some(r.subswarm as u32))
                     })
                     .collect(),
             })
