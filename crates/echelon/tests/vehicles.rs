@@ -216,3 +216,34 @@ fn an_lt_leader_in_wind_arrives_on_its_vehicle_not_on_its_reference() {
         );
     }
 }
+
+#[test]
+fn a_formation_the_vehicles_lag_holds_open_says_so_when_it_stalls() {
+    // The 5-UAV mission at spacing 0.4 (the guard's safety distance is 0.25) on quadrotors in
+    // a 2 m/s wind and moderate turbulence: the vehicles lag up to the leash (0.3) behind
+    // their references, the guard keeps the references that much farther apart, and the
+    // gathering stalls. The reason says so; in still air the same formation arrives.
+    let base = builtin("paper-5uav").unwrap().unwrap();
+    let tight = base
+        .source
+        .replace("shape = \"auto\"", "shape = \"auto\"\nspacing = 0.4");
+    assert_ne!(tight, base.source);
+    let still = format!("{tight}\n[vehicle]\nmodel = \"quadrotor\"\n");
+    let windy =
+        format!("{still}\n[environment]\nwind = [2.0, 0.0, 0.0]\nturbulence = \"moderate\"\n");
+    for seed in [1, 2] {
+        let s = Scenario::from_toml_str(&windy, "tight.toml").unwrap();
+        let run = fly(s.with_seed(seed).unwrap());
+        let reason = &run.outcome.reason;
+        assert!(!run.outcome.success, "seed {seed}");
+        assert!(
+            reason.starts_with("gathering stalled")
+                && reason.contains("the collision guard keeps members up to")
+                && reason.ends_with("the formation's closest slots are 0.40 apart"),
+            "seed {seed}: {reason}"
+        );
+        let s = Scenario::from_toml_str(&still, "tight.toml").unwrap();
+        let run = fly(s.with_seed(seed).unwrap());
+        assert!(run.outcome.success, "seed {seed}: {}", run.outcome.reason);
+    }
+}

@@ -110,8 +110,9 @@ pub(crate) fn leader_step(
             let goal = course.goal_name();
             let detail = format!("no progress toward {goal} for {stall} iterations");
             r.log.event(t - 1, EventKind::Stall, None, detail);
+            let held = super::phase::held_open(r).unwrap_or_default();
             r.log
-                .fail(t - 1, format!("stalled {distance:.3} from {goal}"));
+                .fail(t - 1, format!("stalled {distance:.3} from {goal}{held}"));
             return None;
         }
     }

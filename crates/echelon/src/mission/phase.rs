@@ -7,9 +7,11 @@ use super::course::{Course, Reshape};
 use super::flock;
 use super::regime::Hold;
 use super::task::Passed;
+use crate::control::SAFE_RADII;
 use crate::gathering::ALTITUDE_TOLERANCE;
 use crate::record::{EventKind, Phase};
 use crate::scenario::Algorithm;
+use crate::world::Status;
 
 /// How close to z* every member must be for the gathering to end: [`ALTITUDE_TOLERANCE`], or
 /// over a radio with Gaussian `noise` on each received coordinate three of its standard
@@ -89,9 +91,10 @@ pub(crate) fn advance(
                 // Say which of the two gathering waits on: a swarm held under an obstacle is
                 // in shape, short of z*.
                 let reason = format!(
-                    "gathering stalled at formation error {} %, {} from z*",
+                    "gathering stalled at formation error {} %, {} from z*{}",
                     figure(100.0 * error),
-                    figure(altitude_error)
+                    figure(altitude_error),
+                    held_open(r).unwrap_or_default()
                 );
                 r.log.fail(t - 1, reason);
                 return false;
@@ -168,6 +171,48 @@ fn in_shape(r: &Reshape, goal: glam::DVec3, flocking: bool, under: bool) -> bool
 
 /// `x` to two decimals, or to two significant figures when smaller (a reason must not print
 /// 0.00 for an unmet 0.002, which reads as met).
+/// Why a formation under a vehicle model cannot close up, if its collision guard is what
+/// holds it open: the guard keeps each member its safety distance plus its own and its
+/// neighbours' lag behind their references from every body it senses (see
+/// `control::keep_apart`), so slots closer than that cannot be taken. Said after a stall's
+/// reason; `None` when no vehicle model flies or the guard leaves room for the slots.
+pub(crate) fn held_open(r: &Reshape) -> Option<String> {
+    let fleet = r.fleet?;
+    let mut lags = Vec::new();
+    fleet.lags(&mut lags);
+    let f = &r.formed.formation;
+    let active = |i: usize| r.status.get(i) == Some(&Status::Active);
+    let (mut largest, mut next) = (0.0f64, 0.0f64);
+    let mut closest = f64::INFINITY;
+    for &m in f.members().iter().filter(|&&m| active(m)) {
+        let lag = lags.get(m).copied().unwrap_or(0.0);
+        if lag > largest {
+            (largest, next) = (lag, largest);
+        } else if lag > next {
+            next = lag;
+        }
+        f.each_link(m, |l| {
+            if active(l.member) {
+                closest = closest.min(l.desired);
+            }
+        });
+    }
+    let safe = SAFE_RADII * r.scenario.params.uav_radius;
+    let apart = safe + largest + next;
+    (apart > closest).then(|| {
+        format!(
+            "; the collision guard keeps members up to {} apart (its safety distance {} and \
+             the vehicles' lags behind their references, the largest {} and {}), and the \
+             formation's closest slots are {} apart",
+            figure(apart),
+            figure(safe),
+            figure(largest),
+            figure(next),
+            figure(closest)
+        )
+    })
+}
+
 fn figure(x: f64) -> String {
     let digits = if x == 0.0 || !x.is_finite() || x.abs() >= 0.01 {
         2
