@@ -123,6 +123,10 @@ pub(crate) struct Seen<'a> {
     /// Beyond [`EXACT_MAX`] members, the push's balance distance (see
     /// [`LocalView::clear_by`]), found once for every view; zero otherwise.
     clear_by: f64,
+    /// The anchor every member holds alike, found once for every view: the virtual leader,
+    /// in a swarm not flown in subswarms nor by each member's own estimate (see
+    /// [`Seen::anchor_of`]).
+    shared_anchor: Option<DVec3>,
 }
 
 impl<'a> Seen<'a> {
@@ -163,6 +167,9 @@ impl<'a> Seen<'a> {
             } else {
                 0.0
             },
+            shared_anchor: leader
+                .virtual_leader()
+                .filter(|_| own.is_none() && formed.formation.subswarms().is_none()),
         }
     }
 
@@ -293,7 +300,13 @@ impl<'a> Seen<'a> {
     /// Member i's anchor (position and step this iteration) and the offset its slot is
     /// measured from; `None` if it does not know where the anchor is (an LT follower that never
     /// heard its leader, or is out of its range).
+    #[inline]
     pub fn anchor_of(&self, i: usize, leader_step: DVec3) -> Option<(DVec3, DVec3, DVec2)> {
+        // Every member's, without subswarms, distribution or a leader UAV: what the regime and
+        // the leader below would say for each member.
+        if let Some(anchor) = self.shared_anchor {
+            return Some((anchor, leader_step, DVec2::ZERO));
+        }
         let f = &self.formed.formation;
         match self.formed.regime.anchor_of(f, i) {
             // A member of a subswarm follows the subswarm's leader, with its step.
