@@ -231,10 +231,42 @@ fn other_rejections_name_their_key() {
         (GOOD.replace("shape = \"auto\"", "shape = \"custom\"\noffsets = [[0.0, 0.0], [0.22, 0.0], [1.0, 0.0]]"), "formation.offsets[1]", "safety distance"),
         // W-MSR cannot outvote f liars among fewer than 3f + 1 (f = 1 here, of 3).
         (GOOD.replace("lambda = 0.1", "resilient = true\nresilient_f = 1"), "params.resilient_f", "at least 4 UAVs"),
+        // Found by flying generated scenarios: a consensus window of 10⁹ iterations validated,
+        // then aborted the run allocating it, and spans near 2⁶⁴ wrapped in the sums of spans.
+        (GOOD.replace("lambda = 0.1", "error_horizon = 1000000000"), "params.error_horizon", "at most 100000"),
+        (GOOD.replace("lambda = 0.1", "heartbeat_timeout = 18446744073709551615"), "params.heartbeat_timeout", "at most 100000"),
+        (GOOD.replace("lambda = 0.1", "agreement_window = 100001"), "params.agreement_window", "at most 100000"),
+        (GOOD.replace("lambda = 0.1", "lambda = 0.1\n[comm]\ndelay = 18446744073709551615\ndelay_jitter = 1"), "comm.delay", "above 1000"),
+        // A target 10¹⁵ away validated, and planning its path ran for hours; a spacing of
+        // 10³⁰⁰ overflowed every member's state at the first step.
+        (GOOD.replace("position = [24.0, 20.0, 5.0]", "position = [1e15, 20.0, 5.0]"), "target.position[0]", "at most 1e9"),
+        (GOOD.replace("spacing = 1.5", "spacing = 1e300"), "formation.spacing", "at most 1e9"),
     ];
     for (text, key, why) in cases {
         assert_rejects(&text, key, why);
     }
+}
+
+#[test]
+fn a_missing_key_is_named_itself() {
+    // Found by flying generated scenarios: a missing key was named after a neighbour of it,
+    // `seed` for a missing `name`, `name` for a missing `[swarm]`.
+    assert_rejects(
+        &GOOD.replace("name = \"good\"\n", ""),
+        "name",
+        "missing field `name`",
+    );
+    let swarm = "[swarm]\ncount = 3\nspawn = { kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }\n";
+    assert_rejects(&GOOD.replace(swarm, ""), "swarm", "missing field `swarm`");
+    let text = GOOD.replace("count = 3\n", "");
+    let line = line_of(&text, "[swarm]");
+    assert_rejects(
+        &text,
+        &format!("swarm.count (line {line})"),
+        "missing field `count`",
+    );
+    let text = GOOD.replace("min = [0.0, 0.0, 0.0], ", "");
+    assert_rejects(&text, "swarm.spawn.min", "missing field `min`");
 }
 
 #[test]
@@ -450,7 +482,7 @@ fn an_error_at_a_table_header_names_that_table_and_its_line() {
     let line = line_of(&moved, "[target]");
     assert_rejects(
         &moved,
-        &format!("target (line {line})"),
+        &format!("target.position (line {line})"),
         "missing field `position`",
     );
     // A wrong type in the moved table is named by its key, as anywhere.
@@ -526,7 +558,7 @@ fn an_error_in_a_comm_partition_names_its_entry() {
     let line = text[..at].matches('\n').count() + 1;
     assert_rejects(
         &text,
-        &format!("comm.partition[2] (line {line})"),
+        &format!("comm.partition[2].from (line {line})"),
         "missing field `from`",
     );
 }

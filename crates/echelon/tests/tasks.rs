@@ -233,7 +233,7 @@ fn bad_tasks_are_rejected_naming_the_key() {
     );
     assert_rejects(
         &with("task = \"waypoints\"\n", ""),
-        "mission (line 6)",
+        "mission.task (line 6)",
         "missing field `task`",
     );
     assert_rejects(

@@ -44,7 +44,7 @@ pub(super) fn validate_comm(r: &RawComm, count: usize, c: &Check) -> Result<Comm
             "must be positive with burst_p: a link that turns bad would stay bad for ever",
         );
     }
-    if comm.delay + comm.delay_jitter > 1000 {
+    if comm.delay.saturating_add(comm.delay_jitter) > 1000 {
         return c.fail("comm.delay", "delay + delay_jitter above 1000 iterations");
     }
     if !comm.is_perfect() && count > LOSSY_MAX {

@@ -378,9 +378,36 @@ impl Scenario {
 /// Scenario text read into its raw tables, unchecked; a syntax or type error names `file` and
 /// the key (or line) it is at.
 fn parse(text: &str, file: &str) -> Result<RawScenario, ScenarioError> {
-    toml::from_str(text).map_err(|e| ScenarioError {
-        file: file.to_string(),
-        key: key_at(text, e.span()),
-        reason: e.message().trim().to_string(),
+    toml::from_str(text).map_err(|e| {
+        let reason = e.message().trim().to_string();
+        ScenarioError {
+            file: file.to_string(),
+            key: match missing_field(&reason) {
+                Some(field) => missing_key(text, e.span(), field),
+                None => key_at(text, e.span()),
+            },
+            reason,
+        }
     })
+}
+
+/// The field a "missing field `x`" error lacks.
+fn missing_field(reason: &str) -> Option<&str> {
+    reason.strip_prefix("missing field `")?.split('`').next()
+}
+
+/// The key a missing field would have had: in the table the error points at (its header, with
+/// the header's line, or the inline table), or at the top level, where the error points at the
+/// document's start (the key there is the file's first, not the one missing).
+fn missing_key(text: &str, span: Option<std::ops::Range<usize>>, field: &str) -> String {
+    match span.filter(|s| s.end > 0) {
+        None => field.to_string(),
+        Some(span) => {
+            let at = key_at(text, Some(span));
+            match at.split_once(" (line ") {
+                Some((table, line)) => format!("{table}.{field} (line {line}"),
+                None => format!("{at}.{field}"),
+            }
+        }
+    }
 }

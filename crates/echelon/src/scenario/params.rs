@@ -5,6 +5,10 @@ use super::raw::{RawCoordination, RawParams, RawPotential, RawPull, RawPullPush}
 use super::validate::Check;
 use crate::params::{Coordination, Params, PotentialKind, PullReading};
 
+/// The longest `heartbeat_timeout`, `error_horizon` and `agreement_window`, iterations (about
+/// three hours at the default rate of 10 Hz).
+const MOST_SPAN: u64 = 100_000;
+
 pub(super) fn validate_params(r: &RawParams, c: &Check) -> Result<Params, ScenarioError> {
     let d = Params::default();
     let pos = |key: &str, v: Option<f64>, default: f64| match v {
@@ -14,6 +18,18 @@ pub(super) fn validate_params(r: &RawParams, c: &Check) -> Result<Params, Scenar
     let count = |key: &str, v: Option<u64>, default: u64| match v {
         Some(v) => c.at_least_one(&format!("params.{key}"), v),
         None => Ok(default),
+    };
+    // The spans the consensus keeps a value for each iteration of (its windows), or adds to
+    // one another and to the link's delay: bounded, so that neither memory nor a sum runs out.
+    let span = |key: &str, v: Option<u64>, default: u64| {
+        let v = count(key, v, default)?;
+        if v > MOST_SPAN {
+            return c.fail(
+                format!("params.{key}"),
+                format!("must be at most {MOST_SPAN} iterations, got {v}"),
+            );
+        }
+        Ok(v)
     };
     let lambda = pos("lambda", r.lambda, d.lambda)?;
     let error_threshold = pos("error_threshold", r.error_threshold, d.error_threshold)?;
@@ -78,7 +94,7 @@ pub(super) fn validate_params(r: &RawParams, c: &Check) -> Result<Params, Scenar
         altitude,
         uav_radius,
         comm_range,
-        heartbeat_timeout: count(
+        heartbeat_timeout: span(
             "heartbeat_timeout",
             r.heartbeat_timeout,
             d.heartbeat_timeout,
@@ -97,8 +113,8 @@ pub(super) fn validate_params(r: &RawParams, c: &Check) -> Result<Params, Scenar
             None | Some(RawCoordination::Centralised) => Coordination::Centralised,
             Some(RawCoordination::Distributed) => Coordination::Distributed,
         },
-        error_horizon: count("error_horizon", r.error_horizon, d.error_horizon)?,
-        agreement_window: count("agreement_window", r.agreement_window, d.agreement_window)?,
+        error_horizon: span("error_horizon", r.error_horizon, d.error_horizon)?,
+        agreement_window: span("agreement_window", r.agreement_window, d.agreement_window)?,
     };
     if let Some((key, step)) = params.step_past_sensing() {
         let what = match key {

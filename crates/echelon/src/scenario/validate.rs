@@ -18,6 +18,9 @@ use crate::formation::EXACT_MAX;
 use crate::params::Coordination;
 use crate::planner::PlannerKind;
 
+/// The largest number a scenario may hold, in size (map units, or the unit of its key).
+pub(super) const MAX_MAGNITUDE: f64 = 1e9;
+
 /// Collects the context for error messages while validating.
 pub(super) struct Check<'a> {
     pub(super) file: &'a str,
@@ -36,11 +39,18 @@ impl Check<'_> {
         })
     }
 
+    /// A finite number within [`MAX_MAGNITUDE`]: past that, lengths along a path (the
+    /// planner's samples, a scan's lanes) no longer fit in any run, and their squares overflow.
     pub(super) fn finite(&self, key: &str, v: f64) -> Result<f64, ScenarioError> {
-        if v.is_finite() {
-            Ok(v)
-        } else {
+        if !v.is_finite() {
             self.fail(key, format!("must be a finite number, got {v}"))
+        } else if v.abs() > MAX_MAGNITUDE {
+            self.fail(
+                key,
+                format!("must be at most {MAX_MAGNITUDE:e} in size, got {v:e}"),
+            )
+        } else {
+            Ok(v)
         }
     }
 
