@@ -451,20 +451,20 @@ pub fn seeds(runs: &[Run]) -> String {
         let min = |v: &[f64]| v.iter().copied().fold(f64::NAN, f64::min);
         let _ = writeln!(
             s,
-            "task {} ({} waypoints): passes per run min {:.0} median {:.1}; laps min {:.0} \
-             median {:.1}; first lap median {:.1} max {:.0} iterations ({} runs); pass to \
-             pass median {:.1} max {:.0} iterations",
+            "task {} ({} waypoints): passes per run min {} median {}; laps min {} \
+             median {}; first lap median {} max {} iterations ({} runs); pass to \
+             pass median {} max {} iterations",
             t.kind,
             t.waypoints,
-            min(&passes),
-            median(passes.clone()),
-            min(&laps),
-            median(laps.clone()),
-            median(first_lap.clone()),
-            max(first_lap.clone()),
+            shown(min(&passes), 0),
+            shown(median(passes.clone()), 1),
+            shown(min(&laps), 0),
+            shown(median(laps.clone()), 1),
+            shown(median(first_lap.clone()), 1),
+            shown(max(first_lap.clone()), 0),
             first_lap.len(),
-            median(legs.clone()),
-            max(legs)
+            shown(median(legs.clone()), 1),
+            shown(max(legs), 0)
         );
     }
     let covered: Vec<f64> = tasks

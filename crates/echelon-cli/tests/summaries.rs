@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{BUILTINS, echelon, run_into};
+use common::{BUILTINS, echelon, run_into, workspace};
 
 #[test]
 fn run_prints_a_table_2_summary_and_compare_shows_both_and_the_paper() {
@@ -114,4 +114,20 @@ fn seeds_summarise_the_arrivals_and_show_nothing_as_a_dash() {
     let s = String::from_utf8_lossy(&o.stdout);
     assert!(s.contains("success 2/2") && !s.contains("arrivals"), "{s}");
     assert!(s.contains("(4 recoveries)"), "{s}");
+    // A patrol ended before its first lap (found by flying generated scenarios): its task
+    // line printed NaN for the laps no run flew.
+    let dir = tempfile::tempdir().unwrap();
+    let patrol = std::fs::read_to_string(workspace().join("scenarios/patrol-route.toml")).unwrap();
+    let short = patrol.replace("until = 2400", "until = 300");
+    assert_ne!(short, patrol);
+    let file = dir.path().join("short.toml");
+    std::fs::write(&file, short).unwrap();
+    let o = echelon(&["-q", "seeds", file.to_str().unwrap(), "--count", "2"]);
+    let s = String::from_utf8_lossy(&o.stdout);
+    let task = s.lines().find(|l| l.starts_with("task patrol"));
+    let task = task.unwrap_or_else(|| panic!("{s}"));
+    assert!(
+        !s.contains("NaN") && task.contains("first lap median –"),
+        "{s}"
+    );
 }
