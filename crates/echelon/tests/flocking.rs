@@ -338,3 +338,31 @@ fn three_point_members_settle_into_a_triangle_of_the_spacing() {
         "centred on the γ-agent"
     );
 }
+
+#[test]
+fn a_flock_pulled_below_the_target_has_not_arrived() {
+    // Found by flying generated scenarios: two liars pulling the flock down held it 3.3 below
+    // the target, centred over it in x–y, and the mission "arrived". Its altitude counts too,
+    // and the stall says where the flock is, not only its γ-agent.
+    let text = "name = \"flock-byz\"\nseed = 7\nalgorithm = \"flocking\"\n\
+        [params]\nmax_iterations = 3000\n\
+        [swarm]\ncount = 6\n\
+        spawn = { kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }\n\
+        [target]\nposition = [24.0, 20.0, 5.0]\ntolerance = 0.5\n\
+        [[faults]]\nat = 100\nuav = 1\nkind = \"byzantine\"\nlie = \"pull\"\n\
+        [[faults]]\nat = 120\nuav = 2\nkind = \"byzantine\"\nlie = \"pull\"\n";
+    let s = Scenario::from_toml_str(text, "flock-byz.toml").unwrap();
+    let run = fly(s.with_seed(2).unwrap());
+    let last = run.frames.last().unwrap();
+    let active = (last.positions.iter().zip(&last.status))
+        .filter(|(_, s)| **s == Status::Active)
+        .map(|(p, _)| p.z);
+    let (sum, n) = active.fold((0.0, 0.0), |(s, n), z| (s + z, n + 1.0));
+    assert!(5.0 - sum / n > 0.5, "the flock at z = {}", sum / n);
+    assert!(!run.outcome.success, "{}", run.outcome.reason);
+    assert!(
+        run.outcome.reason.contains("the flock's centre is 3."),
+        "{}",
+        run.outcome.reason
+    );
+}

@@ -204,6 +204,16 @@ pub(crate) fn centroid(position: &[DVec3], status: &[Status]) -> Option<glam::DV
     (n > 0).then(|| sum / n as f64)
 }
 
+/// The active members' mean altitude.
+pub(crate) fn mean_altitude(position: &[DVec3], status: &[Status]) -> Option<f64> {
+    let (sum, n) = position
+        .iter()
+        .zip(status)
+        .filter(|(_, s)| **s == Status::Active)
+        .fold((0.0, 0usize), |(s, n), (p, _)| (s + p.z, n + 1));
+    (n > 0).then(|| sum / n as f64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -159,18 +159,20 @@ pub(crate) fn advance(
 }
 
 /// Whether the formation is in shape for passing `goal`: E under the threshold, or the flocking
-/// baseline's flock centred within the tolerance of it.
+/// baseline's flock centred within the tolerance of it in x–y, at its altitude within the
+/// tolerance too (a flock pulled down by liars was taken as arrived 3.3 below the target).
 fn in_shape(r: &Reshape, goal: glam::DVec3, flocking: bool, under: bool) -> bool {
     if flocking {
+        let tolerance = r.scenario.tolerance;
         flock::centroid(r.positions, r.status)
-            .is_some_and(|c| (c - goal.truncate()).length() <= r.scenario.tolerance)
+            .is_some_and(|c| (c - goal.truncate()).length() <= tolerance)
+            && flock::mean_altitude(r.positions, r.status)
+                .is_some_and(|z| (z - goal.z).abs() <= tolerance)
     } else {
         under
     }
 }
 
-/// `x` to two decimals, or to two significant figures when smaller (a reason must not print
-/// 0.00 for an unmet 0.002, which reads as met).
 /// Why a formation under a vehicle model cannot close up, if its collision guard is what
 /// holds it open: the guard keeps each member its safety distance plus its own and its
 /// neighbours' lag behind their references from every body it senses (see
@@ -213,6 +215,8 @@ pub(crate) fn held_open(r: &Reshape) -> Option<String> {
     })
 }
 
+/// `x` to two decimals, or to two significant figures when smaller (a reason must not print
+/// 0.00 for an unmet 0.002, which reads as met).
 fn figure(x: f64) -> String {
     let digits = if x == 0.0 || !x.is_finite() || x.abs() >= 0.01 {
         2
