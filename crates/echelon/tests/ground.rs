@@ -64,3 +64,15 @@ fn an_escort_point_in_a_columns_grown_foot_goes_round_it_not_under_the_ground() 
     assert_above_ground(&r, 2.0);
     assert_eq!(r.metrics.collisions, 0);
 }
+
+#[test]
+fn steering_round_grown_obstacles_never_takes_the_swarm_under_the_ground() {
+    // A 64-UAV custom shape at z* = 1 squeezed to pass small obstacles with a comm loss on the
+    // way: the leader's steering round their grown bodies took it to z = −1.5 for 304 rows,
+    // and 19,152 rows of members below the ground. No step takes an anchor or a member below
+    // two body radii now.
+    let text = include_str!("data/underground-squeeze.toml");
+    let s = Scenario::from_toml_str(text, "underground-squeeze.toml").unwrap();
+    let r = Mission::new(s.with_seed(1).unwrap()).unwrap().run();
+    assert_above_ground(&r, 1.0);
+}

@@ -6,6 +6,7 @@
 use glam::DVec3;
 
 use super::flock::{self, Flock};
+use super::lead::above_ground;
 use super::parallel::Chunks;
 use super::sense::{Seen, view};
 use crate::control::{adaptive_step, control_for};
@@ -74,7 +75,7 @@ pub(crate) fn run(
                 (Status::Active, Command::Fly(step)) if seen.flies(i) => here + step,
                 (Status::Active, Command::Fly(step)) if let Some(f) = flocking => {
                     match flock::step(seen, i, heard[i], step, chunk, f) {
-                        Some(s) => motion.integrate(here, s),
+                        Some(s) => motion.integrate(here, above_ground(here, s, p)),
                         None => here,
                     }
                 }
@@ -84,7 +85,7 @@ pub(crate) fn run(
                         Some(view) => {
                             let c = control_for(p.potential, &view, lambda, p);
                             singular += c.singular;
-                            motion.integrate(here, c.step)
+                            motion.integrate(here, above_ground(here, c.step, p))
                         }
                         None => here,
                     }

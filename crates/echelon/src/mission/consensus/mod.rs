@@ -336,6 +336,7 @@ impl Consensus {
             if !step.is_finite() {
                 return None;
             }
+            let step = super::lead::above_ground(x, step, params);
             self.step[i] = step;
             sum += step;
             count += 1.0;
