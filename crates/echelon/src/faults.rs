@@ -170,7 +170,7 @@ pub fn failsafe_step(
     {
         return DVec3::ZERO;
     }
-    let floor = 2.0 * params.uav_radius;
+    let floor = params.flight_floor();
     let down = params.failsafe_descent.min(position.z - floor).max(0.0);
     let next = position - DVec3::Z * down;
     let clear = obstacles.iter().all(|o| o.signed_distance(next) >= floor);

@@ -105,6 +105,12 @@ pub struct Params {
 }
 
 impl Params {
+    /// The lowest a flying member, or the anchor it follows, goes: two body radii above the
+    /// ground (z* must be above it). A comm-lost member's failsafe descends to it.
+    pub fn flight_floor(&self) -> f64 {
+        2.0 * self.uav_radius
+    }
+
     /// λ (the leader's step) or `max_step` (a member's largest), by key, with its value, if it
     /// is beyond the sensing range ε_r: such a step lands where nothing was sensed, and
     /// contacts are counted at rows only (λ = 50 flew a swarm through an obstacle between two

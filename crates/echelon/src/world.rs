@@ -7,6 +7,18 @@
 
 use glam::{DVec2, DVec3};
 
+/// `step` from `x`, not taken below `floor` ([`crate::params::Params::flight_floor`]): a fall
+/// stops there, and what is below already goes no lower. Found by flying generated
+/// scenarios: steering round a sphere grown by a large formation's clearance, whose centre was
+/// above the flight altitude of 1, took the virtual leader to z = −1.5 and the swarm under the
+/// ground with it (the mission "arrived"), and liars pulled members to z = −13.9.
+pub(crate) fn above_ground(x: DVec3, mut step: DVec3, floor: f64) -> DVec3 {
+    if step.z < 0.0 && x.z + step.z < floor {
+        step.z = (floor - x.z).min(0.0);
+    }
+    step
+}
+
 /// What a member is doing, as written in the `status` column of `trajectory.csv`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Status {

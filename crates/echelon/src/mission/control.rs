@@ -6,13 +6,12 @@
 use glam::DVec3;
 
 use super::flock::{self, Flock};
-use super::lead::above_ground;
 use super::parallel::Chunks;
 use super::sense::{Seen, view};
 use crate::control::{adaptive_step, control_for};
 use crate::dynamics::Dynamics;
 use crate::faults::failsafe_step;
-use crate::world::Status;
+use crate::world::{Status, above_ground};
 
 /// What the members do this step.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -75,7 +74,7 @@ pub(crate) fn run(
                 (Status::Active, Command::Fly(step)) if seen.flies(i) => here + step,
                 (Status::Active, Command::Fly(step)) if let Some(f) = flocking => {
                     match flock::step(seen, i, heard[i], step, chunk, f) {
-                        Some(s) => motion.integrate(here, above_ground(here, s, p)),
+                        Some(s) => motion.integrate(here, above_ground(here, s, p.flight_floor())),
                         None => here,
                     }
                 }
@@ -85,7 +84,7 @@ pub(crate) fn run(
                         Some(view) => {
                             let c = control_for(p.potential, &view, lambda, p);
                             singular += c.singular;
-                            motion.integrate(here, above_ground(here, c.step, p))
+                            motion.integrate(here, above_ground(here, c.step, p.flight_floor()))
                         }
                         None => here,
                     }

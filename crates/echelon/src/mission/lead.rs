@@ -12,7 +12,7 @@ use super::formed::Formed;
 use super::regime::LeadInputs;
 use crate::record::{EventKind, Phase};
 use crate::scenario::Scenario;
-use crate::world::{Obstacle, Status};
+use crate::world::{Obstacle, Status, above_ground};
 
 /// How often a squeezed formation tries its own spacing again, iterations.
 const RESTORE_EVERY: u64 = 25;
@@ -87,7 +87,7 @@ pub(crate) fn leader_step(
         r.log.fail(t - 1, "non-finite leader step".into());
         return None;
     }
-    let step = above_ground(anchor, step, params);
+    let step = above_ground(anchor, step, params.flight_floor());
     // A moving target's distance is no measure of progress: the pursuit's time limit ends it.
     if phase == Phase::Flight && !holding && !course.task.moving() {
         let distance = course.remaining(anchor + step);
@@ -130,22 +130,6 @@ pub(crate) fn leader_step(
         }
     }
     Some(step)
-}
-
-/// The ground bounds an anchor: no step takes it below two body radii, the lowest z* may be.
-/// Found by flying generated scenarios: steering round a sphere grown by a large formation's
-/// clearance, whose centre was above the flight altitude of 1, took the virtual leader down
-/// to z = −1.5 and the swarm under the ground with it (the mission "arrived").
-pub(crate) fn above_ground(
-    anchor: DVec3,
-    mut step: DVec3,
-    params: &crate::params::Params,
-) -> DVec3 {
-    let floor = 2.0 * params.uav_radius;
-    if step.z < 0.0 && anchor.z + step.z < floor {
-        step.z = (floor - anchor.z).min(0.0);
-    }
-    step
 }
 
 /// `p` moved out of every obstacle grown by `radius` and ε_r (with a hair to spare), along

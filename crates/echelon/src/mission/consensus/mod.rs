@@ -36,7 +36,7 @@ use crate::params::Params;
 use crate::radio::{Radio, Received};
 use crate::topology::linked;
 use crate::tracking::Steering;
-use crate::world::{Obstacle, Status};
+use crate::world::{Obstacle, Status, above_ground};
 
 /// Iterations of its own steps a member remembers, to carry a late message forward by them.
 const TRAVEL_MEMORY: usize = 256;
@@ -336,7 +336,7 @@ impl Consensus {
             if !step.is_finite() {
                 return None;
             }
-            let step = super::lead::above_ground(x, step, params);
+            let step = above_ground(x, step, params.flight_floor());
             self.step[i] = step;
             sum += step;
             count += 1.0;
