@@ -192,25 +192,13 @@ pub(crate) fn connected(
     reached == active
 }
 
-/// The centroid of the active members, in x–y: what the γ-agent's feedback brings to it.
-pub(crate) fn centroid(position: &[DVec3], status: &[Status]) -> Option<glam::DVec2> {
+/// The centre of the active members: what the γ-agent's feedback brings to it.
+pub(crate) fn centre(position: &[DVec3], status: &[Status]) -> Option<DVec3> {
     let (sum, n) = position
         .iter()
         .zip(status)
         .filter(|(_, s)| **s == Status::Active)
-        .fold((glam::DVec2::ZERO, 0usize), |(s, n), (p, _)| {
-            (s + p.truncate(), n + 1)
-        });
-    (n > 0).then(|| sum / n as f64)
-}
-
-/// The active members' mean altitude.
-pub(crate) fn mean_altitude(position: &[DVec3], status: &[Status]) -> Option<f64> {
-    let (sum, n) = position
-        .iter()
-        .zip(status)
-        .filter(|(_, s)| **s == Status::Active)
-        .fold((0.0, 0usize), |(s, n), (p, _)| (s + p.z, n + 1));
+        .fold((DVec3::ZERO, 0usize), |(s, n), (p, _)| (s + *p, n + 1));
     (n > 0).then(|| sum / n as f64)
 }
 

@@ -113,15 +113,14 @@ pub(crate) fn leader_step(
             r.log.event(t - 1, EventKind::Stall, None, detail);
             let held = super::phase::held_open(r).unwrap_or_default();
             // The flocking baseline's anchor is its γ-agent: say where the flock itself is.
-            let flock = (r.scenario.algorithm == crate::scenario::Algorithm::Flocking)
-                .then(|| super::flock::centroid(r.positions, r.status))
-                .flatten()
-                .zip(super::flock::mean_altitude(r.positions, r.status))
-                .map(|(c, z)| {
-                    let off = (c.extend(z) - course.task.goal()).length();
+            let flocking = r.scenario.algorithm == crate::scenario::Algorithm::Flocking;
+            let flock = match super::flock::centre(r.positions, r.status) {
+                Some(c) if flocking => {
+                    let off = (c - course.task.goal()).length();
                     format!("; the flock's centre is {off:.3} from it")
-                })
-                .unwrap_or_default();
+                }
+                _ => String::new(),
+            };
             r.log.fail(
                 t - 1,
                 format!("stalled {distance:.3} from {goal}{flock}{held}"),

@@ -164,10 +164,9 @@ pub(crate) fn advance(
 fn in_shape(r: &Reshape, goal: glam::DVec3, flocking: bool, under: bool) -> bool {
     if flocking {
         let tolerance = r.scenario.tolerance;
-        flock::centroid(r.positions, r.status)
-            .is_some_and(|c| (c - goal.truncate()).length() <= tolerance)
-            && flock::mean_altitude(r.positions, r.status)
-                .is_some_and(|z| (z - goal.z).abs() <= tolerance)
+        flock::centre(r.positions, r.status).is_some_and(|c| {
+            (c - goal).truncate().length() <= tolerance && (c.z - goal.z).abs() <= tolerance
+        })
     } else {
         under
     }
