@@ -404,8 +404,9 @@ fn missing_key(text: &str, span: Option<std::ops::Range<usize>>, field: &str) ->
         None => field.to_string(),
         Some(span) => {
             let at = key_at(text, Some(span));
-            match at.split_once(" (line ") {
-                Some((table, line)) => format!("{table}.{field} (line {line}"),
+            // A header's key ends with its line, ` (line N)`: the field goes before that.
+            match at.find(" (line ") {
+                Some(k) => format!("{}.{field}{}", &at[..k], &at[k..]),
                 None => format!("{at}.{field}"),
             }
         }
