@@ -326,6 +326,32 @@ mod tests {
     }
 
     #[test]
+    fn members_each_out_of_range_of_all_the_others_keep_flying_in_distributed_coordination() {
+        // Side 1.5, range 1: no one hears anyone, so each member holds a notice against each
+        // other and every member's is held by all the others. Dropping them by majority had
+        // dropped all four ("no members left"); each is alone, as in the centralised mode,
+        // where a swarm silent all at once loses no one.
+        for coordination in ["centralised", "distributed"] {
+            let mut m = square(&format!(
+                "[params]\ncoordination = \"{coordination}\"\ncomm_range = 1.0\n\
+                 [comm]\nloss = 0.0\n"
+            ));
+            for t in 1..=60 {
+                m.step();
+                assert_eq!(
+                    m.formation().members(),
+                    &[0, 1, 2, 3],
+                    "{coordination}, step {t}"
+                );
+            }
+            while m.step() {}
+            let o = m.outcome().expect("an outcome");
+            assert!(o.success, "{coordination}: {}", o.reason);
+            assert_eq!(m.formation().members(), &[0, 1, 2, 3], "{coordination}");
+        }
+    }
+
+    #[test]
     fn leader_tracking_without_its_leader_fails_at_detection() {
         let mut m = square("[[faults]]\nat = 3\nuav = 0\nkind = \"crash\"\n");
         m = {

@@ -196,7 +196,8 @@ impl Heartbeats {
                 }
             }
         }
-        let mut lost = Vec::new();
+        // (member, holding its notice, the other voters) of each decision due now.
+        let mut due = Vec::new();
         for &j in formation.members() {
             let first = knowing
                 .iter()
@@ -231,6 +232,18 @@ impl Heartbeats {
             // half would otherwise drop the other, and every member would be lost.
             let voters = of + usize::from(knowing.contains(&j));
             let drop = 2 * holding > voters || of == 0;
+            due.push((j, holding, of, drop));
+        }
+        // Members each out of range of all the others each hold a notice against every other,
+        // and so would drop everyone ("no members left" while all flew). Each is alone, so no
+        // one is lost: the centralised rule for a swarm silent all at once.
+        let everyone = !knowing.is_empty()
+            && knowing
+                .iter()
+                .all(|i| due.iter().any(|&(j, .., drop)| j == *i && drop));
+        let mut lost = Vec::new();
+        for (j, holding, of, drop) in due {
+            let drop = drop && !(everyone && knowing.contains(&j));
             agreement.late_members += if drop { of - holding } else { holding } as u64;
             if drop {
                 lost.push(j);
