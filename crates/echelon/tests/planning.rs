@@ -193,3 +193,28 @@ fn one_hundred_random_cities_are_flown_without_collision() {
     }
     assert!(arrived >= 99, "{arrived} of 100 cities");
 }
+
+#[test]
+fn a_leader_circling_a_target_it_cannot_reach_stalls_within_the_stall_rule() {
+    // The target sits inside the margin the formation keeps round a sphere, so the straight
+    // line's leader slides round the sphere. Each lap brought it 0.00025 nearer, and each lap
+    // had restarted the stall clock: three laps (2,622 flight iterations) before the stall.
+    let text = "name = \"orbit\"\nseed = 5\n[swarm]\ncount = 5\n\
+        spawn = { kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }\n\
+        [formation]\nshape = \"auto\"\n\
+        [target]\nposition = [30.0, 24.0, 5.0]\ntolerance = 0.1\n\
+        [tracking]\nplanner = \"straight\"\n\
+        [[obstacles]]\nkind = \"sphere\"\ncenter = [31.5, 24.0, 5.0]\nradius = 1.2\n";
+    let s = Scenario::from_toml_str(text, "orbit.toml").unwrap();
+    let stall = s.params.stall_iterations;
+    let r = Mission::new(s).unwrap().run();
+    assert!(!r.metrics.success);
+    assert!(
+        r.outcome.reason.starts_with("stalled"),
+        "{}",
+        r.outcome.reason
+    );
+    let flight = r.metrics.phases.flight.iterations;
+    // About 35 units to fly (350 iterations), a lap round the sphere, then the stall window.
+    assert!(flight < 3 * stall, "{flight} flight iterations");
+}

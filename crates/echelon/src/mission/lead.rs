@@ -16,6 +16,10 @@ use crate::world::{Obstacle, Status, above_ground};
 
 /// How often a squeezed formation tries its own spacing again, iterations.
 const RESTORE_EVERY: u64 = 25;
+/// The least gain on the best distance left that counts as progress for the stall rule, as a
+/// share of the step λ. A leader circling a target it cannot reach (inside an obstacle's
+/// margin) came 0.00025 nearer each lap, and each lap had restarted the stall clock.
+const PROGRESS_SHARE: f64 = 0.01;
 
 /// The leader's step for step t, paced by E = `pace`; `None` when the mission ended (a stall,
 /// a non-finite step, no path).
@@ -92,7 +96,7 @@ pub(crate) fn leader_step(
     if phase == Phase::Flight && !holding && !course.task.moving() {
         let distance = course.remaining(anchor + step);
         let stall = params.stall_iterations;
-        if distance < course.best_distance - 1e-9 {
+        if distance < course.best_distance - PROGRESS_SHARE * params.lambda {
             course.best_distance = distance;
             course.last_progress = t;
             course.squeezed_blocked = false;
