@@ -283,3 +283,21 @@ fn flat_large_swarms_pass_obstacles_without_contact() {
         assert_eq!(r.metrics.collisions, 0, "{name}");
     }
 }
+
+/// Until flat swarms settle round an obstacle in their footprint at the target (the ignored
+/// test above), the stall there says what waits: the shape, not the way ("stalled 0.000 from
+/// the target" had been all it said).
+#[test]
+fn a_stall_at_the_target_names_the_formation_error_that_holds_it() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/open");
+    let path = format!("{dir}/flat-stall-at-target.toml");
+    let s = Scenario::load(std::path::Path::new(&path)).unwrap();
+    let r = Mission::new(s).unwrap().without_frames().run();
+    assert!(!r.metrics.success);
+    let reason = &r.outcome.reason;
+    assert!(
+        reason.starts_with("stalled 0.000 from the target, the formation error at "),
+        "{reason}"
+    );
+    assert!(reason.ends_with("(over the 2.00 % threshold)"), "{reason}");
+}

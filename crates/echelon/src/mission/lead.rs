@@ -125,9 +125,20 @@ pub(crate) fn leader_step(
                 }
                 _ => String::new(),
             };
+            // At the goal already, what waits is the shape: say so, with E.
+            let threshold = params.error_threshold;
+            let shape = if distance <= scenario.tolerance && pace >= threshold {
+                format!(
+                    ", the formation error at {:.2} % (over the {:.2} % threshold)",
+                    100.0 * pace,
+                    100.0 * threshold
+                )
+            } else {
+                String::new()
+            };
             r.log.fail(
                 t - 1,
-                format!("stalled {distance:.3} from {goal}{flock}{held}"),
+                format!("stalled {distance:.3} from {goal}{shape}{flock}{held}"),
             );
             return None;
         }
