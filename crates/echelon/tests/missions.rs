@@ -490,3 +490,30 @@ fn tight_lines_settle_and_arrive() {
         assert!(m.min_separation.unwrap() > 0.25, "seed {seed}");
     }
 }
+
+#[test]
+fn a_comm_lost_member_hovering_on_the_formations_way_does_not_hold_the_swarm() {
+    // field-6uav-3down with one comm loss instead of its crashes, the member hovering for
+    // 1,000 iterations before its failsafe descends. It hovered among its old neighbours,
+    // who could not take their new slots, so the 2 % rule held the swarm for 906 iterations
+    // and the mission stalled. Now a hold that does not bring E down lets the leader go on.
+    let base = builtin("field-6uav-3down").unwrap().unwrap().source;
+    let text = base.split("[[faults]]").next().unwrap().to_string()
+        + "[params]\nfailsafe_hold = 1000\n\n[[faults]]\nat = 150\nuav = 1\nkind = \"comm_loss\"\n";
+    for coordination in ["centralised", "distributed"] {
+        let text = text.replace(
+            "[params]\n",
+            &format!("[params]\ncoordination = \"{coordination}\"\n"),
+        );
+        let r = Mission::new(scenario(&text)).unwrap().run();
+        let m = &r.metrics;
+        assert!(m.success, "{coordination}: {}", r.outcome.reason);
+        assert_eq!(m.collisions, 0, "{coordination}");
+        // 330 iterations at the least; it waited out most of the hover before.
+        assert!(
+            m.phases.flight.iterations < 600,
+            "{coordination}: {} flight iterations",
+            m.phases.flight.iterations
+        );
+    }
+}

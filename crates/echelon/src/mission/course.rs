@@ -56,6 +56,8 @@ pub(crate) struct Course {
     pub last_progress: u64,
     /// Flight iterations the leader held by the 2 % rule.
     pub hold_iterations: u64,
+    /// How long the 2 % rule has held without E improving.
+    pub patience: super::lead::Patience,
     /// A squeeze for a leader blocked on a path that fits was tried, and no progress came of
     /// it yet: not again (a liar, say, blocks it, and squeezing and restoring would go on).
     pub squeezed_blocked: bool,
@@ -145,6 +147,7 @@ impl Course {
             best_distance: f64::INFINITY,
             last_progress: 0,
             hold_iterations: 0,
+            patience: Default::default(),
             squeezed_blocked: false,
         }
     }

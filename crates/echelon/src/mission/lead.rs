@@ -10,6 +10,7 @@ use super::consensus::{self, Consensus};
 use super::course::{CHASE_REPLAN, Course, PLAN_MARGIN, Reshape};
 use super::formed::Formed;
 use super::regime::LeadInputs;
+use crate::params::Coordination;
 use crate::record::{EventKind, Phase};
 use crate::scenario::Scenario;
 use crate::world::{Obstacle, Status, above_ground};
@@ -20,6 +21,71 @@ const RESTORE_EVERY: u64 = 25;
 /// share of the step λ. A leader circling a target it cannot reach (inside an obstacle's
 /// margin) came 0.00025 nearer each lap, and each lap had restarted the stall clock.
 const PROGRESS_SHARE: f64 = 0.01;
+
+/// Iterations the 2 % rule holds with E no better than its best of the hold (by a thousandth)
+/// before it lets the leader go on: a hold that does not bring E down holds for nothing.
+const HOLD_PATIENCE: u64 = 50;
+/// A released hold holds again once E has grown this many times its value at the release: the
+/// leader is not to drag a formation that comes apart.
+const RELEASE_GROWTH: f64 = 2.0;
+
+/// The 2 % rule's patience (SPEC 4.4, departing from it): the rule holds the leader so that the
+/// formation can close up, and a formation held open by something that does not move (a
+/// comm-lost member hovering on a slot's way, which no plan knew of) never does. Held that way
+/// for 1,000 iterations, the swarm had waited out the member's failsafe, or stalled.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Patience {
+    /// The least E of the hold so far, and since when it stands.
+    best: f64,
+    since: u64,
+    /// E when the hold was let go, while it is.
+    released: Option<f64>,
+    /// The formation's epoch the hold is of: a new formation starts a new one.
+    epoch: u64,
+}
+
+impl Default for Patience {
+    fn default() -> Self {
+        Patience {
+            best: f64::INFINITY,
+            since: 0,
+            released: None,
+            epoch: 0,
+        }
+    }
+}
+
+impl Patience {
+    /// The leader's pace at step t: `speed` of the 2 % rule for E = `error`, or, where the
+    /// rule has held for [`HOLD_PATIENCE`] iterations without E improving, a full step until E
+    /// falls under the threshold or grows [`RELEASE_GROWTH`] times. A hold is of one formation
+    /// (`epoch`): a re-formation's E starts high and falls, and starts a new one.
+    pub fn pace(&mut self, t: u64, error: f64, speed: f64, epoch: u64) -> f64 {
+        let fresh = Patience {
+            epoch,
+            ..Patience::default()
+        };
+        if speed > 0.0 || epoch != self.epoch {
+            *self = fresh;
+            if speed > 0.0 {
+                return speed;
+            }
+        }
+        if let Some(at) = self.released {
+            if error <= RELEASE_GROWTH * at {
+                return 1.0;
+            }
+            *self = fresh;
+        }
+        if error < self.best * (1.0 - 1e-3) {
+            (self.best, self.since) = (error, t);
+        } else if t - self.since >= HOLD_PATIENCE {
+            self.released = Some(error);
+            return 1.0;
+        }
+        0.0
+    }
+}
 
 /// The leader's step for step t, paced by E = `pace`; `None` when the mission ended (a stall,
 /// a non-finite step, no path).
@@ -55,6 +121,13 @@ pub(crate) fn leader_step(
     let obstacles = &scenario.obstacles;
     let radius = r.formed.formation.clearance_radius();
     let speed = r.formed.regime.speed(pace, params.error_threshold);
+    // Distributed VLT: each member's own pace, with its own patience, moves its estimate;
+    // this step is the stall rule's and the hold count's only.
+    let own = params.coordination == Coordination::Distributed && r.leader.uav().is_none();
+    let speed = match phase {
+        Phase::Flight if !own => course.patience.pace(t, pace, speed, r.formed.epoch),
+        _ => speed,
+    };
     // At a waypoint passed, the formation holds for the task's hold time (out of any grown
     // obstacle, as under the 2 % rule); the stall clock waits.
     let holding = phase == Phase::Flight && course.task.holding();
@@ -182,6 +255,7 @@ fn project_out(
 
 /// What the members' own steps are taken in.
 pub(crate) struct Own<'a> {
+    pub t: u64,
     pub status: &'a [Status],
     pub formed: &'a Formed,
     pub course: &'a Course,
@@ -204,6 +278,8 @@ pub(crate) fn own_steps(phase: Phase, consensus: &mut Consensus, own: &Own) -> O
         radius: f.clearance_radius(),
         band: course.band(params),
         flying: phase == Phase::Flight && !course.task.holding(),
+        t: own.t,
+        epoch: own.formed.epoch,
     };
     let regime = &own.formed.regime;
     let speed = |error| regime.speed(error, params.error_threshold);
@@ -217,7 +293,43 @@ pub(crate) fn subswarm_steps(formed: &mut Formed, inputs: LeadInputs) {
 
 #[cfg(test)]
 mod tests {
+    use super::{HOLD_PATIENCE, Patience, RELEASE_GROWTH};
     use crate::mission::fixture::square;
+
+    #[test]
+    fn a_hold_that_does_not_bring_e_down_lets_the_leader_go_until_e_grows() {
+        let mut p = Patience::default();
+        // The rule's own pace while E is under the threshold.
+        assert_eq!(p.pace(1, 0.01, 0.6, 0), 0.6);
+        // Held with E falling: held all along, however long.
+        for t in 2..200 {
+            assert_eq!(p.pace(t, 1.0 / t as f64, 0.0, 0), 0.0, "step {t}");
+        }
+        // E stays at its best (within a thousandth): held for the patience, then let go.
+        let stuck = 1.0 / 199.0;
+        for t in 200..199 + HOLD_PATIENCE {
+            assert_eq!(p.pace(t, stuck, 0.0, 0), 0.0, "step {t}");
+        }
+        assert_eq!(p.pace(199 + HOLD_PATIENCE, stuck * 0.9995, 0.0, 0), 1.0);
+        // Let go, it flies while E grows less than twice its value then.
+        let released = stuck * 0.9995;
+        assert_eq!(p.pace(300, released * RELEASE_GROWTH, 0.0, 0), 1.0);
+        // Past that, held again, a new hold from there.
+        assert_eq!(p.pace(301, released * RELEASE_GROWTH * 1.01, 0.0, 0), 0.0);
+        assert_eq!(p.pace(302, released * 3.0, 0.0, 0), 0.0);
+        // A new formation starts a new hold: its high E is no worse than a best of its own.
+        let mut p = Patience::default();
+        for t in 0..=HOLD_PATIENCE {
+            p.pace(t, 0.05, 0.0, 0);
+        }
+        assert_eq!(p.pace(HOLD_PATIENCE + 1, 0.05, 0.0, 0), 1.0, "let go");
+        assert_eq!(
+            p.pace(HOLD_PATIENCE + 2, 0.5, 0.0, 1),
+            0.0,
+            "re-formed: held"
+        );
+        assert_eq!(p.pace(HOLD_PATIENCE + 3, 0.4, 0.0, 1), 0.0);
+    }
 
     #[test]
     fn the_virtual_leader_steps_lambda_toward_the_target_and_holds_when_the_error_is_high() {

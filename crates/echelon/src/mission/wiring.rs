@@ -238,6 +238,7 @@ impl Mission {
         let step = lead::leader_step(t, phase, pace, course, &mut r)?;
         if let Some(c) = self.consensus.as_mut().filter(|c| c.vlt) {
             let own = lead::Own {
+                t,
                 status: &self.swarm.status,
                 formed: &self.formed,
                 course: &self.course,

@@ -30,6 +30,7 @@ mod window;
 
 use self::heartbeat::{Heartbeats, Spreading, Timing};
 use self::window::Window;
+use super::lead::Patience;
 use crate::formation::Formation;
 use crate::metrics::Agreement;
 use crate::params::Params;
@@ -84,6 +85,7 @@ pub(crate) struct Consensus {
     /// Each member's course along the planned path: its own steering and next waypoint.
     steering: Vec<Steering>,
     waypoint: Vec<usize>,
+    patience: Vec<Patience>,
     route: Vec<DVec3>,
     route_plan: u64,
     spreading: Vec<Spreading>,
@@ -123,6 +125,7 @@ impl Consensus {
             horizon,
             steering: vec![Steering::default(); n],
             waypoint: vec![0; n],
+            patience: vec![Patience::default(); n],
             route: Vec::new(),
             route_plan: u64::MAX,
             spreading: Vec::new(),
@@ -295,11 +298,14 @@ pub(crate) struct Route<'a> {
     pub radius: f64,
     pub band: f64,
     pub flying: bool,
+    /// The iteration, and the formation's epoch (a hold's patience is of one formation).
+    pub t: u64,
+    pub epoch: u64,
 }
 
 impl Consensus {
     /// Every active formation member's own leader step (VLT), paced by its own E by the 2 %
-    /// rule (`speed` of E); returns their mean, the swarm's step, or `None` if one is
+    /// rule (`speed` of E) with its own patience ([`Patience`]); returns their mean, the swarm's step, or `None` if one is
     /// non-finite.
     pub fn lead(
         &mut self,
@@ -318,7 +324,11 @@ impl Consensus {
         let mut count = 0.0;
         for i in active(formation, status) {
             let x = self.estimate[i];
-            let pace = speed(self.acts_on[i].0);
+            let error = self.acts_on[i].0;
+            let pace = match course.flying {
+                true => self.patience[i].pace(course.t, error, speed(error), course.epoch),
+                false => 0.0,
+            };
             let steering = &mut self.steering[i];
             let step = if !course.flying {
                 DVec3::ZERO
