@@ -151,7 +151,10 @@ pub struct FaultReport {
 /// The failsafe of a comm-lost member (SPEC 4.6): hover for `failsafe_hold` iterations, then
 /// descend by `failsafe_descent` per iteration, stopping two body radii above the ground or
 /// above whatever obstacle is below. It still senses: while another UAV is right beneath it
-/// (within ε_r, less than 4 body radii aside) it hovers rather than descend onto it.
+/// (within ε_r, less than 4 body radii aside, and nearer after the step) it hovers rather than
+/// descend onto it. A UAV level with it, a hair lower, is not beneath: the step takes it away
+/// (it had hovered 900 rows over an active member 8 µm lower and 0.58 aside, each holding the
+/// other).
 pub fn failsafe_step(
     position: DVec3,
     lost_for: u64,
@@ -162,17 +165,20 @@ pub fn failsafe_step(
     if lost_for < params.failsafe_hold {
         return DVec3::ZERO;
     }
-    let beneath =
-        |q: DVec3| q.z < position.z && (q - position).truncate().length() < 4.0 * params.uav_radius;
+    let floor = params.flight_floor();
+    let down = params.failsafe_descent.min(position.z - floor).max(0.0);
+    let next = position - DVec3::Z * down;
+    let beneath = |q: DVec3| {
+        q.z < position.z
+            && (q - position).truncate().length() < 4.0 * params.uav_radius
+            && (q - next).length() < (q - position).length()
+    };
     if others
         .into_iter()
         .any(|q| (q - position).length() <= params.epsilon_r && beneath(q))
     {
         return DVec3::ZERO;
     }
-    let floor = params.flight_floor();
-    let down = params.failsafe_descent.min(position.z - floor).max(0.0);
-    let next = position - DVec3::Z * down;
     let clear = obstacles.iter().all(|o| o.signed_distance(next) >= floor);
     if clear {
         DVec3::NEG_Z * down
@@ -232,6 +238,20 @@ mod tests {
             DVec3::ZERO,
             "does not descend onto a UAV beneath"
         );
+        // Level with it, a hair lower and 0.58 aside (under 4 radii of 0.15): the descent
+        // takes it away from that UAV, so it descends. A body 0.3 lower still holds it.
+        let params = Params {
+            uav_radius: 0.15,
+            ..Params::default()
+        };
+        let level = p + DVec3::new(0.58, 0.0, -8e-6);
+        assert_eq!(
+            failsafe_step(p, 100, &params, &[], [level]),
+            DVec3::new(0.0, 0.0, -0.05),
+            "a UAV level with it is not beneath"
+        );
+        let lower = p + DVec3::new(0.58, 0.0, -0.3);
+        assert_eq!(failsafe_step(p, 100, &params, &[], [lower]), DVec3::ZERO);
         let low = DVec3::new(0.0, 0.0, 0.21);
         assert!((low + failsafe_step(low, 100, &params, &[], [])).z >= 0.2 - 1e-12);
         let roof = [Obstacle::Box {
