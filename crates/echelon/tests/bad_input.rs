@@ -584,3 +584,18 @@ fn an_algorithm_given_in_code_is_refused_where_the_file_would_be() {
     let vlt = s.with_algorithm(echelon::Algorithm::Vlt).unwrap();
     assert_eq!(vlt.algorithm, echelon::Algorithm::Vlt);
 }
+
+#[test]
+fn a_value_given_for_a_table_is_told_in_the_files_words() {
+    // The reader's own types had leaked into the reason: `expected struct RawParams`.
+    let text = GOOD.replace("[params]\nlambda = 0.1\n", "params = 3\n");
+    let e = reject(&text);
+    assert_eq!(
+        e.reason, "invalid type: integer `3`, expected a table",
+        "{e}"
+    );
+    let text = GOOD.replace("[params]\nlambda = 0.1\n", "params = [1, 2]\n");
+    let e = reject(&text);
+    assert_eq!(e.reason, "invalid type: an array, expected a table", "{e}");
+    assert!(!e.to_string().contains("Raw"), "{e}");
+}

@@ -206,7 +206,7 @@ pub fn vehicle_table(text: &str, dt: f64, file: &str) -> Result<Vehicle, Scenari
     let raw: raw::RawVehicle = toml::from_str(text).map_err(|e| ScenarioError {
         file: file.to_string(),
         key: format!("vehicle.{}", key_at(text, e.span())),
-        reason: e.message().trim().to_string(),
+        reason: plain(e.message().trim()),
     })?;
     vehicle::validate_vehicle(&raw, dt, &Check { file })
 }
@@ -379,7 +379,7 @@ impl Scenario {
 /// the key (or line) it is at.
 fn parse(text: &str, file: &str) -> Result<RawScenario, ScenarioError> {
     toml::from_str(text).map_err(|e| {
-        let reason = e.message().trim().to_string();
+        let reason = plain(e.message().trim());
         ScenarioError {
             file: file.to_string(),
             key: match missing_field(&reason) {
@@ -389,6 +389,20 @@ fn parse(text: &str, file: &str) -> Result<RawScenario, ScenarioError> {
             reason,
         }
     })
+}
+
+/// A parser's reason in the file's words: a table is "a table", not the reader's own type
+/// (`expected struct RawParams`; an array given for one, `invalid length 2, expected struct
+/// RawComm with 8 elements`).
+fn plain(reason: &str) -> String {
+    let Some(at) = reason.find("expected struct Raw") else {
+        return reason.to_string();
+    };
+    let given = match reason[..at].strip_prefix("invalid length ") {
+        Some(_) => "invalid type: an array, ",
+        None => &reason[..at],
+    };
+    format!("{given}expected a table")
 }
 
 /// The field a "missing field `x`" error lacks.
