@@ -496,7 +496,7 @@ fn a_comm_lost_member_hovering_on_the_formations_way_does_not_hold_the_swarm() {
     // field-6uav-3down with one comm loss instead of its crashes, the member hovering for
     // 1,000 iterations before its failsafe descends. It hovered among its old neighbours,
     // who could not take their new slots, so the 2 % rule held the swarm for 906 iterations
-    // and the mission stalled. Now a hold that does not bring E down lets the leader go on.
+    // and the mission stalled. Now a hold that does not bring E down lets the leader creep on.
     let base = builtin("field-6uav-3down").unwrap().unwrap().source;
     let text = base.split("[[faults]]").next().unwrap().to_string()
         + "[params]\nfailsafe_hold = 1000\n\n[[faults]]\nat = 150\nuav = 1\nkind = \"comm_loss\"\n";
@@ -509,11 +509,11 @@ fn a_comm_lost_member_hovering_on_the_formations_way_does_not_hold_the_swarm() {
         let m = &r.metrics;
         assert!(m.success, "{coordination}: {}", r.outcome.reason);
         assert_eq!(m.collisions, 0, "{coordination}");
-        // 330 iterations at the least; it waited out most of the hover before.
+        // Arrived while the member still hovered: it did not wait the failsafe out.
         assert!(
-            m.phases.flight.iterations < 600,
-            "{coordination}: {} flight iterations",
-            m.phases.flight.iterations
+            r.outcome.iteration < 150 + 1000,
+            "{coordination}: arrived at {}",
+            r.outcome.iteration
         );
     }
 }

@@ -9,7 +9,7 @@ use glam::DVec3;
 use super::consensus::{self, Consensus};
 use super::course::{CHASE_REPLAN, Course, PLAN_MARGIN, Reshape};
 use super::formed::Formed;
-use super::regime::LeadInputs;
+use super::regime::{CREEP, LeadInputs};
 use crate::params::Coordination;
 use crate::record::{EventKind, Phase};
 use crate::scenario::Scenario;
@@ -26,7 +26,9 @@ const PROGRESS_SHARE: f64 = 0.01;
 /// before it lets the leader go on: a hold that does not bring E down holds for nothing.
 const HOLD_PATIENCE: u64 = 50;
 /// A released hold holds again once E has grown this many times its value at the release: the
-/// leader is not to drag a formation that comes apart.
+/// leader is not to drag a formation that comes apart. Released, it creeps ([`CREEP`], a large
+/// swarm's least pace under local disturbances): at full speed E grew further in generated
+/// runs (a noisy radio's 45 members: 12.3 % against 4.3 %).
 const RELEASE_GROWTH: f64 = 2.0;
 
 /// The 2 % rule's patience (SPEC 4.4, departing from it): the rule holds the leader so that the
@@ -57,9 +59,10 @@ impl Default for Patience {
 
 impl Patience {
     /// The leader's pace at step t: `speed` of the 2 % rule for E = `error`, or, where the
-    /// rule has held for [`HOLD_PATIENCE`] iterations without E improving, a full step until E
-    /// falls under the threshold or grows [`RELEASE_GROWTH`] times. A hold is of one formation
-    /// (`epoch`): a re-formation's E starts high and falls, and starts a new one.
+    /// rule has held for [`HOLD_PATIENCE`] iterations without E improving, [`CREEP`] until E
+    /// falls under the threshold or grows [`RELEASE_GROWTH`] times, when a new hold begins. A
+    /// hold is of one formation (`epoch`): a re-formation's E starts high and falls, and starts
+    /// a new one.
     pub fn pace(&mut self, t: u64, error: f64, speed: f64, epoch: u64) -> f64 {
         let fresh = Patience {
             epoch,
@@ -73,7 +76,7 @@ impl Patience {
         }
         if let Some(at) = self.released {
             if error <= RELEASE_GROWTH * at {
-                return 1.0;
+                return CREEP;
             }
             *self = fresh;
         }
@@ -81,7 +84,7 @@ impl Patience {
             (self.best, self.since) = (error, t);
         } else if t - self.since >= HOLD_PATIENCE {
             self.released = Some(error);
-            return 1.0;
+            return CREEP;
         }
         0.0
     }
@@ -293,11 +296,11 @@ pub(crate) fn subswarm_steps(formed: &mut Formed, inputs: LeadInputs) {
 
 #[cfg(test)]
 mod tests {
-    use super::{HOLD_PATIENCE, Patience, RELEASE_GROWTH};
+    use super::{CREEP, HOLD_PATIENCE, Patience, RELEASE_GROWTH};
     use crate::mission::fixture::square;
 
     #[test]
-    fn a_hold_that_does_not_bring_e_down_lets_the_leader_go_until_e_grows() {
+    fn a_hold_that_does_not_bring_e_down_lets_the_leader_creep_until_e_grows() {
         let mut p = Patience::default();
         // The rule's own pace while E is under the threshold.
         assert_eq!(p.pace(1, 0.01, 0.6, 0), 0.6);
@@ -310,19 +313,22 @@ mod tests {
         for t in 200..199 + HOLD_PATIENCE {
             assert_eq!(p.pace(t, stuck, 0.0, 0), 0.0, "step {t}");
         }
-        assert_eq!(p.pace(199 + HOLD_PATIENCE, stuck * 0.9995, 0.0, 0), 1.0);
-        // Let go, it flies while E grows less than twice its value then.
         let released = stuck * 0.9995;
-        assert_eq!(p.pace(300, released * RELEASE_GROWTH, 0.0, 0), 1.0);
-        // Past that, held again, a new hold from there.
-        assert_eq!(p.pace(301, released * RELEASE_GROWTH * 1.01, 0.0, 0), 0.0);
-        assert_eq!(p.pace(302, released * 3.0, 0.0, 0), 0.0);
+        assert_eq!(p.pace(199 + HOLD_PATIENCE, released, 0.0, 0), CREEP);
+        // Let go, it creeps while E stays under twice its value then.
+        assert_eq!(p.pace(300, released * RELEASE_GROWTH, 0.0, 0), CREEP);
+        // Past that, held again: a new hold from there, let go in its turn.
+        let grown = released * RELEASE_GROWTH * 1.01;
+        for t in 301..301 + HOLD_PATIENCE {
+            assert_eq!(p.pace(t, grown, 0.0, 0), 0.0, "step {t}");
+        }
+        assert_eq!(p.pace(301 + HOLD_PATIENCE, grown, 0.0, 0), CREEP);
         // A new formation starts a new hold: its high E is no worse than a best of its own.
         let mut p = Patience::default();
         for t in 0..=HOLD_PATIENCE {
             p.pace(t, 0.05, 0.0, 0);
         }
-        assert_eq!(p.pace(HOLD_PATIENCE + 1, 0.05, 0.0, 0), 1.0, "let go");
+        assert_eq!(p.pace(HOLD_PATIENCE + 1, 0.05, 0.0, 0), CREEP, "let go");
         assert_eq!(
             p.pace(HOLD_PATIENCE + 2, 0.5, 0.0, 1),
             0.0,

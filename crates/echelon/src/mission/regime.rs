@@ -15,6 +15,10 @@ const LARGE_SWARM_QUANTILE: f64 = 0.95;
 
 /// A large swarm holds when its E (as the 2 % rule reads it) is over this many thresholds.
 const LARGE_SWARM_HOLD: f64 = 5.0;
+/// The least pace of a leader that must move on though its formation is not in shape: a large
+/// swarm's under local disturbances, a subswarm's that fell behind, and a released hold's
+/// (`lead::Patience`).
+pub(crate) const CREEP: f64 = 0.25;
 
 /// What the 2 % rule reads this step (SPEC 4.4).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -178,7 +182,7 @@ fn large_hold(formation: &Formation, phis: &[f64], epsilon_r: f64, scratch: &mut
 fn large_speed(error: f64, threshold: f64) -> f64 {
     let ramp = 2.0 * (1.0 - error / threshold);
     if error < LARGE_SWARM_HOLD * threshold {
-        ramp.clamp(0.25, 1.0)
+        ramp.clamp(CREEP, 1.0)
     } else {
         0.0
     }
@@ -342,7 +346,7 @@ impl Regime for Subswarms {
             // ever. One flowing round an obstacle keeps full speed: its slots must move on past
             // the obstacle for the members pushed behind it to get round.
             let passing = sub.yielding(s) || members.iter().any(|&m| inputs.pushed[m]);
-            let floor = if passing { 1.0 } else { 0.25 };
+            let floor = if passing { 1.0 } else { CREEP };
             let speed = (2.0 * (1.0 - error / p.error_threshold)).clamp(floor, 1.0);
             self.neighbours.clear();
             self.neighbours.extend(leaders.links(s).map(|l| Neighbour {
