@@ -104,3 +104,31 @@ fn an_escort_point_crossing_a_keep_out_is_chased_round_it() {
         assert_eq!(r.metrics.geofence_breaches, Some(0), "seed {seed}");
     }
 }
+
+/// A spawn box across a keep-out zone: no member takes off in it (each had breached the fence
+/// from the first row, 3,365 breaches in one generated run of 190 UAVs). A keep-in's band may
+/// start above the ground, so only keep-outs are looked at.
+#[test]
+fn no_member_is_spawned_in_a_keep_out_zone() {
+    let text = "name = \"spawn-across\"\nseed = 3\n[swarm]\ncount = 60\n\
+        spawn = { kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [12.0, 12.0, 3.0] }\n\
+        [target]\nposition = [30.0, 30.0, 5.0]\n\
+        [[geofence]]\nkind = \"keep_out\"\npolygon = [[4.0, 4.0], [8.0, 4.0], [8.0, 8.0], [4.0, 8.0]]\n";
+    let s = Scenario::from_toml_str(text, "spawn-across.toml").unwrap();
+    let zone = &s.geofences[0];
+    let spawn = s.spawn_positions().unwrap();
+    assert_eq!(spawn.len(), 60);
+    for p in &spawn {
+        assert!(zone.signed_distance_xy(p.truncate()) >= 0.2, "{p}");
+    }
+    // A ninth of the box is the zone: without the fence some of the 60 land in it.
+    let fence = text.find("[[geofence]]").unwrap();
+    let open = Scenario::from_toml_str(&text[..fence], "open.toml").unwrap();
+    let inside = (open.spawn_positions().unwrap().iter())
+        .filter(|p| zone.signed_distance_xy(p.truncate()) < 0.0)
+        .count();
+    assert!(
+        inside > 0,
+        "the same draws without the fence land in the square"
+    );
+}

@@ -293,7 +293,8 @@ impl Scenario {
     }
 
     /// The members' starting positions: as given, or drawn from the seed in the spawn box, at
-    /// least [`SPAWN_SEPARATION`] body radii apart and two body radii clear of every obstacle.
+    /// least [`SPAWN_SEPARATION`] body radii apart and two body radii clear of every obstacle
+    /// and keep-out zone.
     pub fn spawn_positions(&self) -> Result<Vec<DVec3>, ScenarioError> {
         match &self.spawn {
             Spawn::Positions(p) => Ok(p.clone()),
@@ -317,6 +318,11 @@ impl Scenario {
                     (q.x as i64, q.y as i64, q.z as i64)
                 };
                 let near = ObstacleIndex::build(&self.obstacles, clearance);
+                // Nor does a member take off in a no-fly zone: spawned there it breached the
+                // fence from the first row (a keep-in's band may start above the ground, so
+                // only keep-outs are looked at).
+                let keep_outs = (self.geofences.iter())
+                    .filter(|f| f.kind == crate::geofence::FenceKind::KeepOut);
                 // At most 10,000 draws per member, and 100 per member over all: a box that is
                 // nearly full is reported, not searched for hours.
                 let mut budget = 100 * self.count + 100_000;
@@ -345,7 +351,8 @@ impl Scenario {
                             let clear = apart
                                 && near.near(p).iter().all(|&i| {
                                     self.obstacles[i as usize].signed_distance(p) >= clearance
-                                });
+                                })
+                                && !keep_outs.clone().any(|f| f.blocks(p, clearance));
                             clear.then_some(p)
                         });
                     match found {
@@ -357,7 +364,7 @@ impl Scenario {
                             return Check { file: &self.origin }.fail(
                                 "swarm.spawn",
                                 format!(
-                                    "cannot place member {k} of {} at least {separation} apart and clear of obstacles in this box{}",
+                                    "cannot place member {k} of {} at least {separation} apart and clear of obstacles and keep-out zones in this box{}",
                                     self.count,
                                     if budget == 0 {
                                         " (gave up after 100 draws per member)"

@@ -14,6 +14,7 @@ use super::trust::trust;
 use crate::control::LocalView;
 use crate::distances::Distances;
 use crate::formation::EXACT_MAX;
+use crate::geofence::Geofence;
 use crate::params::Params;
 use crate::potential::PushProfile;
 use crate::radio::{self, Carry, Known, Radio, Received};
@@ -103,6 +104,7 @@ pub(crate) struct Seen<'a> {
     pub radio: &'a Radio,
     pub params: &'a Params,
     pub obstacles: &'a [Obstacle],
+    pub fences: &'a [Geofence],
     pub near: &'a ObstacleIndex,
     pub bodies: &'a CellGrid,
     /// Up to [`GRID_FROM`] members: every pair's distance, if measured where they are now
@@ -151,6 +153,7 @@ impl<'a> Seen<'a> {
             radio,
             params,
             obstacles: &scenario.obstacles,
+            fences: &scenario.geofences,
             near: &index.near,
             bodies: &index.bodies,
             pairs: (!swarm.touched).then_some(&index.pairs),
@@ -290,6 +293,13 @@ impl<'a> Seen<'a> {
             }
             _ => self.near_obstacle(i),
         }
+    }
+
+    /// Whether a fence holds member i (its boundary within ε_r, or it is outside a keep-in's
+    /// band): like an obstacle's push, what a large swarm flows round.
+    fn fenced(&self, i: usize) -> bool {
+        let x = self.swarm.position[i];
+        (self.fences.iter()).any(|f| f.blocks(x, self.params.epsilon_r))
     }
 
     /// Whether an obstacle's surface is within ε_r of x.
@@ -446,7 +456,8 @@ pub(crate) fn build(heard: &mut [u64], pushed: &mut [bool], chunks: &mut Chunks,
             let member =
                 seen.swarm.status[i] == Status::Active && seen.formed.formation.contains(i);
             heard[k] = if member { seen.heard(i) } else { 0 };
-            pushed[k] = flows && seen.formed.formation.contains(i) && seen.pushed(i);
+            pushed[k] =
+                flows && seen.formed.formation.contains(i) && (seen.pushed(i) || seen.fenced(i));
             if seen.senses(i) {
                 seen.sense(i, &mut chunk.sensed);
             }

@@ -40,3 +40,26 @@ fn out_of_comm_range_a_neighbour_is_not_heard() {
         assert_eq!(heard, near, "member {i}");
     }
 }
+
+#[test]
+fn a_large_swarms_member_a_fence_holds_is_pushed_as_by_an_obstacle() {
+    // 100 members spawned beside a keep-out: a large swarm flows round what holds its members,
+    // and a fence across its gathering footprint had held those against it off their slots,
+    // and the whole gathering with them (0 of 20 seeds of one generated run).
+    let text = "name = \"fenced\"\nseed = 2\n[swarm]\ncount = 100\n\
+        spawn = { kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [14.0, 14.0, 3.0] }\n\
+        [target]\nposition = [40.0, 7.0, 5.0]\n\
+        [[geofence]]\nkind = \"keep_out\"\npolygon = [[6.0, 6.0], [9.0, 6.0], [9.0, 9.0], [6.0, 9.0]]\n";
+    let s = crate::Scenario::from_toml_str(text, "fenced.toml").unwrap();
+    let zone = s.geofences[0].clone();
+    let eps = s.params.epsilon_r;
+    let mut m = crate::Mission::new(s).unwrap();
+    m.sense();
+    let mut held = 0;
+    for i in 0..100 {
+        let near = zone.signed_distance_xy(m.swarm.position[i].truncate()) < eps;
+        assert_eq!(m.views.pushed[i], near, "member {i}");
+        held += usize::from(near);
+    }
+    assert!(held > 0, "some members start within ε_r of the fence");
+}
