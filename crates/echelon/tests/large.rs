@@ -301,3 +301,31 @@ fn a_stall_at_the_target_names_the_formation_error_that_holds_it() {
     );
     assert!(reason.ends_with("(over the 2.00 % threshold)"), "{reason}");
 }
+
+/// A large wedge whose far subswarms are still coming in when its virtual leader is at the
+/// target: taking the shape there is progress too, so the stall rule waits while it improves.
+/// The rule had counted only the leader's way, still since it reached the target, and stopped
+/// this run 500 iterations later, some subswarms still 10–20 units off their slots.
+#[test]
+fn a_large_swarm_still_taking_its_shape_at_the_target_is_not_stopped_by_the_stall_rule() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/wedge-297.toml");
+    let s = Scenario::load(std::path::Path::new(path)).unwrap();
+    let (target, tolerance) = (s.target, s.tolerance);
+    let stall = s.params.stall_iterations;
+    let s = s.with_seed(1).unwrap();
+    let r = Mission::new(s).unwrap().run();
+    assert!(r.metrics.success, "{}", r.outcome.reason);
+    assert_eq!(r.metrics.collisions, 0);
+    let there = (r.frames.iter())
+        .find(|f| {
+            f.virtual_leader
+                .is_some_and(|v| (v - target).length() <= tolerance)
+        })
+        .expect("the virtual leader reaches the target")
+        .iteration;
+    assert!(
+        r.outcome.iteration > there + stall,
+        "at the target from {there}, arrived at {}",
+        r.outcome.iteration
+    );
+}

@@ -54,6 +54,9 @@ pub(crate) struct Course {
     /// in gathering; with `last_progress`, the stall clock (SPEC 4.4).
     pub best_distance: f64,
     pub last_progress: u64,
+    /// At the goal, the best of the shape's error, and the `last_progress` it restarted the
+    /// stall clock at (stale once the clock restarted otherwise).
+    pub shape_best: (f64, u64),
     /// Flight iterations the leader held by the 2 % rule.
     pub hold_iterations: u64,
     /// How long the 2 % rule has held without E improving.
@@ -146,6 +149,7 @@ impl Course {
             steering: Steering::default(),
             best_distance: f64::INFINITY,
             last_progress: 0,
+            shape_best: (f64::INFINITY, u64::MAX),
             hold_iterations: 0,
             patience: Default::default(),
             squeezed_blocked: false,

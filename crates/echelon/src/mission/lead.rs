@@ -90,12 +90,13 @@ impl Patience {
     }
 }
 
-/// The leader's step for step t, paced by E = `pace`; `None` when the mission ended (a stall,
-/// a non-finite step, no path).
+/// The leader's step for step t, paced by E = `pace`; `shape` is the largest error arrival
+/// waits on (see [`super::regime::Hold::worst`]). `None` when the mission ended (a stall, a
+/// non-finite step, no path).
 pub(crate) fn leader_step(
     t: u64,
     phase: Phase,
-    pace: f64,
+    (pace, shape): (f64, f64),
     course: &mut Course,
     r: &mut Reshape,
 ) -> Option<DVec3> {
@@ -172,10 +173,19 @@ pub(crate) fn leader_step(
     if phase == Phase::Flight && !holding && !course.task.moving() {
         let distance = course.remaining(anchor + step);
         let stall = params.stall_iterations;
+        // At the goal, what is left to do is to take the shape: a new best of it is progress
+        // too (a large swarm's far subswarms still coming in had been stopped by the rule).
+        let shape_best = match course.shape_best {
+            (best, since) if since == course.last_progress => best,
+            _ => f64::INFINITY,
+        };
         if distance < course.best_distance - PROGRESS_SHARE * params.lambda {
             course.best_distance = distance;
             course.last_progress = t;
             course.squeezed_blocked = false;
+        } else if distance <= scenario.tolerance && shape < shape_best * (1.0 - 1e-3) {
+            course.last_progress = t;
+            course.shape_best = (shape, t);
         } else if t - course.last_progress == stall / 2 {
             // Blocked half the stall time: the path may be wrong (SPEC 4.5, replan when the
             // path is found blocked).

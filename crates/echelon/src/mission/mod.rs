@@ -278,7 +278,7 @@ impl Mission {
                 self.measure_phis();
                 let hold = self.hold();
                 self.advance_phase(t, &hold)
-                    .then(|| self.lead(t, hold.pace))
+                    .then(|| self.lead(t, &hold))
                     .flatten()
                     .map(Command::Fly)
             } else {

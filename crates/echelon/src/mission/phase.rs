@@ -287,6 +287,7 @@ mod tests {
             error: 0.5,
             pace: 0.5,
             settled: true,
+            worst: 0.5,
             altitude: None,
         };
         let mut phase = Phase::Gathering;

@@ -29,6 +29,9 @@ pub(crate) struct Hold {
     pub pace: f64,
     /// Every subswarm leader in place (true without subswarms): arrival waits for it.
     pub settled: bool,
+    /// The largest error arrival waits on: `error`, and in subswarms the worst subswarm
+    /// leader's too (the stall rule's measure of progress at the goal).
+    pub worst: f64,
     /// The altitude error the gathering waits on, as the members estimate it (distributed
     /// coordination); `None`: the worst member's, measured.
     pub altitude: Option<f64>,
@@ -158,6 +161,7 @@ impl Regime for Complete {
             error,
             pace: error,
             settled: true,
+            worst: error,
             altitude: None,
         }
     }
@@ -206,6 +210,7 @@ impl Regime for Sparse {
             error,
             pace: error,
             settled: true,
+            worst: error,
             altitude: None,
         }
     }
@@ -284,6 +289,7 @@ impl Regime for Subswarms {
                 error: members,
                 pace: members,
                 settled: true,
+                worst: members,
                 altitude: None,
             };
         };
@@ -310,6 +316,7 @@ impl Regime for Subswarms {
             error: members.max(pace),
             pace,
             settled: worst / epsilon_r < threshold,
+            worst: members.max(pace).max(worst / epsilon_r),
             altitude: None,
         }
     }

@@ -183,6 +183,7 @@ impl Mission {
             let f = &self.formed.formation;
             let (error, altitude) = c.readiness(&self.swarm.status, f);
             hold.error = error;
+            hold.worst = error;
             hold.altitude = Some(altitude);
             hold.pace = match self.leader.uav() {
                 Some(l) => c.acts_on[l].0,
@@ -231,11 +232,11 @@ impl Mission {
         going
     }
 
-    pub(super) fn lead(&mut self, t: u64, pace: f64) -> Option<DVec3> {
+    pub(super) fn lead(&mut self, t: u64, hold: &regime::Hold) -> Option<DVec3> {
         let phase = self.phase;
         let vl = self.leader.virtual_leader();
         let (course, mut r) = self.reshape();
-        let step = lead::leader_step(t, phase, pace, course, &mut r)?;
+        let step = lead::leader_step(t, phase, (hold.pace, hold.worst), course, &mut r)?;
         if let Some(c) = self.consensus.as_mut().filter(|c| c.vlt) {
             let own = lead::Own {
                 t,
