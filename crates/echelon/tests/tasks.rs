@@ -409,13 +409,14 @@ polygon = [[-4.0, -1.5], [36.0, -1.5], [36.0, 10.0], [-4.0, 10.0]]
 
 #[test]
 fn every_row_of_every_active_member_in_a_fence_is_a_breach() {
-    // A keep-out over the spawn: the members gather inside it (the planner leads only the
-    // flight), and each such (row, member) is counted.
+    // A keep-out over the members' given starting positions (a spawn box's draws keep out of
+    // it): they gather inside it (the planner leads only the flight), and each such (row,
+    // member) is counted.
     let text = r#"
 name = "spawned-inside"
 [swarm]
 count = 3
-spawn = { kind = "random_box", min = [0.0, 0.0, 0.0], max = [3.0, 3.0, 2.0] }
+positions = [[0.5, 0.5, 0.0], [2.5, 1.0, 1.0], [1.5, 2.5, 2.0]]
 [target]
 position = [20.0, 1.5, 5.0]
 [[geofence]]
