@@ -509,11 +509,18 @@ fn a_comm_lost_member_hovering_on_the_formations_way_does_not_hold_the_swarm() {
         let m = &r.metrics;
         assert!(m.success, "{coordination}: {}", r.outcome.reason);
         assert_eq!(m.collisions, 0, "{coordination}");
-        // Arrived while the member still hovered: it did not wait the failsafe out.
+        // Arrived while the member still hovered: it did not wait the failsafe out, and
+        // flew within twice the leader's path at λ a step.
         assert!(
             r.outcome.iteration < 150 + 1000,
             "{coordination}: arrived at {}",
             r.outcome.iteration
+        );
+        let bound = r.leader_flight_path() / r.scenario.params.lambda;
+        let flight = m.phases.flight.iterations as f64;
+        assert!(
+            flight < 2.0 * bound,
+            "{coordination}: {flight} flight iterations, lower bound {bound:.0}"
         );
     }
 }

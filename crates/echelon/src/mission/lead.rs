@@ -25,10 +25,13 @@ const PROGRESS_SHARE: f64 = 0.01;
 /// Iterations the 2 % rule holds with E no better than its best of the hold (by a thousandth)
 /// before it lets the leader go on: a hold that does not bring E down holds for nothing.
 const HOLD_PATIENCE: u64 = 50;
-/// A released hold holds again once E has grown this many times its value at the release: the
-/// leader is not to drag a formation that comes apart. Released, it creeps ([`CREEP`], a large
-/// swarm's least pace under local disturbances): at full speed E grew further in generated
-/// runs (a noisy radio's 45 members: 12.3 % against 4.3 %).
+/// A released hold holds again once E has grown this many times its value at the release, and
+/// is let go again only after a new hold of [`HOLD_PATIENCE`] that does not help either: the
+/// leader does not drag a formation that comes apart, but a swarm held behind a body on its
+/// way still gets past (a ceiling kept from the first release made three of six such swarms
+/// wait the body out again). Released, it creeps ([`CREEP`], a large swarm's least pace under
+/// local disturbances): at full speed E grew further in generated runs (a noisy radio's 45
+/// members: 12.3 % against 4.3 %).
 const RELEASE_GROWTH: f64 = 2.0;
 
 /// The 2 % rule's patience (SPEC 4.4, departing from it): the rule holds the leader so that the
@@ -64,6 +67,9 @@ impl Patience {
     /// hold is of one formation (`epoch`): a re-formation's E starts high and falls, and starts
     /// a new one.
     pub fn pace(&mut self, t: u64, error: f64, speed: f64, epoch: u64) -> f64 {
+        if !error.is_finite() {
+            return speed;
+        }
         let fresh = Patience {
             epoch,
             ..Patience::default()
@@ -128,13 +134,17 @@ pub(crate) fn leader_step(
     // Distributed VLT: each member's own pace, with its own patience, moves its estimate;
     // this step is the stall rule's and the hold count's only.
     let own = params.coordination == Coordination::Distributed && r.leader.uav().is_none();
+    // At a waypoint passed, the formation holds for the task's hold time (out of any grown
+    // obstacle, as under the 2 % rule); the stall clock waits, and so does the patience.
+    let holding = phase == Phase::Flight && course.task.holding();
     let speed = match phase {
+        Phase::Flight if holding => {
+            course.patience = Patience::default();
+            speed
+        }
         Phase::Flight if !own => course.patience.pace(t, pace, speed, r.formed.epoch),
         _ => speed,
     };
-    // At a waypoint passed, the formation holds for the task's hold time (out of any grown
-    // obstacle, as under the 2 % rule); the stall clock waits.
-    let holding = phase == Phase::Flight && course.task.holding();
     let step = match phase {
         Phase::Gathering => {
             let climb = r.leader.gathering_step(anchor, params);
@@ -211,12 +221,13 @@ pub(crate) fn leader_step(
                 }
                 _ => String::new(),
             };
-            // At the goal already, what waits is the shape: say so, with E.
+            // At the goal already, what waits is the shape: say so, with the error arrival
+            // waits on.
             let threshold = params.error_threshold;
-            let shape = if distance <= scenario.tolerance && pace >= threshold {
+            let waits = if distance <= scenario.tolerance && shape >= threshold {
                 format!(
                     ", the formation error at {:.2} % (over the {:.2} % threshold)",
-                    100.0 * pace,
+                    100.0 * shape,
                     100.0 * threshold
                 )
             } else {
@@ -224,7 +235,7 @@ pub(crate) fn leader_step(
             };
             r.log.fail(
                 t - 1,
-                format!("stalled {distance:.3} from {goal}{shape}{flock}{held}"),
+                format!("stalled {distance:.3} from {goal}{waits}{flock}{held}"),
             );
             return None;
         }

@@ -348,6 +348,10 @@ mod tests {
             let o = m.outcome().expect("an outcome");
             assert!(o.success, "{coordination}: {}", o.reason);
             assert_eq!(m.formation().members(), &[0, 1, 2, 3], "{coordination}");
+            // Each alone, no one decided against the others: no late member is counted.
+            if let Some(c) = &m.consensus {
+                assert_eq!(c.agreement.late_members, 0);
+            }
         }
     }
 

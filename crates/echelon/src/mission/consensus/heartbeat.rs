@@ -243,8 +243,12 @@ impl Heartbeats {
                 .all(|i| due.iter().any(|&(j, .., drop)| j == *i && drop));
         let mut lost = Vec::new();
         for (j, holding, of, drop) in due {
-            let drop = drop && !(everyone && knowing.contains(&j));
-            agreement.late_members += if drop { of - holding } else { holding } as u64;
+            let spared = everyone && knowing.contains(&j);
+            let drop = drop && !spared;
+            // A member spared because everyone is alone: no one decided against the others.
+            if !spared {
+                agreement.late_members += if drop { of - holding } else { holding } as u64;
+            }
             if drop {
                 lost.push(j);
             } else {

@@ -325,9 +325,13 @@ impl Consensus {
         for i in active(formation, status) {
             let x = self.estimate[i];
             let error = self.acts_on[i].0;
+            // Held at a waypoint (or gathering), the patience waits, as the leader's does.
             let pace = match course.flying {
                 true => self.patience[i].pace(course.t, error, speed(error), course.epoch),
-                false => 0.0,
+                false => {
+                    self.patience[i] = Patience::default();
+                    0.0
+                }
             };
             let steering = &mut self.steering[i];
             let step = if !course.flying {
