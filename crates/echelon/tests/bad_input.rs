@@ -588,14 +588,13 @@ fn an_algorithm_given_in_code_is_refused_where_the_file_would_be() {
 #[test]
 fn a_value_given_for_a_table_is_told_in_the_files_words() {
     // The reader's own types had leaked into the reason: `expected struct RawParams`.
-    let text = GOOD.replace("[params]\nlambda = 0.1\n", "params = 3\n");
-    let e = reject(&text);
-    assert_eq!(
-        e.reason, "invalid type: integer `3`, expected a table",
-        "{e}"
-    );
-    let text = GOOD.replace("[params]\nlambda = 0.1\n", "params = [1, 2]\n");
-    let e = reject(&text);
-    assert_eq!(e.reason, "invalid type: an array, expected a table", "{e}");
-    assert!(!e.to_string().contains("Raw"), "{e}");
+    for (value, why) in [("3", "integer `3`"), ("[1, 2]", "an array")] {
+        let e = reject(&GOOD.replace("[params]\nlambda = 0.1\n", &format!("params = {value}\n")));
+        assert_eq!(
+            e.reason,
+            format!("invalid type: {why}, expected a table"),
+            "{e}"
+        );
+        assert!(!e.to_string().contains("Raw"), "{e}");
+    }
 }
