@@ -356,6 +356,23 @@ mod tests {
     }
 
     #[test]
+    fn a_member_cut_off_from_the_rest_is_dropped_and_its_own_notices_do_not_vote() {
+        // Member 0 hears no one from 10 on, and no one hears it: the three others drop it.
+        // It holds a notice against each of them too, but a member that hears no one tells
+        // nothing of the others: it is no voter on them, and no late member either.
+        let mut m = square(
+            "[params]\ncoordination = \"distributed\"\n[comm]\nloss = 0.0\n\
+             [[comm.partition]]\nfrom = 10\nuntil = 2000\ngroups = [[0]]\n",
+        );
+        for _ in 1..=40 {
+            m.step();
+        }
+        assert_eq!(m.formation().members(), &[1, 2, 3]);
+        let c = m.consensus.as_ref().unwrap();
+        assert_eq!(c.agreement.late_members, 0);
+    }
+
+    #[test]
     fn leader_tracking_without_its_leader_fails_at_detection() {
         let mut m = square("[[faults]]\nat = 3\nuav = 0\nkind = \"crash\"\n");
         m = {

@@ -196,8 +196,16 @@ impl Heartbeats {
                 }
             }
         }
-        // (member, holding its notice, the other voters) of each decision due now.
-        let mut due = Vec::new();
+        // A member that holds a notice against every other hears no one: its notices say
+        // nothing of the others (members each out of range of all the others had dropped
+        // everyone, "no members left" while all flew), so it does not vote on them.
+        let deaf: Vec<bool> = (0..n)
+            .map(|i| {
+                knowing.contains(&i)
+                    && (knowing.iter()).all(|&k| k == i || self.notice[i * n + k] != NEVER)
+            })
+            .collect();
+        let mut lost = Vec::new();
         for &j in formation.members() {
             let first = knowing
                 .iter()
@@ -222,33 +230,18 @@ impl Heartbeats {
                 continue;
             }
             s.decided = true;
-            let others = knowing.iter().filter(|&&i| i != j);
+            let others = knowing.iter().filter(|&&i| i != j && !deaf[i]);
             let holding = others
                 .clone()
                 .filter(|&&i| self.notice[i * n + j] != NEVER)
                 .count();
             let of = others.count();
             // A member still flying votes too, to keep itself: in a swarm cut in halves each
-            // half would otherwise drop the other, and every member would be lost.
+            // half would otherwise drop the other, and every member would be lost. With no
+            // voter at all (a member no one active hears of), it is dropped.
             let voters = of + usize::from(knowing.contains(&j));
-            let drop = 2 * holding > voters || of == 0;
-            due.push((j, holding, of, drop));
-        }
-        // Members each out of range of all the others each hold a notice against every other,
-        // and so would drop everyone ("no members left" while all flew). Each is alone, so no
-        // one is lost: the centralised rule for a swarm silent all at once.
-        let everyone = !knowing.is_empty()
-            && knowing
-                .iter()
-                .all(|i| due.iter().any(|&(j, .., drop)| j == *i && drop));
-        let mut lost = Vec::new();
-        for (j, holding, of, drop) in due {
-            let spared = everyone && knowing.contains(&j);
-            let drop = drop && !spared;
-            // A member spared because everyone is alone: no one decided against the others.
-            if !spared {
-                agreement.late_members += if drop { of - holding } else { holding } as u64;
-            }
+            let drop = voters == 0 || 2 * holding > voters;
+            agreement.late_members += if drop { of - holding } else { holding } as u64;
             if drop {
                 lost.push(j);
             } else {
