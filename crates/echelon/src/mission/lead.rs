@@ -9,7 +9,7 @@ use glam::DVec3;
 use super::consensus::{self, Consensus};
 use super::course::{CHASE_REPLAN, Course, PLAN_MARGIN, Reshape};
 use super::formed::Formed;
-use super::regime::{CREEP, LeadInputs};
+use super::regime::{CREEP, Hold, LeadInputs};
 use crate::params::Coordination;
 use crate::record::{EventKind, Phase};
 use crate::scenario::Scenario;
@@ -22,9 +22,15 @@ const RESTORE_EVERY: u64 = 25;
 /// margin) came 0.00025 nearer each lap, and each lap had restarted the stall clock.
 const PROGRESS_SHARE: f64 = 0.01;
 
-/// Iterations the 2 % rule holds with E no better than its best of the hold (by a thousandth)
+/// Iterations the 2 % rule holds with E no better than its best of the hold (see [`better`])
 /// before it lets the leader go on: a hold that does not bring E down holds for nothing.
 const HOLD_PATIENCE: u64 = 50;
+
+/// Whether an error is a new best, by a thousandth of the best: the hold's patience and the
+/// stall rule at the goal read the shape's progress alike.
+fn better(error: f64, best: f64) -> bool {
+    error < best * (1.0 - 1e-3)
+}
 /// A released hold holds again once E has grown this many times its value at the release, and
 /// is let go again only after a new hold of [`HOLD_PATIENCE`] that does not help either: the
 /// leader does not drag a formation that comes apart, but a swarm held behind a body on its
@@ -76,9 +82,9 @@ impl Patience {
         };
         if speed > 0.0 || epoch != self.epoch {
             *self = fresh;
-            if speed > 0.0 {
-                return speed;
-            }
+        }
+        if speed > 0.0 {
+            return speed;
         }
         if let Some(at) = self.released {
             if error <= RELEASE_GROWTH * at {
@@ -86,7 +92,7 @@ impl Patience {
             }
             *self = fresh;
         }
-        if error < self.best * (1.0 - 1e-3) {
+        if better(error, self.best) {
             (self.best, self.since) = (error, t);
         } else if t - self.since >= HOLD_PATIENCE {
             self.released = Some(error);
@@ -96,16 +102,17 @@ impl Patience {
     }
 }
 
-/// The leader's step for step t, paced by E = `pace`; `shape` is the largest error arrival
-/// waits on (see [`super::regime::Hold::worst`]). `None` when the mission ended (a stall, a
-/// non-finite step, no path).
+/// The leader's step for step t, paced by E as the 2 % rule reads it (`hold.pace`; at the goal
+/// the stall rule reads `hold.worst`, the largest error arrival waits on). `None` when the
+/// mission ended (a stall, a non-finite step, no path).
 pub(crate) fn leader_step(
     t: u64,
     phase: Phase,
-    (pace, shape): (f64, f64),
+    hold: &Hold,
     course: &mut Course,
     r: &mut Reshape,
 ) -> Option<DVec3> {
+    let (pace, shape) = (hold.pace, hold.worst);
     let scenario = r.scenario;
     let params = &scenario.params;
     if phase == Phase::Flight && course.is_squeezed(scenario) && t.is_multiple_of(RESTORE_EVERY) {
@@ -193,7 +200,7 @@ pub(crate) fn leader_step(
             course.best_distance = distance;
             course.last_progress = t;
             course.squeezed_blocked = false;
-        } else if distance <= scenario.tolerance && shape < shape_best * (1.0 - 1e-3) {
+        } else if distance <= scenario.tolerance && better(shape, shape_best) {
             course.last_progress = t;
             course.shape_best = (shape, t);
         } else if t - course.last_progress == stall / 2 {

@@ -236,7 +236,7 @@ impl Mission {
         let phase = self.phase;
         let vl = self.leader.virtual_leader();
         let (course, mut r) = self.reshape();
-        let step = lead::leader_step(t, phase, (hold.pace, hold.worst), course, &mut r)?;
+        let step = lead::leader_step(t, phase, hold, course, &mut r)?;
         if let Some(c) = self.consensus.as_mut().filter(|c| c.vlt) {
             let own = lead::Own {
                 t,

@@ -198,13 +198,9 @@ impl Heartbeats {
         }
         // A member that holds a notice against every other hears no one: its notices say
         // nothing of the others (members each out of range of all the others had dropped
-        // everyone, "no members left" while all flew), so it does not vote on them.
-        let deaf: Vec<bool> = (0..n)
-            .map(|i| {
-                knowing.contains(&i)
-                    && (knowing.iter()).all(|&k| k == i || self.notice[i * n + k] != NEVER)
-            })
-            .collect();
+        // everyone, "no members left" while all flew), so it does not vote on them. Asked
+        // only once a decision is due, not every step, and as the notices stood before any.
+        let mut deaf: Option<Vec<bool>> = None;
         let mut lost = Vec::new();
         for &j in formation.members() {
             let first = knowing
@@ -230,6 +226,15 @@ impl Heartbeats {
                 continue;
             }
             s.decided = true;
+            let notice = &self.notice;
+            let deaf = deaf.get_or_insert_with(|| {
+                let deaf = |i: usize| {
+                    knowing
+                        .iter()
+                        .all(|&k| k == i || notice[i * n + k] != NEVER)
+                };
+                (0..n).map(|i| knowing.contains(&i) && deaf(i)).collect()
+            });
             let others = knowing.iter().filter(|&&i| i != j && !deaf[i]);
             let holding = others
                 .clone()

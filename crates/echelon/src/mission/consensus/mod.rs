@@ -305,8 +305,8 @@ pub(crate) struct Route<'a> {
 
 impl Consensus {
     /// Every active formation member's own leader step (VLT), paced by its own E by the 2 %
-    /// rule (`speed` of E) with its own patience ([`Patience`]); returns their mean, the swarm's step, or `None` if one is
-    /// non-finite.
+    /// rule (`speed` of E) with its own patience ([`Patience`]); returns their mean, the
+    /// swarm's step, or `None` if one is non-finite.
     pub fn lead(
         &mut self,
         status: &[Status],
