@@ -329,3 +329,27 @@ fn a_large_swarm_still_taking_its_shape_at_the_target_is_not_stopped_by_the_stal
         r.outcome.iteration
     );
 }
+
+/// A large swarm flows round obstacles, its members pushed off its slots' way where an obstacle
+/// is near. Where a sphere overlaps a box's corner, the pushes of the two in the fold between
+/// them had driven members into both (7,183 contacts), and one inside was pushed further in:
+/// now it is pushed out, and the collision guard holds every member at least half its safety
+/// distance from every wall.
+#[test]
+fn a_large_swarm_flowing_between_a_box_and_a_sphere_enters_neither() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/between-box-and-sphere-166.toml"
+    );
+    let s = Scenario::load(std::path::Path::new(path)).unwrap();
+    let clear = 0.5 * 2.5 * s.params.uav_radius;
+    let r = Mission::new(s).unwrap().run();
+    let m = &r.metrics;
+    assert!(m.success, "{}", r.outcome.reason);
+    assert_eq!(m.collisions, 0);
+    assert!(
+        m.min_obstacle_clearance.is_some_and(|c| c >= clear - 1e-9),
+        "{:?} against {clear}",
+        m.min_obstacle_clearance
+    );
+}

@@ -238,8 +238,11 @@ pub fn member_control<P: Potential + ?Sized>(
         }
     }
     let mut by_obstacle = false;
+    // `nearest`: the least distance from `me` to an obstacle's surface, for the guard.
+    let mut nearest = f64::INFINITY;
     for o in view.obstacles {
         let sd = o.signed_distance(me);
+        nearest = nearest.min(sd);
         if sd > params.epsilon_r {
             continue;
         }
@@ -251,14 +254,17 @@ pub fn member_control<P: Potential + ?Sized>(
         }
         by_obstacle = true;
         let surface = o.nearest_surface_point(me);
-        let outward = (me - surface).try_normalize().unwrap_or(DVec3::Z);
-        // Inside (a collision already): push out along the surface normal, at full strength.
-        let (away, r) = if sd < 0.0 {
-            (-outward, 0.0)
+        let from_surface = (me - surface).try_normalize().unwrap_or(DVec3::Z);
+        // Inside (a collision already): pushed out through the nearest face at full strength.
+        // The push points from its source to the member, so the source is the surface point
+        // mirrored through the member: from the surface point itself it would point inward,
+        // and drive the member deeper in (to a column's axis, where it stayed).
+        let (source, away, r) = if sd < 0.0 {
+            (2.0 * me - surface, -from_surface, 0.0)
         } else {
-            (outward, sd)
+            (surface, from_surface, sd)
         };
-        add_push(profile, surface, away, r, None);
+        add_push(profile, source, away, r, None);
     }
 
     if !params.push_3d {
@@ -305,7 +311,7 @@ pub fn member_control<P: Potential + ?Sized>(
     let limit = params.max_step.max(shift.z.abs());
     step.z = (step.z + altitude).clamp(-limit, limit);
     Control {
-        step: keep_apart(view, step, shift, params),
+        step: keep_apart(view, step, shift, params, Near { nearest, from: me }),
         singular,
     }
 }
@@ -353,39 +359,10 @@ pub fn control_for(
     }
 }
 
-/// The collision guard's safety distance in body radii: a formation must keep its members at
-/// least this far apart, or the guard holds them off their slots.
-pub(crate) const SAFE_RADII: f64 = 2.5;
+mod guard;
 
-/// The last guard against collisions: a member closes in on a sensed body by at most half the
-/// gap left above a safety distance (2.5 body radii) per iteration, and on a body that does not
-/// fly with the formation (no feed-forward, maybe no avoidance) by at most the whole gap. Two
-/// members doing the same can never meet, whatever push and pull say; it changes nothing
-/// unless a step would eat that gap (the first steps of gathering, from a close spawn).
-fn keep_apart(view: &LocalView, mut step: DVec3, shift: DVec3, params: &Params) -> DVec3 {
-    let safe = SAFE_RADII * params.uav_radius + view.margin;
-    // A formation neighbour takes the same feed-forward step, and is sensed where its slot
-    // slides it: only our own part closes in, from where ours slides us.
-    let (sliding, slid_from) = (view.slide != DVec2::ZERO, slid(view.position, view.slide));
-    for s in view.sensed {
-        let (from, own, share) = match (s.desired, sliding) {
-            (Some(_), false) => (view.position, step - shift, 0.5),
-            (Some(_), true) => (slid_from, step - shift - view.slide.extend(0.0), 0.5),
-            (None, _) => (view.position, step, 1.0),
-        };
-        let gap = from - s.position;
-        let r = gap.length();
-        let Some(away) = gap.try_normalize() else {
-            continue;
-        };
-        let allowed = ((r - safe) * share).max(0.0);
-        let closing = -own.dot(away);
-        if closing > allowed {
-            step += (closing - allowed) * away;
-        }
-    }
-    step
-}
+pub(crate) use guard::SAFE_RADII;
+use guard::{Near, keep_apart};
 
 #[cfg(test)]
 mod tests;

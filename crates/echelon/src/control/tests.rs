@@ -147,6 +147,30 @@ fn close_bodies_and_obstacles_push() {
     assert!(c.step.length() <= Params::default().max_step + 1e-12);
 }
 
+/// A member that got inside a column is pushed out through its nearest face, under either
+/// potential, even with its slot inside the column ahead of it: not further in.
+#[test]
+fn a_member_inside_an_obstacle_is_pushed_out_through_its_nearest_face() {
+    let column = [Obstacle::Cylinder {
+        base: DVec2::new(2.0, 0.0),
+        radius: 1.0,
+        height: 10.0,
+    }];
+    // 0.3 inside the column's west face, its slot at the column's axis.
+    let mut v = view(DVec3::new(1.3, 0.1, 5.0), DVec2::new(2.0, 0.0), &[]);
+    v.obstacles = &column;
+    for potential in [PotentialKind::Newton, PotentialKind::Paper] {
+        let c = control_for(potential, &v, 0.1, &Params::default());
+        let after = v.position + c.step;
+        assert!(c.step.x < -0.2, "{potential:?}: {}", c.step);
+        assert!(
+            column[0].signed_distance(after) > column[0].signed_distance(v.position),
+            "{potential:?}: from {} to {after}",
+            v.position
+        );
+    }
+}
+
 /// A member 10 units west of its slot beside one neighbour: the three readings of Eq. 17.
 #[test]
 fn the_pull_readings_combine_the_newton_steps_as_documented() {

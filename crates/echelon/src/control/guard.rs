@@ -1,0 +1,259 @@
+//! The collision guard, the last word on a member's step: whatever push and pull say, a member
+//! never closes in on a sensed body or an obstacle faster than the gap left allows.
+
+use glam::{DVec2, DVec3};
+
+use super::{LocalView, slid};
+use crate::params::Params;
+
+/// The collision guard's safety distance in body radii: a formation must keep its members at
+/// least this far apart, or the guard holds them off their slots.
+pub(crate) const SAFE_RADII: f64 = 2.5;
+
+/// How many more passes over every bound a step a wall moved gets, before it is given up for
+/// a hover.
+const ROUNDS: usize = 8;
+
+/// What a pass may leave of a bound's excess and still count it kept (map units): a step moved
+/// onto a bound sits on it only to rounding.
+const KEPT: f64 = 1e-9;
+
+/// The last guard against collisions. A member closes in on a sensed body by at most half the
+/// gap left above a safety distance (2.5 body radii) per iteration, on a body that does not fly
+/// with the formation (no feed-forward, maybe no avoidance) by at most the whole gap, and on an
+/// obstacle's surface by at most the whole gap above half the safety distance. Two members
+/// doing the same can never meet, nor a member enter a wall, whatever push and pull say; it
+/// changes nothing unless a step would eat a gap (the first steps of gathering, from a close
+/// spawn; a member squeezed against a wall).
+///
+/// Each bound is a half-space of steps. A step a wall moved is passed over every bound again,
+/// until all hold (the passes reach a step in their intersection, if there is one); if none
+/// does within [`ROUNDS`] (a member wedged between two walls), it hovers, which closes in on no
+/// wall.
+pub(super) fn keep_apart(
+    view: &LocalView,
+    step: DVec3,
+    shift: DVec3,
+    params: &Params,
+    near: Near,
+) -> DVec3 {
+    let safe = SAFE_RADII * params.uav_radius + view.margin;
+    let (step, _) = bodies(view, step, shift, safe);
+    // No wall is within the step's reach of its bound (distances are 1-Lipschitz: the member
+    // is at most the way from `near.from` nearer to any): the common case, with no wall
+    // measured again.
+    let slack = near.nearest - (near.from - view.position).length() - 0.5 * safe;
+    if slack >= step.length() {
+        return step;
+    }
+    let (mut step, walled) = walls(view, step, 0.5 * safe);
+    if !walled {
+        return step;
+    }
+    for _ in 0..ROUNDS {
+        let (s, by_body) = bodies(view, step, shift, safe);
+        let (s, by_wall) = walls(view, s, 0.5 * safe);
+        step = s;
+        if !by_body && !by_wall {
+            return step;
+        }
+    }
+    DVec3::ZERO
+}
+
+/// How near the view's obstacles the controller found the member, and where from.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Near {
+    /// The least signed distance to an obstacle's surface (infinite with none).
+    pub nearest: f64,
+    /// Where it was measured from (the member after its feed-forward step).
+    pub from: DVec3,
+}
+
+/// The step kept from closing in on the sensed bodies faster than their bounds allow, and
+/// whether a bound was broken by more than [`KEPT`].
+fn bodies(view: &LocalView, mut step: DVec3, shift: DVec3, safe: f64) -> (DVec3, bool) {
+    // A formation neighbour takes the same feed-forward step, and is sensed where its slot
+    // slides it: only our own part closes in, from where ours slides us.
+    let (sliding, slid_from) = (view.slide != DVec2::ZERO, slid(view.position, view.slide));
+    let mut broken = false;
+    for s in view.sensed {
+        let (from, own, share) = match (s.desired, sliding) {
+            (Some(_), false) => (view.position, step - shift, 0.5),
+            (Some(_), true) => (slid_from, step - shift - view.slide.extend(0.0), 0.5),
+            (None, _) => (view.position, step, 1.0),
+        };
+        let gap = from - s.position;
+        let r = gap.length();
+        let Some(away) = gap.try_normalize() else {
+            continue;
+        };
+        let allowed = ((r - safe) * share).max(0.0);
+        let closing = -own.dot(away);
+        if closing > allowed {
+            broken |= closing > allowed + KEPT;
+            step += (closing - allowed) * away;
+        }
+    }
+    (step, broken)
+}
+
+/// The step kept from closing in on an obstacle's surface by more than the gap above `clear`
+/// (an obstacle does not move), and whether a bound was broken by more than [`KEPT`]. The
+/// distance to a convex body grows along a step at least as fast as its gradient says, so a
+/// member kept to its bound never comes nearer than `clear`; one already nearer (or inside)
+/// does not close in at all.
+fn walls(view: &LocalView, mut step: DVec3, clear: f64) -> (DVec3, bool) {
+    let reach = step.length();
+    let mut broken = false;
+    for o in view.obstacles {
+        let sd = o.signed_distance(view.position);
+        if sd - clear >= reach {
+            continue;
+        }
+        let surface = o.nearest_surface_point(view.position);
+        let outward = if sd < 0.0 {
+            surface - view.position
+        } else {
+            view.position - surface
+        };
+        let Some(out) = outward.try_normalize() else {
+            continue;
+        };
+        let allowed = (sd - clear).max(0.0);
+        let closing = -step.dot(out);
+        if closing > allowed {
+            broken |= closing > allowed + KEPT;
+            step += (closing - allowed) * out;
+        }
+    }
+    (step, broken)
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::{DVec2, DVec3};
+    use proptest::prelude::*;
+
+    use super::*;
+    use crate::world::Obstacle;
+
+    fn view<'a>(position: DVec3, obstacles: &'a [Obstacle]) -> LocalView<'a> {
+        LocalView {
+            position,
+            offset: DVec2::ZERO,
+            anchor: position,
+            anchor_step: DVec3::ZERO,
+            neighbours: &[],
+            sensed: &[],
+            obstacles,
+            round_to_slot: false,
+            clear_by: 0.0,
+            margin: 0.0,
+            slide: DVec2::ZERO,
+        }
+    }
+
+    /// Where the controller measured nothing: every wall is measured again.
+    fn unknown(position: DVec3) -> Near {
+        Near {
+            nearest: f64::NEG_INFINITY,
+            from: position,
+        }
+    }
+
+    fn column(x: f64, y: f64, radius: f64) -> Obstacle {
+        Obstacle::Cylinder {
+            base: DVec2::new(x, y),
+            radius,
+            height: 10.0,
+        }
+    }
+
+    #[test]
+    fn a_step_into_a_wall_stops_at_half_the_safety_distance_and_keeps_its_way_along_it() {
+        let p = Params::default();
+        let clear = 0.5 * SAFE_RADII * p.uav_radius;
+        let wall = [column(2.0, 0.0, 1.0)];
+        let x = DVec3::new(0.8, 0.0, 5.0);
+        let step = keep_apart(
+            &view(x, &wall),
+            DVec3::new(0.3, 0.1, 0.0),
+            DVec3::ZERO,
+            &p,
+            unknown(x),
+        );
+        assert!((step.x - (0.2 - clear)).abs() < 1e-12, "{step}");
+        assert_eq!(step.y, 0.1, "along the wall");
+        // Already inside: it may leave, never go deeper.
+        let inside = DVec3::new(1.2, 0.0, 5.0);
+        let v = view(inside, &wall);
+        let deeper = keep_apart(
+            &v,
+            DVec3::new(0.1, 0.0, 0.0),
+            DVec3::ZERO,
+            &p,
+            unknown(inside),
+        );
+        assert!(deeper.x.abs() < 1e-12, "{deeper}");
+        let out = keep_apart(
+            &v,
+            DVec3::new(-0.1, 0.0, 0.0),
+            DVec3::ZERO,
+            &p,
+            unknown(inside),
+        );
+        assert_eq!(out.x, -0.1);
+    }
+
+    #[test]
+    fn a_member_wedged_between_two_walls_closes_in_on_neither() {
+        // Two columns 0.2 apart, the member between them: no step toward either is allowed.
+        let p = Params::default();
+        let walls = [column(-1.1, 0.0, 1.0), column(1.1, 0.0, 1.0)];
+        let x = DVec3::new(0.0, -0.3, 5.0);
+        let v = view(x, &walls);
+        let step = keep_apart(&v, DVec3::new(0.2, 0.25, 0.0), DVec3::ZERO, &p, unknown(x));
+        for w in &walls {
+            assert!(
+                w.signed_distance(x + step) >= w.signed_distance(x) - 1e-9,
+                "{step}"
+            );
+        }
+    }
+
+    proptest! {
+        /// Whatever the step, among up to three convex walls of every kind, the member ends no
+        /// nearer a wall than half the safety distance, or than it was if it was nearer.
+        #[test]
+        fn no_step_brings_a_member_nearer_a_wall_than_its_bound(
+            x in (-1.0..1.0f64, -1.0..1.0f64, 4.5..5.5f64),
+            step in (-0.4..0.4f64, -0.4..0.4f64, -0.3..0.3f64),
+            walls in proptest::collection::vec((0usize..3, -2.0..2.0f64, -2.0..2.0f64, 0.2..1.5f64), 1..4),
+        ) {
+            let p = Params::default();
+            let clear = 0.5 * SAFE_RADII * p.uav_radius;
+            let walls: Vec<Obstacle> = walls
+                .iter()
+                .map(|&(kind, cx, cy, r)| match kind {
+                    0 => column(cx, cy, r),
+                    1 => Obstacle::Sphere { center: DVec3::new(cx, cy, 5.0), radius: r },
+                    _ => Obstacle::Box {
+                        min: DVec3::new(cx - r, cy - 0.5 * r, 0.0),
+                        max: DVec3::new(cx + r, cy + 0.5 * r, 8.0),
+                    },
+                })
+                .collect();
+            let x = DVec3::new(x.0, x.1, x.2);
+            let v = view(x, &walls);
+            let step = DVec3::new(step.0, step.1, step.2);
+            // The controller's own measure of the nearest wall, from where it stood.
+            let nearest = walls.iter().map(|w| w.signed_distance(x)).fold(f64::INFINITY, f64::min);
+            let kept = keep_apart(&v, step, DVec3::ZERO, &p, Near { nearest, from: x });
+            for w in &walls {
+                let (before, after) = (w.signed_distance(x), w.signed_distance(x + kept));
+                prop_assert!(after >= before.min(clear) - 1e-9, "{w:?}: {before} -> {after} by {kept}");
+            }
+        }
+    }
+}
