@@ -38,11 +38,24 @@ pub(super) fn keep_apart(
     near: Near,
 ) -> DVec3 {
     let safe = SAFE_RADII * params.uav_radius + view.margin;
-    let (step, _) = bodies(view, step, shift, safe);
+    let clear = 0.5 * safe;
+    let d = (near.from - view.position).length();
+    // A formation neighbour a wall may hold against the formation's step: within `clear` and
+    // that step of a wall the step drives it toward. It cannot be counted on to take the step
+    // (a neighbour sensed is within ε_r, so none is near a wall unless the member is too).
+    let reach = clear + shift.length();
+    let walls_near = near.nearest - d < params.epsilon_r + reach;
+    let held = |p: DVec3| {
+        walls_near
+            && view.obstacles.iter().any(|o| {
+                o.signed_distance(p) < reach && shift.dot(p - o.nearest_surface_point(p)) < 0.0
+            })
+    };
+    let (step, _) = bodies(view, step, shift, safe, &held);
     // No wall is within the step's reach of its bound (distances are 1-Lipschitz: the member
     // is at most the way from `near.from` nearer to any): the common case, with no wall
     // measured again.
-    let slack = near.nearest - (near.from - view.position).length() - 0.5 * safe;
+    let slack = near.nearest - d - clear;
     if slack >= step.length() {
         return step;
     }
@@ -51,7 +64,7 @@ pub(super) fn keep_apart(
         return step;
     }
     for _ in 0..ROUNDS {
-        let (s, by_body) = bodies(view, step, shift, safe);
+        let (s, by_body) = bodies(view, step, shift, safe, &held);
         let (s, by_wall) = walls(view, s, 0.5 * safe);
         step = s;
         if !by_body && !by_wall {
@@ -72,13 +85,22 @@ pub(super) struct Near {
 
 /// The step kept from closing in on the sensed bodies faster than their bounds allow, and
 /// whether a bound was broken by more than [`KEPT`].
-fn bodies(view: &LocalView, mut step: DVec3, shift: DVec3, safe: f64) -> (DVec3, bool) {
+fn bodies(
+    view: &LocalView,
+    mut step: DVec3,
+    shift: DVec3,
+    safe: f64,
+    held: &impl Fn(DVec3) -> bool,
+) -> (DVec3, bool) {
     // A formation neighbour takes the same feed-forward step, and is sensed where its slot
     // slides it: only our own part closes in, from where ours slides us.
     let (sliding, slid_from) = (view.slide != DVec2::ZERO, slid(view.position, view.slide));
     let mut broken = false;
     for s in view.sensed {
         let (from, own, share) = match (s.desired, sliding) {
+            // One a wall holds may not take the formation's step: the member's own whole
+            // step closes in, by at most its half of the gap.
+            (Some(_), _) if held(s.position) => (view.position, step, 0.5),
             (Some(_), false) => (view.position, step - shift, 0.5),
             (Some(_), true) => (slid_from, step - shift - view.slide.extend(0.0), 0.5),
             (None, _) => (view.position, step, 1.0),
@@ -136,6 +158,7 @@ mod tests {
     use proptest::prelude::*;
 
     use super::*;
+    use crate::control::Sensed;
     use crate::world::Obstacle;
 
     fn view<'a>(position: DVec3, obstacles: &'a [Obstacle]) -> LocalView<'a> {
@@ -220,6 +243,41 @@ mod tests {
                 "{step}"
             );
         }
+    }
+
+    #[test]
+    fn a_member_does_not_ride_the_formations_step_into_a_neighbour_a_wall_holds() {
+        // The formation steps east into a column; a neighbour sits at the column's bound, 0.3
+        // east of the member (the safety distance 0.25): the member may close by half of 0.05.
+        let p = Params::default();
+        let wall = [column(2.0, 0.0, 1.0)];
+        let (x, shift) = (DVec3::new(0.565, 0.0, 5.0), DVec3::new(0.1, 0.0, 0.0));
+        let held = [Sensed {
+            position: DVec3::new(0.865, 0.0, 5.0),
+            desired: Some(0.3),
+            pulled: true,
+        }];
+        let mut v = view(x, &wall);
+        v.sensed = &held;
+        let near = Near {
+            nearest: wall[0].signed_distance(x + shift),
+            from: x + shift,
+        };
+        let step = keep_apart(&v, shift, shift, &p, near);
+        assert!((step.x - 0.025).abs() < 1e-12, "{step}");
+        // Away from the wall it rides the formation's step as before.
+        let free = [Sensed {
+            position: DVec3::new(-2.435, 0.0, 5.0),
+            ..held[0]
+        }];
+        let far = DVec3::new(-2.735, 0.0, 5.0);
+        let mut v = view(far, &wall);
+        v.sensed = &free;
+        let near = Near {
+            nearest: wall[0].signed_distance(far + shift),
+            from: far + shift,
+        };
+        assert_eq!(keep_apart(&v, shift, shift, &p, near), shift);
     }
 
     proptest! {
