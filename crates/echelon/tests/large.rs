@@ -305,11 +305,14 @@ fn a_stall_at_the_target_names_the_formation_error_that_holds_it() {
 /// A large wedge whose far subswarms are still coming in when its virtual leader is at the
 /// target: taking the shape there is progress too, so the stall rule waits while it improves.
 /// The rule had counted only the leader's way, still since it reached the target, and stopped
-/// this run 500 iterations later, some subswarms still 10–20 units off their slots.
+/// this run 500 iterations later, some subswarms still 10–20 units off their slots. (Since
+/// members stopped pushing those of other subswarms from their whole d_ij, the wedge takes its
+/// shape at the target in about 60 iterations: the stall time is cut to 30 to keep the case.)
 #[test]
 fn a_large_swarm_still_taking_its_shape_at_the_target_is_not_stopped_by_the_stall_rule() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/wedge-297.toml");
-    let s = Scenario::load(std::path::Path::new(path)).unwrap();
+    let mut s = Scenario::load(std::path::Path::new(path)).unwrap();
+    s.params.stall_iterations = 30;
     let (target, tolerance) = (s.target, s.tolerance);
     let stall = s.params.stall_iterations;
     let s = s.with_seed(1).unwrap();
@@ -352,4 +355,18 @@ fn a_large_swarm_flowing_between_a_box_and_a_sphere_enters_neither() {
         "{:?} against {clear}",
         m.min_obstacle_clearance
     );
+}
+
+/// Members on their way to their slots pass those of other subswarms already in theirs: a
+/// member pushes one it is not linked with only within its own nearest link's d_ij, not
+/// within their whole d_ij (up to ε_r), which had made every member in place a disc the others
+/// could not pass. This wedge stalled in gathering at 3.71 %, one member held 1.6 units off its
+/// slot in a fold of the next subswarm's ring.
+#[test]
+fn a_large_wedge_gathers_past_the_subswarms_already_in_their_slots() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/wedge-297.toml");
+    let s = Scenario::load(std::path::Path::new(path)).unwrap();
+    let r = Mission::new(s).unwrap().run();
+    assert!(r.metrics.success, "{}", r.outcome.reason);
+    assert_eq!(r.metrics.collisions, 0);
 }

@@ -40,17 +40,12 @@ pub(super) fn keep_apart(
     let safe = SAFE_RADII * params.uav_radius + view.margin;
     let clear = 0.5 * safe;
     let d = (near.from - view.position).length();
-    // A formation neighbour a wall may hold against the formation's step: within `clear` and
-    // that step of a wall the step drives it toward. It cannot be counted on to take the step
+    // A formation neighbour a wall may hold: within `clear` and the formation's step of one.
+    // It cannot be counted on to take that step, whichever way the wall's bound turns its own
     // (a neighbour sensed is within ε_r, so none is near a wall unless the member is too).
     let reach = clear + shift.length();
     let walls_near = near.nearest - d < params.epsilon_r + reach;
-    let held = |p: DVec3| {
-        walls_near
-            && view.obstacles.iter().any(|o| {
-                o.signed_distance(p) < reach && shift.dot(p - o.nearest_surface_point(p)) < 0.0
-            })
-    };
+    let held = |p: DVec3| walls_near && view.obstacles.iter().any(|o| o.signed_distance(p) < reach);
     let (step, _) = bodies(view, step, shift, safe, &held);
     // No wall is within the step's reach of its bound (distances are 1-Lipschitz: the member
     // is at most the way from `near.from` nearer to any): the common case, with no wall

@@ -168,9 +168,29 @@ impl Seen<'_> {
         // A large swarm's sparse graph: its nine pull terms leave each pair a share of a ninth
         // at most, uncounted (the push makes up half the gap, as it did).
         let Some(row) = row else {
+            // A member it is not linked with (of another subswarm, or past its sparse links)
+            // holds no d_ij with it: it pushes only within the nearest of its own links' d_ij
+            // (or its d_ij, if nearer), the spacing its own neighbours keep. Within the whole
+            // d_ij (up to ε_r), every member already in its slot was a disc a member still on
+            // its way could not pass, and a subswarm's members held in the folds of the next
+            // one stopped the gathering of a 297-member wedge on 19 seeds of 30. In their
+            // slots no pair is nearer than that either way: the slots stay an equilibrium.
+            // Not by a wall (an obstacle or a fence within ε_r): there the whole push keeps a
+            // flow round it from crowding into the fold between two (20 to 50 times the
+            // contacts on two generated swarms).
+            let links = f
+                .sparse_row(i)
+                .filter(|_| !self.pushed(i) && !self.fenced(i));
+            let nearest = links.map_or(f64::INFINITY, |r| {
+                r.links()
+                    .map(|(l, _)| l.desired)
+                    .fold(f64::INFINITY, f64::min)
+            });
+            let linked = |j: usize| links.is_some_and(|r| r.members.contains(&(j as u32)));
             out.extend(ids.iter().map(|&j| {
                 let j = j as usize;
-                let desired = f.desired_distance(i, j);
+                let desired =
+                    (f.desired_distance(i, j)).map(|d| if linked(j) { d } else { d.min(nearest) });
                 let position = self.swarm.position[j];
                 Sensed {
                     position: desired.map_or(position, |_| self.slid_to(j, position)),
