@@ -264,24 +264,35 @@ fn a_merged_subswarm_keeps_clear_of_the_next_ring() {
     assert!(separation > 0.3, "closest pair {separation}");
 }
 
-/// Open problems of flat large swarms (`subswarm = 0`), found by flying generated scenarios
-/// and not solved yet: a dense formation pushes members into a cylinder, a small box jams the
-/// swarm, an obstacle in its footprint at the target stalls it there. What each should do:
-/// arrive without a contact. Run with `cargo test -p echelon --test large -- --ignored`.
+/// Flat large swarms (`subswarm = 0`) found by flying generated scenarios: a dense formation
+/// pressed its members into a cylinder (952 contacts, a member inside it for 950 rows; 4,582
+/// over 8 seeds), and a small box across its way jammed the swarm. Both arrive without a
+/// contact: the collision guard holds members off walls.
 #[test]
-#[ignore = "open: flat large swarms against obstacles (README, third generated-scenario pass)"]
 fn flat_large_swarms_pass_obstacles_without_contact() {
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/open");
-    for name in [
-        "flat-member-into-cylinder",
-        "flat-box-jam",
-        "flat-stall-at-target",
-    ] {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
+    for name in ["flat-member-into-cylinder", "flat-box-jam"] {
         let s = Scenario::load(std::path::Path::new(&format!("{dir}/{name}.toml"))).unwrap();
         let r = Mission::new(s).unwrap().run();
         assert!(r.metrics.success, "{name}: {}", r.outcome.reason);
         assert_eq!(r.metrics.collisions, 0, "{name}");
     }
+}
+
+/// The open problem of flat large swarms: an obstacle in the footprint at the target stalls
+/// the swarm there, its members away from the obstacle never settling. What it should do:
+/// arrive without a contact. Run with `cargo test -p echelon --test large -- --ignored`.
+#[test]
+#[ignore = "open: a flat large swarm with an obstacle in its footprint at the target (README)"]
+fn a_flat_large_swarm_settles_round_an_obstacle_at_the_target() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/open/flat-stall-at-target.toml"
+    );
+    let s = Scenario::load(std::path::Path::new(path)).unwrap();
+    let r = Mission::new(s).unwrap().run();
+    assert!(r.metrics.success, "{}", r.outcome.reason);
+    assert_eq!(r.metrics.collisions, 0);
 }
 
 /// Until flat swarms settle round an obstacle in their footprint at the target (the ignored
