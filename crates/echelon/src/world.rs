@@ -180,6 +180,16 @@ impl Obstacle {
         g.try_normalize().unwrap_or(DVec2::X)
     }
 
+    /// The point of the surface nearest to `p` (whose signed distance is `sd`), and the outward
+    /// unit normal there: from that point to `p` outside, from `p` to it inside; `None` on the
+    /// surface itself.
+    #[inline]
+    pub fn outward(&self, p: DVec3, sd: f64) -> (DVec3, Option<DVec3>) {
+        let surface = self.nearest_surface_point(p);
+        let out = if sd < 0.0 { surface - p } else { p - surface };
+        (surface, out.try_normalize())
+    }
+
     /// The point of the surface nearest to `p` (inside or outside).
     pub fn nearest_surface_point(&self, p: DVec3) -> DVec3 {
         match *self {

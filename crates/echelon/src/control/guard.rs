@@ -30,52 +30,46 @@ const KEPT: f64 = 1e-9;
 /// until all hold (the passes reach a step in their intersection, if there is one); if none
 /// does within [`ROUNDS`] (a member wedged between two walls), it hovers, which closes in on no
 /// wall.
+///
+/// `nearest` is the least signed distance to an obstacle the controller measured, from the
+/// member after its feed-forward step: distances are 1-Lipschitz, so no wall is measured again
+/// unless a step could reach its bound.
 pub(super) fn keep_apart(
     view: &LocalView,
     step: DVec3,
     shift: DVec3,
     params: &Params,
-    near: Near,
+    nearest: f64,
 ) -> DVec3 {
     let safe = SAFE_RADII * params.uav_radius + view.margin;
     let clear = 0.5 * safe;
-    let d = (near.from - view.position).length();
+    // The way from where `nearest` was measured: every wall is at least `nearest - d` away.
+    let d = (slid(view.position + shift, view.slide) - view.position).length();
     // A formation neighbour a wall may hold: within `clear` and the formation's step of one.
     // It cannot be counted on to take that step, whichever way the wall's bound turns its own
     // (a neighbour sensed is within ε_r, so none is near a wall unless the member is too).
-    let reach = clear + shift.length();
-    let walls_near = near.nearest - d < params.epsilon_r + reach;
-    let held = |p: DVec3| walls_near && view.obstacles.iter().any(|o| o.signed_distance(p) < reach);
+    let held_within = clear + shift.length();
+    let walls_near = nearest - d < params.epsilon_r + held_within;
+    let held = |p: DVec3| {
+        walls_near && (view.obstacles.iter()).any(|o| o.signed_distance(p) < held_within)
+    };
     let (step, _) = bodies(view, step, shift, safe, &held);
-    // No wall is within the step's reach of its bound (distances are 1-Lipschitz: the member
-    // is at most the way from `near.from` nearer to any): the common case, with no wall
-    // measured again.
-    let slack = near.nearest - d - clear;
-    if slack >= step.length() {
+    if nearest - d - clear >= step.length() {
         return step;
     }
-    let (mut step, walled) = walls(view, step, 0.5 * safe);
+    let (mut step, walled) = walls(view, step, clear);
     if !walled {
         return step;
     }
     for _ in 0..ROUNDS {
         let (s, by_body) = bodies(view, step, shift, safe, &held);
-        let (s, by_wall) = walls(view, s, 0.5 * safe);
+        let (s, by_wall) = walls(view, s, clear);
         step = s;
         if !by_body && !by_wall {
             return step;
         }
     }
     DVec3::ZERO
-}
-
-/// How near the view's obstacles the controller found the member, and where from.
-#[derive(Clone, Copy, Debug)]
-pub(super) struct Near {
-    /// The least signed distance to an obstacle's surface (infinite with none).
-    pub nearest: f64,
-    /// Where it was measured from (the member after its feed-forward step).
-    pub from: DVec3,
 }
 
 /// The step kept from closing in on the sensed bodies faster than their bounds allow, and
@@ -128,13 +122,7 @@ fn walls(view: &LocalView, mut step: DVec3, clear: f64) -> (DVec3, bool) {
         if sd - clear >= reach {
             continue;
         }
-        let surface = o.nearest_surface_point(view.position);
-        let outward = if sd < 0.0 {
-            surface - view.position
-        } else {
-            view.position - surface
-        };
-        let Some(out) = outward.try_normalize() else {
+        let (_, Some(out)) = o.outward(view.position, sd) else {
             continue;
         };
         let allowed = (sd - clear).max(0.0);
@@ -173,12 +161,7 @@ mod tests {
     }
 
     /// Where the controller measured nothing: every wall is measured again.
-    fn unknown(position: DVec3) -> Near {
-        Near {
-            nearest: f64::NEG_INFINITY,
-            from: position,
-        }
-    }
+    const UNKNOWN: f64 = f64::NEG_INFINITY;
 
     fn column(x: f64, y: f64, radius: f64) -> Obstacle {
         Obstacle::Cylinder {
@@ -199,28 +182,16 @@ mod tests {
             DVec3::new(0.3, 0.1, 0.0),
             DVec3::ZERO,
             &p,
-            unknown(x),
+            UNKNOWN,
         );
         assert!((step.x - (0.2 - clear)).abs() < 1e-12, "{step}");
         assert_eq!(step.y, 0.1, "along the wall");
         // Already inside: it may leave, never go deeper.
         let inside = DVec3::new(1.2, 0.0, 5.0);
         let v = view(inside, &wall);
-        let deeper = keep_apart(
-            &v,
-            DVec3::new(0.1, 0.0, 0.0),
-            DVec3::ZERO,
-            &p,
-            unknown(inside),
-        );
+        let deeper = keep_apart(&v, DVec3::new(0.1, 0.0, 0.0), DVec3::ZERO, &p, UNKNOWN);
         assert!(deeper.x.abs() < 1e-12, "{deeper}");
-        let out = keep_apart(
-            &v,
-            DVec3::new(-0.1, 0.0, 0.0),
-            DVec3::ZERO,
-            &p,
-            unknown(inside),
-        );
+        let out = keep_apart(&v, DVec3::new(-0.1, 0.0, 0.0), DVec3::ZERO, &p, UNKNOWN);
         assert_eq!(out.x, -0.1);
     }
 
@@ -231,7 +202,7 @@ mod tests {
         let walls = [column(-1.1, 0.0, 1.0), column(1.1, 0.0, 1.0)];
         let x = DVec3::new(0.0, -0.3, 5.0);
         let v = view(x, &walls);
-        let step = keep_apart(&v, DVec3::new(0.2, 0.25, 0.0), DVec3::ZERO, &p, unknown(x));
+        let step = keep_apart(&v, DVec3::new(0.2, 0.25, 0.0), DVec3::ZERO, &p, UNKNOWN);
         for w in &walls {
             assert!(
                 w.signed_distance(x + step) >= w.signed_distance(x) - 1e-9,
@@ -254,11 +225,8 @@ mod tests {
         }];
         let mut v = view(x, &wall);
         v.sensed = &held;
-        let near = Near {
-            nearest: wall[0].signed_distance(x + shift),
-            from: x + shift,
-        };
-        let step = keep_apart(&v, shift, shift, &p, near);
+        let nearest = wall[0].signed_distance(x + shift);
+        let step = keep_apart(&v, shift, shift, &p, nearest);
         assert!((step.x - 0.025).abs() < 1e-12, "{step}");
         // Away from the wall it rides the formation's step as before.
         let free = [Sensed {
@@ -268,11 +236,8 @@ mod tests {
         let far = DVec3::new(-2.735, 0.0, 5.0);
         let mut v = view(far, &wall);
         v.sensed = &free;
-        let near = Near {
-            nearest: wall[0].signed_distance(far + shift),
-            from: far + shift,
-        };
-        assert_eq!(keep_apart(&v, shift, shift, &p, near), shift);
+        let nearest = wall[0].signed_distance(far + shift);
+        assert_eq!(keep_apart(&v, shift, shift, &p, nearest), shift);
     }
 
     proptest! {
@@ -302,7 +267,7 @@ mod tests {
             let step = DVec3::new(step.0, step.1, step.2);
             // The controller's own measure of the nearest wall, from where it stood.
             let nearest = walls.iter().map(|w| w.signed_distance(x)).fold(f64::INFINITY, f64::min);
-            let kept = keep_apart(&v, step, DVec3::ZERO, &p, Near { nearest, from: x });
+            let kept = keep_apart(&v, step, DVec3::ZERO, &p, nearest);
             for w in &walls {
                 let (before, after) = (w.signed_distance(x), w.signed_distance(x + kept));
                 prop_assert!(after >= before.min(clear) - 1e-9, "{w:?}: {before} -> {after} by {kept}");

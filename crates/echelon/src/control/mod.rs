@@ -238,7 +238,8 @@ pub fn member_control<P: Potential + ?Sized>(
         }
     }
     let mut by_obstacle = false;
-    // `nearest`: the least distance from `me` to an obstacle's surface, for the guard.
+    // `nearest`: the least distance from `me` to an obstacle's surface, for the guard (which
+    // then measures no wall again unless a step could reach one).
     let mut nearest = f64::INFINITY;
     for o in view.obstacles {
         let sd = o.signed_distance(me);
@@ -253,16 +254,15 @@ pub fn member_control<P: Potential + ?Sized>(
             }
         }
         by_obstacle = true;
-        let surface = o.nearest_surface_point(me);
-        let from_surface = (me - surface).try_normalize().unwrap_or(DVec3::Z);
+        let (surface, out) = o.outward(me, sd);
         // Inside (a collision already): pushed out through the nearest face at full strength.
         // The push points from its source to the member, so the source is the surface point
         // mirrored through the member: from the surface point itself it would point inward,
         // and drive the member deeper in (to a column's axis, where it stayed).
         let (source, away, r) = if sd < 0.0 {
-            (2.0 * me - surface, -from_surface, 0.0)
+            (2.0 * me - surface, out.unwrap_or(-DVec3::Z), 0.0)
         } else {
-            (surface, from_surface, sd)
+            (surface, out.unwrap_or(DVec3::Z), sd)
         };
         add_push(profile, source, away, r, None);
     }
@@ -311,7 +311,7 @@ pub fn member_control<P: Potential + ?Sized>(
     let limit = params.max_step.max(shift.z.abs());
     step.z = (step.z + altitude).clamp(-limit, limit);
     Control {
-        step: keep_apart(view, step, shift, params, Near { nearest, from: me }),
+        step: keep_apart(view, step, shift, params, nearest),
         singular,
     }
 }
@@ -362,7 +362,7 @@ pub fn control_for(
 mod guard;
 
 pub(crate) use guard::SAFE_RADII;
-use guard::{Near, keep_apart};
+use guard::keep_apart;
 
 #[cfg(test)]
 mod tests;

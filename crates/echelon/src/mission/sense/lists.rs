@@ -169,18 +169,12 @@ impl Seen<'_> {
         // at most, uncounted (the push makes up half the gap, as it did).
         let Some(row) = row else {
             // A member it is not linked with (of another subswarm, or past its sparse links)
-            // holds no d_ij with it: it pushes only within the nearest of its own links' d_ij
-            // (or its d_ij, if nearer), the spacing its own neighbours keep. Within the whole
-            // d_ij (up to ε_r), every member already in its slot was a disc a member still on
-            // its way could not pass, and a subswarm's members held in the folds of the next
-            // one stopped the gathering of a 297-member wedge on 19 seeds of 30. In their
-            // slots no pair is nearer than that either way: the slots stay an equilibrium.
-            // Not by a wall (an obstacle or a fence within ε_r): there the whole push keeps a
-            // flow round it from crowding into the fold between two (20 to 50 times the
-            // contacts on two generated swarms).
-            let links = f
-                .sparse_row(i)
-                .filter(|_| !self.pushed(i) && !self.fenced(i));
+            // pushes only within the nearest of its own links' d_ij (or its d_ij, if nearer):
+            // within the whole d_ij, every member already in its slot was a disc that those
+            // still on their way could not pass. No two slots are nearer, so the slots stay an
+            // equilibrium. By a wall the whole push stays, or a flow round it crowds into the
+            // fold between two walls.
+            let links = f.sparse_row(i).filter(|_| !self.walled(i));
             let nearest = links.map_or(f64::INFINITY, |r| {
                 r.links()
                     .map(|(l, _)| l.desired)

@@ -295,11 +295,11 @@ impl<'a> Seen<'a> {
         }
     }
 
-    /// Whether a fence holds member i (its boundary within ε_r, or it is outside a keep-in's
-    /// band): like an obstacle's push, what a large swarm flows round.
-    fn fenced(&self, i: usize) -> bool {
+    /// Whether a wall holds member i: an obstacle pushes it, or a fence's boundary is within
+    /// ε_r of it (or it is outside a keep-in's band). What a large swarm flows round.
+    fn walled(&self, i: usize) -> bool {
         let x = self.swarm.position[i];
-        (self.fences.iter()).any(|f| f.blocks(x, self.params.epsilon_r))
+        self.pushed(i) || (self.fences.iter()).any(|f| f.blocks(x, self.params.epsilon_r))
     }
 
     /// Whether an obstacle's surface is within ε_r of x.
@@ -456,8 +456,7 @@ pub(crate) fn build(heard: &mut [u64], pushed: &mut [bool], chunks: &mut Chunks,
             let member =
                 seen.swarm.status[i] == Status::Active && seen.formed.formation.contains(i);
             heard[k] = if member { seen.heard(i) } else { 0 };
-            pushed[k] =
-                flows && seen.formed.formation.contains(i) && (seen.pushed(i) || seen.fenced(i));
+            pushed[k] = flows && seen.formed.formation.contains(i) && seen.walled(i);
             if seen.senses(i) {
                 seen.sense(i, &mut chunk.sensed);
             }
