@@ -1,4 +1,4 @@
-"""Print a live echelon swarm: every state message of a run, decoded (wire format version 3).
+"""Print a live echelon swarm: every state message of a run, decoded (wire format version 4).
 
     python3 watch.py tcp/127.0.0.1:7447 <run> [seconds]
 
@@ -18,13 +18,19 @@ PHASES = ("gathering", "flight", "arrived")
 
 def show(sample):
     data = sample.payload.to_bytes()
-    if len(data) != 160 or data[:4] != b"ECHL" or data[4] != 3 or data[5] != 1:
+    if len(data) < 160 or data[:4] != b"ECHL" or data[4] != 4 or data[5] != 1:
         return
-    _, _, _, _, uav, seq, tick, _, x, y, z, vx, vy, vz, phi, status, phase, _ = struct.unpack(
+    _, _, _, _, uav, seq, tick, _, x, y, z, vx, vy, vz, phi, status, phase, n = struct.unpack(
         "<4sBBHIQQQ3d3ddBBH", data[:96]
     )
+    # In distributed coordination a member says its estimates after byte 96: n members'
+    # heartbeats and two windows of E (the wire module's table); only E is shown here.
+    said = ""
+    if n:
+        (w,) = struct.unpack("<H", data[96:98])
+        said = f" E {max(struct.unpack(f'<{w}d', data[100:100 + 8 * w])):.4f}"
     print(f"tick {tick} uav {uav} seq {seq} at {x} {y} {z} phi {phi} "
-          f"{PHASES[phase] if phase < 3 else phase}", flush=True)
+          f"{PHASES[phase] if phase < 3 else phase}{said}", flush=True)
 
 
 config = zenoh.Config()

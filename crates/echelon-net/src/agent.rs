@@ -131,10 +131,7 @@ impl Node {
             return Vec::new();
         }
         let mut payloads = std::mem::take(&mut self.unchecked);
-        payloads.retain(|p| {
-            let header = p.get(..crate::wire::BODY).and_then(State::parse);
-            !header.is_some_and(|s| have(s.uav, s.tick))
-        });
+        payloads.retain(|p| !State::peek(p).is_some_and(|(uav, tick)| have(uav, tick)));
         self.guard
             .accept_all(&payloads)
             .into_iter()
@@ -227,7 +224,7 @@ impl Inbox {
                     // copies with them; a member in flight steps with the tick's own.
                     if node.states.is_some() {
                         for r in &t.states {
-                            self.store.put(r.state, iteration);
+                            self.store.put(r.state.clone(), iteration);
                         }
                     }
                     self.ticks.insert(t.tick, t);
@@ -297,6 +294,9 @@ fn own_state(m: &Mission, uav: usize, tick: u64) -> State {
             (_, Phase::Gathering) => 0,
             _ => 1,
         },
+        // A member that flies only itself says its estimates and heartbeats: the others keep
+        // their own from them (its estimate is the virtual leader it holds).
+        saying: m.solo().and_then(|own| m.saying(own)).map(Box::new),
         ..State::default()
     }
 }
@@ -321,12 +321,14 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
         ..MemberStats::default()
     };
     let mut last = own_state(&mission, me, 0);
-    let mut send = |state: State, stats: &mut MemberStats| -> anyhow::Result<()> {
-        Link::send(&publisher, &sender.seal(state))?;
+    let mut send = |state: &State, stats: &mut MemberStats| -> anyhow::Result<()> {
+        let sealed = sender.seal(state.clone());
+        Link::send(&publisher, &sealed)?;
         stats.sent += 1;
+        stats.sent_bytes += sealed.len() as u64;
         Ok(())
     };
-    send(last, &mut stats)?;
+    send(&last, &mut stats)?;
     let mut hello = Instant::now();
     'run: loop {
         if !inbox.listen(&mut node, mission.iteration()) {
@@ -340,7 +342,7 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
                 ready = Some(node.link.token("ready", uav)?);
             }
             if hello.elapsed() > HELLO_EVERY * (n as u32 / 5).max(1) {
-                send(last, &mut stats)?;
+                send(&last, &mut stats)?;
                 hello = Instant::now();
             }
         }
@@ -353,12 +355,9 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
             let step = mission.iteration() + 1;
             if mission.outcome().is_some() {
                 // The mission is over for this replica: hold, and keep answering the clock.
-                last = State {
-                    tick: t,
-                    time_us: now_us(),
-                    ..last
-                };
-                send(last, &mut stats)?;
+                last.tick = t;
+                last.time_us = now_us();
+                send(&last, &mut stats)?;
                 inbox.ticks.pop_first();
                 continue;
             }
@@ -378,6 +377,9 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
                     stats.ages.add(now.saturating_sub(s.time_us));
                 }
                 mission.hear(s.uav as usize, heard(s));
+                if let Some(saying) = &s.saying {
+                    mission.hear_saying(s.uav as usize, (**saying).clone());
+                }
             }
             mission.step();
             stats.steps += 1;
@@ -387,7 +389,7 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
                 break 'run;
             }
             last = own_state(&mission, me, step);
-            send(last, &mut stats)?;
+            send(&last, &mut stats)?;
             if t == step {
                 inbox.ticks.pop_first();
             }
@@ -395,6 +397,8 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
     }
     drop(ready);
     stats.received = node.guard.counts;
+    stats.flies_only_itself = mission.solo() == Some(me);
+    stats.unfit_sayings = mission.unfit_sayings();
     stats.cpu_s = cpu_seconds();
     stats.wall_s = started.elapsed().as_secs_f64();
     write_json(&stats_path(dir, &uav.to_string()), &stats)?;
@@ -466,7 +470,7 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
                 }
             }
             let states: Vec<State> = (0..n as u32)
-                .filter_map(|j| inbox.store.at(j, t).copied())
+                .filter_map(|j| inbox.store.at(j, t).cloned())
                 .collect();
             let estimates: Vec<DVec3> = states.iter().filter_map(|s| heard(s).leader).collect();
             // The same mean as the members agree by: estimates that agree spread exactly 0.

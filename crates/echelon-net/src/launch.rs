@@ -259,7 +259,7 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
             // tick's deadline; a late one is unheard by every replica alike).
             let states: Vec<Relayed> = (0..n)
                 .filter(|&j| !down[j])
-                .filter_map(|j| watch.reported[j].get(&(t - 1)).copied())
+                .filter_map(|j| watch.reported[j].get(&(t - 1)).cloned())
                 .collect();
             let tick = Tick {
                 tick: t,

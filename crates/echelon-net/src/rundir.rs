@@ -93,6 +93,16 @@ pub struct MemberStats {
     pub uav: u32,
     pub steps: u64,
     pub sent: u64,
+    /// The bytes of the states it sent (with what it said, in distributed coordination).
+    #[serde(default)]
+    pub sent_bytes: u64,
+    /// It flew only its own member (distributed coordination under VLT), keeping its own
+    /// estimates from what the others said; otherwise it stepped a replica of everyone.
+    #[serde(default)]
+    pub flies_only_itself: bool,
+    /// What others said that did not fit the swarm (dropped).
+    #[serde(default)]
+    pub unfit_sayings: u64,
     /// The messages it heard: every member's first states, then the clock's ticks.
     pub received: Counts,
     /// The other members' states it stepped with (each came in a tick), by age.

@@ -52,6 +52,12 @@ pub struct Summary {
     /// Lock-step: members that stopped answering without a fault (their process died).
     pub lost_without_fault: Vec<u32>,
     pub member_stats: usize,
+    /// Of those, the processes that flew only their own member (distributed coordination).
+    pub flying_only_themselves: usize,
+    /// State bytes the members sent, per s, summed over the swarm.
+    pub sent_bytes_per_s: f64,
+    /// Sayings the members dropped as not fitting the swarm.
+    pub unfit_sayings: u64,
 }
 
 #[derive(Debug, Default, Serialize)]
@@ -157,5 +163,8 @@ pub(crate) fn summarise(
         missing: observer.missing,
         lost_without_fault: lost,
         member_stats: members.len(),
+        flying_only_themselves: members.iter().filter(|m| m.flies_only_itself).count(),
+        sent_bytes_per_s: per_s(members.iter().map(|m| m.sent_bytes).sum()),
+        unfit_sayings: members.iter().map(|m| m.unfit_sayings).sum(),
     })
 }

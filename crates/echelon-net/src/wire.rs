@@ -1,11 +1,11 @@
-//! The wire format, version 3: every message is a body and the ed25519 signature of the body
+//! The wire format, version 4: every message is a body and the ed25519 signature of the body
 //! (its last 64 bytes), little-endian throughout. Two kinds of body share a 36-byte header.
 //! Reserved bytes are 0, or the message is malformed.
 //!
 //! | bytes | field | type |
 //! |---|---|---|
 //! | 0..4 | magic `ECHL` | 4 ASCII bytes |
-//! | 4 | version (3) | u8 |
+//! | 4 | version (4) | u8 |
 //! | 5 | kind (1 = state, 2 = tick) | u8 |
 //! | 6..8 | reserved, 0 | u16 |
 //! | 8..12 | sender: a UAV, or 4294967295 for the swarm's clock | u32 |
@@ -13,7 +13,7 @@
 //! | 20..28 | tick (iteration) | u64 |
 //! | 28..36 | the sender's clock when it sent, µs since the Unix epoch | u64 |
 //!
-//! A **state** (kind 1, 96 bytes + 64) is one UAV's state after the tick's step:
+//! A **state** (kind 1, 96 bytes + what it says + 64) is one UAV's state after the tick's step:
 //!
 //! | bytes | field | type |
 //! |---|---|---|
@@ -22,30 +22,49 @@
 //! | 84..92 | the sender's local formation error φ_i (Eq. 22) | f64 |
 //! | 92 | status (0 active, 1 comm_lost, 2 crashed) | u8 |
 //! | 93 | phase (0 gathering, 1 flight, 2 arrived) | u8 |
-//! | 94..96 | reserved, 0 | u16 |
+//! | 94..96 | n: the members its saying covers (0: it says nothing more) | u16 |
 //!
 //! In Python: `struct.unpack("<4sBBHIQQQ3d3ddBBH", payload[:96])`.
 //!
-//! A **tick** (kind 2, 40 + 160k bytes + 64) is the swarm's clock telling everyone to take the
-//! tick's step (the swarm's time source, GPS time in a real swarm). It carries the k states of
-//! the previous tick that count as heard, each whole and as its sender signed it, so that a
+//! In distributed coordination a member says more ([`echelon::mission::Saying`]): its estimate
+//! of the virtual leader is bytes 60..84, and after byte 96 come
+//!
+//! | bytes (from 96) | field | type |
+//! |---|---|---|
+//! | 0..2 | w: its windows' width | u16 |
+//! | 2..4 | reserved, 0 | u16 |
+//! | 4.. | its window of E, then of the altitude error | 2w × f64 |
+//! | then | for each member, the last iteration it knows it was heard | n × u64 |
+//! | then | over how many links that news came, then its hop distance to each | 2n × u16 |
+//! | then | the notices it holds: first notice and deadline (2⁶⁴ − 1: none) | 2n × u64 |
+//!
+//! so the body is 100 + 16w + 28n bytes long.
+//!
+//! A **tick** (kind 2, 40 bytes + the states + 64) is the swarm's clock telling everyone to take
+//! the tick's step (the swarm's time source, GPS time in a real swarm). It carries the k states
+//! of the previous tick that count as heard, each whole and as its sender signed it, so that a
 //! member hears one message a tick instead of one from every other member:
 //!
 //! | bytes | field | type |
 //! |---|---|---|
 //! | 36..40 | k | u32 |
-//! | 40..40+160k | the states heard, their senders ascending: body and signature each | k × 160 bytes |
+//! | 40.. | the states heard, their senders ascending: each its length (u32), body and signature | k × (4 + length) bytes |
 //!
 //! A tick numbered 2⁶⁴ − 1 is the end of the run.
 
+use echelon::mission::Saying;
+
 /// The format's version, byte 4.
-pub const VERSION: u8 = 3;
+pub const VERSION: u8 = 4;
 /// Bytes 0..4.
 pub const MAGIC: [u8; 4] = *b"ECHL";
-/// A state's signed part.
+/// A state's signed part, without a saying.
 pub const BODY: usize = 96;
-/// A whole state message: the body and its signature.
+/// A whole state message without a saying: the body and its signature.
 pub const LENGTH: usize = BODY + SIGNATURE;
+/// The longest state message: a saying of 64 members (distributed coordination's most) with
+/// windows of up to 4,096 iterations.
+pub const LONGEST: usize = BODY + 4 + 16 * 4096 + 28 * 64 + SIGNATURE;
 /// The signature after every body.
 pub const SIGNATURE: usize = 64;
 /// The sender number of the swarm's clock.
@@ -58,7 +77,7 @@ const KIND_STATE: u8 = 1;
 const KIND_TICK: u8 = 2;
 
 /// One UAV's state at a tick, as it broadcasts it (the default: all zero).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct State {
     pub uav: u32,
     pub seq: u64,
@@ -69,10 +88,13 @@ pub struct State {
     pub phi: f64,
     pub status: u8,
     pub phase: u8,
+    /// What it says beside its state in distributed coordination (its estimate is
+    /// `virtual_leader`, and the saying's own `estimate` is ignored on the wire).
+    pub saying: Option<Box<Saying>>,
 }
 
 /// A member's state as the clock relays it: the state and its sender's signature of its body.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Relayed {
     pub state: State,
     pub signature: [u8; SIGNATURE],
@@ -81,13 +103,19 @@ pub struct Relayed {
 impl Relayed {
     /// A whole state message (body and signature) as a tick carries it; `None` unless it is one.
     pub fn from_signed(message: &[u8]) -> Option<Relayed> {
-        if message.len() != LENGTH {
+        if !(LENGTH..=LONGEST).contains(&message.len()) {
             return None;
         }
+        let body = message.len() - SIGNATURE;
         Some(Relayed {
-            state: State::parse(&message[..BODY])?,
-            signature: message[BODY..].try_into().expect("64 bytes"),
+            state: State::parse(&message[..body])?,
+            signature: message[body..].try_into().expect("64 bytes"),
         })
+    }
+
+    /// Its length as a tick carries it (body and signature).
+    fn length(&self) -> usize {
+        self.state.body_length() + SIGNATURE
     }
 }
 
@@ -137,7 +165,7 @@ impl Message {
         }
     }
 
-    /// Reads a body; `None` unless it is a whole, well-formed version-3 body.
+    /// Reads a body; `None` unless it is a whole, well-formed version-4 body.
     pub fn parse(body: &[u8]) -> Option<Message> {
         if body.len() < HEADER || body[0..4] != MAGIC || body[4] != VERSION || body[6..8] != [0, 0]
         {
@@ -148,28 +176,39 @@ impl Message {
         let f64_at = |k: usize| f64::from_bits(u64_at(k));
         let (sender, seq, tick, time_us) = (u32_at(8), u64_at(12), u64_at(20), u64_at(28));
         match body[5] {
-            KIND_STATE if body.len() == BODY && sender != CLOCK && body[94..96] == [0, 0] => {
+            KIND_STATE if body.len() >= BODY && sender != CLOCK => {
+                let virtual_leader = [f64_at(60), f64_at(68), f64_at(76)];
+                let n = u16::from_le_bytes([body[94], body[95]]) as usize;
+                let saying = match n {
+                    0 if body.len() == BODY => None,
+                    0 => return None,
+                    n => Some(Box::new(parse_saying(&body[BODY..], n, virtual_leader)?)),
+                };
                 Some(Message::State(State {
                     uav: sender,
                     seq,
                     tick,
                     time_us,
                     position: [f64_at(36), f64_at(44), f64_at(52)],
-                    virtual_leader: [f64_at(60), f64_at(68), f64_at(76)],
+                    virtual_leader,
                     phi: f64_at(84),
                     status: body[92],
                     phase: body[93],
+                    saying,
                 }))
             }
             KIND_TICK if sender == CLOCK && body.len() >= HEADER + 4 => {
                 let k = u32_at(36) as usize;
-                if body.len() != HEADER + 4 + LENGTH * k {
+                let mut rest = &body[HEADER + 4..];
+                let mut states = Vec::with_capacity(k.min(rest.len() / (4 + LENGTH)));
+                for _ in 0..k {
+                    let length = u32::from_le_bytes(rest.get(..4)?.try_into().ok()?) as usize;
+                    states.push(Relayed::from_signed(rest.get(4..4 + length)?)?);
+                    rest = &rest[4 + length..];
+                }
+                if !rest.is_empty() {
                     return None;
                 }
-                let states = body[HEADER + 4..]
-                    .chunks_exact(LENGTH)
-                    .map(Relayed::from_signed)
-                    .collect::<Option<Vec<Relayed>>>()?;
                 if !states.windows(2).all(|w| w[0].state.uav < w[1].state.uav) {
                     return None;
                 }
@@ -190,7 +229,10 @@ impl Message {
             Message::State(s) => (KIND_STATE, s.uav, s.seq, s.tick, s.time_us),
             Message::Tick(t) => (KIND_TICK, CLOCK, t.seq, t.tick, t.time_us),
         };
-        let mut b = Vec::with_capacity(BODY);
+        let mut b = Vec::with_capacity(match self {
+            Message::State(s) => s.body_length(),
+            Message::Tick(_) => HEADER + 4,
+        });
         b.extend_from_slice(&MAGIC);
         b.extend_from_slice(&[VERSION, kind, 0, 0]);
         b.extend_from_slice(&sender.to_le_bytes());
@@ -202,12 +244,19 @@ impl Message {
                 for v in s.position.iter().chain(&s.virtual_leader).chain([&s.phi]) {
                     b.extend_from_slice(&v.to_le_bytes());
                 }
-                b.extend_from_slice(&[s.status, s.phase, 0, 0]);
+                let n = s.saying.as_ref().map_or(0, |y| y.alive.len() as u16);
+                b.extend_from_slice(&[s.status, s.phase]);
+                b.extend_from_slice(&n.to_le_bytes());
+                if let Some(y) = &s.saying {
+                    write_saying(y, &mut b);
+                }
             }
             Message::Tick(t) => {
-                b.reserve(4 + LENGTH * t.states.len());
+                let length: usize = t.states.iter().map(|r| 4 + r.length()).sum();
+                b.reserve(4 + length);
                 b.extend_from_slice(&(t.states.len() as u32).to_le_bytes());
                 for r in &t.states {
+                    b.extend_from_slice(&(r.length() as u32).to_le_bytes());
                     b.extend_from_slice(&r.state.body());
                     b.extend_from_slice(&r.signature);
                 }
@@ -219,24 +268,106 @@ impl Message {
 
 impl State {
     /// A position that is a position, and a leader estimate that is one or is none (all NaN:
-    /// LT has no virtual leader). Receivers drop anything else as malformed.
+    /// LT has no virtual leader); a saying's windows finite, with an estimate. Receivers drop
+    /// anything else as malformed.
     pub fn is_sound(&self) -> bool {
         let v = self.virtual_leader;
+        let finite = v.iter().all(|x| x.is_finite());
+        let windows = |y: &Saying| y.error.iter().chain(&y.altitude).all(|x| x.is_finite());
         self.position.iter().all(|x| x.is_finite())
-            && (v.iter().all(|x| x.is_finite()) || v.iter().all(|x| x.is_nan()))
+            && (finite || v.iter().all(|x| x.is_nan()))
+            && self.saying.as_deref().is_none_or(|y| finite && windows(y))
     }
 
-    /// The signed body (bytes 0..96).
+    /// The signed body.
     pub fn body(&self) -> Vec<u8> {
-        Message::State(*self).body()
+        Message::State(self.clone()).body()
     }
 
-    /// Reads a body; `None` unless it is a version-3 state.
+    /// The body's length: 96 bytes, and what it says (see the module's table).
+    pub fn body_length(&self) -> usize {
+        self.saying
+            .as_ref()
+            .map_or(BODY, |y| BODY + 4 + 16 * y.error.len() + 28 * y.alive.len())
+    }
+
+    /// Reads a body; `None` unless it is a version-4 state.
     pub fn parse(body: &[u8]) -> Option<State> {
         match Message::parse(body)? {
             Message::State(s) => Some(s),
             Message::Tick(_) => None,
         }
+    }
+
+    /// The sender and tick of a state message (body and signature) without reading the rest;
+    /// `None` unless it starts as a version-4 state.
+    pub fn peek(message: &[u8]) -> Option<(u32, u64)> {
+        let h = message.get(..HEADER)?;
+        let ok = h[0..4] == MAGIC && h[4] == VERSION && h[5] == KIND_STATE;
+        let u32_at = |k: usize| u32::from_le_bytes(h[k..k + 4].try_into().expect("4 bytes"));
+        let u64_at = |k: usize| u64::from_le_bytes(h[k..k + 8].try_into().expect("8 bytes"));
+        ok.then(|| (u32_at(8), u64_at(20)))
+    }
+}
+
+/// A saying of `n` members after byte 96 (`estimate`: bytes 60..84); `None` unless `bytes` is
+/// exactly one, its windows as wide as its length says and its reserved bytes 0.
+fn parse_saying(bytes: &[u8], n: usize, estimate: [f64; 3]) -> Option<Saying> {
+    let w = u16::from_le_bytes(bytes.get(..2)?.try_into().ok()?) as usize;
+    if bytes.len() != 4 + 16 * w + 28 * n || bytes[2..4] != [0, 0] || w == 0 {
+        return None;
+    }
+    let mut at = 4;
+    let mut take = |k: usize| {
+        let s = &bytes[at..at + k];
+        at += k;
+        s
+    };
+    let u64s = |b: &[u8]| -> Vec<u64> {
+        (b.chunks_exact(8))
+            .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect()
+    };
+    let f64s = |b: &[u8]| -> Vec<f64> { u64s(b).into_iter().map(f64::from_bits).collect() };
+    let u16s = |b: &[u8]| -> Vec<u16> {
+        (b.chunks_exact(2))
+            .map(|c| u16::from_le_bytes(c.try_into().expect("2 bytes")))
+            .collect()
+    };
+    let error = f64s(take(8 * w));
+    let altitude = f64s(take(8 * w));
+    let alive = u64s(take(8 * n));
+    let hops = u16s(take(2 * n));
+    let reach = u16s(take(2 * n));
+    let flat = u64s(take(16 * n));
+    let notice = flat.chunks_exact(2).map(|p| (p[0], p[1])).collect();
+    Some(Saying {
+        estimate: glam::DVec3::from_array(estimate),
+        error,
+        altitude,
+        alive,
+        hops,
+        reach,
+        notice,
+    })
+}
+
+/// The bytes of a saying after byte 96 (see the module's table).
+fn write_saying(y: &Saying, b: &mut Vec<u8>) {
+    b.extend_from_slice(&(y.error.len() as u16).to_le_bytes());
+    b.extend_from_slice(&[0, 0]);
+    for v in y.error.iter().chain(&y.altitude) {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    for v in &y.alive {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    for v in y.hops.iter().chain(&y.reach) {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    for (a, d) in &y.notice {
+        b.extend_from_slice(&a.to_le_bytes());
+        b.extend_from_slice(&d.to_le_bytes());
     }
 }
 
@@ -262,6 +393,19 @@ mod tests {
             phi: 0.0125,
             status: 0,
             phase: 1,
+            saying: None,
+        }
+    }
+
+    fn saying() -> Saying {
+        Saying {
+            estimate: glam::DVec3::new(0.1, 0.2, 5.0),
+            error: vec![0.02, 0.0, -0.0, 1e-300],
+            altitude: vec![0.5, 0.25, 0.0, 3.0],
+            alive: vec![16, 17, 0],
+            hops: vec![1, 0, 3],
+            reach: vec![1, 0, 3],
+            notice: vec![(14, 20), (u64::MAX, u64::MAX), (u64::MAX, u64::MAX)],
         }
     }
 
@@ -269,10 +413,35 @@ mod tests {
     fn a_state_survives_the_round_trip_bit_for_bit() {
         let s = sample();
         assert_eq!(s.body().len(), BODY);
-        assert_eq!(State::parse(&s.body()), Some(s));
+        assert_eq!(State::parse(&s.body()), Some(s.clone()));
+        // What a member says too, its estimate the state's virtual leader.
+        let said = State {
+            saying: Some(Box::new(saying())),
+            ..s.clone()
+        };
+        let body = said.body();
+        assert_eq!(body.len(), 100 + 16 * 4 + 28 * 3);
+        assert_eq!(body.len(), said.body_length());
+        let back = State::parse(&body).unwrap();
+        assert_eq!(back, said);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let y = back.saying.unwrap();
+        assert_eq!(bits(&y.error), bits(&saying().error));
+        assert_eq!(State::peek(&body), Some((3, 17)));
+        // A saying cut short, or longer than it says, or with its reserved bytes set, is none.
+        assert!(State::parse(&body[..body.len() - 2]).is_none());
+        assert!(State::parse(&[body.as_slice(), &[0; 8]].concat()).is_none());
+        let mut reserved = body.clone();
+        reserved[98] = 1;
+        assert!(State::parse(&reserved).is_none());
+        // A saying of non-finite windows is not sound.
+        let mut bad = said.clone();
+        bad.saying.as_mut().unwrap().error[1] = f64::NAN;
+        assert!(!State::parse(&bad.body()).unwrap().is_sound());
+        assert!(said.is_sound());
         let odd = State {
             position: [f64::MIN_POSITIVE, -0.0, 1e300],
-            ..s
+            ..s.clone()
         };
         assert_eq!(
             State::parse(&odd.body()).unwrap().position[1].to_bits(),
@@ -296,16 +465,31 @@ mod tests {
             states: vec![relayed(0), relayed(2), relayed(5)],
         };
         let body = Message::Tick(t.clone()).body();
-        assert_eq!(body.len(), 40 + 3 * 160);
-        // Each relayed state is its sender's message byte for byte: body, then signature.
-        assert_eq!(&body[40 + 160..40 + 160 + BODY], relayed(2).state.body());
-        assert_eq!(&body[40 + 160 + BODY..40 + 320], &[2u8; SIGNATURE]);
+        assert_eq!(body.len(), 40 + 3 * (4 + 160));
+        // Each relayed state is its length, then its sender's message byte for byte: body,
+        // then signature.
+        assert_eq!(body[40 + 164..40 + 168], 160u32.to_le_bytes());
+        assert_eq!(&body[40 + 168..40 + 168 + BODY], relayed(2).state.body());
+        assert_eq!(&body[40 + 168 + BODY..40 + 328], &[2u8; SIGNATURE]);
         assert_eq!(Message::parse(&body), Some(Message::Tick(t.clone())));
         assert_eq!(t.heard().collect::<Vec<_>>(), [0, 2, 5]);
         assert!(t.lists(2) && !t.lists(3));
         // States longer or shorter than their count, or out of order, make no tick.
         assert!(Message::parse(&body[..body.len() - LENGTH]).is_none());
         assert!(Message::parse(&[body.as_slice(), &[0; LENGTH]].concat()).is_none());
+        // A state with a saying rides whole, its length before it.
+        let mut long = relayed(4);
+        long.state.saying = Some(Box::new(saying()));
+        let with = Tick {
+            states: vec![relayed(0), long.clone()],
+            ..t.clone()
+        };
+        let b = Message::Tick(with.clone()).body();
+        assert_eq!(
+            b.len(),
+            40 + 4 + 160 + 4 + long.state.body_length() + SIGNATURE
+        );
+        assert_eq!(Message::parse(&b), Some(Message::Tick(with)));
         let shuffled = Tick {
             states: vec![relayed(2), relayed(0)],
             ..t.clone()
@@ -332,7 +516,7 @@ mod tests {
     fn the_layout_is_the_documented_one() {
         let b = sample().body();
         assert_eq!(&b[0..4], b"ECHL");
-        assert_eq!(b[4], 3);
+        assert_eq!(b[4], 4);
         assert_eq!(u32::from_le_bytes(b[8..12].try_into().unwrap()), 3);
         assert_eq!(u64::from_le_bytes(b[12..20].try_into().unwrap()), 41);
         assert_eq!(

@@ -1,6 +1,7 @@
 //! The wire format is what the documentation says: Python's `struct`, reading the layout from the
 //! `wire` module's table, decodes a sealed message to the same values.
 
+use echelon::mission::Saying;
 use echelon_net::roster::Sender;
 use echelon_net::wire::{LENGTH, State};
 use std::process::Command;
@@ -19,6 +20,7 @@ fn python_decodes_a_signed_state_with_struct() {
         phi: 0.03125,
         status: 1,
         phase: 1,
+        saying: None,
     });
     assert_eq!(message.len(), LENGTH);
     let dir = tempfile::tempdir().unwrap();
@@ -45,6 +47,58 @@ print(magic.decode(), version, kind, uav, seq, tick, us, x, y, z, vx, vy, vz, ph
     );
     assert_eq!(
         String::from_utf8_lossy(&out.stdout).trim(),
-        "ECHL 3 1 4 2 77 1765000000123456 1.25 -3.5 5.0 0.5 0.75 5.0 0.03125 1 1"
+        "ECHL 4 1 4 2 77 1765000000123456 1.25 -3.5 5.0 0.5 0.75 5.0 0.03125 1 1"
+    );
+}
+
+#[test]
+fn python_decodes_what_a_member_says_in_distributed_coordination() {
+    let mut sender = Sender::new(2, ed25519_dalek::SigningKey::from_bytes(&[5u8; 32]));
+    let saying = Saying {
+        error: vec![0.5, 0.25, 0.125],
+        altitude: vec![0.0, 1.0, 2.0],
+        alive: vec![40, 41],
+        hops: vec![1, 0],
+        reach: vec![1, 0],
+        notice: vec![(u64::MAX, u64::MAX), (37, 42)],
+        ..Saying::default()
+    };
+    let message = sender.seal(State {
+        tick: 41,
+        virtual_leader: [0.5, 0.75, 5.0],
+        saying: Some(Box::new(saying)),
+        ..State::default()
+    });
+    assert_eq!(message.len(), 100 + 16 * 3 + 28 * 2 + 64);
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("message.bin");
+    std::fs::write(&file, message).unwrap();
+    let script = r#"
+import struct, sys
+data = open(sys.argv[1], "rb").read()
+n = struct.unpack("<H", data[94:96])[0]
+w, _ = struct.unpack("<HH", data[96:100])
+at = 100
+windows = struct.unpack(f"<{2 * w}d", data[at:at + 16 * w]); at += 16 * w
+alive = struct.unpack(f"<{n}Q", data[at:at + 8 * n]); at += 8 * n
+hops_reach = struct.unpack(f"<{2 * n}H", data[at:at + 4 * n]); at += 4 * n
+notice = struct.unpack(f"<{2 * n}Q", data[at:at + 16 * n]); at += 16 * n
+assert len(data) == at + 64, (len(data), at)
+print(n, w, windows, alive, hops_reach, notice[2:])
+"#;
+    let out = Command::new("python3")
+        .arg("-c")
+        .arg(script)
+        .arg(&file)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout).trim(),
+        "2 3 (0.5, 0.25, 0.125, 0.0, 1.0, 2.0) (40, 41) (1, 0, 1, 0) (37, 42)"
     );
 }

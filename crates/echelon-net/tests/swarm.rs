@@ -9,12 +9,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use echelon::builtin::builtin;
+use echelon::mission::Saying;
 use echelon::{Mission, Scenario};
 use echelon_net::launch::{Mode, Options, Summary, swarm};
 use echelon_net::roster::Sender;
 use echelon_net::rundir::{SwarmConfig, Topology};
 use echelon_net::transport::{Link, peer_config};
-use echelon_net::wire::{BODY, CLOCK, Relayed, State, Tick};
+use echelon_net::wire::{CLOCK, Relayed, State, Tick};
 
 const LEASE: Duration = Duration::from_millis(500);
 
@@ -190,8 +191,10 @@ fn six_processes_fly_the_distributed_coordination_in_lock_step_with_three_real_k
     isolated(
         "six_processes_fly_the_distributed_coordination_in_lock_step_with_three_real_kills",
         || {
-            // Each process keeps every member's estimates (virtual leader, E, who is lost) from
-            // the states the ticks carry: the files are the simulator's distributed mode's.
+            // Each member's process flies only itself: it keeps its own estimates (virtual
+            // leader, E, who is lost) from what the others said with the states the ticks
+            // carry, and steps its own member alone. The observer still keeps everyone's. The
+            // files are the simulator's distributed mode's.
             let base = builtin("field-6uav-3down").unwrap().unwrap();
             let text = format!(
                 "{}\n[params]\ncoordination = \"distributed\"\n",
@@ -217,6 +220,8 @@ fn six_processes_fly_the_distributed_coordination_in_lock_step_with_three_real_k
                     .all(|f| f.token_gone_after_ms.is_some())
             );
             assert_eq!((summary.member_stats, summary.missing), (3, 0));
+            assert_eq!(summary.flying_only_themselves, 3);
+            assert_eq!(summary.unfit_sayings, 0);
             assert!(summary.lost_without_fault.is_empty());
         },
     );
@@ -255,28 +260,40 @@ fn rogue(dir: std::path::PathBuf, stop: Arc<AtomicBool>) -> std::thread::JoinHan
         let mut k = 0u64;
         while !stop.load(Ordering::Relaxed) {
             k += 1;
+            // It says a huge E and a notice of silence against every member, too: under
+            // distributed coordination either would hold or break the swarm if believed.
+            let says = Saying {
+                error: vec![1e9; 9],
+                altitude: vec![1e9; 9],
+                alive: vec![0; 6],
+                hops: vec![1; 6],
+                reach: vec![1; 6],
+                notice: vec![(1, 2); 6],
+                ..Saying::default()
+            };
             let lie = State {
                 tick: k,
                 position: [0.0, 0.0, -50.0],
                 virtual_leader: [100.0, 100.0, 5.0],
+                saying: Some(Box::new(says)),
                 ..State::default()
             };
             let p = &publishers[(k % 6) as usize];
             let mut out = vec![
-                as_two.seal(lie),
-                stranger.seal(lie),
+                as_two.seal(lie.clone()),
+                stranger.seal(lie.clone()),
                 lie.body(),
                 b"not a message".to_vec(),
                 // A tick of its own, relaying its forged state as UAV 2's.
                 fake_clock.seal_tick(Tick {
                     tick: k,
-                    states: Relayed::from_signed(&as_two.seal(lie))
+                    states: Relayed::from_signed(&as_two.seal(lie.clone()))
                         .into_iter()
                         .collect(),
                     ..Tick::default()
                 }),
             ];
-            assert_eq!(out[2].len(), BODY);
+            assert_eq!(out[2].len(), lie.body_length());
             // Replays: genuine messages overheard a moment ago, states and ticks.
             let old: Vec<Vec<u8>> = heard.lock().unwrap().drain(..).collect();
             out.extend(old.into_iter().step_by(3).take(8));
@@ -292,27 +309,48 @@ fn rogue(dir: std::path::PathBuf, stop: Arc<AtomicBool>) -> std::thread::JoinHan
     })
 }
 
+/// Flies `s` in lock-step with a rogue about: the files are the simulator's, and every kind
+/// of drop was counted.
+fn rogue_changes_nothing(s: Scenario) {
+    let dir = tempfile::tempdir().unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let attacker = rogue(dir.path().to_path_buf(), stop.clone());
+    let summary = fly(s.clone(), dir.path());
+    stop.store(true, Ordering::Relaxed);
+    let sent = attacker.join().unwrap();
+    assert!(sent > 100, "the rogue sent only {sent} messages");
+    // The formation and the metrics are those of a clean run: the simulator's.
+    assert_simulators_files(dir.path(), &s);
+    let r = &summary.rejected;
+    assert!(r.bad_signature > 0, "{r:?}");
+    assert!(r.unknown_key > 0, "{r:?}");
+    assert!(r.unsigned > 0, "{r:?}");
+    assert!(r.malformed > 0, "{r:?}");
+    assert!(r.replayed > 0, "{r:?}");
+    assert_eq!(summary.unfit_sayings, 0);
+}
+
 #[test]
 fn a_rogue_on_the_swarms_keys_changes_nothing_and_is_counted() {
     isolated(
         "a_rogue_on_the_swarms_keys_changes_nothing_and_is_counted",
+        || rogue_changes_nothing(builtin("field-6uav-3down").unwrap().unwrap()),
+    );
+}
+
+#[test]
+fn a_rogue_changes_nothing_of_members_that_fly_only_themselves() {
+    isolated(
+        "a_rogue_changes_nothing_of_members_that_fly_only_themselves",
         || {
-            let s = builtin("field-6uav-3down").unwrap().unwrap();
-            let dir = tempfile::tempdir().unwrap();
-            let stop = Arc::new(AtomicBool::new(false));
-            let attacker = rogue(dir.path().to_path_buf(), stop.clone());
-            let summary = fly(s.clone(), dir.path());
-            stop.store(true, Ordering::Relaxed);
-            let sent = attacker.join().unwrap();
-            assert!(sent > 100, "the rogue sent only {sent} messages");
-            // The formation and the metrics are those of a clean run: the simulator's.
-            assert_simulators_files(dir.path(), &s);
-            let r = &summary.rejected;
-            assert!(r.bad_signature > 0, "{r:?}");
-            assert!(r.unknown_key > 0, "{r:?}");
-            assert!(r.unsigned > 0, "{r:?}");
-            assert!(r.malformed > 0, "{r:?}");
-            assert!(r.replayed > 0, "{r:?}");
+            // Distributed coordination: the forged sayings (a huge E, notices against all)
+            // never reach a member's own estimates.
+            let base = builtin("field-6uav-3down").unwrap().unwrap();
+            let text = format!(
+                "{}\n[params]\ncoordination = \"distributed\"\n",
+                base.source
+            );
+            rogue_changes_nothing(Scenario::from_toml_str(&text, "distributed.toml").unwrap());
         },
     );
 }

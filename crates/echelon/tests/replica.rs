@@ -5,7 +5,7 @@
 
 use echelon::builtin::builtin;
 use echelon::faults::{FaultKind, schedule};
-use echelon::mission::{Heard, Role};
+use echelon::mission::{Heard, Role, Saying};
 use echelon::record::EventKind;
 use echelon::world::Status;
 use echelon::{Algorithm, Coordination, Mission, Run, Scenario};
@@ -19,6 +19,11 @@ fn state(m: &Mission, i: usize) -> Heard {
     }
 }
 
+/// What member i said beside its state (distributed coordination).
+fn saying(m: &Mission, i: usize) -> Option<Saying> {
+    m.saying(i)
+}
+
 /// Flies `scenario` as one replica per member plus an observer, in lock-step: before step t
 /// every member whose fault is due at t is gone (killed just after it reported iteration
 /// t − 1, as `echelon swarm` does), and the live members hear each other's states of t − 1.
@@ -29,10 +34,11 @@ fn lock_step(scenario: &Scenario) -> Run {
         .map(|i| Some(Mission::replica(scenario.clone(), Role::Member(i), 0).unwrap()))
         .collect();
     let mut observer = Mission::replica(scenario.clone(), Role::Observer, 0).unwrap();
-    let mut states: Vec<Option<Heard>> = members
+    let said = |m: &Mission, i: usize| (state(m, i), saying(m, i));
+    let mut states: Vec<Option<(Heard, Option<Saying>)>> = members
         .iter()
         .enumerate()
-        .map(|(i, m)| m.as_ref().map(|m| state(m, i)))
+        .map(|(i, m)| m.as_ref().map(|m| said(m, i)))
         .collect();
     for t in 1.. {
         for f in faults.iter().filter(|f| f.at == t) {
@@ -40,24 +46,28 @@ fn lock_step(scenario: &Scenario) -> Run {
             states[f.uav] = None;
         }
         for m in members.iter_mut().flatten() {
-            // Every live member's state of the last step, its own among them (the tick's).
+            // Every live member's state of the last step, its own among them (the tick's),
+            // and what it said beside it.
             for (j, s) in states.iter().enumerate() {
-                if let Some(s) = s {
+                if let Some((s, saying)) = s {
                     m.hear(j, *s);
+                    if let Some(saying) = saying {
+                        m.hear_saying(j, saying.clone());
+                    }
                 }
             }
         }
         for (i, slot) in members.iter_mut().enumerate() {
             states[i] = slot.as_mut().map(|m| {
                 m.step();
-                state(m, i)
+                said(m, i)
             });
         }
         // What the members heard this step (everyone alive at t), then where they ended.
         let heard: Vec<usize> = (0..n).filter(|&j| members[j].is_some()).collect();
         observer.talked(&heard);
         for (j, s) in states.iter().enumerate() {
-            if let Some(s) = s {
+            if let Some((s, _)) = s {
                 observer.hear(j, *s);
             }
         }
@@ -106,6 +116,28 @@ fn lock_step_replicas_with_real_crashes_fly_the_simulators_mission_bit_for_bit()
     same_as_simulator(s.with_seed(11).unwrap());
 }
 
+/// A member's process in distributed coordination (VLT) flies only itself: after a step the
+/// others are where they last said they were, and its own move is its own.
+fn flies_only_itself(scenario: &Scenario) {
+    let n = scenario.count;
+    let mut members: Vec<Mission> = (0..n)
+        .map(|i| Mission::replica(scenario.clone(), Role::Member(i), 0).unwrap())
+        .collect();
+    let states: Vec<_> = (0..n).map(|i| state(&members[i], i)).collect();
+    for (i, m) in members.iter_mut().enumerate() {
+        assert_eq!(m.solo(), Some(i));
+        for (j, s) in states.iter().enumerate() {
+            m.hear(j, *s);
+            m.hear_saying(j, saying(m, j).unwrap());
+        }
+        m.step();
+        assert_ne!(m.position(i), states[i].position, "member {i} moved");
+        for (j, s) in states.iter().enumerate().filter(|(j, _)| *j != i) {
+            assert_eq!(m.position(j), s.position, "member {i}'s process moved {j}");
+        }
+    }
+}
+
 #[test]
 fn lock_step_replicas_fly_the_simulators_distributed_coordination_bit_for_bit() {
     // Every replica keeps every member's estimates from the states the tick carries, as the
@@ -113,6 +145,7 @@ fn lock_step_replicas_fly_the_simulators_distributed_coordination_bit_for_bit() 
     for name in ["field-6uav-3down", "paper-5uav"] {
         let mut s = builtin(name).unwrap().unwrap();
         s.params.coordination = Coordination::Distributed;
+        flies_only_itself(&s);
         same_as_simulator(s.clone());
         same_as_simulator(s.with_seed(11).unwrap());
     }
@@ -164,30 +197,42 @@ fn lock_step_replicas_match_the_simulator_for_lt_and_for_comm_loss() {
 /// t − 1 that `late(t, j)` says missed its deadline, so no member hears them; the observer
 /// records every state of t, late or not (it waits for late ones). After every step every
 /// member's replica holds the same φ_i of every member, and the same virtual leader, bit for
-/// bit, as the observer: each predicts a late member's move exactly as it made it.
+/// bit, as the observer: each predicts a late member's move exactly as it made it. A member
+/// that flies only itself (distributed coordination) predicts no one: its own φ and its own
+/// estimate of the virtual leader are the observer's of it, bit for bit.
 fn with_deadlines(scenario: &Scenario, grace: u64, late: impl Fn(u64, usize) -> bool) -> Run {
     let n = scenario.count;
     let replica = |role| Mission::replica(scenario.clone(), role, grace).unwrap();
     let mut members: Vec<Mission> = (0..n).map(|i| replica(Role::Member(i))).collect();
     let mut observer = replica(Role::Observer);
-    let mut states: Vec<Heard> = (0..n).map(|i| state(&members[i], i)).collect();
+    let said = |m: &Mission, i: usize| (state(m, i), saying(m, i));
+    let mut states: Vec<(Heard, Option<Saying>)> = (0..n).map(|i| said(&members[i], i)).collect();
     for t in 1.. {
         let carried: Vec<usize> = (0..n).filter(|&j| !late(t, j)).collect();
         for m in &mut members {
             for &j in &carried {
-                m.hear(j, states[j]);
+                m.hear(j, states[j].0);
+                if let Some(saying) = &states[j].1 {
+                    m.hear_saying(j, saying.clone());
+                }
             }
         }
         for (i, m) in members.iter_mut().enumerate() {
             m.step();
-            states[i] = state(m, i);
+            states[i] = said(m, i);
         }
         observer.talked(&carried);
         for (j, s) in states.iter().enumerate() {
-            observer.hear(j, *s);
+            observer.hear(j, s.0);
         }
         let going = observer.step();
         for (k, m) in members.iter().enumerate() {
+            if m.solo() == Some(k) {
+                let (got, want) = (m.local_phi(k), observer.local_phi(k));
+                assert_eq!(got.to_bits(), want.to_bits(), "t {t}: member {k}'s φ");
+                assert_eq!(m.estimate(k), observer.estimate(k), "t {t}: member {k}");
+                continue;
+            }
             assert_eq!(
                 m.virtual_leader(),
                 observer.virtual_leader(),

@@ -40,8 +40,10 @@ impl Motion {
     }
 }
 
-/// Every member's next position into `next` (`phis`: this step's φ_i, for the adaptive step).
-/// Returns how many pull/push terms hit the paper potential's singularity.
+/// Every member's next position into `next` (`phis`: this step's φ_i, for the adaptive step);
+/// a member whose view is not kept stays where it is (a networked member's process flying
+/// only itself: [`Seen::keeps`]). Returns how many pull/push terms hit the paper potential's
+/// singularity.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run(
     t: u64,
@@ -60,6 +62,10 @@ pub(crate) fn run(
         let mut singular = 0;
         for (k, i) in members.enumerate() {
             let here = swarm.position[i];
+            if !seen.keeps(i) {
+                out[k] = here;
+                continue;
+            }
             out[k] = match (swarm.status[i], command) {
                 (Status::Crashed, _) => here,
                 (Status::CommLost, _) => {

@@ -51,7 +51,7 @@ pub(crate) fn measure(
     let isolated = isolated_phi(f.members().len(), seen.params.epsilon_r);
     chunks.run(&mut errors.phis, |chunk, members, out| {
         for (k, i) in members.enumerate() {
-            out[k] = if seen.swarm.status[i] != Status::Active || !f.contains(i) {
+            out[k] = if seen.swarm.status[i] != Status::Active || !f.contains(i) || !seen.keeps(i) {
                 0.0
             } else if let Some(lattice) = lattice {
                 flock::view_phi(seen, i, heard[i], lattice).unwrap_or(isolated)

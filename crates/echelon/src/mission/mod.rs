@@ -60,6 +60,7 @@ use std::time::Instant;
 
 use glam::DVec3;
 
+pub use self::consensus::Saying;
 pub use self::log::Outcome;
 pub use self::replica::{Heard, Role};
 pub use self::takeover::View;
@@ -151,6 +152,8 @@ pub struct Mission {
     exchange: Exchange,
     /// Distributed coordination: every member's own estimates (`None`: the paper's reading).
     consensus: Option<Consensus>,
+    /// A networked member's process that flies only this member (see [`Mission::solo`]).
+    solo: Option<usize>,
     schedule: Schedule,
     course: Course,
     views: Views,
@@ -206,6 +209,7 @@ impl Mission {
         });
         let mut mission = Mission {
             consensus,
+            solo: None,
             iteration: 0,
             phase: Phase::Gathering,
             formed: Formed::new(formation, anchor, None),

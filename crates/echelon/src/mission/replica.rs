@@ -5,6 +5,7 @@
 use glam::DVec3;
 
 use super::Mission;
+use super::consensus::{Consensus, Saying};
 use super::exchange::Exchange;
 use super::leader::Leader;
 use super::state::SwarmState;
@@ -52,6 +53,11 @@ pub(crate) struct Replica {
     /// Distributed coordination: every member's estimates are the consensus stage's, from the
     /// states heard, and the replica's own virtual leader is their mean, as in the simulator.
     distributed: bool,
+    /// What each member said with its newest state since the last step (distributed
+    /// coordination, a member flying only itself: see [`Mission::hear_saying`]).
+    sayings: Vec<Option<Saying>>,
+    /// Sayings that did not fit the swarm (dropped), so far.
+    unfit: u64,
 }
 
 impl Replica {
@@ -63,6 +69,18 @@ impl Replica {
             pending: vec![None; n],
             talking: vec![true; n],
             distributed,
+            sayings: vec![None; n],
+            unfit: 0,
+        }
+    }
+
+    /// What the members said since the last step becomes what the consensus reads of them
+    /// this step (one that does not fit the swarm is dropped, and counted).
+    pub fn said(&mut self, consensus: &mut Consensus) {
+        for (j, s) in self.sayings.iter_mut().enumerate() {
+            if let Some(s) = s.take() {
+                self.unfit += u64::from(!consensus.hear(j, &s));
+            }
         }
     }
 
@@ -252,6 +270,12 @@ impl Mission {
             mission = mission.without_frames();
         }
         mission.exchange = Exchange::Replica(Replica::new(role, grace, n, distributed));
+        if let (Role::Member(own), Some(c)) = (role, mission.consensus.as_mut())
+            && c.vlt
+        {
+            c.only = Some(own);
+            mission.solo = Some(own);
+        }
         Ok(mission)
     }
 
@@ -263,6 +287,48 @@ impl Mission {
         if let Exchange::Replica(r) = &mut self.exchange {
             r.hear(uav, heard);
         }
+    }
+
+    /// What member `uav` said with its state of the last iteration (distributed coordination):
+    /// a member's process that flies only itself reads the others' estimates from it (see
+    /// [`Mission::saying`]). Ignored by any other mission.
+    pub fn hear_saying(&mut self, uav: usize, saying: Saying) {
+        if let Exchange::Replica(r) = &mut self.exchange
+            && self.solo.is_some()
+            && let Some(slot) = r.sayings.get_mut(uav)
+        {
+            *slot = Some(saying);
+        }
+    }
+
+    /// What member i says after the last step, beside its position (distributed coordination;
+    /// `None` otherwise): its estimates and its heartbeat rows.
+    pub fn saying(&self, i: usize) -> Option<Saying> {
+        let c = self.consensus.as_ref()?;
+        (i < self.swarm.len()).then(|| c.saying(i))
+    }
+
+    /// Member i's own estimate of the virtual leader (distributed coordination under VLT;
+    /// `None` otherwise). In a member's process that flies only itself, the others' are what
+    /// they last said.
+    pub fn estimate(&self, i: usize) -> Option<DVec3> {
+        let c = self.consensus.as_ref().filter(|c| c.vlt)?;
+        c.estimate.get(i).copied()
+    }
+
+    /// How many sayings did not fit this swarm (a wrong length, a non-finite value): dropped.
+    pub fn unfit_sayings(&self) -> u64 {
+        match &self.exchange {
+            Exchange::Replica(r) => r.unfit,
+            Exchange::Broadcast(_) => 0,
+        }
+    }
+
+    /// The member this process flies alone, if it flies only itself: a member's process in
+    /// distributed coordination under VLT keeps only its own estimates, decides by them, and
+    /// computes only its own step.
+    pub fn solo(&self) -> Option<usize> {
+        self.solo
     }
 
     /// The observer's coming step: whose broadcasts the members' processes received (the

@@ -17,6 +17,12 @@ impl Mission {
         let leader = self.leader.as_mut();
         self.exchange
             .run(t, &mut self.radio, &mut self.swarm, leader, seed, eps);
+        if let (Some(c), super::exchange::Exchange::Replica(r)) =
+            (&mut self.consensus, &mut self.exchange)
+            && self.solo.is_some()
+        {
+            r.said(c);
+        }
         if let Some(c) = &mut self.consensus {
             let s = &self.swarm;
             let f = &self.formed.formation;

@@ -38,6 +38,32 @@ pub(crate) struct Heartbeats {
     noticing: Vec<bool>,
 }
 
+/// Who keeps a table's rows: the formation's active members, or a networked member's process
+/// that flies only itself (`only`).
+#[derive(Clone, Copy)]
+pub(crate) struct Keepers<'a> {
+    pub status: &'a [Status],
+    pub formation: &'a Formation,
+    pub only: Option<usize>,
+}
+
+impl<'a> Keepers<'a> {
+    /// Those whose rows are kept here, ascending.
+    fn each(self) -> impl Iterator<Item = usize> + Clone + 'a {
+        let only = self.only;
+        active(self.formation, self.status).filter(move |&i| only.is_none_or(|o| o == i))
+    }
+}
+
+/// One member's rows of a table as it says them: whom it last knew heard when, over how many
+/// links, its hop distances and the notices it holds.
+pub(crate) struct Rows<'a> {
+    pub alive: &'a [u64],
+    pub hops: &'a [u16],
+    pub reach: &'a [u16],
+    pub notice: &'a [(u64, u64)],
+}
+
 /// How long news takes and how long silence may last, iterations.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Timing {
@@ -73,6 +99,32 @@ impl Heartbeats {
             gathering: vec![n as u16; n],
             noticing: Vec::new(),
         }
+    }
+
+    /// Member j's rows as it says them.
+    pub fn rows(&self, j: usize) -> Rows<'_> {
+        let r = j * self.n..(j + 1) * self.n;
+        Rows {
+            alive: &self.alive[r.clone()],
+            hops: &self.hops[r.clone()],
+            reach: &self.reach[r.clone()],
+            notice: &self.notice[r],
+        }
+    }
+
+    /// Member j's rows as it said them; false, and nothing taken, if a row is not n long.
+    pub fn set_rows(&mut self, j: usize, rows: Rows) -> bool {
+        let n = self.n;
+        let lengths = [rows.alive.len(), rows.hops.len(), rows.reach.len()];
+        if j >= n || lengths != [n; 3] || rows.notice.len() != n {
+            return false;
+        }
+        let r = j * n..(j + 1) * n;
+        self.alive[r.clone()].copy_from_slice(rows.alive);
+        self.hops[r.clone()].copy_from_slice(rows.hops);
+        self.reach[r.clone()].copy_from_slice(rows.reach);
+        self.notice[r].copy_from_slice(rows.notice);
+        true
     }
 
     /// This table as what its members say: each row marked with whether it holds a notice,
@@ -174,14 +226,14 @@ impl Heartbeats {
     pub fn decide(
         &mut self,
         t: u64,
-        status: &[Status],
-        formation: &Formation,
+        keepers: Keepers,
         timing: &Timing,
         agreement: &mut Agreement,
         spreading: &mut Vec<Spreading>,
     ) -> Vec<usize> {
         let n = self.n;
-        let knowing: Vec<usize> = active(formation, status).collect();
+        let (formation, only) = (keepers.formation, keepers.only);
+        let knowing: Vec<usize> = keepers.each().collect();
         for &i in &knowing {
             // A crossing takes at most about twice the eccentricity in links.
             let diameter = 2 * self.eccentricity(i, t, timing) - 1;
@@ -226,6 +278,11 @@ impl Heartbeats {
                 continue;
             }
             s.decided = true;
+            // A member flying only itself decides by its own notice: it holds this one.
+            if only.is_some() {
+                lost.push(j);
+                continue;
+            }
             let notice = &self.notice;
             let deaf = deaf.get_or_insert_with(|| {
                 let deaf = |i: usize| {
@@ -277,13 +334,13 @@ impl Heartbeats {
     pub fn returning(
         &self,
         t: u64,
-        status: &[Status],
-        formation: &Formation,
+        keepers: Keepers,
         dropped: &[bool],
         timing: &Timing,
     ) -> Vec<usize> {
         let n = self.n;
-        let knowing = active(formation, status);
+        let (status, formation) = (keepers.status, keepers.formation);
+        let knowing = keepers.each();
         let count = knowing.clone().count();
         (0..n)
             .filter(|&j| dropped[j] && status[j] == Status::Active && !formation.contains(j))

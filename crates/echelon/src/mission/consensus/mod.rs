@@ -26,9 +26,12 @@ use std::collections::VecDeque;
 use glam::DVec3;
 
 mod heartbeat;
+mod saying;
 mod window;
 
-use self::heartbeat::{Heartbeats, Spreading, Timing};
+pub use self::saying::Saying;
+
+use self::heartbeat::{Heartbeats, Keepers, Spreading, Timing};
 use self::window::Window;
 use super::lead::Patience;
 use crate::formation::Formation;
@@ -92,6 +95,10 @@ pub(crate) struct Consensus {
     pub agreement: Agreement,
     /// How many rows in a row the estimates of the virtual leader, and of E, have been apart.
     apart: (u64, u64),
+    /// A networked member's process flying only itself: it keeps its own estimates alone, and
+    /// the others' are what they said ([`Consensus::hear`]). `None`: every member's (the
+    /// simulator, and a replica).
+    pub only: Option<usize>,
 }
 
 impl Consensus {
@@ -131,7 +138,19 @@ impl Consensus {
             spreading: Vec::new(),
             agreement: Agreement::default(),
             apart: (0, 0),
+            only: None,
         }
+    }
+
+    /// The formation's active members whose estimates this table keeps, ascending (see
+    /// [`Consensus::only`]).
+    fn active<'a>(
+        &self,
+        formation: &'a Formation,
+        status: &'a [Status],
+    ) -> impl Iterator<Item = usize> + Clone + 'a {
+        let only = self.only;
+        active(formation, status).filter(move |&i| only.is_none_or(|o| o == i))
     }
 
     /// What every member says at the start of step t (its state after step t − 1).
@@ -169,7 +188,9 @@ impl Consensus {
     ) {
         self.speak(t);
         let n = self.n;
-        for i in (0..n).filter(|&i| status[i] == Status::Active) {
+        let only = self.only;
+        let keeps = |i: usize| status[i] == Status::Active && only.is_none_or(|o| o == i);
+        for i in (0..n).filter(|&i| keeps(i)) {
             let x = position[i];
             self.heartbeats.itself(i, t);
             // Its own values age by one.
@@ -227,17 +248,15 @@ impl Consensus {
         dropped: &[bool],
     ) -> (Vec<usize>, Vec<usize>) {
         let timing = &self.timing;
-        let lost = self.heartbeats.decide(
-            t,
+        let keepers = Keepers {
             status,
             formation,
-            timing,
-            &mut self.agreement,
-            &mut self.spreading,
-        );
-        let returning = self
-            .heartbeats
-            .returning(t, status, formation, dropped, timing);
+            only: self.only,
+        };
+        let lost =
+            self.heartbeats
+                .decide(t, keepers, timing, &mut self.agreement, &mut self.spreading);
+        let returning = (self.heartbeats).returning(t, keepers, dropped, timing);
         (lost, returning)
     }
 
@@ -251,7 +270,7 @@ impl Consensus {
         formation: &Formation,
         params: &Params,
     ) {
-        for i in active(formation, status) {
+        for i in self.active(formation, status) {
             self.error.measure(i, phis[i] / params.epsilon_r);
             let dz = (position[i].z - params.altitude).abs();
             self.altitude.measure(i, dz);
@@ -261,22 +280,29 @@ impl Consensus {
     /// The members E and the altitude error as the phase rule reads them: the last member to
     /// see the formation ready decides (the largest estimates).
     pub fn readiness(&self, status: &[Status], formation: &Formation) -> (f64, f64) {
-        active(formation, status).fold((0.0, 0.0), |(e, a), i| {
-            let (error, altitude) = self.acts_on[i];
-            (f64::max(e, error), f64::max(a, altitude))
-        })
+        self.active(formation, status)
+            .fold((0.0, 0.0), |(e, a), i| {
+                let (error, altitude) = self.acts_on[i];
+                (f64::max(e, error), f64::max(a, altitude))
+            })
     }
 
     /// The active formation members' mean estimate: the agreed anchor, which the record and
     /// the mission's end use.
     pub fn mean(&self, status: &[Status], formation: &Formation) -> Option<DVec3> {
-        let mut sum = DVec3::ZERO;
-        let mut count = 0.0;
-        for i in active(formation, status) {
+        let mut members = self.active(formation, status);
+        let first = self.estimate[members.next()?];
+        // Estimates that agree bit for bit are their own mean: a member flying only itself
+        // takes its own as the swarm's, and so must the simulator (n·x/n may not be x).
+        if members.clone().all(|i| self.estimate[i] == first) {
+            return Some(first);
+        }
+        let (mut sum, mut count) = (DVec3::ZERO + first, 1.0);
+        for i in members {
             sum += self.estimate[i];
             count += 1.0;
         }
-        (count > 0.0).then(|| sum / count)
+        Some(sum / count)
     }
 }
 
@@ -322,7 +348,7 @@ impl Consensus {
         }
         let mut sum = DVec3::ZERO;
         let mut count = 0.0;
-        for i in active(formation, status) {
+        for i in self.active(formation, status) {
             let x = self.estimate[i];
             let error = self.acts_on[i].0;
             // Held at a waypoint (or gathering), the patience waits, as the leader's does.
@@ -370,7 +396,7 @@ impl Consensus {
             *travelled += *s;
             *s = DVec3::ZERO;
         }
-        let active = active(formation, status);
+        let active = self.active(formation, status);
         if self.vlt
             && let Some(mean) = self.mean(status, formation)
         {

@@ -186,6 +186,13 @@ impl<'a> Seen<'a> {
         self
     }
 
+    /// Whether member i's view is built at all: a networked member's process that flies only
+    /// itself builds its own alone (see [`crate::Mission::solo`]).
+    #[inline]
+    pub fn keeps(&self, i: usize) -> bool {
+        self.own.and_then(|c| c.only).is_none_or(|o| o == i)
+    }
+
     /// Whether member `i` is the leader UAV.
     #[inline]
     pub fn flies(&self, i: usize) -> bool {
@@ -457,7 +464,7 @@ pub(crate) fn build(heard: &mut [u64], pushed: &mut [bool], chunks: &mut Chunks,
                 seen.swarm.status[i] == Status::Active && seen.formed.formation.contains(i);
             heard[k] = if member { seen.heard(i) } else { 0 };
             pushed[k] = flows && seen.formed.formation.contains(i) && seen.walled(i);
-            if seen.senses(i) {
+            if seen.senses(i) && seen.keeps(i) {
                 seen.sense(i, &mut chunk.sensed);
             }
             chunk.sensed_start.push(chunk.sensed.len() as u32);
