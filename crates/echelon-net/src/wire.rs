@@ -32,13 +32,13 @@
 //! | bytes (from 96) | field | type |
 //! |---|---|---|
 //! | 0..2 | w: its windows' width | u16 |
-//! | 2..4 | reserved, 0 | u16 |
-//! | 4.. | its window of E, then of the altitude error | 2w × f64 |
-//! | then | for each member, the last iteration it knows it was heard | n × u64 |
-//! | then | over how many links that news came, then its hop distance to each | 2n × u16 |
-//! | then | the notices it holds: first notice and deadline (2⁶⁴ − 1: none) | 2n × u64 |
+//! | 2..4 | m: the notices of silence it holds | u16 |
+//! | 4.. | its window of E, then of the altitude error (one bucket an iteration of age) | 2w × f64 |
+//! | then | for each member, how many iterations before this tick it last knew it heard | n × u32 |
+//! | then | over how many links that news came, then its hop distance to each | 2n × u8 |
+//! | then | each notice: the member (ascending), the first notice and the deadline | m × (u16, u64, u64) |
 //!
-//! so the body is 100 + 16w + 28n bytes long.
+//! so the body is 100 + 16w + 6n + 18m bytes long (up to 255 members).
 //!
 //! A **tick** (kind 2, 40 bytes + the states + 64) is the swarm's clock telling everyone to take
 //! the tick's step (the swarm's time source, GPS time in a real swarm). It carries the k states
@@ -62,9 +62,11 @@ pub const MAGIC: [u8; 4] = *b"ECHL";
 pub const BODY: usize = 96;
 /// A whole state message without a saying: the body and its signature.
 pub const LENGTH: usize = BODY + SIGNATURE;
-/// The longest state message: a saying of 64 members (distributed coordination's most) with
-/// windows of up to 4,096 iterations.
-pub const LONGEST: usize = BODY + 4 + 16 * 4096 + 28 * 64 + SIGNATURE;
+/// The longest state message: a saying of 255 members, each noticed, with windows of up to
+/// 4,096 iterations (distributed coordination flies up to 64).
+pub const LONGEST: usize = BODY + 4 + 16 * 4096 + 24 * 255 + SIGNATURE;
+/// A notice not held (`(u64::MAX, u64::MAX)` in a saying's row).
+const NEVER: (u64, u64) = (u64::MAX, u64::MAX);
 /// The signature after every body.
 pub const SIGNATURE: usize = 64;
 /// The sender number of the swarm's clock.
@@ -182,7 +184,12 @@ impl Message {
                 let saying = match n {
                     0 if body.len() == BODY => None,
                     0 => return None,
-                    n => Some(Box::new(parse_saying(&body[BODY..], n, virtual_leader)?)),
+                    n => Some(Box::new(parse_saying(
+                        &body[BODY..],
+                        n,
+                        tick,
+                        virtual_leader,
+                    )?)),
                 };
                 Some(Message::State(State {
                     uav: sender,
@@ -248,7 +255,7 @@ impl Message {
                 b.extend_from_slice(&[s.status, s.phase]);
                 b.extend_from_slice(&n.to_le_bytes());
                 if let Some(y) = &s.saying {
-                    write_saying(y, &mut b);
+                    write_saying(y, s.tick, &mut b);
                 }
             }
             Message::Tick(t) => {
@@ -268,15 +275,15 @@ impl Message {
 
 impl State {
     /// A position that is a position, and a leader estimate that is one or is none (all NaN:
-    /// LT has no virtual leader); a saying's windows finite, with an estimate. Receivers drop
-    /// anything else as malformed.
+    /// LT has no virtual leader); a saying's windows finite. Receivers drop anything else as
+    /// malformed.
     pub fn is_sound(&self) -> bool {
         let v = self.virtual_leader;
         let finite = v.iter().all(|x| x.is_finite());
         let windows = |y: &Saying| y.error.iter().chain(&y.altitude).all(|x| x.is_finite());
         self.position.iter().all(|x| x.is_finite())
             && (finite || v.iter().all(|x| x.is_nan()))
-            && self.saying.as_deref().is_none_or(|y| finite && windows(y))
+            && self.saying.as_deref().is_none_or(windows)
     }
 
     /// The signed body.
@@ -286,9 +293,10 @@ impl State {
 
     /// The body's length: 96 bytes, and what it says (see the module's table).
     pub fn body_length(&self) -> usize {
-        self.saying
-            .as_ref()
-            .map_or(BODY, |y| BODY + 4 + 16 * y.error.len() + 28 * y.alive.len())
+        self.saying.as_ref().map_or(BODY, |y| {
+            let held = y.notice.iter().filter(|&&x| x != NEVER).count();
+            BODY + 4 + 16 * y.error.len() + 6 * y.alive.len() + 18 * held
+        })
     }
 
     /// Reads a body; `None` unless it is a version-4 state.
@@ -310,11 +318,16 @@ impl State {
     }
 }
 
-/// A saying of `n` members after byte 96 (`estimate`: bytes 60..84); `None` unless `bytes` is
-/// exactly one, its windows as wide as its length says and its reserved bytes 0.
-fn parse_saying(bytes: &[u8], n: usize, estimate: [f64; 3]) -> Option<Saying> {
-    let w = u16::from_le_bytes(bytes.get(..2)?.try_into().ok()?) as usize;
-    if bytes.len() != 4 + 16 * w + 28 * n || bytes[2..4] != [0, 0] || w == 0 {
+/// A saying of `n` members after byte 96 of a state of `tick` (`estimate`: bytes 60..84);
+/// `None` unless `bytes` is exactly one: its windows as wide as its length says, its notices
+/// of members in the swarm, ascending.
+fn parse_saying(bytes: &[u8], n: usize, tick: u64, estimate: [f64; 3]) -> Option<Saying> {
+    let u16_at = |k: usize| u16::from_le_bytes([bytes[k], bytes[k + 1]]) as usize;
+    if bytes.len() < 4 || n > 255 {
+        return None;
+    }
+    let (w, m) = (u16_at(0), u16_at(2));
+    if w == 0 || m > n || bytes.len() != 4 + 16 * w + 6 * n + 18 * m {
         return None;
     }
     let mut at = 4;
@@ -323,24 +336,29 @@ fn parse_saying(bytes: &[u8], n: usize, estimate: [f64; 3]) -> Option<Saying> {
         at += k;
         s
     };
-    let u64s = |b: &[u8]| -> Vec<u64> {
-        (b.chunks_exact(8))
-            .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")))
-            .collect()
-    };
-    let f64s = |b: &[u8]| -> Vec<f64> { u64s(b).into_iter().map(f64::from_bits).collect() };
-    let u16s = |b: &[u8]| -> Vec<u16> {
-        (b.chunks_exact(2))
-            .map(|c| u16::from_le_bytes(c.try_into().expect("2 bytes")))
+    let u64_of = |c: &[u8]| u64::from_le_bytes(c.try_into().expect("8 bytes"));
+    let f64s = |b: &[u8]| -> Vec<f64> {
+        b.chunks_exact(8)
+            .map(|c| f64::from_bits(u64_of(c)))
             .collect()
     };
     let error = f64s(take(8 * w));
     let altitude = f64s(take(8 * w));
-    let alive = u64s(take(8 * n));
-    let hops = u16s(take(2 * n));
-    let reach = u16s(take(2 * n));
-    let flat = u64s(take(16 * n));
-    let notice = flat.chunks_exact(2).map(|p| (p[0], p[1])).collect();
+    let alive = (take(4 * n).chunks_exact(4))
+        .map(|c| tick.wrapping_sub(u32::from_le_bytes(c.try_into().expect("4 bytes")).into()))
+        .collect();
+    let hops = take(n).iter().map(|&h| u16::from(h)).collect();
+    let reach = take(n).iter().map(|&r| u16::from(r)).collect();
+    let mut notice = vec![NEVER; n];
+    let mut last = None;
+    for e in take(18 * m).chunks_exact(18) {
+        let j = u16::from_le_bytes([e[0], e[1]]) as usize;
+        if j >= n || last.is_some_and(|l| l >= j) {
+            return None;
+        }
+        last = Some(j);
+        notice[j] = (u64_of(&e[2..10]), u64_of(&e[10..18]));
+    }
     Some(Saying {
         estimate: glam::DVec3::from_array(estimate),
         error,
@@ -352,22 +370,29 @@ fn parse_saying(bytes: &[u8], n: usize, estimate: [f64; 3]) -> Option<Saying> {
     })
 }
 
-/// The bytes of a saying after byte 96 (see the module's table).
-fn write_saying(y: &Saying, b: &mut Vec<u8>) {
+/// The bytes of a saying after byte 96 of a state of `tick` (see the module's table). News
+/// older than 2³² − 1 iterations, or more than 255 links away, is written as that old or far.
+fn write_saying(y: &Saying, tick: u64, b: &mut Vec<u8>) {
+    let held: Vec<(usize, &(u64, u64))> = y
+        .notice
+        .iter()
+        .enumerate()
+        .filter(|(_, x)| **x != NEVER)
+        .collect();
     b.extend_from_slice(&(y.error.len() as u16).to_le_bytes());
-    b.extend_from_slice(&[0, 0]);
+    b.extend_from_slice(&(held.len() as u16).to_le_bytes());
     for v in y.error.iter().chain(&y.altitude) {
         b.extend_from_slice(&v.to_le_bytes());
     }
-    for v in &y.alive {
-        b.extend_from_slice(&v.to_le_bytes());
+    for a in &y.alive {
+        let age = u32::try_from(tick.saturating_sub(*a)).unwrap_or(u32::MAX);
+        b.extend_from_slice(&age.to_le_bytes());
     }
-    for v in y.hops.iter().chain(&y.reach) {
-        b.extend_from_slice(&v.to_le_bytes());
-    }
-    for (a, d) in &y.notice {
-        b.extend_from_slice(&a.to_le_bytes());
-        b.extend_from_slice(&d.to_le_bytes());
+    b.extend(y.hops.iter().chain(&y.reach).map(|&h| h.min(255) as u8));
+    for (j, (first, deadline)) in held {
+        b.extend_from_slice(&(j as u16).to_le_bytes());
+        b.extend_from_slice(&first.to_le_bytes());
+        b.extend_from_slice(&deadline.to_le_bytes());
     }
 }
 
@@ -420,7 +445,7 @@ mod tests {
             ..s.clone()
         };
         let body = said.body();
-        assert_eq!(body.len(), 100 + 16 * 4 + 28 * 3);
+        assert_eq!(body.len(), 100 + 16 * 4 + 6 * 3 + 18);
         assert_eq!(body.len(), said.body_length());
         let back = State::parse(&body).unwrap();
         assert_eq!(back, said);
@@ -431,9 +456,11 @@ mod tests {
         // A saying cut short, or longer than it says, or with its reserved bytes set, is none.
         assert!(State::parse(&body[..body.len() - 2]).is_none());
         assert!(State::parse(&[body.as_slice(), &[0; 8]].concat()).is_none());
-        let mut reserved = body.clone();
-        reserved[98] = 1;
-        assert!(State::parse(&reserved).is_none());
+        // Notices of members past the swarm, or out of order, make no saying.
+        let mut past = body.clone();
+        let at = body.len() - 18;
+        past[at..at + 2].copy_from_slice(&3u16.to_le_bytes());
+        assert!(State::parse(&past).is_none());
         // A saying of non-finite windows is not sound.
         let mut bad = said.clone();
         bad.saying.as_mut().unwrap().error[1] = f64::NAN;

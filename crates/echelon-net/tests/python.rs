@@ -69,22 +69,24 @@ fn python_decodes_what_a_member_says_in_distributed_coordination() {
         saying: Some(Box::new(saying)),
         ..State::default()
     });
-    assert_eq!(message.len(), 100 + 16 * 3 + 28 * 2 + 64);
+    assert_eq!(message.len(), 100 + 16 * 3 + 6 * 2 + 18 + 64);
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("message.bin");
     std::fs::write(&file, message).unwrap();
     let script = r#"
 import struct, sys
 data = open(sys.argv[1], "rb").read()
+tick = struct.unpack("<Q", data[20:28])[0]
 n = struct.unpack("<H", data[94:96])[0]
-w, _ = struct.unpack("<HH", data[96:100])
+w, m = struct.unpack("<HH", data[96:100])
 at = 100
 windows = struct.unpack(f"<{2 * w}d", data[at:at + 16 * w]); at += 16 * w
-alive = struct.unpack(f"<{n}Q", data[at:at + 8 * n]); at += 8 * n
-hops_reach = struct.unpack(f"<{2 * n}H", data[at:at + 4 * n]); at += 4 * n
-notice = struct.unpack(f"<{2 * n}Q", data[at:at + 16 * n]); at += 16 * n
+ages = struct.unpack(f"<{n}I", data[at:at + 4 * n]); at += 4 * n
+hops_reach = struct.unpack(f"<{2 * n}B", data[at:at + 2 * n]); at += 2 * n
+notices = [struct.unpack("<HQQ", data[at + 18 * k:at + 18 * k + 18]) for k in range(m)]
+at += 18 * m
 assert len(data) == at + 64, (len(data), at)
-print(n, w, windows, alive, hops_reach, notice[2:])
+print(n, w, windows, tuple(tick - a for a in ages), hops_reach, notices)
 "#;
     let out = Command::new("python3")
         .arg("-c")
@@ -99,6 +101,6 @@ print(n, w, windows, alive, hops_reach, notice[2:])
     );
     assert_eq!(
         String::from_utf8_lossy(&out.stdout).trim(),
-        "2 3 (0.5, 0.25, 0.125, 0.0, 1.0, 2.0) (40, 41) (1, 0, 1, 0) (37, 42)"
+        "2 3 (0.5, 0.25, 0.125, 0.0, 1.0, 2.0) (40, 41) (1, 0, 1, 0) [(1, 37, 42)]"
     );
 }

@@ -227,6 +227,32 @@ fn six_processes_fly_the_distributed_coordination_in_lock_step_with_three_real_k
     );
 }
 
+#[test]
+fn three_processes_fly_distributed_lt_in_lock_step_each_only_itself() {
+    isolated(
+        "three_processes_fly_distributed_lt_in_lock_step_each_only_itself",
+        || {
+            // LT: each follower keeps the leader UAV's E beside its own (from what everyone
+            // says, the leader's estimate NaN on the wire), to feed its step forward.
+            let base = builtin("field-3uav-lt").unwrap().unwrap();
+            let text = format!(
+                "{}\n[params]\ncoordination = \"distributed\"\n",
+                base.source
+            );
+            let s = Scenario::from_toml_str(&text, "lt.toml").unwrap();
+            assert_eq!(s.algorithm, echelon::Algorithm::Lt);
+            let dir = tempfile::tempdir().unwrap();
+            let summary = fly(s.clone(), dir.path());
+            assert_simulators_files(dir.path(), &s);
+            assert_eq!(
+                (summary.member_stats, summary.flying_only_themselves),
+                (3, 3)
+            );
+            assert_eq!(summary.unfit_sayings, 0);
+        },
+    );
+}
+
 /// A rogue process on the swarm's keys: it forges states and ticks with its own keys, sends
 /// unsigned and unknown-sender messages and garbage, and replays what it overhears.
 fn rogue(dir: std::path::PathBuf, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<u64> {

@@ -152,7 +152,20 @@ fn lock_step_replicas_fly_the_simulators_distributed_coordination_bit_for_bit() 
     let mut lt = builtin("field-3uav-lt").unwrap().unwrap();
     lt.algorithm = Algorithm::Lt;
     lt.params.coordination = Coordination::Distributed;
-    same_as_simulator(lt);
+    flies_only_itself(&lt);
+    same_as_simulator(lt.clone());
+    // LT with a crash among the followers: they detect and re-form by their own notices.
+    let leader = Mission::new(lt.clone()).unwrap().run().lt_leader.unwrap();
+    let text = format!(
+        "{}\n[[faults]]\nat = 150\nuav = {}\nkind = \"crash\"\n",
+        lt.source,
+        (leader + 1) % lt.count
+    );
+    let mut crash = Scenario::from_toml_str(&text, "lt-crash.toml").unwrap();
+    crash.algorithm = Algorithm::Lt;
+    crash.params.coordination = Coordination::Distributed;
+    assert_eq!(crash.faults.len(), 1);
+    same_as_simulator(crash);
 }
 
 #[test]

@@ -51,42 +51,43 @@ pub(crate) fn measure(
     let isolated = isolated_phi(f.members().len(), seen.params.epsilon_r);
     chunks.run(&mut errors.phis, |chunk, members, out| {
         for (k, i) in members.enumerate() {
-            out[k] = if seen.swarm.status[i] != Status::Active || !f.contains(i) || !seen.keeps(i) {
-                0.0
-            } else if let Some(lattice) = lattice {
-                flock::view_phi(seen, i, heard[i], lattice).unwrap_or(isolated)
-            } else if seen.flies(i) {
-                // The leader UAV measures itself against its neighbours alone.
-                let list: &[_] = if seen.params.resilient {
-                    chunk.trusted_of(i)
+            out[k] =
+                if seen.swarm.status[i] != Status::Active || !f.contains(i) || !seen.measures(i) {
+                    0.0
+                } else if let Some(lattice) = lattice {
+                    flock::view_phi(seen, i, heard[i], lattice).unwrap_or(isolated)
+                } else if seen.flies(i) {
+                    // The leader UAV measures itself against its neighbours alone.
+                    let list: &[_] = if seen.params.resilient {
+                        chunk.trusted_of(i)
+                    } else {
+                        seen.neighbours(i, heard[i], seen.origin_of(i), &mut chunk.neighbours);
+                        &chunk.neighbours
+                    };
+                    let list = list.iter().map(|n| (n.position, n.desired));
+                    phi(seen.swarm.position[i], None, list).unwrap_or(isolated)
                 } else {
-                    seen.neighbours(i, heard[i], seen.origin_of(i), &mut chunk.neighbours);
-                    &chunk.neighbours
-                };
-                let list = list.iter().map(|n| (n.position, n.desired));
-                phi(seen.swarm.position[i], None, list).unwrap_or(isolated)
-            } else {
-                // φ_i needs no sensing (Eq. 22: neighbours and anchor): summed straight from
-                // the view's lists, as `formation_error` sums a built view.
-                match seen.anchor_of(i, DVec3::ZERO) {
-                    // A large swarm flows round obstacles: a member an obstacle is pushing does
-                    // not hold the whole swarm back.
-                    Some(_) if pushed[i] => 0.0,
-                    Some((anchor, _, origin)) if !seen.params.resilient => {
-                        let x = seen.swarm.position[i];
-                        let offset = f.offset(i).unwrap_or_default() - origin;
-                        let mut phi = Phi::new(x, Some((anchor, offset.length())));
-                        seen.each_heard(i, heard[i], |l, p| phi.add(p, l.desired));
-                        phi.value().unwrap_or(0.0)
-                    }
-                    Some(_) => match view(seen, heard[i], i, DVec3::ZERO, chunk, false) {
-                        Some(view) => formation_error(&view),
+                    // φ_i needs no sensing (Eq. 22: neighbours and anchor): summed straight from
+                    // the view's lists, as `formation_error` sums a built view.
+                    match seen.anchor_of(i, DVec3::ZERO) {
+                        // A large swarm flows round obstacles: a member an obstacle is pushing does
+                        // not hold the whole swarm back.
+                        Some(_) if pushed[i] => 0.0,
+                        Some((anchor, _, origin)) if !seen.params.resilient => {
+                            let x = seen.swarm.position[i];
+                            let offset = f.offset(i).unwrap_or_default() - origin;
+                            let mut phi = Phi::new(x, Some((anchor, offset.length())));
+                            seen.each_heard(i, heard[i], |l, p| phi.add(p, l.desired));
+                            phi.value().unwrap_or(0.0)
+                        }
+                        Some(_) => match view(seen, heard[i], i, DVec3::ZERO, chunk, false) {
+                            Some(view) => formation_error(&view),
+                            None => isolated,
+                        },
+                        // An LT follower that cannot hear its leader cannot place itself.
                         None => isolated,
-                    },
-                    // An LT follower that cannot hear its leader cannot place itself.
-                    None => isolated,
-                }
-            };
+                    }
+                };
         }
     });
 }

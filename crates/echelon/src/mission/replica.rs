@@ -270,10 +270,9 @@ impl Mission {
             mission = mission.without_frames();
         }
         mission.exchange = Exchange::Replica(Replica::new(role, grace, n, distributed));
-        if let (Role::Member(own), Some(c)) = (role, mission.consensus.as_mut())
-            && c.vlt
-        {
-            c.only = Some(own);
+        if let (Role::Member(own), Some(c)) = (role, mission.consensus.as_mut()) {
+            let leader = mission.leader.uav();
+            c.only = Some(super::consensus::Solo { own, leader });
             mission.solo = Some(own);
         }
         Ok(mission)
@@ -325,8 +324,9 @@ impl Mission {
     }
 
     /// The member this process flies alone, if it flies only itself: a member's process in
-    /// distributed coordination under VLT keeps only its own estimates, decides by them, and
-    /// computes only its own step.
+    /// distributed coordination keeps only its own estimates (and, under LT, the leader UAV's
+    /// E, which paces the step every follower feeds forward), decides by them, and computes
+    /// only its own step.
     pub fn solo(&self) -> Option<usize> {
         self.solo
     }

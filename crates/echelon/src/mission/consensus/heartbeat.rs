@@ -5,7 +5,7 @@
 //! agreement window plus the time a notice takes to cross the swarm as that member sees it.
 //! Every member that still holds the notice at the deadline drops the member, all at once.
 
-use super::active;
+use super::{Solo, active};
 use crate::formation::Formation;
 use crate::metrics::Agreement;
 use crate::world::Status;
@@ -38,20 +38,20 @@ pub(crate) struct Heartbeats {
     noticing: Vec<bool>,
 }
 
-/// Who keeps a table's rows: the formation's active members, or a networked member's process
-/// that flies only itself (`only`).
+/// Who keeps a table's rows: the formation's active members, or those a networked member's
+/// process that flies only itself keeps (`only`).
 #[derive(Clone, Copy)]
 pub(crate) struct Keepers<'a> {
     pub status: &'a [Status],
     pub formation: &'a Formation,
-    pub only: Option<usize>,
+    pub only: Option<Solo>,
 }
 
 impl<'a> Keepers<'a> {
     /// Those whose rows are kept here, ascending.
     fn each(self) -> impl Iterator<Item = usize> + Clone + 'a {
         let only = self.only;
-        active(self.formation, self.status).filter(move |&i| only.is_none_or(|o| o == i))
+        active(self.formation, self.status).filter(move |&i| only.is_none_or(|o| o.keeps(i)))
     }
 }
 
@@ -254,8 +254,17 @@ impl Heartbeats {
         // only once a decision is due, not every step, and as the notices stood before any.
         let mut deaf: Option<Vec<bool>> = None;
         let mut lost = Vec::new();
+        // A member flying only itself decides by its own notices alone.
+        let own: Vec<usize>;
+        let deciding: &[usize] = match only {
+            Some(o) => {
+                own = knowing.iter().copied().filter(|&i| i == o.own).collect();
+                &own
+            }
+            None => &knowing,
+        };
         for &j in formation.members() {
-            let first = knowing
+            let first = deciding
                 .iter()
                 .map(|&i| self.notice[i * n + j])
                 .min()
@@ -278,7 +287,7 @@ impl Heartbeats {
                 continue;
             }
             s.decided = true;
-            // A member flying only itself decides by its own notice: it holds this one.
+            // A member flying only itself holds this notice: it decides so.
             if only.is_some() {
                 lost.push(j);
                 continue;

@@ -95,10 +95,26 @@ pub(crate) struct Consensus {
     pub agreement: Agreement,
     /// How many rows in a row the estimates of the virtual leader, and of E, have been apart.
     apart: (u64, u64),
-    /// A networked member's process flying only itself: it keeps its own estimates alone, and
-    /// the others' are what they said ([`Consensus::hear`]). `None`: every member's (the
-    /// simulator, and a replica).
-    pub only: Option<usize>,
+    /// A networked member's process flying only itself: it keeps its own estimates alone (and
+    /// the leader UAV's E, under LT), and the others' are what they said
+    /// ([`Consensus::hear`]). `None`: every member's (the simulator, and a replica).
+    pub only: Option<Solo>,
+}
+
+/// Whose estimates a networked member's process that flies only itself keeps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Solo {
+    /// Its own member.
+    pub own: usize,
+    /// LT: the leader UAV, whose E paces the leader's step that every follower feeds forward.
+    pub leader: Option<usize>,
+}
+
+impl Solo {
+    /// Whether member i's estimates are kept.
+    pub fn keeps(self, i: usize) -> bool {
+        i == self.own || self.leader == Some(i)
+    }
 }
 
 impl Consensus {
@@ -150,7 +166,7 @@ impl Consensus {
         status: &'a [Status],
     ) -> impl Iterator<Item = usize> + Clone + 'a {
         let only = self.only;
-        active(formation, status).filter(move |&i| only.is_none_or(|o| o == i))
+        active(formation, status).filter(move |&i| only.is_none_or(|o| o.keeps(i)))
     }
 
     /// What every member says at the start of step t (its state after step t − 1).
@@ -189,7 +205,7 @@ impl Consensus {
         self.speak(t);
         let n = self.n;
         let only = self.only;
-        let keeps = |i: usize| status[i] == Status::Active && only.is_none_or(|o| o == i);
+        let keeps = |i: usize| status[i] == Status::Active && only.is_none_or(|o| o.keeps(i));
         for i in (0..n).filter(|&i| keeps(i)) {
             let x = position[i];
             self.heartbeats.itself(i, t);

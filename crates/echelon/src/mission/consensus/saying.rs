@@ -43,20 +43,22 @@ impl Consensus {
     }
 
     /// Member j said `s`: its rows become what it said, for this step's receipt to read.
-    /// False, and nothing taken, if `s` is not of this swarm's shape or its estimate is not
-    /// finite.
+    /// False, and nothing taken, if `s` is not of this swarm's shape or (VLT) its estimate is
+    /// not finite; under LT the estimate is not read.
     pub fn hear(&mut self, j: usize, s: &Saying) -> bool {
         let w = self.error.of(0).len();
         let n = self.n;
         let fits = j < n
-            && s.estimate.is_finite()
+            && (s.estimate.is_finite() || !self.vlt)
             && [s.error.len(), s.altitude.len()] == [w, w]
             && s.error.iter().chain(&s.altitude).all(|v| v.is_finite())
             && [s.alive.len(), s.hops.len(), s.reach.len(), s.notice.len()] == [n; 4];
         if !fits {
             return false;
         }
-        self.estimate[j] = s.estimate;
+        if self.vlt {
+            self.estimate[j] = s.estimate;
+        }
         self.error.set(j, &s.error);
         self.altitude.set(j, &s.altitude);
         let rows = Rows {

@@ -5,7 +5,7 @@
 
 use glam::{DVec2, DVec3};
 
-use super::consensus::Consensus;
+use super::consensus::{Consensus, Solo};
 use super::formed::Formed;
 use super::leader::Leader;
 use super::parallel::{Chunk, Chunks};
@@ -120,6 +120,8 @@ pub(crate) struct Seen<'a> {
     known_near: Option<&'a [bool]>,
     /// Distributed VLT: each member's own estimate of the virtual leader, and its own steps.
     own: Option<&'a Consensus>,
+    /// A networked member's process that flies only itself: whom it keeps.
+    solo: Option<Solo>,
     /// A yielding ring's slides this step, by member (see [`Formed::slid`]).
     slid: Option<&'a [DVec2]>,
     /// Beyond [`EXACT_MAX`] members, the push's balance distance (see
@@ -164,6 +166,7 @@ impl<'a> Seen<'a> {
             known_near: (radio.is_perfect() && own.is_none() && !index.known_near.is_empty())
                 .then_some(&index.known_near[..]),
             own,
+            solo: consensus.and_then(|c| c.only),
             slid: (!formed.sliding.is_empty()).then_some(&formed.slid[..]),
             clear_by: if swarm.len() > EXACT_MAX {
                 PushProfile::of(params).balance()
@@ -190,7 +193,15 @@ impl<'a> Seen<'a> {
     /// itself builds its own alone (see [`crate::Mission::solo`]).
     #[inline]
     pub fn keeps(&self, i: usize) -> bool {
-        self.own.and_then(|c| c.only).is_none_or(|o| o == i)
+        self.solo.is_none_or(|o| o.own == i)
+    }
+
+    /// Whether member i's φ is measured: a process that flies only itself measures its own,
+    /// and under LT the leader UAV's too (its E paces the leader's step every follower feeds
+    /// forward).
+    #[inline]
+    pub fn measures(&self, i: usize) -> bool {
+        self.solo.is_none_or(|o| o.keeps(i))
     }
 
     /// Whether member `i` is the leader UAV.
