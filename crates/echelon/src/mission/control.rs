@@ -6,7 +6,7 @@
 use glam::DVec3;
 
 use super::flock::{self, Flock};
-use super::parallel::Chunks;
+use super::parallel::{Chunk, Chunks};
 use super::sense::{Seen, view};
 use crate::control::{adaptive_step, control_for};
 use crate::dynamics::Dynamics;
@@ -41,9 +41,9 @@ impl Motion {
 }
 
 /// Every member's next position into `next` (`phis`: this step's φ_i, for the adaptive step);
-/// a member whose view is not kept stays where it is (a networked member's process flying
-/// only itself: [`Seen::keeps`]). Returns how many pull/push terms hit the paper potential's
-/// singularity.
+/// a networked member's process that flies only itself steps its own member alone, the others
+/// staying where they are ([`Seen::solo_own`]; a loop of its own, so that the simulator's
+/// loop is as it was). Returns how many pull/push terms hit the paper potential's singularity.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run(
     t: u64,
@@ -58,14 +58,10 @@ pub(crate) fn run(
 ) -> u32 {
     let p = seen.params;
     let swarm = seen.swarm;
-    chunks.run(next, |chunk, members, out| {
+    let fly = |chunk: &mut Chunk, members: std::ops::Range<usize>, out: &mut [DVec3]| {
         let mut singular = 0;
         for (k, i) in members.enumerate() {
             let here = swarm.position[i];
-            if !seen.keeps(i) {
-                out[k] = here;
-                continue;
-            }
             out[k] = match (swarm.status[i], command) {
                 (Status::Crashed, _) => here,
                 (Status::CommLost, _) => {
@@ -98,7 +94,15 @@ pub(crate) fn run(
             };
         }
         chunk.count += singular;
-    });
+    };
+    match seen.solo_own() {
+        // Only its own member flies; the others stay where they last said they were.
+        Some(own) => {
+            next.copy_from_slice(&swarm.position);
+            chunks.run_one(own, next, fly);
+        }
+        None => chunks.run(next, fly),
+    }
     chunks.take_count()
 }
 

@@ -113,6 +113,17 @@ impl Chunks {
             });
     }
 
+    /// As [`Chunks::run`] for member `i` alone, in its own chunk (`out` is `column[i..=i]`).
+    pub fn run_one<T: Send>(
+        &mut self,
+        i: usize,
+        column: &mut [T],
+        f: impl Fn(&mut Chunk, std::ops::Range<usize>, &mut [T]),
+    ) {
+        let c = &mut self.list[i / self.size];
+        f(c, i..i + 1, &mut column[i..i + 1]);
+    }
+
     /// As [`Chunks::run`] with two columns.
     pub fn run2<A: Send, B: Send>(
         &mut self,

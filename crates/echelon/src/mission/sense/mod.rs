@@ -196,6 +196,12 @@ impl<'a> Seen<'a> {
         self.solo.is_none_or(|o| o.own == i)
     }
 
+    /// The member a networked process that flies only itself flies (see [`Seen::keeps`]).
+    #[inline]
+    pub fn solo_own(&self) -> Option<usize> {
+        self.solo.map(|o| o.own)
+    }
+
     /// Whether member i's φ is measured: a process that flies only itself measures its own,
     /// and under LT the leader UAV's too (its E paces the leader's step every follower feeds
     /// forward).
