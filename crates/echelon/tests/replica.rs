@@ -319,3 +319,97 @@ fn replicas_refuse_what_the_network_cannot_make_real() {
     let e = Mission::replica(ok, Role::Member(4), 0).err().unwrap();
     assert_eq!(e.key, "count");
 }
+
+/// Flies `scenario` as members that fly only themselves, in real time without faults, for 600
+/// steps: the tick of t does not carry the states `late(t, j)` says missed it. Returns each
+/// member's process's membership changes (iteration, kind, member) and its formation at the
+/// end (its members and their slots).
+#[allow(clippy::type_complexity)]
+fn solo_runs(
+    scenario: &Scenario,
+    late: impl Fn(u64, usize) -> bool,
+) -> Vec<(
+    Vec<(u64, EventKind, Option<usize>)>,
+    Vec<(usize, Option<glam::DVec2>)>,
+)> {
+    let n = scenario.count;
+    let replica = |role| Mission::replica(scenario.clone(), role, 2).unwrap();
+    let mut members: Vec<Mission> = (0..n).map(|i| replica(Role::Member(i))).collect();
+    let said = |m: &Mission, i: usize| (state(m, i), saying(m, i));
+    let mut states: Vec<(Heard, Option<Saying>)> = (0..n).map(|i| said(&members[i], i)).collect();
+    for t in 1..=600 {
+        let carried: Vec<usize> = (0..n).filter(|&j| !late(t, j)).collect();
+        for m in &mut members {
+            for &j in &carried {
+                m.hear(j, states[j].0);
+                if let Some(saying) = &states[j].1 {
+                    m.hear_saying(j, saying.clone());
+                }
+            }
+        }
+        for (i, m) in members.iter_mut().enumerate() {
+            m.step();
+            states[i] = said(m, i);
+        }
+    }
+    let changes = [EventKind::Detected, EventKind::Rejoined];
+    members
+        .iter()
+        .map(|m| {
+            let events = (m.events().iter())
+                .filter(|e| changes.contains(&e.kind))
+                .map(|e| (e.iteration, e.kind, e.uav))
+                .collect();
+            let f = m.formation();
+            (
+                events,
+                f.members().iter().map(|&j| (j, f.offset(j))).collect(),
+            )
+        })
+        .collect()
+}
+
+/// A member whose own states miss the tick for longer than the heartbeat, while it still hears
+/// everyone, is dropped by the others and taken back when they hear it again. It holds no
+/// notice against itself (it knows it is alive), so it follows the notices the others say they
+/// hold against it, and their news of it: its process drops and takes back its own member at the
+/// same iterations as theirs do (before, it never dropped itself, and flew on in a formation the
+/// others had left).
+#[test]
+fn a_member_the_others_drop_for_silence_drops_itself_and_rejoins_with_them() {
+    let mut s = builtin("paper-5uav").unwrap().unwrap();
+    s.params.coordination = Coordination::Distributed;
+    let runs = solo_runs(&s, |t, j| j == 2 && (100..125).contains(&t));
+    let (events, _) = &runs[0];
+    assert!(
+        events
+            .iter()
+            .any(|e| e.1 == EventKind::Detected && e.2 == Some(2))
+    );
+    assert!(
+        events
+            .iter()
+            .any(|e| e.1 == EventKind::Rejoined && e.2 == Some(2))
+    );
+    for (k, (e, _)) in runs.iter().enumerate() {
+        assert_eq!(e, events, "member {k}'s process");
+    }
+}
+
+/// Open: even so, the member's process takes the new slots in a frame of its own. Each re-forms
+/// from its own estimate of the virtual leader (and plans from it), and while its states were
+/// lost the member's estimate and the others' parted; the slots they settle on differ (a turn of
+/// about 8° on this run). A re-formation would need its inputs agreed first.
+#[test]
+#[ignore = "open: a re-formation's frame comes from each member's own estimate (see the doc comment)"]
+fn a_member_the_others_drop_for_silence_takes_their_slots_when_it_rejoins() {
+    let mut s = builtin("paper-5uav").unwrap().unwrap();
+    s.params.coordination = Coordination::Distributed;
+    let runs = solo_runs(&s, |t, j| j == 2 && (100..125).contains(&t));
+    for (k, (_, f)) in runs.iter().enumerate() {
+        assert_eq!(
+            f, &runs[0].1,
+            "member {k}'s process flies another formation"
+        );
+    }
+}

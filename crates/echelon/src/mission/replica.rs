@@ -58,6 +58,9 @@ pub(crate) struct Replica {
     sayings: Vec<Option<Saying>>,
     /// Sayings that did not fit the swarm (dropped), so far.
     unfit: u64,
+    /// Whether this step's states carried its own member's: then every member that heard the
+    /// step heard it too (the tick is one for all).
+    own_carried: bool,
 }
 
 impl Replica {
@@ -71,7 +74,13 @@ impl Replica {
             distributed,
             sayings: vec![None; n],
             unfit: 0,
+            own_carried: false,
         }
+    }
+
+    /// Whether this step's states carried its own member's (see [`Replica::receive`]).
+    pub fn own_carried(&self) -> bool {
+        self.own_carried
     }
 
     /// What the members said since the last step becomes what the consensus reads of them
@@ -148,6 +157,7 @@ impl Replica {
             }
         }
         let anchor = leader.virtual_leader().unwrap_or_default();
+        self.own_carried = self.pending[own].is_some();
         for (j, slot) in self.pending.iter_mut().enumerate() {
             match slot.take() {
                 Some(h) => {

@@ -34,6 +34,14 @@ impl Mission {
                 f,
                 &self.scenario.params,
             );
+            // Its own state was in the tick, which every member heard: they have fresh news of
+            // it now (what it reads when they take it back after dropping it).
+            if let super::exchange::Exchange::Replica(r) = &self.exchange
+                && let Some(own) = self.solo
+                && r.own_carried()
+            {
+                c.heard_by_all(own, t);
+            }
         }
     }
 

@@ -335,6 +335,23 @@ impl Heartbeats {
             }
         }
         spreading.retain(|s| !s.decided);
+        // A member flying only itself holds no notice against itself (it knows it is alive),
+        // but the others may have dropped it, its own states lost on the way while it heard
+        // them: it follows what they said they hold, with the vote the simulator takes (its
+        // own to keep itself among them), or it would fly a formation they no longer fly.
+        if let Some(o) = only
+            && formation.contains(o.own)
+            && keepers.status[o.own] == Status::Active
+        {
+            let others = active(formation, keepers.status).filter(|&i| i != o.own);
+            let holding = (others.clone())
+                .filter(|&i| self.notice[i * n + o.own].1 == t)
+                .count();
+            if 2 * holding > others.count() + 1 {
+                lost.push(o.own);
+                lost.sort_unstable();
+            }
+        }
         lost
     }
 
@@ -349,15 +366,19 @@ impl Heartbeats {
     ) -> Vec<usize> {
         let n = self.n;
         let (status, formation) = (keepers.status, keepers.formation);
-        let knowing = keepers.each();
-        let count = knowing.clone().count();
+        let kept: Vec<usize> = keepers.each().collect();
+        // A member flying only itself, dropped by the others, rejoins as they take it back:
+        // by their news of it, as they said it.
+        let everyone: Vec<usize> = active(formation, status).collect();
         (0..n)
             .filter(|&j| dropped[j] && status[j] == Status::Active && !formation.contains(j))
             .filter(|&j| {
-                let fresh = (knowing.clone())
-                    .filter(|&i| t - self.alive[i * n + j] <= self.allowed(i * n + j, timing))
+                let itself = keepers.only.is_some_and(|o| o.own == j);
+                let knowing = if itself { &everyone } else { &kept };
+                let fresh = (knowing.iter())
+                    .filter(|&&i| t - self.alive[i * n + j] <= self.allowed(i * n + j, timing))
                     .count();
-                2 * fresh > count
+                2 * fresh > knowing.len()
             })
             .collect()
     }

@@ -71,6 +71,16 @@ impl Consensus {
     }
 }
 
+impl Consensus {
+    /// Every other member heard member `j` at t (a networked process's own member, whose
+    /// state the tick carried to everyone): their rows as it keeps them say so.
+    pub fn heard_by_all(&mut self, j: usize, t: u64) {
+        for i in (0..self.n).filter(|&i| i != j) {
+            self.heartbeats.heard(i, j, t);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use glam::DVec3;
