@@ -6,6 +6,25 @@ use echelon_net::roster::Sender;
 use echelon_net::wire::{LENGTH, State};
 use std::process::Command;
 
+/// What `script` prints, run by python3 on a file holding `message` (its first argument).
+fn python(script: &str, message: &[u8]) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("message.bin");
+    std::fs::write(&file, message).unwrap();
+    let out = Command::new("python3")
+        .arg("-c")
+        .arg(script)
+        .arg(&file)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).trim().to_string()
+}
+
 #[test]
 fn python_decodes_a_signed_state_with_struct() {
     let mut sender = Sender::new(4, ed25519_dalek::SigningKey::from_bytes(&[3u8; 32]));
@@ -23,9 +42,6 @@ fn python_decodes_a_signed_state_with_struct() {
         saying: None,
     });
     assert_eq!(message.len(), LENGTH);
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("message.bin");
-    std::fs::write(&file, message).unwrap();
     let script = r#"
 import struct, sys
 data = open(sys.argv[1], "rb").read()
@@ -34,19 +50,8 @@ magic, version, kind, _, uav, seq, tick, us, x, y, z, vx, vy, vz, phi, status, p
     struct.unpack("<4sBBHIQQQ3d3ddBBH", data[:96])
 print(magic.decode(), version, kind, uav, seq, tick, us, x, y, z, vx, vy, vz, phi, status, phase)
 "#;
-    let out = Command::new("python3")
-        .arg("-c")
-        .arg(script)
-        .arg(&file)
-        .output()
-        .expect("python3 runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     assert_eq!(
-        String::from_utf8_lossy(&out.stdout).trim(),
+        python(script, &message),
         "ECHL 4 1 4 2 77 1765000000123456 1.25 -3.5 5.0 0.5 0.75 5.0 0.03125 1 1"
     );
 }
@@ -70,9 +75,6 @@ fn python_decodes_what_a_member_says_in_distributed_coordination() {
         ..State::default()
     });
     assert_eq!(message.len(), 100 + 16 * 3 + 6 * 2 + 18 + 64);
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("message.bin");
-    std::fs::write(&file, message).unwrap();
     let script = r#"
 import struct, sys
 data = open(sys.argv[1], "rb").read()
@@ -88,19 +90,8 @@ at += 18 * m
 assert len(data) == at + 64, (len(data), at)
 print(n, w, windows, tuple(tick - a for a in ages), hops_reach, notices)
 "#;
-    let out = Command::new("python3")
-        .arg("-c")
-        .arg(script)
-        .arg(&file)
-        .output()
-        .expect("python3 runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     assert_eq!(
-        String::from_utf8_lossy(&out.stdout).trim(),
+        python(script, &message),
         "2 3 (0.5, 0.25, 0.125, 0.0, 1.0, 2.0) (40, 41) (1, 0, 1, 0) [(1, 37, 42)]"
     );
 }

@@ -86,6 +86,18 @@ fn fly(scenario: Scenario, out: &Path) -> Summary {
     .unwrap()
 }
 
+/// The built-in `name` with `coordination = "distributed"` added under `[params]`.
+fn distributed(name: &str) -> Scenario {
+    let base = builtin(name).unwrap().unwrap();
+    let text = format!(
+        "{}\n[params]\ncoordination = \"distributed\"\n",
+        base.source
+    );
+    let s = Scenario::from_toml_str(&text, &format!("{name}-distributed.toml")).unwrap();
+    assert_eq!(s.params.coordination, echelon::Coordination::Distributed);
+    s
+}
+
 /// The simulator's trajectory.csv, events.csv and metrics (without the timings) for `s`.
 fn simulated(s: &Scenario) -> (Vec<u8>, Vec<u8>, serde_json::Value) {
     let run = Mission::new(s.clone()).unwrap().run();
@@ -195,13 +207,7 @@ fn six_processes_fly_the_distributed_coordination_in_lock_step_with_three_real_k
             // leader, E, who is lost) from what the others said with the states the ticks
             // carry, and steps its own member alone. The observer still keeps everyone's. The
             // files are the simulator's distributed mode's.
-            let base = builtin("field-6uav-3down").unwrap().unwrap();
-            let text = format!(
-                "{}\n[params]\ncoordination = \"distributed\"\n",
-                base.source
-            );
-            let s = Scenario::from_toml_str(&text, "distributed.toml").unwrap();
-            assert_eq!(s.params.coordination, echelon::Coordination::Distributed);
+            let s = distributed("field-6uav-3down");
             let dir = tempfile::tempdir().unwrap();
             let summary = fly(s.clone(), dir.path());
             assert_simulators_files(dir.path(), &s);
@@ -234,12 +240,7 @@ fn three_processes_fly_distributed_lt_in_lock_step_each_only_itself() {
         || {
             // LT: each follower keeps the leader UAV's E beside its own (from what everyone
             // says, the leader's estimate NaN on the wire), to feed its step forward.
-            let base = builtin("field-3uav-lt").unwrap().unwrap();
-            let text = format!(
-                "{}\n[params]\ncoordination = \"distributed\"\n",
-                base.source
-            );
-            let s = Scenario::from_toml_str(&text, "lt.toml").unwrap();
+            let s = distributed("field-3uav-lt");
             assert_eq!(s.algorithm, echelon::Algorithm::Lt);
             let dir = tempfile::tempdir().unwrap();
             let summary = fly(s.clone(), dir.path());
@@ -371,12 +372,7 @@ fn a_rogue_changes_nothing_of_members_that_fly_only_themselves() {
         || {
             // Distributed coordination: the forged sayings (a huge E, notices against all)
             // never reach a member's own estimates.
-            let base = builtin("field-6uav-3down").unwrap().unwrap();
-            let text = format!(
-                "{}\n[params]\ncoordination = \"distributed\"\n",
-                base.source
-            );
-            rogue_changes_nothing(Scenario::from_toml_str(&text, "distributed.toml").unwrap());
+            rogue_changes_nothing(distributed("field-6uav-3down"));
         },
     );
 }

@@ -19,9 +19,31 @@ fn state(m: &Mission, i: usize) -> Heard {
     }
 }
 
-/// What member i said beside its state (distributed coordination).
-fn saying(m: &Mission, i: usize) -> Option<Saying> {
-    m.saying(i)
+/// What member i's process sends after a step: its state, and (distributed coordination) what
+/// it says beside it.
+fn sent(m: &Mission, i: usize) -> (Heard, Option<Saying>) {
+    (state(m, i), m.saying(i))
+}
+
+/// One real-time step of the members' processes: each hears the states (and sayings) of those
+/// in `carried`, then steps; `states` becomes what each sent.
+fn members_step(
+    members: &mut [Mission],
+    states: &mut [(Heard, Option<Saying>)],
+    carried: &[usize],
+) {
+    for m in members.iter_mut() {
+        for &j in carried {
+            m.hear(j, states[j].0);
+            if let Some(saying) = &states[j].1 {
+                m.hear_saying(j, saying.clone());
+            }
+        }
+    }
+    for (i, m) in members.iter_mut().enumerate() {
+        m.step();
+        states[i] = sent(m, i);
+    }
 }
 
 /// Flies `scenario` as one replica per member plus an observer, in lock-step: before step t
@@ -34,11 +56,10 @@ fn lock_step(scenario: &Scenario) -> Run {
         .map(|i| Some(Mission::replica(scenario.clone(), Role::Member(i), 0).unwrap()))
         .collect();
     let mut observer = Mission::replica(scenario.clone(), Role::Observer, 0).unwrap();
-    let said = |m: &Mission, i: usize| (state(m, i), saying(m, i));
     let mut states: Vec<Option<(Heard, Option<Saying>)>> = members
         .iter()
         .enumerate()
-        .map(|(i, m)| m.as_ref().map(|m| said(m, i)))
+        .map(|(i, m)| m.as_ref().map(|m| sent(m, i)))
         .collect();
     for t in 1.. {
         for f in faults.iter().filter(|f| f.at == t) {
@@ -60,7 +81,7 @@ fn lock_step(scenario: &Scenario) -> Run {
         for (i, slot) in members.iter_mut().enumerate() {
             states[i] = slot.as_mut().map(|m| {
                 m.step();
-                said(m, i)
+                sent(m, i)
             });
         }
         // What the members heard this step (everyone alive at t), then where they ended.
@@ -128,7 +149,7 @@ fn flies_only_itself(scenario: &Scenario) {
         assert_eq!(m.solo(), Some(i));
         for (j, s) in states.iter().enumerate() {
             m.hear(j, *s);
-            m.hear_saying(j, saying(m, j).unwrap());
+            m.hear_saying(j, m.saying(j).unwrap());
         }
         m.step();
         assert_ne!(m.position(i), states[i].position, "member {i} moved");
@@ -218,22 +239,10 @@ fn with_deadlines(scenario: &Scenario, grace: u64, late: impl Fn(u64, usize) -> 
     let replica = |role| Mission::replica(scenario.clone(), role, grace).unwrap();
     let mut members: Vec<Mission> = (0..n).map(|i| replica(Role::Member(i))).collect();
     let mut observer = replica(Role::Observer);
-    let said = |m: &Mission, i: usize| (state(m, i), saying(m, i));
-    let mut states: Vec<(Heard, Option<Saying>)> = (0..n).map(|i| said(&members[i], i)).collect();
+    let mut states: Vec<(Heard, Option<Saying>)> = (0..n).map(|i| sent(&members[i], i)).collect();
     for t in 1.. {
         let carried: Vec<usize> = (0..n).filter(|&j| !late(t, j)).collect();
-        for m in &mut members {
-            for &j in &carried {
-                m.hear(j, states[j].0);
-                if let Some(saying) = &states[j].1 {
-                    m.hear_saying(j, saying.clone());
-                }
-            }
-        }
-        for (i, m) in members.iter_mut().enumerate() {
-            m.step();
-            states[i] = said(m, i);
-        }
+        members_step(&mut members, &mut states, &carried);
         observer.talked(&carried);
         for (j, s) in states.iter().enumerate() {
             observer.hear(j, s.0);
@@ -335,22 +344,10 @@ fn solo_runs(
     let n = scenario.count;
     let replica = |role| Mission::replica(scenario.clone(), role, 2).unwrap();
     let mut members: Vec<Mission> = (0..n).map(|i| replica(Role::Member(i))).collect();
-    let said = |m: &Mission, i: usize| (state(m, i), saying(m, i));
-    let mut states: Vec<(Heard, Option<Saying>)> = (0..n).map(|i| said(&members[i], i)).collect();
+    let mut states: Vec<(Heard, Option<Saying>)> = (0..n).map(|i| sent(&members[i], i)).collect();
     for t in 1..=600 {
         let carried: Vec<usize> = (0..n).filter(|&j| !late(t, j)).collect();
-        for m in &mut members {
-            for &j in &carried {
-                m.hear(j, states[j].0);
-                if let Some(saying) = &states[j].1 {
-                    m.hear_saying(j, saying.clone());
-                }
-            }
-        }
-        for (i, m) in members.iter_mut().enumerate() {
-            m.step();
-            states[i] = said(m, i);
-        }
+        members_step(&mut members, &mut states, &carried);
     }
     let changes = [EventKind::Detected, EventKind::Rejoined];
     members
@@ -398,8 +395,8 @@ fn a_member_the_others_drop_for_silence_drops_itself_and_rejoins_with_them() {
 
 /// Open: even so, the member's process takes the new slots in a frame of its own. Each re-forms
 /// from its own estimate of the virtual leader (and plans from it), and while its states were
-/// lost the member's estimate and the others' parted; the slots they settle on differ (a turn of
-/// about 8° on this run). A re-formation would need its inputs agreed first.
+/// lost the member's estimate and the others' parted; the slots they settle on differ (the
+/// assertion prints both). A re-formation would need its inputs agreed first.
 #[test]
 #[ignore = "open: a re-formation's frame comes from each member's own estimate (see the doc comment)"]
 fn a_member_the_others_drop_for_silence_takes_their_slots_when_it_rejoins() {

@@ -152,8 +152,6 @@ pub struct Mission {
     exchange: Exchange,
     /// Distributed coordination: every member's own estimates (`None`: the paper's reading).
     consensus: Option<Consensus>,
-    /// A networked member's process that flies only this member (see [`Mission::solo`]).
-    solo: Option<usize>,
     schedule: Schedule,
     course: Course,
     views: Views,
@@ -209,7 +207,6 @@ impl Mission {
         });
         let mut mission = Mission {
             consensus,
-            solo: None,
             iteration: 0,
             phase: Phase::Gathering,
             formed: Formed::new(formation, anchor, None),

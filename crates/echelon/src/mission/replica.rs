@@ -283,7 +283,6 @@ impl Mission {
         if let (Role::Member(own), Some(c)) = (role, mission.consensus.as_mut()) {
             let leader = mission.leader.uav();
             c.only = Some(super::consensus::Solo { own, leader });
-            mission.solo = Some(own);
         }
         Ok(mission)
     }
@@ -302,8 +301,9 @@ impl Mission {
     /// a member's process that flies only itself reads the others' estimates from it (see
     /// [`Mission::saying`]). Ignored by any other mission.
     pub fn hear_saying(&mut self, uav: usize, saying: Saying) {
+        let solo = self.solo().is_some();
         if let Exchange::Replica(r) = &mut self.exchange
-            && self.solo.is_some()
+            && solo
             && let Some(slot) = r.sayings.get_mut(uav)
         {
             *slot = Some(saying);
@@ -338,7 +338,7 @@ impl Mission {
     /// E, which paces the step every follower feeds forward), decides by them, and computes
     /// only its own step.
     pub fn solo(&self) -> Option<usize> {
-        self.solo
+        Some(self.consensus.as_ref()?.only?.own)
     }
 
     /// The observer's coming step: whose broadcasts the members' processes received (the

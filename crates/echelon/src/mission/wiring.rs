@@ -19,7 +19,7 @@ impl Mission {
             .run(t, &mut self.radio, &mut self.swarm, leader, seed, eps);
         if let (Some(c), super::exchange::Exchange::Replica(r)) =
             (&mut self.consensus, &mut self.exchange)
-            && self.solo.is_some()
+            && c.only.is_some()
         {
             r.said(c);
         }
@@ -37,7 +37,7 @@ impl Mission {
             // Its own state was in the tick, which every member heard: they have fresh news of
             // it now (what it reads when they take it back after dropping it).
             if let super::exchange::Exchange::Replica(r) = &self.exchange
-                && let Some(own) = self.solo
+                && let Some(own) = c.only.map(|o| o.own)
                 && r.own_carried()
             {
                 c.heard_by_all(own, t);

@@ -49,9 +49,9 @@ pub(crate) struct Keepers<'a> {
 
 impl<'a> Keepers<'a> {
     /// Those whose rows are kept here, ascending.
-    fn each(self) -> impl Iterator<Item = usize> + Clone + 'a {
+    pub fn each(self) -> impl Iterator<Item = usize> + Clone + 'a {
         let only = self.only;
-        active(self.formation, self.status).filter(move |&i| only.is_none_or(|o| o.keeps(i)))
+        active(self.formation, self.status).filter(move |&i| Solo::kept(only, i))
     }
 }
 
@@ -112,19 +112,13 @@ impl Heartbeats {
         }
     }
 
-    /// Member j's rows as it said them; false, and nothing taken, if a row is not n long.
-    pub fn set_rows(&mut self, j: usize, rows: Rows) -> bool {
-        let n = self.n;
-        let lengths = [rows.alive.len(), rows.hops.len(), rows.reach.len()];
-        if j >= n || lengths != [n; 3] || rows.notice.len() != n {
-            return false;
-        }
-        let r = j * n..(j + 1) * n;
+    /// Member j's rows as it said them (each n long: [`super::Consensus::hear`] checks).
+    pub fn set_rows(&mut self, j: usize, rows: Rows) {
+        let r = j * self.n..(j + 1) * self.n;
         self.alive[r.clone()].copy_from_slice(rows.alive);
         self.hops[r.clone()].copy_from_slice(rows.hops);
         self.reach[r.clone()].copy_from_slice(rows.reach);
         self.notice[r].copy_from_slice(rows.notice);
-        true
     }
 
     /// This table as what its members say: each row marked with whether it holds a notice,
@@ -255,13 +249,12 @@ impl Heartbeats {
         let mut deaf: Option<Vec<bool>> = None;
         let mut lost = Vec::new();
         // A member flying only itself decides by its own notices alone.
-        let own: Vec<usize>;
-        let deciding: &[usize] = match only {
-            Some(o) => {
-                own = knowing.iter().copied().filter(|&i| i == o.own).collect();
-                &own
-            }
-            None => &knowing,
+        let deciding = match only {
+            Some(o) => match knowing.iter().position(|&i| i == o.own) {
+                Some(k) => &knowing[k..=k],
+                None => &[],
+            },
+            None => &knowing[..],
         };
         for &j in formation.members() {
             let first = deciding

@@ -115,6 +115,11 @@ impl Solo {
     pub fn keeps(self, i: usize) -> bool {
         i == self.own || self.leader == Some(i)
     }
+
+    /// Whether member i's estimates are kept by a table flying `only` (everyone's: `None`).
+    pub fn kept(only: Option<Solo>, i: usize) -> bool {
+        only.is_none_or(|o| o.keeps(i))
+    }
 }
 
 impl Consensus {
@@ -165,8 +170,12 @@ impl Consensus {
         formation: &'a Formation,
         status: &'a [Status],
     ) -> impl Iterator<Item = usize> + Clone + 'a {
-        let only = self.only;
-        active(formation, status).filter(move |&i| only.is_none_or(|o| o.keeps(i)))
+        let keepers = Keepers {
+            status,
+            formation,
+            only: self.only,
+        };
+        keepers.each()
     }
 
     /// What every member says at the start of step t (its state after step t − 1).
@@ -205,7 +214,7 @@ impl Consensus {
         self.speak(t);
         let n = self.n;
         let only = self.only;
-        let keeps = |i: usize| status[i] == Status::Active && only.is_none_or(|o| o.keeps(i));
+        let keeps = |i: usize| status[i] == Status::Active && Solo::kept(only, i);
         for i in (0..n).filter(|&i| keeps(i)) {
             let x = position[i];
             self.heartbeats.itself(i, t);

@@ -67,11 +67,10 @@ impl Consensus {
             reach: &s.reach,
             notice: &s.notice,
         };
-        self.heartbeats.set_rows(j, rows)
+        self.heartbeats.set_rows(j, rows);
+        true
     }
-}
 
-impl Consensus {
     /// Every other member heard member `j` at t (a networked process's own member, whose
     /// state the tick carried to everyone): their rows as it keeps them say so.
     pub fn heard_by_all(&mut self, j: usize, t: u64) {

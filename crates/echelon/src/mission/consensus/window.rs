@@ -23,17 +23,10 @@ impl Window {
         &self.buckets[i * self.width..(i + 1) * self.width]
     }
 
-    /// Member i's values as it said them; false, and nothing taken, if not a row long.
-    pub fn set(&mut self, i: usize, values: &[f64]) -> bool {
+    /// Member i's values as it said them (a row long: [`super::Consensus::hear`] checks).
+    pub fn set(&mut self, i: usize, values: &[f64]) {
         let w = self.width;
-        let Some(row) = self.buckets.get_mut(i * w..(i + 1) * w) else {
-            return false;
-        };
-        if values.len() != w {
-            return false;
-        }
-        row.copy_from_slice(values);
-        true
+        self.buckets[i * w..(i + 1) * w].copy_from_slice(values);
     }
 
     /// Member i's values are one iteration older.

@@ -207,7 +207,7 @@ impl<'a> Seen<'a> {
     /// forward).
     #[inline]
     pub fn measures(&self, i: usize) -> bool {
-        self.solo.is_none_or(|o| o.keeps(i))
+        Solo::kept(self.solo, i)
     }
 
     /// Whether member `i` is the leader UAV.
