@@ -331,8 +331,8 @@ fn replicas_refuse_what_the_network_cannot_make_real() {
 
 /// Flies `scenario` as members that fly only themselves, in real time without faults, for 600
 /// steps: the tick of t does not carry the states `late(t, j)` says missed it. Returns each
-/// member's process's membership changes (iteration, kind, member) and its formation at the
-/// end (its members and their slots).
+/// member's process's membership changes (iteration, kind, member), its formation at the end
+/// (its members and their slots) and its virtual leader after each step.
 #[allow(clippy::type_complexity)]
 fn solo_runs(
     scenario: &Scenario,
@@ -340,19 +340,25 @@ fn solo_runs(
 ) -> Vec<(
     Vec<(u64, EventKind, Option<usize>)>,
     Vec<(usize, Option<glam::DVec2>)>,
+    Vec<Option<glam::DVec3>>,
 )> {
     let n = scenario.count;
     let replica = |role| Mission::replica(scenario.clone(), role, 2).unwrap();
     let mut members: Vec<Mission> = (0..n).map(|i| replica(Role::Member(i))).collect();
     let mut states: Vec<(Heard, Option<Saying>)> = (0..n).map(|i| sent(&members[i], i)).collect();
+    let mut leaders = vec![Vec::new(); n];
     for t in 1..=600 {
         let carried: Vec<usize> = (0..n).filter(|&j| !late(t, j)).collect();
         members_step(&mut members, &mut states, &carried);
+        for (seen, m) in leaders.iter_mut().zip(&members) {
+            seen.push(m.virtual_leader());
+        }
     }
     let changes = [EventKind::Detected, EventKind::Rejoined];
     members
         .iter()
-        .map(|m| {
+        .zip(leaders)
+        .map(|(m, leaders)| {
             let events = (m.events().iter())
                 .filter(|e| changes.contains(&e.kind))
                 .map(|e| (e.iteration, e.kind, e.uav))
@@ -361,6 +367,7 @@ fn solo_runs(
             (
                 events,
                 f.members().iter().map(|&j| (j, f.offset(j))).collect(),
+                leaders,
             )
         })
         .collect()
@@ -377,7 +384,7 @@ fn a_member_the_others_drop_for_silence_drops_itself_and_rejoins_with_them() {
     let mut s = builtin("paper-5uav").unwrap().unwrap();
     s.params.coordination = Coordination::Distributed;
     let runs = solo_runs(&s, |t, j| j == 2 && (100..125).contains(&t));
-    let (events, _) = &runs[0];
+    let (events, _, _) = &runs[0];
     assert!(
         events
             .iter()
@@ -388,25 +395,41 @@ fn a_member_the_others_drop_for_silence_drops_itself_and_rejoins_with_them() {
             .iter()
             .any(|e| e.1 == EventKind::Rejoined && e.2 == Some(2))
     );
-    for (k, (e, _)) in runs.iter().enumerate() {
+    for (k, (e, _, _)) in runs.iter().enumerate() {
         assert_eq!(e, events, "member {k}'s process");
     }
 }
 
-/// Open: even so, the member's process takes the new slots in a frame of its own. Each re-forms
-/// from its own estimate of the virtual leader (and plans from it), and while its states were
-/// lost the member's estimate and the others' parted; the slots they settle on differ (the
-/// assertion prints both). A re-formation would need its inputs agreed first.
+/// Taken back, it re-forms with the others in one frame: each re-forms round its own anchor
+/// (and plans from it), so while dropped the member's process follows the formation's
+/// estimate as the members say it, instead of flying on with its own (before, its estimate and
+/// theirs had parted while its states were lost, and the slots they settled on differed in
+/// the third digit); it holds no estimate of its own then, so it pulls no one's once back.
+/// Every process ends with the same slots, and from the step that takes it back on holds the
+/// same virtual leader, bit for bit.
 #[test]
-#[ignore = "open: a re-formation's frame comes from each member's own estimate (see the doc comment)"]
 fn a_member_the_others_drop_for_silence_takes_their_slots_when_it_rejoins() {
     let mut s = builtin("paper-5uav").unwrap().unwrap();
     s.params.coordination = Coordination::Distributed;
     let runs = solo_runs(&s, |t, j| j == 2 && (100..125).contains(&t));
-    for (k, (_, f)) in runs.iter().enumerate() {
+    let rejoined = (runs[0].0.iter())
+        .find(|e| e.1 == EventKind::Rejoined)
+        .map(|e| e.0 as usize)
+        .expect("taken back");
+    for (k, (_, f, leaders)) in runs.iter().enumerate() {
         assert_eq!(
             f, &runs[0].1,
             "member {k}'s process flies another formation"
         );
+        // Rows are steps 1, 2, ...: from the step that took it back on.
+        let (mine, theirs) = (&leaders[rejoined - 1..], &runs[0].2[rejoined - 1..]);
+        if let Some(t) = (0..mine.len()).find(|&t| mine[t] != theirs[t]) {
+            panic!(
+                "member {k}'s virtual leader after step {}: {:?} against {:?}",
+                rejoined + t,
+                mine[t],
+                theirs[t]
+            );
+        }
     }
 }

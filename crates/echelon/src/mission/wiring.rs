@@ -22,6 +22,12 @@ impl Mission {
             && c.only.is_some()
         {
             r.said(c);
+            // Dropped, its member follows the formation's anchor as the members said it, so
+            // that it re-forms with them in one frame when they take it back.
+            let (s, f) = (&self.swarm, &self.formed.formation);
+            if let Some(anchor) = c.said_anchor(&s.status, f) {
+                leader.agree(anchor);
+            }
         }
         if let Some(c) = &mut self.consensus {
             let s = &self.swarm;

@@ -222,8 +222,15 @@ impl Consensus {
             self.error.age(i);
             self.altitude.age(i);
             let (own, moved) = (self.estimate[i], self.travelled[i]);
-            let (mut sum, mut count) = (own, 1.0);
+            // One dropped from the formation follows the formation's estimate and does not
+            // pull it (no estimate of its own counts while it hears a member): taken back, it
+            // holds the estimate the others hold.
             let member = formation.contains(i);
+            let (mut sum, mut count) = if member {
+                (own, 1.0)
+            } else {
+                (DVec3::ZERO, 0.0)
+            };
             for j in (0..n).filter(|&j| j != i) {
                 let Some(m) = radio.heard(i, j) else { continue };
                 if m.arrived != t || !hears(x, m.position, params.comm_range) {
@@ -237,13 +244,13 @@ impl Consensus {
                 self.error.merge(i, said.error.of(j), older);
                 self.altitude.merge(i, said.altitude.of(j), older);
                 self.heartbeats.relay(i, j, &said.heartbeats, &self.timing);
-                if self.vlt && member && formation.contains(j) {
+                if self.vlt && formation.contains(j) {
                     // Carried forward by the receiver's own steps since it was sent.
                     sum += said.estimate[j] + (moved - said.travelled[i]);
                     count += 1.0;
                 }
             }
-            if self.vlt && member {
+            if self.vlt && count > 0.0 {
                 self.estimate[i] = sum / count;
             }
             self.heartbeats.settle(i, t, &self.timing);
@@ -315,7 +322,22 @@ impl Consensus {
     /// The active formation members' mean estimate: the agreed anchor, which the record and
     /// the mission's end use.
     pub fn mean(&self, status: &[Status], formation: &Formation) -> Option<DVec3> {
-        let mut members = self.active(formation, status);
+        self.mean_of(self.active(formation, status))
+    }
+
+    /// A networked process whose own member is out of the formation (dropped): the formation
+    /// members' mean estimate as they said it this step, which is the anchor each of them
+    /// re-forms round if they take it back now. `None` while its member is in the formation,
+    /// or for a table that keeps everyone's.
+    pub fn said_anchor(&self, status: &[Status], formation: &Formation) -> Option<DVec3> {
+        let own = self.only?.own;
+        if !self.vlt || formation.contains(own) {
+            return None;
+        }
+        self.mean_of(active(formation, status))
+    }
+
+    fn mean_of(&self, mut members: impl Iterator<Item = usize> + Clone) -> Option<DVec3> {
         let first = self.estimate[members.next()?];
         // Estimates that agree bit for bit are their own mean: a member flying only itself
         // takes its own as the swarm's, and so must the simulator (n·x/n may not be x).
@@ -497,6 +519,31 @@ mod tests {
         }
         // The virtual leader the record shows is their mean.
         assert!((m.virtual_leader().unwrap() - c.estimate[0]).length() < 1e-12);
+    }
+
+    #[test]
+    fn a_member_out_of_the_formation_follows_its_estimate_and_does_not_pull_it() {
+        // Two swarms alike but for member 2, dropped from the formation in both (it still
+        // hears everyone): in one its estimate is off by 0.4 in x.
+        let dropped = || {
+            let mut m = square(DISTRIBUTED);
+            m.step();
+            m.formed.formation.remove(2);
+            m.swarm.dropped[2] = true;
+            m
+        };
+        let (mut off, mut alike) = (dropped(), dropped());
+        off.consensus.as_mut().unwrap().estimate[2].x += 0.4;
+        off.step();
+        alike.step();
+        let (a, b) = (
+            &off.consensus.as_ref().unwrap().estimate,
+            &alike.consensus.as_ref().unwrap().estimate,
+        );
+        // It counted for no one, not even itself: every estimate is the same, bit for bit,
+        // and it holds the members' own.
+        assert_eq!(a, b);
+        assert_eq!(a[2], a[0]);
     }
 
     #[test]
