@@ -222,16 +222,22 @@ impl Consensus {
             self.error.age(i);
             self.altitude.age(i);
             let (own, moved) = (self.estimate[i], self.travelled[i]);
-            // One dropped from the formation follows the formation's estimate and does not
-            // pull it (no estimate of its own counts while it hears a member): taken back, it
-            // holds the estimate the others hold.
+            // Summed in member order, its own in its place: members that heard the same hold
+            // the same, bit for bit, even where what they heard differed (one late state had
+            // parted them for good in the last digits, and each re-forms round its own). One
+            // dropped from the formation follows the formation's estimate and does not pull
+            // it (its own counts for no one while it hears a member): taken back, it holds
+            // the estimate the others hold.
             let member = formation.contains(i);
-            let (mut sum, mut count) = if member {
-                (own, 1.0)
-            } else {
-                (DVec3::ZERO, 0.0)
-            };
-            for j in (0..n).filter(|&j| j != i) {
+            let (mut sum, mut count) = (DVec3::ZERO, 0.0);
+            for j in 0..n {
+                if j == i {
+                    if member {
+                        sum += own;
+                        count += 1.0;
+                    }
+                    continue;
+                }
                 let Some(m) = radio.heard(i, j) else { continue };
                 if m.arrived != t || !hears(x, m.position, params.comm_range) {
                     continue;
@@ -519,6 +525,21 @@ mod tests {
         }
         // The virtual leader the record shows is their mean.
         assert!((m.virtual_leader().unwrap() - c.estimate[0]).length() < 1e-12);
+    }
+
+    #[test]
+    fn members_that_hear_the_same_estimates_hold_the_same_mean_bit_for_bit() {
+        let mut m = square(DISTRIBUTED);
+        m.step();
+        // Four estimates whose sum depends on the order it is taken in: summing each
+        // member's own first gave member 3 another last digit than the others.
+        let c = m.consensus.as_mut().unwrap();
+        for (e, x) in c.estimate.iter_mut().zip([0.7, 1.6, 1.1, 1.8]) {
+            e.x = x;
+        }
+        m.step();
+        let e = &m.consensus.as_ref().unwrap().estimate;
+        assert!(e.iter().all(|x| x == &e[0]), "{e:?}");
     }
 
     #[test]
