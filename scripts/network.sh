@@ -5,7 +5,9 @@
 # resized to COUNT members with COUNT/10 random crashes (a 28 x 28 box beyond 50), each run on
 # seed 3 + its index, so that the runs differ in spawn and in who is killed when. A line per
 # run: its result and network.json's figures (kills: the faults made real before the end; held:
-# the ticks the clock held for a quorum, and for how long in all). BIN defaults to
+# the ticks the clock held for a quorum, and for how long in all; ended: the iterations at
+# which the members' own missions ended; apart: the sayings that were not what the observer's
+# replica of their member held, distributed coordination). BIN defaults to
 # target/release/echelon, the SPECS to 20@20 50@20 50@10 100@10. Needs a build with the `net` feature. With KEEP=DIR set,
 # each run's directory is kept as DIR/COUNT@RATE-SEED; with COORDINATION=distributed the swarm
 # flies distributed coordination (up to 64 members).
@@ -34,9 +36,9 @@ swarm() {
   echo "$dir/swarm-$n-$seed.toml"
 }
 
-printf '%-9s %4s %8s %6s %5s %11s %7s %9s %9s %10s %8s %8s %7s %10s %s\n' spec seed arrived \
-  ticks kills held/s ready_s age_p50 age_p99 received/s heard/s cpu/mem dropped collisions \
-  max_flight_E%
+printf '%-9s %4s %8s %6s %5s %11s %7s %9s %9s %10s %8s %8s %7s %10s %13s %9s %s\n' spec seed \
+  arrived ticks kills held/s ready_s age_p50 age_p99 received/s heard/s cpu/mem dropped \
+  collisions max_flight_E% ended apart
 for spec in "${SPECS[@]}"; do
   n=${spec%@*}; rate=${spec#*@}
   for k in $(seq 0 $((RUNS - 1))); do
@@ -55,12 +57,15 @@ except (OSError, ValueError) as e:
     sys.exit()
 dropped = sum(v for k, v in net.get("rejected", {}).items() if isinstance(v, int))
 held = f"{net['held_ticks']}/{net['held_s']:.2f}"
+# The iterations at which the members' own missions ended (one figure if all at once).
+e = net.get("members_ended") or ["-", "-"]
+ended = str(e[0]) if e[0] == e[1] else f"{e[0]}-{e[1]}"
 print(f"{spec:<9} {seed:>4} {str(m['success']):>8} {net['ticks']:>6} {len(net['faults']):>5} "
       f"{held:>11} {net['mesh_s']:>7.1f} "
       f"{net['age_p50_ms']:>9.1f} {net['age_p99_ms']:>9.1f} {net['received_per_s']:>10.0f} "
       f"{net['heard_per_s']:>8.0f} "
       f"{net['cpu_pct_mean']:>7.1f}% {dropped:>7} {m['collisions']:>10} "
-      f"{m['formation_error']['max_flight_pct']:.3f}")
+      f"{m['formation_error']['max_flight_pct']:>13.3f} {ended:>9} {net.get('observer_replica_apart', 0)}")
 EOF
     if [ -n "${KEEP:-}" ]; then
       mkdir -p "$KEEP" && rm -rf "${KEEP:?}/$spec-$seed" && mv "$out" "$KEEP/$spec-$seed"

@@ -21,7 +21,7 @@ use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use echelon::mission::Phase;
+use echelon::mission::{Phase, Saying};
 use echelon::topology::agreeing_mean;
 use echelon::world::Status;
 use echelon::{Heard, Mission, Role, Scenario};
@@ -397,6 +397,7 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
     }
     drop(ready);
     stats.received = node.guard.counts;
+    stats.outcome = mission.outcome().map(|o| (o.iteration, o.reason.clone()));
     stats.flies_only_itself = mission.solo() == Some(me);
     stats.unfit_sayings = mission.unfit_sayings();
     stats.cpu_s = cpu_seconds();
@@ -491,6 +492,24 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
             if !mission.step() {
                 break 'run;
             }
+            // What each member holds after step t, for step t + 1 to start from; where it is
+            // not what the observer's replica of it holds, counted (and the first told).
+            for s in &states {
+                let Some(saying) = &s.saying else { continue };
+                let j = s.uav as usize;
+                if mission.saying(j).as_ref() != Some(&**saying) {
+                    stats.replica_apart += 1;
+                    if stats.replica_apart_first.is_none() {
+                        stats.replica_apart_first = Some((t, s.uav));
+                        let own = mission.saying(j).unwrap_or_default();
+                        eprintln!(
+                            "observer: member {j} says otherwise after step {t}: {}",
+                            apart(&own, saying)
+                        );
+                    }
+                }
+                mission.hear_saying(j, (**saying).clone());
+            }
         }
     }
     drop(ready);
@@ -522,4 +541,23 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
     write_atomic(&dir.join("metrics.json"), &metrics)?;
     node.link.close()?;
     Ok(())
+}
+
+/// Which parts of two sayings differ, for the observer's log.
+fn apart(own: &Saying, said: &Saying) -> String {
+    let parts = [
+        ("estimate", own.estimate != said.estimate),
+        ("E window", own.error != said.error),
+        ("altitude window", own.altitude != said.altitude),
+        ("news", own.alive != said.alive || own.hops != said.hops),
+        ("reach", own.reach != said.reach),
+        ("notices", own.notice != said.notice),
+    ];
+    let differ: Vec<&str> = parts.iter().filter(|p| p.1).map(|p| p.0).collect();
+    format!(
+        "{} (estimate {:?} against its replica's {:?})",
+        differ.join(", "),
+        said.estimate,
+        own.estimate
+    )
 }

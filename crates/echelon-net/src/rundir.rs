@@ -103,6 +103,10 @@ pub struct MemberStats {
     /// What others said that did not fit the swarm (dropped).
     #[serde(default)]
     pub unfit_sayings: u64,
+    /// How its own replica's mission ended, and at which iteration (none if the run ended
+    /// first).
+    #[serde(default)]
+    pub outcome: Option<(u64, String)>,
     /// The messages it heard: every member's first states, then the clock's ticks.
     pub received: Counts,
     /// The other members' states it stepped with (each came in a tick), by age.
@@ -122,6 +126,13 @@ pub struct ObserverStats {
     /// distance of one from their mean), map units; the spread per iteration is in
     /// `consensus.csv`.
     pub max_leader_spread: f64,
+    /// Distributed coordination: how many of the members' sayings differed from the
+    /// observer's own replica of them (each taken in instead, see `Mission::hear_saying`),
+    /// and the first (iteration, member) that did.
+    #[serde(default)]
+    pub replica_apart: u64,
+    #[serde(default)]
+    pub replica_apart_first: Option<(u64, u32)>,
     pub cpu_s: f64,
     pub wall_s: f64,
 }

@@ -58,6 +58,12 @@ pub struct Summary {
     pub sent_bytes_per_s: f64,
     /// Sayings the members dropped as not fitting the swarm.
     pub unfit_sayings: u64,
+    /// Sayings that were not what the observer's replica of their member held (each taken in
+    /// instead; 0 in lock-step).
+    pub observer_replica_apart: u64,
+    /// The first and last iteration at which a member's own mission ended (arrived, or not),
+    /// beside the observer's record of the run.
+    pub members_ended: Option<(u64, u64)>,
 }
 
 #[derive(Debug, Default, Serialize)]
@@ -166,5 +172,12 @@ pub(crate) fn summarise(
         flying_only_themselves: members.iter().filter(|m| m.flies_only_itself).count(),
         sent_bytes_per_s: per_s(members.iter().map(|m| m.sent_bytes).sum()),
         unfit_sayings: members.iter().map(|m| m.unfit_sayings).sum(),
+        observer_replica_apart: observer.replica_apart,
+        members_ended: {
+            let ended = members
+                .iter()
+                .filter_map(|m| m.outcome.as_ref().map(|o| o.0));
+            ended.clone().min().zip(ended.max())
+        },
     })
 }

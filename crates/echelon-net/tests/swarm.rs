@@ -229,6 +229,14 @@ fn six_processes_fly_the_distributed_coordination_in_lock_step_with_three_real_k
             assert_eq!(summary.flying_only_themselves, 3);
             assert_eq!(summary.unfit_sayings, 0);
             assert!(summary.lost_without_fault.is_empty());
+            // In lock-step what each member says is what the observer's replica of it holds,
+            // and every member's own mission ends where the record does.
+            assert_eq!(summary.observer_replica_apart, 0);
+            let end = metrics["phases"]["gathering"]["iterations"]
+                .as_u64()
+                .unwrap()
+                + metrics["phases"]["flight"]["iterations"].as_u64().unwrap();
+            assert_eq!(summary.members_ended, Some((end, end)), "{metrics}");
         },
     );
 }

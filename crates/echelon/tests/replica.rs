@@ -87,16 +87,51 @@ fn lock_step(scenario: &Scenario) -> Run {
         // What the members heard this step (everyone alive at t), then where they ended.
         let heard: Vec<usize> = (0..n).filter(|&j| members[j].is_some()).collect();
         observer.talked(&heard);
-        for (j, s) in states.iter().enumerate() {
-            if let Some((s, _)) = s {
-                observer.hear(j, *s);
-            }
-        }
-        if !observer.step() {
+        let live = states.iter().enumerate();
+        if !observe(
+            &mut observer,
+            live.filter_map(|(j, s)| Some((j, s.as_ref()?))),
+        ) {
             break;
         }
     }
     observer.finish()
+}
+
+/// The observer's step: it hears the states the members' step ended in, steps, and then takes
+/// what each member said beside its state, for the next step to start from (as the swarm's
+/// observer does). Returns whether its mission goes on, and the members whose sayings were not
+/// what the observer's replica of them held, bit for bit.
+fn observe_apart<'a>(
+    observer: &mut Mission,
+    states: impl Iterator<Item = (usize, &'a (Heard, Option<Saying>))> + Clone,
+) -> (bool, Vec<usize>) {
+    for (j, (s, _)) in states.clone() {
+        observer.hear(j, *s);
+    }
+    let going = observer.step();
+    let mut apart = Vec::new();
+    for (j, (_, saying)) in states {
+        if let Some(saying) = saying {
+            if observer.saying(j).as_ref() != Some(saying) {
+                apart.push(j);
+            }
+            observer.hear_saying(j, saying.clone());
+        }
+    }
+    (going, apart)
+}
+
+/// As `observe_apart`, where every member's process heard what the observer's replica of it
+/// heard: each says what the replica holds.
+fn observe<'a>(
+    observer: &mut Mission,
+    states: impl Iterator<Item = (usize, &'a (Heard, Option<Saying>))> + Clone,
+) -> bool {
+    let (going, apart) = observe_apart(observer, states);
+    let t = observer.iteration();
+    assert!(apart.is_empty(), "t {t}: {apart:?} said otherwise");
+    going
 }
 
 fn same_as_simulator(scenario: Scenario) {
@@ -244,10 +279,7 @@ fn with_deadlines(scenario: &Scenario, grace: u64, late: impl Fn(u64, usize) -> 
         let carried: Vec<usize> = (0..n).filter(|&j| !late(t, j)).collect();
         members_step(&mut members, &mut states, &carried);
         observer.talked(&carried);
-        for (j, s) in states.iter().enumerate() {
-            observer.hear(j, s.0);
-        }
-        let going = observer.step();
+        let going = observe(&mut observer, states.iter().enumerate());
         for (k, m) in members.iter().enumerate() {
             if m.solo() == Some(k) {
                 let (got, want) = (m.local_phi(k), observer.local_phi(k));
@@ -432,4 +464,75 @@ fn a_member_the_others_drop_for_silence_takes_their_slots_when_it_rejoins() {
             );
         }
     }
+}
+
+/// In real time a member's process can miss ticks (it steps hearing no one, not even its own
+/// state) while the ticks' lists say it heard everyone. Then what it holds is not what the
+/// observer's replica of it holds (its E window lacks the others' values of that step, its
+/// news is a step older), and a replica would stay apart from it until the window aged out.
+/// The observer takes what it said instead: from the step after the ticks it missed, its replica
+/// holds what the member holds, bit for bit, and every member's own mission ends where the
+/// observer's does.
+#[test]
+fn the_observer_holds_what_a_member_that_missed_ticks_holds() {
+    let mut s = builtin("field-6uav-3down").unwrap().unwrap();
+    s.params.coordination = Coordination::Distributed;
+    let n = s.count;
+    let faults = schedule(&s.faults, n, s.seed);
+    // Member 3's process misses the two ticks before the first loss's deadline (188).
+    let deaf = |t: u64, i: usize| i == 3 && (186..188).contains(&t);
+    let replica = |role| Mission::replica(s.clone(), role, 2).unwrap();
+    let mut members: Vec<Option<Mission>> =
+        (0..n).map(|i| Some(replica(Role::Member(i)))).collect();
+    let mut observer = replica(Role::Observer);
+    let mut states: Vec<Option<(Heard, Option<Saying>)>> = (0..n)
+        .map(|i| members[i].as_ref().map(|m| sent(m, i)))
+        .collect();
+    for t in 1..3000 {
+        for f in faults.iter().filter(|f| f.at == t) {
+            members[f.uav] = None;
+            states[f.uav] = None;
+        }
+        for (i, m) in members.iter_mut().enumerate() {
+            let Some(m) = m.as_mut().filter(|_| !deaf(t, i)) else {
+                continue;
+            };
+            for (j, (state, saying)) in states
+                .iter()
+                .enumerate()
+                .filter_map(|(j, s)| Some((j, s.as_ref()?)))
+            {
+                m.hear(j, *state);
+                if let Some(saying) = saying {
+                    m.hear_saying(j, saying.clone());
+                }
+            }
+        }
+        for (i, slot) in members.iter_mut().enumerate() {
+            states[i] = slot.as_mut().map(|m| {
+                m.step();
+                sent(m, i)
+            });
+        }
+        let heard: Vec<usize> = (0..n).filter(|&j| members[j].is_some()).collect();
+        observer.talked(&heard);
+        let live = states.iter().enumerate();
+        let (going, apart) = observe_apart(
+            &mut observer,
+            live.filter_map(|(j, s)| Some((j, s.as_ref()?))),
+        );
+        let expected: &[usize] = if deaf(t, 3) { &[3] } else { &[] };
+        assert_eq!(apart, expected, "t {t}");
+        if !going {
+            let o = observer.outcome().unwrap();
+            assert!(o.success, "{}", o.reason);
+            for (k, m) in members.iter().enumerate() {
+                let Some(m) = m else { continue };
+                let got = m.outcome().map(|g| (g.iteration, g.success));
+                assert_eq!(got, Some((o.iteration, true)), "member {k}");
+            }
+            return;
+        }
+    }
+    panic!("the observer's mission never ended");
 }

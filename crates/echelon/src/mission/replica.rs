@@ -297,13 +297,19 @@ impl Mission {
         }
     }
 
-    /// What member `uav` said with its state of the last iteration (distributed coordination):
-    /// a member's process that flies only itself reads the others' estimates from it (see
-    /// [`Mission::saying`]). Ignored by any other mission.
+    /// What member `uav` said with its state of the last iteration (distributed coordination),
+    /// read at the start of the coming step (see [`Mission::saying`]). A member's process that
+    /// flies only itself reads the others' estimates from it. The observer, told it after the
+    /// step that ended in that state, keeps what the member holds instead of its own replica of
+    /// it: in real time a member's process can step otherwise than the tick's list says (a
+    /// tick it missed, so it heard no one), and a replica it no longer matches would stay apart
+    /// from it for good. Ignored by any other mission.
     pub fn hear_saying(&mut self, uav: usize, saying: Saying) {
-        let solo = self.solo().is_some();
+        let takes = self.consensus.is_some()
+            && (self.solo().is_some()
+                || matches!(&self.exchange, Exchange::Replica(r) if r.role == Role::Observer));
         if let Exchange::Replica(r) = &mut self.exchange
-            && solo
+            && takes
             && let Some(slot) = r.sayings.get_mut(uav)
         {
             *slot = Some(saying);

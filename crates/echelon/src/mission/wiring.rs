@@ -19,7 +19,6 @@ impl Mission {
             .run(t, &mut self.radio, &mut self.swarm, leader, seed, eps);
         if let (Some(c), super::exchange::Exchange::Replica(r)) =
             (&mut self.consensus, &mut self.exchange)
-            && c.only.is_some()
         {
             r.said(c);
             // Dropped, its member follows the formation's anchor as the members said it, so
