@@ -128,7 +128,8 @@ pub struct ObserverStats {
     pub max_leader_spread: f64,
     /// Distributed coordination: how many of the members' sayings differed from the
     /// observer's own replica of them (each taken in instead, see `Mission::hear_saying`),
-    /// and the first (iteration, member) that did.
+    /// and the first (iteration, member) that did. A member whose own mission ended first
+    /// repeats its last saying, counted every step after: the first is the telling figure.
     #[serde(default)]
     pub replica_apart: u64,
     #[serde(default)]

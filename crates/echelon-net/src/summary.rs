@@ -59,10 +59,12 @@ pub struct Summary {
     /// Sayings the members dropped as not fitting the swarm.
     pub unfit_sayings: u64,
     /// Sayings that were not what the observer's replica of their member held (each taken in
-    /// instead; 0 in lock-step).
+    /// instead; 0 in lock-step). A member whose own mission ended while the observer's went on
+    /// repeats its last saying, which counts here every step after.
     pub observer_replica_apart: u64,
     /// The first and last iteration at which a member's own mission ended (arrived, or not),
-    /// beside the observer's record of the run.
+    /// beside the observer's record of the run; members still flying when the run stopped are
+    /// not in it.
     pub members_ended: Option<(u64, u64)>,
 }
 

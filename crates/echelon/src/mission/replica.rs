@@ -54,7 +54,8 @@ pub(crate) struct Replica {
     /// states heard, and the replica's own virtual leader is their mean, as in the simulator.
     distributed: bool,
     /// What each member said with its newest state since the last step (distributed
-    /// coordination, a member flying only itself: see [`Mission::hear_saying`]).
+    /// coordination, a member flying only itself and the observer: see
+    /// [`Mission::hear_saying`]).
     sayings: Vec<Option<Saying>>,
     /// Sayings that did not fit the swarm (dropped), so far.
     unfit: u64,
@@ -302,8 +303,9 @@ impl Mission {
     /// flies only itself reads the others' estimates from it. The observer, told it after the
     /// step that ended in that state, keeps what the member holds instead of its own replica of
     /// it: in real time a member's process can step otherwise than the tick's list says (a
-    /// tick it missed, so it heard no one), and a replica it no longer matches would stay apart
-    /// from it for good. Ignored by any other mission.
+    /// tick it missed, so it heard no one), and a replica it no longer matches stays apart from it
+    /// (and draws the other replicas apart) until what differed ages out. Ignored by any other
+    /// mission.
     pub fn hear_saying(&mut self, uav: usize, saying: Saying) {
         let takes = self.consensus.is_some()
             && (self.solo().is_some()

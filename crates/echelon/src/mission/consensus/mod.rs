@@ -200,8 +200,9 @@ impl Consensus {
     }
 
     /// Step t's receipt: every active member takes in what reached it this step (fresh,
-    /// linked): heartbeats and notices, the estimates of E, and (formation members) the
-    /// virtual-leader estimates, averaged with its own.
+    /// linked): heartbeats and notices, the estimates of E, and the formation members'
+    /// virtual-leader estimates, averaged with its own (a formation member) or without it (one
+    /// dropped from the formation, which follows and does not pull).
     pub fn receive(
         &mut self,
         t: u64,
@@ -331,10 +332,11 @@ impl Consensus {
         self.mean_of(self.active(formation, status))
     }
 
-    /// A networked process whose own member is out of the formation (dropped): the formation
-    /// members' mean estimate as they said it this step, which is the anchor each of them
-    /// re-forms round if they take it back now. `None` while its member is in the formation,
-    /// or for a table that keeps everyone's.
+    /// A networked process whose own member is out of the formation (dropped): the mean of
+    /// the formation members' estimates as they last said them (this step's, for those the
+    /// tick carried). Where those agree bit for bit it is the very anchor each of them re-forms
+    /// round if they take it back now. `None` while its member is in the formation, or for a
+    /// table that keeps everyone's.
     pub fn said_anchor(&self, status: &[Status], formation: &Formation) -> Option<DVec3> {
         let own = self.only?.own;
         if !self.vlt || formation.contains(own) {
