@@ -7,7 +7,8 @@
 # run: its result and network.json's figures (kills: the faults made real before the end; held:
 # the ticks the clock held for a quorum, and for how long in all; ended: the iterations at
 # which the members' own missions ended; apart: the sayings that were not what the observer's
-# replica of their member held, distributed coordination). BIN defaults to
+# replica of their member held, distributed coordination; otherwise: the members whose own
+# re-formations were not the observer's). BIN defaults to
 # target/release/echelon, the SPECS to 20@20 50@20 50@10 100@10. Needs a build with the `net` feature. With KEEP=DIR set,
 # each run's directory is kept as DIR/COUNT@RATE-SEED; with COORDINATION=distributed the swarm
 # flies distributed coordination (up to 64 members).
@@ -36,9 +37,9 @@ swarm() {
   echo "$dir/swarm-$n-$seed.toml"
 }
 
-printf '%-9s %4s %8s %6s %5s %11s %7s %9s %9s %10s %8s %8s %7s %10s %13s %9s %s\n' spec seed \
-  arrived ticks kills held/s ready_s age_p50 age_p99 received/s heard/s cpu/mem dropped \
-  collisions max_flight_E% ended apart
+printf '%-9s %4s %8s %6s %5s %11s %7s %9s %9s %10s %8s %8s %7s %10s %13s %9s %5s %s\n' spec \
+  seed arrived ticks kills held/s ready_s age_p50 age_p99 received/s heard/s cpu/mem dropped \
+  collisions max_flight_E% ended apart otherwise
 for spec in "${SPECS[@]}"; do
   n=${spec%@*}; rate=${spec#*@}
   for k in $(seq 0 $((RUNS - 1))); do
@@ -65,7 +66,8 @@ print(f"{spec:<9} {seed:>4} {str(m['success']):>8} {net['ticks']:>6} {len(net['f
       f"{net['age_p50_ms']:>9.1f} {net['age_p99_ms']:>9.1f} {net['received_per_s']:>10.0f} "
       f"{net['heard_per_s']:>8.0f} "
       f"{net['cpu_pct_mean']:>7.1f}% {dropped:>7} {m['collisions']:>10} "
-      f"{m['formation_error']['max_flight_pct']:>13.3f} {ended:>9} {net.get('observer_replica_apart', 0)}")
+      f"{m['formation_error']['max_flight_pct']:>13.3f} {ended:>9} {net.get('observer_replica_apart', 0):>5} "
+      f"{len(net.get('formed_otherwise', []))}")
 EOF
     if [ -n "${KEEP:-}" ]; then
       mkdir -p "$KEEP" && rm -rf "${KEEP:?}/$spec-$seed" && mv "$out" "$KEEP/$spec-$seed"

@@ -29,8 +29,8 @@ use glam::DVec3;
 
 use crate::roster::{Guard, Roster, Sender};
 use crate::rundir::{
-    MemberStats, ObserverStats, SwarmConfig, Topology, cpu_seconds, stats_path, write_atomic,
-    write_json,
+    MemberStats, ObserverStats, SwarmConfig, Topology, cpu_seconds, reformations, stats_path,
+    write_atomic, write_json,
 };
 use crate::transport::{Link, client_config, peer_config};
 use crate::wire::{END, Message, State, Tick, now_us};
@@ -398,6 +398,7 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
     drop(ready);
     stats.received = node.guard.counts;
     stats.outcome = mission.outcome().map(|o| (o.iteration, o.reason.clone()));
+    stats.reformations = reformations(mission.events());
     stats.flies_only_itself = mission.solo() == Some(me);
     stats.unfit_sayings = mission.unfit_sayings();
     stats.cpu_s = cpu_seconds();
@@ -532,6 +533,7 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
         echelon::output::write_scale(&run, &mut scale)?;
         write_atomic(&dir.join("formation.csv"), &scale)?;
     }
+    stats.reformations = reformations(&run.events);
     stats.cpu_s = cpu_seconds();
     stats.wall_s = started.elapsed().as_secs_f64();
     write_json(&stats_path(dir, "observer"), &stats)?;

@@ -107,6 +107,9 @@ pub struct MemberStats {
     /// first).
     #[serde(default)]
     pub outcome: Option<(u64, String)>,
+    /// Its own re-formations: (iteration, fingerprint of the slots), see [`reformations`].
+    #[serde(default)]
+    pub reformations: Vec<(u64, u64)>,
     /// The messages it heard: every member's first states, then the clock's ticks.
     pub received: Counts,
     /// The other members' states it stepped with (each came in a tick), by age.
@@ -134,8 +137,27 @@ pub struct ObserverStats {
     pub replica_apart: u64,
     #[serde(default)]
     pub replica_apart_first: Option<(u64, u32)>,
+    /// The re-formations the observer recorded, as [`MemberStats::reformations`].
+    #[serde(default)]
+    pub reformations: Vec<(u64, u64)>,
     pub cpu_s: f64,
     pub wall_s: f64,
+}
+
+/// Each re-formation among `events` (whole or in part): its iteration and a fingerprint of
+/// its record (FNV-1a of the `detail` text: shape and every slot to the last digit), so that
+/// processes that each re-formed on their own can be compared without shipping the slots.
+pub fn reformations(events: &[echelon::record::Event]) -> Vec<(u64, u64)> {
+    let reformation = echelon::record::EventKind::Reformation;
+    (events.iter().filter(|e| e.kind == reformation))
+        .map(|e| {
+            let text = e.detail.to_string();
+            let hash = (text.bytes()).fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
+                (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+            });
+            (e.iteration, hash)
+        })
+        .collect()
 }
 
 pub fn stats_path(dir: &Path, who: &str) -> PathBuf {
@@ -173,6 +195,41 @@ pub fn cpu_seconds() -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_reformation_is_fingerprinted_by_its_every_slot_and_nothing_else_counts() {
+        use echelon::builtin::builtin;
+        let s = builtin("field-6uav-3down").unwrap().unwrap();
+        let run = echelon::Mission::new(s).unwrap().run();
+        let prints = reformations(&run.events);
+        let whole = |k| run.events.iter().filter(|e| e.kind == k).count();
+        assert_eq!(prints.len(), whole(echelon::record::EventKind::Reformation));
+        assert!(
+            prints.len() >= 4,
+            "the first formation and one for each of 3 losses"
+        );
+        // One digit of one slot moved: another fingerprint, the rest as they were.
+        let mut events = run.events.clone();
+        let e = (events.iter_mut())
+            .find(|e| {
+                e.iteration == prints[1].0 && e.kind == echelon::record::EventKind::Reformation
+            })
+            .unwrap();
+        let text = e.detail.to_string();
+        let at = text
+            .rfind(|c: char| c.is_ascii_digit() && c != '9')
+            .unwrap();
+        let bumped = format!(
+            "{}{}{}",
+            &text[..at],
+            (text.as_bytes()[at] + 1) as char,
+            &text[at + 1..]
+        );
+        e.detail = echelon::record::Detail::Text(bumped);
+        let again = reformations(&events);
+        assert_ne!(again[1], prints[1]);
+        assert_eq!((again[0], &again[2..]), (prints[0], &prints[2..]));
+    }
 
     #[test]
     fn age_quantiles_come_from_the_buckets() {

@@ -66,6 +66,9 @@ pub struct Summary {
     /// beside the observer's record of the run; members still flying when the run stopped are
     /// not in it.
     pub members_ended: Option<(u64, u64)>,
+    /// The members whose own re-formations (iterations and slots, to the last digit) were not
+    /// those the observer recorded, up to where each member's mission ended.
+    pub formed_otherwise: Vec<u32>,
 }
 
 #[derive(Debug, Default, Serialize)]
@@ -175,6 +178,14 @@ pub(crate) fn summarise(
         sent_bytes_per_s: per_s(members.iter().map(|m| m.sent_bytes).sum()),
         unfit_sayings: members.iter().map(|m| m.unfit_sayings).sum(),
         observer_replica_apart: observer.replica_apart,
+        formed_otherwise: (members.iter())
+            .filter(|m| {
+                let end = m.outcome.as_ref().map_or(u64::MAX, |o| o.0);
+                let recorded = observer.reformations.iter().filter(|r| r.0 <= end);
+                !m.reformations.iter().eq(recorded)
+            })
+            .map(|m| m.uav)
+            .collect(),
         members_ended: {
             let ended = members
                 .iter()

@@ -237,6 +237,12 @@ fn six_processes_fly_the_distributed_coordination_in_lock_step_with_three_real_k
                 .unwrap()
                 + metrics["phases"]["flight"]["iterations"].as_u64().unwrap();
             assert_eq!(summary.members_ended, Some((end, end)), "{metrics}");
+            // Each survivor re-formed on its own, to the observer's slots at its iterations.
+            assert!(
+                summary.formed_otherwise.is_empty(),
+                "{:?}",
+                summary.formed_otherwise
+            );
         },
     );
 }
