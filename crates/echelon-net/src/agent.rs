@@ -398,6 +398,9 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
     drop(ready);
     stats.received = node.guard.counts;
     stats.outcome = mission.outcome().map(|o| (o.iteration, o.reason.clone()));
+    if let Some((at, reason)) = &stats.outcome {
+        eprintln!("member {uav}: its mission ended at iteration {at}: {reason}");
+    }
     stats.reformations = reformations(mission.events());
     stats.flies_only_itself = mission.solo() == Some(me);
     stats.unfit_sayings = mission.unfit_sayings();
