@@ -50,12 +50,29 @@ fn members_step(
 /// every member whose fault is due at t is gone (killed just after it reported iteration
 /// t − 1, as `echelon swarm` does), and the live members hear each other's states of t − 1.
 fn lock_step(scenario: &Scenario) -> Run {
+    let every_saying_held = |t: u64, apart: &[usize]| {
+        assert!(apart.is_empty(), "t {t}: {apart:?} said otherwise");
+    };
+    lock_step_with(scenario, 0, |_, _| false, every_saying_held).0
+}
+
+/// As `lock_step`, with `grace`, where the process of member i misses the tick of t when
+/// `deaf(t, i)` (it hears no one then, while the observer is told it heard everyone);
+/// `check(t, apart)` is called after each observer step with the members whose sayings were
+/// not what the observer's replica of them held. Returns the observer's run and the members
+/// still flying.
+fn lock_step_with(
+    scenario: &Scenario,
+    grace: u64,
+    deaf: impl Fn(u64, usize) -> bool,
+    mut check: impl FnMut(u64, &[usize]),
+) -> (Run, Vec<Option<Mission>>) {
     let n = scenario.count;
     let faults = schedule(&scenario.faults, n, scenario.seed);
-    let mut members: Vec<Option<Mission>> = (0..n)
-        .map(|i| Some(Mission::replica(scenario.clone(), Role::Member(i), 0).unwrap()))
-        .collect();
-    let mut observer = Mission::replica(scenario.clone(), Role::Observer, 0).unwrap();
+    let replica = |role| Mission::replica(scenario.clone(), role, grace).unwrap();
+    let mut members: Vec<Option<Mission>> =
+        (0..n).map(|i| Some(replica(Role::Member(i)))).collect();
+    let mut observer = replica(Role::Observer);
     let mut states: Vec<Option<(Heard, Option<Saying>)>> = members
         .iter()
         .enumerate()
@@ -66,7 +83,10 @@ fn lock_step(scenario: &Scenario) -> Run {
             members[f.uav] = None;
             states[f.uav] = None;
         }
-        for m in members.iter_mut().flatten() {
+        for (i, m) in members.iter_mut().enumerate() {
+            let Some(m) = m.as_mut().filter(|_| !deaf(t, i)) else {
+                continue;
+            };
             // Every live member's state of the last step, its own among them (the tick's),
             // and what it said beside it.
             for (j, s) in states.iter().enumerate() {
@@ -88,14 +108,16 @@ fn lock_step(scenario: &Scenario) -> Run {
         let heard: Vec<usize> = (0..n).filter(|&j| members[j].is_some()).collect();
         observer.talked(&heard);
         let live = states.iter().enumerate();
-        if !observe(
+        let (going, apart) = observe_apart(
             &mut observer,
             live.filter_map(|(j, s)| Some((j, s.as_ref()?))),
-        ) {
+        );
+        check(t, &apart);
+        if !going {
             break;
         }
     }
-    observer.finish()
+    (observer.finish(), members)
 }
 
 /// The observer's step: it hears the states the members' step ended in, steps, and then takes
@@ -477,62 +499,18 @@ fn a_member_the_others_drop_for_silence_takes_their_slots_when_it_rejoins() {
 fn the_observer_holds_what_a_member_that_missed_ticks_holds() {
     let mut s = builtin("field-6uav-3down").unwrap().unwrap();
     s.params.coordination = Coordination::Distributed;
-    let n = s.count;
-    let faults = schedule(&s.faults, n, s.seed);
     // Member 3's process misses the two ticks before the first loss's deadline (188).
     let deaf = |t: u64, i: usize| i == 3 && (186..188).contains(&t);
-    let replica = |role| Mission::replica(s.clone(), role, 2).unwrap();
-    let mut members: Vec<Option<Mission>> =
-        (0..n).map(|i| Some(replica(Role::Member(i)))).collect();
-    let mut observer = replica(Role::Observer);
-    let mut states: Vec<Option<(Heard, Option<Saying>)>> = (0..n)
-        .map(|i| members[i].as_ref().map(|m| sent(m, i)))
-        .collect();
-    for t in 1..3000 {
-        for f in faults.iter().filter(|f| f.at == t) {
-            members[f.uav] = None;
-            states[f.uav] = None;
-        }
-        for (i, m) in members.iter_mut().enumerate() {
-            let Some(m) = m.as_mut().filter(|_| !deaf(t, i)) else {
-                continue;
-            };
-            for (j, (state, saying)) in states
-                .iter()
-                .enumerate()
-                .filter_map(|(j, s)| Some((j, s.as_ref()?)))
-            {
-                m.hear(j, *state);
-                if let Some(saying) = saying {
-                    m.hear_saying(j, saying.clone());
-                }
-            }
-        }
-        for (i, slot) in members.iter_mut().enumerate() {
-            states[i] = slot.as_mut().map(|m| {
-                m.step();
-                sent(m, i)
-            });
-        }
-        let heard: Vec<usize> = (0..n).filter(|&j| members[j].is_some()).collect();
-        observer.talked(&heard);
-        let live = states.iter().enumerate();
-        let (going, apart) = observe_apart(
-            &mut observer,
-            live.filter_map(|(j, s)| Some((j, s.as_ref()?))),
-        );
+    let only_while_deaf = |t: u64, apart: &[usize]| {
         let expected: &[usize] = if deaf(t, 3) { &[3] } else { &[] };
         assert_eq!(apart, expected, "t {t}");
-        if !going {
-            let o = observer.outcome().unwrap();
-            assert!(o.success, "{}", o.reason);
-            for (k, m) in members.iter().enumerate() {
-                let Some(m) = m else { continue };
-                let got = m.outcome().map(|g| (g.iteration, g.success));
-                assert_eq!(got, Some((o.iteration, true)), "member {k}");
-            }
-            return;
-        }
+    };
+    let (run, members) = lock_step_with(&s, 2, deaf, only_while_deaf);
+    let o = &run.outcome;
+    assert!(o.success, "{}", o.reason);
+    for (k, m) in members.iter().enumerate() {
+        let Some(m) = m else { continue };
+        let got = m.outcome().map(|g| (g.iteration, g.success));
+        assert_eq!(got, Some((o.iteration, true)), "member {k}");
     }
-    panic!("the observer's mission never ended");
 }
