@@ -501,15 +501,13 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
             for s in &states {
                 let Some(saying) = &s.saying else { continue };
                 let j = s.uav as usize;
-                if mission.saying(j).as_ref() != Some(&**saying) {
+                let own = mission.saying(j).unwrap_or_default();
+                if own != **saying {
                     stats.replica_apart += 1;
                     if stats.replica_apart_first.is_none() {
                         stats.replica_apart_first = Some((t, s.uav));
-                        let own = mission.saying(j).unwrap_or_default();
-                        eprintln!(
-                            "observer: member {j} says otherwise after step {t}: {}",
-                            apart(&own, saying)
-                        );
+                        let parts = apart(&own, saying);
+                        eprintln!("observer: member {j} says otherwise after step {t}: {parts}");
                     }
                 }
                 mission.hear_saying(j, (**saying).clone());

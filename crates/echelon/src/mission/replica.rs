@@ -307,11 +307,10 @@ impl Mission {
     /// (and draws the other replicas apart) until what differed ages out. Ignored by any other
     /// mission.
     pub fn hear_saying(&mut self, uav: usize, saying: Saying) {
-        let takes = self.consensus.is_some()
-            && (self.solo().is_some()
-                || matches!(&self.exchange, Exchange::Replica(r) if r.role == Role::Observer));
+        // Under distributed coordination every replica is one of the two: a member's process
+        // flies only itself (see `Mission::replica`), or it is the observer.
         if let Exchange::Replica(r) = &mut self.exchange
-            && takes
+            && self.consensus.is_some()
             && let Some(slot) = r.sayings.get_mut(uav)
         {
             *slot = Some(saying);
