@@ -359,19 +359,21 @@ impl Heartbeats {
     ) -> Vec<usize> {
         let n = self.n;
         let (status, formation) = (keepers.status, keepers.formation);
-        let kept: Vec<usize> = keepers.each().collect();
-        // A member flying only itself, dropped by the others, rejoins as they take it back:
-        // by their news of it, as they said it.
-        let everyone: Vec<usize> = active(formation, status).collect();
         (0..n)
             .filter(|&j| dropped[j] && status[j] == Status::Active && !formation.contains(j))
             .filter(|&j| {
-                let itself = keepers.only.is_some_and(|o| o.own == j);
-                let knowing = if itself { &everyone } else { &kept };
-                let fresh = (knowing.iter())
-                    .filter(|&&i| t - self.alive[i * n + j] <= self.allowed(i * n + j, timing))
-                    .count();
-                2 * fresh > knowing.len()
+                let fresh =
+                    |i: &usize| t - self.alive[i * n + j] <= self.allowed(i * n + j, timing);
+                // A member flying only itself, dropped by the others, rejoins as they take it
+                // back: by their news of it, as they said it.
+                let (fresh, of) = if keepers.only.is_some_and(|o| o.own == j) {
+                    let everyone = active(formation, status);
+                    (everyone.clone().filter(fresh).count(), everyone.count())
+                } else {
+                    let kept = keepers.each();
+                    (kept.clone().filter(fresh).count(), kept.count())
+                };
+                2 * fresh > of
             })
             .collect()
     }
