@@ -96,10 +96,15 @@ fn bodies(
         };
         let gap = from - s.position;
         let r = gap.length();
+        let allowed = ((r - safe) * share).max(0.0);
+        // A step shorter than the allowance cannot close in by more, whatever its direction
+        // (the margin covers the dot product's rounding): the bound holds as the step is.
+        if own.length_squared() * (1.0 + 1e-9) < allowed * allowed {
+            continue;
+        }
         let Some(away) = gap.try_normalize() else {
             continue;
         };
-        let allowed = ((r - safe) * share).max(0.0);
         let closing = -own.dot(away);
         if closing > allowed {
             broken |= closing > allowed + KEPT;
