@@ -69,6 +69,10 @@ fn steady(scenario: Scenario, warm_up: u64, steps: u64) -> (u64, u64) {
 // One test: the count is the whole process's, and the harness allocates for a test that ends.
 #[test]
 fn a_steady_flight_step_allocates_nothing() {
+    // Every worker of rayon's pool up first: each allocates as it starts, and a loaded machine
+    // can delay that into the counted steps (once 4 allocations in 339 steps, from nothing the
+    // step did).
+    rayon::broadcast(|_| ());
     // The paper's swarm, frames off (the paper's complete graph, one thread).
     let scenario = builtin("field-6uav-3down").unwrap().unwrap();
     let (counted, allocated) = steady(scenario, 20, 400);
