@@ -132,6 +132,35 @@ fn a_silence_shorter_than_the_agreement_is_refuted_and_a_longer_one_drops_and_re
     assert_eq!(cut_off(30, "distributed"), (1, 1));
 }
 
+/// A Byzantine member under distributed coordination lies in what it says of the swarm too
+/// (its estimate off as its position is, its E as large as its lie): believed, its E alone
+/// holds every member's virtual leader. The resilient mode keeps its estimates out as it keeps
+/// its position out: the swarm arrives in the 2 % band, and the estimates agree.
+#[test]
+fn the_resilient_mode_keeps_a_liars_estimates_out_of_a_distributed_swarm() {
+    let text = builtin("field-6uav-3down").unwrap().unwrap().source;
+    let cut = &text[..text.find("[[faults]]").unwrap()];
+    for lie in ["offset", "random", "pull"] {
+        let text =
+            format!("{cut}[[faults]]\nat = 60\nuav = 2\nkind = \"byzantine\"\nlie = \"{lie}\"\n")
+                .replacen("[swarm]", "[params]\nresilient = true\n\n[swarm]", 1);
+        let s = distributed(scenario(&text));
+        for seed in 0..3 {
+            let r = fly(s.clone().with_seed(seed).unwrap());
+            let m = &r.metrics;
+            assert!(m.success, "{lie} seed {seed}: {}", r.outcome.reason);
+            assert_eq!(m.collisions, 0, "{lie} seed {seed}");
+            let e = m.formation_error.max_flight_pct.unwrap();
+            assert!(e < 2.0, "{lie} seed {seed}: E {e} %");
+            let a = m.agreement.unwrap();
+            assert!(
+                a.virtual_leader_spread_max < 1e-9,
+                "{lie} seed {seed}: {a:?}"
+            );
+        }
+    }
+}
+
 #[test]
 fn leader_tracking_without_its_leader_fails_in_distributed_mode_too() {
     let d = fly(distributed(builtin("leader-loss").unwrap().unwrap()));

@@ -45,6 +45,15 @@ impl Exchange {
         }
     }
 
+    /// Where the members said they were this step, when one of them lies (the simulator's
+    /// broadcast; a networked swarm refuses liars).
+    pub fn claimed(&self) -> Option<&[DVec3]> {
+        match self {
+            Exchange::Broadcast(b) if !b.said.is_empty() => Some(&b.said),
+            _ => None,
+        }
+    }
+
     /// Where the step ends: a networked observer takes where the members said they are.
     pub fn settle(&mut self, next: &mut [DVec3], swarm: &SwarmState, leader: &mut dyn Leader) {
         if let Exchange::Replica(r) = self {
@@ -68,6 +77,7 @@ impl Broadcast {
         let talking = |i: usize| status[i] == Status::Active;
         let anchor = leader.virtual_leader().unwrap_or_default();
         if swarm.lies.iter().all(Option::is_none) {
+            self.said.clear();
             radio.transmit(t, &swarm.position, anchor, talking, talking);
             return;
         }

@@ -31,11 +31,16 @@ impl Mission {
         if let Some(c) = &mut self.consensus {
             let s = &self.swarm;
             let f = &self.formed.formation;
+            let claims = (self.exchange.claimed()).map(|positions| super::consensus::Claims {
+                lies: &s.lies,
+                positions,
+            });
             c.receive(
                 t,
                 &self.radio,
                 &s.status,
                 &s.position,
+                claims,
                 f,
                 &self.scenario.params,
             );

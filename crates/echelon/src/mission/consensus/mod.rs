@@ -25,14 +25,17 @@ use std::collections::VecDeque;
 
 use glam::DVec3;
 
+mod byzantine;
 mod course;
 mod heartbeat;
 mod saying;
 mod window;
 
+pub(crate) use self::byzantine::Claims;
 pub(crate) use self::course::Route;
 pub use self::saying::Saying;
 
+use self::byzantine::Scratch;
 use self::heartbeat::{Heartbeats, Keepers, Spreading, Timing};
 use self::window::Window;
 use super::lead::Patience;
@@ -80,6 +83,11 @@ pub(crate) struct Consensus {
     /// merged in for what it says next. Acting on what was heard, members that heard the same
     /// act alike: in a complete graph every one paces the virtual leader identically.
     pub acts_on: Vec<(f64, f64)>,
+    /// Each member's own E and altitude error, as it last measured them.
+    own: Vec<(f64, f64)>,
+    /// The resilient mode: what is heard is filtered (see [`byzantine`]), and a member's
+    /// readiness counts its own errors beside what it acts on.
+    resilient: bool,
     heartbeats: Heartbeats,
     said: VecDeque<Said>,
     keep: usize,
@@ -101,6 +109,7 @@ pub(crate) struct Consensus {
     /// the leader UAV's E, under LT), and the others' are what they said
     /// ([`Consensus::hear`]). `None`: every member's (the simulator, and a replica).
     pub only: Option<Solo>,
+    scratch: Scratch,
 }
 
 /// Whose estimates a networked member's process that flies only itself keeps.
@@ -144,6 +153,8 @@ impl Consensus {
             error: Window::new(n, widest),
             altitude: Window::new(n, widest),
             acts_on: vec![(0.0, 0.0); n],
+            own: vec![(0.0, 0.0); n],
+            resilient: params.resilient,
             heartbeats: Heartbeats::new(n),
             said: VecDeque::with_capacity(keep + 1),
             keep,
@@ -162,6 +173,7 @@ impl Consensus {
             agreement: Agreement::default(),
             apart: (0, 0),
             only: None,
+            scratch: Scratch::default(),
         }
     }
 
@@ -204,17 +216,25 @@ impl Consensus {
     /// Step t's receipt: every active member takes in what reached it this step (fresh,
     /// linked): heartbeats and notices, the estimates of E, and the formation members'
     /// virtual-leader estimates, averaged with its own (a formation member) or without it (one
-    /// dropped from the formation, which follows and does not pull).
+    /// dropped from the formation, which follows and does not pull). `claims`: where the
+    /// members said they were, when one lies (its estimates lie too, see [`byzantine`]); the
+    /// resilient mode filters what is heard.
+    #[allow(clippy::too_many_arguments)]
     pub fn receive(
         &mut self,
         t: u64,
         radio: &Radio,
         status: &[Status],
         position: &[DVec3],
+        claims: Option<Claims>,
         formation: &Formation,
         params: &Params,
     ) {
         self.speak(t);
+        if let (Some(c), Some(said)) = (claims, self.said.front_mut()) {
+            said.lie(c, position, params.epsilon_r, params.altitude);
+        }
+        let (resilient, f) = (params.resilient, params.resilient_f as usize);
         let n = self.n;
         let only = self.only;
         let keeps = |i: usize| status[i] == Status::Active && Solo::kept(only, i);
@@ -246,20 +266,32 @@ impl Consensus {
                     continue;
                 }
                 self.heartbeats.heard(i, j, t);
-                let Some(said) = self.said.iter().find(|s| s.t == m.sent) else {
+                let Some(k) = self.said.iter().position(|s| s.t == m.sent) else {
                     continue;
                 };
+                let said = &self.said[k];
                 let older = (t - m.sent + 1) as usize;
-                self.error.merge(i, said.error.of(j), older);
-                self.altitude.merge(i, said.altitude.of(j), older);
+                if resilient {
+                    self.scratch.heard.push((k, j, older));
+                } else {
+                    self.error.merge(i, said.error.of(j), older);
+                    self.altitude.merge(i, said.altitude.of(j), older);
+                }
                 self.heartbeats.relay(i, j, &said.heartbeats, &self.timing);
                 if self.vlt && formation.contains(j) {
                     // Carried forward by the receiver's own steps since it was sent.
-                    sum += said.estimate[j] + (moved - said.travelled[i]);
-                    count += 1.0;
+                    let e = said.estimate[j] + (moved - said.travelled[i]);
+                    if resilient {
+                        self.scratch.theirs.push(e);
+                    } else {
+                        sum += e;
+                        count += 1.0;
+                    }
                 }
             }
-            if self.vlt && count > 0.0 {
+            if resilient {
+                self.take_trimmed(i, own, member, f);
+            } else if self.vlt && count > 0.0 {
                 self.estimate[i] = sum / count;
             }
             self.heartbeats.settle(i, t, &self.timing);
@@ -312,18 +344,28 @@ impl Consensus {
         params: &Params,
     ) {
         for i in self.active(formation, status) {
-            self.error.measure(i, phis[i] / params.epsilon_r);
-            let dz = (position[i].z - params.altitude).abs();
+            let (e, dz) = (
+                phis[i] / params.epsilon_r,
+                (position[i].z - params.altitude).abs(),
+            );
+            self.error.measure(i, e);
             self.altitude.measure(i, dz);
+            self.own[i] = (e, dz);
         }
     }
 
     /// The members E and the altitude error as the phase rule reads them: the last member to
-    /// see the formation ready decides (the largest estimates).
+    /// see the formation ready decides (the largest estimates). In the resilient mode a member
+    /// is not ready while its own errors are over the thresholds either: its trimmed estimates
+    /// leave out an error that it alone measures, and a swarm had left gathering with one
+    /// member a third of ε_r off its place.
     pub fn readiness(&self, status: &[Status], formation: &Formation) -> (f64, f64) {
         self.active(formation, status)
             .fold((0.0, 0.0), |(e, a), i| {
-                let (error, altitude) = self.acts_on[i];
+                let (mut error, mut altitude) = self.acts_on[i];
+                if self.resilient {
+                    (error, altitude) = (error.max(self.own[i].0), altitude.max(self.own[i].1));
+                }
                 (f64::max(e, error), f64::max(a, altitude))
             })
     }

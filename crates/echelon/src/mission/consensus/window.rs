@@ -46,6 +46,32 @@ impl Window {
         }
     }
 
+    /// Member i takes in what its heard neighbours hold (`theirs`: each one's buckets and how
+    /// many iterations older they are now) as the resilient mode does: at each age it keeps the
+    /// (f + 1)-th largest of its own value and theirs (the smallest, of f or fewer). A value
+    /// that no more than f members hold (liars', at worst) does not spread, and its own counts
+    /// as one of them: every member that heard the same keeps the same, the one whose error it
+    /// is too, so that none holds its virtual leader on a value the others left out.
+    /// `column` is scratch.
+    pub fn merge_trimmed<'a>(
+        &mut self,
+        i: usize,
+        theirs: impl Iterator<Item = (&'a [f64], usize)> + Clone,
+        f: usize,
+        column: &mut Vec<f64>,
+    ) {
+        let w = self.width;
+        let mine = &mut self.buckets[i * w..(i + 1) * w];
+        for (a, m) in mine.iter_mut().enumerate() {
+            column.clear();
+            column.push(*m);
+            let at = |(t, older): (&'a [f64], usize)| a.checked_sub(older).and_then(|k| t.get(k));
+            column.extend(theirs.clone().filter_map(at));
+            column.sort_by(|x, y| y.total_cmp(x));
+            *m = column[f.min(column.len() - 1)];
+        }
+    }
+
     /// Member i measured `value` itself.
     pub fn measure(&mut self, i: usize, value: f64) {
         let b = &mut self.buckets[i * self.width];
@@ -90,5 +116,48 @@ mod tests {
         v.age(0);
         v.age(0);
         assert_eq!((v.estimate(0, 5), v.estimate(0, 1)), (0.7, 0.0));
+    }
+
+    #[test]
+    fn a_trimmed_merge_takes_no_value_that_only_f_members_hold() {
+        // Member 0 holds its own window (horizon 2) and hears three neighbours', one of them
+        // a step older.
+        let own = [0.5, 0.0, 0.05];
+        let (a, b, c) = ([0.9, 0.0, 0.0], [0.2, 0.4, 0.0], [0.1, 0.3, 0.0]);
+        let theirs = [(&a[..], 0), (&b[..], 0), (&c[..], 1)];
+        let mut column = Vec::new();
+        let mut w = Window::new(1, 2);
+        w.set(0, &own);
+        w.merge_trimmed(0, theirs.iter().copied(), 1, &mut column);
+        // Age 0: 0.5 (own), 0.9, 0.2; age 1: 0.0 (own), 0.4, c's 0.1 (a step older); age 2:
+        // 0.05 (own), 0.0, 0.3: each the second largest.
+        assert_eq!(w.of(0), &[0.5, 0.1, 0.05]);
+        // Brute force: for every f, each age holds the (f+1)-th largest of its own and those
+        // heard there, or the smallest where there are no more than f.
+        for f in 0..5 {
+            let mut w = Window::new(1, 2);
+            w.set(0, &own);
+            w.merge_trimmed(0, theirs.iter().copied(), f, &mut column);
+            for age in 0..3 {
+                let mut all: Vec<f64> = theirs
+                    .iter()
+                    .filter(|(_, older)| age >= *older)
+                    .map(|(t, older)| t[age - older])
+                    .chain([own[age]])
+                    .collect();
+                all.sort_by(|x, y| y.partial_cmp(x).unwrap());
+                let want = all.get(f).copied().unwrap_or(*all.last().unwrap());
+                assert_eq!(w.of(0)[age], want, "f {f}, age {age}");
+            }
+        }
+        // f = 0 is the plain max-consensus.
+        let (mut plain, mut trimmed) = (Window::new(1, 2), Window::new(1, 2));
+        plain.set(0, &own);
+        trimmed.set(0, &own);
+        for (t, older) in theirs {
+            plain.merge(0, t, older);
+        }
+        trimmed.merge_trimmed(0, theirs.iter().copied(), 0, &mut column);
+        assert_eq!(plain, trimmed);
     }
 }
