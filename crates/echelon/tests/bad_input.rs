@@ -194,7 +194,10 @@ fn other_rejections_name_their_key() {
         (GOOD.replace("kind = \"sphere\"", "kind = \"torus\""), "obstacles[1].kind", "unknown variant"),
         (GOOD.replace("height = 12.0", "height = 12.0\ncenter = [1.0, 1.0, 1.0]"), "obstacles[0].center", "not a key of a cylinder"),
         (GOOD.replace("at = 600", "at = 0"), "faults[0].at", "at least 1"),
-        (GOOD.replace("at = 600\nuav = 2\nkind = \"crash\"", "random = { count = 4, kind = \"crash\", window = [10, 20] }"), "faults", "each UAV fails at most once"),
+        (GOOD.replace("at = 600\nuav = 2\nkind = \"crash\"", "random = { count = 4, kind = \"crash\", window = [10, 20] }"), "faults[0].random.count", "each UAV fails at most once"),
+        // The count that overruns the swarm is named, not the array: a named fault and
+        // three drawn ones for three UAVs are one too many, and the draw says so.
+        (GOOD.replace("kind = \"crash\"", "kind = \"crash\"\n[[faults]]\nrandom = { count = 3, kind = \"crash\", window = [10, 20] }"), "faults[1].random.count", "1 named, 3 drawn"),
         (GOOD.replace("at = 600\nuav = 2\nkind = \"crash\"", "random = { count = 1, kind = \"crash\", window = [30, 20] }"), "faults[0].random.window", "from ≤ to"),
         (GOOD.replace("lambda = 0.1", "error_threshold = 2.0"), "params.error_threshold", "fraction"),
         (GOOD.replace("lambda = 0.1", "heartbeat_timeout = 0"), "params.heartbeat_timeout", "at least 1"),

@@ -14,6 +14,8 @@ pub(super) fn validate_faults(
     let mut faults = Vec::with_capacity(raw.len());
     let mut named: Vec<usize> = Vec::new();
     let mut drawn = 0usize;
+    // The last random entry: the one a count too large for the swarm is blamed on.
+    let mut last_random = None;
     for (k, f) in raw.iter().enumerate() {
         let key = format!("faults[{k}]");
         let lie_without_byzantine = f.lie.is_some()
@@ -35,6 +37,7 @@ pub(super) fn validate_faults(
                     );
                 }
                 drawn += n;
+                last_random = Some((k, n));
                 FaultSpec::Random {
                     count: n,
                     kind: fault_kind(r.kind, r.lie),
@@ -75,11 +78,15 @@ pub(super) fn validate_faults(
         faults.push(spec);
     }
     if named.len() + drawn > count {
+        let total = named.len() + drawn;
+        // Named faults are of distinct UAVs, so only a random count can overrun the swarm.
+        let (k, n) = last_random.expect("named faults alone name distinct UAVs");
         return c.fail(
-            "faults",
+            format!("faults[{k}].random.count"),
             format!(
-                "{} faults for {count} UAVs: each UAV fails at most once",
-                named.len() + drawn
+                "draws {n}, making {total} faults for {count} UAVs ({} named, {drawn} drawn): \
+                 each UAV fails at most once",
+                named.len()
             ),
         );
     }
