@@ -524,3 +524,41 @@ fn a_comm_lost_member_hovering_on_the_formations_way_does_not_hold_the_swarm() {
         );
     }
 }
+
+#[test]
+fn a_close_formation_does_not_ride_into_a_member_that_just_lost_its_link() {
+    // The lost member hovers from its first silent step, but the others cannot tell it from a
+    // dropped message until its heartbeat times out. Their guard had counted on every sensed
+    // formation member taking the formation's step: at spacings of 0.3-0.4 (safety distance
+    // 0.25) the member behind flew on into it, in 21 of 200 runs at 0.35. A member not heard
+    // this step is now guarded as one that may not move. (Whether the mission then arrives is
+    // not asked here: at 0.3, seed 4 stalls at the target, as it did before, E at 2.68 %.)
+    for spacing in [0.3, 0.35, 0.4] {
+        for seed in 0..8 {
+            let text = format!(
+                r#"
+name = "close-comm-loss"
+seed = {seed}
+[swarm]
+count = 6
+spawn = {{ kind = "random_box", min = [0.0, 0.0, 0.0], max = [4.0, 4.0, 3.0] }}
+[formation]
+spacing = {spacing}
+[target]
+position = [15.0, 15.0, 5.0]
+[[faults]]
+random = {{ count = 2, kind = "comm_loss", window = [60, 200] }}
+"#
+            );
+            let s = scenario(&text);
+            let touch = 2.0 * s.params.uav_radius;
+            let m = Mission::new(s).unwrap().run().metrics;
+            assert_eq!(m.collisions, 0, "spacing {spacing}, seed {seed}");
+            let closest = m.min_separation.expect("members flew together");
+            assert!(
+                closest >= touch,
+                "spacing {spacing}, seed {seed}: {closest}"
+            );
+        }
+    }
+}

@@ -53,7 +53,15 @@ pub(super) fn keep_apart(
     let held = |p: DVec3| {
         walls_near && (view.obstacles.iter()).any(|o| o.signed_distance(p) < held_within)
     };
-    let (step, _) = bodies(view, step, shift, safe, &held);
+    // A step moved onto one body's bound may cross another's (a member among three
+    // neighbours of a tight square): passed again until all hold, as for walls below.
+    let (mut step, mut moved) = bodies(view, step, shift, safe, &held);
+    for _ in 0..ROUNDS {
+        if !moved {
+            break;
+        }
+        (step, moved) = bodies(view, step, shift, safe, &held);
+    }
     if nearest - d - clear >= step.length() {
         return step;
     }
@@ -87,9 +95,9 @@ fn bodies(
     let mut broken = false;
     for s in view.sensed {
         let (from, own, share) = match (s.desired, sliding) {
-            // One a wall holds may not take the formation's step: the member's own whole
-            // step closes in, by at most its half of the gap.
-            (Some(_), _) if held(s.position) => (view.position, step, 0.5),
+            // One a wall holds, or one not heard this step, may not take the formation's
+            // step: the member's own whole step closes in, by at most its half of the gap.
+            (Some(_), _) if !s.paced || held(s.position) => (view.position, step, 0.5),
             (Some(_), false) => (view.position, step - shift, 0.5),
             (Some(_), true) => (slid_from, step - shift - view.slide.extend(0.0), 0.5),
             (None, _) => (view.position, step, 1.0),
@@ -227,6 +235,7 @@ mod tests {
             position: DVec3::new(0.865, 0.0, 5.0),
             desired: Some(0.3),
             pulled: true,
+            paced: true,
         }];
         let mut v = view(x, &wall);
         v.sensed = &held;
@@ -243,6 +252,65 @@ mod tests {
         v.sensed = &free;
         let nearest = wall[0].signed_distance(far + shift);
         assert_eq!(keep_apart(&v, shift, shift, &p, nearest), shift);
+    }
+
+    #[test]
+    fn a_member_does_not_ride_the_formations_step_into_a_neighbour_it_has_not_heard() {
+        // A neighbour 0.3 ahead (the safety distance 0.25), the formation stepping toward it:
+        // heard this step, it is counted on to step too, and the member takes the whole step;
+        // not heard (its link just lost, it hovers), the member closes by half of 0.05.
+        let p = Params::default();
+        let (x, shift) = (DVec3::new(0.0, 0.0, 5.0), DVec3::new(0.1, 0.0, 0.0));
+        let heard = [Sensed {
+            position: DVec3::new(0.3, 0.0, 5.0),
+            desired: Some(0.3),
+            pulled: true,
+            paced: true,
+        }];
+        let mut v = view(x, &[]);
+        v.sensed = &heard;
+        assert_eq!(keep_apart(&v, shift, shift, &p, UNKNOWN), shift);
+        let silent = [Sensed {
+            paced: false,
+            ..heard[0]
+        }];
+        v.sensed = &silent;
+        let step = keep_apart(&v, shift, shift, &p, UNKNOWN);
+        assert!((step.x - 0.025).abs() < 1e-12, "{step}");
+        assert!(step.y.abs() < 1e-12 && step.z.abs() < 1e-12, "{step}");
+    }
+
+    #[test]
+    fn a_step_kept_off_one_neighbour_is_not_pushed_into_another() {
+        // Two neighbours 0.3 away at ±60° ahead, a step a little over both bounds. Kept off
+        // each in turn, it is turned onto the other; passed again, it keeps off both.
+        let p = Params::default();
+        let safe = SAFE_RADII * p.uav_radius;
+        let x = DVec3::new(0.0, 0.0, 5.0);
+        let at = |deg: f64| {
+            let a = deg.to_radians();
+            x + 0.3 * DVec3::new(a.cos(), a.sin(), 0.0)
+        };
+        let two = [-60.0, 60.0].map(|deg| Sensed {
+            position: at(deg),
+            desired: None,
+            pulled: false,
+            paced: false,
+        });
+        let mut v = view(x, &[]);
+        v.sensed = &two;
+        let step = keep_apart(&v, DVec3::new(0.11, 0.0, 0.0), DVec3::ZERO, &p, UNKNOWN);
+        for s in &two {
+            let away = (x - s.position).normalize();
+            let closing = -step.dot(away);
+            // (The passes close in on the corner of the two bounds geometrically: within a
+            // millionth, where one pass left 0.004 over.)
+            assert!(
+                closing <= (0.3 - safe) + 1e-6,
+                "{step}: closes {closing} on {}",
+                s.position
+            );
+        }
     }
 
     proptest! {

@@ -47,6 +47,10 @@ pub struct Sensed {
     /// A formation member that is also one of the view's neighbours: the pull already moves
     /// toward d_ij from it, and its push makes up only the rest of half the gap.
     pub pulled: bool,
+    /// A formation member whose state reached the member this step: the collision guard
+    /// counts on it to take the formation's step. One not heard (its link lost before anyone
+    /// could tell, its message dropped) may be hovering where it was.
+    pub paced: bool,
 }
 
 /// What member i knows at iteration t.

@@ -79,6 +79,7 @@ fn two_members_rushing_together_stop_short_of_each_other() {
         position: other,
         desired: Some(1.5),
         pulled: true,
+        paced: true,
     }];
     let neighbours = [Neighbour::new(
         other,
@@ -112,6 +113,7 @@ fn the_guard_keeps_the_references_apart_by_the_margin_too() {
             position: DVec3::new(0.3, 0.0, 5.0),
             desired: None,
             pulled: false,
+            paced: false,
         }];
         let mut v = view(me, DVec2::new(5.0, 0.0), &[]);
         v.sensed = &sensed;
@@ -131,6 +133,7 @@ fn close_bodies_and_obstacles_push() {
         position: DVec3::new(0.7, 0.0, 5.0),
         desired: None,
         pulled: false,
+        paced: false,
     }];
     let obstacles = [Obstacle::Sphere {
         center: DVec3::new(1.0, 2.0, 5.0),
@@ -220,6 +223,7 @@ fn under_the_switch_a_near_neighbour_only_pushes_and_the_push_can_stay_in_x_y() 
         position: there,
         desired: Some(1.5),
         pulled: true,
+        paced: true,
     }];
     let v = LocalView {
         sensed: &sensed,
@@ -354,6 +358,7 @@ fn a_neighbours_push_makes_up_at_most_half_of_the_gap() {
             position: DVec3::new(r, 0.0, 5.0),
             desired: Some(d),
             pulled: false,
+            paced: true,
         }];
         let mut v = view(DVec3::new(0.0, 0.0, 5.0), DVec2::ZERO, &[]);
         v.sensed = &sensed;
@@ -399,6 +404,7 @@ fn a_pulled_neighbours_push_counts_the_pulls_share_of_the_gap() {
             position: at(r, 0.0),
             desired: Some(d),
             pulled,
+            paced: true,
         }];
         let v = LocalView {
             sensed: &sensed,

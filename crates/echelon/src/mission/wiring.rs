@@ -108,7 +108,8 @@ impl Mission {
             index,
         } = &mut self.views;
         let params = &self.scenario.params;
-        sense::know(index, &self.radio, self.leader.as_ref(), params);
+        let members = self.formed.formation.members();
+        sense::know(index, &self.radio, self.leader.as_ref(), params, members);
         let flows = self.formed.regime.flows();
         sense::know_near(index, &self.radio, flows, &self.scenario.obstacles, eps);
         let seen = Seen::new(

@@ -123,6 +123,8 @@ pub struct Radio {
     seed: u64,
     n: usize,
     links: Links,
+    /// The latest iteration anything arrived at: the step being taken in.
+    now: u64,
 }
 
 impl Radio {
@@ -157,6 +159,7 @@ impl Radio {
             seed,
             n,
             links,
+            now: 0,
         }
     }
 
@@ -171,6 +174,7 @@ impl Radio {
         receiving: impl Fn(usize) -> bool,
     ) {
         let n = self.n;
+        self.now = self.now.max(t);
         match &mut self.links {
             Links::Perfect(last) => {
                 let k = last.stamp(t, t, anchor);
@@ -260,6 +264,7 @@ impl Radio {
         position: DVec3,
         anchor: DVec3,
     ) {
+        self.now = self.now.max(arrived);
         match &mut self.links {
             Links::Perfect(last) => {
                 let k = last.stamp(sent, arrived, anchor);
@@ -309,6 +314,17 @@ impl Radio {
             Links::Perfect(last) => Some(last.get(sender)),
             Links::Lossy { mailbox, .. } => mailbox[receiver * self.n + sender],
         }
+    }
+
+    /// Whether a state of `sender` reached `receiver` in the step being taken in (the latest
+    /// anything arrived at): not if the sender fell silent, or its message was lost or is late.
+    #[inline]
+    pub fn fresh(&self, receiver: usize, sender: usize) -> bool {
+        let arrived = match &self.links {
+            Links::Perfect(last) => Some(last.arrived(sender)),
+            Links::Lossy { mailbox, .. } => mailbox[receiver * self.n + sender].map(|m| m.arrived),
+        };
+        arrived.is_some_and(|a| a >= self.now)
     }
 
     /// The last iteration anyone received anything from `sender` (its heartbeat, SPEC 4.6).

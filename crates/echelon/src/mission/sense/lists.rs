@@ -161,6 +161,7 @@ impl Seen<'_> {
                     position: self.swarm.position[j as usize],
                     desired,
                     pulled: desired.is_some(),
+                    paced: desired.is_some() && (self.all_fresh || self.radio.fresh(i, j as usize)),
                 }
             }));
             return;
@@ -190,6 +191,7 @@ impl Seen<'_> {
                     position: desired.map_or(position, |_| self.slid_to(j, position)),
                     desired,
                     pulled: false,
+                    paced: desired.is_some() && (self.all_fresh || self.radio.fresh(i, j)),
                 }
             }));
             return;
@@ -211,6 +213,7 @@ impl Seen<'_> {
                 position,
                 desired,
                 pulled: desired.is_some_and(inside) && (all || pulled()),
+                paced: desired.is_some() && (self.all_fresh || self.radio.fresh(i, j)),
             }
         };
         out.extend(ids.iter().map(|&j| sensed(j)));

@@ -55,6 +55,9 @@ pub(crate) struct Index {
     /// With perfect links in a swarm that flows round obstacles: whether member j, where
     /// everyone knows it to be, is within ε_r of an obstacle (empty otherwise).
     pub known_near: Vec<bool>,
+    /// With perfect links, whether every formation member's state arrived this step: no
+    /// link need be asked whether it is fresh (see [`crate::control::Sensed::paced`]).
+    pub all_fresh: bool,
     /// Every physical body by x–y cell (side ε_r), beyond [`GRID_FROM`] members.
     pub bodies: CellGrid,
     /// Up to [`GRID_FROM`] members, every pair's distance.
@@ -74,6 +77,7 @@ impl Views {
                 known: Vec::new(),
                 carry: Carry::default(),
                 known_near: Vec::new(),
+                all_fresh: false,
                 bodies: CellGrid::default(),
                 pairs: Distances::default(),
                 near: ObstacleIndex::build(obstacles, epsilon_r),
@@ -116,6 +120,8 @@ pub(crate) struct Seen<'a> {
     uav: Option<usize>,
     /// What everyone knows of each member, with perfect links.
     known_all: Option<Known<'a>>,
+    /// With them, whether every formation member was heard this step.
+    all_fresh: bool,
     /// With it, in a swarm that flows round obstacles, which of them are near one.
     known_near: Option<&'a [bool]>,
     /// Distributed VLT: each member's own estimate of the virtual leader, and its own steps.
@@ -163,6 +169,7 @@ impl<'a> Seen<'a> {
             uav: leader.uav(),
             // Each member carries what it received by its own steps: no one knowledge for all.
             known_all: known(&index.known, &index.carry, radio).filter(|_| own.is_none()),
+            all_fresh: index.all_fresh,
             known_near: (radio.is_perfect() && own.is_none() && !index.known_near.is_empty())
                 .then_some(&index.known_near[..]),
             own,
@@ -454,8 +461,16 @@ fn listed(radio: &Radio) -> bool {
 /// With perfect links, what everyone knows of each member now: below [`PARALLEL_POINTS`]
 /// members its position carried, listed (a small swarm's list costs little memory and saves
 /// each read two loads); beyond, each stamp's carry, and the list is empty.
-pub(crate) fn know(index: &mut Index, radio: &Radio, leader: &dyn Leader, params: &Params) {
+pub(crate) fn know(
+    index: &mut Index,
+    radio: &Radio,
+    leader: &dyn Leader,
+    params: &Params,
+    members: &[usize],
+) {
     index.known.clear();
+    // (With perfect links every receiver holds the same of a sender.)
+    index.all_fresh = radio.is_perfect() && members.iter().all(|&j| radio.fresh(j, j));
     let by = carried_by(leader, params);
     if let Some(last) = radio.perfect() {
         match listed(radio) {
