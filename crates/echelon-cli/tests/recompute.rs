@@ -278,11 +278,11 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
         );
         windows.push((at, recovered.unwrap_or(u64::MAX)));
     }
-    // A squeeze or restore of the formation, or an order of the timed plan, opens a window
-    // too, until E is back under.
+    // A squeeze, restore or reassignment of the formation, or an order of the timed plan,
+    // opens a window too, until E is back under.
     for e in event_rows
         .iter()
-        .filter(|e| ["squeeze", "restore", "order"].contains(&e[1]))
+        .filter(|e| ["squeeze", "restore", "reassign", "order"].contains(&e[1]))
     {
         let from: u64 = e[0].parse().unwrap();
         let under = |t: u64| errors[t as usize] < 2.0;

@@ -141,6 +141,9 @@ event_kinds! {
     Squeeze = "squeeze",
     /// The formation takes its own spacing again.
     Restore = "restore",
+    /// At the goal but out of shape for half the stall time, the formation's slots are
+    /// assigned again from where the members are.
+    Reassign = "reassign",
     /// No progress for `stall_iterations`.
     Stall = "stall",
     /// The mission ends as failed; the detail is the reason.

@@ -525,18 +525,10 @@ fn a_comm_lost_member_hovering_on_the_formations_way_does_not_hold_the_swarm() {
     }
 }
 
-#[test]
-fn a_close_formation_does_not_ride_into_a_member_that_just_lost_its_link() {
-    // The lost member hovers from its first silent step, but the others cannot tell it from a
-    // dropped message until its heartbeat times out. Their guard had counted on every sensed
-    // formation member taking the formation's step: at spacings of 0.3-0.4 (safety distance
-    // 0.25) the member behind flew on into it, in 21 of 200 runs at 0.35. A member not heard
-    // this step is now guarded as one that may not move. (Whether the mission then arrives is
-    // not asked here: at 0.3, seed 4 stalls at the target, as it did before, E at 2.68 %.)
-    for spacing in [0.3, 0.35, 0.4] {
-        for seed in 0..8 {
-            let text = format!(
-                r#"
+/// Six UAVs at `spacing` with two comm losses drawn in iterations 60-200.
+fn close_comm_loss(spacing: f64, seed: u64) -> Scenario {
+    scenario(&format!(
+        r#"
 name = "close-comm-loss"
 seed = {seed}
 [swarm]
@@ -549,10 +541,22 @@ position = [15.0, 15.0, 5.0]
 [[faults]]
 random = {{ count = 2, kind = "comm_loss", window = [60, 200] }}
 "#
-            );
-            let s = scenario(&text);
+    ))
+}
+
+#[test]
+fn a_close_formation_does_not_ride_into_a_member_that_just_lost_its_link() {
+    // The lost member hovers from its first silent step, but the others cannot tell it from a
+    // dropped message until its heartbeat times out. Their guard had counted on every sensed
+    // formation member taking the formation's step: at spacings of 0.3-0.4 (safety distance
+    // 0.25) the member behind flew on into it, in 21 of 200 runs at 0.35. A member not heard
+    // this step is now guarded as one that may not move.
+    for spacing in [0.3, 0.35, 0.4] {
+        for seed in 0..8 {
+            let s = close_comm_loss(spacing, seed);
             let touch = 2.0 * s.params.uav_radius;
             let m = Mission::new(s).unwrap().run().metrics;
+            assert!(m.success, "spacing {spacing}, seed {seed}");
             assert_eq!(m.collisions, 0, "spacing {spacing}, seed {seed}");
             let closest = m.min_separation.expect("members flew together");
             assert!(
@@ -561,4 +565,30 @@ random = {{ count = 2, kind = "comm_loss", window = [60, 200] }}
             );
         }
     }
+}
+
+#[test]
+fn a_formation_out_of_shape_at_the_goal_takes_its_slots_again_from_where_its_members_are() {
+    // After two losses the four survivors' square (side 0.3) flew with two members each on
+    // the other's side, held off their slots by the guard: at the target E stayed at 2.68 %
+    // and the mission stalled. Half the stall time out of shape there, the slots are assigned
+    // again from where the members are, and it arrives.
+    let r = Mission::new(close_comm_loss(0.3, 4)).unwrap().run();
+    assert!(r.metrics.success, "{}", r.outcome.reason);
+    let kinds: Vec<EventKind> = r.events.iter().map(|e| e.kind).collect();
+    let at = kinds.iter().position(|&k| k == EventKind::Reassign);
+    let at = at.expect("a reassignment");
+    assert_eq!(kinds[at + 1], EventKind::Reformation);
+    // One is enough, and it comes at the goal, half the stall time after the last progress.
+    assert_eq!(
+        kinds.iter().filter(|&&k| k == EventKind::Reassign).count(),
+        1
+    );
+    let stall = r.scenario.params.stall_iterations;
+    assert!(
+        r.events[at]
+            .detail
+            .to_string()
+            .contains(&format!("for {} iterations", stall / 2))
+    );
 }

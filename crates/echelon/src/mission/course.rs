@@ -8,7 +8,7 @@ use super::formed::{Formed, assign_for};
 use super::leader::Leader;
 use super::log::Log;
 use super::task::Tasking;
-use crate::formation::{Formation, ShapeKind};
+use crate::formation::{EXACT_MAX, Formation, ShapeKind};
 use crate::planner::{Path, PlanError, PlannerKind, path_length, plan, segment_clear};
 use crate::record::EventKind;
 use crate::scenario::Scenario;
@@ -405,6 +405,35 @@ impl Course {
             (self.squeeze(t, format!("no progress for {blocked} iterations"), r)).is_ok();
         self.squeezed_blocked = squeezed;
         squeezed
+    }
+
+    /// At the goal, out of shape for half the stall time: members may hold each other off
+    /// slots they can reach only past one another (a pair swapped across a tight square, the
+    /// guard holding each at the safety distance from the next). The same shape and spacing
+    /// assigned again from where the members are now, recorded as a re-formation; `false` when
+    /// that changes no slot. Up to [`EXACT_MAX`] members only, whose slots Kuhn–Munkres
+    /// assigns exactly and whose E is the paper's: a larger swarm's assignment would split its
+    /// subswarms anew, or move slots its 2 % rule does not read as a whole (tried on the flat
+    /// 105-UAV stall at the target: it "arrived" at a final E of 38 %).
+    pub fn reassign(&mut self, t: u64, r: &mut Reshape) -> bool {
+        if r.formed.formation.members().len() > EXACT_MAX {
+            return false;
+        }
+        let f = r.formation_with(&self.shape.clone(), self.spacing);
+        let old = &r.formed.formation;
+        if old.members().iter().all(|&m| f.offset(m) == old.offset(m)) {
+            return false;
+        }
+        r.take(t, f);
+        let detail = format!(
+            "out of shape at {} for {} iterations",
+            self.goal_name(),
+            t - self.last_progress
+        );
+        r.log.event(t, EventKind::Reassign, None, detail);
+        let record = r.formed.record();
+        r.log.event(t, EventKind::Reformation, None, record);
+        true
     }
 
     /// A scan's lanes planned again for the formation in force (see [`Tasking::relane`]),

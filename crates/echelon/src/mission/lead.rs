@@ -203,6 +203,13 @@ pub(crate) fn leader_step(
         } else if distance <= scenario.tolerance && better(shape, shape_best) {
             course.last_progress = t;
             course.shape_best = (shape, t);
+        } else if t - course.last_progress == stall / 2
+            && distance <= scenario.tolerance
+            && shape >= params.error_threshold
+        {
+            // At the goal, out of shape half the stall time: no path is wrong, the slots may
+            // be (members holding each other off them).
+            course.reassign(t, r);
         } else if t - course.last_progress == stall / 2 {
             // Blocked half the stall time: the path may be wrong (SPEC 4.5, replan when the
             // path is found blocked).
