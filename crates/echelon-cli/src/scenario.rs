@@ -13,8 +13,17 @@ use echelon::{Algorithm, Scenario};
 /// The command line's `--vehicle`, for every scenario the command flies.
 pub static VEHICLE: OnceLock<Option<String>> = OnceLock::new();
 
-/// A file path, or else a built-in's name (with `--vehicle` applied).
+/// A file path, or else a built-in's name (with `--vehicle` applied), each key it sets that
+/// does nothing for its swarm said on stderr (see [`Scenario::idle_keys`]).
 pub fn load(name: &str) -> Result<Scenario> {
+    let s = load_quietly(name)?;
+    for idle in s.idle_keys() {
+        eprintln!("warning: {idle} (the key does nothing here)");
+    }
+    Ok(s)
+}
+
+fn load_quietly(name: &str) -> Result<Scenario> {
     let path = Path::new(name);
     let s = if path.exists() {
         // With --vehicle, the file is validated with its table appended, once: a file that

@@ -103,6 +103,38 @@ fn a_failed_mission_is_exit_code_2_with_its_files() {
     assert!(events.contains("mission_failed,,leader 0 lost"), "{events}");
 }
 
+/// A key that does nothing for the swarm is said on stderr, naming the file and the key, and the
+/// file is still valid; a built-in says nothing.
+#[test]
+fn an_idle_key_is_warned_of_and_the_file_still_validates() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("idle.toml");
+    let text = std::fs::read_to_string(workspace().join("scenarios/paper-5uav.toml")).unwrap();
+    std::fs::write(
+        &file,
+        format!(
+            "{text}
+[params]
+resilient_f = 2
+"
+        ),
+    )
+    .unwrap();
+    let o = echelon(&["validate", file.to_str().unwrap()]);
+    assert!(o.status.success(), "{o:?}");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("warning: ")
+            && stderr.contains("idle.toml: params.resilient_f: read only with resilient = true"),
+        "{stderr}"
+    );
+    let quiet = echelon(&["validate", "paper-5uav"]);
+    assert!(
+        quiet.status.success() && quiet.stderr.is_empty(),
+        "{quiet:?}"
+    );
+}
+
 /// `echelon … | head`: the reader goes away, and the process ends as any Unix tool does (by
 /// SIGPIPE), without a panic.
 #[cfg(unix)]

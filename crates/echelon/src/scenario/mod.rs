@@ -14,6 +14,7 @@ mod faults;
 mod flocking;
 mod formation;
 mod geofence;
+mod idle;
 mod location;
 mod mission;
 mod obstacles;
