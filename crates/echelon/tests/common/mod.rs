@@ -5,6 +5,44 @@
 
 use echelon::{Algorithm, Mission, Run, Scenario, ScenarioError};
 
+/// A valid reference file, which the rejection tests each break in one place.
+pub const GOOD: &str = r#"
+name = "good"
+seed = 1
+algorithm = "vlt"
+
+[params]
+lambda = 0.1
+
+[swarm]
+count = 3
+spawn = { kind = "random_box", min = [0.0, 0.0, 0.0], max = [6.0, 6.0, 3.0] }
+
+[formation]
+shape = "auto"
+spacing = 1.5
+
+[target]
+position = [24.0, 20.0, 5.0]
+tolerance = 0.1
+
+[[obstacles]]
+kind = "cylinder"
+base = [10.0, 9.0]
+radius = 2.0
+height = 12.0
+
+[[obstacles]]
+kind = "sphere"
+center = [18.0, 14.0, 5.0]
+radius = 1.0
+
+[[faults]]
+at = 600
+uav = 2
+kind = "crash"
+"#;
+
 /// The error for `text`, which must be rejected.
 pub fn reject(text: &str) -> ScenarioError {
     match Scenario::from_toml_str(text, "bad.toml") {
