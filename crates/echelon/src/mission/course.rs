@@ -410,19 +410,19 @@ impl Course {
     /// At the goal, out of shape for half the stall time: members may hold each other off
     /// slots they can reach only past one another (a pair swapped across a tight square, the
     /// guard holding each at the safety distance from the next). The same shape and spacing
-    /// assigned again from where the members are now, recorded as a re-formation; `false` when
-    /// that changes no slot. Up to [`EXACT_MAX`] members only, whose slots Kuhn–Munkres
+    /// assigned again from where the members are now, recorded as a re-formation (nothing when
+    /// that changes no slot). Up to [`EXACT_MAX`] members only, whose slots Kuhn–Munkres
     /// assigns exactly and whose E is the paper's: a larger swarm's assignment would split its
     /// subswarms anew, or move slots its 2 % rule does not read as a whole (tried on the flat
     /// 105-UAV stall at the target: it "arrived" at a final E of 38 %).
-    pub fn reassign(&mut self, t: u64, r: &mut Reshape) -> bool {
+    pub fn reassign(&mut self, t: u64, r: &mut Reshape) {
         if r.formed.formation.members().len() > EXACT_MAX {
-            return false;
+            return;
         }
         let f = r.formation_with(&self.shape.clone(), self.spacing);
         let old = &r.formed.formation;
         if old.members().iter().all(|&m| f.offset(m) == old.offset(m)) {
-            return false;
+            return;
         }
         r.take(t, f);
         let detail = format!(
@@ -433,7 +433,6 @@ impl Course {
         r.log.event(t, EventKind::Reassign, None, detail);
         let record = r.formed.record();
         r.log.event(t, EventKind::Reformation, None, record);
-        true
     }
 
     /// A scan's lanes planned again for the formation in force (see [`Tasking::relane`]),

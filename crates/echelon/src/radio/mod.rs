@@ -327,6 +327,16 @@ impl Radio {
         arrived.is_some_and(|a| a >= self.now)
     }
 
+    /// With perfect links, whether a state of every one of `senders` arrived in the step being
+    /// taken in (everyone holds the same of a sender); `false` with imperfect ones, where that
+    /// is each receiver's own ([`Radio::fresh`]).
+    pub fn all_fresh(&self, senders: &[usize]) -> bool {
+        match &self.links {
+            Links::Perfect(last) => senders.iter().all(|&j| last.arrived(j) >= self.now),
+            Links::Lossy { .. } => false,
+        }
+    }
+
     /// The last iteration anyone received anything from `sender` (its heartbeat, SPEC 4.6).
     pub fn last_arrival(&self, sender: usize) -> Option<u64> {
         match &self.links {

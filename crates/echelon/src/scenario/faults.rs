@@ -79,13 +79,19 @@ pub(super) fn validate_faults(
     }
     if named.len() + drawn > count {
         let total = named.len() + drawn;
-        // Named faults are of distinct UAVs, so only a random count can overrun the swarm.
-        let (k, n) = last_random.expect("named faults alone name distinct UAVs");
+        // Named faults are of distinct UAVs, so a random count is what overruns the swarm.
+        let (key, draws) = match last_random {
+            Some((k, n)) => (
+                format!("faults[{k}].random.count"),
+                format!("draws {n}, making "),
+            ),
+            None => ("faults".to_string(), String::new()),
+        };
         return c.fail(
-            format!("faults[{k}].random.count"),
+            key,
             format!(
-                "draws {n}, making {total} faults for {count} UAVs ({} named, {drawn} drawn): \
-                 each UAV fails at most once",
+                "{draws}{total} faults for {count} UAVs ({} named, {drawn} drawn): each UAV \
+                 fails at most once",
                 named.len()
             ),
         );

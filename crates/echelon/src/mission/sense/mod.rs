@@ -469,8 +469,7 @@ pub(crate) fn know(
     members: &[usize],
 ) {
     index.known.clear();
-    // (With perfect links every receiver holds the same of a sender.)
-    index.all_fresh = radio.is_perfect() && members.iter().all(|&j| radio.fresh(j, j));
+    index.all_fresh = radio.all_fresh(members);
     let by = carried_by(leader, params);
     if let Some(last) = radio.perfect() {
         match listed(radio) {
