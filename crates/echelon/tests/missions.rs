@@ -525,23 +525,16 @@ fn a_comm_lost_member_hovering_on_the_formations_way_does_not_hold_the_swarm() {
     }
 }
 
-/// Six UAVs at `spacing` with two comm losses drawn in iterations 60-200.
+/// `tests/data/close-comm-loss.toml` (six UAVs, two comm losses drawn in iterations 60-200) at
+/// `spacing`, on `seed`.
 fn close_comm_loss(spacing: f64, seed: u64) -> Scenario {
-    scenario(&format!(
-        r#"
-name = "close-comm-loss"
-seed = {seed}
-[swarm]
-count = 6
-spawn = {{ kind = "random_box", min = [0.0, 0.0, 0.0], max = [4.0, 4.0, 3.0] }}
-[formation]
-spacing = {spacing}
-[target]
-position = [15.0, 15.0, 5.0]
-[[faults]]
-random = {{ count = 2, kind = "comm_loss", window = [60, 200] }}
-"#
-    ))
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/close-comm-loss.toml"
+    );
+    let text = std::fs::read_to_string(path).unwrap();
+    let text = text.replace("spacing = 0.3\n", &format!("spacing = {spacing}\n"));
+    scenario(&text).with_seed(seed).unwrap()
 }
 
 #[test]
