@@ -44,8 +44,14 @@ pub struct Formation {
 /// from its own anchor: the swarm's, or in subswarms its subswarm leader's).
 #[derive(Clone, Debug, PartialEq)]
 enum Desired {
-    /// The complete graph: `table[rank(i) * m + rank(j)]` over the m members in order.
-    Complete { rank: Vec<u32>, table: Vec<f64> },
+    /// The complete graph: `table[rank(i) * m + rank(j)]` over the m members in order, and
+    /// each rank's links as [`CompleteRow::slots`] lists them, from `starts[rank]`.
+    Complete {
+        rank: Vec<u32>,
+        table: Vec<f64>,
+        slots: Vec<Slot>,
+        starts: Vec<u32>,
+    },
     /// The sparse graph: `rows[i][k]` for the k-th entry of member i's graph row.
     Rows(Vec<[f64; SPARSE_NEIGHBOURS]>),
 }
@@ -113,6 +119,20 @@ pub struct CompleteRow<'a> {
     pub desired: &'a [f64],
     /// Every member's rank, by member (`u32::MAX`: not in the formation).
     pub rank: &'a [u32],
+    /// Its links to the first 64 ranks, in rank order, each with the member's offset and
+    /// d_ij: what a view that hears every link lists, found once at the formation's making.
+    pub slots: &'a [Slot],
+}
+
+/// A link of the complete graph as a member's view lists it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Slot {
+    /// The member at the other end.
+    pub member: u32,
+    /// Its slot offset from the anchor.
+    pub offset: DVec2,
+    /// d_ij.
+    pub desired: f64,
 }
 
 impl CompleteRow<'_> {
@@ -248,7 +268,7 @@ impl Formation {
                     row.links().for_each(|(l, _)| f(l));
                 }
             }
-            Desired::Complete { rank, table } => {
+            Desired::Complete { rank, table, .. } => {
                 let m = self.members.len();
                 let Some(r) = rank.get(i).map(|&r| r as usize).filter(|&r| r < m) else {
                     return;
@@ -295,7 +315,7 @@ impl Formation {
                     _ => none,
                 }
             }
-            Desired::Complete { rank, table } => {
+            Desired::Complete { rank, table, .. } => {
                 let m = self.members.len();
                 match rank.get(i).map(|&r| r as usize).filter(|&r| r < m) {
                     Some(r) => Links {
@@ -313,9 +333,15 @@ impl Formation {
     /// offsets by member and its d_ij to each (NaN for a member with no slot); `None` in the
     /// sparse graph or for a member with no rank. The same links as [`Formation::each_link`],
     /// for the loops that want the row itself.
-    #[inline]
+    #[inline(always)]
     pub fn complete_row(&self, i: usize) -> Option<CompleteRow<'_>> {
-        let Desired::Complete { rank, table } = &self.desired else {
+        let Desired::Complete {
+            rank,
+            table,
+            slots,
+            starts,
+        } = &self.desired
+        else {
             return None;
         };
         let m = self.members.len();
@@ -326,6 +352,7 @@ impl Formation {
             offsets: &self.offsets,
             desired: &table[r * m..(r + 1) * m],
             rank,
+            slots: &slots[starts[r] as usize..starts[r + 1] as usize],
         })
     }
 
@@ -437,7 +464,7 @@ impl Formation {
 }
 
 /// The complete graph's d_ij table by rank (members with no slot get none: their rows stay
-/// unused, as they have no offset to be a neighbour by).
+/// unused, as they have no offset to be a neighbour by), and each rank's slots.
 fn complete_distances(offsets: &[Option<DVec2>], members: &[usize]) -> Desired {
     let m = members.len();
     let mut rank = vec![u32::MAX; offsets.len()];
@@ -450,7 +477,30 @@ fn complete_distances(offsets: &[Option<DVec2>], members: &[usize]) -> Desired {
             }
         }
     }
-    Desired::Complete { rank, table }
+    let mut slots = Vec::new();
+    let mut starts = Vec::with_capacity(m + 1);
+    starts.push(0);
+    for r in 0..m {
+        let row = &table[r * m..(r + 1) * m];
+        // (A 65th entry, the step a member rejoins 64, has no bit in a heard mask.)
+        for (q, (&j, &desired)) in members.iter().zip(row).enumerate().take(64) {
+            if let (false, false, Some(offset)) = (q == r, desired.is_nan(), offsets[j]) {
+                let member = j as u32;
+                slots.push(Slot {
+                    member,
+                    offset,
+                    desired,
+                });
+            }
+        }
+        starts.push(slots.len() as u32);
+    }
+    Desired::Complete {
+        rank,
+        table,
+        slots,
+        starts,
+    }
 }
 
 /// The sparse graph's d_ij per row entry, in each member's view frame (`origin(i)` is the

@@ -156,7 +156,34 @@ fn the_complete_rows_are_the_links_in_order() {
             .filter_map(|j| row.link(j).map(|(k, d)| (k as usize, j, d.to_bits())))
             .collect();
         assert_eq!(found, links(&f, i), "member {i}");
+        // Its slots are its links, each with the other member's offset.
+        let slots: Vec<_> = (row.slots.iter())
+            .map(|s| (s.member as usize, s.desired.to_bits(), Some(s.offset)))
+            .collect();
+        let expected: Vec<_> = (links(&f, i).into_iter())
+            .map(|(_, j, d)| (j, d, f.offset(j)))
+            .collect();
+        assert_eq!(slots, expected, "member {i}");
     }
+    // A 65th member counted in, before it is re-formed: it has no slot, so it is in no list.
+    let positions: Vec<DVec3> = (0..EXACT_MAX + 1).map(|i| at(i, 0.3)).collect();
+    let members: Vec<usize> = (0..EXACT_MAX).collect();
+    let mut full = Formation::assign(
+        &ShapeKind::Grid,
+        1.0,
+        &members,
+        &positions,
+        anchor,
+        heading,
+        None,
+    );
+    full.add(EXACT_MAX);
+    assert_eq!(full.members().len(), EXACT_MAX + 1);
+    let row = full
+        .complete_row(EXACT_MAX - 1)
+        .expect("a complete graph of 64");
+    assert_eq!(row.slots.len(), EXACT_MAX - 1);
+    assert!(row.slots.iter().all(|s| s.member as usize != EXACT_MAX));
     assert!(
         f.complete_row(2)
             .is_some_and(|r| r.desired.iter().all(|d| d.is_nan()))

@@ -319,10 +319,20 @@ fn formation_error(
                             let x = r.swarm.position[i];
                             let oi = f.offset(i).unwrap_or_default();
                             let mut phi = Phi::new(x, r.virtual_leader.map(|a| (a, oi.length())));
-                            let links = row.members.iter().zip(row.desired).enumerate();
-                            for (k, (&j, &d)) in links {
-                                if k != row.own && !d.is_nan() && status[j] == Status::Active {
-                                    phi.add_distance(at[j], d);
+                            if row.members.len() <= 64 {
+                                // Its slots are its links, in the same order.
+                                for s in row.slots {
+                                    let j = s.member as usize;
+                                    if status[j] == Status::Active {
+                                        phi.add_distance(at[j], s.desired);
+                                    }
+                                }
+                            } else {
+                                let links = row.members.iter().zip(row.desired).enumerate();
+                                for (k, (&j, &d)) in links {
+                                    if k != row.own && !d.is_nan() && status[j] == Status::Active {
+                                        phi.add_distance(at[j], d);
+                                    }
                                 }
                             }
                             phi.value().unwrap_or(isolated)

@@ -11,6 +11,26 @@ use crate::formation::{Link, SparseRow};
 impl Seen<'_> {
     /// Member i's heard neighbours (bits of `mask`) as its view holds them, into `out`.
     pub fn neighbours(&self, i: usize, mask: u64, origin: DVec2, out: &mut Vec<Neighbour>) {
+        // Every link heard over perfect links in a complete graph with no slides, the common
+        // small swarm: the row's slots as they are, each where everyone knows it to be.
+        if let (u64::MAX, Some(known), None, Some(row)) = (
+            mask,
+            self.known_all.and_then(|k| k.as_list()),
+            self.slid,
+            self.formed.formation.complete_row(i),
+        ) {
+            out.clear();
+            out.extend(row.slots.iter().map(|s| {
+                let j = s.member as usize;
+                debug_assert_eq!(row.offsets[j], Some(s.offset));
+                Neighbour {
+                    position: known[j],
+                    offset: s.offset - origin,
+                    desired: s.desired,
+                }
+            }));
+            return;
+        }
         self.neighbours_where(i, mask, origin, out, |_, _| true);
     }
 
