@@ -119,6 +119,14 @@ impl Scenario {
             .map_err(|e| scenario_error(py, e))
     }
 
+    /// Each key the file sets that does nothing for this scenario: (file, key, why), as the
+    /// CLI's warnings say them (see `echelon::Scenario::idle_keys`).
+    fn idle_keys(&self) -> Vec<(String, String, String)> {
+        (self.inner.idle_keys().into_iter())
+            .map(|e| (e.file, e.key, e.reason))
+            .collect()
+    }
+
     /// The scenario's name.
     #[getter]
     fn name(&self) -> String {

@@ -108,6 +108,29 @@ def test_a_missing_file_and_a_broken_one_are_refused_with_their_names(tmp_path):
     assert caught.value.file == str(broken) and caught.value.key == "swarm.count"
 
 
+def test_an_idle_key_is_warned_of_and_the_scenario_still_loads(tmp_path):
+    text = (REPO / "scenarios" / "paper-5uav.toml").read_text() + "\n[params]\nresilient_f = 2\n"
+    idle = tmp_path / "idle.toml"
+    idle.write_text(text)
+    with pytest.warns(echelon.IdleKeyWarning) as caught:
+        s = echelon.Scenario.load(idle)
+    assert s.count == 5
+    (w,) = [w.message for w in caught]
+    assert (w.file, w.key) == (str(idle), "params.resilient_f")
+    assert "resilient = true" in w.reason and str(w).startswith(f"{idle}: params.resilient_f: ")
+    assert s.idle_keys() == [(w.file, w.key, w.reason)]
+    with pytest.warns(echelon.IdleKeyWarning):
+        echelon.Scenario.from_toml(text, "idle.toml")
+    # Pickled and back, or with another seed: the same scenario, not warned of again.
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert pickle.loads(pickle.dumps(s)) == s
+        s.with_seed(3)
+        assert echelon.Scenario.load("paper-5uav").idle_keys() == []
+
+
 def test_a_mission_steps_with_numpy_state():
     m = echelon.Mission("field-6uav-3down", seed=3)
     x = m.positions

@@ -17,13 +17,14 @@ import io
 import json
 import operator
 import os
+import warnings
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple
 
 import pandas as pd
 
 from . import _echelon
 
-__all__ = ["ScenarioError", "Scenario", "Mission", "Run", "builtins", "sweep", "summarize"]
+__all__ = ["ScenarioError", "IdleKeyWarning", "Scenario", "Mission", "Run", "builtins", "sweep", "summarize"]
 
 
 class ScenarioError(ValueError):
@@ -37,6 +38,28 @@ class ScenarioError(ValueError):
 
     def __reduce__(self):  # picklable, for executors that ship errors back
         return (ScenarioError, (self.file, self.key, self.reason))
+
+
+class IdleKeyWarning(UserWarning):
+    """A valid scenario sets a key that does nothing for its swarm (a `resilient_f` without
+    `resilient`, subswarm keys for a swarm flown as one formation): the file, the key and why,
+    as the CLI's `warning:` lines say them. The scenario still loads."""
+
+    def __init__(self, file: str, key: str, reason: str) -> None:
+        super().__init__(f"{file}: {key}: {reason} (the key does nothing here)")
+        self.file = file
+        self.key = key
+        self.reason = reason
+
+    def __reduce__(self):
+        return (IdleKeyWarning, (self.file, self.key, self.reason))
+
+
+def _said(inner: "_echelon.Scenario") -> "Scenario":
+    """The scenario, each idle key in it warned of (IdleKeyWarning) at the caller's caller."""
+    for file, key, reason in inner.idle_keys():
+        warnings.warn(IdleKeyWarning(file, key, reason), stacklevel=3)
+    return Scenario(inner)
 
 
 def builtins() -> List[str]:
@@ -54,22 +77,25 @@ class Scenario:
 
     @staticmethod
     def load(path_or_name: "str | os.PathLike[str]") -> "Scenario":
-        """A scenario file, or else the name of a built-in (see `echelon.builtins()`)."""
-        return Scenario(_echelon.Scenario.load(os.fspath(path_or_name)))
+        """A scenario file, or else the name of a built-in (see `echelon.builtins()`). Each key
+        it sets that does nothing for its swarm is warned of (`IdleKeyWarning`)."""
+        return _said(_echelon.Scenario.load(os.fspath(path_or_name)))
 
     @staticmethod
     def from_toml(text: str, name: str = "<string>") -> "Scenario":
-        """A scenario from TOML text; errors name `name` as the file."""
-        return Scenario(_echelon.Scenario.from_toml(text, name))
+        """A scenario from TOML text; errors name `name` as the file. Idle keys are warned of
+        (`IdleKeyWarning`)."""
+        return _said(_echelon.Scenario.from_toml(text, name))
 
     @staticmethod
     def from_dict(d: Mapping[str, Any], name: str = "<dict>") -> "Scenario":
-        """A scenario from a dict of the same tables and keys as a scenario file."""
+        """A scenario from a dict of the same tables and keys as a scenario file. Idle keys are
+        warned of (`IdleKeyWarning`)."""
         try:
             text = json.dumps(d, allow_nan=False)
         except (TypeError, ValueError) as e:
             raise ScenarioError(name, "(file)", f"not a table of scenario keys: {e}") from None
-        return Scenario(_echelon.Scenario.from_json(text, name))
+        return _said(_echelon.Scenario.from_json(text, name))
 
     def to_toml(self) -> str:
         """The scenario as TOML: `Scenario.from_toml(s.to_toml()) == s`. A seed past TOML's
@@ -81,6 +107,10 @@ class Scenario:
                 "write it (pickle the Scenario, or give a smaller seed)"
             )
         return self._inner.to_toml()
+
+    def idle_keys(self) -> List[Tuple[str, str, str]]:
+        """Each key the file sets that does nothing for this scenario: (file, key, why)."""
+        return self._inner.idle_keys()
 
     def with_seed(self, seed: int) -> "Scenario":
         """The same scenario with another seed."""
@@ -121,7 +151,8 @@ _TOML_MAX = 2**63 - 1
 
 
 def _rebuild(text: str, origin: str, seed: int, algorithm: Optional[str] = None) -> Scenario:
-    s = Scenario.from_toml(text, origin)
+    # Unpickled, not loaded: its idle keys were warned of where it was loaded.
+    s = Scenario(_echelon.Scenario.from_toml(text, origin))
     if algorithm is not None and algorithm != s.algorithm:
         s = Scenario(s._inner.with_algorithm(algorithm))
     return s.with_seed(seed)
