@@ -3,7 +3,9 @@
 //! from them as from an obstacle (a keep-in's outside is the obstacle), so the members, in
 //! their slots round it, stay where they may be. Each member also fences its own steps, as an
 //! autopilot does (see [`keep`]): a step that would cross into a zone it may not enter ends at
-//! the fence instead, sliding along it. A member in a zone anyway (it started there, or was
+//! the fence instead, sliding along it. Before that, the collision guard holds it off a fence's
+//! walls as off an obstacle's (see [`Geofence::wall`]), kept off its neighbours in the same
+//! passes, so the fencing rarely has to act. A member in a zone anyway (it started there, or was
 //! pushed) is a breach, counted row by row in `metrics.json`. A fence is not a body: nothing
 //! collides with it.
 
@@ -67,6 +69,25 @@ impl Geofence {
             FenceKind::KeepOut => within,
             FenceKind::KeepIn => !within,
         }
+    }
+
+    /// The fence's wall as a member at `p` keeps off it (the collision guard's, see
+    /// `control::guard`): the x–y distance to it, negative past it, and the unit normal to
+    /// the side it may be on; `None` outside the band (a keep-out's walls stand only in it; a
+    /// keep-in's floor and ceiling are not walls in x–y).
+    pub fn wall(&self, p: DVec3) -> Option<(f64, DVec2)> {
+        if !self.in_band(p.z) {
+            return None;
+        }
+        let q = p.truncate();
+        let (wall, out) = self.nearest_wall(q);
+        let d = (q - wall).length();
+        // `out` points out of the footprint: the way a keep-out's member may go.
+        let outside = !inside(&self.polygon, q);
+        Some(match self.kind {
+            FenceKind::KeepOut => (if outside { d } else { -d }, out),
+            FenceKind::KeepIn => (if outside { -d } else { d }, -out),
+        })
     }
 
     /// Whether a formation of clearance `grow` round `p` (flying level at `p.z`) would not
@@ -349,5 +370,33 @@ mod tests {
         let from = DVec3::new(3.5, -0.5, 5.0);
         let kept = keep(&both, from, DVec3::new(3.5, 0.5, 5.0), 0.1);
         assert!(both.iter().all(|f| !f.breached(kept)), "{kept}");
+    }
+
+    #[test]
+    fn a_wall_is_the_distance_to_the_boundary_and_the_way_to_the_allowed_side() {
+        for kind in [FenceKind::KeepOut, FenceKind::KeepIn] {
+            let f = square(kind);
+            for (x, y) in [
+                (-0.7, 1.0),
+                (1.0, 2.5),
+                (3.9, 3.2),
+                (5.0, 5.5),
+                (2.0, -0.05),
+            ] {
+                let p = DVec3::new(x, y, 5.0);
+                let (d, way) = f.wall(p).expect("in the band");
+                let sd = f.signed_distance_xy(p.truncate());
+                // Positive on the allowed side, by the distance to the boundary.
+                let allowed = !f.breached(p);
+                assert_eq!(d.abs(), sd.abs(), "{kind:?} {p}");
+                assert_eq!(d > 0.0, allowed, "{kind:?} {p}");
+                // Along `way` the wall's distance grows at unit rate (finite difference).
+                let h = 1e-6;
+                let (ahead, _) = f.wall(p + (way * h).extend(0.0)).unwrap();
+                assert!(((ahead - d) / h - 1.0).abs() < 1e-4, "{kind:?} {p}");
+            }
+            // Over a keep-out, or out of a keep-in's band: no wall in x–y.
+            assert_eq!(f.wall(DVec3::new(1.0, 1.0, 11.0)), None);
+        }
     }
 }

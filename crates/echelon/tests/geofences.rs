@@ -132,3 +132,25 @@ fn no_member_is_spawned_in_a_keep_out_zone() {
         "the same draws without the fence land in the square"
     );
 }
+
+/// A large swarm flown straight at a keep-out across the top of its formation: members slide
+/// along the zone's walls in the collision guard, kept off each other as they go. Slid by the
+/// fencing of their steps after the guard, 4 of these 6 seeds touched (6–13 contacts).
+#[test]
+fn members_sliding_along_a_fence_keep_off_each_other() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/fence-slide-100.toml"
+    );
+    let s = Scenario::load(std::path::Path::new(path)).unwrap();
+    for seed in [1, 2, 4, 5] {
+        let r = Mission::new(s.clone().with_seed(seed).unwrap())
+            .unwrap()
+            .without_frames()
+            .run();
+        assert_eq!(r.metrics.geofence_breaches, Some(0), "seed {seed}");
+        assert_eq!(r.metrics.collisions, 0, "seed {seed}");
+        let closest = r.metrics.min_separation.unwrap();
+        assert!(closest >= 0.25 - 1e-9, "seed {seed}: {closest}");
+    }
+}

@@ -43,15 +43,22 @@ pub(super) fn keep_apart(
 ) -> DVec3 {
     let safe = SAFE_RADII * params.uav_radius + view.margin;
     let clear = 0.5 * safe;
+    let me = slid(view.position + shift, view.slide);
+    // The fences' walls are walls too, measured from the same point.
+    let nearest = (view.fences.iter())
+        .filter_map(|f| f.wall(me))
+        .fold(nearest, |n, (sd, _)| n.min(sd));
     // The way from where `nearest` was measured: every wall is at least `nearest - d` away.
-    let d = (slid(view.position + shift, view.slide) - view.position).length();
+    let d = (me - view.position).length();
     // A formation neighbour a wall may hold: within `clear` and the formation's step of one.
     // It cannot be counted on to take that step, whichever way the wall's bound turns its own
     // (a neighbour sensed is within ε_r, so none is near a wall unless the member is too).
     let held_within = clear + shift.length();
     let walls_near = nearest - d < params.epsilon_r + held_within;
     let held = |p: DVec3| {
-        walls_near && (view.obstacles.iter()).any(|o| o.signed_distance(p) < held_within)
+        walls_near
+            && ((view.obstacles.iter()).any(|o| o.signed_distance(p) < held_within)
+                || (view.fences.iter()).any(|f| f.wall(p).is_some_and(|(sd, _)| sd < held_within)))
     };
     // A step moved onto one body's bound may cross another's (a member among three
     // neighbours of a tight square): passed again until all hold, as for walls below.
@@ -145,6 +152,23 @@ fn walls(view: &LocalView, mut step: DVec3, clear: f64) -> (DVec3, bool) {
             step += (closing - allowed) * out;
         }
     }
+    // A fence's wall as an obstacle's surface, in x–y: a member kept off it slides along it
+    // inside the guard, kept off its neighbours too, where the fencing of its step after the
+    // controller (`geofence::keep`) would have slid it into them.
+    for f in view.fences {
+        let Some((sd, out)) = f.wall(view.position) else {
+            continue;
+        };
+        if sd - clear >= reach {
+            continue;
+        }
+        let allowed = (sd - clear).max(0.0);
+        let closing = -step.truncate().dot(out);
+        if closing > allowed {
+            broken |= closing > allowed + KEPT;
+            step += ((closing - allowed) * out).extend(0.0);
+        }
+    }
     (step, broken)
 }
 
@@ -166,6 +190,7 @@ mod tests {
             neighbours: &[],
             sensed: &[],
             obstacles,
+            fences: &[],
             round_to_slot: false,
             clear_by: 0.0,
             margin: 0.0,
@@ -252,6 +277,47 @@ mod tests {
         v.sensed = &free;
         let nearest = wall[0].signed_distance(far + shift);
         assert_eq!(keep_apart(&v, shift, shift, &p, nearest), shift);
+    }
+
+    #[test]
+    fn a_member_kept_off_a_body_is_not_slid_along_a_fence_into_it() {
+        use crate::geofence::{FenceKind, Geofence, keep};
+        // A keep-out above y = 1; the member 0.02 below its wall, a hovering body 0.26 below
+        // and ahead of it. Kept off the body, the step turns up into the zone; fenced after
+        // the guard, it was slid back down along the wall, 0.16 from the body.
+        let p = Params::default();
+        let safe = SAFE_RADII * p.uav_radius;
+        let corners = [(-10.0, 1.0), (10.0, 1.0), (10.0, 5.0), (-10.0, 5.0)];
+        let fence = [Geofence {
+            kind: FenceKind::KeepOut,
+            polygon: corners.map(|(x, y)| DVec2::new(x, y)).to_vec(),
+            floor: 0.0,
+            ceiling: 10.0,
+        }];
+        let x = DVec3::new(0.0, 0.98, 5.0);
+        let body = [Sensed {
+            position: DVec3::new(0.1, 0.74, 5.0),
+            desired: None,
+            pulled: false,
+            paced: false,
+        }];
+        let mut v = view(x, &[]);
+        v.sensed = &body;
+        let step = DVec3::new(0.1, 0.0, 0.0);
+        let guarded = keep_apart(&v, step, DVec3::ZERO, &p, UNKNOWN);
+        let slid = keep(&fence, x, x + guarded, p.uav_radius);
+        assert!((slid - body[0].position).length() < safe, "{slid}");
+        // With the fence in the view the guard holds the member off both.
+        v.fences = &fence;
+        let kept = x + keep_apart(&v, step, DVec3::ZERO, &p, UNKNOWN);
+        let wall = |q: DVec3| fence[0].wall(q).unwrap().0;
+        assert!(wall(kept) >= wall(x) - 1e-9, "{kept}");
+        assert!((kept - body[0].position).length() >= safe - 1e-9, "{kept}");
+        assert_eq!(
+            keep(&fence, x, kept, p.uav_radius),
+            kept,
+            "nothing left to fence"
+        );
     }
 
     #[test]

@@ -7,6 +7,7 @@
 use glam::{DVec2, DVec3};
 
 use crate::gathering::follower_altitude_step;
+use crate::geofence::Geofence;
 use crate::metrics::phi;
 use crate::params::{Params, PotentialKind, PullReading};
 use crate::potential::{NewtonPotential, PaperPotential, Potential, PushProfile, Singular};
@@ -70,6 +71,9 @@ pub struct LocalView<'a> {
     pub sensed: &'a [Sensed],
     /// The obstacle map (known in advance, SPEC 4 assumptions); only those within ε_r push.
     pub obstacles: &'a [Obstacle],
+    /// The geofences (known in advance too): the collision guard keeps the member off a
+    /// keep-out's walls, and inside a keep-in's, as off an obstacle's surface.
+    pub fences: &'a [Geofence],
     /// Pushed by an obstacle on the way to its slot, the member turns round it on the side its
     /// slot lies (a large swarm's member, flowing round columns); otherwise always +90°, as two
     /// members that meet do.

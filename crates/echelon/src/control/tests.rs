@@ -15,6 +15,7 @@ fn view<'a>(position: DVec3, offset: DVec2, neighbours: &'a [Neighbour]) -> Loca
         neighbours,
         sensed: &[],
         obstacles: &[],
+        fences: &[],
     }
 }
 
@@ -276,6 +277,7 @@ fn a_large_swarms_member_goes_round_a_column_on_its_slots_side() {
         let v = LocalView {
             anchor: me,
             obstacles: &column,
+            fences: &[],
             round_to_slot: round,
             ..view(me, DVec2::new(3.0, 0.3 * side), &[])
         };
@@ -314,6 +316,7 @@ fn a_large_swarms_member_is_pushed_by_a_column_only_where_its_way_to_its_slot_co
         let v = LocalView {
             anchor: DVec3::new(0.0, 0.0, 5.0),
             obstacles: &column,
+            fences: &[],
             round_to_slot: round,
             clear_by: if round { balance } else { 0.0 },
             margin: 0.0,

@@ -148,6 +148,7 @@ mod tests {
                 neighbours: &neighbours,
                 sensed: &[],
                 obstacles: &[],
+                fences: &[],
                 round_to_slot: false,
                 clear_by: 0.0,
                 margin: 0.0,

@@ -369,6 +369,7 @@ impl Regime for Subswarms {
                 neighbours: &self.neighbours,
                 sensed: &[],
                 obstacles: &[],
+                fences: &[],
                 round_to_slot: false,
                 clear_by: 0.0,
                 margin: 0.0,

@@ -557,6 +557,7 @@ pub(crate) fn view<'c>(
         neighbours,
         sensed: bodies,
         obstacles: seen.obstacles_near(x, obstacles),
+        fences: seen.fences,
         round_to_slot: seen.swarm.len() > EXACT_MAX,
         clear_by: seen.clear_by,
         margin,
