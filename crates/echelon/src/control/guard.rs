@@ -3,7 +3,7 @@
 
 use glam::{DVec2, DVec3};
 
-use super::{LocalView, slid};
+use super::{LocalView, Sensed, slid};
 use crate::params::Params;
 
 /// The collision guard's safety distance in body radii: a formation must keep its members at
@@ -69,6 +69,9 @@ pub(super) fn keep_apart(
         }
         (step, moved) = bodies(view, step, shift, safe, &held);
     }
+    if moved {
+        step = settle(view, step, shift, safe, &held);
+    }
     if nearest - d - clear >= step.length() {
         return step;
     }
@@ -101,14 +104,9 @@ fn bodies(
     let (sliding, slid_from) = (view.slide != DVec2::ZERO, slid(view.position, view.slide));
     let mut broken = false;
     for s in view.sensed {
-        let (from, own, share) = match (s.desired, sliding) {
-            // One a wall holds, or one not heard this step, may not take the formation's
-            // step: the member's own whole step closes in, by at most its half of the gap.
-            (Some(_), _) if !s.paced || held(s.position) => (view.position, step, 0.5),
-            (Some(_), false) => (view.position, step - shift, 0.5),
-            (Some(_), true) => (slid_from, step - shift - view.slide.extend(0.0), 0.5),
-            (None, _) => (view.position, step, 1.0),
-        };
+        let (from, [k, l], share) = bound(view, s, shift, (sliding, slid_from), held);
+        // The member's own part of the step, what closes in.
+        let own = step - k - l;
         let gap = from - s.position;
         let r = gap.length();
         let allowed = ((r - safe) * share).max(0.0);
@@ -127,6 +125,66 @@ fn bodies(
         }
     }
     (step, broken)
+}
+
+/// How a sensed body bounds the member's step: where the gap to it is measured from, what of
+/// the step is the member's own (the step less the two parts the body is counted on to take
+/// too) and the member's share of the gap above the safety distance.
+#[inline(always)]
+fn bound(
+    view: &LocalView,
+    s: &Sensed,
+    shift: DVec3,
+    (sliding, slid_from): (bool, DVec3),
+    held: &impl Fn(DVec3) -> bool,
+) -> (DVec3, [DVec3; 2], f64) {
+    let slide = view.slide.extend(0.0);
+    match (s.desired, sliding) {
+        // One a wall holds, or one not heard this step, may not take the formation's step:
+        // the member's own whole step closes in, by at most its half of the gap.
+        (Some(_), _) if !s.paced || held(s.position) => (view.position, [DVec3::ZERO; 2], 0.5),
+        (Some(_), false) => (view.position, [shift, DVec3::ZERO], 0.5),
+        (Some(_), true) => (slid_from, [shift, slide], 0.5),
+        (None, _) => (view.position, [DVec3::ZERO; 2], 1.0),
+    }
+}
+
+/// A step the passes over the bodies did not settle (bounds nearly opposed, or none that holds
+/// them all; 8 passes left a member of a tight square closing on its neighbours by a few
+/// thousandths, and a pair came to 0.224 of the 0.25 kept): taken back toward a step that
+/// breaks no bound, riding the formation's step or else hovering, as far as every bound
+/// allows. Every bound is a half-space of steps, so along that line each allows a fraction
+/// of the way; hovering, if neither breaks none.
+fn settle(
+    view: &LocalView,
+    step: DVec3,
+    shift: DVec3,
+    safe: f64,
+    held: &impl Fn(DVec3) -> bool,
+) -> DVec3 {
+    let slid_from = (view.slide != DVec2::ZERO, slid(view.position, view.slide));
+    let Some(base) = [shift, DVec3::ZERO]
+        .into_iter()
+        .find(|&b| !bodies(view, b, shift, safe, held).1)
+    else {
+        return DVec3::ZERO;
+    };
+    let way = step - base;
+    let mut most = 1.0_f64;
+    for s in view.sensed {
+        let (from, [k, l], share) = bound(view, s, shift, slid_from, held);
+        let gap = from - s.position;
+        let Some(away) = gap.try_normalize() else {
+            continue;
+        };
+        let allowed = ((gap.length() - safe) * share).max(0.0);
+        // closing(α) = closing(base) + α · (−way · away), and closing(base) ≤ allowed.
+        let (at_base, rate) = (-(base - k - l).dot(away), -way.dot(away));
+        if rate > 0.0 {
+            most = most.min(((allowed - at_base) / rate).max(0.0));
+        }
+    }
+    base + most * way
 }
 
 /// The step kept from closing in on an obstacle's surface by more than the gap above `clear`
@@ -410,6 +468,52 @@ mod tests {
             for w in &walls {
                 let (before, after) = (w.signed_distance(x), w.signed_distance(x + kept));
                 prop_assert!(after >= before.min(clear) - 1e-9, "{w:?}: {before} -> {after} by {kept}");
+            }
+        }
+
+        /// Whatever the step, among up to five bodies crowding the member, the member closes
+        /// in on none by more than its share of the gap above the safety distance, so two
+        /// members doing the same never come nearer than it: wherever some step breaks no
+        /// bound. That is so with the formation holding still (bodies of every kind: formation
+        /// members that take the formation's step or may not, bodies that fly on their own),
+        /// or with every body a formation member that takes the formation's step.
+        #[test]
+        fn no_step_closes_in_on_a_body_by_more_than_its_share(
+            step in (-0.3..0.3f64, -0.3..0.3f64, -0.1..0.1f64),
+            moving in proptest::option::of((-0.1..0.1f64, -0.1..0.1f64)),
+            bodies in proptest::collection::vec(
+                (0.0..std::f64::consts::TAU, 0.18..0.45f64, -0.05..0.05f64, 0usize..3),
+                1..6,
+            ),
+        ) {
+            let shift = moving.map_or(DVec3::ZERO, |(x, y)| DVec3::new(x, y, 0.0));
+            let kind = |k: usize| if moving.is_some() { 0 } else { k };
+            let p = Params::default();
+            let safe = SAFE_RADII * p.uav_radius;
+            let x = DVec3::new(0.0, 0.0, 5.0);
+            let sensed: Vec<Sensed> = bodies
+                .iter()
+                .map(|&(angle, r, dz, k)| Sensed {
+                    position: x + DVec3::new(r * angle.cos(), r * angle.sin(), dz),
+                    desired: (kind(k) < 2).then_some(0.3),
+                    pulled: kind(k) < 2,
+                    paced: kind(k) == 0,
+                })
+                .collect();
+            let mut v = view(x, &[]);
+            v.sensed = &sensed;
+            let step = DVec3::new(step.0, step.1, step.2);
+            let kept = keep_apart(&v, step, shift, &p, UNKNOWN);
+            for s in &sensed {
+                let (own, share) = match (s.desired, s.paced) {
+                    (Some(_), true) => (kept - shift, 0.5),
+                    (Some(_), false) => (kept, 0.5),
+                    (None, _) => (kept, 1.0),
+                };
+                let gap = x - s.position;
+                let allowed = ((gap.length() - safe) * share).max(0.0);
+                let closing = -own.dot(gap.normalize());
+                prop_assert!(closing <= allowed + 1e-9, "{s:?}: closes {closing} > {allowed} by {kept}");
             }
         }
     }
