@@ -41,13 +41,32 @@ pub(super) fn keep_apart(
     params: &Params,
     nearest: f64,
 ) -> DVec3 {
+    // A loop of its own without fences: the common case's is as it was before there were any.
+    match view.fences.is_empty() {
+        true => keep_apart_in::<false>(view, step, shift, params, nearest),
+        false => keep_apart_in::<true>(view, step, shift, params, nearest),
+    }
+}
+
+/// [`keep_apart`], `FENCED` when the view holds geofences.
+#[inline(always)]
+fn keep_apart_in<const FENCED: bool>(
+    view: &LocalView,
+    step: DVec3,
+    shift: DVec3,
+    params: &Params,
+    nearest: f64,
+) -> DVec3 {
     let safe = SAFE_RADII * params.uav_radius + view.margin;
     let clear = 0.5 * safe;
     let me = slid(view.position + shift, view.slide);
     // The fences' walls are walls too, measured from the same point.
-    let nearest = (view.fences.iter())
-        .filter_map(|f| f.wall(me))
-        .fold(nearest, |n, (sd, _)| n.min(sd));
+    let nearest = match FENCED {
+        false => nearest,
+        true => (view.fences.iter())
+            .filter_map(|f| f.wall(me))
+            .fold(nearest, |n, (sd, _)| n.min(sd)),
+    };
     // The way from where `nearest` was measured: every wall is at least `nearest - d` away.
     let d = (me - view.position).length();
     // A formation neighbour a wall may hold: within `clear` and the formation's step of one.
@@ -58,7 +77,9 @@ pub(super) fn keep_apart(
     let held = |p: DVec3| {
         walls_near
             && ((view.obstacles.iter()).any(|o| o.signed_distance(p) < held_within)
-                || (view.fences.iter()).any(|f| f.wall(p).is_some_and(|(sd, _)| sd < held_within)))
+                || (FENCED
+                    && (view.fences.iter())
+                        .any(|f| f.wall(p).is_some_and(|(sd, _)| sd < held_within))))
     };
     // A step moved onto one body's bound may cross another's (a member among three
     // neighbours of a tight square): passed again until all hold, as for walls below.
@@ -75,13 +96,13 @@ pub(super) fn keep_apart(
     if nearest - d - clear >= step.length() {
         return step;
     }
-    let (mut step, walled) = walls(view, step, clear);
+    let (mut step, walled) = walls::<FENCED>(view, step, clear);
     if !walled {
         return step;
     }
     for _ in 0..ROUNDS {
         let (s, by_body) = bodies(view, step, shift, safe, &held);
-        let (s, by_wall) = walls(view, s, clear);
+        let (s, by_wall) = walls::<FENCED>(view, s, clear);
         step = s;
         if !by_body && !by_wall {
             return step;
@@ -192,7 +213,7 @@ fn settle(
 /// distance to a convex body grows along a step at least as fast as its gradient says, so a
 /// member kept to its bound never comes nearer than `clear`; one already nearer (or inside)
 /// does not close in at all.
-fn walls(view: &LocalView, mut step: DVec3, clear: f64) -> (DVec3, bool) {
+fn walls<const FENCED: bool>(view: &LocalView, mut step: DVec3, clear: f64) -> (DVec3, bool) {
     let reach = step.length();
     let mut broken = false;
     for o in view.obstacles {
@@ -213,7 +234,7 @@ fn walls(view: &LocalView, mut step: DVec3, clear: f64) -> (DVec3, bool) {
     // A fence's wall as an obstacle's surface, in x–y: a member kept off it slides along it
     // inside the guard, kept off its neighbours too, where the fencing of its step after the
     // controller (`geofence::keep`) would have slid it into them.
-    for f in view.fences {
+    for f in view.fences.iter().filter(|_| FENCED) {
         let Some((sd, out)) = f.wall(view.position) else {
             continue;
         };
