@@ -154,3 +154,27 @@ fn members_sliding_along_a_fence_keep_off_each_other() {
         assert!(closest >= 0.25 - 1e-9, "seed {seed}: {closest}");
     }
 }
+
+/// A large swarm flies on past the members a wall holds (left out of E, so that they do not
+/// hold it back), but does not arrive without them: flown straight at a keep-out across the
+/// top of its formation, the swarm had "arrived" with members still pinned on the zone's
+/// walls far behind (final E 866.8 % on this seed). The stall rule now ends it at the target,
+/// naming the error that waits.
+#[test]
+fn a_large_swarm_does_not_arrive_without_the_members_a_wall_holds() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/fence-slide-100.toml"
+    );
+    let s = Scenario::load(std::path::Path::new(path)).unwrap();
+    let threshold = s.params.error_threshold;
+    let r = Mission::new(s.with_seed(5).unwrap())
+        .unwrap()
+        .without_frames()
+        .run();
+    assert!(!r.metrics.success);
+    let stall = "stalled 0.000 from the target, the formation error at";
+    assert!(r.outcome.reason.starts_with(stall), "{}", r.outcome.reason);
+    let last = r.metrics.formation_error.final_pct;
+    assert!(last > 100.0 * threshold, "{last}");
+}

@@ -359,7 +359,10 @@ fn a_large_swarm_flowing_between_a_box_and_a_sphere_enters_neither() {
     let clear = 0.5 * 2.5 * s.params.uav_radius;
     let r = Mission::new(s).unwrap().run();
     let m = &r.metrics;
-    assert!(m.success, "{}", r.outcome.reason);
+    // It does not arrive: a few members held behind the sphere never reach their slots, and
+    // arrival waits for the members a wall holds (it had "arrived" at E 567 % without them).
+    let stall = "stalled 0.000 from the target, the formation error at";
+    assert!(r.outcome.reason.starts_with(stall), "{}", r.outcome.reason);
     assert_eq!(m.collisions, 0);
     assert!(
         m.min_obstacle_clearance.is_some_and(|c| c >= clear - 1e-9),

@@ -5,7 +5,7 @@ use glam::DVec3;
 
 use super::flock;
 use super::formed::Formed;
-use super::parallel::Chunks;
+use super::parallel::{Chunk, Chunks};
 use super::regime::Hold;
 use super::sense::{Seen, view};
 use crate::control::formation_error;
@@ -18,6 +18,9 @@ use crate::world::Status;
 #[derive(Clone, Debug)]
 pub(crate) struct Errors {
     pub phis: Vec<f64>,
+    /// In a swarm that flows round obstacles, the φ_i of each member a wall holds, which
+    /// `phis` counts as 0 (see [`Hold::held`]); 0 for the others.
+    pub held: Vec<f64>,
     /// The hold's buffer; from a record to the next step's φ, in subswarms whose views hold
     /// the truth, the views' φ the record measured (see `record::row`).
     pub scratch: Vec<f64>,
@@ -31,6 +34,7 @@ impl Errors {
     pub fn new(n: usize) -> Errors {
         Errors {
             phis: vec![0.0; n],
+            held: vec![0.0; n],
             scratch: Vec::with_capacity(n),
             #[cfg(debug_assertions)]
             spare: Vec::new(),
@@ -49,45 +53,67 @@ pub(crate) fn measure(
 ) {
     let f = &seen.formed.formation;
     let isolated = isolated_phi(f.members().len(), seen.params.epsilon_r);
-    chunks.run(&mut errors.phis, |chunk, members, out| {
+    // Member i's φ_i, and whether it is measured from its anchor (where a wall's hold counts).
+    let phi_of = |chunk: &mut Chunk, i: usize| -> (f64, bool) {
+        if seen.swarm.status[i] != Status::Active || !f.contains(i) || !seen.measures(i) {
+            (0.0, false)
+        } else if let Some(lattice) = lattice {
+            (
+                flock::view_phi(seen, i, heard[i], lattice).unwrap_or(isolated),
+                false,
+            )
+        } else if seen.flies(i) {
+            // The leader UAV measures itself against its neighbours alone.
+            let list: &[_] = if seen.params.resilient {
+                chunk.trusted_of(i)
+            } else {
+                seen.neighbours(i, heard[i], seen.origin_of(i), &mut chunk.neighbours);
+                &chunk.neighbours
+            };
+            let list = list.iter().map(|n| (n.position, n.desired));
+            (
+                phi(seen.swarm.position[i], None, list).unwrap_or(isolated),
+                false,
+            )
+        } else {
+            // φ_i needs no sensing (Eq. 22: neighbours and anchor): summed straight from the
+            // view's lists, as `formation_error` sums a built view.
+            match seen.anchor_of(i, DVec3::ZERO) {
+                Some((anchor, _, origin)) if !seen.params.resilient => {
+                    let x = seen.swarm.position[i];
+                    let offset = f.offset(i).unwrap_or_default() - origin;
+                    let mut phi = Phi::new(x, Some((anchor, offset.length())));
+                    seen.each_heard(i, heard[i], |l, p| phi.add(p, l.desired));
+                    (phi.value().unwrap_or(0.0), true)
+                }
+                Some(_) => match view(seen, heard[i], i, DVec3::ZERO, chunk, false) {
+                    Some(view) => (formation_error(&view), true),
+                    None => (isolated, true),
+                },
+                // An LT follower that cannot hear its leader cannot place itself.
+                None => (isolated, false),
+            }
+        }
+    };
+    if !seen.formed.regime.flows() {
+        // No member is pushed (see `sense::build`).
+        chunks.run(&mut errors.phis, |chunk, members, out| {
+            for (k, i) in members.enumerate() {
+                out[k] = phi_of(chunk, i).0;
+            }
+        });
+        return;
+    }
+    let Errors { phis, held, .. } = errors;
+    chunks.run2(phis, held, |chunk, members, out, held| {
         for (k, i) in members.enumerate() {
-            out[k] =
-                if seen.swarm.status[i] != Status::Active || !f.contains(i) || !seen.measures(i) {
-                    0.0
-                } else if let Some(lattice) = lattice {
-                    flock::view_phi(seen, i, heard[i], lattice).unwrap_or(isolated)
-                } else if seen.flies(i) {
-                    // The leader UAV measures itself against its neighbours alone.
-                    let list: &[_] = if seen.params.resilient {
-                        chunk.trusted_of(i)
-                    } else {
-                        seen.neighbours(i, heard[i], seen.origin_of(i), &mut chunk.neighbours);
-                        &chunk.neighbours
-                    };
-                    let list = list.iter().map(|n| (n.position, n.desired));
-                    phi(seen.swarm.position[i], None, list).unwrap_or(isolated)
-                } else {
-                    // φ_i needs no sensing (Eq. 22: neighbours and anchor): summed straight from
-                    // the view's lists, as `formation_error` sums a built view.
-                    match seen.anchor_of(i, DVec3::ZERO) {
-                        // A large swarm flows round obstacles: a member an obstacle is pushing does
-                        // not hold the whole swarm back.
-                        Some(_) if pushed[i] => 0.0,
-                        Some((anchor, _, origin)) if !seen.params.resilient => {
-                            let x = seen.swarm.position[i];
-                            let offset = f.offset(i).unwrap_or_default() - origin;
-                            let mut phi = Phi::new(x, Some((anchor, offset.length())));
-                            seen.each_heard(i, heard[i], |l, p| phi.add(p, l.desired));
-                            phi.value().unwrap_or(0.0)
-                        }
-                        Some(_) => match view(seen, heard[i], i, DVec3::ZERO, chunk, false) {
-                            Some(view) => formation_error(&view),
-                            None => isolated,
-                        },
-                        // An LT follower that cannot hear its leader cannot place itself.
-                        None => isolated,
-                    }
-                };
+            // A large swarm flows round obstacles: a member an obstacle is pushing does not
+            // hold the whole swarm back, but arrival waits for it (`Hold::held`).
+            let (phi, anchored) = phi_of(chunk, i);
+            (out[k], held[k]) = match pushed[i] && anchored {
+                true => (0.0, phi),
+                false => (phi, 0.0),
+            };
         }
     });
 }
@@ -99,15 +125,26 @@ pub(crate) fn hold(
     virtual_leader: Option<DVec3>,
     params: &Params,
 ) -> Hold {
-    let Errors { phis, scratch, .. } = errors;
-    formed.regime.hold(
+    let Errors {
+        phis,
+        held,
+        scratch,
+        ..
+    } = errors;
+    let mut hold = formed.regime.hold(
         &formed.formation,
         phis,
         virtual_leader,
         params.epsilon_r,
         params.error_threshold,
         scratch,
-    )
+    );
+    if formed.regime.flows() {
+        // The maximum is exact in any order.
+        hold.held = held.iter().copied().fold(0.0, f64::max) / params.epsilon_r;
+        hold.worst = hold.worst.max(hold.held);
+    }
+    hold
 }
 
 #[cfg(test)]

@@ -131,7 +131,10 @@ pub(crate) fn advance(
             if !course.task.holding() {
                 let goal = course.task.goal();
                 let distance = (goal - r.arriving_at()).length();
-                let formed = in_shape(r, goal, flocking, error < threshold);
+                // Every member in its place, those a wall holds too (a large swarm flies on
+                // past them, but does not arrive without them).
+                let formed =
+                    in_shape(r, goal, flocking, error < threshold) && hold.held < threshold;
                 if distance <= r.scenario.tolerance && formed && hold.settled {
                     let (k, lap) = (course.task.index(), course.task.lap());
                     if !course.task.is_goto() {
@@ -289,6 +292,7 @@ mod tests {
             settled: true,
             worst: 0.5,
             altitude: None,
+            held: 0.0,
         };
         let mut phase = Phase::Gathering;
         let mut going = Vec::new();

@@ -35,6 +35,9 @@ pub(crate) struct Hold {
     /// The altitude error the gathering waits on, as the members estimate it (distributed
     /// coordination); `None`: the worst member's, measured.
     pub altitude: Option<f64>,
+    /// In a swarm that flows round obstacles, the largest φ / ε_r of the members `error`
+    /// leaves out because a wall holds them: arrival waits for them too (0 otherwise).
+    pub held: f64,
 }
 
 /// The anchor a member of a subswarm measures its slot from.
@@ -163,6 +166,7 @@ impl Regime for Complete {
             settled: true,
             worst: error,
             altitude: None,
+            held: 0.0,
         }
     }
 }
@@ -212,6 +216,7 @@ impl Regime for Sparse {
             settled: true,
             worst: error,
             altitude: None,
+            held: 0.0,
         }
     }
     fn speed(&self, error: f64, threshold: f64) -> f64 {
@@ -291,6 +296,7 @@ impl Regime for Subswarms {
                 settled: true,
                 worst: members,
                 altitude: None,
+                held: 0.0,
             };
         };
         let leaders = &sub.leaders;
@@ -318,6 +324,7 @@ impl Regime for Subswarms {
             settled: worst / epsilon_r < threshold,
             worst: members.max(pace).max(worst / epsilon_r),
             altitude: None,
+            held: 0.0,
         }
     }
 

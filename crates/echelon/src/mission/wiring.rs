@@ -142,18 +142,32 @@ impl Mission {
         // Every view holds the truth the record measured (see `Recording::views_are_true`).
         if self.recorder.phis_apart {
             // The record left them in the spare buffer, which takes the last step's in turn.
-            let errors::Errors { phis, scratch, .. } = &mut self.errors;
+            let errors::Errors {
+                phis,
+                held,
+                scratch,
+                ..
+            } = &mut self.errors;
             std::mem::swap(phis, scratch);
-            for (phi, &pushed) in phis.iter_mut().zip(&v.pushed) {
-                if pushed {
-                    *phi = 0.0;
-                }
+            for ((phi, held), &pushed) in phis.iter_mut().zip(held.iter_mut()).zip(&v.pushed) {
+                (*phi, *held) = if pushed { (0.0, *phi) } else { (*phi, 0.0) };
+            }
+        } else if self.formed.regime.flows() {
+            let errors::Errors { phis, held, .. } = &mut self.errors;
+            let phis = phis
+                .iter_mut()
+                .zip(held.iter_mut())
+                .zip(&self.recorder.phis);
+            for (((phi, held), &recorded), &pushed) in phis.zip(&v.pushed) {
+                (*phi, *held) = if pushed {
+                    (0.0, recorded)
+                } else {
+                    (recorded, 0.0)
+                };
             }
         } else {
-            let phis = self.errors.phis.iter_mut().zip(&self.recorder.phis);
-            for ((phi, &recorded), &pushed) in phis.zip(&v.pushed) {
-                *phi = if pushed { 0.0 } else { recorded };
-            }
+            // No member is pushed (see `sense::build`).
+            self.errors.phis.copy_from_slice(&self.recorder.phis);
         }
         // Tests run with debug assertions: each step holds it to the views' own φ.
         #[cfg(debug_assertions)]
