@@ -358,6 +358,42 @@ mod tests {
         assert_eq!(keep_apart(&v, shift, shift, &p, nearest), shift);
     }
 
+    /// Open: where no step keeps every bound, the guard hovers, and a neighbour riding the
+    /// formation's step from behind closes in on the member by the whole step. Keeping the
+    /// passes' own step instead, or whichever candidate breaks its bounds least, fixes this
+    /// case but let a pair touch in the fold between a box and a sphere
+    /// (`a_large_swarm_flowing_between_a_box_and_a_sphere_enters_neither`). Found by review.
+    #[test]
+    #[ignore = "open: hovering where no step keeps every bound (README)"]
+    fn where_no_step_keeps_every_bound_the_member_does_not_hover_into_the_one_behind() {
+        // A formation neighbour 0.26 behind rides the formation's step (0.1 east); a hovering
+        // body 0.3 ahead. Hovering lets the neighbour close to 0.16, a contact (0.2).
+        let p = Params::default();
+        let touch = 2.0 * p.uav_radius;
+        let x = DVec3::new(0.0, 0.0, 5.0);
+        let shift = DVec3::new(0.1, 0.0, 0.0);
+        let sensed = [
+            Sensed {
+                position: DVec3::new(-0.26, 0.0, 5.0),
+                desired: Some(0.3),
+                pulled: true,
+                paced: true,
+            },
+            Sensed {
+                position: DVec3::new(0.3, 0.0, 5.0),
+                desired: None,
+                pulled: false,
+                paced: false,
+            },
+        ];
+        let mut v = view(x, &[]);
+        v.sensed = &sensed;
+        let kept = x + keep_apart(&v, shift, shift, &p, UNKNOWN);
+        let behind = sensed[0].position + shift;
+        assert!((kept - behind).length() >= touch, "{kept}");
+        assert!((kept - sensed[1].position).length() >= touch, "{kept}");
+    }
+
     #[test]
     fn a_member_kept_off_a_body_is_not_slid_along_a_fence_into_it() {
         use crate::geofence::{FenceKind, Geofence, keep};
