@@ -80,13 +80,12 @@ impl Geofence {
             return None;
         }
         let q = p.truncate();
-        let (wall, out) = self.nearest_wall(q);
+        let (wall, out, within) = self.boundary(q);
         let d = (q - wall).length();
         // `out` points out of the footprint: the way a keep-out's member may go.
-        let outside = !inside(&self.polygon, q);
         Some(match self.kind {
-            FenceKind::KeepOut => (if outside { d } else { -d }, out),
-            FenceKind::KeepIn => (if outside { -d } else { d }, -out),
+            FenceKind::KeepOut => (if within { -d } else { d }, out),
+            FenceKind::KeepIn => (if within { d } else { -d }, -out),
         })
     }
 
@@ -147,18 +146,25 @@ impl Geofence {
 
     /// The footprint's boundary point nearest `q`, and the outward unit normal there.
     fn nearest_wall(&self, q: DVec2) -> (DVec2, DVec2) {
+        let (wall, outward, _) = self.boundary(q);
+        (wall, outward)
+    }
+
+    /// [`Geofence::nearest_wall`], and whether `q` is inside the footprint.
+    fn boundary(&self, q: DVec2) -> (DVec2, DVec2, bool) {
         let p = &self.polygon;
         let (wall, edge) = self.closest_on_boundary(q);
+        let within = inside(p, q);
         // Outward: away from q if q is inside, toward it if outside; along the edge's normal
         // when q is on the wall itself.
         let normal = edge.perp().normalize_or(DVec2::X);
         let outward = match (q - wall).try_normalize() {
-            Some(d) if inside(p, q) => -d,
+            Some(d) if within => -d,
             Some(d) => d,
             None if inside(p, wall + normal * 1e-6) => -normal,
             None => normal,
         };
-        (wall, outward)
+        (wall, outward, within)
     }
 }
 

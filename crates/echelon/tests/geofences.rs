@@ -133,21 +133,26 @@ fn no_member_is_spawned_in_a_keep_out_zone() {
     );
 }
 
-/// A large swarm flown straight at a keep-out across the top of its formation: members slide
-/// along the zone's walls in the collision guard, kept off each other as they go. Slid by the
-/// fencing of their steps after the guard, 4 of these 6 seeds touched (6–13 contacts).
-#[test]
-fn members_sliding_along_a_fence_keep_off_each_other() {
+/// `tests/data/fence-slide-100.toml` flown on `seed`, without frames.
+fn fence_slide(seed: u64) -> echelon::Run {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/tests/data/fence-slide-100.toml"
     );
     let s = Scenario::load(std::path::Path::new(path)).unwrap();
+    Mission::new(s.with_seed(seed).unwrap())
+        .unwrap()
+        .without_frames()
+        .run()
+}
+
+/// A large swarm flown straight at a keep-out across the top of its formation: members slide
+/// along the zone's walls in the collision guard, kept off each other as they go. Slid by the
+/// fencing of their steps after the guard, 4 of these 6 seeds touched (6–13 contacts).
+#[test]
+fn members_sliding_along_a_fence_keep_off_each_other() {
     for seed in [1, 2, 4, 5] {
-        let r = Mission::new(s.clone().with_seed(seed).unwrap())
-            .unwrap()
-            .without_frames()
-            .run();
+        let r = fence_slide(seed);
         assert_eq!(r.metrics.geofence_breaches, Some(0), "seed {seed}");
         assert_eq!(r.metrics.collisions, 0, "seed {seed}");
         let closest = r.metrics.min_separation.unwrap();
@@ -162,16 +167,8 @@ fn members_sliding_along_a_fence_keep_off_each_other() {
 /// naming the error that waits.
 #[test]
 fn a_large_swarm_does_not_arrive_without_the_members_a_wall_holds() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/fence-slide-100.toml"
-    );
-    let s = Scenario::load(std::path::Path::new(path)).unwrap();
-    let threshold = s.params.error_threshold;
-    let r = Mission::new(s.with_seed(5).unwrap())
-        .unwrap()
-        .without_frames()
-        .run();
+    let r = fence_slide(5);
+    let threshold = r.scenario.params.error_threshold;
     assert!(!r.metrics.success);
     let stall = "stalled 0.000 from the target, the formation error at";
     assert!(r.outcome.reason.starts_with(stall), "{}", r.outcome.reason);

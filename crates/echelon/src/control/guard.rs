@@ -277,6 +277,17 @@ mod tests {
         }
     }
 
+    /// A body sensed at `position`: a formation member at d_ij `desired` (pulled too), heard
+    /// this step if `paced`; or, with no `desired`, one flying on its own.
+    fn body(position: DVec3, desired: Option<f64>, paced: bool) -> Sensed {
+        Sensed {
+            position,
+            desired,
+            pulled: desired.is_some(),
+            paced,
+        }
+    }
+
     /// Where the controller measured nothing: every wall is measured again.
     const UNKNOWN: f64 = f64::NEG_INFINITY;
 
@@ -373,18 +384,8 @@ mod tests {
         let x = DVec3::new(0.0, 0.0, 5.0);
         let shift = DVec3::new(0.1, 0.0, 0.0);
         let sensed = [
-            Sensed {
-                position: DVec3::new(-0.26, 0.0, 5.0),
-                desired: Some(0.3),
-                pulled: true,
-                paced: true,
-            },
-            Sensed {
-                position: DVec3::new(0.3, 0.0, 5.0),
-                desired: None,
-                pulled: false,
-                paced: false,
-            },
+            body(DVec3::new(-0.26, 0.0, 5.0), Some(0.3), true),
+            body(DVec3::new(0.3, 0.0, 5.0), None, false),
         ];
         let mut v = view(x, &[]);
         v.sensed = &sensed;
@@ -410,24 +411,22 @@ mod tests {
             ceiling: 10.0,
         }];
         let x = DVec3::new(0.0, 0.98, 5.0);
-        let body = [Sensed {
-            position: DVec3::new(0.1, 0.74, 5.0),
-            desired: None,
-            pulled: false,
-            paced: false,
-        }];
+        let hovering = [body(DVec3::new(0.1, 0.74, 5.0), None, false)];
         let mut v = view(x, &[]);
-        v.sensed = &body;
+        v.sensed = &hovering;
         let step = DVec3::new(0.1, 0.0, 0.0);
         let guarded = keep_apart(&v, step, DVec3::ZERO, &p, UNKNOWN);
         let slid = keep(&fence, x, x + guarded, p.uav_radius);
-        assert!((slid - body[0].position).length() < safe, "{slid}");
+        assert!((slid - hovering[0].position).length() < safe, "{slid}");
         // With the fence in the view the guard holds the member off both.
         v.fences = &fence;
         let kept = x + keep_apart(&v, step, DVec3::ZERO, &p, UNKNOWN);
         let wall = |q: DVec3| fence[0].wall(q).unwrap().0;
         assert!(wall(kept) >= wall(x) - 1e-9, "{kept}");
-        assert!((kept - body[0].position).length() >= safe - 1e-9, "{kept}");
+        assert!(
+            (kept - hovering[0].position).length() >= safe - 1e-9,
+            "{kept}"
+        );
         assert_eq!(
             keep(&fence, x, kept, p.uav_radius),
             kept,
@@ -550,11 +549,9 @@ mod tests {
             let x = DVec3::new(0.0, 0.0, 5.0);
             let sensed: Vec<Sensed> = bodies
                 .iter()
-                .map(|&(angle, r, dz, k)| Sensed {
-                    position: x + DVec3::new(r * angle.cos(), r * angle.sin(), dz),
-                    desired: (kind(k) < 2).then_some(0.3),
-                    pulled: kind(k) < 2,
-                    paced: kind(k) == 0,
+                .map(|&(angle, r, dz, k)| {
+                    let position = x + DVec3::new(r * angle.cos(), r * angle.sin(), dz);
+                    body(position, (kind(k) < 2).then_some(0.3), kind(k) == 0)
                 })
                 .collect();
             let mut v = view(x, &[]);

@@ -110,12 +110,16 @@ pub(crate) fn measure(
             // A large swarm flows round obstacles: a member an obstacle is pushing does not
             // hold the whole swarm back, but arrival waits for it (`Hold::held`).
             let (phi, anchored) = phi_of(chunk, i);
-            (out[k], held[k]) = match pushed[i] && anchored {
-                true => (0.0, phi),
-                false => (phi, 0.0),
-            };
+            (out[k], held[k]) = parted(phi, pushed[i] && anchored);
         }
     });
+}
+
+/// A member's φ as E counts it and as arrival alone does: a member a wall holds (`pushed`)
+/// counts for arrival only (see [`Hold::held`]).
+#[inline]
+pub(crate) fn parted(phi: f64, pushed: bool) -> (f64, f64) {
+    if pushed { (0.0, phi) } else { (phi, 0.0) }
 }
 
 /// E as the 2 % rule reads it this step (see [`super::regime::Regime::hold`]).

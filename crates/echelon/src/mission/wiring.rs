@@ -150,7 +150,7 @@ impl Mission {
             } = &mut self.errors;
             std::mem::swap(phis, scratch);
             for ((phi, held), &pushed) in phis.iter_mut().zip(held.iter_mut()).zip(&v.pushed) {
-                (*phi, *held) = if pushed { (0.0, *phi) } else { (*phi, 0.0) };
+                (*phi, *held) = errors::parted(*phi, pushed);
             }
         } else if self.formed.regime.flows() {
             let errors::Errors { phis, held, .. } = &mut self.errors;
@@ -159,11 +159,7 @@ impl Mission {
                 .zip(held.iter_mut())
                 .zip(&self.recorder.phis);
             for (((phi, held), &recorded), &pushed) in phis.zip(&v.pushed) {
-                (*phi, *held) = if pushed {
-                    (0.0, recorded)
-                } else {
-                    (recorded, 0.0)
-                };
+                (*phi, *held) = errors::parted(recorded, pushed);
             }
         } else {
             // No member is pushed (see `sense::build`).
