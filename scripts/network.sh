@@ -11,7 +11,8 @@
 # re-formations were not the observer's). BIN defaults to
 # target/release/echelon, the SPECS to 20@20 50@20 50@10 100@10. Needs a build with the `net` feature. With KEEP=DIR set,
 # each run's directory is kept as DIR/COUNT@RATE-SEED; with COORDINATION=distributed the swarm
-# flies distributed coordination (up to 64 members).
+# flies distributed coordination (up to 64 members); SWARM_FLAGS are passed to `echelon swarm`
+# (for example SWARM_FLAGS=--own-clocks, with COORDINATION=distributed).
 set -euo pipefail
 BIN=${1:-target/release/echelon}; RUNS=${2:-1}; shift $(( $# > 2 ? 2 : $# ))
 SPECS=("$@"); [ ${#SPECS[@]} -gt 0 ] || SPECS=(20@20 50@20 50@10 100@10)
@@ -46,7 +47,7 @@ for spec in "${SPECS[@]}"; do
     seed=$((3 + k)); out="$dir/run"
     rm -rf "$out"
     file=$(swarm "$n" "$seed")
-    "$BIN" swarm "$file" --rate "$rate" -q --out "$out" >/dev/null 2>&1 || true
+    "$BIN" swarm "$file" --rate "$rate" ${SWARM_FLAGS:-} -q --out "$out" >/dev/null 2>&1 || true
     python3 - "$out" "$spec" "$seed" <<'EOF'
 import json, sys
 out, spec, seed = sys.argv[1:]
@@ -61,12 +62,15 @@ held = f"{net['held_ticks']}/{net['held_s']:.2f}"
 # The iterations at which the members' own missions ended (one figure if all at once).
 e = net.get("members_ended") or ["-", "-"]
 ended = str(e[0]) if e[0] == e[1] else f"{e[0]}-{e[1]}"
+# A swarm that never flew (it failed in gathering) has no flight E.
+flight = m["formation_error"]["max_flight_pct"]
+flight = "-" if flight is None else f"{flight:.3f}"
 print(f"{spec:<9} {seed:>4} {str(m['success']):>8} {net['ticks']:>6} {len(net['faults']):>5} "
       f"{held:>11} {net['mesh_s']:>7.1f} "
       f"{net['age_p50_ms']:>9.1f} {net['age_p99_ms']:>9.1f} {net['received_per_s']:>10.0f} "
       f"{net['heard_per_s']:>8.0f} "
       f"{net['cpu_pct_mean']:>7.1f}% {dropped:>7} {m['collisions']:>10} "
-      f"{m['formation_error']['max_flight_pct']:>13.3f} {ended:>9} {net.get('observer_replica_apart', 0):>5} "
+      f"{flight:>13} {ended:>9} {net.get('observer_replica_apart', 0):>5} "
       f"{len(net.get('formed_otherwise', []))}")
 EOF
     if [ -n "${KEEP:-}" ]; then

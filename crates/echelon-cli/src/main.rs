@@ -250,6 +250,10 @@ enum Command {
         /// bit for bit), instead of real time at --rate.
         #[arg(long)]
         lock_step: bool,
+        /// Real time with no relay: each UAV's process steps on its own clock at --rate and
+        /// hears the others directly (needs params.coordination = "distributed").
+        #[arg(long, conflicts_with = "lock_step")]
+        own_clocks: bool,
         /// Output directory [default: runs/<scenario>-swarm].
         #[arg(long)]
         out: Option<PathBuf>,
@@ -415,10 +419,18 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             scenario,
             rate,
             lock_step,
+            own_clocks,
             out,
             lease_ms,
             topology,
-        } => swarm::command(&scenario, rate, lock_step, out, lease_ms, topology),
+        } => swarm::command(
+            &scenario,
+            rate,
+            (lock_step, own_clocks),
+            out,
+            lease_ms,
+            topology,
+        ),
         Command::Scenarios => scenario::list(),
         Command::Validate { file } => scenario::validate(&file),
     }

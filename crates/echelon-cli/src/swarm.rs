@@ -17,23 +17,23 @@ pub enum Topology {
 }
 
 /// `echelon swarm`: the scenario by name or file, its files in `out` or else
-/// `runs/<scenario>-swarm`.
+/// `runs/<scenario>-swarm`; `clocks` is (--lock-step, --own-clocks).
 pub fn command(
     scenario: &str,
     rate: f64,
-    lock_step: bool,
+    clocks: (bool, bool),
     out: Option<PathBuf>,
     lease_ms: u64,
     topology: Topology,
 ) -> Result<ExitCode> {
     let scenario = load(scenario)?;
     let out = out.unwrap_or_else(|| crate::files::default_dir(format!("{}-swarm", scenario.name)));
-    fly(scenario, &out, rate, lock_step, lease_ms, topology)
+    fly(scenario, &out, rate, clocks, lease_ms, topology)
 }
 
 /// Without the network built in, `echelon swarm` can only say how to get it.
 #[cfg(not(feature = "net"))]
-fn fly(_: Scenario, _: &Path, _: f64, _: bool, _: u64, _: Topology) -> Result<ExitCode> {
+fn fly(_: Scenario, _: &Path, _: f64, _: (bool, bool), _: u64, _: Topology) -> Result<ExitCode> {
     anyhow::bail!("this echelon was built without the network: build it with `--features net`")
 }
 
@@ -43,7 +43,7 @@ fn fly(
     scenario: Scenario,
     out: &Path,
     rate: f64,
-    lock_step: bool,
+    (lock_step, own_clocks): (bool, bool),
     lease_ms: u64,
     topology: Topology,
 ) -> Result<ExitCode> {
@@ -62,6 +62,8 @@ fn fly(
     }
     let mode = if lock_step {
         Mode::LockStep
+    } else if own_clocks {
+        Mode::OwnClocks { rate_hz: rate }
     } else {
         Mode::RealTime { rate_hz: rate }
     };
@@ -104,7 +106,7 @@ fn fly(
         summary.held_s
     );
     println!(
-        "messages: {:.0} sent/s, {:.0} received/s ({:.0} states/s in the ticks); CPU per member {} % (max {} %)",
+        "messages: {:.0} sent/s, {:.0} received/s ({:.0} others' states/s stepped with); CPU per member {} % (max {} %)",
         summary.sent_per_s,
         summary.received_per_s,
         summary.heard_per_s,

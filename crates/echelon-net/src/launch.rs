@@ -41,6 +41,20 @@ pub enum Mode {
     LockStep,
     /// A tick every 1/rate s.
     RealTime { rate_hz: f64 },
+    /// Each member's process steps on its own clock, every 1/rate s from the first tick's
+    /// time, with the states it heard directly from the others by then (distributed
+    /// coordination only). The ticks carry no states: they pace the observer and the faults.
+    OwnClocks { rate_hz: f64 },
+}
+
+impl Mode {
+    /// The ticks a second, in real time.
+    pub fn rate_hz(self) -> Option<f64> {
+        match self {
+            Mode::LockStep => None,
+            Mode::RealTime { rate_hz } | Mode::OwnClocks { rate_hz } => Some(rate_hz),
+        }
+    }
 }
 
 pub struct Options {
@@ -94,6 +108,14 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
     let interrupted = || stop.load(Ordering::SeqCst);
     // The scenario must be one the replicas accept (perfect links, real faults only).
     drop(Mission::replica(scenario.clone(), Role::Observer, 0)?);
+    let own_clocks = matches!(mode, Mode::OwnClocks { .. });
+    if own_clocks && scenario.params.coordination != echelon::Coordination::Distributed {
+        bail!(
+            "{}: params.coordination: own clocks need \"distributed\" (the centralised replicas \
+             agree only by hearing the same ticks)",
+            scenario.origin
+        );
+    }
     let n = scenario.count;
     std::fs::create_dir_all(out.join("logs")).with_context(|| out.display().to_string())?;
     std::fs::write(out.join("scenario.toml"), &scenario.source)
@@ -104,10 +126,8 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
         .local_addr()?
         .port();
     let hub = format!("tcp/127.0.0.1:{port}");
-    let (lock_step, rate_hz) = match mode {
-        Mode::LockStep => (true, 0.0),
-        Mode::RealTime { rate_hz } => (false, rate_hz),
-    };
+    let lock_step = mode == Mode::LockStep;
+    let rate_hz = mode.rate_hz().unwrap_or(0.0);
     let config = SwarmConfig {
         run: run.clone(),
         hub: hub.clone(),
@@ -117,6 +137,7 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
         // In real time a member may miss a tick or two and still be there.
         grace: if lock_step { 0 } else { 2 },
         topology,
+        own_clocks,
     };
     write_json(&out.join("swarm.json"), &config)?;
 
@@ -220,7 +241,7 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
                         watch.take(Duration::from_millis(20));
                     }
                 }
-                Mode::RealTime { rate_hz } => {
+                Mode::RealTime { rate_hz } | Mode::OwnClocks { rate_hz } => {
                     // On schedule, but never sooner than three quarters of a period after the
                     // last tick: a clock that fell behind (the machine stalled) and caught up
                     // with ticks sent back to back would give no one time to report, and every
@@ -229,12 +250,28 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
                     let gap = Duration::from_secs_f64(0.75 / rate_hz);
                     let due = (ticking + held + Duration::from_secs_f64(t as f64 / rate_hz))
                         .max(last_tick + gap);
+                    if own_clocks {
+                        // The members step at the tick's time on their own: a fault due at t
+                        // strikes half a period before, so that its member is last heard at
+                        // t − 1, as in the simulator.
+                        let strike = due - Duration::from_secs_f64(0.5 / rate_hz);
+                        while let Some(left) = strike.checked_duration_since(Instant::now())
+                            && !interrupted()
+                        {
+                            watch.take(left.min(POLL));
+                        }
+                        strike_due(&faults, t, &mut down, &mut killed_at, &mut processes)?;
+                    }
                     while let Some(left) = due.checked_duration_since(Instant::now())
                         && !interrupted()
                     {
                         watch.take(left.min(POLL));
                     }
-                    if let Some(h) = watch.hold(&down, t - 1, HOLD_LIMIT, interrupted) {
+                    // On their own clocks the members do not wait for the ticks: a hold would
+                    // only part the observer's time from theirs.
+                    if !own_clocks
+                        && let Some(h) = watch.hold(&down, t - 1, HOLD_LIMIT, interrupted)
+                    {
                         held_ticks += 1;
                         held += h;
                     }
@@ -248,17 +285,12 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
             if matches!(mode, Mode::LockStep) && faults.iter().any(|f| f.at <= t && !down[f.uav]) {
                 watch.take(KILL_SETTLE);
             }
-            for f in faults.iter().filter(|f| f.at <= t) {
-                if std::mem::replace(&mut down[f.uav], true) {
-                    continue;
-                }
-                killed_at.insert(f.uav as u32, now_us());
-                processes.make_real(f.uav, f.kind)?;
-            }
+            strike_due(&faults, t, &mut down, &mut killed_at, &mut processes)?;
             // The states of t − 1 everyone is to hear: those that came (in real time, by the
-            // tick's deadline; a late one is unheard by every replica alike).
+            // tick's deadline; a late one is unheard by every replica alike). Members on their
+            // own clocks hear each other directly.
             let states: Vec<Relayed> = (0..n)
-                .filter(|&j| !down[j])
+                .filter(|&j| !down[j] && !own_clocks)
                 .filter_map(|j| watch.reported[j].get(&(t - 1)).cloned())
                 .collect();
             let tick = Tick {
@@ -344,6 +376,25 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
     summary.held_s = held.as_secs_f64();
     write_json(&out.join("network.json"), &summary)?;
     Ok(summary)
+}
+
+/// Makes real the faults due by step `t` not yet made real: each member killed or stopped,
+/// `down`, and when (µs) in `killed_at`.
+fn strike_due(
+    faults: &[echelon::faults::Fault],
+    t: u64,
+    down: &mut [bool],
+    killed_at: &mut BTreeMap<u32, u64>,
+    processes: &mut Processes,
+) -> anyhow::Result<()> {
+    for f in faults.iter().filter(|f| f.at <= t) {
+        if std::mem::replace(&mut down[f.uav], true) {
+            continue;
+        }
+        killed_at.insert(f.uav as u32, now_us());
+        processes.make_real(f.uav, f.kind)?;
+    }
+    Ok(())
 }
 
 /// The processes of the run.

@@ -42,6 +42,10 @@ pub struct SwarmConfig {
     pub topology: Topology,
     /// Steps a member may go unheard before a replica counts it silent (0 in lock-step).
     pub grace: u64,
+    /// Each member steps on its own clock and hears the others directly (see
+    /// [`crate::launch::Mode::OwnClocks`]).
+    #[serde(default)]
+    pub own_clocks: bool,
 }
 
 impl SwarmConfig {
@@ -110,9 +114,18 @@ pub struct MemberStats {
     /// Its own re-formations: (iteration, fingerprint of the slots), see [`reformations`].
     #[serde(default)]
     pub reformations: Vec<(u64, u64)>,
-    /// The messages it heard: every member's first states, then the clock's ticks.
+    /// It stepped on its own clock, hearing the others directly (see
+    /// [`crate::launch::Mode::OwnClocks`]).
+    #[serde(default)]
+    pub own_clock: bool,
+    /// On its own clock: the steps it took more than half a period after they were due.
+    #[serde(default)]
+    pub late_steps: u64,
+    /// The messages it heard: every member's first states, then the clock's ticks (on its own
+    /// clock, every member's states).
     pub received: Counts,
-    /// The other members' states it stepped with (each came in a tick), by age.
+    /// The other members' states it stepped with (each came in a tick, or directly on its own
+    /// clock), by age.
     pub ages: Ages,
     pub cpu_s: f64,
     pub wall_s: f64,

@@ -54,6 +54,10 @@ pub struct Summary {
     pub member_stats: usize,
     /// Of those, the processes that flew only their own member (distributed coordination).
     pub flying_only_themselves: usize,
+    /// Of those, the processes that stepped on their own clocks, hearing the others directly.
+    pub on_own_clocks: usize,
+    /// On their own clocks: the steps taken more than half a period late, summed.
+    pub late_steps: u64,
     /// State bytes the members sent, per s, summed over the swarm.
     pub sent_bytes_per_s: f64,
     /// Sayings the members dropped as not fitting the swarm.
@@ -147,14 +151,12 @@ pub(crate) fn summarise(
         mode: match mode {
             Mode::LockStep => "lock-step",
             Mode::RealTime { .. } => "real-time",
+            Mode::OwnClocks { .. } => "own-clocks",
         },
         interrupted: false,
         held_ticks: 0,
         held_s: 0.0,
-        rate_hz: match mode {
-            Mode::LockStep => None,
-            Mode::RealTime { rate_hz } => Some(rate_hz),
-        },
+        rate_hz: mode.rate_hz(),
         members: n,
         ticks,
         wall_s,
@@ -175,6 +177,8 @@ pub(crate) fn summarise(
         lost_without_fault: lost,
         member_stats: members.len(),
         flying_only_themselves: members.iter().filter(|m| m.flies_only_itself).count(),
+        on_own_clocks: members.iter().filter(|m| m.own_clock).count(),
+        late_steps: members.iter().map(|m| m.late_steps).sum(),
         sent_bytes_per_s: per_s(members.iter().map(|m| m.sent_bytes).sum()),
         unfit_sayings: members.iter().map(|m| m.unfit_sayings).sum(),
         observer_replica_apart: observer.replica_apart,

@@ -74,16 +74,19 @@ fn loopback_up() -> std::io::Result<()> {
 }
 
 fn fly(scenario: Scenario, out: &Path) -> Summary {
+    fly_in(Mode::LockStep, scenario, out).unwrap()
+}
+
+fn fly_in(mode: Mode, scenario: Scenario, out: &Path) -> anyhow::Result<Summary> {
     swarm(Options {
         scenario,
         out: out.to_path_buf(),
-        mode: Mode::LockStep,
+        mode,
         agent: env!("CARGO_BIN_EXE_echelon-agent").into(),
         lease: LEASE,
         topology: Topology::default(),
         stop: Arc::new(AtomicBool::new(false)),
     })
-    .unwrap()
 }
 
 /// The built-in `name` with `coordination = "distributed"` added under `[params]`.
@@ -244,6 +247,100 @@ fn six_processes_fly_the_distributed_coordination_in_lock_step_with_three_real_k
                 summary.formed_otherwise
             );
         },
+    );
+}
+
+#[test]
+fn six_processes_on_their_own_clocks_hear_each_other_directly_and_arrive_through_real_kills() {
+    isolated(
+        "six_processes_on_their_own_clocks_hear_each_other_directly_and_arrive_through_real_kills",
+        || {
+            // No relay: each member's process steps at its own clock's times with the states
+            // that reached it directly by then; the ticks carry none (they pace the observer
+            // and the kills). A rogue forges, replays and garbles meanwhile, and with no clock
+            // in between the members check every state themselves.
+            let s = distributed("field-6uav-3down");
+            let dir = tempfile::tempdir().unwrap();
+            let stop = Arc::new(AtomicBool::new(false));
+            let attacker = rogue(dir.path().to_path_buf(), stop.clone());
+            let mode = Mode::OwnClocks { rate_hz: 20.0 };
+            let summary = fly_in(mode, s.clone(), dir.path()).unwrap();
+            stop.store(true, Ordering::Relaxed);
+            assert!(attacker.join().unwrap() > 100);
+            assert_eq!(summary.mode, "own-clocks");
+            let metrics = untimed(&std::fs::read(dir.path().join("metrics.json")).unwrap());
+            assert_eq!(
+                (&metrics["success"], &metrics["collisions"]),
+                (&true.into(), &0.into()),
+                "{metrics}"
+            );
+            let killed: Vec<u32> = summary.faults.iter().map(|f| f.uav).collect();
+            assert_eq!(killed, [1, 3, 5]);
+            assert_eq!(summary.member_stats, 3);
+            assert_eq!(
+                (summary.on_own_clocks, summary.flying_only_themselves),
+                (3, 3)
+            );
+            // Each survivor stepped with the others' states heard directly: about one from
+            // each of the others a step (five before the first kill, two after the last).
+            let stats: Vec<echelon_net::rundir::MemberStats> = [0, 2, 4]
+                .iter()
+                .map(|u| {
+                    let path = dir.path().join(format!("stats/{u}.json"));
+                    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+                })
+                .collect();
+            for m in &stats {
+                let r = &m.received;
+                assert!(
+                    [r.bad_signature, r.unknown_key, r.unsigned, r.malformed, r.replayed]
+                        .iter()
+                        .all(|&k| k > 0),
+                    "member {}: {r:?}",
+                    m.uav
+                );
+                let heard = m.ages.count();
+                assert!(
+                    heard > 2 * m.steps && heard <= 5 * m.steps,
+                    "member {}: {heard} states in {} steps",
+                    m.uav,
+                    m.steps
+                );
+            }
+            // The survivors detect each kill from the silence and re-form, as the simulator's
+            // members do: a kill strikes after the member's state of the step before left, so
+            // they hear it a step longer than the simulator's radio lets them.
+            let kinds = |events: &str, kind: &str| -> Vec<i64> {
+                (events.lines())
+                    .filter(|l| l.split(',').nth(1) == Some(kind))
+                    .map(|l| l.split(',').next().unwrap().parse().unwrap())
+                    .collect()
+            };
+            let events = std::fs::read_to_string(dir.path().join("events.csv")).unwrap();
+            let (_, simulated_events, _) = simulated(&s);
+            let simulated_events = String::from_utf8(simulated_events).unwrap();
+            let (ours, theirs) = (
+                kinds(&events, "detected"),
+                kinds(&simulated_events, "detected"),
+            );
+            assert_eq!(ours.len(), 3, "{events}");
+            assert!(
+                ours.iter().zip(&theirs).all(|(a, b)| (a - b).abs() <= 2),
+                "detected at {ours:?}, the simulator at {theirs:?}"
+            );
+        },
+    );
+}
+
+#[test]
+fn own_clocks_are_refused_to_the_centralised_coordination() {
+    let s = builtin("field-6uav-3down").unwrap().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let e = fly_in(Mode::OwnClocks { rate_hz: 20.0 }, s, dir.path()).unwrap_err();
+    let e = e.to_string();
+    assert!(
+        e.contains("params.coordination") && e.contains("distributed"),
+        "{e}"
     );
 }
 
