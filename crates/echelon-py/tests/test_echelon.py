@@ -121,6 +121,11 @@ def test_an_idle_key_is_warned_of_and_the_scenario_still_loads(tmp_path):
     assert s.idle_keys() == [(w.file, w.key, w.reason)]
     with pytest.warns(echelon.IdleKeyWarning):
         echelon.Scenario.from_toml(text, "idle.toml")
+    # However deep in the package the file is loaded, the warning names the caller's line.
+    for load in (echelon.Scenario.load, echelon.Mission, lambda f: echelon.sweep(f, runs=0)):
+        with pytest.warns(echelon.IdleKeyWarning) as caught:
+            load(str(idle))
+        assert [w.filename for w in caught] == [__file__], load
     # Pickled and back, or with another seed: the same scenario, not warned of again.
     import warnings
 

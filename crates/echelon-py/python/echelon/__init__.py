@@ -55,10 +55,25 @@ class IdleKeyWarning(UserWarning):
         return (IdleKeyWarning, (self.file, self.key, self.reason))
 
 
+_HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def _user_stacklevel() -> int:
+    """The `stacklevel` of the first caller outside this package, seen from the function that
+    calls this one: a warning then names the user's line, however deep in the package
+    (`Mission("name")`, `sweep`) the scenario was loaded."""
+    import sys
+
+    frame, level = sys._getframe(2), 2
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(_HERE):
+        frame, level = frame.f_back, level + 1
+    return level
+
+
 def _said(inner: "_echelon.Scenario") -> "Scenario":
-    """The scenario, each idle key in it warned of (IdleKeyWarning) at the caller's caller."""
+    """The scenario, each idle key in it warned of (IdleKeyWarning) at the user's line."""
     for file, key, reason in inner.idle_keys():
-        warnings.warn(IdleKeyWarning(file, key, reason), stacklevel=3)
+        warnings.warn(IdleKeyWarning(file, key, reason), stacklevel=_user_stacklevel())
     return Scenario(inner)
 
 
