@@ -145,7 +145,7 @@ pub struct ObserverStats {
     /// Distributed coordination: how many of the members' sayings differed from the
     /// observer's own replica of them (each taken in instead, see `Mission::hear_saying`),
     /// and the first (iteration, member) that did. A member whose own mission ended first
-    /// repeats its last saying, counted every step after: the first is the telling figure.
+    /// repeats its last saying, which is not counted again.
     #[serde(default)]
     pub replica_apart: u64,
     #[serde(default)]

@@ -64,7 +64,7 @@ pub struct Summary {
     pub unfit_sayings: u64,
     /// Sayings that were not what the observer's replica of their member held (each taken in
     /// instead; 0 in lock-step). A member whose own mission ended while the observer's went on
-    /// repeats its last saying, which counts here every step after.
+    /// repeats its last saying, which is not counted again.
     pub observer_replica_apart: u64,
     /// The first and last iteration at which a member's own mission ended (arrived, or not),
     /// beside the observer's record of the run; members still flying when the run stopped are

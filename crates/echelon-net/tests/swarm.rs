@@ -293,9 +293,15 @@ fn six_processes_on_their_own_clocks_hear_each_other_directly_and_arrive_through
             for m in &stats {
                 let r = &m.received;
                 assert!(
-                    [r.bad_signature, r.unknown_key, r.unsigned, r.malformed, r.replayed]
-                        .iter()
-                        .all(|&k| k > 0),
+                    [
+                        r.bad_signature,
+                        r.unknown_key,
+                        r.unsigned,
+                        r.malformed,
+                        r.replayed
+                    ]
+                    .iter()
+                    .all(|&k| k > 0),
                     "member {}: {r:?}",
                     m.uav
                 );

@@ -29,6 +29,7 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
     let mut inbox = Inbox::new(n);
     let mut stats = ObserverStats::default();
     let mut spread: Vec<(u64, usize, f64)> = Vec::new();
+    let mut last_said: Vec<Option<Saying>> = vec![None; n];
     // The launcher kills a crash due at t just before tick t, in lock-step after the member
     // reported t − 1 (so the record has its last move): the observer waits for that state too.
     let faults = echelon::faults::schedule(&scenario_faults.0, n, scenario_faults.1);
@@ -110,12 +111,19 @@ pub fn observer(dir: &Path) -> anyhow::Result<()> {
                 break 'run;
             }
             // What each member holds after step t, for step t + 1 to start from; where it is
-            // not what the observer's replica of it holds, counted (and the first told).
+            // not what the observer's replica of it holds, counted (and the first told). A
+            // saying the same as the member's last is a member whose own mission ended saying
+            // its last state again (a flying member's own heartbeat moves every step): taken
+            // in, as its neighbours take it, but not counted.
             for s in &states {
                 let Some(saying) = &s.saying else { continue };
                 let j = s.uav as usize;
                 let own = mission.saying(j).unwrap_or_default();
-                if own != **saying {
+                let again = last_said[j].as_ref() == Some(&**saying);
+                if !again {
+                    last_said[j] = Some((**saying).clone());
+                }
+                if own != **saying && !again {
                     stats.replica_apart += 1;
                     if stats.replica_apart_first.is_none() {
                         stats.replica_apart_first = Some((t, s.uav));
