@@ -41,13 +41,13 @@ fn read_formations(dir: &Path) -> Vec<(u64, BTreeMap<usize, [f64; 2]>)> {
 }
 
 /// E at one row (SPEC 4.4): max over active formation members of the mean |d_ij − ‖x_i − x_j‖|
-/// over the other active members within `comm_range` and the virtual leader, over ε_r = 1.5.
+/// over the other active members within `comm_range` and the virtual leader, over ε_r.
 fn formation_error(
     rows: &Rows,
     t: u64,
     slots: &BTreeMap<usize, [f64; 2]>,
     vl: Option<[f64; 3]>,
-    comm_range: f64,
+    (comm_range, epsilon_r): (f64, f64),
 ) -> f64 {
     let active: Vec<usize> = slots
         .keys()
@@ -71,13 +71,13 @@ fn formation_error(
             worst = worst.max(terms.iter().sum::<f64>() / terms.len() as f64);
         }
     }
-    worst / 1.5
+    worst / epsilon_r
 }
 
 /// The flocking baseline's E at one row: max over active members of the mean |d − ‖x_i − x_j‖|
-/// over the other active members within r = κ d (the α-lattice's neighbours), over ε_r = 1.5;
+/// over the other active members within r = κ d (the α-lattice's neighbours), over ε_r;
 /// a member with none counts ε_r.
-fn lattice_error(rows: &Rows, t: u64, n: usize, d: f64, kappa: f64) -> f64 {
+fn lattice_error(rows: &Rows, t: u64, n: usize, (d, kappa): (f64, f64), epsilon_r: f64) -> f64 {
     let active: Vec<usize> = (0..n)
         .filter(|&m| rows[&(t, m)].status == "active")
         .collect();
@@ -90,7 +90,7 @@ fn lattice_error(rows: &Rows, t: u64, n: usize, d: f64, kappa: f64) -> f64 {
             .filter(|&r| r < kappa * d)
             .collect();
         let phi = if near.is_empty() && active.len() > 1 {
-            1.5
+            epsilon_r
         } else if near.is_empty() {
             0.0
         } else {
@@ -98,7 +98,7 @@ fn lattice_error(rows: &Rows, t: u64, n: usize, d: f64, kappa: f64) -> f64 {
         };
         worst = worst.max(phi);
     }
-    worst / 1.5
+    worst / epsilon_r
 }
 
 /// The timed plan's entries (`[[plan]]`), in time order.
@@ -160,9 +160,10 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
             .and_then(|t| t.get(key))
             .and_then(|v| v.as_float())
     };
+    let epsilon_r = float("params", "epsilon_r").unwrap_or(1.5);
     // The flocking baseline's lattice: the formation's spacing (default ε_r) and κ.
     let flocking = (metrics["algorithm"] == "flocking").then(|| {
-        let d = float("formation", "spacing").unwrap_or(1.5);
+        let d = float("formation", "spacing").unwrap_or(epsilon_r);
         (d, float("flocking", "kappa").unwrap_or(1.2))
     });
     let plan = plan_entries(&scenario);
@@ -218,9 +219,12 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
                             .filter(|e| e["at"].as_integer().unwrap() as u64 <= t)
                             .find_map(|e| e.get("formation")?.get("spacing")?.as_float())
                             .unwrap_or(d);
-                        lattice_error(&rows, t, n, d, kappa)
+                        lattice_error(&rows, t, n, (d, kappa), epsilon_r)
                     }
-                    None => formation_error(&rows, t, slots, leader.get(&t).copied(), comm_range),
+                    None => {
+                        let reach = (comm_range, epsilon_r);
+                        formation_error(&rows, t, slots, leader.get(&t).copied(), reach)
+                    }
                 },
         );
     }
@@ -262,7 +266,7 @@ fn check_metrics_against_files(dir: &Path, label: &str) {
                     i != lost
                         && rows[&(t, i)].status == "active"
                         && slots.contains_key(&i)
-                        && dist(rows[&(t, i)].x, x) < 1.5
+                        && dist(rows[&(t, i)].x, x) < epsilon_r
                 })
         };
         let holds = |t: u64| errors[t as usize] < 2.0 && !in_reach(t);
@@ -493,14 +497,16 @@ fn a_comm_loss_recovers_only_once_its_hovering_member_is_out_of_reach() {
 /// A loss recovered at its re-formation row (E under the threshold there at once): that row
 /// is outside the fault's window and counts in the flight maximum. A second window opened for
 /// the same loss, as for a loss to silence with no fault behind it, took it out (the max read
-/// 0.514 % against the recovered row's 0.676 %).
+/// 0.514 % against the recovered row's 0.676 %). The pair is 0.3 apart, the least spacing
+/// allowed, with ε_r 2 so that the survivor's step at the re-formation ends within 2 % of it.
 #[test]
 fn a_loss_recovered_at_its_re_formation_row_counts_that_row() {
     let dir = tempfile::tempdir().unwrap();
     let text = "name = \"pair\"\nseed = 340905\n[swarm]\ncount = 2\n\
         spawn = { kind = \"random_box\", min = [0.0, 0.0, 0.0], max = [4.0, 4.0, 0.0] }\n\
-        [formation]\nspacing = 0.251\n[target]\nposition = [16.398, 21.08, 5.0]\n\
-        [[faults]]\nat = 174\nuav = 0\nkind = \"crash\"\n";
+        [formation]\nspacing = 0.3\n[target]\nposition = [16.398, 21.08, 5.0]\n\
+        [[faults]]\nat = 174\nuav = 0\nkind = \"crash\"\n\
+        [params]\nepsilon_r = 2.0\n";
     let out = run_text(dir.path(), "pair", text);
     check_metrics_against_files(&out, "pair");
     let m: serde_json::Value =

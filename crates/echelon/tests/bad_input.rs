@@ -174,6 +174,10 @@ fn other_rejections_name_their_key() {
         (GOOD.replace("spacing = 1.5", "spacing = 0.15"), "formation.spacing", "safety distance"),
         // Just above two body radii validated, and members touched in gathering.
         (GOOD.replace("spacing = 1.5", "spacing = 0.21"), "formation.spacing", "safety distance"),
+        // Above the safety distance but below contact plus a step: a member that stopped
+        // unforeseen (held by its silent neighbour ahead) was run into by the one behind,
+        // 0.251 apart coming to 0.151 (found by flying generated scenarios).
+        (GOOD.replace("spacing = 1.5", "spacing = 0.29"), "formation.spacing", "contact plus a step"),
         (GOOD.replace("kind = \"crash\"", "kind = \"crash\"\nlie = \"pull\""), "faults[0].lie", "only for kind"),
         (GOOD.replace("lambda = 0.1", "lambda = 0.1\n[comm]\nnoise = -1.0"), "comm.noise", "standard deviation"),
         // Found by flying generated scenarios: a fixed list took its first numbers and dropped

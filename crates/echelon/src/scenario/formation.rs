@@ -21,15 +21,25 @@ pub(super) fn validate_formation(
     c: &Check,
 ) -> Result<(f64, ShapeKind, Split), ScenarioError> {
     // Closer than the collision guard's safety distance, the guard holds members off their
-    // slots, and in gathering they touched (0.21 with radius 0.1: 28 contacts).
+    // slots, and in gathering they touched (0.21 with radius 0.1: 28 contacts). Closer than
+    // contact (two body radii) and a step, a member that stops unforeseen (held by a
+    // neighbour lost ahead of it) is run into within the step by the one behind, which
+    // steered by the formation's step: 0.251 with radius and λ 0.1 came to 0.151 when a
+    // member ahead went silent.
     let safe = SAFE_RADII * params.uav_radius;
+    let (contact, step) = (2.0 * params.uav_radius, params.lambda);
+    // Rounded to nine digits, so that 0.2 + 0.1 is 0.3 (a spacing of 0.3 is not refused).
+    let least = (safe.max(contact + step) * 1e9).round() / 1e9;
     let spacing = match raw.spacing {
-        Some(s) if c.positive("formation.spacing", s)? < safe => {
+        Some(s) if c.positive("formation.spacing", s)? < least => {
             return c.fail(
                 "formation.spacing",
                 format!(
-                    "{s} is below the collision guard's safety distance ({SAFE_RADII} body \
-                     radii, {safe}): neighbours could not reach their slots"
+                    "{s} is below {least}, the larger of the collision guard's safety \
+                     distance ({SAFE_RADII} body radii, {safe}), under which neighbours could \
+                     not reach their slots, and contact plus a step (2 body radii + λ, \
+                     {contact} + {step}), under which a member that stops unforeseen is run \
+                     into within one step by the one behind it"
                 ),
             );
         }
@@ -48,9 +58,9 @@ pub(super) fn validate_formation(
                 );
             }
             let mut offsets: Vec<DVec2> = Vec::with_capacity(list.len());
-            // Offsets so far by cell of side the safety distance: a clash is with one of the 9
+            // Offsets so far by cell of side the least spacing: a clash is with one of the 9
             // around.
-            let side = safe;
+            let side = least;
             let cell = |o: DVec2| ((o.x / side).floor() as i64, (o.y / side).floor() as i64);
             let mut seen: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
             for (k, o) in list.iter().enumerate() {
@@ -68,8 +78,9 @@ pub(super) fn validate_formation(
                     return c.fail(
                         key,
                         format!(
-                            "is closer to formation.offsets[{j}] than the collision guard's \
-                             safety distance ({SAFE_RADII} body radii, {safe})"
+                            "is closer to formation.offsets[{j}] than {least}, the larger of \
+                             the collision guard's safety distance ({SAFE_RADII} body radii, \
+                             {safe}) and contact plus a step (2 body radii + λ)"
                         ),
                     );
                 }
