@@ -1,6 +1,6 @@
-//! Close formations (spacings 0.3-0.4, the collision guard's safety distance 0.25) flown end
-//! to end through comm losses: the guard keeps every pair apart, and a shape the guard holds
-//! out of its slots at the goal takes them again.
+//! Close formations (spacings 0.3-0.4, the least allowed 0.3, the collision guard's safety
+//! distance 0.25) flown end to end through comm losses: the guard keeps every pair apart, and
+//! a shape the guard holds out of its slots at the goal takes them again.
 
 use echelon::record::EventKind;
 use echelon::{Mission, Scenario};
@@ -40,6 +40,31 @@ fn a_close_formation_does_not_ride_into_a_member_that_just_lost_its_link() {
                 "spacing {spacing}, seed {seed}: {closest}"
             );
         }
+    }
+}
+
+#[test]
+fn a_member_stopped_by_its_silent_neighbour_is_not_run_into_at_the_least_spacing() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/silent-ahead.toml");
+    let text = std::fs::read_to_string(path).unwrap();
+    // Closer than contact plus a step the members behind could not help running into the
+    // stopped ones: such a spacing is refused, with the key.
+    let tight = text.replace("spacing = 0.3\n", "spacing = 0.251\n");
+    let e = Scenario::from_toml_str(&tight, "silent-ahead.toml").unwrap_err();
+    assert_eq!(e.key, "formation.spacing", "{e}");
+    // At the least spacing allowed a full step into a stopped member ends at contact, not
+    // inside it.
+    for seed in 0..8 {
+        let s = Scenario::from_toml_str(&text, "silent-ahead.toml")
+            .unwrap()
+            .with_seed(seed)
+            .unwrap();
+        let touch = 2.0 * s.params.uav_radius;
+        let m = Mission::new(s).unwrap().without_frames().run().metrics;
+        assert!(m.success, "seed {seed}");
+        assert_eq!(m.collisions, 0, "seed {seed}");
+        let closest = m.min_separation.expect("members flew together");
+        assert!(closest >= touch, "seed {seed}: {closest}");
     }
 }
 
