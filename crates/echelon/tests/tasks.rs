@@ -476,7 +476,21 @@ fn bad_geofences_and_points_in_them_are_rejected() {
         "inside keep-out geofence[0]",
     );
     let elsewhere = with("kind = \"keep_out\"", "kind = \"keep_in\"");
-    assert_rejects(&elsewhere, "target.position", "outside keep-in geofence[0]");
+    assert_rejects(
+        &elsewhere,
+        "target.position",
+        "outside keep-in geofence[0] (outside its polygon)",
+    );
+    // Within a keep-in's footprint but not its band: the reason says which side.
+    let everywhere = "\n[[geofence]]\nkind = \"keep_in\"\n\
+        polygon = [[-100.0, -100.0], [200.0, -100.0], [200.0, 200.0], [-100.0, 200.0]]\n";
+    for (band, why) in [
+        ("floor = 6.0", "(below its floor, 6)"),
+        ("ceiling = 4.0", "(above its ceiling, 4)"),
+    ] {
+        let text = format!("{city}{everywhere}{band}\n");
+        assert_rejects(&text, "target.position", why);
+    }
     // A waypoint inside one.
     let tour = builtin("waypoint-tour").unwrap().unwrap().source
         + "\n[[geofence]]\nkind = \"keep_out\"\npolygon = [[20.0, 11.0], [23.0, 11.0], [23.0, 13.0], [20.0, 13.0]]\n";
