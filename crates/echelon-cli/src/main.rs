@@ -426,7 +426,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
         } => swarm::command(
             &scenario,
             rate,
-            (lock_step, own_clocks),
+            swarm::Clocks::from_flags(lock_step, own_clocks),
             out,
             lease_ms,
             topology,

@@ -16,12 +16,31 @@ pub enum Topology {
     Mesh,
 }
 
+/// How the swarm keeps time: `--lock-step`, `--own-clocks`, or neither (the relay at --rate).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Clocks {
+    LockStep,
+    Relay,
+    Own,
+}
+
+impl Clocks {
+    /// From the two flags (clap keeps them apart).
+    pub fn from_flags(lock_step: bool, own_clocks: bool) -> Clocks {
+        match (lock_step, own_clocks) {
+            (true, _) => Clocks::LockStep,
+            (false, true) => Clocks::Own,
+            (false, false) => Clocks::Relay,
+        }
+    }
+}
+
 /// `echelon swarm`: the scenario by name or file, its files in `out` or else
-/// `runs/<scenario>-swarm`; `clocks` is (--lock-step, --own-clocks).
+/// `runs/<scenario>-swarm`.
 pub fn command(
     scenario: &str,
     rate: f64,
-    clocks: (bool, bool),
+    clocks: Clocks,
     out: Option<PathBuf>,
     lease_ms: u64,
     topology: Topology,
@@ -33,7 +52,7 @@ pub fn command(
 
 /// Without the network built in, `echelon swarm` can only say how to get it.
 #[cfg(not(feature = "net"))]
-fn fly(_: Scenario, _: &Path, _: f64, _: (bool, bool), _: u64, _: Topology) -> Result<ExitCode> {
+fn fly(_: Scenario, _: &Path, _: f64, _: Clocks, _: u64, _: Topology) -> Result<ExitCode> {
     anyhow::bail!("this echelon was built without the network: build it with `--features net`")
 }
 
@@ -43,14 +62,14 @@ fn fly(
     scenario: Scenario,
     out: &Path,
     rate: f64,
-    (lock_step, own_clocks): (bool, bool),
+    clocks: Clocks,
     lease_ms: u64,
     topology: Topology,
 ) -> Result<ExitCode> {
     use echelon_net::launch::{Mode, Options, swarm};
     use echelon_net::rundir::Topology as Links;
     let positive = rate.is_finite() && rate > 0.0;
-    if !lock_step && !positive {
+    if clocks != Clocks::LockStep && !positive {
         anyhow::bail!("--rate: {rate} is not a positive number of ticks per second");
     }
     let agent = std::env::current_exe()?.with_file_name("echelon-agent");
@@ -60,12 +79,10 @@ fn fly(
             agent.display()
         );
     }
-    let mode = if lock_step {
-        Mode::LockStep
-    } else if own_clocks {
-        Mode::OwnClocks { rate_hz: rate }
-    } else {
-        Mode::RealTime { rate_hz: rate }
+    let mode = match clocks {
+        Clocks::LockStep => Mode::LockStep,
+        Clocks::Own => Mode::OwnClocks { rate_hz: rate },
+        Clocks::Relay => Mode::RealTime { rate_hz: rate },
     };
     // Ctrl-C, SIGTERM or SIGHUP end the run: every process goes, the files say so.
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));

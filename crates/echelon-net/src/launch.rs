@@ -252,8 +252,9 @@ pub fn swarm(options: Options) -> anyhow::Result<Summary> {
                         .max(last_tick + gap);
                     if own_clocks {
                         // The members step at the tick's time on their own: a fault due at t
-                        // strikes half a period before, so that its member is last heard at
-                        // t − 1, as in the simulator.
+                        // strikes half a period before, between its member's steps t − 1 and t.
+                        // Its state of t − 1 has left by then, so the others hear it a step
+                        // longer than the simulator's radio lets them.
                         let strike = due - Duration::from_secs_f64(0.5 / rate_hz);
                         while let Some(left) = strike.checked_duration_since(Instant::now())
                             && !interrupted()

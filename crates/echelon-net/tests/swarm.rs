@@ -119,6 +119,17 @@ fn untimed(metrics: &[u8]) -> serde_json::Value {
     m
 }
 
+/// The run's metrics (timings out), once they say it arrived without a collision.
+fn arrived(dir: &Path) -> serde_json::Value {
+    let metrics = untimed(&std::fs::read(dir.join("metrics.json")).unwrap());
+    assert_eq!(
+        (&metrics["success"], &metrics["collisions"]),
+        (&true.into(), &0.into()),
+        "{metrics}"
+    );
+    metrics
+}
+
 /// The observer's files are the simulator's, byte for byte (the metrics but for the timings).
 fn assert_simulators_files(dir: &Path, s: &Scenario) {
     let (trajectory, events, metrics) = simulated(s);
@@ -143,9 +154,7 @@ fn six_processes_fly_paper_6uav_3down_in_lock_step_with_three_real_kills() {
             let dir = tempfile::tempdir().unwrap();
             let summary = fly(s.clone(), dir.path());
             assert_simulators_files(dir.path(), &s);
-            let metrics = untimed(&std::fs::read(dir.path().join("metrics.json")).unwrap());
-            assert_eq!(metrics["success"], true);
-            assert_eq!(metrics["collisions"], 0);
+            let metrics = arrived(dir.path());
             assert!(
                 metrics["faults"]
                     .as_array()
@@ -214,11 +223,7 @@ fn six_processes_fly_the_distributed_coordination_in_lock_step_with_three_real_k
             let dir = tempfile::tempdir().unwrap();
             let summary = fly(s.clone(), dir.path());
             assert_simulators_files(dir.path(), &s);
-            let metrics = untimed(&std::fs::read(dir.path().join("metrics.json")).unwrap());
-            assert_eq!(
-                (&metrics["success"], &metrics["collisions"]),
-                (&true.into(), &0.into())
-            );
+            let metrics = arrived(dir.path());
             assert!(metrics["agreement"].is_object(), "{metrics}");
             let killed: Vec<u32> = summary.faults.iter().map(|f| f.uav).collect();
             assert_eq!(killed, [1, 3, 5]);
@@ -268,12 +273,7 @@ fn six_processes_on_their_own_clocks_hear_each_other_directly_and_arrive_through
             stop.store(true, Ordering::Relaxed);
             assert!(attacker.join().unwrap() > 100);
             assert_eq!(summary.mode, "own-clocks");
-            let metrics = untimed(&std::fs::read(dir.path().join("metrics.json")).unwrap());
-            assert_eq!(
-                (&metrics["success"], &metrics["collisions"]),
-                (&true.into(), &0.into()),
-                "{metrics}"
-            );
+            arrived(dir.path());
             let killed: Vec<u32> = summary.faults.iter().map(|f| f.uav).collect();
             assert_eq!(killed, [1, 3, 5]);
             assert_eq!(summary.member_stats, 3);
@@ -522,9 +522,7 @@ fn a_comm_loss_stops_its_process_and_the_survivors_re_form_and_arrive() {
                 ms > 0.5 * LEASE.as_millis() as f64 && ms < 10_000.0,
                 "{ms} ms"
             );
-            let m = untimed(&std::fs::read(dir.path().join("metrics.json")).unwrap());
-            assert_eq!(m["success"], true);
-            assert_eq!(m["collisions"], 0);
+            arrived(dir.path());
             let trajectory = std::fs::read_to_string(dir.path().join("trajectory.csv")).unwrap();
             let three: Vec<&str> = trajectory
                 .lines()

@@ -43,7 +43,9 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
     };
     send(&last, &mut stats)?;
     let mut hello = Instant::now();
-    let mut clock = OwnClock::new(node.config.own_clocks, node.config.rate_hz, n);
+    let mut clock = OwnClock::new(node.config.own_clocks, node.config.rate_hz);
+    // On its own clock: the step of the newest state of each member it stepped with.
+    let mut stepped_with: Vec<Option<u64>> = vec![None; n];
     'run: loop {
         let wait = clock.wait(inbox.first);
         if !inbox.listen(&mut node, mission.iteration(), wait) {
@@ -67,18 +69,20 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
         if clock.on {
             // On its own clock: at each step's time, the newest state of each other member
             // that came since its last step (heard directly, checked now), of the step before
-            // or, from a member running late, older; and its own.
+            // or, from a member running late, older (the store keeps each member's newest,
+            // however old); and its own.
             inbox.ticks.clear();
             while let Some(step) = clock.due(inbox.first, mission.iteration()) {
                 let fresh = node.states(|u, t| inbox.store.at(u, t).is_some());
                 for s in fresh {
-                    inbox.store.put(s, step.saturating_sub(LATE_KEPT));
+                    inbox.store.put(s, mission.iteration());
                 }
                 let mut states = Vec::with_capacity(n);
                 for j in (0..n).filter(|&j| j != me) {
                     let newest = inbox.store.newest_before(j, step);
-                    if let Some(s) = newest.filter(|s| clock.heard[j].is_none_or(|h| s.tick > h)) {
-                        clock.heard[j] = Some(s.tick);
+                    let fresh = |s: &&State| stepped_with[j].is_none_or(|h| s.tick > h);
+                    if let Some(s) = newest.filter(fresh) {
+                        stepped_with[j] = Some(s.tick);
                         states.push(s.clone());
                     }
                 }
@@ -156,9 +160,6 @@ pub fn member(dir: &Path, uav: u32) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// On its own clock, how many steps late a state may be and still be heard.
-const LATE_KEPT: u64 = 4;
-
 /// A member's own clock (see [`crate::launch::Mode::OwnClocks`]): step s is due a period after
 /// step s − 1, the first tick's step at that tick's time, as the launcher's ticks are (GPS time,
 /// in a real swarm). A process that fell behind (the machine stalled) catches up at 4/3 of the
@@ -172,12 +173,10 @@ struct OwnClock {
     last_us: u64,
     /// Steps taken more than half a period after they were due.
     late: u64,
-    /// The newest step of each member's state heard.
-    heard: Vec<Option<u64>>,
 }
 
 impl OwnClock {
-    fn new(on: bool, rate_hz: f64, n: usize) -> OwnClock {
+    fn new(on: bool, rate_hz: f64) -> OwnClock {
         let period_us = if rate_hz > 0.0 { 1e6 / rate_hz } else { 0.0 };
         OwnClock {
             on,
@@ -185,7 +184,6 @@ impl OwnClock {
             beat: 0,
             last_us: 0,
             late: 0,
-            heard: vec![None; n],
         }
     }
 

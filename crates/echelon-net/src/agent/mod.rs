@@ -156,8 +156,8 @@ impl Store {
         Store(vec![VecDeque::new(); n])
     }
 
-    /// Takes in `s`, dropping the states of ticks before `floor` (those the process has
-    /// stepped past).
+    /// Takes in `s`, dropping the states before it of ticks before `floor` (those the process
+    /// has stepped past); `s` itself is kept however old, unless a newer state is in hand.
     fn put(&mut self, s: State, floor: u64) {
         if let Some(q) = self.0.get_mut(s.uav as usize) {
             while q.front().is_some_and(|f| f.tick < floor) {
@@ -234,8 +234,9 @@ impl Inbox {
                     self.heard_clock = Instant::now();
                     self.clock_seen = true;
                     self.first.get_or_insert((t.tick, t.time_us));
-                    // A process still hearing the states directly (the observer) keeps the relayed
-                    // copies with them; a member in flight steps with the tick's own.
+                    // A process still hearing the states directly (the observer, or a member on
+                    // its own clock, whose ticks carry none) keeps the relayed copies with them;
+                    // a member in flight on the relay steps with the tick's own.
                     if node.states.is_some() {
                         for r in &t.states {
                             self.store.put(r.state.clone(), iteration);

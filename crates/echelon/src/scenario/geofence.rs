@@ -100,20 +100,21 @@ pub(super) fn check_task_points(
     for (k, &p) in task.waypoints.iter().enumerate() {
         if let Some(i) = fences.iter().position(|f| f.breached(p)) {
             let f = &fences[i];
-            // A keep-in's footprint may hold the point while its band does not: say which.
-            let why = match f.kind {
-                FenceKind::KeepOut => String::new(),
-                FenceKind::KeepIn if p.z < f.floor => format!(" (below its floor, {})", f.floor),
-                FenceKind::KeepIn if p.z > f.ceiling => {
-                    format!(" (above its ceiling, {})", f.ceiling)
+            let message = match f.kind {
+                FenceKind::KeepOut => format!("is inside keep-out geofence[{i}]"),
+                FenceKind::KeepIn => {
+                    // Its footprint may hold the point while its band does not: say which.
+                    let why = if p.z < f.floor {
+                        format!("below its floor, {}", f.floor)
+                    } else if p.z > f.ceiling {
+                        format!("above its ceiling, {}", f.ceiling)
+                    } else {
+                        "outside its polygon".to_string()
+                    };
+                    format!("is outside keep-in geofence[{i}] ({why})")
                 }
-                FenceKind::KeepIn => " (outside its polygon)".to_string(),
             };
-            let side = match f.kind {
-                FenceKind::KeepOut => "inside keep-out",
-                FenceKind::KeepIn => "outside keep-in",
-            };
-            return c.fail(key(k), format!("is {side} geofence[{i}]{why}"));
+            return c.fail(key(k), message);
         }
     }
     Ok(())
